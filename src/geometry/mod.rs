@@ -1,0 +1,4 @@
+//! Geometry: meshes with part labels, primitive solids, surface sampling.
+pub mod mesh;
+pub mod primitives;
+pub mod sampling;

@@ -1,0 +1,128 @@
+//! Analytic geometry of the hand's collision primitives: signed distance (negative inside, m),
+//! surface projection, and triangle meshes for sampling and export.
+
+use crate::geometry::mesh::{Mesh, Part};
+use crate::geometry::primitives::{box_mesh, lathe, superquadric, tube};
+use crate::hand::model::{Collider, Shape};
+use crate::math::{P3, V3};
+
+/// Signed distance from `p` (shape frame) to the shape's surface, m: negative inside.
+/// Meshes report +∞ (they are not used for inside tests).
+pub fn shape_signed_distance(shape: &Shape, p: &P3) -> f64 {
+    match shape {
+        Shape::Box { half } => {
+            let q = p.coords.abs() - half;
+            let outside = q.map(|x| x.max(0.0)).norm();
+            outside + q.max().min(0.0)
+        }
+        Shape::Capsule { radius, half_length } => {
+            let z = p.z.clamp(-half_length, *half_length);
+            (p - P3::new(0.0, 0.0, z)).norm() - radius
+        }
+        Shape::Cylinder { radius, half_length } => {
+            let d = V3::new((p.x * p.x + p.y * p.y).sqrt() - radius, p.z.abs() - half_length, 0.0);
+            d.x.max(d.y).min(0.0) + V3::new(d.x.max(0.0), d.y.max(0.0), 0.0).norm()
+        }
+        Shape::Sphere { radius } => p.coords.norm() - radius,
+        Shape::Mesh(_) => f64::INFINITY,
+    }
+}
+
+/// Signed distance from `p_link` (link frame) to a collider, m.
+pub fn collider_signed_distance(c: &Collider, p_link: &P3) -> f64 {
+    shape_signed_distance(&c.shape, &(c.link_from_shape.inverse() * p_link))
+}
+
+/// Move a sample taken on a collider's tessellation onto the exact primitive surface, with the
+/// exact outward normal (link frame). Boxes and meshes are already exact.
+pub fn project_to_surface(c: &Collider, p_link: P3, n_link: V3) -> (P3, V3) {
+    let inv = c.link_from_shape.inverse();
+    let q = inv * p_link;
+    let (q2, n2) = match &c.shape {
+        Shape::Capsule { radius, half_length } => {
+            let a = P3::new(0.0, 0.0, q.z.clamp(-half_length, *half_length));
+            let n = (q - a).try_normalize(1e-12).unwrap_or(V3::x());
+            (a + n * *radius, n)
+        }
+        Shape::Sphere { radius } => {
+            let n = q.coords.try_normalize(1e-12).unwrap_or(V3::z());
+            (P3::from(n * *radius), n)
+        }
+        Shape::Cylinder { radius, half_length } => {
+            if (q.z.abs() - half_length).abs() < 1e-9 {
+                (q, V3::new(0.0, 0.0, q.z.signum()))
+            } else {
+                let r = V3::new(q.x, q.y, 0.0).try_normalize(1e-12).unwrap_or(V3::x());
+                (P3::new(r.x * radius, r.y * radius, q.z), r)
+            }
+        }
+        Shape::Box { .. } | Shape::Mesh(_) => return (p_link, n_link),
+    };
+    (c.link_from_shape * q2, c.link_from_shape.rotation * n2)
+}
+
+/// Outward normal at a point near the surface of a link (from the nearest primitive, by
+/// finite differences of its signed distance).
+pub fn link_normal_at(colliders: &[Collider], p: &P3) -> V3 {
+    let best = colliders
+        .iter()
+        .min_by(|a, b| collider_signed_distance(a, p).abs().total_cmp(&collider_signed_distance(b, p).abs()));
+    let Some(c) = best else { return V3::z() };
+    let h = 1e-6;
+    let g = V3::new(
+        collider_signed_distance(c, &(p + V3::x() * h)) - collider_signed_distance(c, &(p - V3::x() * h)),
+        collider_signed_distance(c, &(p + V3::y() * h)) - collider_signed_distance(c, &(p - V3::y() * h)),
+        collider_signed_distance(c, &(p + V3::z() * h)) - collider_signed_distance(c, &(p - V3::z() * h)),
+    );
+    g.try_normalize(1e-12).unwrap_or(V3::z())
+}
+
+/// A closed triangle mesh of a collider, in the link frame.
+pub fn collider_mesh(c: &Collider) -> Mesh {
+    let mut m = match &c.shape {
+        Shape::Box { half } => box_mesh(half * 2.0, Part::Unknown),
+        Shape::Cylinder { radius, half_length } => {
+            let (r, h) = (*radius, *half_length);
+            lathe(&[(0.0, -h), (r, -h), (r, h), (0.0, h)], &[Part::Unknown; 3], 32)
+        }
+        Shape::Capsule { radius, half_length } => {
+            let n = 8;
+            let mut pts = Vec::new();
+            let mut rad = Vec::new();
+            for (z0, a0, a1) in [(-half_length, -std::f64::consts::FRAC_PI_2, 0.0), (*half_length, 0.0, std::f64::consts::FRAC_PI_2)] {
+                for i in 0..=n {
+                    let a = a0 + (a1 - a0) * i as f64 / n as f64;
+                    pts.push(P3::new(0.0, 0.0, z0 + radius * a.sin()));
+                    rad.push((radius * a.cos()).max(radius * 1e-3));
+                }
+            }
+            let k = pts.len();
+            tube(&pts, &rad, &vec![Part::Unknown; k + 1], 32)
+        }
+        Shape::Sphere { radius } => superquadric(V3::new(*radius, *radius, *radius), 1.0, 1.0, Part::Unknown, 16, 32),
+        Shape::Mesh(mesh) => mesh.clone(),
+    };
+    m.transform(&c.link_from_shape);
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signed_distances_match_simple_cases() {
+        let b = Shape::Box { half: V3::new(0.01, 0.02, 0.03) };
+        assert!((shape_signed_distance(&b, &P3::new(0.02, 0.0, 0.0)) - 0.01).abs() < 1e-12);
+        assert!((shape_signed_distance(&b, &P3::origin()) + 0.01).abs() < 1e-12);
+        assert!((shape_signed_distance(&b, &P3::new(0.02, 0.03, 0.0)) - 2f64.sqrt() * 0.01).abs() < 1e-12);
+        let c = Shape::Capsule { radius: 0.01, half_length: 0.02 };
+        assert!((shape_signed_distance(&c, &P3::new(0.0, 0.0, 0.04)) - 0.01).abs() < 1e-12);
+        assert!((shape_signed_distance(&c, &P3::new(0.005, 0.0, 0.0)) + 0.005).abs() < 1e-12);
+        let y = Shape::Cylinder { radius: 0.01, half_length: 0.02 };
+        assert!((shape_signed_distance(&y, &P3::new(0.0, 0.0, 0.025)) - 0.005).abs() < 1e-12);
+        assert!((shape_signed_distance(&y, &P3::new(0.013, 0.0, 0.024)) - 0.005).abs() < 1e-12);
+        let s = Shape::Sphere { radius: 0.01 };
+        assert!((shape_signed_distance(&s, &P3::new(0.0, 0.03, 0.0)) - 0.02).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,206 @@
+//! Hands: loading, DOF, FK against published numbers, Jacobians against finite differences,
+//! the LEAP cross-check against the official URDFs, URDF and sidecar errors.
+use dexfarm::hand::{builtin, HandModel, KinematicTree};
+use dexfarm::math::{pose_from_xyz_rpy, Pose, P3, V3};
+use dexfarm::rng::{stream, RngExt, Stage};
+
+fn random_q(h: &HandModel, seed: u64) -> Vec<f64> {
+    let mut r = stream(seed, Stage::Grasp, 99);
+    let (lo, hi) = h.tree.limits();
+    lo.iter().zip(&hi).map(|(l, u)| l + (u - l) * r.random::<f64>()).collect()
+}
+
+#[test]
+fn builtin_hands_have_the_published_structure() {
+    let d = builtin::load("dlr_hit2").expect("dlr_hit2 loads");
+    assert_eq!(d.tree.joints.len(), 20);
+    assert_eq!(d.dof(), 15);
+    assert_eq!(d.fingers.len(), 5);
+    let classes: Vec<u8> = d.fingers.iter().map(|f| f.role.class()).collect();
+    assert_eq!(classes, vec![1, 2, 3, 4, 5]);
+    let l = builtin::load("leap").expect("leap loads");
+    assert_eq!(l.dof(), 16);
+    assert_eq!(l.fingers.len(), 4);
+    assert!(l.fingers.iter().all(|f| f.role.class() != 5), "LEAP has no little finger");
+    assert_eq!(l.joint_names()[..4], ["1", "0", "2", "3"].map(String::from));
+    for h in [&d, &l] {
+        assert_eq!(h.surface_points.len(), 2048, "{}", h.name);
+        assert!(h.surface_points.iter().all(|p| (p.n_link.norm() - 1.0).abs() < 1e-9));
+        assert!(h.surface_points.iter().any(|p| p.palm));
+        // every contact link carries candidates, all on finger links
+        let n_links: usize = h.fingers.iter().map(|f| f.contact_links.len()).sum();
+        assert_eq!(h.contact_candidates.len(), n_links * 6, "{}", h.name);
+        assert!(h.contact_candidates.iter().all(|c| c.class > 0 && !c.palm));
+    }
+}
+
+#[test]
+fn dlr_mimic_joint_follows_the_medial_joint() {
+    let d = builtin::load("dlr_hit2").expect("loads");
+    let q = random_q(&d, 3);
+    let full = d.tree.full_positions(&q);
+    for f in ["thumb", "index", "middle", "ring", "little"] {
+        let pip = d.tree.joint_index(&format!("{f}_pip")).expect("pip");
+        let dip = d.tree.joint_index(&format!("{f}_dip")).expect("dip");
+        assert_eq!(full[pip], full[dip]);
+    }
+}
+
+#[test]
+fn dlr_zero_pose_fingertips_match_the_dh_sheet() {
+    // hands.md §1.3: at zero pose the non-thumb DH tips sit at base xyz + (0, 0, 0.105);
+    // the thumb DH tip is at (0.107, 0.064, 0.172) (HR, 2007 base: allow the 1.5 mm sheet gap).
+    let d = builtin::load("dlr_hit2").expect("loads");
+    let fk = d.forward(&vec![0.0; d.dof()]);
+    let tips = d.fingertips(&fk);
+    let bases = [(-0.002529881, 0.036800135, 0.108743545), (-0.0037, 0.01, 0.119043545), (-0.002529881, -0.016800135, 0.114043545), (0.000971571, -0.043396306, 0.095043545)];
+    for (i, b) in bases.iter().enumerate() {
+        let want = P3::new(b.0, b.1, b.2 + 0.105);
+        assert!((tips[i + 1].1 - want).norm() < 1e-6, "{:?} {} vs {}", tips[i + 1].0, tips[i + 1].1, want);
+    }
+    assert!((tips[0].1 - P3::new(0.107, 0.064, 0.172)).norm() < 3e-3, "thumb tip {}", tips[0].1);
+    // flexion curls toward the palm normal +x
+    let mut q = vec![0.0; d.dof()];
+    let mcp = d.tree.actuated.iter().position(|&j| d.tree.joints[j].name == "middle_mcp").expect("mcp");
+    q[mcp] = 0.5;
+    let tip = d.fingertips(&d.forward(&q))[2].1;
+    assert!(tip.x > tips[2].1.x + 0.03, "middle flexes toward +x: {tip}");
+}
+
+#[test]
+fn jacobians_match_central_finite_differences_for_both_hands() {
+    for name in builtin::names() {
+        let h = builtin::load(name).expect("loads");
+        for trial in 0..10u64 {
+            let q = random_q(&h, trial);
+            let mut r = stream(trial, Stage::Grasp, 7);
+            let wrist = pose_from_xyz_rpy([r.random::<f64>() * 0.2 - 0.1, 0.05, -0.02], [r.random::<f64>() * 3.0, r.random::<f64>() - 0.5, r.random::<f64>() * 2.0]);
+            let fk = h.forward(&q);
+            for c in h.contact_candidates.iter().step_by(5) {
+                let (x, jac) = h.object_point_jacobian(&wrist, &fk, c.link, &c.p_link);
+                let eps = 1e-6;
+                let eval = |dq: &[f64], dt: V3, dth: V3| -> P3 {
+                    let qq: Vec<f64> = q.iter().zip(dq).map(|(a, b)| a + b).collect();
+                    let w = Pose::from_parts((wrist.translation.vector + dt).into(), nalgebra::UnitQuaternion::from_scaled_axis(dth) * wrist.rotation);
+                    w * (h.forward(&qq)[c.link] * c.p_link)
+                };
+                let zero = vec![0.0; h.dof()];
+                assert!((eval(&zero, V3::zeros(), V3::zeros()) - x).norm() < 1e-12);
+                for k in 0..6 + h.dof() {
+                    let (mut dq_p, mut dq_m) = (zero.clone(), zero.clone());
+                    let (mut dt, mut dth) = (V3::zeros(), V3::zeros());
+                    if k < 3 {
+                        dt[k] = eps;
+                    } else if k < 6 {
+                        dth[k - 3] = eps;
+                    } else {
+                        dq_p[k - 6] = eps;
+                        dq_m[k - 6] = -eps;
+                    }
+                    let fd = (eval(&dq_p, dt, dth) - eval(&dq_m, -dt, -dth)) / (2.0 * eps);
+                    let an = jac.column(k).into_owned();
+                    let err = (fd - an).norm();
+                    assert!(err <= 1e-6 * an.norm().max(1e-3), "{name} col {k}: fd {fd:?} vs {an:?}");
+                }
+            }
+        }
+    }
+}
+
+/// Fingertip positions of the official URDF for our joint vector (joints mapped by name).
+fn official_tips(tree: &KinematicTree, ours: &HandModel, q: &[f64], tips: &[(&str, [f64; 3])], base_from_root: &Pose) -> Vec<P3> {
+    let names = ours.joint_names();
+    let qo: Vec<f64> = tree.actuated.iter().map(|&j| q[names.iter().position(|n| n == &tree.joints[j].name).expect("joint in ours")]).collect();
+    let fk = tree.forward(&qo);
+    tips.iter().map(|(l, p)| base_from_root * (fk[tree.link_index(l).expect("tip link")] * P3::from(*p))).collect()
+}
+
+#[test]
+fn leap_fingertips_agree_with_the_official_urdfs_within_1mm() {
+    let Some(dir) = crate::util::refdata("hands/leap_hand") else { return };
+    let ours = builtin::load("leap").expect("loads");
+    // dex-urdf: same root frame (`base`), tip frames *_tip_head
+    let du = KinematicTree::from_urdf_file(&dir.join("dex-urdf/robots/hands/leap_hand/leap_hand_right.urdf")).expect("dex-urdf loads");
+    // LEAP_Hand_Sim: root palm_lower, placed by dex-urdf's base joint; tip points as dex-urdf's
+    let ls = KinematicTree::kinematics_from_urdf_file(&dir.join("LEAP_Hand_Sim/assets/leap_hand/robot.urdf")).expect("LEAP_Hand_Sim loads");
+    let base_from_palm = pose_from_xyz_rpy([0.0, 0.038, 0.098], [0.0, -1.57079, 0.0]);
+    let du_tips = [("index_tip_head", [0.0; 3]), ("middle_tip_head", [0.0; 3]), ("ring_tip_head", [0.0; 3]), ("thumb_tip_head", [0.0; 3])];
+    let ls_tips = [("fingertip", [0.0, -0.048, 0.015]), ("fingertip_2", [0.0, -0.048, 0.015]), ("fingertip_3", [0.0, -0.048, 0.015]), ("thumb_fingertip", [0.0, -0.06, -0.015])];
+    let mut worst: f64 = 0.0;
+    for trial in 0..50 {
+        let q = random_q(&ours, 1000 + trial);
+        let mine: Vec<P3> = ours.fingertips(&ours.forward(&q)).into_iter().map(|t| t.1).collect();
+        for (tree, tips, root) in [(&du, &du_tips, Pose::identity()), (&ls, &ls_tips, base_from_palm)] {
+            for (a, b) in mine.iter().zip(official_tips(tree, &ours, &q, tips, &root)) {
+                worst = worst.max((a - b).norm());
+            }
+        }
+    }
+    println!("LEAP fingertip worst deviation over 50 configurations: {:.4} mm", worst * 1e3);
+    assert!(worst < 1e-3, "worst fingertip deviation {worst} m");
+}
+
+fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write");
+    p
+}
+
+const TWO_LINK: &str = r#"<robot name="t">
+  <link name="base"><collision><geometry><box size="0.05 0.05 0.02"/></geometry></collision></link>
+  <link name="f1"><collision><origin xyz="0 0 0.02"/><geometry><capsule radius="0.008" length="0.03"/></geometry></collision></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="f1"/><origin xyz="0 0 0.01"/><axis xyz="0 1 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
+</robot>"#;
+
+const SIDECAR: &str = r#"name = "t"
+urdf = "t.urdf"
+palm_link = "base"
+approach = [0, 0, 1]
+[[fingers]]
+role = "index"
+links = ["f1"]
+tip_link = "f1"
+tip_point = [0, 0, 0.035]
+"#;
+
+#[test]
+fn urdf_and_sidecar_errors_name_the_file_and_element() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path();
+    let check = |urdf: &str, sidecar: &str, want: &[&str]| {
+        write(d, "t.urdf", urdf);
+        let sc = write(d, "t.toml", sidecar);
+        let err = HandModel::load(&sc).expect_err("must fail").to_string();
+        for w in want {
+            assert!(err.contains(w), "error {err:?} lacks {w:?}");
+        }
+    };
+    assert!(HandModel::load(&write(d, "t.toml", SIDECAR)).is_ok() || { write(d, "t.urdf", TWO_LINK); HandModel::load(&d.join("t.toml")).is_ok() });
+    check(&TWO_LINK.replace("<child link=\"f1\"/>", "<child link=\"f9\"/>"), SIDECAR, &["t.urdf", "joint 'j1'", "child link 'f9' does not exist"]);
+    let cycle = TWO_LINK.replace("</robot>", r#"<joint name="back" type="fixed"><parent link="f1"/><child link="base"/></joint></robot>"#);
+    check(&cycle, SIDECAR, &["t.urdf", "cycle"]);
+    let mimic = TWO_LINK.replace("</joint>", r#"<mimic joint="nope" multiplier="1"/></joint>"#);
+    check(&mimic, SIDECAR, &["t.urdf", "joint 'j1'", "unknown joint", "nope"]);
+    check(TWO_LINK, &SIDECAR.replace("tip_link = \"f1\"", "tip_link = \"f7\""), &["t.toml", "fingers[0].tip_link", "unknown link 'f7'"]);
+    check(TWO_LINK, &SIDECAR.replace("palm_link", "plam_link"), &["t.toml", "line 3", "plam_link"]);
+    check(TWO_LINK, &SIDECAR.replace("t.urdf", "missing.urdf"), &["missing.urdf", "cannot read"]);
+}
+
+#[test]
+fn a_user_urdf_with_mesh_geometry_loads() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path();
+    let mut m = dexfarm::geometry::primitives::box_mesh(V3::new(0.02, 0.02, 0.04), dexfarm::geometry::mesh::Part::Unknown);
+    m.transform(&pose_from_xyz_rpy([0.0, 0.0, 0.02], [0.0; 3]));
+    m.write_obj(&d.join("finger.obj")).expect("obj");
+    let urdf = TWO_LINK.replace(r#"<capsule radius="0.008" length="0.03"/>"#, r#"<mesh filename="finger.obj" scale="1 1 1"/>"#);
+    write(d, "t.urdf", &urdf);
+    let h = HandModel::load(&write(d, "t.toml", SIDECAR)).expect("mesh hand loads");
+    assert_eq!(h.dof(), 1);
+    assert!(matches!(h.tree.links[1].colliders[0].shape, dexfarm::hand::Shape::Mesh(_)));
+    assert!(h.contact_candidates.iter().all(|c| c.link == 1));
+    // a missing mesh file is named
+    write(d, "t.urdf", &urdf.replace("finger.obj", "gone.obj"));
+    let err = HandModel::load(&d.join("t.toml")).expect_err("missing mesh").to_string();
+    assert!(err.contains("gone.obj") && err.contains("link 'f1'"), "{err}");
+}
