@@ -82,6 +82,32 @@ pub fn load_obj(path: &Path) -> Result<Mesh, LoadError> {
     Ok(mesh)
 }
 
+/// Load the convex pieces of a decomposition file: one piece per OBJ object/group (`o`/`g`),
+/// or per connected component for STL/PLY (and for an OBJ with a single group).
+pub fn load_pieces(path: &Path) -> Result<Vec<Mesh>, LoadError> {
+    if MeshFormat::from_path(path) == Some(MeshFormat::Obj) {
+        let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_lines: true, ignore_points: true, ..Default::default() };
+        let (models, _) = tobj::load_obj(path, &opts).map_err(|e| LoadError::new(path, format!("OBJ parse error ({e})")))?;
+        if models.len() > 1 {
+            return Ok(models
+                .iter()
+                .map(|m| {
+                    let v = m.mesh.positions.chunks_exact(3).map(|c| P3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]))).collect();
+                    let t = m.mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+                    Mesh::new(v, t, Part::Unknown)
+                })
+                .filter(|m| !m.triangles.is_empty())
+                .collect());
+        }
+    }
+    let mut m = load_mesh_file(path)?;
+    // readers duplicate vertices per normal/texture index: weld exact duplicates before
+    // splitting into connected components
+    m.weld(1e-9);
+    let (comp, n) = m.components();
+    Ok((0..n as u32).map(|k| m.component_mesh(&comp, k)).collect())
+}
+
 /// Load an STL file (ASCII or binary).
 pub fn load_stl(path: &Path) -> Result<Mesh, LoadError> {
     let mut f = std::fs::File::open(path).map_err(|e| LoadError::new(path, format!("cannot open ({e})")))?;
@@ -152,8 +178,8 @@ pub fn load_ply(path: &Path) -> Result<Mesh, LoadError> {
 pub struct UrdfObject {
     /// Surface mesh.
     pub surface: Mesh,
-    /// Precomputed collision parts (each may hold several convex pieces), if any.
-    pub collision: Option<Mesh>,
+    /// Precomputed convex pieces (from mesh collision geometry), if any.
+    pub collision: Option<Vec<Mesh>>,
 }
 
 /// Load an object URDF: every link's visual/collision geometry, posed by the fixed-joint tree at
@@ -184,7 +210,7 @@ pub fn load_urdf_object(path: &Path) -> Result<UrdfObject, LoadError> {
         Some(p)
     }
     let mut surface = Mesh::default();
-    let mut collision = Mesh::default();
+    let mut collision: Vec<Mesh> = Vec::new();
     let mut collision_all_meshes = true;
     for link in &robot.links {
         let root_from_link = link_pose(&link.name, &children, &mut pose_cache, 0)
@@ -195,21 +221,41 @@ pub fn load_urdf_object(path: &Path) -> Result<UrdfObject, LoadError> {
             surface.append(&m);
         }
         for c in &link.collision {
-            if !matches!(c.geometry, urdf_rs::Geometry::Mesh { .. }) {
-                collision_all_meshes = false;
+            let link_from_geom = root_from_link * pose_from_xyz_rpy(*c.origin.xyz, *c.origin.rpy);
+            let pieces = match &c.geometry {
+                urdf_rs::Geometry::Mesh { filename, scale } => {
+                    let p = resolve_urdf_path(filename, dir);
+                    if !p.exists() {
+                        return Err(LoadError::new(path, format!("<mesh filename=\"{filename}\"> does not exist (looked for {})", p.display())));
+                    }
+                    let mut pieces = load_pieces(&p)?;
+                    if let Some(s) = scale {
+                        for m in &mut pieces {
+                            apply_scale(m, [s[0], s[1], s[2]]);
+                        }
+                    }
+                    pieces
+                }
+                g => {
+                    collision_all_meshes = false;
+                    vec![geometry_mesh(g, dir, path)?]
+                }
+            };
+            for mut m in pieces {
+                m.transform(&link_from_geom);
+                collision.push(m);
             }
-            let mut m = geometry_mesh(&c.geometry, dir, path)?;
-            m.transform(&(root_from_link * pose_from_xyz_rpy(*c.origin.xyz, *c.origin.rpy)));
-            collision.append(&m);
         }
     }
     if surface.triangles.is_empty() {
-        if collision.triangles.is_empty() {
+        if collision.is_empty() {
             return Err(LoadError::new(path, "URDF has no <visual> or <collision> geometry"));
         }
-        surface = collision.clone();
+        for c in &collision {
+            surface.append(c);
+        }
     }
-    let collision = (collision_all_meshes && !collision.triangles.is_empty()).then_some(collision);
+    let collision = (collision_all_meshes && !collision.is_empty()).then_some(collision);
     Ok(UrdfObject { surface, collision })
 }
 
@@ -262,18 +308,31 @@ pub fn geometry_mesh(g: &urdf_rs::Geometry, dir: &Path, urdf_path: &Path) -> Res
             }
             let mut m = load_mesh_file(&p)?;
             if let Some(s) = scale {
-                for v in &mut m.vertices {
-                    v.x *= s[0];
-                    v.y *= s[1];
-                    v.z *= s[2];
-                }
-                if s[0] * s[1] * s[2] < 0.0 {
-                    for t in &mut m.triangles {
-                        t.swap(1, 2);
-                    }
-                }
+                apply_scale(&mut m, [s[0], s[1], s[2]]);
             }
             m
         }
     })
+}
+
+/// Scale a mesh per axis (a mirroring scale flips the triangles to keep them outward).
+fn apply_scale(m: &mut Mesh, s: [f64; 3]) {
+    for v in &mut m.vertices {
+        v.x *= s[0];
+        v.y *= s[1];
+        v.z *= s[2];
+    }
+    if s[0] * s[1] * s[2] < 0.0 {
+        for t in &mut m.triangles {
+            t.swap(1, 2);
+        }
+    }
+}
+
+/// Files named by `filename="…"` attributes of a URDF (resolved), to tell mesh folders that
+/// belong to a URDF from object folders.
+pub fn urdf_referenced_files(urdf: &Path) -> Vec<PathBuf> {
+    let Ok(text) = std::fs::read_to_string(urdf) else { return Vec::new() };
+    let dir = urdf.parent().unwrap_or(Path::new("."));
+    text.split("filename=\"").skip(1).filter_map(|r| r.split('"').next()).map(|f| resolve_urdf_path(f, dir)).collect()
 }

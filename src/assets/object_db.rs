@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::assets::loaders::{load_mesh_file, load_urdf_object, LoadError, MeshFormat};
+use crate::assets::loaders::{load_mesh_file, load_pieces, load_urdf_object, urdf_referenced_files, LoadError, MeshFormat};
 use crate::assets::procedural::{self, Category, Recipe};
 use crate::geometry::mesh::{Aabb, MassProps, Mesh, MeshError, Part, SizeLimits, Topology};
 use crate::geometry::sampling::{farthest_point_sampling, sample_surface};
@@ -349,7 +349,13 @@ pub fn discover(settings: &ObjectDbSettings) -> (Vec<ObjectEntry>, Vec<ItemFailu
             }
         };
         let mut found = Vec::new();
+        // folders that hold a sibling URDF's meshes are part of that object, not objects
+        let referenced: Vec<PathBuf> = list.iter().filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf"))).flat_map(|u| urdf_referenced_files(u)).collect();
+        let owned_by_urdf = |dirp: &Path| referenced.iter().any(|f| f.starts_with(dirp) || f.canonicalize().ok().zip(dirp.canonicalize().ok()).is_some_and(|(f, d)| f.starts_with(d)));
         for p in list.into_iter().filter(|p| !is_hidden(p)) {
+            if p.is_dir() && owned_by_urdf(&p) {
+                continue;
+            }
             if p.file_name().is_some_and(|n| n == "meshdata") && p.is_dir() {
                 // DexGraspNet: DIR/meshdata/CODE/coacd/decomposed.obj
                 for code in sorted_dir(&p).unwrap_or_default().into_iter().filter(|p| !is_hidden(p)) {
@@ -418,8 +424,8 @@ fn source_path(entry: &ObjectEntry) -> PathBuf {
     }
 }
 
-/// Load the raw surface (source frame, metres, scaled) and optional precomputed collision mesh.
-fn load_source(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<(Mesh, Option<Mesh>), LoadError> {
+/// Load the raw surface (source frame, metres, scaled) and optional precomputed convex pieces.
+fn load_source(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<(Mesh, Option<Vec<Mesh>>), LoadError> {
     let (mut surface, mut collision) = match &entry.source {
         ObjectSource::Procedural(r) => (procedural::build(r), None),
         ObjectSource::File { path, collision, layout } => {
@@ -429,8 +435,7 @@ fn load_source(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<(Mesh
             } else {
                 let s = load_mesh_file(path)?;
                 let c = match collision {
-                    Some(c) if c == path => Some(s.clone()),
-                    Some(c) => Some(load_mesh_file(c)?),
+                    Some(c) => Some(load_pieces(c)?),
                     None => None,
                 };
                 (s, c)
@@ -443,7 +448,7 @@ fn load_source(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<(Mesh
     } * entry.scale;
     if f != 1.0 {
         surface.scale(f);
-        if let Some(c) = collision.as_mut() {
+        for c in collision.iter_mut().flatten() {
             c.scale(f);
         }
     }
@@ -463,11 +468,10 @@ fn hull(points: &[P3]) -> Option<ConvexPart> {
     Some(ConvexPart { vertices: v.into_iter().map(crate::math::from_glam).collect(), triangles: t })
 }
 
-fn convex_decomposition(mesh: &Mesh, collision: Option<&Mesh>, settings: &ObjectDbSettings) -> Vec<ConvexPart> {
-    if let Some(c) = collision {
-        // precomputed pieces: one hull per connected component
-        let (comp, n) = c.components();
-        return (0..n as u32).filter_map(|k| hull(&c.component_mesh(&comp, k).vertices)).collect();
+fn convex_decomposition(mesh: &Mesh, pieces: Option<&[Mesh]>, settings: &ObjectDbSettings) -> Vec<ConvexPart> {
+    if let Some(pieces) = pieces {
+        // precomputed pieces (CoACD / V-HACD files): one hull each
+        return pieces.iter().filter_map(|p| hull(&p.vertices)).collect();
     }
     let verts: Vec<_> = mesh.vertices.iter().map(to_glam).collect();
     let params = parry3d_f64::transformation::vhacd::VHACDParameters {
@@ -539,12 +543,13 @@ pub fn prepare(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<Prepa
     let center = mesh.aabb().center();
     let object_from_source = Pose::from_parts(Translation3::from(-center.coords), Default::default());
     mesh.transform(&object_from_source);
-    let collision = collision.map(|mut c| {
-        c.transform(&object_from_source);
-        c.weld(settings.weld_tolerance_m);
-        c
+    let collision = collision.map(|mut pieces| {
+        for c in &mut pieces {
+            c.transform(&object_from_source);
+        }
+        pieces
     });
-    let convex_parts = convex_decomposition(&mesh, collision.as_ref(), settings);
+    let convex_parts = convex_decomposition(&mesh, collision.as_deref(), settings);
     if convex_parts.is_empty() {
         return Err(PrepError::NoConvexParts { path });
     }

@@ -6,3 +6,8 @@ mod hands;
 mod loaders;
 mod objects;
 mod util;
+
+/// Distance between a parry point and ours.
+fn util_dist(a: parry3d_f64::glamx::DVec3, b: &dexfarm::math::P3) -> f64 {
+    ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2)).sqrt()
+}
