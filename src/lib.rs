@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod assets;
+pub mod cli;
 pub mod geometry;
 pub mod hand;
 pub mod math;

@@ -204,3 +204,28 @@ fn a_user_urdf_with_mesh_geometry_loads() {
     let err = HandModel::load(&d.join("t.toml")).expect_err("missing mesh").to_string();
     assert!(err.contains("gone.obj") && err.contains("link 'f1'"), "{err}");
 }
+
+#[test]
+fn contact_candidates_face_the_grasp_side_of_each_finger() {
+    // At the open pose, finger pads face the palm side (positive along the approach direction)
+    // and thumb pads face the finger pads (opposition).
+    for name in builtin::names() {
+        let h = builtin::load(name).expect("loads");
+        let fk = h.forward(&h.open_pose);
+        let world = |c: &dexfarm::hand::HandPoint| (fk[c.link] * c.p_link, fk[c.link].rotation * c.n_link);
+        let fingers: Vec<P3> = h.contact_candidates.iter().filter(|c| c.class != 1).map(|c| world(c).0).collect();
+        let centroid = P3::from(fingers.iter().map(|p| p.coords).sum::<V3>() / fingers.len() as f64);
+        let (mut worst_f, mut worst_t): (f64, f64) = (1.0, 1.0);
+        for c in &h.contact_candidates {
+            let (p, n) = world(c);
+            if c.class == 1 {
+                worst_t = worst_t.min(n.dot(&(centroid - p).normalize()));
+            } else {
+                worst_f = worst_f.min(n.dot(&h.approach_wrist));
+            }
+        }
+        println!("{name}: min cos(finger pad normal, approach) = {worst_f:.3}; min cos(thumb pad normal, toward finger pads) = {worst_t:.3}");
+        assert!(worst_f > 0.3, "{name}: a finger candidate does not face the palm side");
+        assert!(worst_t > 0.0, "{name}: a thumb candidate faces away from the fingers");
+    }
+}
