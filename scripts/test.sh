@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Runs the whole test suite on a fresh machine (Rust toolchain, gcc and Python 3.11 only).
+# - makes a Python venv (.venv, or $DEXFARM_VENV) with pyarrow, mcap and numpy, which the
+#   round-trip tests of the dataset read files with (exported as $DEXFARM_PYTHON);
+# - fails on compiler warnings in our crate;
+# - runs every Rust test with cargo-nextest when installed, else cargo test.
+# Tests that need ../shared/refdata print "SKIP: …" and pass when it is absent.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+venv="${DEXFARM_VENV:-.venv}"
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check pyarrow mcap numpy
+export DEXFARM_PYTHON="$PWD/$venv/bin/python"
+
+# build everything once (same profile as the tests) and refuse warnings from our own code
+log="$(mktemp)"
+cargo build --all-targets --message-format short 2>&1 | tee "$log" | grep -v "^\s*Compiling" || true
+if grep -E "^(src|tests|benches)/.*warning" "$log" >/dev/null; then
+  echo "test.sh: compiler warnings in the crate (see above)" >&2
+  exit 1
+fi
+if grep -qE "^error" "$log"; then
+  echo "test.sh: the build failed (see above)" >&2
+  exit 1
+fi
+
+if cargo nextest --version >/dev/null 2>&1; then
+  cargo nextest run --no-fail-fast
+else
+  cargo test --no-fail-fast
+fi
