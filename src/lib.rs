@@ -16,6 +16,8 @@
 pub mod assets;
 pub mod cli;
 pub mod geometry;
+pub mod grasp;
 pub mod hand;
 pub mod math;
+pub mod quality;
 pub mod rng;

@@ -28,6 +28,49 @@ pub fn shape_signed_distance(shape: &Shape, p: &P3) -> f64 {
     }
 }
 
+/// Signed distance (m, negative inside) and its gradient (unit, shape frame) at `p`.
+/// Meshes report `(+∞, 0)`.
+pub fn shape_sdf_grad(shape: &Shape, p: &P3) -> (f64, V3) {
+    let unit = |v: V3, fallback: V3| v.try_normalize(1e-15).unwrap_or(fallback);
+    match shape {
+        Shape::Box { half } => {
+            let q = p.coords.abs() - half;
+            let sgn = p.coords.map(|x| if x < 0.0 { -1.0 } else { 1.0 });
+            if q.iter().any(|&x| x > 0.0) {
+                let w = q.map(|x| x.max(0.0));
+                let n = w.norm();
+                (n, sgn.component_mul(&w) / n)
+            } else {
+                let k = q.imax();
+                let mut g = V3::zeros();
+                g[k] = sgn[k];
+                (q[k], g)
+            }
+        }
+        Shape::Capsule { radius, half_length } => {
+            let v = p - P3::new(0.0, 0.0, p.z.clamp(-half_length, *half_length));
+            (v.norm() - radius, unit(v, V3::x()))
+        }
+        Shape::Cylinder { radius, half_length } => {
+            let rho = (p.x * p.x + p.y * p.y).sqrt();
+            let radial = unit(V3::new(p.x, p.y, 0.0), V3::x());
+            let axial = V3::new(0.0, 0.0, if p.z < 0.0 { -1.0 } else { 1.0 });
+            let (dr, dz) = (rho - radius, p.z.abs() - half_length);
+            if dr > 0.0 || dz > 0.0 {
+                let (wr, wz) = (dr.max(0.0), dz.max(0.0));
+                let n = (wr * wr + wz * wz).sqrt();
+                (n, (radial * wr + axial * wz) / n)
+            } else if dr > dz {
+                (dr, radial)
+            } else {
+                (dz, axial)
+            }
+        }
+        Shape::Sphere { radius } => (p.coords.norm() - radius, unit(p.coords, V3::z())),
+        Shape::Mesh(_) => (f64::INFINITY, V3::zeros()),
+    }
+}
+
 /// Signed distance from `p_link` (link frame) to a collider, m.
 pub fn collider_signed_distance(c: &Collider, p_link: &P3) -> f64 {
     shape_signed_distance(&c.shape, &(c.link_from_shape.inverse() * p_link))
@@ -109,6 +152,35 @@ pub fn collider_mesh(c: &Collider) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sdf_gradients_match_finite_differences_and_values_match() {
+        let shapes = [
+            Shape::Box { half: V3::new(0.01, 0.02, 0.03) },
+            Shape::Capsule { radius: 0.01, half_length: 0.02 },
+            Shape::Cylinder { radius: 0.01, half_length: 0.02 },
+            Shape::Sphere { radius: 0.015 },
+        ];
+        let mut r = crate::rng::stream(5, crate::rng::Stage::Grasp, 0);
+        use crate::rng::RngExt;
+        for sh in &shapes {
+            for _ in 0..200 {
+                let p = P3::new(r.random::<f64>() * 0.08 - 0.04, r.random::<f64>() * 0.08 - 0.04, r.random::<f64>() * 0.1 - 0.05);
+                let (s, g) = shape_sdf_grad(sh, &p);
+                assert!((s - shape_signed_distance(sh, &p)).abs() < 1e-12);
+                let h = 1e-7;
+                let fd = V3::new(
+                    shape_signed_distance(sh, &(p + V3::x() * h)) - shape_signed_distance(sh, &(p - V3::x() * h)),
+                    shape_signed_distance(sh, &(p + V3::y() * h)) - shape_signed_distance(sh, &(p - V3::y() * h)),
+                    shape_signed_distance(sh, &(p + V3::z() * h)) - shape_signed_distance(sh, &(p - V3::z() * h)),
+                ) / (2.0 * h);
+                // away from the non-smooth set (medial axis), the two agree
+                if (fd.norm() - 1.0).abs() < 1e-4 {
+                    assert!((fd - g).norm() < 1e-5, "{sh:?} at {p}: {fd} vs {g}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn signed_distances_match_simple_cases() {

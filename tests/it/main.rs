@@ -2,6 +2,7 @@
 //! objects (procedural database, preparation, cache, determinism), loaders (file layouts,
 //! broken meshes), cli (the `synth` binary).
 mod cli;
+mod grasp;
 mod hands;
 mod loaders;
 mod objects;

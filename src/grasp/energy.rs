@@ -1,0 +1,411 @@
+//! The grasp energy of DexGraspNet (`../shared/reference/methods.md` §1.2) and its exact gradient.
+//!
+//! # Variables
+//! `x = [t (3, m), r6 (6), q (dof, rad)]`: the wrist pose in the object frame (`object_from_wrist`,
+//! translation `t` and the continuous 6-D rotation `r6` = the first two columns of R before
+//! Gram–Schmidt) and the actuated joints.
+//!
+//! # Terms
+//! With contact points `x_i` (chosen hand contact candidates, object frame) and the object's
+//! signed distance `d(x)` with gradient `n(x)`:
+//! - `E_fc = ‖Σ n_i‖² + ‖Σ x_i × n_i‖²` (frictionless force closure, torque about the object origin);
+//! - `E_dis = Σ |d(x_i)|`;
+//! - `E_pen = Σ_p max(0, depth_hand(p))` over the object cloud points `p`, where `depth_hand` is the
+//!   deepest penetration of `p` into any hand collision primitive (boxes, capsules, cylinders,
+//!   spheres; mesh colliders are not counted);
+//! - `E_spen = Σ max(0, m − ‖k_a − k_b‖)` over pairs of hand keypoints on different fingers
+//!   (margin `m`, default 2 cm as DexGraspNet);
+//! - `E_joints = Σ max(0, q − q_max) + max(0, q_min − q)`.
+//!
+//! `E = E_fc + w_dis·E_dis + w_pen·E_pen + w_spen·E_spen + w_joints·E_joints` with DexGraspNet's
+//! weights 100, 100, 10, 1. The gradient of `E_fc` includes the change of the normals `n_i`
+//! through the SDF Hessian, so it matches finite differences wherever the energy is smooth.
+
+use nalgebra::{DVector, Matrix3xX};
+
+use crate::grasp::sdf::ObjectSdf;
+use crate::hand::{shape_sdf_grad, HandModel, Shape};
+use crate::math::{skew, Matrix3, Pose, Translation3, UnitQuaternion, P3, V3};
+
+/// Term weights (defaults: DexGraspNet's).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnergyWeights {
+    /// w_dis (default: `100`).
+    pub dis: f64,
+    /// w_pen (default: `100`), per metre of penetration.
+    pub pen: f64,
+    /// w_spen (default: `10`).
+    pub spen: f64,
+    /// w_joints (default: `1`), per radian outside the limits.
+    pub joints: f64,
+}
+
+impl Default for EnergyWeights {
+    fn default() -> Self {
+        Self { dis: 100.0, pen: 100.0, spen: 10.0, joints: 1.0 }
+    }
+}
+
+/// The energy terms at one configuration (unweighted).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Terms {
+    /// E_fc
+    pub fc: f64,
+    /// E_dis, m
+    pub dis: f64,
+    /// E_pen, m (summed depths)
+    pub pen: f64,
+    /// E_spen, m
+    pub spen: f64,
+    /// E_joints, rad
+    pub joints: f64,
+}
+
+impl Terms {
+    /// The weighted total.
+    pub fn total(&self, w: &EnergyWeights) -> f64 {
+        self.fc + w.dis * self.dis + w.pen * self.pen + w.spen * self.spen + w.joints * self.joints
+    }
+}
+
+/// Rotation matrix from the 6-D representation (columns `a1 = r6[0..3]`, `a2 = r6[3..6]`,
+/// Gram–Schmidt), and for each of the 6 coordinates the rotation-vector rate `ω_k` with
+/// `∂R/∂r6_k = [ω_k]× R`.
+pub fn rot6d(r6: &[f64]) -> (Matrix3<f64>, [V3; 6]) {
+    let a1 = V3::new(r6[0], r6[1], r6[2]);
+    let a2 = V3::new(r6[3], r6[4], r6[5]);
+    let n1 = a1.norm().max(1e-12);
+    let b1 = a1 / n1;
+    let u = a2 - b1 * b1.dot(&a2);
+    let nu = u.norm().max(1e-12);
+    let b2 = u / nu;
+    let b3 = b1.cross(&b2);
+    let r = Matrix3::from_columns(&[b1, b2, b3]);
+    let mut om = [V3::zeros(); 6];
+    for (k, w) in om.iter_mut().enumerate() {
+        let (mut da1, mut da2) = (V3::zeros(), V3::zeros());
+        if k < 3 {
+            da1[k] = 1.0;
+        } else {
+            da2[k - 3] = 1.0;
+        }
+        let db1 = (da1 - b1 * b1.dot(&da1)) / n1;
+        let du = da2 - b1 * (db1.dot(&a2) + b1.dot(&da2)) - db1 * b1.dot(&a2);
+        let db2 = (du - b2 * b2.dot(&du)) / nu;
+        let db3 = db1.cross(&b2) + b1.cross(&db2);
+        let dr = Matrix3::from_columns(&[db1, db2, db3]);
+        let a = dr * r.transpose();
+        *w = V3::new(a[(2, 1)] - a[(1, 2)], a[(0, 2)] - a[(2, 0)], a[(1, 0)] - a[(0, 1)]) * 0.5;
+    }
+    (r, om)
+}
+
+/// The 6-D representation of a rotation matrix (its first two columns).
+pub fn matrix_to_rot6d(r: &Matrix3<f64>) -> [f64; 6] {
+    [r[(0, 0)], r[(1, 0)], r[(2, 0)], r[(0, 1)], r[(1, 1)], r[(2, 1)]]
+}
+
+/// `object_from_wrist` from the parameter vector.
+pub fn pose_from_x(x: &[f64]) -> Pose {
+    let (r, _) = rot6d(&x[3..9]);
+    let rot = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(r));
+    Pose::from_parts(Translation3::new(x[0], x[1], x[2]), rot)
+}
+
+/// Parameter vector from a pose and joints.
+pub fn x_from_pose(object_from_wrist: &Pose, q: &[f64]) -> Vec<f64> {
+    let t = object_from_wrist.translation.vector;
+    let r6 = matrix_to_rot6d(object_from_wrist.rotation.to_rotation_matrix().matrix());
+    let mut x = vec![t.x, t.y, t.z];
+    x.extend_from_slice(&r6);
+    x.extend_from_slice(q);
+    x
+}
+
+/// A hand keypoint for self-penetration.
+#[derive(Clone, Copy, Debug)]
+pub struct Keypoint {
+    /// Link index.
+    pub link: usize,
+    /// Position in the link frame, m.
+    pub p_link: P3,
+    /// Finger class of the link.
+    pub finger: u8,
+}
+
+/// Self-penetration keypoints: on every finger link, the two points at a quarter of each capsule
+/// or cylinder from its ends, and the centre of every other primitive.
+pub fn keypoints(hand: &HandModel) -> Vec<Keypoint> {
+    let mut out = Vec::new();
+    for (l, link) in hand.tree.links.iter().enumerate() {
+        let finger = hand.link_class[l];
+        if finger == 0 {
+            continue;
+        }
+        for c in &link.colliders {
+            match &c.shape {
+                Shape::Capsule { half_length, .. } | Shape::Cylinder { half_length, .. } => {
+                    for s in [-0.5, 0.5] {
+                        out.push(Keypoint { link: l, p_link: c.link_from_shape * P3::new(0.0, 0.0, s * half_length), finger });
+                    }
+                }
+                Shape::Mesh(_) => {}
+                _ => out.push(Keypoint { link: l, p_link: c.link_from_shape * P3::origin(), finger }),
+            }
+        }
+    }
+    out
+}
+
+/// A uniform grid over points for radius queries (cell size in metres).
+struct PointGrid {
+    cell: f64,
+    min: P3,
+    dims: [usize; 3],
+    starts: Vec<u32>,
+    ids: Vec<u32>,
+}
+
+impl PointGrid {
+    fn new(points: &[P3], cell: f64) -> Self {
+        let mut min = P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        let mut max = P3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for p in points {
+            for i in 0..3 {
+                min[i] = min[i].min(p[i]);
+                max[i] = max[i].max(p[i]);
+            }
+        }
+        let dims = [0, 1, 2].map(|i| (((max[i] - min[i]) / cell).floor() as usize + 1).max(1));
+        let n = dims[0] * dims[1] * dims[2];
+        let idx = |p: &P3| -> usize {
+            let c = [0, 1, 2].map(|i| (((p[i] - min[i]) / cell) as usize).min(dims[i] - 1));
+            (c[2] * dims[1] + c[1]) * dims[0] + c[0]
+        };
+        let mut counts = vec![0u32; n + 1];
+        for p in points {
+            counts[idx(p) + 1] += 1;
+        }
+        for i in 0..n {
+            counts[i + 1] += counts[i];
+        }
+        let mut fill = counts.clone();
+        let mut ids = vec![0u32; points.len()];
+        for (k, p) in points.iter().enumerate() {
+            let c = idx(p);
+            ids[fill[c] as usize] = k as u32;
+            fill[c] += 1;
+        }
+        Self { cell, min, dims, starts: counts, ids }
+    }
+
+    /// Call `f` with every point index whose cell overlaps the ball (centre, radius).
+    fn for_each_near(&self, c: &P3, r: f64, mut f: impl FnMut(usize)) {
+        let lo = [0, 1, 2].map(|i| ((c[i] - r - self.min[i]) / self.cell).floor());
+        let hi = [0, 1, 2].map(|i| ((c[i] + r - self.min[i]) / self.cell).floor());
+        if (0..3).any(|i| hi[i] < 0.0 || lo[i] > (self.dims[i] - 1) as f64) {
+            return;
+        }
+        let lo = [0, 1, 2].map(|i| lo[i].max(0.0) as usize);
+        let hi = [0, 1, 2].map(|i| (hi[i] as usize).min(self.dims[i] - 1));
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    let cell = (z * self.dims[1] + y) * self.dims[0] + x;
+                    for k in self.starts[cell]..self.starts[cell + 1] {
+                        f(self.ids[k as usize] as usize);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The energy of one (object, hand) pair: holds the object SDF, the object cloud (object frame)
+/// and scratch buffers. Not `Sync`-shared: each worker makes its own.
+pub struct GraspEnergy<'a> {
+    /// The hand.
+    pub hand: &'a HandModel,
+    /// The object's signed distance.
+    pub sdf: &'a ObjectSdf,
+    /// Object cloud points, object frame, m.
+    pub points: &'a [P3],
+    /// Weights.
+    pub weights: EnergyWeights,
+    /// Self-penetration margin, m (default: `0.02`).
+    pub spen_margin_m: f64,
+    keypoints: Vec<Keypoint>,
+    grid: PointGrid,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    depth: Vec<(f64, u32)>,
+    colliders: Vec<(usize, usize, f64)>,
+}
+
+impl<'a> GraspEnergy<'a> {
+    /// Set up the energy for a hand, an object SDF and the object's cloud.
+    pub fn new(hand: &'a HandModel, sdf: &'a ObjectSdf, points: &'a [P3], weights: EnergyWeights) -> Self {
+        let (lower, upper) = hand.tree.limits();
+        // (link, collider index, bounding radius about the collider origin)
+        let mut colliders = Vec::new();
+        for (l, link) in hand.tree.links.iter().enumerate() {
+            for (ci, c) in link.colliders.iter().enumerate() {
+                let r = match &c.shape {
+                    Shape::Box { half } => half.norm(),
+                    Shape::Capsule { radius, half_length } | Shape::Cylinder { radius, half_length } => radius + half_length,
+                    Shape::Sphere { radius } => *radius,
+                    Shape::Mesh(_) => continue,
+                };
+                colliders.push((l, ci, r));
+            }
+        }
+        Self {
+            hand,
+            sdf,
+            points,
+            weights,
+            spen_margin_m: 0.02,
+            keypoints: keypoints(hand),
+            grid: PointGrid::new(points, 0.01),
+            lower,
+            upper,
+            depth: vec![(0.0, 0); points.len()],
+            colliders,
+        }
+    }
+
+    /// Dimension of the parameter vector: 9 + dof.
+    pub fn dim(&self) -> usize {
+        9 + self.hand.dof()
+    }
+
+    /// Evaluate the terms at `x` for the contact candidates `contacts`; when `grad` is given, it
+    /// receives the gradient of the weighted total (length [`GraspEnergy::dim`]).
+    pub fn evaluate(&mut self, x: &[f64], contacts: &[usize], grad: Option<&mut [f64]>) -> Terms {
+        let dof = self.hand.dof();
+        let want_grad = grad.is_some();
+        let wrist = pose_from_x(x);
+        let q = &x[9..];
+        let fk = self.hand.forward(q);
+        let w = self.weights;
+        let mut terms = Terms::default();
+        // gradient in twist coordinates [δt, δθ, q]
+        let mut g = DVector::<f64>::zeros(6 + dof);
+        let add = |g: &mut DVector<f64>, row: &nalgebra::RowVector3<f64>, jac: &Matrix3xX<f64>| {
+            *g += (row * jac).transpose();
+        };
+
+        // --- contacts: E_fc and E_dis
+        let mut xs = Vec::with_capacity(contacts.len());
+        let mut ns = Vec::with_capacity(contacts.len());
+        let mut hs = Vec::with_capacity(contacts.len());
+        let mut js = Vec::with_capacity(contacts.len());
+        for &c in contacts {
+            let cc = &self.hand.contact_candidates[c];
+            let (xi, ji) = self.hand.object_point_jacobian(&wrist, &fk, cc.link, &cc.p_link);
+            let (d, n, h) = self.sdf.distance_gradient_hessian(&xi);
+            terms.dis += d.abs();
+            if want_grad {
+                add(&mut g, &(n.transpose() * (w.dis * d.signum())), &ji);
+            }
+            xs.push(xi);
+            ns.push(n);
+            hs.push(h);
+            js.push(ji);
+        }
+        let f: V3 = ns.iter().sum();
+        let m: V3 = xs.iter().zip(&ns).map(|(x, n)| x.coords.cross(n)).sum();
+        terms.fc = f.norm_squared() + m.norm_squared();
+        if want_grad {
+            for i in 0..xs.len() {
+                // ∂E_fc/∂x_i = 2Fᵀ H_i + 2Mᵀ(−[n_i]× + [x_i]× H_i)
+                let row = (f.transpose() * hs[i]) * 2.0 + (m.transpose() * (-skew(&ns[i]) + skew(&xs[i].coords) * hs[i])) * 2.0;
+                add(&mut g, &row, &js[i]);
+            }
+        }
+
+        // --- E_pen: deepest penetration of each object point into the hand's primitives
+        for d in self.depth.iter_mut() {
+            *d = (0.0, u32::MAX);
+        }
+        let object_from_link: Vec<Pose> = fk.iter().map(|t| wrist * t).collect();
+        for (k, &(l, ci, rad)) in self.colliders.iter().enumerate() {
+            let col = &self.hand.tree.links[l].colliders[ci];
+            let object_from_shape = object_from_link[l] * col.link_from_shape;
+            let centre = object_from_shape * P3::origin();
+            let inv = object_from_shape.inverse();
+            let (points, depth) = (self.points, &mut self.depth);
+            self.grid.for_each_near(&centre, rad, |pi| {
+                let y = inv * points[pi];
+                let s = crate::hand::shape_signed_distance(&col.shape, &y);
+                if -s > depth[pi].0 {
+                    depth[pi] = (-s, k as u32);
+                }
+            });
+        }
+        for (pi, &(dep, k)) in self.depth.iter().enumerate() {
+            if k == u32::MAX {
+                continue;
+            }
+            terms.pen += dep;
+            if want_grad {
+                let (l, ci, _) = self.colliders[k as usize];
+                let col = &self.hand.tree.links[l].colliders[ci];
+                let object_from_shape = object_from_link[l] * col.link_from_shape;
+                let y = object_from_shape.inverse() * self.points[pi];
+                let (_, gy) = shape_sdf_grad(&col.shape, &y);
+                let gw = object_from_shape.rotation * gy;
+                let p_link = object_from_link[l].inverse() * self.points[pi];
+                let (_, jac) = self.hand.object_point_jacobian(&wrist, &fk, l, &p_link);
+                // d(depth) = ∇s_w · (velocity of the link's material point at p)
+                add(&mut g, &(gw.transpose() * w.pen), &jac);
+            }
+        }
+
+        // --- E_spen: keypoints of different fingers closer than the margin
+        let kp: Vec<P3> = self.keypoints.iter().map(|k| object_from_link[k.link] * k.p_link).collect();
+        for a in 0..kp.len() {
+            for b in a + 1..kp.len() {
+                if self.keypoints[a].finger == self.keypoints[b].finger {
+                    continue;
+                }
+                let v = kp[a] - kp[b];
+                let dist = v.norm();
+                if dist < self.spen_margin_m && dist > 1e-9 {
+                    terms.spen += self.spen_margin_m - dist;
+                    if want_grad {
+                        let u = v / dist;
+                        let (ka, kb) = (&self.keypoints[a], &self.keypoints[b]);
+                        let (_, ja) = self.hand.object_point_jacobian(&wrist, &fk, ka.link, &ka.p_link);
+                        let (_, jb) = self.hand.object_point_jacobian(&wrist, &fk, kb.link, &kb.p_link);
+                        let row = u.transpose() * (-w.spen);
+                        add(&mut g, &row, &ja);
+                        add(&mut g, &(-row), &jb);
+                    }
+                }
+            }
+        }
+
+        // --- E_joints
+        for (k, &qk) in q.iter().enumerate() {
+            if qk > self.upper[k] {
+                terms.joints += qk - self.upper[k];
+                g[6 + k] += w.joints;
+            } else if qk < self.lower[k] {
+                terms.joints += self.lower[k] - qk;
+                g[6 + k] -= w.joints;
+            }
+        }
+
+        if let Some(out) = grad {
+            let (_, om) = rot6d(&x[3..9]);
+            out[..3].copy_from_slice(g.rows(0, 3).as_slice());
+            let gth = V3::new(g[3], g[4], g[5]);
+            for k in 0..6 {
+                out[3 + k] = gth.dot(&om[k]);
+            }
+            out[9..].copy_from_slice(g.rows(6, dof).as_slice());
+        }
+        terms
+    }
+}

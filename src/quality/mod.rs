@@ -1,0 +1,3 @@
+//! Grasp quality: the analytic epsilon metric (Q1 by simulation comes with issue #3).
+pub mod epsilon;
+pub mod hull;

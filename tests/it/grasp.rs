@@ -1,0 +1,218 @@
+//! Grasp synthesis building blocks: the object SDF against a brute-force oracle, the energy
+//! gradient against central finite differences, epsilon against scipy/Qhull reference cases.
+use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings, PreparedObject};
+use dexfarm::grasp::energy::{pose_from_x, rot6d, x_from_pose, EnergyWeights, GraspEnergy};
+use dexfarm::grasp::sdf::ObjectSdf;
+use dexfarm::hand::builtin;
+use dexfarm::math::{pose_from_xyz_rpy, P3, V3};
+use dexfarm::quality::epsilon::{contact_wrenches, epsilon_from_wrenches};
+use dexfarm::rng::{stream, RngExt, Stage};
+
+fn object(name: &str) -> PreparedObject {
+    let s = ObjectDbSettings::default();
+    let (e, _) = discover(&s);
+    prepare(e.iter().find(|e| e.name == name).expect("entry"), &s).expect("prepares")
+}
+
+/// Brute force: distance to every triangle, sign by the generalised winding number over every
+/// closed component (inside if inside any).
+fn oracle(o: &PreparedObject, p: &P3) -> f64 {
+    let m = &o.mesh;
+    let mut d = f64::INFINITY;
+    for t in 0..m.triangles.len() {
+        let [a, b, c] = m.corners(t);
+        d = d.min(point_triangle_distance(p, &a, &b, &c));
+    }
+    let (comp, n) = m.components();
+    let inside = (0..n as u32).any(|k| {
+        let w: f64 = (0..m.triangles.len()).filter(|&t| comp[t] == k).map(|t| {
+            let [a, b, c] = m.corners(t);
+            solid_angle(p, &a, &b, &c)
+        }).sum::<f64>() / (4.0 * std::f64::consts::PI);
+        w > 0.5
+    });
+    if inside { -d } else { d }
+}
+
+fn solid_angle(p: &P3, a: &P3, b: &P3, c: &P3) -> f64 {
+    let (a, b, c) = (a - p, b - p, c - p);
+    let (la, lb, lc) = (a.norm(), b.norm(), c.norm());
+    let num = a.dot(&b.cross(&c));
+    let den = la * lb * lc + a.dot(&b) * lc + b.dot(&c) * la + c.dot(&a) * lb;
+    2.0 * num.atan2(den)
+}
+
+fn point_triangle_distance(p: &P3, a: &P3, b: &P3, c: &P3) -> f64 {
+    // project onto the plane; if inside the triangle that is the distance, else the nearest edge
+    let n = (b - a).cross(&(c - a));
+    let nn = n.norm_squared();
+    if nn > 0.0 {
+        let q = p - n * ((p - a).dot(&n) / nn);
+        let inside = [(a, b), (b, c), (c, a)].iter().all(|(u, v)| (*v - *u).cross(&(q - *u)).dot(&n) >= 0.0);
+        if inside {
+            return (p - q).norm();
+        }
+    }
+    [(a, b), (b, c), (c, a)].iter().map(|(u, v)| {
+        let e = *v - *u;
+        let t = ((p - *u).dot(&e) / e.norm_squared()).clamp(0.0, 1.0);
+        (p - (*u + e * t)).norm()
+    }).fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn object_sdf_matches_a_brute_force_oracle_within_2cm_of_the_surface() {
+    for name in ["box_000", "mug_001", "banana_000", "hammer_002"] {
+        let o = object(name);
+        let sdf = ObjectSdf::new(&o);
+        let mut r = stream(11, Stage::Grasp, 0);
+        let mut worst: f64 = 0.0;
+        for k in 0..300 {
+            let i = (k * 7) % o.cloud.points.len();
+            let off = r.random::<f64>() * 0.04 - 0.02;
+            let jitter = V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 0.004;
+            let p = o.cloud.points[i] + o.cloud.normals[i] * off + jitter;
+            let (d, g) = sdf.distance_and_gradient(&p);
+            let want = oracle(&o, &p);
+            worst = worst.max((d - want).abs());
+            assert!((g.norm() - 1.0).abs() < 1e-9);
+            // gradient: a small step along it changes the distance by the step (where smooth)
+            let h = 1e-5;
+            let dp = sdf.distance(&(p + g * h)) - sdf.distance(&(p - g * h));
+            if d.abs() > 1e-3 && (dp / (2.0 * h) - 1.0).abs() > 1e-3 {
+                let (d2, _) = sdf.distance_and_gradient(&(p + g * 2e-4));
+                assert!(d2 > d, "{name}: distance does not grow along the gradient at {p}");
+            }
+        }
+        println!("{name}: worst |sdf − oracle| = {worst:.2e} m over 300 points within 2 cm");
+        assert!(worst < 5e-4, "{name}: {worst}");
+    }
+}
+
+#[test]
+fn sdf_hessian_matches_differences_of_the_gradient() {
+    let o = object("mug_000");
+    let sdf = ObjectSdf::new(&o);
+    let mut r = stream(12, Stage::Grasp, 0);
+    let mut checked = 0;
+    for k in 0..400 {
+        let i = (k * 13) % o.cloud.points.len();
+        let p = o.cloud.points[i] + o.cloud.normals[i] * (0.002 + 0.01 * r.random::<f64>());
+        let (_, g, h) = sdf.distance_gradient_hessian(&p);
+        let eps = 1e-7;
+        let mut fd = nalgebra::Matrix3::zeros();
+        let mut smooth = true;
+        for a in 0..3 {
+            let mut e = V3::zeros();
+            e[a] = eps;
+            let (_, gp, hp) = sdf.distance_gradient_hessian(&(p + e));
+            let (_, gm, hm) = sdf.distance_gradient_hessian(&(p - e));
+            smooth &= (hp - h).norm() < 1e-6 * (1.0 + h.norm()) && (hm - h).norm() < 1e-6 * (1.0 + h.norm());
+            fd.set_column(a, &((gp - gm) / (2.0 * eps)));
+        }
+        if smooth {
+            assert!((fd - h).norm() < 1e-4 * (1.0 + h.norm()), "at {p}: fd {fd} vs {h}, g {g}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 300, "{checked}");
+}
+
+#[test]
+fn rot6d_rates_match_differences() {
+    let r6 = [0.3, -0.8, 0.5, 0.9, 0.2, -0.1];
+    let (r, om) = rot6d(&r6);
+    for k in 0..6 {
+        let mut a = r6;
+        let mut b = r6;
+        a[k] += 1e-7;
+        b[k] -= 1e-7;
+        let dr = (rot6d(&a).0 - rot6d(&b).0) / 2e-7;
+        let want = dexfarm::math::skew(&om[k]) * r;
+        assert!((dr - want).norm() < 1e-6, "{k}: {dr} vs {want}");
+    }
+}
+
+#[test]
+fn energy_gradient_matches_central_differences_on_random_poses_of_both_hands() {
+    let o = object("mug_002");
+    let sdf = ObjectSdf::new(&o);
+    for name in builtin::names() {
+        let hand = builtin::load(name).expect("hand");
+        let mut en = GraspEnergy::new(&hand, &sdf, &o.cloud.points, EnergyWeights::default());
+        let mut r = stream(21, Stage::Grasp, 1);
+        let (lo, hi) = hand.tree.limits();
+        let mut smooth_cases = 0;
+        let mut pen_cases = 0;
+        for trial in 0..30 {
+            // palm 4–9 cm from the object centre, facing it, fingers anywhere in their limits
+            let dist = 0.04 + 0.05 * r.random::<f64>();
+            let yaw = r.random::<f64>() * 6.28;
+            let pose = pose_from_xyz_rpy([0.0; 3], [r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, yaw]);
+            let q: Vec<f64> = lo.iter().zip(&hi).map(|(l, u)| l + (u - l) * r.random::<f64>() * 1.1 - 0.02).collect();
+            let fk = hand.forward(&q);
+            let palm = fk[hand.palm_link].translation.vector + hand.approach_wrist * 0.03;
+            let dir = pose.rotation * hand.approach_wrist;
+            let t = -dir * dist - pose.rotation * palm;
+            let wrist = dexfarm::math::Pose::from_parts(t.into(), pose.rotation);
+            let x = x_from_pose(&wrist, &q);
+            assert!((pose_from_x(&x).translation.vector - t).norm() < 1e-12);
+            let n = hand.contact_candidates.len();
+            let contacts = [trial % n, (trial * 7 + 3) % n, (trial * 13 + 5) % n, (trial * 31 + 11) % n];
+            let mut g = vec![0.0; en.dim()];
+            let e0 = en.evaluate(&x, &contacts, Some(&mut g));
+            if e0.pen > 0.0 {
+                pen_cases += 1;
+            }
+            let w = EnergyWeights::default();
+            let h = 1e-7;
+            let mut fd = vec![0.0; x.len()];
+            for k in 0..x.len() {
+                let (mut a, mut b) = (x.clone(), x.clone());
+                a[k] += h;
+                b[k] -= h;
+                fd[k] = (en.evaluate(&a, &contacts, None).total(&w) - en.evaluate(&b, &contacts, None).total(&w)) / (2.0 * h);
+            }
+            // the energy is piecewise smooth (max, |·|, SDF features): compare where a second
+            // step size agrees with the first
+            let mut fd2 = vec![0.0; x.len()];
+            for k in 0..x.len() {
+                let (mut a, mut b) = (x.clone(), x.clone());
+                a[k] += h * 10.0;
+                b[k] -= h * 10.0;
+                fd2[k] = (en.evaluate(&a, &contacts, None).total(&w) - en.evaluate(&b, &contacts, None).total(&w)) / (20.0 * h);
+            }
+            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let diff = |a: &[f64], b: &[f64]| norm(&a.iter().zip(b).map(|(x, y)| x - y).collect::<Vec<_>>());
+            if diff(&fd, &fd2) > 1e-6 * norm(&fd).max(1.0) {
+                continue; // a kink within the stencil
+            }
+            let rel = diff(&fd, &g) / norm(&fd).max(1e-6);
+            assert!(rel < 1e-4, "{name} trial {trial}: relative gradient error {rel:.2e}\nanalytic {g:?}\nfd {fd:?}\nterms {e0:?}");
+            smooth_cases += 1;
+        }
+        println!("{name}: {smooth_cases} smooth cases checked, {pen_cases} with penetration");
+        assert!(smooth_cases >= 15, "{name}: only {smooth_cases} smooth cases");
+    }
+}
+
+#[test]
+fn epsilon_matches_the_qhull_reference_cases() {
+    let Some(path) = crate::util::refdata("epsilon_cases.json") else { return };
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("json");
+    let p3 = |a: &serde_json::Value| P3::new(a[0].as_f64().unwrap_or(0.0), a[1].as_f64().unwrap_or(0.0), a[2].as_f64().unwrap_or(0.0));
+    let mut worst: f64 = 0.0;
+    let cases = v["cases"].as_array().expect("cases");
+    for (i, c) in cases.iter().enumerate() {
+        let arr = |k: &str| c[k].as_array().expect(k).iter().map(p3).collect::<Vec<_>>();
+        let (pts, nrm, t1, t2) = (arr("points"), arr("normals"), arr("tangent1"), arr("tangent2"));
+        let tang: Vec<(V3, V3)> = t1.iter().zip(&t2).map(|(a, b)| (a.coords, b.coords)).collect();
+        let nv: Vec<V3> = nrm.iter().map(|n| n.coords).collect();
+        let w = contact_wrenches(&pts, &nv, &tang, &p3(&c["center"]), c["mu"].as_f64().expect("mu"), c["edges"].as_u64().expect("edges") as usize, c["torque_scale"].as_f64().expect("ts"));
+        let e = epsilon_from_wrenches(&w);
+        let want = c["epsilon"].as_f64().expect("eps");
+        worst = worst.max((e - want).abs());
+        assert!((e - want).abs() < 1e-9 + 1e-7 * want, "case {i} ({}): {e} vs {want}", c["kind"]);
+    }
+    println!("epsilon: {} cases, worst |ε − ε_qhull| = {worst:.2e}", cases.len());
+}
