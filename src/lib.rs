@@ -18,6 +18,7 @@ pub mod cli;
 pub mod geometry;
 pub mod grasp;
 pub mod hand;
+pub mod io;
 pub mod math;
 pub mod quality;
 pub mod rng;

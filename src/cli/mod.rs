@@ -158,9 +158,13 @@ pub struct RunArgs {
     /// Hands, comma-separated: built-in names or sidecar paths.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "dlr_hit2")]
     pub hands: Vec<String>,
-    /// Grasps synthesized per object and hand (not implemented yet).
+    /// Grasps synthesized per object and hand; writes OUT/grasps.parquet (energy, penetration,
+    /// epsilon, contact fingers; Q1 by simulation is not implemented yet) [default: none].
     #[arg(long, value_name = "K")]
     pub grasps_per_object: Option<u32>,
+    /// Annealing iterations per grasp (DexGraspNet: 6000).
+    #[arg(long, value_name = "N", default_value_t = 6000)]
+    pub iterations: usize,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "output")]
     pub out: PathBuf,
@@ -511,6 +515,34 @@ fn objects_show(name: &str, db: &DbArgs, export: Option<&Path>) -> Result<ExitCo
     Ok(ExitCode::SUCCESS)
 }
 
+/// Synthesize `k` grasps per (object, hand) and write OUT/grasps.parquet (object order, then
+/// hand order, then grasp index).
+fn grasp_stage(set: &ObjectSet, hands: &[HandModel], k: u32, args: &RunArgs) -> Result<usize> {
+    use rayon::prelude::*;
+    let settings = crate::grasp::synth::SynthSettings { seed: args.db.seed, iterations: args.iterations, ..Default::default() };
+    let pairs: Vec<(usize, usize)> = (0..set.objects.len()).flat_map(|o| (0..hands.len()).map(move |h| (o, h))).collect();
+    let progress = Progress::new("grasps", pairs.len(), args.quiet);
+    let results: Vec<Vec<crate::grasp::synth::Grasp>> = pairs
+        .par_iter()
+        .map(|&(o, h)| {
+            let g = crate::grasp::synth::synthesize(&set.objects[o], &hands[h], &settings, k);
+            progress.tick();
+            g
+        })
+        .collect();
+    progress.finish();
+    let mut rows = Vec::new();
+    for (&(o, h), gs) in pairs.iter().zip(&results) {
+        let obj = &set.objects[o];
+        for g in gs {
+            rows.push((crate::io::grasp_table::RowKey { object: &obj.entry.name, category: &obj.entry.category, hand: &hands[h].name }, g));
+        }
+    }
+    let path = args.out.join("grasps.parquet");
+    crate::io::grasp_table::write(&path, &rows).with_context(|| format!("writing {}", path.display()))?;
+    Ok(rows.len())
+}
+
 fn farm(args: &RunArgs) -> Result<ExitCode> {
     let t0 = Instant::now();
     let say = |s: String| {
@@ -521,9 +553,6 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
     let mut not_yet = Vec::new();
     if args.spec.is_some() || args.scenes.is_some() || args.objects.is_some() || args.stage == StageArg::Scenes {
         not_yet.push("cluttered scenes (--spec, --scenes, --objects, --stage scenes): issue #5");
-    }
-    if args.grasps_per_object.is_some() {
-        not_yet.push("grasp synthesis (--grasps-per-object): issue #3");
     }
     if args.shard_index.is_some() || args.shard_count.is_some() || args.resume {
         not_yet.push("sharding and resume (--shard-index, --shard-count, --resume): issue #6");
@@ -561,16 +590,21 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         for f in &set.failures {
             say(format!("  failed [{}] {}: {}", f.stage, f.item, f.reason));
         }
+        if let Some(k) = args.grasps_per_object {
+            let t = Instant::now();
+            let n = grasp_stage(&set, &hands, k, args)?;
+            say(format!("synthesized {n} grasps ({k} per object and hand, {} iterations) in {:.1} s; wrote {}", args.iterations, t.elapsed().as_secs_f64(), args.out.join("grasps.parquet").display()));
+        }
         failures = set.failures;
     }
-    say("not done yet: grasp synthesis with Q1 and epsilon (issue #3), contact maps (issue #4), cluttered scenes (issue #5), the Parquet/MCAP dataset with sharding and resume (issue #6).".into());
+    say("not done yet: Q1 by simulation (issue #3), contact maps (issue #4), cluttered scenes (issue #5), the Parquet/MCAP dataset with sharding and resume (issue #6).".into());
     for n in &not_yet {
         say(format!("  ignored flags — {n}"));
     }
     if args.json {
         println!(
             "{}",
-            serde_json::json!({"objects": n_objects, "cache_hits": cache_hits, "failures": failures.len(), "hands": args.hands, "seconds": t0.elapsed().as_secs_f64(), "stages_not_implemented": ["grasps", "contact_maps", "scenes", "dataset"]})
+            serde_json::json!({"objects": n_objects, "cache_hits": cache_hits, "failures": failures.len(), "hands": args.hands, "seconds": t0.elapsed().as_secs_f64(), "stages_not_implemented": ["q1_simulation", "contact_maps", "scenes", "dataset"]})
         );
     }
     Ok(if failures.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(3) })

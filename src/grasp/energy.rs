@@ -274,6 +274,11 @@ impl<'a> GraspEnergy<'a> {
         }
     }
 
+    /// Deepest penetration of an object cloud point into the hand at the last evaluation, m.
+    pub fn max_point_depth(&self) -> f64 {
+        self.depth.iter().filter(|d| d.1 != u32::MAX).map(|d| d.0).fold(0.0, f64::max)
+    }
+
     /// Dimension of the parameter vector: 9 + dof.
     pub fn dim(&self) -> usize {
         9 + self.hand.dof()

@@ -2,3 +2,4 @@
 //! (Initialisation, the annealing optimiser and the grasp records come next, issue #3.)
 pub mod energy;
 pub mod sdf;
+pub mod synth;

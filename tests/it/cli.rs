@@ -64,3 +64,42 @@ fn objects_list_counts_categories_and_the_farm_reports_bad_meshes_and_goes_on() 
     assert_eq!(code, 1);
     assert!(err.contains("--categories") && err.contains("mugg"), "{err}");
 }
+
+/// The Python of the test venv (scripts/test.sh exports it), if any.
+fn python() -> Option<String> {
+    match std::env::var("DEXFARM_PYTHON") {
+        Ok(p) if std::path::Path::new(&p).exists() => Some(p),
+        _ => {
+            println!("SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); pyarrow round trip not checked");
+            None
+        }
+    }
+}
+
+#[test]
+fn grasp_stage_writes_a_parquet_table_that_pyarrow_reads() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (code, _, err) = synth(&["--categories", "box", "--per-category", "1", "--hands", "dlr_hit2,leap", "--grasps-per-object", "3", "--iterations", "40", "--out", "run", "--quiet"], tmp.path());
+    assert_eq!(code, 0, "{err}");
+    let path = tmp.path().join("run/grasps.parquet");
+    assert!(path.is_file());
+    let Some(py) = python() else { return };
+    let script = r#"
+import sys, pyarrow.parquet as pq, math
+t = pq.read_table(sys.argv[1])
+assert t.num_rows == 6, t.num_rows
+d = t.to_pydict()
+assert d["hand"] == ["dlr_hit2"] * 3 + ["leap"] * 3, d["hand"]
+assert d["grasp_index"] == [0, 1, 2, 0, 1, 2]
+for q, h in zip(d["joints_rad"], d["hand"]):
+    assert len(q) == (15 if h == "dlr_hit2" else 16)
+for w in d["wrist_quat_wxyz"]:
+    assert abs(sum(x * x for x in w) - 1) < 1e-9
+assert all(e >= 0 for e in d["epsilon"]) and all(p >= 0 for p in d["max_penetration_m"])
+assert all(0 <= f < 32 for f in d["contact_fingers"])
+print("ok", t.schema.metadata[b"dexfarm.table"].decode())
+"#;
+    let out = Command::new(py).arg("-c").arg(script).arg(&path).output().expect("python runs");
+    assert!(out.status.success(), "pyarrow check failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("ok grasps-interim"));
+}

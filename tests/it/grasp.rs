@@ -216,3 +216,33 @@ fn epsilon_matches_the_qhull_reference_cases() {
     }
     println!("epsilon: {} cases, worst |ε − ε_qhull| = {worst:.2e}", cases.len());
 }
+
+#[test]
+fn synthesis_is_identical_on_1_and_2_threads_and_lowers_the_energy() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    let o = object("box_002");
+    for name in builtin::names() {
+        let hand = builtin::load(name).expect("hand");
+        let settings = SynthSettings { iterations: 150, seed: 3, ..Default::default() };
+        let run = |t: usize| rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool").install(|| synthesize(&o, &hand, &settings, 6));
+        let a = run(1);
+        let b = run(2);
+        assert_eq!(a, b, "{name}: 1 vs 2 threads");
+        // a different seed gives different grasps
+        let c = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool").install(|| synthesize(&o, &hand, &SynthSettings { seed: 4, ..settings.clone() }, 6));
+        assert_ne!(a[0].object_from_wrist, c[0].object_from_wrist);
+        for g in &a {
+            assert!(g.energy < g.initial_energy, "{name} #{}: {} → {}", g.index, g.initial_energy, g.energy);
+            // pre-grasp: backed off along the approach, same orientation
+            let back = g.object_from_wrist.translation.vector - g.pregrasp_object_from_wrist.translation.vector;
+            assert!((back.norm() - 0.05).abs() < 1e-9);
+            assert!((back.normalize() - g.object_from_wrist.rotation * hand.approach_wrist).norm() < 1e-9);
+            let (lo, hi) = hand.tree.limits();
+            assert!(g.squeeze_q.iter().enumerate().all(|(k, q)| *q >= lo[k] && *q <= hi[k]));
+        }
+        let median = |mut v: Vec<f64>| { v.sort_by(f64::total_cmp); v[v.len() / 2] };
+        let e0 = median(a.iter().map(|g| g.initial_energy).collect());
+        let e1 = median(a.iter().map(|g| g.energy).collect());
+        println!("{name}: median energy {e0:.2} → {e1:.2} in 150 iterations");
+    }
+}

@@ -1,0 +1,354 @@
+//! Grasp synthesis for one (object, hand): DexGraspNet's initialisation and annealing optimiser
+//! (`../shared/reference/methods.md` §1.3–1.5), then the pre-grasp, the squeeze targets and
+//! the analytic labels of each grasp.
+//!
+//! Every random draw of grasp `k` comes from `rng::stream(seed, Stage::Grasp, index)` with
+//! `index = fnv(object key, hand name) ⊕ k`, so a grasp is the same whatever the thread count
+//! and whatever other grasps are made.
+
+use serde::{Deserialize, Serialize};
+
+use crate::assets::object_db::PreparedObject;
+use crate::grasp::energy::{pose_from_x, x_from_pose, EnergyWeights, GraspEnergy, Terms};
+use crate::grasp::sdf::ObjectSdf;
+use crate::hand::HandModel;
+use crate::math::{Pose, UnitQuaternion, Unit, P3, V3};
+use crate::quality::epsilon::{epsilon, EpsilonSettings};
+use crate::rng::{fnv1a64, mix64, stream, RngExt, Stage, StreamRng};
+
+/// Initialisation settings (DexGraspNet's recipe; our defaults put the hand closer because we
+/// run fewer iterations, see the field docs).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InitSettings {
+    /// Radial inflation of the object's convex hull, m (default: `0.03`; DexGraspNet: 0.2 on
+    /// unit-scaled objects).
+    pub hull_inflation_m: f64,
+    /// Distance from the anchor on the inflated hull back to the hand centre (centroid of the
+    /// contact candidates at the open pose), m: uniform in `[min, max]` (default: `[0.0, 0.04]`;
+    /// DexGraspNet: 0.2–0.3 m to the wrist).
+    pub distance_m: (f64, f64),
+    /// Largest deviation of the approach from the inward hull normal, rad (default: π/6).
+    pub deviate_rad: f64,
+    /// Joint jitter: σ = strength · (upper − lower) around the open pose, truncated to the limits
+    /// (default: `0.1`).
+    pub jitter_strength: f64,
+}
+
+impl Default for InitSettings {
+    fn default() -> Self {
+        Self { hull_inflation_m: 0.03, distance_m: (0.0, 0.04), deviate_rad: std::f64::consts::PI / 6.0, jitter_strength: 0.1 }
+    }
+}
+
+/// Optimiser and labelling settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SynthSettings {
+    /// Master seed (default: `0`).
+    pub seed: u64,
+    /// Annealing iterations per grasp (default: `6000`, as DexGraspNet).
+    pub iterations: usize,
+    /// Initial step size (default: `0.005`), decayed by `step_decay` every `step_every` steps.
+    pub step_size: f64,
+    /// Step decay (default: `0.95`).
+    pub step_decay: f64,
+    /// Steps per step decay (default: `50`).
+    pub step_every: usize,
+    /// Initial temperature (default: `18`).
+    pub temperature: f64,
+    /// Temperature decay (default: `0.95`).
+    pub temperature_decay: f64,
+    /// Steps per temperature decay (default: `30`).
+    pub temperature_every: usize,
+    /// Probability of re-drawing each contact index per step (default: `0.5`).
+    pub switch_probability: f64,
+    /// Weight of the new squared gradient in the RMS average (default: `0.98`, as DexGraspNet).
+    pub rms_mu: f64,
+    /// Contact points per grasp (default: `4`).
+    pub n_contacts: usize,
+    /// Energy weights.
+    pub weights: EnergyWeights,
+    /// Initialisation.
+    pub init: InitSettings,
+    /// A hand point within this distance of the object touches it, m (default: `0.002`).
+    pub contact_threshold_m: f64,
+    /// Pre-grasp: wrist backed off along the approach, m (default: `0.05`).
+    pub pregrasp_backoff_m: f64,
+    /// Pre-grasp: fraction of the way from the grasp joints to the open pose (default: `1.0`).
+    pub pregrasp_open_fraction: f64,
+    /// Squeeze gain: `Δq = −gain · Σ J_qᵀ n` over contacting links (default: `1.0`, DexGraspNet's
+    /// effective value).
+    pub squeeze_gain: f64,
+    /// Epsilon settings.
+    pub epsilon: EpsilonSettings,
+}
+
+impl Default for SynthSettings {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            iterations: 6000,
+            step_size: 0.005,
+            step_decay: 0.95,
+            step_every: 50,
+            temperature: 18.0,
+            temperature_decay: 0.95,
+            temperature_every: 30,
+            switch_probability: 0.5,
+            rms_mu: 0.98,
+            n_contacts: 4,
+            weights: EnergyWeights::default(),
+            init: InitSettings::default(),
+            contact_threshold_m: 0.002,
+            pregrasp_backoff_m: 0.05,
+            pregrasp_open_fraction: 1.0,
+            squeeze_gain: 1.0,
+            epsilon: EpsilonSettings::default(),
+        }
+    }
+}
+
+/// One synthesized grasp with its analytic labels. Poses are `object_from_wrist`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Grasp {
+    /// Index of the grasp for this (object, hand).
+    pub index: u32,
+    /// Wrist pose in the object frame.
+    pub object_from_wrist: Pose,
+    /// Actuated joints, rad.
+    pub q: Vec<f64>,
+    /// Pre-grasp wrist pose (backed off along the approach).
+    pub pregrasp_object_from_wrist: Pose,
+    /// Pre-grasp joints (opened), rad.
+    pub pregrasp_q: Vec<f64>,
+    /// Squeeze joint targets, rad.
+    pub squeeze_q: Vec<f64>,
+    /// Contact candidate indices used by the energy.
+    pub contacts: Vec<u32>,
+    /// Final energy terms (unweighted) and total.
+    pub terms: Terms,
+    /// Final weighted energy.
+    pub energy: f64,
+    /// Deepest penetration between hand and object (object points in the hand or hand surface
+    /// points in the object), m.
+    pub max_penetration_m: f64,
+    /// Self-penetration term at the grasp (sum of keypoint overlaps), m.
+    pub self_penetration_m: f64,
+    /// Bit `c − 1` set when a link of finger class `c` touches the object.
+    pub contact_fingers: u8,
+    /// Whether a palm link touches the object.
+    pub palm_contact: bool,
+    /// Ferrari–Canny ε of the squeezed grasp's contacts (0 if not force closure).
+    pub epsilon: f64,
+    /// Accepted optimiser steps.
+    pub accepted_steps: u32,
+    /// Weighted energy at the initial configuration.
+    pub initial_energy: f64,
+}
+
+fn normal(rng: &mut StreamRng) -> f64 {
+    let u1 = rng.random::<f64>().max(1e-300);
+    let u2 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Per-(object, hand) synthesis context: SDF, energy and hull, built once and reused.
+pub struct Synthesizer<'a> {
+    obj: &'a PreparedObject,
+    hand: &'a HandModel,
+    sdf: &'a ObjectSdf,
+    settings: SynthSettings,
+    hull_pts: Vec<P3>,
+    hand_centre_w: V3,
+    object_radius_m: f64,
+    stream_base: u64,
+}
+
+impl<'a> Synthesizer<'a> {
+    /// Prepare synthesis for one object and hand.
+    pub fn new(obj: &'a PreparedObject, hand: &'a HandModel, sdf: &'a ObjectSdf, settings: SynthSettings) -> Self {
+        let mut all: Vec<P3> = obj.convex_parts.iter().flat_map(|p| p.vertices.iter().copied()).collect();
+        if all.len() < 4 {
+            all = obj.cloud.points.clone();
+        }
+        let fk = hand.forward(&hand.open_pose);
+        let hand_centre_w = hand.contact_candidates.iter().map(|c| (fk[c.link] * c.p_link).coords).sum::<V3>() / hand.contact_candidates.len().max(1) as f64;
+        let object_radius_m = obj.cloud.points.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
+        let stream_base = fnv1a64(format!("{}|{}", obj.key, hand.name).as_bytes());
+        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base }
+    }
+
+    fn initial(&self, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>) {
+        let s = &self.settings.init;
+        // an anchor on the inflated convex hull: a random hull point pushed out radially
+        let i = (rng.random::<f64>() * self.hull_pts.len() as f64) as usize % self.hull_pts.len();
+        let j = (rng.random::<f64>() * self.hull_pts.len() as f64) as usize % self.hull_pts.len();
+        let w = rng.random::<f64>();
+        let base = P3::from(self.hull_pts[i].coords * w + self.hull_pts[j].coords * (1.0 - w));
+        let dir = base.coords.try_normalize(1e-9).unwrap_or(V3::z());
+        let surface = self.sdf.distance_and_gradient(&base);
+        let anchor = base + dir * (s.hull_inflation_m + surface.0.max(0.0));
+        // inward direction: toward the nearest object surface point
+        let (d_anchor, g_anchor) = self.sdf.distance_and_gradient(&anchor);
+        let inward = if d_anchor > 0.0 { -g_anchor } else { -dir };
+        // approach: the inward direction tilted by up to `deviate`, spun about itself
+        let tilt = s.deviate_rad * (2.0 * rng.random::<f64>() - 1.0);
+        let spin = std::f64::consts::TAU * rng.random::<f64>();
+        let perp = inward.cross(&if inward.x.abs() < 0.9 { V3::x() } else { V3::y() }).normalize();
+        let axis = UnitQuaternion::from_axis_angle(&Unit::new_normalize(inward), rng.random::<f64>() * std::f64::consts::TAU) * perp;
+        let approach = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), tilt) * inward;
+        let align = UnitQuaternion::rotation_between(&self.hand.approach_wrist, &approach).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Unit::new_normalize(perp), std::f64::consts::PI));
+        let rot = UnitQuaternion::from_axis_angle(&Unit::new_normalize(approach), spin) * align;
+        let dist = s.distance_m.0 + (s.distance_m.1 - s.distance_m.0) * rng.random::<f64>();
+        let centre = anchor - approach * dist;
+        let t = centre.coords - rot * self.hand_centre_w;
+        let wrist = Pose::from_parts(t.into(), rot);
+        let (lo, hi) = self.hand.tree.limits();
+        let q: Vec<f64> = self.hand.open_pose.iter().enumerate().map(|(k, &m)| {
+            let sigma = s.jitter_strength * (hi[k] - lo[k]);
+            let mut v = m + sigma * normal(rng);
+            for _ in 0..8 {
+                if v >= lo[k] && v <= hi[k] {
+                    break;
+                }
+                v = m + sigma * normal(rng);
+            }
+            v.clamp(lo[k], hi[k])
+        }).collect();
+        let n = self.hand.contact_candidates.len();
+        let contacts = (0..self.settings.n_contacts).map(|_| (rng.random::<f64>() * n as f64) as usize % n).collect();
+        (x_from_pose(&wrist, &q), contacts)
+    }
+
+    /// Synthesize grasp number `index` (deterministic for the seed, object, hand and index).
+    pub fn grasp(&self, energy: &mut GraspEnergy, index: u32) -> Grasp {
+        let s = &self.settings;
+        let mut rng = stream(s.seed, Stage::Grasp, mix64(self.stream_base) ^ u64::from(index));
+        let (mut x, mut contacts) = self.initial(&mut rng);
+        let dim = x.len();
+        let w = s.weights;
+        let mut g = vec![0.0; dim];
+        let mut e = energy.evaluate(&x, &contacts, Some(&mut g)).total(&w);
+        let e0 = e;
+        let mut v = vec![0.0; dim];
+        let mut x_new = vec![0.0; dim];
+        let mut g_new = vec![0.0; dim];
+        let n_cand = self.hand.contact_candidates.len();
+        let mut accepted = 0u32;
+        for step in 0..s.iterations {
+            let step_size = s.step_size * s.step_decay.powi((step / s.step_every.max(1)) as i32);
+            let temp = s.temperature * s.temperature_decay.powi((step / s.temperature_every.max(1)) as i32);
+            for k in 0..dim {
+                v[k] = s.rms_mu * g[k] * g[k] + (1.0 - s.rms_mu) * v[k];
+                x_new[k] = x[k] - step_size * g[k] / (v[k].sqrt() + 1e-6);
+            }
+            let mut c_new = contacts.clone();
+            for c in c_new.iter_mut() {
+                if rng.random::<f64>() < s.switch_probability {
+                    *c = (rng.random::<f64>() * n_cand as f64) as usize % n_cand;
+                }
+            }
+            let t_new = energy.evaluate(&x_new, &c_new, Some(&mut g_new));
+            let e_new = t_new.total(&w);
+            let u: f64 = rng.random();
+            if e_new.is_finite() && u < ((e - e_new) / temp).exp() {
+                std::mem::swap(&mut x, &mut x_new);
+                std::mem::swap(&mut g, &mut g_new);
+                contacts = c_new;
+                e = e_new;
+                accepted += 1;
+            }
+        }
+        let mut g = self.label(energy, index, &x, &contacts, e, accepted);
+        g.initial_energy = e0;
+        g
+    }
+
+    /// Pre-grasp, squeeze and analytic labels for a final configuration.
+    fn label(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64, accepted: u32) -> Grasp {
+        let s = &self.settings;
+        let terms = energy_fn.evaluate(x, contacts, None);
+        let wrist = pose_from_x(x);
+        let q = x[9..].to_vec();
+        let (lo, hi) = self.hand.tree.limits();
+        let fk = self.hand.forward(&q);
+        // hand surface points: contact and penetration
+        let mut max_pen = 0.0f64;
+        let mut fingers = 0u8;
+        let mut palm = false;
+        // per link: the surface point nearest to (or deepest in) the object
+        let mut per_link: Vec<Option<(f64, P3, V3, usize)>> = vec![None; self.hand.tree.links.len()];
+        for (pi, hp) in self.hand.surface_points.iter().enumerate() {
+            let p = wrist * (fk[hp.link] * hp.p_link);
+            let (d, n) = self.sdf.distance_and_gradient(&p);
+            max_pen = max_pen.max(-d);
+            if d < s.contact_threshold_m {
+                if hp.class > 0 {
+                    fingers |= 1 << (hp.class - 1);
+                }
+                palm |= hp.palm;
+            }
+            if per_link[hp.link].is_none_or(|b| d < b.0) {
+                per_link[hp.link] = Some((d, p, n, pi));
+            }
+        }
+        // object points inside the hand (E_pen's view)
+        max_pen = max_pen.max(energy_fn.max_point_depth());
+        // squeeze: push each contacting link's nearest point into the object
+        let mut dq = vec![0.0; q.len()];
+        let mut contact_pts = Vec::new();
+        let mut contact_nrm = Vec::new();
+        for (link, best) in per_link.iter().enumerate() {
+            let Some((d, p, n, pi)) = best else { continue };
+            if *d >= s.contact_threshold_m {
+                continue;
+            }
+            let hp = &self.hand.surface_points[*pi];
+            let (_, jac) = self.hand.object_point_jacobian(&wrist, &fk, link, &hp.p_link);
+            for k in 0..q.len() {
+                dq[k] -= s.squeeze_gain * jac.column(6 + k).dot(n);
+            }
+            contact_pts.push(p - n * *d);
+            contact_nrm.push(*n);
+        }
+        let squeeze_q: Vec<f64> = q.iter().zip(&dq).enumerate().map(|(k, (a, b))| (a + b).clamp(lo[k], hi[k])).collect();
+        let eps = if contact_pts.len() >= 2 { epsilon(&contact_pts, &contact_nrm, &P3::origin(), self.object_radius_m, &s.epsilon) } else { 0.0 };
+        let back = wrist.rotation * self.hand.approach_wrist * s.pregrasp_backoff_m;
+        let pre_wrist = Pose::from_parts((wrist.translation.vector - back).into(), wrist.rotation);
+        let pregrasp_q: Vec<f64> = q.iter().zip(&self.hand.open_pose).map(|(a, o)| a + (o - a) * s.pregrasp_open_fraction).collect();
+        Grasp {
+            index,
+            object_from_wrist: wrist,
+            q,
+            pregrasp_object_from_wrist: pre_wrist,
+            pregrasp_q,
+            squeeze_q,
+            contacts: contacts.iter().map(|&c| c as u32).collect(),
+            terms,
+            energy,
+            max_penetration_m: max_pen,
+            self_penetration_m: terms.spen,
+            contact_fingers: fingers,
+            palm_contact: palm,
+            epsilon: eps,
+            accepted_steps: accepted,
+            initial_energy: f64::NAN,
+        }
+    }
+
+    /// The object this synthesizer works on.
+    pub fn object(&self) -> &PreparedObject {
+        self.obj
+    }
+}
+
+/// Synthesize `count` grasps for one (object, hand) on the rayon pool; grasp `k` is independent
+/// of the others, so the result is the same for any thread count. Output is in index order.
+pub fn synthesize(obj: &PreparedObject, hand: &HandModel, settings: &SynthSettings, count: u32) -> Vec<Grasp> {
+    use rayon::prelude::*;
+    let sdf = ObjectSdf::new(obj);
+    let syn = Synthesizer::new(obj, hand, &sdf, settings.clone());
+    (0..count)
+        .into_par_iter()
+        .map_init(|| GraspEnergy::new(hand, &sdf, &obj.cloud.points, settings.weights), |energy, k| syn.grasp(energy, k))
+        .collect()
+}
