@@ -159,7 +159,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "dlr_hit2")]
     pub hands: Vec<String>,
     /// Grasps synthesized per object and hand; writes OUT/grasps.parquet (energy, penetration,
-    /// epsilon, contact fingers; Q1 by simulation is not implemented yet) [default: none].
+    /// epsilon, Q1 by simulation, contact fingers) [default: none].
     #[arg(long, value_name = "K")]
     pub grasps_per_object: Option<u32>,
     /// Annealing iterations per grasp (DexGraspNet: 6000).
@@ -597,14 +597,14 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         }
         failures = set.failures;
     }
-    say("not done yet: Q1 by simulation (issue #3), contact maps (issue #4), cluttered scenes (issue #5), the Parquet/MCAP dataset with sharding and resume (issue #6).".into());
+    say("not done yet: contact maps (issue #4), cluttered scenes (issue #5), the Parquet/MCAP dataset with sharding and resume (issue #6).".into());
     for n in &not_yet {
         say(format!("  ignored flags — {n}"));
     }
     if args.json {
         println!(
             "{}",
-            serde_json::json!({"objects": n_objects, "cache_hits": cache_hits, "failures": failures.len(), "hands": args.hands, "seconds": t0.elapsed().as_secs_f64(), "stages_not_implemented": ["q1_simulation", "contact_maps", "scenes", "dataset"]})
+            serde_json::json!({"objects": n_objects, "cache_hits": cache_hits, "failures": failures.len(), "hands": args.hands, "seconds": t0.elapsed().as_secs_f64(), "stages_not_implemented": ["contact_maps", "scenes", "dataset"]})
         );
     }
     Ok(if failures.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(3) })

@@ -14,6 +14,7 @@ use crate::grasp::sdf::ObjectSdf;
 use crate::hand::HandModel;
 use crate::math::{Pose, UnitQuaternion, Unit, P3, V3};
 use crate::quality::epsilon::{epsilon, EpsilonSettings};
+use crate::quality::sim_trial::{q1, Q1Result, Q1Settings};
 use crate::rng::{fnv1a64, mix64, stream, RngExt, Stage, StreamRng};
 
 /// Initialisation settings (DexGraspNet's recipe; our defaults put the hand closer because we
@@ -80,6 +81,8 @@ pub struct SynthSettings {
     pub squeeze_gain: f64,
     /// Epsilon settings.
     pub epsilon: EpsilonSettings,
+    /// Q1 trial settings; `None` skips the simulation (default: on).
+    pub q1: Option<Q1Settings>,
 }
 
 impl Default for SynthSettings {
@@ -103,6 +106,7 @@ impl Default for SynthSettings {
             pregrasp_open_fraction: 1.0,
             squeeze_gain: 1.0,
             epsilon: EpsilonSettings::default(),
+            q1: Some(Q1Settings::default()),
         }
     }
 }
@@ -143,6 +147,8 @@ pub struct Grasp {
     pub accepted_steps: u32,
     /// Weighted energy at the initial configuration.
     pub initial_energy: f64,
+    /// Q1 by simulation (None when switched off).
+    pub q1: Option<Q1Result>,
 }
 
 fn normal(rng: &mut StreamRng) -> f64 {
@@ -315,6 +321,7 @@ impl<'a> Synthesizer<'a> {
         let back = wrist.rotation * self.hand.approach_wrist * s.pregrasp_backoff_m;
         let pre_wrist = Pose::from_parts((wrist.translation.vector - back).into(), wrist.rotation);
         let pregrasp_q: Vec<f64> = q.iter().zip(&self.hand.open_pose).map(|(a, o)| a + (o - a) * s.pregrasp_open_fraction).collect();
+        let q1_result = s.q1.as_ref().map(|qs| q1(self.obj, self.hand, &wrist, &x[9..], &squeeze_q, &Q1Settings { density_kg_m3: self.obj.mass.mass_kg / self.obj.mass.volume_m3.max(1e-12), ..*qs }));
         Grasp {
             index,
             object_from_wrist: wrist,
@@ -332,6 +339,7 @@ impl<'a> Synthesizer<'a> {
             epsilon: eps,
             accepted_steps: accepted,
             initial_energy: f64::NAN,
+            q1: q1_result,
         }
     }
 

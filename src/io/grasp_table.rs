@@ -7,6 +7,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow::array::{ArrayRef, BooleanArray, FixedSizeListArray, Float64Array, ListArray, StringArray, UInt32Array, UInt8Array};
+use arrow::buffer::NullBuffer;
 use arrow::buffer::OffsetBuffer;
 use arrow::datatypes::{DataType, Field, Schema};
 use arrow::record_batch::RecordBatch;
@@ -66,6 +67,9 @@ pub fn schema() -> Arc<Schema> {
     for n in ["energy", "e_fc", "e_dis_m", "e_pen_m", "e_spen_m", "e_joints_rad", "max_penetration_m", "epsilon"] {
         fields.push(Field::new(n, DataType::Float64, false));
     }
+    fields.push(Field::new("q1", DataType::Float64, true));
+    fields.push(Field::new("q1_trials_passed", DataType::FixedSizeList(Arc::new(Field::new("item", DataType::Boolean, false)), 6), true));
+    fields.push(Field::new("q1_displacement_m", DataType::FixedSizeList(Arc::new(Field::new("item", DataType::Float64, false)), 6), true));
     fields.push(Field::new("contact_fingers", DataType::UInt8, false));
     fields.push(Field::new("palm_contact", DataType::Boolean, false));
     let mut meta = std::collections::HashMap::new();
@@ -101,6 +105,17 @@ pub fn write(path: &Path, rows: &[(RowKey, &Grasp)]) -> anyhow::Result<()> {
         f(|x| x.terms.joints),
         f(|x| x.max_penetration_m),
         f(|x| x.epsilon),
+        Arc::new(Float64Array::from(g.iter().map(|x| x.q1.map(|r| r.q1)).collect::<Vec<_>>())),
+        {
+            let valid = NullBuffer::from(g.iter().map(|x| x.q1.is_some()).collect::<Vec<_>>());
+            let vals = BooleanArray::from(g.iter().flat_map(|x| x.q1.map(|r| r.passed).unwrap_or([false; 6])).collect::<Vec<_>>());
+            Arc::new(FixedSizeListArray::new(Arc::new(Field::new("item", DataType::Boolean, false)), 6, Arc::new(vals), Some(valid)))
+        },
+        {
+            let valid = NullBuffer::from(g.iter().map(|x| x.q1.is_some()).collect::<Vec<_>>());
+            let vals = Float64Array::from(g.iter().flat_map(|x| x.q1.map(|r| r.displacement_m).unwrap_or([0.0; 6])).collect::<Vec<_>>());
+            Arc::new(FixedSizeListArray::new(Arc::new(Field::new("item", DataType::Float64, false)), 6, Arc::new(vals), Some(valid)))
+        },
         Arc::new(UInt8Array::from(g.iter().map(|x| x.contact_fingers).collect::<Vec<_>>())),
         Arc::new(BooleanArray::from(g.iter().map(|x| x.palm_contact).collect::<Vec<_>>())),
     ];

@@ -97,6 +97,10 @@ for w in d["wrist_quat_wxyz"]:
     assert abs(sum(x * x for x in w) - 1) < 1e-9
 assert all(e >= 0 for e in d["epsilon"]) and all(p >= 0 for p in d["max_penetration_m"])
 assert all(0 <= f < 32 for f in d["contact_fingers"])
+assert all(q is not None and 0 <= q <= 1 for q in d["q1"]), d["q1"]
+assert all(len(t) == 6 for t in d["q1_trials_passed"])
+for q, t in zip(d["q1"], d["q1_trials_passed"]):
+    assert abs(q - sum(t) / 6) < 1e-12
 print("ok", t.schema.metadata[b"dexfarm.table"].decode())
 "#;
     let out = Command::new(py).arg("-c").arg(script).arg(&path).output().expect("python runs");

@@ -246,3 +246,55 @@ fn synthesis_is_identical_on_1_and_2_threads_and_lowers_the_energy() {
         println!("{name}: median energy {e0:.2} → {e1:.2} in 150 iterations");
     }
 }
+
+const PINCH_URDF: &str = r#"<robot name="pinch">
+  <link name="palm"><collision><origin xyz="0 0 -0.05"/><geometry><box size="0.04 0.08 0.02"/></geometry></collision></link>
+  <link name="left"><collision><geometry><box size="0.02 0.01 0.04"/></geometry></collision></link>
+  <link name="right"><collision><geometry><box size="0.02 0.01 0.04"/></geometry></collision></link>
+  <joint name="jl" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.03 0"/><axis xyz="0 -1 0"/><limit lower="0" upper="0.02" effort="10" velocity="1"/></joint>
+  <joint name="jr" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.03 0"/><axis xyz="0 1 0"/><limit lower="0" upper="0.02" effort="10" velocity="1"/></joint>
+</robot>"#;
+
+const PINCH_SIDECAR: &str = r#"name = "pinch"
+urdf = "pinch.urdf"
+palm_link = "palm"
+approach = [0, 0, 1]
+[[fingers]]
+role = "thumb"
+links = ["left"]
+tip_link = "left"
+tip_point = [0, 0, 0.02]
+palmar = [0, -1, 0]
+[[fingers]]
+role = "index"
+links = ["right"]
+tip_link = "right"
+tip_point = [0, 0, 0.02]
+palmar = [0, 1, 0]
+"#;
+
+#[test]
+fn q1_box_between_two_fingers_passes_all_six_trials_and_a_far_hand_none() {
+    use dexfarm::quality::sim_trial::{q1, Q1Settings};
+    let tmp = tempfile::tempdir().expect("tmp");
+    std::fs::write(tmp.path().join("pinch.urdf"), PINCH_URDF).expect("urdf");
+    std::fs::write(tmp.path().join("pinch.toml"), PINCH_SIDECAR).expect("sidecar");
+    let hand = dexfarm::hand::HandModel::load(&tmp.path().join("pinch.toml")).expect("pinch hand");
+    let db = tmp.path().join("db");
+    std::fs::create_dir_all(&db).expect("dir");
+    dexfarm::geometry::primitives::box_mesh(V3::new(0.04, 0.04, 0.04), dexfarm::geometry::mesh::Part::Unknown).write_obj(&db.join("cube.obj")).expect("obj");
+    let set = dexfarm::assets::object_db::prepare_all(&ObjectDbSettings { builtin: false, user_dirs: vec![db], ..Default::default() }, None, &|| {});
+    let cube = &set.objects[0];
+    // fingers touch the ±y faces at q = 0.005 (finger faces at |y| = 0.03 − 0.005 − 0.005); the
+    // squeeze pushes 2 mm further
+    let q = [0.005, 0.005];
+    let squeeze = [0.007, 0.007];
+    let s = Q1Settings::default();
+    let held = q1(cube, &hand, &dexfarm::math::Pose::identity(), &q, &squeeze, &s);
+    println!("held: {held:?}");
+    assert_eq!(held.q1, 1.0, "{held:?}");
+    let far = q1(cube, &hand, &pose_from_xyz_rpy([2.0, 0.0, 0.0], [0.0; 3]), &q, &squeeze, &s);
+    println!("far: {far:?}");
+    assert_eq!(far.q1, 0.0, "{far:?}");
+    assert!(far.displacement_m.iter().all(|d| *d > 0.5), "a free object falls 0.5·9.81·0.5² ≈ 1.2 m");
+}

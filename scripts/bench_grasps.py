@@ -1,0 +1,34 @@
+#!/usr/bin/env python3
+"""Print the grasp-synthesis table (per category and overall) from a grasps.parquet.
+
+Usage: python3 scripts/bench_grasps.py OUT/grasps.parquet SECONDS THREADS
+(SECONDS = wall time of the grasp stage, THREADS = threads it used; both printed by
+`scripts/bench_grasps.sh`). Needs pyarrow (the test venv has it).
+"""
+import sys
+from collections import defaultdict
+
+import pyarrow.parquet as pq
+
+path, seconds, threads = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+d = pq.read_table(path).to_pydict()
+rows = defaultdict(list)
+for i in range(len(d["object"])):
+    rows[(d["hand"][i], d["category"][i])].append(i)
+    rows[(d["hand"][i], "ALL")].append(i)
+
+
+def frac(ix, f):
+    return sum(1 for i in ix if f(i)) / len(ix)
+
+
+print(f"{'hand':<9} {'category':<13} {'n':>4} {'Q1>=0.5':>8} {'Q1=1':>6} {'E med':>7} {'dis<5mm':>8} {'eps>0':>6} {'pen mean mm':>11} {'pen kept mm':>11}")
+for (hand, cat), ix in sorted(rows.items(), key=lambda kv: (kv[0][0], kv[0][1] == "ALL", kv[0][1])):
+    e = sorted(d["energy"][i] for i in ix)
+    kept = [i for i in ix if (d["q1"][i] or 0) >= 0.5]
+    pen_kept = 1000 * sum(d["max_penetration_m"][i] for i in kept) / len(kept) if kept else float("nan")
+    print(f"{hand:<9} {cat:<13} {len(ix):>4} {frac(ix, lambda i: (d['q1'][i] or 0) >= 0.5):>8.2f} {frac(ix, lambda i: d['q1'][i] == 1.0):>6.2f} "
+          f"{e[len(e)//2]:>7.3f} {frac(ix, lambda i: d['e_dis_m'][i] < 0.005):>8.2f} {frac(ix, lambda i: d['epsilon'][i] > 0):>6.2f} "
+          f"{1000 * sum(d['max_penetration_m'][i] for i in ix) / len(ix):>11.2f} {pen_kept:>11.2f}")
+n = len(d["object"])
+print(f"\n{n} grasps in {seconds:.1f} s on {threads} threads: {n / seconds / threads:.2f} grasps/s per core, Q1 simulation included")

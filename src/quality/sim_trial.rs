@@ -1,0 +1,163 @@
+//! Q1: grasp quality by trial and error in simulation (rapier, f64).
+//!
+//! # Protocol (documented in `docs/Q1.md`)
+//! The world frame is the object frame. The object is a dynamic body made of its convex parts,
+//! with mass from its density (default 500 kg/m³) and friction `friction` (default 1.0). Every
+//! hand link is a kinematic body with the hand's own collision primitives. For each of the six
+//! trials (±x, ±y, ±z of the object frame):
+//! 1. without gravity, the links move from the grasp joints `q` to the squeeze targets over
+//!    `squeeze_time_s` (linear in joint space), and hold there;
+//! 2. an external acceleration of `acceleration_m_s2` along the trial direction acts on the
+//!    object for `trial_time_s`;
+//! 3. the trial passes when the object moved less than `max_displacement_m` and turned less than
+//!    `max_rotation_rad` relative to its pose at the end of the squeeze.
+//!
+//! Q1 is the fraction of the six trials passed (0..1). Each trial rebuilds the world, so the
+//! result is deterministic and independent of other grasps and threads.
+
+use rapier3d_f64::prelude as rp;
+use rapier3d_f64::parry::shape::SharedShape;
+use serde::{Deserialize, Serialize};
+
+use crate::assets::object_db::PreparedObject;
+use crate::hand::{HandModel, Shape};
+use crate::math::{to_glam, Pose, V3};
+
+/// Settings of the Q1 trials.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Q1Settings {
+    /// Time step, s (default: `1/120`).
+    pub dt_s: f64,
+    /// Squeeze duration, s (default: `0.2`).
+    pub squeeze_time_s: f64,
+    /// Duration of each trial's external acceleration, s (default: `0.5`).
+    pub trial_time_s: f64,
+    /// External acceleration, m/s² (default: `9.81`).
+    pub acceleration_m_s2: f64,
+    /// Friction coefficient of object and hand (default: `1.0`).
+    pub friction: f64,
+    /// Object density, kg/m³ (default: `500`).
+    pub density_kg_m3: f64,
+    /// Penetration the contact solver leaves uncorrected, m (default: `1e-4`; rapier's default
+    /// is 5 mm at metre scale, which lets a millimetre squeeze exert no force at all).
+    pub allowed_penetration_m: f64,
+    /// Contact prediction distance, m (default: `0.002`).
+    pub prediction_distance_m: f64,
+    /// A trial fails when the object moves more than this, m (default: `0.02`).
+    pub max_displacement_m: f64,
+    /// A trial fails when the object turns more than this, rad (default: 15°).
+    pub max_rotation_rad: f64,
+}
+
+impl Default for Q1Settings {
+    fn default() -> Self {
+        Self {
+            dt_s: 1.0 / 120.0,
+            squeeze_time_s: 0.2,
+            trial_time_s: 0.5,
+            acceleration_m_s2: 9.81,
+            friction: 1.0,
+            density_kg_m3: 500.0,
+            allowed_penetration_m: 1e-4,
+            prediction_distance_m: 0.002,
+            max_displacement_m: 0.02,
+            max_rotation_rad: 15f64.to_radians(),
+        }
+    }
+}
+
+/// The six trial directions, object frame: +x, −x, +y, −y, +z, −z.
+pub const DIRECTIONS: [[f64; 3]; 6] = [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
+
+/// Outcome of the six trials.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Q1Result {
+    /// Fraction of trials passed, 0..1.
+    pub q1: f64,
+    /// Pass/fail per direction (order of [`DIRECTIONS`]).
+    pub passed: [bool; 6],
+    /// Object displacement at the end of each trial, m.
+    pub displacement_m: [f64; 6],
+    /// Object rotation at the end of each trial, rad.
+    pub rotation_rad: [f64; 6],
+}
+
+fn rapier_pose(p: &Pose) -> rp::Pose {
+    let q = p.rotation;
+    rp::Pose::from_parts(to_glam(&p.translation.vector.into()), rapier3d_f64::glamx::DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize())
+}
+
+fn shape_of(shape: &Shape) -> Option<SharedShape> {
+    Some(match shape {
+        Shape::Box { half } => SharedShape::cuboid(half.x, half.y, half.z),
+        Shape::Capsule { radius, half_length } => SharedShape::capsule_z(*half_length, *radius),
+        Shape::Cylinder { radius, half_length } => SharedShape::cylinder(*half_length, *radius),
+        Shape::Sphere { radius } => SharedShape::ball(*radius),
+        Shape::Mesh(m) => SharedShape::convex_hull(&m.vertices.iter().map(to_glam).collect::<Vec<_>>())?,
+    })
+}
+
+/// Run one trial; returns (displacement m, rotation rad).
+fn trial(obj: &PreparedObject, hand: &HandModel, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], dir: V3, s: &Q1Settings) -> (f64, f64) {
+    let mut world = rp::PhysicsWorld::default();
+    world.gravity = rp::Vector::ZERO;
+    world.integration_parameters.dt = s.dt_s;
+    world.integration_parameters.normalized_allowed_linear_error = s.allowed_penetration_m;
+    world.integration_parameters.normalized_prediction_distance = s.prediction_distance_m;
+    let parts: Vec<(rp::Pose, SharedShape)> = obj
+        .convex_parts
+        .iter()
+        .filter_map(|p| SharedShape::convex_hull(&p.vertices.iter().map(to_glam).collect::<Vec<_>>()).map(|sh| (rp::Pose::IDENTITY, sh)))
+        .collect();
+    let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
+    world.insert_collider(rp::ColliderBuilder::new(SharedShape::compound(parts)).density(s.density_kg_m3).friction(s.friction), Some(object));
+    let fk0 = hand.forward(q);
+    let mut links = Vec::new();
+    for (l, link) in hand.tree.links.iter().enumerate() {
+        if link.colliders.is_empty() {
+            continue;
+        }
+        let body = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(rapier_pose(&(object_from_wrist * fk0[l]))));
+        for c in &link.colliders {
+            if let Some(sh) = shape_of(&c.shape) {
+                world.insert_collider(rp::ColliderBuilder::new(sh).position(rapier_pose(&c.link_from_shape)).friction(s.friction), Some(body));
+            }
+        }
+        links.push((l, body));
+    }
+    let n_sq = (s.squeeze_time_s / s.dt_s).round().max(1.0) as usize;
+    let n_tr = (s.trial_time_s / s.dt_s).round().max(1.0) as usize;
+    for k in 0..n_sq {
+        let a = (k + 1) as f64 / n_sq as f64;
+        let qk: Vec<f64> = q.iter().zip(squeeze_q).map(|(x, y)| x + (y - x) * a).collect();
+        let fk = hand.forward(&qk);
+        for &(l, b) in &links {
+            world.bodies[b].set_next_kinematic_position(rapier_pose(&(object_from_wrist * fk[l])));
+        }
+        world.step();
+    }
+    let start = *world.bodies[object].position();
+    world.gravity = to_glam(&(dir * s.acceleration_m_s2).into());
+    for _ in 0..n_tr {
+        world.step();
+    }
+    let end = *world.bodies[object].position();
+    let disp = (end.translation - start.translation).length();
+    let rel = start.rotation.inverse() * end.rotation;
+    let rot = 2.0 * rel.w.abs().min(1.0).acos();
+    (disp, rot)
+}
+
+/// Q1 of a grasp: six trials with the hand at `object_from_wrist`, joints `q` squeezed to
+/// `squeeze_q`.
+pub fn q1(obj: &PreparedObject, hand: &HandModel, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], settings: &Q1Settings) -> Q1Result {
+    let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [0.0; 6], rotation_rad: [0.0; 6] };
+    for (k, d) in DIRECTIONS.iter().enumerate() {
+        let (disp, rot) = trial(obj, hand, object_from_wrist, q, squeeze_q, V3::from(*d), settings);
+        r.displacement_m[k] = disp;
+        r.rotation_rad[k] = rot;
+        r.passed[k] = disp.is_finite() && rot.is_finite() && disp < settings.max_displacement_m && rot < settings.max_rotation_rad;
+    }
+    r.q1 = r.passed.iter().filter(|&&p| p).count() as f64 / 6.0;
+    r
+}
