@@ -19,6 +19,7 @@ pub mod geometry;
 pub mod grasp;
 pub mod hand;
 pub mod io;
+pub mod labels;
 pub mod math;
 pub mod quality;
 pub mod rng;

@@ -14,7 +14,7 @@ use crate::grasp::sdf::ObjectSdf;
 use crate::hand::HandModel;
 use crate::math::{Pose, UnitQuaternion, Unit, P3, V3};
 use crate::quality::epsilon::{epsilon, EpsilonSettings};
-use crate::quality::sim_trial::{q1, Q1Result, Q1Settings};
+use crate::quality::sim_trial::{Q1Model, Q1Result, Q1Settings};
 use crate::rng::{fnv1a64, mix64, stream, RngExt, Stage, StreamRng};
 
 /// Initialisation settings (DexGraspNet's recipe; our defaults put the hand closer because we
@@ -149,6 +149,17 @@ pub struct Grasp {
     pub initial_energy: f64,
     /// Q1 by simulation (None when switched off).
     pub q1: Option<Q1Result>,
+    /// Contact semantic map Ω: class per object cloud point (0 none, 1 thumb … 5 little).
+    pub contact_semantic: Vec<u8>,
+    /// Palm contact per object cloud point.
+    pub palm_map: Vec<bool>,
+    /// Contact distance map Ω_d per object cloud point.
+    pub contact_distance: Vec<f32>,
+    /// Grasp type from the touching fingers and palm.
+    pub grasp_type: crate::labels::GraspType,
+    /// Affordance: the object part most of the contacted cloud points lie on (`unknown` when
+    /// the object has no part labels or nothing is touched).
+    pub affordance: crate::geometry::mesh::Part,
 }
 
 fn normal(rng: &mut StreamRng) -> f64 {
@@ -167,6 +178,7 @@ pub struct Synthesizer<'a> {
     hand_centre_w: V3,
     object_radius_m: f64,
     stream_base: u64,
+    q1_model: Option<Q1Model>,
 }
 
 impl<'a> Synthesizer<'a> {
@@ -180,7 +192,11 @@ impl<'a> Synthesizer<'a> {
         let hand_centre_w = hand.contact_candidates.iter().map(|c| (fk[c.link] * c.p_link).coords).sum::<V3>() / hand.contact_candidates.len().max(1) as f64;
         let object_radius_m = obj.cloud.points.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
         let stream_base = fnv1a64(format!("{}|{}", obj.key, hand.name).as_bytes());
-        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base }
+        let q1_model = settings.q1.as_ref().map(|qs| {
+            let density = obj.mass.mass_kg / obj.mass.volume_m3.max(1e-12);
+            Q1Model::new(obj, hand, Q1Settings { density_kg_m3: density, ..*qs })
+        });
+        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model }
     }
 
     fn initial(&self, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>) {
@@ -253,10 +269,11 @@ impl<'a> Synthesizer<'a> {
                     *c = (rng.random::<f64>() * n_cand as f64) as usize % n_cand;
                 }
             }
-            let t_new = energy.evaluate(&x_new, &c_new, Some(&mut g_new));
-            let e_new = t_new.total(&w);
+            // the energy decides acceptance; the gradient is only needed for accepted states
+            let e_new = energy.evaluate(&x_new, &c_new, None).total(&w);
             let u: f64 = rng.random();
             if e_new.is_finite() && u < ((e - e_new) / temp).exp() {
+                energy.evaluate(&x_new, &c_new, Some(&mut g_new));
                 std::mem::swap(&mut x, &mut x_new);
                 std::mem::swap(&mut g, &mut g_new);
                 contacts = c_new;
@@ -283,8 +300,9 @@ impl<'a> Synthesizer<'a> {
         let mut palm = false;
         // per link: the surface point nearest to (or deepest in) the object
         let mut per_link: Vec<Option<(f64, P3, V3, usize)>> = vec![None; self.hand.tree.links.len()];
+        let hand_obj: Vec<P3> = self.hand.surface_points.iter().map(|hp| wrist * (fk[hp.link] * hp.p_link)).collect();
         for (pi, hp) in self.hand.surface_points.iter().enumerate() {
-            let p = wrist * (fk[hp.link] * hp.p_link);
+            let p = hand_obj[pi];
             let (d, n) = self.sdf.distance_and_gradient(&p);
             max_pen = max_pen.max(-d);
             if d < s.contact_threshold_m {
@@ -321,7 +339,21 @@ impl<'a> Synthesizer<'a> {
         let back = wrist.rotation * self.hand.approach_wrist * s.pregrasp_backoff_m;
         let pre_wrist = Pose::from_parts((wrist.translation.vector - back).into(), wrist.rotation);
         let pregrasp_q: Vec<f64> = q.iter().zip(&self.hand.open_pose).map(|(a, o)| a + (o - a) * s.pregrasp_open_fraction).collect();
-        let q1_result = s.q1.as_ref().map(|qs| q1(self.obj, self.hand, &wrist, &x[9..], &squeeze_q, &Q1Settings { density_kg_m3: self.obj.mass.mass_kg / self.obj.mass.volume_m3.max(1e-12), ..*qs }));
+        let q1_result = self.q1_model.as_ref().map(|m| m.q1(&wrist, &x[9..], &squeeze_q));
+        // contact maps on the canonical cloud, and the part vote
+        let ms = crate::labels::MapSettings::default();
+        let cloud = &self.obj.cloud;
+        let classes: Vec<u8> = self.hand.surface_points.iter().map(|h| h.class).collect();
+        let palms: Vec<bool> = self.hand.surface_points.iter().map(|h| h.palm).collect();
+        let (contact_semantic, palm_map) = crate::labels::contact_semantic_map(&cloud.points, &cloud.normals, &crate::labels::LabelledHandPoints { points: &hand_obj, class: &classes, palm: &palms }, &ms);
+        let contact_distance = crate::labels::contact_distance_map(&cloud.points, &cloud.normals, &hand_obj, &ms);
+        let mut votes = std::collections::BTreeMap::<crate::geometry::mesh::Part, usize>::new();
+        for (i, part) in cloud.parts.iter().enumerate() {
+            if (contact_semantic[i] > 0 || palm_map[i]) && *part != crate::geometry::mesh::Part::Unknown {
+                *votes.entry(*part).or_default() += 1;
+            }
+        }
+        let affordance = votes.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0))).map(|(p, _)| *p).unwrap_or(crate::geometry::mesh::Part::Unknown);
         Grasp {
             index,
             object_from_wrist: wrist,
@@ -340,6 +372,11 @@ impl<'a> Synthesizer<'a> {
             accepted_steps: accepted,
             initial_energy: f64::NAN,
             q1: q1_result,
+            contact_semantic,
+            palm_map,
+            contact_distance,
+            grasp_type: crate::labels::grasp_type(fingers, palm),
+            affordance,
         }
     }
 

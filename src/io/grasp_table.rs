@@ -71,6 +71,11 @@ pub fn schema() -> Arc<Schema> {
     fields.push(Field::new("q1_trials_passed", DataType::FixedSizeList(Arc::new(Field::new("item", DataType::Boolean, false)), 6), true));
     fields.push(Field::new("q1_displacement_m", DataType::FixedSizeList(Arc::new(Field::new("item", DataType::Float64, false)), 6), true));
     fields.push(Field::new("contact_fingers", DataType::UInt8, false));
+    fields.push(Field::new("grasp_type", DataType::Utf8, false));
+    fields.push(Field::new("affordance", DataType::Utf8, false));
+    fields.push(Field::new("contact_semantic", DataType::List(Arc::new(Field::new("item", DataType::UInt8, false))), false));
+    fields.push(Field::new("palm_contact_map", DataType::List(Arc::new(Field::new("item", DataType::Boolean, false))), false));
+    fields.push(Field::new("contact_distance", DataType::List(Arc::new(Field::new("item", DataType::Float32, false))), false));
     fields.push(Field::new("palm_contact", DataType::Boolean, false));
     let mut meta = std::collections::HashMap::new();
     meta.insert("dexfarm.table".to_string(), "grasps-interim".to_string());
@@ -117,6 +122,23 @@ pub fn write(path: &Path, rows: &[(RowKey, &Grasp)]) -> anyhow::Result<()> {
             Arc::new(FixedSizeListArray::new(Arc::new(Field::new("item", DataType::Float64, false)), 6, Arc::new(vals), Some(valid)))
         },
         Arc::new(UInt8Array::from(g.iter().map(|x| x.contact_fingers).collect::<Vec<_>>())),
+        Arc::new(StringArray::from(g.iter().map(|x| x.grasp_type.name()).collect::<Vec<_>>())),
+        Arc::new(StringArray::from(g.iter().map(|x| x.affordance.name()).collect::<Vec<_>>())),
+        {
+            let offsets = OffsetBuffer::from_lengths(g.iter().map(|x| x.contact_semantic.len()));
+            let vals = UInt8Array::from(g.iter().flat_map(|x| x.contact_semantic.iter().copied()).collect::<Vec<_>>());
+            Arc::new(ListArray::new(Arc::new(Field::new("item", DataType::UInt8, false)), offsets, Arc::new(vals), None))
+        },
+        {
+            let offsets = OffsetBuffer::from_lengths(g.iter().map(|x| x.palm_map.len()));
+            let vals = BooleanArray::from(g.iter().flat_map(|x| x.palm_map.iter().copied()).collect::<Vec<_>>());
+            Arc::new(ListArray::new(Arc::new(Field::new("item", DataType::Boolean, false)), offsets, Arc::new(vals), None))
+        },
+        {
+            let offsets = OffsetBuffer::from_lengths(g.iter().map(|x| x.contact_distance.len()));
+            let vals = arrow::array::Float32Array::from(g.iter().flat_map(|x| x.contact_distance.iter().copied()).collect::<Vec<_>>());
+            Arc::new(ListArray::new(Arc::new(Field::new("item", DataType::Float32, false)), offsets, Arc::new(vals), None))
+        },
         Arc::new(BooleanArray::from(g.iter().map(|x| x.palm_contact).collect::<Vec<_>>())),
     ];
     let batch = RecordBatch::try_new(sch.clone(), cols)?;

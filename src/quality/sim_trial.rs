@@ -97,67 +97,94 @@ fn shape_of(shape: &Shape) -> Option<SharedShape> {
     })
 }
 
-/// Run one trial; returns (displacement m, rotation rad).
-fn trial(obj: &PreparedObject, hand: &HandModel, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], dir: V3, s: &Q1Settings) -> (f64, f64) {
-    let mut world = rp::PhysicsWorld::default();
-    world.gravity = rp::Vector::ZERO;
-    world.integration_parameters.dt = s.dt_s;
-    world.integration_parameters.normalized_allowed_linear_error = s.allowed_penetration_m;
-    world.integration_parameters.normalized_prediction_distance = s.prediction_distance_m;
-    let parts: Vec<(rp::Pose, SharedShape)> = obj
-        .convex_parts
-        .iter()
-        .filter_map(|p| SharedShape::convex_hull(&p.vertices.iter().map(to_glam).collect::<Vec<_>>()).map(|sh| (rp::Pose::IDENTITY, sh)))
-        .collect();
-    let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
-    world.insert_collider(rp::ColliderBuilder::new(SharedShape::compound(parts)).density(s.density_kg_m3).friction(s.friction), Some(object));
-    let fk0 = hand.forward(q);
-    let mut links = Vec::new();
-    for (l, link) in hand.tree.links.iter().enumerate() {
-        if link.colliders.is_empty() {
-            continue;
-        }
-        let body = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(rapier_pose(&(object_from_wrist * fk0[l]))));
-        for c in &link.colliders {
-            if let Some(sh) = shape_of(&c.shape) {
-                world.insert_collider(rp::ColliderBuilder::new(sh).position(rapier_pose(&c.link_from_shape)).friction(s.friction), Some(body));
-            }
-        }
-        links.push((l, body));
-    }
-    let n_sq = (s.squeeze_time_s / s.dt_s).round().max(1.0) as usize;
-    let n_tr = (s.trial_time_s / s.dt_s).round().max(1.0) as usize;
-    for k in 0..n_sq {
-        let a = (k + 1) as f64 / n_sq as f64;
-        let qk: Vec<f64> = q.iter().zip(squeeze_q).map(|(x, y)| x + (y - x) * a).collect();
-        let fk = hand.forward(&qk);
-        for &(l, b) in &links {
-            world.bodies[b].set_next_kinematic_position(rapier_pose(&(object_from_wrist * fk[l])));
-        }
-        world.step();
-    }
-    let start = *world.bodies[object].position();
-    world.gravity = to_glam(&(dir * s.acceleration_m_s2).into());
-    for _ in 0..n_tr {
-        world.step();
-    }
-    let end = *world.bodies[object].position();
-    let disp = (end.translation - start.translation).length();
-    let rel = start.rotation.inverse() * end.rotation;
-    let rot = 2.0 * rel.w.abs().min(1.0).acos();
-    (disp, rot)
+/// The shapes of one (object, hand) pair, built once and reused by every trial.
+pub struct Q1Model {
+    settings: Q1Settings,
+    object: SharedShape,
+    /// (link index, [(link_from_shape, shape)])
+    links: Vec<(usize, Vec<(rp::Pose, SharedShape)>)>,
+    hand: HandModel,
 }
 
-/// Q1 of a grasp: six trials with the hand at `object_from_wrist`, joints `q` squeezed to
-/// `squeeze_q`.
-pub fn q1(obj: &PreparedObject, hand: &HandModel, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], settings: &Q1Settings) -> Q1Result {
-    let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [0.0; 6], rotation_rad: [0.0; 6] };
-    for (k, d) in DIRECTIONS.iter().enumerate() {
-        let (disp, rot) = trial(obj, hand, object_from_wrist, q, squeeze_q, V3::from(*d), settings);
-        r.displacement_m[k] = disp;
-        r.rotation_rad[k] = rot;
-        r.passed[k] = disp.is_finite() && rot.is_finite() && disp < settings.max_displacement_m && rot < settings.max_rotation_rad;
+impl Q1Model {
+    /// Build the object's compound and the hand's link shapes.
+    pub fn new(obj: &PreparedObject, hand: &HandModel, settings: Q1Settings) -> Self {
+        let parts: Vec<(rp::Pose, SharedShape)> = obj
+            .convex_parts
+            .iter()
+            .filter_map(|p| SharedShape::convex_hull(&p.vertices.iter().map(to_glam).collect::<Vec<_>>()).map(|sh| (rp::Pose::IDENTITY, sh)))
+            .collect();
+        let links = hand
+            .tree
+            .links
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| !l.colliders.is_empty())
+            .map(|(i, l)| (i, l.colliders.iter().filter_map(|c| shape_of(&c.shape).map(|sh| (rapier_pose(&c.link_from_shape), sh))).collect()))
+            .collect();
+        Self { settings, object: SharedShape::compound(parts), links, hand: hand.clone() }
     }
-    r.q1 = r.passed.iter().filter(|&&p| p).count() as f64 / 6.0;
-    r
+
+    /// Run one trial; returns (displacement m, rotation rad).
+    fn trial(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], dir: V3) -> (f64, f64) {
+        let s = &self.settings;
+        let hand = &self.hand;
+        let mut world = rp::PhysicsWorld::default();
+        world.gravity = rp::Vector::ZERO;
+        world.integration_parameters.dt = s.dt_s;
+        world.integration_parameters.normalized_allowed_linear_error = s.allowed_penetration_m;
+        world.integration_parameters.normalized_prediction_distance = s.prediction_distance_m;
+        let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
+        world.insert_collider(rp::ColliderBuilder::new(self.object.clone()).density(s.density_kg_m3).friction(s.friction), Some(object));
+        let fk0 = hand.forward(q);
+        let mut links = Vec::new();
+        for (l, shapes) in &self.links {
+            let body = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(rapier_pose(&(object_from_wrist * fk0[*l]))));
+            for (pose, sh) in shapes {
+                world.insert_collider(rp::ColliderBuilder::new(sh.clone()).position(*pose).friction(s.friction), Some(body));
+            }
+            links.push((*l, body));
+        }
+        let n_sq = (s.squeeze_time_s / s.dt_s).round().max(1.0) as usize;
+        let n_tr = (s.trial_time_s / s.dt_s).round().max(1.0) as usize;
+        for k in 0..n_sq {
+            let a = (k + 1) as f64 / n_sq as f64;
+            let qk: Vec<f64> = q.iter().zip(squeeze_q).map(|(x, y)| x + (y - x) * a).collect();
+            let fk = hand.forward(&qk);
+            for &(l, b) in &links {
+                world.bodies[b].set_next_kinematic_position(rapier_pose(&(object_from_wrist * fk[l])));
+            }
+            world.step();
+        }
+        let start = *world.bodies[object].position();
+        world.gravity = to_glam(&(dir * s.acceleration_m_s2).into());
+        for _ in 0..n_tr {
+            world.step();
+        }
+        let end = *world.bodies[object].position();
+        let disp = (end.translation - start.translation).length();
+        let rel = start.rotation.inverse() * end.rotation;
+        let rot = 2.0 * rel.w.abs().min(1.0).acos();
+        (disp, rot)
+    }
+
+    /// Q1 of a grasp: six trials with the hand at `object_from_wrist`, joints `q` squeezed to
+    /// `squeeze_q`.
+    pub fn q1(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> Q1Result {
+        let s = &self.settings;
+        let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [0.0; 6], rotation_rad: [0.0; 6] };
+        for (k, d) in DIRECTIONS.iter().enumerate() {
+            let (disp, rot) = self.trial(object_from_wrist, q, squeeze_q, V3::from(*d));
+            r.displacement_m[k] = disp;
+            r.rotation_rad[k] = rot;
+            r.passed[k] = disp.is_finite() && rot.is_finite() && disp < s.max_displacement_m && rot < s.max_rotation_rad;
+        }
+        r.q1 = r.passed.iter().filter(|&&p| p).count() as f64 / 6.0;
+        r
+    }
+}
+
+/// Q1 of one grasp (builds a [`Q1Model`]; reuse a model for many grasps of one pair).
+pub fn q1(obj: &PreparedObject, hand: &HandModel, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], settings: &Q1Settings) -> Q1Result {
+    Q1Model::new(obj, hand, *settings).q1(object_from_wrist, q, squeeze_q)
 }

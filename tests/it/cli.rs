@@ -99,8 +99,14 @@ assert all(e >= 0 for e in d["epsilon"]) and all(p >= 0 for p in d["max_penetrat
 assert all(0 <= f < 32 for f in d["contact_fingers"])
 assert all(q is not None and 0 <= q <= 1 for q in d["q1"]), d["q1"]
 assert all(len(t) == 6 for t in d["q1_trials_passed"])
-for q, t in zip(d["q1"], d["q1_trials_passed"]):
-    assert abs(q - sum(t) / 6) < 1e-12
+for m, h in zip(d["contact_semantic"], d["hand"]):
+    assert len(m) == 2048 and all(0 <= c <= (5 if h == "dlr_hit2" else 4) for c in m)
+for c in d["contact_distance"]:
+    assert len(c) == 2048 and all(0 <= v <= 1 for v in c)
+assert set(d["grasp_type"]) <= {"pinch", "tripod", "precision", "power", "lateral", "other"}
+assert set(d["affordance"]) <= {"body", "unknown"}, d["affordance"]
+for q, trials in zip(d["q1"], d["q1_trials_passed"]):
+    assert abs(q - sum(trials) / 6) < 1e-12
 print("ok", t.schema.metadata[b"dexfarm.table"].decode())
 "#;
     let out = Command::new(py).arg("-c").arg(script).arg(&path).output().expect("python runs");

@@ -4,6 +4,7 @@
 mod cli;
 mod grasp;
 mod hands;
+mod labels;
 mod loaders;
 mod objects;
 mod util;

@@ -1,0 +1,99 @@
+//! Contact maps: Ω_d against GenDexGrasp reference cases (numpy, float64); Ω on constructed
+//! fingertip contacts against its definition.
+use dexfarm::labels::{contact_distance_map, contact_semantic_map, fingers_in_map, min_aligned_distances, LabelledHandPoints, MapSettings};
+use dexfarm::math::{P3, V3};
+
+#[test]
+fn contact_distance_map_matches_the_numpy_reference_cases() {
+    let Some(path) = crate::util::refdata("contact_distance_cases.json") else { return };
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("json");
+    let pts = |a: &serde_json::Value| a.as_array().expect("array").iter().map(|p| P3::new(p[0].as_f64().unwrap_or(0.0), p[1].as_f64().unwrap_or(0.0), p[2].as_f64().unwrap_or(0.0))).collect::<Vec<_>>();
+    let mut worst: f64 = 0.0;
+    for c in v["cases"].as_array().expect("cases") {
+        let o = pts(&c["object_points"]);
+        let n: Vec<V3> = pts(&c["object_normals"]).into_iter().map(|p| p.coords).collect();
+        let h = pts(&c["hand_points"]);
+        let dmin = min_aligned_distances(&o, &n, &h, 2.0);
+        let cmap = contact_distance_map(&o, &n, &h, &MapSettings::default());
+        for i in 0..o.len() {
+            let want_d = c["aligned_distance_min"][i].as_f64().expect("d");
+            let want_c = c["contact"][i].as_f64().expect("c");
+            assert!((dmin[i] - want_d).abs() < 1e-12, "D_min {i}: {} vs {want_d}", dmin[i]);
+            worst = worst.max((f64::from(cmap[i]) - want_c).abs());
+        }
+    }
+    println!("Ω_d: worst |C − C_numpy| = {worst:.2e}");
+    assert!(worst < 1e-5);
+}
+
+/// A sphere of radius `r` (object) as a dense cloud with outward normals (Fibonacci lattice).
+fn sphere_cloud(r: f64, n: usize) -> (Vec<P3>, Vec<V3>) {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let rr = (1.0 - z * z).sqrt();
+            let a = golden * i as f64;
+            let d = V3::new(rr * a.cos(), rr * a.sin(), z);
+            (P3::from(d * r), d)
+        })
+        .unzip()
+}
+
+/// A fingertip pad: points on a sphere of radius `pad` centred at `c`.
+fn pad(c: P3, pad: f64, n: usize) -> Vec<P3> {
+    sphere_cloud(pad, n).0.into_iter().map(|p| c + p.coords).collect()
+}
+
+#[test]
+fn a_fingertip_pressed_on_a_sphere_labels_one_patch_of_the_expected_radius() {
+    let (r, rp) = (0.04, 0.01);
+    let (o, n) = sphere_cloud(r, 2048);
+    // pad pressed 1 mm into the sphere at the top
+    let centre = P3::new(0.0, 0.0, r + rp - 0.001);
+    let hand = pad(centre, rp, 400);
+    let class = vec![2u8; hand.len()];
+    let palm = vec![false; hand.len()];
+    let s = MapSettings::default();
+    let (map, palm_map) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &hand, class: &class, palm: &palm }, &s);
+    assert!(palm_map.iter().all(|p| !p));
+    assert_eq!(fingers_in_map(&map), 0b10, "only the index class");
+    // expected: touching pad points are those within 5 mm of the sphere (|h| − r, and D ≈ d
+    // near the normal); their surface points spread to lateral radius ρ_t, plus τ
+    let rho_t = hand.iter().filter(|h| h.coords.norm() - r < s.contact_threshold_m).map(|h| (h.x * h.x + h.y * h.y).sqrt() * r / h.coords.norm()).fold(0.0f64, f64::max);
+    let labelled: Vec<&P3> = o.iter().zip(&map).filter(|(_, c)| **c == 2).map(|(p, _)| p).collect();
+    let rho = labelled.iter().map(|p| (p.x * p.x + p.y * p.y).sqrt()).fold(0.0f64, f64::max);
+    println!("patch: {} points, lateral radius {:.1} mm (expected about {:.1} mm)", labelled.len(), rho * 1e3, (rho_t + s.tau_m) * 1e3);
+    assert!(labelled.iter().all(|p| p.z > 0.0), "the patch is on the touched side");
+    assert!((rho - (rho_t + s.tau_m)).abs() < 0.003, "patch radius {rho} vs expected {}", rho_t + s.tau_m);
+}
+
+#[test]
+fn a_hand_3cm_away_labels_nothing_and_two_opposite_fingers_make_two_patches() {
+    let (r, rp) = (0.04, 0.01);
+    let (o, n) = sphere_cloud(r, 2048);
+    let s = MapSettings::default();
+    let far = pad(P3::new(0.0, 0.0, r + rp + 0.03), rp, 400);
+    let (map, _) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &far, class: &vec![2; far.len()], palm: &vec![false; far.len()] }, &s);
+    assert!(map.iter().all(|&c| c == 0), "3 cm away: nothing");
+    let mut hand = pad(P3::new(r + rp - 0.001, 0.0, 0.0), rp, 400);
+    let mut class = vec![1u8; hand.len()];
+    hand.extend(pad(P3::new(-(r + rp - 0.001), 0.0, 0.0), rp, 400));
+    class.extend(vec![2u8; 400]);
+    let (map, _) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &hand, class: &class, palm: &vec![false; hand.len()] }, &s);
+    assert_eq!(fingers_in_map(&map), 0b11);
+    for (p, c) in o.iter().zip(&map) {
+        match c {
+            1 => assert!(p.x > 0.03, "thumb patch on +x: {p}"),
+            2 => assert!(p.x < -0.03, "index patch on −x: {p}"),
+            _ => {}
+        }
+    }
+    // Ω_d is high under the contacts and low on the far side
+    let cd = contact_distance_map(&o, &n, &hand, &s);
+    let top = o.iter().zip(&cd).filter(|(p, _)| p.z > 0.035).map(|(_, c)| *c).fold(0.0f32, f32::max);
+    let under = o.iter().zip(&cd).filter(|(p, _)| p.x > 0.039).map(|(_, c)| *c).fold(0.0f32, f32::max);
+    // pressed 1 mm in: the nearest pad points lie inside the object (cos = −1), so with 2–3 mm
+    // point spacing the peak is about 0.85
+    assert!(under > 0.8 && top < 0.1, "peak under the thumb {under}, far side {top}");
+}
