@@ -101,27 +101,42 @@ impl Grid {
     }
 }
 
-/// `min_h D(o, h)` for every object point, exact, pruned by a grid over the hand points
-/// (a hand point farther than the best aligned distance so far cannot beat it).
+/// `min_h D(o, h)` for every object point, exact. Hand points are scanned in a fixed order
+/// (nearest hand point to the object's centroid first, so a small bound is found early); a pair
+/// is skipped without the exponential when `‖h − o‖` or the bound `‖h − o‖·(1 + γ(1 − cos))`
+/// (from `eˣ ≥ 1 + x`) already reaches the best aligned distance, since both bound `D` below.
 pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64) -> Vec<f64> {
     if hand_pts.is_empty() {
         return vec![f64::INFINITY; obj_pts.len()];
     }
-    let cell = 0.01;
-    let grid = Grid::new(hand_pts, cell);
+    let centroid = obj_pts.iter().map(|p| p.coords).sum::<V3>() / obj_pts.len().max(1) as f64;
+    let mut order: Vec<(f64, [f64; 3])> = hand_pts.iter().map(|h| ((h.coords - centroid).norm_squared(), [h.x, h.y, h.z])).collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let hs: Vec<[f64; 3]> = order.into_iter().map(|x| x.1).collect();
     obj_pts
         .iter()
         .zip(obj_nrm)
         .map(|(o, n)| {
-            // grow the search cube until it holds a candidate, then search within the best D
-            let mut r = cell;
             let mut best = f64::INFINITY;
-            loop {
-                grid.visit(o, r, |i| best = best.min(aligned_distance(o, n, &hand_pts[i], gamma)));
-                if best <= r || r > 10.0 {
-                    break;
+            let mut best2 = f64::INFINITY;
+            for h in &hs {
+                let v = [h[0] - o.x, h[1] - o.y, h[2] - o.z];
+                let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                if d2 >= best2 {
+                    continue;
                 }
-                r = if best.is_finite() { best } else { r * 2.0 };
+                let d = d2.sqrt();
+                let cos = (v[0] * n.x + v[1] * n.y + v[2] * n.z) / (d + 1e-5);
+                // exp(x) ≥ 1 + x gives D ≥ d·(1 + γ(1 − cos)): skip the exponential when that
+                // bound cannot beat the best
+                if d * (1.0 + gamma * (1.0 - cos)) >= best {
+                    continue;
+                }
+                let dd = d * (gamma * (1.0 - cos)).exp();
+                if dd < best {
+                    best = dd;
+                    best2 = dd * dd;
+                }
             }
             best
         })
