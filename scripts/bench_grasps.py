@@ -22,13 +22,15 @@ def frac(ix, f):
     return sum(1 for i in ix if f(i)) / len(ix)
 
 
-print(f"{'hand':<9} {'category':<13} {'n':>4} {'Q1>=0.5':>8} {'Q1=1':>6} {'E med':>7} {'dis<5mm':>8} {'eps>0':>6} {'pen mean mm':>11} {'pen kept mm':>11}")
+print(f"{'hand':<9} {'category':<13} {'n':>4} {'Q1>=0.5':>8} {'Q1=1':>6} {'valid':>6} {'E med':>7} {'dis<5mm':>8} {'eps>0':>6} {'pen mean mm':>11} {'pen Q1ok mm':>11} {'pen valid mm':>12}")
 for (hand, cat), ix in sorted(rows.items(), key=lambda kv: (kv[0][0], kv[0][1] == "ALL", kv[0][1])):
     e = sorted(d["energy"][i] for i in ix)
     kept = [i for i in ix if (d["q1"][i] or 0) >= 0.5]
     pen_kept = 1000 * sum(d["max_penetration_m"][i] for i in kept) / len(kept) if kept else float("nan")
+    valid = [i for i in ix if d["valid"][i]]
+    pen_valid = 1000 * sum(d["max_penetration_m"][i] for i in valid) / len(valid) if valid else float("nan")
     print(f"{hand:<9} {cat:<13} {len(ix):>4} {frac(ix, lambda i: (d['q1'][i] or 0) >= 0.5):>8.2f} {frac(ix, lambda i: d['q1'][i] == 1.0):>6.2f} "
-          f"{e[len(e)//2]:>7.3f} {frac(ix, lambda i: d['e_dis_m'][i] < 0.005):>8.2f} {frac(ix, lambda i: d['epsilon'][i] > 0):>6.2f} "
-          f"{1000 * sum(d['max_penetration_m'][i] for i in ix) / len(ix):>11.2f} {pen_kept:>11.2f}")
+          f"{len(valid) / len(ix):>6.2f} {e[len(e)//2]:>7.3f} {frac(ix, lambda i: d['e_dis_m'][i] < 0.005):>8.2f} {frac(ix, lambda i: d['epsilon'][i] > 0):>6.2f} "
+          f"{1000 * sum(d['max_penetration_m'][i] for i in ix) / len(ix):>11.2f} {pen_kept:>11.2f} {pen_valid:>12.2f}")
 n = len(d["object"])
 print(f"\n{n} grasps in {seconds:.1f} s on {threads} threads: {n / seconds / threads:.2f} grasps/s per core, Q1 simulation included")

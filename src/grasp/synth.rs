@@ -79,6 +79,9 @@ pub struct SynthSettings {
     /// Squeeze gain: `Δq = −gain · Σ J_qᵀ n` over contacting links (default: `1.0`, DexGraspNet's
     /// effective value).
     pub squeeze_gain: f64,
+    /// A grasp is valid when Q1 ≥ 0.5 and its max penetration is at most this, m (default:
+    /// `0.001`, DexGraspNet's validity threshold).
+    pub valid_max_penetration_m: f64,
     /// Epsilon settings.
     pub epsilon: EpsilonSettings,
     /// Q1 trial settings; `None` skips the simulation (default: on).
@@ -105,6 +108,7 @@ impl Default for SynthSettings {
             pregrasp_backoff_m: 0.05,
             pregrasp_open_fraction: 1.0,
             squeeze_gain: 1.0,
+            valid_max_penetration_m: 0.001,
             epsilon: EpsilonSettings::default(),
             q1: Some(Q1Settings::default()),
         }
@@ -155,6 +159,8 @@ pub struct Grasp {
     pub palm_map: Vec<bool>,
     /// Contact distance map Ω_d per object cloud point.
     pub contact_distance: Vec<f32>,
+    /// Q1 ≥ 0.5 and max penetration within `valid_max_penetration_m` (false without Q1).
+    pub valid: bool,
     /// Grasp type from the touching fingers and palm.
     pub grasp_type: crate::labels::GraspType,
     /// Affordance: the object part most of the contacted cloud points lie on (`unknown` when
@@ -372,6 +378,7 @@ impl<'a> Synthesizer<'a> {
             accepted_steps: accepted,
             initial_energy: f64::NAN,
             q1: q1_result,
+            valid: q1_result.is_some_and(|r| r.q1 >= 0.5) && max_pen <= s.valid_max_penetration_m,
             contact_semantic,
             palm_map,
             contact_distance,

@@ -70,6 +70,7 @@ pub fn schema() -> Arc<Schema> {
     fields.push(Field::new("q1", DataType::Float64, true));
     fields.push(Field::new("q1_trials_passed", DataType::FixedSizeList(Arc::new(Field::new("item", DataType::Boolean, false)), 6), true));
     fields.push(Field::new("q1_displacement_m", DataType::FixedSizeList(Arc::new(Field::new("item", DataType::Float64, false)), 6), true));
+    fields.push(Field::new("valid", DataType::Boolean, false));
     fields.push(Field::new("contact_fingers", DataType::UInt8, false));
     fields.push(Field::new("grasp_type", DataType::Utf8, false));
     fields.push(Field::new("affordance", DataType::Utf8, false));
@@ -121,6 +122,7 @@ pub fn write(path: &Path, rows: &[(RowKey, &Grasp)]) -> anyhow::Result<()> {
             let vals = Float64Array::from(g.iter().flat_map(|x| x.q1.map(|r| r.displacement_m).unwrap_or([0.0; 6])).collect::<Vec<_>>());
             Arc::new(FixedSizeListArray::new(Arc::new(Field::new("item", DataType::Float64, false)), 6, Arc::new(vals), Some(valid)))
         },
+        Arc::new(BooleanArray::from(g.iter().map(|x| x.valid).collect::<Vec<_>>())),
         Arc::new(UInt8Array::from(g.iter().map(|x| x.contact_fingers).collect::<Vec<_>>())),
         Arc::new(StringArray::from(g.iter().map(|x| x.grasp_type.name()).collect::<Vec<_>>())),
         Arc::new(StringArray::from(g.iter().map(|x| x.affordance.name()).collect::<Vec<_>>())),

@@ -105,6 +105,8 @@ for c in d["contact_distance"]:
     assert len(c) == 2048 and all(0 <= v <= 1 for v in c)
 assert set(d["grasp_type"]) <= {"pinch", "tripod", "precision", "power", "lateral", "other"}
 assert set(d["affordance"]) <= {"body", "unknown"}, d["affordance"]
+for v, q, p in zip(d["valid"], d["q1"], d["max_penetration_m"]):
+    assert v == (q >= 0.5 and p <= 0.001)
 for q, trials in zip(d["q1"], d["q1_trials_passed"]):
     assert abs(q - sum(trials) / 6) < 1e-12
 print("ok", t.schema.metadata[b"dexfarm.table"].decode())
