@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use crate::geometry::mesh::{Mesh, Part};
-use crate::geometry::primitives::{box_mesh, lathe, superquadric, tube};
+use crate::geometry::primitives::{box_mesh, capsule, cylinder, superquadric};
 use crate::math::{pose_from_xyz_rpy, Pose, P3, V3};
 
 /// A file could not be read as a mesh. Displays as `reason: path`.
@@ -279,27 +279,8 @@ pub fn resolve_urdf_path(filename: &str, dir: &Path) -> PathBuf {
 pub fn geometry_mesh(g: &urdf_rs::Geometry, dir: &Path, urdf_path: &Path) -> Result<Mesh, LoadError> {
     Ok(match g {
         urdf_rs::Geometry::Box { size } => box_mesh(V3::new(size[0], size[1], size[2]), Part::Unknown),
-        urdf_rs::Geometry::Cylinder { radius, length } => {
-            let (r, h) = (*radius, *length);
-            lathe(&[(0.0, -h / 2.0), (r, -h / 2.0), (r, h / 2.0), (0.0, h / 2.0)], &[Part::Unknown; 3], 32)
-        }
-        urdf_rs::Geometry::Capsule { radius, length } => {
-            let n = 8;
-            let mut pts = Vec::new();
-            let mut rad = Vec::new();
-            for i in 0..=n {
-                let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::FRAC_PI_2 * i as f64 / n as f64;
-                pts.push(P3::new(0.0, 0.0, -length / 2.0 + radius * a.sin()));
-                rad.push((radius * a.cos()).max(1e-5));
-            }
-            for i in 0..=n {
-                let a = std::f64::consts::FRAC_PI_2 * i as f64 / n as f64;
-                pts.push(P3::new(0.0, 0.0, length / 2.0 + radius * a.sin()));
-                rad.push((radius * a.cos()).max(1e-5));
-            }
-            let k = pts.len();
-            tube(&pts, &rad, &vec![Part::Unknown; k + 1], 24)
-        }
+        urdf_rs::Geometry::Cylinder { radius, length } => cylinder(*radius, length / 2.0, Part::Unknown, 32),
+        urdf_rs::Geometry::Capsule { radius, length } => capsule(*radius, length / 2.0, Part::Unknown, 24),
         urdf_rs::Geometry::Sphere { radius } => superquadric(V3::new(*radius, *radius, *radius), 1.0, 1.0, Part::Unknown, 16, 24),
         urdf_rs::Geometry::Mesh { filename, scale } => {
             let p = resolve_urdf_path(filename, dir);

@@ -115,6 +115,28 @@ pub fn superquadric(a: V3, e1: f64, e2: f64, part: Part, lat: usize, lon: usize)
     rings_between_poles(P3::new(0.0, 0.0, -a.z), &rings, P3::new(0.0, 0.0, a.z), &vec![part; lat])
 }
 
+/// A cylinder along z centred at the origin (radius, half-length in m), flat caps.
+pub fn cylinder(radius: f64, half_length: f64, part: Part, segments: usize) -> Mesh {
+    lathe(&[(0.0, -half_length), (radius, -half_length), (radius, half_length), (0.0, half_length)], &[part; 3], segments)
+}
+
+/// A capsule along z centred at the origin: the segment from −half_length to +half_length swept
+/// by a ball of `radius` (m).
+pub fn capsule(radius: f64, half_length: f64, part: Part, segments: usize) -> Mesh {
+    let n = 8;
+    let mut pts = Vec::new();
+    let mut rad = Vec::new();
+    for (z0, a0, a1) in [(-half_length, -PI / 2.0, 0.0), (half_length, 0.0, PI / 2.0)] {
+        for i in 0..=n {
+            let a = a0 + (a1 - a0) * i as f64 / n as f64;
+            pts.push(P3::new(0.0, 0.0, z0 + radius * a.sin()));
+            rad.push((radius * a.cos()).max(radius * 1e-3));
+        }
+    }
+    let k = pts.len();
+    tube(&pts, &rad, &vec![part; k + 1], segments)
+}
+
 /// An axis-aligned box centred at the origin with edge lengths `size` (m): 8 vertices, 12 triangles.
 pub fn box_mesh(size: V3, part: Part) -> Mesh {
     let h = size * 0.5;

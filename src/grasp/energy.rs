@@ -23,6 +23,7 @@
 
 use nalgebra::{DVector, Matrix3xX};
 
+use crate::geometry::grid::PointGrid;
 use crate::grasp::sdf::ObjectSdf;
 use crate::hand::{shape_sdf_grad, HandModel, Shape};
 use crate::math::{skew, Matrix3, Pose, Translation3, UnitQuaternion, P3, V3};
@@ -155,70 +156,6 @@ pub fn keypoints(hand: &HandModel) -> Vec<Keypoint> {
         }
     }
     out
-}
-
-/// A uniform grid over points for radius queries (cell size in metres).
-struct PointGrid {
-    cell: f64,
-    min: P3,
-    dims: [usize; 3],
-    starts: Vec<u32>,
-    ids: Vec<u32>,
-}
-
-impl PointGrid {
-    fn new(points: &[P3], cell: f64) -> Self {
-        let mut min = P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
-        let mut max = P3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for p in points {
-            for i in 0..3 {
-                min[i] = min[i].min(p[i]);
-                max[i] = max[i].max(p[i]);
-            }
-        }
-        let dims = [0, 1, 2].map(|i| (((max[i] - min[i]) / cell).floor() as usize + 1).max(1));
-        let n = dims[0] * dims[1] * dims[2];
-        let idx = |p: &P3| -> usize {
-            let c = [0, 1, 2].map(|i| (((p[i] - min[i]) / cell) as usize).min(dims[i] - 1));
-            (c[2] * dims[1] + c[1]) * dims[0] + c[0]
-        };
-        let mut counts = vec![0u32; n + 1];
-        for p in points {
-            counts[idx(p) + 1] += 1;
-        }
-        for i in 0..n {
-            counts[i + 1] += counts[i];
-        }
-        let mut fill = counts.clone();
-        let mut ids = vec![0u32; points.len()];
-        for (k, p) in points.iter().enumerate() {
-            let c = idx(p);
-            ids[fill[c] as usize] = k as u32;
-            fill[c] += 1;
-        }
-        Self { cell, min, dims, starts: counts, ids }
-    }
-
-    /// Call `f` with every point index whose cell overlaps the ball (centre, radius).
-    fn for_each_near(&self, c: &P3, r: f64, mut f: impl FnMut(usize)) {
-        let lo = [0, 1, 2].map(|i| ((c[i] - r - self.min[i]) / self.cell).floor());
-        let hi = [0, 1, 2].map(|i| ((c[i] + r - self.min[i]) / self.cell).floor());
-        if (0..3).any(|i| hi[i] < 0.0 || lo[i] > (self.dims[i] - 1) as f64) {
-            return;
-        }
-        let lo = [0, 1, 2].map(|i| lo[i].max(0.0) as usize);
-        let hi = [0, 1, 2].map(|i| (hi[i] as usize).min(self.dims[i] - 1));
-        for z in lo[2]..=hi[2] {
-            for y in lo[1]..=hi[1] {
-                for x in lo[0]..=hi[0] {
-                    let cell = (z * self.dims[1] + y) * self.dims[0] + x;
-                    for k in self.starts[cell]..self.starts[cell + 1] {
-                        f(self.ids[k as usize] as usize);
-                    }
-                }
-            }
-        }
-    }
 }
 
 /// The energy of one (object, hand) pair: holds the object SDF, the object cloud (object frame)

@@ -2,7 +2,7 @@
 //! surface projection, and triangle meshes for sampling and export.
 
 use crate::geometry::mesh::{Mesh, Part};
-use crate::geometry::primitives::{box_mesh, lathe, superquadric, tube};
+use crate::geometry::primitives::{box_mesh, capsule, cylinder, superquadric};
 use crate::hand::model::{Collider, Shape};
 use crate::math::{P3, V3};
 
@@ -124,24 +124,8 @@ pub fn link_normal_at(colliders: &[Collider], p: &P3) -> V3 {
 pub fn collider_mesh(c: &Collider) -> Mesh {
     let mut m = match &c.shape {
         Shape::Box { half } => box_mesh(half * 2.0, Part::Unknown),
-        Shape::Cylinder { radius, half_length } => {
-            let (r, h) = (*radius, *half_length);
-            lathe(&[(0.0, -h), (r, -h), (r, h), (0.0, h)], &[Part::Unknown; 3], 32)
-        }
-        Shape::Capsule { radius, half_length } => {
-            let n = 8;
-            let mut pts = Vec::new();
-            let mut rad = Vec::new();
-            for (z0, a0, a1) in [(-half_length, -std::f64::consts::FRAC_PI_2, 0.0), (*half_length, 0.0, std::f64::consts::FRAC_PI_2)] {
-                for i in 0..=n {
-                    let a = a0 + (a1 - a0) * i as f64 / n as f64;
-                    pts.push(P3::new(0.0, 0.0, z0 + radius * a.sin()));
-                    rad.push((radius * a.cos()).max(radius * 1e-3));
-                }
-            }
-            let k = pts.len();
-            tube(&pts, &rad, &vec![Part::Unknown; k + 1], 32)
-        }
+        Shape::Cylinder { radius, half_length } => cylinder(*radius, *half_length, Part::Unknown, 32),
+        Shape::Capsule { radius, half_length } => capsule(*radius, *half_length, Part::Unknown, 32),
         Shape::Sphere { radius } => superquadric(V3::new(*radius, *radius, *radius), 1.0, 1.0, Part::Unknown, 16, 32),
         Shape::Mesh(mesh) => mesh.clone(),
     };

@@ -17,6 +17,7 @@
 //! # Ω_d (f32 per object point)
 //! `C(o) = 1 − 2 (σ(10 √(min_h D(o, h))) − 0.5)` over all hand surface points.
 
+use crate::geometry::grid::PointGrid;
 use crate::math::{P3, V3};
 
 /// Settings of the maps.
@@ -50,55 +51,6 @@ pub fn aligned_distance(o: &P3, n_o: &V3, h: &P3, gamma: f64) -> f64 {
 pub fn contact_value(d_min: f64, scale: f64) -> f64 {
     let s = 1.0 / (1.0 + (-scale * d_min.max(0.0).sqrt()).exp());
     1.0 - 2.0 * (s - 0.5)
-}
-
-/// A uniform hash grid over points for exact nearest searches under `D ≥ ‖h − o‖`.
-struct Grid {
-    cell: f64,
-    map: std::collections::HashMap<[i64; 3], Vec<u32>>,
-}
-
-impl Grid {
-    fn new(points: &[P3], cell: f64) -> Self {
-        let mut map: std::collections::HashMap<[i64; 3], Vec<u32>> = std::collections::HashMap::new();
-        for (i, p) in points.iter().enumerate() {
-            map.entry(Self::key(p, cell)).or_default().push(i as u32);
-        }
-        Self { cell, map }
-    }
-    fn key(p: &P3, cell: f64) -> [i64; 3] {
-        [(p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64]
-    }
-    /// Visit indices in cells overlapping the cube of half-size `r` around `c` (every point,
-    /// cell by cell, when the cube spans more cells than the grid holds).
-    fn visit(&self, c: &P3, r: f64, mut f: impl FnMut(usize)) {
-        let lo = Self::key(&(c - V3::repeat(r)), self.cell);
-        let hi = Self::key(&(c + V3::repeat(r)), self.cell);
-        let span = (0..3).map(|i| (hi[i] - lo[i] + 1) as f64).product::<f64>();
-        if span > self.map.len() as f64 {
-            let mut keys: Vec<&[i64; 3]> = self.map.keys().collect();
-            keys.sort_unstable();
-            for k in keys {
-                if (0..3).all(|i| k[i] >= lo[i] && k[i] <= hi[i]) {
-                    for &i in &self.map[k] {
-                        f(i as usize);
-                    }
-                }
-            }
-            return;
-        }
-        for x in lo[0]..=hi[0] {
-            for y in lo[1]..=hi[1] {
-                for z in lo[2]..=hi[2] {
-                    if let Some(v) = self.map.get(&[x, y, z]) {
-                        for &i in v {
-                            f(i as usize);
-                        }
-                    }
-                }
-            }
-        }
-    }
 }
 
 /// `min_h D(o, h)` for every object point, exact. Hand points are scanned in a fixed order
@@ -161,7 +113,7 @@ pub struct LabelledHandPoints<'a> {
 /// The contact semantic map Ω (class per object point) and the palm contact map.
 pub fn contact_semantic_map(obj_pts: &[P3], obj_nrm: &[V3], hand: &LabelledHandPoints, s: &MapSettings) -> (Vec<u8>, Vec<bool>) {
     let n = obj_pts.len();
-    let grid = Grid::new(obj_pts, 0.01);
+    let grid = PointGrid::new(obj_pts, 0.01);
     let mut best: Vec<(f64, u8)> = vec![(f64::INFINITY, 0); n];
     let mut palm = vec![false; n];
     for (k, v) in hand.points.iter().enumerate() {
@@ -172,7 +124,7 @@ pub fn contact_semantic_map(obj_pts: &[P3], obj_nrm: &[V3], hand: &LabelledHandP
         // o* = argmin D(o, v): only object points within the threshold can have D below it
         let mut eps = f64::INFINITY;
         let mut arg = usize::MAX;
-        grid.visit(v, s.contact_threshold_m, |i| {
+        grid.for_each_near(v, s.contact_threshold_m, |i| {
             let d = aligned_distance(&obj_pts[i], &obj_nrm[i], v, s.gamma);
             if d < eps || (d == eps && i < arg) {
                 eps = d;
@@ -183,7 +135,7 @@ pub fn contact_semantic_map(obj_pts: &[P3], obj_nrm: &[V3], hand: &LabelledHandP
             continue;
         }
         let p = v - obj_nrm[arg] * eps;
-        grid.visit(&p, s.tau_m, |i| {
+        grid.for_each_near(&p, s.tau_m, |i| {
             let d = (obj_pts[i] - p).norm();
             if d <= s.tau_m {
                 if is_palm {
