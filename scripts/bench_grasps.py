@@ -34,3 +34,17 @@ for (hand, cat), ix in sorted(rows.items(), key=lambda kv: (kv[0][0], kv[0][1] =
           f"{1000 * sum(d['max_penetration_m'][i] for i in ix) / len(ix):>11.2f} {pen_kept:>11.2f} {pen_valid:>12.2f}")
 n = len(d["object"])
 print(f"\n{n} grasps in {seconds:.1f} s on {threads} threads: {n / seconds / threads:.2f} grasps/s per core, Q1 simulation included")
+
+# grasp types: obtained mix, and per requested type when type-aware synthesis was asked for
+from collections import Counter
+for hand in sorted(set(d["hand"])):
+    ix = [i for i in range(n) if d["hand"][i] == hand]
+    got = Counter(d["grasp_type"][i] for i in ix)
+    print(f"\n{hand}: obtained types " + ", ".join(f"{t} {got[t] / len(ix):.2f}" for t in ["pinch", "tripod", "precision", "power", "lateral", "other"]))
+    req = Counter(d["requested_type"][i] for i in ix if d["requested_type"][i] is not None)
+    if req:
+        print(f"{hand}: requested types " + ", ".join(f"{t} {req[t] / len(ix):.2f}" for t in ["pinch", "tripod", "precision", "power", "lateral"]))
+        for t in sorted(req):
+            sub = [i for i in ix if d["requested_type"][i] == t]
+            hit = sum(1 for i in sub if d["grasp_type"][i] == t) / len(sub)
+            print(f"  requested {t:<9} n {len(sub):>3}: obtained as requested {hit:.2f}; valid {sum(1 for i in sub if d['valid'][i]) / len(sub):.2f}")

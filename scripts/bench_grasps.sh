@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
 # Grasp-synthesis bench: K grasps per built-in object (N instances per category) for both
-# hands, then the per-category table. Usage: scripts/bench_grasps.sh [K] [N] [ITERATIONS]
+# hands, then the per-category table and the grasp-type mix.
+# Usage: scripts/bench_grasps.sh [K] [N] [ITERATIONS] [TYPE MIX, e.g. pinch=0.3,tripod=0.2,power=0.5]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-k="${1:-8}"; n="${2:-1}"; it="${3:-6000}"
+k="${1:-8}"; n="${2:-1}"; it="${3:-6000}"; mix="${4:-}"
+types=(); if [ -n "$mix" ]; then types=(--grasp-types "$mix"); fi
 out="$(mktemp -d)"
 cargo build --release --quiet
 threads="$(nproc)"
 # objects come from the shared cache, so the timing is the grasp stage
 ./target/release/synth --per-category "$n" --hands dlr_hit2,leap --cache-dir output/cache/objects --out "$out" --quiet
 start=$(date +%s%N)
-./target/release/synth --per-category "$n" --hands dlr_hit2,leap --grasps-per-object "$k" --iterations "$it" --cache-dir output/cache/objects --out "$out" --quiet
+./target/release/synth --per-category "$n" --hands dlr_hit2,leap --grasps-per-object "$k" --iterations "$it" "${types[@]}" --cache-dir output/cache/objects --out "$out" --quiet
 end=$(date +%s%N)
 py="${DEXFARM_PYTHON:-.venv/bin/python}"
 "$py" scripts/bench_grasps.py "$out/grasps.parquet" "$(( (end - start) / 1000000 ))e-3" "$threads"

@@ -162,6 +162,10 @@ pub struct RunArgs {
     /// epsilon, Q1 by simulation, contact fingers) [default: none].
     #[arg(long, value_name = "K")]
     pub grasps_per_object: Option<u32>,
+    /// Type-aware synthesis: requested mix of grasp types, e.g. `pinch=0.3,tripod=0.2,power=0.5`
+    /// (types: pinch, tripod, precision, power, lateral) [default: none, plain synthesis].
+    #[arg(long, value_name = "MIX", value_delimiter = ',')]
+    pub grasp_types: Vec<String>,
     /// Annealing iterations per grasp (DexGraspNet: 6000).
     #[arg(long, value_name = "N", default_value_t = 6000)]
     pub iterations: usize,
@@ -519,7 +523,17 @@ fn objects_show(name: &str, db: &DbArgs, export: Option<&Path>) -> Result<ExitCo
 /// hand order, then grasp index).
 fn grasp_stage(set: &ObjectSet, hands: &[HandModel], k: u32, args: &RunArgs) -> Result<usize> {
     use rayon::prelude::*;
-    let settings = crate::grasp::synth::SynthSettings { seed: args.db.seed, iterations: args.iterations, ..Default::default() };
+    let mut type_mix = Vec::new();
+    for item in &args.grasp_types {
+        let (name, w) = item.split_once('=').with_context(|| format!("--grasp-types: '{item}' is not TYPE=WEIGHT"))?;
+        let t = [crate::labels::GraspType::Pinch, crate::labels::GraspType::Tripod, crate::labels::GraspType::Precision, crate::labels::GraspType::Power, crate::labels::GraspType::Lateral]
+            .into_iter()
+            .find(|t| t.name() == name)
+            .with_context(|| format!("--grasp-types: unknown type '{name}' (pinch, tripod, precision, power, lateral)"))?;
+        let w: f64 = w.parse().ok().filter(|w: &f64| *w >= 0.0 && w.is_finite()).with_context(|| format!("--grasp-types: weight of '{name}' must be a number ≥ 0, got '{w}'"))?;
+        type_mix.push((t, w));
+    }
+    let settings = crate::grasp::synth::SynthSettings { seed: args.db.seed, iterations: args.iterations, type_mix, ..Default::default() };
     let pairs: Vec<(usize, usize)> = (0..set.objects.len()).flat_map(|o| (0..hands.len()).map(move |h| (o, h))).collect();
     let progress = Progress::new("grasps", pairs.len(), args.quiet);
     let results: Vec<Vec<crate::grasp::synth::Grasp>> = pairs

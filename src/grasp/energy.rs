@@ -158,6 +158,24 @@ pub fn keypoints(hand: &HandModel) -> Vec<Keypoint> {
     out
 }
 
+/// Extra terms for type-aware synthesis (all off by default).
+///
+/// - `palm`: `w_palm · |d(p_palm)|` pulls a palm point (link, point in the link frame) onto the
+///   object surface (power grasps);
+/// - `avoid`: `w_avoid · Σ max(0, m − d(p_k))` keeps the listed points (fingertips of fingers that
+///   should not touch) at least `m` from the object.
+#[derive(Clone, Debug, Default)]
+pub struct Steering {
+    /// Palm point and weight.
+    pub palm: Option<(usize, P3, f64)>,
+    /// Points to keep away, the margin (m) and the weight.
+    pub avoid: Vec<(usize, P3)>,
+    /// Margin for `avoid`, m.
+    pub avoid_margin_m: f64,
+    /// Weight for `avoid`.
+    pub avoid_weight: f64,
+}
+
 /// The energy of one (object, hand) pair: holds the object SDF, the object cloud (object frame)
 /// and scratch buffers. Not `Sync`-shared: each worker makes its own.
 pub struct GraspEnergy<'a> {
@@ -171,6 +189,8 @@ pub struct GraspEnergy<'a> {
     pub weights: EnergyWeights,
     /// Self-penetration margin, m (default: `0.02`).
     pub spen_margin_m: f64,
+    /// Type steering (optional extra terms, off by default): see [`Steering`].
+    pub steering: Steering,
     keypoints: Vec<Keypoint>,
     grid: PointGrid,
     lower: Vec<f64>,
@@ -202,6 +222,7 @@ impl<'a> GraspEnergy<'a> {
             points,
             weights,
             spen_margin_m: 0.02,
+            steering: Steering::default(),
             keypoints: keypoints(hand),
             grid: PointGrid::new(points, 0.01),
             lower,
@@ -324,6 +345,26 @@ impl<'a> GraspEnergy<'a> {
                         add(&mut g, &row, &ja);
                         add(&mut g, &(-row), &jb);
                     }
+                }
+            }
+        }
+
+        // --- steering terms (type-aware synthesis), added to E_fc's slot of the total
+        if let Some((l, p, wp)) = self.steering.palm {
+            let (xp, jp) = self.hand.object_point_jacobian(&wrist, &fk, l, &p);
+            let (d, n) = self.sdf.distance_and_gradient(&xp);
+            terms.fc += wp * d.abs();
+            if want_grad {
+                add(&mut g, &(n.transpose() * (wp * d.signum())), &jp);
+            }
+        }
+        for &(l, p) in &self.steering.avoid {
+            let (xa, ja) = self.hand.object_point_jacobian(&wrist, &fk, l, &p);
+            let (d, n) = self.sdf.distance_and_gradient(&xa);
+            if d < self.steering.avoid_margin_m {
+                terms.fc += self.steering.avoid_weight * (self.steering.avoid_margin_m - d);
+                if want_grad {
+                    add(&mut g, &(n.transpose() * (-self.steering.avoid_weight)), &ja);
                 }
             }
         }

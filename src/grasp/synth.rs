@@ -86,7 +86,20 @@ pub struct SynthSettings {
     pub epsilon: EpsilonSettings,
     /// Q1 trial settings; `None` skips the simulation (default: on).
     pub q1: Option<Q1Settings>,
+    /// Type-aware synthesis: the requested mix of grasp types (weights, normalised); empty
+    /// means plain DexGraspNet synthesis (default: empty). Each grasp draws its target type from
+    /// its own stream; see [`TypeRequest`] for how a type steers the optimiser.
+    pub type_mix: Vec<(crate::labels::GraspType, f64)>,
 }
+
+/// How a requested grasp type steers synthesis:
+/// - the contact points are drawn only from the candidates of the type's fingers — pinch: thumb
+///   and one other finger (drawn), tripod: thumb and two adjacent fingers, precision and power:
+///   all fingers, lateral: two adjacent non-thumb fingers;
+/// - power adds a palm term pulling the palm centre onto the object (weight 100, as E_dis);
+/// - pinch, tripod and lateral keep the fingertips of the other fingers at least 1 cm from the
+///   object (weight 100).
+pub struct TypeRequest;
 
 impl Default for SynthSettings {
     fn default() -> Self {
@@ -111,6 +124,7 @@ impl Default for SynthSettings {
             valid_max_penetration_m: 0.001,
             epsilon: EpsilonSettings::default(),
             q1: Some(Q1Settings::default()),
+            type_mix: Vec::new(),
         }
     }
 }
@@ -163,6 +177,8 @@ pub struct Grasp {
     pub valid: bool,
     /// Grasp type from the touching fingers and palm.
     pub grasp_type: crate::labels::GraspType,
+    /// The type requested by type-aware synthesis (None without a type mix).
+    pub requested_type: Option<crate::labels::GraspType>,
     /// Affordance: the object part most of the contacted cloud points lie on (`unknown` when
     /// the object has no part labels or nothing is touched).
     pub affordance: crate::geometry::mesh::Part,
@@ -251,7 +267,13 @@ impl<'a> Synthesizer<'a> {
     pub fn grasp(&self, energy: &mut GraspEnergy, index: u32) -> Grasp {
         let s = &self.settings;
         let mut rng = stream(s.seed, Stage::Grasp, mix64(self.stream_base) ^ u64::from(index));
+        let requested = self.draw_type(&mut rng);
+        let slots = self.steer(energy, requested, &mut rng);
         let (mut x, mut contacts) = self.initial(&mut rng);
+        for (k, c) in contacts.iter_mut().enumerate() {
+            let allowed = &slots[k % slots.len()];
+            *c = allowed[*c % allowed.len()];
+        }
         let dim = x.len();
         let w = s.weights;
         let mut g = vec![0.0; dim];
@@ -260,7 +282,6 @@ impl<'a> Synthesizer<'a> {
         let mut v = vec![0.0; dim];
         let mut x_new = vec![0.0; dim];
         let mut g_new = vec![0.0; dim];
-        let n_cand = self.hand.contact_candidates.len();
         let mut accepted = 0u32;
         for step in 0..s.iterations {
             let step_size = s.step_size * s.step_decay.powi((step / s.step_every.max(1)) as i32);
@@ -270,9 +291,10 @@ impl<'a> Synthesizer<'a> {
                 x_new[k] = x[k] - step_size * g[k] / (v[k].sqrt() + 1e-6);
             }
             let mut c_new = contacts.clone();
-            for c in c_new.iter_mut() {
+            for (k, c) in c_new.iter_mut().enumerate() {
                 if rng.random::<f64>() < s.switch_probability {
-                    *c = (rng.random::<f64>() * n_cand as f64) as usize % n_cand;
+                    let allowed = &slots[k % slots.len()];
+                    *c = allowed[(rng.random::<f64>() * allowed.len() as f64) as usize % allowed.len()];
                 }
             }
             // the energy decides acceptance; the gradient is only needed for accepted states
@@ -287,9 +309,83 @@ impl<'a> Synthesizer<'a> {
                 accepted += 1;
             }
         }
+        energy.steering = crate::grasp::energy::Steering::default();
         let mut g = self.label(energy, index, &x, &contacts, e, accepted);
         g.initial_energy = e0;
+        g.requested_type = requested;
         g
+    }
+
+    /// The requested type of this grasp (None without a type mix).
+    fn draw_type(&self, rng: &mut StreamRng) -> Option<crate::labels::GraspType> {
+        let mix = &self.settings.type_mix;
+        let total: f64 = mix.iter().map(|m| m.1.max(0.0)).sum();
+        if mix.is_empty() || total <= 0.0 {
+            return None;
+        }
+        let mut u = rng.random::<f64>() * total;
+        for (t, w) in mix {
+            u -= w.max(0.0);
+            if u < 0.0 {
+                return Some(*t);
+            }
+        }
+        mix.last().map(|m| m.0)
+    }
+
+    /// Set the energy's steering terms for a requested type; returns, per contact slot, the
+    /// candidates it may use (slots go round-robin over the type's fingers, so each of them
+    /// carries a contact point; all candidates for every slot without a request).
+    fn steer(&self, energy: &mut GraspEnergy, requested: Option<crate::labels::GraspType>, rng: &mut StreamRng) -> Vec<Vec<usize>> {
+        use crate::labels::GraspType as T;
+        let all: Vec<usize> = (0..self.hand.contact_candidates.len()).collect();
+        energy.steering = crate::grasp::energy::Steering::default();
+        let Some(t) = requested else { return vec![all] };
+        let thumb = self.hand.fingers.iter().find(|f| f.role.class() == 1).map(|f| f.role.class());
+        let mut others: Vec<u8> = self.hand.fingers.iter().map(|f| f.role.class()).filter(|&c| c != 1).collect();
+        others.sort_unstable();
+        let pick_adjacent = |k: usize, rng: &mut StreamRng| -> Vec<u8> {
+            if others.len() <= k {
+                return others.clone();
+            }
+            let start = (rng.random::<f64>() * (others.len() - k + 1) as f64) as usize % (others.len() - k + 1);
+            others[start..start + k].to_vec()
+        };
+        let classes: Vec<u8> = match t {
+            T::Pinch => thumb.into_iter().chain(pick_adjacent(1, rng)).collect(),
+            T::Tripod => thumb.into_iter().chain(pick_adjacent(2, rng)).collect(),
+            T::Lateral => pick_adjacent(2, rng),
+            T::Precision | T::Power | T::Other => self.hand.fingers.iter().map(|f| f.role.class()).collect(),
+        };
+        if matches!(t, T::Pinch | T::Tripod | T::Lateral) {
+            energy.steering.avoid = self.hand.fingers.iter().filter(|f| !classes.contains(&f.role.class())).map(|f| (f.tip_link, f.tip_point)).collect();
+            energy.steering.avoid_margin_m = 0.01;
+            energy.steering.avoid_weight = 100.0;
+        }
+        if t == T::Power {
+            let fk = self.hand.forward(&self.hand.open_pose);
+            // the centroid of the palm link's surface points that face the approach direction
+            let front: Vec<P3> = self
+                .hand
+                .surface_points
+                .iter()
+                .filter(|p| p.link == self.hand.palm_link && (fk[p.link].rotation * p.n_link).dot(&self.hand.approach_wrist) > 0.9)
+                .map(|p| p.p_link)
+                .collect();
+            if !front.is_empty() {
+                let c = P3::from(front.iter().map(|p| p.coords).sum::<V3>() / front.len() as f64);
+                energy.steering.palm = Some((self.hand.palm_link, c, 100.0));
+            }
+        }
+        if matches!(t, T::Precision | T::Power | T::Other) {
+            return vec![all];
+        }
+        let per_finger: Vec<Vec<usize>> = classes
+            .iter()
+            .map(|&c| all.iter().copied().filter(|&i| self.hand.contact_candidates[i].class == c).collect::<Vec<_>>())
+            .filter(|v| !v.is_empty())
+            .collect();
+        if per_finger.is_empty() { vec![all] } else { per_finger }
     }
 
     /// Pre-grasp, squeeze and analytic labels for a final configuration.
@@ -383,6 +479,7 @@ impl<'a> Synthesizer<'a> {
             palm_map,
             contact_distance,
             grasp_type: crate::labels::grasp_type(fingers, palm),
+            requested_type: None,
             affordance,
         }
     }

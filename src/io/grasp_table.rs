@@ -73,6 +73,7 @@ pub fn schema() -> Arc<Schema> {
     fields.push(Field::new("valid", DataType::Boolean, false));
     fields.push(Field::new("contact_fingers", DataType::UInt8, false));
     fields.push(Field::new("grasp_type", DataType::Utf8, false));
+    fields.push(Field::new("requested_type", DataType::Utf8, true));
     fields.push(Field::new("affordance", DataType::Utf8, false));
     fields.push(Field::new("contact_semantic", DataType::List(Arc::new(Field::new("item", DataType::UInt8, false))), false));
     fields.push(Field::new("palm_contact_map", DataType::List(Arc::new(Field::new("item", DataType::Boolean, false))), false));
@@ -125,6 +126,7 @@ pub fn write(path: &Path, rows: &[(RowKey, &Grasp)]) -> anyhow::Result<()> {
         Arc::new(BooleanArray::from(g.iter().map(|x| x.valid).collect::<Vec<_>>())),
         Arc::new(UInt8Array::from(g.iter().map(|x| x.contact_fingers).collect::<Vec<_>>())),
         Arc::new(StringArray::from(g.iter().map(|x| x.grasp_type.name()).collect::<Vec<_>>())),
+        Arc::new(StringArray::from(g.iter().map(|x| x.requested_type.map(|t| t.name())).collect::<Vec<_>>())),
         Arc::new(StringArray::from(g.iter().map(|x| x.affordance.name()).collect::<Vec<_>>())),
         {
             let offsets = OffsetBuffer::from_lengths(g.iter().map(|x| x.contact_semantic.len()));

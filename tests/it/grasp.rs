@@ -298,3 +298,23 @@ fn q1_box_between_two_fingers_passes_all_six_trials_and_a_far_hand_none() {
     assert_eq!(far.q1, 0.0, "{far:?}");
     assert!(far.displacement_m.iter().all(|d| *d > 0.5), "a free object falls 0.5·9.81·0.5² ≈ 1.2 m");
 }
+
+#[test]
+fn type_requests_restrict_contacts_to_the_type_fingers() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    use dexfarm::labels::GraspType;
+    let o = object("can_000");
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    for (t, fingers) in [(GraspType::Pinch, 2usize), (GraspType::Tripod, 3), (GraspType::Lateral, 2)] {
+        let settings = SynthSettings { iterations: 60, q1: None, type_mix: vec![(t, 1.0)], ..Default::default() };
+        for g in synthesize(&o, &hand, &settings, 4) {
+            assert_eq!(g.requested_type, Some(t));
+            let classes: std::collections::BTreeSet<u8> = g.contacts.iter().map(|&c| hand.contact_candidates[c as usize].class).collect();
+            assert_eq!(classes.len(), fingers, "{t:?}: each type finger carries a contact, {classes:?}");
+            assert_eq!(classes.contains(&1), t != GraspType::Lateral, "{t:?}: thumb use {classes:?}");
+        }
+    }
+    // without a mix nothing is requested
+    let plain = synthesize(&o, &hand, &SynthSettings { iterations: 20, q1: None, ..Default::default() }, 2);
+    assert!(plain.iter().all(|g| g.requested_type.is_none()));
+}
