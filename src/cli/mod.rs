@@ -521,7 +521,7 @@ fn objects_show(name: &str, db: &DbArgs, export: Option<&Path>) -> Result<ExitCo
 
 /// Synthesize `k` grasps per (object, hand) and write OUT/grasps.parquet (object order, then
 /// hand order, then grasp index).
-fn grasp_stage(set: &ObjectSet, hands: &[HandModel], k: u32, args: &RunArgs) -> Result<usize> {
+fn grasp_stage(set: &ObjectSet, hands: &[HandModel], k: u32, args: &RunArgs) -> Result<(usize, Vec<crate::assets::object_db::ItemFailure>)> {
     use rayon::prelude::*;
     let mut type_mix = Vec::new();
     for item in &args.grasp_types {
@@ -536,25 +536,33 @@ fn grasp_stage(set: &ObjectSet, hands: &[HandModel], k: u32, args: &RunArgs) -> 
     let settings = crate::grasp::synth::SynthSettings { seed: args.db.seed, iterations: args.iterations, type_mix, ..Default::default() };
     let pairs: Vec<(usize, usize)> = (0..set.objects.len()).flat_map(|o| (0..hands.len()).map(move |h| (o, h))).collect();
     let progress = Progress::new("grasps", pairs.len(), args.quiet);
-    let results: Vec<Vec<crate::grasp::synth::Grasp>> = pairs
+    // a pair that panics (a bug, or geometry the optimiser cannot handle) is recorded as a
+    // failure; the others go on
+    let results: Vec<Result<Vec<crate::grasp::synth::Grasp>, String>> = pairs
         .par_iter()
         .map(|&(o, h)| {
-            let g = crate::grasp::synth::synthesize(&set.objects[o], &hands[h], &settings, k);
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| crate::grasp::synth::synthesize(&set.objects[o], &hands[h], &settings, k)));
             progress.tick();
-            g
+            r.map_err(|e| e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "panic".into()))
         })
         .collect();
     progress.finish();
+    let mut failures = Vec::new();
     let mut rows = Vec::new();
-    for (&(o, h), gs) in pairs.iter().zip(&results) {
+    for (&(o, h), r) in pairs.iter().zip(&results) {
         let obj = &set.objects[o];
-        for g in gs {
-            rows.push((crate::io::grasp_table::RowKey { object: &obj.entry.name, category: &obj.entry.category, hand: &hands[h].name }, g));
+        match r {
+            Ok(gs) => {
+                for g in gs {
+                    rows.push((crate::io::grasp_table::RowKey { object: &obj.entry.name, category: &obj.entry.category, hand: &hands[h].name }, g));
+                }
+            }
+            Err(msg) => failures.push(crate::assets::object_db::ItemFailure { item: format!("{}/{}", obj.entry.name, hands[h].name), stage: "grasps".into(), reason: format!("grasp synthesis failed: {msg}") }),
         }
     }
     let path = args.out.join("grasps.parquet");
     crate::io::grasp_table::write(&path, &rows).with_context(|| format!("writing {}", path.display()))?;
-    Ok(rows.len())
+    Ok((rows.len(), failures))
 }
 
 fn farm(args: &RunArgs) -> Result<ExitCode> {
@@ -604,21 +612,25 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         for f in &set.failures {
             say(format!("  failed [{}] {}: {}", f.stage, f.item, f.reason));
         }
+        failures = set.failures.clone();
         if let Some(k) = args.grasps_per_object {
             let t = Instant::now();
-            let n = grasp_stage(&set, &hands, k, args)?;
+            let (n, grasp_failures) = grasp_stage(&set, &hands, k, args)?;
             say(format!("synthesized {n} grasps ({k} per object and hand, {} iterations) in {:.1} s; wrote {}", args.iterations, t.elapsed().as_secs_f64(), args.out.join("grasps.parquet").display()));
+            for f in &grasp_failures {
+                say(format!("  failed [{}] {}: {}", f.stage, f.item, f.reason));
+            }
+            failures.extend(grasp_failures);
         }
-        failures = set.failures;
     }
-    say("not done yet: contact maps (issue #4), cluttered scenes (issue #5), the Parquet/MCAP dataset with sharding and resume (issue #6).".into());
+    say("not done yet: cluttered scenes (issue #5), the Parquet/MCAP dataset with sharding and resume (issue #6).".into());
     for n in &not_yet {
         say(format!("  ignored flags — {n}"));
     }
     if args.json {
         println!(
             "{}",
-            serde_json::json!({"objects": n_objects, "cache_hits": cache_hits, "failures": failures.len(), "hands": args.hands, "seconds": t0.elapsed().as_secs_f64(), "stages_not_implemented": ["contact_maps", "scenes", "dataset"]})
+            serde_json::json!({"objects": n_objects, "cache_hits": cache_hits, "failures": failures.len(), "hands": args.hands, "seconds": t0.elapsed().as_secs_f64(), "stages_not_implemented": ["scenes", "dataset"]})
         );
     }
     Ok(if failures.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(3) })

@@ -113,6 +113,9 @@ impl HandModel {
         if !(a.norm() > 1e-9) {
             return Err(HandError::new(sp, "approach", "must be a non-zero vector"));
         }
+        if sc.fingers.is_empty() {
+            return Err(HandError::new(sp, "fingers", "the sidecar lists no [[fingers]]: a hand needs at least one finger with contact candidates"));
+        }
         let mut link_class = vec![0u8; tree.links.len()];
         let mut fingers = Vec::new();
         let mut seen_roles = std::collections::BTreeSet::new();

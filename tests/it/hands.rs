@@ -184,6 +184,8 @@ fn urdf_and_sidecar_errors_name_the_file_and_element() {
     check(TWO_LINK, &SIDECAR.replace("tip_link = \"f1\"", "tip_link = \"f7\""), &["t.toml", "fingers[0].tip_link", "unknown link 'f7'"]);
     check(TWO_LINK, &SIDECAR.replace("palm_link", "plam_link"), &["t.toml", "line 3", "plam_link"]);
     check(TWO_LINK, &SIDECAR.replace("t.urdf", "missing.urdf"), &["missing.urdf", "cannot read"]);
+    let no_fingers = SIDECAR.split("[[fingers]]").next().unwrap_or("").to_string() + "fingers = []\n";
+    check(TWO_LINK, &no_fingers, &["t.toml", "fingers", "at least one finger"]);
 }
 
 #[test]
