@@ -53,46 +53,108 @@ pub fn contact_value(d_min: f64, scale: f64) -> f64 {
     1.0 - 2.0 * (s - 0.5)
 }
 
-/// `min_h D(o, h)` for every object point, exact. Hand points are scanned in a fixed order
-/// (nearest hand point to the object's centroid first, so a small bound is found early); a pair
-/// is skipped without the exponential when `‖h − o‖` or the bound `‖h − o‖·(1 + γ(1 − cos))`
-/// (from `eˣ ≥ 1 + x`) already reaches the best aligned distance, since both bound `D` below.
+/// Hand points grouped into k-d leaves (median splits, at most 16 points each) with boxes.
+struct Leaves {
+    pts: Vec<[f64; 3]>,
+    /// (start, end, box min, box max)
+    leaves: Vec<(usize, usize, [f64; 3], [f64; 3])>,
+}
+
+impl Leaves {
+    fn new(hand_pts: &[P3]) -> Self {
+        let mut pts: Vec<[f64; 3]> = hand_pts.iter().map(|h| [h.x, h.y, h.z]).collect();
+        let mut leaves = Vec::new();
+        fn split(pts: &mut [[f64; 3]], offset: usize, leaves: &mut Vec<(usize, usize, [f64; 3], [f64; 3])>) {
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            for p in pts.iter() {
+                for i in 0..3 {
+                    lo[i] = lo[i].min(p[i]);
+                    hi[i] = hi[i].max(p[i]);
+                }
+            }
+            if pts.len() <= 16 {
+                leaves.push((offset, offset + pts.len(), lo, hi));
+                return;
+            }
+            let axis = (0..3).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
+            pts.sort_by(|a, b| a[axis].total_cmp(&b[axis]));
+            let mid = pts.len() / 2;
+            let (a, b) = pts.split_at_mut(mid);
+            split(a, offset, leaves);
+            split(b, offset + mid, leaves);
+        }
+        split(&mut pts, 0, &mut leaves);
+        Self { pts, leaves }
+    }
+}
+
+/// `min_h D(o, h)` for every object point, exact. Hand points sit in k-d leaves; a leaf is
+/// skipped when a lower bound of `D` over its box cannot beat the best so far: with `d_min`,
+/// `d_max` the nearest and farthest box distances and `s` the box's support along the normal,
+/// `cos ≤ s / d_max` when `s ≤ 0`, else `cos ≤ min(1, s / d_min)`, and `D ≥ d_min·e^{γ(1 − cos)}`.
+/// Inside a leaf, a pair is skipped without the exponential when `‖h − o‖` or
+/// `‖h − o‖·(1 + γ(1 − cos))` (from `eˣ ≥ 1 + x`) already reaches the best.
 pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64) -> Vec<f64> {
     if hand_pts.is_empty() {
         return vec![f64::INFINITY; obj_pts.len()];
     }
-    let centroid = obj_pts.iter().map(|p| p.coords).sum::<V3>() / obj_pts.len().max(1) as f64;
-    let mut order: Vec<(f64, [f64; 3])> = hand_pts.iter().map(|h| ((h.coords - centroid).norm_squared(), [h.x, h.y, h.z])).collect();
-    order.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let hs: Vec<[f64; 3]> = order.into_iter().map(|x| x.1).collect();
+    let t = Leaves::new(hand_pts);
+    let mut bounds: Vec<(f64, usize)> = Vec::with_capacity(t.leaves.len());
     obj_pts
         .iter()
         .zip(obj_nrm)
         .map(|(o, n)| {
+            let o3 = [o.x, o.y, o.z];
+            let n3 = [n.x, n.y, n.z];
+            bounds.clear();
+            for (li, &(_, _, lo, hi)) in t.leaves.iter().enumerate() {
+                let (mut dmin2, mut dmax2, mut sup) = (0.0, 0.0, 0.0);
+                for i in 0..3 {
+                    let (a, b) = (lo[i] - o3[i], hi[i] - o3[i]);
+                    let near = if a > 0.0 { a } else if b < 0.0 { b } else { 0.0 };
+                    dmin2 += near * near;
+                    dmax2 += a.abs().max(b.abs()).powi(2);
+                    sup += (a * n3[i]).max(b * n3[i]);
+                }
+                let (dmin, dmax) = (dmin2.sqrt(), dmax2.sqrt());
+                let cos_ub = if sup <= 0.0 { sup / (dmax + 1e-5) } else if dmin > 0.0 { (sup / dmin).min(1.0) } else { 1.0 };
+                bounds.push((dmin * (gamma * (1.0 - cos_ub)).exp(), li));
+            }
+            bounds.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut best = f64::INFINITY;
             let mut best2 = f64::INFINITY;
-            for h in &hs {
-                let v = [h[0] - o.x, h[1] - o.y, h[2] - o.z];
-                let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-                if d2 >= best2 {
-                    continue;
+            for &(lb, li) in &bounds {
+                if lb >= best {
+                    break;
                 }
-                let d = d2.sqrt();
-                let cos = (v[0] * n.x + v[1] * n.y + v[2] * n.z) / (d + 1e-5);
-                // exp(x) ≥ 1 + x gives D ≥ d·(1 + γ(1 − cos)): skip the exponential when that
-                // bound cannot beat the best
-                if d * (1.0 + gamma * (1.0 - cos)) >= best {
-                    continue;
-                }
-                let dd = d * (gamma * (1.0 - cos)).exp();
-                if dd < best {
-                    best = dd;
-                    best2 = dd * dd;
+                let (s0, s1, _, _) = t.leaves[li];
+                for h in &t.pts[s0..s1] {
+                    let v = [h[0] - o3[0], h[1] - o3[1], h[2] - o3[2]];
+                    let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                    if d2 >= best2 {
+                        continue;
+                    }
+                    let d = d2.sqrt();
+                    let cos = (v[0] * n3[0] + v[1] * n3[1] + v[2] * n3[2]) / (d + 1e-5);
+                    if d * (1.0 + gamma * (1.0 - cos)) >= best {
+                        continue;
+                    }
+                    let dd = d * (gamma * (1.0 - cos)).exp();
+                    if dd < best {
+                        best = dd;
+                        best2 = dd * dd;
+                    }
                 }
             }
             best
         })
         .collect()
+}
+
+/// Brute-force `min_h D(o, h)` (all pairs), the oracle for tests.
+pub fn min_aligned_distances_brute_force(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64) -> Vec<f64> {
+    obj_pts.iter().zip(obj_nrm).map(|(o, n)| hand_pts.iter().map(|h| aligned_distance(o, n, h, gamma)).fold(f64::INFINITY, f64::min)).collect()
 }
 
 /// The contact distance map Ω_d over the object cloud.

@@ -1,6 +1,6 @@
 //! Contact maps: Ω_d against GenDexGrasp reference cases (numpy, float64); Ω on constructed
 //! fingertip contacts against its definition.
-use dexfarm::labels::{contact_distance_map, contact_semantic_map, fingers_in_map, min_aligned_distances, LabelledHandPoints, MapSettings};
+use dexfarm::labels::{contact_distance_map, contact_semantic_map, fingers_in_map, min_aligned_distances, min_aligned_distances_brute_force, LabelledHandPoints, MapSettings};
 use dexfarm::math::{P3, V3};
 
 #[test]
@@ -96,4 +96,28 @@ fn a_hand_3cm_away_labels_nothing_and_two_opposite_fingers_make_two_patches() {
     // pressed 1 mm in: the nearest pad points lie inside the object (cos = −1), so with 2–3 mm
     // point spacing the peak is about 0.85
     assert!(under > 0.8 && top < 0.1, "peak under the thumb {under}, far side {top}");
+}
+
+#[test]
+fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
+    use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
+    use dexfarm::rng::{stream, RngExt, Stage};
+    let s = ObjectDbSettings::default();
+    let (e, _) = discover(&s);
+    let o = prepare(e.iter().find(|e| e.name == "mug_000").expect("mug"), &s).expect("prepares");
+    for name in dexfarm::hand::builtin::names() {
+        let hand = dexfarm::hand::builtin::load(name).expect("hand");
+        let mut r = stream(9, Stage::Grasp, 3);
+        for _ in 0..3 {
+            // the hand somewhere around the object, touching or not
+            let wrist = dexfarm::math::pose_from_xyz_rpy([r.random::<f64>() * 0.2 - 0.1, r.random::<f64>() * 0.2 - 0.1, r.random::<f64>() * 0.2 - 0.15], [r.random::<f64>() * 6.0, r.random::<f64>() * 3.0, r.random::<f64>() * 6.0]);
+            let fk = hand.forward(&hand.open_pose);
+            let h: Vec<P3> = hand.surface_points.iter().map(|p| wrist * (fk[p.link] * p.p_link)).collect();
+            let fast = min_aligned_distances(&o.cloud.points, &o.cloud.normals, &h, 2.0);
+            let slow = min_aligned_distances_brute_force(&o.cloud.points, &o.cloud.normals, &h, 2.0);
+            for (a, b) in fast.iter().zip(&slow) {
+                assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{name}: {a} vs {b}");
+            }
+        }
+    }
 }
