@@ -298,7 +298,12 @@ impl<'a> GraspEnergy<'a> {
             let centre = object_from_shape * P3::origin();
             let inv = object_from_shape.inverse();
             let (points, depth) = (self.points, &mut self.depth);
+            let rad2 = rad * rad;
             self.grid.for_each_near(&centre, rad, |pi| {
+                // outside the bounding sphere a point cannot be inside the primitive
+                if (points[pi] - centre).norm_squared() > rad2 {
+                    return;
+                }
                 let y = inv * points[pi];
                 let s = crate::hand::shape_signed_distance(&col.shape, &y);
                 if -s > depth[pi].0 {
