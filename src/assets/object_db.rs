@@ -601,6 +601,21 @@ impl PrepCache {
     }
 }
 
+/// Prepare one object through the cache: returns the object and whether it came from the cache.
+/// A cache that cannot be written only costs time later, so write errors are ignored.
+pub fn prepare_cached(entry: &ObjectEntry, settings: &ObjectDbSettings, cache: Option<&PrepCache>) -> Result<(PreparedObject, bool), PrepError> {
+    if let Some(c) = cache {
+        if let Some(o) = c.get(&content_key(entry, settings)?) {
+            return Ok((o, true));
+        }
+    }
+    let o = prepare(entry, settings)?;
+    if let Some(c) = cache {
+        let _ = c.put(&o);
+    }
+    Ok((o, false))
+}
+
 /// The result of preparing a database: objects in database order and the failures.
 #[derive(Debug, Default)]
 pub struct ObjectSet {
@@ -619,20 +634,7 @@ pub fn prepare_all(settings: &ObjectDbSettings, cache: Option<&PrepCache>, progr
     let results: Vec<(Result<PreparedObject, PrepError>, bool)> = entries
         .par_iter()
         .map(|e| {
-            let r = (|| {
-                if let Some(c) = cache {
-                    let key = content_key(e, settings)?;
-                    if let Some(o) = c.get(&key) {
-                        return Ok((o, true));
-                    }
-                }
-                let o = prepare(e, settings)?;
-                if let Some(c) = cache {
-                    // a cache that cannot be written only costs time later
-                    let _ = c.put(&o);
-                }
-                Ok((o, false))
-            })();
+            let r = prepare_cached(e, settings, cache);
             progress();
             match r {
                 Ok((o, hit)) => (Ok(o), hit),

@@ -486,16 +486,7 @@ fn objects_show(name: &str, db: &DbArgs, export: Option<&Path>) -> Result<ExitCo
     let (entries, _) = discover(&settings);
     let e = entries.iter().find(|e| e.name == name).with_context(|| format!("no object named '{name}' (see `synth objects list`)"))?;
     let cache = db.cache(Path::new("output"));
-    let o = match cache.as_ref().and_then(|c| crate::assets::object_db::content_key(e, &settings).ok().and_then(|k| c.get(&k))) {
-        Some(o) => o,
-        None => {
-            let o = crate::assets::object_db::prepare(e, &settings)?;
-            if let Some(c) = &cache {
-                let _ = c.put(&o);
-            }
-            o
-        }
-    };
+    let (o, _) = crate::assets::object_db::prepare_cached(e, &settings, cache.as_ref())?;
     println!("{}", serde_json::to_string_pretty(&object_row(&o))?);
     println!("topology: {:?}; repairs: {:?}", o.topology, o.repairs);
     println!("centre of mass (object frame, m): ({:.4}, {:.4}, {:.4}); volume {:.3e} m³", o.mass.com.x, o.mass.com.y, o.mass.com.z, o.mass.volume_m3);

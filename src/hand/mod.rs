@@ -27,6 +27,12 @@ use crate::geometry::sampling::{farthest_point_sampling, sample_surface};
 use crate::math::{skew, Pose, P3, V3};
 use crate::rng::{fnv1a64, stream, Stage};
 
+/// A link's colliders as one mesh, link frame, with the collider index of every face.
+struct LinkMesh {
+    mesh: crate::geometry::mesh::Mesh,
+    face_collider: Vec<usize>,
+}
+
 /// A finger resolved against the tree.
 #[derive(Clone, Debug)]
 pub struct Finger {
@@ -205,21 +211,8 @@ impl HandModel {
 
     fn sample_surface_points(&self, total: usize) -> Vec<HandPoint> {
         let mut rng = stream(0, Stage::HandPoints, fnv1a64(self.name.as_bytes()));
-        let meshes: Vec<(usize, crate::geometry::mesh::Mesh)> = self
-            .tree
-            .links
-            .iter()
-            .enumerate()
-            .filter(|(_, l)| !l.colliders.is_empty())
-            .map(|(i, l)| {
-                let mut m = crate::geometry::mesh::Mesh::default();
-                for c in &l.colliders {
-                    m.append(&collider_mesh(c));
-                }
-                (i, m)
-            })
-            .collect();
-        let areas: Vec<f64> = meshes.iter().map(|(_, m)| m.area()).collect();
+        let meshes: Vec<(usize, LinkMesh)> = (0..self.tree.links.len()).filter(|&l| !self.tree.links[l].colliders.is_empty()).map(|l| (l, self.link_mesh(l))).collect();
+        let areas: Vec<f64> = meshes.iter().map(|(_, m)| m.mesh.area()).collect();
         let sum: f64 = areas.iter().sum();
         if sum <= 0.0 {
             return Vec::new();
@@ -249,19 +242,26 @@ impl HandModel {
         HandPoint { link, p_link: p, n_link: n, class: self.link_class[link], palm: link == self.palm_link }
     }
 
+    /// All colliders of a link as one mesh (link frame), with the collider of each face.
+    fn link_mesh(&self, link: usize) -> LinkMesh {
+        let mut mesh = crate::geometry::mesh::Mesh::default();
+        let mut face_collider = Vec::new();
+        for (ci, c) in self.tree.links[link].colliders.iter().enumerate() {
+            let cm = collider_mesh(c);
+            face_collider.extend(std::iter::repeat_n(ci, cm.triangles.len()));
+            mesh.append(&cm);
+        }
+        LinkMesh { mesh, face_collider }
+    }
+
     /// Dense samples on a link's colliders, projected onto the exact primitive surfaces, minus
     /// those inside another collider of the same link.
-    fn link_surface_samples(&self, link: usize, mesh: &crate::geometry::mesh::Mesh, n: usize, rng: &mut crate::rng::StreamRng) -> Vec<(P3, V3)> {
+    fn link_surface_samples(&self, link: usize, lm: &LinkMesh, n: usize, rng: &mut crate::rng::StreamRng) -> Vec<(P3, V3)> {
         let cols = &self.tree.links[link].colliders;
-        // face → collider index (collider meshes were appended in order)
-        let mut face_owner = Vec::with_capacity(mesh.triangles.len());
-        for (ci, c) in cols.iter().enumerate() {
-            face_owner.extend(std::iter::repeat_n(ci, collider_mesh(c).triangles.len()));
-        }
-        sample_surface(mesh, n, rng)
+        sample_surface(&lm.mesh, n, rng)
             .into_iter()
             .filter_map(|s| {
-                let ci = face_owner[s.face as usize];
+                let ci = lm.face_collider[s.face as usize];
                 let (p, nrm) = shapes::project_to_surface(&cols[ci], s.p, s.n);
                 let inside_other = cols.iter().enumerate().any(|(cj, c)| cj != ci && shapes::collider_signed_distance(c, &p) < -1e-4);
                 (!inside_other).then_some((p, nrm))
@@ -293,11 +293,7 @@ impl HandModel {
                     None => self.auto_palmar(&fk0, l).ok_or_else(|| HandError::new(&self.sidecar_path, format!("fingers[{fi}].palmar"), format!("cannot infer the palmar direction of link '{lname}' from its joint; give 'palmar'")))?,
                 };
                 let palmar_l = fk0[l].rotation.inverse() * palmar_w;
-                let mut mesh = crate::geometry::mesh::Mesh::default();
-                for c in &self.tree.links[l].colliders {
-                    mesh.append(&collider_mesh(c));
-                }
-                let dense = self.link_surface_samples(l, &mesh, 400, &mut rng);
+                let dense = self.link_surface_samples(l, &self.link_mesh(l), 400, &mut rng);
                 let cos_max = (45f64).to_radians().cos();
                 let mut facing: Vec<(P3, V3)> = dense.iter().copied().filter(|(_, n)| n.dot(&palmar_l) >= cos_max).collect();
                 if facing.len() < per_link {
