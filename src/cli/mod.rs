@@ -296,6 +296,12 @@ impl Progress {
 
 /// Entry point of the `synth` binary.
 pub fn main() -> ExitCode {
+    // `synth … | head` should end quietly like any Unix tool, not panic on a closed pipe
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread or I/O exists
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,
