@@ -23,3 +23,4 @@ pub mod labels;
 pub mod math;
 pub mod quality;
 pub mod rng;
+pub mod scene;

@@ -54,3 +54,16 @@ pub fn from_glam(v: glamx::DVec3) -> P3 {
 
 /// Re-export of parry's glam flavour.
 pub use parry3d_f64::glamx;
+
+/// A pose as parry/rapier's glam pose type (same frames, same meaning).
+pub fn to_parry_pose(p: &Pose) -> parry3d_f64::math::Pose {
+    let q = p.rotation;
+    parry3d_f64::math::Pose::from_parts(to_glam(&p.translation.vector.into()), glamx::DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize())
+}
+
+/// A parry/rapier pose as an nalgebra [`Pose`].
+pub fn from_parry_pose(p: &parry3d_f64::math::Pose) -> Pose {
+    let t = p.translation;
+    let r = p.rotation;
+    Pose::from_parts(Translation3::new(t.x, t.y, t.z), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)))
+}

@@ -30,7 +30,7 @@ use crate::math::{to_glam, Pose, Translation3, P3, V3};
 use crate::rng::{fnv1a64, stream, Stage};
 
 /// Bump when preparation changes its output, so old cache entries are not reused.
-pub const PREPARATION_VERSION: u32 = 1;
+pub const PREPARATION_VERSION: u32 = 2;
 
 /// Length unit of user mesh files.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -468,10 +468,23 @@ fn hull(points: &[P3]) -> Option<ConvexPart> {
     Some(ConvexPart { vertices: v.into_iter().map(crate::math::from_glam).collect(), triangles: t })
 }
 
+/// A watertight mesh whose volume is at least this fraction of its convex hull's is treated as
+/// convex (one part).
+pub const CONVEX_VOLUME_RATIO: f64 = 0.97;
+
 fn convex_decomposition(mesh: &Mesh, pieces: Option<&[Mesh]>, settings: &ObjectDbSettings) -> Vec<ConvexPart> {
     if let Some(pieces) = pieces {
         // precomputed pieces (CoACD / V-HACD files): one hull each
         return pieces.iter().filter_map(|p| hull(&p.vertices)).collect();
+    }
+    // a convex object (a box, a can, a fruit without stem) is its own hull: one part, not the
+    // handful of slivers V-HACD would cut it into (fewer parts, faster and steadier dynamics)
+    if let Some(h) = hull(&mesh.vertices) {
+        let hull_volume = Mesh::new(h.vertices.clone(), h.triangles.clone(), crate::geometry::mesh::Part::Unknown).signed_volume();
+        let volume = mesh.signed_volume();
+        if mesh.topology().watertight() && volume > 0.0 && volume >= CONVEX_VOLUME_RATIO * hull_volume {
+            return vec![h];
+        }
     }
     let verts: Vec<_> = mesh.vertices.iter().map(to_glam).collect();
     let params = parry3d_f64::transformation::vhacd::VHACDParameters {

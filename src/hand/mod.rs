@@ -14,7 +14,7 @@
 
 pub mod builtin;
 mod model;
-mod shapes;
+pub mod shapes;
 pub mod sidecar;
 
 use std::path::{Path, PathBuf};

@@ -134,6 +134,11 @@ impl Q1Model {
         world.integration_parameters.dt = s.dt_s;
         world.integration_parameters.normalized_allowed_linear_error = s.allowed_penetration_m;
         world.integration_parameters.normalized_prediction_distance = s.prediction_distance_m;
+        // rapier would reuse contacts until a pair drifts 5 cm (× length unit) — more than a
+        // trial's whole pass threshold — and merge a compound's manifolds; both off for
+        // finger-scale contacts (see also scene building)
+        world.integration_parameters.contact_recycling = false;
+        world.integration_parameters.contact_clustering = false;
         let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
         world.insert_collider(rp::ColliderBuilder::new(self.object.clone()).density(s.density_kg_m3).friction(s.friction), Some(object));
         let fk0 = hand.forward(q);

@@ -7,6 +7,7 @@ mod hands;
 mod labels;
 mod loaders;
 mod objects;
+mod scenes;
 mod util;
 
 /// Distance between a parry point and ours.

@@ -1,0 +1,321 @@
+//! Building a cluttered scene: objects dropped one at a time onto a table with rapier.
+//!
+//! Scene frame: the table top is the plane z = 0, the table centre is the origin, z is up.
+//! For each object slot: draw an object (category weights, then uniformly within the category),
+//! draw a pose above the table (uniform rotation, uniform x/y in the spawn rectangle, lowest
+//! point `drop_height_m` above the table or above the pile if the low poses collide), reject it
+//! when its convex parts intersect an object already there (parry), then step the world until
+//! every object has been slower than the settle thresholds for `quiet_steps` steps (or rapier
+//! put it to sleep), at most `max_steps`. An object that falls off the table, or the new object
+//! when the cap is hit, is removed and a new object is drawn. At the end the pile settles once
+//! more and the final poses (`scene_from_object`) are recorded. Dynamics use each object's
+//! convex decomposition. All draws come from `stream(seed, Stage::Scene, scene_index)`.
+
+use rapier3d_f64::parry::shape::SharedShape;
+use rapier3d_f64::prelude as rp;
+use serde::{Deserialize, Serialize};
+
+use super::spec::SceneSpec;
+use crate::assets::object_db::PreparedObject;
+use crate::math::{from_parry_pose, to_glam, to_parry_pose, Pose, UnitQuaternion};
+use crate::rng::{stream, RngExt, Stage, StreamRng};
+
+/// One object instance in a scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Instance {
+    /// Index of the object in the pool the scene was built from.
+    pub object: usize,
+    /// Object id (database name).
+    pub object_id: String,
+    /// Final pose: object frame → scene frame.
+    pub scene_from_object: Pose,
+}
+
+/// What settling took.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SettleStats {
+    /// Physics steps in total.
+    pub steps: u32,
+    /// Steps of the final settle.
+    pub final_steps: u32,
+    /// Drops that ended settled before the step cap.
+    pub settled_early: u32,
+    /// Drops that hit the step cap.
+    pub hit_cap: u32,
+    /// Objects removed (fell off or never settled) and replaced.
+    pub replaced: u32,
+    /// Spawn poses rejected for colliding with the pile.
+    pub rejected_poses: u32,
+    /// Largest linear speed at the end, m/s.
+    pub final_max_speed_m_s: f64,
+}
+
+/// A settled scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// Scene index in the run.
+    pub index: u64,
+    /// Object instances (instance id = position + 1; 0 is the table).
+    pub instances: Vec<Instance>,
+    /// Settle statistics.
+    pub stats: SettleStats,
+}
+
+/// Why a scene could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// No object matches the spec's categories or ids.
+    #[error("no object in the database matches objects.categories / objects.ids")]
+    EmptyPool,
+    /// Too few distinct objects for a scene without repeats.
+    #[error("objects.allow_repeats = false but only {have} objects match and a scene needs {need}")]
+    TooFewObjects {
+        /// matching objects
+        have: usize,
+        /// objects per scene
+        need: usize,
+    },
+    /// Replacements exhausted.
+    #[error("gave up after {0} replaced objects (they kept falling off or never settled)")]
+    TooManyReplacements(u32),
+}
+
+/// An object ready for the drop: its compound of convex parts and a few facts.
+pub struct DropObject {
+    /// Compound of the convex parts, object frame.
+    pub shape: SharedShape,
+    /// The convex parts one by one, object frame.
+    pub parts: Vec<SharedShape>,
+    /// Mesh vertices, object frame (for the lowest point after rotation).
+    pub vertices: Vec<crate::math::P3>,
+    /// Category (for the weights).
+    pub category: String,
+    /// Object id.
+    pub id: String,
+}
+
+impl DropObject {
+    /// Build from a prepared object (the compound of its convex parts).
+    pub fn new(obj: &PreparedObject) -> Self {
+        let hull = |pts: &[crate::math::P3]| SharedShape::convex_hull(&pts.iter().map(to_glam).collect::<Vec<_>>());
+        let mut parts: Vec<SharedShape> = obj.convex_parts.iter().filter_map(|p| hull(&p.vertices)).collect();
+        if parts.is_empty() {
+            // no usable parts: the hull of the mesh
+            parts.push(hull(&obj.mesh.vertices).unwrap_or_else(|| SharedShape::ball(obj.aabb.diagonal() / 2.0)));
+        }
+        let shape = SharedShape::compound(parts.iter().map(|p| (rp::Pose::IDENTITY, p.clone())).collect());
+        Self { shape, parts, vertices: obj.mesh.vertices.clone(), category: obj.entry.category.clone(), id: obj.entry.name.clone() }
+    }
+}
+
+/// The pool of objects a scene draws from, filtered and weighted by the spec.
+pub struct Pool<'a> {
+    objects: &'a [DropObject],
+    /// (object indices, weight) per category, in sorted category order.
+    groups: Vec<(Vec<usize>, f64)>,
+}
+
+impl<'a> Pool<'a> {
+    /// Filter `objects` by the spec's ids or categories and weights.
+    pub fn new(objects: &'a [DropObject], spec: &SceneSpec) -> Result<Self, SceneError> {
+        let o = &spec.objects;
+        let mut by_cat = std::collections::BTreeMap::<&str, Vec<usize>>::new();
+        for (i, d) in objects.iter().enumerate() {
+            let keep = if !o.ids.is_empty() { o.ids.iter().any(|id| *id == d.id) } else { o.categories.is_empty() || o.categories.iter().any(|c| *c == d.category) };
+            if keep {
+                by_cat.entry(d.category.as_str()).or_default().push(i);
+            }
+        }
+        let groups: Vec<(Vec<usize>, f64)> = by_cat.into_iter().map(|(c, v)| (v, o.weights.get(c).copied().unwrap_or(1.0))).filter(|(_, w)| *w > 0.0).collect();
+        if groups.is_empty() {
+            return Err(SceneError::EmptyPool);
+        }
+        let have: usize = groups.iter().map(|g| g.0.len()).sum();
+        if !o.allow_repeats && have < o.count_max as usize {
+            return Err(SceneError::TooFewObjects { have, need: o.count_max as usize });
+        }
+        Ok(Self { objects, groups })
+    }
+
+    fn draw(&self, rng: &mut StreamRng, taken: &[usize], allow_repeats: bool) -> usize {
+        loop {
+            let total: f64 = self.groups.iter().map(|g| g.1).sum();
+            let mut u = rng.random::<f64>() * total;
+            let mut g = &self.groups[self.groups.len() - 1];
+            for grp in &self.groups {
+                if u < grp.1 {
+                    g = grp;
+                    break;
+                }
+                u -= grp.1;
+            }
+            let i = g.0[rng.random_range(0..g.0.len())];
+            if allow_repeats || !taken.contains(&i) {
+                return i;
+            }
+        }
+    }
+}
+
+fn uniform_rotation(rng: &mut StreamRng) -> UnitQuaternion<f64> {
+    // Shoemake's method
+    let (u1, u2, u3) = (rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let t = std::f64::consts::TAU;
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(b * (t * u3).cos(), a * (t * u2).sin(), a * (t * u2).cos(), b * (t * u3).sin()))
+}
+
+struct Body {
+    object: usize,
+    handle: rp::RigidBodyHandle,
+}
+
+fn pose_of(world: &rp::PhysicsWorld, h: rp::RigidBodyHandle) -> Pose {
+    from_parry_pose(world.bodies[h].position())
+}
+
+fn fell_off(world: &rp::PhysicsWorld, b: &Body, spec: &SceneSpec) -> bool {
+    let p = world.bodies[b.handle].position().translation;
+    let [sx, sy] = spec.table.size_m;
+    p.z < -0.02 || p.x.abs() > sx / 2.0 || p.y.abs() > sy / 2.0 || !p.z.is_finite()
+}
+
+/// Step until settled or the cap; removes fallen bodies as it goes. Returns (steps, settled).
+fn settle(world: &mut rp::PhysicsWorld, bodies: &mut Vec<Body>, spec: &SceneSpec, removed: &mut Vec<usize>) -> (u32, bool) {
+    let s = &spec.settle;
+    let mut quiet = 0;
+    for step in 1..=s.max_steps {
+        world.step();
+        let mut k = 0;
+        while k < bodies.len() {
+            if fell_off(world, &bodies[k], spec) {
+                let b = bodies.remove(k);
+                world.remove_body_with_colliders(b.handle, true);
+                removed.push(b.object);
+            } else {
+                k += 1;
+            }
+        }
+        let calm = bodies.iter().all(|b| {
+            let rb = &world.bodies[b.handle];
+            rb.is_sleeping() || (rb.linvel().length() < s.linear_speed_m_s && rb.angvel().length() < s.angular_speed_rad_s)
+        });
+        quiet = if calm { quiet + 1 } else { 0 };
+        if quiet >= s.quiet_steps {
+            return (step, true);
+        }
+    }
+    (s.max_steps, false)
+}
+
+/// Build scene `index` from the pool: drop, settle, record (see the module docs).
+pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Result<Scene, SceneError> {
+    let mut rng = stream(seed, Stage::Scene, index);
+    let o = &spec.objects;
+    let count = if o.count_max > o.count_min { rng.random_range(o.count_min..=o.count_max) } else { o.count_min } as usize;
+    let ph = &spec.physics;
+    let mut world = rp::PhysicsWorld::default();
+    world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
+    world.integration_parameters.dt = ph.dt_s;
+    // rapier reuses contacts of pairs that moved less than 5 cm (× length unit) since their last
+    // update: far too coarse for household objects, which then rock for ever on stale contacts
+    world.integration_parameters.contact_recycling = false;
+    // clustering merges the manifolds of a compound's parts into one; with our multi-part
+    // objects it injected energy (a screwdriver rolled for 400 steps); per-part manifolds settle
+    world.integration_parameters.contact_clustering = false;
+    let [sx, sy] = spec.table.size_m;
+    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
+    world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction).restitution(ph.restitution), Some(table));
+    let mut bodies: Vec<Body> = Vec::new();
+    let mut stats = SettleStats::default();
+    let mut removed = Vec::new();
+    while bodies.len() < count {
+        if stats.replaced > spec.spawn.max_replacements {
+            return Err(SceneError::TooManyReplacements(stats.replaced));
+        }
+        let taken: Vec<usize> = bodies.iter().map(|b| b.object).collect();
+        let i = pool.draw(&mut rng, &taken, o.allow_repeats);
+        let d = &pool.objects[i];
+        // pile top (highest point of what is there)
+        let pile_top = bodies
+            .iter()
+            .map(|b| {
+                let pose = to_parry_pose(&pose_of(&world, b.handle));
+                pool.objects[b.object].shape.compute_aabb(&pose).maxs.z
+            })
+            .fold(0.0f64, f64::max);
+        let mut placed = None;
+        for attempt in 0..spec.spawn.max_tries {
+            let rot = uniform_rotation(&mut rng);
+            let x = (rng.random::<f64>() * 2.0 - 1.0) * spec.spawn.half_extent_m[0];
+            let y = (rng.random::<f64>() * 2.0 - 1.0) * spec.spawn.half_extent_m[1];
+            let h = spec.spawn.drop_height_m[0] + rng.random::<f64>() * (spec.spawn.drop_height_m[1] - spec.spawn.drop_height_m[0]);
+            let low = d.vertices.iter().map(|v| (rot * v.coords).z).fold(f64::INFINITY, f64::min);
+            // the first half of the tries drops from just above the table, the rest above the pile
+            let base = if attempt < spec.spawn.max_tries / 2 { 0.0 } else { pile_top };
+            let pose = Pose::from_parts(nalgebra::Translation3::new(x, y, base + h - low), rot);
+            let pp = to_parry_pose(&pose);
+            let hits = bodies.iter().any(|b| {
+                let other = to_parry_pose(&pose_of(&world, b.handle));
+                rapier3d_f64::parry::query::intersection_test(&pp, d.shape.as_ref(), &other, pool.objects[b.object].shape.as_ref()).map(|r| r.intersecting).unwrap_or(true)
+            });
+            if hits {
+                stats.rejected_poses += 1;
+                continue;
+            }
+            placed = Some(pose);
+            break;
+        }
+        let Some(pose) = placed else {
+            stats.replaced += 1;
+            continue;
+        };
+        let rb = world.insert_body(rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(&pose)).linear_damping(ph.linear_damping).angular_damping(ph.angular_damping));
+        world.insert_collider(rp::ColliderBuilder::new(d.shape.clone()).density(ph.density_kg_m3).friction(ph.friction).restitution(ph.restitution), Some(rb));
+        bodies.push(Body { object: i, handle: rb });
+        removed.clear();
+        let (steps, ok) = settle(&mut world, &mut bodies, spec, &mut removed);
+        stats.steps += steps;
+        if ok {
+            stats.settled_early += 1;
+        } else {
+            stats.hit_cap += 1;
+            // the new object never settled: take it out (if it is still there)
+            if let Some(k) = bodies.iter().position(|b| b.handle == rb) {
+                let b = bodies.remove(k);
+                world.remove_body_with_colliders(b.handle, true);
+                removed.push(b.object);
+            }
+        }
+        stats.replaced += removed.len() as u32;
+    }
+    // final settle
+    removed.clear();
+    let (steps, _) = settle(&mut world, &mut bodies, spec, &mut removed);
+    stats.final_steps = steps;
+    stats.steps += steps;
+    stats.replaced += removed.len() as u32;
+    stats.final_max_speed_m_s = bodies.iter().map(|b| world.bodies[b.handle].linvel().length()).fold(0.0, f64::max);
+    // an object lost in the final settle leaves the scene one short; that is recorded, not hidden
+    let instances = bodies.iter().map(|b| Instance { object: b.object, object_id: pool.objects[b.object].id.clone(), scene_from_object: pose_of(&world, b.handle) }).collect();
+    Ok(Scene { index, instances, stats })
+}
+
+/// Lowest point of an instance above the table (m; negative = below the table top).
+pub fn lowest_point_z(d: &DropObject, scene_from_object: &Pose) -> f64 {
+    d.vertices.iter().map(|v| (scene_from_object * v).z).fold(f64::INFINITY, f64::min)
+}
+
+/// Deepest penetration between two instances' convex parts (m, 0 when apart).
+pub fn pair_penetration(a: &DropObject, pa: &Pose, b: &DropObject, pb: &Pose) -> f64 {
+    let (qa, qb) = (to_parry_pose(pa), to_parry_pose(pb));
+    let mut deepest = 0.0f64;
+    for sa in &a.parts {
+        for sb in &b.parts {
+            if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&qa, sa.as_ref(), &qb, sb.as_ref(), 0.0) {
+                deepest = deepest.max(-c.dist);
+            }
+        }
+    }
+    deepest
+}

@@ -1,0 +1,466 @@
+//! The scene specification: a TOML file in `scene_specs/` that sets everything about a farm run
+//! that is not an object or a hand — how many scenes, what goes on the table, physics, settling,
+//! cameras, labels, grasp counts and sharding. Every field has a default (the values below), a
+//! unit in its name and an allowed range; an unknown key or a value out of range is an error that
+//! names the file, the key and the range. `scene_specs/default.toml` lists every field with its
+//! documentation.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// An error in a scene specification: the file, the key (dotted path) and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {key}: {message}", file.display())]
+pub struct SpecError {
+    /// The spec file (or `<built-in>`).
+    pub file: PathBuf,
+    /// Dotted key, e.g. `physics.dt_s`, or `line N` for a syntax error.
+    pub key: String,
+    /// What is wrong, with the allowed range.
+    pub message: String,
+}
+
+/// The whole specification.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneSpec {
+    /// Number of cluttered scenes (default 100; `--scenes` overrides).
+    pub scenes: u64,
+    /// Table.
+    pub table: TableSpec,
+    /// Which objects go into a scene.
+    pub objects: ObjectsSpec,
+    /// Where new objects appear.
+    pub spawn: SpawnSpec,
+    /// Physics of the drop.
+    pub physics: PhysicsSpec,
+    /// When a pile counts as settled.
+    pub settle: SettleSpec,
+    /// Virtual depth cameras.
+    pub camera: CameraSpec,
+    /// Labels of scene grasps (Q2, classes) and the evaluator crop.
+    pub labels: LabelSpec,
+    /// Object-level grasp synthesis.
+    pub grasps: GraspSpec,
+    /// Output sharding and visualisation.
+    pub output: OutputSpec,
+}
+
+/// Table: a box whose top face is the plane z = 0 of the scene frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TableSpec {
+    /// Table top size along x and y, m (default [1.0, 0.8]).
+    pub size_m: [f64; 2],
+    /// Table thickness below z = 0, m (default 0.05).
+    pub thickness_m: f64,
+    /// Height of the table top above the floor, m (default 0.75); recorded for re-simulation
+    /// (the floor is not simulated: an object falling off the table is removed).
+    pub height_m: f64,
+}
+
+/// Which objects a scene holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObjectsSpec {
+    /// Objects per scene, smallest (default 5; `--objects M` sets both bounds).
+    pub count_min: u32,
+    /// Objects per scene, largest (default 5).
+    pub count_max: u32,
+    /// Categories to draw from (empty: every category of the database).
+    pub categories: Vec<String>,
+    /// Relative weight of each category (missing: 1).
+    pub weights: BTreeMap<String, f64>,
+    /// Object ids (names) to draw from instead of categories (empty: use categories).
+    pub ids: Vec<String>,
+    /// Allow the same object twice in one scene (default false).
+    pub allow_repeats: bool,
+}
+
+/// Spawn area and drop height.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpawnSpec {
+    /// Half-extents of the spawn rectangle around the table centre, m (default [0.15, 0.12]).
+    pub half_extent_m: [f64; 2],
+    /// Drop height of the object's lowest point above the pile, m: [min, max] (default
+    /// [0.01, 0.05]).
+    pub drop_height_m: [f64; 2],
+    /// Pose samples per object before giving up on a collision-free one (default 50).
+    pub max_tries: u32,
+    /// Objects replaced (fell off, never settled) before the scene fails (default 20).
+    pub max_replacements: u32,
+}
+
+/// Physics (rapier).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsSpec {
+    /// Time step, s (default 1/60).
+    pub dt_s: f64,
+    /// Friction coefficient of objects and table (default 0.6).
+    pub friction: f64,
+    /// Restitution (default 0.0).
+    pub restitution: f64,
+    /// Object density, kg/m³ (default 500).
+    pub density_kg_m3: f64,
+    /// Gravity, m/s² (default 9.81).
+    pub gravity_m_s2: f64,
+    /// Linear velocity damping, 1/s (default 0.2).
+    pub linear_damping: f64,
+    /// Angular velocity damping, 1/s (default 2.0): stands in for rolling resistance, which
+    /// rapier's contacts do not model, so cans and bottles on their side come to rest.
+    pub angular_damping: f64,
+}
+
+/// Settle criteria.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SettleSpec {
+    /// Every object slower than this, m/s (default 0.01) …
+    pub linear_speed_m_s: f64,
+    /// … and turning slower than this, rad/s (default 0.1) …
+    pub angular_speed_rad_s: f64,
+    /// … for this many consecutive steps counts as settled (default 5).
+    pub quiet_steps: u32,
+    /// Step cap per drop; an object still moving then is removed (default 400).
+    pub max_steps: u32,
+}
+
+/// A camera model.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraPreset {
+    /// Intel RealSense D435-like: 640×480, fx = fy = 615 px.
+    Realsense,
+    /// Photoneo PhoXi M-like: 1032×772 (the 1/2 resolution mode), fx = fy = 1100 px.
+    PhoxiM,
+    /// `width`, `height`, `fx_px`, `fy_px`, `cx_px`, `cy_px` as given.
+    Custom,
+}
+
+/// Cameras: intrinsics and pose sampling.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraSpec {
+    /// Intrinsics preset (default realsense).
+    pub preset: CameraPreset,
+    /// Image width, px (custom only; default 640).
+    pub width: u32,
+    /// Image height, px (custom only; default 480).
+    pub height: u32,
+    /// Focal length x, px (custom only; default 615).
+    pub fx_px: f64,
+    /// Focal length y, px (custom only; default 615).
+    pub fy_px: f64,
+    /// Principal point x, px (custom only; default 319.5).
+    pub cx_px: f64,
+    /// Principal point y, px (custom only; default 239.5).
+    pub cy_px: f64,
+    /// Views per scene (default 1); their clouds are fused.
+    pub views: u32,
+    /// Camera distance to the look-at point, m: [min, max] (default [0.6, 0.9]).
+    pub distance_m: [f64; 2],
+    /// Elevation above the table plane, degrees: [min, max] (default [45, 80]).
+    pub elevation_deg: [f64; 2],
+    /// Azimuth about the vertical, degrees: [min, max] (default [-180, 180]).
+    pub azimuth_deg: [f64; 2],
+    /// Look-at point: the table centre plus a uniform jitter in x and y of this half-width, m
+    /// (default 0.05).
+    pub look_at_jitter_m: f64,
+    /// Near and far clip, m (default [0.1, 3.0]).
+    pub clip_m: [f64; 2],
+    /// Gaussian depth noise σ, m (default 0: exact depth).
+    pub depth_noise_m: f64,
+    /// Points kept of the fused partial cloud, by a seeded subset (default 4096).
+    pub points: u32,
+}
+
+/// Labels of scene grasps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LabelSpec {
+    /// A grasp collides when the hand penetrates another object or the table deeper than this,
+    /// m (default 0.002, DexGraspNet 2.0's object threshold).
+    pub penetration_threshold_m: f64,
+    /// … or its pre-grasp is closer than this to another object or the table, m (default 0.0025).
+    pub clearance_m: f64,
+    /// Clearance is reported up to this distance (larger is clipped), m (default 0.01).
+    pub clearance_cap_m: f64,
+    /// Evaluator crop: cylinder along the hand's approach, per hand (missing: `default_crop`).
+    pub crop: BTreeMap<String, CropSpec>,
+    /// Crop of hands not listed in `crop`.
+    pub default_crop: CropSpec,
+}
+
+/// A cylinder in the hand (wrist) frame: axis along the approach direction through the wrist
+/// origin, from `start_m` to `start_m + height_m` along the axis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CropSpec {
+    /// Radius, m (default 0.1).
+    pub radius_m: f64,
+    /// Height, m (default 0.3).
+    pub height_m: f64,
+    /// Axial start relative to the wrist origin, m (default -0.05: a little behind the palm).
+    pub start_m: f64,
+}
+
+/// Object-level grasp synthesis.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraspSpec {
+    /// Grasps per object and hand (default 8; `--grasps-per-object` overrides).
+    pub per_object: u32,
+    /// Annealing iterations per grasp (default 6000, DexGraspNet; `--iterations` overrides).
+    pub iterations: u32,
+}
+
+/// Output sharding and visualisation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Objects per object shard (default 8).
+    pub objects_per_shard: u32,
+    /// Scenes per scene shard (default 50).
+    pub scenes_per_shard: u32,
+    /// Grasps drawn per scene in the MCAP files (default 8; 0 = none).
+    pub mcap_grasps_per_scene: u32,
+    /// Write every n-th scene into the shard's MCAP (default 1 = every scene; 0 = no MCAP).
+    pub mcap_every: u32,
+}
+
+impl Default for SceneSpec {
+    fn default() -> Self {
+        Self {
+            scenes: 100,
+            table: TableSpec::default(),
+            objects: ObjectsSpec::default(),
+            spawn: SpawnSpec::default(),
+            physics: PhysicsSpec::default(),
+            settle: SettleSpec::default(),
+            camera: CameraSpec::default(),
+            labels: LabelSpec::default(),
+            grasps: GraspSpec::default(),
+            output: OutputSpec::default(),
+        }
+    }
+}
+impl Default for TableSpec {
+    fn default() -> Self {
+        Self { size_m: [1.0, 0.8], thickness_m: 0.05, height_m: 0.75 }
+    }
+}
+impl Default for ObjectsSpec {
+    fn default() -> Self {
+        Self { count_min: 5, count_max: 5, categories: Vec::new(), weights: BTreeMap::new(), ids: Vec::new(), allow_repeats: false }
+    }
+}
+impl Default for SpawnSpec {
+    fn default() -> Self {
+        Self { half_extent_m: [0.15, 0.12], drop_height_m: [0.01, 0.05], max_tries: 50, max_replacements: 20 }
+    }
+}
+impl Default for PhysicsSpec {
+    fn default() -> Self {
+        Self { dt_s: 1.0 / 60.0, friction: 0.6, restitution: 0.0, density_kg_m3: 500.0, gravity_m_s2: 9.81, linear_damping: 0.2, angular_damping: 2.0 }
+    }
+}
+impl Default for SettleSpec {
+    fn default() -> Self {
+        Self { linear_speed_m_s: 0.01, angular_speed_rad_s: 0.1, quiet_steps: 5, max_steps: 400 }
+    }
+}
+impl Default for CameraSpec {
+    fn default() -> Self {
+        Self {
+            preset: CameraPreset::Realsense,
+            width: 640,
+            height: 480,
+            fx_px: 615.0,
+            fy_px: 615.0,
+            cx_px: 319.5,
+            cy_px: 239.5,
+            views: 1,
+            distance_m: [0.6, 0.9],
+            elevation_deg: [45.0, 80.0],
+            azimuth_deg: [-180.0, 180.0],
+            look_at_jitter_m: 0.05,
+            clip_m: [0.1, 3.0],
+            depth_noise_m: 0.0,
+            points: 4096,
+        }
+    }
+}
+impl Default for LabelSpec {
+    fn default() -> Self {
+        Self { penetration_threshold_m: 0.002, clearance_m: 0.0025, clearance_cap_m: 0.01, crop: BTreeMap::new(), default_crop: CropSpec::default() }
+    }
+}
+impl Default for CropSpec {
+    fn default() -> Self {
+        Self { radius_m: 0.1, height_m: 0.3, start_m: -0.05 }
+    }
+}
+impl Default for GraspSpec {
+    fn default() -> Self {
+        Self { per_object: 8, iterations: 6000 }
+    }
+}
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self { objects_per_shard: 8, scenes_per_shard: 50, mcap_grasps_per_scene: 8, mcap_every: 1 }
+    }
+}
+
+/// Pinhole intrinsics, px. The centre of pixel (u, v) (integer column and row) looks along
+/// `((u − cx)/fx, (v − cy)/fy, 1)` in the camera frame (x right, y down, z forward: OpenCV).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Intrinsics {
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// Focal length x, px.
+    pub fx: f64,
+    /// Focal length y, px.
+    pub fy: f64,
+    /// Principal point x, px.
+    pub cx: f64,
+    /// Principal point y, px.
+    pub cy: f64,
+}
+
+impl CameraSpec {
+    /// The intrinsics of the preset (or the custom values).
+    pub fn intrinsics(&self) -> Intrinsics {
+        match self.preset {
+            CameraPreset::Realsense => Intrinsics { width: 640, height: 480, fx: 615.0, fy: 615.0, cx: 319.5, cy: 239.5 },
+            CameraPreset::PhoxiM => Intrinsics { width: 1032, height: 772, fx: 1100.0, fy: 1100.0, cx: 515.5, cy: 385.5 },
+            CameraPreset::Custom => Intrinsics { width: self.width, height: self.height, fx: self.fx_px, fy: self.fy_px, cx: self.cx_px, cy: self.cy_px },
+        }
+    }
+}
+
+impl LabelSpec {
+    /// The crop cylinder of a hand.
+    pub fn crop_for(&self, hand: &str) -> CropSpec {
+        self.crop.get(hand).copied().unwrap_or(self.default_crop)
+    }
+}
+
+struct Check<'a> {
+    file: &'a Path,
+}
+
+impl Check<'_> {
+    fn err(&self, key: &str, message: String) -> SpecError {
+        SpecError { file: self.file.to_path_buf(), key: key.into(), message }
+    }
+    /// `lo <(=) v <(=) hi`
+    fn range(&self, key: &str, v: f64, lo: f64, lo_open: bool, hi: f64) -> Result<(), SpecError> {
+        let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+        if ok {
+            Ok(())
+        } else {
+            Err(self.err(key, format!("{v} is out of range {}{lo}, {hi}]", if lo_open { "(" } else { "[" })))
+        }
+    }
+    fn pair(&self, key: &str, v: [f64; 2], lo: f64, hi: f64) -> Result<(), SpecError> {
+        self.range(&format!("{key}[0]"), v[0], lo, false, hi)?;
+        self.range(&format!("{key}[1]"), v[1], lo, false, hi)?;
+        if v[0] > v[1] {
+            return Err(self.err(key, format!("[min, max] must have min ≤ max, got [{}, {}]", v[0], v[1])));
+        }
+        Ok(())
+    }
+    fn count(&self, key: &str, v: u64, lo: u64, hi: u64) -> Result<(), SpecError> {
+        if v < lo || v > hi {
+            return Err(self.err(key, format!("{v} is out of range [{lo}, {hi}]")));
+        }
+        Ok(())
+    }
+}
+
+impl SceneSpec {
+    /// Read a spec file (unknown keys and bad values are errors naming the file and key).
+    pub fn load(path: &Path) -> Result<Self, SpecError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SpecError { file: path.to_path_buf(), key: "file".into(), message: format!("cannot read ({e})") })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Parse spec text; `path` is used in messages.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, SpecError> {
+        let spec: SceneSpec = toml::from_str(text).map_err(|e| {
+            let he = crate::hand::toml_error(path, text, &e);
+            SpecError { file: path.to_path_buf(), key: he.element.clone(), message: he.reason.clone() }
+        })?;
+        spec.validate(path)?;
+        Ok(spec)
+    }
+
+    /// Check every value against its range.
+    pub fn validate(&self, file: &Path) -> Result<(), SpecError> {
+        let c = Check { file };
+        c.count("scenes", self.scenes, 0, 100_000_000)?;
+        c.range("table.size_m[0]", self.table.size_m[0], 0.1, false, 10.0)?;
+        c.range("table.size_m[1]", self.table.size_m[1], 0.1, false, 10.0)?;
+        c.range("table.thickness_m", self.table.thickness_m, 0.0, true, 1.0)?;
+        c.range("table.height_m", self.table.height_m, 0.0, false, 3.0)?;
+        c.count("objects.count_min", self.objects.count_min.into(), 1, 64)?;
+        c.count("objects.count_max", self.objects.count_max.into(), self.objects.count_min.into(), 64)?;
+        for (k, w) in &self.objects.weights {
+            c.range(&format!("objects.weights.{k}"), *w, 0.0, false, 1e9)?;
+        }
+        c.range("spawn.half_extent_m[0]", self.spawn.half_extent_m[0], 0.0, false, self.table.size_m[0] / 2.0)?;
+        c.range("spawn.half_extent_m[1]", self.spawn.half_extent_m[1], 0.0, false, self.table.size_m[1] / 2.0)?;
+        c.pair("spawn.drop_height_m", self.spawn.drop_height_m, 0.0, 2.0)?;
+        c.count("spawn.max_tries", self.spawn.max_tries.into(), 1, 100_000)?;
+        c.count("spawn.max_replacements", self.spawn.max_replacements.into(), 0, 100_000)?;
+        c.range("physics.dt_s", self.physics.dt_s, 0.0, true, 0.05)?;
+        c.range("physics.friction", self.physics.friction, 0.0, false, 10.0)?;
+        c.range("physics.restitution", self.physics.restitution, 0.0, false, 1.0)?;
+        c.range("physics.density_kg_m3", self.physics.density_kg_m3, 0.0, true, 1e5)?;
+        c.range("physics.gravity_m_s2", self.physics.gravity_m_s2, 0.0, true, 100.0)?;
+        c.range("physics.linear_damping", self.physics.linear_damping, 0.0, false, 100.0)?;
+        c.range("physics.angular_damping", self.physics.angular_damping, 0.0, false, 100.0)?;
+        c.range("settle.linear_speed_m_s", self.settle.linear_speed_m_s, 0.0, true, 10.0)?;
+        c.range("settle.angular_speed_rad_s", self.settle.angular_speed_rad_s, 0.0, true, 100.0)?;
+        c.count("settle.quiet_steps", self.settle.quiet_steps.into(), 1, 10_000)?;
+        c.count("settle.max_steps", self.settle.max_steps.into(), 1, 1_000_000)?;
+        let cam = &self.camera;
+        if cam.preset == CameraPreset::Custom {
+            c.count("camera.width", cam.width.into(), 1, 8192)?;
+            c.count("camera.height", cam.height.into(), 1, 8192)?;
+            c.range("camera.fx_px", cam.fx_px, 0.0, true, 1e5)?;
+            c.range("camera.fy_px", cam.fy_px, 0.0, true, 1e5)?;
+            c.range("camera.cx_px", cam.cx_px, 0.0, false, cam.width as f64)?;
+            c.range("camera.cy_px", cam.cy_px, 0.0, false, cam.height as f64)?;
+        }
+        c.count("camera.views", cam.views.into(), 1, 256)?;
+        c.pair("camera.distance_m", cam.distance_m, 0.05, 10.0)?;
+        c.pair("camera.elevation_deg", cam.elevation_deg, 1.0, 90.0)?;
+        c.pair("camera.azimuth_deg", cam.azimuth_deg, -360.0, 360.0)?;
+        c.range("camera.look_at_jitter_m", cam.look_at_jitter_m, 0.0, false, 1.0)?;
+        c.pair("camera.clip_m", cam.clip_m, 0.001, 100.0)?;
+        c.range("camera.depth_noise_m", cam.depth_noise_m, 0.0, false, 0.1)?;
+        c.count("camera.points", cam.points.into(), 1, 10_000_000)?;
+        let l = &self.labels;
+        c.range("labels.penetration_threshold_m", l.penetration_threshold_m, 0.0, false, 0.1)?;
+        c.range("labels.clearance_m", l.clearance_m, 0.0, false, 0.1)?;
+        c.range("labels.clearance_cap_m", l.clearance_cap_m, l.clearance_m, true, 1.0)?;
+        for (name, crop) in l.crop.iter().map(|(k, v)| (format!("labels.crop.{k}"), v)).chain(std::iter::once(("labels.default_crop".to_string(), &l.default_crop))) {
+            c.range(&format!("{name}.radius_m"), crop.radius_m, 0.0, true, 2.0)?;
+            c.range(&format!("{name}.height_m"), crop.height_m, 0.0, true, 2.0)?;
+            c.range(&format!("{name}.start_m"), crop.start_m, -2.0, false, 2.0)?;
+        }
+        c.count("grasps.per_object", self.grasps.per_object.into(), 0, 1_000_000)?;
+        c.count("grasps.iterations", self.grasps.iterations.into(), 1, 10_000_000)?;
+        c.count("output.objects_per_shard", self.output.objects_per_shard.into(), 1, 1_000_000)?;
+        c.count("output.scenes_per_shard", self.output.scenes_per_shard.into(), 1, 1_000_000)?;
+        c.count("output.mcap_grasps_per_scene", self.output.mcap_grasps_per_scene.into(), 0, 10_000)?;
+        Ok(())
+    }
+}
