@@ -48,9 +48,14 @@ impl PointGrid {
     }
 
     /// Call `f` with every point index whose cell overlaps the ball (centre, radius).
-    pub fn for_each_near(&self, c: &P3, r: f64, mut f: impl FnMut(usize)) {
-        let lo = [0, 1, 2].map(|i| ((c[i] - r - self.min[i]) / self.cell).floor());
-        let hi = [0, 1, 2].map(|i| ((c[i] + r - self.min[i]) / self.cell).floor());
+    pub fn for_each_near(&self, c: &P3, r: f64, f: impl FnMut(usize)) {
+        self.for_each_in_box(&P3::new(c.x - r, c.y - r, c.z - r), &P3::new(c.x + r, c.y + r, c.z + r), f);
+    }
+
+    /// Call `f` with every point index whose cell overlaps the box [lo, hi].
+    pub fn for_each_in_box(&self, lo: &P3, hi: &P3, mut f: impl FnMut(usize)) {
+        let lo = [0, 1, 2].map(|i| ((lo[i] - self.min[i]) / self.cell).floor());
+        let hi = [0, 1, 2].map(|i| ((hi[i] - self.min[i]) / self.cell).floor());
         if (0..3).any(|i| hi[i] < 0.0 || lo[i] > (self.dims[i] - 1) as f64) {
             return;
         }

@@ -60,6 +60,8 @@ pub struct Drawable<'a> {
     pub scene_from_mesh: Pose,
     /// Segmentation id (0 table, k instance).
     pub id: u16,
+    /// Skip triangles facing away from the camera: only for closed, outward-oriented meshes.
+    pub cull_back: bool,
 }
 
 /// A rendered view.
@@ -96,6 +98,9 @@ pub fn render(camera: &Camera, items: &[Drawable], clip_m: [f64; 2]) -> DepthIma
             let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
             let Some(mut n) = n.try_normalize(1e-18) else { continue };
             if n.dot(&tri[0].coords) > 0.0 {
+                if it.cull_back {
+                    continue;
+                }
                 n = -n;
             }
             let nf = [n.x as f32, n.y as f32, n.z as f32];

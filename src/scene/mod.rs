@@ -129,9 +129,9 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
     let t1 = Instant::now();
     // cameras and clouds draw from their own stream so changing the camera leaves the pile alone
     let mut rng = stream(ctx.seed ^ 0x00ca_3e7a, Stage::Scene, index);
-    let mut items = vec![Drawable { mesh: &ctx.table, scene_from_mesh: Pose::identity(), id: 0 }];
+    let mut items = vec![Drawable { mesh: &ctx.table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true }];
     for (k, inst) in scene.instances.iter().enumerate() {
-        items.push(Drawable { mesh: &ctx.objects[inst.object].mesh, scene_from_mesh: inst.scene_from_object, id: (k + 1) as u16 });
+        items.push(Drawable { mesh: &ctx.objects[inst.object].mesh, scene_from_mesh: inst.scene_from_object, id: (k + 1) as u16, cull_back: ctx.objects[inst.object].watertight });
     }
     let mut cameras = Vec::new();
     let mut cloud = PartialCloud::default();

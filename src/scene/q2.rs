@@ -19,7 +19,6 @@
 //! 0 = collides; 1 = negative (Q1 < 0.5, or the grasp's own object penetration above the
 //! synthesis' validity threshold, i.e. not `valid`); 2 = positive.
 
-use rapier3d_f64::parry::shape::SharedShape;
 use serde::{Deserialize, Serialize};
 
 use super::build::DropObject;
@@ -29,44 +28,69 @@ use crate::geometry::grid::PointGrid;
 use crate::geometry::mesh::Aabb;
 use crate::hand::shapes::shape_signed_distance;
 use crate::hand::{HandModel, Shape};
-use crate::math::{to_glam, Pose, P3, V3};
+use crate::math::{Pose, P3, V3};
 
-/// Scene geometry for collision checks: every instance's surface points in a grid, its convex
-/// parts and bounding box, scene frame.
-pub struct SceneGeometry {
+/// One instance's collision data, scene frame.
+struct InstanceGeometry {
     points: Vec<P3>,
-    point_instance: Vec<u16>,
     grid: PointGrid,
-    /// (scene_from_object, parts, scene-frame AABB) per instance.
-    instances: Vec<(Pose, Vec<SharedShape>, Aabb)>,
+    object_from_scene: Pose,
+    /// Convex parts as outward face planes (unit normal, offset: inside iff n·p ≤ d for all),
+    /// with their object-frame bounding boxes.
+    parts: Vec<(Vec<(V3, f64)>, Aabb)>,
+    /// Scene-frame bounding box of the mesh and cloud.
+    aabb: Aabb,
+}
+
+/// Scene geometry for collision checks: every instance's surface points in its own grid, its
+/// convex parts and bounding box, scene frame.
+pub struct SceneGeometry {
+    instances: Vec<InstanceGeometry>,
 }
 
 impl SceneGeometry {
     /// Build from the instances: (prepared object, its drop shapes, scene_from_object).
     pub fn new(instances: &[(&PreparedObject, &DropObject, Pose)]) -> Self {
-        let mut points = Vec::new();
-        let mut point_instance = Vec::new();
-        let mut inst = Vec::new();
-        for (k, (obj, d, pose)) in instances.iter().enumerate() {
-            let mut lo = P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
-            let mut hi = -lo;
-            for p in &obj.cloud.points {
-                let q = pose * p;
-                points.push(q);
-                point_instance.push(k as u16);
-                lo = lo.inf(&q);
-                hi = hi.sup(&q);
-            }
-            for v in &obj.mesh.vertices {
-                let q = pose * v;
-                lo = lo.inf(&q);
-                hi = hi.sup(&q);
-            }
-            inst.push((*pose, d.parts.clone(), Aabb { min: lo, max: hi }));
-        }
-        let grid = PointGrid::new(&points, 0.01);
-        Self { points, point_instance, grid, instances: inst }
+        let instances = instances
+            .iter()
+            .map(|(obj, d, pose)| {
+                let points: Vec<P3> = obj.cloud.points.iter().map(|p| pose * p).collect();
+                let mut lo = P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
+                let mut hi = -lo;
+                for q in points.iter().copied().chain(obj.mesh.vertices.iter().map(|v| pose * v)) {
+                    lo = lo.inf(&q);
+                    hi = hi.sup(&q);
+                }
+                let _ = d;
+                let parts = obj
+                    .convex_parts
+                    .iter()
+                    .map(|cp| {
+                        let planes = cp
+                            .triangles
+                            .iter()
+                            .filter_map(|t| {
+                                let [a, b, c] = t.map(|i| cp.vertices[i as usize]);
+                                let n = (b - a).cross(&(c - a)).try_normalize(1e-18)?;
+                                Some((n, n.dot(&a.coords)))
+                            })
+                            .collect();
+                        let m = crate::geometry::mesh::Mesh::new(cp.vertices.clone(), Vec::new(), crate::geometry::mesh::Part::Unknown);
+                        (planes, m.aabb())
+                    })
+                    .collect();
+                let grid = PointGrid::new(&points, 0.015);
+                InstanceGeometry { points, grid, object_from_scene: pose.inverse(), parts, aabb: Aabb { min: lo, max: hi } }
+            })
+            .collect();
+        Self { instances }
     }
+}
+
+/// Distance between a point and a box (0 inside).
+fn box_distance(b: &Aabb, p: &P3) -> f64 {
+    let d = (b.min - p).sup(&(p - b.max)).sup(&V3::zeros());
+    d.norm()
 }
 
 /// Q2 of one hand configuration.
@@ -94,6 +118,21 @@ fn bounding_radius(s: &Shape) -> f64 {
         Shape::Cylinder { radius, half_length } => (radius * radius + half_length * half_length).sqrt(),
         Shape::Sphere { radius } => *radius,
         Shape::Mesh(m) => m.vertices.iter().map(|v| v.coords.norm()).fold(0.0, f64::max),
+    }
+}
+
+/// Half-extents of a primitive's bounding box in the frame that `frame_from_shape`'s rotation
+/// maps into (the box is centred on the shape origin).
+fn half_extents(s: &Shape, frame_from_shape: &Pose, rb: f64) -> V3 {
+    let m = frame_from_shape.rotation.to_rotation_matrix();
+    let m = m.matrix();
+    let col = |j: usize| V3::new(m[(0, j)].abs(), m[(1, j)].abs(), m[(2, j)].abs());
+    match s {
+        Shape::Box { half } => col(0) * half.x + col(1) * half.y + col(2) * half.z,
+        Shape::Capsule { radius, half_length } => col(2) * *half_length + V3::repeat(*radius),
+        Shape::Cylinder { radius, half_length } => col(2) * *half_length + V3::repeat(*radius),
+        Shape::Sphere { radius } => V3::repeat(*radius),
+        Shape::Mesh(_) => V3::repeat(rb),
     }
 }
 
@@ -130,41 +169,68 @@ impl<'a> HandChecker<'a> {
     pub fn check(&self, geo: &SceneGeometry, scene_from_wrist: &Pose, q: &[f64], exclude: usize, cap_m: f64) -> Q2 {
         let fk = self.hand.forward(q);
         let mut min_sd = cap_m;
+        // primitives in the scene frame, their bounding spheres, the table
+        let mut posed = Vec::with_capacity(self.prims.len());
         for (l, link_from_shape, shape, rb) in &self.prims {
             let scene_from_shape = scene_from_wrist * fk[*l] * link_from_shape;
             min_sd = min_sd.min(lowest_z(shape, &scene_from_shape));
-            if matches!(shape, Shape::Mesh(_)) {
+            posed.push((scene_from_shape, P3::from(scene_from_shape.translation.vector), *shape, *rb));
+        }
+        let mut keypoints: Option<Vec<P3>> = None;
+        for (k, inst) in geo.instances.iter().enumerate() {
+            if k == exclude {
                 continue;
             }
-            let c = P3::from(scene_from_shape.translation.vector);
-            let shape_from_scene = scene_from_shape.inverse();
-            let reach = rb + cap_m;
-            geo.grid.for_each_near(&c, reach, |i| {
-                if geo.point_instance[i] as usize == exclude {
-                    return;
-                }
-                let p = &geo.points[i];
-                if (p - c).norm_squared() > reach * reach {
-                    return;
-                }
-                let sd = shape_signed_distance(shape, &(shape_from_scene * p));
-                if sd < min_sd {
-                    min_sd = sd;
-                }
-            });
-        }
-        // keypoints buried in other instances
-        for (l, p_link) in &self.keypoints {
-            let p = scene_from_wrist * (fk[*l] * p_link);
-            for (k, (pose, parts, aabb)) in geo.instances.iter().enumerate() {
-                if k == exclude || !aabb.contains(&p, 0.0) {
+            let mut near = false;
+            for (scene_from_shape, c, shape, rb) in &posed {
+                let reach = rb + cap_m;
+                if box_distance(&inst.aabb, c) > reach {
                     continue;
                 }
-                let local = to_glam(&(pose.inverse() * p));
-                for part in parts {
-                    let proj = part.project_local_point(local, false);
-                    if proj.is_inside {
-                        let depth = (proj.point - local).length();
+                near = true;
+                if matches!(shape, Shape::Mesh(_)) {
+                    continue;
+                }
+                let shape_from_scene = scene_from_shape.inverse();
+                let h = half_extents(shape, scene_from_shape, *rb) + V3::repeat(cap_m);
+                let (lo, hi) = (c - h, c + h);
+                inst.grid.for_each_in_box(&lo, &hi, |i| {
+                    let p = &inst.points[i];
+                    if p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z {
+                        return;
+                    }
+                    let sd = shape_signed_distance(shape, &(shape_from_scene * p));
+                    if sd < min_sd {
+                        min_sd = sd;
+                    }
+                });
+            }
+            if !near {
+                continue;
+            }
+            // hand keypoints buried in this instance's convex parts
+            let kp = keypoints.get_or_insert_with(|| self.keypoints.iter().map(|(l, p_link)| scene_from_wrist * (fk[*l] * p_link)).collect());
+            for p in kp.iter() {
+                if !inst.aabb.contains(p, 0.0) {
+                    continue;
+                }
+                let local = inst.object_from_scene * p;
+                for (planes, bb) in &inst.parts {
+                    if !bb.contains(&local, 0.0) {
+                        continue;
+                    }
+                    // inside a convex polyhedron, the distance to its boundary is the smallest
+                    // distance to its face planes
+                    let mut depth = f64::INFINITY;
+                    for (n, d) in planes {
+                        let gap = d - n.dot(&local.coords);
+                        if gap <= 0.0 {
+                            depth = f64::NEG_INFINITY;
+                            break;
+                        }
+                        depth = depth.min(gap);
+                    }
+                    if depth.is_finite() && depth > 0.0 {
                         min_sd = min_sd.min(-depth);
                     }
                 }

@@ -96,7 +96,7 @@ fn camera_sees_the_front_face_of_a_box_at_distance_minus_half_size_and_matches_r
     let cube_pose = Pose::translation(0.0, 0.0, 0.05);
     // a camera on the +x axis at 0.6 m from the cube centre, level with it
     let cam = look_at(k, P3::new(0.6, 0.0, 0.05), P3::new(0.0, 0.0, 0.05));
-    let items = [Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0 }, Drawable { mesh: &cube, scene_from_mesh: cube_pose, id: 1 }];
+    let items = [Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true }, Drawable { mesh: &cube, scene_from_mesh: cube_pose, id: 1, cull_back: true }];
     let img = render(&cam, &items, spec.camera.clip_m);
     let c = (k.height as usize / 2) * k.width as usize + k.width as usize / 2;
     assert_eq!(img.segmentation[c], 1);
@@ -110,13 +110,13 @@ fn camera_sees_the_front_face_of_a_box_at_distance_minus_half_size_and_matches_r
     let mug = objs.iter().find(|o| o.entry.category == "mug").expect("mug");
     let bowl = objs.iter().find(|o| o.entry.category == "bowl").expect("bowl");
     let scene_items = [
-        Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0 },
-        Drawable { mesh: &mug.mesh, scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([0.05, 0.0, 0.05], [0.3, 0.2, 0.1]), id: 1 },
-        Drawable { mesh: &bowl.mesh, scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([-0.08, 0.05, 0.03], [0.0, 0.0, 0.7]), id: 2 },
+        Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true },
+        Drawable { mesh: &mug.mesh, scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([0.05, 0.0, 0.05], [0.3, 0.2, 0.1]), id: 1, cull_back: true },
+        Drawable { mesh: &bowl.mesh, scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([-0.08, 0.05, 0.03], [0.0, 0.0, 0.7]), id: 2, cull_back: false },
     ];
     let cam = look_at(k, P3::new(0.4, -0.3, 0.5), P3::new(0.0, 0.0, 0.0));
     let img = render(&cam, &scene_items, spec.camera.clip_m);
-    let casts: Vec<(Drawable, _)> = scene_items.iter().map(|d| (Drawable { mesh: d.mesh, scene_from_mesh: d.scene_from_mesh, id: d.id }, trimesh(d.mesh).expect("trimesh"))).collect();
+    let casts: Vec<(Drawable, _)> = scene_items.iter().map(|d| (Drawable { mesh: d.mesh, scene_from_mesh: d.scene_from_mesh, id: d.id, cull_back: false }, trimesh(d.mesh).expect("trimesh"))).collect();
     let mut rng = stream(3, Stage::Scene, 0);
     let (mut same, mut n, mut worst) = (0, 0, 0.0f64);
     for _ in 0..3000 {

@@ -1,0 +1,87 @@
+//! Scene stage benchmark: time per part for 5-object scenes on the built-in objects (one per
+//! category), one thread. Prints a table of medians over several repetitions.
+//! `cargo bench --bench scenes [-- REPS]`
+use std::time::Instant;
+
+use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
+use dexfarm::geometry::mesh::Part;
+use dexfarm::hand::builtin;
+use dexfarm::math::{Pose, P3, V3};
+use dexfarm::rng::{stream, RngExt, Stage};
+use dexfarm::scene::build::{build_scene, DropObject, Pool};
+use dexfarm::scene::camera::{render, sample_camera, Drawable};
+use dexfarm::scene::q2::{HandChecker, SceneGeometry};
+use dexfarm::scene::spec::SceneSpec;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn main() {
+    let reps: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(5);
+    let objs = prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects;
+    let drops: Vec<DropObject> = objs.iter().map(|o| DropObject::new(o)).collect();
+    let spec = SceneSpec::default();
+    let pool = Pool::new(&drops, &spec).expect("pool");
+    let scenes_per_rep = 16u64;
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    let checker = HandChecker::new(&hand);
+    let [sx, sy] = spec.table.size_m;
+    let mut table = dexfarm::geometry::primitives::box_mesh(V3::new(sx, sy, spec.table.thickness_m), Part::Unknown);
+    table.transform(&Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0));
+    let (mut settle, mut image, mut q2) = (Vec::new(), Vec::new(), Vec::new());
+    let mut steps = 0u32;
+    let mut sink = 0.0;
+    for rep in 0..reps {
+        let t = Instant::now();
+        let scenes: Vec<_> = (0..scenes_per_rep).map(|i| build_scene(&pool, &spec, rep as u64, i).expect("scene")).collect();
+        settle.push(t.elapsed().as_secs_f64() / scenes_per_rep as f64);
+        steps += scenes.iter().map(|s| s.stats.steps).sum::<u32>();
+        let mut rng = stream(rep as u64, Stage::Scene, 99);
+        let t = Instant::now();
+        for s in &scenes {
+            let mut items = vec![Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true }];
+            for (k, i) in s.instances.iter().enumerate() {
+                items.push(Drawable { mesh: &objs[i.object].mesh, scene_from_mesh: i.scene_from_object, id: k as u16 + 1, cull_back: objs[i.object].watertight });
+            }
+            let cam = sample_camera(&spec.camera, &mut rng);
+            let img = render(&cam, &items, spec.camera.clip_m);
+            sink += img.depth[img.depth.len() / 2] as f64;
+        }
+        image.push(t.elapsed().as_secs_f64() / scenes.len() as f64);
+        // Q2: grasp-like poses, the palm 8–12 cm from each instance's centre facing it
+        let mut n = 0usize;
+        let mut dt = 0.0;
+        for s in &scenes {
+            let geo_in: Vec<_> = s.instances.iter().map(|i| (&*objs[i.object], &drops[i.object], i.scene_from_object)).collect();
+            let geo = SceneGeometry::new(&geo_in);
+            let mut poses = Vec::new();
+            for (k, inst) in s.instances.iter().enumerate() {
+                let c = inst.scene_from_object * P3::from(objs[inst.object].aabb.center().coords);
+                for _ in 0..32 {
+                    let d = V3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() * 0.5 + 0.1).normalize();
+                    let pos = c + d * (0.08 + 0.04 * rng.random::<f64>());
+                    let rot = nalgebra::UnitQuaternion::rotation_between(&hand.approach_wrist, &(-d)).unwrap_or_else(nalgebra::UnitQuaternion::identity);
+                    poses.push((k, Pose::from_parts(nalgebra::Translation3::from(pos.coords), rot)));
+                }
+            }
+            let t = Instant::now();
+            for (k, p) in &poses {
+                let r = checker.check(&geo, p, &hand.open_pose, *k, spec.labels.clearance_cap_m);
+                sink += r.penetration_m;
+            }
+            dt += t.elapsed().as_secs_f64();
+            n += poses.len();
+        }
+        q2.push(n as f64 / dt);
+    }
+    let (s, i, q) = (median(settle), median(image), median(q2));
+    let k = spec.camera.intrinsics();
+    println!("scene stage, 5 objects per scene, one thread, median of {reps} × {scenes_per_rep} scenes (sink {sink:.3})");
+    println!("| part | per item | per second per core | target |");
+    println!("|---|---|---|---|");
+    println!("| drop-settling ({:.0} steps/scene) | {:.1} ms/scene | {:.1} scenes/s | 16 |", steps as f64 / (reps as f64 * scenes_per_rep as f64), s * 1e3, 1.0 / s);
+    println!("| depth image {}×{} (z-buffer) | {:.2} ms | {:.0} images/s | 100 |", k.width, k.height, i * 1e3, 1.0 / i);
+    println!("| Q2 hand-vs-scene check (dlr_hit2) | {:.1} µs | {:.0} checks/s | 50,000 |", 1e6 / q, q);
+}
