@@ -67,3 +67,15 @@ pub fn from_parry_pose(p: &parry3d_f64::math::Pose) -> Pose {
     let r = p.rotation;
     Pose::from_parts(Translation3::new(t.x, t.y, t.z), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)))
 }
+
+/// A pose as 7 numbers `[x, y, z, qw, qx, qy, qz]` (m, unit quaternion): the dataset layout.
+pub fn pose7(p: &Pose) -> [f64; 7] {
+    let t = p.translation.vector;
+    let q = p.rotation;
+    [t.x, t.y, t.z, q.w, q.i, q.j, q.k]
+}
+
+/// The inverse of [`pose7`] (the quaternion is normalised).
+pub fn pose_from7(v: &[f64]) -> Pose {
+    Pose::from_parts(Translation3::new(v[0], v[1], v[2]), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[3], v[4], v[5], v[6])))
+}

@@ -46,6 +46,34 @@ pub enum Command {
         #[command(subcommand)]
         what: ObjectsCmd,
     },
+    /// Combine the shards of a run made as a cluster job array: check that every unit is there
+    /// with the same settings (names the missing ones), then write manifest.json and
+    /// failures.jsonl. Reads the run's settings from DIR/.dexfarm/run.json.
+    Merge {
+        /// The dataset folder the shards wrote into.
+        #[arg(long, value_name = "DIR", default_value = "output")]
+        out: PathBuf,
+        /// Stages to merge (objects: only the object stage).
+        #[arg(long, value_enum, default_value = "all")]
+        stage: StageArg,
+    },
+    /// Check a dataset: schema version, checksums, value ranges, classes against Q1 and Q2,
+    /// finger classes, joins. Exit code 0 when valid, 1 with the problems listed.
+    Validate {
+        /// Dataset folder.
+        dir: PathBuf,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write DIR/report/report.md with PNG plots (class balance, Q1/Q2/ε, grasp types,
+    /// per-category yield, settle statistics, time per stage).
+    Report {
+        /// Dataset folder.
+        dir: PathBuf,
+    },
+    /// Print the dataset schema as Markdown (docs/SCHEMA.md is this output).
+    Schema,
 }
 
 /// `synth hands …`
@@ -92,12 +120,22 @@ pub enum ObjectsCmd {
 /// Which stages to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum StageArg {
-    /// Object jobs: prepare objects (then grasps and labels, once implemented).
+    /// Object jobs: prepare objects, synthesize and label their grasps.
     Objects,
-    /// Scene jobs (not implemented yet).
+    /// Scene jobs: build, render and label scenes (needs the object stage).
     Scenes,
     /// Both stages.
     All,
+}
+
+impl StageArg {
+    fn stages(self) -> crate::farm::Stages {
+        match self {
+            StageArg::Objects => crate::farm::Stages::Objects,
+            StageArg::Scenes => crate::farm::Stages::Scenes,
+            StageArg::All => crate::farm::Stages::All,
+        }
+    }
 }
 
 /// Object database options, shared by the farm and the inspect commands.
@@ -146,44 +184,52 @@ pub struct RunArgs {
     /// Object database options.
     #[command(flatten)]
     pub db: DbArgs,
-    /// Scene specification (TOML) [default: scene_specs/default.toml] (scenes: not implemented yet).
+    /// Scene specification (TOML) [default: scene_specs/default.toml, or the built-in defaults
+    /// it states when that file is not there].
     #[arg(long, value_name = "FILE")]
     pub spec: Option<PathBuf>,
-    /// Number of cluttered scenes (not implemented yet).
+    /// Number of cluttered scenes (overrides the spec's `scenes`).
     #[arg(long, value_name = "N")]
     pub scenes: Option<u64>,
-    /// Objects per scene (not implemented yet).
+    /// Objects per scene (sets the spec's objects.count_min and count_max).
     #[arg(long, value_name = "M")]
     pub objects: Option<u32>,
     /// Hands, comma-separated: built-in names or sidecar paths.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "dlr_hit2")]
     pub hands: Vec<String>,
-    /// Grasps synthesized per object and hand; writes OUT/grasps.parquet (energy, penetration,
-    /// epsilon, Q1 by simulation, contact fingers) [default: none].
+    /// Grasps synthesized per object and hand (overrides the spec's grasps.per_object).
     #[arg(long, value_name = "K")]
     pub grasps_per_object: Option<u32>,
     /// Type-aware synthesis: requested mix of grasp types, e.g. `pinch=0.3,tripod=0.2,power=0.5`
     /// (types: pinch, tripod, precision, power, lateral) [default: none, plain synthesis].
     #[arg(long, value_name = "MIX", value_delimiter = ',')]
     pub grasp_types: Vec<String>,
-    /// Annealing iterations per grasp (DexGraspNet: 6000).
-    #[arg(long, value_name = "N", default_value_t = 6000)]
-    pub iterations: usize,
+    /// Annealing iterations per grasp (overrides the spec's grasps.iterations; DexGraspNet: 6000).
+    #[arg(long, value_name = "N")]
+    pub iterations: Option<u32>,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "output")]
     pub out: PathBuf,
-    /// Continue an interrupted run (not implemented yet: object preparation is cached anyway).
+    /// Continue an interrupted run. Resuming is automatic with the same settings: units whose
+    /// files are complete and match their checksums are kept, the rest are redone.
     #[arg(long)]
     pub resume: bool,
+    /// Replace a dataset made with other settings in --out (otherwise refused).
+    #[arg(long)]
+    pub overwrite: bool,
     /// Which stage to run.
     #[arg(long, value_enum, default_value = "all")]
     pub stage: StageArg,
-    /// This shard's index, 0-based (not implemented yet).
+    /// This task's shard index, 0-based [default: SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN,
+    /// or JOB_COMPLETION_INDEX (Kubernetes Indexed Job), or 0].
     #[arg(long, value_name = "I")]
     pub shard_index: Option<u32>,
-    /// Number of shards (not implemented yet).
+    /// Number of shards (tasks of the job array) [default: SLURM_ARRAY_TASK_COUNT, or 1].
     #[arg(long, value_name = "N")]
     pub shard_count: Option<u32>,
+    /// Validate the dataset after the run (as `synth validate`).
+    #[arg(long)]
+    pub check: bool,
     /// Print nothing but errors.
     #[arg(long)]
     pub quiet: bool,
@@ -243,7 +289,9 @@ impl DbArgs {
     }
 
     fn install_threads(&self) -> Result<()> {
-        if let Some(t) = self.threads {
+        // on a cluster, use the CPUs the scheduler gave the task, not the node's
+        let env_threads = std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.parse::<usize>().ok());
+        if let Some(t) = self.threads.or(env_threads) {
             // the global pool can be set once; a second call in one process is harmless
             let _ = rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global();
         }
@@ -318,6 +366,17 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Hands { what: HandsCmd::Show { hand, json } }) => hands_show(&hand, json),
         Some(Command::Objects { what: ObjectsCmd::List { db, json } }) => objects_list(&db, json),
         Some(Command::Objects { what: ObjectsCmd::Show { name, db, export } }) => objects_show(&name, &db, export.as_deref()),
+        Some(Command::Merge { out, stage }) => merge_cmd(&out, stage),
+        Some(Command::Validate { dir, json }) => validate_cmd(&dir, json),
+        Some(Command::Report { dir }) => {
+            let p = crate::farm::report::report(&dir)?;
+            println!("wrote {}", p.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Schema) => {
+            print!("{}", crate::io::schema::markdown());
+            Ok(ExitCode::SUCCESS)
+        }
         None => farm(&cli.run),
     }
 }
@@ -516,119 +575,212 @@ fn objects_show(name: &str, db: &DbArgs, export: Option<&Path>) -> Result<ExitCo
     Ok(ExitCode::SUCCESS)
 }
 
-/// Synthesize `k` grasps per (object, hand) and write OUT/grasps.parquet (object order, then
-/// hand order, then grasp index).
-fn grasp_stage(set: &ObjectSet, hands: &[HandModel], k: u32, args: &RunArgs) -> Result<(usize, Vec<crate::assets::object_db::ItemFailure>)> {
-    use rayon::prelude::*;
+/// Progress of the farm's stages: an indicatif bar on a terminal, plain periodic lines otherwise.
+struct FarmProgress {
+    quiet: bool,
+    state: std::sync::Mutex<Option<Progress>>,
+    failed: AtomicUsize,
+}
+
+impl crate::farm::Progress for FarmProgress {
+    fn start(&self, stage: &str, total: u64) {
+        self.failed.store(0, Ordering::Relaxed);
+        if let Ok(mut s) = self.state.lock() {
+            *s = Some(Progress::new(stage, total as usize, self.quiet));
+        }
+    }
+    fn tick(&self, failed: bool) {
+        if failed {
+            self.failed.fetch_add(1, Ordering::Relaxed);
+        }
+        if let Ok(s) = self.state.lock() {
+            if let Some(p) = s.as_ref() {
+                p.tick();
+                if failed {
+                    if let Some(b) = &p.bar {
+                        b.set_message(format!("{} failed", self.failed.load(Ordering::Relaxed)));
+                    }
+                }
+            }
+        }
+    }
+    fn finish(&self) {
+        if let Ok(mut s) = self.state.lock() {
+            if let Some(p) = s.take() {
+                p.finish();
+                if !self.quiet {
+                    let secs = p.start.elapsed().as_secs_f64();
+                    let n = p.done.load(Ordering::Relaxed);
+                    eprintln!("{}: {n} done in {secs:.1} s ({:.2}/s), {} failed", p.label, n as f64 / secs.max(1e-9), self.failed.load(Ordering::Relaxed));
+                }
+            }
+        }
+    }
+}
+
+fn shard_from_env(args: &RunArgs) -> Result<(u32, u32)> {
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.trim().parse::<u32>().ok());
+    let index = args.shard_index.or_else(|| env("SLURM_ARRAY_TASK_ID").map(|i| i.saturating_sub(env("SLURM_ARRAY_TASK_MIN").unwrap_or(0)))).or_else(|| env("JOB_COMPLETION_INDEX")).unwrap_or(0);
+    let count = args.shard_count.or_else(|| env("SLURM_ARRAY_TASK_COUNT")).unwrap_or(1);
+    if count == 0 || index >= count {
+        bail!("--shard-index {index} must be below --shard-count {count} (from the flags or SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT/JOB_COMPLETION_INDEX)");
+    }
+    Ok((index, count))
+}
+
+fn parse_type_mix(items: &[String]) -> Result<Vec<(crate::labels::GraspType, f64)>> {
+    use crate::labels::GraspType;
     let mut type_mix = Vec::new();
-    for item in &args.grasp_types {
+    for item in items {
         let (name, w) = item.split_once('=').with_context(|| format!("--grasp-types: '{item}' is not TYPE=WEIGHT"))?;
-        let t = [crate::labels::GraspType::Pinch, crate::labels::GraspType::Tripod, crate::labels::GraspType::Precision, crate::labels::GraspType::Power, crate::labels::GraspType::Lateral]
+        let t = [GraspType::Pinch, GraspType::Tripod, GraspType::Precision, GraspType::Power, GraspType::Lateral]
             .into_iter()
             .find(|t| t.name() == name)
             .with_context(|| format!("--grasp-types: unknown type '{name}' (pinch, tripod, precision, power, lateral)"))?;
         let w: f64 = w.parse().ok().filter(|w: &f64| *w >= 0.0 && w.is_finite()).with_context(|| format!("--grasp-types: weight of '{name}' must be a number ≥ 0, got '{w}'"))?;
         type_mix.push((t, w));
     }
-    let settings = crate::grasp::synth::SynthSettings { seed: args.db.seed, iterations: args.iterations, type_mix, ..Default::default() };
-    let pairs: Vec<(usize, usize)> = (0..set.objects.len()).flat_map(|o| (0..hands.len()).map(move |h| (o, h))).collect();
-    let progress = Progress::new("grasps", pairs.len(), args.quiet);
-    // a pair that panics (a bug, or geometry the optimiser cannot handle) is recorded as a
-    // failure; the others go on
-    let results: Vec<Result<Vec<crate::grasp::synth::Grasp>, String>> = pairs
-        .par_iter()
-        .map(|&(o, h)| {
-            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| crate::grasp::synth::synthesize(&set.objects[o], &hands[h], &settings, k)));
-            progress.tick();
-            r.map_err(|e| e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "panic".into()))
-        })
-        .collect();
-    progress.finish();
-    let mut failures = Vec::new();
-    let mut rows = Vec::new();
-    for (&(o, h), r) in pairs.iter().zip(&results) {
-        let obj = &set.objects[o];
-        match r {
-            Ok(gs) => {
-                for g in gs {
-                    rows.push((crate::io::grasp_table::RowKey { object: &obj.entry.name, category: &obj.entry.category, hand: &hands[h].name }, g));
-                }
-            }
-            Err(msg) => failures.push(crate::assets::object_db::ItemFailure { item: format!("{}/{}", obj.entry.name, hands[h].name), stage: "grasps".into(), reason: format!("grasp synthesis failed: {msg}") }),
+    Ok(type_mix)
+}
+
+/// The resolved settings of a farm run from the flags.
+fn farm_settings(args: &RunArgs) -> Result<crate::farm::FarmSettings> {
+    use crate::scene::spec::SceneSpec;
+    let mut spec = match &args.spec {
+        Some(p) => SceneSpec::load(p)?,
+        None => {
+            let p = PathBuf::from("scene_specs/default.toml");
+            if p.is_file() { SceneSpec::load(&p)? } else { SceneSpec::default() }
         }
+    };
+    if let Some(n) = args.scenes {
+        spec.scenes = n;
     }
-    let path = args.out.join("grasps.parquet");
-    crate::io::grasp_table::write(&path, &rows).with_context(|| format!("writing {}", path.display()))?;
-    Ok((rows.len(), failures))
+    if let Some(m) = args.objects {
+        spec.objects.count_min = m;
+        spec.objects.count_max = m;
+    }
+    if let Some(k) = args.grasps_per_object {
+        spec.grasps.per_object = k;
+    }
+    if let Some(i) = args.iterations {
+        spec.grasps.iterations = i;
+    }
+    spec.validate(Path::new("<command line>"))?;
+    let db = args.db.settings()?;
+    let synth = crate::grasp::synth::SynthSettings {
+        seed: args.db.seed,
+        iterations: spec.grasps.iterations as usize,
+        type_mix: parse_type_mix(&args.grasp_types)?,
+        q1: Some(crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..Default::default() }),
+        ..Default::default()
+    };
+    Ok(crate::farm::FarmSettings { seed: args.db.seed, db, hands: args.hands.clone(), spec, synth, versions: crate::farm::Versions::current() })
+}
+
+fn load_hands(names: &[String]) -> Result<Vec<HandModel>> {
+    let mut hands = Vec::new();
+    for h in names {
+        hands.push(builtin::resolve(h).with_context(|| format!("--hands: {h}"))?);
+    }
+    Ok(hands)
 }
 
 fn farm(args: &RunArgs) -> Result<ExitCode> {
-    let t0 = Instant::now();
+    args.db.install_threads()?;
+    let settings = farm_settings(args)?;
+    let hands = load_hands(&args.hands)?;
     let say = |s: String| {
         if !args.quiet {
             eprintln!("{s}");
         }
     };
-    let mut not_yet = Vec::new();
-    if args.spec.is_some() || args.scenes.is_some() || args.objects.is_some() || args.stage == StageArg::Scenes {
-        not_yet.push("cluttered scenes (--spec, --scenes, --objects, --stage scenes): issue #5");
-    }
-    if args.shard_index.is_some() || args.shard_count.is_some() || args.resume {
-        not_yet.push("sharding and resume (--shard-index, --shard-count, --resume): issue #6");
-    }
-    // hands: load and validate every requested hand first (a typo fails fast)
-    let mut hands = Vec::new();
-    for h in &args.hands {
-        hands.push(builtin::resolve(h).with_context(|| format!("--hands: {h}"))?);
-    }
     for h in &hands {
-        say(format!("hand {}: {} DOF, {} fingers, {} surface points, {} contact candidates", h.name, h.dof(), h.fingers.len(), h.surface_points.len(), h.contact_candidates.len()));
+        say(format!("hand {}: {} DOF, {} fingers", h.name, h.dof(), h.fingers.len()));
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating output folder {}", args.out.display()))?;
-    let mut n_objects = 0;
-    let mut failures = Vec::new();
-    let mut cache_hits = 0;
-    if args.stage != StageArg::Scenes {
-        let set = load_set(&args.db, &args.out, args.quiet)?;
-        n_objects = set.objects.len();
-        cache_hits = set.cache_hits;
-        // write the prepared objects: meshes (object frame, metres) and a summary
-        let meshes = args.out.join("meshes");
-        std::fs::create_dir_all(&meshes).with_context(|| format!("creating {}", meshes.display()))?;
-        for o in &set.objects {
-            let p = meshes.join(format!("{}.obj", o.entry.name));
-            o.mesh.write_obj(&p).with_context(|| format!("writing {}", p.display()))?;
-        }
-        let summary = serde_json::json!({
-            "objects": set.objects.iter().map(|o| object_row(o)).collect::<Vec<_>>(),
-            "failures": set.failures,
-        });
-        let p = args.out.join("objects_summary.json");
-        std::fs::write(&p, serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", p.display()))?;
-        say(format!("prepared {} objects ({} from cache), {} failures; wrote {} and {}/", n_objects, set.cache_hits, set.failures.len(), p.display(), meshes.display()));
-        for f in &set.failures {
-            say(format!("  failed [{}] {}: {}", f.stage, f.item, f.reason));
-        }
-        failures = set.failures.clone();
-        if let Some(k) = args.grasps_per_object {
-            let t = Instant::now();
-            let (n, grasp_failures) = grasp_stage(&set, &hands, k, args)?;
-            say(format!("synthesized {n} grasps ({k} per object and hand, {} iterations) in {:.1} s; wrote {}", args.iterations, t.elapsed().as_secs_f64(), args.out.join("grasps.parquet").display()));
-            for f in &grasp_failures {
-                say(format!("  failed [{}] {}: {}", f.stage, f.item, f.reason));
-            }
-            failures.extend(grasp_failures);
-        }
+    let shard = shard_from_env(args)?;
+    let sp = &settings.spec;
+    say(format!(
+        "farm: {} scenes of {}–{} objects, {} grasps per object and hand ({} iterations), seed {}, shard {}/{}, {} threads → {}",
+        sp.scenes,
+        sp.objects.count_min,
+        sp.objects.count_max,
+        sp.grasps.per_object,
+        sp.grasps.iterations,
+        settings.seed,
+        shard.0,
+        shard.1,
+        rayon::current_num_threads(),
+        args.out.display()
+    ));
+    let progress = FarmProgress { quiet: args.quiet, state: std::sync::Mutex::new(None), failed: AtomicUsize::new(0) };
+    let job = crate::farm::FarmJob {
+        settings,
+        hands,
+        out: args.out.clone(),
+        stages: args.stage.stages(),
+        shard,
+        overwrite: args.overwrite,
+        cache: args.db.cache(&args.out),
+        progress: &progress,
+    };
+    let summary = crate::farm::run(&job)?;
+    if summary.merged {
+        say(format!(
+            "dataset complete: {} ({} bytes) in {:.1} s; units run {}, kept {}; failures {} (failures.jsonl)",
+            summary.rows.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "),
+            summary.bytes,
+            summary.seconds,
+            summary.units_run,
+            summary.units_skipped,
+            summary.failures
+        ));
+    } else {
+        say(format!("shard {}/{} done in {:.1} s: units run {}, kept {}; failures {}; run `synth merge --out {}` when every shard is done", shard.0, shard.1, summary.seconds, summary.units_run, summary.units_skipped, summary.failures, args.out.display()));
     }
-    say("not done yet: cluttered scenes (issue #5), the Parquet/MCAP dataset with sharding and resume (issue #6).".into());
-    for n in &not_yet {
-        say(format!("  ignored flags — {n}"));
+    let mut invalid = false;
+    if args.check && summary.merged {
+        let v = crate::farm::validate::validate(&args.out)?;
+        for e in &v.errors {
+            eprintln!("invalid: {e}");
+        }
+        invalid = !v.errors.is_empty();
+        say(format!("check: {} ({:?})", if invalid { "INVALID" } else { "valid" }, v.checked));
     }
     if args.json {
-        println!(
-            "{}",
-            serde_json::json!({"objects": n_objects, "cache_hits": cache_hits, "failures": failures.len(), "hands": args.hands, "seconds": t0.elapsed().as_secs_f64(), "stages_not_implemented": ["scenes", "dataset"]})
-        );
+        println!("{}", serde_json::to_string(&summary)?);
     }
-    Ok(if failures.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(3) })
+    Ok(if invalid {
+        ExitCode::from(1)
+    } else if summary.failures > 0 {
+        ExitCode::from(3)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {
+    let run = out.join(".dexfarm/run.json");
+    let text = std::fs::read_to_string(&run).with_context(|| format!("{}: no run state (was a farm run made into {}?)", run.display(), out.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not a run file", run.display()))?;
+    let settings: crate::farm::FarmSettings = serde_json::from_value(v["settings"].clone()).with_context(|| format!("{}: settings of another dexfarm version", run.display()))?;
+    let hands = load_hands(&settings.hands)?;
+    let plan = crate::farm::plan(&settings);
+    let job = crate::farm::FarmJob { settings, hands, out: out.to_path_buf(), stages: stage.stages(), shard: (0, 1), overwrite: false, cache: None, progress: &crate::farm::Silent };
+    let m = crate::farm::merge(&job, &plan, stage.stages())?;
+    println!("merged {}: {}; {} failures", out.display(), m.rows.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "), m.counts.get("failures").copied().unwrap_or(0));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn validate_cmd(dir: &Path, json: bool) -> Result<ExitCode> {
+    let v = crate::farm::validate::validate(dir)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        for e in &v.errors {
+            println!("invalid: {e}");
+        }
+        println!("{}: {} ({})", dir.display(), if v.errors.is_empty() { "valid" } else { "INVALID" }, v.checked.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", "));
+    }
+    Ok(if v.errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -1,3 +1,5 @@
-//! Output files. For now: the interim grasp table of the grasp stage (the dataset schema of
-//! issue #6 will replace it).
-pub mod grasp_table;
+//! Output files: the dataset schema (one definition for writer, reader, validation and docs),
+//! column builders and atomic Parquet files, and the Foxglove MCAP view.
+pub mod columns;
+pub mod mcap_view;
+pub mod schema;

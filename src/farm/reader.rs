@@ -1,0 +1,247 @@
+//! Reading a dataset back: the API the training binaries use.
+//!
+//! ```no_run
+//! let ds = dexfarm::farm::reader::Dataset::open(std::path::Path::new("output"))?;
+//! for scene in ds.scenes() {
+//!     let scene = scene?;
+//!     for sg in ds.scene_grasps_of(&scene)? {
+//!         let hand_cloud = ds.hand_cloud(&sg)?;              // H at the grasp, scene frame
+//!         let crop = ds.crop(&scene, &sg)?;                   // partial scene points around it
+//!         let _ = (hand_cloud, crop, sg.class, sg.grasp.q1);
+//!     }
+//! }
+//! # anyhow::Ok(())
+//! ```
+//! Scenes are streamed shard by shard (one shard in memory at a time); object grasps are indexed
+//! once (without their contact maps) for the join.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use super::Manifest;
+use crate::hand::HandModel;
+use crate::io::columns::{read_parquet, Cols};
+use crate::math::{pose_from7, Pose, P3};
+
+/// An object row (without its meshes).
+#[derive(Clone, Debug)]
+pub struct ObjectRow {
+    /// Object id.
+    pub object_id: String,
+    /// Category.
+    pub category: String,
+    /// Canonical cloud, object frame, m.
+    pub points: Vec<[f32; 3]>,
+    /// Normals.
+    pub normals: Vec<[f32; 3]>,
+    /// Part labels.
+    pub part_labels: Vec<u8>,
+}
+
+/// The object-level grasp a scene grasp joins to (without maps).
+#[derive(Clone, Debug)]
+pub struct ObjectGrasp {
+    /// Grasp id.
+    pub grasp_id: u64,
+    /// Object id.
+    pub object_id: String,
+    /// Hand.
+    pub hand: String,
+    /// Wrist pose, object frame.
+    pub object_from_wrist: Pose,
+    /// Joints, rad.
+    pub q: Vec<f64>,
+    /// Q1.
+    pub q1: f64,
+    /// Grasp type.
+    pub grasp_type: String,
+    /// Valid at object level.
+    pub valid: bool,
+}
+
+/// A scene row.
+#[derive(Clone, Debug)]
+pub struct SceneRow {
+    /// Scene id.
+    pub scene_id: u64,
+    /// Object id per instance (instance k+1 = element k).
+    pub instance_object_id: Vec<String>,
+    /// Pose per instance.
+    pub instance_scene_from_object: Vec<Pose>,
+    /// Partial cloud, scene frame, m.
+    pub cloud_points: Vec<[f32; 3]>,
+    /// Segmentation per point.
+    pub cloud_instance: Vec<u16>,
+    /// Shard the scene is in.
+    pub shard: usize,
+}
+
+/// A scene grasp joined to its object grasp.
+#[derive(Clone, Debug)]
+pub struct SceneGraspRow {
+    /// Scene id.
+    pub scene_id: u64,
+    /// Instance (1-based).
+    pub instance: u16,
+    /// Wrist pose, scene frame.
+    pub scene_from_wrist: Pose,
+    /// Q2 penetration at the grasp, m.
+    pub q2_penetration_m: f64,
+    /// Q2 clearance at the pre-grasp, m.
+    pub pregrasp_clearance_m: f64,
+    /// Collides.
+    pub collides: bool,
+    /// 0 collision, 1 negative, 2 positive.
+    pub class: u8,
+    /// The object grasp.
+    pub grasp: ObjectGrasp,
+}
+
+/// An opened dataset.
+pub struct Dataset {
+    /// Folder.
+    pub dir: PathBuf,
+    /// Its manifest.
+    pub manifest: Manifest,
+    hands: Vec<HandModel>,
+    grasps: std::sync::OnceLock<HashMap<u64, ObjectGrasp>>,
+}
+
+impl Dataset {
+    /// Open a dataset folder (reads the manifest and the hands).
+    pub fn open(dir: &Path) -> Result<Self> {
+        let mp = dir.join("manifest.json");
+        let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: no manifest (is the run complete? `synth merge`)", mp.display()))?;
+        let manifest: Manifest = serde_json::from_str(&text).with_context(|| format!("{}: not a dexfarm manifest", mp.display()))?;
+        if manifest.schema_version != crate::io::schema::SCHEMA_VERSION {
+            anyhow::bail!("{}: schema version {} (this build reads {})", mp.display(), manifest.schema_version, crate::io::schema::SCHEMA_VERSION);
+        }
+        let hb = read_parquet(&dir.join("hands/hands.parquet"), None)?;
+        let mut hands = Vec::new();
+        for sc in Cols(&hb).str("sidecar_path")? {
+            hands.push(HandModel::load(&dir.join(&sc)).with_context(|| format!("loading hand {sc} of the dataset"))?);
+        }
+        Ok(Self { dir: dir.to_path_buf(), manifest, hands, grasps: std::sync::OnceLock::new() })
+    }
+
+    /// Shard files of a table, in order.
+    pub fn files(&self, table: &str) -> Vec<PathBuf> {
+        self.manifest.files.iter().filter(|f| f.path.starts_with(&format!("{table}/{table}-")) && f.path.ends_with(".parquet")).map(|f| self.dir.join(&f.path)).collect()
+    }
+
+    /// The hands of the dataset.
+    pub fn hands(&self) -> &[HandModel] {
+        &self.hands
+    }
+
+    /// A hand by name.
+    pub fn hand(&self, name: &str) -> Result<&HandModel> {
+        self.hands.iter().find(|h| h.name == name).with_context(|| format!("no hand {name} in the dataset"))
+    }
+
+    /// Every object row.
+    pub fn objects(&self) -> Result<Vec<ObjectRow>> {
+        let mut out = Vec::new();
+        for f in self.files("objects") {
+            let b = read_parquet(&f, Some(&["object_id", "category", "points", "normals", "part_labels"]))?;
+            let c = Cols(&b);
+            let (ids, cats, p, n, l) = (c.str("object_id")?, c.str("category")?, c.fixed_f32("points")?, c.fixed_f32("normals")?, c.fixed_u8("part_labels")?);
+            let k = if ids.is_empty() { 0 } else { l.len() / ids.len() };
+            for i in 0..ids.len() {
+                let pts = |v: &[f32]| v[i * k * 3..(i + 1) * k * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+                out.push(ObjectRow { object_id: ids[i].clone(), category: cats[i].clone(), points: pts(p), normals: pts(n), part_labels: l[i * k..(i + 1) * k].to_vec() });
+            }
+        }
+        Ok(out)
+    }
+
+    /// Object grasps by id (built once, without their maps).
+    pub fn object_grasps(&self) -> Result<&HashMap<u64, ObjectGrasp>> {
+        if let Some(g) = self.grasps.get() {
+            return Ok(g);
+        }
+        let mut m = HashMap::new();
+        for f in self.files("grasps") {
+            let b = read_parquet(&f, Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "q1", "grasp_type", "valid"]))?;
+            let c = Cols(&b);
+            let (id, oid, hand, pose, q, q1, ty, valid) = (c.u64("grasp_id")?, c.str("object_id")?, c.str("hand")?, c.fixed_f64("object_from_wrist")?, c.list_f64("q")?, c.f64("q1")?, c.str("grasp_type")?, c.bool("valid")?);
+            for r in 0..b.num_rows() {
+                m.insert(
+                    id[r],
+                    ObjectGrasp { grasp_id: id[r], object_id: oid[r].clone(), hand: hand[r].clone(), object_from_wrist: pose_from7(&pose[r * 7..r * 7 + 7]), q: q[r].clone(), q1: q1[r], grasp_type: ty[r].clone(), valid: valid[r] },
+                );
+            }
+        }
+        Ok(self.grasps.get_or_init(|| m))
+    }
+
+    /// Scenes, streamed shard by shard.
+    pub fn scenes(&self) -> impl Iterator<Item = Result<SceneRow>> + '_ {
+        self.files("scenes").into_iter().enumerate().flat_map(move |(shard, f)| match read_scene_shard(&f, shard) {
+            Ok(v) => v.into_iter().map(Ok).collect::<Vec<_>>(),
+            Err(e) => vec![Err(e)],
+        })
+    }
+
+    /// The grasps of one scene, joined to their object grasps.
+    pub fn scene_grasps_of(&self, scene: &SceneRow) -> Result<Vec<SceneGraspRow>> {
+        let f = self.files("scene_grasps").into_iter().nth(scene.shard).context("scene shard without scene_grasps")?;
+        Ok(self.read_scene_grasps(&f)?.into_iter().filter(|g| g.scene_id == scene.scene_id).collect())
+    }
+
+    /// Every scene grasp of one shard file, joined.
+    pub fn read_scene_grasps(&self, f: &Path) -> Result<Vec<SceneGraspRow>> {
+        let og = self.object_grasps()?;
+        let b = read_parquet(f, Some(&["scene_id", "instance", "grasp_id", "scene_from_wrist", "q2_penetration_m", "pregrasp_clearance_m", "collides", "class"]))?;
+        let c = Cols(&b);
+        let (sid, inst, gid, pose, pen, clr, col, cls) =
+            (c.u64("scene_id")?, c.u16("instance")?, c.u64("grasp_id")?, c.fixed_f64("scene_from_wrist")?, c.f64("q2_penetration_m")?, c.f64("pregrasp_clearance_m")?, c.bool("collides")?, c.u8("class")?);
+        (0..b.num_rows())
+            .map(|r| {
+                let grasp = og.get(&gid[r]).with_context(|| format!("{}: scene grasp row {r}: grasp_id {} is not in the grasps table", f.display(), gid[r]))?.clone();
+                Ok(SceneGraspRow {
+                    scene_id: sid[r],
+                    instance: inst[r],
+                    scene_from_wrist: pose_from7(&pose[r * 7..r * 7 + 7]),
+                    q2_penetration_m: pen[r],
+                    pregrasp_clearance_m: clr[r],
+                    collides: col[r],
+                    class: cls[r],
+                    grasp,
+                })
+            })
+            .collect()
+    }
+
+    /// The hand point cloud H at a scene grasp, scene frame (m).
+    pub fn hand_cloud(&self, sg: &SceneGraspRow) -> Result<Vec<P3>> {
+        let h = self.hand(&sg.grasp.hand)?;
+        Ok(crate::scene::q2::hand_cloud(h, &sg.scene_from_wrist, &sg.grasp.q).0)
+    }
+
+    /// The partial scene points inside the hand's crop cylinder (the run's crop settings).
+    pub fn crop(&self, scene: &SceneRow, sg: &SceneGraspRow) -> Result<Vec<[f32; 3]>> {
+        let h = self.hand(&sg.grasp.hand)?;
+        let crop = self.manifest.settings.spec.labels.crop_for(&h.name);
+        let idx = crate::scene::q2::crop_indices(&scene.cloud_points, &sg.scene_from_wrist, &h.approach_wrist, &crop);
+        Ok(idx.iter().map(|&i| scene.cloud_points[i as usize]).collect())
+    }
+}
+
+fn read_scene_shard(f: &Path, shard: usize) -> Result<Vec<SceneRow>> {
+    let b = read_parquet(f, Some(&["scene_id", "instance_object_id", "instance_scene_from_object", "cloud_points", "cloud_instance"]))?;
+    let c = Cols(&b);
+    let (id, objs, poses, pts, inst) = (c.u64("scene_id")?, c.list_str("instance_object_id")?, c.list_fixed_f64("instance_scene_from_object")?, c.list_points("cloud_points")?, c.list_u16("cloud_instance")?);
+    Ok((0..b.num_rows())
+        .map(|r| SceneRow {
+            scene_id: id[r],
+            instance_object_id: objs[r].clone(),
+            instance_scene_from_object: poses[r].chunks(7).map(pose_from7).collect(),
+            cloud_points: pts[r].chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
+            cloud_instance: inst[r].clone(),
+            shard,
+        })
+        .collect())
+}

@@ -1,0 +1,173 @@
+//! `synth validate DIR`: checks a dataset against its manifest and its definitions.
+//!
+//! - the manifest's schema version is this build's, every listed file exists with the recorded
+//!   size and sha256, and every Parquet file carries the schema version and the table's columns;
+//! - row counts per table match the manifest;
+//! - `grasps`: Q1 in [0, 1], `contact_semantic` only uses classes of fingers the hand has,
+//!   `contact_distance` in [0, 1], grasp ids unique;
+//! - `scene_grasps`: every row joins a grasp of the same hand; `collides` agrees with Q2 and the
+//!   thresholds; `class` agrees with `collides`, Q1 and `valid`.
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use arrow::array::Array;
+
+use super::Manifest;
+use crate::io::columns::{read_parquet, sha256_hex, Cols};
+use crate::io::schema::{self, SCHEMA_VERSION};
+
+/// The outcome of a check.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct Validation {
+    /// Problems found (empty: the dataset is valid).
+    pub errors: Vec<String>,
+    /// What was checked, with counts.
+    pub checked: std::collections::BTreeMap<String, u64>,
+}
+
+impl Validation {
+    fn err(&mut self, e: String) {
+        if self.errors.len() < 200 {
+            self.errors.push(e);
+        }
+    }
+}
+
+/// Check the dataset in `dir`.
+pub fn validate(dir: &Path) -> Result<Validation> {
+    let mut v = Validation::default();
+    let mp = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: cannot read the manifest", mp.display()))?;
+    let m: Manifest = serde_json::from_str(&text).with_context(|| format!("{}: not a dexfarm manifest", mp.display()))?;
+    if m.schema_version != SCHEMA_VERSION {
+        v.err(format!("manifest schema version {} ≠ {SCHEMA_VERSION}", m.schema_version));
+        return Ok(v);
+    }
+    // files and checksums
+    for f in &m.files {
+        match std::fs::read(dir.join(&f.path)) {
+            Err(e) => v.err(format!("{}: missing ({e})", f.path)),
+            Ok(b) => {
+                if b.len() as u64 != f.bytes {
+                    v.err(format!("{}: size {} ≠ {} in the manifest", f.path, b.len(), f.bytes));
+                } else if sha256_hex(&b) != f.sha256 {
+                    v.err(format!("{}: checksum mismatch (corrupted or changed since the manifest)", f.path));
+                }
+            }
+        }
+    }
+    *v.checked.entry("files".into()).or_default() += m.files.len() as u64;
+    if !v.errors.is_empty() {
+        return Ok(v);
+    }
+    let n = m.settings.db.cloud_points as i32;
+    let mut rows = std::collections::BTreeMap::<String, u64>::new();
+    for f in m.files.iter().filter(|f| f.path.ends_with(".parquet")) {
+        let name = f.path.split('/').next().unwrap_or("");
+        let table = if f.path == "hands/hands.parquet" { "hands" } else { name };
+        let def = schema::table(table, n);
+        let b = match read_parquet(&dir.join(&f.path), None) {
+            Ok(b) => b,
+            Err(e) => {
+                v.err(format!("{}: unreadable: {e:#}", f.path));
+                continue;
+            }
+        };
+        if b.schema().metadata().get("dexfarm.schema_version").map(String::as_str) != Some(&SCHEMA_VERSION.to_string()) {
+            v.err(format!("{}: no or wrong dexfarm.schema_version in the file metadata", f.path));
+        }
+        for c in &def.columns {
+            match b.schema().field_with_name(c.name) {
+                Ok(field) if *field.data_type() == c.kind.data_type() => {}
+                Ok(field) => v.err(format!("{}: column {} has type {} (schema: {})", f.path, c.name, field.data_type(), c.kind.describe())),
+                Err(_) => v.err(format!("{}: column {} missing", f.path, c.name)),
+            }
+        }
+        if b.num_rows() as u64 != f.rows {
+            v.err(format!("{}: {} rows, manifest says {}", f.path, b.num_rows(), f.rows));
+        }
+        *rows.entry(table.to_string()).or_default() += b.num_rows() as u64;
+    }
+    for (t, r) in &m.rows {
+        if rows.get(t).copied().unwrap_or(0) != *r {
+            v.err(format!("table {t}: {} rows in the files, manifest says {r}", rows.get(t).copied().unwrap_or(0)));
+        }
+    }
+    if !v.errors.is_empty() {
+        return Ok(v);
+    }
+    // hands and their finger classes
+    let hb = read_parquet(&dir.join("hands/hands.parquet"), None)?;
+    let hc = Cols(&hb);
+    let names = hc.str("hand")?;
+    let classes = {
+        let a = hb.column_by_name("finger_classes").context("finger_classes")?;
+        let l = a.as_any().downcast_ref::<arrow::array::ListArray>().context("finger_classes type")?;
+        (0..l.len())
+            .map(|i| {
+                let x = l.value(i);
+                let u = x.as_any().downcast_ref::<arrow::array::UInt8Array>().map(|u| u.values().to_vec()).unwrap_or_default();
+                u.into_iter().collect::<HashSet<u8>>()
+            })
+            .collect::<Vec<_>>()
+    };
+    let hand_classes: HashMap<String, HashSet<u8>> = names.into_iter().zip(classes).collect();
+    // grasps
+    let mut grasp_info: HashMap<u64, (String, f64, bool)> = HashMap::new();
+    for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
+        let b = read_parquet(&dir.join(&f.path), Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance"]))?;
+        let c = Cols(&b);
+        let (id, hand, q1, valid, sem, dist) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?, c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
+        let k = n as usize;
+        for r in 0..b.num_rows() {
+            if !(0.0..=1.0).contains(&q1[r]) {
+                v.err(format!("{}: grasp {}: q1 = {} outside [0, 1]", f.path, id[r], q1[r]));
+            }
+            let allowed = hand_classes.get(&hand[r]);
+            if let Some(bad) = sem[r * k..(r + 1) * k].iter().find(|&&c| c != 0 && !allowed.is_some_and(|a| a.contains(&c))) {
+                v.err(format!("{}: grasp {}: contact_semantic class {bad} is not a finger of hand {}", f.path, id[r], hand[r]));
+            }
+            if let Some(bad) = dist[r * k..(r + 1) * k].iter().find(|d| !(0.0..=1.0).contains(*d)) {
+                v.err(format!("{}: grasp {}: contact_distance {bad} outside [0, 1]", f.path, id[r]));
+            }
+            if grasp_info.insert(id[r], (hand[r].clone(), q1[r], valid[r])).is_some() {
+                v.err(format!("{}: grasp id {} appears twice", f.path, id[r]));
+            }
+        }
+        *v.checked.entry("grasps".into()).or_default() += b.num_rows() as u64;
+    }
+    // scene grasps
+    let l = &m.settings.spec.labels;
+    for f in m.files.iter().filter(|f| f.path.starts_with("scene_grasps/")) {
+        let b = read_parquet(&dir.join(&f.path), None)?;
+        let c = Cols(&b);
+        let (gid, hand, pen, pclr, col, cls) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q2_penetration_m")?, c.f64("pregrasp_clearance_m")?, c.bool("collides")?, c.u8("class")?);
+        for r in 0..b.num_rows() {
+            let Some((h, q1, valid)) = grasp_info.get(&gid[r]) else {
+                v.err(format!("{}: row {r}: grasp_id {} does not join the grasps table", f.path, gid[r]));
+                continue;
+            };
+            if *h != hand[r] {
+                v.err(format!("{}: row {r}: hand {} ≠ the grasp's hand {h}", f.path, hand[r]));
+            }
+            let collides = pen[r] > l.penetration_threshold_m || pclr[r] < l.clearance_m;
+            if collides != col[r] {
+                v.err(format!("{}: row {r}: collides = {} but Q2 penetration {} m, pre-grasp clearance {} m", f.path, col[r], pen[r], pclr[r]));
+            }
+            let want = if col[r] {
+                0
+            } else if *q1 < 0.5 || !valid {
+                1
+            } else {
+                2
+            };
+            if cls[r] != want {
+                v.err(format!("{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid} give {want}", f.path, cls[r], col[r]));
+            }
+        }
+        *v.checked.entry("scene_grasps".into()).or_default() += b.num_rows() as u64;
+    }
+    Ok(v)
+}

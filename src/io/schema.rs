@@ -1,0 +1,320 @@
+//! The dataset schema: one definition of every table and column (name, type, unit, meaning),
+//! shared by the writer, the reader, `synth validate` and `docs/SCHEMA.md` (generated from here
+//! by `synth schema`; a test keeps the file in step).
+//!
+//! Conventions: poses are 7 numbers `[x, y, z, qw, qx, qy, qz]` (translation m, unit quaternion)
+//! named `<target>_from_<source>`; joint vectors are rad (m for prismatic joints) in the hand's
+//! actuated-joint order (the `hands` table's `joint_names`); point lists are fixed-size lists of
+//! `[x, y, z]` float32 in metres.
+
+use std::sync::Arc;
+
+use arrow::datatypes::{DataType, Field, Schema};
+
+/// Version of the dataset layout; written into every Parquet file's metadata
+/// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// A column's type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// bool
+    Bool,
+    /// u8
+    U8,
+    /// u16
+    U16,
+    /// u32
+    U32,
+    /// u64
+    U64,
+    /// f32
+    F32,
+    /// f64
+    F64,
+    /// UTF-8 string
+    Str,
+    /// UTF-8 string or null
+    OptStr,
+    /// fixed-size list of f64
+    FixedF64(i32),
+    /// fixed-size list of bool
+    FixedBool(i32),
+    /// fixed-size list of u8
+    FixedU8(i32),
+    /// fixed-size list of f32
+    FixedF32(i32),
+    /// fixed-size list (n) of fixed-size lists (3) of f32: a point set
+    Points(i32),
+    /// variable list of f64
+    ListF64,
+    /// variable list of f32
+    ListF32,
+    /// variable list of u8
+    ListU8,
+    /// variable list of u16
+    ListU16,
+    /// variable list of u32
+    ListU32,
+    /// variable list of strings
+    ListStr,
+    /// variable list of fixed-size lists of f64 (e.g. poses)
+    ListFixedF64(i32),
+    /// variable list of [x, y, z] f32
+    ListPoints,
+}
+
+fn item(dt: DataType) -> Arc<Field> {
+    Arc::new(Field::new("item", dt, false))
+}
+
+impl Kind {
+    /// The Arrow type.
+    pub fn data_type(self) -> DataType {
+        use DataType as D;
+        match self {
+            Kind::Bool => D::Boolean,
+            Kind::U8 => D::UInt8,
+            Kind::U16 => D::UInt16,
+            Kind::U32 => D::UInt32,
+            Kind::U64 => D::UInt64,
+            Kind::F32 => D::Float32,
+            Kind::F64 => D::Float64,
+            Kind::Str | Kind::OptStr => D::Utf8,
+            Kind::FixedF64(n) => D::FixedSizeList(item(D::Float64), n),
+            Kind::FixedBool(n) => D::FixedSizeList(item(D::Boolean), n),
+            Kind::FixedU8(n) => D::FixedSizeList(item(D::UInt8), n),
+            Kind::FixedF32(n) => D::FixedSizeList(item(D::Float32), n),
+            Kind::Points(n) => D::FixedSizeList(item(D::FixedSizeList(item(D::Float32), 3)), n),
+            Kind::ListF64 => D::List(item(D::Float64)),
+            Kind::ListF32 => D::List(item(D::Float32)),
+            Kind::ListU8 => D::List(item(D::UInt8)),
+            Kind::ListU16 => D::List(item(D::UInt16)),
+            Kind::ListU32 => D::List(item(D::UInt32)),
+            Kind::ListStr => D::List(item(D::Utf8)),
+            Kind::ListFixedF64(n) => D::List(item(D::FixedSizeList(item(D::Float64), n))),
+            Kind::ListPoints => D::List(item(D::FixedSizeList(item(D::Float32), 3))),
+        }
+    }
+
+    /// How the docs name the type.
+    pub fn describe(self) -> String {
+        match self {
+            Kind::Bool => "bool".into(),
+            Kind::U8 => "uint8".into(),
+            Kind::U16 => "uint16".into(),
+            Kind::U32 => "uint32".into(),
+            Kind::U64 => "uint64".into(),
+            Kind::F32 => "float32".into(),
+            Kind::F64 => "float64".into(),
+            Kind::Str => "string".into(),
+            Kind::OptStr => "string (nullable)".into(),
+            Kind::FixedF64(n) => format!("float64[{n}]"),
+            Kind::FixedBool(n) => format!("bool[{n}]"),
+            Kind::FixedU8(n) => format!("uint8[{n}]"),
+            Kind::FixedF32(n) => format!("float32[{n}]"),
+            Kind::Points(n) => format!("float32[{n}][3]"),
+            Kind::ListF64 => "list<float64>".into(),
+            Kind::ListF32 => "list<float32>".into(),
+            Kind::ListU8 => "list<uint8>".into(),
+            Kind::ListU16 => "list<uint16>".into(),
+            Kind::ListU32 => "list<uint32>".into(),
+            Kind::ListStr => "list<string>".into(),
+            Kind::ListFixedF64(n) => format!("list<float64[{n}]>"),
+            Kind::ListPoints => "list<float32[3]>".into(),
+        }
+    }
+}
+
+/// A column definition.
+#[derive(Clone, Debug)]
+pub struct Column {
+    /// Name.
+    pub name: &'static str,
+    /// Type.
+    pub kind: Kind,
+    /// Unit and meaning.
+    pub doc: &'static str,
+}
+
+/// A table definition.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// Table (and folder) name.
+    pub name: &'static str,
+    /// What a row is.
+    pub doc: &'static str,
+    /// Columns in order.
+    pub columns: Vec<Column>,
+}
+
+impl Table {
+    /// The Arrow schema. (The schema version and table name go into the Parquet file's
+    /// key-value metadata, `dexfarm.schema_version` and `dexfarm.table`.)
+    pub fn schema(&self) -> Arc<Schema> {
+        let fields: Vec<Field> = self.columns.iter().map(|c| Field::new(c.name, c.kind.data_type(), c.kind == Kind::OptStr)).collect();
+        Arc::new(Schema::new(fields))
+    }
+
+    /// Index of a column by name.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c.name == name)
+    }
+}
+
+macro_rules! cols {
+    ($($name:literal : $kind:expr => $doc:literal),* $(,)?) => {
+        vec![$(Column { name: $name, kind: $kind, doc: $doc }),*]
+    };
+}
+
+/// Every table of a dataset whose object clouds have `n` points (default 2048).
+pub fn tables(n: i32) -> Vec<Table> {
+    use Kind::*;
+    vec![
+        Table {
+            name: "objects",
+            doc: "One row per prepared object (object frame: bounding-box centre at the origin, metres).",
+            columns: cols![
+                "object_id": Str => "database name, e.g. `mug_003`; the join key of `grasps` and `scene_grasps`",
+                "object_index": U32 => "position in the object database's discovery order",
+                "category": Str => "procedural category, or the user layout (`mesh`, `ycb`, `urdf`, `dexgraspnet`)",
+                "source": Str => "procedural recipe or source file path",
+                "scale": F64 => "scale applied to the source after unit conversion",
+                "object_from_source": FixedF64(7) => "source-file frame (metres, scaled) → object frame",
+                "mass_kg": F64 => "mass at the database density, kg",
+                "density_kg_m3": F64 => "density used, kg/m³",
+                "com_m": FixedF64(3) => "centre of mass, object frame, m",
+                "extents_m": FixedF64(3) => "bounding-box size, m",
+                "watertight": Bool => "closed, manifold and consistently oriented",
+                "convex_parts": U32 => "number of convex parts of the decomposition",
+                "points": Points(n) => "canonical surface cloud, object frame, m (farthest-point sampled)",
+                "normals": Points(n) => "outward unit normals of `points`",
+                "part_labels": FixedU8(n) => "part of each point: 0 unknown, 1 body, 2 handle, 3 head, 4 lid, 5 neck, 6 trigger, 7 stem, 8 shaft",
+                "mesh_path": Str => "prepared surface mesh, OBJ, object frame, m (relative to the dataset)",
+                "convex_path": Str => "convex parts, OBJ (one group per part), object frame, m",
+            ],
+        },
+        Table {
+            name: "hands",
+            doc: "One row per hand of the run.",
+            columns: cols![
+                "hand": Str => "hand name",
+                "dof": U32 => "actuated joints",
+                "joint_names": ListStr => "actuated joints in order (the order of every joint vector)",
+                "joint_lower": ListF64 => "lower limits, rad (m for prismatic)",
+                "joint_upper": ListF64 => "upper limits, rad (m for prismatic)",
+                "open_pose": ListF64 => "open pose, rad",
+                "finger_roles": ListStr => "fingers in sidecar order: thumb, index, middle, ring, little",
+                "finger_classes": ListU8 => "semantic class of each finger (1 thumb … 5 little)",
+                "approach_wrist": FixedF64(3) => "palm normal (approach direction), wrist frame",
+                "urdf_path": Str => "URDF (relative to the dataset)",
+                "sidecar_path": Str => "sidecar TOML (relative to the dataset)",
+            ],
+        },
+        Table {
+            name: "grasps",
+            doc: "One row per synthesized grasp (object level). Poses are object_from_wrist.",
+            columns: cols![
+                "grasp_id": U64 => "unique in the dataset: (object_index · hands + hand_index) · grasps_per_object + grasp_index",
+                "object_id": Str => "joins `objects.object_id`",
+                "hand": Str => "joins `hands.hand`",
+                "grasp_index": U32 => "index of the grasp for this (object, hand)",
+                "object_from_wrist": FixedF64(7) => "grasp wrist pose in the object frame",
+                "q": ListF64 => "grasp joints, rad",
+                "pregrasp_object_from_wrist": FixedF64(7) => "pre-grasp wrist pose (backed off along the approach), object frame",
+                "pregrasp_q": ListF64 => "pre-grasp joints (opened), rad",
+                "squeeze_q": ListF64 => "squeeze joint targets, rad",
+                "q1": F64 => "Q1: fraction of the six simulated shake trials passed, [0, 1]",
+                "q1_passed": FixedBool(6) => "trial results for +x, −x, +y, −y, +z, −z (object frame)",
+                "q1_displacement_m": FixedF64(6) => "object displacement per trial, m",
+                "q1_rotation_rad": FixedF64(6) => "object rotation per trial, rad",
+                "epsilon": F64 => "Ferrari–Canny L1 ε of the squeezed contacts (0: not force closure)",
+                "penetration_m": F64 => "deepest hand–object penetration, m",
+                "self_penetration_m": F64 => "self-penetration term, m",
+                "energy": F64 => "final weighted energy",
+                "e_fc": F64 => "E_fc (unweighted)",
+                "e_dis": F64 => "E_dis, m",
+                "e_pen": F64 => "E_pen, m",
+                "e_spen": F64 => "E_spen, m",
+                "e_joints": F64 => "E_joints, rad",
+                "contact_fingers": U8 => "bit c−1 set when finger class c touches the object",
+                "palm_contact": Bool => "a palm link touches the object",
+                "grasp_type": Str => "pinch, tripod, precision, power, lateral or other (docs/LABELS.md)",
+                "requested_type": OptStr => "type asked for by type-aware synthesis, or null",
+                "affordance": Str => "object part with most contact votes (unknown without part labels)",
+                "valid": Bool => "Q1 ≥ 0.5 and penetration within the synthesis threshold",
+                "contact_semantic": FixedU8(n) => "Ω: class per object point (0 none, 1 thumb … 5 little)",
+                "contact_palm": FixedBool(n) => "palm contact per object point",
+                "contact_distance": FixedF32(n) => "Ω_d: GenDexGrasp contact value per object point, [0, 1]",
+            ],
+        },
+        Table {
+            name: "scenes",
+            doc: "One row per cluttered scene (scene frame: table top z = 0, table centre at the origin).",
+            columns: cols![
+                "scene_id": U64 => "scene index in the run",
+                "seed": U64 => "master seed",
+                "table_size_m": FixedF64(2) => "table top size x, y, m",
+                "instance_object_id": ListStr => "object of each instance (instance k+1 is element k)",
+                "instance_scene_from_object": ListFixedF64(7) => "final pose of each instance",
+                "instance_visible_fraction": ListF32 => "fraction of the instance's canonical points seen by some view",
+                "instance_points": ListU32 => "points of each instance in the kept cloud",
+                "camera_intrinsics": ListFixedF64(6) => "per view: fx, fy, cx, cy (px), width, height",
+                "camera_scene_from_camera": ListFixedF64(7) => "per view: camera pose (OpenCV axes: x right, y down, z forward)",
+                "cloud_points": ListPoints => "fused partial point cloud, scene frame, m",
+                "cloud_normals": ListPoints => "unit normals of the cloud, facing the camera",
+                "cloud_instance": ListU16 => "segmentation per point: 0 table, k instance",
+                "cloud_view": ListU8 => "view each point comes from",
+                "raw_points": U32 => "points seen before downsampling",
+                "settle_steps": U32 => "physics steps in total",
+                "settle_final_steps": U32 => "steps of the final settle",
+                "settle_hit_cap": U32 => "drops that hit the step cap",
+                "settle_replaced": U32 => "objects removed and replaced",
+                "settle_rejected_poses": U32 => "spawn poses rejected for collision",
+                "settle_final_max_speed_m_s": F64 => "largest object speed at the end, m/s",
+            ],
+        },
+        Table {
+            name: "scene_grasps",
+            doc: "One row per object grasp per instance per scene.",
+            columns: cols![
+                "scene_id": U64 => "joins `scenes.scene_id`",
+                "instance": U16 => "instance (1-based, as in `cloud_instance`)",
+                "object_id": Str => "object of the instance",
+                "grasp_id": U64 => "joins `grasps.grasp_id`",
+                "hand": Str => "hand",
+                "scene_from_wrist": FixedF64(7) => "wrist pose in the scene frame (scene_from_object · object_from_wrist)",
+                "q2_penetration_m": F64 => "Q2 at the grasp: deepest penetration into other objects or the table, m",
+                "q2_clearance_m": F64 => "Q2 at the grasp: smallest signed distance, m (clipped at the cap)",
+                "pregrasp_penetration_m": F64 => "the same at the pre-grasp, m",
+                "pregrasp_clearance_m": F64 => "the same at the pre-grasp, m",
+                "collides": Bool => "q2_penetration_m above the threshold or pregrasp_clearance_m below the setting",
+                "class": U8 => "0 collision, 1 negative (Q1 < 0.5 or not valid), 2 positive",
+            ],
+        },
+    ]
+}
+
+/// One table by name.
+pub fn table(name: &str, n: i32) -> Table {
+    tables(n).into_iter().find(|t| t.name == name).unwrap_or_else(|| panic!("no table {name}"))
+}
+
+/// `docs/SCHEMA.md`, generated.
+pub fn markdown() -> String {
+    let mut s = String::new();
+    s.push_str("# Dataset schema\n\n");
+    s.push_str("Generated by `synth schema` from `src/io/schema.rs` (the definition the writer, the reader and `synth validate` use); do not edit by hand.\n\n");
+    s.push_str(&format!("Schema version **{SCHEMA_VERSION}** (Parquet metadata `dexfarm.schema_version`, and `manifest.json`). `N` is the object cloud size (default 2048).\n\n"));
+    s.push_str("Poses are `[x, y, z, qw, qx, qy, qz]` (metres, unit quaternion) named `target_from_source`; joint vectors are rad in the order of `hands.joint_names`.\n\n");
+    s.push_str("## Layout\n\n```\nDIR/\n  manifest.json            settings, versions, seed, every file with rows and sha256, counts, timings\n  failures.jsonl           one JSON object per failed item: item, stage, reason\n  hands/NAME/              URDF + sidecar of every hand (and the mesh files they name)\n  meshes/ID.obj            prepared surface mesh, object frame, m\n  meshes/ID_convex.obj     convex parts (one group each)\n  objects/objects-SSSSS.parquet          object shards\n  grasps/grasps-SSSSS.parquet            (same shards as objects)\n  scenes/scenes-SSSSS.parquet            scene shards\n  scene_grasps/scene_grasps-SSSSS.parquet\n  mcap/scenes-SSSSS.mcap   Foxglove view of the shard's scenes\n```\n\n");
+    for t in tables(2048) {
+        s.push_str(&format!("## `{}`\n\n{}\n\n| column | type | meaning |\n|---|---|---|\n", t.name, t.doc));
+        for c in &t.columns {
+            s.push_str(&format!("| `{}` | {} | {} |\n", c.name, c.kind.describe().replace("2048", "N"), c.doc));
+        }
+        s.push('\n');
+    }
+    s
+}
