@@ -30,7 +30,6 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::assets::object_db::{discover, prepare_cached, ItemFailure, ObjectDbSettings, ObjectEntry, PrepCache, PreparedObject};
-use crate::geometry::mesh::{Mesh, Part};
 use crate::grasp::synth::{Grasp, SynthSettings};
 use crate::hand::HandModel;
 use crate::io::columns::{read_parquet, sha256_hex, write_atomic, write_parquet, Cols, FileRecord};
@@ -277,26 +276,22 @@ fn panic_message(e: Box<dyn std::any::Any + Send>) -> String {
     e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "panic".into())
 }
 
-fn convex_mesh(o: &PreparedObject) -> Mesh {
-    let mut m = Mesh::default();
-    for c in &o.convex_parts {
-        m.append(&Mesh::new(c.vertices.clone(), c.triangles.clone(), Part::Unknown));
+/// The convex parts as OBJ text: one group `part_K` per part, object frame, metres.
+fn convex_obj(o: &PreparedObject) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("# dexfarm convex decomposition, metres, one group per part\n");
+    let mut base = 1;
+    for (k, c) in o.convex_parts.iter().enumerate() {
+        let _ = writeln!(s, "g part_{k}");
+        for v in &c.vertices {
+            let _ = writeln!(s, "v {:.9} {:.9} {:.9}", v.x, v.y, v.z);
+        }
+        for t in &c.triangles {
+            let _ = writeln!(s, "f {} {} {}", t[0] + base, t[1] + base, t[2] + base);
+        }
+        base += c.vertices.len() as u32;
     }
-    m
-}
-
-fn obj_bytes(m: &Mesh) -> Result<Vec<u8>> {
-    let tmp = tempfile_path("obj");
-    m.write_obj(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
-    let b = std::fs::read(&tmp)?;
-    let _ = std::fs::remove_file(&tmp);
-    Ok(b)
-}
-
-fn tempfile_path(ext: &str) -> PathBuf {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static N: AtomicU64 = AtomicU64::new(0);
-    std::env::temp_dir().join(format!("dexfarm-{}-{}.{ext}", std::process::id(), N.fetch_add(1, Ordering::Relaxed)))
+    s
 }
 
 /// Run one object unit.
@@ -367,8 +362,8 @@ fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) -> Result<U
     // files
     let mut files = Vec::new();
     for (_, o) in &objs {
-        files.push(write_atomic(&job.out, &rows::mesh_path(&o.entry.name), &obj_bytes(&o.mesh)?, 0)?);
-        files.push(write_atomic(&job.out, &rows::convex_path(&o.entry.name), &obj_bytes(&convex_mesh(o))?, 0)?);
+        files.push(write_atomic(&job.out, &rows::mesh_path(&o.entry.name), o.mesh.to_obj().as_bytes(), 0)?);
+        files.push(write_atomic(&job.out, &rows::convex_path(&o.entry.name), convex_obj(o).as_bytes(), 0)?);
     }
     let n = s.db.cloud_points as i32;
     let orefs: Vec<(&PreparedObject, u32)> = objs.iter().map(|(i, o)| (o, *i as u32)).collect();
@@ -650,6 +645,7 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
     counts.insert("scene_units".into(), if stages == Stages::Objects { 0 } else { u64::from(plan.scene_units) });
     let m = Manifest { schema_version: SCHEMA_VERSION, run_key: key, settings: s.clone(), seed: s.seed, files, rows, counts, seconds };
     write_atomic(&job.out, "manifest.json", serde_json::to_string_pretty(&m)?.as_bytes(), 0)?;
+    crate::io::columns::clean_tmp(&job.out);
     Ok(m)
 }
 
@@ -664,6 +660,9 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
     }
     std::fs::create_dir_all(&job.out).with_context(|| format!("creating output folder {}", job.out.display()))?;
     claim_folder(&job.out, s, job.overwrite)?;
+    if sn == 1 {
+        crate::io::columns::clean_tmp(&job.out);
+    }
     let key = s.run_key();
     let plan = plan(s);
     let mine = |u: u32| u % sn == si;

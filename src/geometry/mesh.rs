@@ -558,6 +558,12 @@ impl Mesh {
 
     /// Write as Wavefront OBJ (metres), one `g` group per part label.
     pub fn write_obj(&self, path: &Path) -> std::io::Result<()> {
+        let mut f = std::fs::File::create(path)?;
+        f.write_all(self.to_obj().as_bytes())
+    }
+
+    /// The mesh as OBJ text (metres; one group per part label, in face order).
+    pub fn to_obj(&self) -> String {
         let mut s = String::with_capacity(self.vertices.len() * 40 + self.triangles.len() * 24);
         let _ = writeln!(s, "# dexfarm mesh, metres");
         for v in &self.vertices {
@@ -571,8 +577,7 @@ impl Mesh {
             }
             let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
         }
-        let mut f = std::fs::File::create(path)?;
-        f.write_all(s.as_bytes())
+        s
     }
 }
 

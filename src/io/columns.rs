@@ -189,22 +189,41 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Write `bytes` to `dir/rel` atomically: a temporary file in the same folder, fsync, rename.
-/// A crash leaves either the old file, the new one, or a `.tmp-…` file that is never read.
+/// Folder (below the dataset) of files being written.
+pub const TMP_DIR: &str = ".dexfarm/tmp";
+
+fn host_tag() -> String {
+    let h = std::fs::read_to_string("/proc/sys/kernel/hostname").or_else(|_| std::env::var("HOSTNAME")).unwrap_or_default();
+    h.trim().chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-').collect()
+}
+
+/// Write `bytes` to `dir/rel` atomically: a temporary file in `dir/.dexfarm/tmp` (named by
+/// host, process and a counter, so tasks on several machines never collide), fsync, rename.
+/// A crash leaves either the old file, the new one, or a temporary file that is never read.
 pub fn write_atomic(dir: &Path, rel: &str, bytes: &[u8], rows: u64) -> anyhow::Result<FileRecord> {
     use anyhow::Context;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
     let path = dir.join(rel);
     let parent = path.parent().unwrap_or(dir);
     std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let tmp_dir = dir.join(TMP_DIR);
+    std::fs::create_dir_all(&tmp_dir).with_context(|| format!("creating {}", tmp_dir.display()))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = parent.join(format!(".tmp-{}-{name}", std::process::id()));
+    let tmp = tmp_dir.join(format!("{}-{}-{}-{name}", host_tag(), std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
     {
         let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes).with_context(|| format!("writing {} ({} bytes)", tmp.display(), bytes.len()))?;
+        f.write_all(bytes).with_context(|| format!("writing {} ({} bytes) for {}", tmp.display(), bytes.len(), path.display()))?;
         f.sync_all().with_context(|| format!("syncing {}", tmp.display()))?;
     }
     std::fs::rename(&tmp, &path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(FileRecord { path: rel.to_string(), rows, bytes: bytes.len() as u64, sha256: sha256_hex(bytes) })
+}
+
+/// Remove temporary files left by killed writers (only when no other writer can be running:
+/// a single-machine run at its start, or `merge`).
+pub fn clean_tmp(dir: &Path) {
+    let _ = std::fs::remove_dir_all(dir.join(TMP_DIR));
 }
 
 /// Parquet bytes of one batch: zstd level 3, row groups of at most 1024 rows, no timestamps,

@@ -2,6 +2,7 @@
 //! objects (procedural database, preparation, cache, determinism), loaders (file layouts,
 //! broken meshes), cli (the `synth` binary).
 mod cli;
+mod farm;
 mod grasp;
 mod hands;
 mod labels;

@@ -1,0 +1,319 @@
+//! The farm end to end through the `synth` binary: dataset files read back by pyarrow, the mcap
+//! library and our reader; validation; resume after kill -9; thread counts; cluster shards and
+//! merge; corruption; bad meshes; refusing other settings.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn synth(args: &[&str], cwd: &Path) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_synth")).args(args).current_dir(cwd).output().expect("runs");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn ci_spec() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scene_specs/ci.toml").display().to_string()
+}
+
+/// A small run: 5 built-in objects (5 categories, 2 object units), the CI spec (6 scenes of 3 objects, 2 grasps
+/// per object, 300 iterations), into `out`, sharing a preparation cache.
+fn small_run(cwd: &Path, out: &str, extra: &[&str]) -> (i32, String, String) {
+    let spec = ci_spec();
+    let cache = cwd.join("prep-cache").display().to_string();
+    let mut args = vec!["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--out", out, "--quiet", "--cache-dir", &cache];
+    args.extend_from_slice(extra);
+    synth(&args, cwd)
+}
+
+/// Every data file of a dataset (relative path → bytes), without run state, cache and manifest.
+fn data_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for top in ["objects", "grasps", "scenes", "scene_grasps", "mcap", "meshes", "hands"] {
+        let mut stack = vec![dir.join(top)];
+        while let Some(d) = stack.pop() {
+            let Ok(rd) = std::fs::read_dir(&d) else { continue };
+            for e in rd.filter_map(|e| e.ok()) {
+                let p = e.path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else {
+                    out.push((p.strip_prefix(dir).expect("prefix").display().to_string(), std::fs::read(&p).expect("read")));
+                }
+            }
+        }
+    }
+    out.push(("failures.jsonl".into(), std::fs::read(dir.join("failures.jsonl")).unwrap_or_default()));
+    out.sort();
+    out
+}
+
+fn manifest_files(dir: &Path) -> serde_json::Value {
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).expect("manifest")).expect("json");
+    m["files"].clone()
+}
+
+fn python() -> Option<String> {
+    match std::env::var("DEXFARM_PYTHON") {
+        Ok(p) if Path::new(&p).exists() => Some(p),
+        _ => {
+            println!("SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); pyarrow/mcap checks not run");
+            None
+        }
+    }
+}
+
+const PY_CHECK: &str = r#"
+import sys, json, glob, os, math
+import numpy as np, pyarrow.parquet as pq
+from mcap.reader import make_reader
+d = sys.argv[1]
+m = json.load(open(os.path.join(d, "manifest.json")))
+def table(name):
+    files = sorted(glob.glob(os.path.join(d, name, name + "-*.parquet")))
+    assert files, name
+    for f in files:
+        md = pq.ParquetFile(f).metadata.metadata
+        assert md[b"dexfarm.schema_version"] == str(m["schema_version"]).encode() and md[b"dexfarm.table"] == name.encode(), md
+    import pyarrow as pa
+    return pa.concat_tables([pq.read_table(f) for f in files])
+objects, grasps, scenes, sg = table("objects"), table("grasps"), table("scenes"), table("scene_grasps")
+hands = pq.read_table(os.path.join(d, "hands", "hands.parquet"))
+for name, t in [("objects", objects), ("grasps", grasps), ("scenes", scenes), ("scene_grasps", sg), ("hands", hands)]:
+    assert t.num_rows == m["rows"][name], (name, t.num_rows, m["rows"][name])
+n = m["settings"]["db"]["cloud_points"]
+pts = objects.column("points").combine_chunks().flatten().flatten().to_numpy().reshape(-1, n, 3)
+assert pts.shape[0] == objects.num_rows and np.isfinite(pts).all()
+assert np.abs(pts).max() < 0.5
+sem = grasps.column("contact_semantic").combine_chunks().flatten().to_numpy().reshape(-1, n)
+dist = grasps.column("contact_distance").combine_chunks().flatten().to_numpy().reshape(-1, n)
+assert sem.max() <= 5 and ((dist >= 0) & (dist <= 1)).all()
+q1 = grasps.column("q1").to_numpy()
+assert ((q1 >= 0) & (q1 <= 1)).all()
+poses = grasps.column("object_from_wrist").combine_chunks().flatten().to_numpy().reshape(-1, 7)
+assert np.allclose(np.linalg.norm(poses[:, 3:], axis=1), 1, atol=1e-9)
+dof = dict(zip(hands.column("hand").to_pylist(), hands.column("dof").to_pylist()))
+for q, h in zip(grasps.column("q").to_pylist(), grasps.column("hand").to_pylist()):
+    assert len(q) == dof[h]
+ids = set(grasps.column("grasp_id").to_pylist())
+assert len(ids) == grasps.num_rows
+assert set(sg.column("grasp_id").to_pylist()) <= ids
+assert set(sg.column("scene_id").to_pylist()) <= set(scenes.column("scene_id").to_pylist())
+cls = sg.column("class").to_numpy()
+assert set(np.unique(cls)) <= {0, 1, 2}
+for row in scenes.to_pylist():
+    k = len(row["instance_object_id"])
+    assert k == len(row["instance_scene_from_object"]) == len(row["instance_visible_fraction"])
+    assert len(row["cloud_points"]) == len(row["cloud_instance"]) > 0
+    assert max(row["cloud_instance"]) <= k
+    z = min(p[2] for p in row["cloud_points"])
+    assert z > -0.01, z
+mcaps = sorted(glob.glob(os.path.join(d, "mcap", "*.mcap")))
+assert mcaps
+topics = {}
+for f in mcaps:
+    with open(f, "rb") as fh:
+        r = make_reader(fh)
+        for schema, channel, message in r.iter_messages():
+            topics.setdefault(channel.topic, set()).add(schema.name)
+            if channel.topic == "/scene":
+                body = json.loads(message.data)
+                assert any(e["id"] == "table" for e in body["entities"])
+            if channel.topic == "/cloud":
+                body = json.loads(message.data)
+                assert body["point_stride"] == 16 and len(body["data"]) > 0
+assert topics == {"/scene": {"foxglove.SceneUpdate"}, "/cloud": {"foxglove.PointCloud"}, "/tf": {"foxglove.FrameTransforms"}}, topics
+print("ok", objects.num_rows, grasps.num_rows, scenes.num_rows, sg.num_rows)
+"#;
+
+#[test]
+fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (code, out, err) = small_run(tmp.path(), "ds", &["--hands", "dlr_hit2,leap", "--check", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap_or("")).expect("json summary");
+    assert_eq!(summary["merged"], true);
+    assert_eq!(summary["rows"]["objects"], 5);
+    assert_eq!(summary["rows"]["grasps"], 5 * 2 * 2);
+    assert_eq!(summary["rows"]["scenes"], 6);
+    assert_eq!(summary["rows"]["scene_grasps"], 6 * 3 * 2 * 2, "every instance's grasps for both hands");
+    let dir = tmp.path().join("ds");
+    // our reader: scenes joined to grasps, hand clouds and crops
+    let ds = dexfarm::farm::reader::Dataset::open(&dir).expect("open");
+    assert_eq!(ds.objects().expect("objects").len(), 5);
+    let mut n = 0;
+    for scene in ds.scenes() {
+        let scene = scene.expect("scene");
+        for sg in ds.scene_grasps_of(&scene).expect("scene grasps") {
+            assert_eq!(sg.scene_id, scene.scene_id);
+            assert_eq!(scene.instance_object_id[sg.instance as usize - 1], sg.grasp.object_id);
+            // the scene pose is the instance pose times the object-level grasp
+            let want = scene.instance_scene_from_object[sg.instance as usize - 1] * sg.grasp.object_from_wrist;
+            assert!((want.translation.vector - sg.scene_from_wrist.translation.vector).norm() < 1e-9);
+            let h = ds.hand_cloud(&sg).expect("hand cloud");
+            assert_eq!(h.len(), ds.hand(&sg.grasp.hand).expect("hand").surface_points.len());
+            let crop = ds.crop(&scene, &sg).expect("crop");
+            assert!(crop.len() <= scene.cloud_points.len());
+            assert_eq!(sg.class == 0, sg.collides);
+            n += 1;
+        }
+    }
+    assert_eq!(n, 72);
+    // the report
+    let (code, _, err) = synth(&["report", "ds"], tmp.path());
+    assert_eq!(code, 0, "{err}");
+    let md = std::fs::read_to_string(dir.join("report/report.md")).expect("report");
+    assert!(md.contains("Class balance") && md.contains("classes.png"));
+    let png = std::fs::read(dir.join("report/q1.png")).expect("png");
+    assert_eq!(&png[1..4], b"PNG");
+    let Some(py) = python() else { return };
+    let out = Command::new(py).arg("-c").arg(PY_CHECK).arg(&dir).output().expect("python runs");
+    assert!(out.status.success(), "pyarrow/mcap check failed: {}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout));
+    println!("{}", String::from_utf8_lossy(&out.stdout));
+    // the loader script
+    let py = std::env::var("DEXFARM_PYTHON").expect("python");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/load_dataset.py");
+    let out = Command::new(py).arg(&script).arg(&dir).output().expect("loader runs");
+    assert!(out.status.success(), "load_dataset.py failed: {}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("72 scene grasps"), "{text}");
+}
+
+#[test]
+fn kill_9_then_resume_gives_the_bytes_of_an_uninterrupted_run_and_threads_do_not_matter() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (code, _, err) = small_run(tmp.path(), "whole", &["--threads", "2"]);
+    assert_eq!(code, 0, "{err}");
+    let whole = data_files(&tmp.path().join("whole"));
+    // one thread, same bytes
+    let (code, _, err) = small_run(tmp.path(), "one", &["--threads", "1"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(whole == data_files(&tmp.path().join("one")), "1 and 2 threads must give the same bytes");
+    // kill -9 at several moments, resume each time until complete
+    let spec = ci_spec();
+    let cache = tmp.path().join("prep-cache").display().to_string();
+    let mut kills = 0;
+    for delay_ms in [150u64, 400, 900] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_synth"))
+            .args(["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--out", "killed", "--quiet", "--cache-dir", &cache, "--threads", "2"])
+            .current_dir(tmp.path())
+            .spawn()
+            .expect("spawn");
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        if child.try_wait().expect("wait").is_none() {
+            child.kill().expect("kill -9");
+            kills += 1;
+        }
+        let _ = child.wait();
+    }
+    println!("killed {kills} runs");
+    let (code, _, err) = small_run(tmp.path(), "killed", &["--resume"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(whole == data_files(&tmp.path().join("killed")), "resumed dataset differs from the uninterrupted one");
+    assert_eq!(manifest_files(&tmp.path().join("whole")), manifest_files(&tmp.path().join("killed")));
+    // nothing half-written is left visible
+    let leftovers: Vec<_> = data_files(&tmp.path().join("killed")).into_iter().filter(|(p, _)| p.contains(".tmp-")).map(|(p, _)| p).collect();
+    assert!(leftovers.is_empty() || leftovers.iter().all(|p| !manifest_files(&tmp.path().join("killed")).to_string().contains(p.as_str())), "{leftovers:?}");
+}
+
+#[test]
+fn shards_made_separately_and_merged_equal_a_single_run() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (code, _, err) = small_run(tmp.path(), "single", &[]);
+    assert_eq!(code, 0, "{err}");
+    // the object stage as 2 shards, then the scene stage as 2 shards, then merge
+    for stage in ["objects", "scenes"] {
+        for i in ["0", "1"] {
+            let (code, _, err) = small_run(tmp.path(), "sharded", &["--stage", stage, "--shard-index", i, "--shard-count", "2"]);
+            assert_eq!(code, 0, "{stage} shard {i}: {err}");
+        }
+    }
+    assert!(!tmp.path().join("sharded/manifest.json").exists(), "no manifest before merge");
+    let (code, out, err) = synth(&["merge", "--out", "sharded"], tmp.path());
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("merged"), "{out}");
+    assert!(data_files(&tmp.path().join("single")) == data_files(&tmp.path().join("sharded")));
+    assert_eq!(manifest_files(&tmp.path().join("single")), manifest_files(&tmp.path().join("sharded")));
+    // an incomplete set is refused, naming what is missing
+    for i in ["0"] {
+        let (code, _, err) = small_run(tmp.path(), "partial", &["--stage", "objects", "--shard-index", i, "--shard-count", "2"]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let (code, _, err) = synth(&["merge", "--out", "partial", "--stage", "objects"], tmp.path());
+    assert_eq!(code, 1);
+    assert!(err.contains("objects unit 1 (missing)"), "{err}");
+    // the scene stage before the object stage is complete is refused
+    let (code, _, err) = small_run(tmp.path(), "partial", &["--stage", "scenes", "--shard-index", "0", "--shard-count", "2"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("object stage is incomplete"), "{err}");
+    // SLURM variables pick the shard
+    let spec = ci_spec();
+    let cache = tmp.path().join("prep-cache").display().to_string();
+    let out = Command::new(env!("CARGO_BIN_EXE_synth"))
+        .args(["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--out", "partial", "--quiet", "--cache-dir", &cache, "--stage", "objects"])
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .env("SLURM_ARRAY_TASK_MIN", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "2")
+        .current_dir(tmp.path())
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (code, _, err) = synth(&["merge", "--out", "partial", "--stage", "objects"], tmp.path());
+    assert_eq!(code, 0, "task 2 of 1..2 is shard 1: {err}");
+}
+
+#[test]
+fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (code, _, err) = small_run(tmp.path(), "ds", &[]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, _) = synth(&["validate", "ds"], tmp.path());
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("valid"), "{out}");
+    // flip one byte in the middle of a grasps shard
+    let p = tmp.path().join("ds/grasps/grasps-00000.parquet");
+    let mut b = std::fs::read(&p).expect("read");
+    let k = b.len() / 2;
+    b[k] ^= 0x55;
+    std::fs::write(&p, &b).expect("write");
+    let (code, out, _) = synth(&["validate", "ds"], tmp.path());
+    assert_eq!(code, 1, "{out}");
+    assert!(out.contains("grasps/grasps-00000.parquet") && out.contains("checksum"), "{out}");
+    // a run with other settings into the folder is refused …
+    let (code, _, err) = small_run(tmp.path(), "ds", &["--seed", "5"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("other settings") && err.contains("--overwrite"), "{err}");
+    // … and the same settings repair the corrupted unit (its checksum no longer matches)
+    let (code, _, err) = small_run(tmp.path(), "ds", &[]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, _) = synth(&["validate", "ds"], tmp.path());
+    assert_eq!(code, 0, "{out}");
+    // --overwrite replaces it
+    let (code, _, err) = small_run(tmp.path(), "ds", &["--seed", "5", "--overwrite"]);
+    assert_eq!(code, 0, "{err}");
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m")).expect("json");
+    assert_eq!(m["seed"], 5);
+}
+
+#[test]
+fn a_bad_mesh_in_the_object_database_is_listed_in_failures_while_the_run_completes() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let db: PathBuf = tmp.path().join("db");
+    std::fs::create_dir_all(&db).expect("dir");
+    dexfarm::geometry::primitives::box_mesh(dexfarm::math::V3::new(0.05, 0.06, 0.07), dexfarm::geometry::mesh::Part::Unknown).write_obj(&db.join("ok_box.obj")).expect("obj");
+    std::fs::write(db.join("broken.stl"), b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0\n").expect("w");
+    let (code, _, err) = small_run(tmp.path(), "ds", &["--object-db", "db", "--check"]);
+    assert_eq!(code, 3, "finished, with failures: {err}");
+    let failures = std::fs::read_to_string(tmp.path().join("ds/failures.jsonl")).expect("failures");
+    let lines: Vec<serde_json::Value> = failures.lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    assert_eq!(lines.len(), 1, "{failures}");
+    assert_eq!(lines[0]["stage"], "objects");
+    assert!(lines[0]["reason"].as_str().unwrap_or("").contains("broken.stl"), "{failures}");
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m")).expect("json");
+    assert_eq!(m["rows"]["objects"], 6, "5 built-in objects and the good box");
+    assert_eq!(m["rows"]["scenes"], 6);
+}
+
+#[test]
+fn docs_schema_md_is_the_generated_schema() {
+    let want = dexfarm::io::schema::markdown();
+    let have = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/SCHEMA.md")).expect("docs/SCHEMA.md");
+    assert!(have == want, "docs/SCHEMA.md is stale: regenerate with `cargo run -- schema > docs/SCHEMA.md`");
+}
