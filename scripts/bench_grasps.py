@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Print the grasp-synthesis table (per category and overall) from a grasps.parquet.
+"""Print the grasp-synthesis table (per category and overall) from a dataset's grasps.
 
-Usage: python3 scripts/bench_grasps.py OUT/grasps.parquet SECONDS THREADS
+Usage: python3 scripts/bench_grasps.py DATASET_DIR SECONDS THREADS
 (SECONDS = wall time of the grasp stage, THREADS = threads it used; both printed by
 `scripts/bench_grasps.sh`). Needs pyarrow (the test venv has it).
 """
@@ -10,8 +10,16 @@ from collections import defaultdict
 
 import pyarrow.parquet as pq
 
-path, seconds, threads = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
-d = pq.read_table(path).to_pydict()
+import glob, os
+import pyarrow as pa
+root, seconds, threads = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+d = pa.concat_tables([pq.read_table(f) for f in sorted(glob.glob(os.path.join(root, "grasps", "grasps-*.parquet")))]).to_pydict()
+objs = pa.concat_tables([pq.read_table(f, columns=["object_id", "category"]) for f in sorted(glob.glob(os.path.join(root, "objects", "objects-*.parquet")))]).to_pydict()
+cat_of = dict(zip(objs["object_id"], objs["category"]))
+d["object"] = d["object_id"]
+d["category"] = [cat_of[o] for o in d["object_id"]]
+d["max_penetration_m"] = d["penetration_m"]
+d["e_dis_m"] = d["e_dis"]
 rows = defaultdict(list)
 for i in range(len(d["object"])):
     rows[(d["hand"][i], d["category"][i])].append(i)

@@ -9,10 +9,11 @@ types=(); if [ -n "$mix" ]; then types=(--grasp-types "$mix"); fi
 out="$(mktemp -d)"
 cargo build --release --quiet
 threads="$(nproc)"
-# objects come from the shared cache, so the timing is the grasp stage
-./target/release/synth --per-category "$n" --hands dlr_hit2,leap --cache-dir output/cache/objects --out "$out" --quiet
+# objects come from the shared cache (warmed by a run without grasps), so the timing is the
+# grasp stage: the object stage of the farm, no scenes
+./target/release/synth --per-category "$n" --hands dlr_hit2,leap --grasps-per-object 0 --stage objects --cache-dir output/cache/objects --out "$out/warm" --quiet
 start=$(date +%s%N)
-./target/release/synth --per-category "$n" --hands dlr_hit2,leap --grasps-per-object "$k" --iterations "$it" "${types[@]}" --cache-dir output/cache/objects --out "$out" --quiet
+./target/release/synth --per-category "$n" --hands dlr_hit2,leap --grasps-per-object "$k" --iterations "$it" "${types[@]}" --stage objects --cache-dir output/cache/objects --out "$out/run" --quiet || test $? -eq 3
 end=$(date +%s%N)
 py="${DEXFARM_PYTHON:-.venv/bin/python}"
-"$py" scripts/bench_grasps.py "$out/grasps.parquet" "$(( (end - start) / 1000000 ))e-3" "$threads"
+"$py" scripts/bench_grasps.py "$out/run" "$(( (end - start) / 1000000 ))e-3" "$threads"

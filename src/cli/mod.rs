@@ -220,7 +220,7 @@ pub struct RunArgs {
     /// Which stage to run.
     #[arg(long, value_enum, default_value = "all")]
     pub stage: StageArg,
-    /// This task's shard index, 0-based [default: SLURM_ARRAY_TASK_ID − SLURM_ARRAY_TASK_MIN,
+    /// This task's shard index, 0-based [default: SLURM_ARRAY_TASK_ID (submit 0-based arrays),
     /// or JOB_COMPLETION_INDEX (Kubernetes Indexed Job), or 0].
     #[arg(long, value_name = "I")]
     pub shard_index: Option<u32>,
@@ -620,10 +620,12 @@ impl crate::farm::Progress for FarmProgress {
 
 fn shard_from_env(args: &RunArgs) -> Result<(u32, u32)> {
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.trim().parse::<u32>().ok());
-    let index = args.shard_index.or_else(|| env("SLURM_ARRAY_TASK_ID").map(|i| i.saturating_sub(env("SLURM_ARRAY_TASK_MIN").unwrap_or(0)))).or_else(|| env("JOB_COMPLETION_INDEX")).unwrap_or(0);
+    // array task ids are the shard indices: submit arrays as --array=0-(N-1) (a resubmitted
+    // single task, --array=3, keeps its index; pass --shard-count then, as SLURM's count is 1)
+    let index = args.shard_index.or_else(|| env("SLURM_ARRAY_TASK_ID")).or_else(|| env("JOB_COMPLETION_INDEX")).unwrap_or(0);
     let count = args.shard_count.or_else(|| env("SLURM_ARRAY_TASK_COUNT")).unwrap_or(1);
     if count == 0 || index >= count {
-        bail!("--shard-index {index} must be below --shard-count {count} (from the flags or SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT/JOB_COMPLETION_INDEX)");
+        bail!("--shard-index {index} must be below --shard-count {count} (from the flags or SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT/JOB_COMPLETION_INDEX; array ids are shard indices, 0-based, and a resubmitted task needs --shard-count)");
     }
     Ok((index, count))
 }

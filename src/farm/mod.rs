@@ -230,8 +230,9 @@ fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool) -> Result<
 
 const DATASET_ENTRIES: [&str; 10] = ["objects", "grasps", "scenes", "scene_grasps", "mcap", "meshes", "hands", "manifest.json", "failures.jsonl", STATE];
 
+/// Whether the folder holds dataset files (other things — logs, caches, reports — are fine).
 fn has_dataset_files(out: &Path) -> bool {
-    std::fs::read_dir(out).map(|r| r.filter_map(|e| e.ok()).any(|e| { let n = e.file_name(); n != "cache" && n != ".gitkeep" })).unwrap_or(false)
+    DATASET_ENTRIES.iter().filter(|e| **e != STATE).any(|e| out.join(e).exists())
 }
 
 fn remove_dataset(out: &Path) -> Result<()> {

@@ -248,15 +248,14 @@ fn shards_made_separately_and_merged_equal_a_single_run() {
     let cache = tmp.path().join("prep-cache").display().to_string();
     let out = Command::new(env!("CARGO_BIN_EXE_synth"))
         .args(["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--out", "partial", "--quiet", "--cache-dir", &cache, "--stage", "objects"])
-        .env("SLURM_ARRAY_TASK_ID", "2")
-        .env("SLURM_ARRAY_TASK_MIN", "1")
+        .env("SLURM_ARRAY_TASK_ID", "1")
         .env("SLURM_ARRAY_TASK_COUNT", "2")
         .current_dir(tmp.path())
         .output()
         .expect("runs");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (code, _, err) = synth(&["merge", "--out", "partial", "--stage", "objects"], tmp.path());
-    assert_eq!(code, 0, "task 2 of 1..2 is shard 1: {err}");
+    assert_eq!(code, 0, "array task 1 of 2 is shard 1: {err}");
 }
 
 #[test]

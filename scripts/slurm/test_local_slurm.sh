@@ -1,0 +1,158 @@
+#!/usr/bin/env bash
+# Bring up a real single-node SLURM cluster on this machine (Debian's slurm-wlm and munge, as
+# root), run the dexfarm pipeline through scripts/slurm/submit.sh with 4 shards on a small spec,
+# and check:
+#   A. the merged dataset has the same content as a single-process run with the same seed, and
+#      `synth validate` passes;
+#   B. an object task killed mid-way with scancel leaves no half-written shard, the dependent
+#      stages do not start, and resubmitting that task (then the later stages) completes a
+#      dataset identical to A.
+# Installs what it needs, uses a private slurm.conf (SLURM_CONF) and state folder, and stops the
+# daemons it started on exit. Prints the time taken and the merged row counts.
+#   scripts/slurm/test_local_slurm.sh [SYNTH_BINARY]   (default: target/debug/synth, built if missing)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+root="$PWD"
+t0=$(date +%s)
+say() { echo "[slurm-test $(( $(date +%s) - t0 ))s] $*"; }
+
+if [ "$(id -u)" != 0 ]; then
+  echo "test_local_slurm.sh: needs root (it installs slurm-wlm and munge and starts their daemons)" >&2
+  exit 1
+fi
+if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
+  say "installing slurm-wlm and munge"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq >/dev/null
+  apt-get install -y -qq slurm-wlm munge >/dev/null
+fi
+
+synth="${1:-$root/target/debug/synth}"
+if [ ! -x "$synth" ]; then
+  say "building synth"
+  cargo build --quiet --bin synth
+fi
+
+work="$(mktemp -d /tmp/dexfarm-slurm.XXXXXX)"
+export SLURM_CONF="$work/slurm.conf"
+pids=()
+cleanup() {
+  set +e
+  scancel --quiet -u root >/dev/null 2>&1
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
+  sleep 1
+  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
+  [ -n "${KEEP_SLURM_TEST:-}" ] || rm -rf "$work"
+}
+trap cleanup EXIT
+
+# munge: a key if the package did not make one, then the daemon as the munge user
+if [ ! -s /etc/munge/munge.key ]; then
+  mungekey --create --keyfile /etc/munge/munge.key 2>/dev/null || dd if=/dev/urandom of=/etc/munge/munge.key bs=1024 count=1 2>/dev/null
+fi
+chown munge:munge /etc/munge/munge.key && chmod 400 /etc/munge/munge.key
+mkdir -p /run/munge /var/log/munge /var/lib/munge && chown munge:munge /run/munge /var/log/munge /var/lib/munge
+if ! munge -n >/dev/null 2>&1; then
+  runuser -u munge -- /usr/sbin/munged --socket=/run/munge/munge.socket.2
+  sleep 1
+fi
+munge -n | unmunge >/dev/null || { echo "munge does not work" >&2; exit 1; }
+
+host="$(hostname -s)"
+node="$(slurmd -C 2>/dev/null | head -1 | sed 's/ RealMemory=.*//')"
+mkdir -p "$work/spool/ctld" "$work/spool/d" "$work/log"
+cat > "$SLURM_CONF" <<CONF
+ClusterName=dexfarm-test
+SlurmctldHost=$host
+SlurmUser=root
+SlurmdUser=root
+SlurmctldPort=16817
+SlurmdPort=16818
+AuthType=auth/munge
+StateSaveLocation=$work/spool/ctld
+SlurmdSpoolDir=$work/spool/d
+SlurmctldPidFile=$work/slurmctld.pid
+SlurmdPidFile=$work/slurmd.pid
+SlurmctldLogFile=$work/log/slurmctld.log
+SlurmdLogFile=$work/log/slurmd.log
+ProctrackType=proctrack/linuxproc
+TaskPlugin=task/none
+JobAcctGatherType=jobacct_gather/none
+AccountingStorageType=accounting_storage/none
+SchedulerType=sched/backfill
+SelectType=select/cons_tres
+SelectTypeParameters=CR_CPU
+ReturnToService=2
+MpiDefault=none
+KillWait=5
+$node State=UNKNOWN
+PartitionName=test Nodes=$host Default=YES MaxTime=INFINITE State=UP
+CONF
+say "starting slurmctld and slurmd on $host ($node)"
+slurmctld -D -f "$SLURM_CONF" >"$work/log/ctld.out" 2>&1 & pids+=($!)
+sleep 2
+slurmd -D -f "$SLURM_CONF" >"$work/log/d.out" 2>&1 & pids+=($!)
+for _ in $(seq 60); do
+  if sinfo -h -o %T 2>/dev/null | grep -qE "idle|mixed"; then break; fi
+  sleep 1
+done
+sinfo -h -o "%P %T %c" | grep -qE "idle|mixed" || { echo "the node never came up:"; cat "$work/log/"*; exit 1; }
+say "cluster up: $(sinfo -h -o '%P %D %T %c CPUs')"
+
+flags=(--spec "$root/scene_specs/ci.toml" --per-category 1 --iterations 600 --cache-dir "$work/prep-cache" --quiet)
+wait_jobs() { # wait until none of the given job ids is pending or running
+  for _ in $(seq 900); do
+    if [ -z "$(squeue -h -j "$1" -o %i 2>/dev/null)" ]; then return 0; fi
+    sleep 1
+  done
+  echo "jobs $1 did not finish" >&2; squeue; return 1
+}
+digest() { (cd "$1" && find objects grasps scenes scene_grasps mcap meshes hands failures.jsonl -type f | sort | xargs sha256sum); }
+
+say "reference: one process"
+"$synth" "${flags[@]}" --out "$work/ref" || [ $? -eq 3 ]
+
+say "A: the pipeline as SLURM job arrays, 4 shards"
+ids=$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/a" --synth "$synth" -- "${flags[@]}")
+say "submitted $ids"
+all=$(echo "$ids" | tr ' ' '\n' | cut -d= -f2 | paste -sd,)
+wait_jobs "$all"
+[ -f "$work/a/manifest.json" ] || { echo "A: no manifest"; cat "$work/a/logs/"*; exit 1; }
+grep -q "valid" "$work/a/logs/merge.log" && ! grep -q INVALID "$work/a/logs/merge.log" || { echo "A: validation failed"; cat "$work/a/logs/merge.log"; exit 1; }
+diff <(digest "$work/ref") <(digest "$work/a") || { echo "A: the SLURM dataset differs from the single-process one"; exit 1; }
+say "A: identical to the single-process run; $(tail -2 "$work/a/logs/merge.log" | head -1)"
+
+say "B: scancel object task 1 mid-way"
+ids=$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/b" --synth "$synth" -- "${flags[@]}")
+jo=$(echo "$ids" | tr ' ' '\n' | grep objects= | cut -d= -f2)
+for _ in $(seq 600); do
+  st=$(squeue -h -j "${jo}_1" -o %T 2>/dev/null || true)
+  [ "$st" = RUNNING ] && break
+  sleep 0.2
+done
+sleep 1
+scancel "${jo}_1"
+say "cancelled ${jo}_1 (was $st)"
+wait_jobs "$jo"
+# the dependent stages can never start: remove them
+rest=$(echo "$ids" | tr ' ' '\n' | grep -v objects= | cut -d= -f2 | paste -sd,)
+sleep 2
+squeue -h -j "$rest" -o "%i %T %r" || true
+scancel $(echo "$rest" | tr , ' ')
+wait_jobs "$rest"
+[ ! -f "$work/b/manifest.json" ] || { echo "B: a manifest exists although a task was cancelled"; exit 1; }
+[ ! -f "$work/b/.dexfarm/units/objects-00001.json" ] || { echo "B: unit 1 is complete: the cancel came too late to show anything"; exit 1; }
+# no half-written shard under its final name: every shard file is listed in a unit record
+for f in $(cd "$work/b" && ls objects/*.parquet grasps/*.parquet 2>/dev/null); do
+  grep -q "\"$f\"" "$work/b/.dexfarm/units/"*.json || { echo "B: $f is not in any unit record"; exit 1; }
+done
+say "B: unit 1 missing, no partial shard; merge refuses: $("$synth" merge --out "$work/b" 2>&1 | tail -1 | cut -c1-160)"
+ids=$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/b" --synth "$synth" --tasks 1 -- "${flags[@]}")
+say "resubmitted task 1 and the later stages: $ids"
+all=$(echo "$ids" | tr ' ' '\n' | cut -d= -f2 | paste -sd,)
+wait_jobs "$all"
+[ -f "$work/b/manifest.json" ] || { echo "B: no manifest after resubmission"; cat "$work/b/logs/"*; exit 1; }
+diff <(digest "$work/ref") <(digest "$work/b") || { echo "B: the resumed dataset differs"; exit 1; }
+"$synth" validate "$work/b" | tail -1
+rows=$(python3 -c "import json,sys; m=json.load(open(sys.argv[1])); print(', '.join(f'{k} {v}' for k, v in m['rows'].items()))" "$work/b/manifest.json")
+say "PASS: SLURM pipeline (4 shards) = single process; cancelled task resubmitted and completed; rows: $rows"
