@@ -37,6 +37,11 @@ def _fixed(col, *shape):
     return arr.to_numpy(zero_copy_only=False).reshape(-1, *shape)
 
 
+def one_hot(contact_semantic, classes=6):
+    """Ω (..., N) uint8 → one-hot (..., N, 6) float32: 0 none, 1 thumb … 5 little."""
+    return np.eye(classes, dtype=np.float32)[np.asarray(contact_semantic)]
+
+
 class DexfarmDataset:
     """A dataset folder written by `synth`."""
 
@@ -134,7 +139,7 @@ def main():
     classes = np.bincount([s["class"] for s in samples], minlength=3) if samples else np.zeros(3, int)
     print(f"{root}: {len(o['object_id'])} objects, points {o['points'].shape}, {len(g['grasp_id'])} grasps "
           f"(Q1 ≥ 0.5: {float(np.mean(g['q1'] >= 0.5)) if len(g['q1']) else 0:.2f}), {len(samples)} scene grasps, classes {classes.tolist()}")
-    print(f"hands: {[h['hand'] for h in ds.hands()]}; contact_semantic {g['contact_semantic'].shape}")
+    print(f"hands: {[h['hand'] for h in ds.hands()]}; contact_semantic {g['contact_semantic'].shape}, one-hot {one_hot(g['contact_semantic']).shape}")
 
 
 if __name__ == "__main__":

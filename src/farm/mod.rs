@@ -673,6 +673,7 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
         let per = s.spec.output.objects_per_shard.max(1) as usize;
         let total: usize = units.iter().map(|&u| (plan.entries.len() - u as usize * per).min(per)).sum();
         job.progress.start("objects", total as u64);
+        let mut pending = Vec::new();
         for u in units {
             if let Some(rec) = done_unit(&job.out, "objects", u, &key) {
                 summary.units_skipped += 1;
@@ -680,11 +681,23 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
                 for _ in 0..rec.items {
                     job.progress.tick(false);
                 }
-                continue;
+            } else {
+                pending.push(u);
             }
-            let rec = run_object_unit(job, &plan, u, &key)?;
+        }
+        // units run side by side (each also parallel inside), so one unit's writing overlaps
+        // another's computing; each writes only its own files
+        let recs: Vec<Result<UnitRecord>> = pending
+            .par_iter()
+            .map(|&u| {
+                let rec = run_object_unit(job, &plan, u, &key)?;
+                write_unit_record(&job.out, &rec)?;
+                Ok(rec)
+            })
+            .collect();
+        for r in recs {
+            let rec = r?;
             summary.failures += rec.failures.len() as u64;
-            write_unit_record(&job.out, &rec)?;
             summary.units_run += 1;
         }
         job.progress.finish();
@@ -697,22 +710,29 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
         job.progress.start("scenes", total);
         let data = if pending.is_empty() { None } else { Some(load_object_stage(job, &plan)?) };
         let ctx = data.as_ref().map(|d| SceneContext::new(&s.spec, s.seed, &d.objects, &job.hands, &d.grasps));
-        for u in units {
-            if !pending.contains(&u) {
-                if let Some(rec) = done_unit(&job.out, "scenes", u, &key) {
-                    summary.units_skipped += 1;
-                    summary.failures += rec.failures.len() as u64;
-                    for _ in 0..rec.items {
-                        job.progress.tick(false);
-                    }
+        for u in units.iter().filter(|u| !pending.contains(u)) {
+            if let Some(rec) = done_unit(&job.out, "scenes", *u, &key) {
+                summary.units_skipped += 1;
+                summary.failures += rec.failures.len() as u64;
+                for _ in 0..rec.items {
+                    job.progress.tick(false);
                 }
-                continue;
             }
-            let (Some(ctx), Some(data)) = (ctx.as_ref(), data.as_ref()) else { continue };
-            let rec = run_scene_unit(job, ctx, data, u, &key)?;
-            summary.failures += rec.failures.len() as u64;
-            write_unit_record(&job.out, &rec)?;
-            summary.units_run += 1;
+        }
+        if let (Some(ctx), Some(data)) = (ctx.as_ref(), data.as_ref()) {
+            let recs: Vec<Result<UnitRecord>> = pending
+                .par_iter()
+                .map(|&u| {
+                    let rec = run_scene_unit(job, ctx, data, u, &key)?;
+                    write_unit_record(&job.out, &rec)?;
+                    Ok(rec)
+                })
+                .collect();
+            for r in recs {
+                let rec = r?;
+                summary.failures += rec.failures.len() as u64;
+                summary.units_run += 1;
+            }
         }
         job.progress.finish();
     }

@@ -288,3 +288,15 @@ mod tests {
         assert_eq!(grasp_type(0, false), GraspType::Other);
     }
 }
+
+/// Ω as one-hot rows (classes 0 none … 5 little): how a trainer reads the contact semantic map.
+pub fn one_hot(contact_semantic: &[u8]) -> Vec<[f32; 6]> {
+    contact_semantic
+        .iter()
+        .map(|&c| {
+            let mut r = [0.0; 6];
+            r[(c as usize).min(5)] = 1.0;
+            r
+        })
+        .collect()
+}

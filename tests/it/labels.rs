@@ -121,3 +121,13 @@ fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
         }
     }
 }
+
+#[test]
+fn one_hot_rows_have_a_single_one_at_the_class() {
+    let oh = dexfarm::labels::one_hot(&[0, 1, 5, 3]);
+    assert_eq!(oh.len(), 4);
+    for (row, c) in oh.iter().zip([0usize, 1, 5, 3]) {
+        assert_eq!(row.iter().sum::<f32>(), 1.0);
+        assert_eq!(row[c], 1.0);
+    }
+}
