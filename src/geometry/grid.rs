@@ -61,16 +61,16 @@ impl PointGrid {
         }
         let lo = [0, 1, 2].map(|i| lo[i].max(0.0) as usize);
         let hi = [0, 1, 2].map(|i| (hi[i] as usize).min(self.dims[i] - 1));
+        // the cells of one x-row are adjacent in storage: one contiguous range per row (same
+        // visiting order as cell by cell)
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
-                for x in lo[0]..=hi[0] {
-                    let cell = (z * self.dims[1] + y) * self.dims[0] + x;
-                    for k in self.starts[cell]..self.starts[cell + 1] {
-                        f(self.ids[k as usize] as usize);
-                    }
+                let row = (z * self.dims[1] + y) * self.dims[0];
+                let (a, b) = (self.starts[row + lo[0]] as usize, self.starts[row + hi[0] + 1] as usize);
+                for &id in &self.ids[a..b] {
+                    f(id as usize);
                 }
             }
         }
     }
 }
-

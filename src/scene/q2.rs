@@ -28,7 +28,7 @@ use crate::geometry::grid::PointGrid;
 use crate::geometry::mesh::Aabb;
 use crate::hand::shapes::shape_signed_distance;
 use crate::hand::{HandModel, Shape};
-use crate::math::{Pose, P3, V3};
+use crate::math::{P3, Pose, V3};
 
 /// One instance's collision data, scene frame.
 struct InstanceGeometry {
@@ -107,8 +107,9 @@ pub struct HandChecker<'a> {
     hand: &'a HandModel,
     /// (link, link_from_shape, shape, bounding radius)
     prims: Vec<(usize, Pose, &'a Shape, f64)>,
-    /// (link, point in link frame)
-    keypoints: Vec<(usize, P3)>,
+    /// Keypoints per link: (link, bounding-sphere centre in the link frame, radius, points in
+    /// the link frame).
+    keypoints: Vec<(usize, P3, f64, Vec<P3>)>,
 }
 
 fn bounding_radius(s: &Shape) -> f64 {
@@ -160,7 +161,18 @@ impl<'a> HandChecker<'a> {
                 prims.push((l, c.link_from_shape, &c.shape, bounding_radius(&c.shape)));
             }
         }
-        let keypoints = hand.surface_points.iter().step_by(8).map(|p| (p.link, p.p_link)).collect();
+        let mut by_link: std::collections::BTreeMap<usize, Vec<P3>> = std::collections::BTreeMap::new();
+        for p in hand.surface_points.iter().step_by(8) {
+            by_link.entry(p.link).or_default().push(p.p_link);
+        }
+        let keypoints = by_link
+            .into_iter()
+            .map(|(l, pts)| {
+                let c = P3::from(pts.iter().map(|p| p.coords).sum::<V3>() / pts.len() as f64);
+                let r = pts.iter().map(|p| (p - c).norm()).fold(0.0, f64::max);
+                (l, c, r, pts)
+            })
+            .collect();
         Self { hand, prims, keypoints }
     }
 
@@ -176,30 +188,43 @@ impl<'a> HandChecker<'a> {
             min_sd = min_sd.min(lowest_z(shape, &scene_from_shape));
             posed.push((scene_from_shape, P3::from(scene_from_shape.translation.vector), *shape, *rb));
         }
-        let mut keypoints: Option<Vec<P3>> = None;
+        let mut keypoints: Vec<Option<Vec<P3>>> = vec![None; self.keypoints.len()];
         for (k, inst) in geo.instances.iter().enumerate() {
             if k == exclude {
                 continue;
             }
             let mut near = false;
             for (scene_from_shape, c, shape, rb) in &posed {
-                let reach = rb + cap_m;
-                if box_distance(&inst.aabb, c) > reach {
+                // only distances below the smallest found so far matter (never above the cap)
+                let margin = min_sd.max(0.0);
+                if box_distance(&inst.aabb, c) > rb + margin {
+                    // still counts as near for the keypoint test when within the cap
+                    if box_distance(&inst.aabb, c) <= rb + cap_m {
+                        near = true;
+                    }
                     continue;
                 }
                 near = true;
                 if matches!(shape, Shape::Mesh(_)) {
                     continue;
                 }
-                let shape_from_scene = scene_from_shape.inverse();
-                let h = half_extents(shape, scene_from_shape, *rb) + V3::repeat(cap_m);
+                // shape frame = R_inv (p − c): a matrix product is cheaper than a quaternion turn
+                let r_inv = scene_from_shape.rotation.inverse().to_rotation_matrix().into_inner();
+                let h = half_extents(shape, scene_from_shape, *rb) + V3::repeat(margin);
                 let (lo, hi) = (c - h, c + h);
                 inst.grid.for_each_in_box(&lo, &hi, |i| {
                     let p = &inst.points[i];
                     if p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z {
                         return;
                     }
-                    let sd = shape_signed_distance(shape, &(shape_from_scene * p));
+                    let d = p - c;
+                    // the bounding sphere bounds the distance from below: skip points that
+                    // cannot beat the smallest distance found so far
+                    let lower = d.norm_squared().sqrt() - rb;
+                    if lower >= min_sd {
+                        return;
+                    }
+                    let sd = shape_signed_distance(shape, &P3::from(r_inv * d));
                     if sd < min_sd {
                         min_sd = sd;
                     }
@@ -208,30 +233,37 @@ impl<'a> HandChecker<'a> {
             if !near {
                 continue;
             }
-            // hand keypoints buried in this instance's convex parts
-            let kp = keypoints.get_or_insert_with(|| self.keypoints.iter().map(|(l, p_link)| scene_from_wrist * (fk[*l] * p_link)).collect());
-            for p in kp.iter() {
-                if !inst.aabb.contains(p, 0.0) {
+            // hand keypoints buried in this instance's convex parts (links whose keypoints'
+            // bounding sphere misses the instance's box are skipped)
+            for (g, (l, centre, radius, pts)) in self.keypoints.iter().enumerate() {
+                let scene_from_link = scene_from_wrist * fk[*l];
+                if box_distance(&inst.aabb, &(scene_from_link * centre)) > *radius {
                     continue;
                 }
-                let local = inst.object_from_scene * p;
-                for (planes, bb) in &inst.parts {
-                    if !bb.contains(&local, 0.0) {
+                let kp = keypoints[g].get_or_insert_with(|| pts.iter().map(|p| scene_from_link * p).collect());
+                for p in kp.iter() {
+                    if !inst.aabb.contains(p, 0.0) {
                         continue;
                     }
-                    // inside a convex polyhedron, the distance to its boundary is the smallest
-                    // distance to its face planes
-                    let mut depth = f64::INFINITY;
-                    for (n, d) in planes {
-                        let gap = d - n.dot(&local.coords);
-                        if gap <= 0.0 {
-                            depth = f64::NEG_INFINITY;
-                            break;
+                    let local = inst.object_from_scene * p;
+                    for (planes, bb) in &inst.parts {
+                        if !bb.contains(&local, 0.0) {
+                            continue;
                         }
-                        depth = depth.min(gap);
-                    }
-                    if depth.is_finite() && depth > 0.0 {
-                        min_sd = min_sd.min(-depth);
+                        // inside a convex polyhedron, the distance to its boundary is the smallest
+                        // distance to its face planes
+                        let mut depth = f64::INFINITY;
+                        for (n, d) in planes {
+                            let gap = d - n.dot(&local.coords);
+                            if gap <= 0.0 {
+                                depth = f64::NEG_INFINITY;
+                                break;
+                            }
+                            depth = depth.min(gap);
+                        }
+                        if depth.is_finite() && depth > 0.0 {
+                            min_sd = min_sd.min(-depth);
+                        }
                     }
                 }
             }
