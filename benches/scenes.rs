@@ -30,7 +30,7 @@ fn main() {
     let [sx, sy] = spec.table.size_m;
     let mut table = dexfarm::geometry::primitives::box_mesh(V3::new(sx, sy, spec.table.thickness_m), Part::Unknown);
     table.transform(&Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0));
-    let (mut settle, mut image, mut q2) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut settle, mut image, mut q2, mut rays) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut steps = 0u32;
     let mut sink = 0.0;
     for rep in 0..reps {
@@ -50,6 +50,25 @@ fn main() {
             sink += img.depth[img.depth.len() / 2] as f64;
         }
         image.push(t.elapsed().as_secs_f64() / scenes.len() as f64);
+        // the exact alternative: parry ray casting (BVH per mesh) through 20,000 random pixels
+        {
+            let s = &scenes[0];
+            let mut casts = vec![(Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true }, dexfarm::scene::camera::trimesh(&table).expect("table"))];
+            for (k, i) in s.instances.iter().enumerate() {
+                let m = &objs[i.object].mesh;
+                casts.push((Drawable { mesh: m, scene_from_mesh: i.scene_from_object, id: k as u16 + 1, cull_back: true }, dexfarm::scene::camera::trimesh(m).expect("trimesh")));
+            }
+            let cam = sample_camera(&spec.camera, &mut rng);
+            let k = cam.intrinsics;
+            let px: Vec<(usize, usize)> = (0..20_000).map(|_| (rng.random_range(0..k.width as usize), rng.random_range(0..k.height as usize))).collect();
+            let t = Instant::now();
+            for &(u, v) in &px {
+                if let Some((d, _)) = dexfarm::scene::camera::ray_cast_pixel(&cam, &casts, u, v, spec.camera.clip_m) {
+                    sink += d;
+                }
+            }
+            rays.push(px.len() as f64 / t.elapsed().as_secs_f64());
+        }
         // Q2: grasp-like poses, the palm 8–12 cm from each instance's centre facing it
         let mut n = 0usize;
         let mut dt = 0.0;
@@ -76,12 +95,13 @@ fn main() {
         }
         q2.push(n as f64 / dt);
     }
-    let (s, i, q) = (median(settle), median(image), median(q2));
+    let (s, i, q, r) = (median(settle), median(image), median(q2), median(rays));
     let k = spec.camera.intrinsics();
     println!("scene stage, 5 objects per scene, one thread, median of {reps} × {scenes_per_rep} scenes (sink {sink:.3})");
     println!("| part | per item | per second per core | target |");
     println!("|---|---|---|---|");
     println!("| drop-settling ({:.0} steps/scene) | {:.1} ms/scene | {:.1} scenes/s | 16 |", steps as f64 / (reps as f64 * scenes_per_rep as f64), s * 1e3, 1.0 / s);
     println!("| depth image {}×{} (z-buffer) | {:.2} ms | {:.0} images/s | 100 |", k.width, k.height, i * 1e3, 1.0 / i);
+    println!("| depth image by parry ray casting ({:.2} M rays/s) | {:.0} ms | {:.1} images/s | — |", r / 1e6, (k.width * k.height) as f64 / r * 1e3, r / (k.width * k.height) as f64);
     println!("| Q2 hand-vs-scene check (dlr_hit2) | {:.1} µs | {:.0} checks/s | 50,000 |", 1e6 / q, q);
 }

@@ -408,8 +408,7 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
     let mut ids = Vec::new();
     let mut grasp_rows = Vec::new();
     for u in 0..plan.object_units {
-        let rec = done_unit(&job.out, "objects", u, &key).with_context(|| format!("object unit {u}: record or files do not match (corrupted or made with other settings)"))?;
-        let _ = rec;
+        done_unit(&job.out, "objects", u, &key).with_context(|| format!("object unit {u}: record or files do not match (corrupted or made with other settings)"))?;
         let ob = read_parquet(&job.out.join(format!("objects/objects-{u:05}.parquet")), Some(&["object_id"]))?;
         ids.extend(Cols(&ob).str("object_id")?);
         let gb = read_parquet(&job.out.join(format!("grasps/grasps-{u:05}.parquet")), Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "pregrasp_object_from_wrist", "pregrasp_q", "q1", "valid"]))?;
@@ -650,6 +649,42 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
     Ok(m)
 }
 
+/// Split `units` of `kind` into done ones (counted, their items ticked) and pending ones.
+fn pending_units(job: &FarmJob, kind: &str, units: &[u32], key: &str, summary: &mut FarmSummary) -> Vec<u32> {
+    let mut pending = Vec::new();
+    for &u in units {
+        match done_unit(&job.out, kind, u, key) {
+            Some(rec) => {
+                summary.units_skipped += 1;
+                summary.failures += rec.failures.len() as u64;
+                for _ in 0..rec.items {
+                    job.progress.tick(false);
+                }
+            }
+            None => pending.push(u),
+        }
+    }
+    pending
+}
+
+/// Run the pending units side by side (each is also parallel inside), so one unit's writing
+/// overlaps another's computing; each writes only its own files, then its record.
+fn run_pending(job: &FarmJob, pending: &[u32], summary: &mut FarmSummary, run_unit: impl Fn(u32) -> Result<UnitRecord> + Sync) -> Result<()> {
+    let recs: Vec<Result<UnitRecord>> = pending
+        .par_iter()
+        .map(|&u| {
+            let rec = run_unit(u)?;
+            write_unit_record(&job.out, &rec)?;
+            Ok(rec)
+        })
+        .collect();
+    for r in recs {
+        summary.failures += r?.failures.len() as u64;
+        summary.units_run += 1;
+    }
+    Ok(())
+}
+
 /// Run the farm job: claim the folder, run this shard's missing units of the requested stages,
 /// and merge when every unit is there.
 pub fn run(job: &FarmJob) -> Result<FarmSummary> {
@@ -673,66 +708,20 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
         let per = s.spec.output.objects_per_shard.max(1) as usize;
         let total: usize = units.iter().map(|&u| (plan.entries.len() - u as usize * per).min(per)).sum();
         job.progress.start("objects", total as u64);
-        let mut pending = Vec::new();
-        for u in units {
-            if let Some(rec) = done_unit(&job.out, "objects", u, &key) {
-                summary.units_skipped += 1;
-                summary.failures += rec.failures.len() as u64;
-                for _ in 0..rec.items {
-                    job.progress.tick(false);
-                }
-            } else {
-                pending.push(u);
-            }
-        }
-        // units run side by side (each also parallel inside), so one unit's writing overlaps
-        // another's computing; each writes only its own files
-        let recs: Vec<Result<UnitRecord>> = pending
-            .par_iter()
-            .map(|&u| {
-                let rec = run_object_unit(job, &plan, u, &key)?;
-                write_unit_record(&job.out, &rec)?;
-                Ok(rec)
-            })
-            .collect();
-        for r in recs {
-            let rec = r?;
-            summary.failures += rec.failures.len() as u64;
-            summary.units_run += 1;
-        }
+        let pending = pending_units(job, "objects", &units, &key, &mut summary);
+        run_pending(job, &pending, &mut summary, |u| run_object_unit(job, &plan, u, &key))?;
         job.progress.finish();
     }
     if job.stages != Stages::Objects && s.spec.scenes > 0 {
         let units: Vec<u32> = (0..plan.scene_units).filter(|&u| mine(u)).collect();
-        let pending: Vec<u32> = units.iter().copied().filter(|&u| done_unit(&job.out, "scenes", u, &key).is_none()).collect();
         let per = u64::from(s.spec.output.scenes_per_shard.max(1));
         let total: u64 = units.iter().map(|&u| (s.spec.scenes - u64::from(u) * per).min(per)).sum();
         job.progress.start("scenes", total);
-        let data = if pending.is_empty() { None } else { Some(load_object_stage(job, &plan)?) };
-        let ctx = data.as_ref().map(|d| SceneContext::new(&s.spec, s.seed, &d.objects, &job.hands, &d.grasps));
-        for u in units.iter().filter(|u| !pending.contains(u)) {
-            if let Some(rec) = done_unit(&job.out, "scenes", *u, &key) {
-                summary.units_skipped += 1;
-                summary.failures += rec.failures.len() as u64;
-                for _ in 0..rec.items {
-                    job.progress.tick(false);
-                }
-            }
-        }
-        if let (Some(ctx), Some(data)) = (ctx.as_ref(), data.as_ref()) {
-            let recs: Vec<Result<UnitRecord>> = pending
-                .par_iter()
-                .map(|&u| {
-                    let rec = run_scene_unit(job, ctx, data, u, &key)?;
-                    write_unit_record(&job.out, &rec)?;
-                    Ok(rec)
-                })
-                .collect();
-            for r in recs {
-                let rec = r?;
-                summary.failures += rec.failures.len() as u64;
-                summary.units_run += 1;
-            }
+        let pending = pending_units(job, "scenes", &units, &key, &mut summary);
+        if !pending.is_empty() {
+            let data = load_object_stage(job, &plan)?;
+            let ctx = SceneContext::new(&s.spec, s.seed, &data.objects, &job.hands, &data.grasps);
+            run_pending(job, &pending, &mut summary, |u| run_scene_unit(job, &ctx, &data, u, &key))?;
         }
         job.progress.finish();
     }

@@ -128,10 +128,7 @@ pub fn to_array(kind: Kind, col: Col) -> ArrayRef {
             let v = fixed(Arc::new(Float32Array::from(r.concat())), 3);
             list(&r, v, 3)
         }
-        (k, c) => panic!("column kind {k:?} cannot hold {}", match c {
-            Col::Bool(_) => "Bool",
-            _ => "these values",
-        }),
+        (k, _) => panic!("column kind {k:?} does not match the values given (a bug in farm::rows)"),
     }
 }
 
