@@ -314,7 +314,7 @@ impl Progress {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total as u64);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{prefix:>10} [{bar:40}] {pos}/{len} {per_sec} eta {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                indicatif::ProgressStyle::with_template("{prefix:>10} [{bar:40}] {pos}/{len} {per_sec} eta {eta} {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
             b.set_prefix(label.to_string());
             b
@@ -323,6 +323,11 @@ impl Progress {
     }
 
     fn tick(&self) {
+        self.tick_failed(0);
+    }
+
+    /// One item done; `failed` items of the stage have failed so far.
+    fn tick_failed(&self, failed: usize) {
         let n = self.done.fetch_add(1, Ordering::Relaxed) + 1;
         if let Some(b) = &self.bar {
             b.inc(1);
@@ -330,7 +335,9 @@ impl Progress {
             let step = (self.total / 10).max(1);
             if n % step == 0 || n == self.total {
                 let s = self.start.elapsed().as_secs_f64();
-                eprintln!("{}: {n}/{} ({:.1}/s, {:.1} s)", self.label, self.total, n as f64 / s.max(1e-9), s);
+                let rate = n as f64 / s.max(1e-9);
+                let eta = (self.total - n.min(self.total)) as f64 / rate.max(1e-9);
+                eprintln!("{}: {n}/{} ({rate:.1}/s, {s:.1} s, eta {eta:.0} s, {failed} failed)", self.label, self.total);
             }
         }
     }
@@ -595,7 +602,7 @@ impl crate::farm::Progress for FarmProgress {
         }
         if let Ok(s) = self.state.lock() {
             if let Some(p) = s.as_ref() {
-                p.tick();
+                p.tick_failed(self.failed.load(Ordering::Relaxed));
                 if failed {
                     if let Some(b) = &p.bar {
                         b.set_message(format!("{} failed", self.failed.load(Ordering::Relaxed)));

@@ -333,15 +333,26 @@ fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) -> Result<U
     let sdfs: Vec<crate::grasp::sdf::ObjectSdf> = objs.par_iter().map(|(_, o)| crate::grasp::sdf::ObjectSdf::new(o)).collect();
     let syns: Vec<Vec<crate::grasp::synth::Synthesizer>> =
         objs.iter().zip(&sdfs).map(|((_, o), sdf)| job.hands.iter().map(|h| crate::grasp::synth::Synthesizer::new(o, h, sdf, s.synth.clone())).collect()).collect();
+    // an object counts as done (progress) when its last grasp is
+    let left: Vec<std::sync::atomic::AtomicUsize> = objs.iter().map(|_| std::sync::atomic::AtomicUsize::new(job.hands.len() * k as usize)).collect();
+    for l in &left {
+        if l.load(std::sync::atomic::Ordering::Relaxed) == 0 {
+            job.progress.tick(false);
+        }
+    }
     let results: Vec<Result<Grasp, String>> = jobs
         .par_iter()
         .map_init(std::collections::HashMap::new, |energies, &(o, h, g)| {
             let obj = &objs[o].1;
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 let energy = energies.entry((o, h)).or_insert_with(|| crate::grasp::energy::GraspEnergy::new(&job.hands[h], &sdfs[o], &obj.cloud.points, s.synth.weights));
                 syns[o][h].grasp(energy, g)
             }))
-            .map_err(panic_message)
+            .map_err(panic_message);
+            if left[o].fetch_sub(1, std::sync::atomic::Ordering::Relaxed) == 1 {
+                job.progress.tick(false);
+            }
+            r
         })
         .collect();
     let t_grasp = t1.elapsed().as_secs_f64();
@@ -356,9 +367,6 @@ fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) -> Result<U
                 }
             }
         }
-    }
-    for _ in &objs {
-        job.progress.tick(false);
     }
     // files
     let mut files = Vec::new();
