@@ -47,6 +47,12 @@ impl PointGrid {
         Self { cell, min, dims, starts: counts, ids }
     }
 
+    /// Point indices in cell order (points of one cell together, cells row by row): reorder
+    /// the points by this and rebuild for a grid whose queries read memory in sequence.
+    pub fn cell_order(&self) -> &[u32] {
+        &self.ids
+    }
+
     /// Call `f` with every point index whose cell overlaps the ball (centre, radius).
     pub fn for_each_near(&self, c: &P3, r: f64, f: impl FnMut(usize)) {
         self.for_each_in_box(&P3::new(c.x - r, c.y - r, c.z - r), &P3::new(c.x + r, c.y + r, c.z + r), f);
