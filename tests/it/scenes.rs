@@ -184,3 +184,30 @@ fn crop_keeps_exactly_the_points_inside_the_cylinder() {
     let pts: Vec<[f32; 3]> = pts_w.iter().map(|p| wrist * p).map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
     assert_eq!(crop_indices(&pts, &wrist, &a, &crop), vec![0, 1, 5]);
 }
+
+#[test]
+fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
+    // an empty scene: Q2 is the hand against the table plane only
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    let geo = SceneGeometry::new(&[]);
+    let checker = HandChecker::new(&hand);
+    let mut rng = stream(5, Stage::Scene, 1);
+    let meshes: Vec<(usize, dexfarm::geometry::mesh::Mesh)> =
+        hand.tree.links.iter().enumerate().flat_map(|(l, link)| link.colliders.iter().map(move |c| (l, dexfarm::hand::shapes::collider_mesh(c)))).collect();
+    for _ in 0..50 {
+        let rpy = [rng.random::<f64>() * 6.3, rng.random::<f64>() * 6.3, rng.random::<f64>() * 6.3];
+        let wrist = dexfarm::math::pose_from_xyz_rpy([0.0, 0.0, 0.05 + rng.random::<f64>() * 0.1], rpy);
+        let q: Vec<f64> = hand.tree.limits().0.iter().zip(hand.tree.limits().1.iter()).map(|(lo, hi)| lo + rng.random::<f64>() * (hi - lo)).collect();
+        let fk = hand.forward(&q);
+        let mut low = f64::INFINITY;
+        for (l, m) in &meshes {
+            for v in &m.vertices {
+                // collider meshes are in the link frame (shape pose applied)
+                low = low.min((wrist * (fk[*l] * v)).z);
+            }
+        }
+        let r = checker.check(&geo, &wrist, &q, usize::MAX, 0.01);
+        let want = (-low).max(0.0);
+        assert!((r.penetration_m - want).abs() < 1.5e-3 && r.penetration_m >= want - 1e-12, "Q2 {} vs lowest mesh vertex {}", r.penetration_m, want);
+    }
+}
