@@ -80,9 +80,9 @@ impl SceneGeometry {
                     })
                     .collect();
                 // points in cell order, so a query walks memory in sequence
-                let order = PointGrid::new(&points, 0.015).cell_order().to_vec();
+                let order = PointGrid::new(&points, 0.0075).cell_order().to_vec();
                 let points: Vec<P3> = order.iter().map(|&i| points[i as usize]).collect();
-                let grid = PointGrid::new(&points, 0.015);
+                let grid = PointGrid::new(&points, 0.0075);
                 InstanceGeometry { points, grid, object_from_scene: pose.inverse(), parts, aabb: Aabb { min: lo, max: hi } }
             })
             .collect();
