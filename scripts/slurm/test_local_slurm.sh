@@ -36,12 +36,16 @@ fi
 work="$(mktemp -d /tmp/dexfarm-slurm.XXXXXX)"
 export SLURM_CONF="$work/slurm.conf"
 pids=()
+started_munged=""
 cleanup() {
   set +e
   scancel --quiet -u root >/dev/null 2>&1
   for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
   sleep 1
   for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null; done
+  if [ -n "$started_munged" ]; then
+    pkill -u munge -x munged 2>/dev/null
+  fi
   [ -n "${KEEP_SLURM_TEST:-}" ] || rm -rf "$work"
 }
 trap cleanup EXIT
@@ -54,6 +58,7 @@ chown munge:munge /etc/munge/munge.key && chmod 400 /etc/munge/munge.key
 mkdir -p /run/munge /var/log/munge /var/lib/munge && chown munge:munge /run/munge /var/log/munge /var/lib/munge
 if ! munge -n >/dev/null 2>&1; then
   runuser -u munge -- /usr/sbin/munged --socket=/run/munge/munge.socket.2
+  started_munged=1
   sleep 1
 fi
 munge -n | unmunge >/dev/null || { echo "munge does not work" >&2; exit 1; }
