@@ -200,11 +200,10 @@ impl<'a> HandChecker<'a> {
             for (scene_from_shape, c, shape, rb) in &posed {
                 // only distances below the smallest found so far matter (never above the cap)
                 let margin = min_sd.max(0.0);
-                if box_distance(&inst.aabb, c) > rb + margin {
+                let gap = box_distance(&inst.aabb, c);
+                if gap > rb + margin {
                     // still counts as near for the keypoint test when within the cap
-                    if box_distance(&inst.aabb, c) <= rb + cap_m {
-                        near = true;
-                    }
+                    near |= gap <= rb + cap_m;
                     continue;
                 }
                 near = true;
@@ -223,7 +222,7 @@ impl<'a> HandChecker<'a> {
                     let d = p - c;
                     // the bounding sphere bounds the distance from below: skip points that
                     // cannot beat the smallest distance found so far
-                    let lower = d.norm_squared().sqrt() - rb;
+                    let lower = d.norm() - rb;
                     if lower >= min_sd {
                         return;
                     }
