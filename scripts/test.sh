@@ -3,7 +3,8 @@
 # - makes a Python venv (.venv, or $DEXFARM_VENV) with pyarrow, mcap and numpy, which the
 #   round-trip tests of the dataset read files with (exported as $DEXFARM_PYTHON);
 # - fails on compiler warnings in our crate;
-# - runs every Rust test with cargo-nextest when installed, else cargo test.
+# - runs every Rust test with cargo-nextest when installed, else cargo test: the farm crate
+#   first, then the learning crate (learn/, burn), which is built only here and for training.
 # Tests that need ../shared/refdata print "SKIP: …" and pass when it is absent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,7 +19,8 @@ export DEXFARM_PYTHON="$PWD/$venv/bin/python"
 # build everything once (same profile as the tests) and refuse warnings from our own code
 log="$(mktemp)"
 cargo build --all-targets --message-format short 2>&1 | tee "$log" | grep -v "^\s*Compiling" || true
-if grep -E "^(src|tests|benches)/.*warning" "$log" >/dev/null; then
+cargo build -p dexfarm-learn --all-targets --message-format short 2>&1 | tee -a "$log" | grep -v "^\s*Compiling" || true
+if grep -E "^(src|tests|benches|learn/src|learn/tests|learn/benches)/.*warning" "$log" >/dev/null; then
   echo "test.sh: compiler warnings in the crate (see above)" >&2
   exit 1
 fi
@@ -29,6 +31,8 @@ fi
 
 if cargo nextest --version >/dev/null 2>&1; then
   cargo nextest run --no-fail-fast
+  cargo nextest run --no-fail-fast -p dexfarm-learn
 else
   cargo test --no-fail-fast
+  cargo test --no-fail-fast -p dexfarm-learn
 fi

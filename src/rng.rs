@@ -24,6 +24,8 @@ pub enum Stage {
     Grasp = 4,
     /// Scene building (index: scene).
     Scene = 5,
+    /// Learning: data order, augmentation and latent noise (index: epoch, item).
+    Learn = 6,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.

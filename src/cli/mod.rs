@@ -367,6 +367,16 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// Run `synth` with these arguments (the first is the program name) in this process, as the
+/// binary would; for tools and tests that build datasets without the `synth` executable.
+pub fn run_args<I, T>(args: I) -> Result<ExitCode>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    run(Cli::try_parse_from(args)?)
+}
+
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Some(Command::Hands { what: HandsCmd::List }) => hands_list(),

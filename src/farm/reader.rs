@@ -61,6 +61,25 @@ pub struct ObjectGrasp {
     pub valid: bool,
 }
 
+/// A grasp with its contact maps, as the learning loaders read it.
+#[derive(Clone, Debug)]
+pub struct ContactMapRow {
+    /// Grasp id.
+    pub grasp_id: u64,
+    /// Object id.
+    pub object_id: String,
+    /// Hand.
+    pub hand: String,
+    /// Q1.
+    pub q1: f64,
+    /// Valid at object level (Q1 ≥ 0.5 and penetration within the synthesis threshold).
+    pub valid: bool,
+    /// Ω: class per object point (0 none, 1 thumb … 5 little), in `objects.points` order.
+    pub contact_semantic: Vec<u8>,
+    /// Ω_d: GenDexGrasp contact value per object point, [0, 1].
+    pub contact_distance: Vec<f32>,
+}
+
 /// A scene row.
 #[derive(Clone, Debug)]
 pub struct SceneRow {
@@ -175,6 +194,34 @@ impl Dataset {
             }
         }
         Ok(self.grasps.get_or_init(|| m))
+    }
+
+    /// The grasps of one `grasps` shard file with their contact maps (one shard in memory at a
+    /// time: iterate over [`Dataset::files`]`("grasps")`). `maps: false` reads only the index
+    /// columns and leaves the map vectors empty.
+    pub fn read_contact_maps(&self, f: &Path, maps: bool) -> Result<Vec<ContactMapRow>> {
+        let mut cols = vec!["grasp_id", "object_id", "hand", "q1", "valid"];
+        if maps {
+            cols.extend(["contact_semantic", "contact_distance"]);
+        }
+        let b = read_parquet(f, Some(&cols))?;
+        let c = Cols(&b);
+        let (id, oid, hand, q1, valid) = (c.u64("grasp_id")?, c.str("object_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?);
+        let n = b.num_rows();
+        let (sem, dist) = if maps { (c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?) } else { (&[][..], &[][..]) };
+        let k = if n == 0 || !maps { 0 } else { sem.len() / n };
+        anyhow::ensure!(!maps || dist.len() == n * k, "{}: contact_distance and contact_semantic sizes differ", f.display());
+        Ok((0..n)
+            .map(|r| ContactMapRow {
+                grasp_id: id[r],
+                object_id: oid[r].clone(),
+                hand: hand[r].clone(),
+                q1: q1[r],
+                valid: valid[r],
+                contact_semantic: sem[r * k..(r + 1) * k].to_vec(),
+                contact_distance: dist[r * k..(r + 1) * k].to_vec(),
+            })
+            .collect())
     }
 
     /// Scenes, streamed shard by shard.

@@ -1,0 +1,159 @@
+//! `train cvae --data DIR --out RUN`: train the CoSe-CVAE on a dexfarm dataset (CPU, burn flex).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use dexfarm_learn::metrics::{evaluate, table};
+use dexfarm_learn::train::{train, EpochRecord, Progress, Quiet, TrainConfig};
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(Parser)]
+#[command(name = "train", about = "Train the learning models on a dexfarm dataset (CPU).")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// The contact semantic CVAE (contact maps Ω from object clouds).
+    Cvae(CvaeArgs),
+}
+
+#[derive(clap::Args)]
+struct CvaeArgs {
+    /// Dataset folder written by `synth`.
+    #[arg(long)]
+    data: PathBuf,
+    /// Run folder (config, checkpoints, history, loss.png, metrics).
+    #[arg(long)]
+    out: PathBuf,
+    /// Model sizes: `small` (512 points, trains on 2 CPU cores) or `paper` (2048 points).
+    #[arg(long, default_value = "small")]
+    preset: String,
+    /// Epochs.
+    #[arg(long)]
+    epochs: Option<u64>,
+    /// Maps per batch.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Adam learning rate (default 1e-3 for small, 1e-4 for paper).
+    #[arg(long)]
+    lr: Option<f64>,
+    /// KL weight after annealing.
+    #[arg(long)]
+    beta: Option<f32>,
+    /// Epochs of linear KL annealing.
+    #[arg(long)]
+    kl_warmup: Option<u64>,
+    /// Class weights ω_c ∝ f_c^(−p).
+    #[arg(long)]
+    class_weight_power: Option<f64>,
+    /// Hand whose maps are learnt.
+    #[arg(long)]
+    hand: Option<String>,
+    /// Use every grasp, not only the valid ones.
+    #[arg(long)]
+    all_grasps: bool,
+    /// Fraction of objects held out.
+    #[arg(long)]
+    val_fraction: Option<f64>,
+    /// Samples per validation object for the metrics.
+    #[arg(long)]
+    eval_samples: Option<usize>,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Worker threads (default: all cores, or SLURM_CPUS_PER_TASK).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+struct Bar(ProgressBar);
+impl Progress for Bar {
+    fn step(&self, epoch: u64, k: u64, n: u64, loss: f64, rate: f64) {
+        self.0.set_length(n);
+        self.0.set_position(k);
+        self.0.set_message(format!("epoch {} loss {loss:.4} {rate:.1} maps/s", epoch + 1));
+    }
+    fn epoch(&self, r: &EpochRecord) {
+        self.0.println(format!(
+            "epoch {:>3}: train {:.4} (recon {:.4}, kl {:.3}, β {:.4})  val recon {:.4} kl {:.3}  {:.1} maps/s",
+            r.epoch + 1,
+            r.train_loss,
+            r.train_recon,
+            r.train_kl,
+            r.beta,
+            r.val_recon,
+            r.val_kl,
+            r.samples_per_s
+        ));
+    }
+}
+
+fn run(a: CvaeArgs) -> anyhow::Result<()> {
+    let threads = a.threads.or_else(|| std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.parse().ok()));
+    if let Some(t) = threads {
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
+    }
+    let mut cfg = TrainConfig::for_preset(&a.preset)?;
+    cfg.seed = a.seed;
+    macro_rules! set {
+        ($f:ident, $v:expr) => {
+            if let Some(v) = $v {
+                cfg.$f = v;
+            }
+        };
+    }
+    set!(epochs, a.epochs);
+    set!(batch, a.batch);
+    set!(lr, a.lr);
+    set!(beta, a.beta);
+    set!(kl_warmup_epochs, a.kl_warmup);
+    set!(class_weight_power, a.class_weight_power);
+    set!(eval_samples, a.eval_samples);
+    if let Some(h) = a.hand {
+        cfg.data.hand = h;
+    }
+    if let Some(v) = a.val_fraction {
+        cfg.data.val_fraction = v;
+    }
+    cfg.data.only_valid = !a.all_grasps;
+    let bar = Bar(ProgressBar::new(1));
+    bar.0.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")?);
+    let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
+    let history = train(&cfg, &a.data, &a.out, a.resume, progress)?;
+    bar.0.finish_and_clear();
+    let device = burn::prelude::Device::flex();
+    let (_, model) = dexfarm_learn::train::load_run(&a.out, &device)?;
+    let data = dexfarm_learn::data::MapData::open(&a.data, &cfg.data, cfg.seed)?;
+    let m = evaluate(&model, &data, &cfg, dexfarm_learn::data::Split::Val, cfg.eval_samples)?;
+    std::fs::write(a.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
+    let t = table(&m);
+    std::fs::write(a.out.join("metrics.md"), &t)?;
+    println!("{} epochs; train maps {}, validation maps {}", history.len(), data.maps[0], data.maps[1]);
+    println!("{t}");
+    println!("run: {} (model.safetensors, loss.png, metrics.json)", a.out.display());
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Cvae(a) => run(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

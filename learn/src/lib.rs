@@ -1,0 +1,21 @@
+//! Learning on dexfarm datasets (ContactDexNet's models), on burn with the pure-Rust `flex` CPU
+//! backend.
+//!
+//! * [`geom`]: farthest point sampling, ball query and interpolation indices (CPU, outside autodiff);
+//! * [`pointnet`]: PointNet++ layers (set abstraction, global abstraction, feature propagation);
+//! * [`cvae`]: the contact semantic CVAE (CoSe-CVAE) and its loss;
+//! * [`data`]: contact-map batches streamed from a dataset's Parquet shards, split by object;
+//! * [`train`]: the training loop, checkpoints and resume; [`metrics`]: IoU, plausibility and
+//!   diversity against a class-prior baseline; [`infer`]: maps for a new object.
+//!
+//! This crate is a separate workspace member so the farm never compiles burn:
+//! `cargo build --release -p dexfarm-learn`.
+
+pub mod cvae;
+pub mod data;
+pub mod geom;
+pub mod infer;
+pub mod metrics;
+pub mod plot;
+pub mod pointnet;
+pub mod train;

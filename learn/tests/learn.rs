@@ -1,0 +1,364 @@
+//! PointNet++ layers, the CoSe-CVAE, the loader, training, resume and inference.
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use dexfarm_learn::cvae::{class_weights, loss, Cvae, CvaeConfig, CLASSES};
+use dexfarm_learn::data::{normals, learn_rng, Batch, DataConfig, MapData, Split};
+use dexfarm_learn::geom::BatchGeom;
+use dexfarm_learn::pointnet::{BackboneConfig, Encoder, FeaturePropagation, SaConfig};
+use dexfarm_learn::train::{self, targets, TrainConfig};
+
+/// A tiny network for tests: 128 points, two levels.
+fn tiny() -> CvaeConfig {
+    CvaeConfig {
+        backbone: BackboneConfig {
+            points: 128,
+            sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }, SaConfig { centres: 8, radius_m: 0.08, samples: 8, mlp: vec![32, 48] }],
+            global_mlp: vec![48, 64],
+        },
+        fp_mlp: vec![vec![48], vec![32], vec![32]],
+        latent: 8,
+    }
+}
+
+/// `b` clouds on spheres of radius 4–6 cm with maps labelled by octant-like regions.
+fn synthetic(b: usize, n: usize, seed: u64) -> Batch {
+    let mut xyz = Vec::new();
+    let mut labels = Vec::new();
+    for s in 0..b {
+        let mut r = learn_rng(seed, s as u64, 0);
+        let rad = 0.04 + 0.01 * s as f32;
+        let v = normals(&mut r, n * 3);
+        for i in 0..n {
+            let p = [v[3 * i], v[3 * i + 1], v[3 * i + 2]];
+            let l = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt().max(1e-6);
+            let q = [rad * p[0] / l, rad * p[1] / l, rad * p[2] / l];
+            xyz.extend(q);
+            // sample-dependent contact regions: thumb on one side, fingers on the other
+            let c = if q[0] > 0.6 * rad { 1 } else if q[0] < -0.6 * rad { 2 + (s as u8 + (q[2] > 0.0) as u8) % 4 } else { 0 };
+            labels.push(c);
+        }
+    }
+    Batch { b, n, xyz, labels, grasp_ids: (0..b as u64).collect(), objects: (0..b).collect() }
+}
+
+fn ad() -> Device {
+    Device::flex().autodiff()
+}
+
+#[test]
+fn layer_shapes() {
+    let device = Device::flex();
+    let cfg = tiny();
+    let b = synthetic(3, 128, 1);
+    let g = BatchGeom::new(&b.xyz, 3, 128, &cfg.backbone.level_specs());
+    let enc = Encoder::new(5, &cfg.backbone, &device);
+    let feats = Tensor::<3>::zeros([3, 128, 5], &device);
+    let (levels, global) = enc.forward(feats.clone(), &g);
+    assert_eq!(levels.iter().map(|l| l.dims()).collect::<Vec<_>>(), vec![[3, 128, 5], [3, 32, 32], [3, 8, 48]]);
+    assert_eq!(global.dims(), [3, 64]);
+    // feature propagation from level 1 (32 centres) back onto the 128 input points
+    let fp = FeaturePropagation::new(32, 5, &[7], &device);
+    assert_eq!(fp.forward(levels[1].clone(), levels[0].clone(), &g.interps[0]).dims(), [3, 128, 7]);
+    assert_eq!(fp.forward_global(Tensor::zeros([3, 32], &device), levels[0].clone()).dims(), [3, 128, 7]);
+    let m = Cvae::new(&cfg, &device);
+    let oh = Tensor::<3>::zeros([3, 128, CLASSES], &device);
+    let (mu, lv) = m.encode(&g, oh);
+    assert_eq!((mu.dims(), lv.dims()), ([3, 8], [3, 8]));
+    assert_eq!(m.decode(&g, mu).dims(), [3, 128, CLASSES]);
+    // the presets are consistent
+    CvaeConfig::small().validate().expect("small");
+    CvaeConfig::paper().validate().expect("paper");
+    let small = CvaeConfig::small();
+    let bs = synthetic(2, small.backbone.points, 2);
+    let gs = BatchGeom::new(&bs.xyz, 2, small.backbone.points, &small.backbone.level_specs());
+    let ms = Cvae::new(&small, &device);
+    assert_eq!(ms.decode(&gs, Tensor::zeros([2, small.latent], &device)).dims(), [2, 512, CLASSES]);
+}
+
+struct ParamCollector(Vec<(burn::module::ParamId, Vec<usize>)>);
+impl ModuleVisitor for ParamCollector {
+    fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+        self.0.push((p.id, p.val().dims().to_vec()));
+    }
+}
+
+#[test]
+fn gradients_reach_every_parameter() {
+    let device = ad();
+    let cfg = tiny();
+    let m = Cvae::new(&cfg, &device);
+    let b = synthetic(2, 128, 3);
+    let g = BatchGeom::new(&b.xyz, 2, 128, &cfg.backbone.level_specs());
+    let w = [1.0f32; CLASSES];
+    let (oh, tw) = targets(&b, &w, &device);
+    let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(1, 2, 3), 2 * 8), [2, 8]), &device);
+    let out = m.forward(&g, oh, eps);
+    let l = loss(&out, tw, 0.1);
+    let grads = l.total.backward();
+    let gp = GradientsParams::from_grads(grads, &m);
+    let mut pc = ParamCollector(Vec::new());
+    m.visit(&mut pc);
+    assert!(pc.0.len() > 20, "{} parameters", pc.0.len());
+    for (id, dims) in &pc.0 {
+        let norm = match dims.len() {
+            1 => gp.get::<1>(*id).map(|t| t.abs().sum().into_scalar::<f32>()),
+            2 => gp.get::<2>(*id).map(|t| t.abs().sum().into_scalar::<f32>()),
+            d => panic!("rank {d} parameter"),
+        };
+        let norm = norm.unwrap_or_else(|| panic!("parameter {id:?} {dims:?} got no gradient"));
+        assert!(norm > 0.0 && norm.is_finite(), "parameter {id:?} {dims:?}: |grad| = {norm}");
+    }
+}
+
+#[test]
+fn tiny_model_overfits_four_maps() {
+    let device = ad();
+    device.seed(7);
+    let cfg = tiny();
+    let mut m = Cvae::new(&cfg, &device);
+    let mut opt = AdamConfig::new().init();
+    let b = synthetic(4, 128, 5);
+    let g = BatchGeom::new(&b.xyz, 4, 128, &cfg.backbone.level_specs());
+    let mut counts = [0u64; CLASSES];
+    b.labels.iter().for_each(|&l| counts[l as usize] += 1);
+    let w = class_weights(&counts, 0.5);
+    let mut first = None;
+    let mut last = 0.0;
+    for step in 0..200u64 {
+        let (oh, tw) = targets(&b, &w, &device);
+        let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(9, 0, step), 4 * 8), [4, 8]), &device);
+        let out = m.forward(&g, oh, eps);
+        let l = loss(&out, tw, 1e-3);
+        let v = train::scalar(l.total.clone());
+        first.get_or_insert(v);
+        last = v;
+        let gp = GradientsParams::from_grads(l.total.backward(), &m);
+        m = opt.step(3e-3, m, gp);
+    }
+    let first = first.expect("ran");
+    println!("overfit: loss {first:.4} → {last:.4}");
+    assert!(last < 0.1 * first, "loss fell only from {first} to {last}");
+}
+
+#[test]
+fn save_then_load_gives_identical_outputs() {
+    let device = Device::flex();
+    let cfg = tiny();
+    let m = Cvae::new(&cfg, &device);
+    let dir = tempfile::tempdir().expect("tmp");
+    let p = dir.path().join("m.safetensors");
+    train::save_safetensors(&m, &p).expect("save");
+    let m2 = train::load_safetensors(&cfg, &p, &device).expect("load");
+    let b = synthetic(2, 128, 8);
+    let g = BatchGeom::new(&b.xyz, 2, 128, &cfg.backbone.level_specs());
+    let z = Tensor::<2>::from_data(TensorData::new(normals(&mut learn_rng(3, 3, 3), 16), [2, 8]), &device);
+    let a = m.decode(&g, z.clone()).into_data();
+    let c = m2.decode(&g, z).into_data();
+    assert_eq!(a.as_slice::<f32>().expect("f32"), c.as_slice::<f32>().expect("f32"));
+    // a model of other sizes is refused with the file named
+    let mut other = tiny();
+    other.latent = 9;
+    let e = train::load_safetensors(&other, &p, &device).err().expect("refused");
+    assert!(format!("{e:#}").contains("m.safetensors"), "{e:#}");
+}
+
+/// A small dataset made by the farm once per test run: 12 built-in objects, 4 grasps each.
+fn dataset() -> &'static Path {
+    static D: OnceLock<PathBuf> = OnceLock::new();
+    D.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("dexfarm-learn-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scene_specs/ci.toml");
+        let out = dir.join("ds");
+        let code = dexfarm::cli::run_args([
+            "synth",
+            "--spec",
+            spec.to_str().expect("utf8"),
+            "--categories",
+            "box,can,mug,banana,plate,bottle",
+            "--per-category",
+            "2",
+            "--grasps-per-object",
+            "4",
+            "--stage",
+            "objects",
+            "--out",
+            out.to_str().expect("utf8"),
+            "--quiet",
+        ])
+        .expect("synth runs");
+        assert!(code == std::process::ExitCode::SUCCESS || out.join("manifest.json").exists(), "synth failed");
+        out
+    })
+}
+
+fn data_cfg() -> DataConfig {
+    DataConfig { only_valid: false, val_fraction: 0.3, ..DataConfig::default() }
+}
+
+#[test]
+fn loader_splits_by_object_and_streams_every_map() {
+    let d = dataset();
+    let data = MapData::open(d, &data_cfg(), 11).expect("open");
+    let mut seen = std::collections::HashMap::new();
+    let mut total = 0;
+    for split in [Split::Train, Split::Val] {
+        for epoch in 0..2 {
+            let mut ids = Vec::new();
+            for b in data.batches(split, epoch, 5, 64) {
+                let b = b.expect("batch");
+                assert_eq!(b.xyz.len(), b.b * 64 * 3);
+                assert_eq!(b.labels.len(), b.b * 64);
+                for (&o, &g) in b.objects.iter().zip(&b.grasp_ids) {
+                    let prev = seen.insert(data.objects[o].object_id.clone(), split);
+                    assert!(prev.is_none() || prev == Some(split), "object {} in both splits", data.objects[o].object_id);
+                    ids.push(g);
+                }
+            }
+            assert_eq!(ids.len(), data.maps[split as usize], "every map once per epoch");
+            let mut u = ids.clone();
+            u.sort_unstable();
+            u.dedup();
+            assert_eq!(u.len(), ids.len(), "no map twice in an epoch");
+            if epoch == 0 {
+                total += ids.len();
+            }
+        }
+    }
+    assert!(data.maps[0] > 0 && data.maps[1] > 0, "both splits have maps: {:?}", data.maps);
+    assert_eq!(total, data.maps[0] + data.maps[1]);
+    // the split depends on the seed and the object id only
+    let again = MapData::open(d, &data_cfg(), 11).expect("open");
+    assert_eq!(again.split, data.split);
+    // augmentation keeps points on their object (rotation about z keeps z and the radius)
+    let b = data.batches(Split::Train, 0, 1, 2048).next().expect("one").expect("batch");
+    let o = &data.objects[b.objects[0]];
+    for (i, p) in o.points.iter().enumerate() {
+        let q = &b.xyz[i * 3..i * 3 + 3];
+        assert!((q[2] - p[2]).abs() < 0.006, "jitter is about 1 mm");
+        let (rp, rq) = ((p[0] * p[0] + p[1] * p[1]).sqrt(), (q[0] * q[0] + q[1] * q[1]).sqrt());
+        assert!((rp - rq).abs() < 0.008);
+    }
+}
+
+fn short_cfg() -> TrainConfig {
+    let mut cfg = TrainConfig::for_preset("small").expect("preset");
+    cfg.model = tiny();
+    cfg.data = data_cfg();
+    cfg.epochs = 2;
+    cfg.batch = 6;
+    cfg.eval_samples = 4;
+    cfg.seed = 3;
+    cfg.kl_warmup_epochs = 2;
+    cfg
+}
+
+/// The tensors of a safetensors file by name (the header's key order is not fixed, so files
+/// with equal weights need not be equal bytes).
+fn tensors(p: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let b = std::fs::read(p).expect("model");
+    let n = u64::from_le_bytes(b[..8].try_into().expect("8 bytes")) as usize;
+    let h: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(&b[8..8 + n]).expect("header");
+    let data = &b[8 + n..];
+    h.iter()
+        .filter(|(k, _)| *k != "__metadata__")
+        .map(|(k, v)| {
+            let o = v["data_offsets"].as_array().expect("offsets");
+            let (s, e) = (o[0].as_u64().expect("s") as usize, o[1].as_u64().expect("e") as usize);
+            (k.clone(), data[s..e].to_vec())
+        })
+        .collect()
+}
+
+fn weights(run: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    tensors(&run.join("model.safetensors"))
+}
+
+#[test]
+fn training_is_deterministic_and_resume_continues_exactly() {
+    let d = dataset();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let cfg = short_cfg();
+    let tmpp = std::env::var("DBG_DIR").map(PathBuf::from).unwrap_or_else(|_| tmp.path().to_path_buf());
+    let _ = std::fs::remove_dir_all(tmpp.join("a"));
+    let _ = std::fs::remove_dir_all(tmpp.join("b"));
+    let _ = std::fs::remove_dir_all(tmpp.join("c"));
+    let a = tmpp.join("a");
+    let ha = train::train(&cfg, d, &a, false, &train::Quiet).expect("train a");
+    assert_eq!(ha.len(), 2);
+    assert!(a.join("loss.png").exists() && a.join("state.json").exists() && a.join("checkpoints/epoch-0002/model.safetensors").exists());
+    // same seed, same result
+    let b = tmpp.join("b");
+    train::train(&cfg, d, &b, false, &train::Quiet).expect("train b");
+    assert!(weights(&a) == weights(&b), "two runs with one seed differ");
+    // and on one thread
+    let one_thread = tmpp.join("d");
+    let _ = std::fs::remove_dir_all(&one_thread);
+    rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool").install(|| train::train(&cfg, d, &one_thread, false, &train::Quiet)).expect("train d");
+    assert!(weights(&a) == weights(&one_thread), "one thread and all threads differ");
+    // one epoch, then resume for the second
+    let c = tmpp.join("c");
+    let mut one = cfg.clone();
+    one.epochs = 1;
+    train::train(&one, d, &c, false, &train::Quiet).expect("train c");
+    let e = train::train(&one, d, &c, false, &train::Quiet).err().expect("refuses to overwrite");
+    assert!(format!("{e:#}").contains("--resume"), "{e:#}");
+    let hc = train::train(&cfg, d, &c, true, &train::Quiet).expect("resume c");
+    assert_eq!(hc.len(), 2);
+    assert!(weights(&a) == weights(&c), "resumed run differs from the uninterrupted one");
+    assert_eq!(hc[1].train_loss, ha[1].train_loss);
+    // resume with other settings is refused
+    let mut other = cfg.clone();
+    other.seed = 4;
+    assert!(train::train(&other, d, &c, true, &train::Quiet).is_err());
+}
+
+#[test]
+fn metrics_and_inference_outputs() {
+    let d = dataset();
+    let tmp = tempfile::tempdir().expect("tmp");
+    let mut cfg = short_cfg();
+    cfg.epochs = 1;
+    let run = tmp.path().join("run");
+    train::train(&cfg, d, &run, false, &train::Quiet).expect("train");
+    let device = Device::flex();
+    let (cfg2, model) = train::load_run(&run, &device).expect("load run");
+    assert_eq!(cfg2, cfg);
+    let data = MapData::open(d, &cfg.data, cfg.seed).expect("open");
+    let m = dexfarm_learn::metrics::evaluate(&model, &data, &cfg, Split::Val, 4).expect("metrics");
+    for s in [&m.cvae, &m.prior] {
+        assert_eq!(s.maps, data.maps[1]);
+        assert!(s.iou.iter().flatten().all(|v| (0.0..=1.0).contains(v)));
+        assert!((0.0..=1.0).contains(&s.diversity) && (0.0..=1.0).contains(&s.plausible_opposition));
+    }
+    assert!(m.prior.diversity > 0.01, "independent per-point draws disagree");
+    // metrics against their definition: a method that returns the ground truth scores IoU 1
+    let gt: Vec<Vec<u8>> = vec![vec![0, 1, 1, 2, 0, 0, 3, 3]];
+    let s = dexfarm_learn::metrics::score(&[(gt.clone(), vec![gt[0].clone(), vec![0; 8]])], &Default::default());
+    assert_eq!(s.iou[0], Some(1.0));
+    assert_eq!(s.iou[1], Some(1.0));
+    assert_eq!(s.iou[3], None);
+    assert!((s.diversity - 5.0 / 8.0).abs() < 1e-12);
+    assert!((s.plausible_opposition - 0.5).abs() < 1e-12);
+    // inference on a dataset object writes Parquet and MCAP
+    let obj = dexfarm_learn::infer::resolve_object(&data.objects[0].object_id, Some(d)).expect("object");
+    let g = dexfarm_learn::infer::generate(&model, &cfg, &obj, 3, 1);
+    assert_eq!(g.labels.len(), 3);
+    assert!(g.labels.iter().all(|l| l.len() == 128));
+    let (pq, mc) = dexfarm_learn::infer::write(&g, &tmp.path().join("out/maps")).expect("write");
+    let b = dexfarm::io::columns::read_parquet(&pq, None).expect("parquet");
+    assert_eq!(b.num_rows(), 3);
+    let c = dexfarm::io::columns::Cols(&b);
+    assert_eq!(c.fixed_u8("contact_semantic").expect("col"), g.labels.concat().as_slice());
+    let bytes = std::fs::read(&mc).expect("mcap");
+    let msgs: Vec<_> = mcap::MessageStream::new(&bytes).expect("mcap").collect::<Result<_, _>>().expect("messages");
+    assert_eq!(msgs.len(), 3);
+    assert_eq!(msgs[0].channel.topic, "/contact_map");
+    // the same seed gives the same maps
+    let g2 = dexfarm_learn::infer::generate(&model, &cfg, &obj, 3, 1);
+    assert_eq!(g.labels, g2.labels);
+}
