@@ -3,8 +3,9 @@
 //! * Encoder: PointNet++ over the object cloud O with the one-hot map Ω (N × 6) and the point
 //!   coordinates as point features → global feature → μ, log σ².
 //! * Decoder: PointNet++ over O with z broadcast to every point (and the coordinates) as point
-//!   features → set abstraction down to a global feature → feature propagation back to every
-//!   point → logits over the 6 classes (0 none, 1 thumb … 5 little).
+//!   features → set abstraction down to a global feature, to which z is appended again →
+//!   feature propagation back to every point → logits over the 6 classes (0 none, 1 thumb …
+//!   5 little).
 //! * Loss: class-weighted cross-entropy (mean over points and batch) + β · KL(q(z | Ω, O) ‖ N(0, I))
 //!   (summed over latent dimensions, mean over the batch).
 
@@ -127,7 +128,8 @@ impl Cvae {
         // decoder feature propagation: global → level L → … → level 0 (the input features)
         let level_widths: Vec<usize> = std::iter::once(3 + cfg.latent).chain(b.sa.iter().map(|s| *s.mlp.last().expect("mlp"))).collect();
         let mut fp = Vec::new();
-        let mut coarse = gw;
+        // the first stage sees the global feature and z (a direct route for the latent code)
+        let mut coarse = gw + cfg.latent;
         for (stage, widths) in cfg.fp_mlp.iter().enumerate() {
             let skip = level_widths[level_widths.len() - 1 - stage];
             fp.push(FeaturePropagation::new(coarse, skip, widths, device));
@@ -152,11 +154,11 @@ impl Cvae {
     pub fn decode(&self, g: &BatchGeom, z: Tensor<2>) -> Tensor<3> {
         let device = z.device();
         let [b, zd] = z.dims();
-        let zb = z.unsqueeze_dim::<3>(1).expand([b, g.points, zd]);
+        let zb = z.clone().unsqueeze_dim::<3>(1).expand([b, g.points, zd]);
         let x0 = Tensor::cat(vec![coord_features(g, &device), zb], 2);
         let (levels, global) = self.dec.forward(x0, g);
         let top = levels.len() - 1;
-        let mut x = self.fp[0].forward_global(global, levels[top].clone());
+        let mut x = self.fp[0].forward_global(Tensor::cat(vec![global, z], 1), levels[top].clone());
         for stage in 1..self.fp.len() {
             let fine = top - stage;
             x = self.fp[stage].forward(x, levels[fine].clone(), &g.interps[fine]);

@@ -72,7 +72,7 @@ pub struct Generated {
 
 /// Generate `n` maps.
 pub fn generate(model: &Cvae, cfg: &TrainConfig, obj: &ObjectCloud, n: usize, seed: u64) -> Generated {
-    let device = Device::flex();
+    let device = crate::train::compute_device();
     let model = model.valid().to_device(&device);
     let idx = subset(obj.points.len(), cfg.model.backbone.points, &mut crate::data::learn_rng(seed, u64::MAX, dexfarm::rng::fnv1a64(obj.object_id.as_bytes())));
     let points: Vec<[f32; 3]> = idx.iter().map(|&i| obj.points[i]).collect();

@@ -142,7 +142,7 @@ pub fn score(per_object: &[(Vec<Vec<u8>>, Vec<Vec<u8>>)], seen: &std::collection
 
 /// Metrics of `model` on a split, with `n` samples per object.
 pub fn evaluate(model: &Cvae, data: &MapData, cfg: &TrainConfig, split: Split, n: usize) -> Result<Metrics> {
-    let device = Device::flex();
+    let device = crate::train::compute_device();
     let model = model.valid().to_device(&device);
     let points = cfg.model.backbone.points;
     // ground-truth maps per object, streamed shard by shard

@@ -29,6 +29,20 @@ use crate::cvae::{class_weights, loss, Cvae, CvaeConfig, CLASSES};
 use crate::data::{learn_rng, normals, Batch, DataConfig, MapData, Split};
 use crate::geom::BatchGeom;
 
+/// The device models run on: burn's pure-Rust CPU backend (`flex`), or the first CUDA GPU when
+/// the crate is built with `--features cuda` (burn's CUDA backend needs network access to build
+/// in 0.22, see docs/LEARNING.md).
+pub fn compute_device() -> Device {
+    #[cfg(feature = "cuda")]
+    {
+        Device::cuda(0)
+    }
+    #[cfg(not(feature = "cuda"))]
+    {
+        Device::flex()
+    }
+}
+
 /// Everything a training run depends on.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct TrainConfig {
@@ -61,7 +75,7 @@ impl TrainConfig {
     pub fn for_preset(preset: &str) -> Result<Self> {
         let model = CvaeConfig::preset(preset)?;
         let lr = if preset == "paper" { 1e-4 } else { 1e-3 };
-        Ok(Self { preset: preset.into(), model, data: DataConfig::default(), epochs: 30, batch: 8, lr, beta: 0.01, kl_warmup_epochs: 10, class_weight_power: 0.5, eval_samples: 16, seed: 0 })
+        Ok(Self { preset: preset.into(), model, data: DataConfig::default(), epochs: 30, batch: 8, lr, beta: 0.001, kl_warmup_epochs: 10, class_weight_power: 1.0, eval_samples: 16, seed: 0 })
     }
 
     /// β at an epoch (0-based).
@@ -216,7 +230,7 @@ pub fn train(cfg: &TrainConfig, data_dir: &Path, run: &Path, resume: bool, progr
     std::fs::create_dir_all(run.join("checkpoints")).with_context(|| format!("creating {}", run.display()))?;
     let cfg_path = run.join("config.json");
     let state_path = run.join("state.json");
-    let device = Device::flex().autodiff();
+    let device = compute_device().autodiff();
     device.seed(cfg.seed);
     let data = MapData::open(data_dir, &cfg.data, cfg.seed)?;
     let mut model = Cvae::new(&cfg.model, &device);

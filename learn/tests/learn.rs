@@ -358,6 +358,33 @@ fn metrics_and_inference_outputs() {
     let msgs: Vec<_> = mcap::MessageStream::new(&bytes).expect("mcap").collect::<Result<_, _>>().expect("messages");
     assert_eq!(msgs.len(), 3);
     assert_eq!(msgs[0].channel.topic, "/contact_map");
+    // real clients: pyarrow and the mcap Python library (scripts/test.sh sets DEXFARM_PYTHON)
+    match std::env::var("DEXFARM_PYTHON") {
+        Ok(py) if Path::new(&py).exists() => {
+            let script = r#"
+import sys, json, pyarrow.parquet as pq
+from mcap.reader import make_reader
+t = pq.read_table(sys.argv[1])
+assert t.num_rows == 3, t.num_rows
+assert t.schema.field("points").type.list_size == 128
+labels = t.column("contact_semantic").to_pylist()
+assert all(len(l) == 128 and max(l) <= 5 for l in labels)
+n = 0
+with open(sys.argv[2], "rb") as f:
+    r = make_reader(f)
+    for schema, channel, message in r.iter_messages():
+        assert schema.name == "foxglove.PointCloud" and channel.topic == "/contact_map"
+        m = json.loads(message.data)
+        assert m["point_stride"] == 17 and [x["name"] for x in m["fields"]][:4] == ["x", "y", "z", "red"]
+        n += 1
+assert n == 3, n
+print("ok")
+"#;
+            let out = std::process::Command::new(py).arg("-c").arg(script).arg(&pq).arg(&mc).output().expect("python runs");
+            assert!(out.status.success(), "python: {}", String::from_utf8_lossy(&out.stderr));
+        }
+        _ => println!("SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); pyarrow/mcap checks not run"),
+    }
     // the same seed gives the same maps
     let g2 = dexfarm_learn::infer::generate(&model, &cfg, &obj, 3, 1);
     assert_eq!(g.labels, g2.labels);

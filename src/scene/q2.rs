@@ -220,10 +220,11 @@ impl<'a> HandChecker<'a> {
                         return;
                     }
                     let d = p - c;
-                    // the bounding sphere bounds the distance from below: skip points that
-                    // cannot beat the smallest distance found so far
-                    let lower = d.norm() - rb;
-                    if lower >= min_sd {
+                    // the bounding sphere bounds the distance from below (|d| − rb ≤ sd): skip
+                    // points that cannot beat the smallest distance found so far, comparing
+                    // squares (no square root on the common path)
+                    let reach = min_sd + rb;
+                    if reach <= 0.0 || d.norm_squared() >= reach * reach {
                         return;
                     }
                     let sd = shape_signed_distance(shape, &P3::from(r_inv * d));

@@ -55,7 +55,7 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    let device = burn::prelude::Device::flex();
+    let device = dexfarm_learn::train::compute_device();
     let r = (|| -> anyhow::Result<()> {
         match Cli::parse().cmd {
             Cmd::Cvae { model, object, data, n, out, seed } => {

@@ -131,7 +131,7 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
     let history = train(&cfg, &a.data, &a.out, a.resume, progress)?;
     bar.0.finish_and_clear();
-    let device = burn::prelude::Device::flex();
+    let device = dexfarm_learn::train::compute_device();
     let (_, model) = dexfarm_learn::train::load_run(&a.out, &device)?;
     let data = dexfarm_learn::data::MapData::open(&a.data, &cfg.data, cfg.seed)?;
     let m = evaluate(&model, &data, &cfg, dexfarm_learn::data::Split::Val, cfg.eval_samples)?;
