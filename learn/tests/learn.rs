@@ -26,11 +26,17 @@ fn tiny() -> CvaeConfig {
 
 /// `b` clouds on spheres of radius 4–6 cm with maps labelled by octant-like regions.
 fn synthetic(b: usize, n: usize, seed: u64) -> Batch {
+    synthetic_on(b, n, seed, false)
+}
+
+/// As [`synthetic`]; with `same_cloud` every sample is the same 5 cm sphere (same points), so
+/// only the latent code can tell the maps apart.
+fn synthetic_on(b: usize, n: usize, seed: u64, same_cloud: bool) -> Batch {
     let mut xyz = Vec::new();
     let mut labels = Vec::new();
     for s in 0..b {
-        let mut r = learn_rng(seed, s as u64, 0);
-        let rad = 0.04 + 0.01 * s as f32;
+        let mut r = learn_rng(seed, if same_cloud { 0 } else { s as u64 }, 0);
+        let rad = if same_cloud { 0.05 } else { 0.04 + 0.01 * s as f32 };
         let v = normals(&mut r, n * 3);
         for i in 0..n {
             let p = [v[3 * i], v[3 * i + 1], v[3 * i + 2]];
@@ -38,7 +44,10 @@ fn synthetic(b: usize, n: usize, seed: u64) -> Batch {
             let q = [rad * p[0] / l, rad * p[1] / l, rad * p[2] / l];
             xyz.extend(q);
             // sample-dependent contact regions: thumb on one side, fingers on the other
-            let c = if q[0] > 0.6 * rad { 1 } else if q[0] < -0.6 * rad { 2 + (s as u8 + (q[2] > 0.0) as u8) % 4 } else { 0 };
+            // thumb on one side, another finger opposite; the axis turns with the sample
+            let (sa, ca) = (s as f32 * 0.8).sin_cos();
+            let u = ca * q[0] + sa * q[1];
+            let c = if u > 0.6 * rad { 1 } else if u < -0.6 * rad { 2 + (s as u8 + (q[2] > 0.0) as u8) % 4 } else { 0 };
             labels.push(c);
         }
     }
@@ -114,6 +123,7 @@ fn gradients_reach_every_parameter() {
     }
 }
 
+/// Four different maps on one cloud: the decoder must use z to reconstruct them.
 #[test]
 fn tiny_model_overfits_four_maps() {
     let device = ad();
@@ -121,18 +131,20 @@ fn tiny_model_overfits_four_maps() {
     let cfg = tiny();
     let mut m = Cvae::new(&cfg, &device);
     let mut opt = AdamConfig::new().init();
-    let b = synthetic(4, 128, 5);
+    let b = synthetic_on(4, 128, 5, true);
+    assert!(b.xyz[..128 * 3] == b.xyz[128 * 3..256 * 3], "one cloud");
+    assert!(b.labels[..128] != b.labels[128..256], "different maps");
     let g = BatchGeom::new(&b.xyz, 4, 128, &cfg.backbone.level_specs());
     let mut counts = [0u64; CLASSES];
     b.labels.iter().for_each(|&l| counts[l as usize] += 1);
     let w = class_weights(&counts, 0.5);
     let mut first = None;
     let mut last = 0.0;
-    for step in 0..200u64 {
+    for step in 0..300u64 {
         let (oh, tw) = targets(&b, &w, &device);
         let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(9, 0, step), 4 * 8), [4, 8]), &device);
         let out = m.forward(&g, oh, eps);
-        let l = loss(&out, tw, 1e-3);
+        let l = loss(&out, tw, 0.0);
         let v = train::scalar(l.total.clone());
         first.get_or_insert(v);
         last = v;
