@@ -2,33 +2,11 @@
 //! query and three-nearest-neighbour interpolation weights, and the per-batch [`BatchGeom`]
 //! the network layers consume. Coordinates are metres in the object frame.
 
-/// Farthest point sampling: `k` indices into `pts`, starting from index `first`.
-/// Ties go to the lowest index, so the result is deterministic.
+/// Farthest point sampling: `k` indices into `pts`, starting from index `first` (dexfarm's
+/// sampler, in f64; ties go to the lowest index, so the result is deterministic).
 pub fn farthest_point_sampling(pts: &[[f32; 3]], k: usize, first: usize) -> Vec<u32> {
-    let n = pts.len();
-    let k = k.min(n);
-    let mut out = Vec::with_capacity(k);
-    if k == 0 {
-        return out;
-    }
-    let mut d = vec![f32::INFINITY; n];
-    let mut cur = first.min(n - 1);
-    for _ in 0..k {
-        out.push(cur as u32);
-        let c = pts[cur];
-        let mut best = (f32::NEG_INFINITY, 0usize);
-        for (i, p) in pts.iter().enumerate() {
-            let e = dist2(p, &c);
-            if e < d[i] {
-                d[i] = e;
-            }
-            if d[i] > best.0 {
-                best = (d[i], i);
-            }
-        }
-        cur = best.1;
-    }
-    out
+    let p: Vec<dexfarm::math::P3> = pts.iter().map(|q| dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]))).collect();
+    dexfarm::geometry::sampling::farthest_point_sampling(&p, k, first).into_iter().map(|i| i as u32).collect()
 }
 
 #[inline]
