@@ -56,6 +56,12 @@ struct CvaeArgs {
     /// Use every grasp, not only the valid ones.
     #[arg(long)]
     all_grasps: bool,
+    /// No random rotation about the vertical axis in training.
+    #[arg(long)]
+    no_rotate: bool,
+    /// Training point jitter σ, m (default 0.001).
+    #[arg(long)]
+    jitter_m: Option<f32>,
     /// Fraction of objects held out.
     #[arg(long)]
     val_fraction: Option<f64>,
@@ -126,6 +132,10 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
         cfg.data.val_fraction = v;
     }
     cfg.data.only_valid = !a.all_grasps;
+    cfg.data.rotate = !a.no_rotate;
+    if let Some(j) = a.jitter_m {
+        cfg.data.jitter_m = j;
+    }
     let bar = Bar(ProgressBar::new(1));
     bar.0.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")?);
     let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
