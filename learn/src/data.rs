@@ -194,7 +194,7 @@ impl MapData {
     /// The selected maps of one shard (hand and validity filtered).
     pub fn read_shard(&self, s: usize) -> Result<Vec<Sample>> {
         let f = &self.shards[s];
-        let rows: Vec<ContactMapRow> = self.dataset.read_contact_maps(f, true)?;
+        let rows: Vec<ContactMapRow> = self.dataset.read_contact_maps(f)?;
         let mut out = Vec::new();
         for r in rows {
             if r.hand != self.cfg.hand || (self.cfg.only_valid && !r.valid) {

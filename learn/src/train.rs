@@ -250,11 +250,8 @@ pub fn train(cfg: &TrainConfig, data_dir: &Path, run: &Path, resume: bool, progr
         start = st.epochs_done;
         steps = st.steps;
         history = read_history(run)?.into_iter().filter(|h| h.epoch < start).collect();
-    } else {
-        anyhow::ensure!(!state_path.exists() || !resume, "unreachable");
-        if state_path.exists() {
-            anyhow::bail!("{}: a run is already there (use --resume to continue it, or a new --out)", run.display());
-        }
+    } else if state_path.exists() {
+        anyhow::bail!("{}: a run is already there (use --resume to continue it, or a new --out)", run.display());
     }
     write_json(&cfg_path, cfg)?;
     for epoch in start..cfg.epochs {

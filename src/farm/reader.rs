@@ -197,20 +197,15 @@ impl Dataset {
     }
 
     /// The grasps of one `grasps` shard file with their contact maps (one shard in memory at a
-    /// time: iterate over [`Dataset::files`]`("grasps")`). `maps: false` reads only the index
-    /// columns and leaves the map vectors empty.
-    pub fn read_contact_maps(&self, f: &Path, maps: bool) -> Result<Vec<ContactMapRow>> {
-        let mut cols = vec!["grasp_id", "object_id", "hand", "q1", "valid"];
-        if maps {
-            cols.extend(["contact_semantic", "contact_distance"]);
-        }
-        let b = read_parquet(f, Some(&cols))?;
+    /// time: iterate over [`Dataset::files`]`("grasps")`).
+    pub fn read_contact_maps(&self, f: &Path) -> Result<Vec<ContactMapRow>> {
+        let b = read_parquet(f, Some(&["grasp_id", "object_id", "hand", "q1", "valid", "contact_semantic", "contact_distance"]))?;
         let c = Cols(&b);
         let (id, oid, hand, q1, valid) = (c.u64("grasp_id")?, c.str("object_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?);
+        let (sem, dist) = (c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
         let n = b.num_rows();
-        let (sem, dist) = if maps { (c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?) } else { (&[][..], &[][..]) };
-        let k = if n == 0 || !maps { 0 } else { sem.len() / n };
-        anyhow::ensure!(!maps || dist.len() == n * k, "{}: contact_distance and contact_semantic sizes differ", f.display());
+        let k = if n == 0 { 0 } else { sem.len() / n };
+        anyhow::ensure!(dist.len() == n * k, "{}: contact_distance and contact_semantic sizes differ", f.display());
         Ok((0..n)
             .map(|r| ContactMapRow {
                 grasp_id: id[r],
