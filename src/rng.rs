@@ -61,6 +61,36 @@ pub fn stream(master_seed: u64, stage: Stage, index: u64) -> ChaCha8Rng {
 /// The concrete RNG type of every stream.
 pub type StreamRng = ChaCha8Rng;
 
+/// A standard normal draw (Box–Muller, one uniform pair per draw).
+pub fn standard_normal(rng: &mut StreamRng) -> f64 {
+    let u1 = rng.random::<f64>().max(1e-300);
+    let u2 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// `k` distinct indices of `0..n` by a partial Fisher–Yates shuffle, in draw order (all of
+/// them, in order and without drawing, when `k >= n`).
+pub fn sample_indices(n: usize, k: usize, rng: &mut StreamRng) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    if k >= n {
+        return idx;
+    }
+    for i in 0..k {
+        let j = rng.random_range(i..n);
+        idx.swap(i, j);
+    }
+    idx.truncate(k);
+    idx
+}
+
+/// Shuffle a slice in place (Fisher–Yates, from the back).
+pub fn shuffle<T>(v: &mut [T], rng: &mut StreamRng) {
+    for i in (1..v.len()).rev() {
+        let j = rng.random_range(0..=i);
+        v.swap(i, j);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use dexfarm::farm::reader::{ContactMapRow, Dataset, ObjectRow};
-use dexfarm::rng::{fnv1a64, mix64, stream, RngExt, Stage, StreamRng};
+use dexfarm::rng::{fnv1a64, mix64, sample_indices, shuffle, standard_normal, stream, RngExt, Stage, StreamRng};
 
 use crate::cvae::CLASSES;
 
@@ -124,10 +124,7 @@ pub fn min_finger_points(n: usize) -> usize {
 }
 
 fn normal(r: &mut StreamRng) -> f32 {
-    // Box–Muller
-    let u1: f64 = r.random_range(f64::MIN_POSITIVE..1.0);
-    let u2: f64 = r.random_range(0.0..1.0);
-    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+    standard_normal(r) as f32
 }
 
 /// `count` standard normal draws.
@@ -140,23 +137,9 @@ pub fn learn_rng(seed: u64, a: u64, b: u64) -> StreamRng {
     stream(seed, Stage::Learn, mix64(a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ mix64(b)))
 }
 
-/// `k` distinct indices of `0..n` (all of them, in order, when `k >= n`).
-pub fn subset(n: usize, k: usize, r: &mut StreamRng) -> Vec<usize> {
-    let mut idx: Vec<usize> = (0..n).collect();
-    if k >= n {
-        return idx;
-    }
-    for i in 0..k {
-        let j = r.random_range(i..n);
-        idx.swap(i, j);
-    }
-    idx.truncate(k);
-    idx
-}
-
 /// The fixed evaluation subset of an object's cloud (same for every map of the object).
 pub fn eval_subset(seed: u64, object_id: &str, n: usize, k: usize) -> Vec<usize> {
-    subset(n, k, &mut learn_rng(seed, u64::MAX, fnv1a64(object_id.as_bytes())))
+    sample_indices(n, k, &mut learn_rng(seed, u64::MAX, fnv1a64(object_id.as_bytes())))
 }
 
 impl MapData {
@@ -221,11 +204,7 @@ impl MapData {
     pub fn batches(&self, split: Split, epoch: u64, batch: usize, points: usize) -> Batches<'_> {
         let mut order: Vec<usize> = (0..self.shards.len()).collect();
         if split == Split::Train {
-            let mut r = learn_rng(self.seed, epoch, 0x5348_4152_4453);
-            for i in (1..order.len()).rev() {
-                let j = r.random_range(0..=i);
-                order.swap(i, j);
-            }
+            shuffle(&mut order, &mut learn_rng(self.seed, epoch, 0x5348_4152_4453));
         }
         Batches { data: self, split, epoch, batch: batch.max(1), points, order, next_shard: 0, buffer: Vec::new(), pos: 0 }
     }
@@ -239,7 +218,7 @@ impl MapData {
             let n = o.points.len();
             let (idx, rot, jitter) = if train {
                 let mut r = learn_rng(self.seed, epoch, s.grasp_id);
-                let idx = subset(n, points, &mut r);
+                let idx = sample_indices(n, points, &mut r);
                 let th: f32 = if self.cfg.rotate { r.random_range(0.0..std::f32::consts::TAU) } else { 0.0 };
                 (idx, th, Some(r))
             } else {
@@ -311,11 +290,7 @@ impl Iterator for Batches<'_> {
                 }
             }
             if train {
-                let mut r = learn_rng(self.data.seed, self.epoch, 0x4255_4646_0000 + self.next_shard as u64);
-                for i in (1..buf.len()).rev() {
-                    let j = r.random_range(0..=i);
-                    buf.swap(i, j);
-                }
+                shuffle(&mut buf, &mut learn_rng(self.data.seed, self.epoch, 0x4255_4646_0000 + self.next_shard as u64));
             }
             self.buffer = buf;
         }

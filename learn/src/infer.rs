@@ -18,7 +18,7 @@ use dexfarm::io::schema::{Column, Kind, Table};
 use serde_json::json;
 
 use crate::cvae::{Cvae, CLASSES};
-use crate::data::subset;
+use crate::data::eval_subset;
 use crate::metrics::sample_maps;
 use crate::train::TrainConfig;
 
@@ -35,14 +35,12 @@ pub struct ObjectCloud {
 pub fn resolve_object(object: &str, data: Option<&Path>) -> Result<ObjectCloud> {
     let p = Path::new(object);
     if p.is_file() {
-        let entry = ObjectEntry {
+        return prepared_cloud(ObjectEntry {
             name: p.file_stem().map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
             category: "mesh".into(),
             source: ObjectSource::File { path: p.to_path_buf(), collision: None, layout: Layout::MeshFile },
             scale: 1.0,
-        };
-        let prep = object_db::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
-        return Ok(ObjectCloud { object_id: entry.name, points: prep.cloud.points.iter().map(|q| [q.x as f32, q.y as f32, q.z as f32]).collect() });
+        });
     }
     if let Some(d) = data {
         let ds = dexfarm::farm::reader::Dataset::open(d)?;
@@ -52,6 +50,11 @@ pub fn resolve_object(object: &str, data: Option<&Path>) -> Result<ObjectCloud> 
     }
     let (entries, _) = object_db::discover(&ObjectDbSettings::default());
     let entry = entries.into_iter().find(|e| e.name == object).with_context(|| format!("--object: `{object}` is not a file, {}a built-in object id", if data.is_some() { "an object of the dataset or " } else { "" }))?;
+    prepared_cloud(entry)
+}
+
+/// Prepare an object as the farm does and take its canonical cloud.
+fn prepared_cloud(entry: ObjectEntry) -> Result<ObjectCloud> {
     let prep = object_db::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(ObjectCloud { object_id: entry.name, points: prep.cloud.points.iter().map(|q| [q.x as f32, q.y as f32, q.z as f32]).collect() })
 }
@@ -74,7 +77,7 @@ pub struct Generated {
 pub fn generate(model: &Cvae, cfg: &TrainConfig, obj: &ObjectCloud, n: usize, seed: u64) -> Generated {
     let device = crate::train::compute_device();
     let model = model.valid().to_device(&device);
-    let idx = subset(obj.points.len(), cfg.model.backbone.points, &mut crate::data::learn_rng(seed, u64::MAX, dexfarm::rng::fnv1a64(obj.object_id.as_bytes())));
+    let idx = eval_subset(seed, &obj.object_id, obj.points.len(), cfg.model.backbone.points);
     let points: Vec<[f32; 3]> = idx.iter().map(|&i| obj.points[i]).collect();
     let xyz: Vec<f32> = points.iter().flatten().copied().collect();
     let (labels, probs) = sample_maps(&model, cfg, &xyz, n, seed, &device);

@@ -226,13 +226,20 @@ impl Progress for Quiet {
 
 /// Train (or resume) a run. Returns the epoch records of the whole run.
 pub fn train(cfg: &TrainConfig, data_dir: &Path, run: &Path, resume: bool, progress: &dyn Progress) -> Result<Vec<EpochRecord>> {
+    let data = MapData::open(data_dir, &cfg.data, cfg.seed)?;
+    Ok(train_on(cfg, &data, run, resume, progress)?.0)
+}
+
+/// [`train`] on an opened dataset (opened with `cfg.data` and `cfg.seed`); also returns the
+/// trained model.
+pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, progress: &dyn Progress) -> Result<(Vec<EpochRecord>, Cvae)> {
+    anyhow::ensure!(data.config() == &cfg.data, "train_on: the dataset was opened with other data settings");
     cfg.model.validate().context("model config")?;
     std::fs::create_dir_all(run.join("checkpoints")).with_context(|| format!("creating {}", run.display()))?;
     let cfg_path = run.join("config.json");
     let state_path = run.join("state.json");
     let device = compute_device().autodiff();
     device.seed(cfg.seed);
-    let data = MapData::open(data_dir, &cfg.data, cfg.seed)?;
     let mut model = Cvae::new(&cfg.model, &device);
     let mut optim = AdamConfig::new().init();
     let mut start = 0u64;
@@ -271,7 +278,7 @@ pub fn train(cfg: &TrainConfig, data_dir: &Path, run: &Path, resume: bool, progr
             progress.step(epoch, k, est_steps, v[0], n as f64 / t0.elapsed().as_secs_f64());
         }
         let secs = t0.elapsed().as_secs_f64();
-        let (vr, vk) = evaluate_loss(&model, &data, cfg, &w, Split::Val, &device)?;
+        let (vr, vk) = evaluate_loss(&model, data, cfg, &w, Split::Val, &device)?;
         let rec = EpochRecord { epoch, beta: cfg.beta_at(epoch), train_loss: sl / n as f64, train_recon: sr / n as f64, train_kl: sk / n as f64, val_recon: vr, val_kl: vk, samples_per_s: n as f64 / secs, steps };
         // checkpoint: write the folder, then the state that points at it
         let name = format!("checkpoints/epoch-{:04}", epoch + 1);
@@ -290,7 +297,7 @@ pub fn train(cfg: &TrainConfig, data_dir: &Path, run: &Path, resume: bool, progr
         history.push(rec);
         crate::plot::loss_png(&history, &run.join("loss.png"))?;
     }
-    Ok(history)
+    Ok((history, model))
 }
 
 /// The epoch records of a run (the last record of an epoch wins, so a rerun epoch replaces one

@@ -184,12 +184,6 @@ pub struct Grasp {
     pub affordance: crate::geometry::mesh::Part,
 }
 
-fn normal(rng: &mut StreamRng) -> f64 {
-    let u1 = rng.random::<f64>().max(1e-300);
-    let u2 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
 /// Per-(object, hand) synthesis context: SDF, energy and hull, built once and reused.
 pub struct Synthesizer<'a> {
     obj: &'a PreparedObject,
@@ -249,12 +243,12 @@ impl<'a> Synthesizer<'a> {
         let (lo, hi) = self.hand.tree.limits();
         let q: Vec<f64> = self.hand.open_pose.iter().enumerate().map(|(k, &m)| {
             let sigma = s.jitter_strength * (hi[k] - lo[k]);
-            let mut v = m + sigma * normal(rng);
+            let mut v = m + sigma * crate::rng::standard_normal(rng);
             for _ in 0..8 {
                 if v >= lo[k] && v <= hi[k] {
                     break;
                 }
-                v = m + sigma * normal(rng);
+                v = m + sigma * crate::rng::standard_normal(rng);
             }
             v.clamp(lo[k], hi[k])
         }).collect();

@@ -249,18 +249,13 @@ pub fn downsample(cloud: &PartialCloud, n: usize, rng: &mut StreamRng) -> Partia
     if cloud.points.len() <= n {
         return cloud.clone();
     }
-    let mut idx: Vec<u32> = (0..cloud.points.len() as u32).collect();
-    for i in 0..n {
-        let j = rng.random_range(i..idx.len());
-        idx.swap(i, j);
-    }
-    let mut keep = idx[..n].to_vec();
+    let mut keep = crate::rng::sample_indices(cloud.points.len(), n, rng);
     keep.sort_unstable();
     PartialCloud {
-        points: keep.iter().map(|&i| cloud.points[i as usize]).collect(),
-        normals: keep.iter().map(|&i| cloud.normals[i as usize]).collect(),
-        instance: keep.iter().map(|&i| cloud.instance[i as usize]).collect(),
-        view: keep.iter().map(|&i| cloud.view[i as usize]).collect(),
+        points: keep.iter().map(|&i| cloud.points[i]).collect(),
+        normals: keep.iter().map(|&i| cloud.normals[i]).collect(),
+        instance: keep.iter().map(|&i| cloud.instance[i]).collect(),
+        view: keep.iter().map(|&i| cloud.view[i]).collect(),
     }
 }
 

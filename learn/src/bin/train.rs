@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use dexfarm_learn::metrics::{evaluate, table};
-use dexfarm_learn::train::{train, EpochRecord, Progress, Quiet, TrainConfig};
+use dexfarm_learn::train::{train_on, EpochRecord, Progress, Quiet, TrainConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Parser)]
@@ -139,11 +139,9 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     let bar = Bar(ProgressBar::new(1));
     bar.0.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")?);
     let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
-    let history = train(&cfg, &a.data, &a.out, a.resume, progress)?;
-    bar.0.finish_and_clear();
-    let device = dexfarm_learn::train::compute_device();
-    let (_, model) = dexfarm_learn::train::load_run(&a.out, &device)?;
     let data = dexfarm_learn::data::MapData::open(&a.data, &cfg.data, cfg.seed)?;
+    let (history, model) = train_on(&cfg, &data, &a.out, a.resume, progress)?;
+    bar.0.finish_and_clear();
     let m = evaluate(&model, &data, &cfg, dexfarm_learn::data::Split::Val, cfg.eval_samples)?;
     std::fs::write(a.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = table(&m);
