@@ -1,5 +1,7 @@
 //! Grasp synthesis: the object signed distance, the DexGraspNet energy and its gradient.
-//! (Initialisation, the annealing optimiser and the grasp records come next, issue #3.)
+//! `synth` is the DexGraspNet-style optimiser and labelling, `detect` finds a grasp from a
+//! contact semantic map.
+pub mod detect;
 pub mod energy;
 pub mod sdf;
 pub mod synth;

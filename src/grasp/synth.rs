@@ -382,6 +382,16 @@ impl<'a> Synthesizer<'a> {
         if per_finger.is_empty() { vec![all] } else { per_finger }
     }
 
+    /// Label a configuration found elsewhere (e.g. by detection from a contact map): pre-grasp,
+    /// squeeze, ε, Q1 (when the settings have it), Ω, Ω_d, type and affordance. `x` is the
+    /// energy's parameter vector, `energy` its weighted total at `x`.
+    pub fn label_config(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64) -> Grasp {
+        energy_fn.steering = crate::grasp::energy::Steering::default();
+        let mut g = self.label(energy_fn, index, x, contacts, energy, 0);
+        g.initial_energy = energy;
+        g
+    }
+
     /// Pre-grasp, squeeze and analytic labels for a final configuration.
     fn label(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64, accepted: u32) -> Grasp {
         let s = &self.settings;

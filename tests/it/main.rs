@@ -1,7 +1,8 @@
 //! Integration tests, one binary. Modules: hands (kinematics, LEAP cross-check, URDF errors),
 //! objects (procedural database, preparation, cache, determinism), loaders (file layouts,
-//! broken meshes), cli (the `synth` binary).
+//! broken meshes), cli (the `synth` binary), detect (grasp detection from contact maps).
 mod cli;
+mod detect;
 mod farm;
 mod grasp;
 mod hands;

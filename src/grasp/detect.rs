@@ -1,0 +1,539 @@
+//! Grasp detection from a contact semantic map Ω (ContactDexNet, "Grasping Detection from
+//! Contact Semantic Maps"): given an object, a hand with a sidecar and a map that labels object
+//! points with finger classes, find a wrist pose and joints whose fingers touch the labelled
+//! patches, then label the result like a synthesized grasp (pre-grasp, squeeze, Ω, Q1 …).
+//!
+//! # Method
+//! 1. **Correspondences.** For every finger class `c` in the map that the hand has (a map made
+//!    with a five-finger hand given to a four-finger hand loses class 5): the patch `P_c` of
+//!    object points labelled `c` (object frame), its centroid `o_c` and mean outward normal `n_c`;
+//!    on the hand, the centroid `h_c` of finger `c`'s contact candidates and their mean pad
+//!    normal `m_c` (wrist frame, at the initial joints).
+//! 2. **Initial wrist pose** by rigid alignment (Kabsch): `h_c ↔ o_c` and
+//!    `h_c + s·m_c ↔ o_c − s·n_c` (`s` = 2 cm), so a pad faces its patch; with one finger the
+//!    hand centre is pulled to the object centroid as a third pair. Starts: the joints at the
+//!    open pose and half-way to the middle of their limits, each aligned and then spun about
+//!    the mean patch normal at `spins` evenly spaced angles. Every start gets
+//!    `screen_iterations`, the best `finish` of them run to `iterations`.
+//! 3. **Fit** by damped least squares (Levenberg–Marquardt, adaptive damping) over the wrist
+//!    twist and the joints, with the hand's point Jacobians (the kinematics of grasp synthesis).
+//!    Residuals, all in metres:
+//!    - coverage: for up to `patch_points` points `o` of every patch (farthest-point subset),
+//!      the nearest surface point `h` of finger `c`, re-picked every step (ICP-style), must lie
+//!      within `cover_normal_m` of `o` along the object normal and within `cover_tangent_m`
+//!      along the surface (hinges, just inside the map's own 5 mm thresholds, so a grasp that
+//!      produced the map costs nothing); each finger weighs the same;
+//!    - penetration: `w_pen · d(h)` for every hand surface point inside the object (`d` < 0, the
+//!      object SDF);
+//!    - clearance: `w_clear · (d(h) − clearance_m)` for surface points of fingers *not* in the
+//!      map, and `w_clear · (d(h) − 5 mm)` for points of a map finger that touch the object
+//!      where no point of its class lies within `τ + 2 mm`;
+//!    - optionally `w_open · (q − q_open)` (off by default);
+//!    - joint limits by projection after each step.
+//! 4. The lowest final cost wins; its grasp is labelled by the synthesizer's own labelling
+//!    (pre-grasp, squeeze targets, ε, Q1 when switched on, Ω, Ω_d), and the result says how
+//!    well it matches the map (per-finger IoU of its Ω against the input, coverage RMS).
+//!
+//! # Limits (measured, see `tests/it/detect.rs`)
+//! A map constrains the contact patches, not the wrist: a finger with three joints can reach a
+//! patch from many wrist poses. Refined from the pose that made the map, a valid grasp stays
+//! within a few mm and degrees with the same fingers; from the map alone the fit lands within
+//! 1 cm and 10° of that pose only in a minority of cases (1 of 6 on `box_002`), usually with the
+//! map's fingers but a different wrist.
+//!
+//! Everything is deterministic: no random draws (the subsets are farthest-point samples from a
+//! fixed start).
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::assets::object_db::PreparedObject;
+use crate::grasp::energy::{x_from_pose, GraspEnergy};
+use crate::grasp::sdf::ObjectSdf;
+use crate::grasp::synth::{Grasp, SynthSettings, Synthesizer};
+use crate::hand::HandModel;
+use crate::math::{Pose, Translation3, Unit, UnitQuaternion, P3, V3};
+
+/// Detection settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DetectSettings {
+    /// Levenberg–Marquardt iterations per start (default: `150`).
+    pub iterations: usize,
+    /// Iterations every start gets before the best `finish` starts go on (default: `25`).
+    pub screen_iterations: usize,
+    /// Starts that run all iterations (default: `2`).
+    pub finish: usize,
+    /// Spins of the starts about the mean patch normal (default: `6`, every 60°).
+    pub spins: usize,
+    /// Patch points per finger in the coverage residual (default: `24`).
+    pub patch_points: usize,
+    /// Weight of the coverage residual (default: `1`).
+    pub w_cover: f64,
+    /// A patch point is covered by a finger point within this distance along the object's
+    /// normal, m (default: `0.002`) …
+    pub cover_normal_m: f64,
+    /// … and within this distance along the surface, m (default: `0.003`).
+    pub cover_tangent_m: f64,
+    /// Weight of the pull of the joints toward the open pose, m per rad (default: `0.003`).
+    pub w_open: f64,
+    /// Weight of the penetration residual (default: `3`).
+    pub w_pen: f64,
+    /// Weight of the clearance residual (default: `1`).
+    pub w_clear: f64,
+    /// Fingers not in the map keep this far from the object, m (default: `0.006`, beyond the
+    /// map's 5 mm contact threshold).
+    pub clearance_m: f64,
+    /// Largest wrist translation per step, m (default: `0.01`), and rotation, rad (`0.1`).
+    pub max_step_m: f64,
+    /// Largest wrist rotation per step, rad (default: `0.1`).
+    pub max_step_rad: f64,
+    /// Synthesis settings used to label the result (contact threshold, pre-grasp, squeeze,
+    /// ε, Q1 …); their optimiser fields are unused.
+    pub label: SynthSettings,
+}
+
+impl Default for DetectSettings {
+    fn default() -> Self {
+        Self {
+            iterations: 150,
+            screen_iterations: 25,
+            finish: 2,
+            spins: 6,
+            patch_points: 24,
+            w_cover: 1.0,
+            cover_normal_m: 0.004,
+            cover_tangent_m: 0.004,
+            w_open: 0.0,
+            w_pen: 3.0,
+            w_clear: 1.0,
+            clearance_m: 0.006,
+            max_step_m: 0.01,
+            max_step_rad: 0.1,
+            label: SynthSettings::default(),
+        }
+    }
+}
+
+/// A detected grasp and how well it matches the map.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// The grasp with all the labels of a synthesized one (`index` is the caller's).
+    pub grasp: Grasp,
+    /// Finger classes of the map the hand has (bit `c − 1`).
+    pub map_fingers: u8,
+    /// Finger classes of the map the hand lacks, ignored (bit `c − 1`).
+    pub ignored_fingers: u8,
+    /// Root mean square of the coverage residual (patch point → nearest finger point), m.
+    pub coverage_rms_m: f64,
+    /// Mean over the map's fingers of the IoU between the detected grasp's Ω and the map.
+    pub map_iou: f64,
+    /// Final least-squares cost of the winning start.
+    pub cost: f64,
+    /// Which start won.
+    pub start: usize,
+}
+
+/// Why a map cannot be detected.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DetectError {
+    /// The map's length differs from the object's cloud.
+    MapLength {
+        /// Map length.
+        map: usize,
+        /// Cloud length.
+        cloud: usize,
+    },
+    /// No finger class of the map exists on the hand.
+    NoFingers,
+}
+
+impl std::fmt::Display for DetectError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DetectError::MapLength { map, cloud } => write!(f, "contact map has {map} points but the object cloud has {cloud}"),
+            DetectError::NoFingers => write!(f, "the contact map labels no finger this hand has"),
+        }
+    }
+}
+
+impl std::error::Error for DetectError {}
+
+/// Per-(object, hand) detection context, built once and reused for many maps.
+pub struct Detector<'a> {
+    obj: &'a PreparedObject,
+    hand: &'a HandModel,
+    sdf: &'a ObjectSdf,
+    settings: DetectSettings,
+    synth: Synthesizer<'a>,
+    /// Surface point indices per class 0..=5.
+    finger_points: Vec<Vec<usize>>,
+    /// Contact candidate indices per class 0..=5.
+    finger_candidates: Vec<Vec<usize>>,
+    /// Grid over the object cloud.
+    grid: crate::geometry::grid::PointGrid,
+}
+
+struct Fit {
+    wrist: Pose,
+    q: Vec<f64>,
+    cost: f64,
+    coverage_rms_m: f64,
+}
+
+/// Farthest-point subset of `idx` (by position), starting from the point nearest the centroid.
+fn fps_subset(points: &[P3], idx: &[usize], k: usize) -> Vec<usize> {
+    if idx.len() <= k {
+        return idx.to_vec();
+    }
+    let c = idx.iter().map(|&i| points[i].coords).sum::<V3>() / idx.len() as f64;
+    let first = idx.iter().copied().min_by(|&a, &b| (points[a].coords - c).norm_squared().total_cmp(&(points[b].coords - c).norm_squared())).unwrap_or(idx[0]);
+    let mut out = vec![first];
+    let mut dist: Vec<f64> = idx.iter().map(|&i| (points[i] - points[first]).norm_squared()).collect();
+    while out.len() < k {
+        let (j, _) = dist.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0))).unwrap_or((0, &0.0));
+        let pick = idx[j];
+        out.push(pick);
+        for (d, &i) in dist.iter_mut().zip(idx) {
+            *d = d.min((points[i] - points[pick]).norm_squared());
+        }
+    }
+    out
+}
+
+/// Rigid transform `T` minimising `Σ ‖T a_i − b_i‖²` (Kabsch, reflection-corrected).
+pub fn kabsch(a: &[P3], b: &[P3]) -> Pose {
+    let n = a.len().max(1) as f64;
+    let ca = a.iter().map(|p| p.coords).sum::<V3>() / n;
+    let cb = b.iter().map(|p| p.coords).sum::<V3>() / n;
+    let mut h = nalgebra::Matrix3::<f64>::zeros();
+    for (p, q) in a.iter().zip(b) {
+        h += (p.coords - ca) * (q.coords - cb).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else { return Pose::translation(cb.x - ca.x, cb.y - ca.y, cb.z - ca.z) };
+    let mut d = nalgebra::Matrix3::<f64>::identity();
+    if (vt.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = vt.transpose() * d * u.transpose();
+    let rot = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(r));
+    let t = cb - rot * ca;
+    Pose::from_parts(Translation3::from(t), rot)
+}
+
+/// Mean over the classes in `bits` of the IoU of the class between two maps.
+pub fn map_iou(a: &[u8], b: &[u8], bits: u8) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0;
+    for c in 1..=5u8 {
+        if bits & (1 << (c - 1)) == 0 {
+            continue;
+        }
+        let inter = a.iter().zip(b).filter(|(x, y)| **x == c && **y == c).count();
+        let union = a.iter().zip(b).filter(|(x, y)| **x == c || **y == c).count();
+        sum += if union == 0 { 1.0 } else { inter as f64 / union as f64 };
+        n += 1;
+    }
+    if n == 0 { 0.0 } else { sum / n as f64 }
+}
+
+impl<'a> Detector<'a> {
+    /// Prepare detection for one object and hand (the SDF is the object's, see
+    /// [`ObjectSdf::new`]).
+    pub fn new(obj: &'a PreparedObject, hand: &'a HandModel, sdf: &'a ObjectSdf, settings: DetectSettings) -> Self {
+        let synth = Synthesizer::new(obj, hand, sdf, settings.label.clone());
+        let mut finger_points = vec![Vec::new(); 6];
+        for (i, p) in hand.surface_points.iter().enumerate() {
+            finger_points[p.class.min(5) as usize].push(i);
+        }
+        let mut finger_candidates = vec![Vec::new(); 6];
+        for (i, p) in hand.contact_candidates.iter().enumerate() {
+            finger_candidates[p.class.min(5) as usize].push(i);
+        }
+        let grid = crate::geometry::grid::PointGrid::new(&obj.cloud.points, 0.01);
+        Self { obj, hand, sdf, settings, synth, finger_points, finger_candidates, grid }
+    }
+
+    /// Detect a grasp for the map `omega` (one class per point of the object's canonical cloud);
+    /// `index` becomes the grasp's index.
+    pub fn detect(&self, energy: &mut GraspEnergy, omega: &[u8], index: u32) -> Result<Detection, DetectError> {
+        self.detect_from(energy, omega, index, None)
+    }
+
+    /// [`Detector::detect`] from the given starts (wrist pose, joints) instead of the
+    /// correspondence-based ones, e.g. to refine a known grasp to a map.
+    pub fn detect_from(&self, energy: &mut GraspEnergy, omega: &[u8], index: u32, starts: Option<Vec<(Pose, Vec<f64>)>>) -> Result<Detection, DetectError> {
+        let cloud = &self.obj.cloud;
+        if omega.len() != cloud.points.len() {
+            return Err(DetectError::MapLength { map: omega.len(), cloud: cloud.points.len() });
+        }
+        let present = crate::labels::fingers_in_map(omega);
+        let mut map_fingers = 0u8;
+        let mut patches: Vec<(u8, Vec<usize>)> = Vec::new();
+        for c in 1..=5u8 {
+            if present & (1 << (c - 1)) == 0 {
+                continue;
+            }
+            if self.finger_points[c as usize].is_empty() || self.finger_candidates[c as usize].is_empty() {
+                continue;
+            }
+            map_fingers |= 1 << (c - 1);
+            let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == c).collect();
+            patches.push((c, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
+        }
+        if patches.is_empty() {
+            return Err(DetectError::NoFingers);
+        }
+        let ignored = present & !map_fingers;
+        // clearance points: surface points of the hand's fingers that are not in the map
+        let clear: Vec<bool> = self.hand.surface_points.iter().map(|h| h.class > 0 && map_fingers & (1 << (h.class - 1)) == 0).collect();
+
+        // every start gets a short fit; the best `finish` of them run to the end
+        let starts = starts.unwrap_or_else(|| self.starts(&patches));
+        let short = self.settings.screen_iterations.min(self.settings.iterations);
+        let mut screened: Vec<(Fit, usize)> = starts.into_iter().enumerate().map(|(k, (w, q))| (self.fit(w, q, &patches, omega, &clear, short), k)).collect();
+        screened.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost).then(a.1.cmp(&b.1)));
+        if std::env::var_os("DEXFARM_DETECT_DEBUG").is_some() {
+            for (f, k) in &screened {
+                eprintln!("start {k}: cost {:.3e}", f.cost);
+            }
+        }
+        let mut best: Option<(Fit, usize)> = None;
+        for (f, k) in screened.into_iter().take(self.settings.finish.max(1)) {
+            let fit = self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short);
+            if best.as_ref().is_none_or(|b| fit.cost < b.0.cost) {
+                best = Some((fit, k));
+            }
+        }
+        let (fit, start) = best.expect("at least one start");
+        // the energy's contact points: per map finger, its candidate nearest the patch centroid
+        let fk = self.hand.forward(&fit.q);
+        let contacts: Vec<usize> = patches
+            .iter()
+            .map(|(c, idx)| {
+                let oc = centroid(&cloud.points, idx);
+                self.finger_candidates[*c as usize]
+                    .iter()
+                    .copied()
+                    .min_by(|&a, &b| {
+                        let pa = fit.wrist * (fk[self.hand.contact_candidates[a].link] * self.hand.contact_candidates[a].p_link);
+                        let pb = fit.wrist * (fk[self.hand.contact_candidates[b].link] * self.hand.contact_candidates[b].p_link);
+                        (pa - oc).norm_squared().total_cmp(&(pb - oc).norm_squared())
+                    })
+                    .expect("finger has candidates")
+            })
+            .collect();
+        let x = x_from_pose(&fit.wrist, &fit.q);
+        let e = energy.evaluate(&x, &contacts, None).total(&self.settings.label.weights);
+        let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
+        let map_iou = map_iou(&grasp.contact_semantic, omega, map_fingers);
+        Ok(Detection { grasp, map_fingers, ignored_fingers: ignored, coverage_rms_m: fit.coverage_rms_m, map_iou, cost: fit.cost, start })
+    }
+
+    /// Initial (wrist, joints) of every start.
+    fn starts(&self, patches: &[(u8, Vec<usize>)]) -> Vec<(Pose, Vec<f64>)> {
+        let cloud = &self.obj.cloud;
+        let (lo, hi) = self.hand.tree.limits();
+        let open = self.hand.open_pose.clone();
+        let half: Vec<f64> = open.iter().enumerate().map(|(k, o)| o + 0.5 * (0.5 * (lo[k] + hi[k]) - o)).collect();
+        let s = 0.02;
+        let mut n_mean = V3::zeros();
+        let mut out = Vec::new();
+        for q in [open, half] {
+            let fk = self.hand.forward(&q);
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for (c, idx) in patches {
+                let cands = &self.finger_candidates[*c as usize];
+                let h = P3::from(cands.iter().map(|&i| (fk[self.hand.contact_candidates[i].link] * self.hand.contact_candidates[i].p_link).coords).sum::<V3>() / cands.len() as f64);
+                let m = cands.iter().map(|&i| fk[self.hand.contact_candidates[i].link].rotation * self.hand.contact_candidates[i].n_link).sum::<V3>().try_normalize(1e-9).unwrap_or(self.hand.approach_wrist);
+                let o = centroid(&cloud.points, idx);
+                let n = idx.iter().map(|&i| cloud.normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z());
+                n_mean += n;
+                a.push(h);
+                b.push(o);
+                // the pad's outward normal points into the object: a point in front of the pad
+                // lies inside the object, behind its patch
+                a.push(h + m * s);
+                b.push(o - n * s);
+            }
+            if patches.len() == 1 {
+                let all = &self.hand.contact_candidates;
+                a.push(P3::from(all.iter().map(|p| (fk[p.link] * p.p_link).coords).sum::<V3>() / all.len().max(1) as f64));
+                b.push(P3::from(cloud.points.iter().map(|p| p.coords).sum::<V3>() / cloud.points.len().max(1) as f64));
+            }
+            let w = kabsch(&a, &b);
+            out.push((w, q.clone()));
+            let axis = Unit::new_normalize(n_mean.try_normalize(1e-9).unwrap_or(V3::z()));
+            let pivot = P3::from(b.iter().map(|p| p.coords).sum::<V3>() / b.len() as f64);
+            for k in 1..self.settings.spins {
+                let r = UnitQuaternion::from_axis_angle(&axis, std::f64::consts::TAU * k as f64 / self.settings.spins as f64);
+                let spin = Pose::from_parts(Translation3::from(pivot.coords - r * pivot.coords), r);
+                out.push((spin * w, q.clone()));
+            }
+        }
+        out
+    }
+
+    /// Levenberg–Marquardt from one start.
+    fn fit(&self, mut wrist: Pose, mut q: Vec<f64>, patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], iterations: usize) -> Fit {
+        let (lo, hi) = self.hand.tree.limits();
+        let n = 6 + self.hand.dof();
+        let mut lambda = 1e-3;
+        let (mut cost, mut jtj, mut jtr, mut cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true);
+        for _ in 0..iterations {
+            let mut improved = false;
+            for _ in 0..8 {
+                let mut a = jtj.clone();
+                for k in 0..n {
+                    a[(k, k)] += lambda * (1.0 + jtj[(k, k)]);
+                }
+                let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let (w2, q2) = self.apply(&wrist, &q, &step, &lo, &hi);
+                let (c2, ..) = self.normal_equations(&w2, &q2, patches, omega, clear, false);
+                if c2 < cost {
+                    wrist = w2;
+                    q = q2;
+                    lambda = (lambda * 0.3).max(1e-7);
+                    improved = true;
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+            let prev = cost;
+            (cost, jtj, jtr, cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true);
+            if prev - cost < 1e-12 * prev.max(1e-12) {
+                break;
+            }
+        }
+        Fit { wrist, q, cost, coverage_rms_m: cov }
+    }
+
+    /// Apply a step `[δt, δθ, δq]` (the convention of [`HandModel::object_point_jacobian`]),
+    /// clamped to the step limits and the joint limits.
+    fn apply(&self, wrist: &Pose, q: &[f64], step: &DVector<f64>, lo: &[f64], hi: &[f64]) -> (Pose, Vec<f64>) {
+        let mut dt = V3::new(step[0], step[1], step[2]);
+        if dt.norm() > self.settings.max_step_m {
+            dt *= self.settings.max_step_m / dt.norm();
+        }
+        let mut dth = V3::new(step[3], step[4], step[5]);
+        if dth.norm() > self.settings.max_step_rad {
+            dth *= self.settings.max_step_rad / dth.norm();
+        }
+        let rot = UnitQuaternion::from_scaled_axis(dth) * wrist.rotation;
+        let w = Pose::from_parts(Translation3::from(wrist.translation.vector + dt), rot);
+        let q2 = q.iter().enumerate().map(|(k, v)| (v + step[6 + k]).clamp(lo[k], hi[k])).collect();
+        (w, q2)
+    }
+
+    /// Cost `Σ r²` and, when `jac`, the normal equations `JᵀJ`, `Jᵀr` and the coverage RMS.
+    #[allow(clippy::type_complexity)]
+    fn normal_equations(&self, wrist: &Pose, q: &[f64], patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], jac: bool) -> (f64, DMatrix<f64>, DVector<f64>, f64) {
+        let s = &self.settings;
+        let n = 6 + self.hand.dof();
+        let cloud = &self.obj.cloud;
+        let fk = self.hand.forward(q);
+        let sp = &self.hand.surface_points;
+        let world: Vec<P3> = sp.iter().map(|h| wrist * (fk[h.link] * h.p_link)).collect();
+        let m = if jac { n } else { 0 };
+        let mut jtj = DMatrix::<f64>::zeros(m, m);
+        let mut jtr = DVector::<f64>::zeros(m);
+        let mut cost = 0.0;
+        // one residual r with gradient direction `dir` (object frame) at hand surface point `i`
+        let mut add = |r: f64, dir: &V3, i: usize, cost: &mut f64| {
+            *cost += r * r;
+            if jac {
+                let (_, j) = self.hand.object_point_jacobian(wrist, &fk, sp[i].link, &sp[i].p_link);
+                let row = dir.transpose() * j;
+                for a in 0..n {
+                    jtr[a] += row[a] * r;
+                    for b in a..n {
+                        jtj[(a, b)] += row[a] * row[b];
+                    }
+                }
+            }
+        };
+        // coverage: each sampled patch point has a finger point within `cover_tangent_m` along
+        // the surface and `cover_normal_m` off it (hinges, so a covered point costs nothing)
+        let (mut cov_sum, mut cov_n) = (0.0, 0usize);
+        for (c, idx) in patches {
+            let fingers = &self.finger_points[*c as usize];
+            let scale = s.w_cover / (idx.len() as f64).sqrt();
+            for &pi in idx {
+                let (o, no) = (cloud.points[pi], cloud.normals[pi]);
+                let h = fingers.iter().copied().min_by(|&a, &b| (world[a] - o).norm_squared().total_cmp(&(world[b] - o).norm_squared())).expect("finger points");
+                let w = world[h] - o;
+                cov_sum += w.norm_squared();
+                cov_n += 1;
+                let a = w.dot(&no);
+                let t = w - no * a;
+                if a.abs() > s.cover_normal_m {
+                    add(scale * (a.abs() - s.cover_normal_m), &(no * (scale * a.signum())), h, &mut cost);
+                }
+                let tn = t.norm();
+                if tn > s.cover_tangent_m {
+                    add(scale * (tn - s.cover_tangent_m), &(t * (scale / tn)), h, &mut cost);
+                }
+            }
+        }
+        // penetration and clearance over the hand surface points
+        let reach = crate::labels::MapSettings::default().tau_m + 0.002;
+        let thr = crate::labels::MapSettings::default().contact_threshold_m;
+        for (i, h) in sp.iter().enumerate() {
+            let (d, g) = self.sdf.distance_and_gradient(&world[i]);
+            if d > s.clearance_m {
+                continue;
+            }
+            // r = Σ w·(d − offset) over the active terms, so ∂r/∂d = Σ w
+            let (mut r, mut dr) = (0.0, 0.0);
+            if d < 0.0 {
+                r += s.w_pen * d;
+                dr += s.w_pen;
+            }
+            if clear[i] {
+                r += s.w_clear * (d - s.clearance_m);
+                dr += s.w_clear;
+            } else if h.class > 0 && d < thr {
+                // a map finger touching where its class is not
+                let mut near = false;
+                self.grid.for_each_near(&world[i], reach, |pi| near |= omega[pi] == h.class);
+                if !near {
+                    r += s.w_clear * (d - thr);
+                    dr += s.w_clear;
+                }
+            }
+            if dr != 0.0 {
+                add(r, &(g * dr), i, &mut cost);
+            }
+        }
+        // a weak pull of the joints toward the open pose, the synthesis prior, to choose among
+        // the many joint configurations that touch the same patches
+        if s.w_open > 0.0 {
+            for (k, (qk, ok)) in q.iter().zip(&self.hand.open_pose).enumerate() {
+                let r = s.w_open * (qk - ok);
+                cost += r * r;
+                if jac {
+                    jtr[6 + k] += s.w_open * r;
+                    jtj[(6 + k, 6 + k)] += s.w_open * s.w_open;
+                }
+            }
+        }
+        if jac {
+            for a in 0..n {
+                for b in 0..a {
+                    jtj[(a, b)] = jtj[(b, a)];
+                }
+            }
+        }
+        (cost, jtj, jtr, if cov_n > 0 { (cov_sum / cov_n as f64).sqrt() } else { 0.0 })
+    }
+}
+
+fn centroid(points: &[P3], idx: &[usize]) -> P3 {
+    P3::from(idx.iter().map(|&i| points[i].coords).sum::<V3>() / idx.len().max(1) as f64)
+}

@@ -1,0 +1,101 @@
+//! Grasp detection from a contact semantic map (`dexfarm::grasp::detect`), on grasps synthesized
+//! for both built-in hands: refined from its own pose a valid grasp (penetration at most 1 mm)
+//! stays put (within 1 cm and 10°, the same touching fingers); from the map alone the detector is deterministic, uses exactly
+//! the map's fingers the hand has, and its result's fields agree with their definitions. How
+//! often the map alone recovers the synthesized wrist is printed (see the #9 note), not asserted.
+use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings, PreparedObject};
+use dexfarm::grasp::detect::{kabsch, map_iou, DetectError, DetectSettings, Detector};
+use dexfarm::grasp::energy::GraspEnergy;
+use dexfarm::grasp::sdf::ObjectSdf;
+use dexfarm::grasp::synth::{synthesize, SynthSettings};
+use dexfarm::hand::builtin;
+use dexfarm::labels::fingers_in_map;
+use dexfarm::math::{pose_from_xyz_rpy, P3};
+
+fn object(name: &str) -> PreparedObject {
+    let s = ObjectDbSettings::default();
+    let (e, _) = discover(&s);
+    prepare(e.iter().find(|e| e.name == name).expect("entry"), &s).expect("prepares")
+}
+
+fn wrist_error(a: &dexfarm::math::Pose, b: &dexfarm::math::Pose) -> (f64, f64) {
+    ((a.translation.vector - b.translation.vector).norm(), a.rotation.angle_to(&b.rotation).to_degrees())
+}
+
+#[test]
+fn kabsch_recovers_a_rigid_transform_and_map_iou_follows_its_definition() {
+    let t = pose_from_xyz_rpy([0.1, -0.2, 0.05], [0.3, -1.1, 2.0]);
+    let a: Vec<P3> = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.05, 0.0], [0.02, 0.03, 0.07]].iter().map(|p| P3::from(*p)).collect();
+    let b: Vec<P3> = a.iter().map(|p| t * p).collect();
+    let k = kabsch(&a, &b);
+    let (dt, dr) = wrist_error(&k, &t);
+    assert!(dt < 1e-12 && dr < 1e-9, "{dt} {dr}");
+    // class 1: {0,1} vs {1,2} → 1/3; class 2: {3} vs {3} → 1; mean 2/3
+    let x = [1, 1, 0, 2, 0];
+    let y = [0, 1, 1, 2, 0];
+    assert!((map_iou(&x, &y, 0b11) - 2.0 / 3.0).abs() < 1e-12);
+    assert_eq!(map_iou(&x, &y, 0b100), 1.0, "a class absent from both maps counts as matched");
+}
+
+#[test]
+fn detection_from_synthesized_maps_for_both_hands() {
+    let o = object("box_002");
+    let sdf = ObjectSdf::new(&o);
+    let (mut recovered, mut tried, mut stable) = (0, 0, 0);
+    for hname in builtin::names() {
+        let hand = builtin::load(hname).expect("hand");
+        let synth = SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() };
+        let grasps = synthesize(&o, &hand, &synth, 3);
+        let det = Detector::new(&o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
+        let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
+        assert!(matches!(det.detect(&mut energy, &vec![0; o.cloud.points.len()], 0), Err(DetectError::NoFingers)));
+        assert!(matches!(det.detect(&mut energy, &[1, 2], 0), Err(DetectError::MapLength { map: 2, .. })));
+        for g in &grasps {
+            let fingers = fingers_in_map(&g.contact_semantic);
+            assert!(fingers.count_ones() >= 2, "{hname} #{}: a 1500-step grasp touches with two fingers or more", g.index);
+            // refined from its own pose the grasp stays put and keeps its fingers
+            let own = det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, g.q.clone())])).expect("detects");
+            let (dt, dr) = wrist_error(&own.grasp.object_from_wrist, &g.object_from_wrist);
+            println!("{hname} #{}: pen {:.1} mm; from its own pose: {:.1} mm {:.1}°, fingers {fingers:05b} → {:05b}, IoU {:.2}", g.index, g.max_penetration_m * 1e3, dt * 1e3, dr, fingers_in_map(&own.grasp.contact_semantic), own.map_iou);
+            // (a grasp deeper than DexGraspNet's 1 mm validity rule is pushed out by the fit)
+            if g.max_penetration_m <= 0.001 {
+                stable += 1;
+                assert!(dt < 0.01 && dr < 10.0, "{hname} #{}: refined {:.1} mm {dr:.1}° away", g.index, dt * 1e3);
+                assert_eq!(fingers_in_map(&own.grasp.contact_semantic), fingers, "{hname} #{}", g.index);
+            }
+            // from the map alone
+            let d = det.detect(&mut energy, &g.contact_semantic, g.index).expect("detects");
+            let again = det.detect(&mut energy, &g.contact_semantic, g.index).expect("detects");
+            assert_eq!(d, again, "deterministic");
+            assert_eq!(d.map_fingers, fingers, "both hands have the map's fingers");
+            assert_eq!(d.ignored_fingers, 0);
+            assert!((map_iou(&d.grasp.contact_semantic, &g.contact_semantic, fingers) - d.map_iou).abs() < 1e-12);
+            assert!(d.cost.is_finite() && d.coverage_rms_m.is_finite());
+            let (dt, dr) = wrist_error(&d.grasp.object_from_wrist, &g.object_from_wrist);
+            let same = fingers_in_map(&d.grasp.contact_semantic) == fingers;
+            tried += 1;
+            recovered += usize::from(dt < 0.01 && dr < 10.0 && same);
+            println!("{hname} #{}: from the map: {:.1} mm {:.1}°, fingers {fingers:05b} → {:05b}, IoU {:.2}, coverage {:.1} mm", g.index, dt * 1e3, dr, fingers_in_map(&d.grasp.contact_semantic), d.map_iou, d.coverage_rms_m * 1e3);
+        }
+    }
+    println!("recovered {recovered}/{tried} within 1 cm and 10° with the same fingers");
+    assert!(stable >= 2, "only {stable} valid grasps were checked");
+}
+
+#[test]
+fn a_five_finger_map_given_to_the_four_finger_hand_drops_the_little_finger() {
+    let o = object("box_002");
+    let sdf = ObjectSdf::new(&o);
+    let dlr = builtin::load("dlr_hit2").expect("hand");
+    let leap = builtin::load("leap").expect("hand");
+    let grasps = synthesize(&o, &dlr, &SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() }, 3);
+    let g = grasps.iter().find(|g| fingers_in_map(&g.contact_semantic) & 0b10000 != 0).expect("a grasp with the little finger");
+    let det = Detector::new(&o, &leap, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
+    let mut energy = GraspEnergy::new(&leap, &sdf, &o.cloud.points, Default::default());
+    let d = det.detect(&mut energy, &g.contact_semantic, 0).expect("detects");
+    assert_eq!(d.ignored_fingers, 0b10000);
+    assert_eq!(d.map_fingers, fingers_in_map(&g.contact_semantic) & 0b01111);
+    assert_eq!(fingers_in_map(&d.grasp.contact_semantic) & 0b10000, 0, "leap has no little finger");
+    assert_eq!(d.grasp.q.len(), leap.dof());
+    println!("dlr map {:05b} on leap → {:05b}, IoU {:.2}", fingers_in_map(&g.contact_semantic), fingers_in_map(&d.grasp.contact_semantic), d.map_iou);
+}
