@@ -152,3 +152,115 @@ pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::p
     write_atomic(dir, &format!("{stem}.mcap"), &mbytes, n as u64)?;
     Ok((dir.join(format!("{stem}.parquet")), dir.join(format!("{stem}.mcap"))))
 }
+
+/// Prepare `--object` as a mesh the detector can use (a mesh file or a built-in object id; a
+/// dataset holds clouds, not meshes).
+pub fn resolve_prepared(object: &str) -> Result<dexfarm::assets::object_db::PreparedObject> {
+    let p = Path::new(object);
+    let entry = if p.is_file() {
+        ObjectEntry {
+            name: p.file_stem().map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
+            category: "mesh".into(),
+            source: ObjectSource::File { path: p.to_path_buf(), collision: None, layout: Layout::MeshFile },
+            scale: 1.0,
+        }
+    } else {
+        let (entries, _) = object_db::discover(&ObjectDbSettings::default());
+        entries.into_iter().find(|e| e.name == object).with_context(|| format!("--object: grasp detection needs the object's mesh, and `{object}` is neither a mesh file nor a built-in object id"))?
+    };
+    object_db::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// A generated map on the model's point subset, carried to every point of `cloud` (object
+/// frame, m) by its nearest subset point.
+pub fn lift_map(points: &[[f32; 3]], labels: &[u8], cloud: &[dexfarm::math::P3]) -> Vec<u8> {
+    let sub: Vec<dexfarm::math::P3> = points.iter().map(|p| dexfarm::math::P3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))).collect();
+    cloud
+        .iter()
+        .map(|q| {
+            let (i, _) = sub.iter().enumerate().map(|(i, s)| (i, (s - q).norm_squared())).fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+            labels.get(i).copied().unwrap_or(0)
+        })
+        .collect()
+}
+
+/// One detected grasp per generated map (maps without a finger of the hand are skipped).
+pub struct DetectedGrasps {
+    /// Hand name.
+    pub hand: String,
+    /// (sample index, detection).
+    pub grasps: Vec<(u32, dexfarm::grasp::detect::Detection)>,
+}
+
+/// Detect a grasp of `hand` from every generated map (deterministic; no random draws).
+pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::grasp::detect::DetectSettings) -> DetectedGrasps {
+    use dexfarm::grasp::detect::Detector;
+    let sdf = dexfarm::grasp::sdf::ObjectSdf::new(obj);
+    let weights = settings.label.weights;
+    let det = Detector::new(obj, hand, &sdf, settings);
+    let mut energy = dexfarm::grasp::energy::GraspEnergy::new(hand, &sdf, &obj.cloud.points, weights);
+    let grasps = g
+        .labels
+        .iter()
+        .enumerate()
+        .filter_map(|(s, labels)| {
+            let omega = lift_map(&g.points, labels, &obj.cloud.points);
+            det.detect(&mut energy, &omega, s as u32).ok().map(|d| (s as u32, d))
+        })
+        .collect();
+    DetectedGrasps { hand: hand.name.clone(), grasps }
+}
+
+/// The table of detected grasps: one row per map that gave a grasp.
+pub fn grasps_table() -> Table {
+    Table {
+        name: "detected_grasps",
+        doc: "One row per grasp detected from a generated contact map. Poses are object_from_wrist [x, y, z (m), qx, qy, qz, qw].",
+        columns: vec![
+            Column { name: "object_id", kind: Kind::Str, doc: "object" },
+            Column { name: "sample", kind: Kind::U32, doc: "the generated map's sample index" },
+            Column { name: "hand", kind: Kind::Str, doc: "hand name" },
+            Column { name: "object_from_wrist", kind: Kind::FixedF64(7), doc: "wrist pose in the object frame" },
+            Column { name: "q", kind: Kind::ListF64, doc: "actuated joints, rad" },
+            Column { name: "pregrasp_object_from_wrist", kind: Kind::FixedF64(7), doc: "pre-grasp wrist pose" },
+            Column { name: "pregrasp_q", kind: Kind::ListF64, doc: "pre-grasp joints, rad" },
+            Column { name: "squeeze_q", kind: Kind::ListF64, doc: "squeeze joint targets, rad" },
+            Column { name: "map_fingers", kind: Kind::U8, doc: "finger classes of the map the hand has (bit c − 1)" },
+            Column { name: "contact_fingers", kind: Kind::U8, doc: "fingers of the detected grasp touching the object (bit c − 1)" },
+            Column { name: "map_iou", kind: Kind::F64, doc: "mean per-finger IoU of the grasp's Ω against the map" },
+            Column { name: "coverage_rms_m", kind: Kind::F64, doc: "RMS distance from map points to the nearest point of their finger, m" },
+            Column { name: "max_penetration_m", kind: Kind::F64, doc: "deepest hand–object penetration, m" },
+            Column { name: "epsilon", kind: Kind::F64, doc: "Ferrari–Canny ε of the squeezed contacts" },
+            Column { name: "q1", kind: Kind::F64, doc: "Q1 by simulation (NaN when switched off)" },
+        ],
+    }
+}
+
+/// Write the detected grasps as `PATH` (Parquet).
+pub fn write_grasps(object_id: &str, d: &DetectedGrasps, path: &Path) -> Result<std::path::PathBuf> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().context("grasps output needs a file name")?.to_string_lossy().into_owned();
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let n = d.grasps.len();
+    let gs: Vec<&dexfarm::grasp::synth::Grasp> = d.grasps.iter().map(|(_, x)| &x.grasp).collect();
+    let rows = Rows::new()
+        .col("object_id", Col::Str(vec![object_id.to_string(); n]))
+        .col("sample", Col::U32(d.grasps.iter().map(|(s, _)| *s).collect()))
+        .col("hand", Col::Str(vec![d.hand.clone(); n]))
+        .col("object_from_wrist", Col::FlatF64(gs.iter().flat_map(|g| dexfarm::math::pose7(&g.object_from_wrist)).collect()))
+        .col("q", Col::ListF64(gs.iter().map(|g| g.q.clone()).collect()))
+        .col("pregrasp_object_from_wrist", Col::FlatF64(gs.iter().flat_map(|g| dexfarm::math::pose7(&g.pregrasp_object_from_wrist)).collect()))
+        .col("pregrasp_q", Col::ListF64(gs.iter().map(|g| g.pregrasp_q.clone()).collect()))
+        .col("squeeze_q", Col::ListF64(gs.iter().map(|g| g.squeeze_q.clone()).collect()))
+        .col("map_fingers", Col::U8(d.grasps.iter().map(|(_, x)| x.map_fingers).collect()))
+        .col("contact_fingers", Col::U8(gs.iter().map(|g| g.contact_fingers).collect()))
+        .col("map_iou", Col::F64(d.grasps.iter().map(|(_, x)| x.map_iou).collect()))
+        .col("coverage_rms_m", Col::F64(d.grasps.iter().map(|(_, x)| x.coverage_rms_m).collect()))
+        .col("max_penetration_m", Col::F64(gs.iter().map(|g| g.max_penetration_m).collect()))
+        .col("epsilon", Col::F64(gs.iter().map(|g| g.epsilon).collect()))
+        .col("q1", Col::F64(gs.iter().map(|g| g.q1.map_or(f64::NAN, |r| r.q1)).collect()));
+    let batch = rows.batch(&grasps_table())?;
+    let bytes = parquet_bytes(&batch, &[("dexfarm.table", "detected_grasps".to_string())])?;
+    write_atomic(dir, &name, &bytes, n as u64)?;
+    Ok(dir.join(name))
+}

@@ -400,4 +400,25 @@ print("ok")
     // the same seed gives the same maps
     let g2 = dexfarm_learn::infer::generate(&model, &cfg, &obj, 3, 1);
     assert_eq!(g.labels, g2.labels);
+    // grasp detection from the generated maps (the dataset's objects are built-in ids)
+    let prepared = dexfarm_learn::infer::resolve_prepared(&obj.object_id).expect("built-in object");
+    let cloud: Vec<[f32; 3]> = prepared.cloud.points.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    let labels: Vec<u8> = (0..cloud.len()).map(|i| (i % 6) as u8).collect();
+    assert_eq!(dexfarm_learn::infer::lift_map(&cloud, &labels, &prepared.cloud.points), labels, "lifting a map given on the cloud itself changes nothing");
+    let hand = dexfarm::hand::builtin::load("dlr_hit2").expect("hand");
+    let settings = dexfarm::grasp::detect::DetectSettings { iterations: 40, label: dexfarm::grasp::synth::SynthSettings { q1: None, ..Default::default() }, ..Default::default() };
+    let det = dexfarm_learn::infer::detect_grasps(&g, &prepared, &hand, settings);
+    let with_fingers = g.labels.iter().filter(|l| dexfarm::labels::fingers_in_map(&dexfarm_learn::infer::lift_map(&g.points, l, &prepared.cloud.points)) != 0).count();
+    assert_eq!(det.grasps.len(), with_fingers, "one grasp per map that labels a finger");
+    assert!(with_fingers > 0, "the class-weighted model labels fingers after one epoch");
+    let gp = dexfarm_learn::infer::write_grasps(&obj.object_id, &det, &tmp.path().join("out/maps_grasps.parquet")).expect("write grasps");
+    let b = dexfarm::io::columns::read_parquet(&gp, None).expect("parquet");
+    assert_eq!(b.num_rows(), det.grasps.len());
+    let c = dexfarm::io::columns::Cols(&b);
+    for (k, (s, d)) in det.grasps.iter().enumerate() {
+        assert_eq!(c.u32("sample").expect("col")[k], *s);
+        assert_eq!(d.grasp.q.len(), hand.dof());
+        let lifted = dexfarm_learn::infer::lift_map(&g.points, &g.labels[*s as usize], &prepared.cloud.points);
+        assert_eq!(d.map_fingers, dexfarm::labels::fingers_in_map(&lifted));
+    }
 }
