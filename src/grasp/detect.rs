@@ -65,6 +65,10 @@ pub struct DetectSettings {
     pub finish: usize,
     /// Spins of the starts about the mean patch normal (default: `6`, every 60°).
     pub spins: usize,
+    /// Each start is also tried backed off along the mean patch normal by these distances, m
+    /// (default: `[0]`; `[0, 0.03]` closes onto the patches from outside, which did not recover
+    /// more grasps in `tests/it/detect.rs`).
+    pub backoffs_m: Vec<f64>,
     /// Patch points per finger in the coverage residual (default: `24`).
     pub patch_points: usize,
     /// Weight of the coverage residual (default: `1`).
@@ -99,6 +103,7 @@ impl Default for DetectSettings {
             screen_iterations: 25,
             finish: 2,
             spins: 6,
+            backoffs_m: vec![0.0],
             patch_points: 24,
             w_cover: 1.0,
             cover_normal_m: 0.004,
@@ -171,6 +176,14 @@ pub struct Detector<'a> {
     finger_candidates: Vec<Vec<usize>>,
     /// Grid over the object cloud.
     grid: crate::geometry::grid::PointGrid,
+}
+
+/// Signed distances of the hand surface points at the positions they were last queried at:
+/// the SDF is 1-Lipschitz, so a point that moved by `δ` since has `d ≥ d_cached − δ`, and a
+/// point still beyond the clearance by that bound needs no new (exact, BVH) query.
+struct SdfCache {
+    pos: Vec<P3>,
+    d: Vec<f64>,
 }
 
 struct Fit {
@@ -362,13 +375,14 @@ impl<'a> Detector<'a> {
                 b.push(P3::from(cloud.points.iter().map(|p| p.coords).sum::<V3>() / cloud.points.len().max(1) as f64));
             }
             let w = kabsch(&a, &b);
-            out.push((w, q.clone()));
             let axis = Unit::new_normalize(n_mean.try_normalize(1e-9).unwrap_or(V3::z()));
             let pivot = P3::from(b.iter().map(|p| p.coords).sum::<V3>() / b.len() as f64);
-            for k in 1..self.settings.spins {
-                let r = UnitQuaternion::from_axis_angle(&axis, std::f64::consts::TAU * k as f64 / self.settings.spins as f64);
+            for k in 0..self.settings.spins.max(1) {
+                let r = UnitQuaternion::from_axis_angle(&axis, std::f64::consts::TAU * k as f64 / self.settings.spins.max(1) as f64);
                 let spin = Pose::from_parts(Translation3::from(pivot.coords - r * pivot.coords), r);
-                out.push((spin * w, q.clone()));
+                for &back in &self.settings.backoffs_m {
+                    out.push((Pose::from_parts(Translation3::from(axis.into_inner() * back), UnitQuaternion::identity()) * spin * w, q.clone()));
+                }
             }
         }
         out
@@ -379,7 +393,8 @@ impl<'a> Detector<'a> {
         let (lo, hi) = self.hand.tree.limits();
         let n = 6 + self.hand.dof();
         let mut lambda = 1e-3;
-        let (mut cost, mut jtj, mut jtr, mut cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true);
+        let mut cache = SdfCache { pos: vec![P3::origin(); self.hand.surface_points.len()], d: vec![f64::NEG_INFINITY; self.hand.surface_points.len()] };
+        let (mut cost, mut jtj, mut jtr, mut cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
         for _ in 0..iterations {
             let mut improved = false;
             for _ in 0..8 {
@@ -392,7 +407,7 @@ impl<'a> Detector<'a> {
                     continue;
                 };
                 let (w2, q2) = self.apply(&wrist, &q, &step, &lo, &hi);
-                let (c2, ..) = self.normal_equations(&w2, &q2, patches, omega, clear, false);
+                let (c2, ..) = self.normal_equations(&w2, &q2, patches, omega, clear, false, &mut cache);
                 if c2 < cost {
                     wrist = w2;
                     q = q2;
@@ -406,7 +421,7 @@ impl<'a> Detector<'a> {
                 break;
             }
             let prev = cost;
-            (cost, jtj, jtr, cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true);
+            (cost, jtj, jtr, cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
             if prev - cost < 1e-12 * prev.max(1e-12) {
                 break;
             }
@@ -433,7 +448,8 @@ impl<'a> Detector<'a> {
 
     /// Cost `Σ r²` and, when `jac`, the normal equations `JᵀJ`, `Jᵀr` and the coverage RMS.
     #[allow(clippy::type_complexity)]
-    fn normal_equations(&self, wrist: &Pose, q: &[f64], patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], jac: bool) -> (f64, DMatrix<f64>, DVector<f64>, f64) {
+    #[allow(clippy::too_many_arguments)]
+    fn normal_equations(&self, wrist: &Pose, q: &[f64], patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], jac: bool, cache: &mut SdfCache) -> (f64, DMatrix<f64>, DVector<f64>, f64) {
         let s = &self.settings;
         let n = 6 + self.hand.dof();
         let cloud = &self.obj.cloud;
@@ -484,9 +500,16 @@ impl<'a> Detector<'a> {
         // penetration and clearance over the hand surface points
         let reach = crate::labels::MapSettings::default().tau_m + 0.002;
         let thr = crate::labels::MapSettings::default().contact_threshold_m;
+        // no residual is active beyond the clearance and the contact threshold
+        let active = s.clearance_m.max(thr);
         for (i, h) in sp.iter().enumerate() {
+            if cache.d[i] - (world[i] - cache.pos[i]).norm() > active {
+                continue;
+            }
             let (d, g) = self.sdf.distance_and_gradient(&world[i]);
-            if d > s.clearance_m {
+            cache.pos[i] = world[i];
+            cache.d[i] = d;
+            if d > active {
                 continue;
             }
             // r = Σ w·(d − offset) over the active terms, so ∂r/∂d = Σ w
