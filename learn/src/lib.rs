@@ -6,7 +6,10 @@
 //! * [`cvae`]: the contact semantic CVAE (CoSe-CVAE) and its loss;
 //! * [`data`]: contact-map batches streamed from a dataset's Parquet shards, split by object;
 //! * [`train`]: the training loop, checkpoints and resume; [`metrics`]: IoU, plausibility and
-//!   diversity against a class-prior baseline; [`infer`]: maps for a new object.
+//!   diversity against a class-prior baseline; [`infer`]: maps for a new object (and grasps
+//!   detected from them);
+//! * [`gpd`]: the PointNetGPD++ grasp evaluator (hand cloud + scene crop → collision /
+//!   negative / positive), its data, training and metrics.
 //!
 //! This crate is a separate workspace member so the farm never compiles burn:
 //! `cargo build --release -p dexfarm-learn`.
@@ -14,6 +17,7 @@
 pub mod cvae;
 pub mod data;
 pub mod geom;
+pub mod gpd;
 pub mod infer;
 pub mod metrics;
 pub mod plot;

@@ -1,5 +1,5 @@
-//! The loss curve PNG of a run: training reconstruction (blue), training total loss (grey) and
-//! validation reconstruction (orange) per epoch, linear axes from 0 to the largest value, with
+//! Loss curve PNGs: for the CVAE, training reconstruction (blue), training total loss (grey) and
+//! validation reconstruction (orange) per epoch; for any run, given curves; linear axes from 0 to the largest value, with
 //! a tick every epoch on x and every tenth of the range on y.
 
 use std::path::Path;
@@ -37,17 +37,22 @@ impl Canvas {
 
 /// Write the loss curve of `history` to `path`.
 pub fn loss_png(history: &[EpochRecord], path: &Path) -> Result<()> {
+    let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
+    curves_png(&[(col(&|r| r.train_loss), [150, 150, 150]), (col(&|r| r.train_recon), [31, 119, 180]), (col(&|r| r.val_recon), [255, 127, 14])], path)
+}
+
+/// Write curves (one value per epoch, with an RGB colour each) to `path`.
+pub fn curves_png(series: &[(Vec<f64>, [u8; 3])], path: &Path) -> Result<()> {
     let mut cv = Canvas(vec![255; W * H * 3]);
-    let series: [(&dyn Fn(&EpochRecord) -> f64, [u8; 3]); 3] =
-        [(&|r| r.train_loss, [150, 150, 150]), (&|r| r.train_recon, [31, 119, 180]), (&|r| r.val_recon, [255, 127, 14])];
-    let ymax = history.iter().flat_map(|r| series.iter().map(move |s| (s.0)(r))).filter(|v| v.is_finite()).fold(1e-9, f64::max) * 1.05;
-    let n = history.len().max(2) as f64 - 1.0;
+    let epochs = series.iter().map(|s| s.0.len()).max().unwrap_or(0);
+    let ymax = series.iter().flat_map(|s| s.0.iter().copied()).filter(|v| v.is_finite()).fold(1e-9, f64::max) * 1.05;
+    let n = epochs.max(2) as f64 - 1.0;
     let px = |i: f64| M as f64 + i / n * (W - 2 * M) as f64;
     let py = |v: f64| (H - M) as f64 - v / ymax * (H - 2 * M) as f64;
     let axis = [90, 90, 90];
     cv.line((M as f64, (H - M) as f64), ((W - M) as f64, (H - M) as f64), axis, 1);
     cv.line((M as f64, M as f64), (M as f64, (H - M) as f64), axis, 1);
-    for i in 0..history.len() {
+    for i in 0..epochs {
         cv.line((px(i as f64), (H - M) as f64), (px(i as f64), (H - M + 5) as f64), axis, 1);
     }
     for k in 0..=10 {
@@ -55,8 +60,8 @@ pub fn loss_png(history: &[EpochRecord], path: &Path) -> Result<()> {
         cv.line(((M - 5) as f64, y), (M as f64, y), axis, 1);
         cv.line(((M + 1) as f64, y), ((W - M) as f64, y), [235, 235, 235], 1);
     }
-    for (f, c) in &series {
-        let pts: Vec<(f64, f64)> = history.iter().enumerate().filter(|(_, r)| f(r).is_finite()).map(|(i, r)| (px(i as f64), py(f(r)))).collect();
+    for (vals, c) in series {
+        let pts: Vec<(f64, f64)> = vals.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, v)| (px(i as f64), py(*v))).collect();
         for w in pts.windows(2) {
             cv.line(w[0], w[1], *c, 3);
         }

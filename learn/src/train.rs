@@ -94,7 +94,7 @@ pub struct RunState {
     /// Checkpoint folder of the last epoch, relative to the run.
     pub checkpoint: String,
     /// Class weights used.
-    pub class_weights: [f32; CLASSES],
+    pub class_weights: Vec<f32>,
 }
 
 /// One epoch's record in `history.jsonl`.
@@ -182,7 +182,7 @@ fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
 }
 
 /// Save a model's weights as safetensors.
-pub fn save_safetensors(model: &Cvae, path: &Path) -> Result<()> {
+pub fn save_safetensors<M: Module>(model: &M, path: &Path) -> Result<()> {
     let tmp = path.with_extension("safetensors.tmp");
     let _ = std::fs::remove_file(&tmp);
     let mut store = SafetensorsStore::from_file(tmp.clone());
@@ -193,8 +193,12 @@ pub fn save_safetensors(model: &Cvae, path: &Path) -> Result<()> {
 
 /// Load weights saved by [`save_safetensors`] into a model of `cfg`.
 pub fn load_safetensors(cfg: &CvaeConfig, path: &Path, device: &Device) -> Result<Cvae> {
+    load_weights(Cvae::new(cfg, device), path)
+}
+
+/// Load weights saved by [`save_safetensors`] into `model`, which must have every tensor.
+pub fn load_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
     anyhow::ensure!(path.exists(), "{}: no such model file", path.display());
-    let mut model = Cvae::new(cfg, device);
     let mut store = SafetensorsStore::from_file(path.to_path_buf());
     let r = model.load_from(&mut store).map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
     anyhow::ensure!(r.errors.is_empty() && r.missing.is_empty(), "{}: does not fit the config ({} errors, {} missing tensors)", path.display(), r.errors.len(), r.missing.len());
@@ -215,6 +219,8 @@ pub trait Progress {
     fn step(&self, epoch: u64, step_in_epoch: u64, steps_in_epoch: u64, loss: f64, samples_per_s: f64);
     /// Called after every epoch.
     fn epoch(&self, rec: &EpochRecord);
+    /// A line of text about the run (after an epoch of a model other than the CVAE).
+    fn line(&self, _text: &str) {}
 }
 
 /// No output.
@@ -236,8 +242,6 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
     anyhow::ensure!(data.config() == &cfg.data, "train_on: the dataset was opened with other data settings");
     cfg.model.validate().context("model config")?;
     std::fs::create_dir_all(run.join("checkpoints")).with_context(|| format!("creating {}", run.display()))?;
-    let cfg_path = run.join("config.json");
-    let state_path = run.join("state.json");
     let device = compute_device().autodiff();
     device.seed(cfg.seed);
     let mut model = Cvae::new(&cfg.model, &device);
@@ -246,21 +250,13 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
     let mut steps = 0u64;
     let mut history: Vec<EpochRecord> = Vec::new();
     let w = class_weights(&data.train_counts, cfg.class_weight_power);
-    if resume && state_path.exists() {
-        let saved: TrainConfig = serde_json::from_str(&std::fs::read_to_string(&cfg_path)?).with_context(|| format!("{}: bad config", cfg_path.display()))?;
-        anyhow::ensure!(saved.model == cfg.model && saved.data == cfg.data && saved.seed == cfg.seed && saved.batch == cfg.batch, "{}: the run was made with other settings (model, data, seed or batch); use a new --out", cfg_path.display());
-        let st: RunState = serde_json::from_str(&std::fs::read_to_string(&state_path)?).with_context(|| format!("{}: bad state", state_path.display()))?;
-        let ck = run.join(&st.checkpoint);
-        model = model.try_load_file(ck.join("model.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("model.bpk").display()))?;
-        let rec = OptimizerRecord::load(ck.join("optim.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("optim.bpk").display()))?;
-        optim = optim.load_record(rec);
+    if let Some(st) = open_run(run, cfg, resume, |saved: &TrainConfig| saved.model == cfg.model && saved.data == cfg.data && saved.seed == cfg.seed && saved.batch == cfg.batch)? {
+        let (m, o) = load_checkpoint(run, &st, model, optim)?;
+        (model, optim) = (m, o);
         start = st.epochs_done;
         steps = st.steps;
         history = read_history(run)?.into_iter().filter(|h| h.epoch < start).collect();
-    } else if state_path.exists() {
-        anyhow::bail!("{}: a run is already there (use --resume to continue it, or a new --out)", run.display());
     }
-    write_json(&cfg_path, cfg)?;
     for epoch in start..cfg.epochs {
         let t0 = Instant::now();
         let (mut sl, mut sr, mut sk, mut n, mut k) = (0.0, 0.0, 0.0, 0usize, 0u64);
@@ -280,19 +276,7 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
         let secs = t0.elapsed().as_secs_f64();
         let (vr, vk) = evaluate_loss(&model, data, cfg, &w, Split::Val, &device)?;
         let rec = EpochRecord { epoch, beta: cfg.beta_at(epoch), train_loss: sl / n as f64, train_recon: sr / n as f64, train_kl: sk / n as f64, val_recon: vr, val_kl: vk, samples_per_s: n as f64 / secs, steps };
-        // checkpoint: write the folder, then the state that points at it
-        let name = format!("checkpoints/epoch-{:04}", epoch + 1);
-        let ck = run.join(&name);
-        std::fs::create_dir_all(&ck)?;
-        save_safetensors(&model, &ck.join("model.safetensors"))?;
-        model.clone().save_file(ck.join("model.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
-        optim.to_record().save(ck.join("optim.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
-        save_safetensors(&model, &run.join("model.safetensors"))?;
-        let mut hf = std::fs::OpenOptions::new().create(true).append(true).open(run.join("history.jsonl"))?;
-        writeln!(hf, "{}", serde_json::to_string(&rec)?)?;
-        hf.sync_all()?;
-        write_json(&state_path, &RunState { epochs_done: epoch + 1, steps, checkpoint: name, class_weights: w })?;
-        prune_checkpoints(run, 3);
+        save_epoch(run, epoch, &model, &optim, &rec, steps, w.to_vec())?;
         progress.epoch(&rec);
         history.push(rec);
         crate::plot::loss_png(&history, &run.join("loss.png"))?;
@@ -303,24 +287,76 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
 /// The epoch records of a run (the last record of an epoch wins, so a rerun epoch replaces one
 /// written before a crash).
 pub fn read_history(run: &Path) -> Result<Vec<EpochRecord>> {
+    read_history_of(run, |r: &EpochRecord| r.epoch)
+}
+
+/// [`read_history`] for any record type with an epoch.
+pub fn read_history_of<R: serde::de::DeserializeOwned>(run: &Path, epoch_of: impl Fn(&R) -> u64) -> Result<Vec<R>> {
     let p = run.join("history.jsonl");
     let Ok(text) = std::fs::read_to_string(&p) else { return Ok(Vec::new()) };
-    let mut out: Vec<EpochRecord> = Vec::new();
+    let mut out: Vec<R> = Vec::new();
+    let lines = text.lines().count();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        let Ok(r) = serde_json::from_str::<EpochRecord>(line) else {
-            if i + 1 == text.lines().count() {
+        let Ok(r) = serde_json::from_str::<R>(line) else {
+            if i + 1 == lines {
                 break; // a torn last line from a crash
             }
             anyhow::bail!("{}: line {}: not an epoch record", p.display(), i + 1);
         };
-        out.retain(|h| h.epoch != r.epoch);
+        out.retain(|h| epoch_of(h) != epoch_of(&r));
         out.push(r);
     }
-    out.sort_by_key(|h| h.epoch);
+    out.sort_by_key(|h| epoch_of(h));
     Ok(out)
+}
+
+/// Start or resume a run folder: refuses an existing run without `resume`, and a resume with
+/// settings that `compatible` rejects; writes `config.json`. Returns the saved state when
+/// resuming.
+pub fn open_run<C: Serialize + serde::de::DeserializeOwned>(run: &Path, cfg: &C, resume: bool, compatible: impl Fn(&C) -> bool) -> Result<Option<RunState>> {
+    std::fs::create_dir_all(run.join("checkpoints")).with_context(|| format!("creating {}", run.display()))?;
+    let cfg_path = run.join("config.json");
+    let state_path = run.join("state.json");
+    let mut state = None;
+    if resume && state_path.exists() {
+        let saved: C = serde_json::from_str(&std::fs::read_to_string(&cfg_path)?).with_context(|| format!("{}: bad config", cfg_path.display()))?;
+        anyhow::ensure!(compatible(&saved), "{}: the run was made with other settings (model, data, seed or batch); use a new --out", cfg_path.display());
+        state = Some(serde_json::from_str(&std::fs::read_to_string(&state_path)?).with_context(|| format!("{}: bad state", state_path.display()))?);
+    } else if state_path.exists() {
+        anyhow::bail!("{}: a run is already there (use --resume to continue it, or a new --out)", run.display());
+    }
+    write_json(&cfg_path, cfg)?;
+    Ok(state)
+}
+
+/// The model and optimiser of a run's last checkpoint.
+pub fn load_checkpoint<M: Module>(run: &Path, st: &RunState, model: M, optim: ModuleOptimizer) -> Result<(M, ModuleOptimizer)> {
+    let ck = run.join(&st.checkpoint);
+    let model = model.try_load_file(ck.join("model.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("model.bpk").display()))?;
+    let rec = OptimizerRecord::load(ck.join("optim.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("optim.bpk").display()))?;
+    Ok((model, optim.load_record(rec)))
+}
+
+/// After an epoch: the checkpoint folder (weights as safetensors, model and optimiser records
+/// for resume), the latest weights, the history line, then the state that points at the
+/// checkpoint (so a crash in between leaves the previous state valid); keeps 3 checkpoints.
+pub fn save_epoch<M: Module, R: Serialize>(run: &Path, epoch: u64, model: &M, optim: &ModuleOptimizer, rec: &R, steps: u64, class_weights: Vec<f32>) -> Result<()> {
+    let name = format!("checkpoints/epoch-{:04}", epoch + 1);
+    let ck = run.join(&name);
+    std::fs::create_dir_all(&ck)?;
+    save_safetensors(model, &ck.join("model.safetensors"))?;
+    model.clone().save_file(ck.join("model.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
+    optim.to_record().save(ck.join("optim.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
+    save_safetensors(model, &run.join("model.safetensors"))?;
+    let mut hf = std::fs::OpenOptions::new().create(true).append(true).open(run.join("history.jsonl"))?;
+    writeln!(hf, "{}", serde_json::to_string(rec)?)?;
+    hf.sync_all()?;
+    write_json(&run.join("state.json"), &RunState { epochs_done: epoch + 1, steps, checkpoint: name, class_weights })?;
+    prune_checkpoints(run, 3);
+    Ok(())
 }
 
 fn prune_checkpoints(run: &Path, keep: usize) {

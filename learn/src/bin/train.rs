@@ -1,4 +1,5 @@
 //! `train cvae --data DIR --out RUN`: train the CoSe-CVAE on a dexfarm dataset (CPU, burn flex).
+//! `train gpd --data DIR --out RUN`: train the PointNetGPD++ evaluator on its scene grasps.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,6 +20,48 @@ struct Cli {
 enum Cmd {
     /// The contact semantic CVAE (contact maps Ω from object clouds).
     Cvae(CvaeArgs),
+    /// The PointNetGPD++ grasp evaluator (hand cloud + scene crop → collision/negative/positive).
+    Gpd(GpdArgs),
+}
+
+#[derive(clap::Args)]
+struct GpdArgs {
+    /// Dataset folder written by `synth` (with its scene stage).
+    #[arg(long)]
+    data: PathBuf,
+    /// Run folder (config, checkpoints, history, loss.png, metrics).
+    #[arg(long)]
+    out: PathBuf,
+    /// Model sizes: `small` (256 points per cloud) or `paper` (1024).
+    #[arg(long, default_value = "small")]
+    preset: String,
+    /// Epochs (default 20).
+    #[arg(long)]
+    epochs: Option<u64>,
+    /// Grasps per batch (default 16).
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Adam learning rate (default 1e-3, as the paper).
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Hand whose scene grasps are learnt.
+    #[arg(long)]
+    hand: Option<String>,
+    /// Fraction of scenes (and objects) held out.
+    #[arg(long)]
+    val_fraction: Option<f64>,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Worker threads (default: all cores, or SLURM_CPUS_PER_TASK).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(clap::Args)]
@@ -87,7 +130,10 @@ impl Progress for Bar {
     fn step(&self, epoch: u64, k: u64, n: u64, loss: f64, rate: f64) {
         self.0.set_length(n);
         self.0.set_position(k);
-        self.0.set_message(format!("epoch {} loss {loss:.4} {rate:.1} maps/s", epoch + 1));
+        self.0.set_message(format!("epoch {} loss {loss:.4} {rate:.1} samples/s", epoch + 1));
+    }
+    fn line(&self, text: &str) {
+        self.0.println(text);
     }
     fn epoch(&self, r: &EpochRecord) {
         self.0.println(format!(
@@ -104,11 +150,57 @@ impl Progress for Bar {
     }
 }
 
-fn run(a: CvaeArgs) -> anyhow::Result<()> {
-    let threads = a.threads.or_else(|| std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.parse().ok()));
-    if let Some(t) = threads {
+fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(t) = threads.or_else(|| std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.parse().ok())) {
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
     }
+    Ok(())
+}
+
+fn bar() -> anyhow::Result<Bar> {
+    let bar = Bar(ProgressBar::new(1));
+    bar.0.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")?);
+    Ok(bar)
+}
+
+fn run_gpd(a: GpdArgs) -> anyhow::Result<()> {
+    use dexfarm_learn::gpd::{metrics_table, predict, score, train_gpd, GpdData, GpdTrainConfig};
+    set_threads(a.threads)?;
+    let mut cfg = GpdTrainConfig::for_preset(&a.preset)?;
+    cfg.seed = a.seed;
+    if let Some(v) = a.epochs {
+        cfg.epochs = v;
+    }
+    if let Some(v) = a.batch {
+        cfg.batch = v;
+    }
+    if let Some(v) = a.lr {
+        cfg.lr = v;
+    }
+    if let Some(h) = a.hand {
+        cfg.data.hand = h;
+    }
+    if let Some(v) = a.val_fraction {
+        cfg.data.val_fraction = v;
+    }
+    let data = GpdData::open(&a.data, &cfg.data, &cfg.model, cfg.seed)?;
+    println!("scene grasps: train {:?} (per class 0/1/2), validation {:?}, dropped (held-out objects in training scenes) {}", data.counts(dexfarm_learn::data::Split::Train), data.counts(dexfarm_learn::data::Split::Val), data.dropped);
+    let bar = bar()?;
+    let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
+    let (history, model) = train_gpd(&cfg, &data, &a.out, a.resume, progress)?;
+    bar.0.finish_and_clear();
+    let m = score(&data.val, &predict(&model, &cfg.model, &data.val, cfg.batch));
+    std::fs::write(a.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
+    let t = metrics_table(&m);
+    std::fs::write(a.out.join("metrics.md"), &t)?;
+    println!("{} epochs", history.len());
+    println!("{t}");
+    println!("run: {} (model.safetensors, loss.png, metrics.json)", a.out.display());
+    Ok(())
+}
+
+fn run(a: CvaeArgs) -> anyhow::Result<()> {
+    set_threads(a.threads)?;
     let mut cfg = TrainConfig::for_preset(&a.preset)?;
     cfg.seed = a.seed;
     macro_rules! set {
@@ -136,8 +228,7 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     if let Some(j) = a.jitter_m {
         cfg.data.jitter_m = j;
     }
-    let bar = Bar(ProgressBar::new(1));
-    bar.0.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")?);
+    let bar = bar()?;
     let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
     let data = dexfarm_learn::data::MapData::open(&a.data, &cfg.data, cfg.seed)?;
     let (history, model) = train_on(&cfg, &data, &a.out, a.resume, progress)?;
@@ -156,6 +247,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Cvae(a) => run(a),
+        Cmd::Gpd(a) => run_gpd(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,183 @@
+//! The PointNetGPD++ evaluator: its data against the definitions (split by scene and object,
+//! clouds in the wrist frame, inside the crop cylinder), a tiny model overfitting a few grasps,
+//! the metrics on constructed predictions, and training that resumes exactly.
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use burn::optim::AdamConfig;
+use burn::prelude::*;
+use dexfarm_learn::data::{split_of, Split};
+use dexfarm_learn::gpd::{make_batch, score, train_gpd, train_step, Gpd, GpdConfig, GpdData, GpdDataConfig, GpdSample, GpdTrainConfig};
+use dexfarm_learn::pointnet::{BackboneConfig, SaConfig};
+use dexfarm_learn::train::Quiet;
+
+/// A small farm dataset with scenes (the CI spec: 6 scenes of 3 objects), made once per run.
+fn dataset() -> &'static Path {
+    static D: OnceLock<PathBuf> = OnceLock::new();
+    D.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("dexfarm-gpd-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scene_specs/ci.toml");
+        let out = dir.join("ds");
+        let code = dexfarm::cli::run_args([
+            "synth",
+            "--spec",
+            spec.to_str().expect("utf8"),
+            "--categories",
+            "box,can,mug,banana,plate,bottle",
+            "--per-category",
+            "2",
+            "--grasps-per-object",
+            "4",
+            "--out",
+            out.to_str().expect("utf8"),
+            "--quiet",
+        ])
+        .expect("synth runs");
+        assert!(code == std::process::ExitCode::SUCCESS || out.join("manifest.json").exists(), "synth failed");
+        out
+    })
+}
+
+fn tiny() -> GpdConfig {
+    let b = BackboneConfig { points: 64, sa: vec![SaConfig { centres: 16, radius_m: 0.05, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
+    GpdConfig { hand: b.clone(), scene: b, head: vec![32] }
+}
+
+fn data_cfg() -> GpdDataConfig {
+    GpdDataConfig { val_fraction: 0.3, ..Default::default() }
+}
+
+#[test]
+fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
+    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("open");
+    let cfg = tiny();
+    let d = GpdData::open(dataset(), &data_cfg(), &cfg, 7).expect("open gpd data");
+    assert!(!d.train.is_empty() && !d.val.is_empty(), "train {} val {}", d.train.len(), d.val.len());
+    // every scene grasp of the hand is in exactly one place
+    let mut total = 0;
+    for scene in ds.scenes() {
+        total += ds.scene_grasps_of(&scene.expect("scene")).expect("grasps").iter().filter(|g| g.grasp.hand == "dlr_hit2").count();
+    }
+    assert_eq!(d.train.len() + d.val.len() + d.dropped, total);
+    let val_scenes: std::collections::BTreeSet<u64> = d.val.iter().map(|s| s.scene_id).collect();
+    for s in &d.train {
+        assert!(!val_scenes.contains(&s.scene_id), "scene {} in both splits", s.scene_id);
+        assert_eq!(split_of(7, &s.object_id, 0.3), Split::Train, "held-out object {} trained on", s.object_id);
+        assert_eq!(s.hand_xyz.len(), 64 * 3);
+        assert_eq!(s.scene_xyz.len(), 64 * 3);
+    }
+    // the crop points, in the wrist frame, lie in the crop cylinder along the approach
+    let hand = ds.hand("dlr_hit2").expect("hand");
+    let crop = ds.manifest.settings.spec.labels.crop_for("dlr_hit2");
+    let a = hand.approach_wrist;
+    for s in d.train.iter().chain(&d.val).filter(|s| s.crop_points > 0) {
+        for p in s.scene_xyz.chunks(3) {
+            let v = dexfarm::math::V3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            let axial = v.dot(&a);
+            assert!(axial >= crop.start_m - 1e-5 && axial <= crop.start_m + crop.height_m + 1e-5, "axial {axial}");
+            assert!((v - a * axial).norm() <= crop.radius_m + 1e-5);
+        }
+    }
+    // the hand cloud is the hand's surface at the grasp joints, wrist frame: every point is one
+    // of the forward-kinematics points of its object grasp
+    let grasps = ds.object_grasps().expect("grasps");
+    for s in d.train.iter().take(5) {
+        let g = &grasps[&s.grasp_id];
+        let (fk, _) = dexfarm::scene::q2::hand_cloud(hand, &dexfarm::math::Pose::identity(), &g.q);
+        for p in s.hand_xyz.chunks(3) {
+            let best = fk.iter().map(|q| ((q.x - f64::from(p[0])).powi(2) + (q.y - f64::from(p[1])).powi(2) + (q.z - f64::from(p[2])).powi(2)).sqrt()).fold(f64::INFINITY, f64::min);
+            assert!(best < 1e-6, "hand point {p:?} is {best} m from the hand surface");
+        }
+    }
+    // the same data opens identically (deterministic subsets)
+    let again = GpdData::open(dataset(), &data_cfg(), &cfg, 7).expect("open");
+    assert_eq!(again.train, d.train);
+    // class-balanced order: every present class is drawn
+    let order = d.balanced_order(7, 0);
+    assert_eq!(order.len(), d.train.len());
+    let present: std::collections::BTreeSet<u8> = d.train.iter().map(|s| s.class).collect();
+    let drawn: std::collections::BTreeSet<u8> = order.iter().map(|&i| d.train[i].class).collect();
+    assert_eq!(present, drawn);
+}
+
+#[test]
+fn a_tiny_evaluator_overfits_a_few_grasps() {
+    let cfg = tiny();
+    let d = GpdData::open(dataset(), &data_cfg(), &cfg, 7).expect("open");
+    // up to 8 grasps covering every class present
+    let mut pick: Vec<&GpdSample> = Vec::new();
+    for c in 0..3u8 {
+        pick.extend(d.train.iter().chain(&d.val).filter(|s| s.class == c).take(3));
+    }
+    pick.truncate(8);
+    assert!(pick.iter().map(|s| s.class).collect::<std::collections::BTreeSet<_>>().len() >= 2, "needs two classes");
+    let device = Device::flex().autodiff();
+    device.seed(3);
+    let mut model = Gpd::new(&cfg, &device);
+    let mut optim = AdamConfig::new().init();
+    let b = make_batch(&cfg, &pick, None);
+    let mut first = f64::NAN;
+    let mut last = f64::NAN;
+    for step in 0..150 {
+        let (m, v) = train_step(model, &mut optim, 3e-3, &b);
+        model = m;
+        if step == 0 {
+            first = v;
+        }
+        last = v;
+    }
+    println!("evaluator overfit: CE {first:.4} → {last:.4}");
+    assert!(last < 0.1 * first, "loss {first} → {last}");
+    let probs = dexfarm_learn::gpd::predict(&model, &cfg, &pick.iter().map(|s| (*s).clone()).collect::<Vec<_>>(), 8);
+    let m = score(&pick.iter().map(|s| (*s).clone()).collect::<Vec<_>>(), &probs);
+    assert_eq!(m.accuracy, 1.0, "{m:?}");
+}
+
+#[test]
+fn metrics_follow_their_definitions() {
+    let s = |scene: u64, instance: u16, class: u8| GpdSample { scene_id: scene, instance, object_id: "o".into(), grasp_id: 0, class, hand_xyz: vec![], scene_xyz: vec![], crop_points: 0 };
+    let samples = vec![s(1, 1, 2), s(1, 1, 0), s(1, 2, 1), s(1, 2, 2), s(2, 1, 0)];
+    // predictions: argmax 2, 0, 2, 1, 0; p(positive) ranks the first grasp of (1,1) and the
+    // first grasp of (1,2) on top
+    let probs = vec![[0.1, 0.1, 0.8], [0.8, 0.1, 0.1], [0.2, 0.2, 0.6], [0.1, 0.5, 0.4], [0.9, 0.05, 0.05]];
+    let m = score(&samples, &probs);
+    assert_eq!(m.rows, 5);
+    assert!((m.accuracy - 3.0 / 5.0).abs() < 1e-12);
+    assert_eq!(m.precision[2], Some(0.5), "2 predicted positive, 1 right");
+    assert_eq!(m.recall[2], Some(0.5), "2 positives, 1 found");
+    assert_eq!(m.recall[0], Some(1.0));
+    assert_eq!(m.precision[1], Some(0.0));
+    assert_eq!(m.objects, 3);
+    assert!((m.top1_precision - 1.0 / 3.0).abs() < 1e-12, "top-1 of (1,1) positive, of (1,2) negative, of (2,1) collision");
+    assert!((m.top1_ceiling - 2.0 / 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn training_resumes_exactly() {
+    let mut cfg = GpdTrainConfig::for_preset("small").expect("preset");
+    cfg.model = tiny();
+    cfg.data = data_cfg();
+    cfg.epochs = 2;
+    cfg.batch = 8;
+    cfg.seed = 7;
+    let d = GpdData::open(dataset(), &cfg.data, &cfg.model, cfg.seed).expect("open");
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (h2, _) = train_gpd(&cfg, &d, &tmp.path().join("a"), false, &Quiet).expect("train");
+    let mut one = cfg.clone();
+    one.epochs = 1;
+    train_gpd(&one, &d, &tmp.path().join("b"), false, &Quiet).expect("train 1");
+    let (hb, _) = train_gpd(&cfg, &d, &tmp.path().join("b"), true, &Quiet).expect("resume");
+    assert_eq!(h2.len(), 2);
+    assert_eq!(hb.len(), 2);
+    assert_eq!(h2[1].train_loss, hb[1].train_loss, "resumed epoch 2 matches");
+    let device = Device::flex();
+    let (_, ma) = dexfarm_learn::gpd::load_gpd_run(&tmp.path().join("a"), &device).expect("load a");
+    let (_, mb) = dexfarm_learn::gpd::load_gpd_run(&tmp.path().join("b"), &device).expect("load b");
+    let pa = dexfarm_learn::gpd::predict(&ma, &cfg.model, &d.val, 8);
+    let pb = dexfarm_learn::gpd::predict(&mb, &cfg.model, &d.val, 8);
+    assert_eq!(pa, pb, "identical weights give identical predictions");
+    assert!(tmp.path().join("a/loss.png").exists());
+    // a run is not overwritten without --resume
+    assert!(train_gpd(&cfg, &d, &tmp.path().join("a"), false, &Quiet).is_err());
+}
