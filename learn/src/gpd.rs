@@ -204,15 +204,41 @@ fn resample(pts: &[f32], k: usize, rng: &mut dexfarm::rng::StreamRng) -> Vec<f32
     idx.iter().flat_map(|&i| pts[i * 3..i * 3 + 3].iter().copied()).collect()
 }
 
+/// The evaluator's split of a scene (drawn from the seed and the scene id).
+pub fn scene_split(seed: u64, scene_id: u64, val_fraction: f64) -> Split {
+    split_of(seed ^ GPD_TAG, &format!("scene:{scene_id}"), val_fraction)
+}
+
+/// The evaluator's inputs for a hand configuration: H (the hand's surface points at joints `q`,
+/// wrist frame) and P (the points of `scene_cloud` (scene frame) inside the crop cylinder at
+/// `scene_from_wrist`, moved to the wrist frame), resampled to the model's sizes; and how many
+/// points the crop held.
+pub fn gpd_input(hand: &dexfarm::hand::HandModel, q: &[f64], scene_from_wrist: &dexfarm::math::Pose, scene_cloud: &[[f32; 3]], crop: &dexfarm::scene::spec::CropSpec, cfg: &GpdConfig, rng: &mut dexfarm::rng::StreamRng) -> (Vec<f32>, Vec<f32>, usize) {
+    let (h, _) = dexfarm::scene::q2::hand_cloud(hand, &dexfarm::math::Pose::identity(), q);
+    let h: Vec<f32> = h.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    let idx = dexfarm::scene::q2::crop_indices(scene_cloud, scene_from_wrist, &hand.approach_wrist, crop);
+    let wrist_from_scene = scene_from_wrist.inverse();
+    let p: Vec<f32> = idx
+        .iter()
+        .flat_map(|&i| {
+            let q = scene_cloud[i as usize];
+            let w = wrist_from_scene * dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+            [w.x as f32, w.y as f32, w.z as f32]
+        })
+        .collect();
+    (resample(&h, cfg.hand.points, rng), resample(&p, cfg.scene.points, rng), idx.len())
+}
+
 impl GpdData {
     /// Read every scene grasp of `cfg.hand` from the dataset at `dir`.
     pub fn open(dir: &Path, cfg: &GpdDataConfig, model: &GpdConfig, seed: u64) -> Result<Self> {
         let ds = Dataset::open(dir)?;
         let hand = ds.hand(&cfg.hand).with_context(|| format!("--hand: `{}` is not a hand of {}", cfg.hand, dir.display()))?.clone();
+        let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
         let (mut train, mut val, mut dropped) = (Vec::new(), Vec::new(), 0usize);
         for scene in ds.scenes() {
             let scene = scene?;
-            let split = split_of(seed ^ GPD_TAG, &format!("scene:{}", scene.scene_id), cfg.val_fraction);
+            let split = scene_split(seed, scene.scene_id, cfg.val_fraction);
             for (row, sg) in ds.scene_grasps_of(&scene)?.into_iter().enumerate() {
                 if sg.grasp.hand != hand.name {
                     continue;
@@ -223,28 +249,9 @@ impl GpdData {
                     dropped += 1;
                     continue;
                 }
-                let wrist_from_scene = sg.scene_from_wrist.inverse();
-                let (h, _) = dexfarm::scene::q2::hand_cloud(&hand, &dexfarm::math::Pose::identity(), &sg.grasp.q);
-                let h: Vec<f32> = h.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-                let crop = ds.crop(&scene, &sg)?;
-                let p: Vec<f32> = crop
-                    .iter()
-                    .flat_map(|q| {
-                        let w = wrist_from_scene * dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
-                        [w.x as f32, w.y as f32, w.z as f32]
-                    })
-                    .collect();
                 let mut rng = learn_rng(seed ^ GPD_TAG, scene.scene_id, row as u64);
-                let s = GpdSample {
-                    scene_id: scene.scene_id,
-                    instance: sg.instance,
-                    object_id,
-                    grasp_id: sg.grasp.grasp_id,
-                    class: sg.class.min(2),
-                    hand_xyz: resample(&h, model.hand.points, &mut rng),
-                    scene_xyz: resample(&p, model.scene.points, &mut rng),
-                    crop_points: crop.len(),
-                };
+                let (hand_xyz, scene_xyz, crop_points) = gpd_input(&hand, &sg.grasp.q, &sg.scene_from_wrist, &scene.cloud_points, &crop, model, &mut rng);
+                let s = GpdSample { scene_id: scene.scene_id, instance: sg.instance, object_id, grasp_id: sg.grasp.grasp_id, class: sg.class.min(2), hand_xyz, scene_xyz, crop_points };
                 if split == Split::Train { train.push(s) } else { val.push(s) }
             }
         }

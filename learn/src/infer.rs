@@ -232,12 +232,28 @@ pub fn grasps_table() -> Table {
             Column { name: "max_penetration_m", kind: Kind::F64, doc: "deepest hand–object penetration, m" },
             Column { name: "epsilon", kind: Kind::F64, doc: "Ferrari–Canny ε of the squeezed contacts" },
             Column { name: "q1", kind: Kind::F64, doc: "Q1 by simulation (NaN when switched off)" },
+            Column { name: "scene_from_wrist", kind: Kind::FixedF64(7), doc: "wrist pose in the scene frame (= object_from_wrist for an object alone)" },
+            Column { name: "p_collision", kind: Kind::F32, doc: "evaluator probability of class 0 (NaN without the evaluator)" },
+            Column { name: "p_negative", kind: Kind::F32, doc: "evaluator probability of class 1" },
+            Column { name: "p_positive", kind: Kind::F32, doc: "evaluator probability of class 2" },
+            Column { name: "chosen", kind: Kind::Bool, doc: "the grasp the plan chose" },
         ],
     }
 }
 
-/// Write the detected grasps as `PATH` (Parquet).
-pub fn write_grasps(object_id: &str, d: &DetectedGrasps, path: &Path) -> Result<std::path::PathBuf> {
+/// Scores of detected grasps from a plan: the wrist in the scene frame, evaluator
+/// probabilities and the chosen grasp.
+pub struct PlanScores {
+    /// Per grasp.
+    pub scene_from_wrist: Vec<dexfarm::math::Pose>,
+    /// Per grasp, when scored.
+    pub probs: Vec<Option<[f32; 3]>>,
+    /// Index of the chosen grasp.
+    pub chosen: Option<usize>,
+}
+
+/// Write the detected grasps as `PATH` (Parquet), with a plan's scores when given.
+pub fn write_grasps(object_id: &str, d: &DetectedGrasps, scores: Option<&PlanScores>, path: &Path) -> Result<std::path::PathBuf> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().context("grasps output needs a file name")?.to_string_lossy().into_owned();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -258,7 +274,10 @@ pub fn write_grasps(object_id: &str, d: &DetectedGrasps, path: &Path) -> Result<
         .col("coverage_rms_m", Col::F64(d.grasps.iter().map(|(_, x)| x.coverage_rms_m).collect()))
         .col("max_penetration_m", Col::F64(gs.iter().map(|g| g.max_penetration_m).collect()))
         .col("epsilon", Col::F64(gs.iter().map(|g| g.epsilon).collect()))
-        .col("q1", Col::F64(gs.iter().map(|g| g.q1.map_or(f64::NAN, |r| r.q1)).collect()));
+        .col("q1", Col::F64(gs.iter().map(|g| g.q1.map_or(f64::NAN, |r| r.q1)).collect()))
+        .col("scene_from_wrist", Col::FlatF64((0..n).flat_map(|i| dexfarm::math::pose7(scores.map_or(&gs[i].object_from_wrist, |s| &s.scene_from_wrist[i]))).collect()));
+    let prob = |c: usize| Col::F32((0..n).map(|i| scores.and_then(|s| s.probs[i]).map_or(f32::NAN, |p| p[c])).collect());
+    let rows = rows.col("p_collision", prob(0)).col("p_negative", prob(1)).col("p_positive", prob(2)).col("chosen", Col::Bool((0..n).map(|i| scores.is_some_and(|s| s.chosen == Some(i))).collect()));
     let batch = rows.batch(&grasps_table())?;
     let bytes = parquet_bytes(&batch, &[("dexfarm.table", "detected_grasps".to_string())])?;
     write_atomic(dir, &name, &bytes, n as u64)?;

@@ -20,6 +20,7 @@ pub mod geom;
 pub mod gpd;
 pub mod infer;
 pub mod metrics;
+pub mod plan;
 pub mod plot;
 pub mod pointnet;
 pub mod train;

@@ -181,3 +181,40 @@ fn training_resumes_exactly() {
     // a run is not overwritten without --resume
     assert!(train_gpd(&cfg, &d, &tmp.path().join("a"), false, &Quiet).is_err());
 }
+
+#[test]
+fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
+    use dexfarm_learn::plan::{evaluate, wilson, EvalConfig};
+    // untrained tiny models: the pipeline, not the models, is under test here
+    let device = Device::flex();
+    let mut ccfg = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
+    ccfg.model.backbone = BackboneConfig { points: 128, sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
+    ccfg.model.fp_mlp = vec![vec![32], vec![32]];
+    ccfg.model.latent = 4;
+    ccfg.data.val_fraction = 0.5;
+    device.seed(1);
+    let cvae = dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device);
+    let mut gcfg = GpdTrainConfig::for_preset("small").expect("preset");
+    gcfg.model = tiny();
+    gcfg.data = GpdDataConfig { val_fraction: 0.5, ..Default::default() };
+    let gpd = Gpd::new(&gcfg.model, &device);
+    let mut detect = dexfarm::grasp::detect::DetectSettings { iterations: 15, screen_iterations: 5, spins: 2, ..Default::default() };
+    detect.label.q1 = None;
+    let cfg = EvalConfig { maps: 2, objects: 1, scenes: 1, detect, ..Default::default() };
+    let a = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), &cfg, &|l| println!("{l}")).expect("eval");
+    let b = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), &cfg, &|_| {}).expect("eval again");
+    assert_eq!(a, b, "eval is deterministic for a seed");
+    // every cell that had targets counted both methods the same number of times
+    for cell in 0..3 {
+        assert_eq!(a.cells[0][cell].trials, a.cells[1][cell].trials);
+        assert!(a.cells[0][cell].successes <= a.cells[0][cell].trials);
+    }
+    assert!(a.cells[0][0].trials == 1 && a.cells[0][1].trials == 1, "one held-out object, both hands");
+    assert!(a.cells[0][2].trials >= 1, "a held-out scene's instances");
+    assert_eq!(a.trials.len(), 2 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials));
+    println!("{}", a.markdown(&cfg));
+    // the Wilson interval: contains the rate, and matches a known value (k = 5, n = 10)
+    let (lo, hi) = wilson(5, 10);
+    assert!((lo - 0.2366).abs() < 1e-3 && (hi - 0.7634).abs() < 1e-3, "{lo} {hi}");
+    assert_eq!(wilson(0, 0), (0.0, 1.0));
+}

@@ -411,7 +411,7 @@ print("ok")
     let with_fingers = g.labels.iter().filter(|l| dexfarm::labels::fingers_in_map(&dexfarm_learn::infer::lift_map(&g.points, l, &prepared.cloud.points)) != 0).count();
     assert_eq!(det.grasps.len(), with_fingers, "one grasp per map that labels a finger");
     assert!(with_fingers > 0, "the class-weighted model labels fingers after one epoch");
-    let gp = dexfarm_learn::infer::write_grasps(&obj.object_id, &det, &tmp.path().join("out/maps_grasps.parquet")).expect("write grasps");
+    let gp = dexfarm_learn::infer::write_grasps(&obj.object_id, &det, None, &tmp.path().join("out/maps_grasps.parquet")).expect("write grasps");
     let b = dexfarm::io::columns::read_parquet(&gp, None).expect("parquet");
     assert_eq!(b.num_rows(), det.grasps.len());
     let c = dexfarm::io::columns::Cols(&b);

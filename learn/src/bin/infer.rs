@@ -1,6 +1,9 @@
 //! `infer cvae --model RUN --object MESH_OR_ID -n 16 --out PREFIX [--hand HAND]`: contact maps for
 //! an object, and with `--hand` a grasp detected from each.
-//! `infer metrics --model RUN --data DIR`: the validation metrics of a run against the prior.
+//! `infer plan --cvae RUN --gpd RUN --data DIR [--scene ID] --target INSTANCE_OR_OBJECT`: the
+//! pipeline's grasp for one target. `infer eval --cvae RUN --gpd RUN --data DIR`: success rates
+//! in simulation. `infer metrics --model RUN --data DIR`: the validation metrics of a run against
+//! the prior.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -48,6 +51,64 @@ enum Cmd {
         #[arg(long)]
         no_q1: bool,
     },
+    /// Plan a grasp: N maps from the CVAE → N grasps by detection → evaluator scores → the best
+    /// (writes PREFIX.parquet with every candidate and the chosen one).
+    Plan {
+        /// CVAE run folder.
+        #[arg(long)]
+        cvae: PathBuf,
+        /// Evaluator run folder (without it: a detected grasp at random).
+        #[arg(long)]
+        gpd: Option<PathBuf>,
+        /// Dataset with the scene (and the object clouds).
+        #[arg(long)]
+        data: PathBuf,
+        /// Scene id; without it the object is planned alone.
+        #[arg(long)]
+        scene: Option<u64>,
+        /// Target: instance number in the scene (1-based), or with no --scene an object id.
+        #[arg(long)]
+        target: String,
+        /// Hand (built-in name or sidecar file).
+        #[arg(long, default_value = "dlr_hit2")]
+        hand: String,
+        /// Maps to generate.
+        #[arg(short = 'n', long, default_value_t = 8)]
+        n: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output prefix.
+        #[arg(long, default_value = "plan")]
+        out: PathBuf,
+    },
+    /// Success rates in simulation (the paper's Table II) on held-out objects and scenes.
+    Eval {
+        /// CVAE run folder.
+        #[arg(long)]
+        cvae: PathBuf,
+        /// Evaluator run folder.
+        #[arg(long)]
+        gpd: PathBuf,
+        /// Dataset (with scenes).
+        #[arg(long)]
+        data: PathBuf,
+        /// Held-out objects per single-object cell, at most.
+        #[arg(long, default_value_t = 8)]
+        objects: usize,
+        /// Held-out scenes, at most.
+        #[arg(long, default_value_t = 4)]
+        scenes: usize,
+        /// Maps per target.
+        #[arg(short = 'n', long, default_value_t = 8)]
+        n: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Writes PREFIX.md (the table) and PREFIX.json (every trial).
+        #[arg(long, default_value = "eval")]
+        out: PathBuf,
+    },
     /// Validation metrics of a run against the class-prior baseline.
     Metrics {
         /// Run folder.
@@ -85,9 +146,63 @@ fn main() -> ExitCode {
                     let d = detect_grasps(&g, &prepared, &hand, settings);
                     let mut path = out.clone().into_os_string();
                     path.push("_grasps.parquet");
-                    let p = write_grasps(&g.object_id, &d, std::path::Path::new(&path))?;
+                    let p = write_grasps(&g.object_id, &d, None, std::path::Path::new(&path))?;
                     println!("{} grasps of {} detected from {} maps: {}", d.grasps.len(), d.hand, n, p.display());
                 }
+            }
+            Cmd::Plan { cvae, gpd, data, scene, target, hand, n, seed, out } => {
+                use dexfarm_learn::plan::{dataset_object, plan, Models, Select, Target};
+                let (ccfg, cm) = load_run(&cvae, &device)?;
+                let g = gpd.as_ref().map(|p| dexfarm_learn::gpd::load_gpd_run(p, &device)).transpose()?;
+                let hand = dexfarm::hand::builtin::resolve(&hand).map_err(|e| anyhow::anyhow!("--hand: {e}"))?;
+                let ds = dexfarm::farm::reader::Dataset::open(&data)?;
+                let objects = ds.objects()?;
+                let cloud_of = |id: &str| -> anyhow::Result<dexfarm_learn::infer::ObjectCloud> {
+                    let o = objects.iter().find(|o| o.object_id == id).ok_or_else(|| anyhow::anyhow!("object `{id}` is not in {}", data.display()))?;
+                    Ok(dexfarm_learn::infer::ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() })
+                };
+                let (object_id, pose, scene_cloud) = match scene {
+                    Some(sid) => {
+                        let sc = ds.scenes().filter_map(|s| s.ok()).find(|s| s.scene_id == sid).ok_or_else(|| anyhow::anyhow!("--scene: no scene {sid} in {}", data.display()))?;
+                        let k: usize = target.parse().map_err(|_| anyhow::anyhow!("--target: with --scene, an instance number (1-based), not `{target}`"))?;
+                        anyhow::ensure!(k >= 1 && k <= sc.instance_object_id.len(), "--target: scene {sid} has instances 1..={}", sc.instance_object_id.len());
+                        (sc.instance_object_id[k - 1].clone(), sc.instance_scene_from_object[k - 1], sc.cloud_points.clone())
+                    }
+                    None => {
+                        let c = cloud_of(&target)?;
+                        (target.clone(), dexfarm::math::Pose::identity(), c.points)
+                    }
+                };
+                let cloud = cloud_of(&object_id)?;
+                let obj = dataset_object(&data, &object_id)?;
+                let t = Target { obj: &obj, cloud: &cloud, scene_from_object: pose, scene_cloud: &scene_cloud };
+                let models = Models { cvae: (&cm, &ccfg), gpd: g.as_ref().map(|(c, m)| (m, &c.model)) };
+                let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
+                let select = if g.is_some() { Select::Evaluator } else { Select::Random };
+                let p = plan(&models, &hand, &t, n, seed, &crop, select, &dexfarm::grasp::detect::DetectSettings::default())?;
+                let d = dexfarm_learn::infer::DetectedGrasps { hand: hand.name.clone(), grasps: p.candidates.iter().map(|c| (c.sample, c.detection.clone())).collect() };
+                let scores = dexfarm_learn::infer::PlanScores { scene_from_wrist: p.candidates.iter().map(|c| c.scene_from_wrist).collect(), probs: p.candidates.iter().map(|c| c.probs).collect(), chosen: p.chosen };
+                let mut path = out.into_os_string();
+                path.push(".parquet");
+                let f = write_grasps(&object_id, &d, Some(&scores), std::path::Path::new(&path))?;
+                match p.chosen {
+                    Some(i) => println!("{} candidates from {n} maps; chosen: map {} (p_positive {}), {}", p.candidates.len(), p.candidates[i].sample, p.candidates[i].probs.map_or("–".into(), |x| format!("{:.3}", x[2])), f.display()),
+                    None => println!("no map gave a grasp of {}; {}", hand.name, f.display()),
+                }
+            }
+            Cmd::Eval { cvae, gpd, data, objects, scenes, n, seed, out } => {
+                let (ccfg, cm) = load_run(&cvae, &device)?;
+                let (gcfg, gm) = dexfarm_learn::gpd::load_gpd_run(&gpd, &device)?;
+                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, ..Default::default() };
+                let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), &cfg, &|l| eprintln!("{l}"))?;
+                let md = t.markdown(&cfg);
+                let mut p = out.clone().into_os_string();
+                p.push(".md");
+                std::fs::write(&p, &md)?;
+                let mut j = out.into_os_string();
+                j.push(".json");
+                std::fs::write(&j, serde_json::to_vec_pretty(&t)?)?;
+                println!("{md}");
             }
             Cmd::Metrics { model, data, n } => {
                 let (cfg, m) = load_run(&model, &device)?;

@@ -1,0 +1,322 @@
+//! The pipeline of ContactDexNet's Eq. 1 and its evaluation in simulation.
+//!
+//! **Plan** (one target object, alone or in a scene): N contact semantic maps from the CVAE →
+//! N grasps by detection (`dexfarm::grasp::detect`, any hand with a sidecar) → a score for each
+//! from the evaluator (PointNetGPD++ on the hand cloud and the scene points in the crop) → the
+//! chosen grasp: the highest positive-class probability among the grasps predicted positive
+//! (among all when none is), or, without the evaluator, one detected grasp drawn at random from
+//! the seed.
+//!
+//! **Judge**: the chosen grasp's Q1 by the farm's simulation trial (the object alone), and in a
+//! scene also the farm's Q2 check against the other objects and the table at the grasp and the
+//! pre-grasp. Success = Q1 ≥ 0.5 (the object is held), and in clutter also no collision — the
+//! farm's class 2.
+//!
+//! **Eval**: held-out objects (the CVAE run's validation objects) alone with the known hand
+//! (`dlr_hit2`) and the unknown hand (`leap`), and held-out scenes (the evaluator run's
+//! validation scenes) with the known hand; per cell the successes, trials and a 95 % Wilson
+//! interval. All random draws flow from the seed, so a run is reproducible.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use burn::prelude::*;
+use burn::tensor::activation::softmax;
+use dexfarm::assets::object_db::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource, PreparedObject};
+use dexfarm::farm::reader::Dataset;
+use dexfarm::grasp::detect::{DetectSettings, Detection};
+use dexfarm::hand::HandModel;
+use dexfarm::math::Pose;
+use dexfarm::rng::RngExt;
+use serde::{Deserialize, Serialize};
+
+use crate::cvae::Cvae;
+use crate::data::{learn_rng, split_of, Split};
+use crate::gpd::{gpd_input, make_batch, scene_split, Gpd, GpdConfig, GpdSample, GPD_CLASSES};
+use crate::infer::{detect_grasps, generate, ObjectCloud};
+use crate::train::TrainConfig;
+
+/// How the plan picks its grasp.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Select {
+    /// The evaluator's best (ours).
+    Evaluator,
+    /// A detected grasp at random (ours without the evaluator).
+    Random,
+}
+
+/// One candidate grasp of a plan.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    /// Index of its generated map.
+    pub sample: u32,
+    /// The detected grasp (object frame) and how well it matches its map.
+    pub detection: Detection,
+    /// The wrist pose in the scene frame.
+    pub scene_from_wrist: Pose,
+    /// Evaluator probabilities (collision, negative, positive), when scored.
+    pub probs: Option<[f32; GPD_CLASSES]>,
+}
+
+/// A plan: the candidates and the chosen one.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// Candidates in map order.
+    pub candidates: Vec<Candidate>,
+    /// Index of the chosen candidate (None when no map gave a grasp).
+    pub chosen: Option<usize>,
+}
+
+/// The object to grasp: prepared (mesh, SDF source, convex parts), its cloud for the CVAE, its
+/// pose and the scene cloud the evaluator crops (the object's own cloud when alone).
+pub struct Target<'a> {
+    /// The prepared object.
+    pub obj: &'a PreparedObject,
+    /// The CVAE's input cloud (object frame).
+    pub cloud: &'a ObjectCloud,
+    /// Pose of the object in the scene frame (identity when alone).
+    pub scene_from_object: Pose,
+    /// Scene points the evaluator sees (scene frame).
+    pub scene_cloud: &'a [[f32; 3]],
+}
+
+/// The trained models a plan uses.
+pub struct Models<'a> {
+    /// CVAE and its run config.
+    pub cvae: (&'a Cvae, &'a TrainConfig),
+    /// Evaluator and its sizes (needed for [`Select::Evaluator`]).
+    pub gpd: Option<(&'a Gpd, &'a GpdConfig)>,
+}
+
+/// Plan a grasp of `hand` on `target` from `n` generated maps.
+#[allow(clippy::too_many_arguments)]
+pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: u64, crop: &dexfarm::scene::spec::CropSpec, select: Select, detect: &DetectSettings) -> Result<Plan> {
+    let (cvae, ccfg) = models.cvae;
+    let g = generate(cvae, ccfg, target.cloud, n, seed);
+    let mut settings = detect.clone();
+    settings.label.q1 = None; // Q1 is the judge's, for the chosen grasp only
+    let det = detect_grasps(&g, target.obj, hand, settings);
+    let mut candidates: Vec<Candidate> = det.grasps.into_iter().map(|(sample, detection)| Candidate { sample, scene_from_wrist: target.scene_from_object * detection.grasp.object_from_wrist, detection, probs: None }).collect();
+    if candidates.is_empty() {
+        return Ok(Plan { candidates, chosen: None });
+    }
+    let chosen = match select {
+        Select::Evaluator => {
+            let (gpd, gcfg) = models.gpd.context("plan: selecting by the evaluator needs an evaluator model")?;
+            let samples: Vec<GpdSample> = candidates
+                .iter()
+                .map(|c| {
+                    let mut rng = learn_rng(seed, 0x504c_414e, u64::from(c.sample));
+                    let (hand_xyz, scene_xyz, crop_points) = gpd_input(hand, &c.detection.grasp.q, &c.scene_from_wrist, target.scene_cloud, crop, gcfg, &mut rng);
+                    GpdSample { scene_id: 0, instance: 0, object_id: target.obj.entry.name.clone(), grasp_id: 0, class: 0, hand_xyz, scene_xyz, crop_points }
+                })
+                .collect();
+            let refs: Vec<&GpdSample> = samples.iter().collect();
+            let b = make_batch(gcfg, &refs, None);
+            let p = softmax(gpd.valid().forward(&b.hand, &b.scene), 1).into_data();
+            let v: &[f32] = p.as_slice::<f32>().expect("f32 probabilities");
+            for (c, pr) in candidates.iter_mut().zip(v.chunks(GPD_CLASSES)) {
+                c.probs = Some([pr[0], pr[1], pr[2]]);
+            }
+            let positive = |c: &Candidate| c.probs.is_some_and(|p| p[2] >= p[0] && p[2] >= p[1]);
+            let any_positive = candidates.iter().any(positive);
+            (0..candidates.len())
+                .filter(|&i| !any_positive || positive(&candidates[i]))
+                .max_by(|&a, &b| candidates[a].probs.map_or(0.0, |p| p[2]).total_cmp(&candidates[b].probs.map_or(0.0, |p| p[2])).then(b.cmp(&a)))
+        }
+        Select::Random => {
+            let mut rng = learn_rng(seed, 0x5241_4e44, candidates.len() as u64);
+            Some((rng.random::<f64>() * candidates.len() as f64) as usize % candidates.len())
+        }
+    };
+    Ok(Plan { candidates, chosen })
+}
+
+/// How the chosen grasp fared in simulation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    /// Q1 by the farm's trial.
+    pub q1: f64,
+    /// Collides with the scene (false when alone).
+    pub collides: bool,
+    /// Q1 ≥ 0.5 and no collision.
+    pub success: bool,
+}
+
+/// The scene a target sits in, for the collision judge.
+pub struct SceneJudge<'a> {
+    /// Geometry of every instance and the table.
+    pub geometry: &'a dexfarm::scene::q2::SceneGeometry,
+    /// The target's instance index (0-based), excluded from the check.
+    pub instance: usize,
+    /// Collision thresholds.
+    pub labels: &'a dexfarm::scene::spec::LabelSpec,
+}
+
+/// Judge a candidate (see the module doc).
+pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Option<&SceneJudge>, q1: &dexfarm::quality::sim_trial::Q1Settings) -> Outcome {
+    let density = obj.mass.mass_kg / obj.mass.volume_m3.max(1e-12);
+    let g = &c.detection.grasp;
+    let r = dexfarm::quality::sim_trial::q1(obj, hand, &g.object_from_wrist, &g.q, &g.squeeze_q, &dexfarm::quality::sim_trial::Q1Settings { density_kg_m3: density, ..*q1 });
+    let collides = scene.is_some_and(|s| {
+        let checker = dexfarm::scene::q2::HandChecker::new(hand);
+        let cap = s.labels.clearance_cap_m;
+        let at = checker.check(s.geometry, &c.scene_from_wrist, &g.q, s.instance, cap);
+        let pre_pose = c.scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
+        let pre = checker.check(s.geometry, &pre_pose, &g.pregrasp_q, s.instance, cap);
+        dexfarm::scene::q2::label(at, pre, r.q1, true, s.labels).collides
+    });
+    Outcome { q1: r.q1, collides, success: r.q1 >= 0.5 && !collides }
+}
+
+/// The 95 % Wilson score interval of `k` successes in `n` trials.
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, nf) = (1.959_963_985, n as f64);
+    let p = k as f64 / nf;
+    let den = 1.0 + z * z / nf;
+    let centre = (p + z * z / (2.0 * nf)) / den;
+    let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / den;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// One cell of the table.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Cell {
+    /// Successful trials.
+    pub successes: usize,
+    /// Trials (targets planned; a plan without a grasp counts as a failure).
+    pub trials: usize,
+}
+
+impl Cell {
+    fn text(&self) -> String {
+        if self.trials == 0 {
+            return "–".into();
+        }
+        let (lo, hi) = wilson(self.successes, self.trials);
+        format!("{:.0} % ({}/{}, 95 % CI {:.0}–{:.0} %)", 100.0 * self.successes as f64 / self.trials as f64, self.successes, self.trials, 100.0 * lo, 100.0 * hi)
+    }
+}
+
+/// Evaluation settings.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct EvalConfig {
+    /// Maps (and detected grasps) per target (default: `8`).
+    pub maps: usize,
+    /// Held-out objects at most, for each single-object cell (default: `8`).
+    pub objects: usize,
+    /// Held-out scenes at most (default: `4`); every instance of a scene is a target.
+    pub scenes: usize,
+    /// Known hand (default: `dlr_hit2`).
+    pub known_hand: String,
+    /// Unknown hand (default: `leap`).
+    pub unknown_hand: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Detection settings.
+    pub detect: DetectSettings,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default() }
+    }
+}
+
+/// The table: rows ours / ours without the evaluator; columns single-object known hand,
+/// single-object unknown hand, clutter known hand.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct EvalTable {
+    /// `[method][cell]`: methods ours, ours without evaluator.
+    pub cells: [[Cell; 3]; 2],
+    /// Every trial: (method, cell, target, outcome).
+    pub trials: Vec<(usize, usize, String, Option<Outcome>)>,
+}
+
+impl EvalTable {
+    /// Markdown, like the paper's Table II.
+    pub fn markdown(&self, cfg: &EvalConfig) -> String {
+        let mut t = format!("| method | single object, known hand ({}) | single object, unknown hand ({}) | clutter, known hand ({}) |\n|---|---|---|---|\n", cfg.known_hand, cfg.unknown_hand, cfg.known_hand);
+        for (m, name) in ["ours (CoSe-CVAE + detection + PointNetGPD++)", "ours without the evaluator (random detected grasp)"].iter().enumerate() {
+            t += &format!("| {name} | {} | {} | {} |\n", self.cells[m][0].text(), self.cells[m][1].text(), self.cells[m][2].text());
+        }
+        t += "| contact-distance-map CVAE + fit (GenDexGrasp-style) | not implemented | not implemented | not implemented |\n";
+        t
+    }
+}
+
+/// A dataset object as a prepared object: the built-in object of that id, else the dataset's
+/// own mesh (`meshes/ID.obj`, with `meshes/ID_convex.obj` as its collision shape).
+pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
+    let s = ObjectDbSettings::default();
+    let (entries, _) = object_db::discover(&s);
+    let entry = match entries.into_iter().find(|e| e.name == object_id) {
+        Some(e) => e,
+        None => {
+            let mesh = data.join("meshes").join(format!("{object_id}.obj"));
+            anyhow::ensure!(mesh.exists(), "{}: object `{object_id}` is neither built-in nor has its mesh in the dataset", mesh.display());
+            let convex = data.join("meshes").join(format!("{object_id}_convex.obj"));
+            ObjectEntry { name: object_id.into(), category: "dataset".into(), source: ObjectSource::File { path: mesh, collision: convex.exists().then_some(convex), layout: Layout::MeshFile }, scale: 1.0 }
+        }
+    };
+    object_db::prepare(&entry, &s).map_err(|e| anyhow::anyhow!("{object_id}: {e}"))
+}
+
+/// Run the evaluation (see the module doc). `progress` gets a line per trial.
+pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gpd::GpdTrainConfig), cfg: &EvalConfig, progress: &dyn Fn(&str)) -> Result<EvalTable> {
+    let ds = Dataset::open(data)?;
+    let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| dexfarm::hand::builtin::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
+    let unknown = ds.hand(&cfg.unknown_hand).cloned().or_else(|_| dexfarm::hand::builtin::resolve(&cfg.unknown_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
+    let labels = ds.manifest.settings.spec.labels.clone();
+    let q1s = dexfarm::quality::sim_trial::Q1Settings::default();
+    let detect = cfg.detect.clone();
+    let models = Models { cvae, gpd: Some((gpd.0, &gpd.1.model)) };
+    let mut table = EvalTable::default();
+    let record = |table: &mut EvalTable, m: usize, cell: usize, name: String, o: Option<Outcome>| {
+        table.cells[m][cell].trials += 1;
+        table.cells[m][cell].successes += usize::from(o.is_some_and(|o| o.success));
+        progress(&format!("{} cell {cell} {name}: {}", ["ours", "random"][m], o.map_or("no grasp".to_string(), |o| format!("Q1 {:.2}, collides {}, success {}", o.q1, o.collides, o.success))));
+        table.trials.push((m, cell, name, o));
+    };
+    // held-out objects alone
+    let (ccfg_seed, ccfg_val) = (cvae.1.seed, cvae.1.data.val_fraction);
+    let objects: Vec<_> = ds.objects()?.into_iter().filter(|o| split_of(ccfg_seed, &o.object_id, ccfg_val) == Split::Val).take(cfg.objects).collect();
+    for o in &objects {
+        let obj = dataset_object(data, &o.object_id)?;
+        let cloud = ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() };
+        let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &o.points };
+        for (cell, hand) in [(0usize, &known), (1, &unknown)] {
+            let crop = labels.crop_for(&hand.name);
+            for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
+                let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, select, &detect)?;
+                let out = p.chosen.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
+                record(&mut table, m, cell, o.object_id.clone(), out);
+            }
+        }
+    }
+    // held-out scenes with the known hand
+    let objects_by_id: std::collections::HashMap<String, _> = ds.objects()?.into_iter().map(|o| (o.object_id.clone(), o)).collect();
+    let scenes: Vec<_> = ds.scenes().filter_map(|s| s.ok()).filter(|s| scene_split(gpd.1.seed, s.scene_id, gpd.1.data.val_fraction) == Split::Val).take(cfg.scenes).collect();
+    let crop = labels.crop_for(&known.name);
+    for s in &scenes {
+        let prepared: Vec<PreparedObject> = s.instance_object_id.iter().map(|id| dataset_object(data, id)).collect::<Result<_>>()?;
+        let drops: Vec<dexfarm::scene::build::DropObject> = prepared.iter().map(dexfarm::scene::build::DropObject::new).collect();
+        let geo_in: Vec<(&PreparedObject, &dexfarm::scene::build::DropObject, Pose)> = prepared.iter().zip(&drops).zip(&s.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
+        let geometry = dexfarm::scene::q2::SceneGeometry::new(&geo_in);
+        for (k, id) in s.instance_object_id.iter().enumerate() {
+            let row = objects_by_id.get(id).with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
+            let cloud = ObjectCloud { object_id: id.clone(), points: row.points.clone() };
+            let target = Target { obj: &prepared[k], cloud: &cloud, scene_from_object: s.instance_scene_from_object[k], scene_cloud: &s.cloud_points };
+            let sj = SceneJudge { geometry: &geometry, instance: k, labels: &labels };
+            for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
+                let p = plan(&models, &known, &target, cfg.maps, cfg.seed ^ s.scene_id, &crop, select, &detect)?;
+                let out = p.chosen.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
+                record(&mut table, m, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
+            }
+        }
+    }
+    Ok(table)
+}
