@@ -10,7 +10,7 @@
 //! **Judge**: the chosen grasp's Q1 by the farm's simulation trial (the object alone), and in a
 //! scene also the farm's Q2 check against the other objects and the table at the grasp and the
 //! pre-grasp. Success = Q1 ≥ 0.5 (the object is held), and in clutter also no collision — the
-//! farm's class 2.
+//! farm's class 2. In a scene the detection keeps the hand 1 cm above the table top.
 //!
 //! **Eval**: held-out objects (the CVAE run's validation objects) alone with the known hand
 //! (`dlr_hit2`) and the unknown hand (`leap`), and held-out scenes (the evaluator run's
@@ -100,36 +100,45 @@ pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: 
     if candidates.is_empty() {
         return Ok(Plan { candidates, chosen: None });
     }
-    let chosen = match select {
+    if let Some((gpd, gcfg)) = models.gpd {
+        let samples: Vec<GpdSample> = candidates
+            .iter()
+            .map(|c| {
+                let mut rng = learn_rng(seed, 0x504c_414e, u64::from(c.sample));
+                let (hand_xyz, scene_xyz, crop_points) = gpd_input(hand, &c.detection.grasp.q, &c.scene_from_wrist, target.scene_cloud, crop, gcfg, &mut rng);
+                GpdSample { scene_id: 0, instance: 0, object_id: target.obj.entry.name.clone(), grasp_id: 0, class: 0, hand_xyz, scene_xyz, crop_points }
+            })
+            .collect();
+        let refs: Vec<&GpdSample> = samples.iter().collect();
+        let b = make_batch(gcfg, &refs, None);
+        let p = softmax(gpd.valid().forward(&b.hand, &b.scene), 1).into_data();
+        let v: &[f32] = p.as_slice::<f32>().expect("f32 probabilities");
+        for (c, pr) in candidates.iter_mut().zip(v.chunks(GPD_CLASSES)) {
+            c.probs = Some([pr[0], pr[1], pr[2]]);
+        }
+    }
+    let chosen = choose(&candidates, select, seed)?;
+    Ok(Plan { candidates, chosen })
+}
+
+/// The candidate a selection rule picks (see the module doc).
+pub fn choose(candidates: &[Candidate], select: Select, seed: u64) -> Result<Option<usize>> {
+    if candidates.is_empty() {
+        return Ok(None);
+    }
+    Ok(match select {
         Select::Evaluator => {
-            let (gpd, gcfg) = models.gpd.context("plan: selecting by the evaluator needs an evaluator model")?;
-            let samples: Vec<GpdSample> = candidates
-                .iter()
-                .map(|c| {
-                    let mut rng = learn_rng(seed, 0x504c_414e, u64::from(c.sample));
-                    let (hand_xyz, scene_xyz, crop_points) = gpd_input(hand, &c.detection.grasp.q, &c.scene_from_wrist, target.scene_cloud, crop, gcfg, &mut rng);
-                    GpdSample { scene_id: 0, instance: 0, object_id: target.obj.entry.name.clone(), grasp_id: 0, class: 0, hand_xyz, scene_xyz, crop_points }
-                })
-                .collect();
-            let refs: Vec<&GpdSample> = samples.iter().collect();
-            let b = make_batch(gcfg, &refs, None);
-            let p = softmax(gpd.valid().forward(&b.hand, &b.scene), 1).into_data();
-            let v: &[f32] = p.as_slice::<f32>().expect("f32 probabilities");
-            for (c, pr) in candidates.iter_mut().zip(v.chunks(GPD_CLASSES)) {
-                c.probs = Some([pr[0], pr[1], pr[2]]);
-            }
+            anyhow::ensure!(candidates.iter().all(|c| c.probs.is_some()), "plan: selecting by the evaluator needs an evaluator model");
+            let p2 = |c: &Candidate| c.probs.map_or(0.0, |p| p[2]);
             let positive = |c: &Candidate| c.probs.is_some_and(|p| p[2] >= p[0] && p[2] >= p[1]);
             let any_positive = candidates.iter().any(positive);
-            (0..candidates.len())
-                .filter(|&i| !any_positive || positive(&candidates[i]))
-                .max_by(|&a, &b| candidates[a].probs.map_or(0.0, |p| p[2]).total_cmp(&candidates[b].probs.map_or(0.0, |p| p[2])).then(b.cmp(&a)))
+            (0..candidates.len()).filter(|&i| !any_positive || positive(&candidates[i])).max_by(|&a, &b| p2(&candidates[a]).total_cmp(&p2(&candidates[b])).then(b.cmp(&a)))
         }
         Select::Random => {
             let mut rng = learn_rng(seed, 0x5241_4e44, candidates.len() as u64);
             Some((rng.random::<f64>() * candidates.len() as f64) as usize % candidates.len())
         }
-    };
-    Ok(Plan { candidates, chosen })
+    })
 }
 
 /// How the chosen grasp fared in simulation.
@@ -290,9 +299,9 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
         let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &o.points };
         for (cell, hand) in [(0usize, &known), (1, &unknown)] {
             let crop = labels.crop_for(&hand.name);
+            let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, Select::Evaluator, &detect)?;
             for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
-                let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, select, &detect)?;
-                let out = p.chosen.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
+                let out = choose(&p.candidates, select, cfg.seed)?.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
                 record(&mut table, m, cell, o.object_id.clone(), out);
             }
         }
@@ -311,9 +320,11 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
             let cloud = ObjectCloud { object_id: id.clone(), points: row.points.clone() };
             let target = Target { obj: &prepared[k], cloud: &cloud, scene_from_object: s.instance_scene_from_object[k], scene_cloud: &s.cloud_points };
             let sj = SceneJudge { geometry: &geometry, instance: k, labels: &labels };
+            let seed = cfg.seed ^ s.scene_id;
+            let on_table = DetectSettings { plane: Some(dexfarm::grasp::detect::Plane::table(&s.instance_scene_from_object[k], 0.01)), ..detect.clone() };
+            let p = plan(&models, &known, &target, cfg.maps, seed, &crop, Select::Evaluator, &on_table)?;
             for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
-                let p = plan(&models, &known, &target, cfg.maps, cfg.seed ^ s.scene_id, &crop, select, &detect)?;
-                let out = p.chosen.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
+                let out = choose(&p.candidates, select, seed)?.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
                 record(&mut table, m, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
             }
         }

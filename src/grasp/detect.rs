@@ -28,7 +28,8 @@
 //!    - clearance: `w_clear · (d(h) − clearance_m)` for surface points of fingers *not* in the
 //!      map, and `w_clear · (d(h) − 5 mm)` for points of a map finger that touch the object
 //!      where no point of its class lies within `τ + 2 mm`;
-//!    - optionally `w_open · (q − q_open)` (off by default);
+//!    - optionally `w_open · (q − q_open)` (off by default), and a plane to stay above (a
+//!      table under the object in a scene, `plane`);
 //!    - joint limits by projection after each step.
 //! 4. The lowest final cost wins; its grasp is labelled by the synthesizer's own labelling
 //!    (pre-grasp, squeeze targets, ε, Q1 when switched on, Ω, Ω_d), and the result says how
@@ -91,6 +92,9 @@ pub struct DetectSettings {
     pub max_step_m: f64,
     /// Largest wrist rotation per step, rad (default: `0.1`).
     pub max_step_rad: f64,
+    /// A plane the hand must stay above, e.g. the table under an object in a scene (none by
+    /// default): hand points closer to it than its clearance get a clearance residual.
+    pub plane: Option<Plane>,
     /// Synthesis settings used to label the result (contact threshold, pre-grasp, squeeze,
     /// ε, Q1 …); their optimiser fields are unused.
     pub label: SynthSettings,
@@ -115,7 +119,27 @@ impl Default for DetectSettings {
             max_step_m: 0.01,
             max_step_rad: 0.1,
             label: SynthSettings::default(),
+            plane: None,
         }
+    }
+}
+
+/// A plane in the object frame: the allowed side has `normal · x + offset_m ≥ clearance_m`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plane {
+    /// Unit normal, object frame, pointing to the allowed side.
+    pub normal: [f64; 3],
+    /// Offset, m: `normal · x + offset_m` is the signed height of `x` above the plane.
+    pub offset_m: f64,
+    /// Clearance kept from the plane, m.
+    pub clearance_m: f64,
+}
+
+impl Plane {
+    /// The table top z = 0 of a scene under an object at `scene_from_object`.
+    pub fn table(scene_from_object: &Pose, clearance_m: f64) -> Self {
+        let n = scene_from_object.rotation.inverse() * V3::z();
+        Self { normal: [n.x, n.y, n.z], offset_m: scene_from_object.translation.vector.z, clearance_m }
     }
 }
 
@@ -532,6 +556,16 @@ impl<'a> Detector<'a> {
             }
             if dr != 0.0 {
                 add(r, &(g * dr), i, &mut cost);
+            }
+        }
+        // the plane (a table): every hand point stays on its side, with the clearance
+        if let Some(pl) = &s.plane {
+            let nrm = V3::from(pl.normal);
+            for (i, w) in world.iter().enumerate() {
+                let h = nrm.dot(&w.coords) + pl.offset_m;
+                if h < pl.clearance_m {
+                    add(s.w_clear * (h - pl.clearance_m), &(nrm * s.w_clear), i, &mut cost);
+                }
             }
         }
         // a weak pull of the joints toward the open pose, the synthesis prior, to choose among

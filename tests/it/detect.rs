@@ -99,3 +99,28 @@ fn a_five_finger_map_given_to_the_four_finger_hand_drops_the_little_finger() {
     assert_eq!(d.grasp.q.len(), leap.dof());
     println!("dlr map {:05b} on leap → {:05b}, IoU {:.2}", fingers_in_map(&g.contact_semantic), fingers_in_map(&d.grasp.contact_semantic), d.map_iou);
 }
+
+#[test]
+fn a_plane_keeps_the_detected_hand_above_it() {
+    use dexfarm::grasp::detect::Plane;
+    let o = object("box_002");
+    let sdf = ObjectSdf::new(&o);
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    let g = synthesize(&o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() }, 1).remove(0);
+    // a table just under the object's lowest point, normal +z of the object frame
+    let zmin = o.cloud.points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let plane = Plane { normal: [0.0, 0.0, 1.0], offset_m: -zmin + 0.001, clearance_m: 0.01 };
+    let det = Detector::new(&o, &hand, &sdf, DetectSettings { plane: Some(plane), label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
+    let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, Default::default());
+    let d = det.detect(&mut energy, &g.contact_semantic, 0).expect("detects");
+    let fk = hand.forward(&d.grasp.q);
+    let lowest = hand.surface_points.iter().map(|h| (d.grasp.object_from_wrist * (fk[h.link] * h.p_link)).z + plane.offset_m).fold(f64::INFINITY, f64::min);
+    println!("lowest hand point {:.1} mm above the plane", lowest * 1e3);
+    assert!(lowest > -0.002, "the hand goes {:.1} mm through the plane", -lowest * 1e3);
+    // Plane::table is the scene's z = 0 in the object frame
+    let pose = pose_from_xyz_rpy([0.1, 0.2, 0.05], [0.3, 0.2, 1.0]);
+    let t = Plane::table(&pose, 0.01);
+    let x = P3::new(0.01, -0.02, 0.03);
+    let h = dexfarm::math::V3::from(t.normal).dot(&x.coords) + t.offset_m;
+    assert!((h - (pose * x).z).abs() < 1e-12);
+}

@@ -179,7 +179,11 @@ fn main() -> ExitCode {
                 let models = Models { cvae: (&cm, &ccfg), gpd: g.as_ref().map(|(c, m)| (m, &c.model)) };
                 let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
                 let select = if g.is_some() { Select::Evaluator } else { Select::Random };
-                let p = plan(&models, &hand, &t, n, seed, &crop, select, &dexfarm::grasp::detect::DetectSettings::default())?;
+                let mut detect = dexfarm::grasp::detect::DetectSettings::default();
+                if scene.is_some() {
+                    detect.plane = Some(dexfarm::grasp::detect::Plane::table(&pose, 0.01));
+                }
+                let p = plan(&models, &hand, &t, n, seed, &crop, select, &detect)?;
                 let d = dexfarm_learn::infer::DetectedGrasps { hand: hand.name.clone(), grasps: p.candidates.iter().map(|c| (c.sample, c.detection.clone())).collect() };
                 let scores = dexfarm_learn::infer::PlanScores { scene_from_wrist: p.candidates.iter().map(|c| c.scene_from_wrist).collect(), probs: p.candidates.iter().map(|c| c.probs).collect(), chosen: p.chosen };
                 let mut path = out.into_os_string();
