@@ -233,9 +233,9 @@ pub fn grasps_table() -> Table {
             Column { name: "epsilon", kind: Kind::F64, doc: "Ferrari–Canny ε of the squeezed contacts" },
             Column { name: "q1", kind: Kind::F64, doc: "Q1 by simulation (NaN when switched off)" },
             Column { name: "scene_from_wrist", kind: Kind::FixedF64(7), doc: "wrist pose in the scene frame (= object_from_wrist for an object alone)" },
-            Column { name: "p_collision", kind: Kind::F32, doc: "evaluator probability of class 0 (NaN without the evaluator)" },
-            Column { name: "p_negative", kind: Kind::F32, doc: "evaluator probability of class 1" },
-            Column { name: "p_positive", kind: Kind::F32, doc: "evaluator probability of class 2" },
+            Column { name: "p_collision", kind: Kind::F64, doc: "evaluator probability of class 0 (NaN without the evaluator)" },
+            Column { name: "p_negative", kind: Kind::F64, doc: "evaluator probability of class 1" },
+            Column { name: "p_positive", kind: Kind::F64, doc: "evaluator probability of class 2" },
             Column { name: "chosen", kind: Kind::Bool, doc: "the grasp the plan chose" },
         ],
     }
@@ -276,7 +276,7 @@ pub fn write_grasps(object_id: &str, d: &DetectedGrasps, scores: Option<&PlanSco
         .col("epsilon", Col::F64(gs.iter().map(|g| g.epsilon).collect()))
         .col("q1", Col::F64(gs.iter().map(|g| g.q1.map_or(f64::NAN, |r| r.q1)).collect()))
         .col("scene_from_wrist", Col::FlatF64((0..n).flat_map(|i| dexfarm::math::pose7(scores.map_or(&gs[i].object_from_wrist, |s| &s.scene_from_wrist[i]))).collect()));
-    let prob = |c: usize| Col::F32((0..n).map(|i| scores.and_then(|s| s.probs[i]).map_or(f32::NAN, |p| p[c])).collect());
+    let prob = |c: usize| Col::F64((0..n).map(|i| scores.and_then(|s| s.probs[i]).map_or(f64::NAN, |p| f64::from(p[c]))).collect());
     let rows = rows.col("p_collision", prob(0)).col("p_negative", prob(1)).col("p_positive", prob(2)).col("chosen", Col::Bool((0..n).map(|i| scores.is_some_and(|s| s.chosen == Some(i))).collect()));
     let batch = rows.batch(&grasps_table())?;
     let bytes = parquet_bytes(&batch, &[("dexfarm.table", "detected_grasps".to_string())])?;

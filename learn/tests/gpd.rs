@@ -218,3 +218,53 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     assert!((lo - 0.2366).abs() < 1e-3 && (hi - 0.7634).abs() < 1e-3, "{lo} {hi}");
     assert_eq!(wilson(0, 0), (0.0, 1.0));
 }
+
+#[test]
+fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
+    // untrained tiny models saved as run folders (config.json + model.safetensors)
+    let tmp = tempfile::tempdir().expect("tmp");
+    let device = Device::flex();
+    let mut ccfg = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
+    ccfg.model.backbone = BackboneConfig { points: 128, sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
+    ccfg.model.fp_mlp = vec![vec![32], vec![32]];
+    ccfg.model.latent = 4;
+    let crun = tmp.path().join("cvae");
+    std::fs::create_dir_all(&crun).expect("dir");
+    std::fs::write(crun.join("config.json"), serde_json::to_vec(&ccfg).expect("json")).expect("config");
+    dexfarm_learn::train::save_safetensors(&dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device), &crun.join("model.safetensors")).expect("save");
+    let mut gcfg = GpdTrainConfig::for_preset("small").expect("preset");
+    gcfg.model = tiny();
+    let grun = tmp.path().join("gpd");
+    std::fs::create_dir_all(&grun).expect("dir");
+    std::fs::write(grun.join("config.json"), serde_json::to_vec(&gcfg).expect("json")).expect("config");
+    dexfarm_learn::train::save_safetensors(&Gpd::new(&gcfg.model, &device), &grun.join("model.safetensors")).expect("save");
+    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("open");
+    let scene = ds.scenes().next().expect("a scene").expect("scene");
+    let out = tmp.path().join("plan");
+    let run = |extra: &[&str]| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_infer"));
+        c.args(["plan", "--cvae", crun.to_str().expect("utf8"), "--gpd", grun.to_str().expect("utf8"), "--data", dataset().to_str().expect("utf8"), "-n", "2", "--out", out.to_str().expect("utf8")]);
+        c.args(extra);
+        c.output().expect("infer runs")
+    };
+    let sid = scene.scene_id.to_string();
+    let o = run(&["--scene", &sid, "--target", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = dexfarm::io::columns::read_parquet(&tmp.path().join("plan.parquet"), None).expect("plan parquet");
+    let c = dexfarm::io::columns::Cols(&b);
+    let chosen = c.bool("chosen").expect("col");
+    assert_eq!(chosen.iter().filter(|x| **x).count(), usize::from(b.num_rows() > 0), "one chosen grasp when there are candidates");
+    let p2 = c.f64("p_positive").expect("col");
+    assert!(p2.iter().all(|p| (0.0..=1.0).contains(p)), "{p2:?}");
+    // a scene-frame wrist pose is the object-frame one moved by the instance pose
+    let sw = c.fixed_f64("scene_from_wrist").expect("col");
+    let ow = c.fixed_f64("object_from_wrist").expect("col");
+    for r in 0..b.num_rows() {
+        let a = scene.instance_scene_from_object[0] * dexfarm::math::pose_from7(&ow[r * 7..r * 7 + 7]);
+        assert!((a.translation.vector - dexfarm::math::pose_from7(&sw[r * 7..r * 7 + 7]).translation.vector).norm() < 1e-9);
+    }
+    // a bad target is refused with a message naming the flag
+    let bad = run(&["--scene", &sid, "--target", "99"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--target"), "{}", String::from_utf8_lossy(&bad.stderr));
+}
