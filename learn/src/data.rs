@@ -44,11 +44,30 @@ pub struct DataConfig {
     pub rotate: bool,
     /// Grasp shards held in the shuffle buffer.
     pub shuffle_shards: usize,
+    /// Which map is learnt (default: the contact semantic map Ω).
+    #[serde(default)]
+    pub target: MapTarget,
 }
+
+/// The map a CVAE learns.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MapTarget {
+    /// Ω: which finger touches each point (classes 0 none, 1 thumb … 5 little).
+    #[default]
+    Semantic,
+    /// Finger-agnostic contact from GenDexGrasp's contact distance map Ω_d: class 1 where
+    /// Ω_d > [`CONTACT_THRESHOLD`], else 0 (the baseline of the paper's Table II).
+    Contact,
+}
+
+/// Ω_d above this is "contact" for [`MapTarget::Contact`] (Ω_d = 0.5 at an aligned distance of
+/// about 14 mm).
+pub const CONTACT_THRESHOLD: f32 = 0.5;
 
 impl Default for DataConfig {
     fn default() -> Self {
-        Self { hand: "dlr_hit2".into(), only_valid: true, val_fraction: 0.2, jitter_m: 0.001, rotate: true, shuffle_shards: 4 }
+        Self { hand: "dlr_hit2".into(), only_valid: true, val_fraction: 0.2, jitter_m: 0.001, rotate: true, shuffle_shards: 4, target: MapTarget::Semantic }
     }
 }
 
@@ -59,7 +78,7 @@ pub struct Sample {
     pub grasp_id: u64,
     /// Index into [`MapData::objects`].
     pub object: usize,
-    /// Ω at the full cloud.
+    /// The learnt map at the full cloud: Ω, or 0/1 contact for [`MapTarget::Contact`].
     pub omega: Vec<u8>,
 }
 
@@ -185,7 +204,11 @@ impl MapData {
             }
             let object = *self.by_id.get(&r.object_id).with_context(|| format!("{}: grasp {} names object {} that is not in the objects table", f.display(), r.grasp_id, r.object_id))?;
             anyhow::ensure!(r.contact_semantic.len() == self.objects[object].points.len(), "{}: grasp {}: Ω has {} points, the object cloud {}", f.display(), r.grasp_id, r.contact_semantic.len(), self.objects[object].points.len());
-            out.push(Sample { grasp_id: r.grasp_id, object, omega: r.contact_semantic });
+            let omega = match self.cfg.target {
+                MapTarget::Semantic => r.contact_semantic,
+                MapTarget::Contact => r.contact_distance.iter().map(|&v| u8::from(v > CONTACT_THRESHOLD)).collect(),
+            };
+            out.push(Sample { grasp_id: r.grasp_id, object, omega });
         }
         Ok(out)
     }

@@ -148,7 +148,7 @@ impl Plane {
 pub struct Detection {
     /// The grasp with all the labels of a synthesized one (`index` is the caller's).
     pub grasp: Grasp,
-    /// Finger classes of the map the hand has (bit `c − 1`).
+    /// Finger classes of the map the hand has (bit `c − 1`; 0 for an [`ANY_FINGER`] map).
     pub map_fingers: u8,
     /// Finger classes of the map the hand lacks, ignored (bit `c − 1`).
     pub ignored_fingers: u8,
@@ -258,6 +258,21 @@ pub fn kabsch(a: &[P3], b: &[P3]) -> Pose {
     Pose::from_parts(Translation3::from(t), rot)
 }
 
+/// The value of a finger-agnostic contact map's contact points ("some finger touches here"):
+/// give [`Detector::detect`] a map of `0` and `ANY_FINGER` to fit a contact map without finger
+/// identities (the GenDexGrasp-style baseline).
+pub const ANY_FINGER: u8 = 255;
+
+fn slot(c: u8) -> usize {
+    if c == ANY_FINGER { 6 } else { c.min(5) as usize }
+}
+
+fn iou_of_class(a: &[u8], b: &[u8], c: u8) -> f64 {
+    let inter = a.iter().zip(b).filter(|(x, y)| **x == c && **y == c).count();
+    let union = a.iter().zip(b).filter(|(x, y)| **x == c || **y == c).count();
+    if union == 0 { 1.0 } else { inter as f64 / union as f64 }
+}
+
 /// Mean over the classes in `bits` of the IoU of the class between two maps.
 pub fn map_iou(a: &[u8], b: &[u8], bits: u8) -> f64 {
     let mut sum = 0.0;
@@ -266,9 +281,7 @@ pub fn map_iou(a: &[u8], b: &[u8], bits: u8) -> f64 {
         if bits & (1 << (c - 1)) == 0 {
             continue;
         }
-        let inter = a.iter().zip(b).filter(|(x, y)| **x == c && **y == c).count();
-        let union = a.iter().zip(b).filter(|(x, y)| **x == c || **y == c).count();
-        sum += if union == 0 { 1.0 } else { inter as f64 / union as f64 };
+        sum += iou_of_class(a, b, c);
         n += 1;
     }
     if n == 0 { 0.0 } else { sum / n as f64 }
@@ -279,13 +292,20 @@ impl<'a> Detector<'a> {
     /// [`ObjectSdf::new`]).
     pub fn new(obj: &'a PreparedObject, hand: &'a HandModel, sdf: &'a ObjectSdf, settings: DetectSettings) -> Self {
         let synth = Synthesizer::new(obj, hand, sdf, settings.label.clone());
-        let mut finger_points = vec![Vec::new(); 6];
+        // per class 0..=5, and slot 6 for ANY_FINGER: every finger's
+        let mut finger_points = vec![Vec::new(); 7];
         for (i, p) in hand.surface_points.iter().enumerate() {
             finger_points[p.class.min(5) as usize].push(i);
+            if p.class > 0 {
+                finger_points[6].push(i);
+            }
         }
-        let mut finger_candidates = vec![Vec::new(); 6];
+        let mut finger_candidates = vec![Vec::new(); 7];
         for (i, p) in hand.contact_candidates.iter().enumerate() {
             finger_candidates[p.class.min(5) as usize].push(i);
+            if p.class > 0 {
+                finger_candidates[6].push(i);
+            }
         }
         let grid = crate::geometry::grid::PointGrid::new(&obj.cloud.points, 0.01);
         Self { obj, hand, sdf, settings, synth, finger_points, finger_candidates, grid }
@@ -304,26 +324,35 @@ impl<'a> Detector<'a> {
         if omega.len() != cloud.points.len() {
             return Err(DetectError::MapLength { map: omega.len(), cloud: cloud.points.len() });
         }
-        let present = crate::labels::fingers_in_map(omega);
+        // a finger-agnostic contact map (GenDexGrasp-style): one patch any finger may cover
+        let any = omega.contains(&ANY_FINGER);
+        let present = omega.iter().filter(|c| (1..=5).contains(*c)).fold(0u8, |m, &c| m | (1 << (c - 1)));
         let mut map_fingers = 0u8;
         let mut patches: Vec<(u8, Vec<usize>)> = Vec::new();
-        for c in 1..=5u8 {
-            if present & (1 << (c - 1)) == 0 {
-                continue;
+        if any {
+            let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == ANY_FINGER).collect();
+            if !self.finger_points[6].is_empty() && !self.finger_candidates[6].is_empty() {
+                patches.push((ANY_FINGER, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
             }
-            if self.finger_points[c as usize].is_empty() || self.finger_candidates[c as usize].is_empty() {
-                continue;
+        } else {
+            for c in 1..=5u8 {
+                if present & (1 << (c - 1)) == 0 {
+                    continue;
+                }
+                if self.finger_points[c as usize].is_empty() || self.finger_candidates[c as usize].is_empty() {
+                    continue;
+                }
+                map_fingers |= 1 << (c - 1);
+                let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == c).collect();
+                patches.push((c, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
             }
-            map_fingers |= 1 << (c - 1);
-            let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == c).collect();
-            patches.push((c, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
         }
         if patches.is_empty() {
             return Err(DetectError::NoFingers);
         }
-        let ignored = present & !map_fingers;
+        let ignored = if any { 0 } else { present & !map_fingers };
         // clearance points: surface points of the hand's fingers that are not in the map
-        let clear: Vec<bool> = self.hand.surface_points.iter().map(|h| h.class > 0 && map_fingers & (1 << (h.class - 1)) == 0).collect();
+        let clear: Vec<bool> = self.hand.surface_points.iter().map(|h| !any && h.class > 0 && map_fingers & (1 << (h.class - 1)) == 0).collect();
 
         // every start gets a short fit; the best `finish` of them run to the end
         let starts = starts.unwrap_or_else(|| self.starts(&patches));
@@ -349,7 +378,7 @@ impl<'a> Detector<'a> {
             .iter()
             .map(|(c, idx)| {
                 let oc = centroid(&cloud.points, idx);
-                self.finger_candidates[*c as usize]
+                self.finger_candidates[slot(*c)]
                     .iter()
                     .copied()
                     .min_by(|&a, &b| {
@@ -363,7 +392,12 @@ impl<'a> Detector<'a> {
         let x = x_from_pose(&fit.wrist, &fit.q);
         let e = energy.evaluate(&x, &contacts, None).total(&self.settings.label.weights);
         let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
-        let map_iou = map_iou(&grasp.contact_semantic, omega, map_fingers);
+        let map_iou = if any {
+            let touched: Vec<u8> = grasp.contact_semantic.iter().map(|&c| if c > 0 { ANY_FINGER } else { 0 }).collect();
+            iou_of_class(&touched, omega, ANY_FINGER)
+        } else {
+            map_iou(&grasp.contact_semantic, omega, map_fingers)
+        };
         Ok(Detection { grasp, map_fingers, ignored_fingers: ignored, coverage_rms_m: fit.coverage_rms_m, map_iou, cost: fit.cost, start })
     }
 
@@ -380,7 +414,7 @@ impl<'a> Detector<'a> {
             let fk = self.hand.forward(&q);
             let (mut a, mut b) = (Vec::new(), Vec::new());
             for (c, idx) in patches {
-                let cands = &self.finger_candidates[*c as usize];
+                let cands = &self.finger_candidates[slot(*c)];
                 let h = P3::from(cands.iter().map(|&i| (fk[self.hand.contact_candidates[i].link] * self.hand.contact_candidates[i].p_link).coords).sum::<V3>() / cands.len() as f64);
                 let m = cands.iter().map(|&i| fk[self.hand.contact_candidates[i].link].rotation * self.hand.contact_candidates[i].n_link).sum::<V3>().try_normalize(1e-9).unwrap_or(self.hand.approach_wrist);
                 let o = centroid(&cloud.points, idx);
@@ -502,7 +536,7 @@ impl<'a> Detector<'a> {
         // the surface and `cover_normal_m` off it (hinges, so a covered point costs nothing)
         let (mut cov_sum, mut cov_n) = (0.0, 0usize);
         for (c, idx) in patches {
-            let fingers = &self.finger_points[*c as usize];
+            let fingers = &self.finger_points[slot(*c)];
             let scale = s.w_cover / (idx.len() as f64).sqrt();
             for &pi in idx {
                 let (o, no) = (cloud.points[pi], cloud.normals[pi]);
@@ -548,7 +582,7 @@ impl<'a> Detector<'a> {
             } else if h.class > 0 && d < thr {
                 // a map finger touching where its class is not
                 let mut near = false;
-                self.grid.for_each_near(&world[i], reach, |pi| near |= omega[pi] == h.class);
+                self.grid.for_each_near(&world[i], reach, |pi| near |= omega[pi] == h.class || omega[pi] == ANY_FINGER);
                 if !near {
                     r += s.w_clear * (d - thr);
                     dr += s.w_clear;

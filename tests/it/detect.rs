@@ -124,3 +124,26 @@ fn a_plane_keeps_the_detected_hand_above_it() {
     let h = dexfarm::math::V3::from(t.normal).dot(&x.coords) + t.offset_m;
     assert!((h - (pose * x).z).abs() < 1e-12);
 }
+
+#[test]
+fn a_finger_agnostic_contact_map_is_fitted_by_any_fingers() {
+    use dexfarm::grasp::detect::ANY_FINGER;
+    let o = object("box_002");
+    let sdf = ObjectSdf::new(&o);
+    let hand = builtin::load("leap").expect("hand");
+    let g = synthesize(&o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() }, 1).remove(0);
+    let contact: Vec<u8> = g.contact_semantic.iter().map(|&c| if c > 0 { ANY_FINGER } else { 0 }).collect();
+    let det = Detector::new(&o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
+    let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, Default::default());
+    let d = det.detect(&mut energy, &contact, 0).expect("detects");
+    assert_eq!(d.map_fingers, 0, "no finger identities");
+    assert_eq!(d.ignored_fingers, 0);
+    assert!(fingers_in_map(&d.grasp.contact_semantic) != 0, "some finger touches");
+    // the IoU is that of "touched by any finger" against the map
+    let touched: Vec<u8> = d.grasp.contact_semantic.iter().map(|&c| if c > 0 { ANY_FINGER } else { 0 }).collect();
+    let inter = touched.iter().zip(&contact).filter(|(a, b)| **a == ANY_FINGER && **b == ANY_FINGER).count();
+    let union = touched.iter().zip(&contact).filter(|(a, b)| **a == ANY_FINGER || **b == ANY_FINGER).count();
+    assert!((d.map_iou - inter as f64 / union as f64).abs() < 1e-12);
+    println!("any-finger fit: IoU {:.2}, fingers {:05b}", d.map_iou, fingers_in_map(&d.grasp.contact_semantic));
+    assert_eq!(det.detect(&mut energy, &contact, 0).expect("detects"), d, "deterministic");
+}
