@@ -192,8 +192,10 @@ pub struct DetectedGrasps {
     pub grasps: Vec<(u32, dexfarm::grasp::detect::Detection)>,
 }
 
-/// Detect a grasp of `hand` from every generated map (deterministic; no random draws).
-pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::grasp::detect::DetectSettings) -> DetectedGrasps {
+/// Detect a grasp of `hand` from every generated map (deterministic; no random draws). With
+/// `any_finger` (maps of a [`crate::data::MapTarget::Contact`] model) every labelled point is a
+/// contact any finger may make.
+pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::grasp::detect::DetectSettings, any_finger: bool) -> DetectedGrasps {
     use dexfarm::grasp::detect::Detector;
     let sdf = dexfarm::grasp::sdf::ObjectSdf::new(obj);
     let weights = settings.label.weights;
@@ -204,7 +206,14 @@ pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedOb
         .iter()
         .enumerate()
         .filter_map(|(s, labels)| {
-            let omega = lift_map(&g.points, labels, &obj.cloud.points);
+            let mut omega = lift_map(&g.points, labels, &obj.cloud.points);
+            if any_finger {
+                for c in &mut omega {
+                    if *c > 0 {
+                        *c = dexfarm::grasp::detect::ANY_FINGER;
+                    }
+                }
+            }
             det.detect(&mut energy, &omega, s as u32).ok().map(|d| (s as u32, d))
         })
         .collect();

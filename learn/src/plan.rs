@@ -15,7 +15,10 @@
 //! **Eval**: held-out objects (the CVAE run's validation objects) alone with the known hand
 //! (`dlr_hit2`) and the unknown hand (`leap`), and held-out scenes (the evaluator run's
 //! validation scenes) with the known hand; per cell the successes, trials and a 95 % Wilson
-//! interval. All random draws flow from the seed, so a run is reproducible.
+//! interval. With a second CVAE trained on finger-agnostic contact maps (`train cvae --target
+//! contact`, Ω_d > 0.5), a third row plans GenDexGrasp-style: its maps, fitted by any fingers,
+//! the best-fitting grasp chosen (no evaluator). All random draws flow from the seed, so a run
+//! is reproducible.
 
 use std::path::Path;
 
@@ -43,6 +46,9 @@ pub enum Select {
     Evaluator,
     /// A detected grasp at random (ours without the evaluator).
     Random,
+    /// The grasp whose contacts match its map best (highest map IoU; the contact-map baseline,
+    /// which has no evaluator).
+    BestFit,
 }
 
 /// One candidate grasp of a plan.
@@ -95,7 +101,7 @@ pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: 
     let g = generate(cvae, ccfg, target.cloud, n, seed);
     let mut settings = detect.clone();
     settings.label.q1 = None; // Q1 is the judge's, for the chosen grasp only
-    let det = detect_grasps(&g, target.obj, hand, settings);
+    let det = detect_grasps(&g, target.obj, hand, settings, ccfg.data.target == crate::data::MapTarget::Contact);
     let mut candidates: Vec<Candidate> = det.grasps.into_iter().map(|(sample, detection)| Candidate { sample, scene_from_wrist: target.scene_from_object * detection.grasp.object_from_wrist, detection, probs: None }).collect();
     if candidates.is_empty() {
         return Ok(Plan { candidates, chosen: None });
@@ -138,6 +144,7 @@ pub fn choose(candidates: &[Candidate], select: Select, seed: u64) -> Result<Opt
             let mut rng = learn_rng(seed, 0x5241_4e44, candidates.len() as u64);
             Some((rng.random::<f64>() * candidates.len() as f64) as usize % candidates.len())
         }
+        Select::BestFit => (0..candidates.len()).max_by(|&a, &b| candidates[a].detection.map_iou.total_cmp(&candidates[b].detection.map_iou).then(b.cmp(&a))),
     })
 }
 
@@ -239,8 +246,8 @@ impl Default for EvalConfig {
 /// single-object unknown hand, clutter known hand.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct EvalTable {
-    /// `[method][cell]`: methods ours, ours without evaluator.
-    pub cells: [[Cell; 3]; 2],
+    /// `[method][cell]`: methods ours, ours without the evaluator, the contact-map baseline.
+    pub cells: [[Cell; 3]; 3],
     /// Every trial: (method, cell, target, outcome).
     pub trials: Vec<(usize, usize, String, Option<Outcome>)>,
 }
@@ -249,10 +256,13 @@ impl EvalTable {
     /// Markdown, like the paper's Table II.
     pub fn markdown(&self, cfg: &EvalConfig) -> String {
         let mut t = format!("| method | single object, known hand ({}) | single object, unknown hand ({}) | clutter, known hand ({}) |\n|---|---|---|---|\n", cfg.known_hand, cfg.unknown_hand, cfg.known_hand);
-        for (m, name) in ["ours (CoSe-CVAE + detection + PointNetGPD++)", "ours without the evaluator (random detected grasp)"].iter().enumerate() {
+        for (m, name) in ["ours (CoSe-CVAE + detection + PointNetGPD++)", "ours without the evaluator (random detected grasp)", "contact-map CVAE (Ω_d > 0.5, no fingers) + fit, best fit (GenDexGrasp-style)"].iter().enumerate() {
+            if m == 2 && self.cells[2].iter().all(|c| c.trials == 0) {
+                t += &format!("| {name} | not run (no `--cvae-contact`) | | |\n");
+                continue;
+            }
             t += &format!("| {name} | {} | {} | {} |\n", self.cells[m][0].text(), self.cells[m][1].text(), self.cells[m][2].text());
         }
-        t += "| contact-distance-map CVAE + fit (GenDexGrasp-style) | not implemented | not implemented | not implemented |\n";
         t
     }
 }
@@ -275,7 +285,7 @@ pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
 }
 
 /// Run the evaluation (see the module doc). `progress` gets a line per trial.
-pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gpd::GpdTrainConfig), cfg: &EvalConfig, progress: &dyn Fn(&str)) -> Result<EvalTable> {
+pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gpd::GpdTrainConfig), contact: Option<(&Cvae, &TrainConfig)>, cfg: &EvalConfig, progress: &dyn Fn(&str)) -> Result<EvalTable> {
     let ds = Dataset::open(data)?;
     let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| dexfarm::hand::builtin::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
     let unknown = ds.hand(&cfg.unknown_hand).cloned().or_else(|_| dexfarm::hand::builtin::resolve(&cfg.unknown_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
@@ -283,11 +293,12 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
     let q1s = dexfarm::quality::sim_trial::Q1Settings::default();
     let detect = cfg.detect.clone();
     let models = Models { cvae, gpd: Some((gpd.0, &gpd.1.model)) };
+    let baseline = contact.map(|c| Models { cvae: c, gpd: None });
     let mut table = EvalTable::default();
     let record = |table: &mut EvalTable, m: usize, cell: usize, name: String, o: Option<Outcome>| {
         table.cells[m][cell].trials += 1;
         table.cells[m][cell].successes += usize::from(o.is_some_and(|o| o.success));
-        progress(&format!("{} cell {cell} {name}: {}", ["ours", "random"][m], o.map_or("no grasp".to_string(), |o| format!("Q1 {:.2}, collides {}, success {}", o.q1, o.collides, o.success))));
+        progress(&format!("{} cell {cell} {name}: {}", ["ours", "random", "contact-map baseline"][m], o.map_or("no grasp".to_string(), |o| format!("Q1 {:.2}, collides {}, success {}", o.q1, o.collides, o.success))));
         table.trials.push((m, cell, name, o));
     };
     // held-out objects alone
@@ -303,6 +314,11 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
             for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
                 let out = choose(&p.candidates, select, cfg.seed)?.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
                 record(&mut table, m, cell, o.object_id.clone(), out);
+            }
+            if let Some(bm) = &baseline {
+                let p = plan(bm, hand, &target, cfg.maps, cfg.seed, &crop, Select::BestFit, &detect)?;
+                let out = p.chosen.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
+                record(&mut table, 2, cell, o.object_id.clone(), out);
             }
         }
     }
@@ -326,6 +342,11 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
             for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
                 let out = choose(&p.candidates, select, seed)?.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
                 record(&mut table, m, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
+            }
+            if let Some(bm) = &baseline {
+                let p = plan(bm, &known, &target, cfg.maps, seed, &crop, Select::BestFit, &on_table)?;
+                let out = p.chosen.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
+                record(&mut table, 2, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
             }
         }
     }

@@ -201,17 +201,20 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     let mut detect = dexfarm::grasp::detect::DetectSettings { iterations: 15, screen_iterations: 5, spins: 2, ..Default::default() };
     detect.label.q1 = None;
     let cfg = EvalConfig { maps: 2, objects: 1, scenes: 1, detect, ..Default::default() };
-    let a = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), &cfg, &|l| println!("{l}")).expect("eval");
-    let b = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), &cfg, &|_| {}).expect("eval again");
+    let mut kcfg = ccfg.clone();
+    kcfg.data.target = dexfarm_learn::data::MapTarget::Contact;
+    let a = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|l| println!("{l}")).expect("eval");
+    let b = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|_| {}).expect("eval again");
     assert_eq!(a, b, "eval is deterministic for a seed");
     // every cell that had targets counted both methods the same number of times
     for cell in 0..3 {
         assert_eq!(a.cells[0][cell].trials, a.cells[1][cell].trials);
+        assert_eq!(a.cells[0][cell].trials, a.cells[2][cell].trials, "the baseline plans the same targets");
         assert!(a.cells[0][cell].successes <= a.cells[0][cell].trials);
     }
     assert!(a.cells[0][0].trials == 1 && a.cells[0][1].trials == 1, "one held-out object, both hands");
     assert!(a.cells[0][2].trials >= 1, "a held-out scene's instances");
-    assert_eq!(a.trials.len(), 2 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials));
+    assert_eq!(a.trials.len(), 3 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials));
     println!("{}", a.markdown(&cfg));
     // the Wilson interval: contains the rate, and matches a known value (k = 5, n = 10)
     let (lo, hi) = wilson(5, 10);

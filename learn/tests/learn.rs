@@ -407,7 +407,7 @@ print("ok")
     assert_eq!(dexfarm_learn::infer::lift_map(&cloud, &labels, &prepared.cloud.points), labels, "lifting a map given on the cloud itself changes nothing");
     let hand = dexfarm::hand::builtin::load("dlr_hit2").expect("hand");
     let settings = dexfarm::grasp::detect::DetectSettings { iterations: 40, label: dexfarm::grasp::synth::SynthSettings { q1: None, ..Default::default() }, ..Default::default() };
-    let det = dexfarm_learn::infer::detect_grasps(&g, &prepared, &hand, settings);
+    let det = dexfarm_learn::infer::detect_grasps(&g, &prepared, &hand, settings, false);
     let with_fingers = g.labels.iter().filter(|l| dexfarm::labels::fingers_in_map(&dexfarm_learn::infer::lift_map(&g.points, l, &prepared.cloud.points)) != 0).count();
     assert_eq!(det.grasps.len(), with_fingers, "one grasp per map that labels a finger");
     assert!(with_fingers > 0, "the class-weighted model labels fingers after one epoch");
@@ -421,4 +421,23 @@ print("ok")
         let lifted = dexfarm_learn::infer::lift_map(&g.points, &g.labels[*s as usize], &prepared.cloud.points);
         assert_eq!(d.map_fingers, dexfarm::labels::fingers_in_map(&lifted));
     }
+}
+
+#[test]
+fn the_contact_target_labels_points_where_the_contact_distance_map_exceeds_one_half() {
+    use dexfarm_learn::data::{MapTarget, CONTACT_THRESHOLD};
+    let d = dataset();
+    let cfg = DataConfig { target: MapTarget::Contact, ..data_cfg() };
+    let data = MapData::open(d, &cfg, 0).expect("open");
+    let ds = dexfarm::farm::reader::Dataset::open(d).expect("dataset");
+    let rows = ds.read_contact_maps(&ds.files("grasps")[0]).expect("rows");
+    let samples = data.read_shard(0).expect("shard");
+    assert!(!samples.is_empty());
+    for s in &samples {
+        let r = rows.iter().find(|r| r.grasp_id == s.grasp_id).expect("row");
+        let want: Vec<u8> = r.contact_distance.iter().map(|&v| u8::from(v > CONTACT_THRESHOLD)).collect();
+        assert_eq!(s.omega, want);
+    }
+    assert!(data.train_counts[2..].iter().all(|&c| c == 0), "only classes 0 and 1: {:?}", data.train_counts);
+    assert!(data.train_counts[1] > 0);
 }

@@ -90,6 +90,9 @@ enum Cmd {
         /// Evaluator run folder.
         #[arg(long)]
         gpd: PathBuf,
+        /// A CVAE run trained with `--target contact`: adds the contact-map baseline row.
+        #[arg(long)]
+        cvae_contact: Option<PathBuf>,
         /// Dataset (with scenes).
         #[arg(long)]
         data: PathBuf,
@@ -143,7 +146,7 @@ fn main() -> ExitCode {
                     if no_q1 {
                         settings.label.q1 = None;
                     }
-                    let d = detect_grasps(&g, &prepared, &hand, settings);
+                    let d = detect_grasps(&g, &prepared, &hand, settings, cfg.data.target == dexfarm_learn::data::MapTarget::Contact);
                     let mut path = out.clone().into_os_string();
                     path.push("_grasps.parquet");
                     let p = write_grasps(&g.object_id, &d, None, std::path::Path::new(&path))?;
@@ -194,11 +197,16 @@ fn main() -> ExitCode {
                     None => println!("no map gave a grasp of {}; {}", hand.name, f.display()),
                 }
             }
-            Cmd::Eval { cvae, gpd, data, objects, scenes, n, seed, out } => {
+            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, n, seed, out } => {
                 let (ccfg, cm) = load_run(&cvae, &device)?;
+                anyhow::ensure!(ccfg.data.target == dexfarm_learn::data::MapTarget::Semantic, "--cvae: {} learns contact maps; give it as --cvae-contact", cvae.display());
                 let (gcfg, gm) = dexfarm_learn::gpd::load_gpd_run(&gpd, &device)?;
+                let contact = cvae_contact.as_ref().map(|p| load_run(p, &device)).transpose()?;
+                if let (Some((c, _)), Some(p)) = (&contact, &cvae_contact) {
+                    anyhow::ensure!(c.data.target == dexfarm_learn::data::MapTarget::Contact, "--cvae-contact: {} was not trained with --target contact", p.display());
+                }
                 let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, ..Default::default() };
-                let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), &cfg, &|l| eprintln!("{l}"))?;
+                let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), contact.as_ref().map(|(c, m)| (m, c)), &cfg, &|l| eprintln!("{l}"))?;
                 let md = t.markdown(&cfg);
                 let mut p = out.clone().into_os_string();
                 p.push(".md");

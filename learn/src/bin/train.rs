@@ -102,6 +102,10 @@ struct CvaeArgs {
     /// No random rotation about the vertical axis in training.
     #[arg(long)]
     no_rotate: bool,
+    /// The map to learn: `semantic` (Ω, default) or `contact` (finger-agnostic contact from
+    /// Ω_d > 0.5, the GenDexGrasp-style baseline of `infer eval`).
+    #[arg(long, default_value = "semantic")]
+    target: String,
     /// Training point jitter σ, m (default 0.001).
     #[arg(long)]
     jitter_m: Option<f32>,
@@ -225,6 +229,11 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     }
     cfg.data.only_valid = !a.all_grasps;
     cfg.data.rotate = !a.no_rotate;
+    cfg.data.target = match a.target.as_str() {
+        "semantic" => dexfarm_learn::data::MapTarget::Semantic,
+        "contact" => dexfarm_learn::data::MapTarget::Contact,
+        other => anyhow::bail!("--target: unknown map `{other}` (semantic, contact)"),
+    };
     if let Some(j) = a.jitter_m {
         cfg.data.jitter_m = j;
     }
