@@ -101,7 +101,9 @@ pub struct Cvae {
     head: Linear,
 }
 
-struct Touch;
+/// Reads every parameter once, so burn's lazy initialisation happens in module order (see
+/// [`Cvae::new`]).
+pub(crate) struct Touch;
 impl burn::module::ModuleVisitor for Touch {
     fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
         let _ = p.val();

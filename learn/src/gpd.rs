@@ -108,13 +108,6 @@ pub struct Gpd {
     out: Linear,
 }
 
-struct Touch;
-impl burn::module::ModuleVisitor for Touch {
-    fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
-        let _ = p.val();
-    }
-}
-
 impl Gpd {
     /// A fresh model (parameters drawn from the device seed, in module order).
     pub fn new(cfg: &GpdConfig, device: &Device) -> Self {
@@ -125,7 +118,7 @@ impl Gpd {
             c = w;
         }
         let m = Self { hand: Encoder::new(3, &cfg.hand, device), scene: Encoder::new(3, &cfg.scene, device), head, out: LinearConfig::new(c, GPD_CLASSES).init(device) };
-        m.visit(&mut Touch);
+        m.visit(&mut crate::cvae::Touch);
         m
     }
 

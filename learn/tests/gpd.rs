@@ -1,6 +1,8 @@
 //! The PointNetGPD++ evaluator: its data against the definitions (split by scene and object,
 //! clouds in the wrist frame, inside the crop cylinder), a tiny model overfitting a few grasps,
 //! the metrics on constructed predictions, and training that resumes exactly.
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -14,29 +16,7 @@ use dexfarm_learn::train::Quiet;
 /// A small farm dataset with scenes (the CI spec: 6 scenes of 3 objects), made once per run.
 fn dataset() -> &'static Path {
     static D: OnceLock<PathBuf> = OnceLock::new();
-    D.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("dexfarm-gpd-test-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scene_specs/ci.toml");
-        let out = dir.join("ds");
-        let code = dexfarm::cli::run_args([
-            "synth",
-            "--spec",
-            spec.to_str().expect("utf8"),
-            "--categories",
-            "box,can,mug,banana,plate,bottle",
-            "--per-category",
-            "2",
-            "--grasps-per-object",
-            "4",
-            "--out",
-            out.to_str().expect("utf8"),
-            "--quiet",
-        ])
-        .expect("synth runs");
-        assert!(code == std::process::ExitCode::SUCCESS || out.join("manifest.json").exists(), "synth failed");
-        out
-    })
+    D.get_or_init(|| common::farm_dataset("gpd", false))
 }
 
 fn tiny() -> GpdConfig {

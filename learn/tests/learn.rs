@@ -1,4 +1,6 @@
 //! PointNet++ layers, the CoSe-CVAE, the loader, training, resume and inference.
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -181,31 +183,7 @@ fn save_then_load_gives_identical_outputs() {
 /// A small dataset made by the farm once per test run: 12 built-in objects, 4 grasps each.
 fn dataset() -> &'static Path {
     static D: OnceLock<PathBuf> = OnceLock::new();
-    D.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("dexfarm-learn-test-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scene_specs/ci.toml");
-        let out = dir.join("ds");
-        let code = dexfarm::cli::run_args([
-            "synth",
-            "--spec",
-            spec.to_str().expect("utf8"),
-            "--categories",
-            "box,can,mug,banana,plate,bottle",
-            "--per-category",
-            "2",
-            "--grasps-per-object",
-            "4",
-            "--stage",
-            "objects",
-            "--out",
-            out.to_str().expect("utf8"),
-            "--quiet",
-        ])
-        .expect("synth runs");
-        assert!(code == std::process::ExitCode::SUCCESS || out.join("manifest.json").exists(), "synth failed");
-        out
-    })
+    D.get_or_init(|| common::farm_dataset("learn", true))
 }
 
 fn data_cfg() -> DataConfig {
