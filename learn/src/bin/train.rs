@@ -24,30 +24,32 @@ enum Cmd {
     Gpd(GpdArgs),
 }
 
+/// Flags every model's training takes.
 #[derive(clap::Args)]
-struct GpdArgs {
-    /// Dataset folder written by `synth` (with its scene stage).
+struct RunArgs {
+    /// Dataset folder written by `synth` (the evaluator needs its scene stage).
     #[arg(long)]
     data: PathBuf,
     /// Run folder (config, checkpoints, history, loss.png, metrics).
     #[arg(long)]
     out: PathBuf,
-    /// Model sizes: `small` (256 points per cloud) or `paper` (1024).
+    /// Model sizes: `small` (trains on 2 CPU cores: 512 points for the CVAE, 256 per cloud for
+    /// the evaluator) or `paper` (2048 / 1024 points).
     #[arg(long, default_value = "small")]
     preset: String,
-    /// Epochs (default 20).
+    /// Epochs (default: 30 for the CVAE, 20 for the evaluator).
     #[arg(long)]
     epochs: Option<u64>,
-    /// Grasps per batch (default 16).
+    /// Batch size (default: 8 maps for the CVAE, 16 grasps for the evaluator).
     #[arg(long)]
     batch: Option<usize>,
-    /// Adam learning rate (default 1e-3, as the paper).
+    /// Adam learning rate (default: CVAE 1e-3 for small, 1e-4 for paper; evaluator 1e-3, as the paper).
     #[arg(long)]
     lr: Option<f64>,
-    /// Hand whose scene grasps are learnt.
+    /// Hand whose maps (or scene grasps) are learnt.
     #[arg(long)]
     hand: Option<String>,
-    /// Fraction of scenes (and objects) held out.
+    /// Fraction held out: of the objects (CVAE), of the scenes and the objects (evaluator).
     #[arg(long)]
     val_fraction: Option<f64>,
     /// Master seed.
@@ -65,25 +67,15 @@ struct GpdArgs {
 }
 
 #[derive(clap::Args)]
+struct GpdArgs {
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(clap::Args)]
 struct CvaeArgs {
-    /// Dataset folder written by `synth`.
-    #[arg(long)]
-    data: PathBuf,
-    /// Run folder (config, checkpoints, history, loss.png, metrics).
-    #[arg(long)]
-    out: PathBuf,
-    /// Model sizes: `small` (512 points, trains on 2 CPU cores) or `paper` (2048 points).
-    #[arg(long, default_value = "small")]
-    preset: String,
-    /// Epochs.
-    #[arg(long)]
-    epochs: Option<u64>,
-    /// Maps per batch.
-    #[arg(long)]
-    batch: Option<usize>,
-    /// Adam learning rate (default 1e-3 for small, 1e-4 for paper).
-    #[arg(long)]
-    lr: Option<f64>,
+    #[command(flatten)]
+    run: RunArgs,
     /// KL weight after annealing.
     #[arg(long)]
     beta: Option<f32>,
@@ -93,9 +85,6 @@ struct CvaeArgs {
     /// Class weights ω_c ∝ f_c^(−p).
     #[arg(long)]
     class_weight_power: Option<f64>,
-    /// Hand whose maps are learnt.
-    #[arg(long)]
-    hand: Option<String>,
     /// Use every grasp, not only the valid ones.
     #[arg(long)]
     all_grasps: bool,
@@ -109,24 +98,9 @@ struct CvaeArgs {
     /// Training point jitter σ, m (default 0.001).
     #[arg(long)]
     jitter_m: Option<f32>,
-    /// Fraction of objects held out.
-    #[arg(long)]
-    val_fraction: Option<f64>,
     /// Samples per validation object for the metrics.
     #[arg(long)]
     eval_samples: Option<usize>,
-    /// Master seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Continue the run in --out from its last checkpoint.
-    #[arg(long)]
-    resume: bool,
-    /// Worker threads (default: all cores, or SLURM_CPUS_PER_TASK).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    quiet: bool,
 }
 
 struct Bar(ProgressBar);
@@ -167,7 +141,8 @@ fn bar() -> anyhow::Result<Bar> {
     Ok(bar)
 }
 
-fn run_gpd(a: GpdArgs) -> anyhow::Result<()> {
+fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
+    let a = g.run;
     use dexfarm_learn::gpd::{metrics_table, predict, score, train_gpd, GpdData, GpdTrainConfig};
     set_threads(a.threads)?;
     let mut cfg = GpdTrainConfig::for_preset(&a.preset)?;
@@ -204,9 +179,9 @@ fn run_gpd(a: GpdArgs) -> anyhow::Result<()> {
 }
 
 fn run(a: CvaeArgs) -> anyhow::Result<()> {
-    set_threads(a.threads)?;
-    let mut cfg = TrainConfig::for_preset(&a.preset)?;
-    cfg.seed = a.seed;
+    set_threads(a.run.threads)?;
+    let mut cfg = TrainConfig::for_preset(&a.run.preset)?;
+    cfg.seed = a.run.seed;
     macro_rules! set {
         ($f:ident, $v:expr) => {
             if let Some(v) = $v {
@@ -214,17 +189,17 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
             }
         };
     }
-    set!(epochs, a.epochs);
-    set!(batch, a.batch);
-    set!(lr, a.lr);
+    set!(epochs, a.run.epochs);
+    set!(batch, a.run.batch);
+    set!(lr, a.run.lr);
     set!(beta, a.beta);
     set!(kl_warmup_epochs, a.kl_warmup);
     set!(class_weight_power, a.class_weight_power);
     set!(eval_samples, a.eval_samples);
-    if let Some(h) = a.hand {
+    if let Some(h) = a.run.hand {
         cfg.data.hand = h;
     }
-    if let Some(v) = a.val_fraction {
+    if let Some(v) = a.run.val_fraction {
         cfg.data.val_fraction = v;
     }
     cfg.data.only_valid = !a.all_grasps;
@@ -238,17 +213,17 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
         cfg.data.jitter_m = j;
     }
     let bar = bar()?;
-    let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
-    let data = dexfarm_learn::data::MapData::open(&a.data, &cfg.data, cfg.seed)?;
-    let (history, model) = train_on(&cfg, &data, &a.out, a.resume, progress)?;
+    let progress: &dyn Progress = if a.run.quiet { &Quiet } else { &bar };
+    let data = dexfarm_learn::data::MapData::open(&a.run.data, &cfg.data, cfg.seed)?;
+    let (history, model) = train_on(&cfg, &data, &a.run.out, a.run.resume, progress)?;
     bar.0.finish_and_clear();
     let m = evaluate(&model, &data, &cfg, dexfarm_learn::data::Split::Val, cfg.eval_samples)?;
-    std::fs::write(a.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
+    std::fs::write(a.run.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = table(&m);
-    std::fs::write(a.out.join("metrics.md"), &t)?;
+    std::fs::write(a.run.out.join("metrics.md"), &t)?;
     println!("{} epochs; train maps {}, validation maps {}", history.len(), data.maps[0], data.maps[1]);
     println!("{t}");
-    println!("run: {} (model.safetensors, loss.png, metrics.json)", a.out.display());
+    println!("run: {} (model.safetensors, loss.png, metrics.json)", a.run.out.display());
     Ok(())
 }
 
