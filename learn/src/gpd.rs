@@ -21,7 +21,7 @@
 //!
 //! The samples are built once, in memory (a few KB each); scenes are read shard by shard.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
@@ -529,9 +529,4 @@ pub fn load_gpd_run(run: &Path, device: &Device) -> Result<(GpdTrainConfig, Gpd)
     let cfg: GpdTrainConfig = serde_json::from_str(&std::fs::read_to_string(&cp).with_context(|| format!("{}: not a training run (no config.json)", run.display()))?).with_context(|| format!("{}: not an evaluator run", cp.display()))?;
     let model = crate::train::load_weights(Gpd::new(&cfg.model, device), &run.join("model.safetensors"))?;
     Ok((cfg, model))
-}
-
-/// Objects never trained on (the held-out ones seen in validation scenes).
-pub fn held_out_objects(data: &GpdData, seed: u64) -> BTreeSet<String> {
-    data.val.iter().filter(|s| split_of(seed, &s.object_id, data.cfg.val_fraction) == Split::Val).map(|s| s.object_id.clone()).collect()
 }
