@@ -171,9 +171,8 @@ pub struct SceneJudge<'a> {
 
 /// Judge a candidate (see the module doc).
 pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Option<&SceneJudge>, q1: &dexfarm::quality::sim_trial::Q1Settings) -> Outcome {
-    let density = obj.mass.mass_kg / obj.mass.volume_m3.max(1e-12);
     let g = &c.detection.grasp;
-    let r = dexfarm::quality::sim_trial::q1(obj, hand, &g.object_from_wrist, &g.q, &g.squeeze_q, &dexfarm::quality::sim_trial::Q1Settings { density_kg_m3: density, ..*q1 });
+    let r = dexfarm::quality::sim_trial::q1(obj, hand, &g.object_from_wrist, &g.q, &g.squeeze_q, &q1.for_object(obj));
     let collides = scene.is_some_and(|s| {
         let checker = dexfarm::scene::q2::HandChecker::new(hand);
         let cap = s.labels.clearance_cap_m;

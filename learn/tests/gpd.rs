@@ -24,6 +24,15 @@ fn tiny() -> GpdConfig {
     GpdConfig { hand: b.clone(), scene: b, head: vec![32] }
 }
 
+/// A tiny CVAE run config (128 points, one level, latent 4).
+fn tiny_cvae() -> dexfarm_learn::train::TrainConfig {
+    let mut c = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
+    c.model.backbone = BackboneConfig { points: 128, sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
+    c.model.fp_mlp = vec![vec![32], vec![32]];
+    c.model.latent = 4;
+    c
+}
+
 fn data_cfg() -> GpdDataConfig {
     GpdDataConfig { val_fraction: 0.3, ..Default::default() }
 }
@@ -167,10 +176,7 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     use dexfarm_learn::plan::{evaluate, wilson, EvalConfig};
     // untrained tiny models: the pipeline, not the models, is under test here
     let device = Device::flex();
-    let mut ccfg = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
-    ccfg.model.backbone = BackboneConfig { points: 128, sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
-    ccfg.model.fp_mlp = vec![vec![32], vec![32]];
-    ccfg.model.latent = 4;
+    let mut ccfg = tiny_cvae();
     ccfg.data.val_fraction = 0.5;
     device.seed(1);
     let cvae = dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device);
@@ -207,10 +213,7 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     // untrained tiny models saved as run folders (config.json + model.safetensors)
     let tmp = tempfile::tempdir().expect("tmp");
     let device = Device::flex();
-    let mut ccfg = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
-    ccfg.model.backbone = BackboneConfig { points: 128, sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
-    ccfg.model.fp_mlp = vec![vec![32], vec![32]];
-    ccfg.model.latent = 4;
+    let ccfg = tiny_cvae();
     let crun = tmp.path().join("cvae");
     std::fs::create_dir_all(&crun).expect("dir");
     std::fs::write(crun.join("config.json"), serde_json::to_vec(&ccfg).expect("json")).expect("config");

@@ -208,10 +208,7 @@ impl<'a> Synthesizer<'a> {
         let hand_centre_w = hand.contact_candidates.iter().map(|c| (fk[c.link] * c.p_link).coords).sum::<V3>() / hand.contact_candidates.len().max(1) as f64;
         let object_radius_m = obj.cloud.points.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
         let stream_base = fnv1a64(format!("{}|{}", obj.key, hand.name).as_bytes());
-        let q1_model = settings.q1.as_ref().map(|qs| {
-            let density = obj.mass.mass_kg / obj.mass.volume_m3.max(1e-12);
-            Q1Model::new(obj, hand, Q1Settings { density_kg_m3: density, ..*qs })
-        });
+        let q1_model = settings.q1.as_ref().map(|qs| Q1Model::new(obj, hand, qs.for_object(obj)));
         Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model }
     }
 

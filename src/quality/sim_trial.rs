@@ -49,6 +49,14 @@ pub struct Q1Settings {
     pub max_rotation_rad: f64,
 }
 
+impl Q1Settings {
+    /// These settings with the density of a prepared object (its mass over its volume), as the
+    /// trials of its grasps use.
+    pub fn for_object(&self, obj: &PreparedObject) -> Self {
+        Self { density_kg_m3: obj.mass.mass_kg / obj.mass.volume_m3.max(1e-12), ..*self }
+    }
+}
+
 impl Default for Q1Settings {
     fn default() -> Self {
         Self {
