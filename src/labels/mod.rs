@@ -17,6 +17,8 @@
 //! # Ω_d (f32 per object point)
 //! `C(o) = 1 − 2 (σ(10 √(min_h D(o, h))) − 0.5)` over all hand surface points.
 
+mod tree;
+
 use crate::geometry::grid::PointGrid;
 use crate::math::{P3, V3};
 
@@ -53,103 +55,177 @@ pub fn contact_value(d_min: f64, scale: f64) -> f64 {
     1.0 - 2.0 * (s - 0.5)
 }
 
-/// Hand points grouped into k-d leaves (median splits, at most 16 points each) with boxes.
-struct Leaves {
-    pts: Vec<[f64; 3]>,
-    /// (start, end, box min, box max)
-    leaves: Vec<(usize, usize, [f64; 3], [f64; 3])>,
+/// A lower bound of `eˣ` for `x ≥ 0` without the exponential: `(1 + y + y²/2 + y³/6)⁴` with
+/// `y = x/4` (the cubic Taylor polynomial bounds `eʸ` below for `y ≥ 0`; within 8 % of `eˣ` at
+/// `x = 4`, the largest value with γ = 2), shaved by 1e-12 relative against rounding.
+#[inline]
+fn exp_lower(x: f64) -> f64 {
+    let y = 0.25 * x.max(0.0);
+    let p = 1.0 + y * (1.0 + y * (0.5 + y * (1.0 / 6.0)));
+    let p2 = p * p;
+    p2 * p2 * (1.0 - 1e-12)
 }
 
-impl Leaves {
-    fn new(hand_pts: &[P3]) -> Self {
-        let mut pts: Vec<[f64; 3]> = hand_pts.iter().map(|h| [h.x, h.y, h.z]).collect();
-        let mut leaves = Vec::new();
-        fn split(pts: &mut [[f64; 3]], offset: usize, leaves: &mut Vec<(usize, usize, [f64; 3], [f64; 3])>) {
-            let mut lo = [f64::INFINITY; 3];
-            let mut hi = [f64::NEG_INFINITY; 3];
-            for p in pts.iter() {
-                for i in 0..3 {
-                    lo[i] = lo[i].min(p[i]);
-                    hi[i] = hi[i].max(p[i]);
-                }
+/// Leaf size of the hand-point tree of [`min_aligned_distances`].
+const HAND_LEAF: usize = 8;
+/// Metres per unit of normal when the object points are ordered by position and normal.
+const NORMAL_WEIGHT_M: f64 = 0.03;
+
+/// The ball that holds the region `D(o, ·) < U` (the "egg": along the normal it reaches `U`,
+/// sideways `U·e^{−γ}`, behind `U·e^{−2γ}`), ignoring the `1e-5` of the cosine: centre
+/// `o + a·U·n_o`, radius `b·U`. Returns `(a, b)`, the `a` in 0, 0.02 … 0.5 with the smallest
+/// `b`. The region's boundary in a direction of cosine `c` to the normal is at distance
+/// `r(c) = e^{−γ(1 − c)}·U`; the squared distance from the centre, `r² − 2·a·r·c + a²`, is
+/// maximised over 8193 values of `c`; between two samples it can exceed the larger one by at
+/// most `|d/dc| · Δc/2 ≤ (2γ + 2a(1 + γ))·Δc/2`, which is added, and the radius enlarged by a
+/// further 1e-4·U. Cached for the last γ.
+fn egg_ball(gamma: f64) -> (f64, f64) {
+    static LAST: std::sync::Mutex<Option<(u64, (f64, f64))>> = std::sync::Mutex::new(None);
+    if let Ok(g) = LAST.lock() {
+        if let Some((bits, ab)) = *g {
+            if bits == gamma.to_bits() {
+                return ab;
             }
-            if pts.len() <= 16 {
-                leaves.push((offset, offset + pts.len(), lo, hi));
-                return;
-            }
-            let axis = (0..3).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
-            pts.sort_by(|a, b| a[axis].total_cmp(&b[axis]));
-            let mid = pts.len() / 2;
-            let (a, b) = pts.split_at_mut(mid);
-            split(a, offset, leaves);
-            split(b, offset + mid, leaves);
         }
-        split(&mut pts, 0, &mut leaves);
-        Self { pts, leaves }
     }
+    const SAMPLES: usize = 8192;
+    let dc = 2.0 / SAMPLES as f64;
+    let cs: Vec<(f64, f64)> = (0..=SAMPLES).map(|i| -1.0 + dc * i as f64).map(|c| (c, (-gamma * (1.0 - c)).exp())).collect();
+    let ab = (0..=25)
+        .map(|k| {
+            let a = 0.02 * k as f64;
+            let m2 = cs.iter().map(|&(c, r)| r * r - 2.0 * a * r * c + a * a).fold(a * a, f64::max);
+            let slack = (2.0 * gamma + 2.0 * a * (1.0 + gamma)) * dc / 2.0;
+            (a, (m2 + slack).sqrt() + 1e-4)
+        })
+        .fold((0.0, f64::INFINITY), |best, ab| if ab.1 < best.1 { ab } else { best });
+    if let Ok(mut g) = LAST.lock() {
+        *g = Some((gamma.to_bits(), ab));
+    }
+    ab
 }
 
-/// `min_h D(o, h)` for every object point, exact. Hand points sit in k-d leaves; a leaf is
-/// skipped when a lower bound of `D` over its box cannot beat the best so far: with `d_min`,
-/// `d_max` the nearest and farthest box distances and `s` the box's support along the normal,
-/// `cos ≤ s / d_max` when `s ≤ 0`, else `cos ≤ min(1, s / d_min)`, and `D ≥ d_min·e^{γ(1 − cos)}`.
-/// Inside a leaf, a pair is skipped without the exponential when `‖h − o‖` or
-/// `‖h − o‖·(1 + γ(1 − cos))` (from `eˣ ≥ 1 + x`) already reaches the best.
+/// `min_h D(o, h)` for every object point, exact (the same pair values as the brute force).
+///
+/// Every `h` with `D(o, h) < U` lies in `B(o, U)` (as `D ≥ ‖h − o‖`) and in the ball of
+/// [`egg_ball`] around `o + a·U·n_o`, dilated by `m = γ·1e-5·exp(γ·1e-5·e^{2γ}/U)` for the
+/// `1e-5` of the cosine (which only lets the region grow behind the point, by at most `m`; for
+/// `U < 1 mm` only the first ball is used). The hand points sit in a k-d tree with bounding
+/// spheres and boxes (leaves of 8); each object point walks it, nearer child first, skipping
+/// every node whose box misses either ball for the best `U` so far, and evaluates the pairs
+/// inside both (the exponential only where `‖h − o‖·eˣ`'s polynomial lower bound is below `U`).
+/// The object points are visited in an order coherent in position and normal, and each starts
+/// from `U` = the best over the previous point's nearest hand point and its leaf-mates, so the
+/// balls are small from the start.
 pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64) -> Vec<f64> {
     if hand_pts.is_empty() {
         return vec![f64::INFINITY; obj_pts.len()];
     }
-    let t = Leaves::new(hand_pts);
-    let mut bounds: Vec<(f64, usize)> = Vec::with_capacity(t.leaves.len());
-    obj_pts
-        .iter()
-        .zip(obj_nrm)
-        .map(|(o, n)| {
-            let o3 = [o.x, o.y, o.z];
-            let n3 = [n.x, n.y, n.z];
-            bounds.clear();
-            for (li, &(_, _, lo, hi)) in t.leaves.iter().enumerate() {
-                let (mut dmin2, mut dmax2, mut sup) = (0.0, 0.0, 0.0);
-                for i in 0..3 {
-                    let (a, b) = (lo[i] - o3[i], hi[i] - o3[i]);
-                    let near = if a > 0.0 { a } else if b < 0.0 { b } else { 0.0 };
-                    dmin2 += near * near;
-                    dmax2 += a.abs().max(b.abs()).powi(2);
-                    sup += (a * n3[i]).max(b * n3[i]);
+    if !(gamma >= 0.0) || !gamma.is_finite() {
+        // the balls assume D ≥ ‖h − o‖ and a bounded region
+        return min_aligned_distances_brute_force(obj_pts, obj_nrm, hand_pts, gamma);
+    }
+    let (ea, eb) = egg_ball(gamma);
+    let eps_grow = gamma * 1e-5 * (2.0 * gamma).exp();
+    let ht = tree::SphereTree::new(hand_pts, HAND_LEAF);
+    let order = tree::coherent_order(obj_pts, obj_nrm, NORMAL_WEIGHT_M);
+    let mut out = vec![f64::INFINITY; obj_pts.len()];
+    let mut stack: Vec<u32> = Vec::with_capacity(64);
+    let mut prev: Option<usize> = None;
+    // the leaf that holds each hand point (tree order)
+    let mut leaf_of = vec![0u32; ht.pts.len()];
+    for (i, &[s0, s1, l, _]) in ht.nodes.iter().enumerate() {
+        if l == 0 {
+            leaf_of[s0 as usize..s1 as usize].fill(i as u32);
+        }
+    }
+    let d2 = |a: &[f64; 3], b: &[f64; 3]| (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]);
+    for &oi in &order {
+        let (o, n) = (obj_pts[oi as usize], obj_nrm[oi as usize]);
+        let (o3, n3) = ([o.x, o.y, o.z], [n.x, n.y, n.z]);
+        // seed: the best of the previous point's nearest hand point and its leaf-mates
+        let (mut u, mut arg) = (f64::INFINITY, usize::MAX);
+        if let Some(k) = prev {
+            let [s0, s1, _, _] = ht.nodes[leaf_of[k] as usize];
+            for j in s0 as usize..s1 as usize {
+                let h = &ht.pts[j];
+                let v = [h[0] - o3[0], h[1] - o3[1], h[2] - o3[2]];
+                let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                let x = gamma * (1.0 - (v[0] * n3[0] + v[1] * n3[1] + v[2] * n3[2]) / (d + 1e-5));
+                if d * exp_lower(x) > u {
+                    continue;
                 }
-                let (dmin, dmax) = (dmin2.sqrt(), dmax2.sqrt());
-                let cos_ub = if sup <= 0.0 { sup / (dmax + 1e-5) } else if dmin > 0.0 { (sup / dmin).min(1.0) } else { 1.0 };
-                bounds.push((dmin * (gamma * (1.0 - cos_ub)).exp(), li));
+                let dd = d * x.exp();
+                if dd < u || (dd == u && j < arg) {
+                    u = dd;
+                    arg = j;
+                }
             }
-            bounds.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let mut best = f64::INFINITY;
-            let mut best2 = f64::INFINITY;
-            for &(lb, li) in &bounds {
-                if lb >= best {
-                    break;
-                }
-                let (s0, s1, _, _) = t.leaves[li];
-                for h in &t.pts[s0..s1] {
+        }
+        // the two balls for the current u: centre q and radius rq (B(o, u) is the other)
+        let balls = |u: f64| -> ([f64; 3], f64) {
+            let x = eps_grow / u;
+            if !u.is_finite() || u < 1e-3 || x > 5.0 {
+                return (o3, f64::INFINITY);
+            }
+            ([o3[0] + ea * u * n3[0], o3[1] + ea * u * n3[1], o3[2] + ea * u * n3[2]], eb * u + gamma * 1e-5 * x.exp())
+        };
+        let (mut q, mut rq) = balls(u);
+        // does node i's box meet the egg's ball? (B(o, u) adds little there: with γ = 2 the egg's
+        // ball is nearly inside it; an infinite radius, for small u, falls back to B(o, u))
+        let meets = |i: u32, q: &[f64; 3], rq: f64, u: f64| {
+            let (lo, hi) = &ht.boxes[i as usize];
+            let (c, r) = if rq.is_finite() { (q, rq) } else { (&o3, u) };
+            let mut a = 0.0;
+            for d in 0..3 {
+                let t = c[d].clamp(lo[d], hi[d]) - c[d];
+                a += t * t;
+            }
+            a < r * r
+        };
+        stack.clear();
+        stack.push(0);
+        while let Some(ni) = stack.pop() {
+            if !meets(ni, &q, rq, u) {
+                continue;
+            }
+            let [s0, s1, l, r] = ht.nodes[ni as usize];
+            if l == 0 {
+                for k in s0 as usize..s1 as usize {
+                    let h = &ht.pts[k];
+                    if d2(h, &o3) >= u * u || d2(h, &q) >= rq * rq {
+                        continue;
+                    }
                     let v = [h[0] - o3[0], h[1] - o3[1], h[2] - o3[2]];
-                    let d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-                    if d2 >= best2 {
+                    let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    let x = gamma * (1.0 - (v[0] * n3[0] + v[1] * n3[1] + v[2] * n3[2]) / (d + 1e-5));
+                    if d * exp_lower(x) > u {
                         continue;
                     }
-                    let d = d2.sqrt();
-                    let cos = (v[0] * n3[0] + v[1] * n3[1] + v[2] * n3[2]) / (d + 1e-5);
-                    if d * (1.0 + gamma * (1.0 - cos)) >= best {
-                        continue;
-                    }
-                    let dd = d * (gamma * (1.0 - cos)).exp();
-                    if dd < best {
-                        best = dd;
-                        best2 = dd * dd;
+                    let dd = d * x.exp();
+                    if dd < u || (dd == u && k < arg) {
+                        u = dd;
+                        arg = k;
+                        (q, rq) = balls(u);
                     }
                 }
+            } else {
+                // the nearer child (to the egg's ball) on top of the stack
+                let (cl, cr) = (ht.sphere[l as usize], ht.sphere[r as usize]);
+                let (dl, dr) = (d2(&[cl[0], cl[1], cl[2]], &q), d2(&[cr[0], cr[1], cr[2]], &q));
+                let (near, far) = if dl <= dr { (l, r) } else { (r, l) };
+                if meets(far, &q, rq, u) {
+                    stack.push(far);
+                }
+                if meets(near, &q, rq, u) {
+                    stack.push(near);
+                }
             }
-            best
-        })
-        .collect()
+        }
+        out[oi as usize] = u;
+        prev = (arg != usize::MAX).then_some(arg);
+    }
+    out
 }
 
 /// Brute-force `min_h D(o, h)` (all pairs), the oracle for tests.

@@ -122,6 +122,48 @@ fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
     }
 }
 
+/// The search's balls around the region `D < U` are checked here against the brute force where
+/// they are tightest: hand points right at, just above and just under the object's surface (down
+/// to 0.1 µm, where the `1e-5` of the cosine matters), on random clouds with random normals,
+/// and for other values of γ.
+#[test]
+fn pruned_min_aligned_distance_equals_brute_force_at_the_surface_and_for_any_gamma() {
+    use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
+    use dexfarm::rng::{stream, RngExt, Stage};
+    let same = |fast: &[f64], slow: &[f64], what: &str| {
+        for (i, (a, b)) in fast.iter().zip(slow).enumerate() {
+            assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{what}, point {i}: {a} vs {b}");
+        }
+    };
+    let s = ObjectDbSettings::default();
+    let (e, _) = discover(&s);
+    let o = prepare(e.iter().find(|e| e.name == "mug_000").expect("mug"), &s).expect("prepares");
+    let (op, on) = (&o.cloud.points, &o.cloud.normals);
+    let mut r = stream(4, Stage::Grasp, 11);
+    // hand points at object points, pushed along ± the normal by 0 … 3 mm (log-uniform from 0.1 µm)
+    let h: Vec<P3> = (0..op.len())
+        .step_by(3)
+        .map(|i| {
+            let off = if i % 7 == 0 { 0.0 } else { 10f64.powf(-7.0 + 4.5 * r.random::<f64>()) * if r.random::<bool>() { 1.0 } else { -1.0 } };
+            let t = V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 1e-4;
+            op[i] + on[i] * off + t * f64::from(u8::from(i % 5 == 0))
+        })
+        .collect();
+    for gamma in [2.0, 0.0, 0.5, 5.0] {
+        same(&min_aligned_distances(op, on, &h, gamma), &min_aligned_distances_brute_force(op, on, &h, gamma), &format!("surface, γ {gamma}"));
+    }
+    // random clouds: object points in a 10 cm cube with random unit normals, hand points in clusters
+    for case in 0..4 {
+        let op: Vec<P3> = (0..400).map(|_| P3::new(r.random::<f64>(), r.random::<f64>(), r.random::<f64>()) * 0.1).collect();
+        let on: Vec<V3> = (0..400).map(|_| V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5).normalize()).collect();
+        let centres: Vec<P3> = (0..6).map(|_| P3::new(r.random::<f64>(), r.random::<f64>(), r.random::<f64>()) * 0.3 - V3::repeat(0.1)).collect();
+        let h: Vec<P3> = (0..600).map(|k| centres[k % 6] + V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 0.04).collect();
+        for gamma in [2.0, 1.0, 3.0] {
+            same(&min_aligned_distances(&op, &on, &h, gamma), &min_aligned_distances_brute_force(&op, &on, &h, gamma), &format!("random case {case}, γ {gamma}"));
+        }
+    }
+}
+
 #[test]
 fn one_hot_rows_have_a_single_one_at_the_class() {
     let oh = dexfarm::labels::one_hot(&[0, 1, 5, 3]);
