@@ -13,6 +13,9 @@ use dexfarm::hand::builtin;
 use dexfarm::labels::{contact_distance_map, contact_semantic_map, LabelledHandPoints, MapSettings};
 use dexfarm::math::P3;
 
+/// (object index, hand points in the object frame)
+type Case = (usize, Vec<P3>);
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
@@ -46,7 +49,7 @@ fn main() {
             let c = &objs[*oi].cloud;
             black_box(contact_distance_map(&c.points, &c.normals, h, &ms));
         };
-        let time = |f: &dyn Fn(&(usize, Vec<P3>))| -> f64 {
+        let time = |f: &dyn Fn(&Case)| -> f64 {
             median(
                 (0..repeats)
                     .map(|_| {

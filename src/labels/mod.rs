@@ -81,12 +81,8 @@ const NORMAL_WEIGHT_M: f64 = 0.03;
 /// further 1e-4·U. Cached for the last γ.
 fn egg_ball(gamma: f64) -> (f64, f64) {
     static LAST: std::sync::Mutex<Option<(u64, (f64, f64))>> = std::sync::Mutex::new(None);
-    if let Ok(g) = LAST.lock() {
-        if let Some((bits, ab)) = *g {
-            if bits == gamma.to_bits() {
-                return ab;
-            }
-        }
+    if let Some((_, ab)) = LAST.lock().ok().and_then(|g| *g).filter(|(bits, _)| *bits == gamma.to_bits()) {
+        return ab;
     }
     const SAMPLES: usize = 8192;
     let dc = 2.0 / SAMPLES as f64;
@@ -121,7 +117,7 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
     if hand_pts.is_empty() {
         return vec![f64::INFINITY; obj_pts.len()];
     }
-    if !(gamma >= 0.0) || !gamma.is_finite() {
+    if !(0.0..f64::INFINITY).contains(&gamma) {
         // the balls assume D ≥ ‖h − o‖ and a bounded region
         return min_aligned_distances_brute_force(obj_pts, obj_nrm, hand_pts, gamma);
     }
