@@ -66,6 +66,30 @@ fn exp_lower(x: f64) -> f64 {
     p2 * p2 * (1.0 - 1e-12)
 }
 
+/// A lower bound of `D(o, h)` over a box of hand points: with `d` the distance from `o` to the
+/// box, `s` the box's support along `n_o` (the largest `(h − o)·n_o`) and `d_max` the farthest
+/// corner, `cos ≤ s/d` when `s > 0`, and `cos ≤ s/(d_max + 1e-5)` otherwise (the `1e-5` can only
+/// raise a negative cosine as far as that), so `D ≥ d·e^{γ(1 − cos)}`, bounded below by
+/// [`exp_lower`].
+#[inline]
+fn box_bound((lo, hi): &([f64; 3], [f64; 3]), o: &[f64; 3], n: &[f64; 3], gamma: f64) -> f64 {
+    let (mut d2, mut f2, mut sup) = (0.0, 0.0, 0.0);
+    for k in 0..3 {
+        let (a, b) = (lo[k] - o[k], hi[k] - o[k]);
+        let t = a.max(0.0) + b.min(0.0);
+        d2 += t * t;
+        let f = a.abs().max(b.abs());
+        f2 += f * f;
+        sup += (a * n[k]).max(b * n[k]);
+    }
+    let d = d2.sqrt();
+    if d <= 0.0 {
+        return 0.0;
+    }
+    let cos_ub = if sup > 0.0 { (sup / d).min(1.0) } else { sup / (f2.sqrt() + 1e-5) };
+    d * exp_lower(gamma * (1.0 - cos_ub)) * (1.0 - 1e-12)
+}
+
 /// Leaf size of the hand-point tree of [`min_aligned_distances`].
 const HAND_LEAF: usize = 8;
 /// Metres per unit of normal when the object points are ordered by position and normal.
@@ -109,7 +133,8 @@ fn egg_ball(gamma: f64) -> (f64, f64) {
 /// `U < 1 mm` only the first ball is used). The hand points sit in a k-d tree with bounding
 /// spheres and boxes (leaves of 8); each object point walks it, nearer child first, skipping
 /// every node whose box misses either ball for the best `U` so far, and evaluates the pairs
-/// inside both (the exponential only where `‖h − o‖·eˣ`'s polynomial lower bound is below `U`).
+/// inside both (a leaf first has to pass [`box_bound`]; the exponential only where
+/// `‖h − o‖·eˣ`'s polynomial lower bound is below `U`).
 /// The object points are visited in an order coherent in position and normal, and each starts
 /// from `U` = the best over the previous point's nearest hand point and its leaf-mates, so the
 /// balls are small from the start.
@@ -187,6 +212,9 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
             }
             let [s0, s1, l, r] = ht.nodes[ni as usize];
             if l == 0 {
+                if box_bound(&ht.boxes[ni as usize], &o3, &n3, gamma) > u {
+                    continue;
+                }
                 for k in s0 as usize..s1 as usize {
                     let h = &ht.pts[k];
                     if d2(h, &o3) >= u * u || d2(h, &q) >= rq * rq {
