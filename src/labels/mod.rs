@@ -90,6 +90,22 @@ fn box_bound((lo, hi): &([f64; 3], [f64; 3]), o: &[f64; 3], n: &[f64; 3], gamma:
     d * exp_lower(gamma * (1.0 - cos_ub)) * (1.0 - 1e-12)
 }
 
+/// Squared distance, m².
+#[inline]
+fn d2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2])
+}
+
+/// `D(o, h)` (the same expression as [`aligned_distance`]), or `None` when its polynomial lower
+/// bound `‖h − o‖·exp_lower(x)` already exceeds `u` (no exponential then).
+#[inline]
+fn aligned_below(h: &[f64; 3], o: &[f64; 3], n: &[f64; 3], gamma: f64, u: f64) -> Option<f64> {
+    let v = [h[0] - o[0], h[1] - o[1], h[2] - o[2]];
+    let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let x = gamma * (1.0 - (v[0] * n[0] + v[1] * n[1] + v[2] * n[2]) / (d + 1e-5));
+    (d * exp_lower(x) <= u).then(|| d * x.exp())
+}
+
 /// Leaf size of the hand-point tree of [`min_aligned_distances`].
 const HAND_LEAF: usize = 8;
 /// Metres per unit of normal when the object points are ordered by position and normal.
@@ -160,7 +176,6 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
             leaf_of[s0 as usize..s1 as usize].fill(i as u32);
         }
     }
-    let d2 = |a: &[f64; 3], b: &[f64; 3]| (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]);
     for &oi in &order {
         let (o, n) = (obj_pts[oi as usize], obj_nrm[oi as usize]);
         let (o3, n3) = ([o.x, o.y, o.z], [n.x, n.y, n.z]);
@@ -169,21 +184,14 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
         if let Some(k) = prev {
             let [s0, s1, _, _] = ht.nodes[leaf_of[k] as usize];
             for j in s0 as usize..s1 as usize {
-                let h = &ht.pts[j];
-                let v = [h[0] - o3[0], h[1] - o3[1], h[2] - o3[2]];
-                let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                let x = gamma * (1.0 - (v[0] * n3[0] + v[1] * n3[1] + v[2] * n3[2]) / (d + 1e-5));
-                if d * exp_lower(x) > u {
-                    continue;
-                }
-                let dd = d * x.exp();
+                let Some(dd) = aligned_below(&ht.pts[j], &o3, &n3, gamma, u) else { continue };
                 if dd < u || (dd == u && j < arg) {
                     u = dd;
                     arg = j;
                 }
             }
         }
-        // the two balls for the current u: centre q and radius rq (B(o, u) is the other)
+        // the egg's ball for the current u: centre q, radius rq (infinite where only B(o, u) holds)
         let balls = |u: f64| -> ([f64; 3], f64) {
             let x = eps_grow / u;
             if !u.is_finite() || u < 1e-3 || x > 5.0 {
@@ -220,13 +228,7 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
                     if d2(h, &o3) >= u * u || d2(h, &q) >= rq * rq {
                         continue;
                     }
-                    let v = [h[0] - o3[0], h[1] - o3[1], h[2] - o3[2]];
-                    let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                    let x = gamma * (1.0 - (v[0] * n3[0] + v[1] * n3[1] + v[2] * n3[2]) / (d + 1e-5));
-                    if d * exp_lower(x) > u {
-                        continue;
-                    }
-                    let dd = d * x.exp();
+                    let Some(dd) = aligned_below(h, &o3, &n3, gamma, u) else { continue };
                     if dd < u || (dd == u && k < arg) {
                         u = dd;
                         arg = k;
