@@ -147,9 +147,9 @@ fn egg_ball(gamma: f64) -> (f64, f64) {
 /// [`egg_ball`] around `o + a·U·n_o`, dilated by `m = γ·1e-5·exp(γ·1e-5·e^{2γ}/U)` for the
 /// `1e-5` of the cosine (which only lets the region grow behind the point, by at most `m`; for
 /// `U < 1 mm` only the first ball is used). The hand points sit in a k-d tree with bounding
-/// spheres and boxes (leaves of 8); each object point walks it, nearer child first, skipping
-/// every node whose box misses either ball for the best `U` so far, and evaluates the pairs
-/// inside both (a leaf first has to pass [`box_bound`]; the exponential only where
+/// boxes (leaves of 8); each object point walks it, nearer child first, skipping
+/// every node whose box misses the egg's ball for the best `U` so far (`B(o, U)` below 1 mm),
+/// and evaluates the hand points inside both balls (a leaf first has to pass [`box_bound`]; the exponential only where
 /// `‖h − o‖·eˣ`'s polynomial lower bound is below `U`).
 /// The object points are visited in an order coherent in position and normal, and each starts
 /// from `U` = the best over the previous point's nearest hand point and its leaf-mates, so the
@@ -164,7 +164,7 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
     }
     let (ea, eb) = egg_ball(gamma);
     let eps_grow = gamma * 1e-5 * (2.0 * gamma).exp();
-    let ht = tree::SphereTree::new(hand_pts, HAND_LEAF);
+    let ht = tree::BoxTree::new(hand_pts, HAND_LEAF);
     let order = tree::coherent_order(obj_pts, obj_nrm, NORMAL_WEIGHT_M);
     let mut out = vec![f64::INFINITY; obj_pts.len()];
     let mut stack: Vec<u32> = Vec::with_capacity(64);
@@ -237,8 +237,7 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
                 }
             } else {
                 // the nearer child (to the egg's ball) on top of the stack
-                let (cl, cr) = (ht.sphere[l as usize], ht.sphere[r as usize]);
-                let (dl, dr) = (d2(&[cl[0], cl[1], cl[2]], &q), d2(&[cr[0], cr[1], cr[2]], &q));
+                let (dl, dr) = (d2(&ht.centre(l), &q), d2(&ht.centre(r), &q));
                 let (near, far) = if dl <= dr { (l, r) } else { (r, l) };
                 if meets(far, &q, rq, u) {
                     stack.push(far);

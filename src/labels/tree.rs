@@ -1,6 +1,6 @@
 //! Trees over a few thousand points (the hand's surface points, the object cloud; one frame,
 //! metres), built per call: k-d median splits along the key of largest spread, in place.
-//! [`SphereTree`] gives every node a bounding sphere for the contact distance map's search;
+//! [`BoxTree`] gives every node the box of its points for the contact distance map's search;
 //! [`coherent_order`] only returns the leaf order, which keeps points of similar position and
 //! normal together.
 
@@ -32,22 +32,18 @@ fn kd_split<const D: usize>(items: &mut [([f64; D], u32)], offset: usize, leaf: 
     me
 }
 
-/// A binary tree of bounding spheres over points, for radius-style searches.
-pub(crate) struct SphereTree {
+/// A binary tree of boxes over points, for radius-style searches.
+pub(crate) struct BoxTree {
     /// Points in tree order (the points of a node are contiguous), m.
     pub pts: Vec<[f64; 3]>,
-    /// Per node: sphere centre and radius, m.
-    pub sphere: Vec<[f64; 4]>,
     /// Per node: (start, end, left, right); `left == 0` for a leaf.
     pub nodes: Vec<[u32; 4]>,
     /// Per node: the box of its points (min corner, max corner), m.
     pub boxes: Vec<([f64; 3], [f64; 3])>,
 }
 
-impl SphereTree {
-    /// Leaves of at most `leaf` points. A leaf's sphere is centred on its box and reaches its
-    /// farthest point; an inner node's is centred on the union of its children's boxes and
-    /// encloses both children's spheres.
+impl BoxTree {
+    /// Leaves of at most `leaf` points.
     pub fn new(points: &[P3], leaf: usize) -> Self {
         let mut items: Vec<([f64; 3], u32)> = points.iter().enumerate().map(|(i, p)| ([p.x, p.y, p.z], i as u32)).collect();
         let mut nodes = Vec::with_capacity(4 * points.len() / leaf.max(1) + 2);
@@ -55,40 +51,31 @@ impl SphereTree {
             kd_split(&mut items, 0, leaf.max(1), &mut nodes);
         }
         let pts: Vec<[f64; 3]> = items.iter().map(|x| x.0).collect();
-        let mut sphere = vec![[0.0; 4]; nodes.len()];
         let mut boxes = vec![([0.0; 3], [0.0; 3]); nodes.len()];
         // children come after their parent in preorder: fill from the back
         for i in (0..nodes.len()).rev() {
             let [s, e, l, r] = nodes[i];
             let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-            if l == 0 {
-                for p in &pts[s as usize..e as usize] {
-                    for d in 0..3 {
-                        lo[d] = lo[d].min(p[d]);
-                        hi[d] = hi[d].max(p[d]);
-                    }
+            let mut grow = |a: &[f64; 3], b: &[f64; 3]| {
+                for d in 0..3 {
+                    lo[d] = lo[d].min(a[d]);
+                    hi[d] = hi[d].max(b[d]);
                 }
-            } else {
-                for c in [l, r] {
-                    let (clo, chi) = boxes[c as usize];
-                    for d in 0..3 {
-                        lo[d] = lo[d].min(clo[d]);
-                        hi[d] = hi[d].max(chi[d]);
-                    }
-                }
-            }
-            let c = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
-            let dist = |a: &[f64; 3]| ((a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2) + (a[2] - c[2]).powi(2)).sqrt();
-            let rad = if l == 0 {
-                pts[s as usize..e as usize].iter().map(dist).fold(0.0, f64::max)
-            } else {
-                [l, r].iter().map(|&k| dist(&[sphere[k as usize][0], sphere[k as usize][1], sphere[k as usize][2]]) + sphere[k as usize][3]).fold(0.0, f64::max)
             };
-            // a hair larger, against rounding of the distances above
-            sphere[i] = [c[0], c[1], c[2], rad * (1.0 + 1e-12) + 1e-15];
+            if l == 0 {
+                pts[s as usize..e as usize].iter().for_each(|p| grow(p, p));
+            } else {
+                [l, r].iter().for_each(|&c| grow(&boxes[c as usize].0, &boxes[c as usize].1));
+            }
             boxes[i] = (lo, hi);
         }
-        Self { pts, sphere, nodes, boxes }
+        Self { pts, nodes, boxes }
+    }
+
+    /// The centre of node `i`'s box, m.
+    pub fn centre(&self, i: u32) -> [f64; 3] {
+        let (lo, hi) = &self.boxes[i as usize];
+        [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]))
     }
 }
 
