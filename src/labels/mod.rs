@@ -149,8 +149,9 @@ fn egg_ball(gamma: f64) -> (f64, f64) {
 /// `U < 1 mm` only the first ball is used). The hand points sit in a k-d tree with bounding
 /// boxes (leaves of 8); each object point walks it, nearer child first, skipping
 /// every node whose box misses the egg's ball for the best `U` so far (`B(o, U)` below 1 mm),
-/// and evaluates the hand points inside both balls (a leaf first has to pass [`box_bound`]; the exponential only where
-/// `‖h − o‖·eˣ`'s polynomial lower bound is below `U`).
+/// and evaluates the hand points inside both balls: a leaf first has to pass [`box_bound`], and
+/// the exponential is taken only where the polynomial lower bound of `D` is below `U`.
+/// Only `U` is returned, so which of several equal hand points is kept does not matter.
 /// The object points are visited in an order coherent in position and normal, and each starts
 /// from `U` = the best over the previous point's nearest hand point and its leaf-mates, so the
 /// balls are small from the start.
@@ -185,21 +186,21 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
             let [s0, s1, _, _] = ht.nodes[leaf_of[k] as usize];
             for j in s0 as usize..s1 as usize {
                 let Some(dd) = aligned_below(&ht.pts[j], &o3, &n3, gamma, u) else { continue };
-                if dd < u || (dd == u && j < arg) {
+                if dd < u {
                     u = dd;
                     arg = j;
                 }
             }
         }
         // the egg's ball for the current u: centre q, radius rq (infinite where only B(o, u) holds)
-        let balls = |u: f64| -> ([f64; 3], f64) {
+        let ball_for = |u: f64| -> ([f64; 3], f64) {
             let x = eps_grow / u;
             if !u.is_finite() || u < 1e-3 || x > 5.0 {
                 return (o3, f64::INFINITY);
             }
             ([o3[0] + ea * u * n3[0], o3[1] + ea * u * n3[1], o3[2] + ea * u * n3[2]], eb * u + gamma * 1e-5 * x.exp())
         };
-        let (mut q, mut rq) = balls(u);
+        let (mut q, mut rq) = ball_for(u);
         // does node i's box meet the egg's ball? (B(o, u) adds little there: with γ = 2 the egg's
         // ball is nearly inside it; an infinite radius, for small u, falls back to B(o, u))
         let meets = |i: u32, q: &[f64; 3], rq: f64, u: f64| {
@@ -229,10 +230,10 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
                         continue;
                     }
                     let Some(dd) = aligned_below(h, &o3, &n3, gamma, u) else { continue };
-                    if dd < u || (dd == u && k < arg) {
+                    if dd < u {
                         u = dd;
                         arg = k;
-                        (q, rq) = balls(u);
+                        (q, rq) = ball_for(u);
                     }
                 }
             } else {
