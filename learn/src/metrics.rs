@@ -60,7 +60,10 @@ pub fn sample_maps(model: &Cvae, cfg: &TrainConfig, xyz: &[f32], n: usize, seed:
     let p = xyz.len() / 3;
     let rep: Vec<f32> = (0..n).flat_map(|_| xyz.iter().copied()).collect();
     let g = BatchGeom::new(&rep, n, p, &cfg.model.backbone.level_specs());
-    let z = normals(&mut learn_rng(seed, 0x5a5a, p as u64), n * cfg.model.latent);
+    let mut z = normals(&mut learn_rng(seed, 0x5a5a, p as u64), n * cfg.model.latent);
+    if cfg.snap_anchors {
+        model.snap_anchors(&mut z, cfg.model.latent, xyz);
+    }
     let z = Tensor::from_data(TensorData::new(z, [n, cfg.model.latent]), device);
     let probs = softmax(model.decode(&g, z), 2).into_data();
     let v: &[f32] = probs.as_slice::<f32>().expect("f32 probabilities");

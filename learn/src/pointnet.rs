@@ -175,6 +175,31 @@ pub fn coord_features(g: &BatchGeom, device: &Device) -> Tensor<3> {
     float_tensor(&g.xyz, [g.batch, g.points, 3], device).div_scalar(COORD_SCALE_M)
 }
 
+/// The input coordinates of a batch with `octaves` Fourier features per axis: `[B, N, 3 + 6·octaves]`,
+/// the coordinates divided by [`COORD_SCALE_M`] followed by sin and cos of 2^k·π·x/[`COORD_SCALE_M`]
+/// for k = 0 … octaves − 1 (wavelengths 0.2 m, 0.1 m, … ; Tancik et al. 2020). Localised outputs
+/// (a finger's patch of a few centimetres) are far easier for a per-point MLP to fit on these.
+pub fn coord_encoding(g: &BatchGeom, octaves: usize, device: &Device) -> Tensor<3> {
+    if octaves == 0 {
+        return coord_features(g, device);
+    }
+    let w = 3 + 6 * octaves;
+    let mut v = Vec::with_capacity(g.batch * g.points * w);
+    for p in g.xyz.chunks_exact(3) {
+        let x = [p[0] / COORD_SCALE_M, p[1] / COORD_SCALE_M, p[2] / COORD_SCALE_M];
+        v.extend(x);
+        for k in 0..octaves {
+            let f = std::f32::consts::PI * (1u32 << k) as f32;
+            for a in x {
+                let (s, c) = (f * a).sin_cos();
+                v.push(s);
+                v.push(c);
+            }
+        }
+    }
+    float_tensor(&v, [g.batch, g.points, w], device)
+}
+
 /// A PointNet++ encoder: levels of set abstraction, then the global one. Returns the per-level
 /// features (finest first, level 0 = the input features) and the global feature.
 #[derive(Module, Debug)]

@@ -66,6 +66,10 @@ pub struct TrainConfig {
     pub class_weight_power: f64,
     /// Samples per validation object for the metrics.
     pub eval_samples: usize,
+    /// Sampling with `direct_anchors`: move each drawn finger anchor onto the nearest point of
+    /// the object's cloud (see [`crate::cvae::Cvae::snap_anchors`]).
+    #[serde(default)]
+    pub snap_anchors: bool,
     /// Master seed.
     pub seed: u64,
 }
@@ -75,7 +79,7 @@ impl TrainConfig {
     pub fn for_preset(preset: &str) -> Result<Self> {
         let model = CvaeConfig::preset(preset)?;
         let lr = if preset == "paper" { 1e-4 } else { 1e-3 };
-        Ok(Self { preset: preset.into(), model, data: DataConfig::default(), epochs: 30, batch: 8, lr, beta: 0.001, kl_warmup_epochs: 10, class_weight_power: 1.0, eval_samples: 16, seed: 0 })
+        Ok(Self { preset: preset.into(), model, data: DataConfig::default(), epochs: 30, batch: 8, lr, beta: 0.001, kl_warmup_epochs: 10, class_weight_power: 1.0, eval_samples: 16, snap_anchors: true, seed: 0 })
     }
 
     /// β at an epoch (0-based).
@@ -193,6 +197,7 @@ pub fn save_safetensors<M: Module>(model: &M, path: &Path) -> Result<()> {
 
 /// Load weights saved by [`save_safetensors`] into a model of `cfg`.
 pub fn load_safetensors(cfg: &CvaeConfig, path: &Path, device: &Device) -> Result<Cvae> {
+    cfg.validate().with_context(|| format!("{}: the model config that goes with it", path.display()))?;
     load_weights(Cvae::new(cfg, device), path)
 }
 

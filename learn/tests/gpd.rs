@@ -24,12 +24,13 @@ fn tiny() -> GpdConfig {
     GpdConfig { hand: b.clone(), scene: b, head: vec![32] }
 }
 
-/// A tiny CVAE run config (128 points, one level, latent 4).
+/// A tiny CVAE run config (128 points, one level, latent 16: the 15 finger-anchor dimensions of
+/// the presets' structured latent and one more).
 fn tiny_cvae() -> dexfarm_learn::train::TrainConfig {
     let mut c = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
     c.model.backbone = BackboneConfig { points: 128, sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
     c.model.fp_mlp = vec![vec![32], vec![32]];
-    c.model.latent = 4;
+    c.model.latent = 16;
     c
 }
 

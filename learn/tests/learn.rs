@@ -23,7 +23,17 @@ fn tiny() -> CvaeConfig {
         },
         fp_mlp: vec![vec![48], vec![32], vec![32]],
         latent: 8,
+        fourier_octaves: 0,
+        anchors: 0,
+        class_pooling: false,
+        direct_anchors: false,
     }
+}
+
+/// [`tiny`] with the structured latent: Fourier features, class-moment pooling and the finger
+/// anchors as the first 15 latent dimensions.
+fn tiny_anchored() -> CvaeConfig {
+    CvaeConfig { latent: 16, fourier_octaves: 2, anchors: 5, class_pooling: true, direct_anchors: true, ..tiny() }
 }
 
 /// `b` clouds on spheres of radius 4–6 cm with maps labelled by octant-like regions.
@@ -90,6 +100,139 @@ fn layer_shapes() {
     assert_eq!(ms.decode(&gs, Tensor::zeros([2, small.latent], &device)).dims(), [2, 512, CLASSES]);
 }
 
+/// The Fourier encoding is the scaled coordinates, then sin and cos of 2^k·π·x/0.1 m per axis.
+#[test]
+fn fourier_coordinate_encoding_follows_its_definition() {
+    use dexfarm_learn::pointnet::{coord_encoding, coord_features, COORD_SCALE_M};
+    let device = Device::flex();
+    let b = synthetic(2, 128, 3);
+    let g = BatchGeom::new(&b.xyz, 2, 128, &tiny().backbone.level_specs());
+    let plain = coord_features(&g, &device).into_data().to_vec::<f32>().expect("f32");
+    assert_eq!(coord_encoding(&g, 0, &device).into_data().to_vec::<f32>().expect("f32"), plain);
+    let e = coord_encoding(&g, 3, &device);
+    assert_eq!(e.dims(), [2, 128, 21]);
+    let v = e.into_data().to_vec::<f32>().expect("f32");
+    for (i, p) in b.xyz.chunks_exact(3).enumerate() {
+        let row = &v[i * 21..(i + 1) * 21];
+        for a in 0..3 {
+            let x = p[a] / COORD_SCALE_M;
+            assert!((row[a] - x).abs() < 1e-6);
+            for k in 0..3 {
+                let t = std::f32::consts::PI * (1 << k) as f32 * x;
+                assert!((row[3 + k * 6 + 2 * a] - t.sin()).abs() < 1e-5 && (row[3 + k * 6 + 2 * a + 1] - t.cos()).abs() < 1e-5, "point {i} axis {a} octave {k}");
+            }
+        }
+    }
+    // a model with the encoding has the right shapes and is sensitive to it
+    let mut cfg = tiny();
+    cfg.fourier_octaves = 3;
+    let m = Cvae::new(&cfg, &device);
+    let (mu, _) = m.encode(&g, Tensor::zeros([2, 128, CLASSES], &device));
+    assert_eq!(m.decode(&g, mu).dims(), [2, 128, CLASSES]);
+}
+
+/// Class moments are the class fraction and the mean coordinates and products of the class's
+/// points; a direct-anchor encoder's μ starts at the class centroids (absent classes 30 cm out).
+#[test]
+fn class_moments_and_anchored_latent_follow_their_definitions() {
+    use dexfarm_learn::cvae::{class_moments, ABSENT_ANCHOR, ANCHOR_UNIT_M, CLASS_MOMENTS};
+    let device = Device::flex();
+    let b = synthetic(3, 128, 4);
+    let g = BatchGeom::new(&b.xyz, 3, 128, &tiny().backbone.level_specs());
+    let (oh, _) = targets(&b, &[1.0; CLASSES], &device);
+    let m = class_moments(&g, oh.clone(), &device).into_data().to_vec::<f32>().expect("f32");
+    assert_eq!(m.len(), 3 * 5 * CLASS_MOMENTS);
+    for s in 0..3 {
+        for c in 1..CLASSES {
+            let pts: Vec<[f32; 3]> = (0..128).filter(|&i| b.labels[s * 128 + i] as usize == c).map(|i| std::array::from_fn(|d| b.xyz[(s * 128 + i) * 3 + d] / 0.1)).collect();
+            let row = &m[(s * 5 + c - 1) * CLASS_MOMENTS..(s * 5 + c) * CLASS_MOMENTS];
+            assert!((row[0] - pts.len() as f32 / 128.0).abs() < 1e-6, "fraction of class {c}");
+            let k = pts.len().max(1) as f32;
+            let mut want = vec![0f32; 9];
+            for p in &pts {
+                for d in 0..3 {
+                    want[d] += p[d] / k;
+                }
+                let mut j = 3;
+                for a in 0..3 {
+                    for bb in a..3 {
+                        want[j] += p[a] * p[bb] / k;
+                        j += 1;
+                    }
+                }
+            }
+            for (got, w) in row[1..].iter().zip(&want) {
+                assert!((got - w).abs() < 1e-4, "sample {s} class {c}: {got} vs {w}");
+            }
+        }
+    }
+    // the anchored encoder's μ: centroid (or the absent anchor) + a small learnt part
+    let cfg = tiny_anchored();
+    cfg.validate().expect("valid");
+    let model = Cvae::new(&cfg, &device);
+    let (mu, _) = model.encode(&g, oh);
+    let mu = mu.into_data().to_vec::<f32>().expect("f32");
+    let mut worst = 0f32;
+    for s in 0..3 {
+        for c in 1..CLASSES {
+            let row = &m[(s * 5 + c - 1) * CLASS_MOMENTS..(s * 5 + c) * CLASS_MOMENTS];
+            for d in 0..3 {
+                let want = row[1 + d] * 0.1 / ANCHOR_UNIT_M + if row[0] == 0.0 && d == 0 { ABSENT_ANCHOR } else { 0.0 };
+                worst = worst.max((mu[s * 16 + (c - 1) * 3 + d] - want).abs());
+            }
+        }
+    }
+    assert!(worst < 0.3, "μ is {worst} anchor units from the centroids");
+    // snapping moves every drawn anchor onto its nearest cloud point and leaves the rest of z
+    let cloud = &b.xyz[..128 * 3];
+    let mut z = normals(&mut learn_rng(2, 3, 4), 2 * 16);
+    let before = z.clone();
+    model.snap_anchors(&mut z, 16, cloud);
+    for r in 0..2 {
+        assert_eq!(z[r * 16 + 15], before[r * 16 + 15]);
+        for k in 0..5 {
+            let a: Vec<f32> = (0..3).map(|d| before[r * 16 + 3 * k + d] * ANCHOR_UNIT_M).collect();
+            let d2 = |p: &[f32]| (0..3).map(|d| (p[d] - a[d]).powi(2)).sum::<f32>();
+            let nearest = cloud.chunks_exact(3).min_by(|p, q| d2(p).total_cmp(&d2(q))).expect("points");
+            for d in 0..3 {
+                assert_eq!(z[r * 16 + 3 * k + d], nearest[d] / ANCHOR_UNIT_M);
+            }
+        }
+    }
+    let mut bad = tiny_anchored();
+    bad.class_pooling = false;
+    assert!(bad.validate().is_err(), "direct anchors need class pooling");
+}
+
+/// The anchored model learns four maps of one cloud as the plain one does.
+#[test]
+fn anchored_model_overfits_four_maps() {
+    let device = ad();
+    device.seed(7);
+    let cfg = tiny_anchored();
+    let mut m = Cvae::new(&cfg, &device);
+    let mut opt = AdamConfig::new().init();
+    let b = synthetic_on(4, 128, 5, true);
+    let g = BatchGeom::new(&b.xyz, 4, 128, &cfg.backbone.level_specs());
+    let mut counts = [0u64; CLASSES];
+    b.labels.iter().for_each(|&l| counts[l as usize] += 1);
+    let w = class_weights(&counts, 0.5);
+    let (mut first, mut last) = (None, 0.0);
+    for step in 0..200u64 {
+        let (oh, tw) = targets(&b, &w, &device);
+        let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(9, 0, step), 4 * 16), [4, 16]), &device);
+        let l = loss(&m.forward(&g, oh, eps), tw, 0.0);
+        let v = train::scalar(l.total.clone());
+        first.get_or_insert(v);
+        last = v;
+        let gp = GradientsParams::from_grads(l.total.backward(), &m);
+        m = opt.step(3e-3, m, gp);
+    }
+    let first = first.expect("ran");
+    println!("anchored overfit: loss {first:.4} → {last:.4}");
+    assert!(last < 0.1 * first, "loss fell only from {first} to {last}");
+}
+
 struct ParamCollector(Vec<(burn::module::ParamId, Vec<usize>)>);
 impl ModuleVisitor for ParamCollector {
     fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
@@ -99,14 +242,19 @@ impl ModuleVisitor for ParamCollector {
 
 #[test]
 fn gradients_reach_every_parameter() {
+    for cfg in [tiny(), tiny_anchored()] {
+        gradients_reach_every_parameter_of(&cfg);
+    }
+}
+
+fn gradients_reach_every_parameter_of(cfg: &CvaeConfig) {
     let device = ad();
-    let cfg = tiny();
-    let m = Cvae::new(&cfg, &device);
+    let m = Cvae::new(cfg, &device);
     let b = synthetic(2, 128, 3);
     let g = BatchGeom::new(&b.xyz, 2, 128, &cfg.backbone.level_specs());
     let w = [1.0f32; CLASSES];
     let (oh, tw) = targets(&b, &w, &device);
-    let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(1, 2, 3), 2 * 8), [2, 8]), &device);
+    let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(1, 2, 3), 2 * cfg.latent), [2, cfg.latent]), &device);
     let out = m.forward(&g, oh, eps);
     let l = loss(&out, tw, 0.1);
     let grads = l.total.backward();

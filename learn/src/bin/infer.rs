@@ -123,6 +123,10 @@ enum Cmd {
         /// Samples per object.
         #[arg(short = 'n', long, default_value_t = 16)]
         n: usize,
+        /// Sample finger anchors as drawn, without moving them onto the cloud (models with
+        /// direct anchors; see `Cvae::snap_anchors`).
+        #[arg(long)]
+        no_snap: bool,
     },
 }
 
@@ -216,8 +220,9 @@ fn main() -> ExitCode {
                 std::fs::write(&j, serde_json::to_vec_pretty(&t)?)?;
                 println!("{md}");
             }
-            Cmd::Metrics { model, data, n } => {
-                let (cfg, m) = load_run(&model, &device)?;
+            Cmd::Metrics { model, data, n, no_snap } => {
+                let (mut cfg, m) = load_run(&model, &device)?;
+                cfg.snap_anchors &= !no_snap;
                 let d = MapData::open(&data, &cfg.data, cfg.seed)?;
                 let met = evaluate(&m, &d, &cfg, Split::Val, n)?;
                 println!("{}", table(&met));

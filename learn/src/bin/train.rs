@@ -101,6 +101,18 @@ struct CvaeArgs {
     /// Samples per validation object for the metrics.
     #[arg(long)]
     eval_samples: Option<usize>,
+    /// Fourier octaves of the point coordinates (model input; default from the preset).
+    #[arg(long)]
+    fourier_octaves: Option<usize>,
+    /// Latent anchors of the decoder (default from the preset).
+    #[arg(long)]
+    anchors: Option<usize>,
+    /// Class-wise moment pooling in the encoder (see `CvaeConfig::class_pooling`).
+    #[arg(long)]
+    class_pooling: Option<bool>,
+    /// Anchors are the first latent dimensions (see `CvaeConfig::direct_anchors`).
+    #[arg(long)]
+    direct_anchors: Option<bool>,
 }
 
 struct Bar(ProgressBar);
@@ -196,6 +208,18 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     set!(kl_warmup_epochs, a.kl_warmup);
     set!(class_weight_power, a.class_weight_power);
     set!(eval_samples, a.eval_samples);
+    if let Some(v) = a.fourier_octaves {
+        cfg.model.fourier_octaves = v;
+    }
+    if let Some(v) = a.anchors {
+        cfg.model.anchors = v;
+    }
+    if let Some(v) = a.class_pooling {
+        cfg.model.class_pooling = v;
+    }
+    if let Some(v) = a.direct_anchors {
+        cfg.model.direct_anchors = v;
+    }
     if let Some(h) = a.run.hand {
         cfg.data.hand = h;
     }
