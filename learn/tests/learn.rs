@@ -207,28 +207,7 @@ fn class_moments_and_anchored_latent_follow_their_definitions() {
 /// The anchored model learns four maps of one cloud as the plain one does.
 #[test]
 fn anchored_model_overfits_four_maps() {
-    let device = ad();
-    device.seed(7);
-    let cfg = tiny_anchored();
-    let mut m = Cvae::new(&cfg, &device);
-    let mut opt = AdamConfig::new().init();
-    let b = synthetic_on(4, 128, 5, true);
-    let g = BatchGeom::new(&b.xyz, 4, 128, &cfg.backbone.level_specs());
-    let mut counts = [0u64; CLASSES];
-    b.labels.iter().for_each(|&l| counts[l as usize] += 1);
-    let w = class_weights(&counts, 0.5);
-    let (mut first, mut last) = (None, 0.0);
-    for step in 0..200u64 {
-        let (oh, tw) = targets(&b, &w, &device);
-        let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(9, 0, step), 4 * 16), [4, 16]), &device);
-        let l = loss(&m.forward(&g, oh, eps), tw, 0.0);
-        let v = train::scalar(l.total.clone());
-        first.get_or_insert(v);
-        last = v;
-        let gp = GradientsParams::from_grads(l.total.backward(), &m);
-        m = opt.step(3e-3, m, gp);
-    }
-    let first = first.expect("ran");
+    let (first, last) = overfit_four_maps(&tiny_anchored(), 200);
     println!("anchored overfit: loss {first:.4} → {last:.4}");
     assert!(last < 0.1 * first, "loss fell only from {first} to {last}");
 }
@@ -276,10 +255,16 @@ fn gradients_reach_every_parameter_of(cfg: &CvaeConfig) {
 /// Four different maps on one cloud: the decoder must use z to reconstruct them.
 #[test]
 fn tiny_model_overfits_four_maps() {
+    let (first, last) = overfit_four_maps(&tiny(), 300);
+    println!("overfit: loss {first:.4} → {last:.4}");
+    assert!(last < 0.1 * first, "loss fell only from {first} to {last}");
+}
+
+/// Train `cfg` with β = 0 on four different maps of one cloud for `steps`; the first and last loss.
+fn overfit_four_maps(cfg: &CvaeConfig, steps: u64) -> (f64, f64) {
     let device = ad();
     device.seed(7);
-    let cfg = tiny();
-    let mut m = Cvae::new(&cfg, &device);
+    let mut m = Cvae::new(cfg, &device);
     let mut opt = AdamConfig::new().init();
     let b = synthetic_on(4, 128, 5, true);
     assert!(b.xyz[..128 * 3] == b.xyz[128 * 3..256 * 3], "one cloud");
@@ -288,22 +273,18 @@ fn tiny_model_overfits_four_maps() {
     let mut counts = [0u64; CLASSES];
     b.labels.iter().for_each(|&l| counts[l as usize] += 1);
     let w = class_weights(&counts, 0.5);
-    let mut first = None;
-    let mut last = 0.0;
-    for step in 0..300u64 {
+    let (mut first, mut last) = (None, 0.0);
+    for step in 0..steps {
         let (oh, tw) = targets(&b, &w, &device);
-        let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(9, 0, step), 4 * 8), [4, 8]), &device);
-        let out = m.forward(&g, oh, eps);
-        let l = loss(&out, tw, 0.0);
+        let eps = Tensor::from_data(TensorData::new(normals(&mut learn_rng(9, 0, step), 4 * cfg.latent), [4, cfg.latent]), &device);
+        let l = loss(&m.forward(&g, oh, eps), tw, 0.0);
         let v = train::scalar(l.total.clone());
         first.get_or_insert(v);
         last = v;
         let gp = GradientsParams::from_grads(l.total.backward(), &m);
         m = opt.step(3e-3, m, gp);
     }
-    let first = first.expect("ran");
-    println!("overfit: loss {first:.4} → {last:.4}");
-    assert!(last < 0.1 * first, "loss fell only from {first} to {last}");
+    (first.expect("ran"), last)
 }
 
 #[test]
