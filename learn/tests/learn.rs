@@ -107,11 +107,11 @@ fn fourier_coordinate_encoding_follows_its_definition() {
     let device = Device::flex();
     let b = synthetic(2, 128, 3);
     let g = BatchGeom::new(&b.xyz, 2, 128, &tiny().backbone.level_specs());
-    let plain = coord_features(&g, &device).into_data().to_vec::<f32>().expect("f32");
-    assert_eq!(coord_encoding(&g, 0, &device).into_data().to_vec::<f32>().expect("f32"), plain);
+    let plain = coord_features(&g, &device).into_data().try_to_vec::<f32>().expect("f32");
+    assert_eq!(coord_encoding(&g, 0, &device).into_data().try_to_vec::<f32>().expect("f32"), plain);
     let e = coord_encoding(&g, 3, &device);
     assert_eq!(e.dims(), [2, 128, 21]);
-    let v = e.into_data().to_vec::<f32>().expect("f32");
+    let v = e.into_data().try_to_vec::<f32>().expect("f32");
     for (i, p) in b.xyz.chunks_exact(3).enumerate() {
         let row = &v[i * 21..(i + 1) * 21];
         for a in 0..3 {
@@ -140,7 +140,7 @@ fn class_moments_and_anchored_latent_follow_their_definitions() {
     let b = synthetic(3, 128, 4);
     let g = BatchGeom::new(&b.xyz, 3, 128, &tiny().backbone.level_specs());
     let (oh, _) = targets(&b, &[1.0; CLASSES], &device);
-    let m = class_moments(&g, oh.clone(), &device).into_data().to_vec::<f32>().expect("f32");
+    let m = class_moments(&g, oh.clone(), &device).into_data().try_to_vec::<f32>().expect("f32");
     assert_eq!(m.len(), 3 * 5 * CLASS_MOMENTS);
     for s in 0..3 {
         for c in 1..CLASSES {
@@ -171,7 +171,7 @@ fn class_moments_and_anchored_latent_follow_their_definitions() {
     cfg.validate().expect("valid");
     let model = Cvae::new(&cfg, &device);
     let (mu, _) = model.encode(&g, oh);
-    let mu = mu.into_data().to_vec::<f32>().expect("f32");
+    let mu = mu.into_data().try_to_vec::<f32>().expect("f32");
     let mut worst = 0f32;
     for s in 0..3 {
         for c in 1..CLASSES {
