@@ -284,14 +284,13 @@ impl Cvae {
             }
             global = Tensor::cat(vec![global, m], 1);
         }
+        let mut mu = self.mu.forward(global.clone());
         if let Some(c) = centroids {
-            let mu = self.mu.forward(global.clone());
+            // the anchor dimensions of μ start at the class centroids
             let [b, zd] = mu.dims();
-            let k = 3 * (CLASSES - 1);
-            let pad = Tensor::cat(vec![c, Tensor::zeros([b, zd - k], &device)], 1);
-            return (mu + pad, self.logvar.forward(global).clamp(-10.0, 10.0));
+            mu = mu + Tensor::cat(vec![c, Tensor::zeros([b, zd - 3 * (CLASSES - 1)], &device)], 1);
         }
-        (self.mu.forward(global.clone()), self.logvar.forward(global).clamp(-10.0, 10.0))
+        (mu, self.logvar.forward(global).clamp(-10.0, 10.0))
     }
 
     /// Logits `[B, N, 6]` for latent codes `z` `[B, Z]` on the clouds of `g`.
