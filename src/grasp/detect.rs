@@ -31,16 +31,22 @@
 //!    - optionally `w_open · (q − q_open)` (off by default), and a plane to stay above (a
 //!      table under the object in a scene, `plane`);
 //!    - joint limits by projection after each step.
+//!
+//!    Two options, off by default: coverage may match only finger points that face the patch
+//!    point (`facing_cos`), and each start may move only its joints for its first
+//!    `joints_first_iterations` (closing the fingers before the wrist moves).
 //! 4. The lowest final cost wins; its grasp is labelled by the synthesizer's own labelling
 //!    (pre-grasp, squeeze targets, ε, Q1 when switched on, Ω, Ω_d), and the result says how
 //!    well it matches the map (per-finger IoU of its Ω against the input, coverage RMS).
 //!
-//! # Limits (measured, see `tests/it/detect.rs`)
+//! # Limits (measured, see `tests/it/detect.rs` and `benches/detect.rs`)
 //! A map constrains the contact patches, not the wrist: a finger with three joints can reach a
 //! patch from many wrist poses. Refined from the pose that made the map, a valid grasp stays
 //! within a few mm and degrees with the same fingers; from the map alone the fit lands within
 //! 1 cm and 10° of that pose only in a minority of cases (1 of 6 on `box_002`), usually with the
-//! map's fingers but a different wrist.
+//! map's fingers but a different wrist. Started 2 cm to the side of that wrist, the fit does
+//! not come back (it stays about 2 cm away), so the cost is nearly flat along such moves: the
+//! map leaves the wrist undetermined at the 1 cm scale (`docs/PIPELINE.md`).
 //!
 //! Everything is deterministic: no random draws (the subsets are farthest-point samples from a
 //! fixed start).
@@ -79,6 +85,16 @@ pub struct DetectSettings {
     pub cover_normal_m: f64,
     /// … and within this distance along the surface, m (default: `0.003`).
     pub cover_tangent_m: f64,
+    /// Coverage matches a patch point only to finger points whose outward normal has a cosine
+    /// of at most this with the object normal (facing it), when any does (the normal
+    /// compatibility of Rusinkiewicz & Levoy's ICP; default: none, every finger point).
+    #[serde(default)]
+    pub facing_cos: Option<f64>,
+    /// Iterations at the beginning of every start that move only the joints, closing the
+    /// fingers onto their patches before the wrist moves (default: `0`; the phase ends early
+    /// when the joints stall).
+    #[serde(default)]
+    pub joints_first_iterations: usize,
     /// Weight of the pull of the joints toward the open pose, m per rad (default: `0.003`).
     pub w_open: f64,
     /// Weight of the penetration residual (default: `3`).
@@ -113,6 +129,8 @@ impl Default for DetectSettings {
             cover_normal_m: 0.004,
             cover_tangent_m: 0.004,
             w_open: 0.0,
+            joints_first_iterations: 0,
+            facing_cos: None,
             w_pen: 3.0,
             w_clear: 1.0,
             clearance_m: 0.006,
@@ -324,29 +342,7 @@ impl<'a> Detector<'a> {
         if omega.len() != cloud.points.len() {
             return Err(DetectError::MapLength { map: omega.len(), cloud: cloud.points.len() });
         }
-        // a finger-agnostic contact map (GenDexGrasp-style): one patch any finger may cover
-        let any = omega.contains(&ANY_FINGER);
-        let present = omega.iter().filter(|c| (1..=5).contains(*c)).fold(0u8, |m, &c| m | (1 << (c - 1)));
-        let mut map_fingers = 0u8;
-        let mut patches: Vec<(u8, Vec<usize>)> = Vec::new();
-        if any {
-            let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == ANY_FINGER).collect();
-            if !self.finger_points[6].is_empty() && !self.finger_candidates[6].is_empty() {
-                patches.push((ANY_FINGER, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
-            }
-        } else {
-            for c in 1..=5u8 {
-                if present & (1 << (c - 1)) == 0 {
-                    continue;
-                }
-                if self.finger_points[c as usize].is_empty() || self.finger_candidates[c as usize].is_empty() {
-                    continue;
-                }
-                map_fingers |= 1 << (c - 1);
-                let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == c).collect();
-                patches.push((c, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
-            }
-        }
+        let (any, present, map_fingers, patches) = self.patches(omega);
         if patches.is_empty() {
             return Err(DetectError::NoFingers);
         }
@@ -357,7 +353,7 @@ impl<'a> Detector<'a> {
         // every start gets a short fit; the best `finish` of them run to the end
         let starts = starts.unwrap_or_else(|| self.starts(&patches));
         let short = self.settings.screen_iterations.min(self.settings.iterations);
-        let mut screened: Vec<(Fit, usize)> = starts.into_iter().enumerate().map(|(k, (w, q))| (self.fit(w, q, &patches, omega, &clear, short), k)).collect();
+        let mut screened: Vec<(Fit, usize)> = starts.into_iter().enumerate().map(|(k, (w, q))| (self.fit(w, q, &patches, omega, &clear, short, true), k)).collect();
         screened.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost).then(a.1.cmp(&b.1)));
         if std::env::var_os("DEXFARM_DETECT_DEBUG").is_some() {
             for (f, k) in &screened {
@@ -366,7 +362,7 @@ impl<'a> Detector<'a> {
         }
         let mut best: Option<(Fit, usize)> = None;
         for (f, k) in screened.into_iter().take(self.settings.finish.max(1)) {
-            let fit = self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short);
+            let fit = self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short, false);
             if best.as_ref().is_none_or(|b| fit.cost < b.0.cost) {
                 best = Some((fit, k));
             }
@@ -399,6 +395,46 @@ impl<'a> Detector<'a> {
             map_iou(&grasp.contact_semantic, omega, map_fingers)
         };
         Ok(Detection { grasp, map_fingers, ignored_fingers: ignored, coverage_rms_m: fit.coverage_rms_m, map_iou, cost: fit.cost, start })
+    }
+
+    /// The starts (wrist pose, joints) detection would use for `omega` (for diagnostics).
+    pub fn start_poses(&self, omega: &[u8]) -> Vec<(Pose, Vec<f64>)> {
+        let (.., patches) = self.patches(omega);
+        if patches.is_empty() || omega.len() != self.obj.cloud.points.len() {
+            return Vec::new();
+        }
+        self.starts(&patches)
+    }
+
+    /// The map's patches: whether it is finger-agnostic, the classes present, those the hand
+    /// has, and per such class its farthest-point subset of object points.
+    #[allow(clippy::type_complexity)]
+    fn patches(&self, omega: &[u8]) -> (bool, u8, u8, Vec<(u8, Vec<usize>)>) {
+        let cloud = &self.obj.cloud;
+        // a finger-agnostic contact map (GenDexGrasp-style): one patch any finger may cover
+        let any = omega.contains(&ANY_FINGER);
+        let present = omega.iter().filter(|c| (1..=5).contains(*c)).fold(0u8, |m, &c| m | (1 << (c - 1)));
+        let mut map_fingers = 0u8;
+        let mut patches: Vec<(u8, Vec<usize>)> = Vec::new();
+        if any {
+            let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == ANY_FINGER).collect();
+            if !self.finger_points[6].is_empty() && !self.finger_candidates[6].is_empty() {
+                patches.push((ANY_FINGER, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
+            }
+        } else {
+            for c in 1..=5u8 {
+                if present & (1 << (c - 1)) == 0 {
+                    continue;
+                }
+                if self.finger_points[c as usize].is_empty() || self.finger_candidates[c as usize].is_empty() {
+                    continue;
+                }
+                map_fingers |= 1 << (c - 1);
+                let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == c).collect();
+                patches.push((c, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
+            }
+        }
+        (any, present, map_fingers, patches)
     }
 
     /// Initial (wrist, joints) of every start.
@@ -447,23 +483,37 @@ impl<'a> Detector<'a> {
     }
 
     /// Levenberg–Marquardt from one start.
-    fn fit(&self, mut wrist: Pose, mut q: Vec<f64>, patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], iterations: usize) -> Fit {
+    #[allow(clippy::too_many_arguments)]
+    fn fit(&self, mut wrist: Pose, mut q: Vec<f64>, patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], iterations: usize, joints_first: bool) -> Fit {
         let (lo, hi) = self.hand.tree.limits();
         let n = 6 + self.hand.dof();
         let mut lambda = 1e-3;
         let mut cache = SdfCache { pos: vec![P3::origin(); self.hand.surface_points.len()], d: vec![f64::NEG_INFINITY; self.hand.surface_points.len()] };
         let (mut cost, mut jtj, mut jtr, mut cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
-        for _ in 0..iterations {
+        // the first `joints_first_iterations` of a start move only the joints (until they stall)
+        let mut holding = joints_first && self.settings.joints_first_iterations > 0;
+        for it in 0..iterations {
             let mut improved = false;
+            holding &= it < self.settings.joints_first_iterations;
+            let hold = holding;
             for _ in 0..8 {
                 let mut a = jtj.clone();
                 for k in 0..n {
                     a[(k, k)] += lambda * (1.0 + jtj[(k, k)]);
                 }
-                let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
+                if hold {
+                    for k in 0..6 {
+                        a[(k, k)] += 1e12;
+                    }
+                }
+                let Some(mut step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
                     lambda *= 10.0;
                     continue;
                 };
+                if hold {
+                    // the damping made the wrist part of the step negligible; make it exact
+                    step.rows_mut(0, 6).fill(0.0);
+                }
                 let (w2, q2) = self.apply(&wrist, &q, &step, &lo, &hi);
                 let (c2, ..) = self.normal_equations(&w2, &q2, patches, omega, clear, false, &mut cache);
                 if c2 < cost {
@@ -476,11 +526,20 @@ impl<'a> Detector<'a> {
                 lambda *= 10.0;
             }
             if !improved {
+                if hold {
+                    holding = false;
+                    lambda = 1e-3;
+                    continue;
+                }
                 break;
             }
             let prev = cost;
             (cost, jtj, jtr, cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
             if prev - cost < 1e-12 * prev.max(1e-12) {
+                if hold {
+                    holding = false;
+                    continue;
+                }
                 break;
             }
         }
@@ -498,7 +557,7 @@ impl<'a> Detector<'a> {
         if dth.norm() > self.settings.max_step_rad {
             dth *= self.settings.max_step_rad / dth.norm();
         }
-        let rot = UnitQuaternion::from_scaled_axis(dth) * wrist.rotation;
+        let rot = if dth == V3::zeros() { wrist.rotation } else { UnitQuaternion::from_scaled_axis(dth) * wrist.rotation };
         let w = Pose::from_parts(Translation3::from(wrist.translation.vector + dt), rot);
         let q2 = q.iter().enumerate().map(|(k, v)| (v + step[6 + k]).clamp(lo[k], hi[k])).collect();
         (w, q2)
@@ -540,7 +599,11 @@ impl<'a> Detector<'a> {
             let scale = s.w_cover / (idx.len() as f64).sqrt();
             for &pi in idx {
                 let (o, no) = (cloud.points[pi], cloud.normals[pi]);
-                let h = fingers.iter().copied().min_by(|&a, &b| (world[a] - o).norm_squared().total_cmp(&(world[b] - o).norm_squared())).expect("finger points");
+                // the nearest finger point, among those facing the patch point when
+                // `facing_cos` is set (Rusinkiewicz & Levoy's normal compatibility), else any
+                let dist = |a: &usize| (world[*a] - o).norm_squared();
+                let facing = |a: &usize| s.facing_cos.is_none_or(|c| (wrist.rotation * (fk[sp[*a].link].rotation * sp[*a].n_link)).dot(&no) <= c);
+                let h = fingers.iter().copied().filter(facing).min_by(|a, b| dist(a).total_cmp(&dist(b))).or_else(|| fingers.iter().copied().min_by(|a, b| dist(a).total_cmp(&dist(b)))).expect("finger points");
                 let w = world[h] - o;
                 cov_sum += w.norm_squared();
                 cov_n += 1;

@@ -332,6 +332,9 @@ pub enum GraspType {
 }
 
 impl GraspType {
+    /// Every type, in the order of the enum.
+    pub const ALL: [GraspType; 6] = [GraspType::Pinch, GraspType::Tripod, GraspType::Precision, GraspType::Power, GraspType::Lateral, GraspType::Other];
+
     /// Name used in files.
     pub fn name(self) -> &'static str {
         match self {

@@ -147,3 +147,37 @@ fn a_finger_agnostic_contact_map_is_fitted_by_any_fingers() {
     println!("any-finger fit: IoU {:.2}, fingers {:05b}", d.map_iou, fingers_in_map(&d.grasp.contact_semantic));
     assert_eq!(det.detect(&mut energy, &contact, 0).expect("detects"), d, "deterministic");
 }
+
+#[test]
+fn joints_first_iterations_hold_the_wrist_and_facing_matches_keep_detection_valid() {
+    let o = object("box_002");
+    let sdf = ObjectSdf::new(&o);
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    let g = synthesize(&o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() }, 1).remove(0);
+    let label = SynthSettings { q1: None, ..Default::default() };
+    let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, Default::default());
+    let start = vec![(g.object_from_wrist, hand.open_pose.clone())];
+    // every iteration of the screen moves only the joints, and nothing runs after it
+    let hold = DetectSettings { iterations: 12, screen_iterations: 12, finish: 1, joints_first_iterations: 12, label: label.clone(), ..Default::default() };
+    let d = Detector::new(&o, &hand, &sdf, hold).detect_from(&mut energy, &g.contact_semantic, 0, Some(start.clone())).expect("detects");
+    // (the grasp's pose passes through the synthesizer's 6D rotation parameters: rounding only)
+    let (dt, dr) = wrist_error(&d.grasp.object_from_wrist, &g.object_from_wrist);
+    assert!(dt < 1e-12 && dr < 1e-9, "the wrist must not move: {dt} m {dr}°");
+    assert_ne!(d.grasp.q, hand.open_pose, "the joints moved");
+    // the same fit with the wrist free moves it
+    let free = DetectSettings { iterations: 12, screen_iterations: 12, finish: 1, label: label.clone(), ..Default::default() };
+    let f = Detector::new(&o, &hand, &sdf, free).detect_from(&mut energy, &g.contact_semantic, 0, Some(start.clone())).expect("detects");
+    let (ft, fr) = wrist_error(&f.grasp.object_from_wrist, &g.object_from_wrist);
+    assert!(ft > 1e-6 || fr > 1e-4, "a free fit moves the wrist");
+    // a cosine bound of 1 admits every finger point: the same as no bound
+    let all = DetectSettings { iterations: 12, screen_iterations: 12, finish: 1, facing_cos: Some(1.0), label: label.clone(), ..Default::default() };
+    let a = Detector::new(&o, &hand, &sdf, all).detect_from(&mut energy, &g.contact_semantic, 0, Some(start.clone())).expect("detects");
+    assert_eq!(a, f);
+    // both settings together still give a finite, deterministic detection from the map alone
+    let both = DetectSettings { facing_cos: Some(-0.3), joints_first_iterations: 15, label, ..Default::default() };
+    let det = Detector::new(&o, &hand, &sdf, both);
+    let x = det.detect(&mut energy, &g.contact_semantic, 0).expect("detects");
+    assert_eq!(x, det.detect(&mut energy, &g.contact_semantic, 0).expect("detects"));
+    assert!(x.cost.is_finite() && x.coverage_rms_m.is_finite());
+    assert!(!det.start_poses(&g.contact_semantic).is_empty());
+}
