@@ -4,7 +4,8 @@
 //! close it lands, per hand and per grasp type of the synthesized grasp.
 //! `cargo bench --bench detect [-- GRASPS_PER_OBJECT [TYPE=WEIGHT ...]]` (default 4 grasps,
 //! plain synthesis; e.g. `-- 4 power=1` asks type-aware synthesis for power grasps).
-//! `DETECT_FACING_COS=C` and `DETECT_JOINTS_FIRST=N` set those detection settings;
+//! `DETECT_FACING_COS=C` and `DETECT_JOINTS_FIRST=N` set those detection settings,
+//! `DETECT_PALM=1` gives the detector each grasp's palm contact map besides Ω;
 //! `DETECT_VERBOSE=1` prints every detection with probes of the cost landscape around the grasp
 //! that made the map: the cost there, the fit from its wrist with the joints at the open pose,
 //! from that wrist moved 2 cm along its x axis or turned 15° about its y axis, and the nearest
@@ -44,6 +45,8 @@ fn main() {
         .collect();
     let objs = prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects;
     let verbose = std::env::var_os("DETECT_VERBOSE").is_some();
+    // give the detector the grasp's palm contact map too
+    let use_palm = std::env::var_os("DETECT_PALM").is_some();
     // detection settings other than the defaults, for experiments
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}: not a number")));
     let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), ..Default::default() };
@@ -58,7 +61,8 @@ fn main() {
             let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
             for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).count_ones() >= 2) {
                 let t0 = Instant::now();
-                let Ok(d) = det.detect(&mut energy, &g.contact_semantic, g.index) else { continue };
+                let palm_map = use_palm.then_some(&g.palm_map[..]);
+                let Ok(d) = det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, None) else { continue };
                 let ms = t0.elapsed().as_secs_f64() * 1e3;
                 let dt = (d.grasp.object_from_wrist.translation.vector - g.object_from_wrist.translation.vector).norm();
                 let dr = d.grasp.object_from_wrist.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees();

@@ -212,9 +212,10 @@ pub struct Detector<'a> {
     sdf: &'a ObjectSdf,
     settings: DetectSettings,
     synth: Synthesizer<'a>,
-    /// Surface point indices per class 0..=5.
+    /// Surface point indices per class 0..=5, slot 6 every finger's ([`ANY_FINGER`]), slot 7
+    /// the palm's palmar side ([`PALM_PATCH`]).
     finger_points: Vec<Vec<usize>>,
-    /// Contact candidate indices per class 0..=5.
+    /// Contact candidate indices per class 0..=5, slot 6 every finger's (slot 7 unused).
     finger_candidates: Vec<Vec<usize>>,
     /// Grid over the object cloud.
     grid: crate::geometry::grid::PointGrid,
@@ -282,8 +283,16 @@ pub fn kabsch(a: &[P3], b: &[P3]) -> Pose {
 pub const ANY_FINGER: u8 = 255;
 
 fn slot(c: u8) -> usize {
-    if c == ANY_FINGER { 6 } else { c.min(5) as usize }
+    match c {
+        ANY_FINGER => 6,
+        PALM_PATCH => 7,
+        c => c.min(5) as usize,
+    }
 }
+
+/// The patch of a palm contact map ([`Detector::detect_with_palm`]): covered by the palm's
+/// palmar surface points.
+const PALM_PATCH: u8 = 254;
 
 fn iou_of_class(a: &[u8], b: &[u8], c: u8) -> f64 {
     let inter = a.iter().zip(b).filter(|(x, y)| **x == c && **y == c).count();
@@ -311,14 +320,19 @@ impl<'a> Detector<'a> {
     pub fn new(obj: &'a PreparedObject, hand: &'a HandModel, sdf: &'a ObjectSdf, settings: DetectSettings) -> Self {
         let synth = Synthesizer::new(obj, hand, sdf, settings.label.clone());
         // per class 0..=5, and slot 6 for ANY_FINGER: every finger's
-        let mut finger_points = vec![Vec::new(); 7];
+        // slot 7: the palm's surface points that face along the approach (its palmar side)
+        let mut finger_points = vec![Vec::new(); 8];
+        let fk0 = hand.forward(&hand.open_pose);
         for (i, p) in hand.surface_points.iter().enumerate() {
             finger_points[p.class.min(5) as usize].push(i);
             if p.class > 0 {
                 finger_points[6].push(i);
             }
+            if p.palm && p.class == 0 && (fk0[p.link].rotation * p.n_link).dot(&hand.approach_wrist) > 0.5 {
+                finger_points[7].push(i);
+            }
         }
-        let mut finger_candidates = vec![Vec::new(); 7];
+        let mut finger_candidates = vec![Vec::new(); 8];
         for (i, p) in hand.contact_candidates.iter().enumerate() {
             finger_candidates[p.class.min(5) as usize].push(i);
             if p.class > 0 {
@@ -338,11 +352,30 @@ impl<'a> Detector<'a> {
     /// [`Detector::detect`] from the given starts (wrist pose, joints) instead of the
     /// correspondence-based ones, e.g. to refine a known grasp to a map.
     pub fn detect_from(&self, energy: &mut GraspEnergy, omega: &[u8], index: u32, starts: Option<Vec<(Pose, Vec<f64>)>>) -> Result<Detection, DetectError> {
+        self.detect_with_palm(energy, omega, None, index, starts)
+    }
+
+    /// [`Detector::detect_from`] with the map's palm contacts too (one flag per cloud point, as
+    /// [`crate::labels::contact_semantic_map`] gives them): the palm's palmar surface points
+    /// must then cover that patch as a finger covers its own. Ω alone leaves the wrist open
+    /// (see the module's limits); the palm contact pins it where the palm touches.
+    pub fn detect_with_palm(&self, energy: &mut GraspEnergy, omega: &[u8], palm: Option<&[bool]>, index: u32, starts: Option<Vec<(Pose, Vec<f64>)>>) -> Result<Detection, DetectError> {
         let cloud = &self.obj.cloud;
         if omega.len() != cloud.points.len() {
             return Err(DetectError::MapLength { map: omega.len(), cloud: cloud.points.len() });
         }
-        let (any, present, map_fingers, patches) = self.patches(omega);
+        if let Some(p) = palm {
+            if p.len() != cloud.points.len() {
+                return Err(DetectError::MapLength { map: p.len(), cloud: cloud.points.len() });
+            }
+        }
+        let (any, present, map_fingers, mut patches) = self.patches(omega);
+        if let Some(p) = palm.filter(|_| !patches.is_empty() && !self.finger_points[7].is_empty()) {
+            let idx: Vec<usize> = (0..p.len()).filter(|&i| p[i]).collect();
+            if !idx.is_empty() {
+                patches.push((PALM_PATCH, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
+            }
+        }
         if patches.is_empty() {
             return Err(DetectError::NoFingers);
         }
@@ -372,6 +405,7 @@ impl<'a> Detector<'a> {
         let fk = self.hand.forward(&fit.q);
         let contacts: Vec<usize> = patches
             .iter()
+            .filter(|(c, _)| *c != PALM_PATCH)
             .map(|(c, idx)| {
                 let oc = centroid(&cloud.points, idx);
                 self.finger_candidates[slot(*c)]
@@ -450,9 +484,14 @@ impl<'a> Detector<'a> {
             let fk = self.hand.forward(&q);
             let (mut a, mut b) = (Vec::new(), Vec::new());
             for (c, idx) in patches {
-                let cands = &self.finger_candidates[slot(*c)];
-                let h = P3::from(cands.iter().map(|&i| (fk[self.hand.contact_candidates[i].link] * self.hand.contact_candidates[i].p_link).coords).sum::<V3>() / cands.len() as f64);
-                let m = cands.iter().map(|&i| fk[self.hand.contact_candidates[i].link].rotation * self.hand.contact_candidates[i].n_link).sum::<V3>().try_normalize(1e-9).unwrap_or(self.hand.approach_wrist);
+                // a finger's contact candidates, or the palm's palmar surface points
+                let pts: Vec<&crate::hand::HandPoint> = if *c == PALM_PATCH {
+                    self.finger_points[7].iter().map(|&i| &self.hand.surface_points[i]).collect()
+                } else {
+                    self.finger_candidates[slot(*c)].iter().map(|&i| &self.hand.contact_candidates[i]).collect()
+                };
+                let h = P3::from(pts.iter().map(|p| (fk[p.link] * p.p_link).coords).sum::<V3>() / pts.len() as f64);
+                let m = pts.iter().map(|p| fk[p.link].rotation * p.n_link).sum::<V3>().try_normalize(1e-9).unwrap_or(self.hand.approach_wrist);
                 let o = centroid(&cloud.points, idx);
                 let n = idx.iter().map(|&i| cloud.normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z());
                 n_mean += n;

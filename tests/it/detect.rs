@@ -149,7 +149,7 @@ fn a_finger_agnostic_contact_map_is_fitted_by_any_fingers() {
 }
 
 #[test]
-fn joints_first_iterations_hold_the_wrist_and_facing_matches_keep_detection_valid() {
+fn joints_first_holds_the_wrist_and_facing_and_palm_options_keep_detection_valid() {
     let o = object("box_002");
     let sdf = ObjectSdf::new(&o);
     let hand = builtin::load("dlr_hit2").expect("hand");
@@ -180,4 +180,18 @@ fn joints_first_iterations_hold_the_wrist_and_facing_matches_keep_detection_vali
     assert_eq!(x, det.detect(&mut energy, &g.contact_semantic, 0).expect("detects"));
     assert!(x.cost.is_finite() && x.coverage_rms_m.is_finite());
     assert!(!det.start_poses(&g.contact_semantic).is_empty());
+    // the palm contact map: checked for length, and without palm contacts it changes nothing
+    assert!(matches!(det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&[true, false]), 0, None), Err(DetectError::MapLength { map: 2, .. })));
+    let none = vec![false; o.cloud.points.len()];
+    assert_eq!(det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&none), 0, None).expect("detects"), x);
+    // with a palm patch (the cloud points within 2 cm of the palm at the grasp) detection runs
+    // and is deterministic (how much it helps is measured by `cargo bench --bench detect`)
+    let fk = hand.forward(&g.q);
+    let palm_pts: Vec<P3> = hand.surface_points.iter().filter(|h| h.palm && h.class == 0).map(|h| g.object_from_wrist * (fk[h.link] * h.p_link)).collect();
+    let patch: Vec<bool> = o.cloud.points.iter().map(|p| palm_pts.iter().any(|h| (h - p).norm() < 0.02)).collect();
+    if patch.iter().any(|&b| b) {
+        let with = det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&patch), 0, None).expect("detects");
+        assert!(with.cost.is_finite());
+        assert_eq!(with, det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&patch), 0, None).expect("detects"), "deterministic");
+    }
 }
