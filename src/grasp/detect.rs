@@ -364,10 +364,8 @@ impl<'a> Detector<'a> {
         if omega.len() != cloud.points.len() {
             return Err(DetectError::MapLength { map: omega.len(), cloud: cloud.points.len() });
         }
-        if let Some(p) = palm {
-            if p.len() != cloud.points.len() {
-                return Err(DetectError::MapLength { map: p.len(), cloud: cloud.points.len() });
-            }
+        if let Some(p) = palm.filter(|p| p.len() != cloud.points.len()) {
+            return Err(DetectError::MapLength { map: p.len(), cloud: cloud.points.len() });
         }
         let (any, present, map_fingers, mut patches) = self.patches(omega);
         if let Some(p) = palm.filter(|_| !patches.is_empty() && !self.finger_points[7].is_empty()) {
