@@ -4,7 +4,8 @@
 //! close it lands, per hand and per grasp type of the synthesized grasp.
 //! `cargo bench --bench detect [-- GRASPS_PER_OBJECT [TYPE=WEIGHT ...]]` (default 4 grasps,
 //! plain synthesis; e.g. `-- 4 power=1` asks type-aware synthesis for power grasps).
-//! `DETECT_FACING_COS=C` and `DETECT_JOINTS_FIRST=N` set those detection settings,
+//! `DETECT_FACING_COS`, `DETECT_JOINTS_FIRST`, `DETECT_W_PEN`, `DETECT_COVER_NORMAL_M` and
+//! `DETECT_COVER_TANGENT_M` set those detection settings,
 //! `DETECT_PALM=1` gives the detector each grasp's palm contact map besides Ω;
 //! `DETECT_VERBOSE=1` prints every detection with probes of the cost landscape around the grasp
 //! that made the map: the cost there, the fit from its wrist with the joints at the open pose,
@@ -49,7 +50,8 @@ fn main() {
     let use_palm = std::env::var_os("DETECT_PALM").is_some();
     // detection settings other than the defaults, for experiments
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}: not a number")));
-    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), ..Default::default() };
+    let d = DetectSettings::default();
+    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), ..d };
     let mut rows: Vec<Row> = Vec::new();
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
@@ -85,8 +87,12 @@ fn main() {
                     let moved = dexfarm::math::Pose::from_parts(dexfarm::math::Translation3::from(g.object_from_wrist.translation.vector + side), g.object_from_wrist.rotation);
                     let turn = dexfarm::math::UnitQuaternion::from_axis_angle(&dexfarm::math::V3::y_axis(), 15f64.to_radians());
                     let turned = dexfarm::math::Pose::from_parts(g.object_from_wrist.translation, g.object_from_wrist.rotation * turn);
-                    let basin: Vec<(f64, f64)> = [moved, turned].iter().map(|w| err(&det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(*w, hand.open_pose.clone())])).expect("detects").grasp.object_from_wrist)).collect();
+                    let fits: Vec<_> = [moved, turned].iter().map(|w| det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(*w, hand.open_pose.clone())])).expect("detects")).collect();
+                    let basin: Vec<(f64, f64)> = fits.iter().map(|f| err(&f.grasp.object_from_wrist)).collect();
                     println!("  best start {:.1} mm {:.1}°; from 2 cm aside {:.1} mm {:.1}°; from 15° turned {:.1} mm {:.1}°", best_start.0, best_start.1, basin[0].0, basin[0].1, basin[1].0, basin[1].1);
+                    // the synthesis energy (its own weights, contacts chosen by the detector) at
+                    // the grasp that made the map and at the fit from 2 cm aside
+                    println!("  synthesis energy: at the grasp {:.4}, the fit from 2 cm aside {:.4} (map IoU {:.2}, max penetration {:.1} mm)", own.grasp.energy, fits[0].grasp.energy, fits[0].map_iou, fits[0].grasp.max_penetration_m * 1e3);
                     println!("{hname} {} #{}: {} fingers {fingers:05b} palm {palm}: {:.1} mm {dr:.1}° IoU {:.2} cost {:.2e} (at the truth {:.2e}; from the true wrist, open joints: {:.1} mm {r2:.1}° IoU {:.2} cost {:.2e})", o.entry.name, g.index, t.name(), dt * 1e3, d.map_iou, d.cost, own.cost, e2 * 1e3, open.map_iou, open.cost);
                 }
                 rows.push((hname, t, dt, dr, s, d.map_iou, d.coverage_rms_m, ms));

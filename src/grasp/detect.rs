@@ -45,8 +45,9 @@
 //! within a few mm and degrees with the same fingers; from the map alone the fit lands within
 //! 1 cm and 10° of that pose only in a minority of cases (1 of 6 on `box_002`), usually with the
 //! map's fingers but a different wrist. Started 2 cm to the side of that wrist, the fit does
-//! not come back (it stays about 2 cm away), so the cost is nearly flat along such moves: the
-//! map leaves the wrist undetermined at the 1 cm scale (`docs/PIPELINE.md`).
+//! not come back (it stays about 2 cm away): this cost is nearly flat along such moves, though
+//! the fits it ends in reproduce the map poorly and have a higher synthesis energy than the
+//! true grasp (`docs/PIPELINE.md`).
 //!
 //! Everything is deterministic: no random draws (the subsets are farthest-point samples from a
 //! fixed start).
