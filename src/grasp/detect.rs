@@ -358,8 +358,9 @@ impl<'a> Detector<'a> {
 
     /// [`Detector::detect_from`] with the map's palm contacts too (one flag per cloud point, as
     /// [`crate::labels::contact_semantic_map`] gives them): the palm's palmar surface points
-    /// must then cover that patch as a finger covers its own. Ω alone leaves the wrist open
-    /// (see the module's limits); the palm contact pins it where the palm touches.
+    /// must then cover that patch as a finger covers its own. On power grasps' maps this
+    /// brings the detected wrist somewhat closer to the grasp that made the map
+    /// (`docs/PIPELINE.md`); an empty palm map changes nothing.
     pub fn detect_with_palm(&self, energy: &mut GraspEnergy, omega: &[u8], palm: Option<&[bool]>, index: u32, starts: Option<Vec<(Pose, Vec<f64>)>>) -> Result<Detection, DetectError> {
         let cloud = &self.obj.cloud;
         if omega.len() != cloud.points.len() {
@@ -432,8 +433,11 @@ impl<'a> Detector<'a> {
 
     /// The starts (wrist pose, joints) detection would use for `omega` (for diagnostics).
     pub fn start_poses(&self, omega: &[u8]) -> Vec<(Pose, Vec<f64>)> {
+        if omega.len() != self.obj.cloud.points.len() {
+            return Vec::new();
+        }
         let (.., patches) = self.patches(omega);
-        if patches.is_empty() || omega.len() != self.obj.cloud.points.len() {
+        if patches.is_empty() {
             return Vec::new();
         }
         self.starts(&patches)
@@ -611,6 +615,8 @@ impl<'a> Detector<'a> {
         let fk = self.hand.forward(q);
         let sp = &self.hand.surface_points;
         let world: Vec<P3> = sp.iter().map(|h| wrist * (fk[h.link] * h.p_link)).collect();
+        // outward normals in the object frame, only for the facing test
+        let world_n: Vec<V3> = if s.facing_cos.is_some() { sp.iter().map(|h| wrist.rotation * (fk[h.link].rotation * h.n_link)).collect() } else { Vec::new() };
         let m = if jac { n } else { 0 };
         let mut jtj = DMatrix::<f64>::zeros(m, m);
         let mut jtr = DVector::<f64>::zeros(m);
@@ -640,7 +646,7 @@ impl<'a> Detector<'a> {
                 // the nearest finger point, among those facing the patch point when
                 // `facing_cos` is set (Rusinkiewicz & Levoy's normal compatibility), else any
                 let dist = |a: &usize| (world[*a] - o).norm_squared();
-                let facing = |a: &usize| s.facing_cos.is_none_or(|c| (wrist.rotation * (fk[sp[*a].link].rotation * sp[*a].n_link)).dot(&no) <= c);
+                let facing = |a: &usize| s.facing_cos.is_none_or(|c| world_n[*a].dot(&no) <= c);
                 let h = fingers.iter().copied().filter(facing).min_by(|a, b| dist(a).total_cmp(&dist(b))).or_else(|| fingers.iter().copied().min_by(|a, b| dist(a).total_cmp(&dist(b)))).expect("finger points");
                 let w = world[h] - o;
                 cov_sum += w.norm_squared();
