@@ -40,7 +40,7 @@ fn main() {
         .iter()
         .filter_map(|a| a.split_once('='))
         .map(|(t, w)| {
-            let t = GraspType::ALL[..5].iter().copied().find(|x| x.name() == t).unwrap_or_else(|| panic!("unknown grasp type {t:?}"));
+            let t = GraspType::requestable(t).unwrap_or_else(|| panic!("unknown grasp type {t:?}"));
             (t, w.parse().expect("weight"))
         })
         .collect();
@@ -77,10 +77,10 @@ fn main() {
                     let probe = Detector::new(o, &hand, &sdf, DetectSettings { iterations: 0, screen_iterations: 0, label: SynthSettings { q1: None, ..Default::default() }, ..settings.clone() });
                     let own = probe.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, g.q.clone())])).expect("detects");
                     // refined from the true wrist with the joints at the open pose
-                    let open = det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, hand.open_pose.clone())])).expect("detects");
-                    let e2 = (open.grasp.object_from_wrist.translation.vector - g.object_from_wrist.translation.vector).norm();
-                    let r2 = open.grasp.object_from_wrist.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees();
+                    // (mm, °) from the grasp that made the map
                     let err = |w: &dexfarm::math::Pose| ((w.translation.vector - g.object_from_wrist.translation.vector).norm() * 1e3, w.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees());
+                    let open = det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, hand.open_pose.clone())])).expect("detects");
+                    let (e2_mm, r2) = err(&open.grasp.object_from_wrist);
                     let best_start = det.start_poses(&g.contact_semantic).iter().map(|(w, _)| err(w)).min_by(|a, b| (a.0 / 10.0 + a.1 / 10.0).total_cmp(&(b.0 / 10.0 + b.1 / 10.0))).unwrap_or((f64::NAN, f64::NAN));
                     // the basin: the true wrist moved 2 cm sideways or turned 15°, open joints
                     let side = g.object_from_wrist.rotation * dexfarm::math::V3::x() * 0.02;
@@ -93,7 +93,7 @@ fn main() {
                     // the synthesis energy (its own weights, contacts chosen by the detector) at
                     // the grasp that made the map and at the fit from 2 cm aside
                     println!("  synthesis energy: at the grasp {:.4}, the fit from 2 cm aside {:.4} (map IoU {:.2}, max penetration {:.1} mm)", own.grasp.energy, fits[0].grasp.energy, fits[0].map_iou, fits[0].grasp.max_penetration_m * 1e3);
-                    println!("{hname} {} #{}: {} fingers {fingers:05b} palm {palm}: {:.1} mm {dr:.1}° IoU {:.2} cost {:.2e} (at the truth {:.2e}; from the true wrist, open joints: {:.1} mm {r2:.1}° IoU {:.2} cost {:.2e})", o.entry.name, g.index, t.name(), dt * 1e3, d.map_iou, d.cost, own.cost, e2 * 1e3, open.map_iou, open.cost);
+                    println!("{hname} {} #{}: {} fingers {fingers:05b} palm {palm}: {:.1} mm {dr:.1}° IoU {:.2} cost {:.2e} (at the truth {:.2e}; from the true wrist, open joints: {e2_mm:.1} mm {r2:.1}° IoU {:.2} cost {:.2e})", o.entry.name, g.index, t.name(), dt * 1e3, d.map_iou, d.cost, own.cost, open.map_iou, open.cost);
                 }
                 rows.push((hname, t, dt, dr, s, d.map_iou, d.coverage_rms_m, ms));
             }

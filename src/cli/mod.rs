@@ -652,10 +652,7 @@ fn parse_type_mix(items: &[String]) -> Result<Vec<(crate::labels::GraspType, f64
     let mut type_mix = Vec::new();
     for item in items {
         let (name, w) = item.split_once('=').with_context(|| format!("--grasp-types: '{item}' is not TYPE=WEIGHT"))?;
-        let t = GraspType::ALL[..5]
-            .iter()
-            .copied()
-            .find(|t| t.name() == name)
+        let t = GraspType::requestable(name)
             .with_context(|| format!("--grasp-types: unknown type '{name}' (pinch, tripod, precision, power, lateral)"))?;
         let w: f64 = w.parse().ok().filter(|w: &f64| *w >= 0.0 && w.is_finite()).with_context(|| format!("--grasp-types: weight of '{name}' must be a number ≥ 0, got '{w}'"))?;
         type_mix.push((t, w));

@@ -335,6 +335,12 @@ impl GraspType {
     /// Every type, in the order of the enum.
     pub const ALL: [GraspType; 6] = [GraspType::Pinch, GraspType::Tripod, GraspType::Precision, GraspType::Power, GraspType::Lateral, GraspType::Other];
 
+    /// The type type-aware synthesis can be asked for under this name (every type but
+    /// `other`).
+    pub fn requestable(name: &str) -> Option<GraspType> {
+        Self::ALL.into_iter().filter(|t| *t != GraspType::Other).find(|t| t.name() == name)
+    }
+
     /// Name used in files.
     pub fn name(self) -> &'static str {
         match self {

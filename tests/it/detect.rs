@@ -189,9 +189,9 @@ fn joints_first_holds_the_wrist_and_facing_and_palm_options_keep_detection_valid
     let fk = hand.forward(&g.q);
     let palm_pts: Vec<P3> = hand.surface_points.iter().filter(|h| h.palm && h.class == 0).map(|h| g.object_from_wrist * (fk[h.link] * h.p_link)).collect();
     let patch: Vec<bool> = o.cloud.points.iter().map(|p| palm_pts.iter().any(|h| (h - p).norm() < 0.02)).collect();
-    if patch.iter().any(|&b| b) {
-        let with = det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&patch), 0, None).expect("detects");
-        assert!(with.cost.is_finite());
-        assert_eq!(with, det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&patch), 0, None).expect("detects"), "deterministic");
-    }
+    assert!(patch.iter().any(|&b| b), "the palm is within 2 cm of the object");
+    let with = det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&patch), 0, None).expect("detects");
+    assert!(with.cost.is_finite());
+    assert_ne!(with, x, "the palm patch enters the fit");
+    assert_eq!(with, det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&patch), 0, None).expect("detects"), "deterministic");
 }
