@@ -11,6 +11,13 @@
 //! that made the map: the cost there, the fit from its wrist with the joints at the open pose,
 //! from that wrist moved 2 cm along its x axis or turned 15° about its y axis, and the nearest
 //! of the detector's starts.
+//! Experiments (not in the detector): `DETECT_COMPENSATE=1` (with `DETECT_VERBOSE`) also prints
+//! the map IoU of the grasp with its wrist moved 1 cm or turned 10° and its joints re-solved to
+//! keep the touching hand points in place (how sharply the map pins the wrist);
+//! `DETECT_HOPS=K` follows each detection by K random wrist hops (σ `DETECT_HOP_M`, default
+//! 6 mm, and `DETECT_HOP_DEG`, default 6°), each refitted by `DETECT_HOP_IT` iterations (30) and
+//! kept when the map IoU less a penetration penalty rises; `DETECT_START_ASIDE=1` starts
+//! detection from the true wrist moved 2 cm along its x axis, with open joints.
 use std::time::Instant;
 
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
@@ -64,7 +71,17 @@ fn main() {
             for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).count_ones() >= 2) {
                 let t0 = Instant::now();
                 let palm_map = use_palm.then_some(&g.palm_map[..]);
-                let Ok(d) = det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, None) else { continue };
+                // experiment: start from the true wrist moved 2 cm along its x axis, open joints
+                let aside = std::env::var_os("DETECT_START_ASIDE").is_some().then(|| {
+                    let side = g.object_from_wrist.rotation * dexfarm::math::V3::x() * 0.02;
+                    vec![(dexfarm::math::Pose::from_parts(dexfarm::math::Translation3::from(g.object_from_wrist.translation.vector + side), g.object_from_wrist.rotation), hand.open_pose.clone())]
+                });
+                let Ok(d) = det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, aside) else { continue };
+                // experiment: hill-climb on the map IoU by random wrist hops, each refit
+                let d = match std::env::var("DETECT_HOPS").ok().and_then(|v| v.parse::<usize>().ok()) {
+                    Some(k) => hop(&hopper(o, &hand, &sdf, &settings), &mut energy, &g.contact_semantic, g.index, d, k),
+                    None => d,
+                };
                 let ms = t0.elapsed().as_secs_f64() * 1e3;
                 let dt = (d.grasp.object_from_wrist.translation.vector - g.object_from_wrist.translation.vector).norm();
                 let dr = d.grasp.object_from_wrist.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees();
@@ -93,6 +110,10 @@ fn main() {
                     // the synthesis energy (its own weights, contacts chosen by the detector) at
                     // the grasp that made the map and at the fit from 2 cm aside
                     println!("  synthesis energy: at the grasp {:.4}, the fit from 2 cm aside {:.4} (map IoU {:.2}, max penetration {:.1} mm)", own.grasp.energy, fits[0].grasp.energy, fits[0].map_iou, fits[0].grasp.max_penetration_m * 1e3);
+                    if std::env::var_os("DETECT_COMPENSATE").is_some() {
+                        let (best, all) = compensated_iou(&hand, &sdf, o, g);
+                        println!("  compensated wrist moves (1 cm along ±x, ±y, ±z; 10° about ±x, ±y, ±z): best map IoU {best:.2}; all {all:?}");
+                    }
                     println!("{hname} {} #{}: {} fingers {fingers:05b} palm {palm}: {:.1} mm {dr:.1}° IoU {:.2} cost {:.2e} (at the truth {:.2e}; from the true wrist, open joints: {e2_mm:.1} mm {r2:.1}° IoU {:.2} cost {:.2e})", o.entry.name, g.index, t.name(), dt * 1e3, d.map_iou, d.cost, own.cost, open.map_iou, open.cost);
                 }
                 rows.push((hname, t, dt, dr, s, d.map_iou, d.coverage_rms_m, ms));
@@ -125,4 +146,117 @@ fn main() {
             );
         }
     }
+}
+
+/// A detector for short refits from a given start (the hops).
+fn hopper<'a>(o: &'a dexfarm::assets::object_db::PreparedObject, hand: &'a dexfarm::hand::HandModel, sdf: &'a ObjectSdf, s: &DetectSettings) -> Detector<'a> {
+    let it = std::env::var("DETECT_HOP_IT").ok().and_then(|v| v.parse().ok()).unwrap_or(30);
+    Detector::new(o, hand, sdf, DetectSettings { iterations: it, screen_iterations: it, finish: 1, joints_first_iterations: it / 2, label: SynthSettings { q1: None, ..Default::default() }, ..s.clone() })
+}
+
+/// Greedy hops: perturb the wrist (σ 6 mm, 6°), refit, keep when the score (map IoU minus a
+/// penetration penalty) rises.
+fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], index: u32, mut best: dexfarm::grasp::detect::Detection, k: usize) -> dexfarm::grasp::detect::Detection {
+    use dexfarm::math::{Pose, Translation3, UnitQuaternion, V3};
+    let score = |d: &dexfarm::grasp::detect::Detection| d.map_iou - 100.0 * (d.grasp.max_penetration_m - 0.001).max(0.0);
+    let mut rng = dexfarm::rng::stream(7, dexfarm::rng::Stage::Learn, index as u64);
+    let mut n = || dexfarm::rng::standard_normal(&mut rng);
+    let (st, sr) = (std::env::var("DETECT_HOP_M").ok().and_then(|v| v.parse().ok()).unwrap_or(0.006), std::env::var("DETECT_HOP_DEG").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(6.0).to_radians());
+    let mut s0 = score(&best);
+    for _ in 0..k {
+        let w = best.grasp.object_from_wrist;
+        let dt = V3::new(n(), n(), n()) * st;
+        let dr = UnitQuaternion::from_scaled_axis(V3::new(n(), n(), n()) * sr);
+        let start = Pose::from_parts(Translation3::from(w.translation.vector + dt), dr * w.rotation);
+        let Ok(d) = det.detect_from(energy, omega, index, Some(vec![(start, best.grasp.q.clone())])) else { continue };
+        let s = score(&d);
+        if s > s0 {
+            s0 = s;
+            best = d;
+        }
+    }
+    best
+}
+
+/// How much the map pins the wrist: the grasp's wrist moved 1 cm along ±x, ±y, ±z of the wrist
+/// frame or turned 10° about those axes, the joints re-solved (Gauss–Newton, numeric Jacobian)
+/// so that the hand points touching the object (SDF < 5 mm at the grasp) stay where they were;
+/// the map IoU of each such compensated grasp against the grasp's own Ω. Returns the best and
+/// all twelve.
+fn compensated_iou(hand: &dexfarm::hand::HandModel, sdf: &ObjectSdf, o: &dexfarm::assets::object_db::PreparedObject, g: &dexfarm::grasp::synth::Grasp) -> (f64, Vec<f64>) {
+    use dexfarm::labels::{contact_semantic_map, LabelledHandPoints, MapSettings};
+    use dexfarm::math::{Pose, Translation3, UnitQuaternion, V3, P3};
+    let sp = &hand.surface_points;
+    let place = |w: &Pose, q: &[f64]| -> Vec<P3> {
+        let fk = hand.forward(q);
+        sp.iter().map(|h| w * (fk[h.link] * h.p_link)).collect()
+    };
+    let truth = place(&g.object_from_wrist, &g.q);
+    let touching: Vec<usize> = (0..sp.len()).filter(|&i| sdf.distance_and_gradient(&truth[i]).0 < 0.005).collect();
+    let classes: Vec<u8> = sp.iter().map(|h| h.class).collect();
+    let palms: Vec<bool> = sp.iter().map(|h| h.palm).collect();
+    let omega = |pts: &[P3]| contact_semantic_map(&o.cloud.points, &o.cloud.normals, &LabelledHandPoints { points: pts, class: &classes, palm: &palms }, &MapSettings::default()).0;
+    let fingers = fingers_in_map(&g.contact_semantic);
+    let (lo, hi) = hand.tree.limits();
+    let mut moves: Vec<Pose> = Vec::new();
+    for axis in [V3::x(), V3::y(), V3::z()] {
+        for sign in [-1.0, 1.0] {
+            let w = g.object_from_wrist;
+            moves.push(Pose::from_parts(Translation3::from(w.translation.vector + w.rotation * axis * (0.01 * sign)), w.rotation));
+            let r = UnitQuaternion::from_scaled_axis(axis * (sign * 10f64.to_radians()));
+            // turned about the wrist origin in its own frame
+            moves.push(Pose::from_parts(w.translation, w.rotation * r));
+        }
+    }
+    let ious: Vec<f64> = moves
+        .iter()
+        .map(|w| {
+            let mut q = g.q.clone();
+            let resid = |q: &[f64]| -> Vec<f64> {
+                let p = place(w, q);
+                touching.iter().flat_map(|&i| (p[i] - truth[i]).iter().copied().collect::<Vec<_>>()).collect()
+            };
+            let mut lambda = 1e-4;
+            for _ in 0..40 {
+                let r0 = resid(&q);
+                let c0: f64 = r0.iter().map(|x| x * x).sum();
+                let m = q.len();
+                let mut j = nalgebra::DMatrix::<f64>::zeros(r0.len(), m);
+                for k in 0..m {
+                    let mut qk = q.clone();
+                    qk[k] += 1e-6;
+                    let rk = resid(&qk);
+                    for (row, (a, b)) in rk.iter().zip(&r0).enumerate() {
+                        j[(row, k)] = (a - b) / 1e-6;
+                    }
+                }
+                let jtj = j.transpose() * &j;
+                let jtr = j.transpose() * nalgebra::DVector::from_vec(r0.clone());
+                let mut done = true;
+                for _ in 0..6 {
+                    let mut a = jtj.clone();
+                    for k in 0..m {
+                        a[(k, k)] += lambda * (1.0 + jtj[(k, k)]);
+                    }
+                    let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else { lambda *= 10.0; continue };
+                    let q2: Vec<f64> = q.iter().enumerate().map(|(k, v)| (v + step[k]).clamp(lo[k], hi[k])).collect();
+                    let c2: f64 = resid(&q2).iter().map(|x| x * x).sum();
+                    if c2 < c0 {
+                        q = q2;
+                        lambda = (lambda * 0.3).max(1e-9);
+                        done = false;
+                        break;
+                    }
+                    lambda *= 10.0;
+                }
+                if done {
+                    break;
+                }
+            }
+            dexfarm::grasp::detect::map_iou(&omega(&place(w, &q)), &g.contact_semantic, fingers)
+        })
+        .collect();
+    let own = dexfarm::grasp::detect::map_iou(&omega(&truth), &g.contact_semantic, fingers);
+    assert!((own - 1.0).abs() < 1e-12, "the grasp's own Ω from its pose: IoU {own}");
+    (ious.iter().copied().fold(0.0, f64::max), ious.iter().map(|x| (x * 100.0).round() / 100.0).collect())
 }
