@@ -233,12 +233,45 @@ pub struct EvalConfig {
     pub seed: u64,
     /// Detection settings.
     pub detect: DetectSettings,
+    /// What the evaluator sees of an object alone (default: [`SingleView::Camera`]).
+    #[serde(default)]
+    pub single_view: SingleView,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default() }
+        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default(), single_view: SingleView::default() }
     }
+}
+
+/// The points the evaluator crops around a grasp of an object alone (the single-object cells).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum SingleView {
+    /// A partial cloud from the dataset's scene cameras (the spec's views, distances, elevations
+    /// and azimuths about the object frame's origin, z up, no table), as the evaluator saw
+    /// scenes in training.
+    #[default]
+    Camera,
+    /// The object's whole canonical cloud (every side at once), as before session 8.
+    Full,
+}
+
+/// The partial cloud (object frame) of an object alone, seen by `camera.views` cameras drawn
+/// from `camera` about the object frame's origin, downsampled to `camera.points`: what the
+/// dataset's scene cameras would see of it without a table or neighbours. Deterministic in
+/// `seed` and the object id.
+pub fn lone_object_view(obj: &PreparedObject, camera: &dexfarm::scene::spec::CameraSpec, seed: u64) -> Vec<[f32; 3]> {
+    use dexfarm::scene::camera::{back_project, downsample, render, sample_camera, Drawable, PartialCloud};
+    let mut rng = dexfarm::rng::stream(seed ^ 0x5eed_1a7e, dexfarm::rng::Stage::Learn, dexfarm::rng::fnv1a64(obj.entry.name.as_bytes()));
+    let items = [Drawable { mesh: &obj.mesh, scene_from_mesh: Pose::identity(), id: 1, cull_back: obj.watertight }];
+    let mut cloud = PartialCloud::default();
+    for v in 0..camera.views.max(1) {
+        let cam = sample_camera(camera, &mut rng);
+        let img = render(&cam, &items, camera.clip_m);
+        back_project(&cam, &img, v as u8, camera.depth_noise_m, &mut rng, &mut cloud);
+    }
+    downsample(&cloud, camera.points as usize, &mut rng).points
 }
 
 /// The table: rows ours / ours without the evaluator; columns single-object known hand,
@@ -306,7 +339,11 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
     for o in &objects {
         let obj = dataset_object(data, &o.object_id)?;
         let cloud = ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() };
-        let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &o.points };
+        let view = match cfg.single_view {
+            SingleView::Camera => lone_object_view(&obj, &ds.manifest.settings.spec.camera, cfg.seed),
+            SingleView::Full => o.points.clone(),
+        };
+        let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &view };
         for (cell, hand) in [(0usize, &known), (1, &unknown)] {
             let crop = labels.crop_for(&hand.name);
             let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, Select::Evaluator, &detect)?;

@@ -255,3 +255,29 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--target"), "{}", String::from_utf8_lossy(&bad.stderr));
 }
+
+#[test]
+fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
+    use dexfarm_learn::plan::{dataset_object, lone_object_view};
+    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("dataset");
+    let camera = ds.manifest.settings.spec.camera.clone();
+    let id = ds.objects().expect("objects")[0].object_id.clone();
+    let obj = dataset_object(dataset(), &id).expect("object");
+    let view = lone_object_view(&obj, &camera, 3);
+    assert_eq!(view, lone_object_view(&obj, &camera, 3), "deterministic");
+    assert_ne!(view, lone_object_view(&obj, &camera, 4), "the seed draws the cameras");
+    assert!(!view.is_empty() && view.len() <= camera.points as usize);
+    // every point lies on the object's surface (depth is exact with the CI spec's zero noise)
+    let sdf = dexfarm::grasp::sdf::ObjectSdf::new(&obj);
+    let worst = view.iter().map(|p| sdf.distance_and_gradient(&dexfarm::math::P3::new(p[0].into(), p[1].into(), p[2].into())).0.abs()).fold(0.0, f64::max);
+    assert!(worst < 1e-3, "a view point is {:.2} mm off the surface", worst * 1e3);
+    // the cameras look down from 45° or more: the view covers a part of the object (not its
+    // underside), unlike the whole canonical cloud the evaluator was given before
+    let near = |o: &dexfarm::math::P3| view.iter().any(|p| (f64::from(p[0]) - o.x).powi(2) + (f64::from(p[1]) - o.y).powi(2) + (f64::from(p[2]) - o.z).powi(2) < 0.004f64.powi(2));
+    let covered = obj.cloud.points.iter().filter(|o| near(o)).count() as f64 / obj.cloud.points.len() as f64;
+    assert!(covered > 0.1 && covered < 0.85, "the view covers {:.0} % of the canonical cloud", covered * 100.0);
+    let zmin = obj.cloud.points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let (bottom, seen) = obj.cloud.points.iter().zip(&obj.cloud.normals).filter(|(p, n)| p.z < zmin + 1e-3 && n.z < -0.9).fold((0, 0), |(b, s), (p, _)| (b + 1, s + usize::from(near(p))));
+    assert!(bottom == 0 || seen * 5 < bottom, "{seen} of the {bottom} underside points are seen");
+    println!("{id}: {} view points cover {:.0} % of the canonical cloud", view.len(), covered * 100.0);
+}

@@ -63,7 +63,8 @@ enum Cmd {
         /// Dataset with the scene (and the object clouds).
         #[arg(long)]
         data: PathBuf,
-        /// Scene id; without it the object is planned alone.
+        /// Scene id; without it the object is planned alone (the evaluator then sees it from the
+        /// dataset's scene cameras, `plan::lone_object_view`).
         #[arg(long)]
         scene: Option<u64>,
         /// Target: instance number in the scene (1-based), or with no --scene an object id.
@@ -111,6 +112,10 @@ enum Cmd {
         /// Writes PREFIX.md (the table) and PREFIX.json (every trial).
         #[arg(long, default_value = "eval")]
         out: PathBuf,
+        /// What the evaluator sees of an object alone: `camera` (a partial view from the
+        /// dataset's scene cameras, as in training) or `full` (its whole canonical cloud).
+        #[arg(long, value_enum, default_value_t = dexfarm_learn::plan::SingleView::Camera)]
+        single_view: dexfarm_learn::plan::SingleView,
     },
     /// Validation metrics of a run against the class-prior baseline.
     Metrics {
@@ -173,15 +178,14 @@ fn main() -> ExitCode {
                         let sc = ds.scenes().filter_map(|s| s.ok()).find(|s| s.scene_id == sid).ok_or_else(|| anyhow::anyhow!("--scene: no scene {sid} in {}", data.display()))?;
                         let k: usize = target.parse().map_err(|_| anyhow::anyhow!("--target: with --scene, an instance number (1-based), not `{target}`"))?;
                         anyhow::ensure!(k >= 1 && k <= sc.instance_object_id.len(), "--target: scene {sid} has instances 1..={}", sc.instance_object_id.len());
-                        (sc.instance_object_id[k - 1].clone(), sc.instance_scene_from_object[k - 1], sc.cloud_points.clone())
+                        (sc.instance_object_id[k - 1].clone(), sc.instance_scene_from_object[k - 1], Some(sc.cloud_points.clone()))
                     }
-                    None => {
-                        let c = cloud_of(&target)?;
-                        (target.clone(), dexfarm::math::Pose::identity(), c.points)
-                    }
+                    None => (target.clone(), dexfarm::math::Pose::identity(), None),
                 };
                 let cloud = cloud_of(&object_id)?;
                 let obj = dataset_object(&data, &object_id)?;
+                // an object alone: the evaluator sees it as the dataset's scene cameras would
+                let scene_cloud = scene_cloud.unwrap_or_else(|| dexfarm_learn::plan::lone_object_view(&obj, &ds.manifest.settings.spec.camera, seed));
                 let t = Target { obj: &obj, cloud: &cloud, scene_from_object: pose, scene_cloud: &scene_cloud };
                 let models = Models { cvae: (&cm, &ccfg), gpd: g.as_ref().map(|(c, m)| (m, &c.model)) };
                 let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
@@ -201,7 +205,7 @@ fn main() -> ExitCode {
                     None => println!("no map gave a grasp of {}; {}", hand.name, f.display()),
                 }
             }
-            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, n, seed, out } => {
+            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, n, seed, out, single_view } => {
                 let (ccfg, cm) = load_run(&cvae, &device)?;
                 anyhow::ensure!(ccfg.data.target == dexfarm_learn::data::MapTarget::Semantic, "--cvae: {} learns contact maps; give it as --cvae-contact", cvae.display());
                 let (gcfg, gm) = dexfarm_learn::gpd::load_gpd_run(&gpd, &device)?;
@@ -209,7 +213,7 @@ fn main() -> ExitCode {
                 if let (Some((c, _)), Some(p)) = (&contact, &cvae_contact) {
                     anyhow::ensure!(c.data.target == dexfarm_learn::data::MapTarget::Contact, "--cvae-contact: {} was not trained with --target contact", p.display());
                 }
-                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, ..Default::default() };
+                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, ..Default::default() };
                 let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), contact.as_ref().map(|(c, m)| (m, c)), &cfg, &|l| eprintln!("{l}"))?;
                 let md = t.markdown(&cfg);
                 let mut p = out.clone().into_os_string();
