@@ -17,7 +17,10 @@
 //! `DETECT_HOPS=K` follows each detection by K random wrist hops (σ `DETECT_HOP_M`, default
 //! 6 mm, and `DETECT_HOP_DEG`, default 6°), each refitted by `DETECT_HOP_IT` iterations (30) and
 //! kept when the map IoU less a penetration penalty rises; `DETECT_START_ASIDE=1` starts
-//! detection from the true wrist moved 2 cm along its x axis, with open joints.
+//! detection from the true wrist moved 2 cm along its x axis, with open joints;
+//! `DETECT_PRIOR=K` starts it from the K best-aligned grasps of a [`dexfarm::grasp::detect::WristPrior`]
+//! made of `DETECT_PRIOR_GRASPS` (12) synthesized grasps of every other object, and
+//! `DETECT_PICK_IOU=1` fits each start alone and keeps the highest map IoU.
 use std::time::Instant;
 
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
@@ -60,9 +63,24 @@ fn main() {
     let d = DetectSettings::default();
     let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), ..d };
     let mut rows: Vec<Row> = Vec::new();
+    // a wrist prior from other grasps (DETECT_PRIOR=K starts; DETECT_PRIOR_GRASPS per object)
+    let prior_k = std::env::var("DETECT_PRIOR").ok().map(|v| v.parse::<usize>().expect("DETECT_PRIOR: a count"));
+    let prior_per_object: u32 = std::env::var("DETECT_PRIOR_GRASPS").ok().map_or(12, |v| v.parse().expect("DETECT_PRIOR_GRASPS: a count"));
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
-        for o in &objs {
+        let hand_fingers = hand.surface_points.iter().filter(|h| (1..=5).contains(&h.class)).fold(0u8, |m, h| m | (1 << (h.class - 1)));
+        // per object: (object index, its prior grasps' maps, wrists and joints), another seed
+        let known: Vec<(usize, dexfarm::grasp::synth::Grasp)> = if prior_k.is_some() {
+            objs.iter().enumerate().flat_map(|(oi, o)| synthesize(o, &hand, &SynthSettings { iterations: 2000, q1: None, seed: 11, type_mix: type_mix.clone(), ..Default::default() }, prior_per_object).into_iter().filter(|g| g.max_penetration_m <= 0.001).map(move |g| (oi, g))).collect()
+        } else {
+            Vec::new()
+        };
+        for (oi, o) in objs.iter().enumerate() {
+            // leave this object out: the prior knows only grasps of the other objects
+            let mut prior = dexfarm::grasp::detect::WristPrior::default();
+            for (k, g) in known.iter().filter(|(k, _)| *k != oi) {
+                prior.add(&objs[*k].cloud, &g.contact_semantic, &g.object_from_wrist, &g.q);
+            }
             let sdf = ObjectSdf::new(o);
             let synth = SynthSettings { iterations: 2000, q1: None, seed: 5, type_mix: type_mix.clone(), ..Default::default() };
             let grasps = synthesize(o, &hand, &synth, per_object);
@@ -76,7 +94,29 @@ fn main() {
                     let side = g.object_from_wrist.rotation * dexfarm::math::V3::x() * 0.02;
                     vec![(dexfarm::math::Pose::from_parts(dexfarm::math::Translation3::from(g.object_from_wrist.translation.vector + side), g.object_from_wrist.rotation), hand.open_pose.clone())]
                 });
-                let Ok(d) = det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, aside) else { continue };
+                let from_prior = prior_k.map(|k| {
+                    let st = prior.starts(&o.cloud, &g.contact_semantic, hand_fingers, k);
+                    if verbose {
+                        let e: Vec<String> = st.iter().take(4).map(|(w, _, rms)| format!("{:.0} mm {:.0}° (rms {:.1} mm)", (w.translation.vector - g.object_from_wrist.translation.vector).norm() * 1e3, w.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees(), rms * 1e3)).collect();
+                        let near = st.iter().filter(|(w, ..)| (w.translation.vector - g.object_from_wrist.translation.vector).norm() < 0.01 && w.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees() < 10.0).count();
+                        println!("  prior starts ({} of {} known grasps, {near} within 1 cm and 10°): {}", st.len(), prior.entries.len(), e.join(", "));
+                    }
+                    let mut v: Vec<_> = st.into_iter().map(|(w, q, _)| (w, q)).collect();
+                    if std::env::var_os("DETECT_PRIOR_PLUS").is_some() {
+                        v.extend(det.start_poses(&g.contact_semantic));
+                    }
+                    v
+                });
+                let starts = aside.or(from_prior.filter(|v| !v.is_empty()));
+                // DETECT_PICK_IOU=1: fit every start on its own to the end, keep the highest map IoU
+                let d = if std::env::var_os("DETECT_PICK_IOU").is_some() && starts.is_some() {
+                    let fits: Vec<_> = starts.unwrap_or_default().into_iter().filter_map(|st| det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, Some(vec![st])).ok()).collect();
+                    let Some(d) = fits.into_iter().reduce(|a, b| if b.map_iou > a.map_iou { b } else { a }) else { continue };
+                    d
+                } else {
+                    let Ok(d) = det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, starts) else { continue };
+                    d
+                };
                 // experiment: hill-climb on the map IoU by random wrist hops, each refit
                 let d = match std::env::var("DETECT_HOPS").ok().and_then(|v| v.parse::<usize>().ok()) {
                     Some(k) => hop(&hopper(o, &hand, &sdf, &settings), &mut energy, &g.contact_semantic, g.index, d, k),

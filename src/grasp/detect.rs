@@ -735,3 +735,85 @@ impl<'a> Detector<'a> {
 fn centroid(points: &[P3], idx: &[usize]) -> P3 {
     P3::from(idx.iter().map(|&i| points[i].coords).sum::<V3>() / idx.len().max(1) as f64)
 }
+
+/// One grasp of a [`WristPrior`]: its map's patches in its own wrist frame, and its joints.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PriorEntry {
+    /// Finger classes of its map (bit `c − 1`).
+    pub fingers: u8,
+    /// Per finger class of the map, in class order: the patch centroid (wrist frame, m) and the
+    /// patch's mean outward normal (wrist frame).
+    pub patches: Vec<(u8, P3, V3)>,
+    /// Joints, rad (m for prismatic).
+    pub q: Vec<f64>,
+}
+
+/// A prior over wrist poses given a map's patches, from known (map, grasp) pairs of one hand,
+/// e.g. a dataset's grasps of other objects: for a new map, every known grasp with the same
+/// fingers is placed by rigid alignment of its patches (centroids, and points 2 cm along their
+/// normals) onto the new map's patches, and the best-aligned ones become detection starts
+/// with their joints ([`Detector::detect_from`]). The alignment needs no object model, so the
+/// known grasps may come from any objects.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WristPrior {
+    /// The known grasps.
+    pub entries: Vec<PriorEntry>,
+}
+
+/// Per finger class 1..=5 present in `omega`: (class, centroid, mean normal), object frame.
+fn patch_summary(cloud: &crate::assets::object_db::ObjectCloud, omega: &[u8]) -> Vec<(u8, P3, V3)> {
+    (1..=5u8)
+        .filter_map(|c| {
+            let idx: Vec<usize> = (0..omega.len().min(cloud.points.len())).filter(|&i| omega[i] == c).collect();
+            (!idx.is_empty()).then(|| (c, centroid(&cloud.points, &idx), idx.iter().map(|&i| cloud.normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z())))
+        })
+        .collect()
+}
+
+impl WristPrior {
+    /// Add a known grasp: its map `omega` on the object cloud `cloud`, wrist pose and joints.
+    /// A map with fewer than two fingers adds nothing (one patch cannot place a wrist).
+    pub fn add(&mut self, cloud: &crate::assets::object_db::ObjectCloud, omega: &[u8], object_from_wrist: &Pose, q: &[f64]) {
+        let s = patch_summary(cloud, omega);
+        if s.len() < 2 {
+            return;
+        }
+        let wo = object_from_wrist.inverse();
+        let fingers = s.iter().fold(0u8, |m, (c, ..)| m | (1 << (c - 1)));
+        self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec() });
+    }
+
+    /// Up to `k` starts (wrist pose in the object frame, joints) for the map `omega` on `cloud`,
+    /// from the known grasps whose map has the same fingers among those of `hand_fingers` (bit
+    /// `c − 1`; classes the hand lacks are left out of the comparison), best aligned first
+    /// (root mean square distance of the aligned centroids, m, also returned). Ties keep the
+    /// order of the entries, so the result is deterministic.
+    pub fn starts(&self, cloud: &crate::assets::object_db::ObjectCloud, omega: &[u8], hand_fingers: u8, k: usize) -> Vec<(Pose, Vec<f64>, f64)> {
+        let s: Vec<_> = patch_summary(cloud, omega).into_iter().filter(|(c, ..)| hand_fingers & (1 << (c - 1)) != 0).collect();
+        if s.len() < 2 {
+            return Vec::new();
+        }
+        let fingers = s.iter().fold(0u8, |m, (c, ..)| m | (1 << (c - 1)));
+        let off = 0.02;
+        let mut out: Vec<(Pose, Vec<f64>, f64)> = self
+            .entries
+            .iter()
+            .filter(|e| e.fingers & hand_fingers == fingers)
+            .map(|e| {
+                let (mut a, mut b) = (Vec::new(), Vec::new());
+                for ((_, o, n), (_, ow, nw)) in s.iter().zip(e.patches.iter().filter(|(c, ..)| hand_fingers & (1 << (c - 1)) != 0)) {
+                    a.push(*ow);
+                    b.push(*o);
+                    a.push(ow + nw * off);
+                    b.push(o + n * off);
+                }
+                let w = kabsch(&a, &b);
+                let rms = (a.iter().zip(&b).step_by(2).map(|(p, q)| (w * p - q).norm_squared()).sum::<f64>() / s.len() as f64).sqrt();
+                (w, e.q.clone(), rms)
+            })
+            .collect();
+        out.sort_by(|x, y| x.2.total_cmp(&y.2));
+        out.truncate(k);
+        out
+    }
+}

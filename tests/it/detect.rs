@@ -195,3 +195,38 @@ fn joints_first_holds_the_wrist_and_facing_and_palm_options_keep_detection_valid
     assert_ne!(with, x, "the palm patch enters the fit");
     assert_eq!(with, det.detect_with_palm(&mut energy, &g.contact_semantic, Some(&patch), 0, None).expect("detects"), "deterministic");
 }
+
+#[test]
+fn a_wrist_prior_places_known_grasps_by_their_patches_in_any_object_frame() {
+    use dexfarm::grasp::detect::WristPrior;
+    let o = object("box_002");
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    let gs = synthesize(&o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() }, 3);
+    let all = 0b11111;
+    let mut prior = WristPrior::default();
+    for g in &gs {
+        prior.add(&o.cloud, &g.contact_semantic, &g.object_from_wrist, &g.q);
+    }
+    let g = gs.iter().find(|g| fingers_in_map(&g.contact_semantic).count_ones() >= 2).expect("a grasp with two fingers");
+    assert_eq!(prior.entries.len(), gs.iter().filter(|g| fingers_in_map(&g.contact_semantic).count_ones() >= 2).count(), "maps of one finger add nothing");
+    // its own entry aligns exactly, and comes first
+    let st = prior.starts(&o.cloud, &g.contact_semantic, all, 8);
+    let (w, q, rms) = &st[0];
+    let (dt, dr) = wrist_error(w, &g.object_from_wrist);
+    assert!(*rms < 1e-9 && dt < 1e-9 && dr < 1e-6, "own entry: rms {rms}, {dt} m, {dr}°");
+    assert_eq!(q, &g.q);
+    assert!(st.windows(2).all(|p| p[0].2 <= p[1].2), "best aligned first");
+    assert!(st.iter().all(|(.., r)| r.is_finite()));
+    // the same object moved: the start moves with it (the prior holds patches in wrist frames)
+    let moved = pose_from_xyz_rpy([0.3, -0.2, 0.1], [0.4, -0.7, 1.1]);
+    let mut cloud = o.cloud.clone();
+    cloud.points.iter_mut().for_each(|p| *p = moved * *p);
+    cloud.normals.iter_mut().for_each(|n| *n = moved.rotation * *n);
+    let (w2, _, rms2) = &prior.starts(&cloud, &g.contact_semantic, all, 1)[0];
+    let (dt, dr) = wrist_error(w2, &(moved * g.object_from_wrist));
+    assert!(*rms2 < 1e-9 && dt < 1e-9 && dr < 1e-6, "moved: rms {rms2}, {dt} m, {dr}°");
+    // a hand without the map's fingers gets nothing; a one-finger map gets nothing
+    assert!(prior.starts(&o.cloud, &g.contact_semantic, 0, 8).is_empty());
+    let one: Vec<u8> = g.contact_semantic.iter().map(|&c| u8::from(c == 1)).collect();
+    assert!(prior.starts(&o.cloud, &one, all, 8).is_empty());
+}
