@@ -761,20 +761,21 @@ pub struct WristPrior {
 }
 
 /// Per finger class 1..=5 present in `omega`: (class, centroid, mean normal), object frame.
-fn patch_summary(cloud: &crate::assets::object_db::ObjectCloud, omega: &[u8]) -> Vec<(u8, P3, V3)> {
+fn patch_summary(points: &[P3], normals: &[V3], omega: &[u8]) -> Vec<(u8, P3, V3)> {
     (1..=5u8)
         .filter_map(|c| {
-            let idx: Vec<usize> = (0..omega.len().min(cloud.points.len())).filter(|&i| omega[i] == c).collect();
-            (!idx.is_empty()).then(|| (c, centroid(&cloud.points, &idx), idx.iter().map(|&i| cloud.normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z())))
+            let idx: Vec<usize> = (0..omega.len().min(points.len()).min(normals.len())).filter(|&i| omega[i] == c).collect();
+            (!idx.is_empty()).then(|| (c, centroid(points, &idx), idx.iter().map(|&i| normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z())))
         })
         .collect()
 }
 
 impl WristPrior {
-    /// Add a known grasp: its map `omega` on the object cloud `cloud`, wrist pose and joints.
-    /// A map with fewer than two fingers adds nothing (one patch cannot place a wrist).
-    pub fn add(&mut self, cloud: &crate::assets::object_db::ObjectCloud, omega: &[u8], object_from_wrist: &Pose, q: &[f64]) {
-        let s = patch_summary(cloud, omega);
+    /// Add a known grasp: its map `omega` on the object cloud (`points`, m, and outward unit
+    /// `normals`, object frame), wrist pose and joints. A map with fewer than two fingers adds
+    /// nothing (one patch cannot place a wrist).
+    pub fn add(&mut self, points: &[P3], normals: &[V3], omega: &[u8], object_from_wrist: &Pose, q: &[f64]) {
+        let s = patch_summary(points, normals, omega);
         if s.len() < 2 {
             return;
         }
@@ -783,13 +784,14 @@ impl WristPrior {
         self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec() });
     }
 
-    /// Up to `k` starts (wrist pose in the object frame, joints) for the map `omega` on `cloud`,
+    /// Up to `k` starts (wrist pose in the object frame, joints) for the map `omega` on the cloud
+    /// (`points`, `normals`, object frame),
     /// from the known grasps whose map has the same fingers among those of `hand_fingers` (bit
     /// `c − 1`; classes the hand lacks are left out of the comparison), best aligned first
     /// (root mean square distance of the aligned centroids, m, also returned). Ties keep the
     /// order of the entries, so the result is deterministic.
-    pub fn starts(&self, cloud: &crate::assets::object_db::ObjectCloud, omega: &[u8], hand_fingers: u8, k: usize) -> Vec<(Pose, Vec<f64>, f64)> {
-        let s: Vec<_> = patch_summary(cloud, omega).into_iter().filter(|(c, ..)| hand_fingers & (1 << (c - 1)) != 0).collect();
+    pub fn starts(&self, points: &[P3], normals: &[V3], omega: &[u8], hand_fingers: u8, k: usize) -> Vec<(Pose, Vec<f64>, f64)> {
+        let s: Vec<_> = patch_summary(points, normals, omega).into_iter().filter(|(c, ..)| hand_fingers & (1 << (c - 1)) != 0).collect();
         if s.len() < 2 {
             return Vec::new();
         }

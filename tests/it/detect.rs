@@ -205,12 +205,12 @@ fn a_wrist_prior_places_known_grasps_by_their_patches_in_any_object_frame() {
     let all = 0b11111;
     let mut prior = WristPrior::default();
     for g in &gs {
-        prior.add(&o.cloud, &g.contact_semantic, &g.object_from_wrist, &g.q);
+        prior.add(&o.cloud.points, &o.cloud.normals, &g.contact_semantic, &g.object_from_wrist, &g.q);
     }
     let g = gs.iter().find(|g| fingers_in_map(&g.contact_semantic).count_ones() >= 2).expect("a grasp with two fingers");
     assert_eq!(prior.entries.len(), gs.iter().filter(|g| fingers_in_map(&g.contact_semantic).count_ones() >= 2).count(), "maps of one finger add nothing");
     // its own entry aligns exactly, and comes first
-    let st = prior.starts(&o.cloud, &g.contact_semantic, all, 8);
+    let st = prior.starts(&o.cloud.points, &o.cloud.normals, &g.contact_semantic, all, 8);
     let (w, q, rms) = &st[0];
     let (dt, dr) = wrist_error(w, &g.object_from_wrist);
     assert!(*rms < 1e-9 && dt < 1e-9 && dr < 1e-6, "own entry: rms {rms}, {dt} m, {dr}°");
@@ -222,11 +222,11 @@ fn a_wrist_prior_places_known_grasps_by_their_patches_in_any_object_frame() {
     let mut cloud = o.cloud.clone();
     cloud.points.iter_mut().for_each(|p| *p = moved * *p);
     cloud.normals.iter_mut().for_each(|n| *n = moved.rotation * *n);
-    let (w2, _, rms2) = &prior.starts(&cloud, &g.contact_semantic, all, 1)[0];
+    let (w2, _, rms2) = &prior.starts(&cloud.points, &cloud.normals, &g.contact_semantic, all, 1)[0];
     let (dt, dr) = wrist_error(w2, &(moved * g.object_from_wrist));
     assert!(*rms2 < 1e-9 && dt < 1e-9 && dr < 1e-6, "moved: rms {rms2}, {dt} m, {dr}°");
     // a hand without the map's fingers gets nothing; a one-finger map gets nothing
-    assert!(prior.starts(&o.cloud, &g.contact_semantic, 0, 8).is_empty());
+    assert!(prior.starts(&o.cloud.points, &o.cloud.normals, &g.contact_semantic, 0, 8).is_empty());
     let one: Vec<u8> = g.contact_semantic.iter().map(|&c| u8::from(c == 1)).collect();
-    assert!(prior.starts(&o.cloud, &one, all, 8).is_empty());
+    assert!(prior.starts(&o.cloud.points, &o.cloud.normals, &one, all, 8).is_empty());
 }
