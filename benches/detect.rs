@@ -22,7 +22,7 @@
 //! made of `DETECT_PRIOR_GRASPS` (12) synthesized grasps of every other object, and
 //! `DETECT_PRIOR_DATA=DIR` adds a farm dataset's valid grasps of the hand to that prior (those of
 //! an object with the map's object id left out), and `DETECT_PICK_IOU=1` fits each start alone
-//! and keeps the highest map IoU.
+//! and keeps the highest map IoU (with `DETECT_PICK_ENERGY=1` the lowest synthesis energy).
 use std::time::Instant;
 
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
@@ -119,7 +119,9 @@ fn main() {
                 // DETECT_PICK_IOU=1: fit every start on its own to the end, keep the highest map IoU
                 let d = if std::env::var_os("DETECT_PICK_IOU").is_some() && starts.is_some() {
                     let fits: Vec<_> = starts.unwrap_or_default().into_iter().filter_map(|st| det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, Some(vec![st])).ok()).collect();
-                    let Some(d) = fits.into_iter().reduce(|a, b| if b.map_iou > a.map_iou { b } else { a }) else { continue };
+                    // DETECT_PICK_ENERGY=1: the lowest synthesis energy instead
+                    let by_energy = std::env::var_os("DETECT_PICK_ENERGY").is_some();
+                    let Some(d) = fits.into_iter().reduce(|a, b| if (by_energy && b.grasp.energy < a.grasp.energy) || (!by_energy && b.map_iou > a.map_iou) { b } else { a }) else { continue };
                     d
                 } else {
                     let Ok(d) = det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, starts) else { continue };
