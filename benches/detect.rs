@@ -22,7 +22,7 @@
 //! made of `DETECT_PRIOR_GRASPS` (12) synthesized grasps of every other object, and
 //! `DETECT_PRIOR_DATA=DIR` adds a farm dataset's valid grasps of the hand to that prior (those of
 //! an object with the map's object id left out), and `DETECT_PICK_IOU=1` fits each start alone
-//! and keeps the highest map IoU (with `DETECT_PICK_ENERGY=1` the lowest synthesis energy).
+//! and keeps the highest map IoU (`DETECT_PICK_ENERGY=1`: the lowest synthesis energy).
 use std::time::Instant;
 
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
@@ -36,6 +36,11 @@ use dexfarm::labels::{fingers_in_map, grasp_type, GraspType};
 /// One detection: (hand, type of the synthesized grasp, wrist error m, rotation error °, same
 /// fingers, map IoU, coverage RMS m, time ms).
 type Row = (&'static str, GraspType, f64, f64, bool, f64, f64, f64);
+
+/// Distance (m) and rotation angle (°) between two wrist poses.
+fn wrist_error(a: &dexfarm::math::Pose, b: &dexfarm::math::Pose) -> (f64, f64) {
+    ((a.translation.vector - b.translation.vector).norm(), a.rotation.angle_to(&b.rotation).to_degrees())
+}
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -68,6 +73,10 @@ fn main() {
     // a wrist prior from other grasps (DETECT_PRIOR=K starts; DETECT_PRIOR_GRASPS per object)
     let prior_k = std::env::var("DETECT_PRIOR").ok().map(|v| v.parse::<usize>().expect("DETECT_PRIOR: a count"));
     let prior_per_object: u32 = std::env::var("DETECT_PRIOR_GRASPS").ok().map_or(12, |v| v.parse().expect("DETECT_PRIOR_GRASPS: a count"));
+    let hops = std::env::var("DETECT_HOPS").ok().map(|v| v.parse::<usize>().expect("DETECT_HOPS: a count"));
+    // fit every start on its own and keep the highest map IoU, or the lowest synthesis energy
+    let by_energy = std::env::var_os("DETECT_PICK_ENERGY").is_some();
+    let pick_each = by_energy || std::env::var_os("DETECT_PICK_IOU").is_some();
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
         let hand_fingers = hand.surface_points.iter().filter(|h| (1..=5).contains(&h.class)).fold(0u8, |m, h| m | (1 << (h.class - 1)));
@@ -94,6 +103,7 @@ fn main() {
             let grasps = synthesize(o, &hand, &synth, per_object);
             let det = Detector::new(o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..settings.clone() });
             let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
+            let hop_det = hops.map(|_| hopper(o, &hand, &sdf, &settings));
             for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).count_ones() >= 2) {
                 let t0 = Instant::now();
                 let palm_map = use_palm.then_some(&g.palm_map[..]);
@@ -105,8 +115,14 @@ fn main() {
                 let from_prior = prior_k.map(|k| {
                     let st = prior.starts(&o.cloud.points, &o.cloud.normals, &g.contact_semantic, hand_fingers, k);
                     if verbose {
-                        let e: Vec<String> = st.iter().take(4).map(|(w, _, rms)| format!("{:.0} mm {:.0}° (rms {:.1} mm)", (w.translation.vector - g.object_from_wrist.translation.vector).norm() * 1e3, w.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees(), rms * 1e3)).collect();
-                        let near = st.iter().filter(|(w, ..)| (w.translation.vector - g.object_from_wrist.translation.vector).norm() < 0.01 && w.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees() < 10.0).count();
+                        let e: Vec<String> = st.iter().take(4).map(|(w, _, rms)| {
+                            let (dt, dr) = wrist_error(w, &g.object_from_wrist);
+                            format!("{:.0} mm {dr:.0}° (rms {:.1} mm)", dt * 1e3, rms * 1e3)
+                        }).collect();
+                        let near = st.iter().filter(|(w, ..)| {
+                            let (dt, dr) = wrist_error(w, &g.object_from_wrist);
+                            dt < 0.01 && dr < 10.0
+                        }).count();
                         println!("  prior starts ({} of {} known grasps, {near} within 1 cm and 10°): {}", st.len(), prior.entries.len(), e.join(", "));
                     }
                     let mut v: Vec<_> = st.into_iter().map(|(w, q, _)| (w, q)).collect();
@@ -116,11 +132,8 @@ fn main() {
                     v
                 });
                 let starts = aside.or(from_prior.filter(|v| !v.is_empty()));
-                // DETECT_PICK_IOU=1: fit every start on its own to the end, keep the highest map IoU
-                let d = if std::env::var_os("DETECT_PICK_IOU").is_some() && starts.is_some() {
+                let d = if pick_each && starts.is_some() {
                     let fits: Vec<_> = starts.unwrap_or_default().into_iter().filter_map(|st| det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, Some(vec![st])).ok()).collect();
-                    // DETECT_PICK_ENERGY=1: the lowest synthesis energy instead
-                    let by_energy = std::env::var_os("DETECT_PICK_ENERGY").is_some();
                     let Some(d) = fits.into_iter().reduce(|a, b| if (by_energy && b.grasp.energy < a.grasp.energy) || (!by_energy && b.map_iou > a.map_iou) { b } else { a }) else { continue };
                     d
                 } else {
@@ -128,13 +141,12 @@ fn main() {
                     d
                 };
                 // experiment: hill-climb on the map IoU by random wrist hops, each refit
-                let d = match std::env::var("DETECT_HOPS").ok().and_then(|v| v.parse::<usize>().ok()) {
-                    Some(k) => hop(&hopper(o, &hand, &sdf, &settings), &mut energy, &g.contact_semantic, g.index, d, k),
-                    None => d,
+                let d = match (hops, &hop_det) {
+                    (Some(k), Some(h)) => hop(h, &mut energy, &g.contact_semantic, g.index, d, k),
+                    _ => d,
                 };
                 let ms = t0.elapsed().as_secs_f64() * 1e3;
-                let dt = (d.grasp.object_from_wrist.translation.vector - g.object_from_wrist.translation.vector).norm();
-                let dr = d.grasp.object_from_wrist.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees();
+                let (dt, dr) = wrist_error(&d.grasp.object_from_wrist, &g.object_from_wrist);
                 let fingers = fingers_in_map(&g.contact_semantic);
                 let s = fingers_in_map(&d.grasp.contact_semantic) == fingers;
                 let palm = g.palm_map.iter().any(|&p| p);
@@ -145,7 +157,10 @@ fn main() {
                     let own = probe.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, g.q.clone())])).expect("detects");
                     // refined from the true wrist with the joints at the open pose
                     // (mm, °) from the grasp that made the map
-                    let err = |w: &dexfarm::math::Pose| ((w.translation.vector - g.object_from_wrist.translation.vector).norm() * 1e3, w.rotation.angle_to(&g.object_from_wrist.rotation).to_degrees());
+                    let err = |w: &dexfarm::math::Pose| {
+                        let (dt, dr) = wrist_error(w, &g.object_from_wrist);
+                        (dt * 1e3, dr)
+                    };
                     let open = det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, hand.open_pose.clone())])).expect("detects");
                     let (e2_mm, r2) = err(&open.grasp.object_from_wrist);
                     let best_start = det.start_poses(&g.contact_semantic).iter().map(|(w, _)| err(w)).min_by(|a, b| (a.0 / 10.0 + a.1 / 10.0).total_cmp(&(b.0 / 10.0 + b.1 / 10.0))).unwrap_or((f64::NAN, f64::NAN));

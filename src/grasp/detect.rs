@@ -760,6 +760,11 @@ pub struct WristPrior {
     pub entries: Vec<PriorEntry>,
 }
 
+/// The finger classes of patch summaries (bit `c − 1`).
+fn patch_bits(s: &[(u8, P3, V3)]) -> u8 {
+    s.iter().fold(0u8, |m, (c, ..)| m | (1 << (c - 1)))
+}
+
 /// Per finger class 1..=5 present in `omega`: (class, centroid, mean normal), object frame.
 fn patch_summary(points: &[P3], normals: &[V3], omega: &[u8]) -> Vec<(u8, P3, V3)> {
     (1..=5u8)
@@ -780,7 +785,7 @@ impl WristPrior {
             return;
         }
         let wo = object_from_wrist.inverse();
-        let fingers = s.iter().fold(0u8, |m, (c, ..)| m | (1 << (c - 1)));
+        let fingers = patch_bits(&s);
         self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec() });
     }
 
@@ -795,7 +800,7 @@ impl WristPrior {
         if s.len() < 2 {
             return Vec::new();
         }
-        let fingers = s.iter().fold(0u8, |m, (c, ..)| m | (1 << (c - 1)));
+        let fingers = patch_bits(&s);
         let off = 0.02;
         let mut out: Vec<(Pose, Vec<f64>, f64)> = self
             .entries
