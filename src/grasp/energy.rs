@@ -196,6 +196,8 @@ pub struct GraspEnergy<'a> {
     lower: Vec<f64>,
     upper: Vec<f64>,
     depth: Vec<(f64, u32)>,
+    /// Indices of the points with a recorded depth at the last evaluation, ascending.
+    touched: Vec<u32>,
     colliders: Vec<(usize, usize, f64)>,
 }
 
@@ -227,14 +229,15 @@ impl<'a> GraspEnergy<'a> {
             grid: PointGrid::new(points, 0.01),
             lower,
             upper,
-            depth: vec![(0.0, 0); points.len()],
+            depth: vec![(0.0, u32::MAX); points.len()],
+            touched: Vec::new(),
             colliders,
         }
     }
 
     /// Deepest penetration of an object cloud point into the hand at the last evaluation, m.
     pub fn max_point_depth(&self) -> f64 {
-        self.depth.iter().filter(|d| d.1 != u32::MAX).map(|d| d.0).fold(0.0, f64::max)
+        self.touched.iter().map(|&i| self.depth[i as usize].0).fold(0.0, f64::max)
     }
 
     /// Dimension of the parameter vector: 9 + dof.
@@ -288,33 +291,45 @@ impl<'a> GraspEnergy<'a> {
         }
 
         // --- E_pen: deepest penetration of each object point into the hand's primitives
-        for d in self.depth.iter_mut() {
-            *d = (0.0, u32::MAX);
+        // reset only the entries the last evaluation wrote
+        for &i in &self.touched {
+            self.depth[i as usize] = (0.0, u32::MAX);
         }
+        self.touched.clear();
         let object_from_link: Vec<Pose> = fk.iter().map(|t| wrist * t).collect();
         for (k, &(l, ci, rad)) in self.colliders.iter().enumerate() {
             let col = &self.hand.tree.links[l].colliders[ci];
             let object_from_shape = object_from_link[l] * col.link_from_shape;
             let centre = object_from_shape * P3::origin();
             let inv = object_from_shape.inverse();
-            let (points, depth) = (self.points, &mut self.depth);
+            let (points, depth, touched) = (self.points, &mut self.depth, &mut self.touched);
             let rad2 = rad * rad;
-            self.grid.for_each_near(&centre, rad, |pi| {
-                // outside the bounding sphere a point cannot be inside the primitive
-                if (points[pi] - centre).norm_squared() > rad2 {
+            // only points inside the primitive count (depth > 0): those lie in its object-frame
+            // box (much smaller than the bounding sphere's cube for the palm and the long
+            // phalanges) and in its bounding sphere
+            let rot = object_from_shape.rotation.to_rotation_matrix();
+            let ext = crate::hand::shape_aabb_half_extents(&col.shape, rot.matrix()).unwrap_or(V3::repeat(rad)).inf(&V3::repeat(rad));
+            let (lo, hi) = (centre - ext, centre + ext);
+            self.grid.for_each_in_box(&lo, &hi, |pi| {
+                let p = &points[pi];
+                if p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z || (p - centre).norm_squared() > rad2 {
                     return;
                 }
-                let y = inv * points[pi];
+                let y = inv * p;
                 let s = crate::hand::shape_signed_distance(&col.shape, &y);
                 if -s > depth[pi].0 {
+                    if depth[pi].1 == u32::MAX {
+                        touched.push(pi as u32);
+                    }
                     depth[pi] = (-s, k as u32);
                 }
             });
         }
-        for (pi, &(dep, k)) in self.depth.iter().enumerate() {
-            if k == u32::MAX {
-                continue;
-            }
+        // ascending point order, as a scan of all points would sum them
+        self.touched.sort_unstable();
+        for &pi in &self.touched {
+            let pi = pi as usize;
+            let (dep, k) = self.depth[pi];
             terms.pen += dep;
             if want_grad {
                 let (l, ci, _) = self.colliders[k as usize];

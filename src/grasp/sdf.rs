@@ -61,24 +61,45 @@ impl ObjectSdf {
         self.comps.iter().any(|c| !c.oriented) && self.parts.iter().any(|h| h.contains_local_point(g))
     }
 
-    fn unsigned(&self, p: &P3) -> (f64, P3) {
+    /// The nearest surface point over the components, with its distance, component, triangle
+    /// and location, and whether `p` is inside the object (as [`ObjectSdf::contains`]). The
+    /// projection onto an oriented component already tells, through its pseudo-normals, whether
+    /// `p` is inside it (exactly what `contains_local_point` computes with a second projection),
+    /// so the parts are consulted only when some component is not watertight.
+    fn project(&self, p: &P3) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
         let g = to_glam(p);
-        let mut best = (f64::INFINITY, *p);
-        for c in &self.comps {
-            let q = from_glam(c.tri.project_local_point(g, false).point);
+        let mut best: Option<(f64, P3, usize, u32, TrianglePointLocation)> = None;
+        let (mut inside, mut open) = (false, false);
+        for (ci, c) in self.comps.iter().enumerate() {
+            let (proj, (tid, loc)) = c.tri.project_local_point_and_get_location(g, false);
+            if c.oriented {
+                inside |= proj.is_inside;
+            } else {
+                open = true;
+            }
+            let q = from_glam(proj.point);
             let d = (p - q).norm();
-            if d < best.0 {
-                best = (d, q);
+            if best.as_ref().is_none_or(|b| d < b.0) {
+                best = Some((d, q, ci, tid, loc));
             }
         }
-        best
+        if !inside && open {
+            inside = self.parts.iter().any(|h| h.contains_local_point(g));
+        }
+        (best, inside)
+    }
+
+    fn unsigned_signed(&self, p: &P3) -> (f64, P3, bool) {
+        match self.project(p) {
+            (Some((d, q, ..)), inside) => (d, q, inside),
+            (None, inside) => (f64::INFINITY, *p, inside),
+        }
     }
 
     /// Signed distance (m, negative inside) and its gradient: the unit direction from the
     /// nearest surface point to `p`, flipped inside, i.e. the outward normal there.
     pub fn distance_and_gradient(&self, p: &P3) -> (f64, V3) {
-        let (d, q) = self.unsigned(p);
-        let inside = self.contains(p);
+        let (d, q, inside) = self.unsigned_signed(p);
         let dir = match (p - q).try_normalize(1e-12) {
             Some(v) => if inside { -v } else { v },
             None => self.normal_by_differences(p),
@@ -92,18 +113,8 @@ impl ObjectSdf {
     /// gradient is constant (H = 0); on an edge with direction `e`, `H = s(I − ggᵀ − eeᵀ)/|d|`;
     /// at a vertex, `H = s(I − ggᵀ)/|d|`, with `s = +1` outside and `−1` inside.
     pub fn distance_gradient_hessian(&self, p: &P3) -> (f64, V3, Matrix3<f64>) {
-        let g = to_glam(p);
-        let mut best: Option<(f64, P3, usize, u32, TrianglePointLocation)> = None;
-        for (ci, c) in self.comps.iter().enumerate() {
-            let (proj, (tid, loc)) = c.tri.project_local_point_and_get_location(g, false);
-            let q = from_glam(proj.point);
-            let d = (p - q).norm();
-            if best.as_ref().is_none_or(|b| d < b.0) {
-                best = Some((d, q, ci, tid, loc));
-            }
-        }
+        let (best, inside) = self.project(p);
         let Some((d, q, ci, tid, loc)) = best else { return (f64::INFINITY, V3::z(), Matrix3::zeros()) };
-        let inside = self.contains(p);
         let s = if inside { -1.0 } else { 1.0 };
         let Some(v) = (p - q).try_normalize(1e-12) else {
             return (0.0, self.normal_by_differences(p), Matrix3::zeros());
@@ -129,8 +140,8 @@ impl ObjectSdf {
 
     /// Signed distance only, m.
     pub fn distance(&self, p: &P3) -> f64 {
-        let (d, _) = self.unsigned(p);
-        if self.contains(p) { -d } else { d }
+        let (d, _, inside) = self.unsigned_signed(p);
+        if inside { -d } else { d }
     }
 
     /// Gradient by central differences (for points exactly on the surface).

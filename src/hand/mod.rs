@@ -20,7 +20,7 @@ pub mod sidecar;
 use std::path::{Path, PathBuf};
 
 pub use model::{Collider, HandError, Joint, JointKind, KinematicTree, Link, Shape};
-pub use shapes::{collider_mesh, collider_signed_distance, shape_sdf_grad, shape_signed_distance};
+pub use shapes::{collider_mesh, collider_signed_distance, shape_aabb_half_extents, shape_sdf_grad, shape_signed_distance};
 pub use sidecar::{FingerRole, Sidecar, CLASS_NAMES};
 
 use crate::geometry::sampling::{farthest_point_sampling, sample_surface};

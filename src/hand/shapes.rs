@@ -28,6 +28,19 @@ pub fn shape_signed_distance(shape: &Shape, p: &P3) -> f64 {
     }
 }
 
+/// Half-extents of an axis-aligned box, in the frame `rotation` maps the shape frame into, that
+/// holds the whole shape about its origin, m (`None` for meshes). Exact for boxes and spheres; a
+/// cylinder gets its capsule's box. Every point with [`shape_signed_distance`] `< 0` lies inside.
+pub fn shape_aabb_half_extents(shape: &Shape, rotation: &crate::math::Matrix3<f64>) -> Option<V3> {
+    let r = rotation.abs();
+    match shape {
+        Shape::Box { half } => Some(r * half),
+        Shape::Capsule { radius, half_length } | Shape::Cylinder { radius, half_length } => Some(r.column(2) * *half_length + V3::repeat(*radius)),
+        Shape::Sphere { radius } => Some(V3::repeat(*radius)),
+        Shape::Mesh(_) => None,
+    }
+}
+
 /// Signed distance (m, negative inside) and its gradient (unit, shape frame) at `p`.
 /// Meshes report `(+∞, 0)`.
 pub fn shape_sdf_grad(shape: &Shape, p: &P3) -> (f64, V3) {

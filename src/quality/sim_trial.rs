@@ -133,8 +133,10 @@ impl Q1Model {
         Self { settings, object: SharedShape::compound(parts), links, hand: hand.clone() }
     }
 
-    /// Run one trial; returns (displacement m, rotation rad).
-    fn trial(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], dir: V3) -> (f64, f64) {
+    /// The world after the squeeze (step 1 of the protocol), with the object's body handle.
+    /// Nothing in it depends on the trial direction (no gravity yet), so the six trials start
+    /// from copies of one squeeze.
+    fn squeezed(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> (rp::PhysicsWorld, rp::RigidBodyHandle) {
         let s = &self.settings;
         let hand = &self.hand;
         let mut world = rp::PhysicsWorld::default();
@@ -159,7 +161,6 @@ impl Q1Model {
             links.push((*l, body));
         }
         let n_sq = (s.squeeze_time_s / s.dt_s).round().max(1.0) as usize;
-        let n_tr = (s.trial_time_s / s.dt_s).round().max(1.0) as usize;
         for k in 0..n_sq {
             let a = (k + 1) as f64 / n_sq as f64;
             let qk: Vec<f64> = q.iter().zip(squeeze_q).map(|(x, y)| x + (y - x) * a).collect();
@@ -169,6 +170,18 @@ impl Q1Model {
             }
             world.step();
         }
+        (world, object)
+    }
+
+    /// Run one trial from a copy of the squeezed world; returns (displacement m, rotation rad).
+    fn trial(&self, squeezed: &rp::PhysicsWorld, object: rp::RigidBodyHandle, dir: V3) -> (f64, f64) {
+        self.run_trial(copy_world(squeezed), object, dir)
+    }
+
+    /// Steps 2 and 3 of the protocol in a squeezed world.
+    fn run_trial(&self, mut world: rp::PhysicsWorld, object: rp::RigidBodyHandle, dir: V3) -> (f64, f64) {
+        let s = &self.settings;
+        let n_tr = (s.trial_time_s / s.dt_s).round().max(1.0) as usize;
         let start = *world.bodies[object].position();
         world.gravity = to_glam(&(dir * s.acceleration_m_s2).into());
         for _ in 0..n_tr {
@@ -186,14 +199,47 @@ impl Q1Model {
     pub fn q1(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> Q1Result {
         let s = &self.settings;
         let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [0.0; 6], rotation_rad: [0.0; 6] };
+        let (squeezed, object) = self.squeezed(object_from_wrist, q, squeeze_q);
         for (k, d) in DIRECTIONS.iter().enumerate() {
-            let (disp, rot) = self.trial(object_from_wrist, q, squeeze_q, V3::from(*d));
+            let (disp, rot) = self.trial(&squeezed, object, V3::from(*d));
             r.displacement_m[k] = disp;
             r.rotation_rad[k] = rot;
             r.passed[k] = disp.is_finite() && rot.is_finite() && disp < s.max_displacement_m && rot < s.max_rotation_rad;
         }
         r.q1 = r.passed.iter().filter(|&&p| p).count() as f64 / 6.0;
         r
+    }
+
+    /// Per trial (displacement m, rotation rad) with every trial squeezing in a world of its
+    /// own, as before the squeeze was shared: the reference [`Q1Model::q1`] is tested against.
+    pub fn trials_rebuilt(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> [(f64, f64); 6] {
+        DIRECTIONS.map(|d| {
+            let (world, object) = self.squeezed(object_from_wrist, q, squeeze_q);
+            self.run_trial(world, object, V3::from(d))
+        })
+    }
+}
+
+/// A copy of a world's state: bodies, colliders, joints, islands, broad and narrow phase (with
+/// the contacts and their warm-start impulses). The pipelines and the CCD solver hold only
+/// workspace (rapier's own note), so fresh ones are given; the test
+/// `q1_from_one_squeeze_equals_six_rebuilt_worlds` checks that a trial gives the same bits as in
+/// the world it was copied from.
+fn copy_world(w: &rp::PhysicsWorld) -> rp::PhysicsWorld {
+    rp::PhysicsWorld {
+        gravity: w.gravity,
+        integration_parameters: w.integration_parameters,
+        physics_pipeline: rp::PhysicsPipeline::new(),
+        collision_pipeline: rp::CollisionPipeline::new(),
+        islands: w.islands.clone(),
+        broad_phase: w.broad_phase.clone(),
+        narrow_phase: w.narrow_phase.clone(),
+        bodies: w.bodies.clone(),
+        colliders: w.colliders.clone(),
+        impulse_joints: w.impulse_joints.clone(),
+        multibody_joints: w.multibody_joints.clone(),
+        soft_bodies: w.soft_bodies.clone(),
+        ccd_solver: rp::CCDSolver::new(),
     }
 }
 

@@ -299,6 +299,27 @@ fn q1_box_between_two_fingers_passes_all_six_trials_and_a_far_hand_none() {
     assert!(far.displacement_m.iter().all(|d| *d > 0.5), "a free object falls 0.5·9.81·0.5² ≈ 1.2 m");
 }
 
+/// The six trials start from copies of one squeezed world; each must give the same bits as a
+/// trial that squeezes in a world of its own.
+#[test]
+fn q1_from_one_squeeze_equals_six_rebuilt_worlds() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    use dexfarm::quality::sim_trial::{Q1Model, Q1Settings};
+    for (obj, hname) in [("mug_000", "dlr_hit2"), ("box_000", "leap")] {
+        let o = object(obj);
+        let hand = builtin::load(hname).expect("hand");
+        let model = Q1Model::new(&o, &hand, Q1Settings::default().for_object(&o));
+        for g in synthesize(&o, &hand, &SynthSettings { iterations: 300, q1: None, ..Default::default() }, 2) {
+            let shared = model.q1(&g.object_from_wrist, &g.q, &g.squeeze_q);
+            let rebuilt = model.trials_rebuilt(&g.object_from_wrist, &g.q, &g.squeeze_q);
+            for k in 0..6 {
+                assert_eq!((shared.displacement_m[k].to_bits(), shared.rotation_rad[k].to_bits()), (rebuilt[k].0.to_bits(), rebuilt[k].1.to_bits()), "{obj} {hname} trial {k}: {shared:?} vs {rebuilt:?}");
+            }
+            println!("{obj} {hname}: Q1 {} {:?}", shared.q1, shared.displacement_m);
+        }
+    }
+}
+
 #[test]
 fn type_requests_restrict_contacts_to_the_type_fingers() {
     use dexfarm::grasp::synth::{synthesize, SynthSettings};
