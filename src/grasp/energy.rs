@@ -176,6 +176,25 @@ pub struct Steering {
     pub avoid_weight: f64,
 }
 
+/// Signed distance (m, negative) of a point inside a primitive, shape frame; `None` when it is
+/// not inside. One expression per shape, so E_pen's depths do not depend on how a point was
+/// found.
+#[inline]
+fn inside_distance(shape: &Shape, y: &V3) -> Option<f64> {
+    let s = match *shape {
+        Shape::Capsule { radius, half_length } => {
+            let dz = y.z - y.z.clamp(-half_length, half_length);
+            (y.x * y.x + y.y * y.y + dz * dz).sqrt() - radius
+        }
+        // inside exactly when every |y_i| < half_i; the signed distance is then the largest
+        // |y_i| − half_i
+        Shape::Box { half } => (y.x.abs() - half.x).max(y.y.abs() - half.y).max(y.z.abs() - half.z),
+        Shape::Sphere { radius } => y.norm() - radius,
+        _ => crate::hand::shape_signed_distance(shape, &P3::from(*y)),
+    };
+    (s < 0.0).then_some(s)
+}
+
 /// The energy of one (object, hand) pair: holds the object SDF, the object cloud (object frame)
 /// and scratch buffers. Not `Sync`-shared: each worker makes its own.
 pub struct GraspEnergy<'a> {
@@ -191,6 +210,11 @@ pub struct GraspEnergy<'a> {
     pub spen_margin_m: f64,
     /// Type steering (optional extra terms, off by default): see [`Steering`].
     pub steering: Steering,
+    /// Margin of E_pen's neighbour lists, m (default: `0.004`): a collider's list of nearby
+    /// object points is reused until the collider has moved this far. It changes only the
+    /// speed: the energy is the same function of `x` whatever the lists hold (`0` rebuilds
+    /// every time).
+    pub pen_list_margin_m: f64,
     keypoints: Vec<Keypoint>,
     grid: PointGrid,
     lower: Vec<f64>,
@@ -198,6 +222,9 @@ pub struct GraspEnergy<'a> {
     depth: Vec<(f64, u32)>,
     /// Indices of the points with a recorded depth at the last evaluation, ascending.
     touched: Vec<u32>,
+    /// Per collider: the primitive's pose (object frame) when its neighbour list was made, and
+    /// the list (object points within [`GraspEnergy::pen_list_margin_m`] of it then).
+    pen_lists: Vec<(Option<Pose>, Vec<u32>)>,
     colliders: Vec<(usize, usize, f64)>,
 }
 
@@ -231,6 +258,8 @@ impl<'a> GraspEnergy<'a> {
             upper,
             depth: vec![(0.0, u32::MAX); points.len()],
             touched: Vec::new(),
+            pen_lists: vec![(None, Vec::new()); colliders.len()],
+            pen_list_margin_m: 0.004,
             colliders,
         }
     }
@@ -301,27 +330,51 @@ impl<'a> GraspEnergy<'a> {
             let col = &self.hand.tree.links[l].colliders[ci];
             let object_from_shape = object_from_link[l] * col.link_from_shape;
             let centre = object_from_shape * P3::origin();
-            let inv = object_from_shape.inverse();
             let (points, depth, touched) = (self.points, &mut self.depth, &mut self.touched);
-            let rad2 = rad * rad;
-            // only points inside the primitive count (depth > 0): those lie in its object-frame
-            // box (much smaller than the bounding sphere's cube for the palm and the long
-            // phalanges) and in its bounding sphere
             let rot = object_from_shape.rotation.to_rotation_matrix();
-            let ext = crate::hand::shape_aabb_half_extents(&col.shape, rot.matrix()).unwrap_or(V3::repeat(rad)).inf(&V3::repeat(rad));
+            // shape frame: y = Rᵀ (p − centre)
+            let rt = rot.matrix().transpose();
+            let shape = &col.shape;
+            let mut visit = |pi: usize| {
+                if let Some(s) = inside_distance(shape, &(rt * (points[pi] - centre))) {
+                    if -s > depth[pi].0 {
+                        if depth[pi].1 == u32::MAX {
+                            touched.push(pi as u32);
+                        }
+                        depth[pi] = (-s, k as u32);
+                    }
+                }
+            };
+            // the neighbour list holds every point within `margin` of the primitive where the
+            // list was made; while no point of the primitive has moved `margin` since, every
+            // point inside it now is on the list (a point inside is within the move of the old
+            // primitive). The move is bounded by |Δcentre| + 2 sin(Δθ/2)·(bounding radius).
+            let margin = self.pen_list_margin_m;
+            let (built, list) = &mut self.pen_lists[k];
+            let moved = built.map(|b: Pose| {
+                let rel = b.rotation.inverse() * object_from_shape.rotation;
+                (centre - b.translation.vector).coords.norm() + 2.0 * rel.imag().norm() * rad
+            });
+            if moved.is_some_and(|m| m < margin) {
+                for &pi in list.iter() {
+                    visit(pi as usize);
+                }
+                continue;
+            }
+            // rebuild: the points of the grid cells over the primitive's object-frame box,
+            // dilated by the margin, that lie within the margin of it
+            list.clear();
+            *built = (margin > 0.0).then_some(object_from_shape);
+            let ext = crate::hand::shape_aabb_half_extents(shape, rot.matrix()).unwrap_or(V3::repeat(rad)).inf(&V3::repeat(rad)) + V3::repeat(margin);
             let (lo, hi) = (centre - ext, centre + ext);
             self.grid.for_each_in_box(&lo, &hi, |pi| {
                 let p = &points[pi];
-                if p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z || (p - centre).norm_squared() > rad2 {
+                if p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z {
                     return;
                 }
-                let y = inv * p;
-                let s = crate::hand::shape_signed_distance(&col.shape, &y);
-                if -s > depth[pi].0 {
-                    if depth[pi].1 == u32::MAX {
-                        touched.push(pi as u32);
-                    }
-                    depth[pi] = (-s, k as u32);
+                if crate::hand::shape_signed_distance(shape, &(rt * (p - centre)).into()) < margin {
+                    list.push(pi as u32);
+                    visit(pi);
                 }
             });
         }

@@ -109,6 +109,9 @@ fn shape_of(shape: &Shape) -> Option<SharedShape> {
 pub struct Q1Model {
     settings: Q1Settings,
     object: SharedShape,
+    /// The object's mass properties at the settings' density (what rapier would compute from
+    /// the density in every world), computed once.
+    object_mass: rp::MassProperties,
     /// (link index, [(link_from_shape, shape)])
     links: Vec<(usize, Vec<(rp::Pose, SharedShape)>)>,
     hand: HandModel,
@@ -130,7 +133,9 @@ impl Q1Model {
             .filter(|(_, l)| !l.colliders.is_empty())
             .map(|(i, l)| (i, l.colliders.iter().filter_map(|c| shape_of(&c.shape).map(|sh| (rapier_pose(&c.link_from_shape), sh))).collect()))
             .collect();
-        Self { settings, object: SharedShape::compound(parts), links, hand: hand.clone() }
+        let object = SharedShape::compound(parts);
+        let object_mass = if settings.density_kg_m3 != 0.0 { object.mass_properties(settings.density_kg_m3) } else { rp::MassProperties::default() };
+        Self { settings, object, object_mass, links, hand: hand.clone() }
     }
 
     /// The world after the squeeze (step 1 of the protocol), with the object's body handle.
@@ -150,7 +155,7 @@ impl Q1Model {
         world.integration_parameters.contact_recycling = false;
         world.integration_parameters.contact_clustering = false;
         let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
-        world.insert_collider(rp::ColliderBuilder::new(self.object.clone()).density(s.density_kg_m3).friction(s.friction), Some(object));
+        world.insert_collider(rp::ColliderBuilder::new(self.object.clone()).mass_properties(self.object_mass).friction(s.friction), Some(object));
         let fk0 = hand.forward(q);
         let mut links = Vec::new();
         for (l, shapes) in &self.links {
