@@ -195,6 +195,31 @@ fn inside_distance(shape: &Shape, y: &V3) -> Option<f64> {
     (s < 0.0).then_some(s)
 }
 
+/// What an evaluation keeps for [`GraspEnergy::gradient_at_last`] (object frame).
+#[derive(Default)]
+struct EvalCache {
+    valid: bool,
+    x: Vec<f64>,
+    contacts: Vec<usize>,
+    wrist: Pose,
+    fk: Vec<Pose>,
+    object_from_link: Vec<Pose>,
+    /// Contact points, SDF gradients, Hessians and signed distances.
+    xs: Vec<P3>,
+    ns: Vec<V3>,
+    hs: Vec<Matrix3<f64>>,
+    ds: Vec<f64>,
+    /// Sum of the normals and of their moments (E_fc).
+    f: V3,
+    m: V3,
+    /// Keypoint pairs within the self-penetration margin, with the unit direction a − b.
+    spen: Vec<(usize, usize, V3)>,
+    /// The palm term's signed distance and gradient.
+    palm: Option<(f64, V3)>,
+    /// Avoided points within their margin: index in `Steering::avoid`, gradient.
+    avoid: Vec<(usize, V3)>,
+}
+
 /// The energy of one (object, hand) pair: holds the object SDF, the object cloud (object frame)
 /// and scratch buffers. Not `Sync`-shared: each worker makes its own.
 pub struct GraspEnergy<'a> {
@@ -225,6 +250,10 @@ pub struct GraspEnergy<'a> {
     /// Per collider: the primitive's pose (object frame) when its neighbour list was made, and
     /// the list (object points within [`GraspEnergy::pen_list_margin_m`] of it then).
     pen_lists: Vec<(Option<Pose>, Vec<u32>)>,
+    cache: EvalCache,
+    /// Per contact candidate: its nearest object surface point at its last evaluation (a
+    /// search bound for the next; results do not depend on it).
+    sdf_hints: Vec<Option<P3>>,
     colliders: Vec<(usize, usize, f64)>,
 }
 
@@ -260,6 +289,8 @@ impl<'a> GraspEnergy<'a> {
             touched: Vec::new(),
             pen_lists: vec![(None, Vec::new()); colliders.len()],
             pen_list_margin_m: 0.004,
+            cache: EvalCache::default(),
+            sdf_hints: vec![None; hand.contact_candidates.len()],
             colliders,
         }
     }
@@ -277,47 +308,127 @@ impl<'a> GraspEnergy<'a> {
     /// Evaluate the terms at `x` for the contact candidates `contacts`; when `grad` is given, it
     /// receives the gradient of the weighted total (length [`GraspEnergy::dim`]).
     pub fn evaluate(&mut self, x: &[f64], contacts: &[usize], grad: Option<&mut [f64]>) -> Terms {
+        let terms = self.values(x, contacts);
+        if let Some(out) = grad {
+            self.gradient_at_last(out);
+        }
+        terms
+    }
+
+    /// The gradient of the weighted total at the last evaluated `x` and contacts (what
+    /// [`GraspEnergy::evaluate`] with a gradient would give there, bit for bit), from what that
+    /// evaluation kept: the optimiser asks for it only when it accepts a step.
+    pub fn gradient_at_last(&mut self, out: &mut [f64]) {
         let dof = self.hand.dof();
-        let want_grad = grad.is_some();
-        let wrist = pose_from_x(x);
-        let q = &x[9..];
-        let fk = self.hand.forward(q);
         let w = self.weights;
-        let mut terms = Terms::default();
+        let c = &self.cache;
+        assert!(c.valid, "gradient_at_last before any evaluation");
+        let (wrist, fk) = (&c.wrist, &c.fk);
         // gradient in twist coordinates [δt, δθ, q]
         let mut g = DVector::<f64>::zeros(6 + dof);
         let add = |g: &mut DVector<f64>, row: &nalgebra::RowVector3<f64>, jac: &Matrix3xX<f64>| {
             *g += (row * jac).transpose();
         };
+        // E_dis, then E_fc: ∂E_fc/∂x_i = 2Fᵀ H_i + 2Mᵀ(−[n_i]× + [x_i]× H_i)
+        let js: Vec<Matrix3xX<f64>> = c.contacts.iter().map(|&ci| {
+            let cc = &self.hand.contact_candidates[ci];
+            self.hand.object_point_jacobian(wrist, fk, cc.link, &cc.p_link).1
+        }).collect();
+        for i in 0..js.len() {
+            add(&mut g, &(c.ns[i].transpose() * (w.dis * c.ds[i].signum())), &js[i]);
+        }
+        for i in 0..js.len() {
+            let row = (c.f.transpose() * c.hs[i]) * 2.0 + (c.m.transpose() * (-skew(&c.ns[i]) + skew(&c.xs[i].coords) * c.hs[i])) * 2.0;
+            add(&mut g, &row, &js[i]);
+        }
+        // E_pen over the penetrating points, ascending
+        for &pi in &self.touched {
+            let pi = pi as usize;
+            let (_, k) = self.depth[pi];
+            let (l, ci, _) = self.colliders[k as usize];
+            let col = &self.hand.tree.links[l].colliders[ci];
+            let object_from_shape = c.object_from_link[l] * col.link_from_shape;
+            let y = object_from_shape.inverse() * self.points[pi];
+            let (_, gy) = shape_sdf_grad(&col.shape, &y);
+            let gw = object_from_shape.rotation * gy;
+            let p_link = c.object_from_link[l].inverse() * self.points[pi];
+            let (_, jac) = self.hand.object_point_jacobian(wrist, fk, l, &p_link);
+            // d(depth) = ∇s_w · (velocity of the link's material point at p)
+            add(&mut g, &(gw.transpose() * w.pen), &jac);
+        }
+        // E_spen over the pairs within the margin
+        for &(a, b, u) in &c.spen {
+            let (ka, kb) = (&self.keypoints[a], &self.keypoints[b]);
+            let (_, ja) = self.hand.object_point_jacobian(wrist, fk, ka.link, &ka.p_link);
+            let (_, jb) = self.hand.object_point_jacobian(wrist, fk, kb.link, &kb.p_link);
+            let row = u.transpose() * (-w.spen);
+            add(&mut g, &row, &ja);
+            add(&mut g, &(-row), &jb);
+        }
+        // steering
+        if let (Some((l, p, wp)), Some((d, n))) = (self.steering.palm, c.palm) {
+            let (_, jp) = self.hand.object_point_jacobian(wrist, fk, l, &p);
+            add(&mut g, &(n.transpose() * (wp * d.signum())), &jp);
+        }
+        for &(k, n) in &c.avoid {
+            let (l, p) = self.steering.avoid[k];
+            let (_, ja) = self.hand.object_point_jacobian(wrist, fk, l, &p);
+            add(&mut g, &(n.transpose() * (-self.steering.avoid_weight)), &ja);
+        }
+        // E_joints
+        for (k, &qk) in c.x[9..].iter().enumerate() {
+            if qk > self.upper[k] {
+                g[6 + k] += w.joints;
+            } else if qk < self.lower[k] {
+                g[6 + k] -= w.joints;
+            }
+        }
+        let (_, om) = rot6d(&c.x[3..9]);
+        out[..3].copy_from_slice(g.rows(0, 3).as_slice());
+        let gth = V3::new(g[3], g[4], g[5]);
+        for k in 0..6 {
+            out[3 + k] = gth.dot(&om[k]);
+        }
+        out[9..].copy_from_slice(g.rows(6, dof).as_slice());
+    }
+
+    /// The terms at `x`, keeping in the cache what [`GraspEnergy::gradient_at_last`] needs.
+    fn values(&mut self, x: &[f64], contacts: &[usize]) -> Terms {
+        let wrist = pose_from_x(x);
+        let q = &x[9..];
+        let fk = self.hand.forward(q);
+        let mut terms = Terms::default();
+        let mut cache = std::mem::take(&mut self.cache);
+        cache.valid = false;
+        cache.x.clear();
+        cache.x.extend_from_slice(x);
+        cache.contacts.clear();
+        cache.contacts.extend_from_slice(contacts);
+        cache.xs.clear();
+        cache.ns.clear();
+        cache.hs.clear();
+        cache.ds.clear();
+        cache.spen.clear();
+        cache.avoid.clear();
+        cache.palm = None;
 
         // --- contacts: E_fc and E_dis
-        let mut xs = Vec::with_capacity(contacts.len());
-        let mut ns = Vec::with_capacity(contacts.len());
-        let mut hs = Vec::with_capacity(contacts.len());
-        let mut js = Vec::with_capacity(contacts.len());
         for &c in contacts {
             let cc = &self.hand.contact_candidates[c];
-            let (xi, ji) = self.hand.object_point_jacobian(&wrist, &fk, cc.link, &cc.p_link);
-            let (d, n, h) = self.sdf.distance_gradient_hessian(&xi);
+            let xi = wrist * (fk[cc.link] * cc.p_link);
+            // the candidate's nearest surface point at the last evaluation bounds the search
+            let (d, n, h, q) = self.sdf.distance_gradient_hessian_near(&xi, self.sdf_hints[c].as_ref());
+            self.sdf_hints[c] = q;
             terms.dis += d.abs();
-            if want_grad {
-                add(&mut g, &(n.transpose() * (w.dis * d.signum())), &ji);
-            }
-            xs.push(xi);
-            ns.push(n);
-            hs.push(h);
-            js.push(ji);
+            cache.xs.push(xi);
+            cache.ns.push(n);
+            cache.hs.push(h);
+            cache.ds.push(d);
         }
-        let f: V3 = ns.iter().sum();
-        let m: V3 = xs.iter().zip(&ns).map(|(x, n)| x.coords.cross(n)).sum();
+        let f: V3 = cache.ns.iter().sum();
+        let m: V3 = cache.xs.iter().zip(&cache.ns).map(|(x, n)| x.coords.cross(n)).sum();
         terms.fc = f.norm_squared() + m.norm_squared();
-        if want_grad {
-            for i in 0..xs.len() {
-                // ∂E_fc/∂x_i = 2Fᵀ H_i + 2Mᵀ(−[n_i]× + [x_i]× H_i)
-                let row = (f.transpose() * hs[i]) * 2.0 + (m.transpose() * (-skew(&ns[i]) + skew(&xs[i].coords) * hs[i])) * 2.0;
-                add(&mut g, &row, &js[i]);
-            }
-        }
+        (cache.f, cache.m) = (f, m);
 
         // --- E_pen: deepest penetration of each object point into the hand's primitives
         // reset only the entries the last evaluation wrote
@@ -381,21 +492,7 @@ impl<'a> GraspEnergy<'a> {
         // ascending point order, as a scan of all points would sum them
         self.touched.sort_unstable();
         for &pi in &self.touched {
-            let pi = pi as usize;
-            let (dep, k) = self.depth[pi];
-            terms.pen += dep;
-            if want_grad {
-                let (l, ci, _) = self.colliders[k as usize];
-                let col = &self.hand.tree.links[l].colliders[ci];
-                let object_from_shape = object_from_link[l] * col.link_from_shape;
-                let y = object_from_shape.inverse() * self.points[pi];
-                let (_, gy) = shape_sdf_grad(&col.shape, &y);
-                let gw = object_from_shape.rotation * gy;
-                let p_link = object_from_link[l].inverse() * self.points[pi];
-                let (_, jac) = self.hand.object_point_jacobian(&wrist, &fk, l, &p_link);
-                // d(depth) = ∇s_w · (velocity of the link's material point at p)
-                add(&mut g, &(gw.transpose() * w.pen), &jac);
-            }
+            terms.pen += self.depth[pi as usize].0;
         }
 
         // --- E_spen: keypoints of different fingers closer than the margin
@@ -409,36 +506,24 @@ impl<'a> GraspEnergy<'a> {
                 let dist = v.norm();
                 if dist < self.spen_margin_m && dist > 1e-9 {
                     terms.spen += self.spen_margin_m - dist;
-                    if want_grad {
-                        let u = v / dist;
-                        let (ka, kb) = (&self.keypoints[a], &self.keypoints[b]);
-                        let (_, ja) = self.hand.object_point_jacobian(&wrist, &fk, ka.link, &ka.p_link);
-                        let (_, jb) = self.hand.object_point_jacobian(&wrist, &fk, kb.link, &kb.p_link);
-                        let row = u.transpose() * (-w.spen);
-                        add(&mut g, &row, &ja);
-                        add(&mut g, &(-row), &jb);
-                    }
+                    cache.spen.push((a, b, v / dist));
                 }
             }
         }
 
         // --- steering terms (type-aware synthesis), added to E_fc's slot of the total
         if let Some((l, p, wp)) = self.steering.palm {
-            let (xp, jp) = self.hand.object_point_jacobian(&wrist, &fk, l, &p);
+            let xp = wrist * (fk[l] * p);
             let (d, n) = self.sdf.distance_and_gradient(&xp);
             terms.fc += wp * d.abs();
-            if want_grad {
-                add(&mut g, &(n.transpose() * (wp * d.signum())), &jp);
-            }
+            cache.palm = Some((d, n));
         }
-        for &(l, p) in &self.steering.avoid {
-            let (xa, ja) = self.hand.object_point_jacobian(&wrist, &fk, l, &p);
+        for (k, &(l, p)) in self.steering.avoid.iter().enumerate() {
+            let xa = wrist * (fk[l] * p);
             let (d, n) = self.sdf.distance_and_gradient(&xa);
             if d < self.steering.avoid_margin_m {
                 terms.fc += self.steering.avoid_weight * (self.steering.avoid_margin_m - d);
-                if want_grad {
-                    add(&mut g, &(n.transpose() * (-self.steering.avoid_weight)), &ja);
-                }
+                cache.avoid.push((k, n));
             }
         }
 
@@ -446,22 +531,16 @@ impl<'a> GraspEnergy<'a> {
         for (k, &qk) in q.iter().enumerate() {
             if qk > self.upper[k] {
                 terms.joints += qk - self.upper[k];
-                g[6 + k] += w.joints;
             } else if qk < self.lower[k] {
                 terms.joints += self.lower[k] - qk;
-                g[6 + k] -= w.joints;
             }
         }
 
-        if let Some(out) = grad {
-            let (_, om) = rot6d(&x[3..9]);
-            out[..3].copy_from_slice(g.rows(0, 3).as_slice());
-            let gth = V3::new(g[3], g[4], g[5]);
-            for k in 0..6 {
-                out[3 + k] = gth.dot(&om[k]);
-            }
-            out[9..].copy_from_slice(g.rows(6, dof).as_slice());
-        }
+        cache.wrist = wrist;
+        cache.fk = fk;
+        cache.object_from_link = object_from_link;
+        cache.valid = true;
+        self.cache = cache;
         terms
     }
 }

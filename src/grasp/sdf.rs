@@ -67,7 +67,23 @@ impl ObjectSdf {
     /// `p` is inside it (exactly what `contains_local_point` computes with a second projection),
     /// so the parts are consulted only when some component is not watertight.
     fn project(&self, p: &P3) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
+        self.project_near(p, None)
+    }
+
+    /// [`ObjectSdf::project`], where `near` (any point of the surface, e.g. the nearest point of
+    /// a previous query close by) bounds the search of a one-component object: the nearest point
+    /// is at most `|p − near|` away, so the BVH skips everything farther from the start. The
+    /// result is the same as without the bound.
+    fn project_near(&self, p: &P3, near: Option<&P3>) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
         let g = to_glam(p);
+        if let (Some(q0), [c]) = (near, self.comps.as_slice()) {
+            let bound = (p - q0).norm() * (1.0 + 1e-9) + 1e-12;
+            if let Some((proj, (tid, loc))) = c.tri.project_local_point_and_get_location_with_max_dist(g, false, bound) {
+                let q = from_glam(proj.point);
+                let inside = if c.oriented { proj.is_inside } else { self.parts.iter().any(|h| h.contains_local_point(g)) };
+                return (Some(((p - q).norm(), q, 0, tid, loc)), inside);
+            }
+        }
         let mut best: Option<(f64, P3, usize, u32, TrianglePointLocation)> = None;
         let (mut inside, mut open) = (false, false);
         for (ci, c) in self.comps.iter().enumerate() {
@@ -113,11 +129,18 @@ impl ObjectSdf {
     /// gradient is constant (H = 0); on an edge with direction `e`, `H = s(I − ggᵀ − eeᵀ)/|d|`;
     /// at a vertex, `H = s(I − ggᵀ)/|d|`, with `s = +1` outside and `−1` inside.
     pub fn distance_gradient_hessian(&self, p: &P3) -> (f64, V3, Matrix3<f64>) {
-        let (best, inside) = self.project(p);
-        let Some((d, q, ci, tid, loc)) = best else { return (f64::INFINITY, V3::z(), Matrix3::zeros()) };
+        let (d, g, h, _) = self.distance_gradient_hessian_near(p, None);
+        (d, g, h)
+    }
+
+    /// [`ObjectSdf::distance_gradient_hessian`] with a search bound (see `project_near`: the
+    /// same result), also returning the nearest surface point, to bound the next query.
+    pub fn distance_gradient_hessian_near(&self, p: &P3, near: Option<&P3>) -> (f64, V3, Matrix3<f64>, Option<P3>) {
+        let (best, inside) = self.project_near(p, near);
+        let Some((d, q, ci, tid, loc)) = best else { return (f64::INFINITY, V3::z(), Matrix3::zeros(), None) };
         let s = if inside { -1.0 } else { 1.0 };
         let Some(v) = (p - q).try_normalize(1e-12) else {
-            return (0.0, self.normal_by_differences(p), Matrix3::zeros());
+            return (0.0, self.normal_by_differences(p), Matrix3::zeros(), Some(q));
         };
         let grad = v * s;
         let i3 = Matrix3::identity();
@@ -135,7 +158,7 @@ impl ObjectSdf {
                 (i3 - grad * grad.transpose() - ed * ed.transpose()) * (s / d)
             }
         };
-        (s * d, grad, hess)
+        (s * d, grad, hess, Some(q))
     }
 
     /// Signed distance only, m.

@@ -288,11 +288,12 @@ impl<'a> Synthesizer<'a> {
                     *c = allowed[(rng.random::<f64>() * allowed.len() as f64) as usize % allowed.len()];
                 }
             }
-            // the energy decides acceptance; the gradient is only needed for accepted states
+            // the energy decides acceptance; the gradient is only needed for accepted states,
+            // and comes from what the evaluation kept
             let e_new = energy.evaluate(&x_new, &c_new, None).total(&w);
             let u: f64 = rng.random();
             if e_new.is_finite() && u < ((e - e_new) / temp).exp() {
-                energy.evaluate(&x_new, &c_new, Some(&mut g_new));
+                energy.gradient_at_last(&mut g_new);
                 std::mem::swap(&mut x, &mut x_new);
                 std::mem::swap(&mut g, &mut g_new);
                 contacts = c_new;

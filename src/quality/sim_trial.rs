@@ -154,6 +154,9 @@ impl Q1Model {
         // finger-scale contacts (see also scene building)
         world.integration_parameters.contact_recycling = false;
         world.integration_parameters.contact_clustering = false;
+        // rapier's automatic CCD sweeps fast dynamic bodies against *fixed* colliders only, and
+        // this world has none (the links are kinematic): off, it saves the sweeps' set-up
+        world.integration_parameters.max_ccd_substeps = 0;
         let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
         world.insert_collider(rp::ColliderBuilder::new(self.object.clone()).mass_properties(self.object_mass).friction(s.friction), Some(object));
         let fk0 = hand.forward(q);
