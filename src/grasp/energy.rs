@@ -241,6 +241,8 @@ pub struct GraspEnergy<'a> {
     /// every time).
     pub pen_list_margin_m: f64,
     keypoints: Vec<Keypoint>,
+    /// Keypoint pairs `a < b` on different fingers (E_spen's candidates).
+    spen_pairs: Vec<(u16, u16)>,
     grid: PointGrid,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -281,6 +283,10 @@ impl<'a> GraspEnergy<'a> {
             weights,
             spen_margin_m: 0.02,
             steering: Steering::default(),
+            spen_pairs: {
+                let kp = keypoints(hand);
+                (0..kp.len()).flat_map(|a| (a + 1..kp.len()).map(move |b| (a, b))).filter(|&(a, b)| kp[a].finger != kp[b].finger).map(|(a, b)| (a as u16, b as u16)).collect()
+            },
             keypoints: keypoints(hand),
             grid: PointGrid::new(points, 0.01),
             lower,
@@ -497,17 +503,19 @@ impl<'a> GraspEnergy<'a> {
 
         // --- E_spen: keypoints of different fingers closer than the margin
         let kp: Vec<P3> = self.keypoints.iter().map(|k| object_from_link[k.link] * k.p_link).collect();
-        for a in 0..kp.len() {
-            for b in a + 1..kp.len() {
-                if self.keypoints[a].finger == self.keypoints[b].finger {
-                    continue;
-                }
-                let v = kp[a] - kp[b];
-                let dist = v.norm();
-                if dist < self.spen_margin_m && dist > 1e-9 {
-                    terms.spen += self.spen_margin_m - dist;
-                    cache.spen.push((a, b, v / dist));
-                }
+        // the pairs of different fingers, in (a, b) order; the square test only skips the
+        // square root for pairs certainly beyond the margin
+        let far2 = self.spen_margin_m * self.spen_margin_m * (1.0 + 1e-9);
+        for &(a, b) in &self.spen_pairs {
+            let (a, b) = (a as usize, b as usize);
+            let v = kp[a] - kp[b];
+            if v.norm_squared() >= far2 {
+                continue;
+            }
+            let dist = v.norm();
+            if dist < self.spen_margin_m && dist > 1e-9 {
+                terms.spen += self.spen_margin_m - dist;
+                cache.spen.push((a, b, v / dist));
             }
         }
 
