@@ -12,8 +12,10 @@
 //! 3. the trial passes when the object moved less than `max_displacement_m` and turned less than
 //!    `max_rotation_rad` relative to its pose at the end of the squeeze.
 //!
-//! Q1 is the fraction of the six trials passed (0..1). Each trial rebuilds the world, so the
-//! result is deterministic and independent of other grasps and threads.
+//! Q1 is the fraction of the six trials passed (0..1). Step 1 does not depend on the direction,
+//! so it runs once in a fresh world and each trial continues from a copy of it (the same bits as
+//! six worlds squeezed on their own; tested): the result is deterministic and independent of
+//! other grasps and threads.
 
 use rapier3d_f64::prelude as rp;
 use rapier3d_f64::parry::shape::SharedShape;
