@@ -263,6 +263,7 @@ impl<'a> GraspEnergy<'a> {
     /// Set up the energy for a hand, an object SDF and the object's cloud.
     pub fn new(hand: &'a HandModel, sdf: &'a ObjectSdf, points: &'a [P3], weights: EnergyWeights) -> Self {
         let (lower, upper) = hand.tree.limits();
+        let kp = keypoints(hand);
         // (link, collider index, bounding radius about the collider origin)
         let mut colliders = Vec::new();
         for (l, link) in hand.tree.links.iter().enumerate() {
@@ -283,11 +284,8 @@ impl<'a> GraspEnergy<'a> {
             weights,
             spen_margin_m: 0.02,
             steering: Steering::default(),
-            spen_pairs: {
-                let kp = keypoints(hand);
-                (0..kp.len()).flat_map(|a| (a + 1..kp.len()).map(move |b| (a, b))).filter(|&(a, b)| kp[a].finger != kp[b].finger).map(|(a, b)| (a as u16, b as u16)).collect()
-            },
-            keypoints: keypoints(hand),
+            spen_pairs: (0..kp.len()).flat_map(|a| (a + 1..kp.len()).map(move |b| (a, b))).filter(|&(a, b)| kp[a].finger != kp[b].finger).map(|(a, b)| (a as u16, b as u16)).collect(),
+            keypoints: kp,
             grid: PointGrid::new(points, 0.01),
             lower,
             upper,

@@ -66,14 +66,11 @@ impl ObjectSdf {
     /// projection onto an oriented component already tells, through its pseudo-normals, whether
     /// `p` is inside it (exactly what `contains_local_point` computes with a second projection),
     /// so the parts are consulted only when some component is not watertight.
-    fn project(&self, p: &P3) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
-        self.project_near(p, None)
-    }
-
-    /// [`ObjectSdf::project`], where `near` (any point of the surface, e.g. the nearest point of
-    /// a previous query close by) bounds the search of a one-component object: the nearest point
-    /// is at most `|p − near|` away, so the BVH skips everything farther from the start. The
-    /// result is the same as without the bound.
+    ///
+    /// `near` (any point of the surface, e.g. the nearest point of a previous query close by)
+    /// bounds the search of a one-component object: the nearest point is at most `|p − near|`
+    /// away, so the BVH skips everything farther from the start. The result is the same as
+    /// without the bound.
     fn project_near(&self, p: &P3, near: Option<&P3>) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
         let g = to_glam(p);
         if let (Some(q0), [c]) = (near, self.comps.as_slice()) {
@@ -106,7 +103,7 @@ impl ObjectSdf {
     }
 
     fn unsigned_signed(&self, p: &P3) -> (f64, P3, bool) {
-        match self.project(p) {
+        match self.project_near(p, None) {
             (Some((d, q, ..)), inside) => (d, q, inside),
             (None, inside) => (f64::INFINITY, *p, inside),
         }
