@@ -104,7 +104,7 @@ done
 sinfo -h -o "%P %T %c" | grep -qE "idle|mixed" || { echo "the node never came up:"; cat "$work/log/"*; exit 1; }
 say "cluster up: $(sinfo -h -o '%P %D %T %c CPUs')"
 
-flags=(--spec "$root/scene_specs/ci.toml" --per-category 1 --iterations 600 --cache-dir "$work/prep-cache" --quiet)
+flags=(--spec "$root/scene_specs/ci.toml" --per-category 1 --iterations 1500 --cache-dir "$work/prep-cache" --quiet)
 wait_jobs() { # wait until none of the given job ids is pending or running
   for _ in $(seq 900); do
     if [ -z "$(squeue -h -j "$1" -o %i 2>/dev/null)" ]; then return 0; fi
@@ -135,7 +135,9 @@ for _ in $(seq 600); do
   [ "$st" = RUNNING ] && break
   sleep 0.2
 done
-sleep 1
+# soon after it starts: an object task of these flags runs a few seconds (1500 iterations; at 600,
+# after session 9's speed-up, a task could finish within the second this used to wait)
+sleep 0.5
 scancel "${jo}_1"
 say "cancelled ${jo}_1 (was $st)"
 wait_jobs "$jo"
