@@ -1,11 +1,11 @@
 //! Benchmarks of the grasp stage: energy (with and without gradient), the contact maps Ω + Ω_d,
-//! epsilon and Q1 for one synthesized grasp of `dlr_hit2` on `mug_000`. Inputs are built once,
+//! the labelling (everything but Q1), Q1 for one synthesized grasp of `dlr_hit2` on `mug_000`. Inputs are built once,
 //! outside the timed loops. Run: `cargo bench --bench grasp`.
 use criterion::{criterion_group, criterion_main, Criterion};
 use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
 use dexfarm::grasp::energy::{x_from_pose, EnergyWeights, GraspEnergy};
 use dexfarm::grasp::sdf::ObjectSdf;
-use dexfarm::grasp::synth::{synthesize, SynthSettings};
+use dexfarm::grasp::synth::{synthesize, SynthSettings, Synthesizer};
 use dexfarm::hand::builtin;
 use dexfarm::labels::{contact_distance_map, contact_semantic_map, LabelledHandPoints, MapSettings};
 use dexfarm::math::P3;
@@ -37,6 +37,10 @@ fn grasp(c: &mut Criterion) {
             black_box((contact_semantic_map(&obj.cloud.points, &obj.cloud.normals, &lh, &ms), contact_distance_map(&obj.cloud.points, &obj.cloud.normals, &hand_obj, &ms)))
         })
     });
+    // the labelling of a final configuration without Q1: pre-grasp, squeeze, ε, penetration
+    // and contacts over the hand's surface points, Ω, Ω_d
+    let syn = Synthesizer::new(&obj, &hand, &sdf, SynthSettings { q1: None, ..Default::default() });
+    grp.bench_function("label_without_q1", |b| b.iter(|| black_box(syn.label_config(&mut en, 0, &x, &contacts, 0.0))));
     let q1m = Q1Model::new(&obj, &hand, Q1Settings::default());
     grp.sample_size(10);
     grp.bench_function("q1_six_trials", |b| b.iter(|| black_box(q1m.q1(&g.object_from_wrist, &g.q, &g.squeeze_q))));

@@ -120,6 +120,18 @@ impl ObjectSdf {
         (if inside { -d } else { d }, dir)
     }
 
+    /// [`ObjectSdf::distance_and_gradient`] with a search bound (see `project_near`: the same
+    /// result), also returning the nearest surface point, to bound the next query.
+    pub fn distance_and_gradient_near(&self, p: &P3, near: Option<&P3>) -> (f64, V3, Option<P3>) {
+        let (best, inside) = self.project_near(p, near);
+        let Some((d, q, ..)) = best else { return (f64::INFINITY, self.normal_by_differences(p), None) };
+        let dir = match (p - q).try_normalize(1e-12) {
+            Some(v) => if inside { -v } else { v },
+            None => self.normal_by_differences(p),
+        };
+        (if inside { -d } else { d }, dir, Some(q))
+    }
+
     /// Signed distance `d` (m), gradient `g` (unit) and Hessian `H` (1/m) of the signed distance.
     ///
     /// The mesh SDF is piecewise smooth: where the nearest point lies inside a triangle the

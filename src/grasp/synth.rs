@@ -405,9 +405,13 @@ impl<'a> Synthesizer<'a> {
         // per link: the surface point nearest to (or deepest in) the object
         let mut per_link: Vec<Option<(f64, P3, V3, usize)>> = vec![None; self.hand.tree.links.len()];
         let hand_obj: Vec<P3> = self.hand.surface_points.iter().map(|hp| wrist * (fk[hp.link] * hp.p_link)).collect();
+        // consecutive surface points are close (they come link by link): each query's search
+        // is bounded by the previous nearest surface point (the same result, fewer BVH nodes)
+        let mut near: Option<P3> = None;
         for (pi, hp) in self.hand.surface_points.iter().enumerate() {
             let p = hand_obj[pi];
-            let (d, n) = self.sdf.distance_and_gradient(&p);
+            let (d, n, q) = self.sdf.distance_and_gradient_near(&p, near.as_ref());
+            near = q;
             max_pen = max_pen.max(-d);
             if d < s.contact_threshold_m {
                 if hp.class > 0 {

@@ -5,7 +5,7 @@
 //! points with a unit outward normal `n` and offset `o` (`n·x + o ≤ 0` inside). Meant for the
 //! few dozen points of a grasp's linearised friction cones, not for large inputs.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// A hull facet: vertex indices, unit outward normal and offset (`n·x + offset = 0`).
 #[derive(Clone, Debug)]
@@ -47,25 +47,22 @@ fn plane<const D: usize>(pts: &[[f64; D]], idx: &[usize; D], scale: f64) -> Opti
         }
         basis.push(std::array::from_fn(|i| v[i] / n));
     }
-    let mut best: Option<[f64; D]> = None;
-    let mut best_len = 0.0;
-    for axis in 0..D {
-        let mut v = [0.0; D];
-        v[axis] = 1.0;
-        for _ in 0..2 {
-            for b in &basis {
-                let c = dot(&v, b);
-                for i in 0..D {
-                    v[i] -= c * b[i];
-                }
+    // the orthogonal complement of the D−1 basis vectors is a line: the projection of the axis
+    // e_k onto it keeps the squared length 1 − Σ_b b_k², so the axis with the smallest Σ_b b_k²
+    // keeps the most (the first of equals); it alone is projected (twice, for accuracy)
+    let axis = (0..D).map(|k| basis.iter().map(|b| b[k] * b[k]).sum::<f64>()).enumerate().fold((0, f64::INFINITY), |m, (k, s)| if s < m.1 { (k, s) } else { m }).0;
+    let mut v = [0.0; D];
+    v[axis] = 1.0;
+    for _ in 0..2 {
+        for b in &basis {
+            let c = dot(&v, b);
+            for i in 0..D {
+                v[i] -= c * b[i];
             }
         }
-        let n = dot(&v, &v).sqrt();
-        if n > best_len {
-            best_len = n;
-            best = Some(std::array::from_fn(|i| v[i] / n));
-        }
     }
+    let len = dot(&v, &v).sqrt();
+    let best: Option<[f64; D]> = (len > 0.0).then(|| std::array::from_fn(|i| v[i] / len));
     let n = best?;
     Some((n, -dot(&n, &base)))
 }
@@ -126,7 +123,7 @@ pub fn hull_facets<const D: usize>(points: &[[f64; D]]) -> Option<Vec<Facet<D>>>
         if !visible.iter().any(|&v| v) {
             continue;
         }
-        let mut ridges: HashMap<[usize; D], (u32, usize)> = HashMap::new();
+        let mut ridges: HashMap<[usize; D], (u32, usize)> = HashMap::default();
         for (fi, f) in facets.iter().enumerate() {
             if !visible[fi] {
                 continue;

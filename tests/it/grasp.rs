@@ -67,12 +67,18 @@ fn object_sdf_matches_a_brute_force_oracle_within_2cm_of_the_surface() {
         let sdf = ObjectSdf::new(&o);
         let mut r = stream(11, Stage::Grasp, 0);
         let mut worst: f64 = 0.0;
+        let mut near = None;
         for k in 0..300 {
             let i = (k * 7) % o.cloud.points.len();
             let off = r.random::<f64>() * 0.04 - 0.02;
             let jitter = V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 0.004;
             let p = o.cloud.points[i] + o.cloud.normals[i] * off + jitter;
             let (d, g) = sdf.distance_and_gradient(&p);
+            // a search bounded by any surface point (here the previous query's nearest point)
+            // gives the same bits
+            let (dn, gn, q) = sdf.distance_and_gradient_near(&p, near.as_ref());
+            assert_eq!((d.to_bits(), g), (dn.to_bits(), gn), "{name}: bounded query at {p}");
+            near = q;
             let want = oracle(&o, &p);
             worst = worst.max((d - want).abs());
             assert!((g.norm() - 1.0).abs() < 1e-9);
