@@ -1,6 +1,7 @@
 //! Benchmarks of the grasp stage: energy (with and without gradient), the contact maps Ω + Ω_d,
-//! the labelling (everything but Q1), Q1 for one synthesized grasp of `dlr_hit2` on `mug_000`. Inputs are built once,
-//! outside the timed loops. Run: `cargo bench --bench grasp`.
+//! the labelling of a final configuration (everything but Q1), Q1, and one whole synthesis, for
+//! one synthesized grasp of `dlr_hit2` on `mug_000`. Inputs are built once, outside the timed
+//! loops. Run: `cargo bench --bench grasp`.
 use criterion::{criterion_group, criterion_main, Criterion};
 use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
 use dexfarm::grasp::energy::{x_from_pose, EnergyWeights, GraspEnergy};

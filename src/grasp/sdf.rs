@@ -112,24 +112,20 @@ impl ObjectSdf {
     /// Signed distance (m, negative inside) and its gradient: the unit direction from the
     /// nearest surface point to `p`, flipped inside, i.e. the outward normal there.
     pub fn distance_and_gradient(&self, p: &P3) -> (f64, V3) {
-        let (d, q, inside) = self.unsigned_signed(p);
-        let dir = match (p - q).try_normalize(1e-12) {
-            Some(v) => if inside { -v } else { v },
-            None => self.normal_by_differences(p),
-        };
-        (if inside { -d } else { d }, dir)
+        let (d, g, _) = self.distance_and_gradient_near(p, None);
+        (d, g)
     }
 
     /// [`ObjectSdf::distance_and_gradient`] with a search bound (see `project_near`: the same
     /// result), also returning the nearest surface point, to bound the next query.
     pub fn distance_and_gradient_near(&self, p: &P3, near: Option<&P3>) -> (f64, V3, Option<P3>) {
         let (best, inside) = self.project_near(p, near);
-        let Some((d, q, ..)) = best else { return (f64::INFINITY, self.normal_by_differences(p), None) };
-        let dir = match (p - q).try_normalize(1e-12) {
+        let (d, q) = best.map_or((f64::INFINITY, None), |(d, q, ..)| (d, Some(q)));
+        let dir = match q.and_then(|q| (p - q).try_normalize(1e-12)) {
             Some(v) => if inside { -v } else { v },
             None => self.normal_by_differences(p),
         };
-        (if inside { -d } else { d }, dir, Some(q))
+        (if inside { -d } else { d }, dir, q)
     }
 
     /// Signed distance `d` (m), gradient `g` (unit) and Hessian `H` (1/m) of the signed distance.

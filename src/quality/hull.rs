@@ -62,8 +62,10 @@ fn plane<const D: usize>(pts: &[[f64; D]], idx: &[usize; D], scale: f64) -> Opti
         }
     }
     let len = dot(&v, &v).sqrt();
-    let best: Option<[f64; D]> = (len > 0.0).then(|| std::array::from_fn(|i| v[i] / len));
-    let n = best?;
+    if len <= 0.0 {
+        return None;
+    }
+    let n: [f64; D] = std::array::from_fn(|i| v[i] / len);
     Some((n, -dot(&n, &base)))
 }
 
