@@ -73,11 +73,12 @@ impl ObjectSdf {
     /// without the bound.
     fn project_near(&self, p: &P3, near: Option<&P3>) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
         let g = to_glam(p);
+        let in_parts = || self.parts.iter().any(|h| h.contains_local_point(g));
         if let (Some(q0), [c]) = (near, self.comps.as_slice()) {
             let bound = (p - q0).norm() * (1.0 + 1e-9) + 1e-12;
             if let Some((proj, (tid, loc))) = c.tri.project_local_point_and_get_location_with_max_dist(g, false, bound) {
                 let q = from_glam(proj.point);
-                let inside = if c.oriented { proj.is_inside } else { self.parts.iter().any(|h| h.contains_local_point(g)) };
+                let inside = if c.oriented { proj.is_inside } else { in_parts() };
                 return (Some(((p - q).norm(), q, 0, tid, loc)), inside);
             }
         }
@@ -97,7 +98,7 @@ impl ObjectSdf {
             }
         }
         if !inside && open {
-            inside = self.parts.iter().any(|h| h.contains_local_point(g));
+            inside = in_parts();
         }
         (best, inside)
     }

@@ -26,6 +26,17 @@ fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
     (0..D).map(|i| a[i] * b[i]).sum()
 }
 
+/// Remove from `v` its components along the orthonormal `basis`, one vector after the other
+/// (modified Gram–Schmidt).
+fn reject<const D: usize>(v: &mut [f64; D], basis: &[[f64; D]]) {
+    for b in basis {
+        let c = dot(v, b);
+        for i in 0..D {
+            v[i] -= c * b[i];
+        }
+    }
+}
+
 /// The unit normal of the hyperplane through `D` points (generalised cross product via the
 /// null space of the difference vectors), or None when they are affinely dependent.
 fn plane<const D: usize>(pts: &[[f64; D]], idx: &[usize; D], scale: f64) -> Option<([f64; D], f64)> {
@@ -35,12 +46,7 @@ fn plane<const D: usize>(pts: &[[f64; D]], idx: &[usize; D], scale: f64) -> Opti
     let mut basis: Vec<[f64; D]> = Vec::with_capacity(D - 1);
     for &k in &idx[1..] {
         let mut v = sub(&pts[k], &base);
-        for b in &basis {
-            let c = dot(&v, b);
-            for i in 0..D {
-                v[i] -= c * b[i];
-            }
-        }
+        reject(&mut v, &basis);
         let n = dot(&v, &v).sqrt();
         if n <= 1e-12 * scale {
             return None;
@@ -54,12 +60,7 @@ fn plane<const D: usize>(pts: &[[f64; D]], idx: &[usize; D], scale: f64) -> Opti
     let mut v = [0.0; D];
     v[axis] = 1.0;
     for _ in 0..2 {
-        for b in &basis {
-            let c = dot(&v, b);
-            for i in 0..D {
-                v[i] -= c * b[i];
-            }
-        }
+        reject(&mut v, &basis);
     }
     let len = dot(&v, &v).sqrt();
     if len <= 0.0 {
@@ -85,12 +86,7 @@ pub fn hull_facets<const D: usize>(points: &[[f64; D]]) -> Option<Vec<Facet<D>>>
         let mut best = (0.0, usize::MAX, [0.0; D]);
         for (k, p) in points.iter().enumerate() {
             let mut v = sub(p, &points[first]);
-            for b in &basis {
-                let c = dot(&v, b);
-                for i in 0..D {
-                    v[i] -= c * b[i];
-                }
-            }
+            reject(&mut v, &basis);
             let n = dot(&v, &v).sqrt();
             if n > best.0 {
                 best = (n, k, v);
