@@ -285,11 +285,26 @@ pub fn contact_semantic_map(obj_pts: &[P3], obj_nrm: &[V3], hand: &LabelledHandP
         if class == 0 && !is_palm {
             continue;
         }
-        // o* = argmin D(o, v): only object points within the threshold can have D below it
+        // o* = argmin D(o, v): only object points within the threshold can have D below it.
+        // Object points are skipped (no exponential) where a lower bound of D already exceeds
+        // the best so far or the threshold: `‖v − o‖`, then `‖v − o‖·exp_lower(x)` (both lower
+        // bounds for γ ≥ 0; a hair of slack against rounding).
         let mut eps = f64::INFINITY;
         let mut arg = usize::MAX;
+        let v3 = [v.x, v.y, v.z];
         grid.for_each_near(v, s.contact_threshold_m, |i| {
-            let d = aligned_distance(&obj_pts[i], &obj_nrm[i], v, s.gamma);
+            let bound = if s.gamma >= 0.0 { eps.min(s.contact_threshold_m) * (1.0 + 1e-12) } else { f64::INFINITY };
+            let (o, n) = (&obj_pts[i], &obj_nrm[i]);
+            let w = [v3[0] - o.x, v3[1] - o.y, v3[2] - o.z];
+            let r2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+            if r2 > bound * bound {
+                return;
+            }
+            let r = r2.sqrt();
+            if r * exp_lower(s.gamma * (1.0 - (w[0] * n.x + w[1] * n.y + w[2] * n.z) / (r + 1e-5))) > bound {
+                return;
+            }
+            let d = aligned_distance(o, n, v, s.gamma);
             if d < eps || (d == eps && i < arg) {
                 eps = d;
                 arg = i;

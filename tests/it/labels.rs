@@ -122,6 +122,73 @@ fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
     }
 }
 
+/// Ω by its definition over all pairs (no grid, no bounds): for each classed or palm hand point,
+/// `o* = argmin_o D(o, v)` (lowest index on ties), and when `D < threshold` every object point
+/// within τ of `p = v − D·n_{o*}` is labelled, the nearest finger winning.
+fn semantic_map_brute_force(o: &[P3], n: &[V3], h: &LabelledHandPoints, s: &MapSettings) -> (Vec<u8>, Vec<bool>) {
+    use dexfarm::labels::aligned_distance;
+    let mut best = vec![(f64::INFINITY, 0u8); o.len()];
+    let mut palm = vec![false; o.len()];
+    for (k, v) in h.points.iter().enumerate() {
+        if h.class[k] == 0 && !h.palm[k] {
+            continue;
+        }
+        let (mut eps, mut arg) = (f64::INFINITY, usize::MAX);
+        for i in 0..o.len() {
+            let d = aligned_distance(&o[i], &n[i], v, s.gamma);
+            if d < eps {
+                (eps, arg) = (d, i);
+            }
+        }
+        if eps >= s.contact_threshold_m {
+            continue;
+        }
+        let p = v - n[arg] * eps;
+        for i in 0..o.len() {
+            let d = (o[i] - p).norm();
+            if d <= s.tau_m {
+                if h.palm[k] {
+                    palm[i] = true;
+                } else if d < best[i].0 {
+                    best[i] = (d, h.class[k]);
+                }
+            }
+        }
+    }
+    (best.into_iter().map(|b| b.1).collect(), palm)
+}
+
+#[test]
+fn contact_semantic_map_equals_its_all_pairs_definition() {
+    use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
+    use dexfarm::rng::{stream, RngExt, Stage};
+    let s = ObjectDbSettings::default();
+    let (e, _) = discover(&s);
+    let ms = MapSettings::default();
+    for obj in ["mug_000", "box_000"] {
+        let o = prepare(e.iter().find(|e| e.name == obj).expect("object"), &s).expect("prepares");
+        let (op, on) = (&o.cloud.points, &o.cloud.normals);
+        let mut r = stream(11, Stage::Grasp, 5);
+        for case in 0..4 {
+            // a hand cloud hugging the surface: object points pushed 0–8 mm off along (or into)
+            // the normal and jittered sideways, with random classes and palm flags
+            let mut pts = Vec::new();
+            let (mut class, mut palm) = (Vec::new(), Vec::new());
+            for i in (case..op.len()).step_by(3) {
+                let off = r.random::<f64>() * 0.012 - 0.004;
+                let j = V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 0.004;
+                pts.push(op[i] + on[i] * off + j);
+                class.push((r.random::<f64>() * 6.0) as u8);
+                palm.push(r.random::<f64>() < 0.15);
+            }
+            let hp = LabelledHandPoints { points: &pts, class: &class, palm: &palm };
+            let (fast, slow) = (contact_semantic_map(op, on, &hp, &ms), semantic_map_brute_force(op, on, &hp, &ms));
+            assert!(fast.0.iter().any(|&c| c != 0) && fast.1.iter().any(|&p| p), "{obj} case {case}: the case touches");
+            assert_eq!(fast, slow, "{obj} case {case}");
+        }
+    }
+}
+
 /// The search's balls around the region `D < U` are checked here against the brute force where
 /// they are tightest: hand points right at, just above and just under the object's surface (down
 /// to 0.1 µm, where the `1e-5` of the cosine matters), on random clouds with random normals,
