@@ -17,7 +17,10 @@
 //! # Ω_d (f32 per object point)
 //! `C(o) = 1 − 2 (σ(10 √(min_h D(o, h))) − 0.5)` over all hand surface points.
 
+mod packet;
 mod tree;
+
+pub use packet::Isa;
 
 use crate::geometry::grid::PointGrid;
 use crate::math::{P3, V3};
@@ -64,30 +67,6 @@ fn exp_lower(x: f64) -> f64 {
     let p = 1.0 + y * (1.0 + y * (0.5 + y * (1.0 / 6.0)));
     let p2 = p * p;
     p2 * p2 * (1.0 - 1e-12)
-}
-
-/// A lower bound of `D(o, h)` over a box of hand points: with `d` the distance from `o` to the
-/// box, `s` the box's support along `n_o` (the largest `(h − o)·n_o`) and `d_max` the farthest
-/// corner, `cos ≤ s/d` when `s > 0`, and `cos ≤ s/(d_max + 1e-5)` otherwise (the `1e-5` can only
-/// raise a negative cosine as far as that), so `D ≥ d·e^{γ(1 − cos)}`, bounded below by
-/// [`exp_lower`].
-#[inline]
-fn box_bound((lo, hi): &([f64; 3], [f64; 3]), o: &[f64; 3], n: &[f64; 3], gamma: f64) -> f64 {
-    let (mut d2, mut f2, mut sup) = (0.0, 0.0, 0.0);
-    for k in 0..3 {
-        let (a, b) = (lo[k] - o[k], hi[k] - o[k]);
-        let t = a.max(0.0) + b.min(0.0);
-        d2 += t * t;
-        let f = a.abs().max(b.abs());
-        f2 += f * f;
-        sup += (a * n[k]).max(b * n[k]);
-    }
-    let d = d2.sqrt();
-    if d <= 0.0 {
-        return 0.0;
-    }
-    let cos_ub = if sup > 0.0 { (sup / d).min(1.0) } else { sup / (f2.sqrt() + 1e-5) };
-    d * exp_lower(gamma * (1.0 - cos_ub)) * (1.0 - 1e-12)
 }
 
 /// Squared distance, m².
@@ -149,13 +128,22 @@ fn egg_ball(gamma: f64) -> (f64, f64) {
 /// `U < 1 mm` only the first ball is used). The hand points sit in a k-d tree with bounding
 /// boxes (leaves of 8); each object point walks it, nearer child first, skipping
 /// every node whose box misses the egg's ball for the best `U` so far (`B(o, U)` below 1 mm),
-/// and evaluates the hand points inside both balls: a leaf first has to pass [`box_bound`], and
-/// the exponential is taken only where the polynomial lower bound of `D` is below `U`.
-/// Only `U` is returned, so which of several equal hand points is kept does not matter.
-/// The object points are visited in an order coherent in position and normal, and each starts
-/// from `U` = the best over the previous point's nearest hand point and its leaf-mates, so the
-/// balls are small from the start.
+/// and evaluates the hand points inside both balls: a leaf first has to pass a lower bound of
+/// `D` over its box, and the exponential is taken only where the polynomial lower bound of `D`
+/// ([`exp_lower`]) is below `U`. Only `U` is returned, so which of several equal hand points
+/// is kept does not matter. The object points are visited in an order coherent in position and
+/// normal, in packets of 8 consecutive points that walk the tree together (vector instructions
+/// across the packet, see `packet.rs`); each packet starts from upper bounds of `D` over the
+/// leaves that held the previous packet's nearest hand points, so the balls are small from the
+/// start.
 pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64) -> Vec<f64> {
+    min_aligned_distances_with(obj_pts, obj_nrm, hand_pts, gamma, Isa::Best)
+}
+
+/// [`min_aligned_distances`] on the chosen instruction set (for tests: every path gives the
+/// same values).
+#[doc(hidden)]
+pub fn min_aligned_distances_with(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64, isa: Isa) -> Vec<f64> {
     if hand_pts.is_empty() {
         return vec![f64::INFINITY; obj_pts.len()];
     }
@@ -163,94 +151,12 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
         // the balls assume D ≥ ‖h − o‖ and a bounded region
         return min_aligned_distances_brute_force(obj_pts, obj_nrm, hand_pts, gamma);
     }
-    let (ea, eb) = egg_ball(gamma);
-    let eps_grow = gamma * 1e-5 * (2.0 * gamma).exp();
+    let (a, b) = egg_ball(gamma);
+    let egg = packet::Egg { gamma, a, b, grow: gamma * 1e-5 * (2.0 * gamma).exp() };
     let ht = tree::BoxTree::new(hand_pts, HAND_LEAF);
     let order = tree::coherent_order(obj_pts, obj_nrm, NORMAL_WEIGHT_M);
     let mut out = vec![f64::INFINITY; obj_pts.len()];
-    let mut stack: Vec<u32> = Vec::with_capacity(64);
-    let mut prev: Option<usize> = None;
-    // the leaf that holds each hand point (tree order)
-    let mut leaf_of = vec![0u32; ht.pts.len()];
-    for (i, &[s0, s1, l, _]) in ht.nodes.iter().enumerate() {
-        if l == 0 {
-            leaf_of[s0 as usize..s1 as usize].fill(i as u32);
-        }
-    }
-    for &oi in &order {
-        let (o, n) = (obj_pts[oi as usize], obj_nrm[oi as usize]);
-        let (o3, n3) = ([o.x, o.y, o.z], [n.x, n.y, n.z]);
-        // seed: the best of the previous point's nearest hand point and its leaf-mates
-        let (mut u, mut arg) = (f64::INFINITY, usize::MAX);
-        if let Some(k) = prev {
-            let [s0, s1, _, _] = ht.nodes[leaf_of[k] as usize];
-            for j in s0 as usize..s1 as usize {
-                let Some(dd) = aligned_below(&ht.pts[j], &o3, &n3, gamma, u) else { continue };
-                if dd < u {
-                    u = dd;
-                    arg = j;
-                }
-            }
-        }
-        // the egg's ball for the current u: centre q, radius rq (infinite where only B(o, u) holds)
-        let ball_for = |u: f64| -> ([f64; 3], f64) {
-            let x = eps_grow / u;
-            if !u.is_finite() || u < 1e-3 || x > 5.0 {
-                return (o3, f64::INFINITY);
-            }
-            ([o3[0] + ea * u * n3[0], o3[1] + ea * u * n3[1], o3[2] + ea * u * n3[2]], eb * u + gamma * 1e-5 * x.exp())
-        };
-        let (mut q, mut rq) = ball_for(u);
-        // does node i's box meet the egg's ball? (B(o, u) adds little there: with γ = 2 the egg's
-        // ball is nearly inside it; an infinite radius, for small u, falls back to B(o, u))
-        let meets = |i: u32, q: &[f64; 3], rq: f64, u: f64| {
-            let (lo, hi) = &ht.boxes[i as usize];
-            let (c, r) = if rq.is_finite() { (q, rq) } else { (&o3, u) };
-            let mut a = 0.0;
-            for d in 0..3 {
-                let t = c[d].clamp(lo[d], hi[d]) - c[d];
-                a += t * t;
-            }
-            a < r * r
-        };
-        stack.clear();
-        stack.push(0);
-        while let Some(ni) = stack.pop() {
-            if !meets(ni, &q, rq, u) {
-                continue;
-            }
-            let [s0, s1, l, r] = ht.nodes[ni as usize];
-            if l == 0 {
-                if box_bound(&ht.boxes[ni as usize], &o3, &n3, gamma) > u {
-                    continue;
-                }
-                for k in s0 as usize..s1 as usize {
-                    let h = &ht.pts[k];
-                    if d2(h, &o3) >= u * u || d2(h, &q) >= rq * rq {
-                        continue;
-                    }
-                    let Some(dd) = aligned_below(h, &o3, &n3, gamma, u) else { continue };
-                    if dd < u {
-                        u = dd;
-                        arg = k;
-                        (q, rq) = ball_for(u);
-                    }
-                }
-            } else {
-                // the nearer child (to the egg's ball) on top of the stack
-                let (dl, dr) = (d2(&ht.centre(l), &q), d2(&ht.centre(r), &q));
-                let (near, far) = if dl <= dr { (l, r) } else { (r, l) };
-                if meets(far, &q, rq, u) {
-                    stack.push(far);
-                }
-                if meets(near, &q, rq, u) {
-                    stack.push(near);
-                }
-            }
-        }
-        out[oi as usize] = u;
-        prev = (arg != usize::MAX).then_some(arg);
-    }
+    packet::run(obj_pts, obj_nrm, &order, &ht, egg, &mut out, isa);
     out
 }
 

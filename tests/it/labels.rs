@@ -1,6 +1,6 @@
 //! Contact maps: Ω_d against GenDexGrasp reference cases (numpy, float64); Ω on constructed
 //! fingertip contacts against its definition.
-use dexfarm::labels::{contact_distance_map, contact_semantic_map, fingers_in_map, min_aligned_distances, min_aligned_distances_brute_force, LabelledHandPoints, MapSettings};
+use dexfarm::labels::{contact_distance_map, contact_semantic_map, fingers_in_map, min_aligned_distances, min_aligned_distances_brute_force, min_aligned_distances_with, Isa, LabelledHandPoints, MapSettings};
 use dexfarm::math::{P3, V3};
 
 #[test]
@@ -98,6 +98,15 @@ fn a_hand_3cm_away_labels_nothing_and_two_opposite_fingers_make_two_patches() {
     assert!(under > 0.8 && top < 0.1, "peak under the thumb {under}, far side {top}");
 }
 
+/// The pruned search on the widest vectors the CPU has and on the portable code: the two must
+/// agree bit for bit (the search only ever takes `D` with one scalar expression).
+fn pruned(o: &[P3], n: &[V3], h: &[P3], gamma: f64) -> Vec<f64> {
+    let best = min_aligned_distances(o, n, h, gamma);
+    let portable = min_aligned_distances_with(o, n, h, gamma, Isa::Portable);
+    assert!(best.iter().zip(&portable).all(|(a, b)| a.to_bits() == b.to_bits()), "vector and portable paths differ");
+    best
+}
+
 #[test]
 fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
     use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
@@ -113,7 +122,7 @@ fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
             let wrist = dexfarm::math::pose_from_xyz_rpy([r.random::<f64>() * 0.2 - 0.1, r.random::<f64>() * 0.2 - 0.1, r.random::<f64>() * 0.2 - 0.15], [r.random::<f64>() * 6.0, r.random::<f64>() * 3.0, r.random::<f64>() * 6.0]);
             let fk = hand.forward(&hand.open_pose);
             let h: Vec<P3> = hand.surface_points.iter().map(|p| wrist * (fk[p.link] * p.p_link)).collect();
-            let fast = min_aligned_distances(&o.cloud.points, &o.cloud.normals, &h, 2.0);
+            let fast = pruned(&o.cloud.points, &o.cloud.normals, &h, 2.0);
             let slow = min_aligned_distances_brute_force(&o.cloud.points, &o.cloud.normals, &h, 2.0);
             for (a, b) in fast.iter().zip(&slow) {
                 assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{name}: {a} vs {b}");
@@ -217,7 +226,7 @@ fn pruned_min_aligned_distance_equals_brute_force_at_the_surface_and_for_any_gam
         })
         .collect();
     for gamma in [2.0, 0.0, 0.5, 5.0] {
-        same(&min_aligned_distances(op, on, &h, gamma), &min_aligned_distances_brute_force(op, on, &h, gamma), &format!("surface, γ {gamma}"));
+        same(&pruned(op, on, &h, gamma), &min_aligned_distances_brute_force(op, on, &h, gamma), &format!("surface, γ {gamma}"));
     }
     // random clouds: object points in a 10 cm cube with random unit normals, hand points in clusters
     for case in 0..4 {
@@ -226,7 +235,7 @@ fn pruned_min_aligned_distance_equals_brute_force_at_the_surface_and_for_any_gam
         let centres: Vec<P3> = (0..6).map(|_| P3::new(r.random::<f64>(), r.random::<f64>(), r.random::<f64>()) * 0.3 - V3::repeat(0.1)).collect();
         let h: Vec<P3> = (0..600).map(|k| centres[k % 6] + V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 0.04).collect();
         for gamma in [2.0, 1.0, 3.0] {
-            same(&min_aligned_distances(&op, &on, &h, gamma), &min_aligned_distances_brute_force(&op, &on, &h, gamma), &format!("random case {case}, γ {gamma}"));
+            same(&pruned(&op, &on, &h, gamma), &min_aligned_distances_brute_force(&op, &on, &h, gamma), &format!("random case {case}, γ {gamma}"));
         }
     }
 }
