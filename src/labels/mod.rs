@@ -126,16 +126,16 @@ fn egg_ball(gamma: f64) -> (f64, f64) {
 /// [`egg_ball`] around `o + a·U·n_o`, dilated by `m = γ·1e-5·exp(γ·1e-5·e^{2γ}/U)` for the
 /// `1e-5` of the cosine (which only lets the region grow behind the point, by at most `m`; for
 /// `U < 1 mm` only the first ball is used). The hand points sit in a k-d tree with bounding
-/// boxes (leaves of 8); each object point walks it, nearer child first, skipping
-/// every node whose box misses the egg's ball for the best `U` so far (`B(o, U)` below 1 mm),
-/// and evaluates the hand points inside both balls: a leaf first has to pass a lower bound of
-/// `D` over its box, and the exponential is taken only where the polynomial lower bound of `D`
-/// ([`exp_lower`]) is below `U`. Only `U` is returned, so which of several equal hand points
-/// is kept does not matter. The object points are visited in an order coherent in position and
-/// normal, in packets of 8 consecutive points that walk the tree together (vector instructions
-/// across the packet, see `packet.rs`); each packet starts from upper bounds of `D` over the
-/// leaves that held the previous packet's nearest hand points, so the balls are small from the
-/// start.
+/// boxes (leaves of 8). The object points are taken in an order coherent in position and
+/// normal, in packets of 8 consecutive points that walk the tree together, nearer child first
+/// (`packet.rs`, vector instructions across the packet): a node is skipped when its box misses
+/// the egg's ball of every point of the packet for its best `U` so far (`B(o, U)` below 1 mm).
+/// At a leaf, a point of the packet goes on only if a lower bound of `D` over the leaf's box is
+/// below its `U`; then the hand points inside both its balls are tested, and the exponential is
+/// taken only where the polynomial lower bound of `D` ([`exp_lower`]) is below `U`. Only `U` is
+/// returned, so which of several equal hand points is kept does not matter. Each packet starts
+/// from upper bounds of `D` over the leaves that held the previous packet's nearest hand
+/// points, so the balls are small from the start.
 pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64) -> Vec<f64> {
     min_aligned_distances_with(obj_pts, obj_nrm, hand_pts, gamma, Isa::Best)
 }

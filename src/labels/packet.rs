@@ -93,7 +93,12 @@ impl Packet {
     fn lower(&mut self, l: usize, v: f64, arg: u32, egg: &Egg) {
         self.u[l] = v;
         self.arg[l] = arg;
-        let (c, r2) = egg.ball(self.lane_o(l), self.lane_n(l), v);
+        self.set_ball(l, egg);
+    }
+    /// Lane `l`'s ball for its `u`.
+    #[inline(always)]
+    fn set_ball(&mut self, l: usize, egg: &Egg) {
+        let (c, r2) = egg.ball(self.lane_o(l), self.lane_n(l), self.u[l]);
         (self.c[0][l], self.c[1][l], self.c[2][l], self.r2[l]) = (c[0], c[1], c[2], r2);
     }
     /// Does any lane's ball meet the box?
@@ -173,8 +178,7 @@ impl Packet {
     #[inline(always)]
     fn refresh(&mut self, egg: &Egg) {
         for l in 0..LANES {
-            let (c, r2) = egg.ball(self.lane_o(l), self.lane_n(l), self.u[l]);
-            (self.c[0][l], self.c[1][l], self.c[2][l], self.r2[l]) = (c[0], c[1], c[2], r2);
+            self.set_ball(l, egg);
         }
     }
 }
