@@ -297,19 +297,21 @@ fn search_avx2(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg:
 pub enum Isa {
     /// The best the CPU has.
     Best,
+    /// AVX2 at most (for tests of that path on CPUs with AVX-512).
+    Avx2,
     /// Plain code (the build's baseline).
     Portable,
 }
 
-/// [`search`] with the widest vectors the CPU has (or the portable code).
+/// [`search`] with the widest vectors the CPU has, up to `isa`.
 pub(super) fn run(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg, out: &mut [f64], isa: Isa) {
     #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Best {
-        if std::arch::is_x86_feature_detected!("avx512f") {
+    {
+        if isa == Isa::Best && std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F (checked above)
             return unsafe { search_avx512(obj_pts, obj_nrm, order, ht, egg, out) };
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if isa != Isa::Portable && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked above)
             return unsafe { search_avx2(obj_pts, obj_nrm, order, ht, egg, out) };
         }

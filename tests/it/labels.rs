@@ -98,12 +98,15 @@ fn a_hand_3cm_away_labels_nothing_and_two_opposite_fingers_make_two_patches() {
     assert!(under > 0.8 && top < 0.1, "peak under the thumb {under}, far side {top}");
 }
 
-/// The pruned search on the widest vectors the CPU has and on the portable code: the two must
-/// agree bit for bit (the search only ever takes `D` with one scalar expression).
+/// The pruned search on the widest vectors the CPU has, on AVX2 at most, and on the portable
+/// code: all must agree bit for bit (the search only ever takes `D` with one scalar
+/// expression).
 fn pruned(o: &[P3], n: &[V3], h: &[P3], gamma: f64) -> Vec<f64> {
     let best = min_aligned_distances(o, n, h, gamma);
-    let portable = min_aligned_distances_with(o, n, h, gamma, Isa::Portable);
-    assert!(best.iter().zip(&portable).all(|(a, b)| a.to_bits() == b.to_bits()), "vector and portable paths differ");
+    for isa in [Isa::Avx2, Isa::Portable] {
+        let other = min_aligned_distances_with(o, n, h, gamma, isa);
+        assert!(best.iter().zip(&other).all(|(a, b)| a.to_bits() == b.to_bits()), "the best and the {isa:?} paths differ");
+    }
     best
 }
 
