@@ -316,6 +316,8 @@ pub(super) fn run(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, e
             return unsafe { search_avx2(obj_pts, obj_nrm, order, ht, egg, out) };
         }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = isa; // one path only
     search(obj_pts, obj_nrm, order, ht, egg, out)
 }
 
