@@ -141,18 +141,25 @@ impl Packet {
         }
         bits
     }
+    /// For hand point `h` and lane `l`: `h − o`, its squared length, its length and the
+    /// exponent `x = γ(1 − cos)` of `D` (the expressions of [`super::aligned_below`]).
+    #[inline(always)]
+    fn pair(&self, h: [f64; 3], l: usize, gamma: f64) -> (f64, f64, f64) {
+        let v = [h[0] - self.o[0][l], h[1] - self.o[1][l], h[2] - self.o[2][l]];
+        let d2o = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        let d = d2o.sqrt();
+        let x = gamma * (1.0 - (v[0] * self.n[0][l] + v[1] * self.n[1][l] + v[2] * self.n[2][l]) / (d + 1e-5));
+        (d2o, d, x)
+    }
     /// The lanes where the hand point `h` passes the balls and the polynomial lower bound of
     /// `D`, among `lanes`, as bits.
     #[inline(always)]
     fn point_lanes(&self, h: [f64; 3], gamma: f64, lanes: u32) -> u32 {
         let mut bits = 0u32;
         for l in 0..LANES {
-            let v = [h[0] - self.o[0][l], h[1] - self.o[1][l], h[2] - self.o[2][l]];
-            let d2o = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            let (d2o, d, x) = self.pair(h, l, gamma);
             let w = [h[0] - self.c[0][l], h[1] - self.c[1][l], h[2] - self.c[2][l]];
             let d2c = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-            let d = d2o.sqrt();
-            let x = gamma * (1.0 - (v[0] * self.n[0][l] + v[1] * self.n[1][l] + v[2] * self.n[2][l]) / (d + 1e-5));
             let u = self.u[l];
             let pass = d2o < u * u && d2c < self.r2[l] && d * exp_lower(x) <= u;
             bits |= (pass as u32) << l;
@@ -165,9 +172,7 @@ impl Packet {
     #[inline(always)]
     fn seed(&mut self, h: [f64; 3], arg: u32, gamma: f64) {
         for l in 0..LANES {
-            let v = [h[0] - self.o[0][l], h[1] - self.o[1][l], h[2] - self.o[2][l]];
-            let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            let x = gamma * (1.0 - (v[0] * self.n[0][l] + v[1] * self.n[1][l] + v[2] * self.n[2][l]) / (d + 1e-5));
+            let (_, d, x) = self.pair(h, l, gamma);
             let ub = d * exp_upper(x) * (1.0 + 1e-12);
             let lower = ub < self.u[l];
             self.u[l] = if lower { ub } else { self.u[l] };
@@ -188,8 +193,9 @@ impl Packet {
 #[inline(always)]
 fn search(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg, out: &mut [f64]) {
     let gamma = egg.gamma;
-    // leaf slots (node → leaf number) and the padded leaf points
+    // leaf slots (node → leaf number), the padded leaf points, and each hand point's leaf
     let mut slot = vec![u32::MAX; ht.nodes.len()];
+    let mut leaf_of = vec![0u32; ht.pts.len()];
     let mut lp = LeafPoints { x: Vec::new(), y: Vec::new(), z: Vec::new(), id: Vec::new() };
     for (i, &[s0, s1, l, _]) in ht.nodes.iter().enumerate() {
         if l == 0 {
@@ -199,11 +205,6 @@ fn search(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg,
             lp.y.push(ids.map(|k| ht.pts[k as usize][1]));
             lp.z.push(ids.map(|k| ht.pts[k as usize][2]));
             lp.id.push(ids);
-        }
-    }
-    let mut leaf_of = vec![0u32; ht.pts.len()];
-    for (i, &[s0, s1, l, _]) in ht.nodes.iter().enumerate() {
-        if l == 0 {
             leaf_of[s0 as usize..s1 as usize].fill(slot[i]);
         }
     }
