@@ -824,3 +824,293 @@ impl WristPrior {
         out
     }
 }
+
+/// A pose of one finger link that reproduces its finger's patch of a map on its own
+/// ([`Detector::link_candidates`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkCandidate {
+    /// Finger class of the patch.
+    pub class: u8,
+    /// Link index.
+    pub link: usize,
+    /// The link's pose, object frame.
+    pub object_from_link: Pose,
+    /// IoU of the points the link alone would label (the map's rule, with the object SDF's
+    /// nearest point for the projection) against the patch, damped by penetration deeper than
+    /// 1 mm (factor `exp(−excess / 2 mm)`).
+    pub score: f64,
+}
+
+impl<'a> Detector<'a> {
+    /// Score of link surface points `pts` at `object_from_link` against the patch of `class`
+    /// (`patch_n` points): see [`LinkCandidate::score`]. `seen`/`stamp` deduplicate labelled
+    /// points without clearing.
+    #[allow(clippy::too_many_arguments)]
+    fn link_score(&self, pts: &[usize], object_from_link: &Pose, omega: &[u8], class: u8, patch_n: usize, seen: &mut [u32], stamp: u32) -> f64 {
+        let ms = crate::labels::MapSettings::default();
+        let (thr, tau) = (ms.contact_threshold_m, ms.tau_m);
+        let cloud = &self.obj.cloud.points;
+        let mut min_d = f64::INFINITY;
+        let (mut inter, mut lab) = (0usize, 0usize);
+        for &i in pts {
+            let v = object_from_link * self.hand.surface_points[i].p_link;
+            let (d, g) = self.sdf.distance_and_gradient(&v);
+            min_d = min_d.min(d);
+            if d.abs() >= thr {
+                continue;
+            }
+            let p = v - g * d;
+            self.grid.for_each_near(&p, tau, |pi| {
+                if seen[pi] != stamp && (cloud[pi] - p).norm_squared() <= tau * tau {
+                    seen[pi] = stamp;
+                    lab += 1;
+                    inter += (omega[pi] == class) as usize;
+                }
+            });
+        }
+        let union = lab + patch_n - inter;
+        let iou = if union == 0 { 0.0 } else { inter as f64 / union as f64 };
+        iou * (-(-min_d - 0.001).max(0.0) / 0.002).exp()
+    }
+
+    /// Poses of the links of finger `class` that reproduce its patch of `omega` alone, best
+    /// first (at most `keep`): every link of the finger, anchored by one of its surface points
+    /// on the patch centre with that point's normal against the patch normal, spun about the
+    /// normal; the best refined by hill climbing on the score.
+    pub fn link_candidates(&self, omega: &[u8], class: u8, keep: usize) -> Vec<LinkCandidate> {
+        let cloud = &self.obj.cloud;
+        let idx: Vec<usize> = (0..omega.len().min(cloud.points.len())).filter(|&i| omega[i] == class).collect();
+        let Some(finger) = self.hand.fingers.iter().find(|f| f.role.class() == class) else { return Vec::new() };
+        if idx.is_empty() {
+            return Vec::new();
+        }
+        let c = centroid(&cloud.points, &idx);
+        let o = idx.iter().map(|&i| cloud.points[i]).min_by(|a, b| (a - c).norm_squared().total_cmp(&(b - c).norm_squared())).expect("patch");
+        let n = Unit::new_normalize(idx.iter().map(|&i| cloud.normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z()));
+        let mut seen = vec![0u32; cloud.points.len()];
+        let mut stamp = 0u32;
+        let mut cands: Vec<(LinkCandidate, Vec<usize>)> = Vec::new();
+        let spins = 24;
+        for &l in &finger.links {
+            let pts: Vec<usize> = (0..self.hand.surface_points.len()).filter(|&i| self.hand.surface_points[i].link == l).collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let pos: Vec<P3> = pts.iter().map(|&i| self.hand.surface_points[i].p_link).collect();
+            for a in crate::geometry::sampling::farthest_point_sampling(&pos, 32.min(pts.len()), 0) {
+                let h = &self.hand.surface_points[pts[a]];
+                let r0 = UnitQuaternion::rotation_between(&h.n_link, &(-n.into_inner())).unwrap_or_else(|| {
+                    let perp = h.n_link.cross(&V3::x()).try_normalize(1e-6).unwrap_or_else(|| h.n_link.cross(&V3::y()).normalize());
+                    UnitQuaternion::from_axis_angle(&Unit::new_unchecked(perp), std::f64::consts::PI)
+                });
+                for k in 0..spins {
+                    let r = UnitQuaternion::from_axis_angle(&n, std::f64::consts::TAU * k as f64 / spins as f64) * r0;
+                    let pose = Pose::from_parts(Translation3::from(o.coords - r * h.p_link.coords), r);
+                    stamp += 1;
+                    let score = self.link_score(&pts, &pose, omega, class, idx.len(), &mut seen, stamp);
+                    cands.push((LinkCandidate { class, link: l, object_from_link: pose, score }, pts.clone()));
+                }
+            }
+        }
+        cands.sort_by(|a, b| b.0.score.total_cmp(&a.0.score));
+        cands.truncate(keep.max(1) * 3);
+        // hill climbing: moves of the link about the patch centre, halved when none helps
+        let t1 = n.cross(&if n.x.abs() < 0.9 { V3::x() } else { V3::y() }).normalize();
+        let t2 = n.cross(&t1);
+        let axes = [t1, t2, n.into_inner()];
+        for (cand, pts) in cands.iter_mut() {
+            let (mut step_m, mut step_rad) = (0.004, 0.15);
+            for _ in 0..40 {
+                let mut improved = false;
+                for ax in axes {
+                    for sgn in [-1.0, 1.0] {
+                        for rot in [false, true] {
+                            let m = if rot {
+                                let r = UnitQuaternion::from_scaled_axis(ax * (sgn * step_rad));
+                                Pose::from_parts(Translation3::from(o.coords - r * o.coords), r)
+                            } else {
+                                Pose::from_parts(Translation3::from(ax * (sgn * step_m)), UnitQuaternion::identity())
+                            };
+                            let pose = m * cand.object_from_link;
+                            stamp += 1;
+                            let s = self.link_score(pts, &pose, omega, class, idx.len(), &mut seen, stamp);
+                            if s > cand.score {
+                                cand.score = s;
+                                cand.object_from_link = pose;
+                                improved = true;
+                            }
+                        }
+                    }
+                }
+                if !improved {
+                    step_m *= 0.5;
+                    step_rad *= 0.5;
+                    if step_m < 0.0005 {
+                        break;
+                    }
+                }
+            }
+        }
+        let mut out: Vec<LinkCandidate> = cands.into_iter().map(|c| c.0).collect();
+        out.sort_by(|a, b| b.score.total_cmp(&a.score));
+        out.truncate(keep);
+        out
+    }
+
+    /// Wrist and joints that put every given link at its candidate pose (damped least squares
+    /// over four spread points per link), from `wrist` and `q`; returns them with the RMS of
+    /// the point residuals, m.
+    pub fn fit_links(&self, targets: &[LinkCandidate], mut wrist: Pose, mut q: Vec<f64>, iterations: usize) -> (Pose, Vec<f64>, f64) {
+        let (lo, hi) = self.hand.tree.limits();
+        let n = 6 + self.hand.dof();
+        // four spread reference points per target link (link frame)
+        let refs: Vec<Vec<P3>> = targets
+            .iter()
+            .map(|t| {
+                let pos: Vec<P3> = self.hand.surface_points.iter().filter(|h| h.link == t.link).map(|h| h.p_link).collect();
+                crate::geometry::sampling::farthest_point_sampling(&pos, 4.min(pos.len()), 0).into_iter().map(|i| pos[i]).collect()
+            })
+            .collect();
+        let eval = |wrist: &Pose, q: &[f64], jac: bool| {
+            let fk = self.hand.forward(q);
+            let mut jtj = DMatrix::<f64>::zeros(n, n);
+            let mut jtr = DVector::<f64>::zeros(n);
+            let (mut cost, mut cnt) = (0.0, 0usize);
+            for (t, rs) in targets.iter().zip(&refs) {
+                for p in rs {
+                    let goal = t.object_from_link * p;
+                    let (x, j) = if jac { self.hand.object_point_jacobian(wrist, &fk, t.link, p) } else { (wrist * (fk[t.link] * p), nalgebra::Matrix3xX::zeros(0)) };
+                    let r = x - goal;
+                    cost += r.norm_squared();
+                    cnt += 1;
+                    if jac {
+                        jtj += j.transpose() * &j;
+                        jtr += j.transpose() * r;
+                    }
+                }
+            }
+            (cost, jtj, jtr, cnt)
+        };
+        let mut lambda = 1e-3;
+        let (mut cost, mut jtj, mut jtr, cnt) = eval(&wrist, &q, true);
+        for _ in 0..iterations {
+            let mut improved = false;
+            for _ in 0..8 {
+                let mut a = jtj.clone();
+                for k in 0..n {
+                    a[(k, k)] += lambda * (1.0 + jtj[(k, k)]);
+                }
+                let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let (w2, q2) = self.apply(&wrist, &q, &step, &lo, &hi);
+                let (c2, ..) = eval(&w2, &q2, false);
+                if c2 < cost {
+                    wrist = w2;
+                    q = q2;
+                    lambda = (lambda * 0.3).max(1e-7);
+                    improved = true;
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+            let prev = cost;
+            (cost, jtj, jtr, _) = eval(&wrist, &q, true);
+            if prev - cost < 1e-12 * prev.max(1e-12) {
+                break;
+            }
+        }
+        (wrist, q, (cost / cnt.max(1) as f64).sqrt())
+    }
+
+    /// Starts from link candidates: per finger of the map its best `keep` link poses; for each
+    /// finger's best pose and each of three joint closures, the wrist that puts that link
+    /// there, then [`Detector::fit_links`] to every finger's best pose. Sorted by the link fit's
+    /// RMS (returned as the third field).
+    pub fn link_starts(&self, omega: &[u8], keep: usize) -> Vec<(Pose, Vec<f64>, f64)> {
+        let present = omega.iter().filter(|c| (1..=5).contains(*c)).fold(0u8, |m, &c| m | (1 << (c - 1)));
+        let per: Vec<Vec<LinkCandidate>> = (1..=5u8).filter(|c| present & (1 << (c - 1)) != 0).map(|c| self.link_candidates(omega, c, keep)).filter(|v| !v.is_empty()).collect();
+        if per.is_empty() {
+            return Vec::new();
+        }
+        let best: Vec<LinkCandidate> = per.iter().map(|v| v[0].clone()).collect();
+        let (lo, hi) = self.hand.tree.limits();
+        let open = self.hand.open_pose.clone();
+        let mid: Vec<f64> = (0..open.len()).map(|k| 0.5 * (lo[k] + hi[k])).collect();
+        let closures: Vec<Vec<f64>> = [0.0, 0.5, 1.0].iter().map(|s| open.iter().zip(&mid).map(|(o, m)| o + s * (m - o)).collect()).collect();
+        let mut out = Vec::new();
+        for t in &best {
+            for q in &closures {
+                let fk = self.hand.forward(q);
+                let wrist = t.object_from_link * fk[t.link].inverse();
+                out.push(self.fit_links(&best, wrist, q.clone(), 100));
+            }
+        }
+        out.sort_by(|a, b| a.2.total_cmp(&b.2));
+        out
+    }
+}
+
+impl<'a> Detector<'a> {
+    /// Detection by DexGraspNet's annealing with the map as a steering term: `runs`
+    /// annealings of `iterations` steps with the synthesis energy, whose contacts switch only
+    /// among the candidates of the map's fingers and are pulled onto their own finger's patch
+    /// ([`crate::grasp::energy::Steering::patches`], weight `patch_weight`), while the
+    /// fingertips of fingers not in the map keep 1 cm from the object. Even runs start from
+    /// synthesis's own initialisation, odd runs approach the patches' centroid against their
+    /// mean normal. Returns every run's final (wrist, joints, energy without the steering).
+    pub fn anneal_starts(&self, energy: &mut GraspEnergy, omega: &[u8], runs: usize, iterations: usize, patch_weight: f64, seed: u64) -> Vec<(Pose, Vec<f64>, f64)> {
+        use crate::rng::RngExt;
+        let cloud = &self.obj.cloud;
+        let (_, _, map_fingers, _) = self.patches(omega);
+        if map_fingers == 0 || omega.len() != cloud.points.len() {
+            return Vec::new();
+        }
+        let mut patches = vec![Vec::new(); 6];
+        let mut all = Vec::new();
+        for (i, &c) in omega.iter().enumerate() {
+            if (1..=5).contains(&c) && map_fingers & (1 << (c - 1)) != 0 {
+                patches[c as usize].push(cloud.points[i]);
+                all.push(i);
+            }
+        }
+        let centre = centroid(&cloud.points, &all);
+        let n_mean = all.iter().map(|&i| cloud.normals[i]).sum::<V3>().try_normalize(1e-9);
+        let slots: Vec<Vec<usize>> = (1..=5u8).filter(|c| map_fingers & (1 << (c - 1)) != 0).map(|c| self.finger_candidates[c as usize].clone()).filter(|v| !v.is_empty()).collect();
+        let avoid: Vec<(usize, P3)> = self.hand.fingers.iter().filter(|f| map_fingers & (1 << (f.role.class() - 1)) == 0).map(|f| (f.tip_link, f.tip_point)).collect();
+        let w = self.settings.label.weights;
+        let mut out = Vec::new();
+        for r in 0..runs {
+            let mut rng = crate::rng::stream(seed, crate::rng::Stage::Grasp, crate::rng::mix64(u64::from(map_fingers) << 32 | r as u64));
+            let (x, mut contacts) = match (r % 2, n_mean) {
+                (1, Some(n)) => {
+                    // the patches' centroid seen from outside, along a direction within 60° of
+                    // their mean normal
+                    let perp = n.cross(&if n.x.abs() < 0.9 { V3::x() } else { V3::y() }).normalize();
+                    let spin = UnitQuaternion::from_axis_angle(&Unit::new_normalize(n), rng.random::<f64>() * std::f64::consts::TAU);
+                    let tilt = UnitQuaternion::from_axis_angle(&Unit::new_normalize(spin * perp), rng.random::<f64>() * std::f64::consts::FRAC_PI_3);
+                    let out_dir = tilt * n;
+                    let surface = self.sdf.distance_and_gradient(&centre).0.max(0.0);
+                    self.synth.initial_at(&mut rng, centre + out_dir * (self.synth.settings.init.hull_inflation_m + surface), -out_dir)
+                }
+                _ => self.synth.initial(&mut rng),
+            };
+            for (k, c) in contacts.iter_mut().enumerate() {
+                let allowed = &slots[k % slots.len()];
+                *c = allowed[*c % allowed.len()];
+            }
+            energy.steering = crate::grasp::energy::Steering { patches: patches.clone(), patch_weight, avoid: avoid.clone(), avoid_margin_m: 0.01, avoid_weight: 100.0, ..Default::default() };
+            let (x, contacts, ..) = self.synth.anneal(energy, &mut rng, &slots, x, contacts, iterations);
+            energy.steering = crate::grasp::energy::Steering::default();
+            let e = energy.evaluate(&x, &contacts, None).total(&w);
+            let wrist = crate::grasp::energy::pose_from_x(&x);
+            out.push((wrist, x[9..].to_vec(), e));
+        }
+        energy.steering = crate::grasp::energy::Steering::default();
+        out
+    }
+}
