@@ -131,52 +131,7 @@ fn main() {
                     }
                     v
                 });
-                // experiment: starts from per-finger link poses fitted to the patches
-                let from_links = std::env::var("DETECT_LINKS").ok().map(|k| {
-                    let k: usize = k.parse().expect("DETECT_LINKS: a count");
-                    if verbose {
-                        let fk = hand.forward(&g.q);
-                        for c in 1..=5u8 {
-                            let cands = det.link_candidates(&g.contact_semantic, c, 3);
-                            if cands.is_empty() {
-                                continue;
-                            }
-                            let e: Vec<String> = cands.iter().map(|lc| {
-                                let truth = g.object_from_wrist * fk[lc.link];
-                                let (dt, dr) = wrist_error(&lc.object_from_link, &truth);
-                                format!("link {} score {:.2}: {:.1} mm {:.0}°", lc.link, lc.score, dt * 1e3, dr)
-                            }).collect();
-                            println!("  class {c}: {}", e.join("; "));
-                        }
-                    }
-                    let st = det.link_starts(&g.contact_semantic, 3);
-                    if verbose {
-                        let e: Vec<String> = st.iter().take(5).map(|(w, _, rms)| {
-                            let (dt, dr) = wrist_error(w, &g.object_from_wrist);
-                            format!("{:.0} mm {dr:.0}° (rms {:.1} mm)", dt * 1e3, rms * 1e3)
-                        }).collect();
-                        println!("  link starts: {}", e.join(", "));
-                    }
-                    st.into_iter().take(k).map(|(w, q, _)| (w, q)).collect::<Vec<_>>()
-                });
-                // experiment: annealing with the map as a steering term
-                let from_anneal = std::env::var("DETECT_ANNEAL").ok().map(|k| {
-                    let runs: usize = k.parse().expect("DETECT_ANNEAL: a count");
-                    let it = env("DETECT_ANNEAL_IT").map_or(2000, |v| v as usize);
-                    let w = env("DETECT_ANNEAL_W").unwrap_or(100.0);
-                    let mut st = det.anneal_starts(&mut energy, &g.contact_semantic, runs, it, w, 3);
-                    st.sort_by(|a, b| a.2.total_cmp(&b.2));
-                    if verbose {
-                        let e: Vec<String> = st.iter().map(|(w, _, e)| {
-                            let (dt, dr) = wrist_error(w, &g.object_from_wrist);
-                            format!("{:.0} mm {dr:.0}° (E {e:.2})", dt * 1e3)
-                        }).collect();
-                        println!("  anneal: {}", e.join(", "));
-                    }
-                    let keep = env("DETECT_ANNEAL_KEEP").map_or(st.len(), |v| v as usize);
-                    st.into_iter().take(keep).map(|(w, q, _)| (w, q)).collect::<Vec<_>>()
-                });
-                let starts = aside.or(from_anneal).or(from_links).or(from_prior.filter(|v| !v.is_empty()));
+                let starts = aside.or(from_prior.filter(|v| !v.is_empty()));
                 let d = if pick_each && starts.is_some() {
                     let fits: Vec<_> = starts.unwrap_or_default().into_iter().filter_map(|st| det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, Some(vec![st])).ok()).collect();
                     let Some(d) = fits.into_iter().reduce(|a, b| if (by_energy && b.grasp.energy < a.grasp.energy) || (!by_energy && b.map_iou > a.map_iou) { b } else { a }) else { continue };

@@ -174,12 +174,6 @@ pub struct Steering {
     pub avoid_margin_m: f64,
     /// Weight for `avoid`.
     pub avoid_weight: f64,
-    /// Per finger class 0..=5, a patch of object points (object frame, m) that contacts of
-    /// that class are pulled onto: `patch_weight · ‖x_i − p*‖` with `p*` the patch point
-    /// nearest the contact `x_i` (detection from a contact map; empty: off).
-    pub patches: Vec<Vec<P3>>,
-    /// Weight for `patches`.
-    pub patch_weight: f64,
 }
 
 /// Signed distance (m, negative) of a point inside a primitive, shape frame; `None` when it is
@@ -224,9 +218,6 @@ struct EvalCache {
     palm: Option<(f64, V3)>,
     /// Avoided points within their margin: index in `Steering::avoid`, gradient.
     avoid: Vec<(usize, V3)>,
-    /// Contacts pulled onto a patch: index in the contacts, unit direction from the patch
-    /// point to the contact.
-    patch: Vec<(usize, V3)>,
 }
 
 /// The energy of one (object, hand) pair: holds the object SDF, the object cloud (object frame)
@@ -388,9 +379,6 @@ impl<'a> GraspEnergy<'a> {
             let (_, ja) = self.hand.object_point_jacobian(wrist, fk, l, &p);
             add(&mut g, &(n.transpose() * (-self.steering.avoid_weight)), &ja);
         }
-        for &(i, u) in &c.patch {
-            add(&mut g, &(u.transpose() * self.steering.patch_weight), &js[i]);
-        }
         // E_joints
         for (k, &qk) in c.x[9..].iter().enumerate() {
             if qk > self.upper[k] {
@@ -426,7 +414,6 @@ impl<'a> GraspEnergy<'a> {
         cache.ds.clear();
         cache.spen.clear();
         cache.avoid.clear();
-        cache.patch.clear();
         cache.palm = None;
 
         // --- contacts: E_fc and E_dis
@@ -543,18 +530,6 @@ impl<'a> GraspEnergy<'a> {
             if d < self.steering.avoid_margin_m {
                 terms.fc += self.steering.avoid_weight * (self.steering.avoid_margin_m - d);
                 cache.avoid.push((k, n));
-            }
-        }
-
-        for (i, &c) in contacts.iter().enumerate() {
-            let Some(patch) = self.steering.patches.get(self.hand.contact_candidates[c].class as usize).filter(|p| !p.is_empty()) else { continue };
-            let xi = cache.xs[i];
-            let p = patch.iter().min_by(|a, b| (*a - xi).norm_squared().total_cmp(&(*b - xi).norm_squared())).expect("patch");
-            let v = xi - p;
-            let d = v.norm();
-            terms.fc += self.steering.patch_weight * d;
-            if d > 1e-12 {
-                cache.patch.push((i, v / d));
             }
         }
 

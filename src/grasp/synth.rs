@@ -189,7 +189,7 @@ pub struct Synthesizer<'a> {
     obj: &'a PreparedObject,
     hand: &'a HandModel,
     sdf: &'a ObjectSdf,
-    pub(crate) settings: SynthSettings,
+    settings: SynthSettings,
     hull_pts: Vec<P3>,
     hand_centre_w: V3,
     object_radius_m: f64,
@@ -212,7 +212,7 @@ impl<'a> Synthesizer<'a> {
         Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model }
     }
 
-    pub(crate) fn initial(&self, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>) {
+    fn initial(&self, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>) {
         let s = &self.settings.init;
         // an anchor on the inflated convex hull: a random hull point pushed out radially
         let i = (rng.random::<f64>() * self.hull_pts.len() as f64) as usize % self.hull_pts.len();
@@ -225,14 +225,6 @@ impl<'a> Synthesizer<'a> {
         // inward direction: toward the nearest object surface point
         let (d_anchor, g_anchor) = self.sdf.distance_and_gradient(&anchor);
         let inward = if d_anchor > 0.0 { -g_anchor } else { -dir };
-        self.initial_at(rng, anchor, inward)
-    }
-
-    /// The rest of [`Synthesizer::initial`] from an anchor point (object frame, m) and the
-    /// inward direction there: the approach tilted and spun, the hand backed off from the
-    /// anchor, the joints jittered about the open pose, random contacts.
-    pub(crate) fn initial_at(&self, rng: &mut StreamRng, anchor: P3, inward: V3) -> (Vec<f64>, Vec<usize>) {
-        let s = &self.settings.init;
         // approach: the inward direction tilted by up to `deviate`, spun about itself
         let tilt = s.deviate_rad * (2.0 * rng.random::<f64>() - 1.0);
         let spin = std::f64::consts::TAU * rng.random::<f64>();
@@ -268,24 +260,11 @@ impl<'a> Synthesizer<'a> {
         let mut rng = stream(s.seed, Stage::Grasp, mix64(self.stream_base) ^ u64::from(index));
         let requested = self.draw_type(&mut rng);
         let slots = self.steer(energy, requested, &mut rng);
-        let (x, mut contacts) = self.initial(&mut rng);
+        let (mut x, mut contacts) = self.initial(&mut rng);
         for (k, c) in contacts.iter_mut().enumerate() {
             let allowed = &slots[k % slots.len()];
             *c = allowed[*c % allowed.len()];
         }
-        let (x, contacts, e, e0, accepted) = self.anneal(energy, &mut rng, &slots, x, contacts, s.iterations);
-        energy.steering = crate::grasp::energy::Steering::default();
-        let mut g = self.label(energy, index, &x, &contacts, e, accepted);
-        g.initial_energy = e0;
-        g.requested_type = requested;
-        g
-    }
-
-    /// DexGraspNet's annealing from `x` with `contacts` for `iterations` steps (the settings'
-    /// schedule), contact `k` switching among `slots[k % slots.len()]`: returns the final
-    /// state, its energy, the initial energy and the number of accepted steps.
-    pub(crate) fn anneal(&self, energy: &mut GraspEnergy, rng: &mut StreamRng, slots: &[Vec<usize>], mut x: Vec<f64>, mut contacts: Vec<usize>, iterations: usize) -> (Vec<f64>, Vec<usize>, f64, f64, u32) {
-        let s = &self.settings;
         let dim = x.len();
         let w = s.weights;
         let mut g = vec![0.0; dim];
@@ -295,7 +274,7 @@ impl<'a> Synthesizer<'a> {
         let mut x_new = vec![0.0; dim];
         let mut g_new = vec![0.0; dim];
         let mut accepted = 0u32;
-        for step in 0..iterations {
+        for step in 0..s.iterations {
             let step_size = s.step_size * s.step_decay.powi((step / s.step_every.max(1)) as i32);
             let temp = s.temperature * s.temperature_decay.powi((step / s.temperature_every.max(1)) as i32);
             for k in 0..dim {
@@ -322,7 +301,11 @@ impl<'a> Synthesizer<'a> {
                 accepted += 1;
             }
         }
-        (x, contacts, e, e0, accepted)
+        energy.steering = crate::grasp::energy::Steering::default();
+        let mut g = self.label(energy, index, &x, &contacts, e, accepted);
+        g.initial_energy = e0;
+        g.requested_type = requested;
+        g
     }
 
     /// The requested type of this grasp (None without a type mix).
