@@ -68,7 +68,7 @@ fn main() {
     // detection settings other than the defaults, for experiments
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}: not a number")));
     let d = DetectSettings::default();
-    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), w_soft: env("DETECT_W_SOFT").unwrap_or(d.w_soft), soft_width_m: env("DETECT_SOFT_WIDTH_M").unwrap_or(d.soft_width_m), ..d };
+    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), ..d };
     let mut rows: Vec<Row> = Vec::new();
     // a wrist prior from other grasps (DETECT_PRIOR=K starts; DETECT_PRIOR_GRASPS per object)
     let prior_k = std::env::var("DETECT_PRIOR").ok().map(|v| v.parse::<usize>().expect("DETECT_PRIOR: a count"));
@@ -180,14 +180,6 @@ fn main() {
                         println!("  compensated wrist moves (1 cm along ±x, ±y, ±z; 10° about ±x, ±y, ±z): best map IoU {best:.2}; all {all:?}");
                     }
                     println!("{hname} {} #{}: {} fingers {fingers:05b} palm {palm}: {:.1} mm {dr:.1}° IoU {:.2} cost {:.2e} (at the truth {:.2e}; from the true wrist, open joints: {e2_mm:.1} mm {r2:.1}° IoU {:.2} cost {:.2e})", o.entry.name, g.index, t.name(), dt * 1e3, d.map_iou, d.cost, own.cost, open.map_iou, open.cost);
-                }
-                if std::env::var_os("DETECT_LINKS_TOUCHING").is_some() {
-                    // experiment: how many links touch (a surface point within 5 mm of the object)
-                    let fk = hand.forward(&g.q);
-                    let mut links: Vec<usize> = hand.surface_points.iter().filter(|h| sdf.distance_and_gradient(&(g.object_from_wrist * (fk[h.link] * h.p_link))).0 < 0.005).map(|h| h.link).collect();
-                    links.sort_unstable();
-                    links.dedup();
-                    println!("LT {hname} {} links {} palm {} rec {}", t.name(), links.len(), g.palm_map.iter().any(|&p| p), s && dt < 0.01 && dr < 10.0);
                 }
                 rows.push((hname, t, dt, dr, s, d.map_iou, d.coverage_rms_m, ms));
             }

@@ -96,15 +96,6 @@ pub struct DetectSettings {
     /// when the joints stall).
     #[serde(default)]
     pub joints_first_iterations: usize,
-    /// Weight of the soft-label residual (default: `0`, off): the map's own labelling rule
-    /// with its two thresholds smoothed by sigmoids of `soft_width_m`, one residual per object
-    /// point near the patches or the touching finger points (its soft label of each finger
-    /// against the map's), m-equivalent per point.
-    #[serde(default)]
-    pub w_soft: f64,
-    /// Width of the sigmoids of the soft-label residual, m (default: `0.001`).
-    #[serde(default = "default_soft_width")]
-    pub soft_width_m: f64,
     /// Weight of the pull of the joints toward the open pose, m per rad (default: `0.003`).
     pub w_open: f64,
     /// Weight of the penetration residual (default: `3`).
@@ -140,8 +131,6 @@ impl Default for DetectSettings {
             cover_tangent_m: 0.004,
             w_open: 0.0,
             joints_first_iterations: 0,
-            w_soft: 0.0,
-            soft_width_m: default_soft_width(),
             facing_cos: None,
             w_pen: 3.0,
             w_clear: 1.0,
@@ -152,10 +141,6 @@ impl Default for DetectSettings {
             plane: None,
         }
     }
-}
-
-fn default_soft_width() -> f64 {
-    0.001
 }
 
 /// A plane in the object frame: the allowed side has `normal · x + offset_m ≥ clearance_m`.
@@ -724,9 +709,6 @@ impl<'a> Detector<'a> {
                 }
             }
         }
-        if s.w_soft > 0.0 {
-            self.soft_labels(&world, &fk, wrist, patches, omega, jac, &mut cost, &mut jtj, &mut jtr);
-        }
         // a weak pull of the joints toward the open pose, the synthesis prior, to choose among
         // the many joint configurations that touch the same patches
         if s.w_open > 0.0 {
@@ -747,118 +729,6 @@ impl<'a> Detector<'a> {
             }
         }
         (cost, jtj, jtr, if cov_n > 0 { (cov_sum / cov_n as f64).sqrt() } else { 0.0 })
-    }
-}
-
-impl<'a> Detector<'a> {
-    /// The soft-label residual ([`DetectSettings::w_soft`]): a surface point `h` of a map
-    /// finger with signed distance `d` and gradient `g` touches with weight
-    /// `w = σ((thr − |d|)/s)` and projects to `p = h − d·g`; it labels object point `o` with
-    /// `w·σ((τ − ‖o − p‖)/s)`, and finger `c`'s soft label of `o` is
-    /// `1 − Π_h (1 − w·k)` over its points. For every object point of a patch or within reach
-    /// of a touching point, and every map finger, the residual is
-    /// `w_soft·(soft label − [Ω(o) = c])/√(patch points)`. Derivatives through `h` treat the
-    /// surface as flat at `p` (`∂p/∂h = I − ggᵀ`).
-    #[allow(clippy::too_many_arguments)]
-    fn soft_labels(&self, world: &[P3], fk: &[Pose], wrist: &Pose, patches: &[(u8, Vec<usize>)], omega: &[u8], jac: bool, cost: &mut f64, jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) {
-        let st = &self.settings;
-        let ms = crate::labels::MapSettings::default();
-        let (thr, tau, sw) = (ms.contact_threshold_m, ms.tau_m, st.soft_width_m);
-        let sig = |x: f64| 1.0 / (1.0 + (-x).exp());
-        let n = 6 + self.hand.dof();
-        let cloud = &self.obj.cloud.points;
-        let mut bits = 0u8;
-        for (c, _) in patches {
-            if (1..=5).contains(c) {
-                bits |= 1 << (c - 1);
-            }
-        }
-        // touching points: (hand point, class, w, dw/dh, p, g)
-        struct Touch {
-            i: usize,
-            class: u8,
-            w: f64,
-            dw: V3,
-            p: P3,
-            g: V3,
-        }
-        let mut touch = Vec::new();
-        for (i, h) in self.hand.surface_points.iter().enumerate() {
-            if h.class == 0 || h.class > 5 || bits & (1 << (h.class - 1)) == 0 {
-                continue;
-            }
-            // only points that may touch: |d| < thr + 6 widths
-            let (d, g) = self.sdf.distance_and_gradient(&world[i]);
-            if d.abs() > thr + 6.0 * sw {
-                continue;
-            }
-            let z = (thr - d.abs()) / sw;
-            let w = sig(z);
-            let dw = g * (-(w * (1.0 - w)) / sw * d.signum());
-            touch.push(Touch { i, class: h.class, w, dw, p: world[i] - g * d, g });
-        }
-        // object points: those of the patches (all of their points) and those near a touch
-        let reach = tau + 6.0 * sw;
-        let mut near: Vec<Vec<(usize, f64, V3)>> = Vec::new(); // per listed object point: (touch, a = w·k, ∂a/∂h)
-        let mut slot_of = std::collections::HashMap::new();
-        let mut list: Vec<usize> = Vec::new();
-        for (oi, &c) in omega.iter().enumerate() {
-            if (1..=5).contains(&c) && bits & (1 << (c - 1)) != 0 {
-                slot_of.insert(oi, list.len());
-                list.push(oi);
-                near.push(Vec::new());
-            }
-        }
-        let norm = (list.len().max(1) as f64).sqrt();
-        for (t, tp) in touch.iter().enumerate() {
-            self.grid.for_each_near(&tp.p, reach, |oi| {
-                let v = tp.p - cloud[oi];
-                let rho = v.norm();
-                if rho > reach {
-                    return;
-                }
-                let k = sig((tau - rho) / sw);
-                let dk = if rho > 1e-12 { (v / rho - tp.g * (tp.g.dot(&v) / rho)) * (-(k * (1.0 - k)) / sw) } else { V3::zeros() };
-                let slot = *slot_of.entry(oi).or_insert_with(|| {
-                    list.push(oi);
-                    near.push(Vec::new());
-                    list.len() - 1
-                });
-                near[slot].push((t, tp.w * k, tp.dw * k + dk * tp.w));
-            });
-        }
-        let jacs: Vec<nalgebra::Matrix3xX<f64>> = if jac { touch.iter().map(|t| self.hand.object_point_jacobian(wrist, fk, self.hand.surface_points[t.i].link, &self.hand.surface_points[t.i].p_link).1).collect() } else { Vec::new() };
-        let scale = st.w_soft / norm;
-        for (slot, &oi) in list.iter().enumerate() {
-            for c in 1..=5u8 {
-                if bits & (1 << (c - 1)) == 0 {
-                    continue;
-                }
-                let target = if omega[oi] == c { 1.0 } else { 0.0 };
-                let mine: Vec<&(usize, f64, V3)> = near[slot].iter().filter(|(t, ..)| touch[*t].class == c).collect();
-                if mine.is_empty() && target == 0.0 {
-                    continue;
-                }
-                let prod: f64 = mine.iter().map(|(_, a, _)| 1.0 - a).product();
-                let r = scale * ((1.0 - prod) - target);
-                *cost += r * r;
-                if jac && !mine.is_empty() {
-                    let mut row = nalgebra::RowDVector::<f64>::zeros(n);
-                    for (k, (t, a, da)) in mine.iter().enumerate() {
-                        // ∂(1 − Π(1 − a_j))/∂a_k = Π_{j≠k}(1 − a_j)
-                        let others: f64 = mine.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, (_, aj, _))| 1.0 - aj).product();
-                        let _ = a;
-                        row += (da.transpose() * (scale * others)) * &jacs[*t];
-                    }
-                    for a in 0..n {
-                        jtr[a] += row[a] * r;
-                        for b in a..n {
-                            jtj[(a, b)] += row[a] * row[b];
-                        }
-                    }
-                }
-            }
-        }
     }
 }
 
@@ -952,41 +822,5 @@ impl WristPrior {
         out.sort_by(|x, y| x.2.total_cmp(&y.2));
         out.truncate(k);
         out
-    }
-}
-
-#[cfg(test)]
-mod soft_fd {
-    use super::*;
-    #[test]
-    fn soft_label_gradient_matches_differences() {
-        use crate::assets::object_db::{prepare_all, ObjectDbSettings};
-        let objs = prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects;
-        let o = objs.iter().find(|o| o.entry.name.starts_with("bottle")).unwrap();
-        let hand = crate::hand::builtin::load("dlr_hit2").unwrap();
-        let sdf = ObjectSdf::new(o);
-        let g = &crate::grasp::synth::synthesize(o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 5, ..Default::default() }, 1)[0];
-        let det = Detector::new(o, &hand, &sdf, DetectSettings { w_soft: 0.003, w_cover: 0.0, w_pen: 0.0, w_clear: 0.0, label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
-        let (_, _, _, patches) = det.patches(&g.contact_semantic);
-        let clear = vec![false; hand.surface_points.len()];
-        let n = 6 + hand.dof();
-        // a pose 3 mm off, so labels are partial
-        let w0 = Pose::from_parts(Translation3::from(g.object_from_wrist.translation.vector + V3::new(0.003, -0.002, 0.001)), g.object_from_wrist.rotation);
-        let mut cache = SdfCache { pos: vec![P3::origin(); hand.surface_points.len()], d: vec![f64::NEG_INFINITY; hand.surface_points.len()] };
-        let (c0, _, jtr, _) = det.normal_equations(&w0, &g.q, &patches, &g.contact_semantic, &clear, true, &mut cache);
-        let (lo, hi) = hand.tree.limits();
-        for k in 0..n {
-            let h = 1e-6;
-            let mut st = DVector::zeros(n);
-            st[k] = h;
-            let (wp, qp) = det.apply(&w0, &g.q, &st, &lo, &hi);
-            st[k] = -h;
-            let (wm, qm) = det.apply(&w0, &g.q, &st, &lo, &hi);
-            let mut c1 = SdfCache { pos: vec![P3::origin(); hand.surface_points.len()], d: vec![f64::NEG_INFINITY; hand.surface_points.len()] };
-            let (cp, ..) = det.normal_equations(&wp, &qp, &patches, &g.contact_semantic, &clear, false, &mut c1);
-            let (cm, ..) = det.normal_equations(&wm, &qm, &patches, &g.contact_semantic, &clear, false, &mut c1);
-            let fd = (cp - cm) / (2.0 * h) / 2.0;
-            eprintln!("k {k}: cost {c0:.3e} analytic {:.4e} fd {:.4e}", jtr[k], fd);
-        }
     }
 }
