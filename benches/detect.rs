@@ -68,7 +68,7 @@ fn main() {
     // detection settings other than the defaults, for experiments
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}: not a number")));
     let d = DetectSettings::default();
-    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), pen_slack_m: env("DETECT_PEN_SLACK_M").unwrap_or(d.pen_slack_m), clearance_m: env("DETECT_CLEARANCE_M").unwrap_or(d.clearance_m), ..d };
+    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), ..d };
     let mut rows: Vec<Row> = Vec::new();
     // a wrist prior from other grasps (DETECT_PRIOR=K starts; DETECT_PRIOR_GRASPS per object)
     let prior_k = std::env::var("DETECT_PRIOR").ok().map(|v| v.parse::<usize>().expect("DETECT_PRIOR: a count"));

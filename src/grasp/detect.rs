@@ -96,10 +96,6 @@ pub struct DetectSettings {
     /// when the joints stall).
     #[serde(default)]
     pub joints_first_iterations: usize,
-    /// Penetration tolerated by the penetration residual, m (default: `0`): only depth beyond
-    /// it costs (experiment).
-    #[serde(default)]
-    pub pen_slack_m: f64,
     /// Weight of the pull of the joints toward the open pose, m per rad (default: `0.003`).
     pub w_open: f64,
     /// Weight of the penetration residual (default: `3`).
@@ -135,7 +131,6 @@ impl Default for DetectSettings {
             cover_tangent_m: 0.004,
             w_open: 0.0,
             joints_first_iterations: 0,
-            pen_slack_m: 0.0,
             facing_cos: None,
             w_pen: 3.0,
             w_clear: 1.0,
@@ -684,8 +679,8 @@ impl<'a> Detector<'a> {
             }
             // r = Σ w·(d − offset) over the active terms, so ∂r/∂d = Σ w
             let (mut r, mut dr) = (0.0, 0.0);
-            if d < -s.pen_slack_m {
-                r += s.w_pen * (d + s.pen_slack_m);
+            if d < 0.0 {
+                r += s.w_pen * d;
                 dr += s.w_pen;
             }
             if clear[i] {
