@@ -6,7 +6,6 @@
 //! plain synthesis; e.g. `-- 4 power=1` asks type-aware synthesis for power grasps).
 //! `DETECT_FACING_COS`, `DETECT_JOINTS_FIRST`, `DETECT_W_PEN`, `DETECT_COVER_NORMAL_M` and
 //! `DETECT_COVER_TANGENT_M` set those detection settings,
-//! `DETECT_RULE=1` uses the map's own rule as the cost ([`DetectSettings::rule_cost`]),
 //! `DETECT_PALM=1` gives the detector each grasp's palm contact map besides Ω;
 //! `DETECT_VERBOSE=1` prints every detection with probes of the cost landscape around the grasp
 //! that made the map: the cost there, the fit from its wrist with the joints at the open pose,
@@ -69,7 +68,7 @@ fn main() {
     // detection settings other than the defaults, for experiments
     let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}: not a number")));
     let d = DetectSettings::default();
-    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), rule_cost: std::env::var_os("DETECT_RULE").is_some(), iterations: env("DETECT_ITERATIONS").map_or(d.iterations, |v| v as usize), ..d };
+    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), ..d };
     let mut rows: Vec<Row> = Vec::new();
     // a wrist prior from other grasps (DETECT_PRIOR=K starts; DETECT_PRIOR_GRASPS per object)
     let prior_k = std::env::var("DETECT_PRIOR").ok().map(|v| v.parse::<usize>().expect("DETECT_PRIOR: a count"));
@@ -110,10 +109,8 @@ fn main() {
                 let palm_map = use_palm.then_some(&g.palm_map[..]);
                 // experiment: start from the true wrist moved 2 cm along its x axis, open joints
                 let aside = std::env::var_os("DETECT_START_ASIDE").is_some().then(|| {
-                    // DETECT_START_ASIDE_M sets the distance (m), DETECT_START_TRUE_Q=1 keeps the true joints
-                    let side = g.object_from_wrist.rotation * dexfarm::math::V3::x() * env("DETECT_START_ASIDE_M").unwrap_or(0.02);
-                    let q0 = if std::env::var_os("DETECT_START_TRUE_Q").is_some() { g.q.clone() } else { hand.open_pose.clone() };
-                    vec![(dexfarm::math::Pose::from_parts(dexfarm::math::Translation3::from(g.object_from_wrist.translation.vector + side), g.object_from_wrist.rotation), q0)]
+                    let side = g.object_from_wrist.rotation * dexfarm::math::V3::x() * 0.02;
+                    vec![(dexfarm::math::Pose::from_parts(dexfarm::math::Translation3::from(g.object_from_wrist.translation.vector + side), g.object_from_wrist.rotation), hand.open_pose.clone())]
                 });
                 let from_prior = prior_k.map(|k| {
                     let st = prior.starts(&o.cloud.points, &o.cloud.normals, &g.contact_semantic, hand_fingers, k);
@@ -145,7 +142,7 @@ fn main() {
                 };
                 // experiment: hill-climb on the map IoU by random wrist hops, each refit
                 let d = match (hops, &hop_det) {
-                    (Some(k), Some(h)) => hop(h, &mut energy, &g.contact_semantic, palm_map, g.index, d, k),
+                    (Some(k), Some(h)) => hop(h, &mut energy, &g.contact_semantic, g.index, d, k),
                     _ => d,
                 };
                 let ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -224,11 +221,9 @@ fn hopper<'a>(o: &'a dexfarm::assets::object_db::PreparedObject, hand: &'a dexfa
 
 /// Greedy hops: perturb the wrist (σ 6 mm, 6°), refit, keep when the score (map IoU minus a
 /// penetration penalty) rises.
-fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], palm: Option<&[bool]>, index: u32, mut best: dexfarm::grasp::detect::Detection, k: usize) -> dexfarm::grasp::detect::Detection {
+fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], index: u32, mut best: dexfarm::grasp::detect::Detection, k: usize) -> dexfarm::grasp::detect::Detection {
     use dexfarm::math::{Pose, Translation3, UnitQuaternion, V3};
-    // DETECT_HOP_COST=1: keep a hop when the detector's own cost falls instead
-    let by_cost = std::env::var_os("DETECT_HOP_COST").is_some();
-    let score = |d: &dexfarm::grasp::detect::Detection| if by_cost { -d.cost } else { d.map_iou - 100.0 * (d.grasp.max_penetration_m - 0.001).max(0.0) };
+    let score = |d: &dexfarm::grasp::detect::Detection| d.map_iou - 100.0 * (d.grasp.max_penetration_m - 0.001).max(0.0);
     let mut rng = dexfarm::rng::stream(7, dexfarm::rng::Stage::Learn, index as u64);
     let mut n = || dexfarm::rng::standard_normal(&mut rng);
     let (st, sr) = (std::env::var("DETECT_HOP_M").ok().and_then(|v| v.parse().ok()).unwrap_or(0.006), std::env::var("DETECT_HOP_DEG").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(6.0).to_radians());
@@ -238,7 +233,7 @@ fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], palm: Option<&[bo
         let dt = V3::new(n(), n(), n()) * st;
         let dr = UnitQuaternion::from_scaled_axis(V3::new(n(), n(), n()) * sr);
         let start = Pose::from_parts(Translation3::from(w.translation.vector + dt), dr * w.rotation);
-        let Ok(d) = det.detect_with_palm(energy, omega, palm, index, Some(vec![(start, best.grasp.q.clone())])) else { continue };
+        let Ok(d) = det.detect_from(energy, omega, index, Some(vec![(start, best.grasp.q.clone())])) else { continue };
         let s = score(&d);
         if s > s0 {
             s0 = s;

@@ -96,13 +96,6 @@ pub struct DetectSettings {
     /// when the joints stall).
     #[serde(default)]
     pub joints_first_iterations: usize,
-    /// Replace the coverage, clearance and off-patch residuals by residuals of the map's own rule
-    /// (`docs/LABELS.md`), which all vanish at a grasp that reproduces the map: every map point
-    /// has a touching point of its finger whose surface point lies within τ; no touching finger
-    /// point has an unlabelled object point within τ of its surface point; fingers not in the
-    /// map do not touch (default: off).
-    #[serde(default)]
-    pub rule_cost: bool,
     /// Weight of the pull of the joints toward the open pose, m per rad (default: `0.003`).
     pub w_open: f64,
     /// Weight of the penetration residual (default: `3`).
@@ -139,7 +132,6 @@ impl Default for DetectSettings {
             w_open: 0.0,
             joints_first_iterations: 0,
             facing_cos: None,
-            rule_cost: false,
             w_pen: 3.0,
             w_clear: 1.0,
             clearance_m: 0.006,
@@ -228,8 +220,6 @@ pub struct Detector<'a> {
     finger_candidates: Vec<Vec<usize>>,
     /// Grid over the object cloud.
     grid: crate::geometry::grid::PointGrid,
-    /// Every palm surface point (the points that label the palm map).
-    palm_points: Vec<usize>,
 }
 
 /// Signed distances of the hand surface points at the positions they were last queried at:
@@ -351,8 +341,7 @@ impl<'a> Detector<'a> {
             }
         }
         let grid = crate::geometry::grid::PointGrid::new(&obj.cloud.points, 0.01);
-        let palm_points = (0..hand.surface_points.len()).filter(|&i| hand.surface_points[i].palm).collect();
-        Self { obj, hand, sdf, settings, synth, finger_points, finger_candidates, grid, palm_points }
+        Self { obj, hand, sdf, settings, synth, finger_points, finger_candidates, grid }
     }
 
     /// Detect a grasp for the map `omega` (one class per point of the object's canonical cloud);
@@ -397,7 +386,7 @@ impl<'a> Detector<'a> {
         // every start gets a short fit; the best `finish` of them run to the end
         let starts = starts.unwrap_or_else(|| self.starts(&patches));
         let short = self.settings.screen_iterations.min(self.settings.iterations);
-        let mut screened: Vec<(Fit, usize)> = starts.into_iter().enumerate().map(|(k, (w, q))| (self.fit(w, q, &patches, (omega, palm), &clear, short, true), k)).collect();
+        let mut screened: Vec<(Fit, usize)> = starts.into_iter().enumerate().map(|(k, (w, q))| (self.fit(w, q, &patches, omega, &clear, short, true), k)).collect();
         screened.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost).then(a.1.cmp(&b.1)));
         if std::env::var_os("DEXFARM_DETECT_DEBUG").is_some() {
             for (f, k) in &screened {
@@ -406,7 +395,7 @@ impl<'a> Detector<'a> {
         }
         let mut best: Option<(Fit, usize)> = None;
         for (f, k) in screened.into_iter().take(self.settings.finish.max(1)) {
-            let fit = self.fit(f.wrist, f.q, &patches, (omega, palm), &clear, self.settings.iterations - short, false);
+            let fit = self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short, false);
             if best.as_ref().is_none_or(|b| fit.cost < b.0.cost) {
                 best = Some((fit, k));
             }
@@ -537,7 +526,7 @@ impl<'a> Detector<'a> {
 
     /// Levenberg–Marquardt from one start.
     #[allow(clippy::too_many_arguments)]
-    fn fit(&self, mut wrist: Pose, mut q: Vec<f64>, patches: &[(u8, Vec<usize>)], omega: (&[u8], Option<&[bool]>), clear: &[bool], iterations: usize, joints_first: bool) -> Fit {
+    fn fit(&self, mut wrist: Pose, mut q: Vec<f64>, patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], iterations: usize, joints_first: bool) -> Fit {
         let (lo, hi) = self.hand.tree.limits();
         let n = 6 + self.hand.dof();
         let mut lambda = 1e-3;
@@ -549,7 +538,7 @@ impl<'a> Detector<'a> {
             let mut improved = false;
             holding &= it < self.settings.joints_first_iterations;
             let hold = holding;
-            for _ in 0..if self.settings.rule_cost { 20 } else { 8 } {
+            for _ in 0..8 {
                 let mut a = jtj.clone();
                 for k in 0..n {
                     a[(k, k)] += lambda * (1.0 + jtj[(k, k)]);
@@ -584,9 +573,6 @@ impl<'a> Detector<'a> {
                     lambda = 1e-3;
                     continue;
                 }
-                if std::env::var_os("DEXFARM_DETECT_DEBUG").is_some() {
-                    eprintln!("fit: no step at iteration {it}, cost {cost:.3e}, lambda {lambda:.1e}, |Jtr| {:.2e}", jtr.norm());
-                }
                 break;
             }
             let prev = cost;
@@ -598,11 +584,6 @@ impl<'a> Detector<'a> {
                 }
                 break;
             }
-        }
-        if std::env::var_os("DEXFARM_RULE_TERMS").is_some() && iterations > 30 {
-            PRINT_TERMS.with(|c| c.set(true));
-            let _ = self.normal_equations(&wrist, &q, patches, omega, clear, false, &mut cache);
-            PRINT_TERMS.with(|c| c.set(false));
         }
         Fit { wrist, q, cost, coverage_rms_m: cov }
     }
@@ -627,9 +608,8 @@ impl<'a> Detector<'a> {
     /// Cost `Σ r²` and, when `jac`, the normal equations `JᵀJ`, `Jᵀr` and the coverage RMS.
     #[allow(clippy::type_complexity)]
     #[allow(clippy::too_many_arguments)]
-    fn normal_equations(&self, wrist: &Pose, q: &[f64], patches: &[(u8, Vec<usize>)], maps: (&[u8], Option<&[bool]>), clear: &[bool], jac: bool, cache: &mut SdfCache) -> (f64, DMatrix<f64>, DVector<f64>, f64) {
+    fn normal_equations(&self, wrist: &Pose, q: &[f64], patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], jac: bool, cache: &mut SdfCache) -> (f64, DMatrix<f64>, DVector<f64>, f64) {
         let s = &self.settings;
-        let omega = maps.0;
         let n = 6 + self.hand.dof();
         let cloud = &self.obj.cloud;
         let fk = self.hand.forward(q);
@@ -658,11 +638,7 @@ impl<'a> Detector<'a> {
         // coverage: each sampled patch point has a finger point within `cover_tangent_m` along
         // the surface and `cover_normal_m` off it (hinges, so a covered point costs nothing)
         let (mut cov_sum, mut cov_n) = (0.0, 0usize);
-        let rule = s.rule_cost.then(|| self.rule_points(&world, cache));
-        if let Some(rp) = &rule {
-            self.rule_residuals(rp, &world, patches, maps, clear, &mut |r, dir, i, c| add(r, dir, i, c), &mut cost, &mut cov_sum, &mut cov_n);
-        }
-        for (c, idx) in patches.iter().filter(|_| rule.is_none()) {
+        for (c, idx) in patches {
             let fingers = &self.finger_points[slot(*c)];
             let scale = s.w_cover / (idx.len() as f64).sqrt();
             for &pi in idx {
@@ -707,9 +683,7 @@ impl<'a> Detector<'a> {
                 r += s.w_pen * d;
                 dr += s.w_pen;
             }
-            if rule.is_some() {
-                // the rule's residuals replace clearance and the off-patch term
-            } else if clear[i] {
+            if clear[i] {
                 r += s.w_clear * (d - s.clearance_m);
                 dr += s.w_clear;
             } else if h.class > 0 && d < thr {
@@ -755,186 +729,6 @@ impl<'a> Detector<'a> {
             }
         }
         (cost, jtj, jtr, if cov_n > 0 { (cov_sum / cov_n as f64).sqrt() } else { 0.0 })
-    }
-}
-
-/// A hand surface point under the map's rule: its smallest aligned distance `ε` to the object
-/// cloud (m), the coarse surface point `p = v − ε·n_{o*}`, the normal `n_{o*}` and `∇ε` (object
-/// frame), when `ε` is below [`RULE_REACH_M`]; `None` beyond.
-#[derive(Clone, Copy)]
-struct RulePoint {
-    eps: f64,
-    p: P3,
-    n: V3,
-    grad: V3,
-}
-
-thread_local! { static PRINT_TERMS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) }; }
-struct TermsPrint<'a>(&'a mut [f64; 5]);
-impl Drop for TermsPrint<'_> {
-    fn drop(&mut self) {
-        if PRINT_TERMS.with(|c| c.get()) {
-            eprintln!("terms: cover {:.2e} palm {:.2e} nonmap {:.2e} lift {:.2e} slide {:.2e}", self.0[0], self.0[1], self.0[2], self.0[3], self.0[4]);
-        }
-    }
-}
-
-/// Hand points whose smallest aligned distance exceeds this (m) are far for the rule's
-/// residuals: coverage then pulls them straight at the patch point.
-const RULE_REACH_M: f64 = 0.008;
-
-impl Detector<'_> {
-    /// [`RulePoint`] of every hand surface point (`None` for the far ones), by the search of
-    /// [`crate::labels::contact_semantic_map`] over the object points within [`RULE_REACH_M`]
-    /// (as `D ≥ ‖v − o‖`). The SDF cache skips points that are surely farther.
-    fn rule_points(&self, world: &[P3], cache: &mut SdfCache) -> Vec<Option<RulePoint>> {
-        let cloud = &self.obj.cloud;
-        let gamma = crate::labels::MapSettings::default().gamma;
-        world
-            .iter()
-            .enumerate()
-            .map(|(i, v)| {
-                if cache.d[i] - (v - cache.pos[i]).norm() > RULE_REACH_M {
-                    return None;
-                }
-                let (mut eps, mut arg) = (RULE_REACH_M, usize::MAX);
-                self.grid.for_each_near(v, RULE_REACH_M, |k| {
-                    let o = &cloud.points[k];
-                    if (v - o).norm_squared() > eps * eps {
-                        return;
-                    }
-                    let d = crate::labels::aligned_distance(o, &cloud.normals[k], v, gamma);
-                    if d < eps || (d == eps && k < arg) {
-                        eps = d;
-                        arg = k;
-                    }
-                });
-                if arg == usize::MAX {
-                    return None;
-                }
-                let (o, nn) = (cloud.points[arg], cloud.normals[arg]);
-                // ∇_v D(o, v) = E·(w/r − γ r ∇cos), cos = w·n/(r + 1e-5), w = v − o
-                let w = v - o;
-                let r = w.norm().max(1e-12);
-                let r5 = r + 1e-5;
-                let cos = w.dot(&nn) / r5;
-                let e = (gamma * (1.0 - cos)).exp();
-                let dcos = nn / r5 - w * (w.dot(&nn) / (r * r5 * r5));
-                let grad = (w / r - dcos * (gamma * r)) * e;
-                Some(RulePoint { eps, p: v - nn * eps, n: nn, grad })
-            })
-            .collect()
-    }
-
-    /// The residuals of the map's rule (see [`DetectSettings::rule_cost`]); `add(r, ∂r/∂v, i)`.
-    #[allow(clippy::too_many_arguments)]
-    fn rule_residuals(&self, rp: &[Option<RulePoint>], world: &[P3], patches: &[(u8, Vec<usize>)], maps: (&[u8], Option<&[bool]>), clear: &[bool], add: &mut dyn FnMut(f64, &V3, usize, &mut f64), cost: &mut f64, cov_sum: &mut f64, cov_n: &mut usize) {
-        let s = &self.settings;
-        let ms = crate::labels::MapSettings::default();
-        let (thr, tau) = (ms.contact_threshold_m, ms.tau_m);
-        let (omega, palm_map) = maps;
-        let cloud = &self.obj.cloud;
-        let sp = &self.hand.surface_points;
-        // the hand points that may label a patch: a finger's own (palm points label the palm
-        // map only), every finger's for a finger-agnostic map, the palm's for the palm patch
-        let members = |c: u8| -> &[usize] { if c == PALM_PATCH { &self.palm_points } else { &self.finger_points[slot(c)] } };
-        // (∂p/∂v)ᵀ u = u − ∇ε (n·u)
-        let dp_t = |q: &RulePoint, u: &V3| u - q.grad * q.n.dot(u);
-        let mut terms = [0.0f64; 5];
-        // coverage: every sampled patch point has a touching member whose p lies within τ
-        for (c, idx) in patches {
-            let scale = s.w_cover / (idx.len() as f64).sqrt();
-            for &pi in idx {
-                let o = cloud.points[pi];
-                // (shortfall, ∂/∂v, hand point)
-                let mut best: Option<(f64, V3, usize)> = None;
-                for &i in members(*c) {
-                    let cand = match &rp[i] {
-                        Some(q) => {
-                            let a = (q.eps - thr).max(0.0);
-                            let u = q.p - o;
-                            let un = u.norm();
-                            let b = (un - tau).max(0.0);
-                            let mut dir = if a > 0.0 { q.grad } else { V3::zeros() };
-                            if b > 0.0 {
-                                dir += dp_t(q, &(u / un));
-                            }
-                            (a + b, dir, i)
-                        }
-                        None => {
-                            let u = world[i] - o;
-                            let un = u.norm().max(1e-12);
-                            ((un - tau).max(0.0), u / un, i)
-                        }
-                    };
-                    if best.as_ref().is_none_or(|b| cand.0 < b.0) {
-                        best = Some(cand);
-                    }
-                }
-                if let Some((short, dir, i)) = best {
-                    *cov_sum += short * short;
-                    *cov_n += 1;
-                    if short > 0.0 {
-                        add(scale * short, &(dir * scale), i, cost);
-                        terms[if *c == PALM_PATCH { 1 } else { 0 }] += (scale * short).powi(2);
-                    }
-                }
-            }
-        }
-        let palm_patch = patches.iter().any(|(c, _)| *c == PALM_PATCH);
-        let any = patches.iter().any(|(c, _)| *c == ANY_FINGER);
-        let _g = TermsPrint(&mut terms);
-        let terms = &mut *_g.0;
-        for (i, h) in sp.iter().enumerate() {
-            let Some(q) = &rp[i] else { continue };
-            if q.eps >= thr {
-                continue;
-            }
-            if clear[i] {
-                // a finger not in the map touches
-                add(s.w_clear * (q.eps - thr), &(q.grad * s.w_clear), i, cost);
-                terms[2] += (s.w_clear * (q.eps - thr)).powi(2);
-                continue;
-            }
-            // a touching point of a map finger (or of the palm, with a palm patch) labels every
-            // object point within τ of its p: none of them may be outside its map
-            let outside: Box<dyn Fn(usize) -> bool> = if h.palm {
-                if !palm_patch {
-                    continue;
-                }
-                match palm_map {
-                    Some(pm) => Box::new(move |k| !pm[k]),
-                    None => continue,
-                }
-            } else if h.class > 0 && (any || patches.iter().any(|(c, _)| *c == h.class)) {
-                Box::new(|k| omega[k] == 0)
-            } else {
-                continue;
-            };
-            let mut nearest: Option<(f64, usize)> = None;
-            self.grid.for_each_near(&q.p, tau, |k| {
-                if !outside(k) {
-                    return;
-                }
-                let dd = (cloud.points[k] - q.p).norm();
-                if dd <= tau && nearest.is_none_or(|(b, _)| dd < b) {
-                    nearest = Some((dd, k));
-                }
-            });
-            if let Some((dd, k)) = nearest {
-                // lift the point off (ε to the threshold) or slide p away, whichever is shorter
-                let mode = std::env::var("DEXFARM_RULE_B").unwrap_or_default();
-                if mode == "off" {
-                } else if mode != "slide" && thr - q.eps <= tau - dd {
-                    add(s.w_clear * (q.eps - thr), &(q.grad * s.w_clear), i, cost);
-                    terms[3] += (s.w_clear * (q.eps - thr)).powi(2);
-                } else {
-                    let u = (q.p - cloud.points[k]) / dd.max(1e-12);
-                    add(s.w_clear * (dd - tau), &(dp_t(q, &u) * s.w_clear), i, cost);
-                    terms[4] += (s.w_clear * (dd - tau)).powi(2);
-                }
-            }
-        }
     }
 }
 
