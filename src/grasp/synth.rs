@@ -274,31 +274,12 @@ impl<'a> Synthesizer<'a> {
         let mut x_new = vec![0.0; dim];
         let mut g_new = vec![0.0; dim];
         let mut accepted = 0u32;
-        let gibbs = std::env::var_os("DEXFARM_GIBBS").is_some();
-        let scale = s.iterations as f64 / 6000.0;
-        let (step_every, temperature_every) = if std::env::var_os("DEXFARM_COMPRESS").is_some() {
-            (((s.step_every as f64 * scale).round() as usize).max(1), ((s.temperature_every as f64 * scale).round() as usize).max(1))
-        } else {
-            (s.step_every, s.temperature_every)
-        };
-        let s = &SynthSettings { step_every, temperature_every, ..s.clone() };
         for step in 0..s.iterations {
             let step_size = s.step_size * s.step_decay.powi((step / s.step_every.max(1)) as i32);
             let temp = s.temperature * s.temperature_decay.powi((step / s.temperature_every.max(1)) as i32);
             for k in 0..dim {
                 v[k] = s.rms_mu * g[k] * g[k] + (1.0 - s.rms_mu) * v[k];
                 x_new[k] = x[k] - step_size * g[k] / (v[k].sqrt() + 1e-6);
-            }
-            if gibbs {
-                let e_new = energy.evaluate(&x_new, &contacts, None).total(&w);
-                let u: f64 = rng.random();
-                if e_new.is_finite() && u < ((e - e_new) / temp).exp() {
-                    energy.gradient_at_last(&mut g_new);
-                    std::mem::swap(&mut x, &mut x_new);
-                    std::mem::swap(&mut g, &mut g_new);
-                    e = e_new;
-                    accepted += 1;
-                }
             }
             let mut c_new = contacts.clone();
             for (k, c) in c_new.iter_mut().enumerate() {
@@ -309,17 +290,11 @@ impl<'a> Synthesizer<'a> {
             }
             // the energy decides acceptance; the gradient is only needed for accepted states,
             // and comes from what the evaluation kept
-            if gibbs && c_new == contacts {
-                continue;
-            }
-            let xp = if gibbs { &x } else { &x_new };
-            let e_new = energy.evaluate(xp, &c_new, None).total(&w);
+            let e_new = energy.evaluate(&x_new, &c_new, None).total(&w);
             let u: f64 = rng.random();
             if e_new.is_finite() && u < ((e - e_new) / temp).exp() {
                 energy.gradient_at_last(&mut g_new);
-                if !gibbs {
-                    std::mem::swap(&mut x, &mut x_new);
-                }
+                std::mem::swap(&mut x, &mut x_new);
                 std::mem::swap(&mut g, &mut g_new);
                 contacts = c_new;
                 e = e_new;
