@@ -207,6 +207,10 @@ pub struct RunArgs {
     /// Annealing iterations per grasp (overrides the spec's grasps.iterations; DexGraspNet: 6000).
     #[arg(long, value_name = "N")]
     pub iterations: Option<u32>,
+    /// Polish grasps that penetrate the object more than 0.5 mm after the annealing (overrides
+    /// the spec's grasps.polish; `false` keeps DexGraspNet's annealed grasp).
+    #[arg(long, value_name = "BOOL")]
+    pub polish: Option<bool>,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "output")]
     pub out: PathBuf,
@@ -683,12 +687,16 @@ fn farm_settings(args: &RunArgs) -> Result<crate::farm::FarmSettings> {
     if let Some(i) = args.iterations {
         spec.grasps.iterations = i;
     }
+    if let Some(p) = args.polish {
+        spec.grasps.polish = p;
+    }
     spec.validate(Path::new("<command line>"))?;
     let db = args.db.settings()?;
     let synth = crate::grasp::synth::SynthSettings {
         seed: args.db.seed,
         iterations: spec.grasps.iterations as usize,
         type_mix: parse_type_mix(&args.grasp_types)?,
+        polish: spec.grasps.polish.then(crate::grasp::polish::PolishSettings::default),
         q1: Some(crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..Default::default() }),
         ..Default::default()
     };

@@ -396,6 +396,44 @@ impl<'a> GraspEnergy<'a> {
         out[9..].copy_from_slice(g.rows(6, dof).as_slice());
     }
 
+    /// The object cloud points inside a hand primitive at the last evaluation, in ascending
+    /// point order: each point's index, its depth (m) and the depth's derivative over
+    /// `[δt, δθ, q]` (the convention of [`HandModel::object_point_jacobian`]; object frame).
+    pub fn penetration_rows(&self) -> Vec<(usize, f64, nalgebra::RowDVector<f64>)> {
+        let c = &self.cache;
+        assert!(c.valid, "penetration_rows before any evaluation");
+        self.touched
+            .iter()
+            .map(|&pi| {
+                let pi = pi as usize;
+                let (depth, k) = self.depth[pi];
+                let (l, ci, _) = self.colliders[k as usize];
+                let col = &self.hand.tree.links[l].colliders[ci];
+                let object_from_shape = c.object_from_link[l] * col.link_from_shape;
+                let (_, gy) = shape_sdf_grad(&col.shape, &(object_from_shape.inverse() * self.points[pi]));
+                let gw = object_from_shape.rotation * gy;
+                let (_, jac) = self.hand.object_point_jacobian(&c.wrist, &c.fk, l, &(c.object_from_link[l].inverse() * self.points[pi]));
+                (pi, depth, gw.transpose() * jac)
+            })
+            .collect()
+    }
+
+    /// The contact points at the last evaluation: each one's signed distance to the object (m)
+    /// and its derivative over `[δt, δθ, q]`.
+    pub fn contact_rows(&self) -> Vec<(f64, nalgebra::RowDVector<f64>)> {
+        let c = &self.cache;
+        assert!(c.valid, "contact_rows before any evaluation");
+        c.contacts
+            .iter()
+            .enumerate()
+            .map(|(i, &ci)| {
+                let cc = &self.hand.contact_candidates[ci];
+                let (_, jac) = self.hand.object_point_jacobian(&c.wrist, &c.fk, cc.link, &cc.p_link);
+                (c.ds[i], c.ns[i].transpose() * jac)
+            })
+            .collect()
+    }
+
     /// The terms at `x`, keeping in the cache what [`GraspEnergy::gradient_at_last`] needs.
     fn values(&mut self, x: &[f64], contacts: &[usize]) -> Terms {
         let wrist = pose_from_x(x);

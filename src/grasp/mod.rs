@@ -3,5 +3,6 @@
 //! contact semantic map.
 pub mod detect;
 pub mod energy;
+pub mod polish;
 pub mod sdf;
 pub mod synth;

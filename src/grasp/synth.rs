@@ -90,6 +90,11 @@ pub struct SynthSettings {
     /// means plain DexGraspNet synthesis (default: empty). Each grasp draws its target type from
     /// its own stream; see [`TypeRequest`] for how a type steers the optimiser.
     pub type_mix: Vec<(crate::labels::GraspType, f64)>,
+    /// The penetration polish after the annealing (see [`crate::grasp::polish`]); `None` keeps
+    /// DexGraspNet's annealed grasp as it is (default: on; a setting missing from an older
+    /// manifest reads as `None`, which is what made that data).
+    #[serde(default)]
+    pub polish: Option<crate::grasp::polish::PolishSettings>,
 }
 
 /// How a requested grasp type steers synthesis:
@@ -125,6 +130,7 @@ impl Default for SynthSettings {
             epsilon: EpsilonSettings::default(),
             q1: Some(Q1Settings::default()),
             type_mix: Vec::new(),
+            polish: Some(crate::grasp::polish::PolishSettings::default()),
         }
     }
 }
@@ -301,8 +307,19 @@ impl<'a> Synthesizer<'a> {
                 accepted += 1;
             }
         }
+        // the hand scan at the annealed grasp, shared by the polish and the labels
+        let mut scan = None;
+        if let Some(ps) = &s.polish {
+            let wrist = pose_from_x(&x);
+            scan = Some(crate::grasp::polish::HandScan::new(self.hand, self.sdf, &wrist, &self.hand.forward(&x[9..])));
+            if let Some(p) = crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, &contacts, scan.as_ref(), ps) {
+                x = p.x;
+                scan = None;
+                e = energy.evaluate(&x, &contacts, None).total(&w);
+            }
+        }
         energy.steering = crate::grasp::energy::Steering::default();
-        let mut g = self.label(energy, index, &x, &contacts, e, accepted);
+        let mut g = self.label(energy, index, &x, &contacts, e, accepted, scan);
         g.initial_energy = e0;
         g.requested_type = requested;
         g
@@ -385,13 +402,15 @@ impl<'a> Synthesizer<'a> {
     /// energy's parameter vector, `energy` its weighted total at `x`.
     pub fn label_config(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64) -> Grasp {
         energy_fn.steering = crate::grasp::energy::Steering::default();
-        let mut g = self.label(energy_fn, index, x, contacts, energy, 0);
+        let mut g = self.label(energy_fn, index, x, contacts, energy, 0, None);
         g.initial_energy = energy;
         g
     }
 
     /// Pre-grasp, squeeze and analytic labels for a final configuration.
-    fn label(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64, accepted: u32) -> Grasp {
+    /// Label the configuration `x`; `scan` is the hand scan at `x` when the caller made one.
+    #[allow(clippy::too_many_arguments)]
+    fn label(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64, accepted: u32, scan: Option<crate::grasp::polish::HandScan>) -> Grasp {
         let s = &self.settings;
         let terms = energy_fn.evaluate(x, contacts, None);
         let wrist = pose_from_x(x);
@@ -404,14 +423,10 @@ impl<'a> Synthesizer<'a> {
         let mut palm = false;
         // per link: the surface point nearest to (or deepest in) the object
         let mut per_link: Vec<Option<(f64, P3, V3, usize)>> = vec![None; self.hand.tree.links.len()];
-        let hand_obj: Vec<P3> = self.hand.surface_points.iter().map(|hp| wrist * (fk[hp.link] * hp.p_link)).collect();
-        // consecutive surface points are close (they come link by link): each query's search
-        // is bounded by the previous nearest surface point (the same result, fewer BVH nodes)
-        let mut near: Option<P3> = None;
+        let scan = scan.unwrap_or_else(|| crate::grasp::polish::HandScan::new(self.hand, self.sdf, &wrist, &fk));
+        let hand_obj = &scan.points;
         for (pi, hp) in self.hand.surface_points.iter().enumerate() {
-            let p = hand_obj[pi];
-            let (d, n, q) = self.sdf.distance_and_gradient_near(&p, near.as_ref());
-            near = q;
+            let (p, d, n) = (hand_obj[pi], scan.d[pi], scan.n[pi]);
             max_pen = max_pen.max(-d);
             if d < s.contact_threshold_m {
                 if hp.class > 0 {

@@ -216,6 +216,9 @@ pub struct GraspSpec {
     pub per_object: u32,
     /// Annealing iterations per grasp (default 6000, DexGraspNet; `--iterations` overrides).
     pub iterations: u32,
+    /// Polish grasps that penetrate the object more than 0.5 mm after the annealing
+    /// (`dexfarm::grasp::polish`; default true; `--polish` overrides).
+    pub polish: bool,
 }
 
 /// Output sharding and visualisation.
@@ -306,7 +309,7 @@ impl Default for CropSpec {
 }
 impl Default for GraspSpec {
     fn default() -> Self {
-        Self { per_object: 8, iterations: 6000 }
+        Self { per_object: 8, iterations: 6000, polish: true }
     }
 }
 impl Default for OutputSpec {

@@ -345,3 +345,102 @@ fn type_requests_restrict_contacts_to_the_type_fingers() {
     let plain = synthesize(&o, &hand, &SynthSettings { iterations: 20, q1: None, ..Default::default() }, 2);
     assert!(plain.iter().all(|g| g.requested_type.is_none()));
 }
+
+/// Moves `[δt, δθ, δq]` as the point Jacobians read them: translation, rotation about the
+/// object frame's axes (left), joints.
+fn moved(x: &[f64], step: &[f64]) -> Vec<f64> {
+    use dexfarm::math::{Translation3, UnitQuaternion};
+    let w = pose_from_x(x);
+    let rot = UnitQuaternion::from_scaled_axis(V3::new(step[3], step[4], step[5])) * w.rotation;
+    let w2 = dexfarm::math::Pose::from_parts(Translation3::from(w.translation.vector + V3::new(step[0], step[1], step[2])), rot);
+    let q: Vec<f64> = x[9..].iter().zip(&step[6..]).map(|(a, b)| a + b).collect();
+    x_from_pose(&w2, &q)
+}
+
+/// The polish's residual rows: the contacts' signed distances and the depths of object points
+/// inside the hand, against central differences of the energy's own values.
+#[test]
+fn contact_and_penetration_rows_match_central_differences() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    let o = object("mug_000");
+    for name in builtin::names() {
+        let hand = builtin::load(name).expect("hand");
+        let sdf = ObjectSdf::new(&o);
+        let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, EnergyWeights::default());
+        let n = 6 + hand.dof();
+        let (mut checked_contacts, mut checked_points, mut kinks) = (0, 0, 0);
+        for g in synthesize(&o, &hand, &SynthSettings { iterations: 300, q1: None, polish: None, seed: 11, ..Default::default() }, 4) {
+            let contacts: Vec<usize> = g.contacts.iter().map(|&c| c as usize).collect();
+            // pushed 3 mm along the approach, so that the hand penetrates
+            let push = g.object_from_wrist.rotation * hand.approach_wrist * 0.003;
+            let mut step0 = vec![0.0; n];
+            step0[..3].copy_from_slice(push.as_slice());
+            let x = moved(&x_from_pose(&g.object_from_wrist, &g.q), &step0);
+            energy.evaluate(&x, &contacts, None);
+            let contact_rows = energy.contact_rows();
+            let pen_rows = energy.penetration_rows();
+            let h = 1e-6;
+            for k in 0..n {
+                let mut s = vec![0.0; n];
+                s[k] = h;
+                energy.evaluate(&moved(&x, &s), &contacts, None);
+                let (cp, pp) = (energy.contact_rows(), energy.penetration_rows());
+                s[k] = -h;
+                energy.evaluate(&moved(&x, &s), &contacts, None);
+                let (cm, pm) = (energy.contact_rows(), energy.penetration_rows());
+                for (i, (_, row)) in contact_rows.iter().enumerate() {
+                    let fd = (cp[i].0 - cm[i].0) / (2.0 * h);
+                    assert!((fd - row[k]).abs() <= 1e-4 * row.amax().max(1e-3), "{name} #{} contact {i} coordinate {k}: row {} vs differences {fd}", g.index, row[k]);
+                    checked_contacts += 1;
+                }
+                for (pi, _, row) in &pen_rows {
+                    let (Some(a), Some(b)) = (pp.iter().find(|r| r.0 == *pi), pm.iter().find(|r| r.0 == *pi)) else { continue };
+                    let fd = (a.1 - b.1) / (2.0 * h);
+                    if (fd - row[k]).abs() <= 1e-4 * row.amax().max(1e-3) {
+                        checked_points += 1;
+                    } else {
+                        // a kink: the deepest primitive, or a box's nearest face, changes
+                        // within ±h
+                        kinks += 1;
+                    }
+                }
+            }
+        }
+        println!("{name}: {checked_contacts} contact and {checked_points} penetration derivatives checked, {kinks} at kinks");
+        assert!(checked_contacts > 0 && checked_points > 0, "{name}: nothing checked");
+        assert!(kinks * 100 <= checked_points, "{name}: {kinks} mismatches against {checked_points} matches");
+    }
+}
+
+/// Grasps that penetrate no deeper than the polish's target come out bit for bit as without
+/// it; deeper ones come out shallower (or as they were, where the polish cannot help), most of
+/// them within the target.
+#[test]
+fn the_polish_lifts_penetrating_grasps_and_leaves_the_others_alone() {
+    use dexfarm::grasp::polish::PolishSettings;
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    let o = object("mug_000");
+    let target = PolishSettings::default().target_depth_m;
+    for name in builtin::names() {
+        let hand = builtin::load(name).expect("hand");
+        let plain = SynthSettings { iterations: 2000, q1: None, polish: None, seed: 5, ..Default::default() };
+        let a = synthesize(&o, &hand, &plain, 8);
+        let b = synthesize(&o, &hand, &SynthSettings { polish: Some(PolishSettings::default()), ..plain }, 8);
+        let (mut deep, mut lifted) = (0, 0);
+        for (ga, gb) in a.iter().zip(&b) {
+            if ga.max_penetration_m <= target {
+                assert_eq!(ga, gb, "{name} #{}: untouched by the polish", ga.index);
+                continue;
+            }
+            deep += 1;
+            // a polish that cannot make the grasp shallower leaves it as it was
+            assert!(gb.max_penetration_m < ga.max_penetration_m || ga == gb, "{name} #{}: {} → {}", ga.index, ga.max_penetration_m, gb.max_penetration_m);
+            lifted += usize::from(gb.max_penetration_m <= target * 1.0001);
+            let moved_m = (gb.object_from_wrist.translation.vector - ga.object_from_wrist.translation.vector).norm();
+            println!("{name} #{}: penetration {:.2} → {:.2} mm, wrist moved {:.2} mm", ga.index, ga.max_penetration_m * 1e3, gb.max_penetration_m * 1e3, moved_m * 1e3);
+        }
+        println!("{name}: {deep} of {} grasps deeper than {} mm, {lifted} lifted within it", a.len(), target * 1e3);
+        assert!(deep > 0, "{name}: no grasp to polish");
+        assert!(2 * lifted >= deep, "{name}: only {lifted} of {deep} lifted within the target");
+    }
+}
