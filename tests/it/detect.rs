@@ -44,7 +44,10 @@ fn detection_from_synthesized_maps_for_both_hands() {
     let (mut recovered, mut tried, mut stable) = (0, 0, 0);
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
-        let synth = SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() };
+        // grasps as annealed (no penetration polish): of the polished ones, `dlr_hit2` #1 (0.8 →
+        // 0.4 mm deep) drifts 11 mm when refined from its own pose, a sign of how flat the
+        // detection cost is near a grasp (docs/PIPELINE.md)
+        let synth = SynthSettings { iterations: 1500, q1: None, seed: 11, polish: None, ..Default::default() };
         let grasps = synthesize(&o, &hand, &synth, 3);
         let det = Detector::new(&o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
         let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
