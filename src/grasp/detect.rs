@@ -527,7 +527,6 @@ impl<'a> Detector<'a> {
     /// Levenberg–Marquardt from one start.
     #[allow(clippy::too_many_arguments)]
     fn fit(&self, mut wrist: Pose, mut q: Vec<f64>, patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], iterations: usize, joints_first: bool) -> Fit {
-        let (lo, hi) = self.hand.tree.limits();
         let n = 6 + self.hand.dof();
         let mut lambda = 1e-3;
         let mut cache = SdfCache { pos: vec![P3::origin(); self.hand.surface_points.len()], d: vec![f64::NEG_INFINITY; self.hand.surface_points.len()] };
@@ -556,7 +555,7 @@ impl<'a> Detector<'a> {
                     // the damping made the wrist part of the step negligible; make it exact
                     step.rows_mut(0, 6).fill(0.0);
                 }
-                let (w2, q2) = self.apply(&wrist, &q, &step, &lo, &hi);
+                let (w2, q2) = self.hand.apply_step(&wrist, &q, &step, self.settings.max_step_m, self.settings.max_step_rad);
                 let (c2, ..) = self.normal_equations(&w2, &q2, patches, omega, clear, false, &mut cache);
                 if c2 < cost {
                     wrist = w2;
@@ -586,23 +585,6 @@ impl<'a> Detector<'a> {
             }
         }
         Fit { wrist, q, cost, coverage_rms_m: cov }
-    }
-
-    /// Apply a step `[δt, δθ, δq]` (the convention of [`HandModel::object_point_jacobian`]),
-    /// clamped to the step limits and the joint limits.
-    fn apply(&self, wrist: &Pose, q: &[f64], step: &DVector<f64>, lo: &[f64], hi: &[f64]) -> (Pose, Vec<f64>) {
-        let mut dt = V3::new(step[0], step[1], step[2]);
-        if dt.norm() > self.settings.max_step_m {
-            dt *= self.settings.max_step_m / dt.norm();
-        }
-        let mut dth = V3::new(step[3], step[4], step[5]);
-        if dth.norm() > self.settings.max_step_rad {
-            dth *= self.settings.max_step_rad / dth.norm();
-        }
-        let rot = if dth == V3::zeros() { wrist.rotation } else { UnitQuaternion::from_scaled_axis(dth) * wrist.rotation };
-        let w = Pose::from_parts(Translation3::from(wrist.translation.vector + dt), rot);
-        let q2 = q.iter().enumerate().map(|(k, v)| (v + step[6 + k]).clamp(lo[k], hi[k])).collect();
-        (w, q2)
     }
 
     /// Cost `Σ r²` and, when `jac`, the normal equations `JᵀJ`, `Jᵀr` and the coverage RMS.

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::grasp::energy::{pose_from_x, x_from_pose, GraspEnergy};
 use crate::grasp::sdf::ObjectSdf;
 use crate::hand::HandModel;
-use crate::math::{Pose, Translation3, UnitQuaternion, P3, V3};
+use crate::math::{Pose, P3, V3};
 
 /// Settings of the penetration polish.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -197,21 +197,6 @@ impl Polisher<'_, '_> {
         }
         e
     }
-
-    fn apply(&self, wrist: &Pose, q: &[f64], step: &DVector<f64>, lo: &[f64], hi: &[f64]) -> (Pose, Vec<f64>) {
-        let mut dt = V3::new(step[0], step[1], step[2]);
-        if dt.norm() > self.s.max_step_m {
-            dt *= self.s.max_step_m / dt.norm();
-        }
-        let mut dth = V3::new(step[3], step[4], step[5]);
-        if dth.norm() > self.s.max_step_rad {
-            dth *= self.s.max_step_rad / dth.norm();
-        }
-        let rot = UnitQuaternion::from_scaled_axis(dth) * wrist.rotation;
-        let w = Pose::from_parts(Translation3::from(wrist.translation.vector + dt), rot);
-        let q2 = q.iter().enumerate().map(|(k, v)| (v + step[6 + k]).clamp(lo[k], hi[k])).collect();
-        (w, q2)
-    }
 }
 
 /// Polish the annealed grasp `x` with its contact candidates `contacts` (see the module docs).
@@ -236,7 +221,6 @@ pub fn polish(hand: &HandModel, sdf: &ObjectSdf, energy: &mut GraspEnergy, x: &[
         return None;
     }
     let depth_before = e.depth.max(scan_depth);
-    let (lo, hi) = hand.tree.limits();
     let n = 6 + hand.dof();
     let (mut wrist, mut q) = (wrist0, q0);
     let mut lambda = 1e-3;
@@ -252,7 +236,7 @@ pub fn polish(hand: &HandModel, sdf: &ObjectSdf, energy: &mut GraspEnergy, x: &[
                 lambda *= 10.0;
                 continue;
             };
-            let (w2, q2) = p.apply(&wrist, &q, &step, &lo, &hi);
+            let (w2, q2) = hand.apply_step(&wrist, &q, &step, s.max_step_m, s.max_step_rad);
             let e2 = p.eval(&w2, &q2, false);
             if e2.cost < e.cost {
                 (wrist, q) = (w2, q2);

@@ -209,6 +209,26 @@ impl HandModel {
         (x, j)
     }
 
+    /// Apply a step `[δt, δθ, δq]` in the convention of [`HandModel::object_point_jacobian`]
+    /// (wrist translation, wrist rotation about the object frame's axes, joints) to a wrist pose
+    /// and joints: the translation and the rotation clamped to `max_step_m` and `max_step_rad`,
+    /// the joints to their limits.
+    pub fn apply_step(&self, object_from_wrist: &Pose, q: &[f64], step: &nalgebra::DVector<f64>, max_step_m: f64, max_step_rad: f64) -> (Pose, Vec<f64>) {
+        let (lo, hi) = self.tree.limits();
+        let mut dt = V3::new(step[0], step[1], step[2]);
+        if dt.norm() > max_step_m {
+            dt *= max_step_m / dt.norm();
+        }
+        let mut dth = V3::new(step[3], step[4], step[5]);
+        if dth.norm() > max_step_rad {
+            dth *= max_step_rad / dth.norm();
+        }
+        let rot = if dth == V3::zeros() { object_from_wrist.rotation } else { nalgebra::UnitQuaternion::from_scaled_axis(dth) * object_from_wrist.rotation };
+        let w = Pose::from_parts(nalgebra::Translation3::from(object_from_wrist.translation.vector + dt), rot);
+        let q2 = q.iter().enumerate().map(|(k, v)| (v + step[6 + k]).clamp(lo[k], hi[k])).collect();
+        (w, q2)
+    }
+
     fn sample_surface_points(&self, total: usize) -> Vec<HandPoint> {
         let mut rng = stream(0, Stage::HandPoints, fnv1a64(self.name.as_bytes()));
         let meshes: Vec<(usize, LinkMesh)> = (0..self.tree.links.len()).filter(|&l| !self.tree.links[l].colliders.is_empty()).map(|l| (l, self.link_mesh(l))).collect();
