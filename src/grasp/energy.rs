@@ -418,6 +418,13 @@ impl<'a> GraspEnergy<'a> {
             .collect()
     }
 
+    /// The depths (m) of the object cloud points inside a hand primitive at the last
+    /// evaluation, with the points' indices, in ascending point order (what
+    /// [`GraspEnergy::penetration_rows`] gives, without the derivatives).
+    pub fn penetration_depths(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.touched.iter().map(|&pi| (pi as usize, self.depth[pi as usize].0))
+    }
+
     /// The contact points at the last evaluation: each one's signed distance to the object (m)
     /// and its derivative over `[δt, δθ, q]`.
     pub fn contact_rows(&self) -> Vec<(f64, nalgebra::RowDVector<f64>)> {

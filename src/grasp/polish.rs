@@ -5,8 +5,9 @@
 //! points, and the grasp then fails the validity rule (max penetration ≤ 1 mm). The polish is a
 //! short Levenberg–Marquardt fit over the wrist twist and the joints (object frame, the
 //! convention of [`HandModel::object_point_jacobian`]) with residuals in metres:
-//! - every hand surface point deeper than `target_depth_m` in the object (exact signed distance);
-//! - every object cloud point deeper than `target_depth_m` in a hand primitive (E_pen's depths);
+//! - every hand surface point in the object (exact signed distance) and every object cloud point
+//!   in a hand primitive (E_pen's depths), by how much it is deeper than 0.6 × `target_depth_m`
+//!   (aiming below the target lets the fit cross it in a few steps);
 //! - each of the grasp's contact points keeps its signed distance (`contact_weight`; a contact
 //!   inside the object is held at `−target_depth_m`);
 //! - the wrist and the joints stay near the annealed grasp (`anchor_weight`; joints scaled by
@@ -141,11 +142,16 @@ impl Polisher<'_, '_> {
         let x = x_from_pose(wrist, q);
         self.energy.evaluate(&x, self.contacts, None);
         // object points inside the hand's primitives
-        for (_, depth, row) in self.energy.penetration_rows() {
+        let depths: Vec<(f64, Option<RowDVector<f64>>)> = if jac {
+            self.energy.penetration_rows().into_iter().map(|(_, depth, row)| (depth, Some(row))).collect()
+        } else {
+            self.energy.penetration_depths().map(|(_, depth)| (depth, None)).collect()
+        };
+        for (depth, row) in depths {
             e.depth = e.depth.max(depth);
             e.violated |= depth > t;
             if depth > aim {
-                add(&mut e, depth - aim, jac.then_some(row));
+                add(&mut e, depth - aim, row);
             }
         }
         // hand surface points inside the object

@@ -407,8 +407,8 @@ impl<'a> Synthesizer<'a> {
         g
     }
 
-    /// Pre-grasp, squeeze and analytic labels for a final configuration.
-    /// Label the configuration `x`; `scan` is the hand scan at `x` when the caller made one.
+    /// Pre-grasp, squeeze and analytic labels for a final configuration `x`; `scan` is the hand
+    /// scan at `x` when the caller made one.
     #[allow(clippy::too_many_arguments)]
     fn label(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64, accepted: u32, scan: Option<crate::grasp::polish::HandScan>) -> Grasp {
         let s = &self.settings;
