@@ -87,9 +87,17 @@ impl Versions {
 }
 
 impl FarmSettings {
-    /// Hex sha256 of the canonical JSON of the settings.
+    /// Hex sha256 of the canonical JSON of the settings. With the penetration polish off, its
+    /// two settings (`spec.grasps.polish = false`, `synth.polish = None`) are left out of the
+    /// JSON: such a run makes the same data as a build from before the polish existed, so it has
+    /// the same key and can resume or extend that build's datasets.
     pub fn run_key(&self) -> String {
-        sha256_hex(serde_json::to_string(self).unwrap_or_default().as_bytes())
+        let mut json = serde_json::to_string(self).unwrap_or_default();
+        if !self.spec.grasps.polish && self.synth.polish.is_none() {
+            // both are the last field of their struct, and no other field is called `polish`
+            json = json.replacen(r#","polish":false}"#, "}", 1).replacen(r#","polish":null}"#, "}", 1);
+        }
+        sha256_hex(json.as_bytes())
     }
 }
 

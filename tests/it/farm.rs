@@ -316,3 +316,32 @@ fn docs_schema_md_is_the_generated_schema() {
     let have = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/SCHEMA.md")).expect("docs/SCHEMA.md");
     assert!(have == want, "docs/SCHEMA.md is stale: regenerate with `cargo run -- schema > docs/SCHEMA.md`");
 }
+
+#[test]
+fn with_the_polish_off_the_run_key_is_that_of_settings_without_the_polish_fields() {
+    use dexfarm::farm::FarmSettings;
+    let mut s = FarmSettings {
+        seed: 0,
+        db: Default::default(),
+        hands: vec!["dlr_hit2".into()],
+        spec: Default::default(),
+        synth: Default::default(),
+        versions: dexfarm::farm::Versions::current(),
+    };
+    let on = s.run_key();
+    s.spec.grasps.polish = false;
+    s.synth.polish = None;
+    let off = s.run_key();
+    assert_ne!(on, off);
+    // what a build from before the polish wrote: the same JSON without the two fields
+    let json = serde_json::to_string(&s).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(old["spec"]["grasps"].as_object_mut().unwrap().remove("polish"), Some(serde_json::json!(false)));
+    assert_eq!(old["synth"].as_object_mut().unwrap().remove("polish"), Some(serde_json::Value::Null));
+    let stripped = json.replacen(r#","polish":false}"#, "}", 1).replacen(r#","polish":null}"#, "}", 1);
+    assert_eq!(serde_json::from_str::<serde_json::Value>(&stripped).unwrap(), old, "exactly the two fields are left out");
+    assert_eq!(off, dexfarm::io::columns::sha256_hex(stripped.as_bytes()));
+    // such settings read back with the polish off in the synthesis
+    let back: FarmSettings = serde_json::from_str(&stripped).unwrap();
+    assert_eq!(back.synth.polish, None);
+}
