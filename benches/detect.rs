@@ -88,16 +88,19 @@ fn main() {
         };
         // DETECT_PRIOR_DATA=DIR: the valid grasps of this hand in a farm dataset join the prior
         // (those of an object with the query object's id are left out)
-        let from_data = std::env::var_os("DETECT_PRIOR_DATA").map_or_else(Vec::new, |d| prior_from_dataset(std::path::Path::new(&d), hname));
+        let from_data = std::env::var_os("DETECT_PRIOR_DATA").map_or_else(dexfarm::grasp::detect::WristPrior::default, |d| {
+            let ds = dexfarm::farm::reader::Dataset::open(std::path::Path::new(&d)).expect("DETECT_PRIOR_DATA: a farm dataset");
+            let p = dexfarm::grasp::detect::WristPrior::from_dataset(&ds, hname, &|_| true).expect("the dataset's grasps");
+            println!("{hname}: {} valid grasps of {} in the prior", p.entries.len(), ds.dir.display());
+            p
+        });
         for (oi, o) in objs.iter().enumerate() {
             // leave this object out: the prior knows only grasps of the other objects
             let mut prior = dexfarm::grasp::detect::WristPrior::default();
             for (k, g) in known.iter().filter(|(k, _)| *k != oi) {
                 prior.add(&objs[*k].cloud.points, &objs[*k].cloud.normals, &g.contact_semantic, &g.object_from_wrist, &g.q);
             }
-            for (_, pts, nrm, omega, w, q) in from_data.iter().filter(|x| x.0 != o.entry.name) {
-                prior.add(pts, nrm, omega, w, q);
-            }
+            prior.entries.extend(from_data.entries.iter().filter(|e| e.object_id.as_deref() != Some(o.entry.name.as_str())).cloned());
             let sdf = ObjectSdf::new(o);
             let synth = SynthSettings { iterations: 2000, q1: None, seed: 5, type_mix: type_mix.clone(), ..Default::default() };
             let grasps = synthesize(o, &hand, &synth, per_object);
@@ -324,31 +327,4 @@ fn compensated_iou(hand: &dexfarm::hand::HandModel, sdf: &ObjectSdf, o: &dexfarm
     let own = dexfarm::grasp::detect::map_iou(&omega(&truth), &g.contact_semantic, fingers);
     assert!((own - 1.0).abs() < 1e-12, "the grasp's own Ω from its pose: IoU {own}");
     (ious.iter().copied().fold(0.0, f64::max), ious.iter().map(|x| (x * 100.0).round() / 100.0).collect())
-}
-
-/// A known grasp of a dataset: (object id, its cloud's points and normals, its Ω, wrist, joints).
-type KnownGrasp = (String, Vec<dexfarm::math::P3>, Vec<dexfarm::math::V3>, Vec<u8>, dexfarm::math::Pose, Vec<f64>);
-
-/// The valid grasps of `hand` in the farm dataset at `dir`, with their objects' clouds.
-fn prior_from_dataset(dir: &std::path::Path, hand: &str) -> Vec<KnownGrasp> {
-    use dexfarm::math::{P3, V3};
-    let ds = dexfarm::farm::reader::Dataset::open(dir).expect("DETECT_PRIOR_DATA: a farm dataset");
-    let clouds: std::collections::HashMap<String, (Vec<P3>, Vec<V3>)> = ds
-        .objects()
-        .expect("objects")
-        .into_iter()
-        .map(|o| (o.object_id, (o.points.iter().map(|p| P3::new(p[0].into(), p[1].into(), p[2].into())).collect(), o.normals.iter().map(|n| V3::new(n[0].into(), n[1].into(), n[2].into())).collect())))
-        .collect();
-    let grasps = ds.object_grasps().expect("grasps");
-    let mut out = Vec::new();
-    for f in ds.files("grasps") {
-        for m in ds.read_contact_maps(&f).expect("contact maps") {
-            let (Some(g), Some((p, n))) = (grasps.get(&m.grasp_id), clouds.get(&m.object_id)) else { continue };
-            if m.hand == hand && m.valid {
-                out.push((m.object_id.clone(), p.clone(), n.clone(), m.contact_semantic, g.object_from_wrist, g.q.clone()));
-            }
-        }
-    }
-    println!("{hand}: {} valid grasps of {} in the prior", out.len(), dir.display());
-    out
 }

@@ -27,7 +27,7 @@ use burn::prelude::*;
 use burn::tensor::activation::softmax;
 use dexfarm::assets::object_db::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource, PreparedObject};
 use dexfarm::farm::reader::Dataset;
-use dexfarm::grasp::detect::{DetectSettings, Detection};
+use dexfarm::grasp::detect::{DetectSettings, Detection, WristPrior};
 use dexfarm::hand::HandModel;
 use dexfarm::math::Pose;
 use dexfarm::rng::RngExt;
@@ -94,14 +94,16 @@ pub struct Models<'a> {
     pub gpd: Option<(&'a Gpd, &'a GpdConfig)>,
 }
 
-/// Plan a grasp of `hand` on `target` from `n` generated maps.
+/// Plan a grasp of `hand` on `target` from `n` generated maps; with `prior` (known grasps of
+/// `hand` and a start count) the detection starts from known grasps placed on each map
+/// ([`detect_grasps`]).
 #[allow(clippy::too_many_arguments)]
-pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: u64, crop: &dexfarm::scene::spec::CropSpec, select: Select, detect: &DetectSettings) -> Result<Plan> {
+pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: u64, crop: &dexfarm::scene::spec::CropSpec, select: Select, detect: &DetectSettings, prior: Option<(&WristPrior, usize)>) -> Result<Plan> {
     let (cvae, ccfg) = models.cvae;
     let g = generate(cvae, ccfg, target.cloud, n, seed);
     let mut settings = detect.clone();
     settings.label.q1 = None; // Q1 is the judge's, for the chosen grasp only
-    let det = detect_grasps(&g, target.obj, hand, settings, ccfg.data.target == crate::data::MapTarget::Contact);
+    let det = detect_grasps(&g, target.obj, hand, settings, ccfg.data.target == crate::data::MapTarget::Contact, prior);
     let mut candidates: Vec<Candidate> = det.grasps.into_iter().map(|(sample, detection)| Candidate { sample, scene_from_wrist: target.scene_from_object * detection.grasp.object_from_wrist, detection, probs: None }).collect();
     if candidates.is_empty() {
         return Ok(Plan { candidates, chosen: None });
@@ -236,11 +238,21 @@ pub struct EvalConfig {
     /// What the evaluator sees of an object alone (default: [`SingleView::Camera`]).
     #[serde(default)]
     pub single_view: SingleView,
+    /// Detection starts from known grasps (default: `0`, off): with `K > 0` the known hand's
+    /// valid grasps of the dataset's objects that the CVAE trained on form a
+    /// [`WristPrior`], and each map is detected from its `K` best-placed grasps, keeping the
+    /// fit of lowest synthesis energy. In a scene the target's own grasps are left out (its
+    /// object may be a training one). The unknown hand never gets a prior (its grasps are
+    /// what the model is not supposed to know). It was measured with
+    /// `detect.facing_cos = Some(−0.3)` and `detect.joints_first_iterations = 15`, which
+    /// `infer eval --prior-starts` sets.
+    #[serde(default)]
+    pub prior_starts: usize,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default(), single_view: SingleView::default() }
+        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default(), single_view: SingleView::default(), prior_starts: 0 }
     }
 }
 
@@ -333,8 +345,17 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
         progress(&format!("{} cell {cell} {name}: {}", ["ours", "random", "contact-map baseline"][m], o.map_or("no grasp".to_string(), |o| format!("Q1 {:.2}, collides {}, success {}", o.q1, o.collides, o.success))));
         table.trials.push((m, cell, name, o));
     };
-    // held-out objects alone
     let (ccfg_seed, ccfg_val) = (cvae.1.seed, cvae.1.data.val_fraction);
+    // the known hand's grasps of the CVAE's training objects, as detection starts
+    let prior = if cfg.prior_starts > 0 {
+        let p = WristPrior::from_dataset(&ds, &known.name, &|id| split_of(ccfg_seed, id, ccfg_val) == Split::Train)?;
+        progress(&format!("wrist prior: {} valid {} grasps of training objects, {} starts per map", p.entries.len(), known.name, cfg.prior_starts));
+        Some(p)
+    } else {
+        None
+    };
+    let known_prior = prior.as_ref().map(|p| (p, cfg.prior_starts));
+    // held-out objects alone
     let objects: Vec<_> = ds.objects()?.into_iter().filter(|o| split_of(ccfg_seed, &o.object_id, ccfg_val) == Split::Val).take(cfg.objects).collect();
     for o in &objects {
         let obj = dataset_object(data, &o.object_id)?;
@@ -346,13 +367,14 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
         let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &view };
         for (cell, hand) in [(0usize, &known), (1, &unknown)] {
             let crop = labels.crop_for(&hand.name);
-            let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, Select::Evaluator, &detect)?;
+            let hand_prior = if cell == 0 { known_prior } else { None };
+            let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, Select::Evaluator, &detect, hand_prior)?;
             for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
                 let out = choose(&p.candidates, select, cfg.seed)?.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
                 record(&mut table, m, cell, o.object_id.clone(), out);
             }
             if let Some(bm) = &baseline {
-                let p = plan(bm, hand, &target, cfg.maps, cfg.seed, &crop, Select::BestFit, &detect)?;
+                let p = plan(bm, hand, &target, cfg.maps, cfg.seed, &crop, Select::BestFit, &detect, None)?;
                 let out = p.chosen.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
                 record(&mut table, 2, cell, o.object_id.clone(), out);
             }
@@ -374,13 +396,15 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
             let sj = SceneJudge { geometry: &geometry, instance: k, labels: &labels };
             let seed = cfg.seed ^ s.scene_id;
             let on_table = DetectSettings { plane: Some(dexfarm::grasp::detect::Plane::table(&s.instance_scene_from_object[k], 0.01)), ..detect.clone() };
-            let p = plan(&models, &known, &target, cfg.maps, seed, &crop, Select::Evaluator, &on_table)?;
+            // the target's own grasps are left out of the prior (a scene may hold training objects)
+            let own_out = prior.as_ref().map(|p| WristPrior { entries: p.entries.iter().filter(|e| e.object_id.as_deref() != Some(id.as_str())).cloned().collect() });
+            let p = plan(&models, &known, &target, cfg.maps, seed, &crop, Select::Evaluator, &on_table, own_out.as_ref().map(|p| (p, cfg.prior_starts)))?;
             for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
                 let out = choose(&p.candidates, select, seed)?.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
                 record(&mut table, m, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
             }
             if let Some(bm) = &baseline {
-                let p = plan(bm, &known, &target, cfg.maps, seed, &crop, Select::BestFit, &on_table)?;
+                let p = plan(bm, &known, &target, cfg.maps, seed, &crop, Select::BestFit, &on_table, None)?;
                 let out = p.chosen.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
                 record(&mut table, 2, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
             }

@@ -193,6 +193,18 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     let a = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|l| println!("{l}")).expect("eval");
     let b = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|_| {}).expect("eval again");
     assert_eq!(a, b, "eval is deterministic for a seed");
+    // with starts from the known hand's training grasps: the unknown hand's cell and the
+    // baseline's row (which never get a prior) are unchanged
+    let with_prior = EvalConfig { prior_starts: 2, ..cfg.clone() };
+    let c = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &with_prior, &|l| println!("{l}")).expect("eval with a prior");
+    let of = |t: &dexfarm_learn::plan::EvalTable, m: usize, cell: usize| t.trials.iter().filter(|x| x.0 == m && x.1 == cell).cloned().collect::<Vec<_>>();
+    for m in 0..2 {
+        assert_eq!(of(&c, m, 1), of(&a, m, 1), "the unknown hand has no prior");
+    }
+    for cell in 0..3 {
+        assert_eq!(of(&c, 2, cell), of(&a, 2, cell), "the baseline has no prior");
+        assert_eq!(c.cells[0][cell].trials, a.cells[0][cell].trials);
+    }
     // every cell that had targets counted both methods the same number of times
     for cell in 0..3 {
         assert_eq!(a.cells[0][cell].trials, a.cells[1][cell].trials);
@@ -280,4 +292,29 @@ fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
     let (bottom, seen) = obj.cloud.points.iter().zip(&obj.cloud.normals).filter(|(p, n)| p.z < zmin + 1e-3 && n.z < -0.9).fold((0, 0), |(b, s), (p, _)| (b + 1, s + usize::from(near(p))));
     assert!(bottom == 0 || seen * 5 < bottom, "{seen} of the {bottom} underside points are seen");
     println!("{id}: {} view points cover {:.0} % of the canonical cloud", view.len(), covered * 100.0);
+}
+
+#[test]
+fn a_wrist_prior_from_a_dataset_holds_its_valid_grasps_of_kept_objects() {
+    use dexfarm::grasp::detect::WristPrior;
+    use dexfarm::labels::fingers_in_map;
+    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("open");
+    let hand = &ds.manifest.settings.hands[0];
+    let ids: Vec<String> = ds.objects().expect("objects").into_iter().map(|o| o.object_id).collect();
+    let kept = |id: &str| ids.iter().position(|x| x == id).is_some_and(|i| i % 2 == 0);
+    let prior = WristPrior::from_dataset(&ds, hand, &kept).expect("prior");
+    // what it should hold: every valid map of two fingers or more of a kept object
+    let mut expect: Vec<String> = Vec::new();
+    for f in ds.files("grasps") {
+        for m in ds.read_contact_maps(&f).expect("maps") {
+            if m.hand == *hand && m.valid && kept(&m.object_id) && fingers_in_map(&m.contact_semantic).count_ones() >= 2 {
+                expect.push(m.object_id.clone());
+            }
+        }
+    }
+    let got: Vec<String> = prior.entries.iter().map(|e| e.object_id.clone().expect("tagged")).collect();
+    assert_eq!(got, expect);
+    assert!(!got.is_empty(), "the test dataset has valid grasps of two fingers");
+    println!("{} of the dataset's valid grasps in the prior", got.len());
+    assert!(WristPrior::from_dataset(&ds, "no_such_hand", &kept).expect("prior").entries.is_empty());
 }

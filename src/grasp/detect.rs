@@ -350,6 +350,34 @@ impl<'a> Detector<'a> {
         self.detect_from(energy, omega, index, None)
     }
 
+    /// [`Detector::detect`] started from known grasps: up to `k` of `prior`'s grasps with the
+    /// map's fingers, placed on the map's patches ([`WristPrior::starts`]), are each fitted on
+    /// their own, and the fit of lowest synthesis energy (DexGraspNet's energy, with the
+    /// contacts the fit chose) is kept; ties keep the better-aligned start. This is the
+    /// selection `cargo bench --bench detect` measured best with a dataset's grasps
+    /// (`docs/PIPELINE.md`), together with `facing_cos = −0.3` and 15 joints-first iterations.
+    /// A map the prior has no grasp for (other fingers, fewer than two patches, an
+    /// [`ANY_FINGER`] map) gets the plain [`Detector::detect`].
+    pub fn detect_with_prior(&self, energy: &mut GraspEnergy, omega: &[u8], index: u32, prior: &WristPrior, k: usize) -> Result<Detection, DetectError> {
+        if omega.len() != self.obj.cloud.points.len() {
+            return Err(DetectError::MapLength { map: omega.len(), cloud: self.obj.cloud.points.len() });
+        }
+        let hand_fingers = (1..=5u8).filter(|&c| !self.finger_points[c as usize].is_empty()).fold(0u8, |m, c| m | (1 << (c - 1)));
+        let starts = prior.starts(&self.obj.cloud.points, &self.obj.cloud.normals, omega, hand_fingers, k);
+        let mut best: Option<Detection> = None;
+        for (i, (w, q, _)) in starts.into_iter().enumerate() {
+            let Ok(mut d) = self.detect_from(energy, omega, index, Some(vec![(w, q)])) else { continue };
+            d.start = i;
+            if best.as_ref().is_none_or(|b| d.grasp.energy < b.grasp.energy) {
+                best = Some(d);
+            }
+        }
+        match best {
+            Some(d) => Ok(d),
+            None => self.detect(energy, omega, index),
+        }
+    }
+
     /// [`Detector::detect`] from the given starts (wrist pose, joints) instead of the
     /// correspondence-based ones, e.g. to refine a known grasp to a map.
     pub fn detect_from(&self, energy: &mut GraspEnergy, omega: &[u8], index: u32, starts: Option<Vec<(Pose, Vec<f64>)>>) -> Result<Detection, DetectError> {
@@ -728,6 +756,10 @@ pub struct PriorEntry {
     pub patches: Vec<(u8, P3, V3)>,
     /// Joints, rad (m for prismatic).
     pub q: Vec<f64>,
+    /// The object the known grasp is of, when known (e.g. from a dataset), so that a prior can
+    /// leave an object out.
+    #[serde(default)]
+    pub object_id: Option<String>,
 }
 
 /// A prior over wrist poses given a map's patches, from known (map, grasp) pairs of one hand,
@@ -768,7 +800,38 @@ impl WristPrior {
         }
         let wo = object_from_wrist.inverse();
         let fingers = patch_bits(&s);
-        self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec() });
+        self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec(), object_id: None });
+    }
+
+    /// The valid grasps (Q1 ≥ 0.5, at most 1 mm deep: the dataset's `valid`) of the hand
+    /// `hand` in a farm dataset, on the objects `keep` accepts (by object id; e.g. a model's
+    /// training objects), each tagged with its object id.
+    pub fn from_dataset(ds: &crate::farm::reader::Dataset, hand: &str, keep: &dyn Fn(&str) -> bool) -> anyhow::Result<Self> {
+        let clouds: std::collections::HashMap<String, (Vec<P3>, Vec<V3>)> = ds
+            .objects()?
+            .into_iter()
+            .filter(|o| keep(&o.object_id))
+            .map(|o| {
+                let p = o.points.iter().map(|p| P3::new(p[0].into(), p[1].into(), p[2].into())).collect();
+                let n = o.normals.iter().map(|n| V3::new(n[0].into(), n[1].into(), n[2].into())).collect();
+                (o.object_id, (p, n))
+            })
+            .collect();
+        let grasps = ds.object_grasps()?;
+        let mut prior = Self::default();
+        for f in ds.files("grasps") {
+            for m in ds.read_contact_maps(&f)? {
+                let (Some(g), Some((p, n))) = (grasps.get(&m.grasp_id), clouds.get(&m.object_id)) else { continue };
+                if m.hand == hand && m.valid {
+                    let before = prior.entries.len();
+                    prior.add(p, n, &m.contact_semantic, &g.object_from_wrist, &g.q);
+                    if let Some(e) = prior.entries.get_mut(before) {
+                        e.object_id = Some(m.object_id.clone());
+                    }
+                }
+            }
+        }
+        Ok(prior)
     }
 
     /// Up to `k` starts (wrist pose in the object frame, joints) for the map `omega` on the cloud

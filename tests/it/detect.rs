@@ -233,3 +233,35 @@ fn a_wrist_prior_places_known_grasps_by_their_patches_in_any_object_frame() {
     let one: Vec<u8> = g.contact_semantic.iter().map(|&c| u8::from(c == 1)).collect();
     assert!(prior.starts(&o.cloud.points, &o.cloud.normals, &one, all, 8).is_empty());
 }
+
+#[test]
+fn detection_from_a_prior_keeps_the_lowest_energy_fit_of_its_starts() {
+    use dexfarm::grasp::detect::WristPrior;
+    let o = object("box_002");
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    let gs = synthesize(&o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 11, ..Default::default() }, 3);
+    let mut prior = WristPrior::default();
+    for g in &gs {
+        prior.add(&o.cloud.points, &o.cloud.normals, &g.contact_semantic, &g.object_from_wrist, &g.q);
+    }
+    let g = gs.iter().find(|g| fingers_in_map(&g.contact_semantic).count_ones() >= 2).expect("a grasp with two fingers");
+    let sdf = ObjectSdf::new(&o);
+    let mut settings = DetectSettings { iterations: 40, facing_cos: Some(-0.3), joints_first_iterations: 15, ..Default::default() };
+    settings.label.q1 = None;
+    let det = Detector::new(&o, &hand, &sdf, settings);
+    let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, SynthSettings::default().weights);
+    let d = det.detect_with_prior(&mut energy, &g.contact_semantic, 7, &prior, 8).expect("detects");
+    // the definition: every start fitted on its own, the lowest synthesis energy kept
+    let starts = prior.starts(&o.cloud.points, &o.cloud.normals, &g.contact_semantic, 0b11111, 8);
+    assert!(!starts.is_empty());
+    let fits: Vec<_> = starts.into_iter().map(|(w, q, _)| det.detect_from(&mut energy, &g.contact_semantic, 7, Some(vec![(w, q)])).expect("fits")).collect();
+    let best = fits.iter().map(|f| f.grasp.energy).fold(f64::INFINITY, f64::min);
+    assert_eq!(d.grasp.energy, best);
+    assert_eq!(d.grasp, fits[d.start].grasp, "the kept fit is that of start {}", d.start);
+    assert!(fits[..d.start].iter().all(|f| f.grasp.energy > best), "ties keep the better-aligned start");
+    assert_eq!(d.grasp.index, 7);
+    // no known grasp with the map's fingers: the plain detection
+    let empty = WristPrior::default();
+    assert_eq!(det.detect_with_prior(&mut energy, &g.contact_semantic, 7, &empty, 8).expect("detects"), det.detect(&mut energy, &g.contact_semantic, 7).expect("detects"));
+    assert!(matches!(det.detect_with_prior(&mut energy, &[0u8; 3], 7, &prior, 8), Err(DetectError::MapLength { .. })));
+}

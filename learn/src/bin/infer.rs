@@ -82,6 +82,11 @@ enum Cmd {
         /// Output prefix.
         #[arg(long, default_value = "plan")]
         out: PathBuf,
+        /// Start each detection from the K best-placed valid grasps of --hand in --data (the
+        /// target object's own left out), keeping the fit of lowest synthesis energy; also sets
+        /// the detection's facing (cos −0.3) and 15 joints-first iterations. 0: off.
+        #[arg(long, default_value_t = 0)]
+        prior_starts: usize,
     },
     /// Success rates in simulation (the paper's Table II) on held-out objects and scenes.
     Eval {
@@ -116,6 +121,11 @@ enum Cmd {
         /// dataset's scene cameras, as in training) or `full` (its whole canonical cloud).
         #[arg(long, value_enum, default_value_t = dexfarm_learn::plan::SingleView::Camera)]
         single_view: dexfarm_learn::plan::SingleView,
+        /// Start each detection of the known hand from the K best-placed valid grasps of the
+        /// CVAE's training objects in --data, keeping the fit of lowest synthesis energy; also
+        /// sets the detection's facing (cos −0.3) and 15 joints-first iterations. 0: off.
+        #[arg(long, default_value_t = 0)]
+        prior_starts: usize,
     },
     /// Validation metrics of a run against the class-prior baseline.
     Metrics {
@@ -133,6 +143,13 @@ enum Cmd {
         #[arg(long)]
         no_snap: bool,
     },
+}
+
+/// The detection options the wrist prior was measured with (`docs/PIPELINE.md`): patch points
+/// matched only to finger points facing them, and the joints alone for the first iterations.
+fn with_prior_options(d: &mut dexfarm::grasp::detect::DetectSettings) {
+    d.facing_cos = Some(-0.3);
+    d.joints_first_iterations = 15;
 }
 
 fn main() -> ExitCode {
@@ -155,14 +172,14 @@ fn main() -> ExitCode {
                     if no_q1 {
                         settings.label.q1 = None;
                     }
-                    let d = detect_grasps(&g, &prepared, &hand, settings, cfg.data.target == dexfarm_learn::data::MapTarget::Contact);
+                    let d = detect_grasps(&g, &prepared, &hand, settings, cfg.data.target == dexfarm_learn::data::MapTarget::Contact, None);
                     let mut path = out.clone().into_os_string();
                     path.push("_grasps.parquet");
                     let p = write_grasps(&g.object_id, &d, None, std::path::Path::new(&path))?;
                     println!("{} grasps of {} detected from {} maps: {}", d.grasps.len(), d.hand, n, p.display());
                 }
             }
-            Cmd::Plan { cvae, gpd, data, scene, target, hand, n, seed, out } => {
+            Cmd::Plan { cvae, gpd, data, scene, target, hand, n, seed, out, prior_starts } => {
                 use dexfarm_learn::plan::{dataset_object, plan, Models, Select, Target};
                 let (ccfg, cm) = load_run(&cvae, &device)?;
                 let g = gpd.as_ref().map(|p| dexfarm_learn::gpd::load_gpd_run(p, &device)).transpose()?;
@@ -194,7 +211,15 @@ fn main() -> ExitCode {
                 if scene.is_some() {
                     detect.plane = Some(dexfarm::grasp::detect::Plane::table(&pose, 0.01));
                 }
-                let p = plan(&models, &hand, &t, n, seed, &crop, select, &detect)?;
+                let prior = if prior_starts > 0 {
+                    with_prior_options(&mut detect);
+                    let p = dexfarm::grasp::detect::WristPrior::from_dataset(&ds, &hand.name, &|id| id != object_id)?;
+                    eprintln!("wrist prior: {} valid {} grasps of {}", p.entries.len(), hand.name, data.display());
+                    Some(p)
+                } else {
+                    None
+                };
+                let p = plan(&models, &hand, &t, n, seed, &crop, select, &detect, prior.as_ref().map(|p| (p, prior_starts)))?;
                 let d = dexfarm_learn::infer::DetectedGrasps { hand: hand.name.clone(), grasps: p.candidates.iter().map(|c| (c.sample, c.detection.clone())).collect() };
                 let scores = dexfarm_learn::infer::PlanScores { scene_from_wrist: p.candidates.iter().map(|c| c.scene_from_wrist).collect(), probs: p.candidates.iter().map(|c| c.probs).collect(), chosen: p.chosen };
                 let mut path = out.into_os_string();
@@ -205,7 +230,7 @@ fn main() -> ExitCode {
                     None => println!("no map gave a grasp of {}; {}", hand.name, f.display()),
                 }
             }
-            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, n, seed, out, single_view } => {
+            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, n, seed, out, single_view, prior_starts } => {
                 let (ccfg, cm) = load_run(&cvae, &device)?;
                 anyhow::ensure!(ccfg.data.target == dexfarm_learn::data::MapTarget::Semantic, "--cvae: {} learns contact maps; give it as --cvae-contact", cvae.display());
                 let (gcfg, gm) = dexfarm_learn::gpd::load_gpd_run(&gpd, &device)?;
@@ -213,7 +238,10 @@ fn main() -> ExitCode {
                 if let (Some((c, _)), Some(p)) = (&contact, &cvae_contact) {
                     anyhow::ensure!(c.data.target == dexfarm_learn::data::MapTarget::Contact, "--cvae-contact: {} was not trained with --target contact", p.display());
                 }
-                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, ..Default::default() };
+                let mut cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, prior_starts, ..Default::default() };
+                if prior_starts > 0 {
+                    with_prior_options(&mut cfg.detect);
+                }
                 let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), contact.as_ref().map(|(c, m)| (m, c)), &cfg, &|l| eprintln!("{l}"))?;
                 let md = t.markdown(&cfg);
                 let mut p = out.clone().into_os_string();
