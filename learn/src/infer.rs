@@ -195,10 +195,13 @@ pub struct DetectedGrasps {
 /// Detect a grasp of `hand` from every generated map (deterministic; no random draws). With
 /// `any_finger` (maps of a [`crate::data::MapTarget::Contact`] model) every labelled point is a
 /// contact any finger may make. With `prior` (known grasps of this hand and a start count `k`)
-/// every map is detected by [`dexfarm::grasp::detect::Detector::detect_with_prior`] (not for
-/// `any_finger` maps, which have no finger patches to place a known grasp on).
+/// every map is detected by [`dexfarm::grasp::detect::Detector::detect_with_prior`], with the
+/// settings made by [`dexfarm::grasp::detect::DetectSettings::for_prior`] (not for `any_finger`
+/// maps, which have no finger patches to place a known grasp on).
 pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::grasp::detect::DetectSettings, any_finger: bool, prior: Option<(&dexfarm::grasp::detect::WristPrior, usize)>) -> DetectedGrasps {
     use dexfarm::grasp::detect::Detector;
+    let prior = prior.filter(|_| !any_finger);
+    let settings = if prior.is_some() { settings.for_prior() } else { settings };
     let sdf = dexfarm::grasp::sdf::ObjectSdf::new(obj);
     let weights = settings.label.weights;
     let det = Detector::new(obj, hand, &sdf, settings);
@@ -217,7 +220,7 @@ pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedOb
                 }
             }
             match prior {
-                Some((p, k)) if !any_finger => det.detect_with_prior(&mut energy, &omega, s as u32, p, k),
+                Some((p, k)) => det.detect_with_prior(&mut energy, &omega, s as u32, p, k),
                 _ => det.detect(&mut energy, &omega, s as u32),
             }
             .ok()

@@ -243,9 +243,8 @@ pub struct EvalConfig {
     /// [`WristPrior`], and each map is detected from its `K` best-placed grasps, keeping the
     /// fit of lowest synthesis energy. In a scene the target's own grasps are left out (its
     /// object may be a training one). The unknown hand never gets a prior (its grasps are
-    /// what the model is not supposed to know). It was measured with
-    /// `detect.facing_cos = Some(−0.3)` and `detect.joints_first_iterations = 15`, which
-    /// `infer eval --prior-starts` sets.
+    /// what the model is not supposed to know). Detection from the prior runs with
+    /// [`DetectSettings::for_prior`]; the other detections keep `detect` as it is.
     #[serde(default)]
     pub prior_starts: usize,
 }

@@ -262,6 +262,10 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
         let a = scene.instance_scene_from_object[0] * dexfarm::math::pose_from7(&ow[r * 7..r * 7 + 7]);
         assert!((a.translation.vector - dexfarm::math::pose_from7(&sw[r * 7..r * 7 + 7]).translation.vector).norm() < 1e-9);
     }
+    // detection from the dataset's grasps (the target object's own left out)
+    let o = run(&["--scene", &sid, "--target", "1", "--prior-starts", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("wrist prior: "), "{}", String::from_utf8_lossy(&o.stderr));
     // a bad target is refused with a message naming the flag
     let bad = run(&["--scene", &sid, "--target", "99"]);
     assert!(!bad.status.success());

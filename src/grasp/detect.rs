@@ -117,6 +117,17 @@ pub struct DetectSettings {
     pub label: SynthSettings,
 }
 
+impl DetectSettings {
+    /// These settings with the two options that detection from a [`WristPrior`] was measured
+    /// with (`docs/PIPELINE.md`): patch points matched only to finger points facing them
+    /// (`facing_cos = −0.3`) and the joints alone for the first 15 iterations.
+    pub fn for_prior(mut self) -> Self {
+        self.facing_cos = Some(-0.3);
+        self.joints_first_iterations = 15;
+        self
+    }
+}
+
 impl Default for DetectSettings {
     fn default() -> Self {
         Self {
@@ -355,7 +366,7 @@ impl<'a> Detector<'a> {
     /// their own, and the fit of lowest synthesis energy (DexGraspNet's energy, with the
     /// contacts the fit chose) is kept; ties keep the better-aligned start. This is the
     /// selection `cargo bench --bench detect` measured best with a dataset's grasps
-    /// (`docs/PIPELINE.md`), together with `facing_cos = −0.3` and 15 joints-first iterations.
+    /// (`docs/PIPELINE.md`), with the detector's settings made by [`DetectSettings::for_prior`].
     /// A map the prior has no grasp for (other fingers, fewer than two patches, an
     /// [`ANY_FINGER`] map) gets the plain [`Detector::detect`].
     pub fn detect_with_prior(&self, energy: &mut GraspEnergy, omega: &[u8], index: u32, prior: &WristPrior, k: usize) -> Result<Detection, DetectError> {

@@ -83,8 +83,8 @@ enum Cmd {
         #[arg(long, default_value = "plan")]
         out: PathBuf,
         /// Start each detection from the K best-placed valid grasps of --hand in --data (the
-        /// target object's own left out), keeping the fit of lowest synthesis energy; also sets
-        /// the detection's facing (cos −0.3) and 15 joints-first iterations. 0: off.
+        /// target object's own left out), keeping the fit of lowest synthesis energy, with the
+        /// detection's facing (cos −0.3) and 15 joints-first iterations. 0: off.
         #[arg(long, default_value_t = 0)]
         prior_starts: usize,
     },
@@ -122,8 +122,9 @@ enum Cmd {
         #[arg(long, value_enum, default_value_t = dexfarm_learn::plan::SingleView::Camera)]
         single_view: dexfarm_learn::plan::SingleView,
         /// Start each detection of the known hand from the K best-placed valid grasps of the
-        /// CVAE's training objects in --data, keeping the fit of lowest synthesis energy; also
-        /// sets the detection's facing (cos −0.3) and 15 joints-first iterations. 0: off.
+        /// CVAE's training objects in --data, keeping the fit of lowest synthesis energy, with
+        /// the detection's facing (cos −0.3) and 15 joints-first iterations (the unknown hand's
+        /// detection is unchanged). 0: off.
         #[arg(long, default_value_t = 0)]
         prior_starts: usize,
     },
@@ -143,13 +144,6 @@ enum Cmd {
         #[arg(long)]
         no_snap: bool,
     },
-}
-
-/// The detection options the wrist prior was measured with (`docs/PIPELINE.md`): patch points
-/// matched only to finger points facing them, and the joints alone for the first iterations.
-fn with_prior_options(d: &mut dexfarm::grasp::detect::DetectSettings) {
-    d.facing_cos = Some(-0.3);
-    d.joints_first_iterations = 15;
 }
 
 fn main() -> ExitCode {
@@ -212,7 +206,6 @@ fn main() -> ExitCode {
                     detect.plane = Some(dexfarm::grasp::detect::Plane::table(&pose, 0.01));
                 }
                 let prior = if prior_starts > 0 {
-                    with_prior_options(&mut detect);
                     let p = dexfarm::grasp::detect::WristPrior::from_dataset(&ds, &hand.name, &|id| id != object_id)?;
                     eprintln!("wrist prior: {} valid {} grasps of {}", p.entries.len(), hand.name, data.display());
                     Some(p)
@@ -238,10 +231,7 @@ fn main() -> ExitCode {
                 if let (Some((c, _)), Some(p)) = (&contact, &cvae_contact) {
                     anyhow::ensure!(c.data.target == dexfarm_learn::data::MapTarget::Contact, "--cvae-contact: {} was not trained with --target contact", p.display());
                 }
-                let mut cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, prior_starts, ..Default::default() };
-                if prior_starts > 0 {
-                    with_prior_options(&mut cfg.detect);
-                }
+                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, prior_starts, ..Default::default() };
                 let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), contact.as_ref().map(|(c, m)| (m, c)), &cfg, &|l| eprintln!("{l}"))?;
                 let md = t.markdown(&cfg);
                 let mut p = out.clone().into_os_string();
