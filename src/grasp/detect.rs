@@ -805,13 +805,18 @@ impl WristPrior {
     /// `normals`, object frame), wrist pose and joints. A map with fewer than two fingers adds
     /// nothing (one patch cannot place a wrist).
     pub fn add(&mut self, points: &[P3], normals: &[V3], omega: &[u8], object_from_wrist: &Pose, q: &[f64]) {
+        self.add_of(points, normals, omega, object_from_wrist, q, None);
+    }
+
+    /// [`WristPrior::add`], with the entry tagged with the object it is of.
+    fn add_of(&mut self, points: &[P3], normals: &[V3], omega: &[u8], object_from_wrist: &Pose, q: &[f64], object_id: Option<String>) {
         let s = patch_summary(points, normals, omega);
         if s.len() < 2 {
             return;
         }
         let wo = object_from_wrist.inverse();
         let fingers = patch_bits(&s);
-        self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec(), object_id: None });
+        self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec(), object_id });
     }
 
     /// The valid grasps (Q1 ≥ 0.5, at most 1 mm deep: the dataset's `valid`) of the hand
@@ -834,11 +839,7 @@ impl WristPrior {
             for m in ds.read_contact_maps(&f)? {
                 let (Some(g), Some((p, n))) = (grasps.get(&m.grasp_id), clouds.get(&m.object_id)) else { continue };
                 if m.hand == hand && m.valid {
-                    let before = prior.entries.len();
-                    prior.add(p, n, &m.contact_semantic, &g.object_from_wrist, &g.q);
-                    if let Some(e) = prior.entries.get_mut(before) {
-                        e.object_id = Some(m.object_id.clone());
-                    }
+                    prior.add_of(p, n, &m.contact_semantic, &g.object_from_wrist, &g.q, Some(m.object_id.clone()));
                 }
             }
         }
