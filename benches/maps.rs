@@ -4,6 +4,11 @@
 //! every map is computed `REPEATS` times on one thread. Prints a Markdown table of the median
 //! time per map and maps per second per core.
 //! `cargo bench --bench maps [-- GRASPS_PER_OBJECT [REPEATS]]` (defaults 2 and 7).
+//!
+//! `MAPS_NN_BASELINE=1` adds a second table: the time per map of only finding, for every object
+//! point, its *Euclidean* nearest hand point (an R-tree of the hand points, bulk-loaded per grasp,
+//! then 2048 nearest-neighbour queries; rstar, and kiddo's k-d tree likewise), which Ω_d's minimum of the aligned distance
+//! `D ≥ ‖h − o‖` must at least match, against the exact Ω_d of this crate on the same grasps.
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -29,6 +34,7 @@ fn main() {
     let ms = MapSettings::default();
     println!("| hand | hand points | maps | Ω (+ palm) per map | Ω_d per map | both per map | maps/s per core (both) |");
     println!("|---|---|---|---|---|---|---|");
+    let mut baseline = Vec::new();
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
         let classes: Vec<u8> = hand.surface_points.iter().map(|h| h.class).collect();
@@ -66,5 +72,31 @@ fn main() {
             omega_d(c)
         });
         println!("| {hname} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.0} |", hand.surface_points.len(), cases.len(), t_o * 1e3, t_d * 1e3, t_b * 1e3, 1.0 / t_b);
+        if std::env::var_os("MAPS_NN_BASELINE").is_some() {
+            let nn = |(oi, h): &(usize, Vec<P3>)| {
+                let tree = rstar::RTree::bulk_load(h.iter().map(|p| [p.x, p.y, p.z]).collect());
+                let s: f64 = objs[*oi].cloud.points.iter().map(|o| tree.nearest_neighbor([o.x, o.y, o.z]).map_or(0.0, |q| q[0])).sum();
+                black_box(s);
+            };
+            let nn_kiddo = |(oi, h): &(usize, Vec<P3>)| {
+                let pts: Vec<[f64; 3]> = h.iter().map(|p| [p.x, p.y, p.z]).collect();
+                let tree = kiddo::ImmutableKdTree::<f64, 3>::new_from_slice(&pts).expect("a k-d tree of the hand points");
+                let s: f64 = objs[*oi].cloud.points.iter().map(|o| tree.query(&[o.x, o.y, o.z]).nearest_one::<kiddo::SquaredEuclidean<f64>>().execute().distance).sum();
+                black_box(s);
+            };
+            let kiddo_build = |(_, h): &(usize, Vec<P3>)| {
+                let pts: Vec<[f64; 3]> = h.iter().map(|p| [p.x, p.y, p.z]).collect();
+                black_box(kiddo::ImmutableKdTree::<f64, 3>::new_from_slice(&pts).expect("a k-d tree of the hand points"));
+            };
+            baseline.push((hname, time(&nn), time(&nn_kiddo), time(&kiddo_build), t_d));
+        }
+    }
+    if !baseline.is_empty() {
+        println!();
+        println!("| hand | Euclidean nearest hand point of every object point, per map: rstar R-tree | kiddo k-d tree (of which the build) | exact Ω_d per map |");
+        println!("|---|---|---|---|");
+        for (h, t_r, t_k, t_kb, t_d) in baseline {
+            println!("| {h} | {:.3} ms | {:.3} ms ({:.3} ms) | {:.3} ms |", t_r * 1e3, t_k * 1e3, t_kb * 1e3, t_d * 1e3);
+        }
     }
 }
