@@ -42,6 +42,8 @@ for (hand, cat), ix in sorted(rows.items(), key=lambda kv: (kv[0][0], kv[0][1] =
           f"{1000 * sum(d['max_penetration_m'][i] for i in ix) / len(ix):>11.2f} {pen_kept:>11.2f} {pen_valid:>12.2f}")
 n = len(d["object"])
 print(f"\n{n} grasps in {seconds:.1f} s on {threads} threads: {n / seconds / threads:.2f} grasps/s per core, Q1 simulation included")
+nv = sum(1 for v in d["valid"] if v)
+print(f"{nv} of them valid (Q1 >= 0.5, penetration <= 1 mm): {nv / seconds / threads:.2f} valid grasps/s per core")
 
 # grasp types: obtained mix, and per requested type when type-aware synthesis was asked for
 from collections import Counter
