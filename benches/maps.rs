@@ -6,9 +6,10 @@
 //! `cargo bench --bench maps [-- GRASPS_PER_OBJECT [REPEATS]]` (defaults 2 and 7).
 //!
 //! `MAPS_NN_BASELINE=1` adds a second table: the time per map of only finding, for every object
-//! point, its *Euclidean* nearest hand point (an R-tree of the hand points, bulk-loaded per grasp,
-//! then 2048 nearest-neighbour queries; rstar, and kiddo's k-d tree likewise), which Ω_d's minimum of the aligned distance
-//! `D ≥ ‖h − o‖` must at least match, against the exact Ω_d of this crate on the same grasps.
+//! point, its *Euclidean* nearest hand point, against the exact Ω_d of this crate on the same
+//! grasps (Ω_d's aligned distance is `D ≥ ‖h − o‖`, so its search solves at least this one). The
+//! hand points get a tree per grasp (an rstar R-tree, bulk-loaded, and a kiddo k-d tree; the
+//! build column includes copying the points), then 2048 nearest-neighbour queries.
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -78,15 +79,17 @@ fn main() {
                 let s: f64 = objs[*oi].cloud.points.iter().map(|o| tree.nearest_neighbor([o.x, o.y, o.z]).map_or(0.0, |q| q[0])).sum();
                 black_box(s);
             };
-            let nn_kiddo = |(oi, h): &(usize, Vec<P3>)| {
+            let kiddo_tree = |h: &[P3]| {
                 let pts: Vec<[f64; 3]> = h.iter().map(|p| [p.x, p.y, p.z]).collect();
-                let tree = kiddo::ImmutableKdTree::<f64, 3>::new_from_slice(&pts).expect("a k-d tree of the hand points");
+                kiddo::ImmutableKdTree::<f64, 3>::new_from_slice(&pts).expect("a k-d tree of the hand points")
+            };
+            let nn_kiddo = |(oi, h): &(usize, Vec<P3>)| {
+                let tree = kiddo_tree(h);
                 let s: f64 = objs[*oi].cloud.points.iter().map(|o| tree.query(&[o.x, o.y, o.z]).nearest_one::<kiddo::SquaredEuclidean<f64>>().execute().distance).sum();
                 black_box(s);
             };
             let kiddo_build = |(_, h): &(usize, Vec<P3>)| {
-                let pts: Vec<[f64; 3]> = h.iter().map(|p| [p.x, p.y, p.z]).collect();
-                black_box(kiddo::ImmutableKdTree::<f64, 3>::new_from_slice(&pts).expect("a k-d tree of the hand points"));
+                black_box(kiddo_tree(h));
             };
             baseline.push((hname, time(&nn), time(&nn_kiddo), time(&kiddo_build), t_d));
         }
