@@ -14,12 +14,8 @@ use dexfarm::grasp::energy::{x_from_pose, GraspEnergy};
 use dexfarm::grasp::sdf::ObjectSdf;
 use dexfarm::grasp::synth::{synthesize, SynthSettings};
 use dexfarm::hand::builtin;
-use dexfarm::labels::{contact_semantic_map, LabelledHandPoints, MapSettings};
+use dexfarm::labels::{contact_semantic_map, fingers_in_map, LabelledHandPoints, MapSettings};
 use dexfarm::math::{Pose, Translation3, UnitQuaternion, P3, V3};
-
-fn fingers_in_map(m: &[u8]) -> u8 {
-    m.iter().filter(|&&c| (1..=5).contains(&c)).fold(0u8, |a, &c| a | (1 << (c - 1)))
-}
 
 /// Ω with every unlabelled object point within `r` of a labelled one given the nearest one's class.
 fn dilate(points: &[P3], omega: &[u8], r: f64) -> Vec<u8> {
