@@ -21,7 +21,8 @@
 //! `DETECT_PRIOR=K` starts it from the K best-aligned grasps of a [`dexfarm::grasp::detect::WristPrior`]
 //! made of `DETECT_PRIOR_GRASPS` (12) synthesized grasps of every other object, and
 //! `DETECT_PRIOR_DATA=DIR` adds a farm dataset's valid grasps of the hand to that prior (those of
-//! an object with the map's object id left out), and `DETECT_PICK_IOU=1` fits each start alone
+//! an object with the map's object id left out), `DETECT_PRIOR_SELF=1` makes the prior of the map's
+//! own object's grasps only (synthesized with another seed), and `DETECT_PICK_IOU=1` fits each start alone
 //! and keeps the highest map IoU (`DETECT_PICK_ENERGY=1`: the lowest synthesis energy).
 use std::time::Instant;
 
@@ -97,7 +98,9 @@ fn main() {
         for (oi, o) in objs.iter().enumerate() {
             // leave this object out: the prior knows only grasps of the other objects
             let mut prior = dexfarm::grasp::detect::WristPrior::default();
-            for (k, g) in known.iter().filter(|(k, _)| *k != oi) {
+            // DETECT_PRIOR_SELF=1: only this object's own grasps (synthesized with another seed)
+            let own_only = std::env::var_os("DETECT_PRIOR_SELF").is_some();
+            for (k, g) in known.iter().filter(|(k, _)| (*k == oi) == own_only) {
                 prior.add(&objs[*k].cloud.points, &objs[*k].cloud.normals, &g.contact_semantic, &g.object_from_wrist, &g.q);
             }
             prior.entries.extend(from_data.entries.iter().filter(|e| e.object_id.as_deref() != Some(o.entry.name.as_str())).cloned());
