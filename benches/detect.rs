@@ -74,6 +74,7 @@ fn main() {
     // a wrist prior from other grasps (DETECT_PRIOR=K starts; DETECT_PRIOR_GRASPS per object)
     let prior_k = std::env::var("DETECT_PRIOR").ok().map(|v| v.parse::<usize>().expect("DETECT_PRIOR: a count"));
     let prior_per_object: u32 = std::env::var("DETECT_PRIOR_GRASPS").ok().map_or(12, |v| v.parse().expect("DETECT_PRIOR_GRASPS: a count"));
+    let own_only = std::env::var_os("DETECT_PRIOR_SELF").is_some();
     let hops = std::env::var("DETECT_HOPS").ok().map(|v| v.parse::<usize>().expect("DETECT_HOPS: a count"));
     // fit every start on its own and keep the highest map IoU, or the lowest synthesis energy
     let by_energy = std::env::var_os("DETECT_PICK_ENERGY").is_some();
@@ -96,10 +97,9 @@ fn main() {
             p
         });
         for (oi, o) in objs.iter().enumerate() {
-            // leave this object out: the prior knows only grasps of the other objects
+            // leave this object out: the prior knows only grasps of the other objects (with
+            // DETECT_PRIOR_SELF, only this object's own grasps, synthesized with another seed)
             let mut prior = dexfarm::grasp::detect::WristPrior::default();
-            // DETECT_PRIOR_SELF=1: only this object's own grasps (synthesized with another seed)
-            let own_only = std::env::var_os("DETECT_PRIOR_SELF").is_some();
             for (k, g) in known.iter().filter(|(k, _)| (*k == oi) == own_only) {
                 prior.add(&objs[*k].cloud.points, &objs[*k].cloud.normals, &g.contact_semantic, &g.object_from_wrist, &g.q);
             }
