@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs the whole test suite on a fresh machine (Rust toolchain, gcc and Python 3.11 only).
 # - makes a Python venv (.venv, or $DEXFARM_VENV) with pyarrow, mcap and numpy, which the
-#   round-trip tests of the dataset read files with (exported as $DEXFARM_PYTHON);
+#   round-trip tests of the dataset read files with, and mujoco for the cross-check of Q1
+#   (scripts/crosscheck_mujoco.py; exported as $DEXFARM_PYTHON);
 # - fails on compiler warnings in our crate;
 # - runs every Rust test with cargo-nextest when installed, else cargo test: the farm crate
 #   first, then the learning crate (learn/, burn), which is built only here and for training.
@@ -13,7 +14,7 @@ venv="${DEXFARM_VENV:-.venv}"
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check pyarrow mcap numpy
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check pyarrow mcap numpy mujoco==4.1.0
 export DEXFARM_PYTHON="$PWD/$venv/bin/python"
 
 # build everything once (same profile as the tests) and refuse warnings from our own code

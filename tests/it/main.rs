@@ -1,7 +1,11 @@
-//! Integration tests, one binary. Modules: hands (kinematics, LEAP cross-check, URDF errors),
-//! objects (procedural database, preparation, cache, determinism), loaders (file layouts,
-//! broken meshes), cli (the `synth` binary), detect (grasp detection from contact maps).
+//! Integration tests, one binary. Modules: hands (kinematics, LEAP cross-check, URDF errors,
+//! self-collision), objects (procedural database, preparation, cache, determinism), loaders
+//! (file layouts, broken meshes), grasp (SDF, energy gradients, ε, Q1, synthesis, polish),
+//! labels (contact maps, types), scenes (specs, settling, depth, Q2), farm (the dataset end to
+//! end), crosscheck (Q1 against MuJoCo), cli (the `synth` binary), detect (grasp detection
+//! from contact maps).
 mod cli;
+mod crosscheck;
 mod detect;
 mod farm;
 mod grasp;

@@ -1,0 +1,84 @@
+//! The MuJoCo cross-check (`scripts/crosscheck_mujoco.py`, DexGraspBench's execution protocol):
+//! its implementation against the reference execution cases of `../shared/refdata`, and a run on
+//! a small sample of a fresh dataset (it must run without an error; its figures are not judged
+//! here, they are in docs/Q1.md).
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/crosscheck_mujoco.py")
+}
+
+/// The venv of scripts/test.sh, when it has mujoco.
+fn python_with_mujoco() -> Option<String> {
+    let Ok(py) = std::env::var("DEXFARM_PYTHON") else {
+        println!("SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); the MuJoCo cross-check is not run");
+        return None;
+    };
+    let ok = Command::new(&py).args(["-c", "import mujoco"]).output().map(|o| o.status.success()).unwrap_or(false);
+    if !ok {
+        println!("SKIP: {py} has no mujoco (scripts/test.sh installs it); the MuJoCo cross-check is not run");
+        return None;
+    }
+    Some(py)
+}
+
+#[test]
+fn the_mujoco_crosscheck_gives_the_reference_outcomes_of_the_execution_cases() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/refdata/execution_cases.jsonl");
+    if !cases.exists() {
+        println!("SKIP: {} is absent", cases.display());
+        return;
+    }
+    let Some(py) = python_with_mujoco() else { return };
+    let out = Command::new(py).arg(script()).arg("--cases").arg(&cases).output().expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(out.status.success(), "cross-check disagrees with the reference cases:\n{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("8 passed, 0 failed"), "{text}");
+}
+
+#[test]
+fn the_mujoco_crosscheck_runs_on_a_fresh_dataset_of_both_hands() {
+    let Some(py) = python_with_mujoco() else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scene_specs/ci.toml");
+    let spec = spec.display().to_string();
+    let out = Command::new(env!("CARGO_BIN_EXE_synth"))
+        .args(["--spec", &spec, "--stage", "objects", "--categories", "box,can,mug", "--per-category", "1"])
+        .args(["--hands", "dlr_hit2,leap", "--out", "ds", "--quiet"])
+        .current_dir(tmp.path())
+        .output()
+        .expect("synth runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary = tmp.path().join("summary.json");
+    let lines = tmp.path().join("grasps.jsonl");
+    let out = Command::new(py)
+        .arg(script())
+        .arg(tmp.path().join("ds"))
+        .args(["--per-hand", "4", "--summary"])
+        .arg(&summary)
+        .arg("--out")
+        .arg(&lines)
+        .output()
+        .expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(out.status.success(), "cross-check failed:\n{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).expect("summary")).expect("json");
+    for hand in ["dlr_hit2", "leap"] {
+        assert_eq!(s[hand]["grasps"], 4, "{hand}: {s}");
+        let agreement = s[hand]["q1"]["agreement"].as_f64().expect("agreement");
+        assert!((0.0..=1.0).contains(&agreement), "{hand}: {s}");
+    }
+    // one line per grasp, each with six direction results and a stage
+    let rows: Vec<serde_json::Value> =
+        std::fs::read_to_string(&lines).expect("lines").lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    assert_eq!(rows.len(), 8);
+    for r in &rows {
+        assert_eq!(r["passed"].as_array().map(|a| a.len()), Some(6), "{r}");
+        let n = r["passed"].as_array().expect("passed").iter().filter(|v| v.as_bool() == Some(true)).count();
+        assert_eq!(r["directions"].as_u64(), Some(n as u64), "{r}");
+        assert!(["none", "rejected", "approach", "squeeze", "trial"].contains(&r["stage"].as_str().unwrap_or("")), "{r}");
+    }
+}
