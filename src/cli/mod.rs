@@ -697,6 +697,8 @@ fn farm_settings(args: &RunArgs) -> Result<crate::farm::FarmSettings> {
         iterations: spec.grasps.iterations as usize,
         type_mix: parse_type_mix(&args.grasp_types)?,
         polish: spec.grasps.polish.then(crate::grasp::polish::PolishSettings::default),
+        weights: crate::grasp::energy::EnergyWeights { self_pen: spec.grasps.self_collision_weight, ..Default::default() },
+        valid_max_self_penetration_m: spec.grasps.valid_max_self_penetration_m,
         q1: Some(crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..Default::default() }),
         ..Default::default()
     };

@@ -92,12 +92,17 @@ impl FarmSettings {
     /// JSON: such a run makes the same data as a build from before the polish existed, so it has
     /// the same key and can resume or extend that build's datasets.
     pub fn run_key(&self) -> String {
-        let mut json = serde_json::to_string(self).unwrap_or_default();
+        let mut v = serde_json::to_value(self).unwrap_or_default();
         if !self.spec.grasps.polish && self.synth.polish.is_none() {
-            // both are the last field of their struct, and no other field is called `polish`
-            json = json.replacen(r#","polish":false}"#, "}", 1).replacen(r#","polish":null}"#, "}", 1);
+            // settings from before the polish had neither field
+            if let Some(o) = v.pointer_mut("/spec/grasps").and_then(|o| o.as_object_mut()) {
+                o.remove("polish");
+            }
+            if let Some(o) = v.pointer_mut("/synth").and_then(|o| o.as_object_mut()) {
+                o.remove("polish");
+            }
         }
-        sha256_hex(json.as_bytes())
+        sha256_hex(serde_json::to_string(&v).unwrap_or_default().as_bytes())
     }
 }
 

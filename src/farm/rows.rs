@@ -101,6 +101,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
         .col("e_dis", g(&|x| x.terms.dis))
         .col("e_pen", g(&|x| x.terms.pen))
         .col("e_spen", g(&|x| x.terms.spen))
+        .col("e_self", g(&|x| x.terms.self_pen))
         .col("e_joints", g(&|x| x.terms.joints))
         .col("contact_fingers", Col::U8(rows.iter().map(|r| r.grasp.contact_fingers).collect()))
         .col("palm_contact", Col::Bool(rows.iter().map(|r| r.grasp.palm_contact).collect()))

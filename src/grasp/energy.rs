@@ -15,10 +15,15 @@
 //!   spheres; mesh colliders are not counted);
 //! - `E_spen = Σ max(0, m − ‖k_a − k_b‖)` over pairs of hand keypoints on different fingers
 //!   (margin `m`, default 2 cm as DexGraspNet);
+//! - `E_self = Σ_p max(0, δ − d_other(p))` over the hand's surface points `p` of each link pair
+//!   that may collide ([`crate::hand::SelfCollision`]'s pairs): `d_other` is the signed distance
+//!   of a point of one link to the nearest primitive of the other (E_pen's view, turned on the
+//!   hand itself), `δ` a margin (default 1 mm). The label `self_penetration_m` is the exact
+//!   depth of the deepest shape overlap instead ([`crate::hand::SelfCollision`]);
 //! - `E_joints = Σ max(0, q − q_max) + max(0, q_min − q)`.
 //!
-//! `E = E_fc + w_dis·E_dis + w_pen·E_pen + w_spen·E_spen + w_joints·E_joints` with DexGraspNet's
-//! weights 100, 100, 10, 1. The gradient of `E_fc` includes the change of the normals `n_i`
+//! `E = E_fc + w_dis·E_dis + w_pen·E_pen + w_spen·E_spen + w_self·E_self + w_joints·E_joints`
+//! with DexGraspNet's weights 100, 100, 10, 1 and w_self = 100 (per metre, as E_pen's). The gradient of `E_fc` includes the change of the normals `n_i`
 //! through the SDF Hessian, so it matches finite differences wherever the energy is smooth.
 
 use nalgebra::{DVector, Matrix3xX};
@@ -39,11 +44,19 @@ pub struct EnergyWeights {
     pub spen: f64,
     /// w_joints (default: `1`), per radian outside the limits.
     pub joints: f64,
+    /// w_self (default: `100`), per metre of self-overlap (within the margin) of the hand's
+    /// collision shapes.
+    #[serde(default = "default_self_weight")]
+    pub self_pen: f64,
+}
+
+fn default_self_weight() -> f64 {
+    100.0
 }
 
 impl Default for EnergyWeights {
     fn default() -> Self {
-        Self { dis: 100.0, pen: 100.0, spen: 10.0, joints: 1.0 }
+        Self { dis: 100.0, pen: 100.0, spen: 10.0, joints: 1.0, self_pen: default_self_weight() }
     }
 }
 
@@ -60,12 +73,15 @@ pub struct Terms {
     pub spen: f64,
     /// E_joints, rad
     pub joints: f64,
+    /// E_self, m (summed self-overlaps of the hand's collision shapes within the margin)
+    #[serde(default)]
+    pub self_pen: f64,
 }
 
 impl Terms {
     /// The weighted total.
     pub fn total(&self, w: &EnergyWeights) -> f64 {
-        self.fc + w.dis * self.dis + w.pen * self.pen + w.spen * self.spen + w.joints * self.joints
+        self.fc + w.dis * self.dis + w.pen * self.pen + w.spen * self.spen + w.self_pen * self.self_pen + w.joints * self.joints
     }
 }
 
@@ -214,6 +230,9 @@ struct EvalCache {
     m: V3,
     /// Keypoint pairs within the self-penetration margin, with the unit direction a − b.
     spen: Vec<(usize, usize, V3)>,
+    /// E_self's hand surface points within the margin of another link: (surface point, the
+    /// other link, its collider).
+    selfc: Vec<(u32, usize, usize)>,
     /// The palm term's signed distance and gradient.
     palm: Option<(f64, V3)>,
     /// Avoided points within their margin: index in `Steering::avoid`, gradient.
@@ -233,6 +252,20 @@ pub struct GraspEnergy<'a> {
     pub weights: EnergyWeights,
     /// Self-penetration margin, m (default: `0.02`).
     pub spen_margin_m: f64,
+    /// E_self's margin δ, m (default: `0.001`): shape pairs of the hand closer than this cost.
+    pub self_margin_m: f64,
+    /// The hand's self-collision check (E_self's link pairs, and the exact label).
+    pub self_collision: crate::hand::SelfCollision,
+    /// E_self's link pairs, each link's surface point indices, and each link's primitives with
+    /// their bounding radius about the primitive's origin, m.
+    self_pairs: Vec<(usize, usize)>,
+    link_colliders: Vec<Vec<(usize, f64)>>,
+    /// Per link: a tree of spheres over its surface points (see [`SphereNode`]), root first.
+    link_trees: Vec<Vec<SphereNode>>,
+    /// Per link: a sphere holding its surface points and primitives.
+    link_spheres: Vec<Option<(P3, f64)>>,
+    /// E_self's scratch: (surface point, d, other link, collider).
+    self_scratch: Vec<(u32, f64, usize, usize)>,
     /// Type steering (optional extra terms, off by default): see [`Steering`].
     pub steering: Steering,
     /// Margin of E_pen's neighbour lists, m (default: `0.004`): a collider's list of nearby
@@ -259,6 +292,39 @@ pub struct GraspEnergy<'a> {
     colliders: Vec<(usize, usize, f64)>,
 }
 
+/// A node of a link's tree of spheres over its surface points (link frame, m): a leaf holds at
+/// most 8 points; an inner node's two children split its points at the median of their widest
+/// axis.
+#[derive(Clone, Debug)]
+struct SphereNode {
+    centre: P3,
+    radius: f64,
+    children: Option<(usize, usize)>,
+    points: Vec<u32>,
+}
+
+/// Appends the tree over the surface points `idx` to `tree`; returns the root's index.
+fn build_sphere_tree(hand: &HandModel, mut idx: Vec<u32>, tree: &mut Vec<SphereNode>) -> usize {
+    let pts: Vec<P3> = idx.iter().map(|&i| hand.surface_points[i as usize].p_link).collect();
+    let centre = P3::from(pts.iter().map(|p| p.coords).sum::<V3>() / pts.len().max(1) as f64);
+    let radius = pts.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
+    let me = tree.len();
+    tree.push(SphereNode { centre, radius, children: None, points: Vec::new() });
+    if idx.len() <= 8 {
+        tree[me].points = idx;
+        return me;
+    }
+    let lo = pts.iter().fold(V3::repeat(f64::INFINITY), |m, p| m.inf(&p.coords));
+    let hi = pts.iter().fold(V3::repeat(f64::NEG_INFINITY), |m, p| m.sup(&p.coords));
+    let axis = (hi - lo).imax();
+    idx.sort_by(|&x, &y| hand.surface_points[x as usize].p_link[axis].total_cmp(&hand.surface_points[y as usize].p_link[axis]).then(x.cmp(&y)));
+    let rest = idx.split_off(idx.len() / 2);
+    let x = build_sphere_tree(hand, idx, tree);
+    let y = build_sphere_tree(hand, rest, tree);
+    tree[me].children = Some((x, y));
+    me
+}
+
 impl<'a> GraspEnergy<'a> {
     /// Set up the energy for a hand, an object SDF and the object's cloud.
     pub fn new(hand: &'a HandModel, sdf: &'a ObjectSdf, points: &'a [P3], weights: EnergyWeights) -> Self {
@@ -277,12 +343,43 @@ impl<'a> GraspEnergy<'a> {
                 colliders.push((l, ci, r));
             }
         }
+        let self_collision = crate::hand::SelfCollision::new(hand);
+        let mut link_colliders = vec![Vec::new(); hand.tree.links.len()];
+        for &(l, ci, r) in &colliders {
+            link_colliders[l].push((ci, r));
+        }
+        let sphere_of = |pts: &[P3], extra: &[(P3, f64)]| {
+            let all: Vec<P3> = pts.iter().copied().chain(extra.iter().map(|e| e.0)).collect();
+            let centre = P3::from(all.iter().map(|p| p.coords).sum::<V3>() / all.len().max(1) as f64);
+            let r = pts.iter().map(|p| (p - centre).norm()).chain(extra.iter().map(|(c, r)| (c - centre).norm() + r)).fold(0.0, f64::max);
+            (centre, r)
+        };
+        let mut link_trees = Vec::new();
+        let mut link_spheres = Vec::new();
+        for (l, link) in hand.tree.links.iter().enumerate() {
+            let idx: Vec<u32> = (0..hand.surface_points.len() as u32).filter(|&i| hand.surface_points[i as usize].link == l).collect();
+            let mut tree = Vec::new();
+            if !idx.is_empty() {
+                build_sphere_tree(hand, idx, &mut tree);
+            }
+            let pts: Vec<P3> = hand.surface_points.iter().filter(|p| p.link == l).map(|p| p.p_link).collect();
+            let cols: Vec<(P3, f64)> = link_colliders[l].iter().map(|&(ci, r)| (link.colliders[ci].link_from_shape * P3::origin(), r)).collect();
+            link_spheres.push((!pts.is_empty() || !cols.is_empty()).then(|| sphere_of(&pts, &cols)));
+            link_trees.push(tree);
+        }
         Self {
             hand,
             sdf,
             points,
             weights,
             spen_margin_m: 0.02,
+            self_margin_m: 0.001,
+            self_pairs: self_collision.link_pairs().collect(),
+            self_collision,
+            link_colliders,
+            link_trees,
+            link_spheres,
+            self_scratch: Vec::new(),
             steering: Steering::default(),
             spen_pairs: (0..kp.len()).flat_map(|a| (a + 1..kp.len()).map(move |b| (a, b))).filter(|&(a, b)| kp[a].finger != kp[b].finger).map(|(a, b)| (a as u16, b as u16)).collect(),
             keypoints: kp,
@@ -368,6 +465,19 @@ impl<'a> GraspEnergy<'a> {
             let row = u.transpose() * (-w.spen);
             add(&mut g, &row, &ja);
             add(&mut g, &(-row), &jb);
+        }
+        // E_self: a point p of link a near link l's primitive S: d(δ − s_S(p)) = −∇s·(v_a(p) − v_l(p))
+        for &(pi, l, ci) in &c.selfc {
+            let hp = &self.hand.surface_points[pi as usize];
+            let col = &self.hand.tree.links[l].colliders[ci];
+            let object_from_shape = c.object_from_link[l] * col.link_from_shape;
+            let x = c.object_from_link[hp.link] * hp.p_link;
+            let (_, gy) = shape_sdf_grad(&col.shape, &(object_from_shape.inverse() * x));
+            let row = (object_from_shape.rotation * gy).transpose() * w.self_pen;
+            let (_, ja) = self.hand.object_point_jacobian(wrist, fk, hp.link, &hp.p_link);
+            let (_, jl) = self.hand.object_point_jacobian(wrist, fk, l, &(c.object_from_link[l].inverse() * x));
+            add(&mut g, &(-row), &ja);
+            add(&mut g, &row, &jl);
         }
         // steering
         if let (Some((l, p, wp)), Some((d, n))) = (self.steering.palm, c.palm) {
@@ -458,6 +568,7 @@ impl<'a> GraspEnergy<'a> {
         cache.hs.clear();
         cache.ds.clear();
         cache.spen.clear();
+        cache.selfc.clear();
         cache.avoid.clear();
         cache.palm = None;
 
@@ -561,6 +672,80 @@ impl<'a> GraspEnergy<'a> {
                 cache.spen.push((a, b, v / dist));
             }
         }
+
+        // --- E_self: surface points of one link of a counted pair near the other's primitives
+        // (a point cluster is tested against a primitive only when their spheres come within
+        // the margin; a point counts once, at its nearest primitive of the other link)
+        let margin = self.self_margin_m;
+        let mut scratch = std::mem::take(&mut self.self_scratch);
+        let rot: Vec<Matrix3<f64>> = fk.iter().map(|t| *t.rotation.to_rotation_matrix().matrix()).collect();
+        let at = |l: usize, p: &P3| P3::from(rot[l] * p.coords + fk[l].translation.vector);
+        let link_c: Vec<Option<(P3, f64)>> = self.link_spheres.iter().enumerate().map(|(l, s)| s.map(|(c, r)| (at(l, &c), r))).collect();
+        // each primitive's centre and Rᵀ (shape frame: y = Rᵀ (p − centre)), wrist frame
+        let prims: Vec<Vec<(usize, f64, P3, Matrix3<f64>)>> = self
+            .link_colliders
+            .iter()
+            .enumerate()
+            .map(|(l, cs)| {
+                cs.iter()
+                    .map(|&(ci, r)| {
+                        let lfs = &self.hand.tree.links[l].colliders[ci].link_from_shape;
+                        (ci, r, at(l, &P3::from(lfs.translation.vector)), (rot[l] * lfs.rotation.to_rotation_matrix().matrix()).transpose())
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut stack = Vec::new();
+        for &(a, b) in &self.self_pairs {
+            let (Some((ca, ra)), Some((cb, rb))) = (link_c[a], link_c[b]) else { continue };
+            if (ca - cb).norm() - ra - rb >= margin {
+                continue;
+            }
+            for (pl, other) in [(a, b), (b, a)] {
+                scratch.clear();
+                let tree = &self.link_trees[pl];
+                for &(ci, r, centre, rt) in &prims[other] {
+                    let shape = &self.hand.tree.links[other].colliders[ci].shape;
+                    stack.clear();
+                    if !tree.is_empty() {
+                        stack.push(0usize);
+                    }
+                    // down the tree of `pl`'s points: the signed distance is 1-Lipschitz, so
+                    // no point of a sphere comes within the margin when its centre is farther
+                    // than that plus its radius
+                    while let Some(k) = stack.pop() {
+                        let node = &tree[k];
+                        let g = at(pl, &node.centre);
+                        if (g - centre).norm() - node.radius - r >= margin || crate::hand::shape_signed_distance(shape, &P3::from(rt * (g - centre))) - node.radius >= margin {
+                            continue;
+                        }
+                        match node.children {
+                            Some((x, y)) => stack.extend([x, y]),
+                            None => {
+                                for &pi in &node.points {
+                                    let p = at(pl, &self.hand.surface_points[pi as usize].p_link);
+                                    let d = crate::hand::shape_signed_distance(shape, &P3::from(rt * (p - centre)));
+                                    if d < margin {
+                                        scratch.push((pi, d, other, ci));
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                // the nearest primitive per point, points ascending
+                scratch.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.3.cmp(&y.3)));
+                let mut last = u32::MAX;
+                for &(pi, d, other, ci) in &scratch {
+                    if pi != last {
+                        terms.self_pen += margin - d;
+                        cache.selfc.push((pi, other, ci));
+                        last = pi;
+                    }
+                }
+            }
+        }
+        self.self_scratch = scratch;
 
         // --- steering terms (type-aware synthesis), added to E_fc's slot of the total
         if let Some((l, p, wp)) = self.steering.palm {

@@ -82,6 +82,10 @@ pub struct SynthSettings {
     /// A grasp is valid when Q1 ≥ 0.5 and its max penetration is at most this, m (default:
     /// `0.001`, DexGraspNet's validity threshold).
     pub valid_max_penetration_m: f64,
+    /// … and when the deepest overlap of the hand's own collision shapes
+    /// ([`crate::hand::SelfCollision`]) is at most this, m (default: `0.001`).
+    #[serde(default = "default_valid_self")]
+    pub valid_max_self_penetration_m: f64,
     /// Epsilon settings.
     pub epsilon: EpsilonSettings,
     /// Q1 trial settings; `None` skips the simulation (default: on).
@@ -106,6 +110,10 @@ pub struct SynthSettings {
 ///   object (weight 100).
 pub struct TypeRequest;
 
+fn default_valid_self() -> f64 {
+    0.001
+}
+
 impl Default for SynthSettings {
     fn default() -> Self {
         Self {
@@ -127,6 +135,7 @@ impl Default for SynthSettings {
             pregrasp_open_fraction: 1.0,
             squeeze_gain: 1.0,
             valid_max_penetration_m: 0.001,
+            valid_max_self_penetration_m: default_valid_self(),
             epsilon: EpsilonSettings::default(),
             q1: Some(Q1Settings::default()),
             type_mix: Vec::new(),
@@ -159,7 +168,8 @@ pub struct Grasp {
     /// Deepest penetration between hand and object (object points in the hand or hand surface
     /// points in the object), m.
     pub max_penetration_m: f64,
-    /// Self-penetration term at the grasp (sum of keypoint overlaps), m.
+    /// Deepest overlap of two of the hand's own collision shapes at the grasp
+    /// ([`crate::hand::SelfCollision`]), m (0 when none overlap).
     pub self_penetration_m: f64,
     /// Bit `c − 1` set when a link of finger class `c` touches the object.
     pub contact_fingers: u8,
@@ -440,6 +450,7 @@ impl<'a> Synthesizer<'a> {
         }
         // object points inside the hand (E_pen's view)
         max_pen = max_pen.max(energy_fn.max_point_depth());
+        let self_pen = energy_fn.self_collision.deepest_overlap_m(&fk);
         // squeeze: push each contacting link's nearest point into the object
         let mut dq = vec![0.0; q.len()];
         let mut contact_pts = Vec::new();
@@ -488,14 +499,14 @@ impl<'a> Synthesizer<'a> {
             terms,
             energy,
             max_penetration_m: max_pen,
-            self_penetration_m: terms.spen,
+            self_penetration_m: self_pen,
             contact_fingers: fingers,
             palm_contact: palm,
             epsilon: eps,
             accepted_steps: accepted,
             initial_energy: f64::NAN,
             q1: q1_result,
-            valid: q1_result.is_some_and(|r| r.q1 >= 0.5) && max_pen <= s.valid_max_penetration_m,
+            valid: q1_result.is_some_and(|r| r.q1 >= 0.5) && max_pen <= s.valid_max_penetration_m && self_pen <= s.valid_max_self_penetration_m,
             contact_semantic,
             palm_map,
             contact_distance,

@@ -13,12 +13,14 @@
 //!   synthesis picks its contact points (DexGraspNet style).
 
 pub mod builtin;
+mod collision;
 mod model;
 pub mod shapes;
 pub mod sidecar;
 
 use std::path::{Path, PathBuf};
 
+pub use collision::{parry_shape, SelfCollision, SelfContact};
 pub use model::{Collider, HandError, Joint, JointKind, KinematicTree, Link, Shape};
 pub use shapes::{collider_mesh, collider_signed_distance, shape_aabb_half_extents, shape_sdf_grad, shape_signed_distance};
 pub use sidecar::{FingerRole, Sidecar, CLASS_NAMES};

@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -231,19 +231,20 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "q1_rotation_rad": FixedF64(6) => "object rotation per trial, rad",
                 "epsilon": F64 => "Ferrari–Canny L1 ε of the squeezed contacts (0: not force closure)",
                 "penetration_m": F64 => "deepest hand–object penetration, m",
-                "self_penetration_m": F64 => "self-penetration term, m",
+                "self_penetration_m": F64 => "deepest overlap of two of the hand's own collision shapes at the grasp, m (docs/Q1.md)",
                 "energy": F64 => "final weighted energy",
                 "e_fc": F64 => "E_fc (unweighted)",
                 "e_dis": F64 => "E_dis, m",
                 "e_pen": F64 => "E_pen, m",
-                "e_spen": F64 => "E_spen, m",
+                "e_spen": F64 => "E_spen (keypoints), m",
+                "e_self": F64 => "E_self: self-overlaps of the collision shapes within the 1 mm margin, summed, m",
                 "e_joints": F64 => "E_joints, rad",
                 "contact_fingers": U8 => "bit c−1 set when finger class c touches the object",
                 "palm_contact": Bool => "a palm link touches the object",
                 "grasp_type": Str => "pinch, tripod, precision, power, lateral or other (docs/LABELS.md)",
                 "requested_type": OptStr => "type asked for by type-aware synthesis, or null",
                 "affordance": Str => "object part with most contact votes (unknown without part labels)",
-                "valid": Bool => "Q1 ≥ 0.5 and penetration within the synthesis threshold",
+                "valid": Bool => "Q1 ≥ 0.5, penetration and self-penetration within the synthesis thresholds",
                 "contact_semantic": FixedU8(n) => "Ω: class per object point (0 none, 1 thumb … 5 little)",
                 "contact_palm": FixedBool(n) => "palm contact per object point",
                 "contact_distance": FixedF32(n) => "Ω_d: GenDexGrasp contact value per object point, [0, 1]",

@@ -22,7 +22,7 @@ use rapier3d_f64::parry::shape::SharedShape;
 use serde::{Deserialize, Serialize};
 
 use crate::assets::object_db::PreparedObject;
-use crate::hand::{HandModel, Shape};
+use crate::hand::{parry_shape, HandModel};
 use crate::math::{to_glam, Pose, V3};
 
 /// Settings of the Q1 trials.
@@ -97,16 +97,6 @@ fn rapier_pose(p: &Pose) -> rp::Pose {
     rp::Pose::from_parts(to_glam(&p.translation.vector.into()), rapier3d_f64::glamx::DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize())
 }
 
-fn shape_of(shape: &Shape) -> Option<SharedShape> {
-    Some(match shape {
-        Shape::Box { half } => SharedShape::cuboid(half.x, half.y, half.z),
-        Shape::Capsule { radius, half_length } => SharedShape::capsule_z(*half_length, *radius),
-        Shape::Cylinder { radius, half_length } => SharedShape::cylinder(*half_length, *radius),
-        Shape::Sphere { radius } => SharedShape::ball(*radius),
-        Shape::Mesh(m) => SharedShape::convex_hull(&m.vertices.iter().map(to_glam).collect::<Vec<_>>())?,
-    })
-}
-
 /// The shapes of one (object, hand) pair, built once and reused by every trial.
 pub struct Q1Model {
     settings: Q1Settings,
@@ -133,7 +123,7 @@ impl Q1Model {
             .iter()
             .enumerate()
             .filter(|(_, l)| !l.colliders.is_empty())
-            .map(|(i, l)| (i, l.colliders.iter().filter_map(|c| shape_of(&c.shape).map(|sh| (rapier_pose(&c.link_from_shape), sh))).collect()))
+            .map(|(i, l)| (i, l.colliders.iter().filter_map(|c| parry_shape(c).map(|(pose, sh)| (rapier_pose(&pose), sh))).collect()))
             .collect();
         let object = SharedShape::compound(parts);
         let object_mass = if settings.density_kg_m3 != 0.0 { object.mass_properties(settings.density_kg_m3) } else { rp::MassProperties::default() };

@@ -219,6 +219,12 @@ pub struct GraspSpec {
     /// Polish grasps that penetrate the object more than 0.5 mm after the annealing
     /// (`dexfarm::grasp::polish`; default true; `--polish` overrides).
     pub polish: bool,
+    /// Weight of E_self, the overlap of the hand's own collision shapes in the synthesis energy,
+    /// per metre (default 100, as E_pen's; 0 leaves self-collision to the label alone).
+    pub self_collision_weight: f64,
+    /// A grasp is valid only when its deepest self-overlap (`self_penetration_m`) is at most
+    /// this, m (default 0.001).
+    pub valid_max_self_penetration_m: f64,
 }
 
 /// Output sharding and visualisation.
@@ -309,7 +315,7 @@ impl Default for CropSpec {
 }
 impl Default for GraspSpec {
     fn default() -> Self {
-        Self { per_object: 8, iterations: 6000, polish: true }
+        Self { per_object: 8, iterations: 6000, polish: true, self_collision_weight: 100.0, valid_max_self_penetration_m: 0.001 }
     }
 }
 impl Default for OutputSpec {
@@ -461,6 +467,8 @@ impl SceneSpec {
         }
         c.count("grasps.per_object", self.grasps.per_object.into(), 0, 1_000_000)?;
         c.count("grasps.iterations", self.grasps.iterations.into(), 1, 10_000_000)?;
+        c.range("grasps.self_collision_weight", self.grasps.self_collision_weight, 0.0, false, 1e6)?;
+        c.range("grasps.valid_max_self_penetration_m", self.grasps.valid_max_self_penetration_m, 0.0, false, 0.1)?;
         c.count("output.objects_per_shard", self.output.objects_per_shard.into(), 1, 1_000_000)?;
         c.count("output.scenes_per_shard", self.output.scenes_per_shard.into(), 1, 1_000_000)?;
         c.count("output.mcap_grasps_per_scene", self.output.mcap_grasps_per_scene.into(), 0, 10_000)?;

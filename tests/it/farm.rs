@@ -333,13 +333,11 @@ fn with_the_polish_off_the_run_key_is_that_of_settings_without_the_polish_fields
     s.synth.polish = None;
     let off = s.run_key();
     assert_ne!(on, off);
-    // what a build from before the polish wrote: the same JSON without the two fields
-    let json = serde_json::to_string(&s).expect("settings serialise");
-    let mut old: serde_json::Value = serde_json::from_str(&json).expect("settings JSON parses");
+    // what a build from before the polish wrote: the same settings without the two fields
+    let mut old = serde_json::to_value(&s).expect("settings serialise");
     assert_eq!(old["spec"]["grasps"].as_object_mut().expect("spec.grasps is an object").remove("polish"), Some(serde_json::json!(false)));
     assert_eq!(old["synth"].as_object_mut().expect("synth is an object").remove("polish"), Some(serde_json::Value::Null));
-    let stripped = json.replacen(r#","polish":false}"#, "}", 1).replacen(r#","polish":null}"#, "}", 1);
-    assert_eq!(serde_json::from_str::<serde_json::Value>(&stripped).expect("stripped JSON parses"), old, "exactly the two fields are left out");
+    let stripped = serde_json::to_string(&old).expect("JSON");
     assert_eq!(off, dexfarm::io::columns::sha256_hex(stripped.as_bytes()));
     // such settings read back with the polish off in the synthesis
     let back: FarmSettings = serde_json::from_str(&stripped).expect("stripped settings read back");

@@ -150,6 +150,7 @@ fn energy_gradient_matches_central_differences_on_random_poses_of_both_hands() {
         let (lo, hi) = hand.tree.limits();
         let mut smooth_cases = 0;
         let mut pen_cases = 0;
+        let mut self_cases = 0;
         for trial in 0..30 {
             // palm 4–9 cm from the object centre, facing it, fingers anywhere in their limits
             let dist = 0.04 + 0.05 * r.random::<f64>();
@@ -196,8 +197,10 @@ fn energy_gradient_matches_central_differences_on_random_poses_of_both_hands() {
             let rel = diff(&fd, &g) / norm(&fd).max(1e-6);
             assert!(rel < 1e-4, "{name} trial {trial}: relative gradient error {rel:.2e}\nanalytic {g:?}\nfd {fd:?}\nterms {e0:?}");
             smooth_cases += 1;
+            self_cases += usize::from(e0.self_pen > 0.0);
         }
-        println!("{name}: {smooth_cases} smooth cases checked, {pen_cases} with penetration");
+        println!("{name}: {smooth_cases} smooth cases checked, {pen_cases} with penetration, {self_cases} smooth with E_self > 0");
+        assert!(self_cases >= 3, "{name}: E_self's gradient checked in only {self_cases} cases");
         assert!(smooth_cases >= 15, "{name}: only {smooth_cases} smooth cases");
     }
 }

@@ -231,3 +231,136 @@ fn contact_candidates_face_the_grasp_side_of_each_finger() {
         assert!(worst_t > 0.0, "{name}: a thumb candidate faces away from the fingers");
     }
 }
+
+/// A hand with one collider of each kind the URDF allows (box palm, cylinder, capsule, sphere,
+/// and a mesh), whose two fingers swing towards each other about y so that their links meet.
+const EVERY_SHAPE: &str = r#"<robot name="shapes">
+  <link name="base"><collision><geometry><box size="0.09 0.03 0.02"/></geometry></collision></link>
+  <link name="a1"><collision><origin xyz="0 0 0.03"/><geometry><cylinder radius="0.008" length="0.04"/></geometry></collision></link>
+  <link name="a2"><collision><origin xyz="0 0 0.012"/><geometry><mesh filename="tipbox.obj"/></geometry></collision></link>
+  <link name="b1"><collision><origin xyz="0 0 0.03"/><geometry><capsule radius="0.007" length="0.04"/></geometry></collision></link>
+  <link name="b2"><collision><origin xyz="0 0 0.01"/><geometry><sphere radius="0.009"/></geometry></collision></link>
+  <joint name="ja1" type="revolute"><parent link="base"/><child link="a1"/><origin xyz="-0.03 0 0.01"/><axis xyz="0 1 0"/><limit lower="-0.3" upper="1.4" effort="1" velocity="1"/></joint>
+  <joint name="ja2" type="revolute"><parent link="a1"/><child link="a2"/><origin xyz="0 0 0.05"/><axis xyz="0 1 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="jb1" type="revolute"><parent link="base"/><child link="b1"/><origin xyz="0.03 0 0.01"/><axis xyz="0 -1 0"/><limit lower="-0.3" upper="1.4" effort="1" velocity="1"/></joint>
+  <joint name="jb2" type="revolute"><parent link="b1"/><child link="b2"/><origin xyz="0 0 0.05"/><axis xyz="0 -1 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
+</robot>"#;
+
+const EVERY_SHAPE_SIDECAR: &str = r#"name = "shapes"
+urdf = "shapes.urdf"
+palm_link = "base"
+approach = [0, 0, 1]
+[open_pose]
+ja1 = 0.0
+jb1 = 0.0
+[[fingers]]
+role = "thumb"
+links = ["a1", "a2"]
+tip_link = "a2"
+tip_point = [0, 0, 0.024]
+[[fingers]]
+role = "index"
+links = ["b1", "b2"]
+tip_link = "b2"
+tip_point = [0, 0, 0.019]
+"#;
+
+/// The hand of [`EVERY_SHAPE`] in `dir`; its mesh is a 14 × 14 × 24 mm box.
+fn every_shape_hand(dir: &std::path::Path) -> HandModel {
+    dexfarm::geometry::primitives::box_mesh(V3::new(0.014, 0.014, 0.024), dexfarm::geometry::mesh::Part::Unknown).write_obj(&dir.join("tipbox.obj")).expect("obj");
+    write(dir, "shapes.urdf", EVERY_SHAPE);
+    HandModel::load(&write(dir, "shapes.toml", EVERY_SHAPE_SIDECAR)).expect("hand loads")
+}
+
+/// A reference signed distance between two colliders (wrist frame poses), independent of parry:
+/// a sphere against anything is exact through the other shape's analytic signed distance; other
+/// pairs are the smallest signed distance to one shape over samples of the other's surface
+/// (both ways, 0.4 mm apart): an upper bound on a gap, and minus a lower bound on an overlap's
+/// depth. The mesh is the box it was made of.
+fn reference_distance(a: (&Pose, &dexfarm::hand::Collider), b: (&Pose, &dexfarm::hand::Collider)) -> (f64, bool) {
+    use dexfarm::hand::{shape_signed_distance, Collider, Shape};
+    let analytic = |s: &Shape| match s {
+        Shape::Mesh(_) => Shape::Box { half: V3::new(0.007, 0.007, 0.012) },
+        other => other.clone(),
+    };
+    let sdf = |pose: &Pose, c: &Collider, p: &P3| shape_signed_distance(&analytic(&c.shape), &((pose * c.link_from_shape).inverse() * p));
+    if let Shape::Sphere { radius } = b.1.shape {
+        return (sdf(a.0, a.1, &(b.0 * b.1.link_from_shape * P3::origin())) - radius, true);
+    }
+    if let Shape::Sphere { radius } = a.1.shape {
+        return (sdf(b.0, b.1, &(a.0 * a.1.link_from_shape * P3::origin())) - radius, true);
+    }
+    let one_way = |a: (&Pose, &Collider), b: (&Pose, &Collider)| {
+        let mesh = dexfarm::hand::collider_mesh(a.1);
+        let mut best = f64::INFINITY;
+        for t in &mesh.triangles {
+            let [p, q, r] = t.map(|i| a.0 * mesh.vertices[i as usize]);
+            let n = (((q - p).norm().max((r - p).norm()).max((r - q).norm())) / 4e-4).ceil() as usize;
+            for i in 0..=n {
+                for j in 0..=n - i {
+                    let (u, v) = (i as f64 / n as f64, j as f64 / n as f64);
+                    best = best.min(sdf(b.0, b.1, &P3::from(p.coords * (1.0 - u - v) + q.coords * u + r.coords * v)));
+                }
+            }
+        }
+        best
+    };
+    (one_way(a, b).min(one_way(b, a)), false)
+}
+
+#[test]
+fn self_collision_distances_match_an_independent_reference_for_every_collider_kind() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let hand = every_shape_hand(tmp.path());
+    let sc = dexfarm::hand::SelfCollision::new(&hand);
+    let names: Vec<&str> = hand.tree.links.iter().map(|l| l.name.as_str()).collect();
+    // parent-child pairs never count; nothing touches at the open pose (fingers straight up)
+    assert!(sc.excluded_link_pairs().is_empty(), "{:?}", sc.excluded_link_pairs());
+    assert_eq!(sc.pair_count(), 6, "a1–b1, a1–b2, a2–b1, a2–b2, base–a2, base–b2");
+    let (mut checked, mut overlaps, mut epa_stuck) = (0, 0, 0);
+    for k in 0..150u64 {
+        let q = random_q(&hand, 1000 + k);
+        let fk = hand.forward(&q);
+        for c in sc.contacts(&fk, 0.02) {
+            let (la, lb) = c.links;
+            let (ca, cb) = (&hand.tree.links[la].colliders[0], &hand.tree.links[lb].colliders[0]);
+            let (want, exact) = reference_distance((&fk[la], ca), (&fk[lb], cb));
+            let pair = format!("{} – {} at q = {q:?}", names[la], names[lb]);
+            // the reported points are `distance` apart along the normal
+            assert!(((c.point_b - c.point_a).dot(&c.normal) - c.distance_m).abs() < 1e-9, "{pair}: {c:?}");
+            if exact {
+                assert!((c.distance_m - want).abs() < 2e-5, "{pair}: ours {} vs exact {want}", c.distance_m);
+            } else if want > 0.0 {
+                // GJK against an upper bound within the samples' spacing (parry's GJK stops within
+                // about 0.5 % of a gap between curved shapes)
+                assert!(c.distance_m <= want + 2e-5f64.max(0.005 * want) && want - c.distance_m < 2e-4, "{pair}: ours {} vs sampled {want}", c.distance_m);
+            } else {
+                // at least as deep as the deepest sample, and no deeper than parry's EPA
+                assert!(c.distance_m <= want + 1e-9, "{pair}: ours {} vs sampled {want}", c.distance_m);
+            }
+            if c.distance_m < 0.0 {
+                overlaps += 1;
+                // parry's EPA gives an upper bound on the depth where it does not get stuck
+                let shape = |l: usize| dexfarm::hand::parry_shape(&hand.tree.links[l].colliders[0]).expect("shape");
+                let ((pa, sa), (pb, sb)) = (shape(la), shape(lb));
+                let epa = parry3d_f64::query::contact(&dexfarm::math::to_parry_pose(&(fk[la] * pa)), sa.as_ref(), &dexfarm::math::to_parry_pose(&(fk[lb] * pb)), sb.as_ref(), 0.0)
+                    .expect("supported")
+                    .map(|e| e.dist)
+                    .unwrap_or(0.0);
+                if epa > -1e-9 {
+                    epa_stuck += 1;
+                } else {
+                    assert!(c.distance_m >= epa - 1e-9, "{pair}: ours {} deeper than EPA's {epa}", c.distance_m);
+                }
+            }
+            checked += 1;
+        }
+    }
+    println!("{checked} pairs checked, {overlaps} overlapping, parry's EPA stuck on {epa_stuck}");
+    assert!(checked > 150 && overlaps > 30, "{checked} pairs checked, {overlaps} overlapping");
+    // the fingers folded onto each other overlap; straight up they do not
+    let up = hand.forward(&[0.0; 4]);
+    assert_eq!(sc.deepest_overlap_m(&up), 0.0);
+    let crossed = hand.forward(&[0.9, 0.0, 0.9, 0.0]);
+    assert!(sc.deepest_overlap_m(&crossed) > 0.005, "{}", sc.deepest_overlap_m(&crossed));
+}
