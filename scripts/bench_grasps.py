@@ -43,7 +43,12 @@ for (hand, cat), ix in sorted(rows.items(), key=lambda kv: (kv[0][0], kv[0][1] =
 n = len(d["object"])
 print(f"\n{n} grasps in {seconds:.1f} s on {threads} threads: {n / seconds / threads:.2f} grasps/s per core, Q1 simulation included")
 nv = sum(1 for v in d["valid"] if v)
-print(f"{nv} of them valid (Q1 >= 0.5, penetration <= 1 mm): {nv / seconds / threads:.2f} valid grasps/s per core")
+print(f"{nv} of them valid (Q1 >= 0.5, penetration and self-penetration <= 1 mm, clear approach): {nv / seconds / threads:.2f} valid grasps/s per core")
+for hand in sorted(set(d["hand"])):
+    ix = [i for i in range(n) if d["hand"][i] == hand]
+    if "approach_clear" in d:
+        print(f"  {hand}: valid {frac(ix, lambda i: d['valid'][i]):.2f}, Q1 >= 0.5 {frac(ix, lambda i: (d['q1'][i] or 0) >= 0.5):.2f}, "
+              f"self-penetration <= 1 mm {frac(ix, lambda i: d['self_penetration_m'][i] <= 0.001):.2f}, approach clear {frac(ix, lambda i: d['approach_clear'][i]):.2f}")
 
 # grasp types: obtained mix, and per requested type when type-aware synthesis was asked for
 from collections import Counter

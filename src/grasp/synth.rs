@@ -72,10 +72,9 @@ pub struct SynthSettings {
     pub init: InitSettings,
     /// A hand point within this distance of the object touches it, m (default: `0.002`).
     pub contact_threshold_m: f64,
-    /// Pre-grasp: wrist backed off along the approach, m (default: `0.05`).
-    pub pregrasp_backoff_m: f64,
-    /// Pre-grasp: fraction of the way from the grasp joints to the open pose (default: `1.0`).
-    pub pregrasp_open_fraction: f64,
+    /// The pregrasp and the check of its approach (see [`crate::grasp::approach`]).
+    #[serde(default)]
+    pub approach: crate::grasp::approach::ApproachSettings,
     /// Squeeze gain: `Δq = −gain · Σ J_qᵀ n` over contacting links (default: `1.0`, DexGraspNet's
     /// effective value).
     pub squeeze_gain: f64,
@@ -131,8 +130,7 @@ impl Default for SynthSettings {
             weights: EnergyWeights::default(),
             init: InitSettings::default(),
             contact_threshold_m: 0.002,
-            pregrasp_backoff_m: 0.05,
-            pregrasp_open_fraction: 1.0,
+            approach: Default::default(),
             squeeze_gain: 1.0,
             valid_max_penetration_m: 0.001,
             valid_max_self_penetration_m: default_valid_self(),
@@ -159,6 +157,8 @@ pub struct Grasp {
     pub pregrasp_q: Vec<f64>,
     /// Squeeze joint targets, rad.
     pub squeeze_q: Vec<f64>,
+    /// The approach from the pregrasp to the grasp (its clearance, where it is closest).
+    pub approach: crate::grasp::approach::Approach,
     /// Contact candidate indices used by the energy.
     pub contacts: Vec<u32>,
     /// Final energy terms (unweighted) and total.
@@ -189,7 +189,8 @@ pub struct Grasp {
     pub palm_map: Vec<bool>,
     /// Contact distance map Ω_d per object cloud point.
     pub contact_distance: Vec<f32>,
-    /// Q1 ≥ 0.5 and max penetration within `valid_max_penetration_m` (false without Q1).
+    /// Q1 ≥ 0.5, max penetration within `valid_max_penetration_m`, self-penetration within
+    /// `valid_max_self_penetration_m` and a clear approach (false without Q1).
     pub valid: bool,
     /// Grasp type from the touching fingers and palm.
     pub grasp_type: crate::labels::GraspType,
@@ -211,6 +212,8 @@ pub struct Synthesizer<'a> {
     object_radius_m: f64,
     stream_base: u64,
     q1_model: Option<Q1Model>,
+    /// Corners of a box holding the object's mesh, object frame, m.
+    object_box: (P3, P3),
 }
 
 impl<'a> Synthesizer<'a> {
@@ -225,7 +228,10 @@ impl<'a> Synthesizer<'a> {
         let object_radius_m = obj.cloud.points.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
         let stream_base = fnv1a64(format!("{}|{}", obj.key, hand.name).as_bytes());
         let q1_model = settings.q1.as_ref().map(|qs| Q1Model::new(obj, hand, qs.for_object(obj)));
-        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model }
+        let lo = obj.mesh.vertices.iter().fold(V3::repeat(f64::INFINITY), |m, p| m.inf(&p.coords));
+        let hi = obj.mesh.vertices.iter().fold(V3::repeat(f64::NEG_INFINITY), |m, p| m.sup(&p.coords));
+        let object_box = (P3::from(lo), P3::from(hi));
+        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model, object_box }
     }
 
     fn initial(&self, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>) {
@@ -455,6 +461,7 @@ impl<'a> Synthesizer<'a> {
         let mut dq = vec![0.0; q.len()];
         let mut contact_pts = Vec::new();
         let mut contact_nrm = Vec::new();
+        let mut link_contacts = Vec::new();
         for (link, best) in per_link.iter().enumerate() {
             let Some((d, p, n, pi)) = best else { continue };
             if *d >= s.contact_threshold_m {
@@ -467,12 +474,12 @@ impl<'a> Synthesizer<'a> {
             }
             contact_pts.push(p - n * *d);
             contact_nrm.push(*n);
+            link_contacts.push((link, hp.p_link, *n));
         }
         let squeeze_q: Vec<f64> = q.iter().zip(&dq).enumerate().map(|(k, (a, b))| (a + b).clamp(lo[k], hi[k])).collect();
         let eps = if contact_pts.len() >= 2 { epsilon(&contact_pts, &contact_nrm, &P3::origin(), self.object_radius_m, &s.epsilon) } else { 0.0 };
-        let back = wrist.rotation * self.hand.approach_wrist * s.pregrasp_backoff_m;
-        let pre_wrist = Pose::from_parts((wrist.translation.vector - back).into(), wrist.rotation);
-        let pregrasp_q: Vec<f64> = q.iter().zip(&self.hand.open_pose).map(|(a, o)| a + (o - a) * s.pregrasp_open_fraction).collect();
+        let approach = crate::grasp::approach::ApproachCheck::new(self.hand, self.sdf, self.object_box, &s.approach).choose(energy_fn, &wrist, &q, &link_contacts);
+        let (pre_wrist, pregrasp_q) = (approach.pregrasp_object_from_wrist, approach.pregrasp_q.clone());
         let q1_result = self.q1_model.as_ref().map(|m| m.q1(&wrist, &x[9..], &squeeze_q));
         // contact maps on the canonical cloud, and the part vote
         let ms = crate::labels::MapSettings::default();
@@ -495,6 +502,8 @@ impl<'a> Synthesizer<'a> {
             pregrasp_object_from_wrist: pre_wrist,
             pregrasp_q,
             squeeze_q,
+            valid: q1_result.is_some_and(|r| r.q1 >= 0.5) && max_pen <= s.valid_max_penetration_m && self_pen <= s.valid_max_self_penetration_m && approach.clear,
+            approach,
             contacts: contacts.iter().map(|&c| c as u32).collect(),
             terms,
             energy,
@@ -506,7 +515,6 @@ impl<'a> Synthesizer<'a> {
             accepted_steps: accepted,
             initial_energy: f64::NAN,
             q1: q1_result,
-            valid: q1_result.is_some_and(|r| r.q1 >= 0.5) && max_pen <= s.valid_max_penetration_m && self_pen <= s.valid_max_self_penetration_m,
             contact_semantic,
             palm_map,
             contact_distance,

@@ -44,10 +44,12 @@ fn detection_from_synthesized_maps_for_both_hands() {
     let (mut recovered, mut tried, mut stable) = (0, 0, 0);
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
-        // grasps as annealed (no penetration polish): of the polished ones, `dlr_hit2` #1 (0.8 →
-        // 0.4 mm deep) drifts 11 mm when refined from its own pose, a sign of how flat the
-        // detection cost is near a grasp (docs/PIPELINE.md)
-        let synth = SynthSettings { iterations: 1500, q1: None, seed: 11, polish: None, ..Default::default() };
+        // grasps as DexGraspNet anneals them (no penetration polish, no E_self): of the polished
+        // ones, `dlr_hit2` #1 (0.8 → 0.4 mm deep) drifts 11 mm when refined from its own pose, a
+        // sign of how flat the detection cost is near a grasp (docs/PIPELINE.md); detection's fit
+        // has no self-collision term, so grasps annealed with E_self drift too
+        let weights = dexfarm::grasp::energy::EnergyWeights { self_pen: 0.0, ..Default::default() };
+        let synth = SynthSettings { iterations: 1500, q1: None, seed: 11, polish: None, weights, ..Default::default() };
         let grasps = synthesize(&o, &hand, &synth, 3);
         let det = Detector::new(&o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
         let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);

@@ -242,10 +242,15 @@ fn synthesis_is_identical_on_1_and_2_threads_and_lowers_the_energy() {
         assert_ne!(a[0].object_from_wrist, c[0].object_from_wrist);
         for g in &a {
             assert!(g.energy < g.initial_energy, "{name} #{}: {} → {}", g.index, g.initial_energy, g.energy);
-            // pre-grasp: backed off along the approach, same orientation
+            // pre-grasp: backed off along the approach by one of the candidates' distances, same
+            // orientation, and its approach record follows the rule
             let back = g.object_from_wrist.translation.vector - g.pregrasp_object_from_wrist.translation.vector;
-            assert!((back.norm() - 0.05).abs() < 1e-9);
+            assert!(settings.approach.backoff_m.iter().any(|b| (back.norm() - b).abs() < 1e-9), "{name} #{}: backed off {}", g.index, back.norm());
             assert!((back.normalize() - g.object_from_wrist.rotation * hand.approach_wrist).norm() < 1e-9);
+            assert_eq!(g.pregrasp_object_from_wrist.rotation, g.object_from_wrist.rotation);
+            let a = &g.approach;
+            assert_eq!(a.clear, a.pregrasp_clearance_m >= 0.002 && a.min_clearance_m >= -0.001 && a.self_overlap_m <= 0.001, "{name} #{}: {a:?}", g.index);
+            assert!(!g.valid || a.clear);
             let (lo, hi) = hand.tree.limits();
             assert!(g.squeeze_q.iter().enumerate().all(|(k, q)| *q >= lo[k] && *q <= hi[k]));
         }
@@ -306,6 +311,49 @@ fn q1_box_between_two_fingers_passes_all_six_trials_and_a_far_hand_none() {
     println!("far: {far:?}");
     assert_eq!(far.q1, 0.0, "{far:?}");
     assert!(far.displacement_m.iter().all(|d| *d > 0.5), "a free object falls 0.5·9.81·0.5² ≈ 1.2 m");
+}
+
+/// The pinch hand of [`PINCH_URDF`] and a 4 cm cube, in `dir`.
+fn pinch_and_cube(dir: &std::path::Path) -> (dexfarm::hand::HandModel, PreparedObject) {
+    std::fs::write(dir.join("pinch.urdf"), PINCH_URDF).expect("urdf");
+    std::fs::write(dir.join("pinch.toml"), PINCH_SIDECAR).expect("sidecar");
+    let hand = dexfarm::hand::HandModel::load(&dir.join("pinch.toml")).expect("pinch hand");
+    let db = dir.join("db");
+    std::fs::create_dir_all(&db).expect("dir");
+    dexfarm::geometry::primitives::box_mesh(V3::new(0.04, 0.04, 0.04), dexfarm::geometry::mesh::Part::Unknown).write_obj(&db.join("cube.obj")).expect("obj");
+    let mut set = dexfarm::assets::object_db::prepare_all(&ObjectDbSettings { builtin: false, user_dirs: vec![db], ..Default::default() }, None, &|| {});
+    (hand, (*set.objects.remove(0)).clone())
+}
+
+#[test]
+fn an_approach_that_sweeps_through_the_object_is_not_clear_and_a_straight_one_is() {
+    use dexfarm::grasp::approach::{ApproachCheck, ApproachSettings};
+    use dexfarm::math::Pose;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (hand, cube) = pinch_and_cube(tmp.path());
+    let sdf = ObjectSdf::new(&cube);
+    let mut energy = GraspEnergy::new(&hand, &sdf, &cube.cloud.points, EnergyWeights::default());
+    let settings = ApproachSettings::default();
+    let check = ApproachCheck::new(&hand, &sdf, (P3::new(-0.02, -0.02, -0.02), P3::new(0.02, 0.02, 0.02)), &settings);
+    // the grasp: fingers on the ±y faces of the cube (their inner faces at |y| = 0.025 − q)
+    let (grasp, q) = (Pose::identity(), [0.005, 0.005]);
+    // from 5 cm below with the fingers open, the fingers rise past the cube's sides: clear
+    let below = pose_from_xyz_rpy([0.0, 0.0, -0.05], [0.0; 3]);
+    let a = check.check(&mut energy, &below, &[0.0, 0.0], &grasp, &q, 0);
+    println!("straight: {a:?}");
+    assert!(a.clear && a.pregrasp_clearance_m > 0.005 && a.min_clearance_m >= 0.0, "{a:?}");
+    // from 6 cm to the side, the pregrasp is clear but one finger sweeps through the cube
+    let side = pose_from_xyz_rpy([0.0, 0.06, 0.0], [0.0; 3]);
+    let b = check.check(&mut energy, &side, &[0.0, 0.0], &grasp, &q, 0);
+    println!("sideways: {b:?}");
+    assert!(b.pregrasp_clearance_m >= 0.002, "{b:?}");
+    assert!(!b.clear && b.min_clearance_m < -0.01 && b.min_at > 0.0 && b.min_at < 1.0, "{b:?}");
+    // the pregrasp chosen for the grasp (its contacts: the two finger faces, outward normals ±y)
+    let contacts = [(1, P3::new(0.0, -0.005, 0.0), V3::new(0.0, 1.0, 0.0)), (2, P3::new(0.0, 0.005, 0.0), V3::new(0.0, -1.0, 0.0))];
+    let c = check.choose(&mut energy, &grasp, &q, &contacts);
+    println!("chosen: {c:?}");
+    assert!(c.clear && c.candidate == 0, "{c:?}");
+    assert_eq!(c.pregrasp_q, vec![0.0, 0.0], "the fingers retreat from the faces (to their limit)");
 }
 
 /// The six trials start from copies of one squeezed world; each must give the same bits as a
