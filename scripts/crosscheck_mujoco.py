@@ -471,7 +471,8 @@ class Executor:
             for _ in range(p.checks):
                 mujoco.mj_step(self.model, self.data, nstep=p.steps_per_check)
                 dpos, dang = pose_delta(before, self.object_pose())
-                if not (dpos < p.max_displacement_m and dang < p.max_rotation_deg):
+                # MuJoCo resets a simulation that blew up (bad accelerations): that is a failure
+                if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not (dpos < p.max_displacement_m and dang < p.max_rotation_deg):
                     ok = False
                     break
             passed.append(ok)
@@ -567,6 +568,21 @@ def sample(grasps, hand, per_hand, seed):
     return sorted(pos[:k_pos] + neg[:k_neg], key=lambda g: g["grasp_id"])
 
 
+def _finite(x):
+    """JSON has no NaN: a ratio with nothing to divide becomes null."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    return x
+
+
+def _fmt(x):
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.2f}"
+
+
 def summarize(rows):
     def stats(label):
         tp = sum(1 for r in rows if r[label] and r["sim_pass"])
@@ -582,8 +598,8 @@ def summarize(rows):
     for r in rows:
         if not r["sim_pass"]:
             stages[r["stage"]] = stages.get(r["stage"], 0) + 1
-    return dict(grasps=len(rows), sim_passes=sum(r["sim_pass"] for r in rows),
-                q1=stats("q1_pos"), valid=stats("valid"), failure_stages=stages)
+    return _finite(dict(grasps=len(rows), sim_passes=sum(r["sim_pass"] for r in rows),
+                        q1=stats("q1_pos"), valid=stats("valid"), failure_stages=stages))
 
 
 def run_dataset(root, hands_wanted, per_hand, seed, proto, out_path):
@@ -612,15 +628,15 @@ def run_dataset(root, hands_wanted, per_hand, seed, proto, out_path):
                        sim_pass=r["directions"] >= proto.pass_directions, **r)
             rows.append(row)
             if out:
-                out.write(json.dumps(row) + "\n")
+                out.write(json.dumps(_finite(row)) + "\n")
         report[hand] = summarize(rows)
         s = report[hand]
         print(f"{hand}: {s['grasps']} grasps ({s['q1']['positives']} with Q1 >= 0.5), "
               f"{s['sim_passes']} pass >= {proto.pass_directions}/6 in MuJoCo")
         for label in ("q1", "valid"):
             t = s[label]
-            print(f"  {label + ' >= 0.5' if label == 'q1' else label:<9} agreement {t['agreement']:.2f}"
-                  f"  precision {t['precision']:.2f}  recall {t['recall']:.2f}  ({t['positives']} positives)")
+            print(f"  {label + ' >= 0.5' if label == 'q1' else label:<9} agreement {_fmt(t['agreement'])}"
+                  f"  precision {_fmt(t['precision'])}  recall {_fmt(t['recall'])}  ({t['positives']} positives)")
         print(f"  failures by stage: {json.dumps(s['failure_stages'], sort_keys=True)}")
     if out:
         out.close()
