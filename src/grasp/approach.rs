@@ -26,8 +26,8 @@
 //!
 //! Every configuration from the pregrasp on must also keep the hand's own shapes from
 //! overlapping by more than `max_self_penetration_m` (the self-collision of
-//! [`crate::hand::SelfCollision`]). When no candidate is clear, the one nearest to clear is kept
-//! and the grasp is not valid.
+//! [`crate::hand::SelfCollision`]). When no candidate is clear, the first is kept (and its
+//! approach recorded in full) and the grasp is not valid.
 
 use serde::{Deserialize, Serialize};
 
@@ -109,6 +109,13 @@ impl<'a> ApproachCheck<'a> {
     /// The approach from `(pre, pre_q)` to `(grasp, q)`; `energy` supplies E_pen's view (its
     /// state is left at the last configuration).
     pub fn check(&self, energy: &mut GraspEnergy, pre: &Pose, pre_q: &[f64], grasp: &Pose, q: &[f64], candidate: u32) -> Approach {
+        self.run(energy, pre, pre_q, grasp, q, candidate, false)
+    }
+
+    /// [`ApproachCheck::check`]; with `stop_early`, it returns as soon as a condition fails
+    /// (the record then holds only what was measured up to there).
+    #[allow(clippy::too_many_arguments)]
+    fn run(&self, energy: &mut GraspEnergy, pre: &Pose, pre_q: &[f64], grasp: &Pose, q: &[f64], candidate: u32, stop_early: bool) -> Approach {
         let s = self.settings;
         let n = s.configs.max(1);
         let hp = &self.hand.surface_points;
@@ -151,6 +158,9 @@ impl<'a> ApproachCheck<'a> {
                 pre_clear = here;
             } else if here < min_d {
                 (min_d, min_at) = (here, t);
+            }
+            if stop_early && (pre_clear < s.pregrasp_clearance_m || min_d < -s.max_penetration_m || self_overlap > s.max_self_penetration_m) {
+                break;
             }
         }
         let clear = pre_clear >= s.pregrasp_clearance_m && min_d >= -s.max_penetration_m && self_overlap <= s.max_self_penetration_m;
@@ -208,27 +218,19 @@ impl<'a> ApproachCheck<'a> {
         q.iter().zip(dq.iter()).map(|(a, d)| a + d).collect()
     }
 
-    /// How far an approach is from clear, m: the largest shortfall of its three conditions
-    /// (≤ 0 when clear).
-    pub fn shortfall(&self, a: &Approach) -> f64 {
-        let s = self.settings;
-        (s.pregrasp_clearance_m - a.pregrasp_clearance_m).max(-s.max_penetration_m - a.min_clearance_m).max(a.self_overlap_m - s.max_self_penetration_m)
-    }
-
-    /// The first clear candidate; when none is clear, the one nearest to clear (the first of
-    /// equals).
+    /// The first clear candidate (each is checked until a condition fails); when none is
+    /// clear, the first candidate, checked in full.
     pub fn choose(&self, energy: &mut GraspEnergy, grasp: &Pose, q: &[f64], contacts: &[LinkContact]) -> Approach {
-        let mut best: Option<(f64, Approach)> = None;
-        for (k, (pose, pq)) in self.candidates(grasp, q, contacts).into_iter().enumerate() {
-            let a = self.check(energy, &pose, &pq, grasp, q, k as u32);
+        let candidates = self.candidates(grasp, q, contacts);
+        for (k, (pose, pq)) in candidates.iter().enumerate() {
+            let a = self.run(energy, pose, pq, grasp, q, k as u32, true);
             if a.clear {
                 return a;
             }
-            let short = self.shortfall(&a);
-            if best.as_ref().is_none_or(|(b, _)| short < *b) {
-                best = Some((short, a));
-            }
         }
-        best.map(|b| b.1).unwrap_or_else(|| self.check(energy, grasp, q, grasp, q, 0))
+        match candidates.first() {
+            Some((pose, pq)) => self.check(energy, pose, pq, grasp, q, 0),
+            None => self.check(energy, grasp, q, grasp, q, 0),
+        }
     }
 }
