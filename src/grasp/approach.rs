@@ -60,7 +60,7 @@ pub struct ApproachSettings {
 
 impl Default for ApproachSettings {
     fn default() -> Self {
-        Self { configs: 10, pregrasp_clearance_m: 0.002, max_penetration_m: 0.001, max_self_penetration_m: 0.001, backoff_m: vec![0.03, 0.05, 0.08], retreat_m: 0.02, open_fractions: vec![1.0, 0.5] }
+        Self { configs: 10, pregrasp_clearance_m: 0.002, max_penetration_m: 0.001, max_self_penetration_m: 0.001, backoff_m: vec![0.01, 0.03, 0.05, 0.08], retreat_m: 0.02, open_fractions: vec![1.0, 0.5] }
     }
 }
 
