@@ -17,9 +17,9 @@
 //! - for overlapping shapes, minus the exact penetration depth: the smallest, over unit
 //!   directions `u`, of the overlap of the two shapes' projections on `u`,
 //!   `h_A(u) + h_B(−u)` with `h` the support function (moving B by that much along the best `u`
-//!   makes the two just touch). parry's own EPA gets stuck on overlapping capsules and cylinders
-//!   (a deep overlap comes back as a distance of 0; dimforge/parry#378), so the depth is found by
-//!   a compass search on the sphere of directions from many seeds (EPA's normal among them).
+//!   makes the two just touch): parry's EPA gives it where it converges; where EPA gets stuck
+//!   (on overlapping capsules and cylinders a deep overlap comes back as a distance of about 0;
+//!   dimforge/parry#378) a compass search on the sphere of directions finds it.
 //!
 //! Frames: link poses are `wrist_from_link` ([`crate::hand::KinematicTree::forward`]); contact
 //! points and normals are in the wrist frame.
@@ -189,9 +189,15 @@ fn signed_distance(wa: &Pose, a: &HandShape, wb: &Pose, b: &HandShape, margin_m:
             (d < margin_m).then(|| SelfContact { links: (0, 0), distance_m: d, point_a: p1, point_b: p2, normal: (p2 - p1) / d.max(1e-300) })
         }
         ClosestPoints::Intersecting => {
+            // EPA's depth where it converges; the compass search where it is stuck (it then
+            // reports a distance of about 0 for a deep overlap)
+            let epa = query::contact(&pa, a.shape.as_ref(), &pb, b.shape.as_ref(), 0.0).ok().flatten();
+            if let Some(c) = epa.filter(|c| c.dist < -1e-9) {
+                return Some(SelfContact { links: (0, 0), distance_m: c.dist, point_a: from_glam(c.point1), point_b: from_glam(c.point2), normal: from_glam(c.normal1).coords });
+            }
             let (sa, sb) = (a.shape.as_support_map()?, b.shape.as_support_map()?);
             let mut seeds = vec![wb.translation.vector - wa.translation.vector];
-            if let Ok(Some(c)) = query::contact(&pa, a.shape.as_ref(), &pb, b.shape.as_ref(), 0.0) {
+            if let Some(c) = epa {
                 seeds.push(from_glam(c.normal1).coords);
             }
             for r in [wa.rotation, wb.rotation] {
@@ -212,8 +218,8 @@ fn signed_distance(wa: &Pose, a: &HandShape, wb: &Pose, b: &HandShape, margin_m:
 
 /// The exact penetration depth of two overlapping convex shapes and its direction `u` (from A
 /// towards B): the minimum over unit `u` of `h_A(u) + h_B(−u)`. A compass search on the sphere
-/// of directions from the best of `seeds` and a fixed set of 26 directions, down to steps of
-/// 1e-9 rad.
+/// of directions from the two best of `seeds` and a fixed set of 26 directions, down to steps
+/// of 1e-8 rad (a depth error below 1e-16 m where the minimum is smooth).
 fn overlap_depth(pa: &parry3d_f64::math::Pose, a: &dyn SupportMap, pb: &parry3d_f64::math::Pose, b: &dyn SupportMap, seeds: &[V3]) -> (f64, V3) {
     let f = |u: &V3| {
         let g = to_glam(&P3::from(*u));
@@ -228,10 +234,10 @@ fn overlap_depth(pa: &parry3d_f64::math::Pose, a: &dyn SupportMap, pb: &parry3d_
     }
     starts.sort_by(|x, y| x.0.total_cmp(&y.0));
     let mut best = starts[0];
-    for &(v0, u0) in starts.iter().take(3) {
+    for &(v0, u0) in starts.iter().take(2) {
         let (mut v, mut u) = (v0, u0);
         let mut step: f64 = 0.25;
-        while step > 1e-9 {
+        while step > 1e-8 {
             let t1 = u.cross(&if u.x.abs() < 0.9 { V3::x() } else { V3::y() }).normalize();
             let t2 = u.cross(&t1);
             let mut moved = false;

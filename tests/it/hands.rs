@@ -340,7 +340,7 @@ fn self_collision_distances_match_an_independent_reference_for_every_collider_ki
             }
             if c.distance_m < 0.0 {
                 overlaps += 1;
-                // parry's EPA gives an upper bound on the depth where it does not get stuck
+                // where parry's EPA converges ours is its depth; where it is stuck ours is not 0
                 let shape = |l: usize| dexfarm::hand::parry_shape(&hand.tree.links[l].colliders[0]).expect("shape");
                 let ((pa, sa), (pb, sb)) = (shape(la), shape(lb));
                 let epa = parry3d_f64::query::contact(&dexfarm::math::to_parry_pose(&(fk[la] * pa)), sa.as_ref(), &dexfarm::math::to_parry_pose(&(fk[lb] * pb)), sb.as_ref(), 0.0)
@@ -349,8 +349,9 @@ fn self_collision_distances_match_an_independent_reference_for_every_collider_ki
                     .unwrap_or(0.0);
                 if epa > -1e-9 {
                     epa_stuck += 1;
+                    assert!(c.distance_m < -1e-6 || want > -1e-6, "{pair}: ours {} where the samples reach {want}", c.distance_m);
                 } else {
-                    assert!(c.distance_m >= epa - 1e-9, "{pair}: ours {} deeper than EPA's {epa}", c.distance_m);
+                    assert!((c.distance_m - epa).abs() < 1e-12, "{pair}: ours {} is EPA's {epa} where EPA converges", c.distance_m);
                 }
             }
             checked += 1;
