@@ -49,7 +49,7 @@ pub struct ApproachSettings {
     /// Deepest overlap of the hand's own shapes allowed from the pregrasp on, m (default:
     /// `0.001`).
     pub max_self_penetration_m: f64,
-    /// Wrist back-offs along the approach tried, in order, m (default: `[0.03, 0.05, 0.08]`).
+    /// Wrist back-offs along the approach tried, in order, m (default: `[0.01, 0.03, 0.05, 0.08]`).
     pub backoff_m: Vec<f64>,
     /// How far each contacting link retreats along its contact normal, m (default: `0.02`).
     pub retreat_m: f64,

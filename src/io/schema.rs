@@ -230,7 +230,7 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "approach_min_clearance_m": F64 => "smallest signed distance on the approach after the pregrasp, m (negative: deepest penetration)",
                 "approach_min_at": F64 => "where on the approach that is, fraction pregrasp (0) → grasp (1)",
                 "approach_self_penetration_m": F64 => "deepest overlap of the hand's own shapes from the pregrasp up to the grasp, m",
-                "pregrasp_candidate": U32 => "which pregrasp candidate was taken (0 = contacts retreat 2 cm, wrist backs off 3 cm; docs/Q1.md)",
+                "pregrasp_candidate": U32 => "which pregrasp candidate was taken (0 = contacts retreat 2 cm, wrist backs off 1 cm; docs/Q1.md)",
                 "q1": F64 => "Q1: fraction of the six simulated shake trials passed, [0, 1]",
                 "q1_passed": FixedBool(6) => "trial results for +x, −x, +y, −y, +z, −z (object frame)",
                 "q1_displacement_m": FixedF64(6) => "object displacement per trial, m",
