@@ -125,16 +125,14 @@ pub fn validate(dir: &Path) -> Result<Validation> {
         let (id, hand, q1, valid, sem, dist) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?, c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
         let (pen, self_pen, clear) = (c.f64("penetration_m")?, c.f64("self_penetration_m")?, c.bool("approach_clear")?);
         let (pre_clear, way_min, way_self) = (c.f64("pregrasp_clearance_m")?, c.f64("approach_min_clearance_m")?, c.f64("approach_self_penetration_m")?);
-        let (syn, a) = (&m.settings.synth, &m.settings.synth.approach);
+        let syn = &m.settings.synth;
         let k = n as usize;
         for r in 0..b.num_rows() {
             // the validity rule and the approach rule of docs/Q1.md, from the run's own settings
-            let want_clear = pre_clear[r] >= a.pregrasp_clearance_m && way_min[r] >= -a.max_penetration_m && way_self[r] <= a.max_self_penetration_m;
-            if clear[r] != want_clear {
+            if clear[r] != syn.approach.is_clear(pre_clear[r], way_min[r], way_self[r]) {
                 v.err(format!("{}: grasp {}: approach_clear = {} but pregrasp clearance {} m, deepest on the way {} m, self-overlap {} m", f.path, id[r], clear[r], pre_clear[r], -way_min[r], way_self[r]));
             }
-            let want_valid = syn.q1.is_some() && q1[r] >= 0.5 && pen[r] <= syn.valid_max_penetration_m && self_pen[r] <= syn.valid_max_self_penetration_m && clear[r];
-            if valid[r] != want_valid {
+            if valid[r] != syn.is_valid(syn.q1.map(|_| q1[r]), pen[r], self_pen[r], clear[r]) {
                 v.err(format!("{}: grasp {}: valid = {} but Q1 {}, penetration {} m, self-penetration {} m, approach clear {}", f.path, id[r], valid[r], q1[r], pen[r], self_pen[r], clear[r]));
             }
             if !(0.0..=1.0).contains(&q1[r]) {

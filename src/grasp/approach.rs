@@ -58,6 +58,15 @@ pub struct ApproachSettings {
     pub open_fractions: Vec<f64>,
 }
 
+impl ApproachSettings {
+    /// The approach rule: the pregrasp's clearance, the smallest signed distance on the way and
+    /// the deepest self-overlap (m) against the thresholds (the one definition, which `validate`
+    /// applies to written datasets too).
+    pub fn is_clear(&self, pregrasp_clearance_m: f64, min_clearance_m: f64, self_overlap_m: f64) -> bool {
+        pregrasp_clearance_m >= self.pregrasp_clearance_m && min_clearance_m >= -self.max_penetration_m && self_overlap_m <= self.max_self_penetration_m
+    }
+}
+
 impl Default for ApproachSettings {
     fn default() -> Self {
         Self { configs: 10, pregrasp_clearance_m: 0.002, max_penetration_m: 0.001, max_self_penetration_m: 0.001, backoff_m: vec![0.01, 0.03, 0.05, 0.08], retreat_m: 0.02, open_fractions: vec![1.0, 0.5] }
@@ -159,11 +168,11 @@ impl<'a> ApproachCheck<'a> {
             } else if here < min_d {
                 (min_d, min_at) = (here, t);
             }
-            if stop_early && (pre_clear < s.pregrasp_clearance_m || min_d < -s.max_penetration_m || self_overlap > s.max_self_penetration_m) {
+            if stop_early && !s.is_clear(pre_clear, min_d, self_overlap) {
                 break;
             }
         }
-        let clear = pre_clear >= s.pregrasp_clearance_m && min_d >= -s.max_penetration_m && self_overlap <= s.max_self_penetration_m;
+        let clear = s.is_clear(pre_clear, min_d, self_overlap);
         Approach { pregrasp_object_from_wrist: *pre, pregrasp_q: pre_q.to_vec(), pregrasp_clearance_m: pre_clear, min_clearance_m: min_d, min_at, self_overlap_m: self_overlap, candidate, clear }
     }
 

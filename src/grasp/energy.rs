@@ -23,8 +23,9 @@
 //! - `E_joints = Σ max(0, q − q_max) + max(0, q_min − q)`.
 //!
 //! `E = E_fc + w_dis·E_dis + w_pen·E_pen + w_spen·E_spen + w_self·E_self + w_joints·E_joints`
-//! with DexGraspNet's weights 100, 100, 10, 1 and w_self = 100 (per metre, as E_pen's). The gradient of `E_fc` includes the change of the normals `n_i`
-//! through the SDF Hessian, so it matches finite differences wherever the energy is smooth.
+//! with DexGraspNet's weights 100, 100, 10, 1 and w_self = 100 (per metre, as E_pen's). The
+//! gradient of `E_fc` includes the change of the normals `n_i` through the SDF Hessian, so it
+//! matches finite differences wherever the energy is smooth.
 
 use nalgebra::{DVector, Matrix3xX};
 
@@ -256,9 +257,8 @@ pub struct GraspEnergy<'a> {
     pub self_margin_m: f64,
     /// The hand's self-collision check (E_self's link pairs, and the exact label).
     pub self_collision: crate::hand::SelfCollision,
-    /// E_self's link pairs, each link's surface point indices, and each link's primitives with
-    /// their bounding radius about the primitive's origin, m.
-    self_pairs: Vec<(usize, usize)>,
+    /// Per link: its primitives (collider index) with their bounding radius about the
+    /// primitive's origin, m.
     link_colliders: Vec<Vec<(usize, f64)>>,
     /// Per link: a tree of spheres over its surface points (see [`SphereNode`]), root first.
     link_trees: Vec<Vec<SphereNode>>,
@@ -303,11 +303,19 @@ struct SphereNode {
     points: Vec<u32>,
 }
 
+/// A sphere about the centroid of `pts` and of the centres of `balls` holding all of them
+/// (points, and balls given as centre and radius), m.
+fn bounding_sphere(pts: &[P3], balls: &[(P3, f64)]) -> (P3, f64) {
+    let n = (pts.len() + balls.len()).max(1) as f64;
+    let centre = P3::from((pts.iter().map(|p| p.coords).sum::<V3>() + balls.iter().map(|b| b.0.coords).sum::<V3>()) / n);
+    let radius = pts.iter().map(|p| (p - centre).norm()).chain(balls.iter().map(|(c, r)| (c - centre).norm() + r)).fold(0.0, f64::max);
+    (centre, radius)
+}
+
 /// Appends the tree over the surface points `idx` to `tree`; returns the root's index.
 fn build_sphere_tree(hand: &HandModel, mut idx: Vec<u32>, tree: &mut Vec<SphereNode>) -> usize {
     let pts: Vec<P3> = idx.iter().map(|&i| hand.surface_points[i as usize].p_link).collect();
-    let centre = P3::from(pts.iter().map(|p| p.coords).sum::<V3>() / pts.len().max(1) as f64);
-    let radius = pts.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
+    let (centre, radius) = bounding_sphere(&pts, &[]);
     let me = tree.len();
     tree.push(SphereNode { centre, radius, children: None, points: Vec::new() });
     if idx.len() <= 8 {
@@ -348,23 +356,17 @@ impl<'a> GraspEnergy<'a> {
         for &(l, ci, r) in &colliders {
             link_colliders[l].push((ci, r));
         }
-        let sphere_of = |pts: &[P3], extra: &[(P3, f64)]| {
-            let all: Vec<P3> = pts.iter().copied().chain(extra.iter().map(|e| e.0)).collect();
-            let centre = P3::from(all.iter().map(|p| p.coords).sum::<V3>() / all.len().max(1) as f64);
-            let r = pts.iter().map(|p| (p - centre).norm()).chain(extra.iter().map(|(c, r)| (c - centre).norm() + r)).fold(0.0, f64::max);
-            (centre, r)
-        };
         let mut link_trees = Vec::new();
         let mut link_spheres = Vec::new();
         for (l, link) in hand.tree.links.iter().enumerate() {
             let idx: Vec<u32> = (0..hand.surface_points.len() as u32).filter(|&i| hand.surface_points[i as usize].link == l).collect();
+            let pts: Vec<P3> = idx.iter().map(|&i| hand.surface_points[i as usize].p_link).collect();
+            let cols: Vec<(P3, f64)> = link_colliders[l].iter().map(|&(ci, r)| (link.colliders[ci].link_from_shape * P3::origin(), r)).collect();
+            link_spheres.push((!pts.is_empty() || !cols.is_empty()).then(|| bounding_sphere(&pts, &cols)));
             let mut tree = Vec::new();
             if !idx.is_empty() {
                 build_sphere_tree(hand, idx, &mut tree);
             }
-            let pts: Vec<P3> = hand.surface_points.iter().filter(|p| p.link == l).map(|p| p.p_link).collect();
-            let cols: Vec<(P3, f64)> = link_colliders[l].iter().map(|&(ci, r)| (link.colliders[ci].link_from_shape * P3::origin(), r)).collect();
-            link_spheres.push((!pts.is_empty() || !cols.is_empty()).then(|| sphere_of(&pts, &cols)));
             link_trees.push(tree);
         }
         Self {
@@ -374,7 +376,6 @@ impl<'a> GraspEnergy<'a> {
             weights,
             spen_margin_m: 0.02,
             self_margin_m: 0.001,
-            self_pairs: self_collision.link_pairs().collect(),
             self_collision,
             link_colliders,
             link_trees,
@@ -696,7 +697,7 @@ impl<'a> GraspEnergy<'a> {
             })
             .collect();
         let mut stack = Vec::new();
-        for &(a, b) in &self.self_pairs {
+        for (a, b) in self.self_collision.link_pairs() {
             let (Some((ca, ra)), Some((cb, rb))) = (link_c[a], link_c[b]) else { continue };
             if (ca - cb).norm() - ra - rb >= margin {
                 continue;

@@ -109,6 +109,15 @@ pub struct SynthSettings {
 ///   object (weight 100).
 pub struct TypeRequest;
 
+impl SynthSettings {
+    /// The validity rule of docs/Q1.md (the one definition, which `validate` applies to written
+    /// datasets too): Q1 (None without the simulation) ≥ 0.5, penetration and self-penetration
+    /// (m) within their thresholds, and a clear approach.
+    pub fn is_valid(&self, q1: Option<f64>, penetration_m: f64, self_penetration_m: f64, approach_clear: bool) -> bool {
+        q1.is_some_and(|q| q >= 0.5) && penetration_m <= self.valid_max_penetration_m && self_penetration_m <= self.valid_max_self_penetration_m && approach_clear
+    }
+}
+
 fn default_valid_self() -> f64 {
     0.001
 }
@@ -502,7 +511,7 @@ impl<'a> Synthesizer<'a> {
             pregrasp_object_from_wrist: pre_wrist,
             pregrasp_q,
             squeeze_q,
-            valid: q1_result.is_some_and(|r| r.q1 >= 0.5) && max_pen <= s.valid_max_penetration_m && self_pen <= s.valid_max_self_penetration_m && approach.clear,
+            valid: s.is_valid(q1_result.map(|r| r.q1), max_pen, self_pen, approach.clear),
             approach,
             contacts: contacts.iter().map(|&c| c as u32).collect(),
             terms,
