@@ -119,15 +119,20 @@ pub fn validate(dir: &Path) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance", "penetration_m", "self_penetration_m", "approach_clear", "pregrasp_clearance_m", "approach_min_clearance_m", "approach_self_penetration_m"]),
+            Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance", "penetration_m", "self_penetration_m", "approach_clear", "pregrasp_clearance_m", "approach_min_clearance_m", "approach_self_penetration_m", "q1_trials_run"]),
         )?;
         let c = Cols(&b);
         let (id, hand, q1, valid, sem, dist) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?, c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
         let (pen, self_pen, clear) = (c.f64("penetration_m")?, c.f64("self_penetration_m")?, c.bool("approach_clear")?);
         let (pre_clear, way_min, way_self) = (c.f64("pregrasp_clearance_m")?, c.f64("approach_min_clearance_m")?, c.f64("approach_self_penetration_m")?);
+        let trials_run = c.u8("q1_trials_run")?;
         let syn = &m.settings.synth;
         let k = n as usize;
         for r in 0..b.num_rows() {
+            // Q1 counts passed trials out of six, and only trials that ran can pass
+            if trials_run[r] > 6 || q1[r] * 6.0 > f64::from(trials_run[r]) + 1e-9 {
+                v.err(format!("{}: grasp {}: q1 = {} but {} trials ran", f.path, id[r], q1[r], trials_run[r]));
+            }
             // the validity rule and the approach rule of docs/Q1.md, from the run's own settings
             if clear[r] != syn.approach.is_clear(pre_clear[r], way_min[r], way_self[r]) {
                 v.err(format!("{}: grasp {}: approach_clear = {} but pregrasp clearance {} m, deepest on the way {} m, self-overlap {} m", f.path, id[r], clear[r], pre_clear[r], -way_min[r], way_self[r]));

@@ -489,7 +489,8 @@ impl<'a> Synthesizer<'a> {
         let eps = if contact_pts.len() >= 2 { epsilon(&contact_pts, &contact_nrm, &P3::origin(), self.object_radius_m, &s.epsilon) } else { 0.0 };
         let approach = crate::grasp::approach::ApproachCheck::new(self.hand, self.sdf, self.object_box, &s.approach).choose(energy_fn, &wrist, &q, &link_contacts);
         let (pre_wrist, pregrasp_q) = (approach.pregrasp_object_from_wrist, approach.pregrasp_q.clone());
-        let q1_result = self.q1_model.as_ref().map(|m| m.q1(&wrist, &x[9..], &squeeze_q));
+        let executed = crate::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &pre_wrist, pregrasp_q: &pregrasp_q, object_from_wrist: &wrist, q: &q, squeeze_q: &squeeze_q };
+        let q1_result = self.q1_model.as_ref().map(|m| m.q1(&executed));
         // contact maps on the canonical cloud, and the part vote
         let ms = crate::labels::MapSettings::default();
         let cloud = &self.obj.cloud;

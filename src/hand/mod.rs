@@ -94,6 +94,9 @@ pub struct HandModel {
     pub urdf_text: String,
     /// Sidecar text as read.
     pub sidecar_text: String,
+    /// The sidecar's `default_effort`: a joint drive's torque cap (N m; N prismatic) where the
+    /// URDF gives none; `None` leaves it to Q1's settings.
+    pub default_effort: Option<f64>,
 }
 
 impl HandModel {
@@ -145,6 +148,11 @@ impl HandModel {
             let tip_link = link(&format!("fingers[{fi}].tip_link"), &f.tip_link)?;
             fingers.push(Finger { role: f.role, links, contact_links, tip_link, tip_point: P3::from(f.tip_point) });
         }
+        if let Some(e) = sc.default_effort {
+            if !(e > 0.0 && e.is_finite()) {
+                return Err(HandError::new(sp, "default_effort", format!("must be a positive torque in N m, not {e}")));
+            }
+        }
         let (lo, hi) = tree.limits();
         let mut open_pose = vec![0.0; tree.dof()];
         for (name, v) in &sc.open_pose {
@@ -169,6 +177,7 @@ impl HandModel {
             urdf_path,
             urdf_text,
             sidecar_text,
+            default_effort: sc.default_effort,
         };
         hand.surface_points = hand.sample_surface_points(sc.surface_points);
         hand.contact_candidates = hand.make_contact_candidates(&sc)?;

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use crate::assets::loaders::{geometry_mesh, LoadError};
 use crate::geometry::mesh::Mesh;
-use crate::math::{pose_from_xyz_rpy, Pose, Unit, P3, V3};
+use crate::math::{pose_from_xyz_rpy, Matrix3, Pose, Unit, P3, V3};
 
 /// A hand description error, naming the file and the element. Displays as
 /// `element: reason: path`.
@@ -96,6 +96,11 @@ pub struct Link {
     pub colliders: Vec<Collider>,
     /// Mass, kg (0 when the URDF gives none).
     pub mass_kg: f64,
+    /// Centre of mass in the link frame, m (the URDF's `<inertial><origin>`).
+    pub com_link: P3,
+    /// Inertia about the centre of mass, in the link frame's axes, kg m² (the URDF's
+    /// `<inertia>` turned by its `<origin rpy>`; zero when the URDF gives none).
+    pub inertia_kg_m2: Matrix3<f64>,
 }
 
 /// A joint of the tree.
@@ -119,6 +124,9 @@ pub struct Joint {
     pub upper: f64,
     /// `(actuated index, multiplier, offset)` giving this joint's position; None for fixed joints.
     pub drive: Option<(usize, f64, f64)>,
+    /// The URDF's `<limit effort>`: the most torque (N m, revolute) or force (N, prismatic) the
+    /// joint's drive exerts; `None` where the URDF gives none or 0.
+    pub effort: Option<f64>,
 }
 
 /// The kinematic tree of a hand.
@@ -302,6 +310,7 @@ impl KinematicTree {
                         lower,
                         upper,
                         drive: resolve(ji)?,
+                        effort: (j.limit.effort > 0.0 && j.limit.effort.is_finite()).then_some(j.limit.effort),
                     });
                     joint_new_index.insert(ji, joints.len() - 1);
                     Some(joints.len() - 1)
@@ -323,7 +332,18 @@ impl KinematicTree {
                 };
                 colliders.push(Collider { link_from_shape, shape });
             }
-            links.push(Link { name: ul.name.clone(), parent_joint, colliders, mass_kg: ul.inertial.mass.value });
+            let (ine, io) = (&ul.inertial.inertia, &ul.inertial.origin);
+            let inertia = Matrix3::new(ine.ixx, ine.ixy, ine.ixz, ine.ixy, ine.iyy, ine.iyz, ine.ixz, ine.iyz, ine.izz);
+            let r = pose_from_xyz_rpy(*io.xyz, *io.rpy);
+            let rm = r.rotation.to_rotation_matrix().into_inner();
+            links.push(Link {
+                name: ul.name.clone(),
+                parent_joint,
+                colliders,
+                mass_kg: ul.inertial.mass.value,
+                com_link: P3::from(r.translation.vector),
+                inertia_kg_m2: rm * inertia * rm.transpose(),
+            });
         }
         let actuated: Vec<usize> = decl_actuated.iter().map(|ji| joint_new_index[ji]).collect();
         let mut chains: Vec<Vec<usize>> = vec![Vec::new(); links.len()];

@@ -128,6 +128,10 @@ pub struct Sidecar {
     /// Open pose: actuated joint name → position.
     #[serde(default)]
     pub open_pose: std::collections::BTreeMap<String, f64>,
+    /// The most torque (N m; N for a prismatic joint) a joint's drive exerts where the URDF gives
+    /// no `<limit effort>` (default: Q1's `execution.default_effort`).
+    #[serde(default)]
+    pub default_effort: Option<f64>,
     /// Fingers.
     pub fingers: Vec<FingerSpec>,
 }

@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -231,10 +231,13 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "approach_min_at": F64 => "where on the approach that is, fraction pregrasp (0) → grasp (1)",
                 "approach_self_penetration_m": F64 => "deepest overlap of the hand's own shapes from the pregrasp up to the grasp, m",
                 "pregrasp_candidate": U32 => "which pregrasp candidate was taken (0 = contacts retreat 2 cm, wrist backs off 1 cm; docs/Q1.md)",
-                "q1": F64 => "Q1: fraction of the six simulated shake trials passed, [0, 1]",
+                "q1": F64 => "Q1: fraction of the six simulated shake trials passed, [0, 1] (protocol: the manifest's grasps.q1_protocol; docs/Q1.md)",
                 "q1_passed": FixedBool(6) => "trial results for +x, −x, +y, −y, +z, −z (object frame)",
                 "q1_displacement_m": FixedF64(6) => "object displacement per trial, m",
                 "q1_rotation_rad": FixedF64(6) => "object rotation per trial, rad",
+                "q1_execution_displacement_m": F64 => "executed Q1: the object's largest displacement during pregrasp → grasp → squeeze, from its pose before the hand moved, m (0: kinematic protocol)",
+                "q1_execution_rotation_rad": F64 => "executed Q1: the object's largest rotation then, rad (0: kinematic protocol)",
+                "q1_trials_run": U8 => "trials that ran: 6; fewer where they stopped once four had failed (Q1 ≥ 0.5 out of reach); 0 where the execution already moved the object too far. Trials not run count as failed",
                 "epsilon": F64 => "Ferrari–Canny L1 ε of the squeezed contacts (0: not force closure)",
                 "penetration_m": F64 => "deepest hand–object penetration, m",
                 "self_penetration_m": F64 => "deepest overlap of two of the hand's own collision shapes at the grasp, m (docs/Q1.md)",

@@ -1,4 +1,6 @@
-//! Grasp quality: the analytic epsilon metric (Q1 by simulation comes with issue #3).
+//! Grasp quality: the analytic epsilon metric and Q1 by trial in simulation (two protocols:
+//! the executed grasp of Q1 v2, and the first, kinematic one).
 pub mod epsilon;
+pub mod executed;
 pub mod hull;
 pub mod sim_trial;

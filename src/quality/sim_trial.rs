@@ -1,21 +1,22 @@
-//! Q1: grasp quality by trial and error in simulation (rapier, f64).
+//! Q1: grasp quality by trial and error in simulation (rapier, f64): the settings, the result,
+//! and the two protocols.
 //!
-//! # Protocol (documented in `docs/Q1.md`)
-//! The world frame is the object frame. The object is a dynamic body made of its convex parts,
-//! with mass from its density (default 500 kg/m³) and friction `friction` (default 1.0). Every
-//! hand link is a kinematic body with the hand's own collision primitives. For each of the six
-//! trials (±x, ±y, ±z of the object frame):
-//! 1. without gravity, the links move from the grasp joints `q` to the squeeze targets over
-//!    `squeeze_time_s` (linear in joint space), and hold there;
-//! 2. an external acceleration of `acceleration_m_s2` along the trial direction acts on the
-//!    object for `trial_time_s`;
-//! 3. the trial passes when the object moved less than `max_displacement_m` and turned less than
-//!    `max_rotation_rad` relative to its pose at the end of the squeeze.
+//! - **`executed`** (the default, Q1 v2): the grasp executed by a force-limited articulated hand,
+//!   pregrasp → grasp → squeeze, then the six trials, every step checked against the object's
+//!   pose before the hand moved. See [`crate::quality::executed`].
+//! - **`kinematic`** (the first protocol, kept for comparison; [`Q1Settings::kinematic`]): every
+//!   hand link is a kinematic body with infinite force; the links move from the grasp joints `q`
+//!   to the squeeze targets over `squeeze_time_s` and hold there; an external acceleration acts
+//!   on the object for `trial_time_s`; a trial passes when the object moved less than
+//!   `max_displacement_m` and turned less than `max_rotation_rad` relative to its pose at the end
+//!   of the squeeze. The squeeze does not depend on the direction, so it runs once in a fresh
+//!   world and each trial continues from a copy of it (the same bits as six worlds squeezed on
+//!   their own; tested).
 //!
-//! Q1 is the fraction of the six trials passed (0..1). Step 1 does not depend on the direction,
-//! so it runs once in a fresh world and each trial continues from a copy of it (the same bits as
-//! six worlds squeezed on their own; tested): the result is deterministic and independent of
-//! other grasps and threads.
+//! Both: the world frame is the object frame; the object is a dynamic body made of its convex
+//! parts; Q1 is the fraction of the six trials (±x, ±y, ±z of the object frame) passed (0..1);
+//! the result is deterministic and independent of other grasps and threads. `docs/Q1.md` gives
+//! the protocols and their measured agreement with MuJoCo.
 
 use rapier3d_f64::prelude as rp;
 use rapier3d_f64::parry::shape::SharedShape;
@@ -24,21 +25,88 @@ use serde::{Deserialize, Serialize};
 use crate::assets::object_db::PreparedObject;
 use crate::hand::{parry_shape, HandModel};
 use crate::math::{to_glam, Pose, V3};
+use crate::quality::executed::{executed_q1, ExecutedGrasp, ExecutionModel};
+
+/// Which protocol Q1 follows (see the module's documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Q1Protocol {
+    /// Q1 v2: pregrasp → grasp → squeeze by a force-limited articulated hand, then the trials.
+    Executed,
+    /// The first protocol: kinematic links from the grasp to the squeeze, then the trials.
+    Kinematic,
+}
+
+/// The hand's drives and the execution's schedule (protocol `executed`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExecutionSettings {
+    /// Position-motor stiffness of a revolute joint, N m/rad (default: 5, DexGraspBench's `kp`).
+    pub stiffness_nm_per_rad: f64,
+    /// Position-motor stiffness of a prismatic joint, N/m (default: 500).
+    pub stiffness_n_per_m: f64,
+    /// The motor's own damping, N m s/rad (default: 0: a position actuator, as MuJoCo's).
+    pub motor_damping: f64,
+    /// Joint damping, N m s/rad (N s/m prismatic) (default: 0.1, the cross-check's).
+    pub joint_damping: f64,
+    /// Armature (reflected rotor inertia) per joint, kg m² (default: 0.001, the cross-check's).
+    pub armature_kg_m2: f64,
+    /// Torque cap of a joint whose URDF gives no `effort` and whose sidecar no `default_effort`,
+    /// N m (N prismatic) (default: 1).
+    pub default_effort: f64,
+    /// Object mass, kg; 0 takes it from the object's density (default: 0.1, DexGraspBench's).
+    pub object_mass_kg: f64,
+    /// Mass of a link whose URDF gives none, kg (default: 0.01).
+    pub default_link_mass_kg: f64,
+    /// Interpolated targets per phase (approach, squeeze) (default: 10).
+    pub targets_per_phase: usize,
+    /// Steps each target is held (default: 10).
+    pub steps_per_target: usize,
+    /// A pregrasp whose hand penetrates the object, or overlaps itself, by more than this is not
+    /// executed and fails every trial, m (default: 0.01, DexGraspBench's).
+    pub max_pregrasp_penetration_m: f64,
+    /// Stop a grasp's trials once four have failed (Q1 ≥ 0.5 out of reach); the result's
+    /// `trials_run` says how many ran (default: true).
+    pub stop_when_decided: bool,
+}
+
+impl Default for ExecutionSettings {
+    fn default() -> Self {
+        Self {
+            stiffness_nm_per_rad: 5.0,
+            stiffness_n_per_m: 500.0,
+            motor_damping: 0.0,
+            joint_damping: 0.1,
+            armature_kg_m2: 0.001,
+            default_effort: 1.0,
+            object_mass_kg: 0.1,
+            default_link_mass_kg: 0.01,
+            targets_per_phase: 10,
+            steps_per_target: 10,
+            max_pregrasp_penetration_m: 0.01,
+            stop_when_decided: true,
+        }
+    }
+}
 
 /// Settings of the Q1 trials.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Q1Settings {
-    /// Time step, s (default: `1/120`).
+    /// The protocol (default: `executed`).
+    pub protocol: Q1Protocol,
+    /// The executed protocol's drives and schedule.
+    pub execution: ExecutionSettings,
+    /// Time step, s (default: 0.004, DexGraspBench's; kinematic: `1/120`).
     pub dt_s: f64,
-    /// Squeeze duration, s (default: `0.2`).
+    /// Squeeze duration of the kinematic protocol, s (default: `0.2`).
     pub squeeze_time_s: f64,
-    /// Duration of each trial's external acceleration, s (default: `0.5`).
+    /// Duration of each trial's external acceleration, s (default: 2; kinematic: `0.5`).
     pub trial_time_s: f64,
-    /// External acceleration, m/s² (default: `9.81`).
+    /// External acceleration, m/s² (default: 10; kinematic: `9.81`).
     pub acceleration_m_s2: f64,
-    /// Friction coefficient of object and hand (default: `1.0`).
+    /// Friction coefficient of object and hand (default: 0.6; kinematic: `1.0`).
     pub friction: f64,
-    /// Object density, kg/m³ (default: `500`).
+    /// Object density, kg/m³ (default: `500`; the executed protocol uses it only with
+    /// `execution.object_mass_kg` 0).
     pub density_kg_m3: f64,
     /// Penetration the contact solver leaves uncorrected, m (default: `1e-4`; rapier's default
     /// is 5 mm at metre scale, which lets a millimetre squeeze exert no force at all).
@@ -59,9 +127,12 @@ impl Q1Settings {
     }
 }
 
-impl Default for Q1Settings {
-    fn default() -> Self {
+impl Q1Settings {
+    /// The first, kinematic protocol with its own defaults (for comparison).
+    pub fn kinematic() -> Self {
         Self {
+            protocol: Q1Protocol::Kinematic,
+            execution: ExecutionSettings::default(),
             dt_s: 1.0 / 120.0,
             squeeze_time_s: 0.2,
             trial_time_s: 0.5,
@@ -76,6 +147,12 @@ impl Default for Q1Settings {
     }
 }
 
+impl Default for Q1Settings {
+    fn default() -> Self {
+        Self { protocol: Q1Protocol::Executed, dt_s: 0.004, trial_time_s: 2.0, acceleration_m_s2: 10.0, friction: 0.6, ..Self::kinematic() }
+    }
+}
+
 /// The six trial directions, object frame: +x, −x, +y, −y, +z, −z.
 pub const DIRECTIONS: [[f64; 3]; 6] = [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
 
@@ -86,10 +163,20 @@ pub struct Q1Result {
     pub q1: f64,
     /// Pass/fail per direction (order of [`DIRECTIONS`]).
     pub passed: [bool; 6],
-    /// Object displacement at the end of each trial, m.
+    /// Object displacement per trial, m: at the trial's end (kinematic protocol, from the pose
+    /// after the squeeze), or the largest from the pose before the hand moved (executed; NaN for
+    /// a trial that did not run).
     pub displacement_m: [f64; 6],
-    /// Object rotation at the end of each trial, rad.
+    /// Object rotation per trial, rad (measured as the displacement).
     pub rotation_rad: [f64; 6],
+    /// Executed protocol: the object's largest displacement during pregrasp → grasp → squeeze,
+    /// m, from its pose before the hand moved (0 for the kinematic protocol).
+    pub execution_displacement_m: f64,
+    /// Executed protocol: its largest rotation then, rad (0 for the kinematic protocol).
+    pub execution_rotation_rad: f64,
+    /// Trials that ran (6, or fewer where they stopped once Q1 ≥ 0.5 was out of reach, or 0
+    /// where the execution already moved the object too far).
+    pub trials_run: u8,
 }
 
 fn rapier_pose(p: &Pose) -> rp::Pose {
@@ -107,6 +194,8 @@ pub struct Q1Model {
     /// (link index, [(link_from_shape, shape)])
     links: Vec<(usize, Vec<(rp::Pose, SharedShape)>)>,
     hand: HandModel,
+    /// The articulated hand of the executed protocol (None for the kinematic one).
+    execution: Option<ExecutionModel>,
 }
 
 impl Q1Model {
@@ -126,8 +215,16 @@ impl Q1Model {
             .map(|(i, l)| (i, l.colliders.iter().filter_map(|c| parry_shape(c).map(|(pose, sh)| (rapier_pose(&pose), sh))).collect()))
             .collect();
         let object = SharedShape::compound(parts);
-        let object_mass = if settings.density_kg_m3 != 0.0 { object.mass_properties(settings.density_kg_m3) } else { rp::MassProperties::default() };
-        Self { settings, object, object_mass, links, hand: hand.clone() }
+        let executed = settings.protocol == Q1Protocol::Executed;
+        let density = if executed && settings.execution.object_mass_kg > 0.0 {
+            // the object weighs object_mass_kg whatever its volume (inertia scales with it)
+            settings.execution.object_mass_kg / object.mass_properties(1.0).mass().max(1e-12)
+        } else {
+            settings.density_kg_m3
+        };
+        let object_mass = if density != 0.0 { object.mass_properties(density) } else { rp::MassProperties::default() };
+        let execution = executed.then(|| ExecutionModel::new(hand, &settings));
+        Self { settings, object, object_mass, links, hand: hand.clone(), execution }
     }
 
     /// The world after the squeeze (step 1 of the protocol), with the object's body handle.
@@ -194,11 +291,20 @@ impl Q1Model {
         (disp, rot)
     }
 
-    /// Q1 of a grasp: six trials with the hand at `object_from_wrist`, joints `q` squeezed to
-    /// `squeeze_q`.
-    pub fn q1(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> Q1Result {
+    /// Q1 of a grasp under the settings' protocol (the kinematic one starts at the grasp and
+    /// ignores the pregrasp).
+    pub fn q1(&self, g: &ExecutedGrasp) -> Q1Result {
+        match &self.execution {
+            Some(e) => executed_q1(e, &self.object, &self.object_mass, &self.hand, &self.settings, g),
+            None => self.kinematic_q1(g.object_from_wrist, g.q, g.squeeze_q),
+        }
+    }
+
+    /// Q1 by the kinematic protocol: six trials with the hand at `object_from_wrist`, joints `q`
+    /// squeezed to `squeeze_q`.
+    fn kinematic_q1(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> Q1Result {
         let s = &self.settings;
-        let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [0.0; 6], rotation_rad: [0.0; 6] };
+        let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [0.0; 6], rotation_rad: [0.0; 6], execution_displacement_m: 0.0, execution_rotation_rad: 0.0, trials_run: 6 };
         let (squeezed, object) = self.squeezed(object_from_wrist, q, squeeze_q);
         for (k, d) in DIRECTIONS.iter().enumerate() {
             let (disp, rot) = self.trial(&squeezed, object, V3::from(*d));
@@ -210,8 +316,9 @@ impl Q1Model {
         r
     }
 
-    /// Per trial (displacement m, rotation rad) with every trial squeezing in a world of its
-    /// own, as before the squeeze was shared: the reference [`Q1Model::q1`] is tested against.
+    /// Per trial (displacement m, rotation rad) of the kinematic protocol with every trial
+    /// squeezing in a world of its own, as before the squeeze was shared: the reference
+    /// [`Q1Model::q1`] is tested against.
     pub fn trials_rebuilt(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> [(f64, f64); 6] {
         DIRECTIONS.map(|d| {
             let (world, object) = self.squeezed(object_from_wrist, q, squeeze_q);
@@ -225,7 +332,7 @@ impl Q1Model {
 /// workspace (rapier's own note), so fresh ones are given; the test
 /// `q1_from_one_squeeze_equals_six_rebuilt_worlds` checks that a trial gives the same bits as in
 /// the world it was copied from.
-fn copy_world(w: &rp::PhysicsWorld) -> rp::PhysicsWorld {
+pub(crate) fn copy_world(w: &rp::PhysicsWorld) -> rp::PhysicsWorld {
     rp::PhysicsWorld {
         gravity: w.gravity,
         integration_parameters: w.integration_parameters,
@@ -244,6 +351,6 @@ fn copy_world(w: &rp::PhysicsWorld) -> rp::PhysicsWorld {
 }
 
 /// Q1 of one grasp (builds a [`Q1Model`]; reuse a model for many grasps of one pair).
-pub fn q1(obj: &PreparedObject, hand: &HandModel, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64], settings: &Q1Settings) -> Q1Result {
-    Q1Model::new(obj, hand, *settings).q1(object_from_wrist, q, squeeze_q)
+pub fn q1(obj: &PreparedObject, hand: &HandModel, grasp: &ExecutedGrasp, settings: &Q1Settings) -> Q1Result {
+    Q1Model::new(obj, hand, *settings).q1(grasp)
 }

@@ -225,6 +225,9 @@ pub struct GraspSpec {
     /// A grasp is valid only when its deepest self-overlap (`self_penetration_m`) is at most
     /// this, m (default 0.001).
     pub valid_max_self_penetration_m: f64,
+    /// Q1's protocol: `"executed"` (default; Q1 v2, the grasp executed by a force-limited hand
+    /// from its pregrasp) or `"kinematic"` (the first protocol, for comparison); `docs/Q1.md`.
+    pub q1_protocol: crate::quality::sim_trial::Q1Protocol,
 }
 
 /// Output sharding and visualisation.
@@ -315,7 +318,7 @@ impl Default for CropSpec {
 }
 impl Default for GraspSpec {
     fn default() -> Self {
-        Self { per_object: 8, iterations: 6000, polish: true, self_collision_weight: 100.0, valid_max_self_penetration_m: 0.001 }
+        Self { per_object: 8, iterations: 6000, polish: true, self_collision_weight: 100.0, valid_max_self_penetration_m: 0.001, q1_protocol: crate::quality::sim_trial::Q1Protocol::Executed }
     }
 }
 impl Default for OutputSpec {

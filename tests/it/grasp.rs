@@ -236,7 +236,9 @@ fn synthesis_is_identical_on_1_and_2_threads_and_lowers_the_energy() {
         let run = |t: usize| rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool").install(|| synthesize(&o, &hand, &settings, 6));
         let a = run(1);
         let b = run(2);
-        assert_eq!(a, b, "{name}: 1 vs 2 threads");
+        // compared as printed: a trial that did not run reads NaN, which `==` never equals, and
+        // `{:?}` prints every f64 so that it reads back to the same bits
+        assert!(format!("{a:?}") == format!("{b:?}"), "{name}: 1 vs 2 threads differ");
         // a different seed gives different grasps
         let c = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool").install(|| synthesize(&o, &hand, &SynthSettings { seed: 4, ..settings.clone() }, 6));
         assert_ne!(a[0].object_from_wrist, c[0].object_from_wrist);
@@ -287,35 +289,82 @@ tip_point = [0, 0, 0.02]
 palmar = [0, 1, 0]
 "#;
 
+/// A pinch grasp of the 4 cm cube (fingers on its ±y faces at q = 0.005, their inner faces at
+/// |y| = 0.03 − 0.005 − 0.005), squeezed `squeeze_m` further, reached from 5 cm below with the
+/// fingers open.
+fn pinch_grasp(hand: &dexfarm::hand::HandModel, cube: &PreparedObject, at: dexfarm::math::Pose, q: [f64; 2], squeeze: [f64; 2], s: &dexfarm::quality::sim_trial::Q1Settings) -> dexfarm::quality::sim_trial::Q1Result {
+    use dexfarm::quality::executed::ExecutedGrasp;
+    let pre = at * pose_from_xyz_rpy([0.0, 0.0, -0.05], [0.0; 3]);
+    let g = ExecutedGrasp { pregrasp_object_from_wrist: &pre, pregrasp_q: &[0.0, 0.0], object_from_wrist: &at, q: &q, squeeze_q: &squeeze };
+    dexfarm::quality::sim_trial::q1(cube, hand, &g, s)
+}
+
 #[test]
 fn q1_box_between_two_fingers_passes_all_six_trials_and_a_far_hand_none() {
-    use dexfarm::quality::sim_trial::{q1, Q1Settings};
+    use dexfarm::quality::sim_trial::Q1Settings;
     let tmp = tempfile::tempdir().expect("tmp");
-    std::fs::write(tmp.path().join("pinch.urdf"), PINCH_URDF).expect("urdf");
-    std::fs::write(tmp.path().join("pinch.toml"), PINCH_SIDECAR).expect("sidecar");
-    let hand = dexfarm::hand::HandModel::load(&tmp.path().join("pinch.toml")).expect("pinch hand");
-    let db = tmp.path().join("db");
-    std::fs::create_dir_all(&db).expect("dir");
-    dexfarm::geometry::primitives::box_mesh(V3::new(0.04, 0.04, 0.04), dexfarm::geometry::mesh::Part::Unknown).write_obj(&db.join("cube.obj")).expect("obj");
-    let set = dexfarm::assets::object_db::prepare_all(&ObjectDbSettings { builtin: false, user_dirs: vec![db], ..Default::default() }, None, &|| {});
-    let cube = &set.objects[0];
-    // fingers touch the ±y faces at q = 0.005 (finger faces at |y| = 0.03 − 0.005 − 0.005); the
-    // squeeze pushes 2 mm further
-    let q = [0.005, 0.005];
-    let squeeze = [0.007, 0.007];
+    let (hand, cube) = pinch_and_cube(tmp.path());
+    let id = dexfarm::math::Pose::identity();
+    let far_pose = pose_from_xyz_rpy([2.0, 0.0, 0.0], [0.0; 3]);
+    // executed (Q1 v2): the fingers close from open at 500 N/m; squeezed 4 mm past the faces
+    // they press with about 2 N each, against a 1 N load (0.1 kg at 10 m/s²) and friction 0.6
     let s = Q1Settings::default();
-    let held = q1(cube, &hand, &dexfarm::math::Pose::identity(), &q, &squeeze, &s);
-    println!("held: {held:?}");
+    let held = pinch_grasp(&hand, &cube, id, [0.005, 0.005], [0.009, 0.009], &s);
+    println!("executed, held: {held:?}");
     assert_eq!(held.q1, 1.0, "{held:?}");
-    let far = q1(cube, &hand, &pose_from_xyz_rpy([2.0, 0.0, 0.0], [0.0; 3]), &q, &squeeze, &s);
-    println!("far: {far:?}");
+    assert!(held.execution_displacement_m < 0.002, "closing straight onto the faces barely moves the cube: {held:?}");
+    let far = pinch_grasp(&hand, &cube, far_pose, [0.005, 0.005], [0.009, 0.009], &s);
+    println!("executed, far: {far:?}");
     assert_eq!(far.q1, 0.0, "{far:?}");
+    assert_eq!(far.trials_run, 4, "the trials stop once four failed: {far:?}");
+    // the kinematic protocol, kept for comparison
+    let k = Q1Settings::kinematic();
+    let held = pinch_grasp(&hand, &cube, id, [0.005, 0.005], [0.007, 0.007], &k);
+    assert_eq!(held.q1, 1.0, "kinematic: {held:?}");
+    let far = pinch_grasp(&hand, &cube, far_pose, [0.005, 0.005], [0.007, 0.007], &k);
+    assert_eq!(far.q1, 0.0, "kinematic: {far:?}");
     assert!(far.displacement_m.iter().all(|d| *d > 0.5), "a free object falls 0.5·9.81·0.5² ≈ 1.2 m");
+}
+
+#[test]
+fn a_hand_without_motor_torque_holds_nothing() {
+    use dexfarm::quality::sim_trial::Q1Settings;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (mut hand, cube) = pinch_and_cube(tmp.path());
+    // no torque, and travel outwards too: an open finger at its joint limit would be a wall that
+    // holds the cube against a push along y, whatever the motor
+    for j in &mut hand.tree.joints {
+        j.effort = Some(0.0);
+        j.lower = -0.05;
+    }
+    let r = pinch_grasp(&hand, &cube, dexfarm::math::Pose::identity(), [0.005, 0.005], [0.009, 0.009], &Q1Settings::default());
+    println!("no torque: {r:?}");
+    assert_eq!(r.q1, 0.0, "{r:?}");
+}
+
+#[test]
+fn a_squeeze_that_shoves_the_object_3_cm_fails_q1() {
+    use dexfarm::quality::sim_trial::Q1Settings;
+    let tmp = tempfile::tempdir().expect("tmp");
+    // one finger with 5 cm of travel, the other 5 cm further out than the pinch hand's
+    let urdf = PINCH_URDF.replace(r#"<origin xyz="0 -0.03 0"/>"#, r#"<origin xyz="0 -0.08 0"/>"#).replace(r#"upper="0.02""#, r#"upper="0.05""#);
+    let (hand, cube) = hand_and_cube(tmp.path(), &urdf);
+    // the left finger touches the +y face at q = 0.005 and the squeeze drives it 3 cm on
+    let r = pinch_grasp(&hand, &cube, dexfarm::math::Pose::identity(), [0.005, 0.0], [0.035, 0.0], &Q1Settings::default());
+    println!("shove: {r:?}");
+    assert_eq!(r.q1, 0.0, "{r:?}");
+    assert_eq!(r.trials_run, 0, "the execution itself moved the cube too far: {r:?}");
+    assert!(r.execution_displacement_m >= 0.02, "{r:?}");
 }
 
 /// The pinch hand of [`PINCH_URDF`] and a 4 cm cube, in `dir`.
 fn pinch_and_cube(dir: &std::path::Path) -> (dexfarm::hand::HandModel, PreparedObject) {
-    std::fs::write(dir.join("pinch.urdf"), PINCH_URDF).expect("urdf");
+    hand_and_cube(dir, PINCH_URDF)
+}
+
+/// A hand with [`PINCH_SIDECAR`] and the given URDF, and a 4 cm cube, in `dir`.
+fn hand_and_cube(dir: &std::path::Path, urdf: &str) -> (dexfarm::hand::HandModel, PreparedObject) {
+    std::fs::write(dir.join("pinch.urdf"), urdf).expect("urdf");
     std::fs::write(dir.join("pinch.toml"), PINCH_SIDECAR).expect("sidecar");
     let hand = dexfarm::hand::HandModel::load(&dir.join("pinch.toml")).expect("pinch hand");
     let db = dir.join("db");
@@ -356,8 +405,8 @@ fn an_approach_that_sweeps_through_the_object_is_not_clear_and_a_straight_one_is
     assert_eq!(c.pregrasp_q, vec![0.0, 0.0], "the fingers retreat from the faces (to their limit)");
 }
 
-/// The six trials start from copies of one squeezed world; each must give the same bits as a
-/// trial that squeezes in a world of its own.
+/// The six trials of the kinematic protocol start from copies of one squeezed world; each must
+/// give the same bits as a trial that squeezes in a world of its own.
 #[test]
 fn q1_from_one_squeeze_equals_six_rebuilt_worlds() {
     use dexfarm::grasp::synth::{synthesize, SynthSettings};
@@ -365,9 +414,10 @@ fn q1_from_one_squeeze_equals_six_rebuilt_worlds() {
     for (obj, hname) in [("mug_000", "dlr_hit2"), ("box_000", "leap")] {
         let o = object(obj);
         let hand = builtin::load(hname).expect("hand");
-        let model = Q1Model::new(&o, &hand, Q1Settings::default().for_object(&o));
+        let model = Q1Model::new(&o, &hand, Q1Settings::kinematic().for_object(&o));
         for g in synthesize(&o, &hand, &SynthSettings { iterations: 300, q1: None, ..Default::default() }, 2) {
-            let shared = model.q1(&g.object_from_wrist, &g.q, &g.squeeze_q);
+            let eg = dexfarm::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &g.pregrasp_object_from_wrist, pregrasp_q: &g.pregrasp_q, object_from_wrist: &g.object_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
+            let shared = model.q1(&eg);
             let rebuilt = model.trials_rebuilt(&g.object_from_wrist, &g.q, &g.squeeze_q);
             for k in 0..6 {
                 assert_eq!((shared.displacement_m[k].to_bits(), shared.rotation_rad[k].to_bits()), (rebuilt[k].0.to_bits(), rebuilt[k].1.to_bits()), "{obj} {hname} trial {k}: {shared:?} vs {rebuilt:?}");

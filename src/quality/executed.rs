@@ -1,0 +1,326 @@
+//! Q1 v2: the grasp **executed** by a force-limited articulated hand (rapier multibody, f64).
+//!
+//! # Protocol (documented in `docs/Q1.md`)
+//! The world frame is the object frame; gravity is off.
+//! - The object is a free dynamic body made of its convex parts, `object_mass_kg` (default
+//!   0.1 kg, DexGraspBench's; 0 takes the mass from the object's density).
+//! - The hand is one rapier multibody: the wrist (the URDF's root link) is its free root, welded
+//!   by a fixed joint to a kinematic body that the execution moves (DexGraspBench's mocap weld);
+//!   every other link a dynamic link with the URDF's mass and inertia, joined to its parent by
+//!   the URDF joint (revolute, prismatic or fixed) with the URDF's limits, a joint damping and an
+//!   armature. Every movable joint has a position motor of finite stiffness whose torque (force
+//!   for a prismatic joint) is capped at the URDF's `effort` (the hand's `default_effort` where
+//!   the URDF gives none). A mimic joint has a motor of its own that follows its master's target.
+//!   Hand links do not collide with each other here: a grasp whose links overlap is not valid
+//!   anyway (`self_penetration_m`, [`crate::hand::SelfCollision`]).
+//! - **Rejection**: a pregrasp whose hand already penetrates the object, or overlaps itself, by
+//!   more than `max_pregrasp_penetration_m` (default 1 cm, DexGraspBench's) is not executed.
+//! - **Execution**: from the pregrasp (wrist pose and joints), the wrist moves to the grasp pose
+//!   while the joint targets go from `pregrasp_q` to `q` (`targets_per_phase` targets, each held
+//!   `steps_per_target` steps; the wrist moves smoothly, one step at a time); then, the wrist
+//!   still, the joint targets go from `q` to `squeeze_q` the same way.
+//! - **Trials**: from a copy of the squeezed world, a force of `acceleration_m_s2` × the object's
+//!   mass acts on the object along each of ±x, ±y, ±z for `trial_time_s`, the motors holding the
+//!   squeeze targets.
+//! - A trial passes when at **every step** from the moment the hand started to move (the
+//!   execution included) the object stays within `max_displacement_m` and `max_rotation_rad` of
+//!   its pose before the hand moved. An execution that already moved it more fails all six.
+//!
+//! Q1 is the fraction of the six trials passed. With `stop_when_decided`, the trials stop once
+//! four have failed (Q1 ≥ 0.5 can no longer be reached); the result says how many ran.
+//! Everything is deterministic: one fresh world per grasp, the trials from bit-exact copies.
+
+use rapier3d_f64::glamx::DMat3;
+use rapier3d_f64::parry::shape::SharedShape;
+use rapier3d_f64::prelude as rp;
+
+use crate::hand::{parry_shape, HandModel, JointKind, SelfCollision};
+use crate::math::{to_glam, to_parry_pose, Pose, UnitQuaternion, V3};
+use crate::quality::sim_trial::{copy_world, Q1Result, Q1Settings, DIRECTIONS};
+
+/// One grasp as a robot executes it: pregrasp, grasp, squeeze. Poses are `object_from_wrist`
+/// (m); joints are the actuated joints (rad or m).
+#[derive(Clone, Copy, Debug)]
+pub struct ExecutedGrasp<'a> {
+    /// Wrist pose before the approach.
+    pub pregrasp_object_from_wrist: &'a Pose,
+    /// Joints before the approach.
+    pub pregrasp_q: &'a [f64],
+    /// Wrist pose of the grasp.
+    pub object_from_wrist: &'a Pose,
+    /// Joints of the grasp.
+    pub q: &'a [f64],
+    /// Joint targets of the squeeze.
+    pub squeeze_q: &'a [f64],
+}
+
+/// A hand link as the executed world builds it.
+struct LinkBody {
+    /// `(link_from_shape, shape)` of its colliders.
+    shapes: Vec<(rp::Pose, SharedShape)>,
+    /// Mass properties in the link frame.
+    mass: rp::MassProperties,
+}
+
+/// The parts of an executed world that stay the same for every grasp of one (object, hand).
+pub(crate) struct ExecutionModel {
+    links: Vec<LinkBody>,
+    /// The hand's own collision pairs, for the pregrasp's rejection rule.
+    self_collision: SelfCollision,
+    /// Per joint (index into the tree's joints): its motor's torque or force cap.
+    effort: Vec<f64>,
+}
+
+/// Collision groups: the hand's links meet the object, not each other.
+fn hand_groups() -> rp::InteractionGroups {
+    rp::InteractionGroups::new(rp::Group::GROUP_1, rp::Group::GROUP_2, rp::InteractionTestMode::And)
+}
+
+fn object_groups() -> rp::InteractionGroups {
+    rp::InteractionGroups::new(rp::Group::GROUP_2, rp::Group::GROUP_1, rp::InteractionTestMode::And)
+}
+
+/// A rotation taking the x axis to `axis`.
+fn x_to(axis: &V3) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(&V3::x(), axis).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&V3::z_axis(), std::f64::consts::PI))
+}
+
+impl ExecutionModel {
+    pub(crate) fn new(hand: &HandModel, s: &Q1Settings) -> Self {
+        let e = &s.execution;
+        let links = hand
+            .tree
+            .links
+            .iter()
+            .map(|l| {
+                let shapes: Vec<(rp::Pose, SharedShape)> = l.colliders.iter().filter_map(|c| parry_shape(c).map(|(p, sh)| (to_parry_pose(&p), sh))).collect();
+                let mass_kg = if l.mass_kg > 0.0 { l.mass_kg } else { e.default_link_mass_kg };
+                let i = &l.inertia_kg_m2;
+                let mass = if l.mass_kg > 0.0 && i.trace() > 0.0 {
+                    let m = DMat3::from_cols_array(&[i[(0, 0)], i[(1, 0)], i[(2, 0)], i[(0, 1)], i[(1, 1)], i[(2, 1)], i[(0, 2)], i[(1, 2)], i[(2, 2)]]);
+                    rp::MassProperties::with_inertia_matrix(to_glam(&l.com_link), mass_kg, m)
+                } else {
+                    // no inertia in the URDF: the colliders' shape at the link's mass, or a
+                    // 1 cm ball where the link has no collider
+                    let vol: f64 = shapes.iter().map(|(_, sh)| sh.mass_properties(1.0).mass()).sum();
+                    if vol > 0.0 {
+                        shapes.iter().map(|(p, sh)| sh.mass_properties(mass_kg / vol).transform_by(p)).fold(rp::MassProperties::default(), |a, b| a + b)
+                    } else {
+                        rp::MassProperties::from_ball(mass_kg / (4.0 / 3.0 * std::f64::consts::PI * 1e-6), 0.01)
+                    }
+                };
+                LinkBody { shapes, mass }
+            })
+            .collect();
+        let effort = hand
+            .tree
+            .joints
+            .iter()
+            .map(|j| {
+                let master = j.drive.map(|(a, _, _)| &hand.tree.joints[hand.tree.actuated[a]]);
+                j.effort.or(master.and_then(|m| m.effort)).unwrap_or(hand.default_effort.unwrap_or(e.default_effort))
+            })
+            .collect();
+        Self { links, self_collision: SelfCollision::new(hand), effort }
+    }
+
+    /// Deepest penetration of the hand's shapes into the object (m, 0 when apart) at a wrist pose
+    /// and link poses `wrist_from_link`.
+    fn object_penetration_m(&self, object_shape: &SharedShape, object_from_wrist: &Pose, fk: &[Pose]) -> f64 {
+        let mut deepest = 0.0f64;
+        for (lb, wl) in self.links.iter().zip(fk) {
+            let link_pose = to_parry_pose(&(object_from_wrist * wl));
+            for (p, sh) in &lb.shapes {
+                if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&rp::Pose::IDENTITY, object_shape.as_ref(), &(link_pose * *p), sh.as_ref(), 0.0) {
+                    deepest = deepest.max(-c.dist);
+                }
+            }
+        }
+        deepest
+    }
+}
+
+/// A world built for one grasp, and the handles the execution drives.
+struct World {
+    world: rp::PhysicsWorld,
+    object: rp::RigidBodyHandle,
+    /// The kinematic body the wrist is welded to (MuJoCo's mocap body).
+    mocap: rp::RigidBodyHandle,
+    /// Per movable joint: (tree joint index, multibody joint handle, its position at the start
+    /// (the joint's zero in rapier), the motor's axis).
+    motors: Vec<(usize, rp::MultibodyJointHandle, f64, rp::JointAxis)>,
+}
+
+/// Largest displacement (m) and rotation (rad) of the object from the identity pose (its pose
+/// before the hand moved).
+fn object_motion(world: &rp::PhysicsWorld, object: rp::RigidBodyHandle) -> (f64, f64) {
+    let p = world.bodies[object].position();
+    let rot = 2.0 * p.rotation.w.abs().min(1.0).acos();
+    (p.translation.length(), rot)
+}
+
+/// The executed Q1 of one grasp (see the module's protocol).
+pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::MassProperties, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp) -> Q1Result {
+    let e = &s.execution;
+    // DexGraspBench's rejection: a pregrasp that already penetrates the object or the hand itself
+    // by more than max_pregrasp_penetration_m is not executed (all six trials fail)
+    let fk_pre = hand.forward(g.pregrasp_q);
+    if model.object_penetration_m(object_shape, g.pregrasp_object_from_wrist, &fk_pre) > e.max_pregrasp_penetration_m || model.self_collision.deepest_overlap_m(&fk_pre) > e.max_pregrasp_penetration_m {
+        return Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [f64::NAN; 6], rotation_rad: [f64::NAN; 6], execution_displacement_m: 0.0, execution_rotation_rad: 0.0, trials_run: 0 };
+    }
+    let mut w = build(model, object_shape, object_mass, hand, s, g);
+    let full = |q: &[f64]| hand.tree.full_positions(q);
+    let (q_pre, q_grasp, q_squeeze) = (full(g.pregrasp_q), full(g.q), full(g.squeeze_q));
+    let n = e.targets_per_phase.max(1);
+    let k = e.steps_per_target.max(1);
+    let (mut max_d, mut max_r) = (0.0f64, 0.0f64);
+    let too_far = |d: f64, r: f64| !(d < s.max_displacement_m && r < s.max_rotation_rad);
+    let (t0, r0) = (g.pregrasp_object_from_wrist.translation.vector, g.pregrasp_object_from_wrist.rotation);
+    let (t1, r1) = (g.object_from_wrist.translation.vector, g.object_from_wrist.rotation);
+    'exec: for (phase, (from, to)) in [(&q_pre, &q_grasp), (&q_grasp, &q_squeeze)].into_iter().enumerate() {
+        for t in 0..n {
+            let a = (t + 1) as f64 / n as f64;
+            set_targets(&mut w, s, from, to, a);
+            for step in 0..k {
+                if phase == 0 {
+                    let b = (t * k + step + 1) as f64 / (n * k) as f64;
+                    let p = Pose::from_parts((t0 + (t1 - t0) * b).into(), r0.slerp(&r1, b));
+                    w.world.bodies[w.mocap].set_next_kinematic_position(to_parry_pose(&p));
+                }
+                w.world.step();
+                let (d, r) = object_motion(&w.world, w.object);
+                (max_d, max_r) = (max_d.max(d), max_r.max(r));
+                if too_far(d, r) {
+                    break 'exec;
+                }
+            }
+        }
+    }
+    // a trial that does not run keeps NaN; with a failed execution, every trial reads its motion
+    let failed_execution = too_far(max_d, max_r);
+    let unrun = if failed_execution { (max_d, max_r) } else { (f64::NAN, f64::NAN) };
+    let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [unrun.0; 6], rotation_rad: [unrun.1; 6], execution_displacement_m: max_d, execution_rotation_rad: max_r, trials_run: 0 };
+    if failed_execution {
+        return r;
+    }
+    let n_tr = (s.trial_time_s / s.dt_s).round().max(1.0) as usize;
+    let mass = object_mass.mass();
+    let mut failed = 0;
+    for (i, d) in DIRECTIONS.iter().enumerate() {
+        if e.stop_when_decided && failed >= 4 {
+            break;
+        }
+        let mut tw = copy_world(&w.world);
+        let f = V3::from(*d) * (s.acceleration_m_s2 * mass);
+        tw.bodies[w.object].add_force(to_glam(&f.into()), true);
+        let (mut td, mut trr) = (max_d, max_r);
+        for _ in 0..n_tr {
+            tw.step();
+            let (dd, rr) = object_motion(&tw, w.object);
+            (td, trr) = (td.max(dd), trr.max(rr));
+            if too_far(dd, rr) {
+                break;
+            }
+        }
+        r.trials_run += 1;
+        r.displacement_m[i] = td;
+        r.rotation_rad[i] = trr;
+        r.passed[i] = !too_far(td, trr);
+        failed += usize::from(!r.passed[i]);
+    }
+    r.q1 = r.passed.iter().filter(|&&p| p).count() as f64 / 6.0;
+    r
+}
+
+/// Motor targets at fraction `a` of the way `from` → `to` (full joint positions).
+fn set_targets(w: &mut World, s: &Q1Settings, from: &[f64], to: &[f64], a: f64) {
+    let e = &s.execution;
+    for &(j, h, zero, axis) in &w.motors {
+        let target = from[j] + (to[j] - from[j]) * a - zero;
+        let stiffness = if axis == rp::JointAxis::LinX { e.stiffness_n_per_m } else { e.stiffness_nm_per_rad };
+        if let Some((mb, link)) = w.world.multibody_joints.get_mut(h) {
+            if let Some(l) = mb.link_mut(link) {
+                l.joint.data.set_motor_position(axis, target, stiffness, e.motor_damping);
+            }
+        }
+    }
+}
+
+/// The world at the pregrasp: object at the origin, hand multibody at the pregrasp pose with its
+/// joints at `pregrasp_q` (each joint's rapier zero is its pregrasp position).
+fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::MassProperties, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp) -> World {
+    let e = &s.execution;
+    let mut world = rp::PhysicsWorld::default();
+    world.gravity = rp::Vector::ZERO;
+    let ip = &mut world.integration_parameters;
+    ip.dt = s.dt_s;
+    ip.normalized_allowed_linear_error = s.allowed_penetration_m;
+    ip.normalized_prediction_distance = s.prediction_distance_m;
+    // as in the kinematic protocol (sim_trial.rs): no contact reuse over centimetres, no merged
+    // manifolds, and no CCD (nothing is fixed)
+    ip.contact_recycling = false;
+    ip.contact_clustering = false;
+    ip.max_ccd_substeps = 0;
+    let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
+    world.insert_collider(rp::ColliderBuilder::new(object_shape.clone()).mass_properties(*object_mass).friction(s.friction).collision_groups(object_groups()), Some(object));
+    let q_pre = hand.tree.full_positions(g.pregrasp_q);
+    let fk = hand.forward(g.pregrasp_q);
+    let bodies: Vec<rp::RigidBodyHandle> = model
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, lb)| {
+            let pose = to_parry_pose(&(g.pregrasp_object_from_wrist * fk[i]));
+            let builder = rp::RigidBodyBuilder::dynamic().additional_mass_properties(lb.mass);
+            let b = world.insert_body(builder.pose(pose).can_sleep(false));
+            for (p, sh) in &lb.shapes {
+                world.insert_collider(rp::ColliderBuilder::new(sh.clone()).position(*p).density(0.0).friction(s.friction).collision_groups(hand_groups()), Some(b));
+            }
+            b
+        })
+        .collect();
+    let mut motors = Vec::new();
+    for (ji, j) in hand.tree.joints.iter().enumerate() {
+        let zero = q_pre[ji];
+        let to_axis = x_to(&j.axis);
+        let (mask, axis, motion) = match j.kind {
+            JointKind::Fixed => (rp::JointAxesMask::LOCKED_FIXED_AXES, None, Pose::identity()),
+            JointKind::Prismatic => (rp::JointAxesMask::LOCKED_PRISMATIC_AXES, Some(rp::JointAxis::LinX), Pose::from_parts((j.axis.into_inner() * zero).into(), UnitQuaternion::identity())),
+            JointKind::Revolute | JointKind::Continuous => (rp::JointAxesMask::LOCKED_REVOLUTE_AXES, Some(rp::JointAxis::AngX), Pose::from_parts(Default::default(), UnitQuaternion::from_axis_angle(&j.axis, zero))),
+        };
+        let frame2 = Pose::from_parts(Default::default(), to_axis);
+        let frame1 = j.parent_from_joint * motion * frame2;
+        let mut b = rp::GenericJointBuilder::new(mask).local_frame1(to_parry_pose(&frame1)).local_frame2(to_parry_pose(&frame2)).contacts_enabled(false);
+        if let Some(ax) = axis {
+            if j.kind != JointKind::Continuous {
+                b = b.limits(ax, [j.lower - zero, j.upper - zero]);
+            }
+            let stiffness = if ax == rp::JointAxis::LinX { e.stiffness_n_per_m } else { e.stiffness_nm_per_rad };
+            b = b.motor_model(ax, rp::MotorModel::ForceBased).motor_position(ax, 0.0, stiffness, e.motor_damping).motor_max_force(ax, model.effort[ji]);
+        }
+        let h = world.insert_multibody_joint(bodies[j.parent], bodies[j.child], b).expect("a URDF tree has no cycles");
+        if let Some(ax) = axis {
+            motors.push((ji, h, zero, ax));
+        }
+    }
+    // the wrist (the multibody's free root) is welded to a kinematic body that the execution
+    // moves, as DexGraspBench welds it to a mocap body: a kinematic body has the velocity of its
+    // motion, so the hand pushes what it meets, and a multibody root would not keep a kinematic
+    // target (it reads its root's pose at the start of each step)
+    let mocap = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(to_parry_pose(g.pregrasp_object_from_wrist)));
+    world.insert_impulse_joint(mocap, bodies[0], rp::FixedJointBuilder::new().contacts_enabled(false));
+    // the per-DoF armature and damping apply to the joints, not to the free root's six DoFs
+    let root = world.multibody_joints.rigid_body_link(bodies[bodies.len().min(2) - 1]).map(|l| l.multibody);
+    if let Some(mi) = root {
+        let mb = world.multibody_joints.get_multibody_mut(mi).expect("multibody");
+        mb.forward_kinematics(&world.bodies, true);
+        let root_dofs = mb.root().joint().data.locked_axes.complement().bits().count_ones() as usize;
+        mb.armature_mut().fill(e.armature_kg_m2);
+        mb.damping_mut().fill(e.joint_damping);
+        for k in 0..root_dofs.min(mb.ndofs()) {
+            mb.armature_mut()[k] = 0.0;
+            mb.damping_mut()[k] = 0.0;
+        }
+    }
+    World { world, object, mocap, motors }
+}
