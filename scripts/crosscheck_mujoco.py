@@ -655,8 +655,15 @@ def main():
     ap.add_argument("--kp", type=float, default=Protocol.kp, help="actuator stiffness, N m/rad")
     ap.add_argument("--damping", type=float, default=Protocol.joint_damping,
                     help="joint damping where the URDF gives none, N m s/rad")
+    ap.add_argument("--max-displacement", type=float, default=Protocol.max_displacement_m,
+                    help="a direction fails when the object moves more than this, m (DexGraspBench: "
+                         "0.05; 0.02 judges the run by the thresholds of our Q1)")
+    ap.add_argument("--max-pregrasp-penetration", type=float, default=Protocol.max_pregrasp_penetration_m,
+                    help="reject a pregrasp that penetrates more than this, m (DexGraspBench: 0.01; "
+                         "our Q1: 0.001)")
     a = ap.parse_args()
-    proto = type("P", (Protocol,), dict(kp=a.kp, joint_damping=a.damping))
+    proto = type("P", (Protocol,), dict(kp=a.kp, joint_damping=a.damping, max_displacement_m=a.max_displacement,
+                                        max_pregrasp_penetration_m=a.max_pregrasp_penetration))
     if a.cases:
         sys.exit(1 if run_cases(a.cases, proto) else 0)
     if not a.dataset:

@@ -14,7 +14,8 @@
 //!   Hand links do not collide with each other here: a grasp whose links overlap is not valid
 //!   anyway (`self_penetration_m`, [`crate::hand::SelfCollision`]).
 //! - **Rejection**: a pregrasp whose hand already penetrates the object, or overlaps itself, by
-//!   more than `max_pregrasp_penetration_m` (default 1 cm, DexGraspBench's) is not executed.
+//!   more than `max_pregrasp_penetration_m` (default 1 mm, exact distances of the collision
+//!   shapes) is not executed.
 //! - **Execution**: from the pregrasp (wrist pose and joints), the wrist moves to the grasp pose
 //!   while the joint targets go from `pregrasp_q` to `q` (`targets_per_phase` targets, each held
 //!   `steps_per_target` steps; the wrist moves smoothly, one step at a time); then, the wrist
@@ -25,6 +26,10 @@
 //! - A trial passes when at **every step** from the moment the hand started to move (the
 //!   execution included) the object stays within `max_displacement_m` and `max_rotation_rad` of
 //!   its pose before the hand moved. An execution that already moved it more fails all six.
+//!
+//! A trial whose object has come to rest stops early: when over a window of `rest_window_steps`
+//! the object moved at most `rest_tolerance_m`, and moving on at that pace for the rest of the
+//! trial would keep it within the thresholds, it passes there.
 //!
 //! Q1 is the fraction of the six trials passed. With `stop_when_decided`, the trials stop once
 //! four have failed (Q1 ≥ 0.5 can no longer be reached); the result says how many ran.
@@ -162,8 +167,9 @@ fn object_motion(world: &rp::PhysicsWorld, object: rp::RigidBodyHandle) -> (f64,
 /// The executed Q1 of one grasp (see the module's protocol).
 pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::MassProperties, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp) -> Q1Result {
     let e = &s.execution;
-    // DexGraspBench's rejection: a pregrasp that already penetrates the object or the hand itself
-    // by more than max_pregrasp_penetration_m is not executed (all six trials fail)
+    // DexGraspBench's rejection (at its own 1 cm, or ours): a pregrasp that already penetrates
+    // the object or the hand itself by more than max_pregrasp_penetration_m is not executed (all
+    // six trials fail)
     let fk_pre = hand.forward(g.pregrasp_q);
     if model.object_penetration_m(object_shape, g.pregrasp_object_from_wrist, &fk_pre) > e.max_pregrasp_penetration_m || model.self_collision.deepest_overlap_m(&fk_pre) > e.max_pregrasp_penetration_m {
         return Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [f64::NAN; 6], rotation_rad: [f64::NAN; 6], execution_displacement_m: 0.0, execution_rotation_rad: 0.0, trials_run: 0 };
@@ -214,12 +220,26 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
         let f = V3::from(*d) * (s.acceleration_m_s2 * mass);
         tw.bodies[w.object].add_force(to_glam(&f.into()), true);
         let (mut td, mut trr) = (max_d, max_r);
-        for _ in 0..n_tr {
+        let window = e.rest_window_steps;
+        let mut window_start = *tw.bodies[w.object].position();
+        for step in 1..=n_tr {
             tw.step();
             let (dd, rr) = object_motion(&tw, w.object);
             (td, trr) = (td.max(dd), trr.max(rr));
             if too_far(dd, rr) {
                 break;
+            }
+            // at rest: over the last window the object moved so little that, moving on at that
+            // pace for the rest of the trial, it would still pass
+            if window > 0 && step % window == 0 && step < n_tr {
+                let now = *tw.bodies[w.object].position();
+                let moved = (now.translation - window_start.translation).length();
+                let turned = 2.0 * (window_start.rotation.inverse() * now.rotation).w.abs().min(1.0).acos();
+                let windows_left = (n_tr - step) as f64 / window as f64;
+                if moved <= e.rest_tolerance_m && !too_far(td + moved * windows_left, trr + turned * windows_left) {
+                    break;
+                }
+                window_start = now;
             }
         }
         r.trials_run += 1;

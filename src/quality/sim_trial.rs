@@ -62,8 +62,15 @@ pub struct ExecutionSettings {
     /// Steps each target is held (default: 10).
     pub steps_per_target: usize,
     /// A pregrasp whose hand penetrates the object, or overlaps itself, by more than this is not
-    /// executed and fails every trial, m (default: 0.01, DexGraspBench's).
+    /// executed and fails every trial, m (default: 0.001, the approach's own rule; DexGraspBench
+    /// rejects at 1 cm, but an overlap that rapier pushes out gently MuJoCo's soft contacts turn
+    /// into a kick of about 1 m/s: `docs/Q1.md`).
     pub max_pregrasp_penetration_m: f64,
+    /// A trial is checked for rest every this many steps (default: 50, 0.2 s; 0: never).
+    pub rest_window_steps: usize,
+    /// At rest: the object moved at most this over the last window, m (default: 1e-4), and
+    /// moving on at that pace for the rest of the trial keeps it within the thresholds.
+    pub rest_tolerance_m: f64,
     /// Stop a grasp's trials once four have failed (Q1 ≥ 0.5 out of reach); the result's
     /// `trials_run` says how many ran (default: true).
     pub stop_when_decided: bool,
@@ -82,7 +89,9 @@ impl Default for ExecutionSettings {
             default_link_mass_kg: 0.01,
             targets_per_phase: 10,
             steps_per_target: 10,
-            max_pregrasp_penetration_m: 0.01,
+            max_pregrasp_penetration_m: 0.001,
+            rest_window_steps: 50,
+            rest_tolerance_m: 1e-4,
             stop_when_decided: true,
         }
     }

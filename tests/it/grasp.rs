@@ -545,3 +545,53 @@ fn the_polish_lifts_penetrating_grasps_and_leaves_the_others_alone() {
         assert!(2 * lifted >= deep, "{name}: only {lifted} of {deep} lifted within the target");
     }
 }
+
+/// The official LEAP URDF (dex-urdf's, box collisions plus mesh fingertips, read from
+/// `../shared/refdata`) with the sidecar of `tests/fixtures/leap_official`: it loads with the
+/// URDF's efforts, and its synthesized grasps are executed by Q1 v2 like any hand's.
+#[test]
+fn the_official_leap_urdf_with_our_sidecar_synthesizes_and_executes_grasps() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    let Some(_) = crate::util::refdata("hands/leap_hand/dex-urdf/robots/hands/leap_hand/leap_hand_right.urdf") else { return };
+    let sidecar = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/leap_official/leap_official.toml");
+    let hand = dexfarm::hand::HandModel::load(&sidecar).expect("official LEAP with our sidecar");
+    assert_eq!((hand.dof(), hand.fingers.len()), (16, 4));
+    assert!(hand.tree.actuated.iter().all(|&j| hand.tree.joints[j].effort == Some(0.95)), "the URDF's effort is every drive's cap");
+    assert!(hand.tree.links.iter().any(|l| l.colliders.iter().any(|c| matches!(c.shape, dexfarm::hand::Shape::Mesh(_)))), "the fingertips are meshes");
+    let o = object("box_000");
+    let grasps = synthesize(&o, &hand, &SynthSettings { iterations: 400, seed: 5, ..Default::default() }, 3);
+    for g in &grasps {
+        let r = g.q1.expect("Q1 runs");
+        println!("official leap grasp {}: Q1 {} trials {} execution {:.1} mm {:.1}°, valid {}", g.index, r.q1, r.trials_run, 1e3 * r.execution_displacement_m, r.execution_rotation_rad.to_degrees(), g.valid);
+        assert!((0.0..=1.0).contains(&r.q1) && r.trials_run <= 6);
+        assert!(r.q1 * 6.0 <= f64::from(r.trials_run) + 1e-9);
+    }
+}
+
+/// A trial of the executed Q1 stops once its object is at rest (`rest_window_steps`); on
+/// synthesized grasps of both hands, every trial must pass or fail as it does over the whole
+/// 2 s.
+#[test]
+fn q1_trials_stopped_at_rest_pass_and_fail_as_whole_trials() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    use dexfarm::quality::executed::ExecutedGrasp;
+    use dexfarm::quality::sim_trial::{ExecutionSettings, Q1Model, Q1Settings};
+    let mut compared = (0, 0);
+    for (obj, hname) in [("mug_000", "dlr_hit2"), ("box_000", "leap"), ("can_000", "leap")] {
+        let o = object(obj);
+        let hand = builtin::load(hname).expect("hand");
+        let at_rest = Q1Settings { execution: ExecutionSettings { stop_when_decided: false, ..Default::default() }, ..Default::default() };
+        let whole = Q1Settings { execution: ExecutionSettings { rest_window_steps: 0, ..at_rest.execution }, ..at_rest };
+        let (rest_model, whole_model) = (Q1Model::new(&o, &hand, at_rest), Q1Model::new(&o, &hand, whole));
+        for g in synthesize(&o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 7, ..Default::default() }, 4) {
+            let eg = ExecutedGrasp { pregrasp_object_from_wrist: &g.pregrasp_object_from_wrist, pregrasp_q: &g.pregrasp_q, object_from_wrist: &g.object_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
+            let (a, b) = (rest_model.q1(&eg), whole_model.q1(&eg));
+            println!("{obj} {hname} grasp {}: at rest {:?} {:?}, whole {:?} {:?}", g.index, a.passed, a.displacement_m, b.passed, b.displacement_m);
+            assert_eq!(a.passed, b.passed, "{obj} {hname} grasp {}", g.index);
+            compared.0 += 1;
+            compared.1 += b.passed.iter().filter(|&&p| p).count();
+        }
+    }
+    println!("{} grasps, {} passed trials compared", compared.0, compared.1);
+    assert!(compared.1 >= 6, "the sample holds passing trials: {compared:?}");
+}
