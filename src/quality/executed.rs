@@ -281,6 +281,10 @@ fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::M
     ip.contact_recycling = false;
     ip.contact_clustering = false;
     ip.max_ccd_substeps = 0;
+    // the multibody's mass matrix is rebuilt at every solver substep (half the cost of a step):
+    // the substeps are a setting (docs/Q1.md)
+    ip.num_solver_iterations = e.solver_substeps.max(1);
+    ip.num_internal_pgs_iterations = e.pgs_iterations.max(1);
     let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
     world.insert_collider(rp::ColliderBuilder::new(object_shape.clone()).mass_properties(*object_mass).friction(s.friction).collision_groups(object_groups()), Some(object));
     let q_pre = hand.tree.full_positions(g.pregrasp_q);

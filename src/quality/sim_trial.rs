@@ -66,6 +66,13 @@ pub struct ExecutionSettings {
     /// rejects at 1 cm, but an overlap that rapier pushes out gently MuJoCo's soft contacts turn
     /// into a kick of about 1 m/s: `docs/Q1.md`).
     pub max_pregrasp_penetration_m: f64,
+    /// rapier's solver substeps per step (default: 4, rapier's own). A multibody's mass matrix
+    /// is rebuilt at every substep: 1 substep with 4 Gauss–Seidel iterations makes the grasp
+    /// stage 1.7× faster and changed 11 of 624 labels Q1 ≥ 0.5, but agreed less with MuJoCo
+    /// (`docs/Q1.md`).
+    pub solver_substeps: usize,
+    /// Gauss–Seidel iterations per substep (default: 1, rapier's own).
+    pub pgs_iterations: usize,
     /// A trial is checked for rest every this many steps (default: 50, 0.2 s; 0: never).
     pub rest_window_steps: usize,
     /// At rest: the object moved at most this over the last window, m (default: 1e-4), and
@@ -90,6 +97,8 @@ impl Default for ExecutionSettings {
             targets_per_phase: 10,
             steps_per_target: 10,
             max_pregrasp_penetration_m: 0.001,
+            solver_substeps: 4,
+            pgs_iterations: 1,
             rest_window_steps: 50,
             rest_tolerance_m: 1e-4,
             stop_when_decided: true,
