@@ -41,7 +41,7 @@ use rapier3d_f64::prelude as rp;
 
 use crate::hand::{parry_shape, HandModel, JointKind, SelfCollision};
 use crate::math::{to_glam, to_parry_pose, Pose, UnitQuaternion, V3};
-use crate::quality::sim_trial::{copy_world, Q1Result, Q1Settings, DIRECTIONS};
+use crate::quality::sim_trial::{copy_world, rotation_angle, Q1Result, Q1Settings, DIRECTIONS};
 
 /// One grasp as a robot executes it: pregrasp, grasp, squeeze. Poses are `object_from_wrist`
 /// (m); joints are the actuated joints (rad or m).
@@ -156,12 +156,11 @@ struct World {
     motors: Vec<(usize, rp::MultibodyJointHandle, f64, rp::JointAxis)>,
 }
 
-/// Largest displacement (m) and rotation (rad) of the object from the identity pose (its pose
-/// before the hand moved).
+/// The object's displacement (m) and rotation (rad) from the identity pose (its pose before the
+/// hand moved).
 fn object_motion(world: &rp::PhysicsWorld, object: rp::RigidBodyHandle) -> (f64, f64) {
     let p = world.bodies[object].position();
-    let rot = 2.0 * p.rotation.w.abs().min(1.0).acos();
-    (p.translation.length(), rot)
+    (p.translation.length(), rotation_angle(&p.rotation))
 }
 
 /// The executed Q1 of one grasp (see the module's protocol).
@@ -234,7 +233,7 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
             if window > 0 && step % window == 0 && step < n_tr {
                 let now = *tw.bodies[w.object].position();
                 let moved = (now.translation - window_start.translation).length();
-                let turned = 2.0 * (window_start.rotation.inverse() * now.rotation).w.abs().min(1.0).acos();
+                let turned = rotation_angle(&(window_start.rotation.inverse() * now.rotation));
                 let windows_left = (n_tr - step) as f64 / window as f64;
                 if moved <= e.rest_tolerance_m && !too_far(td + moved * windows_left, trr + turned * windows_left) {
                     break;
@@ -257,7 +256,7 @@ fn set_targets(w: &mut World, s: &Q1Settings, from: &[f64], to: &[f64], a: f64) 
     let e = &s.execution;
     for &(j, h, zero, axis) in &w.motors {
         let target = from[j] + (to[j] - from[j]) * a - zero;
-        let stiffness = if axis == rp::JointAxis::LinX { e.stiffness_n_per_m } else { e.stiffness_nm_per_rad };
+        let stiffness = e.stiffness(axis == rp::JointAxis::LinX);
         if let Some((mb, link)) = w.world.multibody_joints.get_mut(h) {
             if let Some(l) = mb.link_mut(link) {
                 l.joint.data.set_motor_position(axis, target, stiffness, e.motor_damping);
@@ -319,7 +318,7 @@ fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::M
             if j.kind != JointKind::Continuous {
                 b = b.limits(ax, [j.lower - zero, j.upper - zero]);
             }
-            let stiffness = if ax == rp::JointAxis::LinX { e.stiffness_n_per_m } else { e.stiffness_nm_per_rad };
+            let stiffness = e.stiffness(ax == rp::JointAxis::LinX);
             b = b.motor_model(ax, rp::MotorModel::ForceBased).motor_position(ax, 0.0, stiffness, e.motor_damping).motor_max_force(ax, model.effort[ji]);
         }
         let h = world.insert_multibody_joint(bodies[j.parent], bodies[j.child], b).expect("a URDF tree has no cycles");
@@ -334,7 +333,8 @@ fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::M
     let mocap = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(to_parry_pose(g.pregrasp_object_from_wrist)));
     world.insert_impulse_joint(mocap, bodies[0], rp::FixedJointBuilder::new().contacts_enabled(false));
     // the per-DoF armature and damping apply to the joints, not to the free root's six DoFs
-    let root = world.multibody_joints.rigid_body_link(bodies[bodies.len().min(2) - 1]).map(|l| l.multibody);
+    // (the multibody is that of any link: the last one's; none for a hand without joints)
+    let root = bodies.last().and_then(|b| world.multibody_joints.rigid_body_link(*b)).map(|l| l.multibody);
     if let Some(mi) = root {
         let mb = world.multibody_joints.get_multibody_mut(mi).expect("multibody");
         mb.forward_kinematics(&world.bodies, true);

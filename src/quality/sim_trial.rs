@@ -83,6 +83,18 @@ pub struct ExecutionSettings {
     pub stop_when_decided: bool,
 }
 
+impl ExecutionSettings {
+    /// The position motor's stiffness of a prismatic (N/m) or revolute (N m/rad) joint.
+    pub fn stiffness(&self, prismatic: bool) -> f64 {
+        if prismatic { self.stiffness_n_per_m } else { self.stiffness_nm_per_rad }
+    }
+}
+
+/// The angle of a rotation, rad (0..π).
+pub(crate) fn rotation_angle(q: &rp::Rotation) -> f64 {
+    2.0 * q.w.abs().min(1.0).acos()
+}
+
 impl Default for ExecutionSettings {
     fn default() -> Self {
         Self {
@@ -304,8 +316,7 @@ impl Q1Model {
         }
         let end = *world.bodies[object].position();
         let disp = (end.translation - start.translation).length();
-        let rel = start.rotation.inverse() * end.rotation;
-        let rot = 2.0 * rel.w.abs().min(1.0).acos();
+        let rot = rotation_angle(&(start.rotation.inverse() * end.rotation));
         (disp, rot)
     }
 
