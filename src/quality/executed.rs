@@ -257,10 +257,10 @@ fn set_targets(w: &mut World, s: &Q1Settings, from: &[f64], to: &[f64], a: f64) 
     for &(j, h, zero, axis) in &w.motors {
         let target = from[j] + (to[j] - from[j]) * a - zero;
         let stiffness = e.stiffness(axis == rp::JointAxis::LinX);
-        if let Some((mb, link)) = w.world.multibody_joints.get_mut(h) {
-            if let Some(l) = mb.link_mut(link) {
-                l.joint.data.set_motor_position(axis, target, stiffness, e.motor_damping);
-            }
+        if let Some((mb, link)) = w.world.multibody_joints.get_mut(h)
+            && let Some(l) = mb.link_mut(link)
+        {
+            l.joint.data.set_motor_position(axis, target, stiffness, e.motor_damping);
         }
     }
 }
