@@ -10,7 +10,6 @@ use dexfarm::grasp::synth::{synthesize, SynthSettings, Synthesizer};
 use dexfarm::hand::builtin;
 use dexfarm::labels::{contact_distance_map, contact_semantic_map, LabelledHandPoints, MapSettings};
 use dexfarm::math::P3;
-use dexfarm::quality::executed::ExecutedGrasp;
 use dexfarm::quality::sim_trial::{Q1Model, Q1Settings};
 use std::hint::black_box;
 
@@ -45,7 +44,7 @@ fn grasp(c: &mut Criterion) {
     grp.bench_function("label_without_q1", |b| b.iter(|| black_box(syn.label_config(&mut en, 0, &x, &contacts, 0.0))));
     let q1m = Q1Model::new(&obj, &hand, Q1Settings::default());
     let q1k = Q1Model::new(&obj, &hand, Q1Settings::kinematic());
-    let eg = ExecutedGrasp { pregrasp_object_from_wrist: &g.pregrasp_object_from_wrist, pregrasp_q: &g.pregrasp_q, object_from_wrist: &g.object_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
+    let eg = g.executed();
     grp.sample_size(10);
     grp.bench_function("q1_executed", |b| b.iter(|| black_box(q1m.q1(&eg))));
     grp.bench_function("q1_kinematic_six_trials", |b| b.iter(|| black_box(q1k.q1(&eg))));

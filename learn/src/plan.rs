@@ -174,8 +174,7 @@ pub struct SceneJudge<'a> {
 /// Judge a candidate (see the module doc).
 pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Option<&SceneJudge>, q1: &dexfarm::quality::sim_trial::Q1Settings) -> Outcome {
     let g = &c.detection.grasp;
-    let executed = dexfarm::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &g.pregrasp_object_from_wrist, pregrasp_q: &g.pregrasp_q, object_from_wrist: &g.object_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
-    let r = dexfarm::quality::sim_trial::q1(obj, hand, &executed, &q1.for_object(obj));
+    let r = dexfarm::quality::sim_trial::q1(obj, hand, &g.executed(), &q1.for_object(obj));
     let collides = scene.is_some_and(|s| {
         let checker = dexfarm::scene::q2::HandChecker::new(hand);
         let cap = s.labels.clearance_cap_m;

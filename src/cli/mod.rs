@@ -699,10 +699,7 @@ fn farm_settings(args: &RunArgs) -> Result<crate::farm::FarmSettings> {
         polish: spec.grasps.polish.then(crate::grasp::polish::PolishSettings::default),
         weights: crate::grasp::energy::EnergyWeights { self_pen: spec.grasps.self_collision_weight, ..Default::default() },
         valid_max_self_penetration_m: spec.grasps.valid_max_self_penetration_m,
-        q1: Some(match spec.grasps.q1_protocol {
-            crate::quality::sim_trial::Q1Protocol::Executed => crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..Default::default() },
-            crate::quality::sim_trial::Q1Protocol::Kinematic => crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..crate::quality::sim_trial::Q1Settings::kinematic() },
-        }),
+        q1: Some(crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..crate::quality::sim_trial::Q1Settings::for_protocol(spec.grasps.q1_protocol) }),
         ..Default::default()
     };
     Ok(crate::farm::FarmSettings { seed: args.db.seed, db, hands: args.hands.clone(), spec, synth, versions: crate::farm::Versions::current() })

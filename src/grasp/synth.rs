@@ -210,6 +210,13 @@ pub struct Grasp {
     pub affordance: crate::geometry::mesh::Part,
 }
 
+impl Grasp {
+    /// The grasp as Q1 v2 executes it: pregrasp, grasp and squeeze.
+    pub fn executed(&self) -> crate::quality::executed::ExecutedGrasp<'_> {
+        crate::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &self.pregrasp_object_from_wrist, pregrasp_q: &self.pregrasp_q, object_from_wrist: &self.object_from_wrist, q: &self.q, squeeze_q: &self.squeeze_q }
+    }
+}
+
 /// Per-(object, hand) synthesis context: SDF, energy and hull, built once and reused.
 pub struct Synthesizer<'a> {
     obj: &'a PreparedObject,

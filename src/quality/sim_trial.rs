@@ -177,6 +177,16 @@ impl Q1Settings {
     }
 }
 
+impl Q1Settings {
+    /// The defaults of a protocol: [`Q1Settings::default`] or [`Q1Settings::kinematic`].
+    pub fn for_protocol(protocol: Q1Protocol) -> Self {
+        match protocol {
+            Q1Protocol::Executed => Self::default(),
+            Q1Protocol::Kinematic => Self::kinematic(),
+        }
+    }
+}
+
 impl Default for Q1Settings {
     fn default() -> Self {
         Self { protocol: Q1Protocol::Executed, dt_s: 0.004, trial_time_s: 2.0, acceleration_m_s2: 10.0, friction: 0.6, ..Self::kinematic() }
@@ -200,12 +210,13 @@ pub struct Q1Result {
     /// Object rotation per trial, rad (measured as the displacement).
     pub rotation_rad: [f64; 6],
     /// Executed protocol: the object's largest displacement during pregrasp → grasp → squeeze,
-    /// m, from its pose before the hand moved (0 for the kinematic protocol).
+    /// m, from its pose before the hand moved (0 for the kinematic protocol and a rejected
+    /// pregrasp).
     pub execution_displacement_m: f64,
     /// Executed protocol: its largest rotation then, rad (0 for the kinematic protocol).
     pub execution_rotation_rad: f64,
     /// Trials that ran (6, or fewer where they stopped once Q1 ≥ 0.5 was out of reach, or 0
-    /// where the execution already moved the object too far).
+    /// where the pregrasp was rejected or the execution already moved the object too far).
     pub trials_run: u8,
 }
 

@@ -416,8 +416,7 @@ fn q1_from_one_squeeze_equals_six_rebuilt_worlds() {
         let hand = builtin::load(hname).expect("hand");
         let model = Q1Model::new(&o, &hand, Q1Settings::kinematic().for_object(&o));
         for g in synthesize(&o, &hand, &SynthSettings { iterations: 300, q1: None, ..Default::default() }, 2) {
-            let eg = dexfarm::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &g.pregrasp_object_from_wrist, pregrasp_q: &g.pregrasp_q, object_from_wrist: &g.object_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
-            let shared = model.q1(&eg);
+            let shared = model.q1(&g.executed());
             let rebuilt = model.trials_rebuilt(&g.object_from_wrist, &g.q, &g.squeeze_q);
             for k in 0..6 {
                 assert_eq!((shared.displacement_m[k].to_bits(), shared.rotation_rad[k].to_bits()), (rebuilt[k].0.to_bits(), rebuilt[k].1.to_bits()), "{obj} {hname} trial {k}: {shared:?} vs {rebuilt:?}");
@@ -574,7 +573,6 @@ fn the_official_leap_urdf_with_our_sidecar_synthesizes_and_executes_grasps() {
 #[test]
 fn q1_trials_stopped_at_rest_pass_and_fail_as_whole_trials() {
     use dexfarm::grasp::synth::{synthesize, SynthSettings};
-    use dexfarm::quality::executed::ExecutedGrasp;
     use dexfarm::quality::sim_trial::{ExecutionSettings, Q1Model, Q1Settings};
     let mut compared = (0, 0);
     for (obj, hname) in [("mug_000", "dlr_hit2"), ("box_000", "leap"), ("can_000", "leap")] {
@@ -584,8 +582,7 @@ fn q1_trials_stopped_at_rest_pass_and_fail_as_whole_trials() {
         let whole = Q1Settings { execution: ExecutionSettings { rest_window_steps: 0, ..at_rest.execution }, ..at_rest };
         let (rest_model, whole_model) = (Q1Model::new(&o, &hand, at_rest), Q1Model::new(&o, &hand, whole));
         for g in synthesize(&o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 7, ..Default::default() }, 4) {
-            let eg = ExecutedGrasp { pregrasp_object_from_wrist: &g.pregrasp_object_from_wrist, pregrasp_q: &g.pregrasp_q, object_from_wrist: &g.object_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
-            let (a, b) = (rest_model.q1(&eg), whole_model.q1(&eg));
+            let (a, b) = (rest_model.q1(&g.executed()), whole_model.q1(&g.executed()));
             println!("{obj} {hname} grasp {}: at rest {:?} {:?}, whole {:?} {:?}", g.index, a.passed, a.displacement_m, b.passed, b.displacement_m);
             assert_eq!(a.passed, b.passed, "{obj} {hname} grasp {}", g.index);
             compared.0 += 1;
