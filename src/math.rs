@@ -79,3 +79,15 @@ pub fn pose7(p: &Pose) -> [f64; 7] {
 pub fn pose_from7(v: &[f64]) -> Pose {
     Pose::from_parts(Translation3::new(v[0], v[1], v[2]), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[3], v[4], v[5], v[6])))
 }
+
+/// The pose a fraction `t` (0 → `a`, 1 → `b`) along the straight path from `a` to `b`, as a
+/// robot executes it: translation linear, rotation by slerp (the approach of a grasp, its
+/// execution and the scene checks all move the wrist this way).
+pub fn pose_lerp(a: &Pose, b: &Pose, t: f64) -> Pose {
+    Pose::from_parts((a.translation.vector * (1.0 - t) + b.translation.vector * t).into(), a.rotation.slerp(&b.rotation, t))
+}
+
+/// Joint vectors a fraction `t` along the straight path from `a` to `b` (rad or m per joint).
+pub fn joints_lerp(a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| x + (y - x) * t).collect()
+}

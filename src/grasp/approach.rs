@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use crate::grasp::energy::{x_from_pose, GraspEnergy};
 use crate::grasp::sdf::ObjectSdf;
 use crate::hand::HandModel;
-use crate::math::{Pose, P3, V3};
+use crate::math::{joints_lerp, pose_lerp, Pose, P3, V3};
 
 /// Settings of the approach check and of the pregrasp choice.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -135,8 +135,7 @@ impl<'a> ApproachCheck<'a> {
         let mut self_overlap = 0.0f64;
         for k in 0..n {
             let t = k as f64 / n as f64;
-            let wrist = Pose::from_parts((pre.translation.vector * (1.0 - t) + grasp.translation.vector * t).into(), pre.rotation.slerp(&grasp.rotation, t));
-            let qt: Vec<f64> = pre_q.iter().zip(q).map(|(a, b)| a + (b - a) * t).collect();
+            let (wrist, qt) = (pose_lerp(pre, grasp, t), joints_lerp(pre_q, q, t));
             // E_pen's view first (object cloud points inside the hand's primitives): it bounds
             // what the surface points must beat
             energy.evaluate(&x_from_pose(&wrist, &qt), &[], None);

@@ -40,7 +40,7 @@ use rapier3d_f64::parry::shape::SharedShape;
 use rapier3d_f64::prelude as rp;
 
 use crate::hand::{parry_shape, HandModel, JointKind, SelfCollision};
-use crate::math::{to_glam, to_parry_pose, Pose, UnitQuaternion, V3};
+use crate::math::{pose_lerp, to_glam, to_parry_pose, Pose, UnitQuaternion, V3};
 use crate::quality::sim_trial::{copy_world, rotation_angle, Q1Result, Q1Settings, DIRECTIONS};
 
 /// One grasp as a robot executes it: pregrasp, grasp, squeeze. Poses are `object_from_wrist`
@@ -68,7 +68,7 @@ struct LinkBody {
 }
 
 /// The parts of an executed world that stay the same for every grasp of one (object, hand).
-pub(crate) struct ExecutionModel {
+pub struct ExecutionModel {
     links: Vec<LinkBody>,
     /// The hand's own collision pairs, for the pregrasp's rejection rule.
     self_collision: SelfCollision,
@@ -91,7 +91,9 @@ fn x_to(axis: &V3) -> UnitQuaternion<f64> {
 }
 
 impl ExecutionModel {
-    pub(crate) fn new(hand: &HandModel, s: &Q1Settings) -> Self {
+    /// Prepare a hand for execution: its links' shapes and masses, its self-collision pairs and
+    /// its motors' torque caps.
+    pub fn new(hand: &HandModel, s: &Q1Settings) -> Self {
         let e = &s.execution;
         let links = hand
             .tree
@@ -145,15 +147,20 @@ impl ExecutionModel {
     }
 }
 
+/// A force-limited hand inserted into a rapier world: the handles the execution drives.
+pub(crate) struct HandInWorld {
+    /// The kinematic body the wrist is welded to (MuJoCo's mocap body).
+    pub(crate) mocap: rp::RigidBodyHandle,
+    /// Per movable joint: (tree joint index, multibody joint handle, its position at the start
+    /// (the joint's zero in rapier), the motor's axis).
+    motors: Vec<(usize, rp::MultibodyJointHandle, f64, rp::JointAxis)>,
+}
+
 /// A world built for one grasp, and the handles the execution drives.
 struct World {
     world: rp::PhysicsWorld,
     object: rp::RigidBodyHandle,
-    /// The kinematic body the wrist is welded to (MuJoCo's mocap body).
-    mocap: rp::RigidBodyHandle,
-    /// Per movable joint: (tree joint index, multibody joint handle, its position at the start
-    /// (the joint's zero in rapier), the motor's axis).
-    motors: Vec<(usize, rp::MultibodyJointHandle, f64, rp::JointAxis)>,
+    hand: HandInWorld,
 }
 
 /// The object's displacement (m) and rotation (rad) from the identity pose (its pose before the
@@ -174,33 +181,14 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
         return Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [f64::NAN; 6], rotation_rad: [f64::NAN; 6], execution_displacement_m: 0.0, execution_rotation_rad: 0.0, trials_run: 0 };
     }
     let mut w = build(model, object_shape, object_mass, hand, s, g);
-    let full = |q: &[f64]| hand.tree.full_positions(q);
-    let (q_pre, q_grasp, q_squeeze) = (full(g.pregrasp_q), full(g.q), full(g.squeeze_q));
-    let n = e.targets_per_phase.max(1);
-    let k = e.steps_per_target.max(1);
     let (mut max_d, mut max_r) = (0.0f64, 0.0f64);
     let too_far = |d: f64, r: f64| !(d < s.max_displacement_m && r < s.max_rotation_rad);
-    let (t0, r0) = (g.pregrasp_object_from_wrist.translation.vector, g.pregrasp_object_from_wrist.rotation);
-    let (t1, r1) = (g.object_from_wrist.translation.vector, g.object_from_wrist.rotation);
-    'exec: for (phase, (from, to)) in [(&q_pre, &q_grasp), (&q_grasp, &q_squeeze)].into_iter().enumerate() {
-        for t in 0..n {
-            let a = (t + 1) as f64 / n as f64;
-            set_targets(&mut w, s, from, to, a);
-            for step in 0..k {
-                if phase == 0 {
-                    let b = (t * k + step + 1) as f64 / (n * k) as f64;
-                    let p = Pose::from_parts((t0 + (t1 - t0) * b).into(), r0.slerp(&r1, b));
-                    w.world.bodies[w.mocap].set_next_kinematic_position(to_parry_pose(&p));
-                }
-                w.world.step();
-                let (d, r) = object_motion(&w.world, w.object);
-                (max_d, max_r) = (max_d.max(d), max_r.max(r));
-                if too_far(d, r) {
-                    break 'exec;
-                }
-            }
-        }
-    }
+    let object = w.object;
+    drive_execution(&mut w.world, &w.hand, hand, s, g, |world| {
+        let (d, r) = object_motion(world, object);
+        (max_d, max_r) = (max_d.max(d), max_r.max(r));
+        !too_far(d, r)
+    });
     // a trial that does not run keeps NaN; with a failed execution, every trial reads its motion
     let failed_execution = too_far(max_d, max_r);
     let unrun = if failed_execution { (max_d, max_r) } else { (f64::NAN, f64::NAN) };
@@ -251,13 +239,42 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
     r
 }
 
-/// Motor targets at fraction `a` of the way `from` → `to` (full joint positions).
-fn set_targets(w: &mut World, s: &Q1Settings, from: &[f64], to: &[f64], a: f64) {
+/// Execute a grasp with a hand in `world` (its poses are `world_from_wrist` here, whatever the
+/// world's frame): the wrist moves pregrasp → grasp one step at a time while the joint targets
+/// step `pregrasp_q` → `q` (`targets_per_phase` targets × `steps_per_target` steps), then the
+/// joint targets step `q` → `squeeze_q`, the wrist still. `after_step` runs after every step and
+/// stops the execution by returning false. Returns whether it ran to the end.
+pub(crate) fn drive_execution(world: &mut rp::PhysicsWorld, h: &HandInWorld, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp, mut after_step: impl FnMut(&rp::PhysicsWorld) -> bool) -> bool {
     let e = &s.execution;
-    for &(j, h, zero, axis) in &w.motors {
+    let full = |q: &[f64]| hand.tree.full_positions(q);
+    let (q_pre, q_grasp, q_squeeze) = (full(g.pregrasp_q), full(g.q), full(g.squeeze_q));
+    let n = e.targets_per_phase.max(1);
+    let k = e.steps_per_target.max(1);
+    for (phase, (from, to)) in [(&q_pre, &q_grasp), (&q_grasp, &q_squeeze)].into_iter().enumerate() {
+        for t in 0..n {
+            set_targets(world, h, s, from, to, (t + 1) as f64 / n as f64);
+            for step in 0..k {
+                if phase == 0 {
+                    let b = (t * k + step + 1) as f64 / (n * k) as f64;
+                    world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&pose_lerp(g.pregrasp_object_from_wrist, g.object_from_wrist, b)));
+                }
+                world.step();
+                if !after_step(world) {
+                    return false;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Motor targets at fraction `a` of the way `from` → `to` (full joint positions).
+pub(crate) fn set_targets(world: &mut rp::PhysicsWorld, h: &HandInWorld, s: &Q1Settings, from: &[f64], to: &[f64], a: f64) {
+    let e = &s.execution;
+    for &(j, jh, zero, axis) in &h.motors {
         let target = from[j] + (to[j] - from[j]) * a - zero;
         let stiffness = e.stiffness(axis == rp::JointAxis::LinX);
-        if let Some((mb, link)) = w.world.multibody_joints.get_mut(h)
+        if let Some((mb, link)) = world.multibody_joints.get_mut(jh)
             && let Some(l) = mb.link_mut(link)
         {
             l.joint.data.set_motor_position(axis, target, stiffness, e.motor_damping);
@@ -265,9 +282,8 @@ fn set_targets(w: &mut World, s: &Q1Settings, from: &[f64], to: &[f64], a: f64) 
     }
 }
 
-/// The world at the pregrasp: object at the origin, hand multibody at the pregrasp pose with its
-/// joints at `pregrasp_q` (each joint's rapier zero is its pregrasp position).
-fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::MassProperties, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp) -> World {
+/// An empty world with the execution's integration settings (gravity off).
+pub(crate) fn execution_world(s: &Q1Settings) -> rp::PhysicsWorld {
     let e = &s.execution;
     let mut world = rp::PhysicsWorld::default();
     world.gravity = rp::Vector::ZERO;
@@ -284,67 +300,85 @@ fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::M
     // the substeps are a setting (docs/Q1.md)
     ip.num_solver_iterations = e.solver_substeps.max(1);
     ip.num_internal_pgs_iterations = e.pgs_iterations.max(1);
+    world
+}
+
+/// The world at the pregrasp: object at the origin, hand multibody at the pregrasp pose with its
+/// joints at `pregrasp_q` (each joint's rapier zero is its pregrasp position).
+fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::MassProperties, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp) -> World {
+    let mut world = execution_world(s);
     let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
     world.insert_collider(rp::ColliderBuilder::new(object_shape.clone()).mass_properties(*object_mass).friction(s.friction).collision_groups(object_groups()), Some(object));
-    let q_pre = hand.tree.full_positions(g.pregrasp_q);
-    let fk = hand.forward(g.pregrasp_q);
-    let bodies: Vec<rp::RigidBodyHandle> = model
-        .links
-        .iter()
-        .enumerate()
-        .map(|(i, lb)| {
-            let pose = to_parry_pose(&(g.pregrasp_object_from_wrist * fk[i]));
-            let builder = rp::RigidBodyBuilder::dynamic().additional_mass_properties(lb.mass);
-            let b = world.insert_body(builder.pose(pose).can_sleep(false));
-            for (p, sh) in &lb.shapes {
-                world.insert_collider(rp::ColliderBuilder::new(sh.clone()).position(*p).density(0.0).friction(s.friction).collision_groups(hand_groups()), Some(b));
+    let h = model.insert_hand(&mut world, hand, s, g.pregrasp_object_from_wrist, g.pregrasp_q, hand_groups());
+    World { world, object, hand: h }
+}
+
+impl ExecutionModel {
+    /// Insert the hand into `world`: its multibody at `world_from_wrist` with the actuated
+    /// joints at `q` (each joint's rapier zero is its position there), its colliders in
+    /// `groups`, its root welded to a new kinematic mocap body.
+    pub(crate) fn insert_hand(&self, world: &mut rp::PhysicsWorld, hand: &HandModel, s: &Q1Settings, world_from_wrist: &Pose, q: &[f64], groups: rp::InteractionGroups) -> HandInWorld {
+        let e = &s.execution;
+        let q_pre = hand.tree.full_positions(q);
+        let fk = hand.forward(q);
+        let bodies: Vec<rp::RigidBodyHandle> = self
+            .links
+            .iter()
+            .enumerate()
+            .map(|(i, lb)| {
+                let pose = to_parry_pose(&(world_from_wrist * fk[i]));
+                let builder = rp::RigidBodyBuilder::dynamic().additional_mass_properties(lb.mass);
+                let b = world.insert_body(builder.pose(pose).can_sleep(false));
+                for (p, sh) in &lb.shapes {
+                    world.insert_collider(rp::ColliderBuilder::new(sh.clone()).position(*p).density(0.0).friction(s.friction).collision_groups(groups), Some(b));
+                }
+                b
+            })
+            .collect();
+        let mut motors = Vec::new();
+        for (ji, j) in hand.tree.joints.iter().enumerate() {
+            let zero = q_pre[ji];
+            let to_axis = x_to(&j.axis);
+            let (mask, axis, motion) = match j.kind {
+                JointKind::Fixed => (rp::JointAxesMask::LOCKED_FIXED_AXES, None, Pose::identity()),
+                JointKind::Prismatic => (rp::JointAxesMask::LOCKED_PRISMATIC_AXES, Some(rp::JointAxis::LinX), Pose::from_parts((j.axis.into_inner() * zero).into(), UnitQuaternion::identity())),
+                JointKind::Revolute | JointKind::Continuous => (rp::JointAxesMask::LOCKED_REVOLUTE_AXES, Some(rp::JointAxis::AngX), Pose::from_parts(Default::default(), UnitQuaternion::from_axis_angle(&j.axis, zero))),
+            };
+            let frame2 = Pose::from_parts(Default::default(), to_axis);
+            let frame1 = j.parent_from_joint * motion * frame2;
+            let mut b = rp::GenericJointBuilder::new(mask).local_frame1(to_parry_pose(&frame1)).local_frame2(to_parry_pose(&frame2)).contacts_enabled(false);
+            if let Some(ax) = axis {
+                if j.kind != JointKind::Continuous {
+                    b = b.limits(ax, [j.lower - zero, j.upper - zero]);
+                }
+                let stiffness = e.stiffness(ax == rp::JointAxis::LinX);
+                b = b.motor_model(ax, rp::MotorModel::ForceBased).motor_position(ax, 0.0, stiffness, e.motor_damping).motor_max_force(ax, self.effort[ji]);
             }
-            b
-        })
-        .collect();
-    let mut motors = Vec::new();
-    for (ji, j) in hand.tree.joints.iter().enumerate() {
-        let zero = q_pre[ji];
-        let to_axis = x_to(&j.axis);
-        let (mask, axis, motion) = match j.kind {
-            JointKind::Fixed => (rp::JointAxesMask::LOCKED_FIXED_AXES, None, Pose::identity()),
-            JointKind::Prismatic => (rp::JointAxesMask::LOCKED_PRISMATIC_AXES, Some(rp::JointAxis::LinX), Pose::from_parts((j.axis.into_inner() * zero).into(), UnitQuaternion::identity())),
-            JointKind::Revolute | JointKind::Continuous => (rp::JointAxesMask::LOCKED_REVOLUTE_AXES, Some(rp::JointAxis::AngX), Pose::from_parts(Default::default(), UnitQuaternion::from_axis_angle(&j.axis, zero))),
-        };
-        let frame2 = Pose::from_parts(Default::default(), to_axis);
-        let frame1 = j.parent_from_joint * motion * frame2;
-        let mut b = rp::GenericJointBuilder::new(mask).local_frame1(to_parry_pose(&frame1)).local_frame2(to_parry_pose(&frame2)).contacts_enabled(false);
-        if let Some(ax) = axis {
-            if j.kind != JointKind::Continuous {
-                b = b.limits(ax, [j.lower - zero, j.upper - zero]);
+            let h = world.insert_multibody_joint(bodies[j.parent], bodies[j.child], b).expect("a URDF tree has no cycles");
+            if let Some(ax) = axis {
+                motors.push((ji, h, zero, ax));
             }
-            let stiffness = e.stiffness(ax == rp::JointAxis::LinX);
-            b = b.motor_model(ax, rp::MotorModel::ForceBased).motor_position(ax, 0.0, stiffness, e.motor_damping).motor_max_force(ax, model.effort[ji]);
         }
-        let h = world.insert_multibody_joint(bodies[j.parent], bodies[j.child], b).expect("a URDF tree has no cycles");
-        if let Some(ax) = axis {
-            motors.push((ji, h, zero, ax));
+        // the wrist (the multibody's free root) is welded to a kinematic body that the execution
+        // moves, as DexGraspBench welds it to a mocap body: a kinematic body has the velocity of its
+        // motion, so the hand pushes what it meets, and a multibody root would not keep a kinematic
+        // target (it reads its root's pose at the start of each step)
+        let mocap = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(to_parry_pose(world_from_wrist)));
+        world.insert_impulse_joint(mocap, bodies[0], rp::FixedJointBuilder::new().contacts_enabled(false));
+        // the per-DoF armature and damping apply to the joints, not to the free root's six DoFs
+        // (the multibody is that of any link: the last one's; none for a hand without joints)
+        let root = bodies.last().and_then(|b| world.multibody_joints.rigid_body_link(*b)).map(|l| l.multibody);
+        if let Some(mi) = root {
+            let mb = world.multibody_joints.get_multibody_mut(mi).expect("multibody");
+            mb.forward_kinematics(&world.bodies, true);
+            let root_dofs = mb.root().joint().data.locked_axes.complement().bits().count_ones() as usize;
+            mb.armature_mut().fill(e.armature_kg_m2);
+            mb.damping_mut().fill(e.joint_damping);
+            for k in 0..root_dofs.min(mb.ndofs()) {
+                mb.armature_mut()[k] = 0.0;
+                mb.damping_mut()[k] = 0.0;
+            }
         }
+        HandInWorld { mocap, motors }
     }
-    // the wrist (the multibody's free root) is welded to a kinematic body that the execution
-    // moves, as DexGraspBench welds it to a mocap body: a kinematic body has the velocity of its
-    // motion, so the hand pushes what it meets, and a multibody root would not keep a kinematic
-    // target (it reads its root's pose at the start of each step)
-    let mocap = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(to_parry_pose(g.pregrasp_object_from_wrist)));
-    world.insert_impulse_joint(mocap, bodies[0], rp::FixedJointBuilder::new().contacts_enabled(false));
-    // the per-DoF armature and damping apply to the joints, not to the free root's six DoFs
-    // (the multibody is that of any link: the last one's; none for a hand without joints)
-    let root = bodies.last().and_then(|b| world.multibody_joints.rigid_body_link(*b)).map(|l| l.multibody);
-    if let Some(mi) = root {
-        let mb = world.multibody_joints.get_multibody_mut(mi).expect("multibody");
-        mb.forward_kinematics(&world.bodies, true);
-        let root_dofs = mb.root().joint().data.locked_axes.complement().bits().count_ones() as usize;
-        mb.armature_mut().fill(e.armature_kg_m2);
-        mb.damping_mut().fill(e.joint_damping);
-        for k in 0..root_dofs.min(mb.ndofs()) {
-            mb.armature_mut()[k] = 0.0;
-            mb.damping_mut()[k] = 0.0;
-        }
-    }
-    World { world, object, mocap, motors }
 }
