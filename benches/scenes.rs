@@ -30,7 +30,7 @@ fn main() {
     let [sx, sy] = spec.table.size_m;
     let mut table = dexfarm::geometry::primitives::box_mesh(V3::new(sx, sy, spec.table.thickness_m), Part::Unknown);
     table.transform(&Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0));
-    let (mut settle, mut image, mut q2, mut rays) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut settle, mut image, mut q2, mut q2v2, mut rays) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut steps = 0u32;
     let mut sink = 0.0;
     for rep in 0..reps {
@@ -71,7 +71,7 @@ fn main() {
         }
         // Q2: grasp-like poses, the palm 8–12 cm from each instance's centre facing it
         let mut n = 0usize;
-        let mut dt = 0.0;
+        let (mut dt, mut dt2) = (0.0, 0.0);
         for s in &scenes {
             let geo_in: Vec<_> = s.instances.iter().map(|i| (&*objs[i.object], &drops[i.object], i.scene_from_object)).collect();
             let geo = SceneGeometry::new(&geo_in);
@@ -92,10 +92,19 @@ fn main() {
             }
             dt += t.elapsed().as_secs_f64();
             n += poses.len();
+            // Q2 v2: the same grasps executed, from a pregrasp backed off 5 cm along the approach
+            let t = Instant::now();
+            for (k, p) in &poses {
+                let pre = Pose::from_parts(nalgebra::Translation3::from(p.translation.vector - p.rotation * hand.approach_wrist * 0.05), p.rotation);
+                let e = checker.check_execution(&geo, &pre, &hand.open_pose, p, &hand.open_pose, &hand.open_pose, *k, spec.labels.clearance_cap_m, spec.labels.approach_configs);
+                sink += e.approach_penetration_m;
+            }
+            dt2 += t.elapsed().as_secs_f64();
         }
         q2.push(n as f64 / dt);
+        q2v2.push(n as f64 / dt2);
     }
-    let (s, i, q, r) = (median(settle), median(image), median(q2), median(rays));
+    let (s, i, q, q_exec, r) = (median(settle), median(image), median(q2), median(q2v2), median(rays));
     let k = spec.camera.intrinsics();
     println!("scene stage, 5 objects per scene, one thread, median of {reps} × {scenes_per_rep} scenes (sink {sink:.3})");
     println!("| part | per item | per second per core | target |");
@@ -104,4 +113,5 @@ fn main() {
     println!("| depth image {}×{} (z-buffer) | {:.2} ms | {:.0} images/s | 100 |", k.width, k.height, i * 1e3, 1.0 / i);
     println!("| depth image by parry ray casting ({:.2} M rays/s) | {:.0} ms | {:.1} images/s | — |", r / 1e6, (k.width * k.height) as f64 / r * 1e3, r / (k.width * k.height) as f64);
     println!("| Q2 hand-vs-scene check (dlr_hit2) | {:.1} µs | {:.0} checks/s | 50,000 |", 1e6 / q, q);
+    println!("| Q2 v2: a grasp's execution ({} approach configurations + squeeze, dlr_hit2) | {:.1} µs | {:.0} grasps/s | — |", spec.labels.approach_configs + 1, 1e6 / q_exec, q_exec);
 }

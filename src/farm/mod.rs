@@ -34,9 +34,9 @@ use crate::grasp::synth::{Grasp, SynthSettings};
 use crate::hand::HandModel;
 use crate::io::columns::{read_parquet, sha256_hex, write_atomic, write_parquet, Cols, FileRecord};
 use crate::io::schema::{self, SCHEMA_VERSION};
-use crate::math::pose_from7;
+use crate::math::{joints_lerp, pose_from7, pose_lerp};
 use crate::scene::spec::SceneSpec;
-use crate::scene::{run_scene, GraspRef, SceneContext, SceneOutput};
+use crate::scene::{run_scene, GraspRef, SceneContext, SceneGrasp, SceneOutput};
 
 /// Which stages a run does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -432,7 +432,7 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
         done_unit(&job.out, "objects", u, &key).with_context(|| format!("object unit {u}: record or files do not match (corrupted or made with other settings)"))?;
         let ob = read_parquet(&job.out.join(format!("objects/objects-{u:05}.parquet")), Some(&["object_id"]))?;
         ids.extend(Cols(&ob).str("object_id")?);
-        let gb = read_parquet(&job.out.join(format!("grasps/grasps-{u:05}.parquet")), Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "pregrasp_object_from_wrist", "pregrasp_q", "q1", "valid"]))?;
+        let gb = read_parquet(&job.out.join(format!("grasps/grasps-{u:05}.parquet")), Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "pregrasp_object_from_wrist", "pregrasp_q", "squeeze_q", "q1", "q1_passed", "valid"]))?;
         grasp_rows.push(gb);
     }
     let by_name: std::collections::HashMap<&str, &ObjectEntry> = plan.entries.iter().map(|e| (e.name.as_str(), e)).collect();
@@ -448,8 +448,19 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
     let mut grasps = vec![vec![Vec::new(); job.hands.len()]; ids.len()];
     for gb in &grasp_rows {
         let c = Cols(gb);
-        let (gid, oid, hand, pose, q, ppose, pq, q1, valid) =
-            (c.u64("grasp_id")?, c.str("object_id")?, c.str("hand")?, c.fixed_f64("object_from_wrist")?, c.list_f64("q")?, c.fixed_f64("pregrasp_object_from_wrist")?, c.list_f64("pregrasp_q")?, c.f64("q1")?, c.bool("valid")?);
+        let (gid, oid, hand, pose, q, ppose, pq, sq, q1, valid) = (
+            c.u64("grasp_id")?,
+            c.str("object_id")?,
+            c.str("hand")?,
+            c.fixed_f64("object_from_wrist")?,
+            c.list_f64("q")?,
+            c.fixed_f64("pregrasp_object_from_wrist")?,
+            c.list_f64("pregrasp_q")?,
+            c.list_f64("squeeze_q")?,
+            c.f64("q1")?,
+            c.bool("valid")?,
+        );
+        let passed = c.fixed_bool("q1_passed")?;
         for r in 0..gb.num_rows() {
             let (Some(&o), Some(&h)) = (index.get(oid[r].as_str()), hand_index.get(hand[r].as_str())) else { continue };
             grasps[o][h].push(GraspRef {
@@ -458,7 +469,9 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
                 q: q[r].clone(),
                 pregrasp_object_from_wrist: pose_from7(&ppose[r * 7..r * 7 + 7]),
                 pregrasp_q: pq[r].clone(),
+                squeeze_q: sq[r].clone(),
                 q1: q1[r],
+                q1_passed: std::array::from_fn(|k| passed[r * 6 + k]),
                 valid: valid[r],
             });
         }
@@ -515,6 +528,7 @@ fn run_scene_unit(job: &FarmJob, ctx: &SceneContext, data: &ObjectStageData, uni
     seconds.insert("settle".to_string(), outs.iter().map(|o| o.times.settle_s).sum());
     seconds.insert("render".to_string(), outs.iter().map(|o| o.times.render_s).sum());
     seconds.insert("q2".to_string(), outs.iter().map(|o| o.times.label_s).sum());
+    seconds.insert("lift".to_string(), outs.iter().map(|o| o.times.lift_s).sum());
     seconds.insert("total".to_string(), t0.elapsed().as_secs_f64());
     Ok(UnitRecord { kind: "scenes".into(), unit, run_key: key.into(), files, failures, items: hi - lo, rows: rowsm, seconds })
 }
@@ -526,15 +540,22 @@ fn mcap_views<'a>(job: &'a FarmJob, ctx: &'a SceneContext, data: &'a ObjectStage
         if o.scene.index % u64::from(s.mcap_every.max(1)) != 0 {
             continue;
         }
-        // an even sample of the scene's grasps
-        let n = o.grasps.len();
-        let take = (s.mcap_grasps_per_scene as usize).min(n);
-        let grasps = (0..take)
-            .map(|k| {
-                let g = &o.grasps[k * n / take.max(1)];
-                let obj = o.scene.instances[g.instance as usize - 1].object;
-                let r = data.grasps[obj][g.hand].iter().find(|r| r.grasp_id == g.grasp_id);
-                crate::io::mcap_view::DrawnGrasp { hand: &job.hands[g.hand], scene_from_wrist: g.scene_from_wrist, q: r.map(|r| r.q.as_slice()).unwrap_or(&[]), class: g.label.class }
+        // an even sample of the scene's positives (up to half the grasps drawn), then of the rest
+        let take = s.mcap_grasps_per_scene as usize;
+        let (pos, rest): (Vec<&SceneGrasp>, Vec<&SceneGrasp>) = o.grasps.iter().partition(|g| g.label.class == 2);
+        let even = |v: &[&'a SceneGrasp], m: usize| (0..m.min(v.len())).map(|k| v[k * v.len() / m.min(v.len())]).collect::<Vec<_>>();
+        let mut sample = even(&pos, take / 2);
+        sample.extend(even(&rest, take - sample.len()));
+        let grasps = sample
+            .into_iter()
+            .filter_map(|g| {
+                let inst = &o.scene.instances[g.instance as usize - 1];
+                let r = data.grasps[inst.object][g.hand].iter().find(|r| r.grasp_id == g.grasp_id)?;
+                // a positive with its approach: the pregrasp and two interpolations, as Q2 checks it
+                let pre = inst.scene_from_object * r.pregrasp_object_from_wrist;
+                let ts: &[f64] = if g.label.class == 2 { &[0.0, 1.0 / 3.0, 2.0 / 3.0] } else { &[] };
+                let approach = ts.iter().map(|&t| (pose_lerp(&pre, &g.scene_from_wrist, t), joints_lerp(&r.pregrasp_q, &r.q, t))).collect();
+                Some(crate::io::mcap_view::DrawnGrasp { hand: &job.hands[g.hand], scene_from_wrist: g.scene_from_wrist, q: r.q.as_slice(), class: g.label.class, approach })
             })
             .filter(|d| d.q.len() == d.hand.dof())
             .collect();
@@ -741,7 +762,9 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
         let pending = pending_units(job, "scenes", &units, &key, &mut summary);
         if !pending.is_empty() {
             let data = load_object_stage(job, &plan)?;
-            let ctx = SceneContext::new(&s.spec, s.seed, &data.objects, &job.hands, &data.grasps);
+            // the lift check executes grasps as Q1 v2 does, whichever protocol labelled Q1
+            let q1 = s.synth.q1.filter(|q| q.protocol == crate::quality::sim_trial::Q1Protocol::Executed).unwrap_or_default();
+            let ctx = SceneContext::new(&s.spec, s.seed, &data.objects, &job.hands, &data.grasps, q1);
             run_pending(job, &pending, &mut summary, |u| run_scene_unit(job, &ctx, &data, u, &key))?;
         }
         job.progress.finish();

@@ -108,6 +108,10 @@ pub struct SceneGraspRow {
     pub scene_from_wrist: Pose,
     /// Q2 penetration at the grasp, m.
     pub q2_penetration_m: f64,
+    /// Q2's deepest penetration over the approach pregrasp → grasp, m.
+    pub approach_penetration_m: f64,
+    /// Q2's penetration at the squeeze, m.
+    pub squeeze_penetration_m: f64,
     /// Q2 clearance at the pre-grasp, m.
     pub pregrasp_clearance_m: f64,
     /// Collides.
@@ -236,10 +240,20 @@ impl Dataset {
     /// Every scene grasp of one shard file, joined.
     pub fn read_scene_grasps(&self, f: &Path) -> Result<Vec<SceneGraspRow>> {
         let og = self.object_grasps()?;
-        let b = read_parquet(f, Some(&["scene_id", "instance", "grasp_id", "scene_from_wrist", "q2_penetration_m", "pregrasp_clearance_m", "collides", "class"]))?;
+        let b = read_parquet(f, Some(&["scene_id", "instance", "grasp_id", "scene_from_wrist", "q2_penetration_m", "approach_penetration_m", "squeeze_penetration_m", "pregrasp_clearance_m", "collides", "class"]))?;
         let c = Cols(&b);
-        let (sid, inst, gid, pose, pen, clr, col, cls) =
-            (c.u64("scene_id")?, c.u16("instance")?, c.u64("grasp_id")?, c.fixed_f64("scene_from_wrist")?, c.f64("q2_penetration_m")?, c.f64("pregrasp_clearance_m")?, c.bool("collides")?, c.u8("class")?);
+        let (sid, inst, gid, pose, pen, apen, spen, clr, col, cls) = (
+            c.u64("scene_id")?,
+            c.u16("instance")?,
+            c.u64("grasp_id")?,
+            c.fixed_f64("scene_from_wrist")?,
+            c.f64("q2_penetration_m")?,
+            c.f64("approach_penetration_m")?,
+            c.f64("squeeze_penetration_m")?,
+            c.f64("pregrasp_clearance_m")?,
+            c.bool("collides")?,
+            c.u8("class")?,
+        );
         (0..b.num_rows())
             .map(|r| {
                 let grasp = og.get(&gid[r]).with_context(|| format!("{}: scene grasp row {r}: grasp_id {} is not in the grasps table", f.display(), gid[r]))?.clone();
@@ -248,6 +262,8 @@ impl Dataset {
                     instance: inst[r],
                     scene_from_wrist: pose_from7(&pose[r * 7..r * 7 + 7]),
                     q2_penetration_m: pen[r],
+                    approach_penetration_m: apen[r],
+                    squeeze_penetration_m: spen[r],
                     pregrasp_clearance_m: clr[r],
                     collides: col[r],
                     class: cls[r],

@@ -92,12 +92,18 @@ pub fn report(dir: &Path) -> Result<std::path::PathBuf> {
         }
     }
     let (mut classes, mut pen, mut steps) = ([0.0f64; 3], Vec::new(), Vec::new());
+    // per class: grasps lifted, lifts that held
+    let (mut lifted, mut held) = ([0.0f64; 3], [0.0f64; 3]);
     for f in m.files.iter().filter(|f| f.path.starts_with("scene_grasps/")) {
-        let b = read_parquet(&dir.join(&f.path), Some(&["class", "q2_penetration_m"]))?;
+        let b = read_parquet(&dir.join(&f.path), Some(&["class", "approach_penetration_m", "squeeze_penetration_m", "lift_checked", "lift_success"]))?;
         let c = Cols(&b);
-        for (&k, &p) in c.u8("class")?.iter().zip(c.f64("q2_penetration_m")?) {
-            classes[k.min(2) as usize] += 1.0;
-            pen.push(p);
+        let (cls, apen, spen, chk, ok) = (c.u8("class")?, c.f64("approach_penetration_m")?, c.f64("squeeze_penetration_m")?, c.bool("lift_checked")?, c.bool("lift_success")?);
+        for r in 0..b.num_rows() {
+            let k = cls[r].min(2) as usize;
+            classes[k] += 1.0;
+            pen.push(apen[r].max(spen[r]));
+            lifted[k] += f64::from(u8::from(chk[r]));
+            held[k] += f64::from(u8::from(ok[r]));
         }
     }
     for f in m.files.iter().filter(|f| f.path.starts_with("scenes/")) {
@@ -110,7 +116,13 @@ pub fn report(dir: &Path) -> Result<std::path::PathBuf> {
     let sections = vec![
         Section { title: "Class balance of scene grasps", file: "classes.png", labels: vec!["0 collision".into(), "1 negative".into(), "2 positive".into()], values: classes.to_vec() },
         Section { title: "Q1 of object grasps", file: "q1.png", labels: (0..=6).map(|k| format!("{k}/6")).collect(), values: histogram(&q1, -1.0 / 12.0, 13.0 / 12.0, 7) },
-        Section { title: "Q2 penetration of scene grasps (m)", file: "q2.png", labels: bins(0.0, 0.02, 10, " m"), values: histogram(&pen, 0.0, 0.02, 10) },
+        Section {
+            title: "Lift check: fraction of the lifted scene grasps that held, per class",
+            file: "lift.png",
+            labels: ["0 collision", "1 negative", "2 positive"].iter().zip(lifted).map(|(n, k)| format!("{n} ({k} lifted)")).collect(),
+            values: (0..3).map(|k| if lifted[k] > 0.0 { held[k] / lifted[k] } else { 0.0 }).collect(),
+        },
+        Section { title: "Q2 deepest penetration along the execution (approach and squeeze) of scene grasps (m)", file: "q2.png", labels: bins(0.0, 0.02, 10, " m"), values: histogram(&pen, 0.0, 0.02, 10) },
         Section { title: "Epsilon (Ferrari–Canny L1)", file: "epsilon.png", labels: bins(0.0, max_eps, 10, ""), values: histogram(&eps, 0.0, max_eps * 1.0000001, 10) },
         Section { title: "Grasp types", file: "types.png", labels: types.keys().cloned().collect(), values: types.values().copied().collect() },
         Section {

@@ -5,8 +5,10 @@
 //! - row counts per table match the manifest;
 //! - `grasps`: Q1 in [0, 1], `contact_semantic` only uses classes of fingers the hand has,
 //!   `contact_distance` in [0, 1], grasp ids unique;
-//! - `scene_grasps`: every row joins a grasp of the same hand; `collides` agrees with Q2 and the
-//!   thresholds; `class` agrees with `collides`, Q1 and `valid`.
+//! - `scene_grasps`: every row joins a grasp of the same hand; `collides` agrees with Q2 along
+//!   the execution and the thresholds; `class` agrees with `collides`, Q1 and `valid`;
+//!   `lift_success` agrees with the lift's measured values and thresholds, which only checked
+//!   rows carry.
 
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
@@ -115,17 +117,17 @@ pub fn validate(dir: &Path) -> Result<Validation> {
     };
     let hand_classes: HashMap<String, HashSet<u8>> = names.into_iter().zip(classes).collect();
     // grasps
-    let mut grasp_info: HashMap<u64, (String, f64, bool)> = HashMap::new();
+    let mut grasp_info: HashMap<u64, (String, f64, bool, [bool; 6])> = HashMap::new();
     for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance", "penetration_m", "self_penetration_m", "approach_clear", "pregrasp_clearance_m", "approach_min_clearance_m", "approach_self_penetration_m", "q1_trials_run"]),
+            Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance", "penetration_m", "self_penetration_m", "approach_clear", "pregrasp_clearance_m", "approach_min_clearance_m", "approach_self_penetration_m", "q1_trials_run", "q1_passed"]),
         )?;
         let c = Cols(&b);
         let (id, hand, q1, valid, sem, dist) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?, c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
         let (pen, self_pen, clear) = (c.f64("penetration_m")?, c.f64("self_penetration_m")?, c.bool("approach_clear")?);
         let (pre_clear, way_min, way_self) = (c.f64("pregrasp_clearance_m")?, c.f64("approach_min_clearance_m")?, c.f64("approach_self_penetration_m")?);
-        let trials_run = c.u8("q1_trials_run")?;
+        let (trials_run, passed) = (c.u8("q1_trials_run")?, c.fixed_bool("q1_passed")?);
         let syn = &m.settings.synth;
         let k = n as usize;
         for r in 0..b.num_rows() {
@@ -150,37 +152,69 @@ pub fn validate(dir: &Path) -> Result<Validation> {
             if let Some(bad) = dist[r * k..(r + 1) * k].iter().find(|d| !(0.0..=1.0).contains(*d)) {
                 v.err(format!("{}: grasp {}: contact_distance {bad} outside [0, 1]", f.path, id[r]));
             }
-            if grasp_info.insert(id[r], (hand[r].clone(), q1[r], valid[r])).is_some() {
+            if grasp_info.insert(id[r], (hand[r].clone(), q1[r], valid[r], std::array::from_fn(|k| passed[r * 6 + k]))).is_some() {
                 v.err(format!("{}: grasp id {} appears twice", f.path, id[r]));
             }
         }
         *v.checked.entry("grasps".into()).or_default() += b.num_rows() as u64;
     }
-    // scene grasps
+    // scene grasps, with the instance poses of their scenes
     let l = &m.settings.spec.labels;
+    let mut scene_poses: HashMap<u64, Vec<f64>> = HashMap::new();
+    for f in m.files.iter().filter(|f| f.path.starts_with("scenes/")) {
+        let b = read_parquet(&dir.join(&f.path), Some(&["scene_id", "instance_scene_from_object"]))?;
+        let c = Cols(&b);
+        scene_poses.extend(c.u64("scene_id")?.iter().copied().zip(c.list_fixed_f64("instance_scene_from_object")?));
+    }
     for f in m.files.iter().filter(|f| f.path.starts_with("scene_grasps/")) {
         let b = read_parquet(&dir.join(&f.path), None)?;
         let c = Cols(&b);
-        let (gid, hand, pen, pclr, col, cls) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q2_penetration_m")?, c.f64("pregrasp_clearance_m")?, c.bool("collides")?, c.u8("class")?);
+        let (gid, hand, pen, apen, spen, pclr, col, cls) = (
+            c.u64("grasp_id")?,
+            c.str("hand")?,
+            c.f64("q2_penetration_m")?,
+            c.f64("approach_penetration_m")?,
+            c.f64("squeeze_penetration_m")?,
+            c.f64("pregrasp_clearance_m")?,
+            c.bool("collides")?,
+            c.u8("class")?,
+        );
+        let (hold, sid, inst) = (c.bool("holds_against_gravity")?, c.u64("scene_id")?, c.u16("instance")?);
+        let (lchk, lok, lrise, lcarry, lother) = (c.bool("lift_checked")?, c.bool("lift_success")?, c.f64("lift_rise_m")?, c.f64("lift_carry_error_m")?, c.f64("lift_other_displacement_m")?);
+        let lift = &m.settings.spec.lift;
         for r in 0..b.num_rows() {
-            let Some((h, q1, valid)) = grasp_info.get(&gid[r]) else {
+            let Some((h, q1, valid, passed)) = grasp_info.get(&gid[r]) else {
                 v.err(format!("{}: row {r}: grasp_id {} does not join the grasps table", f.path, gid[r]));
                 continue;
             };
             if *h != hand[r] {
                 v.err(format!("{}: row {r}: hand {} ≠ the grasp's hand {h}", f.path, hand[r]));
             }
-            let collides = pen[r] > l.penetration_threshold_m || pclr[r] < l.clearance_m;
-            if collides != col[r] {
-                v.err(format!("{}: row {r}: collides = {} but Q2 penetration {} m, pre-grasp clearance {} m", f.path, col[r], pen[r], pclr[r]));
+            // the approach includes the grasp: its deepest penetration is at least the grasp's
+            if apen[r] < pen[r] {
+                v.err(format!("{}: row {r}: approach_penetration_m {} is below the grasp's q2_penetration_m {}", f.path, apen[r], pen[r]));
             }
-            let want = if col[r] {
-                0
-            } else if *q1 < 0.5 || !valid {
-                1
-            } else {
-                2
-            };
+            let deepest = apen[r].max(spen[r]);
+            if l.collides(deepest, pclr[r]) != col[r] {
+                v.err(format!("{}: row {r}: collides = {} but the deepest penetration on the execution is {deepest} m and the pre-grasp clearance {} m", f.path, col[r], pclr[r]));
+            }
+            let measured = [lrise[r], lcarry[r], lother[r]];
+            if lchk[r] {
+                if measured.iter().any(|x| !x.is_finite()) || lok[r] != lift.success(lrise[r], lcarry[r], lother[r]) {
+                    v.err(format!("{}: row {r}: lift_success = {} but rise {} m, carry error {} m, others moved {} m", f.path, lok[r], lrise[r], lcarry[r], lother[r]));
+                }
+            } else if lok[r] || measured.iter().any(|x| !x.is_nan()) {
+                v.err(format!("{}: row {r}: not lift-checked but lift_success = {} and lift values {measured:?}", f.path, lok[r]));
+            }
+            let k = usize::from(inst[r]).wrapping_sub(1) * 7;
+            match scene_poses.get(&sid[r]).and_then(|p| p.get(k..k + 7)) {
+                Some(p) if l.holds_against_gravity(&crate::math::pose_from7(p), passed) != hold[r] => {
+                    v.err(format!("{}: row {r}: holds_against_gravity = {} but Q1's trials {passed:?} and the instance's pose say otherwise", f.path, hold[r]));
+                }
+                Some(_) => {}
+                None => v.err(format!("{}: row {r}: scene {} has no instance {}", f.path, sid[r], inst[r])),
+            }
+            let want = l.class(col[r], *q1, *valid, hold[r]);
             if cls[r] != want {
                 v.err(format!("{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid} give {want}", f.path, cls[r], col[r]));
             }

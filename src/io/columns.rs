@@ -315,6 +315,12 @@ impl<'a> Cols<'a> {
         let a = self.get::<FixedSizeListArray>(name)?;
         a.values().as_any().downcast_ref::<Float64Array>().map(|v| v.values().as_ref()).ok_or_else(|| anyhow::anyhow!("column {name}: not f64 items"))
     }
+    /// Fixed-size list of bool, flattened.
+    pub fn fixed_bool(&self, name: &str) -> anyhow::Result<Vec<bool>> {
+        let a = self.get::<FixedSizeListArray>(name)?;
+        let v = a.values().as_any().downcast_ref::<BooleanArray>().ok_or_else(|| anyhow::anyhow!("column {name}: not bool items"))?;
+        Ok(v.iter().map(|b| b.unwrap_or(false)).collect())
+    }
     /// Fixed-size list of u8, flattened.
     pub fn fixed_u8(&self, name: &str) -> anyhow::Result<&'a [u8]> {
         let a = self.get::<FixedSizeListArray>(name)?;

@@ -4,7 +4,9 @@
 //!
 //! Topics: `/tf` (scene → camera_k), `/scene` (table, object meshes, and a sample of grasps drawn
 //! as the hand's collision primitives coloured by class: red collision, orange negative, green
-//! positive), `/cloud` (the partial cloud with an `instance` field for colouring).
+//! positive; each positive also with its approach, the pregrasp and interpolations on the way
+//! to the grasp drawn faint, entities `grasp_K_approach_J`), `/cloud` (the partial cloud with
+//! an `instance` field for colouring).
 //! Written with the `mcap` crate alone (no Foxglove SDK: its protobuf stack would double our
 //! compile time); the JSON schemas below are the subsets of Foxglove's published schemas that we
 //! fill.
@@ -122,6 +124,9 @@ pub struct DrawnGrasp<'a> {
     pub q: &'a [f64],
     /// 0 collision, 1 negative, 2 positive.
     pub class: u8,
+    /// Configurations of the approach drawn before the grasp, faint (wrist pose scene frame,
+    /// joints): the pregrasp and a few interpolations, for the class-2 grasps.
+    pub approach: Vec<(Pose, Vec<f64>)>,
 }
 
 /// One scene's content for the view.
@@ -193,6 +198,9 @@ pub fn write_mcap(scenes: &[SceneView]) -> anyhow::Result<(Vec<u8>, u64)> {
                 _ => [0.1, 0.8, 0.2, 0.8],
             };
             entities.push(hand_entity(&format!("grasp_{k}"), g.hand, &g.scene_from_wrist, g.q, c, sec));
+            for (j, (w, q)) in g.approach.iter().enumerate() {
+                entities.push(hand_entity(&format!("grasp_{k}_approach_{j}"), g.hand, w, q, [c[0], c[1], c[2], 0.15], sec));
+            }
         }
         put(&mut w, c_scene, &json!({"deletions": [{"timestamp": stamp(sec), "type": 1, "id": ""}], "entities": entities}))?;
         let mut data = Vec::with_capacity(sv.cloud.points.len() * 16);

@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -283,6 +283,11 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "settle_replaced": U32 => "objects removed and replaced",
                 "settle_rejected_poses": U32 => "spawn poses rejected for collision",
                 "settle_final_max_speed_m_s": F64 => "largest object speed at the end, m/s",
+                "rest_drift_m": F64 => "the last rest check (settle.rest_s without damping): largest displacement of an instance, m",
+                "rest_drift_rad": F64 => "the same: largest rotation of an instance, rad",
+                "rest_resettles": U32 => "rest checks that failed and sent the pile back to settling",
+                "rest_penetration_m": F64 => "deepest penetration between two instances at the recorded poses (convex parts, parry), m",
+                "rest_table_penetration_m": F64 => "deepest penetration of an instance into the table at the recorded poses, m",
             ],
         },
         Table {
@@ -299,8 +304,18 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "q2_clearance_m": F64 => "Q2 at the grasp: smallest signed distance, m (clipped at the cap)",
                 "pregrasp_penetration_m": F64 => "the same at the pre-grasp, m",
                 "pregrasp_clearance_m": F64 => "the same at the pre-grasp, m",
-                "collides": Bool => "q2_penetration_m above the threshold or pregrasp_clearance_m below the setting",
-                "class": U8 => "0 collision, 1 negative (Q1 < 0.5 or not valid), 2 positive",
+                "approach_penetration_m": F64 => "Q2 along the approach: deepest penetration over the configurations t = 0, 1/n, …, 1 from the pre-grasp to the grasp (both included), m",
+                "approach_min_clearance_m": F64 => "Q2 along the approach: smallest signed distance over the same configurations, m (clipped at the cap)",
+                "approach_min_at": F64 => "where on the approach that smallest distance is: t, 0 pre-grasp … 1 grasp",
+                "squeeze_penetration_m": F64 => "Q2 at the squeeze (grasp wrist pose, squeeze joints): deepest penetration, m",
+                "holds_against_gravity": Bool => "every Q1 trial (object frame) within labels.gravity_trials_within_rad of the scene's gravity passed",
+                "collides": Bool => "max(approach_penetration_m, squeeze_penetration_m) above labels.penetration_threshold_m, or pregrasp_clearance_m below labels.clearance_m",
+                "class": U8 => "0 collision, 1 negative (Q1 < 0.5, not valid, or not holds_against_gravity), 2 positive",
+                "lift_checked": Bool => "the grasp is in the scene's lift sample (lift.per_class): executed and lifted in the settled pile",
+                "lift_success": Bool => "the lift held: rise ≥ lift.min_rise_m, carry error ≤ lift.max_carry_error_m, every other instance within lift.max_other_displacement_m (false when not checked)",
+                "lift_rise_m": F64 => "how much higher the grasped instance ended, m (NaN: not checked)",
+                "lift_carry_error_m": F64 => "distance of its final position from where the wrist would have carried it rigidly from the squeeze, m (NaN: not checked)",
+                "lift_other_displacement_m": F64 => "largest displacement of any other instance from its settled pose during the check, m (NaN: not checked)",
             ],
         },
     ]

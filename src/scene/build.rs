@@ -8,9 +8,16 @@
 //! every object has been slower than the settle thresholds for `quiet_steps` steps (or rapier
 //! put it to sleep), at most `max_steps`. An object that falls off the table, or the new object
 //! when the cap is hit, is removed and a new object is drawn. At the end the pile settles once
-//! more and the final poses (`scene_from_object`) are recorded. Dynamics use each object's
-//! convex decomposition. All draws come from `stream(seed, Stage::Scene, scene_index)`.
+//! more, then the **rest check** runs: `settle.rest_s` (1 s) more without the damping of
+//! `physics`, every body awake; a pile in which an instance moves more than `rest_max_drift_m`
+//! (2 mm) or turns more than `rest_max_drift_rad` (2°) is settled again and checked again, up to
+//! `rest_retries` times, and then fails the scene ([`SceneError::NotAtRest`], which the farm
+//! records in `failures.jsonl`). The poses at the start of the passing check are the final
+//! poses (`scene_from_object`); the drift, the re-settles and the deepest inter-instance and
+//! table penetrations there (parry, convex parts) go into [`SettleStats`]. Dynamics use each
+//! object's convex decomposition. All draws come from `stream(seed, Stage::Scene, scene_index)`.
 
+use rapier3d_f64::parry::bounding_volume::BoundingVolume;
 use rapier3d_f64::parry::shape::SharedShape;
 use rapier3d_f64::prelude as rp;
 use serde::{Deserialize, Serialize};
@@ -48,6 +55,17 @@ pub struct SettleStats {
     pub rejected_poses: u32,
     /// Largest linear speed at the end, m/s.
     pub final_max_speed_m_s: f64,
+    /// The last rest check: the largest displacement of any instance during it, m …
+    pub rest_drift_m: f64,
+    /// … and the largest rotation, rad.
+    pub rest_drift_rad: f64,
+    /// Rest checks that failed and sent the pile back to settling.
+    pub rest_resettles: u32,
+    /// Deepest penetration between two instances at the recorded poses (their convex parts,
+    /// parry), m.
+    pub rest_penetration_m: f64,
+    /// Deepest penetration of an instance into the table at the recorded poses, m.
+    pub rest_table_penetration_m: f64,
 }
 
 /// A settled scene.
@@ -78,6 +96,16 @@ pub enum SceneError {
     /// Replacements exhausted.
     #[error("gave up after {0} replaced objects (they kept falling off or never settled)")]
     TooManyReplacements(u32),
+    /// The pile kept moving in the rest check.
+    #[error("settle.rest_*: the pile is not at rest after {tries} rest checks (an instance moved {drift_m} m and turned {drift_rad} rad in the last)")]
+    NotAtRest {
+        /// rest checks run
+        tries: u32,
+        /// largest displacement in the last, m
+        drift_m: f64,
+        /// largest rotation in the last, rad
+        drift_rad: f64,
+    },
 }
 
 /// An object ready for the drop: its compound of convex parts and a few facts.
@@ -289,16 +317,70 @@ pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Resu
         }
         stats.replaced += removed.len() as u32;
     }
-    // final settle
-    removed.clear();
-    let (steps, _) = settle(&mut world, &mut bodies, spec, &mut removed);
-    stats.final_steps = steps;
-    stats.steps += steps;
-    stats.replaced += removed.len() as u32;
-    stats.final_max_speed_m_s = bodies.iter().map(|b| world.bodies[b.handle].linvel().length()).fold(0.0, f64::max);
+    // final settle, then the rest check (settled again after each failed one)
+    let s = &spec.settle;
+    let poses = loop {
+        removed.clear();
+        let (steps, _) = settle(&mut world, &mut bodies, spec, &mut removed);
+        stats.final_steps = steps;
+        stats.steps += steps;
+        stats.replaced += removed.len() as u32;
+        stats.final_max_speed_m_s = bodies.iter().map(|b| world.bodies[b.handle].linvel().length()).fold(0.0, f64::max);
+        let (poses, d, r, steps) = rest_check(&mut world, &bodies, spec);
+        stats.steps += steps;
+        (stats.rest_drift_m, stats.rest_drift_rad) = (d, r);
+        if d <= s.rest_max_drift_m && r <= s.rest_max_drift_rad {
+            break poses;
+        }
+        if stats.rest_resettles >= s.rest_retries {
+            return Err(SceneError::NotAtRest { tries: stats.rest_resettles + 1, drift_m: d, drift_rad: r });
+        }
+        stats.rest_resettles += 1;
+    };
     // an object lost in the final settle leaves the scene one short; that is recorded, not hidden
-    let instances = bodies.iter().map(|b| Instance { object: b.object, object_id: pool.objects[b.object].id.clone(), scene_from_object: pose_of(&world, b.handle) }).collect();
+    let instances: Vec<Instance> = bodies.iter().zip(poses).map(|(b, p)| Instance { object: b.object, object_id: pool.objects[b.object].id.clone(), scene_from_object: p }).collect();
+    for (i, a) in instances.iter().enumerate() {
+        let da = &pool.objects[a.object];
+        // each part's box is exact in z (a convex part's lowest vertex); the compound's is not
+        let pa = to_parry_pose(&a.scene_from_object);
+        let low = da.parts.iter().map(|p| p.compute_aabb(&pa).mins.z).fold(f64::INFINITY, f64::min);
+        stats.rest_table_penetration_m = stats.rest_table_penetration_m.max(-low);
+        for b in &instances[i + 1..] {
+            stats.rest_penetration_m = stats.rest_penetration_m.max(pair_penetration(da, &a.scene_from_object, &pool.objects[b.object], &b.scene_from_object));
+        }
+    }
     Ok(Scene { index, instances, stats })
+}
+
+/// The rest check: `settle.rest_s` of simulation from the current state with every body awake
+/// and without the damping of `physics` (restored afterwards). Returns the poses at the start,
+/// the largest displacement (m) and rotation (rad) of any body from them over every step, and
+/// the steps run.
+fn rest_check(world: &mut rp::PhysicsWorld, bodies: &[Body], spec: &SceneSpec) -> (Vec<Pose>, f64, f64, u32) {
+    let steps = (spec.settle.rest_s / spec.physics.dt_s).round() as u32;
+    let start: Vec<Pose> = bodies.iter().map(|b| pose_of(world, b.handle)).collect();
+    for b in bodies {
+        let rb = &mut world.bodies[b.handle];
+        rb.set_linear_damping(0.0);
+        rb.set_angular_damping(0.0);
+        rb.wake_up(true);
+    }
+    let (mut d, mut r) = (0.0f64, 0.0f64);
+    for _ in 0..steps {
+        world.step();
+        for (b, p0) in bodies.iter().zip(&start) {
+            let p = pose_of(world, b.handle);
+            d = d.max((p.translation.vector - p0.translation.vector).norm());
+            r = r.max(p0.rotation.angle_to(&p.rotation));
+        }
+    }
+    let ph = &spec.physics;
+    for b in bodies {
+        let rb = &mut world.bodies[b.handle];
+        rb.set_linear_damping(ph.linear_damping);
+        rb.set_angular_damping(ph.angular_damping);
+    }
+    (start, d, r, steps)
 }
 
 /// Lowest point of an instance above the table (m; negative = below the table top).
@@ -309,9 +391,17 @@ pub fn lowest_point_z(d: &DropObject, scene_from_object: &Pose) -> f64 {
 /// Deepest penetration between two instances' convex parts (m, 0 when apart).
 pub fn pair_penetration(a: &DropObject, pa: &Pose, b: &DropObject, pb: &Pose) -> f64 {
     let (qa, qb) = (to_parry_pose(pa), to_parry_pose(pb));
+    if !a.shape.compute_aabb(&qa).intersects(&b.shape.compute_aabb(&qb)) {
+        return 0.0;
+    }
+    let boxes = |d: &DropObject, q| d.parts.iter().map(|s| s.compute_aabb(q)).collect::<Vec<_>>();
+    let (ba, bb) = (boxes(a, &qa), boxes(b, &qb));
     let mut deepest = 0.0f64;
-    for sa in &a.parts {
-        for sb in &b.parts {
+    for (sa, xa) in a.parts.iter().zip(&ba) {
+        for (sb, xb) in b.parts.iter().zip(&bb) {
+            if !xa.intersects(xb) {
+                continue;
+            }
             if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&qa, sa.as_ref(), &qb, sb.as_ref(), 0.0) {
                 deepest = deepest.max(-c.dist);
             }

@@ -4,10 +4,12 @@
 //! - [`spec`]: the TOML scene specification;
 //! - [`build`]: drop-settling;
 //! - [`camera`]: camera poses, the rasteriser, the ray-casting oracle, partial clouds;
-//! - [`q2`]: collision scores, classes, the evaluator's crop and hand cloud.
+//! - [`q2`]: collision scores, classes, the evaluator's crop and hand cloud;
+//! - [`lift`]: a sample of scene grasps executed and lifted in the settled pile.
 
 pub mod build;
 pub mod camera;
+pub mod lift;
 pub mod q2;
 pub mod spec;
 
@@ -18,10 +20,13 @@ use serde::{Deserialize, Serialize};
 use crate::assets::object_db::PreparedObject;
 use crate::geometry::mesh::{Mesh, Part};
 use crate::hand::HandModel;
+use crate::quality::executed::ExecutionModel;
+use crate::quality::sim_trial::Q1Settings;
 use crate::math::{Pose, P3};
 use crate::rng::{stream, Stage};
 use build::{build_scene, DropObject, Pool, Scene, SceneError};
 use camera::{back_project, downsample, render, sample_camera, visible_points, Camera, Drawable, PartialCloud};
+use lift::{LiftGrasp, LiftResult};
 use q2::{label, HandChecker, SceneGeometry, SceneGraspLabel};
 use spec::SceneSpec;
 
@@ -38,8 +43,12 @@ pub struct GraspRef {
     pub pregrasp_object_from_wrist: Pose,
     /// Pre-grasp joints, rad.
     pub pregrasp_q: Vec<f64>,
+    /// Squeeze joint targets, rad.
+    pub squeeze_q: Vec<f64>,
     /// Q1 (0 when it was not computed).
     pub q1: f64,
+    /// Q1's six trials, `+x, −x, +y, −y, +z, −z` of the object frame (all false when not run).
+    pub q1_passed: [bool; 6],
     /// Valid at object level (Q1 ≥ 0.5 and own penetration within the threshold).
     pub valid: bool,
 }
@@ -60,16 +69,21 @@ pub struct SceneContext<'a> {
     pub grasps: &'a [Vec<Vec<GraspRef>>],
     /// The table mesh (scene frame, top at z = 0).
     pub table: Mesh,
+    /// Q1 v2's settings, which the lift check executes its grasps with.
+    pub q1: Q1Settings,
+    /// Each hand prepared for execution (the lift check).
+    pub execution: Vec<ExecutionModel>,
 }
 
 impl<'a> SceneContext<'a> {
-    /// Prepare the shared parts.
-    pub fn new(spec: &'a SceneSpec, seed: u64, objects: &'a [std::sync::Arc<PreparedObject>], hands: &'a [HandModel], grasps: &'a [Vec<Vec<GraspRef>>]) -> Self {
+    /// Prepare the shared parts; `q1` are the execution settings of the lift check.
+    pub fn new(spec: &'a SceneSpec, seed: u64, objects: &'a [std::sync::Arc<PreparedObject>], hands: &'a [HandModel], grasps: &'a [Vec<Vec<GraspRef>>], q1: Q1Settings) -> Self {
         let drops = objects.iter().map(|o| DropObject::new(o)).collect();
         let [sx, sy] = spec.table.size_m;
         let mut table = crate::geometry::primitives::box_mesh(nalgebra::Vector3::new(sx, sy, spec.table.thickness_m), Part::Unknown);
         table.transform(&Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0));
-        Self { spec, seed, objects, drops, hands, grasps, table }
+        let execution = hands.iter().map(|h| ExecutionModel::new(h, &q1)).collect();
+        Self { spec, seed, objects, drops, hands, grasps, table, q1, execution }
     }
 }
 
@@ -84,8 +98,10 @@ pub struct SceneGrasp {
     pub grasp_id: u64,
     /// Wrist pose, scene frame (`scene_from_object · object_from_wrist`).
     pub scene_from_wrist: Pose,
-    /// Q2 and class.
+    /// Q2 along the execution, and the class.
     pub label: SceneGraspLabel,
+    /// The grasp-and-lift check, for the scene's sample (`lift.per_class`).
+    pub lift: Option<LiftResult>,
 }
 
 /// Wall time of each part of a scene, s (not part of the data: it goes to the manifest).
@@ -97,6 +113,8 @@ pub struct SceneTimes {
     pub render_s: f64,
     /// Q2 and classes.
     pub label_s: f64,
+    /// The grasp-and-lift checks.
+    pub lift_s: f64,
 }
 
 /// A finished scene.
@@ -166,16 +184,32 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
             for g in &ctx.grasps[inst.object][h] {
                 let scene_from_wrist = inst.scene_from_object * g.object_from_wrist;
                 let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
-                let qg = checker.check(&geo, &scene_from_wrist, &g.q, k, cap);
-                let qp = checker.check(&geo, &pre, &g.pregrasp_q, k, cap);
-                grasps.push(SceneGrasp { instance: (k + 1) as u16, hand: h, grasp_id: g.grasp_id, scene_from_wrist, label: label(qg, qp, g.q1, g.valid, &spec.labels) });
+                let q2 = checker.check_execution(&geo, &pre, &g.pregrasp_q, &scene_from_wrist, &g.q, &g.squeeze_q, k, cap, spec.labels.approach_configs);
+                let holds = spec.labels.holds_against_gravity(&inst.scene_from_object, &g.q1_passed);
+                grasps.push(SceneGrasp { instance: (k + 1) as u16, hand: h, grasp_id: g.grasp_id, scene_from_wrist, label: label(q2, g.q1, g.valid, holds, &spec.labels), lift: None });
             }
         }
     }
     // instance order, then hand, then grasp
     grasps.sort_by_key(|g| (g.instance, g.hand));
     let t3 = Instant::now();
-    let times = SceneTimes { settle_s: (t1 - t0).as_secs_f64(), render_s: (t2 - t1).as_secs_f64(), label_s: (t3 - t2).as_secs_f64() };
+    // the lift sample: per class, evenly in the grasp order
+    let piles: Vec<(&DropObject, Pose)> = scene.instances.iter().map(|i| (&ctx.drops[i.object], i.scene_from_object)).collect();
+    for (class, &want) in spec.lift.per_class.iter().enumerate() {
+        let of_class: Vec<usize> = (0..grasps.len()).filter(|&i| usize::from(grasps[i].label.class) == class).collect();
+        let m = (want as usize).min(of_class.len());
+        for k in 0..m {
+            let sg = &grasps[of_class[k * of_class.len() / m]];
+            let inst = &scene.instances[sg.instance as usize - 1];
+            let Some(g) = ctx.grasps[inst.object][sg.hand].iter().find(|g| g.grasp_id == sg.grasp_id) else { continue };
+            let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
+            let lg = LiftGrasp { pregrasp_scene_from_wrist: &pre, pregrasp_q: &g.pregrasp_q, scene_from_wrist: &sg.scene_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
+            let r = lift::lift(spec, &piles, sg.instance as usize - 1, &ctx.hands[sg.hand], &ctx.execution[sg.hand], &ctx.q1, &lg);
+            grasps[of_class[k * of_class.len() / m]].lift = Some(r);
+        }
+    }
+    let t4 = Instant::now();
+    let times = SceneTimes { settle_s: (t1 - t0).as_secs_f64(), render_s: (t2 - t1).as_secs_f64(), label_s: (t3 - t2).as_secs_f64(), lift_s: (t4 - t3).as_secs_f64() };
     Ok(SceneOutput { scene, cameras, cloud, raw_points, visible_fraction, instance_points, grasps, times })
 }
 

@@ -11,13 +11,20 @@
 //!   catches a hand buried in an object where no surface point is near a primitive.
 //!
 //! `penetration_m` = the deepest of these (0 when nothing penetrates); `clearance_m` = the
-//! smallest signed distance, clipped to `clearance_cap_m` (negative = penetration). A grasp
-//! **collides** when its penetration exceeds `penetration_threshold_m` (default 2 mm) or its
-//! pre-grasp's clearance is below `clearance_m` (default 2.5 mm).
+//! smallest signed distance, clipped to `clearance_cap_m` (negative = penetration).
+//!
+//! # Q2 along the execution ([`ExecutionQ2`])
+//! A grasp is checked as a robot executes it: at `approach_configs + 1` configurations of the
+//! straight approach pregrasp → grasp (`t = 0, 1/n, …, 1`, wrist and joints together), then at
+//! the squeeze. It **collides** ([`LabelSpec::collides`]) when anything penetrates deeper than
+//! `penetration_threshold_m` (default 1 mm) at any of them, or the pregrasp is closer than
+//! `clearance_m` (default 2.5 mm). The grasped object itself is not part of Q2: its approach is
+//! the object-level approach check ([`crate::grasp::approach`]).
 //!
 //! # Class
 //! 0 = collides; 1 = negative (Q1 < 0.5, or the grasp's own object penetration above the
-//! synthesis' validity threshold, i.e. not `valid`); 2 = positive.
+//! synthesis' validity threshold, i.e. not `valid`, or a Q1 trial that pushes the object the way
+//! the scene's gravity does failed: [`LabelSpec::holds_against_gravity`]); 2 = positive.
 
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +35,7 @@ use crate::geometry::grid::PointGrid;
 use crate::geometry::mesh::Aabb;
 use crate::hand::shapes::shape_signed_distance;
 use crate::hand::{HandModel, Shape};
-use crate::math::{P3, Pose, V3};
+use crate::math::{joints_lerp, pose_lerp, P3, Pose, V3};
 
 /// One instance's collision data, scene frame.
 struct InstanceGeometry {
@@ -275,30 +282,75 @@ impl<'a> HandChecker<'a> {
     }
 }
 
+/// Q2 along a grasp's execution in the scene: the approach pregrasp → grasp (straight, as
+/// [`crate::math::pose_lerp`] and [`crate::math::joints_lerp`] move it), then the squeeze.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExecutionQ2 {
+    /// Q2 at the pregrasp (t = 0).
+    pub pregrasp: Q2,
+    /// Q2 at the grasp (t = 1).
+    pub grasp: Q2,
+    /// Q2 at the squeeze (the grasp's wrist pose, the squeeze joint targets).
+    pub squeeze: Q2,
+    /// Deepest penetration over the approach configurations t = 0, 1/n, …, 1 (pregrasp and grasp
+    /// included), m (≥ 0).
+    pub approach_penetration_m: f64,
+    /// Smallest signed distance over the same configurations, m (clipped at the cap).
+    pub approach_min_clearance_m: f64,
+    /// Where on the approach that smallest distance is (t: 0 pregrasp … 1 grasp; the first
+    /// such configuration).
+    pub approach_min_at: f64,
+}
+
+impl ExecutionQ2 {
+    /// The deepest penetration anywhere on the execution (approach and squeeze), m: the value
+    /// [`LabelSpec::collides`] compares.
+    pub fn deepest_penetration_m(&self) -> f64 {
+        self.approach_penetration_m.max(self.squeeze.penetration_m)
+    }
+}
+
+impl HandChecker<'_> {
+    /// [`ExecutionQ2`] of a grasp: `configs` steps of the approach from (`pre`, `pre_q`) to
+    /// (`grasp`, `q`) (wrist poses scene frame, joints rad), then `squeeze_q` at `grasp`; against
+    /// everything but instance `exclude`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn check_execution(&self, geo: &SceneGeometry, pre: &Pose, pre_q: &[f64], grasp: &Pose, q: &[f64], squeeze_q: &[f64], exclude: usize, cap_m: f64, configs: usize) -> ExecutionQ2 {
+        let n = configs.max(1);
+        let at = |t: f64| self.check(geo, &pose_lerp(pre, grasp, t), &joints_lerp(pre_q, q, t), exclude, cap_m);
+        let (pregrasp, grasp_q2) = (at(0.0), at(1.0));
+        let (mut min_c, mut min_at) = (pregrasp.clearance_m, 0.0);
+        for k in 1..=n {
+            let t = k as f64 / n as f64;
+            let c = if k == n { grasp_q2.clearance_m } else { at(t).clearance_m };
+            if c < min_c {
+                (min_c, min_at) = (c, t);
+            }
+        }
+        let squeeze = self.check(geo, grasp, squeeze_q, exclude, cap_m);
+        ExecutionQ2 { pregrasp, grasp: grasp_q2, squeeze, approach_penetration_m: (-min_c).max(0.0), approach_min_clearance_m: min_c, approach_min_at: min_at }
+    }
+}
+
 /// The scene label of one grasp.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SceneGraspLabel {
-    /// Q2 at the grasp.
-    pub grasp: Q2,
-    /// Q2 at the pre-grasp.
-    pub pregrasp: Q2,
-    /// Penetration above the threshold or pre-grasp clearance below the setting.
+    /// Q2 along the execution.
+    pub q2: ExecutionQ2,
+    /// [`LabelSpec::holds_against_gravity`]: the object-level trials that push the object the
+    /// way the scene's gravity does all passed.
+    pub holds_against_gravity: bool,
+    /// [`LabelSpec::collides`] of it.
     pub collides: bool,
     /// 0 collision, 1 negative, 2 positive.
     pub class: u8,
 }
 
-/// Label a grasp from its Q2 checks and its object-level quality.
-pub fn label(grasp: Q2, pregrasp: Q2, q1: f64, valid: bool, spec: &LabelSpec) -> SceneGraspLabel {
-    let collides = grasp.penetration_m > spec.penetration_threshold_m || pregrasp.clearance_m < spec.clearance_m;
-    let class = if collides {
-        0
-    } else if q1 < 0.5 || !valid {
-        1
-    } else {
-        2
-    };
-    SceneGraspLabel { grasp, pregrasp, collides, class }
+/// Label a grasp from its Q2 along the execution, its object-level quality and whether its
+/// trials along the scene's gravity held.
+pub fn label(q2: ExecutionQ2, q1: f64, valid: bool, holds_against_gravity: bool, spec: &LabelSpec) -> SceneGraspLabel {
+    let collides = spec.collides(q2.deepest_penetration_m(), q2.pregrasp.clearance_m);
+    SceneGraspLabel { q2, holds_against_gravity, collides, class: spec.class(collides, q1, valid, holds_against_gravity) }
 }
 
 /// Indices of the scene points inside a hand's crop cylinder (axis along the approach direction

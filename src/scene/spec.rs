@@ -46,6 +46,49 @@ pub struct SceneSpec {
     pub grasps: GraspSpec,
     /// Output sharding and visualisation.
     pub output: OutputSpec,
+    /// Grasp-and-lift checks in the settled scene.
+    pub lift: LiftSpec,
+}
+
+/// The grasp-and-lift check in the settled scene ([`crate::scene::lift`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiftSpec {
+    /// Scene grasps lifted per scene, per class `[0 collision, 1 negative, 2 positive]`, chosen
+    /// evenly within each class (default `[0, 0, 1]`: one positive per scene where there is one;
+    /// `[1, 0, 1000]` measures both sides of the check).
+    pub per_class: [u32; 3],
+    /// Mass of the grasped instance, kg; 0 keeps the scene's density (default 0.1, Q1 v2's).
+    pub object_mass_kg: f64,
+    /// How far the wrist rises, m (default 0.2) …
+    pub height_m: f64,
+    /// … in this time, s (default 1.0) …
+    pub lift_time_s: f64,
+    /// … then holds still this long, s (default 1.0).
+    pub hold_time_s: f64,
+    /// Success: the grasped instance ends at least this much higher, m (default 0.15) …
+    pub min_rise_m: f64,
+    /// … within this distance of where the wrist would have carried it rigidly, m (default 0.02)
+    /// …
+    pub max_carry_error_m: f64,
+    /// … and no other instance moved more than this, m (default 0.02).
+    pub max_other_displacement_m: f64,
+    /// rapier's Gauss–Seidel iterations per solver substep in the lift world (default 4).
+    pub pgs_iterations: usize,
+}
+
+impl Default for LiftSpec {
+    fn default() -> Self {
+        Self { per_class: [0, 0, 1], object_mass_kg: 0.1, height_m: 0.2, lift_time_s: 1.0, hold_time_s: 1.0, min_rise_m: 0.15, max_carry_error_m: 0.02, max_other_displacement_m: 0.02, pgs_iterations: 4 }
+    }
+}
+
+impl LiftSpec {
+    /// The success rule, written once (the lift and `validate` both apply it): rise, carry
+    /// error and the other instances' largest displacement, m.
+    pub fn success(&self, rise_m: f64, carry_error_m: f64, other_displacement_m: f64) -> bool {
+        rise_m >= self.min_rise_m && carry_error_m <= self.max_carry_error_m && other_displacement_m <= self.max_other_displacement_m
+    }
 }
 
 /// Table: a box whose top face is the plane z = 0 of the scene frame.
@@ -127,6 +170,16 @@ pub struct SettleSpec {
     pub quiet_steps: u32,
     /// Step cap per drop; an object still moving then is removed (default 400).
     pub max_steps: u32,
+    /// The rest check after the final settle: simulated time without the damping of
+    /// `physics`, s (default 1.0; 0 turns the check off).
+    pub rest_s: f64,
+    /// An instance at rest moves at most this far during the rest check, m (default 0.002) …
+    pub rest_max_drift_m: f64,
+    /// … and turns at most this much, rad (default 0.0349, 2°).
+    pub rest_max_drift_rad: f64,
+    /// Times a scene that moved in the rest check is settled again (with damping) and checked
+    /// again before it counts as a failure (default 3).
+    pub rest_retries: u32,
 }
 
 /// A camera model.
@@ -182,11 +235,19 @@ pub struct CameraSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LabelSpec {
-    /// A grasp collides when the hand penetrates another object or the table deeper than this,
-    /// m (default 0.002, DexGraspNet 2.0's object threshold).
+    /// A grasp collides when the hand penetrates another object or the table deeper than this
+    /// anywhere on its execution (approach and squeeze), m (default 0.001).
     pub penetration_threshold_m: f64,
-    /// … or its pre-grasp is closer than this to another object or the table, m (default 0.0025).
+    /// … or its pre-grasp is closer than this to another object or the table, m (default 0.0025,
+    /// DexGraspNet 2.0's scene threshold).
     pub clearance_m: f64,
+    /// Steps of the approach checked: configurations t = 0, 1/n, …, 1 from the pregrasp to the
+    /// grasp (default 10, so 11 configurations, then the squeeze).
+    pub approach_configs: usize,
+    /// A positive also needs every Q1 trial whose push is within this angle of the scene's
+    /// gravity (in the object frame) to have passed, rad (default π/3, 60°: at least one of the
+    /// six axis trials always is).
+    pub gravity_trials_within_rad: f64,
     /// Clearance is reported up to this distance (larger is clipped), m (default 0.01).
     pub clearance_cap_m: f64,
     /// Evaluator crop: cylinder along the hand's approach, per hand (missing: `default_crop`).
@@ -257,6 +318,7 @@ impl Default for SceneSpec {
             labels: LabelSpec::default(),
             grasps: GraspSpec::default(),
             output: OutputSpec::default(),
+            lift: LiftSpec::default(),
         }
     }
 }
@@ -282,7 +344,7 @@ impl Default for PhysicsSpec {
 }
 impl Default for SettleSpec {
     fn default() -> Self {
-        Self { linear_speed_m_s: 0.01, angular_speed_rad_s: 0.1, quiet_steps: 5, max_steps: 400 }
+        Self { linear_speed_m_s: 0.01, angular_speed_rad_s: 0.1, quiet_steps: 5, max_steps: 400, rest_s: 1.0, rest_max_drift_m: 0.002, rest_max_drift_rad: 2f64.to_radians(), rest_retries: 3 }
     }
 }
 impl Default for CameraSpec {
@@ -308,7 +370,7 @@ impl Default for CameraSpec {
 }
 impl Default for LabelSpec {
     fn default() -> Self {
-        Self { penetration_threshold_m: 0.002, clearance_m: 0.0025, clearance_cap_m: 0.01, crop: BTreeMap::new(), default_crop: CropSpec::default() }
+        Self { penetration_threshold_m: 0.001, clearance_m: 0.0025, approach_configs: 10, gravity_trials_within_rad: std::f64::consts::FRAC_PI_3, clearance_cap_m: 0.01, crop: BTreeMap::new(), default_crop: CropSpec::default() }
     }
 }
 impl Default for CropSpec {
@@ -357,6 +419,35 @@ impl CameraSpec {
 }
 
 impl LabelSpec {
+    /// The collision rule, written once (the labeller and `validate` both apply it): the
+    /// deepest penetration into other objects or the table along the execution, and the
+    /// pregrasp's clearance, m.
+    pub fn collides(&self, deepest_penetration_m: f64, pregrasp_clearance_m: f64) -> bool {
+        deepest_penetration_m > self.penetration_threshold_m || pregrasp_clearance_m < self.clearance_m
+    }
+
+    /// The class rule: 0 collides; 1 negative (Q1 < 0.5, not valid at object level, or a trial
+    /// along the scene's gravity failed); 2 positive.
+    pub fn class(&self, collides: bool, q1: f64, valid: bool, holds_against_gravity: bool) -> u8 {
+        if collides {
+            0
+        } else if q1 < 0.5 || !valid || !holds_against_gravity {
+            1
+        } else {
+            2
+        }
+    }
+
+    /// Whether the object-level Q1 trials that push the object the way the scene's gravity does
+    /// all passed: every trial of [`crate::quality::sim_trial::DIRECTIONS`] (object frame) within
+    /// `gravity_trials_within_rad` of gravity, `scene_from_object⁻¹ · (0, 0, −1)`. Q1 ≥ 0.5 needs
+    /// only three of the six; in a pile the load that matters is gravity.
+    pub fn holds_against_gravity(&self, scene_from_object: &crate::math::Pose, q1_passed: &[bool; 6]) -> bool {
+        let down = scene_from_object.inverse_transform_vector(&-crate::math::V3::z());
+        let cos = self.gravity_trials_within_rad.cos();
+        crate::quality::sim_trial::DIRECTIONS.iter().zip(q1_passed).all(|(d, &ok)| ok || crate::math::V3::from(*d).dot(&down) < cos)
+    }
+
     /// The crop cylinder of a hand.
     pub fn crop_for(&self, hand: &str) -> CropSpec {
         self.crop.get(hand).copied().unwrap_or(self.default_crop)
@@ -442,6 +533,22 @@ impl SceneSpec {
         c.range("settle.angular_speed_rad_s", self.settle.angular_speed_rad_s, 0.0, true, 100.0)?;
         c.count("settle.quiet_steps", self.settle.quiet_steps.into(), 1, 10_000)?;
         c.count("settle.max_steps", self.settle.max_steps.into(), 1, 1_000_000)?;
+        c.range("settle.rest_s", self.settle.rest_s, 0.0, false, 100.0)?;
+        c.range("settle.rest_max_drift_m", self.settle.rest_max_drift_m, 0.0, true, 1.0)?;
+        c.range("settle.rest_max_drift_rad", self.settle.rest_max_drift_rad, 0.0, true, std::f64::consts::PI)?;
+        c.count("settle.rest_retries", self.settle.rest_retries.into(), 0, 1000)?;
+        let lf = &self.lift;
+        for (k, n) in lf.per_class.iter().enumerate() {
+            c.count(&format!("lift.per_class[{k}]"), (*n).into(), 0, 100_000)?;
+        }
+        c.range("lift.object_mass_kg", lf.object_mass_kg, 0.0, false, 100.0)?;
+        c.range("lift.height_m", lf.height_m, 0.0, true, 2.0)?;
+        c.range("lift.lift_time_s", lf.lift_time_s, 0.0, true, 60.0)?;
+        c.range("lift.hold_time_s", lf.hold_time_s, 0.0, false, 60.0)?;
+        c.range("lift.min_rise_m", lf.min_rise_m, 0.0, false, lf.height_m)?;
+        c.range("lift.max_carry_error_m", lf.max_carry_error_m, 0.0, true, 1.0)?;
+        c.range("lift.max_other_displacement_m", lf.max_other_displacement_m, 0.0, true, 1.0)?;
+        c.count("lift.pgs_iterations", lf.pgs_iterations as u64, 1, 100)?;
         let cam = &self.camera;
         if cam.preset == CameraPreset::Custom {
             c.count("camera.width", cam.width.into(), 1, 8192)?;
@@ -462,6 +569,8 @@ impl SceneSpec {
         let l = &self.labels;
         c.range("labels.penetration_threshold_m", l.penetration_threshold_m, 0.0, false, 0.1)?;
         c.range("labels.clearance_m", l.clearance_m, 0.0, false, 0.1)?;
+        c.count("labels.approach_configs", l.approach_configs as u64, 1, 1000)?;
+        c.range("labels.gravity_trials_within_rad", l.gravity_trials_within_rad, 0.0, false, std::f64::consts::PI)?;
         c.range("labels.clearance_cap_m", l.clearance_cap_m, l.clearance_m, true, 1.0)?;
         for (name, crop) in l.crop.iter().map(|(k, v)| (format!("labels.crop.{k}"), v)).chain(std::iter::once(("labels.default_crop".to_string(), &l.default_crop))) {
             c.range(&format!("{name}.radius_m"), crop.radius_m, 0.0, true, 2.0)?;

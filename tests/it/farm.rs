@@ -108,6 +108,10 @@ for row in scenes.to_pylist():
 mcaps = sorted(glob.glob(os.path.join(d, "mcap", "*.mcap")))
 assert mcaps
 topics = {}
+every = m["settings"]["spec"]["output"]["mcap_every"]
+sids, scls = sg.column("scene_id").to_pylist(), sg.column("class").to_pylist()
+drawn_pos = sum(1 for s, c in zip(sids, scls) if c == 2 and s % every == 0)
+approach_entities = 0
 for f in mcaps:
     with open(f, "rb") as fh:
         r = make_reader(fh)
@@ -115,10 +119,17 @@ for f in mcaps:
             topics.setdefault(channel.topic, set()).add(schema.name)
             if channel.topic == "/scene":
                 body = json.loads(message.data)
-                assert any(e["id"] == "table" for e in body["entities"])
+                ids = {e["id"] for e in body["entities"]}
+                assert "table" in ids
+                for i in ids:
+                    if "_approach_" in i:
+                        approach_entities += 1
+                        assert i.split("_approach_")[0] in ids, i  # drawn beside its grasp
             if channel.topic == "/cloud":
                 body = json.loads(message.data)
                 assert body["point_stride"] == 16 and len(body["data"]) > 0
+# the positives drawn come with their approach
+assert (approach_entities > 0) == (drawn_pos > 0), (approach_entities, drawn_pos)
 assert topics == {"/scene": {"foxglove.SceneUpdate"}, "/cloud": {"foxglove.PointCloud"}, "/tf": {"foxglove.FrameTransforms"}}, topics
 print("ok", objects.num_rows, grasps.num_rows, scenes.num_rows, sg.num_rows)
 "#;
@@ -284,9 +295,10 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     assert_eq!(code, 0, "{err}");
     let (code, out, _) = synth(&["validate", "ds"], tmp.path());
     assert_eq!(code, 0, "{out}");
-    // --overwrite replaces it
+    // --overwrite replaces it (exit 3: complete, with items in failures.jsonl, such as a scene
+    // whose pile would not come to rest)
     let (code, _, err) = small_run(tmp.path(), "ds", &["--seed", "5", "--overwrite"]);
-    assert_eq!(code, 0, "{err}");
+    assert!(code == 0 || code == 3, "{code}: {err}");
     let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m")).expect("json");
     assert_eq!(m["seed"], 5);
 }

@@ -263,7 +263,7 @@ fn synthesis_is_identical_on_1_and_2_threads_and_lowers_the_energy() {
     }
 }
 
-const PINCH_URDF: &str = r#"<robot name="pinch">
+pub(crate) const PINCH_URDF: &str = r#"<robot name="pinch">
   <link name="palm"><collision><origin xyz="0 0 -0.05"/><geometry><box size="0.04 0.08 0.02"/></geometry></collision></link>
   <link name="left"><collision><geometry><box size="0.02 0.01 0.04"/></geometry></collision></link>
   <link name="right"><collision><geometry><box size="0.02 0.01 0.04"/></geometry></collision></link>
@@ -363,7 +363,7 @@ fn pinch_and_cube(dir: &std::path::Path) -> (dexfarm::hand::HandModel, PreparedO
 }
 
 /// A hand with [`PINCH_SIDECAR`] and the given URDF, and a 4 cm cube, in `dir`.
-fn hand_and_cube(dir: &std::path::Path, urdf: &str) -> (dexfarm::hand::HandModel, PreparedObject) {
+pub(crate) fn hand_and_cube(dir: &std::path::Path, urdf: &str) -> (dexfarm::hand::HandModel, PreparedObject) {
     std::fs::write(dir.join("pinch.urdf"), urdf).expect("urdf");
     std::fs::write(dir.join("pinch.toml"), PINCH_SIDECAR).expect("sidecar");
     let hand = dexfarm::hand::HandModel::load(&dir.join("pinch.toml")).expect("pinch hand");

@@ -64,10 +64,59 @@ fn settled_piles_are_on_the_table_not_inside_each_other_and_stop_early() {
             assert!(t.x.abs() < 0.5 && t.y.abs() < 0.4, "on the table: {t:?}");
             for ib in &s.instances[a + 1..] {
                 let pen = pair_penetration(&drops[ia.object], &ia.scene_from_object, &drops[ib.object], &ib.scene_from_object);
-                assert!(pen < 0.003, "{} and {} interpenetrate by {pen} m", ia.object_id, ib.object_id);
+                assert!(pen <= s.stats.rest_penetration_m, "{} and {} interpenetrate by {pen} m, more than the recorded deepest", ia.object_id, ib.object_id);
             }
         }
+        // at rest (issue 29): the rest check passed and nothing interpenetrates by more than 1 mm
+        assert!(s.stats.rest_drift_m <= spec.settle.rest_max_drift_m && s.stats.rest_drift_rad <= spec.settle.rest_max_drift_rad, "{:?}", s.stats);
+        assert!(s.stats.rest_penetration_m <= 0.001 && s.stats.rest_table_penetration_m <= 0.001, "{:?}", s.stats);
     }
+}
+
+/// Issue 29: a settled scene, re-simulated from its recorded poses in a fresh rapier world
+/// (new contacts, no damping at all, every body awake) for 1 s, stays put within 2 mm and 2°.
+#[test]
+fn issue_29_a_settled_scene_resimulated_from_its_poses_stays_put() {
+    use dexfarm::math::{from_parry_pose, to_parry_pose};
+    use rapier3d_f64::prelude as rp;
+    let objs = objects();
+    let drops: Vec<DropObject> = objs.iter().map(DropObject::new).collect();
+    let spec = SceneSpec::default();
+    let pool = Pool::new(&drops, &spec).expect("pool");
+    let ph = &spec.physics;
+    let mut worst = (0.0f64, 0.0f64);
+    for index in 0..6 {
+        let s = build_scene(&pool, &spec, 3, index).unwrap_or_else(|e| panic!("scene {index}: {e}"));
+        let mut world = rp::PhysicsWorld::default();
+        world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
+        world.integration_parameters.dt = ph.dt_s;
+        world.integration_parameters.contact_recycling = false;
+        world.integration_parameters.contact_clustering = false;
+        let [sx, sy] = spec.table.size_m;
+        let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
+        world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction), Some(table));
+        let handles: Vec<_> = s
+            .instances
+            .iter()
+            .map(|i| {
+                let h = world.insert_body(rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(&i.scene_from_object)).can_sleep(false));
+                world.insert_collider(rp::ColliderBuilder::new(drops[i.object].shape.clone()).density(ph.density_kg_m3).friction(ph.friction), Some(h));
+                h
+            })
+            .collect();
+        let (mut d, mut r) = (0.0f64, 0.0f64);
+        for _ in 0..(1.0 / ph.dt_s).round() as usize {
+            world.step();
+            for (h, i) in handles.iter().zip(&s.instances) {
+                let p = from_parry_pose(world.bodies[*h].position());
+                d = d.max((p.translation.vector - i.scene_from_object.translation.vector).norm());
+                r = r.max(p.rotation.angle_to(&i.scene_from_object.rotation));
+            }
+        }
+        println!("scene {index}: re-simulated drift {d:.5} m {:.3}°; recorded {:?}", r.to_degrees(), s.stats);
+        worst = (worst.0.max(d), worst.1.max(r));
+    }
+    assert!(worst.0 <= 0.002 && worst.1 <= 2f64.to_radians(), "worst drift {worst:?}");
 }
 
 #[test]
@@ -166,13 +215,61 @@ fn q2_of_a_buried_grasp_is_large_and_of_a_free_grasp_zero() {
     // below the table
     let under = checker.check(&geo, &Pose::translation(0.0, 0.5, -0.05), &q, usize::MAX, cap);
     assert!(under.penetration_m > 0.03, "{under:?}");
-    // classes from the labels
-    let l = label(buried, free, 1.0, true, &spec.labels);
+    // classes from the labels: the hand held still at the free pose, and buried in the can
+    let still = |w: &Pose, exclude| checker.check_execution(&geo, w, &q, w, &q, &q, exclude, cap, 10);
+    let l = label(still(&pc, 0), 1.0, true, true, &spec.labels);
     assert_eq!((l.collides, l.class), (true, 0));
-    let l = label(free, free, 1.0, true, &spec.labels);
+    let free_exec = still(&Pose::translation(0.0, 0.0, 0.6), usize::MAX);
+    assert_eq!(free_exec.grasp, free);
+    let l = label(free_exec, 1.0, true, true, &spec.labels);
     assert_eq!((l.collides, l.class), (false, 2));
-    let l = label(free, free, 0.33, false, &spec.labels);
+    let l = label(free_exec, 0.33, false, true, &spec.labels);
     assert_eq!(l.class, 1);
+}
+
+/// Issue 29: Q2 along the approach. The hand slides sideways through a neighbour on the way
+/// from a free pregrasp to a free grasp: the pregrasp and grasp checks alone pass it, the
+/// approach does not; and a squeeze into a neighbour collides though the approach is clear.
+#[test]
+fn issue_29_an_approach_through_a_neighbour_is_class_0_though_its_ends_are_free() {
+    let objs = objects();
+    let hand = builtin::load("dlr_hit2").expect("hand");
+    let boxo = objs.iter().find(|o| o.entry.category == "box").expect("box");
+    let can = objs.iter().find(|o| o.entry.category == "can").expect("can");
+    let (db, dc) = (DropObject::new(boxo), DropObject::new(can));
+    // the target (instance 0, excluded) far away; the neighbour can (instance 1) at the origin
+    let pb = Pose::translation(0.0, 0.8, boxo.aabb.extents().z / 2.0);
+    let pc = Pose::translation(0.0, 0.0, can.aabb.extents().z / 2.0);
+    let geo = SceneGeometry::new(&[(boxo, &db, pb), (can, &dc, pc)]);
+    let checker = HandChecker::new(&hand);
+    let spec = SceneSpec::default();
+    let cap = spec.labels.clearance_cap_m;
+    let q = hand.open_pose.clone();
+    // the wrist 8 cm above the table, moving along x from one side of the can to the other
+    let (pre, grasp) = (Pose::translation(-0.35, 0.0, 0.08), Pose::translation(0.35, 0.0, 0.08));
+    let e = checker.check_execution(&geo, &pre, &q, &grasp, &q, &q, 0, cap, spec.labels.approach_configs);
+    println!("{e:?}");
+    assert!(e.pregrasp.clearance_m >= spec.labels.clearance_m && e.grasp.penetration_m == 0.0, "the ends must be free: {e:?}");
+    assert_eq!(e.squeeze, e.grasp, "squeeze joints = grasp joints: the same check");
+    assert!(e.approach_penetration_m > 0.01, "the middle of the approach is inside the can: {e:?}");
+    assert!((0.3..=0.7).contains(&e.approach_min_at), "deepest near the middle: {e:?}");
+    assert_eq!(e.approach_min_clearance_m, -e.approach_penetration_m);
+    let l = label(e, 1.0, true, true, &spec.labels);
+    assert_eq!((l.collides, l.class), (true, 0));
+    // the same approach with the can as the grasped instance: nothing else is in the way
+    let own = checker.check_execution(&geo, &pre, &q, &grasp, &q, &q, 1, cap, spec.labels.approach_configs);
+    assert_eq!(label(own, 1.0, true, true, &spec.labels).class, 2, "{own:?}");
+    // the hand still beside the can (held up at the height of the fingers: Q2 needs no physics)
+    // at a pose where closing its fingers reaches into it
+    let up = Pose::translation(0.0, 0.0, 0.2);
+    let geo = SceneGeometry::new(&[(boxo, &db, pb), (can, &dc, up)]);
+    let (lo, hi) = hand.tree.limits();
+    let closed: Vec<f64> = lo.iter().zip(&hi).map(|(a, b)| a + 0.9 * (b - a)).collect();
+    let poses = (1..=40).flat_map(|i| (0..=10).map(move |j| Pose::translation(-0.005 * i as f64, 0.0, 0.02 * j as f64)));
+    let hit = poses.map(|w| checker.check_execution(&geo, &w, &q, &w, &q, &closed, 0, cap, 10)).find(|s| s.approach_penetration_m == 0.0 && s.pregrasp.clearance_m >= spec.labels.clearance_m && s.squeeze.penetration_m > 0.002);
+    let s = hit.expect("some pose beside the can is clear with open fingers and closes into it");
+    println!("squeeze into the can: {s:?}");
+    assert_eq!(label(s, 1.0, true, true, &spec.labels).class, 0, "{s:?}");
 }
 
 #[test]
@@ -210,4 +307,64 @@ fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
         let want = (-low).max(0.0);
         assert!((r.penetration_m - want).abs() < 1.5e-3 && r.penetration_m >= want - 1e-12, "Q2 {} vs lowest mesh vertex {}", r.penetration_m, want);
     }
+}
+
+/// Issue 29: grasp and lift in the pile. A 4 cm cube on the table, pinched from above by the
+/// two-finger test hand (its palm raised 10 cm above the fingers), rises with the wrist; the same
+/// grasp with a second cube resting on the first fails: the second cube does not stay put.
+#[test]
+fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() {
+    use dexfarm::quality::executed::ExecutionModel;
+    use dexfarm::quality::sim_trial::Q1Settings;
+    use dexfarm::scene::lift::{lift, LiftGrasp};
+    let tmp = tempfile::tempdir().expect("tmp");
+    let urdf = crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
+    let (hand, cube) = crate::grasp::hand_and_cube(tmp.path(), &urdf);
+    let d = DropObject::new(&cube);
+    let spec = SceneSpec::default();
+    let q1 = Q1Settings::default();
+    let model = ExecutionModel::new(&hand, &q1);
+    // the approach (wrist +z) points down: the fingers span z 5–45 mm about the cube's faces,
+    // which they touch at q = 0.005; the pregrasp is 5 cm higher with the fingers open
+    let down = nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI);
+    let grasp = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.025), down);
+    let pre = Pose::translation(0.0, 0.0, 0.05) * grasp;
+    let g = LiftGrasp { pregrasp_scene_from_wrist: &pre, pregrasp_q: &[0.0, 0.0], scene_from_wrist: &grasp, q: &[0.005, 0.005], squeeze_q: &[0.009, 0.009] };
+    let bottom = Pose::translation(0.0, 0.0, 0.02);
+    let alone = lift(&spec, &[(&d, bottom)], 0, &hand, &model, &q1, &g);
+    println!("alone: {alone:?}");
+    assert!(alone.success && alone.rise_m > 0.19 && alone.carry_error_m < 0.005, "{alone:?}");
+    let top = Pose::translation(0.0, 0.0, 0.06);
+    let stacked = lift(&spec, &[(&d, bottom), (&d, top)], 0, &hand, &model, &q1, &g);
+    println!("with a cube on top: {stacked:?}");
+    assert!(!stacked.success && stacked.other_displacement_m > spec.lift.max_other_displacement_m, "{stacked:?}");
+    // the same lift of the top cube's neighbour: the result does not depend on instance order
+    let swapped = lift(&spec, &[(&d, top), (&d, bottom)], 1, &hand, &model, &q1, &g);
+    assert_eq!(swapped.success, stacked.success);
+}
+
+/// Issue 29: a positive needs the object-level trials that push the object the way the scene's
+/// gravity does: for an upright object the −z trial alone, for one tilted 45° about x the −z and
+/// one y trial, and a failed trial elsewhere does not matter.
+#[test]
+fn issue_29_the_trials_along_the_scene_gravity_decide_holds_against_gravity() {
+    let l = SceneSpec::default().labels;
+    let all = [true; 6];
+    let without = |k: usize| std::array::from_fn::<bool, 6, _>(|i| i != k);
+    let upright = Pose::translation(0.1, 0.2, 0.05);
+    assert!(l.holds_against_gravity(&upright, &all));
+    assert!(!l.holds_against_gravity(&upright, &without(5)), "−z is the way gravity pushes");
+    for k in 0..5 {
+        assert!(l.holds_against_gravity(&upright, &without(k)), "trial {k} is not along gravity");
+    }
+    // tilted: the object's −z and one of its y axes both lie 45° from the scene's −z
+    let tilted = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.05), nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::FRAC_PI_4));
+    let down = tilted.inverse_transform_vector(&-V3::z());
+    let y_trial = if down.y > 0.0 { 2 } else { 3 };
+    println!("gravity in the object frame {down:?}: trials 5 and {y_trial}");
+    assert!(!l.holds_against_gravity(&tilted, &without(5)) && !l.holds_against_gravity(&tilted, &without(y_trial)));
+    assert!(l.holds_against_gravity(&tilted, &without(4)), "+z is 135° away");
+    // the class follows: a valid Q1 = 0.83 grasp without its gravity trial is a negative
+    assert_eq!(l.class(false, 5.0 / 6.0, true, false), 1);
+    assert_eq!(l.class(false, 5.0 / 6.0, true, true), 2);
 }

@@ -1,0 +1,141 @@
+//! Grasp and lift in the settled scene (issue #29): a scene grasp executed in the pile itself.
+//!
+//! # Protocol (documented in `docs/LABELS.md`)
+//! The world is the scene frame with gravity on (`physics.gravity_m_s2`): the table fixed, every
+//! instance a dynamic body at its settled pose, made of its convex parts, with friction
+//! `physics.friction` and no damping (the rest check's world, which stays put); the grasped
+//! instance weighs `lift.object_mass_kg` (default 0.1 kg, as Q1 v2), the others keep the scene's
+//! density. The hand is Q1 v2's articulated, force-limited hand
+//! ([`crate::quality::executed`]: a rapier multibody welded to a kinematic mocap body, position
+//! motors capped at the URDF's `effort`), its links colliding with the instances and the table
+//! but not with each other, at Q1 v2's time step and solver substeps, with `lift.pgs_iterations`
+//! (default 4) Gauss–Seidel iterations per substep: with Q1's one, friction lets a pinched cube
+//! creep out while the wrist rises (measured: 3 cm behind after 0.6 s, then dropped; with 4 it
+//! rides 6–7 mm below its squeezed place all the way).
+//! 1. pregrasp → grasp → squeeze exactly as Q1 v2 executes it;
+//! 2. the wrist rises `lift.height_m` (0.2 m) straight up in `lift.lift_time_s` (1 s), the motors
+//!    holding the squeeze targets;
+//! 3. the wrist holds still for `lift.hold_time_s` (1 s).
+//!
+//! **Success**: the grasped instance ends at least `lift.min_rise_m` (0.15 m) higher than it
+//! started, within `lift.max_carry_error_m` (2 cm) of where the wrist would have carried it
+//! rigidly from the end of the squeeze, and no other instance moved more than
+//! `lift.max_other_displacement_m` (2 cm) from its settled pose at any step.
+//!
+//! The check stops at the first step at which another instance has moved too far (the lift has
+//! failed whatever follows); the rise and carry error are then those of that step.
+//!
+//! A scene lifts `lift.per_class[c]` of its grasps of class `c` (chosen evenly in the scene's
+//! grasp order), each in a fresh world: deterministic, whatever the thread count.
+
+use rapier3d_f64::prelude as rp;
+use serde::{Deserialize, Serialize};
+
+use super::build::DropObject;
+use super::spec::SceneSpec;
+use crate::hand::HandModel;
+use crate::math::{from_parry_pose, to_parry_pose, Pose};
+use crate::quality::executed::{drive_execution, execution_world, ExecutedGrasp, ExecutionModel};
+use crate::quality::sim_trial::Q1Settings;
+
+/// The lift check of one scene grasp.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LiftResult {
+    /// Every condition of the protocol held.
+    pub success: bool,
+    /// How much higher the grasped instance ended, m (negative: lower).
+    pub rise_m: f64,
+    /// Distance of its final position from where the wrist would have carried it rigidly, m.
+    pub carry_error_m: f64,
+    /// The largest displacement of any other instance from its settled pose, over every step, m.
+    pub other_displacement_m: f64,
+}
+
+/// A grasp to lift: the wrist poses in the scene frame, the joints.
+#[derive(Clone, Copy, Debug)]
+pub struct LiftGrasp<'a> {
+    /// Pregrasp wrist pose, scene frame.
+    pub pregrasp_scene_from_wrist: &'a Pose,
+    /// Pregrasp joints, rad.
+    pub pregrasp_q: &'a [f64],
+    /// Grasp wrist pose, scene frame.
+    pub scene_from_wrist: &'a Pose,
+    /// Grasp joints, rad.
+    pub q: &'a [f64],
+    /// Squeeze joint targets, rad.
+    pub squeeze_q: &'a [f64],
+}
+
+/// Collision groups: the hand meets the scene (instances and table), not itself.
+fn hand_groups() -> rp::InteractionGroups {
+    rp::InteractionGroups::new(rp::Group::GROUP_1, rp::Group::GROUP_2, rp::InteractionTestMode::And)
+}
+
+fn scene_groups() -> rp::InteractionGroups {
+    rp::InteractionGroups::new(rp::Group::GROUP_2, rp::Group::GROUP_1 | rp::Group::GROUP_2, rp::InteractionTestMode::And)
+}
+
+/// Lift grasp `g` of instance `target` in the scene `instances` (drop shapes and settled
+/// `scene_from_object` poses), with `hand` prepared for execution as `model` under `q1`'s
+/// execution settings (see the module's protocol).
+#[allow(clippy::too_many_arguments)]
+pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, hand: &HandModel, model: &ExecutionModel, q1: &Q1Settings, g: &LiftGrasp) -> LiftResult {
+    let l = &spec.lift;
+    let ph = &spec.physics;
+    let mut world = execution_world(q1);
+    world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
+    // one Gauss–Seidel iteration per substep (Q1's setting, where nothing moves fast) lets a
+    // carried object creep out of a pinch at centimetres per second: more here
+    world.integration_parameters.num_internal_pgs_iterations = l.pgs_iterations.max(1);
+    let [sx, sy] = spec.table.size_m;
+    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
+    world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction).collision_groups(scene_groups()), Some(table));
+    let bodies: Vec<rp::RigidBodyHandle> = instances
+        .iter()
+        .enumerate()
+        .map(|(k, (d, pose))| {
+            let b = world.insert_body(rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(pose)).can_sleep(false));
+            let c = rp::ColliderBuilder::new(d.shape.clone()).friction(ph.friction).collision_groups(scene_groups());
+            let c = if k == target && l.object_mass_kg > 0.0 { c.mass(l.object_mass_kg) } else { c.density(ph.density_kg_m3) };
+            world.insert_collider(c, Some(b));
+            b
+        })
+        .collect();
+    let h = model.insert_hand(&mut world, hand, q1, g.pregrasp_scene_from_wrist, g.pregrasp_q, hand_groups());
+    let start: Vec<Pose> = instances.iter().map(|(_, p)| *p).collect();
+    // the largest displacement of another instance so far
+    let mut other = 0.0f64;
+    let mut track = |w: &rp::PhysicsWorld| {
+        for (k, (b, p0)) in bodies.iter().zip(&start).enumerate() {
+            if k != target {
+                other = other.max((from_parry_pose(w.bodies[*b].position()).translation.vector - p0.translation.vector).norm());
+            }
+        }
+        other
+    };
+    // once another instance has moved too far the lift has failed, whatever follows: stop there
+    let exec = ExecutedGrasp { pregrasp_object_from_wrist: g.pregrasp_scene_from_wrist, pregrasp_q: g.pregrasp_q, object_from_wrist: g.scene_from_wrist, q: g.q, squeeze_q: g.squeeze_q };
+    let mut going = drive_execution(&mut world, &h, hand, q1, &exec, |w| track(w) <= l.max_other_displacement_m);
+    // the instance in the wrist frame at the end of the squeeze: where a rigid carry keeps it
+    let wrist_from_target = g.scene_from_wrist.inverse() * from_parry_pose(world.bodies[bodies[target]].position());
+    let lift_steps = (l.lift_time_s / q1.dt_s).round().max(1.0) as usize;
+    let hold_steps = (l.hold_time_s / q1.dt_s).round() as usize;
+    let mut wrist = *g.scene_from_wrist;
+    for i in 0..lift_steps + hold_steps {
+        if !going {
+            break;
+        }
+        let up = l.height_m * ((i + 1).min(lift_steps) as f64 / lift_steps as f64);
+        wrist = Pose::translation(0.0, 0.0, up) * g.scene_from_wrist;
+        world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&wrist));
+        world.step();
+        going = track(&world) <= l.max_other_displacement_m;
+
+    }
+    let other = track(&world);
+    let end = from_parry_pose(world.bodies[bodies[target]].position());
+    let rise_m = end.translation.vector.z - start[target].translation.vector.z;
+    let carry_error_m = ((wrist * wrist_from_target).translation.vector - end.translation.vector).norm();
+    let success = l.success(rise_m, carry_error_m, other);
+    LiftResult { success, rise_m, carry_error_m, other_displacement_m: other }
+}
