@@ -182,6 +182,7 @@ pub fn scene_grasps(scenes: &[&SceneOutput], object_ids: &[String], hand_names: 
         .col("lift_carry_error_m", f(&|g| g.lift.map_or(f64::NAN, |l| l.carry_error_m)))
         .col("lift_other_displacement_m", f(&|g| g.lift.map_or(f64::NAN, |l| l.other_displacement_m)))
         .col("holds_against_gravity", Col::Bool(all.iter().map(|(_, g)| g.label.holds_against_gravity).collect()))
+        .col("neighbour_contact_up", f(&|g| g.label.neighbour_contact_up))
         .col("collides", Col::Bool(all.iter().map(|(_, g)| g.label.collides).collect()))
         .col("class", Col::U8(all.iter().map(|(_, g)| g.label.class).collect()))
 }

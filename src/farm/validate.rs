@@ -179,7 +179,7 @@ pub fn validate(dir: &Path) -> Result<Validation> {
             c.bool("collides")?,
             c.u8("class")?,
         );
-        let (hold, sid, inst) = (c.bool("holds_against_gravity")?, c.u64("scene_id")?, c.u16("instance")?);
+        let (hold, sid, inst, nup) = (c.bool("holds_against_gravity")?, c.u64("scene_id")?, c.u16("instance")?, c.f64("neighbour_contact_up")?);
         let (lchk, lok, lrise, lcarry, lother) = (c.bool("lift_checked")?, c.bool("lift_success")?, c.f64("lift_rise_m")?, c.f64("lift_carry_error_m")?, c.f64("lift_other_displacement_m")?);
         let lift = &m.settings.spec.lift;
         for r in 0..b.num_rows() {
@@ -214,7 +214,7 @@ pub fn validate(dir: &Path) -> Result<Validation> {
                 Some(_) => {}
                 None => v.err(format!("{}: row {r}: scene {} has no instance {}", f.path, sid[r], inst[r])),
             }
-            let want = l.class(col[r], *q1, *valid, hold[r]);
+            let want = l.class(col[r], *q1, *valid, hold[r], nup[r]);
             if cls[r] != want {
                 v.err(format!("{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid} give {want}", f.path, cls[r], col[r]));
             }

@@ -388,6 +388,30 @@ pub fn lowest_point_z(d: &DropObject, scene_from_object: &Pose) -> f64 {
     d.vertices.iter().map(|v| (scene_from_object * v).z).fold(f64::INFINITY, f64::min)
 }
 
+/// How instance `b` touches instance `a`: over the contacts of their convex parts closer than
+/// `margin_m`, the largest upward (scene +z) component of the contact normal pointing from `a`
+/// to `b` (1: `b` rests right on top of `a`; 0: side by side; −1: `a` rests on `b`); `None`
+/// when they are further apart.
+pub fn contact_up(a: &DropObject, pa: &Pose, b: &DropObject, pb: &Pose, margin_m: f64) -> Option<f64> {
+    let (qa, qb) = (to_parry_pose(pa), to_parry_pose(pb));
+    if !a.shape.compute_aabb(&qa).loosened(margin_m).intersects(&b.shape.compute_aabb(&qb)) {
+        return None;
+    }
+    let mut up: Option<f64> = None;
+    for sa in &a.parts {
+        let xa = sa.compute_aabb(&qa).loosened(margin_m);
+        for sb in &b.parts {
+            if !xa.intersects(&sb.compute_aabb(&qb)) {
+                continue;
+            }
+            if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&qa, sa.as_ref(), &qb, sb.as_ref(), margin_m) {
+                up = Some(up.map_or(c.normal1.z, |u| u.max(c.normal1.z)));
+            }
+        }
+    }
+    up
+}
+
 /// Deepest penetration between two instances' convex parts (m, 0 when apart).
 pub fn pair_penetration(a: &DropObject, pa: &Pose, b: &DropObject, pb: &Pose) -> f64 {
     let (qa, qb) = (to_parry_pose(pa), to_parry_pose(pb));

@@ -178,6 +178,14 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
     let geo = SceneGeometry::new(&geo_in);
     let mut grasps = Vec::new();
     let cap = spec.labels.clearance_cap_m;
+    // per instance: how its neighbours touch it (the largest upward contact normal; NaN: none)
+    let touch: Vec<f64> = (0..scene.instances.len())
+        .map(|k| {
+            let (a, pa) = (&ctx.drops[scene.instances[k].object], &scene.instances[k].scene_from_object);
+            let ups = scene.instances.iter().enumerate().filter(|(j, _)| *j != k).filter_map(|(_, b)| build::contact_up(a, pa, &ctx.drops[b.object], &b.scene_from_object, spec.labels.contact_margin_m));
+            ups.fold(f64::NAN, f64::max)
+        })
+        .collect();
     for (h, hand) in ctx.hands.iter().enumerate() {
         let checker = HandChecker::new(hand);
         for (k, inst) in scene.instances.iter().enumerate() {
@@ -186,7 +194,7 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
                 let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
                 let q2 = checker.check_execution(&geo, &pre, &g.pregrasp_q, &scene_from_wrist, &g.q, &g.squeeze_q, k, cap, spec.labels.approach_configs);
                 let holds = spec.labels.holds_against_gravity(&inst.scene_from_object, &g.q1_passed);
-                grasps.push(SceneGrasp { instance: (k + 1) as u16, hand: h, grasp_id: g.grasp_id, scene_from_wrist, label: label(q2, g.q1, g.valid, holds, &spec.labels), lift: None });
+                grasps.push(SceneGrasp { instance: (k + 1) as u16, hand: h, grasp_id: g.grasp_id, scene_from_wrist, label: label(q2, g.q1, g.valid, holds, touch[k], &spec.labels), lift: None });
             }
         }
     }

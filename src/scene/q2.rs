@@ -340,6 +340,9 @@ pub struct SceneGraspLabel {
     /// [`LabelSpec::holds_against_gravity`]: the object-level trials that push the object the
     /// way the scene's gravity does all passed.
     pub holds_against_gravity: bool,
+    /// The largest upward component of the contact normals from the grasped instance to the
+    /// instances touching it ([`crate::scene::build::contact_up`]; NaN: none touches it).
+    pub neighbour_contact_up: f64,
     /// [`LabelSpec::collides`] of it.
     pub collides: bool,
     /// 0 collision, 1 negative, 2 positive.
@@ -348,9 +351,9 @@ pub struct SceneGraspLabel {
 
 /// Label a grasp from its Q2 along the execution, its object-level quality and whether its
 /// trials along the scene's gravity held.
-pub fn label(q2: ExecutionQ2, q1: f64, valid: bool, holds_against_gravity: bool, spec: &LabelSpec) -> SceneGraspLabel {
+pub fn label(q2: ExecutionQ2, q1: f64, valid: bool, holds_against_gravity: bool, neighbour_contact_up: f64, spec: &LabelSpec) -> SceneGraspLabel {
     let collides = spec.collides(q2.deepest_penetration_m(), q2.pregrasp.clearance_m);
-    SceneGraspLabel { q2, holds_against_gravity, collides, class: spec.class(collides, q1, valid, holds_against_gravity) }
+    SceneGraspLabel { q2, holds_against_gravity, neighbour_contact_up, collides, class: spec.class(collides, q1, valid, holds_against_gravity, neighbour_contact_up) }
 }
 
 /// Indices of the scene points inside a hand's crop cylinder (axis along the approach direction

@@ -248,6 +248,13 @@ pub struct LabelSpec {
     /// gravity (in the object frame) to have passed, rad (default π/3, 60°: at least one of the
     /// six axis trials always is).
     pub gravity_trials_within_rad: f64,
+    /// Two instances closer than this touch, m (default 0.002) …
+    pub contact_margin_m: f64,
+    /// … and a positive needs every instance touching the grasped one to do so with a contact
+    /// normal (from the grasped instance to it) whose upward component is below this (default −0.2,
+    /// 12° below the horizontal: only what the grasped instance rests on may touch it, nothing
+    /// beside it or on top, which a lift drags along; 2: no limit).
+    pub max_neighbour_contact_up: f64,
     /// Clearance is reported up to this distance (larger is clipped), m (default 0.01).
     pub clearance_cap_m: f64,
     /// Evaluator crop: cylinder along the hand's approach, per hand (missing: `default_crop`).
@@ -370,7 +377,7 @@ impl Default for CameraSpec {
 }
 impl Default for LabelSpec {
     fn default() -> Self {
-        Self { penetration_threshold_m: 0.001, clearance_m: 0.0025, approach_configs: 10, gravity_trials_within_rad: std::f64::consts::FRAC_PI_3, clearance_cap_m: 0.01, crop: BTreeMap::new(), default_crop: CropSpec::default() }
+        Self { penetration_threshold_m: 0.001, clearance_m: 0.0025, approach_configs: 10, gravity_trials_within_rad: std::f64::consts::FRAC_PI_3, contact_margin_m: 0.002, max_neighbour_contact_up: -0.2, clearance_cap_m: 0.01, crop: BTreeMap::new(), default_crop: CropSpec::default() }
     }
 }
 impl Default for CropSpec {
@@ -426,12 +433,13 @@ impl LabelSpec {
         deepest_penetration_m > self.penetration_threshold_m || pregrasp_clearance_m < self.clearance_m
     }
 
-    /// The class rule: 0 collides; 1 negative (Q1 < 0.5, not valid at object level, or a trial
-    /// along the scene's gravity failed); 2 positive.
-    pub fn class(&self, collides: bool, q1: f64, valid: bool, holds_against_gravity: bool) -> u8 {
+    /// The class rule: 0 collides; 1 negative (Q1 < 0.5, not valid at object level, a trial
+    /// along the scene's gravity failed, or a neighbour touches the grasped instance from above
+    /// `max_neighbour_contact_up`; NaN: none touches); 2 positive.
+    pub fn class(&self, collides: bool, q1: f64, valid: bool, holds_against_gravity: bool, neighbour_contact_up: f64) -> u8 {
         if collides {
             0
-        } else if q1 < 0.5 || !valid || !holds_against_gravity {
+        } else if q1 < 0.5 || !valid || !holds_against_gravity || neighbour_contact_up >= self.max_neighbour_contact_up {
             1
         } else {
             2
@@ -571,6 +579,8 @@ impl SceneSpec {
         c.range("labels.clearance_m", l.clearance_m, 0.0, false, 0.1)?;
         c.count("labels.approach_configs", l.approach_configs as u64, 1, 1000)?;
         c.range("labels.gravity_trials_within_rad", l.gravity_trials_within_rad, 0.0, false, std::f64::consts::PI)?;
+        c.range("labels.contact_margin_m", l.contact_margin_m, 0.0, false, 0.1)?;
+        c.range("labels.max_neighbour_contact_up", l.max_neighbour_contact_up, -1.0, false, 2.0)?;
         c.range("labels.clearance_cap_m", l.clearance_cap_m, l.clearance_m, true, 1.0)?;
         for (name, crop) in l.crop.iter().map(|(k, v)| (format!("labels.crop.{k}"), v)).chain(std::iter::once(("labels.default_crop".to_string(), &l.default_crop))) {
             c.range(&format!("{name}.radius_m"), crop.radius_m, 0.0, true, 2.0)?;

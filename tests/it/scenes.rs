@@ -217,13 +217,13 @@ fn q2_of_a_buried_grasp_is_large_and_of_a_free_grasp_zero() {
     assert!(under.penetration_m > 0.03, "{under:?}");
     // classes from the labels: the hand held still at the free pose, and buried in the can
     let still = |w: &Pose, exclude| checker.check_execution(&geo, w, &q, w, &q, &q, exclude, cap, 10);
-    let l = label(still(&pc, 0), 1.0, true, true, &spec.labels);
+    let l = label(still(&pc, 0), 1.0, true, true, f64::NAN, &spec.labels);
     assert_eq!((l.collides, l.class), (true, 0));
     let free_exec = still(&Pose::translation(0.0, 0.0, 0.6), usize::MAX);
     assert_eq!(free_exec.grasp, free);
-    let l = label(free_exec, 1.0, true, true, &spec.labels);
+    let l = label(free_exec, 1.0, true, true, f64::NAN, &spec.labels);
     assert_eq!((l.collides, l.class), (false, 2));
-    let l = label(free_exec, 0.33, false, true, &spec.labels);
+    let l = label(free_exec, 0.33, false, true, f64::NAN, &spec.labels);
     assert_eq!(l.class, 1);
 }
 
@@ -254,11 +254,11 @@ fn issue_29_an_approach_through_a_neighbour_is_class_0_though_its_ends_are_free(
     assert!(e.approach_penetration_m > 0.01, "the middle of the approach is inside the can: {e:?}");
     assert!((0.3..=0.7).contains(&e.approach_min_at), "deepest near the middle: {e:?}");
     assert_eq!(e.approach_min_clearance_m, -e.approach_penetration_m);
-    let l = label(e, 1.0, true, true, &spec.labels);
+    let l = label(e, 1.0, true, true, f64::NAN, &spec.labels);
     assert_eq!((l.collides, l.class), (true, 0));
     // the same approach with the can as the grasped instance: nothing else is in the way
     let own = checker.check_execution(&geo, &pre, &q, &grasp, &q, &q, 1, cap, spec.labels.approach_configs);
-    assert_eq!(label(own, 1.0, true, true, &spec.labels).class, 2, "{own:?}");
+    assert_eq!(label(own, 1.0, true, true, f64::NAN, &spec.labels).class, 2, "{own:?}");
     // the hand still beside the can (held up at the height of the fingers: Q2 needs no physics)
     // at a pose where closing its fingers reaches into it
     let up = Pose::translation(0.0, 0.0, 0.2);
@@ -269,7 +269,7 @@ fn issue_29_an_approach_through_a_neighbour_is_class_0_though_its_ends_are_free(
     let hit = poses.map(|w| checker.check_execution(&geo, &w, &q, &w, &q, &closed, 0, cap, 10)).find(|s| s.approach_penetration_m == 0.0 && s.pregrasp.clearance_m >= spec.labels.clearance_m && s.squeeze.penetration_m > 0.002);
     let s = hit.expect("some pose beside the can is clear with open fingers and closes into it");
     println!("squeeze into the can: {s:?}");
-    assert_eq!(label(s, 1.0, true, true, &spec.labels).class, 0, "{s:?}");
+    assert_eq!(label(s, 1.0, true, true, f64::NAN, &spec.labels).class, 0, "{s:?}");
 }
 
 #[test]
@@ -365,6 +365,31 @@ fn issue_29_the_trials_along_the_scene_gravity_decide_holds_against_gravity() {
     assert!(!l.holds_against_gravity(&tilted, &without(5)) && !l.holds_against_gravity(&tilted, &without(y_trial)));
     assert!(l.holds_against_gravity(&tilted, &without(4)), "+z is 135° away");
     // the class follows: a valid Q1 = 0.83 grasp without its gravity trial is a negative
-    assert_eq!(l.class(false, 5.0 / 6.0, true, false), 1);
-    assert_eq!(l.class(false, 5.0 / 6.0, true, true), 2);
+    assert_eq!(l.class(false, 5.0 / 6.0, true, false, f64::NAN), 1);
+    assert_eq!(l.class(false, 5.0 / 6.0, true, true, f64::NAN), 2);
+}
+
+/// Issue 29: how neighbours touch an instance, against the geometry of two 4 cm cubes: stacked
+/// (+1 from the bottom one, −1 from the top one), side by side (0), 1 cm apart (none); and the
+/// class rule keeps out a grasp of an instance touched from the side or from above.
+#[test]
+fn issue_29_contact_up_sees_stacked_side_by_side_and_apart_cubes() {
+    use dexfarm::scene::build::contact_up;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (_, cube) = crate::grasp::hand_and_cube(tmp.path(), crate::grasp::PINCH_URDF);
+    let d = DropObject::new(&cube);
+    let m = SceneSpec::default().labels.contact_margin_m;
+    let (bottom, top) = (Pose::translation(0.0, 0.0, 0.02), Pose::translation(0.0, 0.0, 0.0605));
+    let up = contact_up(&d, &bottom, &d, &top, m).expect("stacked cubes touch");
+    let down = contact_up(&d, &top, &d, &bottom, m).expect("stacked cubes touch");
+    println!("stacked: {up} from below, {down} from above");
+    assert!(up > 0.99 && down < -0.99);
+    let side = contact_up(&d, &bottom, &d, &Pose::translation(0.0405, 0.0, 0.02), m).expect("side by side");
+    assert!(side.abs() < 1e-6, "{side}");
+    assert_eq!(contact_up(&d, &bottom, &d, &Pose::translation(0.05, 0.0, 0.02), m), None);
+    let l = SceneSpec::default().labels;
+    assert_eq!(l.class(false, 1.0, true, true, up), 1, "another rests on it");
+    assert_eq!(l.class(false, 1.0, true, true, side), 1, "another stands against it");
+    assert_eq!(l.class(false, 1.0, true, true, down), 2, "it rests on another");
+    assert_eq!(l.class(false, 1.0, true, true, f64::NAN), 2, "nothing touches it");
 }
