@@ -130,7 +130,6 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
         world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&wrist));
         world.step();
         going = track(&world) <= l.max_other_displacement_m;
-
     }
     let other = track(&world);
     let end = from_parry_pose(world.bodies[bodies[target]].position());

@@ -207,13 +207,14 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
         let of_class: Vec<usize> = (0..grasps.len()).filter(|&i| usize::from(grasps[i].label.class) == class).collect();
         let m = (want as usize).min(of_class.len());
         for k in 0..m {
-            let sg = &grasps[of_class[k * of_class.len() / m]];
+            let i = of_class[k * of_class.len() / m];
+            let sg = &grasps[i];
             let inst = &scene.instances[sg.instance as usize - 1];
             let Some(g) = ctx.grasps[inst.object][sg.hand].iter().find(|g| g.grasp_id == sg.grasp_id) else { continue };
             let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
             let lg = LiftGrasp { pregrasp_scene_from_wrist: &pre, pregrasp_q: &g.pregrasp_q, scene_from_wrist: &sg.scene_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
             let r = lift::lift(spec, &piles, sg.instance as usize - 1, &ctx.hands[sg.hand], &ctx.execution[sg.hand], &ctx.q1, &lg);
-            grasps[of_class[k * of_class.len() / m]].lift = Some(r);
+            grasps[i].lift = Some(r);
         }
     }
     let t4 = Instant::now();
