@@ -8,9 +8,11 @@
 //! the seed.
 //!
 //! **Judge**: the chosen grasp's Q1 by the farm's simulation trial (the object alone), and in a
-//! scene also the farm's Q2 check against the other objects and the table at the grasp and the
-//! pre-grasp. Success = Q1 ≥ 0.5 (the object is held), and in clutter also no collision — the
-//! farm's class 2. In a scene the detection keeps the hand 1 cm above the table top.
+//! scene also the farm's Q2 check against the other objects and the table along the execution
+//! (the approach from the pre-grasp, the grasp, the squeeze: `LabelSpec::collides`). Success =
+//! Q1 ≥ 0.5 (the object is held), and in clutter also no collision; the farm's class 2 also asks
+//! for the gravity trial and a free instance, which the judge does not (yet). In a scene the
+//! detection keeps the hand 1 cm above the table top.
 //!
 //! **Eval**: held-out objects (the CVAE run's validation objects) alone with the known hand
 //! (`dlr_hit2`) and the unknown hand (`leap`), and held-out scenes (the evaluator run's
@@ -178,10 +180,10 @@ pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Optio
     let collides = scene.is_some_and(|s| {
         let checker = dexfarm::scene::q2::HandChecker::new(hand);
         let cap = s.labels.clearance_cap_m;
-        let at = checker.check(s.geometry, &c.scene_from_wrist, &g.q, s.instance, cap);
+        // Q2 along the execution: the approach from the pregrasp, the grasp and the squeeze
         let pre_pose = c.scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
-        let pre = checker.check(s.geometry, &pre_pose, &g.pregrasp_q, s.instance, cap);
-        dexfarm::scene::q2::label(at, pre, r.q1, true, s.labels).collides
+        let e = checker.check_execution(s.geometry, &pre_pose, &g.pregrasp_q, &c.scene_from_wrist, &g.q, &g.squeeze_q, s.instance, cap, s.labels.approach_configs);
+        s.labels.collides(e.deepest_penetration_m(), e.pregrasp.clearance_m)
     });
     Outcome { q1: r.q1, collides, success: r.q1 >= 0.5 && !collides }
 }
