@@ -8,10 +8,12 @@
 //! every object has been slower than the settle thresholds for `quiet_steps` steps (or rapier
 //! put it to sleep), at most `max_steps`. An object that falls off the table, or the new object
 //! when the cap is hit, is removed and a new object is drawn. At the end the pile settles once
-//! more, then the **rest check** runs: `settle.rest_s` (1 s) more without the damping of
-//! `physics`, every body awake; a pile in which an instance moves more than `rest_max_drift_m`
+//! more, then the **rest check** runs: the poses loaded into a fresh world (no velocities, no
+//! contact history, as a reader of the dataset starts) and simulated `settle.rest_s` (1 s)
+//! without the damping of `physics`, every body awake; a pile in which an instance moves more than `rest_max_drift_m`
 //! (2 mm) or turns more than `rest_max_drift_rad` (2°) is settled again and checked again, up to
-//! `rest_retries` times, and then fails the scene ([`SceneError::NotAtRest`], which the farm
+//! `rest_retries` times (so is one in which two instances, or one and the table, interpenetrate
+//! more than `rest_max_penetration_m`, 1 mm), and then fails the scene ([`SceneError::NotAtRest`], which the farm
 //! records in `failures.jsonl`). The poses at the start of the passing check are the final
 //! poses (`scene_from_object`); the drift, the re-settles and the deepest inter-instance and
 //! table penetrations there (parry, convex parts) go into [`SettleStats`]. Dynamics use each
@@ -97,7 +99,7 @@ pub enum SceneError {
     #[error("gave up after {0} replaced objects (they kept falling off or never settled)")]
     TooManyReplacements(u32),
     /// The pile kept moving in the rest check.
-    #[error("settle.rest_*: the pile is not at rest after {tries} rest checks (an instance moved {drift_m} m and turned {drift_rad} rad in the last)")]
+    #[error("settle.rest_*: the pile is not at rest after {tries} rest checks (in the last an instance moved {drift_m} m and turned {drift_rad} rad; deepest penetration {penetration_m} m)")]
     NotAtRest {
         /// rest checks run
         tries: u32,
@@ -105,6 +107,8 @@ pub enum SceneError {
         drift_m: f64,
         /// largest rotation in the last, rad
         drift_rad: f64,
+        /// deepest penetration (between instances or into the table) at the start of the last, m
+        penetration_m: f64,
     },
 }
 
@@ -242,18 +246,7 @@ pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Resu
     let o = &spec.objects;
     let count = if o.count_max > o.count_min { rng.random_range(o.count_min..=o.count_max) } else { o.count_min } as usize;
     let ph = &spec.physics;
-    let mut world = rp::PhysicsWorld::default();
-    world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
-    world.integration_parameters.dt = ph.dt_s;
-    // rapier reuses contacts of pairs that moved less than 5 cm (× length unit) since their last
-    // update: far too coarse for household objects, which then rock for ever on stale contacts
-    world.integration_parameters.contact_recycling = false;
-    // clustering merges the manifolds of a compound's parts into one; with our multi-part
-    // objects it injected energy (a screwdriver rolled for 400 steps); per-part manifolds settle
-    world.integration_parameters.contact_clustering = false;
-    let [sx, sy] = spec.table.size_m;
-    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
-    world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction).restitution(ph.restitution), Some(table));
+    let mut world = table_world(spec);
     let mut bodies: Vec<Body> = Vec::new();
     let mut stats = SettleStats::default();
     let mut removed = Vec::new();
@@ -298,8 +291,7 @@ pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Resu
             stats.replaced += 1;
             continue;
         };
-        let rb = world.insert_body(rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(&pose)).linear_damping(ph.linear_damping).angular_damping(ph.angular_damping));
-        world.insert_collider(rp::ColliderBuilder::new(d.shape.clone()).density(ph.density_kg_m3).friction(ph.friction).restitution(ph.restitution), Some(rb));
+        let rb = insert_instance(&mut world, d, &pose, spec, true);
         bodies.push(Body { object: i, handle: rb });
         removed.clear();
         let (steps, ok) = settle(&mut world, &mut bodies, spec, &mut removed);
@@ -326,61 +318,100 @@ pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Resu
         stats.steps += steps;
         stats.replaced += removed.len() as u32;
         stats.final_max_speed_m_s = bodies.iter().map(|b| world.bodies[b.handle].linvel().length()).fold(0.0, f64::max);
-        let (poses, d, r, steps) = rest_check(&mut world, &bodies, spec);
+        let (poses, d, r, steps, mut fresh, handles) = rest_check(&world, pool, &bodies, spec);
         stats.steps += steps;
         (stats.rest_drift_m, stats.rest_drift_rad) = (d, r);
-        if d <= s.rest_max_drift_m && r <= s.rest_max_drift_rad {
+        (stats.rest_penetration_m, stats.rest_table_penetration_m) = rest_penetrations(pool, &bodies, &poses);
+        let pen = stats.rest_penetration_m.max(stats.rest_table_penetration_m);
+        if d <= s.rest_max_drift_m && r <= s.rest_max_drift_rad && pen <= s.rest_max_penetration_m {
             break poses;
         }
         if stats.rest_resettles >= s.rest_retries {
-            return Err(SceneError::NotAtRest { tries: stats.rest_resettles + 1, drift_m: d, drift_rad: r });
+            return Err(SceneError::NotAtRest { tries: stats.rest_resettles + 1, drift_m: d, drift_rad: r, penetration_m: pen });
         }
         stats.rest_resettles += 1;
+        // settle on from where the check left the pile, with the damping back on
+        for (b, h) in bodies.iter_mut().zip(handles) {
+            let rb = &mut fresh.bodies[h];
+            rb.set_linear_damping(ph.linear_damping);
+            rb.set_angular_damping(ph.angular_damping);
+            b.handle = h;
+        }
+        world = fresh;
     };
     // an object lost in the final settle leaves the scene one short; that is recorded, not hidden
     let instances: Vec<Instance> = bodies.iter().zip(poses).map(|(b, p)| Instance { object: b.object, object_id: pool.objects[b.object].id.clone(), scene_from_object: p }).collect();
-    for (i, a) in instances.iter().enumerate() {
-        let da = &pool.objects[a.object];
-        // each part's box is exact in z (a convex part's lowest vertex); the compound's is not
-        let pa = to_parry_pose(&a.scene_from_object);
-        let low = da.parts.iter().map(|p| p.compute_aabb(&pa).mins.z).fold(f64::INFINITY, f64::min);
-        stats.rest_table_penetration_m = stats.rest_table_penetration_m.max(-low);
-        for b in &instances[i + 1..] {
-            stats.rest_penetration_m = stats.rest_penetration_m.max(pair_penetration(da, &a.scene_from_object, &pool.objects[b.object], &b.scene_from_object));
-        }
-    }
     Ok(Scene { index, instances, stats })
 }
 
-/// The rest check: `settle.rest_s` of simulation from the current state with every body awake
-/// and without the damping of `physics` (restored afterwards). Returns the poses at the start,
-/// the largest displacement (m) and rotation (rad) of any body from them over every step, and
-/// the steps run.
-fn rest_check(world: &mut rp::PhysicsWorld, bodies: &[Body], spec: &SceneSpec) -> (Vec<Pose>, f64, f64, u32) {
+/// At the given poses: the deepest penetration between two instances and the deepest of an
+/// instance into the table, m (0 when none).
+fn rest_penetrations(pool: &Pool, bodies: &[Body], poses: &[Pose]) -> (f64, f64) {
+    let (mut between, mut table) = (0.0f64, 0.0f64);
+    for (i, (a, pa)) in bodies.iter().zip(poses).enumerate() {
+        let da = &pool.objects[a.object];
+        // each part's box is exact in z (a convex part's lowest vertex); the compound's is not
+        let qa = to_parry_pose(pa);
+        let low = da.parts.iter().map(|p| p.compute_aabb(&qa).mins.z).fold(f64::INFINITY, f64::min);
+        table = table.max(-low);
+        for (b, pb) in bodies[i + 1..].iter().zip(&poses[i + 1..]) {
+            between = between.max(pair_penetration(da, pa, &pool.objects[b.object], pb));
+        }
+    }
+    (between, table)
+}
+
+/// The scene's physics world with the table in it (top face at z = 0) and nothing else.
+fn table_world(spec: &SceneSpec) -> rp::PhysicsWorld {
+    let ph = &spec.physics;
+    let mut world = rp::PhysicsWorld::default();
+    world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
+    world.integration_parameters.dt = ph.dt_s;
+    // rapier reuses contacts of pairs that moved less than 5 cm (× length unit) since their last
+    // update: far too coarse for household objects, which then rock for ever on stale contacts
+    world.integration_parameters.contact_recycling = false;
+    // clustering merges the manifolds of a compound's parts into one; with our multi-part
+    // objects it injected energy (a screwdriver rolled for 400 steps); per-part manifolds settle
+    world.integration_parameters.contact_clustering = false;
+    // stiffer contacts than rapier's 30 Hz, or the pile sinks into itself (see PhysicsSpec)
+    world.integration_parameters.contact_softness.natural_frequency = ph.contact_stiffness_hz;
+    let [sx, sy] = spec.table.size_m;
+    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
+    world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction).restitution(ph.restitution), Some(table));
+    world
+}
+
+/// Add an instance as a dynamic body at `scene_from_object`, with the damping of `physics`
+/// (`damped`) or none and never asleep (the rest check).
+fn insert_instance(world: &mut rp::PhysicsWorld, d: &DropObject, scene_from_object: &Pose, spec: &SceneSpec, damped: bool) -> rp::RigidBodyHandle {
+    let ph = &spec.physics;
+    let b = rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(scene_from_object));
+    let b = if damped { b.linear_damping(ph.linear_damping).angular_damping(ph.angular_damping) } else { b.can_sleep(false) };
+    let rb = world.insert_body(b);
+    world.insert_collider(rp::ColliderBuilder::new(d.shape.clone()).density(ph.density_kg_m3).friction(ph.friction).restitution(ph.restitution), Some(rb));
+    rb
+}
+
+/// The rest check: the current poses loaded into a fresh world (no velocities, no contact
+/// history: as anyone who reads the poses back starts) and simulated for `settle.rest_s`
+/// without the damping of `physics`, every body awake. Returns the poses at the start, the
+/// largest displacement (m) and rotation (rad) of any body from them over every step, the steps
+/// run, and the fresh world with its bodies (in `bodies`' order) where a failed check settles on.
+fn rest_check(world: &rp::PhysicsWorld, pool: &Pool, bodies: &[Body], spec: &SceneSpec) -> (Vec<Pose>, f64, f64, u32, rp::PhysicsWorld, Vec<rp::RigidBodyHandle>) {
     let steps = (spec.settle.rest_s / spec.physics.dt_s).round() as u32;
     let start: Vec<Pose> = bodies.iter().map(|b| pose_of(world, b.handle)).collect();
-    for b in bodies {
-        let rb = &mut world.bodies[b.handle];
-        rb.set_linear_damping(0.0);
-        rb.set_angular_damping(0.0);
-        rb.wake_up(true);
-    }
+    let mut fresh = table_world(spec);
+    let handles: Vec<rp::RigidBodyHandle> = bodies.iter().zip(&start).map(|(b, p)| insert_instance(&mut fresh, &pool.objects[b.object], p, spec, false)).collect();
     let (mut d, mut r) = (0.0f64, 0.0f64);
     for _ in 0..steps {
-        world.step();
-        for (b, p0) in bodies.iter().zip(&start) {
-            let p = pose_of(world, b.handle);
+        fresh.step();
+        for (h, p0) in handles.iter().zip(&start) {
+            let p = pose_of(&fresh, *h);
             d = d.max((p.translation.vector - p0.translation.vector).norm());
             r = r.max(p0.rotation.angle_to(&p.rotation));
         }
     }
-    let ph = &spec.physics;
-    for b in bodies {
-        let rb = &mut world.bodies[b.handle];
-        rb.set_linear_damping(ph.linear_damping);
-        rb.set_angular_damping(ph.angular_damping);
-    }
-    (start, d, r, steps)
+    (start, d, r, steps, fresh, handles)
 }
 
 /// Lowest point of an instance above the table (m; negative = below the table top).

@@ -156,6 +156,11 @@ pub struct PhysicsSpec {
     /// Angular velocity damping, 1/s (default 2.0): stands in for rolling resistance, which
     /// rapier's contacts do not model, so cans and bottles on their side come to rest.
     pub angular_damping: f64,
+    /// Stiffness of contacts between objects: the natural frequency of rapier's soft contact
+    /// constraint, Hz (default 120). rapier's own default, 30 Hz, lets a pile sink into itself
+    /// under its weight (median 0.35 mm, 11 % of scenes above 1 mm, up to 4 mm: docs/bench.md);
+    /// contacts with the table keep rapier's 60 Hz.
+    pub contact_stiffness_hz: f64,
 }
 
 /// Settle criteria.
@@ -177,7 +182,10 @@ pub struct SettleSpec {
     pub rest_max_drift_m: f64,
     /// … and turns at most this much, rad (default 0.0349, 2°).
     pub rest_max_drift_rad: f64,
-    /// Times a scene that moved in the rest check is settled again (with damping) and checked
+    /// At the start of a passing rest check no two instances interpenetrate more than this, m
+    /// (default 0.001; parry contact between their convex parts), nor any instance the table.
+    pub rest_max_penetration_m: f64,
+    /// Times a scene that moved (or interpenetrates) in the rest check is settled again (with damping) and checked
     /// again before it counts as a failure (default 3).
     pub rest_retries: u32,
 }
@@ -346,12 +354,12 @@ impl Default for SpawnSpec {
 }
 impl Default for PhysicsSpec {
     fn default() -> Self {
-        Self { dt_s: 1.0 / 60.0, friction: 0.6, restitution: 0.0, density_kg_m3: 500.0, gravity_m_s2: 9.81, linear_damping: 0.2, angular_damping: 2.0 }
+        Self { dt_s: 1.0 / 60.0, friction: 0.6, restitution: 0.0, density_kg_m3: 500.0, gravity_m_s2: 9.81, linear_damping: 0.2, angular_damping: 2.0, contact_stiffness_hz: 120.0 }
     }
 }
 impl Default for SettleSpec {
     fn default() -> Self {
-        Self { linear_speed_m_s: 0.01, angular_speed_rad_s: 0.1, quiet_steps: 5, max_steps: 400, rest_s: 1.0, rest_max_drift_m: 0.002, rest_max_drift_rad: 2f64.to_radians(), rest_retries: 3 }
+        Self { linear_speed_m_s: 0.01, angular_speed_rad_s: 0.1, quiet_steps: 5, max_steps: 400, rest_s: 1.0, rest_max_drift_m: 0.002, rest_max_drift_rad: 2f64.to_radians(), rest_max_penetration_m: 0.001, rest_retries: 3 }
     }
 }
 impl Default for CameraSpec {
@@ -537,6 +545,7 @@ impl SceneSpec {
         c.range("physics.gravity_m_s2", self.physics.gravity_m_s2, 0.0, true, 100.0)?;
         c.range("physics.linear_damping", self.physics.linear_damping, 0.0, false, 100.0)?;
         c.range("physics.angular_damping", self.physics.angular_damping, 0.0, false, 100.0)?;
+        c.range("physics.contact_stiffness_hz", self.physics.contact_stiffness_hz, 0.0, true, 1e4)?;
         c.range("settle.linear_speed_m_s", self.settle.linear_speed_m_s, 0.0, true, 10.0)?;
         c.range("settle.angular_speed_rad_s", self.settle.angular_speed_rad_s, 0.0, true, 100.0)?;
         c.count("settle.quiet_steps", self.settle.quiet_steps.into(), 1, 10_000)?;
@@ -544,6 +553,7 @@ impl SceneSpec {
         c.range("settle.rest_s", self.settle.rest_s, 0.0, false, 100.0)?;
         c.range("settle.rest_max_drift_m", self.settle.rest_max_drift_m, 0.0, true, 1.0)?;
         c.range("settle.rest_max_drift_rad", self.settle.rest_max_drift_rad, 0.0, true, std::f64::consts::PI)?;
+        c.range("settle.rest_max_penetration_m", self.settle.rest_max_penetration_m, 0.0, true, 1.0)?;
         c.count("settle.rest_retries", self.settle.rest_retries.into(), 0, 1000)?;
         let lf = &self.lift;
         for (k, n) in lf.per_class.iter().enumerate() {

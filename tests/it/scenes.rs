@@ -92,6 +92,9 @@ fn issue_29_a_settled_scene_resimulated_from_its_poses_stays_put() {
         world.integration_parameters.dt = ph.dt_s;
         world.integration_parameters.contact_recycling = false;
         world.integration_parameters.contact_clustering = false;
+        // the scene's contact stiffness: with rapier's softer default the pile sinks into itself
+        // by tenths of a millimetre and tips (measured: 2.8 mm and 3.6° in scene 3)
+        world.integration_parameters.contact_softness.natural_frequency = ph.contact_stiffness_hz;
         let [sx, sy] = spec.table.size_m;
         let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
         world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction), Some(table));
