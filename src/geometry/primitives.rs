@@ -80,9 +80,14 @@ pub fn tube(centre: &[P3], radius_m: &[f64], parts: &[Part], segments: usize) ->
     let mut rings = Vec::with_capacity(n);
     for i in 0..n {
         let t = tangent(i);
-        // parallel transport: rotate u by the rotation taking prev_t to t
-        if let Some(rot) = nalgebra::Rotation3::rotation_between(&prev_t, &t) {
-            u = (rot * u).normalize();
+        // parallel transport: rotate u by the rotation taking prev_t to t (nalgebra's
+        // `Rotation3::rotation_between`, but with the cosine clamped: for two nearly equal
+        // tangents it can round above 1, and its `acos` made pan_007 of seed 3 non-finite)
+        let (na, nb) = (prev_t.normalize(), t.normalize());
+        if let Some(axis) = nalgebra::Unit::try_new(na.cross(&nb), f64::EPSILON) {
+            u = (nalgebra::Rotation3::from_axis_angle(&axis, na.dot(&nb).clamp(-1.0, 1.0).acos()) * u).normalize();
+        } else if na.dot(&nb) >= 0.0 {
+            u = u.normalize();
         }
         u = (u - t * u.dot(&t)).normalize();
         let v = t.cross(&u);
