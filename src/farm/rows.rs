@@ -153,6 +153,7 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
         .col("rest_drift_m", Col::F64(scenes.iter().map(|s| s.scene.stats.rest_drift_m).collect()))
         .col("rest_drift_rad", Col::F64(scenes.iter().map(|s| s.scene.stats.rest_drift_rad).collect()))
         .col("rest_resettles", st(&|x| x.rest_resettles))
+        .col("settle_respawns", st(&|x| x.respawns))
         .col("rest_penetration_m", Col::F64(scenes.iter().map(|s| s.scene.stats.rest_penetration_m).collect()))
         .col("rest_table_penetration_m", Col::F64(scenes.iter().map(|s| s.scene.stats.rest_table_penetration_m).collect()))
 }

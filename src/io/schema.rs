@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -286,6 +286,7 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "rest_drift_m": F64 => "the last rest check (settle.rest_s without damping): largest displacement of an instance, m",
                 "rest_drift_rad": F64 => "the same: largest rotation of an instance, rad",
                 "rest_resettles": U32 => "rest checks that failed and sent the pile back to settling",
+                "settle_respawns": U32 => "piles drawn before this one that never came to rest (spawn.respawns)",
                 "rest_penetration_m": F64 => "deepest penetration between two instances at the recorded poses (convex parts, parry), m",
                 "rest_table_penetration_m": F64 => "deepest penetration of an instance into the table at the recorded poses, m",
             ],

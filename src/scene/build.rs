@@ -13,8 +13,9 @@
 //! without the damping of `physics`, every body awake; a pile in which an instance moves more than `rest_max_drift_m`
 //! (2 mm) or turns more than `rest_max_drift_rad` (2°) is settled again and checked again, up to
 //! `rest_retries` times (so is one in which two instances, or one and the table, interpenetrate
-//! more than `rest_max_penetration_m`, 1 mm), and then fails the scene ([`SceneError::NotAtRest`], which the farm
-//! records in `failures.jsonl`). The poses at the start of the passing check are the final
+//! more than `rest_max_penetration_m`, 1 mm); then the whole pile is drawn again from a new
+//! stream, up to `spawn.respawns` (3) times, and after that the scene fails
+//! ([`SceneError::NotAtRest`], which the farm records in `failures.jsonl`). The poses at the start of the passing check are the final
 //! poses (`scene_from_object`); the drift, the re-settles and the deepest inter-instance and
 //! table penetrations there (parry, convex parts) go into [`SettleStats`]. Dynamics use each
 //! object's convex decomposition. All draws come from `stream(seed, Stage::Scene, scene_index)`.
@@ -63,6 +64,8 @@ pub struct SettleStats {
     pub rest_drift_rad: f64,
     /// Rest checks that failed and sent the pile back to settling.
     pub rest_resettles: u32,
+    /// Piles drawn before this one that never came to rest (`spawn.respawns`).
+    pub respawns: u32,
     /// Deepest penetration between two instances at the recorded poses (their convex parts,
     /// parry), m.
     pub rest_penetration_m: f64,
@@ -99,8 +102,10 @@ pub enum SceneError {
     #[error("gave up after {0} replaced objects (they kept falling off or never settled)")]
     TooManyReplacements(u32),
     /// The pile kept moving in the rest check.
-    #[error("settle.rest_*: the pile is not at rest after {tries} rest checks (in the last an instance moved {drift_m} m and turned {drift_rad} rad; deepest penetration {penetration_m} m)")]
+    #[error("settle.rest_*: the pile is not at rest in any of {draws} draws (spawn.respawns + 1), each after {tries} rest checks (in the last an instance moved {drift_m} m and turned {drift_rad} rad; deepest penetration {penetration_m} m)")]
     NotAtRest {
+        /// piles drawn
+        draws: u32,
         /// rest checks run
         tries: u32,
         /// largest displacement in the last, m
@@ -240,9 +245,27 @@ fn settle(world: &mut rp::PhysicsWorld, bodies: &mut Vec<Body>, spec: &SceneSpec
     (s.max_steps, false)
 }
 
-/// Build scene `index` from the pool: drop, settle, record (see the module docs).
+/// Build scene `index` from the pool: drop, settle, record (see the module docs). A pile that
+/// fails the rest check is drawn again from scratch, up to `spawn.respawns` times: draw `k` (0
+/// first) comes from `stream(seed, Stage::Scene, index ^ (k << 40))`, so the scene stays a
+/// function of the seed and its index.
 pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Result<Scene, SceneError> {
-    let mut rng = stream(seed, Stage::Scene, index);
+    let mut draw = 0u32;
+    loop {
+        match build_pile(pool, spec, stream(seed, Stage::Scene, index ^ (u64::from(draw) << 40)), index) {
+            Ok(mut scene) => {
+                scene.stats.respawns = draw;
+                return Ok(scene);
+            }
+            Err(SceneError::NotAtRest { .. }) if draw < spec.spawn.respawns => draw += 1,
+            Err(SceneError::NotAtRest { tries, drift_m, drift_rad, penetration_m, .. }) => return Err(SceneError::NotAtRest { draws: draw + 1, tries, drift_m, drift_rad, penetration_m }),
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// One draw of scene `index` from `rng`.
+fn build_pile(pool: &Pool, spec: &SceneSpec, mut rng: StreamRng, index: u64) -> Result<Scene, SceneError> {
     let o = &spec.objects;
     let count = if o.count_max > o.count_min { rng.random_range(o.count_min..=o.count_max) } else { o.count_min } as usize;
     let ph = &spec.physics;
@@ -327,7 +350,7 @@ pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Resu
             break poses;
         }
         if stats.rest_resettles >= s.rest_retries {
-            return Err(SceneError::NotAtRest { tries: stats.rest_resettles + 1, drift_m: d, drift_rad: r, penetration_m: pen });
+            return Err(SceneError::NotAtRest { draws: 1, tries: stats.rest_resettles + 1, drift_m: d, drift_rad: r, penetration_m: pen });
         }
         stats.rest_resettles += 1;
         // settle on from where the check left the pile, with the damping back on

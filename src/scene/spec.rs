@@ -135,6 +135,9 @@ pub struct SpawnSpec {
     pub max_tries: u32,
     /// Objects replaced (fell off, never settled) before the scene fails (default 20).
     pub max_replacements: u32,
+    /// Times a pile that does not come to rest (`settle.rest_*`) is drawn again from scratch
+    /// before the scene fails (default 3).
+    pub respawns: u32,
 }
 
 /// Physics (rapier).
@@ -349,7 +352,7 @@ impl Default for ObjectsSpec {
 }
 impl Default for SpawnSpec {
     fn default() -> Self {
-        Self { half_extent_m: [0.15, 0.12], drop_height_m: [0.01, 0.05], max_tries: 50, max_replacements: 20 }
+        Self { half_extent_m: [0.15, 0.12], drop_height_m: [0.01, 0.05], max_tries: 50, max_replacements: 20, respawns: 3 }
     }
 }
 impl Default for PhysicsSpec {
@@ -538,6 +541,7 @@ impl SceneSpec {
         c.pair("spawn.drop_height_m", self.spawn.drop_height_m, 0.0, 2.0)?;
         c.count("spawn.max_tries", self.spawn.max_tries.into(), 1, 100_000)?;
         c.count("spawn.max_replacements", self.spawn.max_replacements.into(), 0, 100_000)?;
+        c.count("spawn.respawns", self.spawn.respawns.into(), 0, 1000)?;
         c.range("physics.dt_s", self.physics.dt_s, 0.0, true, 0.05)?;
         c.range("physics.friction", self.physics.friction, 0.0, false, 10.0)?;
         c.range("physics.restitution", self.physics.restitution, 0.0, false, 1.0)?;

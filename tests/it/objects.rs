@@ -16,7 +16,8 @@ fn size_range(c: Category) -> (f64, f64) {
         Category::Bowl => (0.12, 0.18),
         Category::Cup => (0.08, 0.12),
         Category::Plate => (0.18, 0.26),
-        Category::Fruit => (0.05, 0.13),
+        // semi-axes to 5 cm, stretched up to 1.25× in z, plus the stem (the seed sweep found 0.134)
+        Category::Fruit => (0.05, 0.14),
         Category::Banana => (0.12, 0.22),
         Category::Hammer => (0.20, 0.31),
         Category::Pan => (0.28, 0.43),
@@ -44,6 +45,45 @@ fn every_category_makes_closed_outward_meshes_of_realistic_size() {
             assert!(ext.min() > 0.004, "{c:?}#{instance}: thinnest extent {:.4} m", ext.min());
             assert!(m.aabb().min.z.abs() < 1e-3, "{c:?}#{instance} should stand on z = 0");
         }
+    }
+}
+
+/// Issue #32: every seed gives valid built-in objects. 200 seeds per category (instance 7, the
+/// one that failed): the mesh passes the checks `prepare` makes (finite, non-degenerate, within
+/// the size limits, before and after welding), its components are closed and outward, and its
+/// size is the category's; the full preparation (decomposition, cloud) runs for seed 3, where
+/// `pan_007` once had a non-finite vertex, and for a spread of seeds.
+#[test]
+fn issue_32_every_category_is_valid_for_200_seeds() {
+    use dexfarm::assets::object_db::{ObjectEntry, ObjectSource};
+    let settings = ObjectDbSettings::default();
+    for &c in &CATEGORIES {
+        let mut sizes = (f64::INFINITY, 0.0f64);
+        for seed in 0..200u64 {
+            let recipe = Recipe { category: c, instance: 7, seed };
+            let mut m = build(&recipe);
+            let at = recipe.describe();
+            m.validate(&settings.size_limits).unwrap_or_else(|e| panic!("{at}: {e}"));
+            m.weld(settings.weld_tolerance_m);
+            m.validate(&settings.size_limits).unwrap_or_else(|e| panic!("{at} after welding: {e}"));
+            let (comp, n) = m.components();
+            for k in 0..n as u32 {
+                let cm = m.component_mesh(&comp, k);
+                assert!(cm.topology().watertight(), "{at} component {k} is open");
+                assert!(cm.signed_volume() > 0.0, "{at} component {k} faces inward");
+            }
+            let big = m.aabb().extents().max();
+            let (lo, hi) = size_range(c);
+            assert!(big >= lo && big <= hi, "{at}: largest edge {big:.3} m outside [{lo}, {hi}]");
+            sizes.0 = sizes.0.min(big);
+            sizes.1 = sizes.1.max(big);
+            if seed == 3 || seed % 50 == 17 {
+                let entry = ObjectEntry { name: format!("{}_007", c.name()), category: c.name().into(), source: ObjectSource::Procedural(recipe.clone()), scale: 1.0 };
+                let p = prepare(&entry, &settings).unwrap_or_else(|e| panic!("{at}: {e}"));
+                assert!(!p.convex_parts.is_empty() && p.mesh.vertices.iter().all(|v| v.coords.iter().all(|x| x.is_finite())), "{at}");
+            }
+        }
+        println!("{}: largest edge {:.3}–{:.3} m over 200 seeds", c.name(), sizes.0, sizes.1);
     }
 }
 
