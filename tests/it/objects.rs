@@ -20,7 +20,8 @@ fn size_range(c: Category) -> (f64, f64) {
         Category::Fruit => (0.05, 0.14),
         Category::Banana => (0.12, 0.22),
         Category::Hammer => (0.20, 0.31),
-        Category::Pan => (0.28, 0.43),
+        // body diameter from 16 cm plus a handle from 12 cm, less their overlap (the sweep: 0.278)
+        Category::Pan => (0.27, 0.43),
         Category::SprayBottle => (0.15, 0.22),
         Category::Screwdriver => (0.15, 0.26),
     }
