@@ -702,7 +702,7 @@ fn farm_settings(args: &RunArgs) -> Result<crate::farm::FarmSettings> {
         q1: Some(crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..crate::quality::sim_trial::Q1Settings::for_protocol(spec.grasps.q1_protocol) }),
         ..Default::default()
     };
-    Ok(crate::farm::FarmSettings { seed: args.db.seed, db, hands: args.hands.clone(), spec, synth, versions: crate::farm::Versions::current() })
+    Ok(crate::farm::FarmSettings { seed: args.db.seed, db, hands: args.hands.clone(), spec, synth, versions: crate::farm::Versions::current(), inputs: Vec::new() })
 }
 
 fn load_hands(names: &[String]) -> Result<Vec<HandModel>> {
@@ -717,6 +717,7 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
     args.db.install_threads()?;
     let settings = farm_settings(args)?;
     let hands = load_hands(&args.hands)?;
+    let settings = settings.with_inputs(&hands);
     let say = |s: String| {
         if !args.quiet {
             eprintln!("{s}");
@@ -792,6 +793,11 @@ fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {
     let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not a run file", run.display()))?;
     let settings: crate::farm::FarmSettings = serde_json::from_value(v["settings"].clone()).with_context(|| format!("{}: settings of another dexfarm version", run.display()))?;
     let hands = load_hands(&settings.hands)?;
+    // the files as they are now and this build: units made under anything else are refused
+    let settings = crate::farm::FarmSettings { versions: crate::farm::Versions::current(), ..settings }.with_inputs(&hands);
+    if v["run_key"].as_str() != Some(settings.run_key().as_str()) {
+        anyhow::bail!("cannot merge {}: its units were made under other inputs ({}); run the farm again with the same files and build, or with --overwrite", out.display(), crate::farm::inputs::explain_change(&v["settings"], &serde_json::to_value(&settings)?, 6));
+    }
     let plan = crate::farm::plan(&settings);
     let job = crate::farm::FarmJob { settings, hands, out: out.to_path_buf(), stages: stage.stages(), shard: (0, 1), overwrite: false, cache: None, progress: &crate::farm::Silent };
     let m = crate::farm::merge(&job, &plan, stage.stages())?;

@@ -16,6 +16,7 @@
 //! `manifest.json` and `failures.jsonl`. A single run does the merge itself when it has run
 //! every unit.
 
+pub mod inputs;
 pub mod reader;
 pub mod report;
 pub mod rows;
@@ -50,8 +51,9 @@ pub enum Stages {
     All,
 }
 
-/// Everything that decides a dataset's content. Its sha256 is the run key: a folder holds one
-/// run key, and `merge` refuses shards of different keys.
+/// Everything that decides a dataset's content: the settings, the contents of the input files
+/// and the build ([`inputs`]). Its sha256 is the run key: a folder holds one run key, and resume
+/// and `merge` refuse units of another.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FarmSettings {
     /// Master seed.
@@ -66,6 +68,10 @@ pub struct FarmSettings {
     pub synth: SynthSettings,
     /// Versions that change outputs.
     pub versions: Versions,
+    /// The input files and their sha256 ([`inputs::collect`]; empty until
+    /// [`FarmSettings::with_inputs`]).
+    #[serde(default)]
+    pub inputs: Vec<inputs::InputFile>,
 }
 
 /// Versions recorded with a run.
@@ -77,32 +83,30 @@ pub struct Versions {
     pub schema: u32,
     /// Object preparation version.
     pub preparation: u32,
+    /// The build: crate version + a hash of the sources (`build.rs`).
+    #[serde(default)]
+    pub build: String,
 }
 
 impl Versions {
     /// This build's versions.
     pub fn current() -> Self {
-        Self { dexfarm: env!("CARGO_PKG_VERSION").into(), schema: SCHEMA_VERSION, preparation: crate::assets::object_db::PREPARATION_VERSION }
+        Self { dexfarm: env!("CARGO_PKG_VERSION").into(), schema: SCHEMA_VERSION, preparation: crate::assets::object_db::PREPARATION_VERSION, build: env!("DEXFARM_BUILD_ID").into() }
     }
 }
 
 impl FarmSettings {
-    /// Hex sha256 of the canonical JSON of the settings. With the penetration polish off, its
-    /// two settings (`spec.grasps.polish = false`, `synth.polish = None`) are left out of the
-    /// JSON: such a run makes the same data as a build from before the polish existed, so it has
-    /// the same key and can resume or extend that build's datasets.
+    /// Hex sha256 of the canonical JSON of the settings (inputs and build included).
     pub fn run_key(&self) -> String {
-        let mut v = serde_json::to_value(self).unwrap_or_default();
-        if !self.spec.grasps.polish && self.synth.polish.is_none() {
-            // settings from before the polish had neither field
-            if let Some(o) = v.pointer_mut("/spec/grasps").and_then(|o| o.as_object_mut()) {
-                o.remove("polish");
-            }
-            if let Some(o) = v.pointer_mut("/synth").and_then(|o| o.as_object_mut()) {
-                o.remove("polish");
-            }
-        }
-        sha256_hex(serde_json::to_string(&v).unwrap_or_default().as_bytes())
+        sha256_hex(serde_json::to_string(self).unwrap_or_default().as_bytes())
+    }
+
+    /// These settings with [`Self::inputs`] read from the files now on disk: the user hands'
+    /// (`hands`, as loaded) and the user objects' of the database.
+    pub fn with_inputs(mut self, hands: &[HandModel]) -> Self {
+        let (entries, _) = discover(&self.db);
+        self.inputs = inputs::collect(hands, &entries);
+        self
     }
 }
 
@@ -222,10 +226,11 @@ fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool) -> Result<
         if old["run_key"].as_str() != Some(key.as_str()) {
             if !overwrite {
                 bail!(
-                    "{} holds a dataset made with other settings (run key {} ≠ {}); use another --out, the same settings, or --overwrite to replace it",
+                    "{} holds a dataset made with other settings (run key {} ≠ {}: {}); use another --out, the same settings, or --overwrite to replace it",
                     out.display(),
                     old["run_key"].as_str().unwrap_or("?"),
-                    key
+                    key,
+                    inputs::explain_change(&old["settings"], &serde_json::to_value(settings)?, 6)
                 );
             }
             remove_dataset(out)?;

@@ -329,29 +329,45 @@ fn docs_schema_md_is_the_generated_schema() {
     assert!(have == want, "docs/SCHEMA.md is stale: regenerate with `cargo run -- schema > docs/SCHEMA.md`");
 }
 
+/// Issue #32: the run key covers the contents of the input files. Editing a user hand's
+/// sidecar or a user object file between two runs makes the second refuse, naming the file;
+/// with the files restored the run resumes and keeps every unit.
 #[test]
-fn with_the_polish_off_the_run_key_is_that_of_settings_without_the_polish_fields() {
-    use dexfarm::farm::FarmSettings;
-    let mut s = FarmSettings {
-        seed: 0,
-        db: Default::default(),
-        hands: vec!["dlr_hit2".into()],
-        spec: Default::default(),
-        synth: Default::default(),
-        versions: dexfarm::farm::Versions::current(),
-    };
-    let on = s.run_key();
-    s.spec.grasps.polish = false;
-    s.synth.polish = None;
-    let off = s.run_key();
-    assert_ne!(on, off);
-    // what a build from before the polish wrote: the same settings without the two fields
-    let mut old = serde_json::to_value(&s).expect("settings serialise");
-    assert_eq!(old["spec"]["grasps"].as_object_mut().expect("spec.grasps is an object").remove("polish"), Some(serde_json::json!(false)));
-    assert_eq!(old["synth"].as_object_mut().expect("synth is an object").remove("polish"), Some(serde_json::Value::Null));
-    let stripped = serde_json::to_string(&old).expect("JSON");
-    assert_eq!(off, dexfarm::io::columns::sha256_hex(stripped.as_bytes()));
-    // such settings read back with the polish off in the synthesis
-    let back: FarmSettings = serde_json::from_str(&stripped).expect("stripped settings read back");
-    assert_eq!(back.synth.polish, None);
+fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (hand, db) = (tmp.path().join("hand"), tmp.path().join("db"));
+    std::fs::create_dir_all(&hand).expect("dir");
+    std::fs::create_dir_all(&db).expect("dir");
+    let leap = Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/leap");
+    for f in ["leap.toml", "leap.urdf"] {
+        std::fs::copy(leap.join(f), hand.join(f)).expect("copy");
+    }
+    let obj = db.join("ok_box.obj");
+    dexfarm::geometry::primitives::box_mesh(dexfarm::math::V3::new(0.05, 0.06, 0.07), dexfarm::geometry::mesh::Part::Unknown).write_obj(&obj).expect("obj");
+    let spec = ci_spec();
+    let run = || synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "hand/leap.toml", "--stage", "objects", "--out", "ds", "--quiet"], tmp.path());
+    let (code, _, err) = run();
+    assert_eq!(code, 0, "{err}");
+    let sidecar = std::fs::read(hand.join("leap.toml")).expect("read");
+    let mut edited = sidecar.clone();
+    edited.extend_from_slice(b"\n# an edit\n");
+    std::fs::write(hand.join("leap.toml"), &edited).expect("write");
+    let (code, _, err) = run();
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("other settings") && err.contains("leap.toml (hand leap: sidecar) changed since the run was made"), "{err}");
+    std::fs::write(hand.join("leap.toml"), &sidecar).expect("write");
+    let mesh = std::fs::read(&obj).expect("read");
+    std::fs::write(&obj, [mesh.as_slice(), b"# an edit\n"].concat()).expect("write");
+    let (code, _, err) = run();
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("ok_box.obj (object ok_box: mesh) changed since the run was made"), "{err}");
+    std::fs::write(&obj, &mesh).expect("write");
+    let (code, out, err) = synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "hand/leap.toml", "--stage", "objects", "--out", "ds", "--json", "--quiet"], tmp.path());
+    assert_eq!(code, 0, "{err}");
+    let summary: serde_json::Value = serde_json::from_str(out.trim()).expect("summary json");
+    assert_eq!(summary["units_run"], 0, "the restored files resume the finished run: {out}");
+    // the build is part of the key: the run state records it
+    let run_json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/.dexfarm/run.json")).expect("run.json")).expect("json");
+    assert_eq!(run_json["settings"]["versions"]["build"], dexfarm::farm::Versions::current().build);
+    assert!(dexfarm::farm::Versions::current().build.starts_with(env!("CARGO_PKG_VERSION")));
 }
