@@ -4,7 +4,7 @@
     python3 scripts/load_dataset.py DIR        # prints a summary and one sample
 
     from load_dataset import DexfarmDataset
-    ds = DexfarmDataset("output")
+    ds = DexfarmDataset("output/latest")
     objects = ds.objects()                      # dict of numpy arrays: points (N_obj, 2048, 3) …
     for scene, grasps in ds.scenes():           # one scene shard in memory at a time
         ...
@@ -131,7 +131,7 @@ except ImportError:
 
 
 def main():
-    root = sys.argv[1] if len(sys.argv) > 1 else "output"
+    root = sys.argv[1] if len(sys.argv) > 1 else "output/latest"
     ds = DexfarmDataset(root)
     o = ds.objects()
     g = ds.grasps(with_maps=True)

@@ -51,7 +51,7 @@ pub enum Command {
     /// failures.jsonl. Reads the run's settings from DIR/.dexfarm/run.json.
     Merge {
         /// The dataset folder the shards wrote into.
-        #[arg(long, value_name = "DIR", default_value = "output")]
+        #[arg(long, value_name = "DIR", default_value = "output/latest")]
         out: PathBuf,
         /// Stages to merge (objects: only the object stage).
         #[arg(long, value_enum, default_value = "all")]
@@ -211,9 +211,11 @@ pub struct RunArgs {
     /// the spec's grasps.polish; `false` keeps DexGraspNet's annealed grasp).
     #[arg(long, value_name = "BOOL")]
     pub polish: Option<bool>,
-    /// Output folder.
-    #[arg(long, value_name = "DIR", default_value = "output")]
-    pub out: PathBuf,
+    /// Output folder [default: output/KEY, KEY the first 12 hex digits of the run key, so each
+    /// set of settings and inputs has its own folder and finds it again to resume; output/latest
+    /// then points at the last run's].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// Continue an interrupted run. Resuming is automatic with the same settings: units whose
     /// files are complete and match their checksums are kept, the rest are redone.
     #[arg(long)]
@@ -718,6 +720,8 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
     let settings = farm_settings(args)?;
     let hands = load_hands(&args.hands)?;
     let settings = settings.with_inputs(&hands);
+    let default_out = args.out.is_none();
+    let out = args.out.clone().unwrap_or_else(|| Path::new("output").join(&settings.run_key()[..12]));
     let say = |s: String| {
         if !args.quiet {
             eprintln!("{s}");
@@ -739,23 +743,28 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         shard.0,
         shard.1,
         rayon::current_num_threads(),
-        args.out.display()
+        out.display()
     ));
+    if default_out {
+        point_latest_at(&out)?;
+    }
     let progress = FarmProgress { quiet: args.quiet, state: std::sync::Mutex::new(None), failed: AtomicUsize::new(0) };
     let job = crate::farm::FarmJob {
         settings,
         hands,
-        out: args.out.clone(),
+        out: out.clone(),
         stages: args.stage.stages(),
         shard,
         overwrite: args.overwrite,
-        cache: args.db.cache(&args.out),
+        // the default folders of different settings share one preparation cache
+        cache: args.db.cache(if default_out { Path::new("output") } else { &out }),
         progress: &progress,
     };
     let summary = crate::farm::run(&job)?;
     if summary.merged {
         say(format!(
-            "dataset complete: {} ({} bytes) in {:.1} s; units run {}, kept {}; failures {} (failures.jsonl)",
+            "dataset complete in {}: {} ({} bytes) in {:.1} s; units run {}, kept {}; failures {} (failures.jsonl)",
+            out.display(),
             summary.rows.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "),
             summary.bytes,
             summary.seconds,
@@ -764,11 +773,11 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
             summary.failures
         ));
     } else {
-        say(format!("shard {}/{} done in {:.1} s: units run {}, kept {}; failures {}; run `synth merge --out {}` when every shard is done", shard.0, shard.1, summary.seconds, summary.units_run, summary.units_skipped, summary.failures, args.out.display()));
+        say(format!("shard {}/{} done in {:.1} s: units run {}, kept {}; failures {}; run `synth merge --out {}` when every shard is done", shard.0, shard.1, summary.seconds, summary.units_run, summary.units_skipped, summary.failures, out.display()));
     }
     let mut invalid = false;
     if args.check && summary.merged {
-        let v = crate::farm::validate::validate(&args.out)?;
+        let v = crate::farm::validate::validate(&out)?;
         for e in &v.errors {
             eprintln!("invalid: {e}");
         }
@@ -785,6 +794,21 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// `output/latest` → the run folder `out` (a relative symbolic link; replaced when it exists).
+fn point_latest_at(out: &Path) -> Result<()> {
+    let latest = Path::new("output/latest");
+    std::fs::create_dir_all("output").context("output: cannot create the folder")?;
+    if latest.is_symlink() {
+        std::fs::remove_file(latest).with_context(|| format!("{}: cannot replace the link", latest.display()))?;
+    } else if latest.exists() {
+        anyhow::bail!("{}: exists and is not a link; move it away", latest.display());
+    }
+    let target = out.file_name().map(PathBuf::from).unwrap_or_else(|| out.to_path_buf());
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&target, latest).with_context(|| format!("{}: cannot create the link", latest.display()))?;
+    Ok(())
 }
 
 fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {

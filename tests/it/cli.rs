@@ -11,7 +11,7 @@ fn help_documents_the_farm_flags_with_units_and_defaults() {
     let tmp = tempfile::tempdir().expect("tmp");
     let (code, out, _) = synth(&["--help"], tmp.path());
     assert_eq!(code, 0);
-    for flag in ["--spec", "--scenes", "--objects", "--hands", "--grasps-per-object", "--object-db", "--seed", "--out", "--threads", "--resume", "--stage", "--shard-index", "--shard-count", "--quiet", "--json", "kg/m³", "[default: dlr_hit2]", "[default: output]"] {
+    for flag in ["--spec", "--scenes", "--objects", "--hands", "--grasps-per-object", "--object-db", "--seed", "--out", "--threads", "--resume", "--stage", "--shard-index", "--shard-count", "--quiet", "--json", "kg/m³", "[default: dlr_hit2]", "output/KEY", "output/latest"] {
         assert!(out.contains(flag), "--help lacks {flag}");
     }
 }
@@ -65,4 +65,45 @@ fn objects_list_counts_categories_and_bad_flags_name_the_flag() {
     let (code, _, err) = synth(&["--spec", "typo.toml", "--out", "x"], tmp.path());
     assert_eq!(code, 1);
     assert!(err.contains("typo.toml") && err.contains("pionts"), "{err}");
+}
+
+/// Issue #32: the README's commands in order, on a small spec. Without `--out` each set of
+/// settings gets its own folder `output/KEY`: the default job, then the job with other settings
+/// (which once stopped with "holds a dataset made with other settings"), both succeed;
+/// `output/latest` points at the last; validate and report read it; the first job again finds
+/// its folder and resumes it whole.
+#[test]
+fn issue_32_the_readme_commands_run_in_order_each_settings_in_its_own_folder() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scene_specs/ci.toml").display().to_string();
+    let job = |extra: &[&str]| {
+        let mut a = vec!["--spec", spec.as_str(), "--categories", "box,can,mug", "--per-category", "1", "--quiet", "--json"];
+        a.extend_from_slice(extra);
+        let (code, out, err) = synth(&a, tmp.path());
+        assert!(code == 0 || code == 3, "{code}: {err}");
+        serde_json::from_str::<serde_json::Value>(out.trim()).expect("summary json")
+    };
+    let folders = || -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(tmp.path().join("output")).expect("output/").flatten().map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.len() == 12).collect();
+        v.sort();
+        v
+    };
+    let first = job(&[]);
+    assert!(first["units_run"].as_u64().unwrap_or(0) > 0, "{first}");
+    let a = folders();
+    assert_eq!(a.len(), 1, "{a:?}");
+    let second = job(&["--scenes", "2"]);
+    assert!(second["units_run"].as_u64().unwrap_or(0) > 0, "{second}");
+    let b = folders();
+    assert_eq!(b.len(), 2, "other settings, another folder: {b:?}");
+    let newest = b.iter().find(|f| !a.contains(f)).expect("the new folder");
+    assert_eq!(std::fs::read_link(tmp.path().join("output/latest")).expect("output/latest is a link"), std::path::PathBuf::from(newest));
+    let (code, out, _) = synth(&["validate", "output/latest"], tmp.path());
+    assert_eq!(code, 0, "{out}");
+    let (code, _, err) = synth(&["report", "output/latest"], tmp.path());
+    assert_eq!(code, 0, "{err}");
+    let again = job(&[]);
+    assert_eq!(again["units_run"], 0, "the first settings find their folder: {again}");
+    assert_eq!(folders(), b);
+    assert_eq!(std::fs::read_link(tmp.path().join("output/latest")).expect("link"), std::path::PathBuf::from(&a[0]));
 }
