@@ -143,7 +143,15 @@ impl HandModel {
             }
             let contact_links = match &f.contact_links {
                 Some(c) => c.iter().map(|n| link(&format!("fingers[{fi}].contact_links"), n)).collect::<Result<Vec<_>, _>>()?,
-                None => links.clone(),
+                // the finger's links that have collision geometry (a published URDF's tip link
+                // is often a bare frame); an explicit list naming such a link stays an error
+                None => {
+                    let with: Vec<usize> = links.iter().copied().filter(|&l| !tree.links[l].colliders.is_empty()).collect();
+                    if with.is_empty() {
+                        return Err(HandError::new(sp, format!("fingers[{fi}].links"), "none of the finger's links has collision geometry to place contact candidates on"));
+                    }
+                    with
+                }
             };
             let tip_link = link(&format!("fingers[{fi}].tip_link"), &f.tip_link)?;
             fingers.push(Finger { role: f.role, links, contact_links, tip_link, tip_point: P3::from(f.tip_point) });
@@ -321,7 +329,7 @@ impl HandModel {
                 }
                 let palmar_w = match spec.palmar {
                     Some(p) => V3::from(p).normalize(),
-                    None => self.auto_palmar(&fk0, l).ok_or_else(|| HandError::new(&self.sidecar_path, format!("fingers[{fi}].palmar"), format!("cannot infer the palmar direction of link '{lname}' from its joint; give 'palmar'")))?,
+                    None => self.auto_palmar_along(&fk0, l, &f.links).ok_or_else(|| HandError::new(&self.sidecar_path, format!("fingers[{fi}].palmar"), format!("cannot infer the palmar direction of link '{lname}' from its joint or the joints after it in the finger; give 'palmar'")))?,
                 };
                 let palmar_l = fk0[l].rotation.inverse() * palmar_w;
                 let dense = self.link_surface_samples(l, &self.link_mesh(l), 400, &mut rng);
@@ -343,6 +351,21 @@ impl HandModel {
 
     /// The direction a link's collider centroid moves when its own joint turns positively,
     /// wrist frame, at pose `fk`.
+    /// [`Self::auto_palmar`] of `link`, or where its joint does not tell (a joint that is not
+    /// revolute, such as a slide, or the geometry on its axis, as on a knuckle link behind an
+    /// abduction joint) that of the next link of the finger (`finger_links`) whose joint does:
+    /// the next joint that flexes.
+    fn auto_palmar_along(&self, fk: &[Pose], link: usize, finger_links: &[usize]) -> Option<V3> {
+        let mut l = link;
+        loop {
+            if let Some(p) = self.auto_palmar(fk, l) {
+                return Some(p);
+            }
+            // the finger link whose parent joint hangs from l
+            l = *finger_links.iter().find(|&&c| self.tree.links[c].parent_joint.is_some_and(|j| self.tree.joints[j].parent == l))?;
+        }
+    }
+
     fn auto_palmar(&self, fk: &[Pose], link: usize) -> Option<V3> {
         let j = &self.tree.joints[self.tree.links[link].parent_joint?];
         if !matches!(j.kind, JointKind::Revolute | JointKind::Continuous) {

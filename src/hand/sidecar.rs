@@ -19,7 +19,9 @@
 //! tip_point = [0.0, 0.025, 0.0]      # fingertip reference point, tip_link frame, m
 //! palmar = [1.0, 0.0, 0.0]           # optional: palmar direction, wrist frame, at zero pose;
 //!                                    # default: the direction each contact link moves when its
-//!                                    # own joint flexes positively
+//!                                    # own joint flexes positively (where that joint cannot tell,
+//!                                    # e.g. a knuckle behind an abduction joint: the next joint
+//!                                    # of the finger that does)
 //! [[fingers.contacts]]               # optional: explicit candidates instead of generated ones
 //! link = "thumb_distal"
 //! points = [[0.0, 0.02, 0.0105]]     # link frame, m
@@ -89,7 +91,8 @@ pub struct FingerSpec {
     pub role: FingerRole,
     /// All links of the finger (they get the finger's class).
     pub links: Vec<String>,
-    /// Links that carry contact candidates (default: all `links`).
+    /// Links that carry contact candidates (default: the `links` that have collision geometry;
+    /// a link named here without any is an error).
     #[serde(default)]
     pub contact_links: Option<Vec<String>>,
     /// Link of the fingertip.

@@ -365,3 +365,41 @@ fn self_collision_distances_match_an_independent_reference_for_every_collider_ki
     let crossed = hand.forward(&[0.9, 0.0, 0.9, 0.0]);
     assert!(sc.deepest_overlap_m(&crossed) > 0.005, "{}", sc.deepest_overlap_m(&crossed));
 }
+
+/// A finger as published URDFs draw it: an abduction joint (about the approach axis) into a
+/// knuckle link whose geometry sits on that axis, a flexion joint into the proximal link, and a
+/// tip link that is a bare frame.
+const PUBLISHED_FINGER: &str = r#"<robot name="p">
+  <link name="base"><collision><geometry><box size="0.05 0.05 0.02"/></geometry></collision></link>
+  <link name="knuckle"><collision><geometry><sphere radius="0.008"/></geometry></collision></link>
+  <link name="proximal"><collision><origin xyz="0 0 0.02"/><geometry><capsule radius="0.008" length="0.03"/></geometry></collision></link>
+  <link name="tip"/>
+  <joint name="abd" type="revolute"><parent link="base"/><child link="knuckle"/><origin xyz="0 0 0.02"/><axis xyz="0 0 1"/><limit lower="-0.3" upper="0.3" effort="1" velocity="1"/></joint>
+  <joint name="flex" type="revolute"><parent link="knuckle"/><child link="proximal"/><axis xyz="0 1 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="tipj" type="fixed"><parent link="proximal"/><child link="tip"/><origin xyz="0 0 0.045"/></joint>
+</robot>"#;
+
+/// Issue #32: the sidecar defaults fit such a finger. Without `contact_links` the candidates go
+/// on the finger's links that have geometry (not the bare tip, which an explicit list naming it
+/// still refuses); without `palmar`, the knuckle, whose own joint cannot tell, takes the palmar
+/// direction of the next joint that flexes, as the proximal link does.
+#[test]
+fn issue_32_default_contact_links_skip_bare_links_and_palmar_comes_from_the_next_flexing_joint() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    write(tmp.path(), "p.urdf", PUBLISHED_FINGER);
+    let sidecar = "name = \"p\"\nurdf = \"p.urdf\"\npalm_link = \"base\"\napproach = [0, 0, 1]\n[[fingers]]\nrole = \"index\"\nlinks = [\"knuckle\", \"proximal\", \"tip\"]\ntip_link = \"tip\"\ntip_point = [0, 0, 0]\n";
+    let h = HandModel::load(&write(tmp.path(), "p.toml", sidecar)).unwrap_or_else(|e| panic!("{e}"));
+    let link = |n: &str| h.tree.link_index(n).expect("link");
+    let on = |l: usize| h.contact_candidates.iter().filter(|c| c.link == l).collect::<Vec<_>>();
+    assert!(on(link("tip")).is_empty());
+    let fk = h.forward(&vec![0.0; h.dof()]);
+    let mean_normal = |l: usize| on(l).iter().map(|c| fk[l].rotation * c.n_link).sum::<V3>().normalize();
+    assert!(!on(link("knuckle")).is_empty() && !on(link("proximal")).is_empty());
+    // the flexion about +y moves the proximal link's centre towards +x: both pads face +x
+    let (k, p) = (mean_normal(link("knuckle")), mean_normal(link("proximal")));
+    println!("knuckle pad normal {k:?}, proximal {p:?}");
+    assert!(k.x > 0.5 && p.x > 0.5, "knuckle {k:?}, proximal {p:?}");
+    let explicit = sidecar.replace("tip_link = \"tip\"", "contact_links = [\"proximal\", \"tip\"]\ntip_link = \"tip\"");
+    let e = HandModel::load(&write(tmp.path(), "p2.toml", &explicit)).err().expect("an explicit bare link is refused").to_string();
+    assert!(e.contains("p2.toml") && e.contains("fingers[0].contact_links") && e.contains("'tip' has no collision geometry"), "{e}");
+}
