@@ -204,3 +204,92 @@ fn real_ycb_meshes_load_with_their_vhacd_parts() {
         assert!(o.mass.mass_kg > 0.0);
     }
 }
+
+/// Issue #32: the loaders never panic on damaged input. 10,400 mutations (seeded: byte flips,
+/// deleted, duplicated and inserted runs, random bytes, truncation, digits changed) of valid
+/// OBJ, ASCII and binary STL, ASCII and binary PLY, and URDF + sidecar files, each loaded as the
+/// farm loads it (for meshes: load, then `validate`, weld and validate again, as `prepare`
+/// does). Every case must return, Ok or an error naming the file; none may panic. The time of the
+/// whole sweep bounds a hang.
+#[test]
+fn issue_32_mutated_meshes_and_urdfs_never_panic_the_loaders() {
+    use dexfarm::assets::loaders::load_mesh_file;
+    use dexfarm::rng::{stream, RngExt, Stage};
+    let tmp = tempfile::tempdir().expect("tmp");
+    let d = tmp.path();
+    let m = cube(0.05);
+    let (obj, stl_a, stl_b, ply_a, ply_b) = (d.join("v.obj"), d.join("va.stl"), d.join("vb.stl"), d.join("va.ply"), d.join("vb.ply"));
+    m.write_obj(&obj).expect("obj");
+    write_stl_ascii(&m, &stl_a);
+    write_stl_binary(&m, &stl_b);
+    write_ply(&m, &ply_a, false);
+    write_ply(&m, &ply_b, true);
+    let urdf = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/leap/leap.urdf")).expect("leap urdf");
+    let sidecar = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("hands/leap/leap.toml")).expect("leap sidecar");
+    let mutate = |src: &[u8], rng: &mut dexfarm::rng::StreamRng| -> Vec<u8> {
+        let mut b = src.to_vec();
+        for _ in 0..rng.random_range(1..=4u32) {
+            if b.is_empty() {
+                b.push(b'0');
+            }
+            let at = rng.random_range(0..b.len());
+            let len = rng.random_range(1..=64usize).min(b.len() - at);
+            match rng.random_range(0..7u32) {
+                0 => b[at] ^= 1 << rng.random_range(0..8u32),
+                1 => drop(b.drain(at..at + len)),
+                2 => {
+                    let run: Vec<u8> = b[at..at + len].to_vec();
+                    b.splice(at..at, run);
+                }
+                3 => {
+                    let junk: Vec<u8> = (0..len).map(|_| rng.random::<u8>()).collect();
+                    b.splice(at..at, junk);
+                }
+                4 => b.truncate(at),
+                5 => b[at] = b"0123456789-.eE+nN "[rng.random_range(0..18usize)],
+                _ => b[at] = rng.random::<u8>(),
+            }
+        }
+        b
+    };
+    let limits = dexfarm::assets::object_db::ObjectDbSettings::default().size_limits;
+    let files = [(&obj, "obj"), (&stl_a, "stl"), (&stl_b, "stl"), (&ply_a, "ply"), (&ply_b, "ply")];
+    let originals: Vec<Vec<u8>> = files.iter().map(|(p, _)| std::fs::read(p).expect("read")).collect();
+    let (mut ok, mut refused) = (0usize, 0usize);
+    let t = std::time::Instant::now();
+    for case in 0..10_400u64 {
+        let mut rng = stream(32, Stage::Learn, case);
+        let k = (case % 6) as usize;
+        let outcome = if k < 5 {
+            let p = d.join(format!("m.{}", files[k].1));
+            std::fs::write(&p, mutate(&originals[k], &mut rng)).expect("write");
+            std::panic::catch_unwind(|| {
+                // `prepare` wraps the mesh checks' errors with the path (`PrepError::Invalid`)
+                let at = |e: dexfarm::geometry::mesh::MeshError| format!("{e}: {}", p.display());
+                load_mesh_file(&p).map_err(|e| e.to_string()).and_then(|mut mesh| {
+                    mesh.validate(&limits).map_err(at)?;
+                    mesh.weld(1e-6);
+                    mesh.validate(&limits).map_err(at)
+                })
+            })
+            .map(|r| r.map_err(|e| (e, p.display().to_string())))
+        } else {
+            let (u, s) = if rng.random::<bool>() { (mutate(&urdf, &mut rng), sidecar.clone()) } else { (urdf.clone(), mutate(&sidecar, &mut rng)) };
+            let (up, sp) = (d.join("h.urdf"), d.join("h.toml"));
+            std::panic::catch_unwind(|| {
+                dexfarm::hand::HandModel::from_texts(&String::from_utf8_lossy(&s), &sp, &String::from_utf8_lossy(&u), &up).map(|_| ()).map_err(|e| e.to_string())
+            })
+            .map(|r| r.map_err(|e| (e, format!("{} or {}", up.display(), sp.display()))))
+        };
+        match outcome {
+            Err(_) => panic!("case {case} (file kind {k}) panicked"),
+            Ok(Ok(())) => ok += 1,
+            Ok(Err((e, names))) => {
+                refused += 1;
+                let named = names.split(" or ").any(|n| e.contains(n)) || e.contains("h.urdf") || e.contains("h.toml");
+                assert!(named, "case {case}: the error does not name the file ({names}): {e}");
+            }
+        }
+    }
+    println!("10,400 mutated files: {ok} loaded, {refused} refused with an error naming the file, none panicked, in {:.1} s", t.elapsed().as_secs_f64());
+}
