@@ -300,6 +300,11 @@ impl KinematicTree {
                     if lower > upper {
                         return Err(HandError::new(path, format!("joint '{}'", j.name), format!("limit lower {lower} > upper {upper}")));
                     }
+                    // urdf-rs reads a missing <limit> as all zeros: a joint that could never move
+                    let l = &j.limit;
+                    if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && l.lower == 0.0 && l.upper == 0.0 && l.effort == 0.0 && l.velocity == 0.0 {
+                        return Err(HandError::new(path, format!("joint '{}'", j.name), "a revolute or prismatic joint needs <limit lower=… upper=… effort=… velocity=…> (none given)"));
+                    }
                     joints.push(Joint {
                         name: j.name.clone(),
                         kind,

@@ -184,6 +184,12 @@ fn urdf_and_sidecar_errors_name_the_file_and_element() {
     check(TWO_LINK, &SIDECAR.replace("tip_link = \"f1\"", "tip_link = \"f7\""), &["t.toml", "fingers[0].tip_link", "unknown link 'f7'"]);
     check(TWO_LINK, &SIDECAR.replace("palm_link", "plam_link"), &["t.toml", "line 3", "plam_link"]);
     check(TWO_LINK, &SIDECAR.replace("t.urdf", "missing.urdf"), &["missing.urdf", "cannot read"]);
+    // issue #32's corpus: a joint without limits, a mimic of itself, a mesh that is not there, a
+    // finger link that does not exist
+    check(&TWO_LINK.replace(r#"<limit lower="0" upper="1.5" effort="1" velocity="1"/>"#, ""), SIDECAR, &["t.urdf", "joint 'j1'", "needs <limit"]);
+    check(&TWO_LINK.replace("</joint>", r#"<mimic joint="j1" multiplier="1"/></joint>"#), SIDECAR, &["t.urdf", "joint 'j1'", "mimic"]);
+    check(&TWO_LINK.replace(r#"<capsule radius="0.008" length="0.03"/>"#, r#"<mesh filename="gone.obj"/>"#), SIDECAR, &["t.urdf", "link 'f1'", "gone.obj", "does not exist"]);
+    check(TWO_LINK, &SIDECAR.replace(r#"links = ["f1"]"#, r#"links = ["f1", "f2"]"#), &["t.toml", "fingers[0].links", "unknown link 'f2'"]);
     let no_fingers = SIDECAR.split("[[fingers]]").next().unwrap_or("").to_string() + "fingers = []\n";
     check(TWO_LINK, &no_fingers, &["t.toml", "fingers", "at least one finger"]);
 }

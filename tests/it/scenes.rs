@@ -42,6 +42,11 @@ fn shipped_specs_parse_and_typos_are_rejected_with_file_and_key() {
     assert!(e.to_string().contains("objects.count_max"), "{e}");
     let e = SceneSpec::from_toml("[camera]\npreset = \"kinect\"\n", p).expect_err("variant");
     assert!(e.to_string().contains("kinect"), "{e}");
+    // issue #32's corpus: a wrong type and an unknown table
+    let e = SceneSpec::from_toml("scenes = \"many\"\n", p).expect_err("type");
+    assert!(e.to_string().contains("specs/typo.toml") && e.to_string().contains("line 1"), "{e}");
+    let e = SceneSpec::from_toml("[lfit]\nheight_m = 0.1\n", p).expect_err("unknown table");
+    assert!(e.to_string().contains("specs/typo.toml") && e.to_string().contains("lfit"), "{e}");
 }
 
 #[test]
