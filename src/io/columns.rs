@@ -208,11 +208,16 @@ pub fn write_atomic(dir: &Path, rel: &str, bytes: &[u8], rows: u64) -> anyhow::R
     std::fs::create_dir_all(&tmp_dir).with_context(|| format!("creating {}", tmp_dir.display()))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = tmp_dir.join(format!("{}-{}-{}-{name}", host_tag(), std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
-    {
+    let written = (|| {
         let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         f.write_all(bytes).with_context(|| format!("writing {} ({} bytes) for {}", tmp.display(), bytes.len(), path.display()))?;
-        f.sync_all().with_context(|| format!("syncing {}", tmp.display()))?;
+        f.sync_all().with_context(|| format!("syncing {}", tmp.display()))
+    })();
+    if written.is_err() {
+        // a full disk: give back what the partial file took (it is never renamed into place)
+        let _ = std::fs::remove_file(&tmp);
     }
+    written?;
     std::fs::rename(&tmp, &path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(FileRecord { path: rel.to_string(), rows, bytes: bytes.len() as u64, sha256: sha256_hex(bytes) })
 }

@@ -295,6 +295,24 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     assert_eq!(code, 0, "{err}");
     let (code, out, _) = synth(&["validate", "ds"], tmp.path());
     assert_eq!(code, 0, "{out}");
+    // issue #32's corpus: a truncated shard and a manifest with a wrong checksum are named
+    let shard = tmp.path().join("ds/scene_grasps/scene_grasps-00000.parquet");
+    let whole = std::fs::read(&shard).expect("read");
+    std::fs::write(&shard, &whole[..whole.len() / 2]).expect("truncate");
+    let (code, out, _) = synth(&["validate", "ds"], tmp.path());
+    assert_eq!(code, 1, "{out}");
+    assert!(out.contains("scene_grasps/scene_grasps-00000.parquet"), "{out}");
+    std::fs::write(&shard, &whole).expect("restore");
+    let mp = tmp.path().join("ds/manifest.json");
+    let manifest = std::fs::read_to_string(&mp).expect("manifest");
+    let mut m: serde_json::Value = serde_json::from_str(&manifest).expect("json");
+    m["files"][0]["sha256"] = serde_json::json!("00".repeat(32));
+    let named = m["files"][0]["path"].as_str().expect("path").to_string();
+    std::fs::write(&mp, serde_json::to_string_pretty(&m).expect("json")).expect("write");
+    let (code, out, _) = synth(&["validate", "ds"], tmp.path());
+    assert_eq!(code, 1, "{out}");
+    assert!(out.contains(&named) && out.contains("checksum"), "{out}");
+    std::fs::write(&mp, manifest).expect("restore");
     // --overwrite replaces it (exit 3: complete, with items in failures.jsonl, such as a scene
     // whose pile would not come to rest)
     let (code, _, err) = small_run(tmp.path(), "ds", &["--seed", "5", "--overwrite"]);
@@ -370,4 +388,44 @@ fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
     let run_json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/.dexfarm/run.json")).expect("run.json")).expect("json");
     assert_eq!(run_json["settings"]["versions"]["build"], dexfarm::farm::Versions::current().build);
     assert!(dexfarm::farm::Versions::current().build.starts_with(env!("CARGO_PKG_VERSION")));
+}
+
+/// Issue #32: a disk that fills up mid-run. The run goes into a 600 kB tmpfs (the dataset takes
+/// about 1.2 MB): it stops with an error naming the file and the full disk, every data file it
+/// left in place is whole (byte-identical to an uninterrupted run's), and once the space is
+/// there a resume completes the same bytes. Needs root to mount the tmpfs; skipped otherwise.
+#[test]
+fn issue_32_a_disk_that_fills_up_stops_cleanly_and_a_resume_completes_the_same_bytes() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let full = tmp.path().join("full");
+    std::fs::create_dir_all(&full).expect("dir");
+    let mounted = Command::new("mount").args(["-t", "tmpfs", "-o", "size=600k", "tmpfs"]).arg(&full).status().map(|s| s.success()).unwrap_or(false);
+    if !mounted {
+        println!("SKIP: cannot mount a tmpfs here (needs root)");
+        return;
+    }
+    struct Unmount(PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg(&self.0).status();
+        }
+    }
+    let _guard = Unmount(full.clone());
+    let (code, _, err) = small_run(tmp.path(), "ref", &[]);
+    assert_eq!(code, 0, "{err}");
+    let want = data_files(&tmp.path().join("ref"));
+    let (code, _, err) = small_run(tmp.path(), "full/ds", &[]);
+    println!("on the full disk: exit {code}: {err}");
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("No space left on device") && err.contains("full/ds/"), "{err}");
+    let left = data_files(&full.join("ds"));
+    for (path, bytes) in &left {
+        let w = want.iter().find(|(p, _)| p == path).unwrap_or_else(|| panic!("{path} is not a file of the dataset"));
+        assert!(&w.1 == bytes, "{path} was left half-written");
+    }
+    assert!(left.len() < want.len(), "the disk filled up before the end: {} of {} files", left.len(), want.len());
+    assert!(Command::new("mount").args(["-o", "remount,size=64m"]).arg(&full).status().map(|s| s.success()).unwrap_or(false), "remount");
+    let (code, _, err) = small_run(tmp.path(), "full/ds", &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(data_files(&full.join("ds")) == want, "the resumed run differs from the uninterrupted one");
 }
