@@ -18,7 +18,8 @@
 //! ([`SceneError::NotAtRest`], which the farm records in `failures.jsonl`). The poses at the start of the passing check are the final
 //! poses (`scene_from_object`); the drift, the re-settles and the deepest inter-instance and
 //! table penetrations there (parry, convex parts) go into [`SettleStats`]. Dynamics use each
-//! object's convex decomposition. All draws come from `stream(seed, Stage::Scene, scene_index)`.
+//! object's convex decomposition. All draws come from `stream(seed, Stage::Scene, scene_index)`
+//! (a respawn `k` from `stream(seed, Stage::Scene, scene_index ^ (k << 40))`).
 
 use rapier3d_f64::parry::bounding_volume::BoundingVolume;
 use rapier3d_f64::parry::shape::SharedShape;
