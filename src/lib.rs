@@ -15,6 +15,7 @@
 
 pub mod assets;
 pub mod cli;
+pub mod dataset;
 pub mod farm;
 pub mod geometry;
 pub mod grasp;

@@ -15,7 +15,7 @@ use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use dexfarm::farm::reader::{ContactMapRow, Dataset, ObjectRow};
+use dexfarm::dataset::{ContactMapRow, Dataset, ObjectRow};
 use dexfarm::rng::{fnv1a64, mix64, sample_indices, shuffle, standard_normal, stream, RngExt, Stage, StreamRng};
 
 use crate::cvae::CLASSES;

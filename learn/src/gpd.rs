@@ -31,7 +31,7 @@ use burn::nn::{Linear, LinearConfig};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, relu, softmax};
-use dexfarm::farm::reader::Dataset;
+use dexfarm::dataset::Dataset;
 use dexfarm::rng::{sample_indices, RngExt};
 use serde::{Deserialize, Serialize};
 

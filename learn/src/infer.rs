@@ -43,7 +43,7 @@ pub fn resolve_object(object: &str, data: Option<&Path>) -> Result<ObjectCloud> 
         });
     }
     if let Some(d) = data {
-        let ds = dexfarm::farm::reader::Dataset::open(d)?;
+        let ds = dexfarm::dataset::Dataset::open(d)?;
         if let Some(o) = ds.objects()?.into_iter().find(|o| o.object_id == object) {
             return Ok(ObjectCloud { object_id: o.object_id, points: o.points });
         }

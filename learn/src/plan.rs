@@ -28,7 +28,7 @@ use anyhow::{Context, Result};
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
 use dexfarm::assets::object_db::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource, PreparedObject};
-use dexfarm::farm::reader::Dataset;
+use dexfarm::dataset::Dataset;
 use dexfarm::grasp::detect::{DetectSettings, Detection, WristPrior};
 use dexfarm::hand::HandModel;
 use dexfarm::math::Pose;

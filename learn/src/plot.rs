@@ -1,12 +1,9 @@
-//! Loss curve PNGs: for the CVAE, training reconstruction (blue), training total loss (grey) and
-//! validation reconstruction (orange) per epoch; for any run, given curves; linear axes from 0 to the largest value, with
-//! a tick every epoch on x and every tenth of the range on y.
+//! Loss curve PNGs of given curves (the CVAE's and the evaluator's runs choose theirs): linear
+//! axes from 0 to the largest value, a tick every epoch on x and every tenth of the range on y.
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
-
-use crate::train::EpochRecord;
 
 const W: usize = 720;
 const H: usize = 420;
@@ -33,12 +30,6 @@ impl Canvas {
             }
         }
     }
-}
-
-/// Write the loss curve of `history` to `path`.
-pub fn loss_png(history: &[EpochRecord], path: &Path) -> Result<()> {
-    let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
-    curves_png(&[(col(&|r| r.train_loss), [150, 150, 150]), (col(&|r| r.train_recon), [31, 119, 180]), (col(&|r| r.val_recon), [255, 127, 14])], path)
 }
 
 /// Write curves (one value per epoch, with an RGB colour each) to `path`.

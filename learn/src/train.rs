@@ -284,7 +284,9 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
         save_epoch(run, epoch, &model, &optim, &rec, steps, w.to_vec())?;
         progress.epoch(&rec);
         history.push(rec);
-        crate::plot::loss_png(&history, &run.join("loss.png"))?;
+        // training total loss (grey), training reconstruction (blue), validation reconstruction (orange)
+        let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
+        crate::plot::curves_png(&[(col(&|r| r.train_loss), [150, 150, 150]), (col(&|r| r.train_recon), [31, 119, 180]), (col(&|r| r.val_recon), [255, 127, 14])], &run.join("loss.png"))?;
     }
     Ok((history, model))
 }

@@ -40,7 +40,7 @@ fn data_cfg() -> GpdDataConfig {
 
 #[test]
 fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
-    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("open");
+    let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let cfg = tiny();
     let d = GpdData::open(dataset(), &data_cfg(), &cfg, 7).expect("open gpd data");
     assert!(!d.train.is_empty() && !d.val.is_empty(), "train {} val {}", d.train.len(), d.val.len());
@@ -237,7 +237,7 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     std::fs::create_dir_all(&grun).expect("dir");
     std::fs::write(grun.join("config.json"), serde_json::to_vec(&gcfg).expect("json")).expect("config");
     dexfarm_learn::train::save_safetensors(&Gpd::new(&gcfg.model, &device), &grun.join("model.safetensors")).expect("save");
-    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("open");
+    let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let scene = ds.scenes().next().expect("a scene").expect("scene");
     let out = tmp.path().join("plan");
     let run = |extra: &[&str]| {
@@ -275,7 +275,7 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
 #[test]
 fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
     use dexfarm_learn::plan::{dataset_object, lone_object_view};
-    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("dataset");
+    let ds = dexfarm::dataset::Dataset::open(dataset()).expect("dataset");
     let camera = ds.manifest.settings.spec.camera.clone();
     let id = ds.objects().expect("objects")[0].object_id.clone();
     let obj = dataset_object(dataset(), &id).expect("object");
@@ -302,7 +302,7 @@ fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
 fn a_wrist_prior_from_a_dataset_holds_its_valid_grasps_of_kept_objects() {
     use dexfarm::grasp::detect::WristPrior;
     use dexfarm::labels::fingers_in_map;
-    let ds = dexfarm::farm::reader::Dataset::open(dataset()).expect("open");
+    let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let hand = &ds.manifest.settings.hands[0];
     let ids: Vec<String> = ds.objects().expect("objects").into_iter().map(|o| o.object_id).collect();
     let kept = |id: &str| ids.iter().position(|x| x == id).is_some_and(|i| i % 2 == 0);

@@ -536,7 +536,7 @@ fn the_contact_target_labels_points_where_the_contact_distance_map_exceeds_one_h
     let d = dataset();
     let cfg = DataConfig { target: MapTarget::Contact, ..data_cfg() };
     let data = MapData::open(d, &cfg, 0).expect("open");
-    let ds = dexfarm::farm::reader::Dataset::open(d).expect("dataset");
+    let ds = dexfarm::dataset::Dataset::open(d).expect("dataset");
     let rows = ds.read_contact_maps(&ds.files("grasps")[0]).expect("rows");
     let samples = data.read_shard(0).expect("shard");
     assert!(!samples.is_empty());

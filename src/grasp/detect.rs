@@ -822,7 +822,7 @@ impl WristPrior {
     /// The valid grasps (Q1 ≥ 0.5, at most 1 mm deep: the dataset's `valid`) of the hand
     /// `hand` in a farm dataset, on the objects `keep` accepts (by object id; e.g. a model's
     /// training objects), each tagged with its object id.
-    pub fn from_dataset(ds: &crate::farm::reader::Dataset, hand: &str, keep: &dyn Fn(&str) -> bool) -> anyhow::Result<Self> {
+    pub fn from_dataset(ds: &crate::dataset::Dataset, hand: &str, keep: &dyn Fn(&str) -> bool) -> anyhow::Result<Self> {
         let clouds: std::collections::HashMap<String, (Vec<P3>, Vec<V3>)> = ds
             .objects()?
             .into_iter()

@@ -1,5 +1,7 @@
 //! Output files: the dataset schema (one definition for writer, reader, validation and docs),
-//! column builders and atomic Parquet files, and the Foxglove MCAP view.
+//! column builders and atomic Parquet files, the rows of each table built from the stages\' outputs
+//! (`rows`), and the Foxglove MCAP view.
 pub mod columns;
 pub mod mcap_view;
+pub mod rows;
 pub mod schema;

@@ -178,7 +178,7 @@ fn main() -> ExitCode {
                 let (ccfg, cm) = load_run(&cvae, &device)?;
                 let g = gpd.as_ref().map(|p| dexfarm_learn::gpd::load_gpd_run(p, &device)).transpose()?;
                 let hand = dexfarm::hand::builtin::resolve(&hand).map_err(|e| anyhow::anyhow!("--hand: {e}"))?;
-                let ds = dexfarm::farm::reader::Dataset::open(&data)?;
+                let ds = dexfarm::dataset::Dataset::open(&data)?;
                 let objects = ds.objects()?;
                 let cloud_of = |id: &str| -> anyhow::Result<dexfarm_learn::infer::ObjectCloud> {
                     let o = objects.iter().find(|o| o.object_id == id).ok_or_else(|| anyhow::anyhow!("object `{id}` is not in {}", data.display()))?;

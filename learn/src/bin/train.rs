@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use dexfarm::cli::{install_threads, set_if};
 use dexfarm_learn::metrics::{evaluate, table};
 use dexfarm_learn::train::{train_on, EpochRecord, Progress, Quiet, TrainConfig};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -140,13 +141,6 @@ impl Progress for Bar {
     }
 }
 
-fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
-    if let Some(t) = threads.or_else(|| std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.parse().ok())) {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global()?;
-    }
-    Ok(())
-}
-
 fn bar() -> anyhow::Result<Bar> {
     let bar = Bar(ProgressBar::new(1));
     bar.0.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")?);
@@ -156,24 +150,14 @@ fn bar() -> anyhow::Result<Bar> {
 fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     let a = g.run;
     use dexfarm_learn::gpd::{metrics_table, predict, score, train_gpd, GpdData, GpdTrainConfig};
-    set_threads(a.threads)?;
+    install_threads(a.threads);
     let mut cfg = GpdTrainConfig::for_preset(&a.preset)?;
     cfg.seed = a.seed;
-    if let Some(v) = a.epochs {
-        cfg.epochs = v;
-    }
-    if let Some(v) = a.batch {
-        cfg.batch = v;
-    }
-    if let Some(v) = a.lr {
-        cfg.lr = v;
-    }
-    if let Some(h) = a.hand {
-        cfg.data.hand = h;
-    }
-    if let Some(v) = a.val_fraction {
-        cfg.data.val_fraction = v;
-    }
+    set_if(&mut cfg.epochs, a.epochs);
+    set_if(&mut cfg.batch, a.batch);
+    set_if(&mut cfg.lr, a.lr);
+    set_if(&mut cfg.data.hand, a.hand);
+    set_if(&mut cfg.data.val_fraction, a.val_fraction);
     let data = GpdData::open(&a.data, &cfg.data, &cfg.model, cfg.seed)?;
     println!("scene grasps: train {:?} (per class 0/1/2), validation {:?}, dropped (held-out objects in training scenes) {}", data.counts(dexfarm_learn::data::Split::Train), data.counts(dexfarm_learn::data::Split::Val), data.dropped);
     let bar = bar()?;
@@ -191,41 +175,22 @@ fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
 }
 
 fn run(a: CvaeArgs) -> anyhow::Result<()> {
-    set_threads(a.run.threads)?;
+    install_threads(a.run.threads);
     let mut cfg = TrainConfig::for_preset(&a.run.preset)?;
     cfg.seed = a.run.seed;
-    macro_rules! set {
-        ($f:ident, $v:expr) => {
-            if let Some(v) = $v {
-                cfg.$f = v;
-            }
-        };
-    }
-    set!(epochs, a.run.epochs);
-    set!(batch, a.run.batch);
-    set!(lr, a.run.lr);
-    set!(beta, a.beta);
-    set!(kl_warmup_epochs, a.kl_warmup);
-    set!(class_weight_power, a.class_weight_power);
-    set!(eval_samples, a.eval_samples);
-    if let Some(v) = a.fourier_octaves {
-        cfg.model.fourier_octaves = v;
-    }
-    if let Some(v) = a.anchors {
-        cfg.model.anchors = v;
-    }
-    if let Some(v) = a.class_pooling {
-        cfg.model.class_pooling = v;
-    }
-    if let Some(v) = a.direct_anchors {
-        cfg.model.direct_anchors = v;
-    }
-    if let Some(h) = a.run.hand {
-        cfg.data.hand = h;
-    }
-    if let Some(v) = a.run.val_fraction {
-        cfg.data.val_fraction = v;
-    }
+    set_if(&mut cfg.epochs, a.run.epochs);
+    set_if(&mut cfg.batch, a.run.batch);
+    set_if(&mut cfg.lr, a.run.lr);
+    set_if(&mut cfg.beta, a.beta);
+    set_if(&mut cfg.kl_warmup_epochs, a.kl_warmup);
+    set_if(&mut cfg.class_weight_power, a.class_weight_power);
+    set_if(&mut cfg.eval_samples, a.eval_samples);
+    set_if(&mut cfg.model.fourier_octaves, a.fourier_octaves);
+    set_if(&mut cfg.model.anchors, a.anchors);
+    set_if(&mut cfg.model.class_pooling, a.class_pooling);
+    set_if(&mut cfg.model.direct_anchors, a.direct_anchors);
+    set_if(&mut cfg.data.hand, a.run.hand);
+    set_if(&mut cfg.data.val_fraction, a.run.val_fraction);
     cfg.data.only_valid = !a.all_grasps;
     cfg.data.rotate = !a.no_rotate;
     cfg.data.target = match a.target.as_str() {
@@ -233,9 +198,7 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
         "contact" => dexfarm_learn::data::MapTarget::Contact,
         other => anyhow::bail!("--target: unknown map `{other}` (semantic, contact)"),
     };
-    if let Some(j) = a.jitter_m {
-        cfg.data.jitter_m = j;
-    }
+    set_if(&mut cfg.data.jitter_m, a.jitter_m);
     let bar = bar()?;
     let progress: &dyn Progress = if a.run.quiet { &Quiet } else { &bar };
     let data = dexfarm_learn::data::MapData::open(&a.run.data, &cfg.data, cfg.seed)?;

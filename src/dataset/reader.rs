@@ -1,7 +1,7 @@
 //! Reading a dataset back: the API the training binaries use.
 //!
 //! ```no_run
-//! let ds = dexfarm::farm::reader::Dataset::open(std::path::Path::new("output"))?;
+//! let ds = dexfarm::dataset::Dataset::open(std::path::Path::new("output"))?;
 //! for scene in ds.scenes() {
 //!     let scene = scene?;
 //!     for sg in ds.scene_grasps_of(&scene)? {
@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use super::Manifest;
+use crate::farm::Manifest;
 use crate::hand::HandModel;
 use crate::io::columns::{read_parquet, Cols};
 use crate::math::{pose_from7, Pose, P3};

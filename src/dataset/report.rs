@@ -8,7 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use super::Manifest;
+use crate::farm::Manifest;
 use crate::io::columns::{read_parquet, Cols};
 
 /// Draw a bar chart (values ≥ 0) as PNG bytes: 480 × 240, grey axes, one colour per bar.

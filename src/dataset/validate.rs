@@ -16,7 +16,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use arrow::array::Array;
 
-use super::Manifest;
+use crate::farm::Manifest;
 use crate::io::columns::{read_parquet, sha256_hex, Cols};
 use crate::io::schema::{self, SCHEMA_VERSION};
 

@@ -1,0 +1,12 @@
+//! The read side of a dataset: [`Dataset`] opens a merged dataset and streams its tables
+//! (`reader`), [`validate`] checks it against its manifest and the label definitions, and
+//! [`report`] writes its Markdown report with plots. The learning crate reads datasets only
+//! through this module; the write side is [`crate::farm`].
+
+mod reader;
+mod report;
+mod validate;
+
+pub use reader::{ContactMapRow, Dataset, ObjectGrasp, ObjectRow, SceneGraspRow, SceneRow};
+pub use report::{bar_chart_png, report};
+pub use validate::{validate, Validation};

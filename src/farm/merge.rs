@@ -1,0 +1,112 @@
+//! Merge: every unit of the plan checked complete under the run key, then `hands/`,
+//! `failures.jsonl` and `manifest.json` written.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+
+use super::units::{done_unit, unit_record_path, UnitRecord};
+use super::{FarmJob, Manifest, Plan, Stages};
+use crate::assets::object_db::ItemFailure;
+use crate::io::columns::{write_atomic, write_parquet, FileRecord};
+use crate::io::rows;
+use crate::io::schema::{self, SCHEMA_VERSION};
+
+/// Write `hands/` (URDF, sidecar, named mesh files) and `hands/hands.parquet`.
+fn write_hands(job: &FarmJob) -> Result<Vec<FileRecord>> {
+    let mut files = Vec::new();
+    let (mut urdfs, mut sidecars) = (Vec::new(), Vec::new());
+    for h in &job.hands {
+        let urdf_name = h.urdf_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| format!("{}.urdf", h.name));
+        let dir = format!("hands/{}", h.name);
+        files.push(write_atomic(&job.out, &format!("{dir}/{urdf_name}"), h.urdf_text.as_bytes(), 0)?);
+        // the sidecar names its URDF relative to itself: point it at the copy beside it
+        let mut sc: toml::Table = toml::from_str(&h.sidecar_text).with_context(|| format!("{}: re-reading the sidecar", h.sidecar_path.display()))?;
+        let same = sc.get("urdf").and_then(|v| v.as_str()) == Some(urdf_name.as_str());
+        let text = if same {
+            h.sidecar_text.clone()
+        } else {
+            sc.insert("urdf".into(), toml::Value::String(urdf_name.clone()));
+            toml::to_string(&sc)?
+        };
+        files.push(write_atomic(&job.out, &format!("{dir}/{}.toml", h.name), text.as_bytes(), 0)?);
+        // mesh files the URDF names by a relative path
+        let base = h.urdf_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        for part in h.urdf_text.split("filename=\"").skip(1) {
+            let Some(name) = part.split('"').next() else { continue };
+            let rel = Path::new(name);
+            if rel.is_absolute() || name.contains("://") || name.contains("..") {
+                continue;
+            }
+            if let Ok(bytes) = std::fs::read(base.join(rel)) {
+                files.push(write_atomic(&job.out, &format!("{dir}/{name}"), &bytes, 0)?);
+            }
+        }
+        urdfs.push(format!("{dir}/{urdf_name}"));
+        sidecars.push(format!("{dir}/{}.toml", h.name));
+    }
+    files.push(write_parquet(&job.out, "hands/hands.parquet", &schema::table("hands", 0), rows::hands(&job.hands, &urdfs, &sidecars))?);
+    Ok(files)
+}
+
+/// Merge: check that every unit of the plan is complete with this run key, then write
+/// `hands/`, `failures.jsonl` and `manifest.json`. Returns the manifest.
+pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
+    let s = &job.settings;
+    let key = s.run_key();
+    let mut recs = Vec::new();
+    let mut missing = Vec::new();
+    let kinds: Vec<(&str, u32)> = match stages {
+        Stages::Objects => vec![("objects", plan.object_units)],
+        Stages::Scenes | Stages::All => vec![("objects", plan.object_units), ("scenes", plan.scene_units)],
+    };
+    for (kind, n) in &kinds {
+        for u in 0..*n {
+            match done_unit(&job.out, kind, u, &key) {
+                Some(r) => recs.push(r),
+                None => {
+                    let why = match std::fs::read_to_string(unit_record_path(&job.out, kind, u)).ok().and_then(|t| serde_json::from_str::<UnitRecord>(&t).ok()) {
+                        None => "missing",
+                        Some(r) if r.run_key != key => "made with other settings",
+                        Some(_) => "files do not match their checksums",
+                    };
+                    missing.push(format!("{kind} unit {u} ({why})"));
+                }
+            }
+        }
+    }
+    if !missing.is_empty() {
+        bail!("cannot merge {}: {} of {} units are not complete: {}", job.out.display(), missing.len(), kinds.iter().map(|k| k.1).sum::<u32>(), missing.join(", "));
+    }
+    let mut files: Vec<FileRecord> = recs.iter().flat_map(|r| r.files.clone()).collect();
+    files.extend(write_hands(job)?);
+    let mut failures: Vec<ItemFailure> = plan.discovery_failures.clone();
+    failures.extend(recs.iter().flat_map(|r| r.failures.clone()));
+    let mut text = String::new();
+    for f in &failures {
+        text.push_str(&serde_json::to_string(f)?);
+        text.push('\n');
+    }
+    write_atomic(&job.out, "failures.jsonl", text.as_bytes(), failures.len() as u64)?;
+    let mut rows = std::collections::BTreeMap::new();
+    let mut seconds = std::collections::BTreeMap::new();
+    for r in &recs {
+        for (k, v) in &r.rows {
+            *rows.entry(k.clone()).or_insert(0) += v;
+        }
+        for (k, v) in &r.seconds {
+            *seconds.entry(format!("{}.{k}", r.kind)).or_insert(0.0) += v;
+        }
+    }
+    rows.insert("hands".into(), job.hands.len() as u64);
+    let mut counts = std::collections::BTreeMap::new();
+    counts.insert("objects_planned".into(), plan.entries.len() as u64);
+    counts.insert("scenes_planned".into(), if stages == Stages::Objects { 0 } else { s.spec.scenes });
+    counts.insert("failures".into(), failures.len() as u64);
+    counts.insert("object_units".into(), u64::from(plan.object_units));
+    counts.insert("scene_units".into(), if stages == Stages::Objects { 0 } else { u64::from(plan.scene_units) });
+    let m = Manifest { schema_version: SCHEMA_VERSION, run_key: key, settings: s.clone(), seed: s.seed, files, rows, counts, seconds };
+    write_atomic(&job.out, "manifest.json", serde_json::to_string_pretty(&m)?.as_bytes(), 0)?;
+    crate::io::columns::clean_tmp(&job.out);
+    Ok(m)
+}

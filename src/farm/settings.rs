@@ -1,0 +1,105 @@
+//! What decides a run and what it leaves behind: the stages, the settings (with the input files
+//! and the build, [`super::inputs`]), the versions, the run key, and the manifest of a merged
+//! dataset.
+
+use serde::{Deserialize, Serialize};
+
+use super::inputs;
+use crate::assets::object_db::{discover, ObjectDbSettings};
+use crate::grasp::synth::SynthSettings;
+use crate::hand::HandModel;
+use crate::io::columns::{sha256_hex, FileRecord};
+use crate::io::schema::SCHEMA_VERSION;
+use crate::scene::spec::SceneSpec;
+
+/// Which stages a run does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stages {
+    /// Object jobs only.
+    Objects,
+    /// Scene jobs only (the object stage must be complete).
+    Scenes,
+    /// Both.
+    All,
+}
+
+/// Everything that decides a dataset's content: the settings, the contents of the input files
+/// and the build ([`inputs`]). Its sha256 is the run key: a folder holds one run key, and resume
+/// and `merge` refuse units of another.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FarmSettings {
+    /// Master seed.
+    pub seed: u64,
+    /// Object database.
+    pub db: ObjectDbSettings,
+    /// Hands as given (built-in names or sidecar paths) and their resolved names.
+    pub hands: Vec<String>,
+    /// Scene spec (with CLI overrides applied).
+    pub spec: SceneSpec,
+    /// Grasp synthesis settings.
+    pub synth: SynthSettings,
+    /// Versions that change outputs.
+    pub versions: Versions,
+    /// The input files and their sha256 ([`inputs::collect`]; empty until
+    /// [`FarmSettings::with_inputs`]).
+    #[serde(default)]
+    pub inputs: Vec<inputs::InputFile>,
+}
+
+/// Versions recorded with a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Versions {
+    /// dexfarm crate version.
+    pub dexfarm: String,
+    /// Dataset schema version.
+    pub schema: u32,
+    /// Object preparation version.
+    pub preparation: u32,
+    /// The build: crate version + a hash of the sources (`build.rs`).
+    #[serde(default)]
+    pub build: String,
+}
+
+impl Versions {
+    /// This build's versions.
+    pub fn current() -> Self {
+        Self { dexfarm: env!("CARGO_PKG_VERSION").into(), schema: SCHEMA_VERSION, preparation: crate::assets::object_db::PREPARATION_VERSION, build: env!("DEXFARM_BUILD_ID").into() }
+    }
+}
+
+impl FarmSettings {
+    /// Hex sha256 of the canonical JSON of the settings (inputs and build included).
+    pub fn run_key(&self) -> String {
+        sha256_hex(serde_json::to_string(self).unwrap_or_default().as_bytes())
+    }
+
+    /// These settings with [`Self::inputs`] read from the files now on disk: the user hands'
+    /// (`hands`, as loaded) and the user objects' of the database.
+    pub fn with_inputs(mut self, hands: &[HandModel]) -> Self {
+        let (entries, _) = discover(&self.db);
+        self.inputs = inputs::collect(hands, &entries);
+        self
+    }
+}
+
+/// The manifest.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Dataset schema version.
+    pub schema_version: u32,
+    /// Run key (sha256 of the settings).
+    pub run_key: String,
+    /// Full resolved settings.
+    pub settings: FarmSettings,
+    /// Master seed.
+    pub seed: u64,
+    /// Every file (units in order, then hands), with rows and checksums.
+    pub files: Vec<FileRecord>,
+    /// Rows per table.
+    pub rows: std::collections::BTreeMap<String, u64>,
+    /// Counts: objects planned, scenes planned, failures.
+    pub counts: std::collections::BTreeMap<String, u64>,
+    /// Summed wall time per stage part, s (over all units; not part of the content).
+    pub seconds: std::collections::BTreeMap<String, f64>,
+}
