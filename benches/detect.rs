@@ -91,7 +91,7 @@ fn main() {
         // DETECT_PRIOR_DATA=DIR: the valid grasps of this hand in a farm dataset join the prior
         // (those of an object with the query object's id are left out)
         let from_data = std::env::var_os("DETECT_PRIOR_DATA").map_or_else(dexfarm::grasp::detect::WristPrior::default, |d| {
-            let ds = dexfarm::farm::reader::Dataset::open(std::path::Path::new(&d)).expect("DETECT_PRIOR_DATA: a farm dataset");
+            let ds = dexfarm::dataset::Dataset::open(std::path::Path::new(&d)).expect("DETECT_PRIOR_DATA: a farm dataset");
             let p = dexfarm::grasp::detect::WristPrior::from_dataset(&ds, hname, &|_| true).expect("the dataset's grasps");
             println!("{hname}: {} valid grasps of {} in the prior", p.entries.len(), ds.dir.display());
             p

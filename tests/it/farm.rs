@@ -147,7 +147,7 @@ fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
     assert_eq!(summary["rows"]["scene_grasps"], 6 * 3 * 2 * 2, "every instance's grasps for both hands");
     let dir = tmp.path().join("ds");
     // our reader: scenes joined to grasps, hand clouds and crops
-    let ds = dexfarm::farm::reader::Dataset::open(&dir).expect("open");
+    let ds = dexfarm::dataset::Dataset::open(&dir).expect("open");
     assert_eq!(ds.objects().expect("objects").len(), 5);
     let mut n = 0;
     for scene in ds.scenes() {
