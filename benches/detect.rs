@@ -18,7 +18,7 @@
 //! 6 mm, and `DETECT_HOP_DEG`, default 6°), each refitted by `DETECT_HOP_IT` iterations (30) and
 //! kept when the map IoU less a penetration penalty rises; `DETECT_START_ASIDE=1` starts
 //! detection from the true wrist moved 2 cm along its x axis, with open joints;
-//! `DETECT_PRIOR=K` starts it from the K best-aligned grasps of a [`dexfarm::grasp::detect::WristPrior`]
+//! `DETECT_PRIOR=K` starts it from the K best-aligned grasps of a [`dexfarm::detect::WristPrior`]
 //! made of `DETECT_PRIOR_GRASPS` (12) synthesized grasps of every other object, and
 //! `DETECT_PRIOR_DATA=DIR` adds a farm dataset's valid grasps of the hand to that prior (those of
 //! an object with the map's object id left out), `DETECT_PRIOR_SELF=1` makes the prior of the map's
@@ -27,7 +27,7 @@
 use std::time::Instant;
 
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
-use dexfarm::grasp::detect::{DetectSettings, Detector};
+use dexfarm::detect::{DetectSettings, Detector, MapQuery, Starts};
 use dexfarm::grasp::energy::GraspEnergy;
 use dexfarm::grasp::sdf::ObjectSdf;
 use dexfarm::grasp::synth::{synthesize, SynthSettings};
@@ -81,7 +81,7 @@ fn main() {
     let pick_each = by_energy || std::env::var_os("DETECT_PICK_IOU").is_some();
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
-        let hand_fingers = hand.surface_points.iter().filter(|h| (1..=5).contains(&h.class)).fold(0u8, |m, h| m | (1 << (h.class - 1)));
+        let hand_fingers: dexfarm::labels::FingerSet = hand.surface_points.iter().map(|h| h.class).collect();
         // per object: (object index, its prior grasps' maps, wrists and joints), another seed
         let known: Vec<(usize, dexfarm::grasp::synth::Grasp)> = if prior_k.is_some() {
             objs.iter().enumerate().flat_map(|(oi, o)| synthesize(o, &hand, &SynthSettings { iterations: 2000, q1: None, seed: 11, type_mix: type_mix.clone(), ..Default::default() }, prior_per_object).into_iter().filter(|g| g.max_penetration_m <= 0.001).map(move |g| (oi, g))).collect()
@@ -90,16 +90,16 @@ fn main() {
         };
         // DETECT_PRIOR_DATA=DIR: the valid grasps of this hand in a farm dataset join the prior
         // (those of an object with the query object's id are left out)
-        let from_data = std::env::var_os("DETECT_PRIOR_DATA").map_or_else(dexfarm::grasp::detect::WristPrior::default, |d| {
+        let from_data = std::env::var_os("DETECT_PRIOR_DATA").map_or_else(dexfarm::detect::WristPrior::default, |d| {
             let ds = dexfarm::dataset::Dataset::open(std::path::Path::new(&d)).expect("DETECT_PRIOR_DATA: a farm dataset");
-            let p = dexfarm::grasp::detect::WristPrior::from_dataset(&ds, hname, &|_| true).expect("the dataset's grasps");
+            let p = dexfarm::detect::WristPrior::from_known(ds.valid_maps(hname, &|_| true).expect("the dataset's grasps").known_grasps());
             println!("{hname}: {} valid grasps of {} in the prior", p.entries.len(), ds.dir.display());
             p
         });
         for (oi, o) in objs.iter().enumerate() {
             // leave this object out: the prior knows only grasps of the other objects (with
             // DETECT_PRIOR_SELF, only this object's own grasps, synthesized with another seed)
-            let mut prior = dexfarm::grasp::detect::WristPrior::default();
+            let mut prior = dexfarm::detect::WristPrior::default();
             for (k, g) in known.iter().filter(|(k, _)| (*k == oi) == own_only) {
                 prior.add(&objs[*k].cloud.points, &objs[*k].cloud.normals, &g.contact_semantic, &g.object_from_wrist, &g.q);
             }
@@ -110,7 +110,7 @@ fn main() {
             let det = Detector::new(o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..settings.clone() });
             let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
             let hop_det = hops.map(|_| hopper(o, &hand, &sdf, &settings));
-            for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).count_ones() >= 2) {
+            for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).len() >= 2) {
                 let t0 = Instant::now();
                 let palm_map = use_palm.then_some(&g.palm_map[..]);
                 // experiment: start from the true wrist moved 2 cm along its x axis, open joints
@@ -139,11 +139,11 @@ fn main() {
                 });
                 let starts = aside.or(from_prior.filter(|v| !v.is_empty()));
                 let d = if pick_each && starts.is_some() {
-                    let fits: Vec<_> = starts.unwrap_or_default().into_iter().filter_map(|st| det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, Some(vec![st])).ok()).collect();
+                    let fits: Vec<_> = starts.unwrap_or_default().into_iter().filter_map(|st| det.detect(&mut energy, &MapQuery { palm: palm_map, ..MapQuery::new(&g.contact_semantic, g.index).with_starts(Starts::Given(vec![st])) }).ok()).collect();
                     let Some(d) = fits.into_iter().reduce(|a, b| if (by_energy && b.grasp.energy < a.grasp.energy) || (!by_energy && b.map_iou > a.map_iou) { b } else { a }) else { continue };
                     d
                 } else {
-                    let Ok(d) = det.detect_with_palm(&mut energy, &g.contact_semantic, palm_map, g.index, starts) else { continue };
+                    let Ok(d) = det.detect(&mut energy, &MapQuery { palm: palm_map, ..MapQuery::new(&g.contact_semantic, g.index).with_starts(starts.map_or(Starts::Patches, Starts::Given)) }) else { continue };
                     d
                 };
                 // experiment: hill-climb on the map IoU by random wrist hops, each refit
@@ -160,14 +160,14 @@ fn main() {
                 if verbose {
                     // the detector's cost at the grasp that made the map (no iterations)
                     let probe = Detector::new(o, &hand, &sdf, DetectSettings { iterations: 0, screen_iterations: 0, label: SynthSettings { q1: None, ..Default::default() }, ..settings.clone() });
-                    let own = probe.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, g.q.clone())])).expect("detects");
+                    let own = probe.detect(&mut energy, &MapQuery::new(&g.contact_semantic, g.index).with_starts(Starts::Given(vec![(g.object_from_wrist, g.q.clone())]))).expect("detects");
                     // refined from the true wrist with the joints at the open pose
                     // (mm, °) from the grasp that made the map
                     let err = |w: &dexfarm::math::Pose| {
                         let (dt, dr) = wrist_error(w, &g.object_from_wrist);
                         (dt * 1e3, dr)
                     };
-                    let open = det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(g.object_from_wrist, hand.open_pose.clone())])).expect("detects");
+                    let open = det.detect(&mut energy, &MapQuery::new(&g.contact_semantic, g.index).with_starts(Starts::Given(vec![(g.object_from_wrist, hand.open_pose.clone())]))).expect("detects");
                     let (e2_mm, r2) = err(&open.grasp.object_from_wrist);
                     let best_start = det.start_poses(&g.contact_semantic).iter().map(|(w, _)| err(w)).min_by(|a, b| (a.0 / 10.0 + a.1 / 10.0).total_cmp(&(b.0 / 10.0 + b.1 / 10.0))).unwrap_or((f64::NAN, f64::NAN));
                     // the basin: the true wrist moved 2 cm sideways or turned 15°, open joints
@@ -175,7 +175,7 @@ fn main() {
                     let moved = dexfarm::math::Pose::from_parts(dexfarm::math::Translation3::from(g.object_from_wrist.translation.vector + side), g.object_from_wrist.rotation);
                     let turn = dexfarm::math::UnitQuaternion::from_axis_angle(&dexfarm::math::V3::y_axis(), 15f64.to_radians());
                     let turned = dexfarm::math::Pose::from_parts(g.object_from_wrist.translation, g.object_from_wrist.rotation * turn);
-                    let fits: Vec<_> = [moved, turned].iter().map(|w| det.detect_from(&mut energy, &g.contact_semantic, g.index, Some(vec![(*w, hand.open_pose.clone())])).expect("detects")).collect();
+                    let fits: Vec<_> = [moved, turned].iter().map(|w| det.detect(&mut energy, &MapQuery::new(&g.contact_semantic, g.index).with_starts(Starts::Given(vec![(*w, hand.open_pose.clone())]))).expect("detects")).collect();
                     let basin: Vec<(f64, f64)> = fits.iter().map(|f| err(&f.grasp.object_from_wrist)).collect();
                     println!("  best start {:.1} mm {:.1}°; from 2 cm aside {:.1} mm {:.1}°; from 15° turned {:.1} mm {:.1}°", best_start.0, best_start.1, basin[0].0, basin[0].1, basin[1].0, basin[1].1);
                     // the synthesis energy (its own weights, contacts chosen by the detector) at
@@ -227,9 +227,9 @@ fn hopper<'a>(o: &'a dexfarm::assets::object_db::PreparedObject, hand: &'a dexfa
 
 /// Greedy hops: perturb the wrist (σ 6 mm, 6°), refit, keep when the score (map IoU minus a
 /// penetration penalty) rises.
-fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], index: u32, mut best: dexfarm::grasp::detect::Detection, k: usize) -> dexfarm::grasp::detect::Detection {
+fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], index: u32, mut best: dexfarm::detect::Detection, k: usize) -> dexfarm::detect::Detection {
     use dexfarm::math::{Pose, Translation3, UnitQuaternion, V3};
-    let score = |d: &dexfarm::grasp::detect::Detection| d.map_iou - 100.0 * (d.grasp.max_penetration_m - 0.001).max(0.0);
+    let score = |d: &dexfarm::detect::Detection| d.map_iou - 100.0 * (d.grasp.max_penetration_m - 0.001).max(0.0);
     let mut rng = dexfarm::rng::stream(7, dexfarm::rng::Stage::Learn, index as u64);
     let mut n = || dexfarm::rng::standard_normal(&mut rng);
     let (st, sr) = (std::env::var("DETECT_HOP_M").ok().and_then(|v| v.parse().ok()).unwrap_or(0.006), std::env::var("DETECT_HOP_DEG").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(6.0).to_radians());
@@ -239,7 +239,7 @@ fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], index: u32, mut b
         let dt = V3::new(n(), n(), n()) * st;
         let dr = UnitQuaternion::from_scaled_axis(V3::new(n(), n(), n()) * sr);
         let start = Pose::from_parts(Translation3::from(w.translation.vector + dt), dr * w.rotation);
-        let Ok(d) = det.detect_from(energy, omega, index, Some(vec![(start, best.grasp.q.clone())])) else { continue };
+        let Ok(d) = det.detect(energy, &MapQuery::new(omega, index).with_starts(Starts::Given(vec![(start, best.grasp.q.clone())]))) else { continue };
         let s = score(&d);
         if s > s0 {
             s0 = s;
@@ -324,10 +324,10 @@ fn compensated_iou(hand: &dexfarm::hand::HandModel, sdf: &ObjectSdf, o: &dexfarm
                     break;
                 }
             }
-            dexfarm::grasp::detect::map_iou(&omega(&place(w, &q)), &g.contact_semantic, fingers)
+            dexfarm::labels::map_iou(&omega(&place(w, &q)), &g.contact_semantic, fingers)
         })
         .collect();
-    let own = dexfarm::grasp::detect::map_iou(&omega(&truth), &g.contact_semantic, fingers);
+    let own = dexfarm::labels::map_iou(&omega(&truth), &g.contact_semantic, fingers);
     assert!((own - 1.0).abs() < 1e-12, "the grasp's own Ω from its pose: IoU {own}");
     (ious.iter().copied().fold(0.0, f64::max), ious.iter().map(|x| (x * 100.0).round() / 100.0).collect())
 }

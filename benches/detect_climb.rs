@@ -9,7 +9,7 @@
 //! 10 mm against 5 mm, then the map's own 5 mm. Prints how many climbs end within 1 cm and 10°, and within 1 mm and 1°.
 //! `cargo bench --bench detect_climb -- [GRASPS_PER_OBJECT [OFFSET_M]]` (defaults 2 and 0.02).
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
-use dexfarm::grasp::detect::map_iou;
+use dexfarm::labels::map_iou;
 use dexfarm::grasp::energy::{x_from_pose, GraspEnergy};
 use dexfarm::grasp::sdf::ObjectSdf;
 use dexfarm::grasp::synth::{synthesize, SynthSettings};
@@ -58,7 +58,7 @@ fn main() {
             let sdf = ObjectSdf::new(o);
             let synth = SynthSettings { iterations: 2000, q1: None, seed: 5, ..Default::default() };
             let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
-            for g in synthesize(o, &hand, &synth, per_object).iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).count_ones() >= 2) {
+            for g in synthesize(o, &hand, &synth, per_object).iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).len() >= 2) {
                 let fingers = fingers_in_map(&g.contact_semantic);
                 let score = |w: &Pose, q: &[f64], energy: &mut GraspEnergy, ms: &MapSettings, target: &[u8]| -> f64 {
                     let fk = hand.forward(q);

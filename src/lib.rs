@@ -16,6 +16,7 @@
 pub mod assets;
 pub mod cli;
 pub mod dataset;
+pub mod detect;
 pub mod farm;
 pub mod geometry;
 pub mod grasp;

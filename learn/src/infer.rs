@@ -189,17 +189,17 @@ pub struct DetectedGrasps {
     /// Hand name.
     pub hand: String,
     /// (sample index, detection).
-    pub grasps: Vec<(u32, dexfarm::grasp::detect::Detection)>,
+    pub grasps: Vec<(u32, dexfarm::detect::Detection)>,
 }
 
 /// Detect a grasp of `hand` from every generated map (deterministic; no random draws). With
 /// `any_finger` (maps of a [`crate::data::MapTarget::Contact`] model) every labelled point is a
 /// contact any finger may make. With `prior` (known grasps of this hand and a start count `k`)
-/// every map is detected by [`dexfarm::grasp::detect::Detector::detect_with_prior`], with the
-/// settings made by [`dexfarm::grasp::detect::DetectSettings::for_prior`] (not for `any_finger`
+/// every map is detected from the prior's starts ([`dexfarm::detect::Starts::Prior`]), with the
+/// settings made by [`dexfarm::detect::DetectSettings::for_prior`] (not for `any_finger`
 /// maps, which have no finger patches to place a known grasp on).
-pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::grasp::detect::DetectSettings, any_finger: bool, prior: Option<(&dexfarm::grasp::detect::WristPrior, usize)>) -> DetectedGrasps {
-    use dexfarm::grasp::detect::Detector;
+pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::detect::DetectSettings, any_finger: bool, prior: Option<(&dexfarm::detect::WristPrior, usize)>) -> DetectedGrasps {
+    use dexfarm::detect::{Detector, MapQuery, Starts};
     let prior = prior.filter(|_| !any_finger);
     let settings = if prior.is_some() { settings.for_prior() } else { settings };
     let sdf = dexfarm::grasp::sdf::ObjectSdf::new(obj);
@@ -215,13 +215,13 @@ pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedOb
             if any_finger {
                 for c in &mut omega {
                     if *c > 0 {
-                        *c = dexfarm::grasp::detect::ANY_FINGER;
+                        *c = dexfarm::detect::ANY_FINGER;
                     }
                 }
             }
             match prior {
-                Some((p, k)) => det.detect_with_prior(&mut energy, &omega, s as u32, p, k),
-                _ => det.detect(&mut energy, &omega, s as u32),
+                Some((p, k)) => det.detect(&mut energy, &MapQuery::new(&omega, s as u32).with_starts(Starts::Prior { prior: p, k })),
+                _ => det.detect(&mut energy, &MapQuery::new(&omega, s as u32)),
             }
             .ok()
             .map(|d| (s as u32, d))
@@ -287,7 +287,7 @@ pub fn write_grasps(object_id: &str, d: &DetectedGrasps, scores: Option<&PlanSco
         .col("pregrasp_object_from_wrist", Col::FlatF64(gs.iter().flat_map(|g| dexfarm::math::pose7(&g.pregrasp_object_from_wrist)).collect()))
         .col("pregrasp_q", Col::ListF64(gs.iter().map(|g| g.pregrasp_q.clone()).collect()))
         .col("squeeze_q", Col::ListF64(gs.iter().map(|g| g.squeeze_q.clone()).collect()))
-        .col("map_fingers", Col::U8(d.grasps.iter().map(|(_, x)| x.map_fingers).collect()))
+        .col("map_fingers", Col::U8(d.grasps.iter().map(|(_, x)| x.map_fingers.bits()).collect()))
         .col("contact_fingers", Col::U8(gs.iter().map(|g| g.contact_fingers).collect()))
         .col("map_iou", Col::F64(d.grasps.iter().map(|(_, x)| x.map_iou).collect()))
         .col("coverage_rms_m", Col::F64(d.grasps.iter().map(|(_, x)| x.coverage_rms_m).collect()))

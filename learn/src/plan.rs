@@ -29,7 +29,7 @@ use burn::prelude::*;
 use burn::tensor::activation::softmax;
 use dexfarm::assets::object_db::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource, PreparedObject};
 use dexfarm::dataset::Dataset;
-use dexfarm::grasp::detect::{DetectSettings, Detection, WristPrior};
+use dexfarm::detect::{DetectSettings, Detection, WristPrior};
 use dexfarm::hand::HandModel;
 use dexfarm::math::Pose;
 use dexfarm::rng::RngExt;
@@ -349,7 +349,7 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
     let (ccfg_seed, ccfg_val) = (cvae.1.seed, cvae.1.data.val_fraction);
     // the known hand's grasps of the CVAE's training objects, as detection starts
     let prior = if cfg.prior_starts > 0 {
-        let p = WristPrior::from_dataset(&ds, &known.name, &|id| split_of(ccfg_seed, id, ccfg_val) == Split::Train)?;
+        let p = WristPrior::from_known(ds.valid_maps(&known.name, &|id| split_of(ccfg_seed, id, ccfg_val) == Split::Train)?.known_grasps());
         progress(&format!("wrist prior: {} valid {} grasps of training objects, {} starts per map", p.entries.len(), known.name, cfg.prior_starts));
         Some(p)
     } else {
@@ -396,7 +396,7 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
             let target = Target { obj: &prepared[k], cloud: &cloud, scene_from_object: s.instance_scene_from_object[k], scene_cloud: &s.cloud_points };
             let sj = SceneJudge { geometry: &geometry, instance: k, labels: &labels };
             let seed = cfg.seed ^ s.scene_id;
-            let on_table = DetectSettings { plane: Some(dexfarm::grasp::detect::Plane::table(&s.instance_scene_from_object[k], 0.01)), ..detect.clone() };
+            let on_table = DetectSettings { plane: Some(dexfarm::detect::Plane::table(&s.instance_scene_from_object[k], 0.01)), ..detect.clone() };
             // the target's own grasps are left out of the prior (a scene may hold training objects)
             let own_out = prior.as_ref().map(|p| WristPrior { entries: p.entries.iter().filter(|e| e.object_id.as_deref() != Some(id.as_str())).cloned().collect() });
             let p = plan(&models, &known, &target, cfg.maps, seed, &crop, Select::Evaluator, &on_table, own_out.as_ref().map(|p| (p, cfg.prior_starts)))?;

@@ -185,7 +185,7 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     gcfg.model = tiny();
     gcfg.data = GpdDataConfig { val_fraction: 0.5, ..Default::default() };
     let gpd = Gpd::new(&gcfg.model, &device);
-    let mut detect = dexfarm::grasp::detect::DetectSettings { iterations: 15, screen_iterations: 5, spins: 2, ..Default::default() };
+    let mut detect = dexfarm::detect::DetectSettings { iterations: 15, screen_iterations: 5, spins: 2, ..Default::default() };
     detect.label.q1 = None;
     let cfg = EvalConfig { maps: 2, objects: 1, scenes: 1, detect, ..Default::default() };
     let mut kcfg = ccfg.clone();
@@ -300,18 +300,18 @@ fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
 
 #[test]
 fn a_wrist_prior_from_a_dataset_holds_its_valid_grasps_of_kept_objects() {
-    use dexfarm::grasp::detect::WristPrior;
+    use dexfarm::detect::WristPrior;
     use dexfarm::labels::fingers_in_map;
     let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let hand = &ds.manifest.settings.hands[0];
     let ids: Vec<String> = ds.objects().expect("objects").into_iter().map(|o| o.object_id).collect();
     let kept = |id: &str| ids.iter().position(|x| x == id).is_some_and(|i| i % 2 == 0);
-    let prior = WristPrior::from_dataset(&ds, hand, &kept).expect("prior");
+    let prior = WristPrior::from_known(ds.valid_maps(hand, &kept).expect("valid maps").known_grasps());
     // what it should hold: every valid map of two fingers or more of a kept object
     let mut expect: Vec<String> = Vec::new();
     for f in ds.files("grasps") {
         for m in ds.read_contact_maps(&f).expect("maps") {
-            if m.hand == *hand && m.valid && kept(&m.object_id) && fingers_in_map(&m.contact_semantic).count_ones() >= 2 {
+            if m.hand == *hand && m.valid && kept(&m.object_id) && fingers_in_map(&m.contact_semantic).len() >= 2 {
                 expect.push(m.object_id.clone());
             }
         }
@@ -320,5 +320,5 @@ fn a_wrist_prior_from_a_dataset_holds_its_valid_grasps_of_kept_objects() {
     assert_eq!(got, expect);
     assert!(!got.is_empty(), "the test dataset has valid grasps of two fingers");
     println!("{} of the dataset's valid grasps in the prior", got.len());
-    assert!(WristPrior::from_dataset(&ds, "no_such_hand", &kept).expect("prior").entries.is_empty());
+    assert!(WristPrior::from_known(ds.valid_maps("no_such_hand", &kept).expect("valid maps").known_grasps()).entries.is_empty());
 }

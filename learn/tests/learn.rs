@@ -513,9 +513,9 @@ print("ok")
     let labels: Vec<u8> = (0..cloud.len()).map(|i| (i % 6) as u8).collect();
     assert_eq!(dexfarm_learn::infer::lift_map(&cloud, &labels, &prepared.cloud.points), labels, "lifting a map given on the cloud itself changes nothing");
     let hand = dexfarm::hand::builtin::load("dlr_hit2").expect("hand");
-    let settings = dexfarm::grasp::detect::DetectSettings { iterations: 40, label: dexfarm::grasp::synth::SynthSettings { q1: None, ..Default::default() }, ..Default::default() };
+    let settings = dexfarm::detect::DetectSettings { iterations: 40, label: dexfarm::grasp::synth::SynthSettings { q1: None, ..Default::default() }, ..Default::default() };
     let det = dexfarm_learn::infer::detect_grasps(&g, &prepared, &hand, settings, false, None);
-    let with_fingers = g.labels.iter().filter(|l| dexfarm::labels::fingers_in_map(&dexfarm_learn::infer::lift_map(&g.points, l, &prepared.cloud.points)) != 0).count();
+    let with_fingers = g.labels.iter().filter(|l| !dexfarm::labels::fingers_in_map(&dexfarm_learn::infer::lift_map(&g.points, l, &prepared.cloud.points)).is_empty()).count();
     assert_eq!(det.grasps.len(), with_fingers, "one grasp per map that labels a finger");
     assert!(with_fingers > 0, "the class-weighted model labels fingers after one epoch");
     let gp = dexfarm_learn::infer::write_grasps(&obj.object_id, &det, None, &tmp.path().join("out/maps_grasps.parquet")).expect("write grasps");

@@ -7,6 +7,6 @@ mod reader;
 mod report;
 mod validate;
 
-pub use reader::{ContactMapRow, Dataset, ObjectGrasp, ObjectRow, SceneGraspRow, SceneRow};
+pub use reader::{ContactMapRow, Dataset, ObjectCloud, ObjectGrasp, ObjectRow, SceneGraspRow, SceneRow, ValidMap, ValidMaps};
 pub use report::{bar_chart_png, report};
 pub use validate::{validate, Validation};

@@ -23,7 +23,7 @@ use anyhow::{Context, Result};
 use crate::farm::Manifest;
 use crate::hand::HandModel;
 use crate::io::columns::{read_parquet, Cols};
-use crate::math::{pose_from7, Pose, P3};
+use crate::math::{pose_from7, Pose, P3, V3};
 
 /// An object row (without its meshes).
 #[derive(Clone, Debug)]
@@ -78,6 +78,50 @@ pub struct ContactMapRow {
     pub contact_semantic: Vec<u8>,
     /// Ω_d: GenDexGrasp contact value per object point, [0, 1].
     pub contact_distance: Vec<f32>,
+}
+
+/// An object's canonical cloud, object frame.
+#[derive(Clone, Debug)]
+pub struct ObjectCloud {
+    /// Points, m.
+    pub points: Vec<P3>,
+    /// Outward unit normals.
+    pub normals: Vec<V3>,
+}
+
+/// A valid grasp's map with its wrist and joints ([`Dataset::valid_maps`]).
+#[derive(Clone, Debug)]
+pub struct ValidMap {
+    /// Grasp id.
+    pub grasp_id: u64,
+    /// Object id (a key of [`ValidMaps::clouds`]).
+    pub object_id: String,
+    /// Ω on the object's cloud.
+    pub contact_semantic: Vec<u8>,
+    /// Wrist pose, object frame.
+    pub object_from_wrist: Pose,
+    /// Joints, rad.
+    pub q: Vec<f64>,
+}
+
+/// The valid grasps of one hand with their maps, and the clouds of their objects.
+#[derive(Clone, Debug, Default)]
+pub struct ValidMaps {
+    /// Cloud per object id.
+    pub clouds: HashMap<String, ObjectCloud>,
+    /// The grasps, in file and row order.
+    pub maps: Vec<ValidMap>,
+}
+
+impl ValidMaps {
+    /// The grasps as known grasps of a wrist prior
+    /// ([`crate::detect::WristPrior::from_known`]), each tagged with its object id.
+    pub fn known_grasps(&self) -> impl Iterator<Item = crate::detect::KnownGrasp<'_>> {
+        self.maps.iter().filter_map(|m| {
+            let c = self.clouds.get(&m.object_id)?;
+            Some(crate::detect::KnownGrasp { points: &c.points, normals: &c.normals, omega: &m.contact_semantic, object_from_wrist: m.object_from_wrist, q: &m.q, object_id: Some(&m.object_id) })
+        })
+    }
 }
 
 /// A scene row.
@@ -198,6 +242,33 @@ impl Dataset {
             }
         }
         Ok(self.grasps.get_or_init(|| m))
+    }
+
+    /// The valid grasps (Q1 ≥ 0.5, at most 1 mm deep: the dataset's `valid`) of the hand
+    /// `hand` with their maps, on the objects `keep` accepts (by object id; e.g. a model's
+    /// training objects), in file and row order, and those objects' clouds.
+    pub fn valid_maps(&self, hand: &str, keep: &dyn Fn(&str) -> bool) -> Result<ValidMaps> {
+        let clouds: HashMap<String, ObjectCloud> = self
+            .objects()?
+            .into_iter()
+            .filter(|o| keep(&o.object_id))
+            .map(|o| {
+                let points = o.points.iter().map(|p| P3::new(p[0].into(), p[1].into(), p[2].into())).collect();
+                let normals = o.normals.iter().map(|n| V3::new(n[0].into(), n[1].into(), n[2].into())).collect();
+                (o.object_id, ObjectCloud { points, normals })
+            })
+            .collect();
+        let grasps = self.object_grasps()?;
+        let mut maps = Vec::new();
+        for f in self.files("grasps") {
+            for m in self.read_contact_maps(&f)? {
+                let Some(g) = grasps.get(&m.grasp_id) else { continue };
+                if m.hand == hand && m.valid && clouds.contains_key(&m.object_id) {
+                    maps.push(ValidMap { grasp_id: m.grasp_id, object_id: m.object_id, contact_semantic: m.contact_semantic, object_from_wrist: g.object_from_wrist, q: g.q.clone() });
+                }
+            }
+        }
+        Ok(ValidMaps { clouds, maps })
     }
 
     /// The grasps of one `grasps` shard file with their contact maps (one shard in memory at a

@@ -1,8 +1,8 @@
 //! Grasp synthesis: the object signed distance, the DexGraspNet energy and its gradient.
-//! `synth` is the DexGraspNet-style optimiser and labelling, `detect` finds a grasp from a
-//! contact semantic map.
+//! `synth` is the DexGraspNet-style optimiser and labelling, `polish` the penetration polish,
+//! `approach` the pregrasp and its clear straight approach. Finding a grasp from a contact
+//! map is [`crate::detect`].
 pub mod approach;
-pub mod detect;
 pub mod energy;
 pub mod polish;
 pub mod sdf;

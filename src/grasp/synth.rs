@@ -451,7 +451,7 @@ impl<'a> Synthesizer<'a> {
         let fk = self.hand.forward(&q);
         // hand surface points: contact and penetration
         let mut max_pen = 0.0f64;
-        let mut fingers = 0u8;
+        let mut fingers = crate::labels::FingerSet::EMPTY;
         let mut palm = false;
         // per link: the surface point nearest to (or deepest in) the object
         let mut per_link: Vec<Option<(f64, P3, V3, usize)>> = vec![None; self.hand.tree.links.len()];
@@ -462,7 +462,7 @@ impl<'a> Synthesizer<'a> {
             max_pen = max_pen.max(-d);
             if d < s.contact_threshold_m {
                 if hp.class > 0 {
-                    fingers |= 1 << (hp.class - 1);
+                    fingers.insert(hp.class);
                 }
                 palm |= hp.palm;
             }
@@ -526,7 +526,7 @@ impl<'a> Synthesizer<'a> {
             energy,
             max_penetration_m: max_pen,
             self_penetration_m: self_pen,
-            contact_fingers: fingers,
+            contact_fingers: fingers.bits(),
             palm_contact: palm,
             epsilon: eps,
             accepted_steps: accepted,

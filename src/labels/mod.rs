@@ -275,11 +275,11 @@ impl GraspType {
     }
 }
 
-/// Classify a grasp from its finger bitmask (bit `c − 1` for class `c`) and palm contact.
-pub fn grasp_type(fingers: u8, palm: bool) -> GraspType {
-    let thumb = fingers & 1 != 0;
-    let others = (fingers >> 1).count_ones();
-    let total = fingers.count_ones();
+/// Classify a grasp from the fingers that touch and its palm contact.
+pub fn grasp_type(fingers: FingerSet, palm: bool) -> GraspType {
+    let thumb = fingers.contains(1);
+    let total = fingers.len();
+    let others = total - u32::from(thumb);
     if palm && total >= 3 {
         GraspType::Power
     } else if palm {
@@ -297,9 +297,105 @@ pub fn grasp_type(fingers: u8, palm: bool) -> GraspType {
     }
 }
 
-/// Fingers present in a semantic map (bit `c − 1` for class `c`).
-pub fn fingers_in_map(map: &[u8]) -> u8 {
-    map.iter().filter(|&&c| c > 0).fold(0u8, |m, &c| m | (1 << (c - 1)))
+/// A set of finger classes 1 (thumb) … 5 (little), stored as a bitmask with bit `c − 1` for
+/// class `c` (the `contact_fingers` column's encoding): the fingers a map labels, a hand has,
+/// a grasp touches with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct FingerSet(u8);
+
+impl FingerSet {
+    /// No finger.
+    pub const EMPTY: Self = Self(0);
+
+    /// The set of a bitmask (bit `c − 1` for class `c`; bits above class 5 are dropped).
+    pub fn from_bits(bits: u8) -> Self {
+        Self(bits & 0b1_1111)
+    }
+
+    /// The bitmask (bit `c − 1` for class `c`).
+    pub fn bits(self) -> u8 {
+        self.0
+    }
+
+    /// The set of one class; empty for a value that is not a finger class (0, the palm, 6+).
+    pub fn of(class: u8) -> Self {
+        if (1..=5).contains(&class) { Self(1 << (class - 1)) } else { Self::EMPTY }
+    }
+
+    /// Whether finger class `class` is in the set.
+    pub fn contains(self, class: u8) -> bool {
+        self.0 & Self::of(class).0 != 0
+    }
+
+    /// Add class `class` (a value that is not a finger class adds nothing).
+    pub fn insert(&mut self, class: u8) {
+        self.0 |= Self::of(class).0;
+    }
+
+    /// Whether the set is empty.
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// Number of fingers in the set.
+    pub fn len(self) -> u32 {
+        self.0.count_ones()
+    }
+
+    /// The classes in the set, ascending.
+    pub fn classes(self) -> impl Iterator<Item = u8> {
+        (1..=5u8).filter(move |&c| self.contains(c))
+    }
+
+    /// Fingers in both sets.
+    pub fn intersection(self, other: Self) -> Self {
+        Self(self.0 & other.0)
+    }
+
+    /// Fingers of `self` not in `other`.
+    pub fn difference(self, other: Self) -> Self {
+        Self(self.0 & !other.0)
+    }
+}
+
+impl FromIterator<u8> for FingerSet {
+    /// The finger classes among the values (others — 0, palm markers — are skipped).
+    fn from_iter<I: IntoIterator<Item = u8>>(iter: I) -> Self {
+        let mut s = Self::EMPTY;
+        for c in iter {
+            s.insert(c);
+        }
+        s
+    }
+}
+
+impl std::fmt::Binary for FingerSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        std::fmt::Binary::fmt(&self.0, f)
+    }
+}
+
+/// Fingers present in a semantic map (values 1..=5; others are not fingers).
+pub fn fingers_in_map(map: &[u8]) -> FingerSet {
+    map.iter().copied().collect()
+}
+
+/// IoU of class `c` between two maps: the points both label `c` over the points either does
+/// (1 when neither does).
+pub fn class_iou(a: &[u8], b: &[u8], c: u8) -> f64 {
+    let inter = a.iter().zip(b).filter(|(x, y)| **x == c && **y == c).count();
+    let union = a.iter().zip(b).filter(|(x, y)| **x == c || **y == c).count();
+    if union == 0 { 1.0 } else { inter as f64 / union as f64 }
+}
+
+/// Mean over the fingers in `fingers` of the per-class IoU between two maps ([`class_iou`]);
+/// 0 for an empty set.
+pub fn map_iou(a: &[u8], b: &[u8], fingers: FingerSet) -> f64 {
+    if fingers.is_empty() {
+        return 0.0;
+    }
+    fingers.classes().map(|c| class_iou(a, b, c)).sum::<f64>() / f64::from(fingers.len())
 }
 
 #[cfg(test)]
@@ -308,16 +404,16 @@ mod tests {
 
     #[test]
     fn grasp_type_rules() {
-        assert_eq!(grasp_type(0b00011, false), GraspType::Pinch);
-        assert_eq!(grasp_type(0b00111, false), GraspType::Tripod);
-        assert_eq!(grasp_type(0b01111, false), GraspType::Precision);
-        assert_eq!(grasp_type(0b11111, false), GraspType::Precision);
-        assert_eq!(grasp_type(0b00111, true), GraspType::Power);
-        assert_eq!(grasp_type(0b01110, true), GraspType::Power);
-        assert_eq!(grasp_type(0b00011, true), GraspType::Other);
-        assert_eq!(grasp_type(0b00110, false), GraspType::Lateral);
-        assert_eq!(grasp_type(0b00010, false), GraspType::Other);
-        assert_eq!(grasp_type(0, false), GraspType::Other);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b00011), false), GraspType::Pinch);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b00111), false), GraspType::Tripod);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b01111), false), GraspType::Precision);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b11111), false), GraspType::Precision);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b00111), true), GraspType::Power);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b01110), true), GraspType::Power);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b00011), true), GraspType::Other);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b00110), false), GraspType::Lateral);
+        assert_eq!(grasp_type(FingerSet::from_bits(0b00010), false), GraspType::Other);
+        assert_eq!(grasp_type(FingerSet::from_bits(0), false), GraspType::Other);
     }
 }
 

@@ -57,7 +57,7 @@ fn a_fingertip_pressed_on_a_sphere_labels_one_patch_of_the_expected_radius() {
     let s = MapSettings::default();
     let (map, palm_map) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &hand, class: &class, palm: &palm }, &s);
     assert!(palm_map.iter().all(|p| !p));
-    assert_eq!(fingers_in_map(&map), 0b10, "only the index class");
+    assert_eq!(fingers_in_map(&map).bits(), 0b10, "only the index class");
     // expected: touching pad points are those within 5 mm of the sphere (|h| − r, and D ≈ d
     // near the normal); their surface points spread to lateral radius ρ_t, plus τ
     let rho_t = hand.iter().filter(|h| h.coords.norm() - r < s.contact_threshold_m).map(|h| (h.x * h.x + h.y * h.y).sqrt() * r / h.coords.norm()).fold(0.0f64, f64::max);
@@ -81,7 +81,7 @@ fn a_hand_3cm_away_labels_nothing_and_two_opposite_fingers_make_two_patches() {
     hand.extend(pad(P3::new(-(r + rp - 0.001), 0.0, 0.0), rp, 400));
     class.extend(vec![2u8; 400]);
     let (map, _) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &hand, class: &class, palm: &vec![false; hand.len()] }, &s);
-    assert_eq!(fingers_in_map(&map), 0b11);
+    assert_eq!(fingers_in_map(&map).bits(), 0b11);
     for (p, c) in o.iter().zip(&map) {
         match c {
             1 => assert!(p.x > 0.03, "thumb patch on +x: {p}"),

@@ -162,7 +162,7 @@ fn main() -> ExitCode {
                 let (pq, mc) = write(&g, &out)?;
                 println!("{} maps of {} on {} points: {} and {}", n, g.object_id, g.points.len(), pq.display(), mc.display());
                 if let Some((hand, prepared)) = detect {
-                    let mut settings = dexfarm::grasp::detect::DetectSettings::default();
+                    let mut settings = dexfarm::detect::DetectSettings::default();
                     if no_q1 {
                         settings.label.q1 = None;
                     }
@@ -201,12 +201,12 @@ fn main() -> ExitCode {
                 let models = Models { cvae: (&cm, &ccfg), gpd: g.as_ref().map(|(c, m)| (m, &c.model)) };
                 let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
                 let select = if g.is_some() { Select::Evaluator } else { Select::Random };
-                let mut detect = dexfarm::grasp::detect::DetectSettings::default();
+                let mut detect = dexfarm::detect::DetectSettings::default();
                 if scene.is_some() {
-                    detect.plane = Some(dexfarm::grasp::detect::Plane::table(&pose, 0.01));
+                    detect.plane = Some(dexfarm::detect::Plane::table(&pose, 0.01));
                 }
                 let prior = if prior_starts > 0 {
-                    let p = dexfarm::grasp::detect::WristPrior::from_dataset(&ds, &hand.name, &|id| id != object_id)?;
+                    let p = dexfarm::detect::WristPrior::from_known(ds.valid_maps(&hand.name, &|id| id != object_id)?.known_grasps());
                     eprintln!("wrist prior: {} valid {} grasps of {}", p.entries.len(), hand.name, data.display());
                     Some(p)
                 } else {
