@@ -1,16 +1,22 @@
 //! # dexfarm — a dataset farm for multi-fingered grasping in clutter
 //!
-//! Follows ContactDexNet (`../shared/reference/paper/`). The data flows
-//! `assets → hand → grasp → labels → scene → io → farm`; this crate currently holds the first
-//! two layers:
+//! Follows ContactDexNet (`../shared/reference/paper/`). The modules form layers, each using
+//! only those below it (`docs/ARCHITECTURE.md` has the page with what each owns and the data
+//! between them), bottom to top:
 //!
-//! - [`assets`]: the object database — built-in procedural household objects with part labels
-//!   and user meshes (OBJ/STL/PLY, URDF, YCB and DexGraspNet layouts) — and object preparation
-//!   (validation, repair, convex decomposition, mass, canonical 2048-point cloud, disk cache).
-//! - [`hand`]: hands from URDF + sidecar, forward kinematics, Jacobians, surface points and
-//!   contact candidates; the built-in `dlr_hit2` and `leap`.
-//!
-//! Units and frames are defined once in [`math`]; random streams in [`rng`].
+//! - [`math`], [`rng`]: units, frames and poses; seeded random streams;
+//! - [`geometry`]: meshes with part labels, primitives, sampling, point grids, Kabsch;
+//! - [`assets`]: the object database — procedural household objects with part labels and user
+//!   meshes (OBJ/STL/PLY, URDF, YCB, DexGraspNet) — and object preparation;
+//!   [`labels`]: Ω, Ω_d, grasp types, finger sets;
+//! - [`hand`]: hands from URDF + sidecar, kinematics, collision, surface points;
+//! - [`quality`]: ε and Q1 (the executed hand of Q1 v2 in rapier);
+//! - [`grasp`]: the object SDF, the DexGraspNet energy, synthesis, polish, the approach;
+//! - [`scene`]: piles, cameras, Q2, the lift check; [`detect`]: grasps from contact maps;
+//! - [`io`]: the dataset schema, Parquet columns and rows, the MCAP view;
+//! - [`farm`]: the write side — units, resume, shards, merge;
+//! - [`dataset`]: the read side — reader, validate, report;
+//! - [`cli`]: the `synth` command line.
 #![warn(missing_docs)]
 
 pub mod assets;

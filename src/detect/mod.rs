@@ -39,7 +39,7 @@
 //!    (pre-grasp, squeeze targets, ε, Q1 when switched on, Ω, Ω_d), and the result says how
 //!    well it matches the map (per-finger IoU of its Ω against the input, coverage RMS).
 //!
-//! # Limits (measured, see `tests/it/detect.rs` and `benches/detect.rs`)
+//! # Limits (measured, see `tests/it/detect.rs` and `examples/detect.rs`)
 //! A map constrains the contact patches, not the wrist: a finger with three joints can reach a
 //! patch from many wrist poses. Refined from the pose that made the map, a valid grasp stays
 //! within a few mm and degrees with the same fingers; from the map alone the fit lands within
@@ -246,7 +246,7 @@ pub enum Starts<'m> {
     /// From up to `k` of the prior's grasps with the map's fingers, placed on the map's patches
     /// ([`WristPrior::starts`]), each fitted on its own; the fit of lowest synthesis energy
     /// (DexGraspNet's energy, with the contacts the fit chose) is kept, ties keeping the
-    /// better-aligned start. This is the selection `cargo bench --bench detect` measured best
+    /// better-aligned start. This is the selection `cargo run --release --example detect` measured best
     /// with a dataset's grasps (`docs/PIPELINE.md`), with the settings made by
     /// [`DetectSettings::for_prior`]. A map the prior has no grasp for (other fingers, fewer
     /// than two patches, an [`ANY_FINGER`] map) gets [`Starts::Patches`].

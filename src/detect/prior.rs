@@ -89,7 +89,7 @@ impl WristPrior {
     }
 
     /// A prior of known grasps, in their order (e.g. a dataset's valid grasps of one hand:
-    /// [`crate::dataset::ValidMaps::known_grasps`]).
+    /// `dexfarm::dataset::ValidMaps::known_grasps`, on the read side above this module).
     pub fn from_known<'k>(known: impl IntoIterator<Item = KnownGrasp<'k>>) -> Self {
         let mut prior = Self::default();
         for k in known {

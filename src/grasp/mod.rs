@@ -1,7 +1,7 @@
 //! Grasp synthesis: the object signed distance, the DexGraspNet energy and its gradient.
 //! `synth` is the DexGraspNet-style optimiser and labelling, `polish` the penetration polish,
 //! `approach` the pregrasp and its clear straight approach. Finding a grasp from a contact
-//! map is [`crate::detect`].
+//! map is the `detect` module, a layer above.
 pub mod approach;
 pub mod energy;
 pub mod polish;

@@ -1,6 +1,6 @@
 //! Output files: the dataset schema (one definition for writer, reader, validation and docs),
-//! column builders and atomic Parquet files, the rows of each table built from the stages\' outputs
-//! (`rows`), and the Foxglove MCAP view.
+//! column builders and atomic Parquet files (`columns`), the rows of each table built from the
+//! stages' outputs (`rows`), and the Foxglove MCAP view (`mcap_view`).
 pub mod columns;
 pub mod mcap_view;
 pub mod rows;

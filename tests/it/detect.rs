@@ -192,7 +192,7 @@ fn joints_first_holds_the_wrist_and_facing_and_palm_options_keep_detection_valid
     let none = vec![false; o.cloud.points.len()];
     assert_eq!(det.detect(&mut energy, &MapQuery::new(&g.contact_semantic, 0).with_palm(&none)).expect("detects"), x);
     // with a palm patch (the cloud points within 2 cm of the palm at the grasp) detection runs
-    // and is deterministic (how much it helps is measured by `cargo bench --bench detect`)
+    // and is deterministic (how much it helps is measured by `cargo run --release --example detect -- --palm`)
     let fk = hand.forward(&g.q);
     let palm_pts: Vec<P3> = hand.surface_points.iter().filter(|h| h.palm && h.class == 0).map(|h| g.object_from_wrist * (fk[h.link] * h.p_link)).collect();
     let patch: Vec<bool> = o.cloud.points.iter().map(|p| palm_pts.iter().any(|h| (h - p).norm() < 0.02)).collect();

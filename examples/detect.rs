@@ -1,30 +1,14 @@
-//! Grasp detection from contact maps: for one object per built-in category and both hands,
-//! synthesize grasps (2000 annealing steps, no Q1), keep the valid-penetration ones (≤ 1 mm)
-//! that touch with two fingers or more, detect a grasp from each one's own Ω and print how
-//! close it lands, per hand and per grasp type of the synthesized grasp.
-//! `cargo bench --bench detect [-- GRASPS_PER_OBJECT [TYPE=WEIGHT ...]]` (default 4 grasps,
-//! plain synthesis; e.g. `-- 4 power=1` asks type-aware synthesis for power grasps).
-//! `DETECT_FACING_COS`, `DETECT_JOINTS_FIRST`, `DETECT_W_PEN`, `DETECT_COVER_NORMAL_M` and
-//! `DETECT_COVER_TANGENT_M` set those detection settings,
-//! `DETECT_PALM=1` gives the detector each grasp's palm contact map besides Ω;
-//! `DETECT_VERBOSE=1` prints every detection with probes of the cost landscape around the grasp
-//! that made the map: the cost there, the fit from its wrist with the joints at the open pose,
-//! from that wrist moved 2 cm along its x axis or turned 15° about its y axis, and the nearest
-//! of the detector's starts.
-//! Experiments (not in the detector): `DETECT_COMPENSATE=1` (with `DETECT_VERBOSE`) also prints
-//! the map IoU of the grasp with its wrist moved 1 cm or turned 10° and its joints re-solved to
-//! keep the touching hand points in place (how sharply the map pins the wrist);
-//! `DETECT_HOPS=K` follows each detection by K random wrist hops (σ `DETECT_HOP_M`, default
-//! 6 mm, and `DETECT_HOP_DEG`, default 6°), each refitted by `DETECT_HOP_IT` iterations (30) and
-//! kept when the map IoU less a penetration penalty rises; `DETECT_START_ASIDE=1` starts
-//! detection from the true wrist moved 2 cm along its x axis, with open joints;
-//! `DETECT_PRIOR=K` starts it from the K best-aligned grasps of a [`dexfarm::detect::WristPrior`]
-//! made of `DETECT_PRIOR_GRASPS` (12) synthesized grasps of every other object, and
-//! `DETECT_PRIOR_DATA=DIR` adds a farm dataset's valid grasps of the hand to that prior (those of
-//! an object with the map's object id left out), `DETECT_PRIOR_SELF=1` makes the prior of the map's
-//! own object's grasps only (synthesized with another seed), and `DETECT_PICK_IOU=1` fits each start alone
-//! and keeps the highest map IoU (`DETECT_PICK_ENERGY=1`: the lowest synthesis energy).
+//! Grasp detection from contact maps, an experiment harness (not a timing bench): for one object
+//! per built-in category and both hands, synthesize grasps (2000 annealing steps, no Q1), keep
+//! the valid-penetration ones (≤ 1 mm) that touch with two fingers or more, detect a grasp from
+//! each one's own Ω and print how close it lands, per hand and per grasp type of the
+//! synthesized grasp (`docs/PIPELINE.md`).
+//!
+//! `cargo run --release --example detect -- [--grasps-per-object 4] [--types power=1] …`;
+//! `--help` lists the detection settings and experiments it can switch.
 use std::time::Instant;
+
+use clap::Parser;
 
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
 use dexfarm::detect::{DetectSettings, Detector, MapQuery, Starts};
@@ -51,34 +35,109 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Detection from each synthesized grasp's own map: how close the detected grasp lands.
+#[derive(Parser, Debug)]
+#[command(name = "detect")]
+struct Args {
+    /// Grasps synthesized per object and hand.
+    #[arg(long, default_value_t = 4)]
+    grasps_per_object: u32,
+    /// Type-aware synthesis: TYPE=WEIGHT, repeatable (pinch, tripod, precision, power, lateral);
+    /// default plain synthesis.
+    #[arg(long = "types", value_parser = parse_type)]
+    types: Vec<(GraspType, f64)>,
+    /// Detection setting `facing_cos` (coverage matches only finger points facing the patch).
+    #[arg(long)]
+    facing_cos: Option<f64>,
+    /// Detection setting `joints_first_iterations`.
+    #[arg(long, default_value_t = 0)]
+    joints_first: usize,
+    /// Detection setting `w_pen` [default: the detector's].
+    #[arg(long)]
+    w_pen: Option<f64>,
+    /// Detection setting `cover_normal_m`, m [default: the detector's].
+    #[arg(long)]
+    cover_normal_m: Option<f64>,
+    /// Detection setting `cover_tangent_m`, m [default: the detector's].
+    #[arg(long)]
+    cover_tangent_m: Option<f64>,
+    /// Give the detector each grasp's palm contact map besides Ω.
+    #[arg(long)]
+    palm: bool,
+    /// Print every detection with probes of the cost landscape around the grasp that made the
+    /// map: the cost there, the fit from its wrist with the joints at the open pose, from that
+    /// wrist moved 2 cm along its x axis or turned 15° about its y axis, and the nearest of the
+    /// detector's starts.
+    #[arg(long)]
+    verbose: bool,
+    /// Experiment (with --verbose): also print the map IoU of the grasp with its wrist moved
+    /// 1 cm or turned 10° and its joints re-solved to keep the touching hand points in place.
+    #[arg(long)]
+    compensate: bool,
+    /// Experiment: follow each detection by K random wrist hops, each refitted, kept when the
+    /// map IoU less a penetration penalty rises.
+    #[arg(long, value_name = "K")]
+    hops: Option<usize>,
+    /// σ of a hop's translation, m.
+    #[arg(long, default_value_t = 0.006)]
+    hop_m: f64,
+    /// σ of a hop's rotation, degrees.
+    #[arg(long, default_value_t = 6.0)]
+    hop_deg: f64,
+    /// Iterations of a hop's refit.
+    #[arg(long, default_value_t = 30)]
+    hop_iterations: usize,
+    /// Experiment: start detection from the true wrist moved 2 cm along its x axis, open joints.
+    #[arg(long)]
+    start_aside: bool,
+    /// Start from the K best-aligned grasps of a wrist prior made of --prior-grasps synthesized
+    /// grasps of every other object.
+    #[arg(long, value_name = "K")]
+    prior: Option<usize>,
+    /// Grasps per object synthesized for the prior.
+    #[arg(long, default_value_t = 12)]
+    prior_grasps: u32,
+    /// Add a farm dataset's valid grasps of the hand to the prior (those of the map's object
+    /// left out).
+    #[arg(long, value_name = "DIR")]
+    prior_data: Option<std::path::PathBuf>,
+    /// Make the prior of the map's own object's grasps only (synthesized with another seed).
+    #[arg(long)]
+    prior_self: bool,
+    /// Add the detector's own starts to the prior's.
+    #[arg(long)]
+    prior_plus: bool,
+    /// Fit each start alone and keep the highest map IoU.
+    #[arg(long)]
+    pick_iou: bool,
+    /// Fit each start alone and keep the lowest synthesis energy.
+    #[arg(long)]
+    pick_energy: bool,
+}
+
+fn parse_type(s: &str) -> Result<(GraspType, f64), String> {
+    let (t, w) = s.split_once('=').ok_or_else(|| format!("{s:?} is not TYPE=WEIGHT"))?;
+    let t = GraspType::requestable(t).ok_or_else(|| format!("unknown grasp type {t:?}"))?;
+    Ok((t, w.parse().map_err(|_| format!("weight of {s:?} is not a number"))?))
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
-    let per_object: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(4);
-    let type_mix: Vec<(GraspType, f64)> = args
-        .iter()
-        .filter_map(|a| a.split_once('='))
-        .map(|(t, w)| {
-            let t = GraspType::requestable(t).unwrap_or_else(|| panic!("unknown grasp type {t:?}"));
-            (t, w.parse().expect("weight"))
-        })
-        .collect();
+    let args = Args::parse();
+    let per_object = args.grasps_per_object;
+    let type_mix = args.types.clone();
     let objs = prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects;
-    let verbose = std::env::var_os("DETECT_VERBOSE").is_some();
-    // give the detector the grasp's palm contact map too
-    let use_palm = std::env::var_os("DETECT_PALM").is_some();
-    // detection settings other than the defaults, for experiments
-    let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}: not a number")));
+    let verbose = args.verbose;
+    let use_palm = args.palm;
     let d = DetectSettings::default();
-    let settings = DetectSettings { facing_cos: env("DETECT_FACING_COS"), joints_first_iterations: env("DETECT_JOINTS_FIRST").map_or(0, |v| v as usize), w_pen: env("DETECT_W_PEN").unwrap_or(d.w_pen), cover_normal_m: env("DETECT_COVER_NORMAL_M").unwrap_or(d.cover_normal_m), cover_tangent_m: env("DETECT_COVER_TANGENT_M").unwrap_or(d.cover_tangent_m), ..d };
+    let settings = DetectSettings { facing_cos: args.facing_cos, joints_first_iterations: args.joints_first, w_pen: args.w_pen.unwrap_or(d.w_pen), cover_normal_m: args.cover_normal_m.unwrap_or(d.cover_normal_m), cover_tangent_m: args.cover_tangent_m.unwrap_or(d.cover_tangent_m), ..d };
     let mut rows: Vec<Row> = Vec::new();
-    // a wrist prior from other grasps (DETECT_PRIOR=K starts; DETECT_PRIOR_GRASPS per object)
-    let prior_k = std::env::var("DETECT_PRIOR").ok().map(|v| v.parse::<usize>().expect("DETECT_PRIOR: a count"));
-    let prior_per_object: u32 = std::env::var("DETECT_PRIOR_GRASPS").ok().map_or(12, |v| v.parse().expect("DETECT_PRIOR_GRASPS: a count"));
-    let own_only = std::env::var_os("DETECT_PRIOR_SELF").is_some();
-    let hops = std::env::var("DETECT_HOPS").ok().map(|v| v.parse::<usize>().expect("DETECT_HOPS: a count"));
+    let prior_k = args.prior;
+    let prior_per_object = args.prior_grasps;
+    let own_only = args.prior_self;
+    let hops = args.hops;
     // fit every start on its own and keep the highest map IoU, or the lowest synthesis energy
-    let by_energy = std::env::var_os("DETECT_PICK_ENERGY").is_some();
-    let pick_each = by_energy || std::env::var_os("DETECT_PICK_IOU").is_some();
+    let by_energy = args.pick_energy;
+    let pick_each = by_energy || args.pick_iou;
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
         let hand_fingers: dexfarm::labels::FingerSet = hand.surface_points.iter().map(|h| h.class).collect();
@@ -88,17 +147,17 @@ fn main() {
         } else {
             Vec::new()
         };
-        // DETECT_PRIOR_DATA=DIR: the valid grasps of this hand in a farm dataset join the prior
+        // --prior-data DIR: the valid grasps of this hand in a farm dataset join the prior
         // (those of an object with the query object's id are left out)
-        let from_data = std::env::var_os("DETECT_PRIOR_DATA").map_or_else(dexfarm::detect::WristPrior::default, |d| {
-            let ds = dexfarm::dataset::Dataset::open(std::path::Path::new(&d)).expect("DETECT_PRIOR_DATA: a farm dataset");
+        let from_data = args.prior_data.as_ref().map_or_else(dexfarm::detect::WristPrior::default, |d| {
+            let ds = dexfarm::dataset::Dataset::open(d).expect("--prior-data: a farm dataset");
             let p = dexfarm::detect::WristPrior::from_known(ds.valid_maps(hname, &|_| true).expect("the dataset's grasps").known_grasps());
             println!("{hname}: {} valid grasps of {} in the prior", p.entries.len(), ds.dir.display());
             p
         });
         for (oi, o) in objs.iter().enumerate() {
             // leave this object out: the prior knows only grasps of the other objects (with
-            // DETECT_PRIOR_SELF, only this object's own grasps, synthesized with another seed)
+            // --prior-self, only this object's own grasps, synthesized with another seed)
             let mut prior = dexfarm::detect::WristPrior::default();
             for (k, g) in known.iter().filter(|(k, _)| (*k == oi) == own_only) {
                 prior.add(&objs[*k].cloud.points, &objs[*k].cloud.normals, &g.contact_semantic, &g.object_from_wrist, &g.q);
@@ -109,12 +168,12 @@ fn main() {
             let grasps = synthesize(o, &hand, &synth, per_object);
             let det = Detector::new(o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..settings.clone() });
             let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
-            let hop_det = hops.map(|_| hopper(o, &hand, &sdf, &settings));
+            let hop_det = hops.map(|_| hopper(o, &hand, &sdf, &settings, args.hop_iterations));
             for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).len() >= 2) {
                 let t0 = Instant::now();
                 let palm_map = use_palm.then_some(&g.palm_map[..]);
                 // experiment: start from the true wrist moved 2 cm along its x axis, open joints
-                let aside = std::env::var_os("DETECT_START_ASIDE").is_some().then(|| {
+                let aside = args.start_aside.then(|| {
                     let side = g.object_from_wrist.rotation * dexfarm::math::V3::x() * 0.02;
                     vec![(dexfarm::math::Pose::from_parts(dexfarm::math::Translation3::from(g.object_from_wrist.translation.vector + side), g.object_from_wrist.rotation), hand.open_pose.clone())]
                 });
@@ -132,7 +191,7 @@ fn main() {
                         println!("  prior starts ({} of {} known grasps, {near} within 1 cm and 10°): {}", st.len(), prior.entries.len(), e.join(", "));
                     }
                     let mut v: Vec<_> = st.into_iter().map(|(w, q, _)| (w, q)).collect();
-                    if std::env::var_os("DETECT_PRIOR_PLUS").is_some() {
+                    if args.prior_plus {
                         v.extend(det.start_poses(&g.contact_semantic));
                     }
                     v
@@ -148,7 +207,7 @@ fn main() {
                 };
                 // experiment: hill-climb on the map IoU by random wrist hops, each refit
                 let d = match (hops, &hop_det) {
-                    (Some(k), Some(h)) => hop(h, &mut energy, &g.contact_semantic, g.index, d, k),
+                    (Some(k), Some(h)) => hop(h, &mut energy, &g.contact_semantic, g.index, d, k, (args.hop_m, args.hop_deg.to_radians())),
                     _ => d,
                 };
                 let ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -181,7 +240,7 @@ fn main() {
                     // the synthesis energy (its own weights, contacts chosen by the detector) at
                     // the grasp that made the map and at the fit from 2 cm aside
                     println!("  synthesis energy: at the grasp {:.4}, the fit from 2 cm aside {:.4} (map IoU {:.2}, max penetration {:.1} mm)", own.grasp.energy, fits[0].grasp.energy, fits[0].map_iou, fits[0].grasp.max_penetration_m * 1e3);
-                    if std::env::var_os("DETECT_COMPENSATE").is_some() {
+                    if args.compensate {
                         let (best, all) = compensated_iou(&hand, &sdf, o, g);
                         println!("  compensated wrist moves (1 cm along ±x, ±y, ±z; 10° about ±x, ±y, ±z): best map IoU {best:.2}; all {all:?}");
                     }
@@ -220,19 +279,17 @@ fn main() {
 }
 
 /// A detector for short refits from a given start (the hops).
-fn hopper<'a>(o: &'a dexfarm::assets::object_db::PreparedObject, hand: &'a dexfarm::hand::HandModel, sdf: &'a ObjectSdf, s: &DetectSettings) -> Detector<'a> {
-    let it = std::env::var("DETECT_HOP_IT").ok().and_then(|v| v.parse().ok()).unwrap_or(30);
+fn hopper<'a>(o: &'a dexfarm::assets::object_db::PreparedObject, hand: &'a dexfarm::hand::HandModel, sdf: &'a ObjectSdf, s: &DetectSettings, it: usize) -> Detector<'a> {
     Detector::new(o, hand, sdf, DetectSettings { iterations: it, screen_iterations: it, finish: 1, joints_first_iterations: it / 2, label: SynthSettings { q1: None, ..Default::default() }, ..s.clone() })
 }
 
-/// Greedy hops: perturb the wrist (σ 6 mm, 6°), refit, keep when the score (map IoU minus a
-/// penetration penalty) rises.
-fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], index: u32, mut best: dexfarm::detect::Detection, k: usize) -> dexfarm::detect::Detection {
+/// Greedy hops: perturb the wrist (σ `st` m, `sr` rad), refit, keep when the score (map IoU
+/// minus a penetration penalty) rises.
+fn hop(det: &Detector, energy: &mut GraspEnergy, omega: &[u8], index: u32, mut best: dexfarm::detect::Detection, k: usize, (st, sr): (f64, f64)) -> dexfarm::detect::Detection {
     use dexfarm::math::{Pose, Translation3, UnitQuaternion, V3};
     let score = |d: &dexfarm::detect::Detection| d.map_iou - 100.0 * (d.grasp.max_penetration_m - 0.001).max(0.0);
     let mut rng = dexfarm::rng::stream(7, dexfarm::rng::Stage::Learn, index as u64);
     let mut n = || dexfarm::rng::standard_normal(&mut rng);
-    let (st, sr) = (std::env::var("DETECT_HOP_M").ok().and_then(|v| v.parse().ok()).unwrap_or(0.006), std::env::var("DETECT_HOP_DEG").ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(6.0).to_radians());
     let mut s0 = score(&best);
     for _ in 0..k {
         let w = best.grasp.object_from_wrist;

@@ -1,20 +1,20 @@
 //! Probe of issue #9's recovery (not the detector): how wide is the basin of the map IoU around
 //! the grasp that made a map? Every grasp of the detect bench's set (one object per built-in
-//! category, 2000 annealing steps, no Q1, ≤ 1 mm deep, two fingers or more) is moved `OFFSET_M`
-//! along its wrist x axis, with its own joints (`CLIMB_OPEN=1`: the open pose), and a pattern
+//! category, 2000 annealing steps, no Q1, ≤ 1 mm deep, two fingers or more) is moved `--offset-m`
+//! along its wrist x axis, with its own joints (`--open`: the open pose), and a pattern
 //! search climbs the IoU of its Ω against the true Ω (less 100 × the penetration beyond 1 mm):
 //! ±4 mm, ±4° and ±0.08 rad per coordinate (wrist frame, then each joint), halved when a sweep
-//! finds nothing better, down to 0.5 mm. No refit by the detector's cost. `CLIMB_COARSE=1`
+//! finds nothing better, down to 0.5 mm. No refit by the detector's cost. `--coarse`
 //! climbs first with τ = contact threshold = 15 mm against the true Ω dilated by 10 mm, then
 //! 10 mm against 5 mm, then the map's own 5 mm. Prints how many climbs end within 1 cm and 10°, and within 1 mm and 1°.
-//! `cargo bench --bench detect_climb -- [GRASPS_PER_OBJECT [OFFSET_M]]` (defaults 2 and 0.02).
+//! `cargo run --release --example detect_climb -- [--grasps-per-object 2] [--offset-m 0.02]`.
+use clap::Parser;
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
-use dexfarm::labels::map_iou;
 use dexfarm::grasp::energy::{x_from_pose, GraspEnergy};
 use dexfarm::grasp::sdf::ObjectSdf;
 use dexfarm::grasp::synth::{synthesize, SynthSettings};
 use dexfarm::hand::builtin;
-use dexfarm::labels::{contact_semantic_map, fingers_in_map, LabelledHandPoints, MapSettings};
+use dexfarm::labels::{contact_semantic_map, fingers_in_map, map_iou, LabelledHandPoints, MapSettings};
 use dexfarm::math::{Pose, Translation3, UnitQuaternion, P3, V3};
 
 /// Ω with every unlabelled object point within `r` of a labelled one given the nearest one's class.
@@ -40,11 +40,33 @@ fn dilate(points: &[P3], omega: &[u8], r: f64) -> Vec<u8> {
         .collect()
 }
 
+/// How wide the basin of the map IoU is around the grasp that made a map.
+#[derive(Parser, Debug)]
+#[command(name = "detect_climb")]
+struct Args {
+    /// Grasps synthesized per object and hand.
+    #[arg(long, default_value_t = 2)]
+    grasps_per_object: u32,
+    /// How far each grasp's wrist is moved along its x axis before the climb, m.
+    #[arg(long, default_value_t = 0.02)]
+    offset_m: f64,
+    /// Start the climb with the joints at the open pose instead of the grasp's own.
+    #[arg(long)]
+    open: bool,
+    /// Climb first with coarse maps (τ = contact threshold = 15 mm against the true Ω dilated by
+    /// 10 mm, then 10 mm against 5 mm), then the map's own 5 mm.
+    #[arg(long)]
+    coarse: bool,
+    /// Print every climb.
+    #[arg(long)]
+    verbose: bool,
+}
+
 fn main() {
-    let args: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let per_object = args.first().copied().unwrap_or(2.0) as u32;
-    let offset = args.get(1).copied().unwrap_or(0.02);
-    let keep_joints = std::env::var_os("CLIMB_OPEN").is_none();
+    let args = Args::parse();
+    let per_object = args.grasps_per_object;
+    let offset = args.offset_m;
+    let keep_joints = !args.open;
     let objs = prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects;
     for hname in builtin::names() {
         let hand = builtin::load(hname).expect("hand");
@@ -68,7 +90,7 @@ fn main() {
                     map_iou(&om, target, fingers) - 100.0 * (energy.max_point_depth() - 0.001).max(0.0)
                 };
                 // coarse to fine: (contact threshold = τ, target dilation), metres
-                let stages: Vec<(f64, f64)> = if std::env::var_os("CLIMB_COARSE").is_some() { vec![(0.015, 0.010), (0.010, 0.005), (0.005, 0.0)] } else { vec![(0.005, 0.0)] };
+                let stages: Vec<(f64, f64)> = if args.coarse { vec![(0.015, 0.010), (0.010, 0.005), (0.005, 0.0)] } else { vec![(0.005, 0.0)] };
                 let w0 = g.object_from_wrist;
                 let side = w0.rotation * V3::x() * offset;
                 let mut w = Pose::from_parts(Translation3::from(w0.translation.vector + side), w0.rotation);
@@ -119,7 +141,7 @@ fn main() {
                 closer += usize::from(dt < offset);
                 exact += usize::from(dt < 0.001 && dr < 1.0);
                 errs.push(dt * 1e3);
-                if std::env::var_os("CLIMB_VERBOSE").is_some() {
+                if args.verbose {
                     println!("  {} #{}: score {best:.2}, {:.1} mm {dr:.1}°", o.entry.name, g.index, dt * 1e3);
                 }
             }
