@@ -6,7 +6,7 @@
 /// sampler, in f64; ties go to the lowest index, so the result is deterministic).
 pub fn farthest_point_sampling(pts: &[[f32; 3]], k: usize, first: usize) -> Vec<u32> {
     let p: Vec<dexfarm::math::P3> = pts.iter().map(|q| dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]))).collect();
-    dexfarm::geometry::sampling::farthest_point_sampling(&p, k, first).into_iter().map(|i| i as u32).collect()
+    dexfarm::geometry::farthest_point_sampling(&p, k, first).into_iter().map(|i| i as u32).collect()
 }
 
 #[inline]

@@ -206,10 +206,10 @@ pub fn scene_split(seed: u64, scene_id: u64, val_fraction: f64) -> Split {
 /// wrist frame) and P (the points of `scene_cloud` (scene frame) inside the crop cylinder at
 /// `scene_from_wrist`, moved to the wrist frame), resampled to the model's sizes; and how many
 /// points the crop held.
-pub fn gpd_input(hand: &dexfarm::hand::HandModel, q: &[f64], scene_from_wrist: &dexfarm::math::Pose, scene_cloud: &[[f32; 3]], crop: &dexfarm::scene::spec::CropSpec, cfg: &GpdConfig, rng: &mut dexfarm::rng::StreamRng) -> (Vec<f32>, Vec<f32>, usize) {
-    let (h, _) = dexfarm::scene::q2::hand_cloud(hand, &dexfarm::math::Pose::identity(), q);
+pub fn gpd_input(hand: &dexfarm::hand::HandModel, q: &[f64], scene_from_wrist: &dexfarm::math::Pose, scene_cloud: &[[f32; 3]], crop: &dexfarm::scene::CropSpec, cfg: &GpdConfig, rng: &mut dexfarm::rng::StreamRng) -> (Vec<f32>, Vec<f32>, usize) {
+    let (h, _) = dexfarm::scene::hand_cloud(hand, &dexfarm::math::Pose::identity(), q);
     let h: Vec<f32> = h.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-    let idx = dexfarm::scene::q2::crop_indices(scene_cloud, scene_from_wrist, &hand.approach_wrist, crop);
+    let idx = dexfarm::scene::crop_indices(scene_cloud, scene_from_wrist, &hand.approach_wrist, crop);
     let wrist_from_scene = scene_from_wrist.inverse();
     let p: Vec<f32> = idx
         .iter()

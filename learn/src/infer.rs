@@ -12,9 +12,9 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use base64::Engine;
 use burn::prelude::*;
-use dexfarm::assets::object_db::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource};
-use dexfarm::io::columns::{parquet_bytes, write_atomic, Col, Rows};
-use dexfarm::io::schema::{Column, Kind, Table};
+use dexfarm::assets::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource};
+use dexfarm::io::{parquet_bytes, write_atomic, Col, Rows};
+use dexfarm::io::{Column, Kind, Table};
 use serde_json::json;
 
 use crate::cvae::{Cvae, CLASSES};
@@ -48,14 +48,14 @@ pub fn resolve_object(object: &str, data: Option<&Path>) -> Result<ObjectCloud> 
             return Ok(ObjectCloud { object_id: o.object_id, points: o.points });
         }
     }
-    let (entries, _) = object_db::discover(&ObjectDbSettings::default());
+    let (entries, _) = assets::discover(&ObjectDbSettings::default());
     let entry = entries.into_iter().find(|e| e.name == object).with_context(|| format!("--object: `{object}` is not a file, {}a built-in object id", if data.is_some() { "an object of the dataset or " } else { "" }))?;
     prepared_cloud(entry)
 }
 
 /// Prepare an object as the farm does and take its canonical cloud.
 fn prepared_cloud(entry: ObjectEntry) -> Result<ObjectCloud> {
-    let prep = object_db::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let prep = assets::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(ObjectCloud { object_id: entry.name, points: prep.cloud.points.iter().map(|q| [q.x as f32, q.y as f32, q.z as f32]).collect() })
 }
 
@@ -155,7 +155,7 @@ pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::p
 
 /// Prepare `--object` as a mesh the detector can use (a mesh file or a built-in object id; a
 /// dataset holds clouds, not meshes).
-pub fn resolve_prepared(object: &str) -> Result<dexfarm::assets::object_db::PreparedObject> {
+pub fn resolve_prepared(object: &str) -> Result<dexfarm::assets::PreparedObject> {
     let p = Path::new(object);
     let entry = if p.is_file() {
         ObjectEntry {
@@ -165,10 +165,10 @@ pub fn resolve_prepared(object: &str) -> Result<dexfarm::assets::object_db::Prep
             scale: 1.0,
         }
     } else {
-        let (entries, _) = object_db::discover(&ObjectDbSettings::default());
+        let (entries, _) = assets::discover(&ObjectDbSettings::default());
         entries.into_iter().find(|e| e.name == object).with_context(|| format!("--object: grasp detection needs the object's mesh, and `{object}` is neither a mesh file nor a built-in object id"))?
     };
-    object_db::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))
+    assets::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// A generated map on the model's point subset, carried to every point of `cloud` (object
@@ -198,14 +198,14 @@ pub struct DetectedGrasps {
 /// every map is detected from the prior's starts ([`dexfarm::detect::Starts::Prior`]), with the
 /// settings made by [`dexfarm::detect::DetectSettings::for_prior`] (not for `any_finger`
 /// maps, which have no finger patches to place a known grasp on).
-pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::object_db::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::detect::DetectSettings, any_finger: bool, prior: Option<(&dexfarm::detect::WristPrior, usize)>) -> DetectedGrasps {
+pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::detect::DetectSettings, any_finger: bool, prior: Option<(&dexfarm::detect::WristPrior, usize)>) -> DetectedGrasps {
     use dexfarm::detect::{Detector, MapQuery, Starts};
     let prior = prior.filter(|_| !any_finger);
     let settings = if prior.is_some() { settings.for_prior() } else { settings };
-    let sdf = dexfarm::grasp::sdf::ObjectSdf::new(obj);
+    let sdf = dexfarm::grasp::ObjectSdf::new(obj);
     let weights = settings.label.weights;
     let det = Detector::new(obj, hand, &sdf, settings);
-    let mut energy = dexfarm::grasp::energy::GraspEnergy::new(hand, &sdf, &obj.cloud.points, weights);
+    let mut energy = dexfarm::grasp::GraspEnergy::new(hand, &sdf, &obj.cloud.points, weights);
     let grasps = g
         .labels
         .iter()
@@ -277,7 +277,7 @@ pub fn write_grasps(object_id: &str, d: &DetectedGrasps, scores: Option<&PlanSco
     let name = path.file_name().context("grasps output needs a file name")?.to_string_lossy().into_owned();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let n = d.grasps.len();
-    let gs: Vec<&dexfarm::grasp::synth::Grasp> = d.grasps.iter().map(|(_, x)| &x.grasp).collect();
+    let gs: Vec<&dexfarm::grasp::Grasp> = d.grasps.iter().map(|(_, x)| &x.grasp).collect();
     let rows = Rows::new()
         .col("object_id", Col::Str(vec![object_id.to_string(); n]))
         .col("sample", Col::U32(d.grasps.iter().map(|(s, _)| *s).collect()))

@@ -27,7 +27,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
-use dexfarm::assets::object_db::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource, PreparedObject};
+use dexfarm::assets::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource, PreparedObject};
 use dexfarm::dataset::Dataset;
 use dexfarm::detect::{DetectSettings, Detection, WristPrior};
 use dexfarm::hand::HandModel;
@@ -100,7 +100,7 @@ pub struct Models<'a> {
 /// `hand` and a start count) the detection starts from known grasps placed on each map
 /// ([`detect_grasps`]).
 #[allow(clippy::too_many_arguments)]
-pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: u64, crop: &dexfarm::scene::spec::CropSpec, select: Select, detect: &DetectSettings, prior: Option<(&WristPrior, usize)>) -> Result<Plan> {
+pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: u64, crop: &dexfarm::scene::CropSpec, select: Select, detect: &DetectSettings, prior: Option<(&WristPrior, usize)>) -> Result<Plan> {
     let (cvae, ccfg) = models.cvae;
     let g = generate(cvae, ccfg, target.cloud, n, seed);
     let mut settings = detect.clone();
@@ -166,19 +166,19 @@ pub struct Outcome {
 /// The scene a target sits in, for the collision judge.
 pub struct SceneJudge<'a> {
     /// Geometry of every instance and the table.
-    pub geometry: &'a dexfarm::scene::q2::SceneGeometry,
+    pub geometry: &'a dexfarm::scene::SceneGeometry,
     /// The target's instance index (0-based), excluded from the check.
     pub instance: usize,
     /// Collision thresholds.
-    pub labels: &'a dexfarm::scene::spec::LabelSpec,
+    pub labels: &'a dexfarm::scene::LabelSpec,
 }
 
 /// Judge a candidate (see the module doc).
-pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Option<&SceneJudge>, q1: &dexfarm::quality::sim_trial::Q1Settings) -> Outcome {
+pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Option<&SceneJudge>, q1: &dexfarm::quality::Q1Settings) -> Outcome {
     let g = &c.detection.grasp;
-    let r = dexfarm::quality::sim_trial::q1(obj, hand, &g.executed(), &q1.for_object(obj));
+    let r = dexfarm::quality::q1(obj, hand, &g.executed(), &q1.for_object(obj));
     let collides = scene.is_some_and(|s| {
-        let checker = dexfarm::scene::q2::HandChecker::new(hand);
+        let checker = dexfarm::scene::HandChecker::new(hand);
         let cap = s.labels.clearance_cap_m;
         // Q2 along the execution: the approach from the pregrasp, the grasp and the squeeze
         let pre_pose = c.scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
@@ -274,8 +274,8 @@ pub enum SingleView {
 /// from `camera` about the object frame's origin, downsampled to `camera.points`: what the
 /// dataset's scene cameras would see of it without a table or neighbours. Deterministic in
 /// `seed` and the object id.
-pub fn lone_object_view(obj: &PreparedObject, camera: &dexfarm::scene::spec::CameraSpec, seed: u64) -> Vec<[f32; 3]> {
-    use dexfarm::scene::camera::{back_project, downsample, render, sample_camera, Drawable, PartialCloud};
+pub fn lone_object_view(obj: &PreparedObject, camera: &dexfarm::scene::CameraSpec, seed: u64) -> Vec<[f32; 3]> {
+    use dexfarm::scene::{back_project, downsample, render, sample_camera, Drawable, PartialCloud};
     let mut rng = dexfarm::rng::stream(seed ^ 0x5eed_1a7e, dexfarm::rng::Stage::Learn, dexfarm::rng::fnv1a64(obj.entry.name.as_bytes()));
     let items = [Drawable { mesh: &obj.mesh, scene_from_mesh: Pose::identity(), id: 1, cull_back: obj.watertight }];
     let mut cloud = PartialCloud::default();
@@ -316,7 +316,7 @@ impl EvalTable {
 /// own mesh (`meshes/ID.obj`, with `meshes/ID_convex.obj` as its collision shape).
 pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
     let s = ObjectDbSettings::default();
-    let (entries, _) = object_db::discover(&s);
+    let (entries, _) = assets::discover(&s);
     let entry = match entries.into_iter().find(|e| e.name == object_id) {
         Some(e) => e,
         None => {
@@ -326,16 +326,16 @@ pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
             ObjectEntry { name: object_id.into(), category: "dataset".into(), source: ObjectSource::File { path: mesh, collision: convex.exists().then_some(convex), layout: Layout::MeshFile }, scale: 1.0 }
         }
     };
-    object_db::prepare(&entry, &s).map_err(|e| anyhow::anyhow!("{object_id}: {e}"))
+    assets::prepare(&entry, &s).map_err(|e| anyhow::anyhow!("{object_id}: {e}"))
 }
 
 /// Run the evaluation (see the module doc). `progress` gets a line per trial.
 pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gpd::GpdTrainConfig), contact: Option<(&Cvae, &TrainConfig)>, cfg: &EvalConfig, progress: &dyn Fn(&str)) -> Result<EvalTable> {
     let ds = Dataset::open(data)?;
-    let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| dexfarm::hand::builtin::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
-    let unknown = ds.hand(&cfg.unknown_hand).cloned().or_else(|_| dexfarm::hand::builtin::resolve(&cfg.unknown_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
+    let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| dexfarm::hand::HandModel::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
+    let unknown = ds.hand(&cfg.unknown_hand).cloned().or_else(|_| dexfarm::hand::HandModel::resolve(&cfg.unknown_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
     let labels = ds.manifest.settings.spec.labels.clone();
-    let q1s = dexfarm::quality::sim_trial::Q1Settings::default();
+    let q1s = dexfarm::quality::Q1Settings::default();
     let detect = cfg.detect.clone();
     let models = Models { cvae, gpd: Some((gpd.0, &gpd.1.model)) };
     let baseline = contact.map(|c| Models { cvae: c, gpd: None });
@@ -387,9 +387,9 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
     let crop = labels.crop_for(&known.name);
     for s in &scenes {
         let prepared: Vec<PreparedObject> = s.instance_object_id.iter().map(|id| dataset_object(data, id)).collect::<Result<_>>()?;
-        let drops: Vec<dexfarm::scene::build::DropObject> = prepared.iter().map(dexfarm::scene::build::DropObject::new).collect();
-        let geo_in: Vec<(&PreparedObject, &dexfarm::scene::build::DropObject, Pose)> = prepared.iter().zip(&drops).zip(&s.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
-        let geometry = dexfarm::scene::q2::SceneGeometry::new(&geo_in);
+        let drops: Vec<dexfarm::scene::DropObject> = prepared.iter().map(dexfarm::scene::DropObject::new).collect();
+        let geo_in: Vec<(&PreparedObject, &dexfarm::scene::DropObject, Pose)> = prepared.iter().zip(&drops).zip(&s.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
+        let geometry = dexfarm::scene::SceneGeometry::new(&geo_in);
         for (k, id) in s.instance_object_id.iter().enumerate() {
             let row = objects_by_id.get(id).with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
             let cloud = ObjectCloud { object_id: id.clone(), points: row.points.clone() };

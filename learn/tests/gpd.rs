@@ -74,7 +74,7 @@ fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
     let grasps = ds.object_grasps().expect("grasps");
     for s in d.train.iter().take(5) {
         let g = &grasps[&s.grasp_id];
-        let (fk, _) = dexfarm::scene::q2::hand_cloud(hand, &dexfarm::math::Pose::identity(), &g.q);
+        let (fk, _) = dexfarm::scene::hand_cloud(hand, &dexfarm::math::Pose::identity(), &g.q);
         for p in s.hand_xyz.chunks(3) {
             let best = fk.iter().map(|q| ((q.x - f64::from(p[0])).powi(2) + (q.y - f64::from(p[1])).powi(2) + (q.z - f64::from(p[2])).powi(2)).sqrt()).fold(f64::INFINITY, f64::min);
             assert!(best < 1e-6, "hand point {p:?} is {best} m from the hand surface");
@@ -249,8 +249,8 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     let sid = scene.scene_id.to_string();
     let o = run(&["--scene", &sid, "--target", "1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let b = dexfarm::io::columns::read_parquet(&tmp.path().join("plan.parquet"), None).expect("plan parquet");
-    let c = dexfarm::io::columns::Cols(&b);
+    let b = dexfarm::io::read_parquet(&tmp.path().join("plan.parquet"), None).expect("plan parquet");
+    let c = dexfarm::io::Cols(&b);
     let chosen = c.bool("chosen").expect("col");
     assert_eq!(chosen.iter().filter(|x| **x).count(), usize::from(b.num_rows() > 0), "one chosen grasp when there are candidates");
     let p2 = c.f64("p_positive").expect("col");
@@ -284,7 +284,7 @@ fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
     assert_ne!(view, lone_object_view(&obj, &camera, 4), "the seed draws the cameras");
     assert!(!view.is_empty() && view.len() <= camera.points as usize);
     // every point lies on the object's surface (depth is exact with the CI spec's zero noise)
-    let sdf = dexfarm::grasp::sdf::ObjectSdf::new(&obj);
+    let sdf = dexfarm::grasp::ObjectSdf::new(&obj);
     let worst = view.iter().map(|p| sdf.distance_and_gradient(&dexfarm::math::P3::new(p[0].into(), p[1].into(), p[2].into())).0.abs()).fold(0.0, f64::max);
     assert!(worst < 1e-3, "a view point is {:.2} mm off the surface", worst * 1e3);
     // the cameras look down from 45° or more: the view covers a part of the object (not its

@@ -469,9 +469,9 @@ fn metrics_and_inference_outputs() {
     assert_eq!(g.labels.len(), 3);
     assert!(g.labels.iter().all(|l| l.len() == 128));
     let (pq, mc) = dexfarm_learn::infer::write(&g, &tmp.path().join("out/maps")).expect("write");
-    let b = dexfarm::io::columns::read_parquet(&pq, None).expect("parquet");
+    let b = dexfarm::io::read_parquet(&pq, None).expect("parquet");
     assert_eq!(b.num_rows(), 3);
-    let c = dexfarm::io::columns::Cols(&b);
+    let c = dexfarm::io::Cols(&b);
     assert_eq!(c.fixed_u8("contact_semantic").expect("col"), g.labels.concat().as_slice());
     let bytes = std::fs::read(&mc).expect("mcap");
     let msgs: Vec<_> = mcap::MessageStream::new(&bytes).expect("mcap").collect::<Result<_, _>>().expect("messages");
@@ -512,16 +512,16 @@ print("ok")
     let cloud: Vec<[f32; 3]> = prepared.cloud.points.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
     let labels: Vec<u8> = (0..cloud.len()).map(|i| (i % 6) as u8).collect();
     assert_eq!(dexfarm_learn::infer::lift_map(&cloud, &labels, &prepared.cloud.points), labels, "lifting a map given on the cloud itself changes nothing");
-    let hand = dexfarm::hand::builtin::load("dlr_hit2").expect("hand");
-    let settings = dexfarm::detect::DetectSettings { iterations: 40, label: dexfarm::grasp::synth::SynthSettings { q1: None, ..Default::default() }, ..Default::default() };
+    let hand = dexfarm::hand::HandModel::resolve("dlr_hit2").expect("hand");
+    let settings = dexfarm::detect::DetectSettings { iterations: 40, label: dexfarm::grasp::SynthSettings { q1: None, ..Default::default() }, ..Default::default() };
     let det = dexfarm_learn::infer::detect_grasps(&g, &prepared, &hand, settings, false, None);
     let with_fingers = g.labels.iter().filter(|l| !dexfarm::labels::fingers_in_map(&dexfarm_learn::infer::lift_map(&g.points, l, &prepared.cloud.points)).is_empty()).count();
     assert_eq!(det.grasps.len(), with_fingers, "one grasp per map that labels a finger");
     assert!(with_fingers > 0, "the class-weighted model labels fingers after one epoch");
     let gp = dexfarm_learn::infer::write_grasps(&obj.object_id, &det, None, &tmp.path().join("out/maps_grasps.parquet")).expect("write grasps");
-    let b = dexfarm::io::columns::read_parquet(&gp, None).expect("parquet");
+    let b = dexfarm::io::read_parquet(&gp, None).expect("parquet");
     assert_eq!(b.num_rows(), det.grasps.len());
-    let c = dexfarm::io::columns::Cols(&b);
+    let c = dexfarm::io::Cols(&b);
     for (k, (s, d)) in det.grasps.iter().enumerate() {
         assert_eq!(c.u32("sample").expect("col")[k], *s);
         assert_eq!(d.grasp.q.len(), hand.dof());

@@ -7,3 +7,9 @@ pub mod energy;
 pub mod polish;
 pub mod sdf;
 pub mod synth;
+
+pub use approach::{ApproachCheck, ApproachSettings};
+pub use energy::{pose_from_x, rot6d, x_from_pose, EnergyWeights, GraspEnergy};
+pub use polish::PolishSettings;
+pub use sdf::ObjectSdf;
+pub use synth::{synthesize, Grasp, InitSettings, SynthSettings, Synthesizer, TypeRequest};

@@ -380,6 +380,14 @@ impl HandModel {
     }
 }
 
+impl HandModel {
+    /// A hand by built-in name (`dlr_hit2`, `leap`) or path to a sidecar `.toml`
+    /// ([`builtin::resolve`]).
+    pub fn resolve(spec: &str) -> Result<Self, HandError> {
+        builtin::resolve(spec)
+    }
+}
+
 /// A TOML error as a [`HandError`]: the element is the line (and key, for unknown keys).
 pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> HandError {
     let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);

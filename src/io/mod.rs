@@ -5,3 +5,7 @@ pub mod columns;
 pub mod mcap_view;
 pub mod rows;
 pub mod schema;
+
+pub use columns::{parquet_bytes, read_parquet, sha256_hex, write_atomic, write_parquet, Col, Cols, FileRecord, Rows};
+pub use mcap_view::write_mcap;
+pub use schema::{Column, Kind, Table, SCHEMA_VERSION};

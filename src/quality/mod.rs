@@ -4,3 +4,7 @@ pub mod epsilon;
 pub mod executed;
 pub mod hull;
 pub mod sim_trial;
+
+pub use epsilon::{epsilon, EpsilonSettings};
+pub use executed::{ExecutedGrasp, ExecutionModel};
+pub use sim_trial::{q1, ExecutionSettings, Q1Model, Q1Protocol, Q1Result, Q1Settings};

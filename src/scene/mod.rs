@@ -24,11 +24,12 @@ use crate::quality::executed::ExecutionModel;
 use crate::quality::sim_trial::Q1Settings;
 use crate::math::{Pose, P3};
 use crate::rng::{stream, Stage};
-use build::{build_scene, DropObject, Pool, Scene, SceneError};
-use camera::{back_project, downsample, render, sample_camera, visible_points, Camera, Drawable, PartialCloud};
-use lift::{LiftGrasp, LiftResult};
-use q2::{label, HandChecker, SceneGeometry, SceneGraspLabel};
-use spec::SceneSpec;
+pub use build::{build_scene, DropObject, Instance, Pool, Scene, SceneError, SettleStats};
+pub use camera::{back_project, downsample, render, sample_camera, visible_points, Camera, Drawable, PartialCloud};
+pub use lift::{lift, LiftGrasp, LiftResult};
+use q2::label;
+pub use q2::{crop_indices, hand_cloud, HandChecker, SceneGeometry, SceneGraspLabel};
+pub use spec::{CameraSpec, CropSpec, LabelSpec, LiftSpec, SceneSpec, SpecError};
 
 /// What the scene stage needs of an object-level grasp.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -154,7 +154,7 @@ fn main() -> ExitCode {
                 let (cfg, m) = load_run(&model, &device)?;
                 // refuse a bad hand or object before generating anything
                 let detect = match &hand {
-                    Some(h) => Some((dexfarm::hand::builtin::resolve(h).map_err(|e| anyhow::anyhow!("--hand: {e}"))?, resolve_prepared(&object)?)),
+                    Some(h) => Some((dexfarm::hand::HandModel::resolve(h).map_err(|e| anyhow::anyhow!("--hand: {e}"))?, resolve_prepared(&object)?)),
                     None => None,
                 };
                 let obj = resolve_object(&object, data.as_deref())?;
@@ -177,7 +177,7 @@ fn main() -> ExitCode {
                 use dexfarm_learn::plan::{dataset_object, plan, Models, Select, Target};
                 let (ccfg, cm) = load_run(&cvae, &device)?;
                 let g = gpd.as_ref().map(|p| dexfarm_learn::gpd::load_gpd_run(p, &device)).transpose()?;
-                let hand = dexfarm::hand::builtin::resolve(&hand).map_err(|e| anyhow::anyhow!("--hand: {e}"))?;
+                let hand = dexfarm::hand::HandModel::resolve(&hand).map_err(|e| anyhow::anyhow!("--hand: {e}"))?;
                 let ds = dexfarm::dataset::Dataset::open(&data)?;
                 let objects = ds.objects()?;
                 let cloud_of = |id: &str| -> anyhow::Result<dexfarm_learn::infer::ObjectCloud> {
