@@ -14,6 +14,10 @@
 //!   `*collision*`/`*vhacd*`/`*coacd*` is taken as the convex decomposition, not the surface).
 //!
 //! A folder or file that matches none of these is reported, not fatal.
+//!
+//! One file (about 670 lines): discovery, preparation and the cache share the entry types and
+//! the content key that ties a cached preparation to its source; the file formats are in
+//! `loaders.rs` and the procedural recipes in `procedural.rs`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -3,6 +3,7 @@
 //!
 //! Vertices are in metres, in whatever frame the owner says (source or object frame).
 //! Triangles are counter-clockwise seen from outside (right-hand rule gives the outward normal).
+//! About 600 lines of code, its unit tests below.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;

@@ -1,4 +1,7 @@
 //! The grasp energy of DexGraspNet (`../shared/reference/methods.md` §1.2) and its exact gradient.
+//! One file (about 780 lines) on purpose: each term sits beside its exact gradient, so that a
+//! change to one is read with the other (the finite-difference tests in `tests/it/grasp.rs`
+//! check them).
 //!
 //! # Variables
 //! `x = [t (3, m), r6 (6), q (dof, rad)]`: the wrist pose in the object frame (`object_from_wrist`,

@@ -4,6 +4,9 @@
 //! unit in its name and an allowed range; an unknown key or a value out of range is an error that
 //! names the file, the key and the range. `scene_specs/default.toml` lists every field with its
 //! documentation.
+//!
+//! One file (about 610 lines) on purpose: every section's defaults, ranges and validation sit
+//! together so that it reads side by side with `scene_specs/default.toml`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
