@@ -3,7 +3,8 @@
 //!
 //! Vertices are in metres, in whatever frame the owner says (source or object frame).
 //! Triangles are counter-clockwise seen from outside (right-hand rule gives the outward normal).
-//! About 600 lines of code, its unit tests below.
+//! One file (about 600 lines and its unit tests): validation, welding, repair and the mass
+//! properties all work on the same indexed triangle arrays.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
