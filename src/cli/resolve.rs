@@ -131,26 +131,15 @@ pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
             if p.is_file() { SceneSpec::load(&p)? } else { SceneSpec::default() }
         }
     };
-    if let Some(n) = args.scenes {
-        spec.scenes = n;
-    }
-    if let Some(m) = args.objects {
-        spec.objects.count_min = m;
-        spec.objects.count_max = m;
-    }
-    if let Some(k) = args.grasps_per_object {
-        spec.grasps.per_object = k;
-    }
-    if let Some(i) = args.iterations {
-        spec.grasps.iterations = i;
-    }
-    if let Some(p) = args.polish {
-        spec.grasps.polish = p;
-    }
+    set_if(&mut spec.scenes, args.scenes);
+    set_if(&mut spec.objects.count_min, args.objects);
+    set_if(&mut spec.objects.count_max, args.objects);
+    set_if(&mut spec.grasps.per_object, args.grasps_per_object);
+    set_if(&mut spec.grasps.iterations, args.iterations);
+    set_if(&mut spec.grasps.polish, args.polish);
     spec.validate(Path::new("<command line>"))?;
     let db = args.db.settings()?;
     let synth = crate::grasp::synth::SynthSettings {
-        seed: args.db.seed,
         iterations: spec.grasps.iterations as usize,
         type_mix: parse_type_mix(&args.grasp_types)?,
         polish: spec.grasps.polish.then(crate::grasp::polish::PolishSettings::default),
@@ -159,7 +148,7 @@ pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
         q1: Some(crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..crate::quality::sim_trial::Q1Settings::for_protocol(spec.grasps.q1_protocol) }),
         ..Default::default()
     };
-    Ok(FarmSettings { seed: args.db.seed, db, hands: args.hands.clone(), spec, synth, versions: crate::farm::Versions::current(), inputs: Vec::new() })
+    Ok(FarmSettings::new(args.db.seed, db, args.hands.clone(), spec, synth))
 }
 
 pub(super) fn load_hands(names: &[String]) -> Result<Vec<HandModel>> {

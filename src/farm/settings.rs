@@ -69,6 +69,15 @@ impl Versions {
 }
 
 impl FarmSettings {
+    /// Settings of one master `seed`, which is also the object database's and the synthesis'
+    /// seed (the three fields are set here, from one value), made by this build, with no
+    /// input files yet ([`Self::with_inputs`]).
+    pub fn new(seed: u64, mut db: ObjectDbSettings, hands: Vec<String>, spec: SceneSpec, mut synth: SynthSettings) -> Self {
+        db.seed = seed;
+        synth.seed = seed;
+        Self { seed, db, hands, spec, synth, versions: Versions::current(), inputs: Vec::new() }
+    }
+
     /// Hex sha256 of the canonical JSON of the settings (inputs and build included).
     pub fn run_key(&self) -> String {
         sha256_hex(serde_json::to_string(self).unwrap_or_default().as_bytes())
