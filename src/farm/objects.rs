@@ -98,7 +98,7 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) 
     let mut failed_pairs = std::collections::BTreeSet::new();
     for (&(o, h, g), r) in jobs.iter().zip(results) {
         match r {
-            Ok(gr) => grasps.push((grasp_id(objs[o].0 as u32, h, job.hands.len(), k, g), o, h, gr)),
+            Ok(gr) => grasps.push((grasp_id(&objs[o].1, &job.hands[h].name, g), o, h, gr)),
             Err(msg) => {
                 if failed_pairs.insert((o, h)) {
                     failures.push(ItemFailure { item: format!("{}/{}", objs[o].1.entry.name, job.hands[h].name), stage: "grasps".into(), reason: format!("grasp synthesis failed: {msg}") });
@@ -113,7 +113,7 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) 
         files.push(write_atomic(&job.out, &rows::convex_path(&o.entry.name), convex_obj(o).as_bytes(), 0)?);
     }
     let n = s.db.cloud_points as i32;
-    let orefs: Vec<(&PreparedObject, u32)> = objs.iter().map(|(i, o)| (o, *i as u32)).collect();
+    let orefs: Vec<&PreparedObject> = objs.iter().map(|(_, o)| o).collect();
     files.push(write_parquet(&job.out, &format!("objects/objects-{unit:05}.parquet"), &schema::table("objects", n), rows::objects(&orefs, s.db.density_kg_m3))?);
     let grows: Vec<rows::GraspRow> = grasps.iter().map(|(id, o, h, g)| rows::GraspRow { grasp_id: *id, object_id: &objs[*o].1.entry.name, hand: &job.hands[*h].name, grasp: g }).collect();
     files.push(write_parquet(&job.out, &format!("grasps/grasps-{unit:05}.parquet"), &schema::table("grasps", n), rows::grasps(&grows))?);

@@ -2,7 +2,7 @@
 //! the grasp id of each (object, hand, grasp).
 
 use super::FarmSettings;
-use crate::assets::object_db::{discover, ItemFailure, ObjectEntry};
+use crate::assets::object_db::{discover, ItemFailure, ObjectEntry, PreparedObject};
 
 /// The job plan: database entries and unit counts.
 pub struct Plan {
@@ -25,7 +25,19 @@ pub fn plan(settings: &FarmSettings) -> Plan {
     Plan { entries, discovery_failures, object_units, scene_units }
 }
 
-/// The grasp id of grasp `g` of (object index, hand index).
-pub fn grasp_id(object_index: u32, hand: usize, hands: usize, per_object: u32, g: u32) -> u64 {
-    (u64::from(object_index) * hands as u64 + hand as u64) * u64::from(per_object) + u64::from(g)
+/// The grasp id of grasp `g` of an object and a hand: the first 8 bytes of
+/// sha256(object name, content key, hand name, `g`), top bit cleared (so it fits a signed
+/// 64-bit integer too). It depends on the object's identity, not on its place in the discovery
+/// order: adding or removing other objects (or hands) changes no id. `validate` checks that
+/// the ids of a dataset are unique.
+pub fn grasp_id(object: &PreparedObject, hand: &str, g: u32) -> u64 {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    for part in [object.entry.name.as_bytes(), object.key.as_bytes(), hand.as_bytes()] {
+        h.update((part.len() as u64).to_le_bytes());
+        h.update(part);
+    }
+    h.update(g.to_le_bytes());
+    let d = h.finalize();
+    u64::from_le_bytes(std::array::from_fn(|k| d[k])) & (u64::MAX >> 1)
 }

@@ -42,11 +42,13 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
         bail!("the object stage is incomplete in {}: object units {:?} of {} are missing (run --stage objects first)", job.out.display(), missing, plan.object_units);
     }
     let mut ids = Vec::new();
+    let mut keys = Vec::new();
     let mut grasp_rows = Vec::new();
     for u in 0..plan.object_units {
         done_unit(&job.out, "objects", u, &key).with_context(|| format!("object unit {u}: record or files do not match (corrupted or made with other settings)"))?;
-        let ob = read_parquet(&job.out.join(format!("objects/objects-{u:05}.parquet")), Some(&["object_id"]))?;
+        let ob = read_parquet(&job.out.join(format!("objects/objects-{u:05}.parquet")), Some(&["object_id", "object_key"]))?;
         ids.extend(Cols(&ob).str("object_id")?);
+        keys.extend(Cols(&ob).str("object_key")?);
         let gb = read_parquet(&job.out.join(format!("grasps/grasps-{u:05}.parquet")), Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "pregrasp_object_from_wrist", "pregrasp_q", "squeeze_q", "q1", "q1_passed", "valid"]))?;
         grasp_rows.push(gb);
     }
@@ -58,6 +60,12 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
             prepare_cached(e, &s.db, job.cache.as_ref()).map(|(o, _)| Arc::new(o)).map_err(|e| anyhow::anyhow!("{e}"))
         })
         .collect::<Result<_>>()?;
+    // exactly the objects the object stage prepared: the same content keys
+    for ((o, id), key) in objects.iter().zip(&ids).zip(&keys) {
+        if &o.key != key {
+            bail!("object {id}: prepared now with content key {} but the object stage made its grasps with {key} (its file, recipe or preparation changed since); run the object stage again (--stage objects --overwrite)", o.key);
+        }
+    }
     let index: std::collections::HashMap<&str, usize> = ids.iter().enumerate().map(|(i, n)| (n.as_str(), i)).collect();
     let hand_index: std::collections::HashMap<&str, usize> = job.hands.iter().enumerate().map(|(i, h)| (h.name.as_str(), i)).collect();
     let mut grasps = vec![vec![Vec::new(); job.hands.len()]; ids.len()];

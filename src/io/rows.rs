@@ -14,26 +14,26 @@ fn flat3(points: impl Iterator<Item = [f64; 3]>) -> Vec<f32> {
 }
 
 /// Rows of the `objects` table. `index[k]` is object k's discovery index.
-pub fn objects(objs: &[(&PreparedObject, u32)], density_kg_m3: f64) -> Rows {
+pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
     let e = |o: &PreparedObject| o.aabb.extents();
     Rows::new()
-        .col("object_id", Col::Str(objs.iter().map(|(o, _)| o.entry.name.clone()).collect()))
-        .col("object_index", Col::U32(objs.iter().map(|(_, i)| *i).collect()))
-        .col("category", Col::Str(objs.iter().map(|(o, _)| o.entry.category.clone()).collect()))
-        .col("source", Col::Str(objs.iter().map(|(o, _)| o.entry.source_description()).collect()))
-        .col("scale", Col::F64(objs.iter().map(|(o, _)| o.entry.scale).collect()))
-        .col("object_from_source", Col::FlatF64(objs.iter().flat_map(|(o, _)| pose7(&o.object_from_source)).collect()))
-        .col("mass_kg", Col::F64(objs.iter().map(|(o, _)| o.mass.mass_kg).collect()))
+        .col("object_id", Col::Str(objs.iter().map(|o| o.entry.name.clone()).collect()))
+        .col("object_key", Col::Str(objs.iter().map(|o| o.key.clone()).collect()))
+        .col("category", Col::Str(objs.iter().map(|o| o.entry.category.clone()).collect()))
+        .col("source", Col::Str(objs.iter().map(|o| o.entry.source_description()).collect()))
+        .col("scale", Col::F64(objs.iter().map(|o| o.entry.scale).collect()))
+        .col("object_from_source", Col::FlatF64(objs.iter().flat_map(|o| pose7(&o.object_from_source)).collect()))
+        .col("mass_kg", Col::F64(objs.iter().map(|o| o.mass.mass_kg).collect()))
         .col("density_kg_m3", Col::F64(vec![density_kg_m3; objs.len()]))
-        .col("com_m", Col::FlatF64(objs.iter().flat_map(|(o, _)| [o.mass.com.x, o.mass.com.y, o.mass.com.z]).collect()))
-        .col("extents_m", Col::FlatF64(objs.iter().flat_map(|(o, _)| { let x = e(o); [x.x, x.y, x.z] }).collect()))
-        .col("watertight", Col::Bool(objs.iter().map(|(o, _)| o.watertight).collect()))
-        .col("convex_parts", Col::U32(objs.iter().map(|(o, _)| o.convex_parts.len() as u32).collect()))
-        .col("points", Col::FlatF32(flat3(objs.iter().flat_map(|(o, _)| o.cloud.points.iter().map(|p| [p.x, p.y, p.z])))))
-        .col("normals", Col::FlatF32(flat3(objs.iter().flat_map(|(o, _)| o.cloud.normals.iter().map(|p| [p.x, p.y, p.z])))))
-        .col("part_labels", Col::FlatU8(objs.iter().flat_map(|(o, _)| o.cloud.parts.iter().map(|p| *p as u8)).collect()))
-        .col("mesh_path", Col::Str(objs.iter().map(|(o, _)| mesh_path(&o.entry.name)).collect()))
-        .col("convex_path", Col::Str(objs.iter().map(|(o, _)| convex_path(&o.entry.name)).collect()))
+        .col("com_m", Col::FlatF64(objs.iter().flat_map(|o| [o.mass.com.x, o.mass.com.y, o.mass.com.z]).collect()))
+        .col("extents_m", Col::FlatF64(objs.iter().flat_map(|o| { let x = e(o); [x.x, x.y, x.z] }).collect()))
+        .col("watertight", Col::Bool(objs.iter().map(|o| o.watertight).collect()))
+        .col("convex_parts", Col::U32(objs.iter().map(|o| o.convex_parts.len() as u32).collect()))
+        .col("points", Col::FlatF32(flat3(objs.iter().flat_map(|o| o.cloud.points.iter().map(|p| [p.x, p.y, p.z])))))
+        .col("normals", Col::FlatF32(flat3(objs.iter().flat_map(|o| o.cloud.normals.iter().map(|p| [p.x, p.y, p.z])))))
+        .col("part_labels", Col::FlatU8(objs.iter().flat_map(|o| o.cloud.parts.iter().map(|p| *p as u8)).collect()))
+        .col("mesh_path", Col::Str(objs.iter().map(|o| mesh_path(&o.entry.name)).collect()))
+        .col("convex_path", Col::Str(objs.iter().map(|o| convex_path(&o.entry.name)).collect()))
 }
 
 /// Relative path of an object's prepared mesh.

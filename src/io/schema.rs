@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 5;
+pub const SCHEMA_VERSION: u32 = 6;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -177,7 +177,7 @@ pub fn tables(n: i32) -> Vec<Table> {
             doc: "One row per prepared object (object frame: bounding-box centre at the origin, metres).",
             columns: cols![
                 "object_id": Str => "database name, e.g. `mug_003`; the join key of `grasps` and `scene_grasps`",
-                "object_index": U32 => "position in the object database's discovery order",
+                "object_key": Str => "content key of the prepared object: hex sha256 of its source (recipe or file bytes), the preparation settings and version; the scene stage checks that the objects it re-prepares have it",
                 "category": Str => "procedural category, or the user layout (`mesh`, `ycb`, `urdf`, `dexgraspnet`)",
                 "source": Str => "procedural recipe or source file path",
                 "scale": F64 => "scale applied to the source after unit conversion",
@@ -216,7 +216,7 @@ pub fn tables(n: i32) -> Vec<Table> {
             name: "grasps",
             doc: "One row per synthesized grasp (object level). Poses are object_from_wrist.",
             columns: cols![
-                "grasp_id": U64 => "unique in the dataset: (object_index · hands + hand_index) · grasps_per_object + grasp_index",
+                "grasp_id": U64 => "unique in the dataset and stable: the first 8 bytes of sha256(object_id, object_key, hand, grasp index), top bit cleared (adding or removing other objects or hands changes no id)",
                 "object_id": Str => "joins `objects.object_id`",
                 "hand": Str => "joins `hands.hand`",
                 "grasp_index": U32 => "index of the grasp for this (object, hand)",

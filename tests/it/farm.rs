@@ -429,3 +429,48 @@ fn issue_32_a_disk_that_fills_up_stops_cleanly_and_a_resume_completes_the_same_b
     assert_eq!(code, 0, "{err}");
     assert!(data_files(&full.join("ds")) == want, "the resumed run differs from the uninterrupted one");
 }
+
+/// Issue #32, point 2: grasp ids and every row come from each object's identity (its name and
+/// content key), not from its place in the discovery order, so an object added to the database
+/// leaves the rows of the others as they were, whichever shard they land in now.
+#[test]
+fn issue_32_adding_an_object_leaves_the_other_objects_rows_byte_identical() {
+    use dexfarm::geometry::{primitives::box_mesh, Part};
+    let tmp = tempfile::tempdir().expect("tmp");
+    let db = tmp.path().join("db");
+    std::fs::create_dir_all(&db).expect("dir");
+    let make = |name: &str, x: f64| box_mesh(dexfarm::math::V3::new(x, 0.06, 0.07), Part::Unknown).write_obj(&db.join(name)).expect("obj");
+    make("a_box.obj", 0.05);
+    make("c_box.obj", 0.045);
+    let spec = ci_spec();
+    let run = |out: &str| synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "leap", "--stage", "objects", "--out", out, "--quiet"], tmp.path());
+    let (code, _, err) = run("ds1");
+    assert_eq!(code, 0, "{err}");
+    // b_box sorts between the two: it takes a_box's neighbour's place in the discovery order
+    make("b_box.obj", 0.055);
+    let (code, _, err) = run("ds2");
+    assert_eq!(code, 0, "{err}");
+    let rows = |ds: &str, table: &str, keep: &dyn Fn(&str) -> bool| {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(tmp.path().join(ds).join(table)).expect("table folder").map(|e| e.expect("entry").path()).collect();
+        files.sort();
+        let batches: Vec<arrow::record_batch::RecordBatch> = files
+            .iter()
+            .map(|f| {
+                let b = dexfarm::io::read_parquet(f, None).expect("shard");
+                let ids = dexfarm::io::Cols(&b).str("object_id").expect("object_id");
+                let mask = arrow::array::BooleanArray::from(ids.iter().map(|id| keep(id)).collect::<Vec<bool>>());
+                arrow::compute::filter_record_batch(&b, &mask).expect("filter")
+            })
+            .collect();
+        arrow::compute::concat_batches(&batches[0].schema(), &batches).expect("concat")
+    };
+    let others = |id: &str| id != "b_box";
+    for table in ["objects", "grasps"] {
+        let (before, after) = (rows("ds1", table, &others), rows("ds2", table, &others));
+        assert!(before.num_rows() >= 2, "{table}: rows of a_box and c_box");
+        assert_eq!(before, after, "{table}: the rows of a_box and c_box changed when b_box was added");
+        assert!(rows("ds2", table, &|id| id == "b_box").num_rows() > 0, "{table}: b_box has its rows");
+    }
+    let (code, out, err) = synth(&["validate", "ds2"], tmp.path());
+    assert_eq!(code, 0, "{out}{err}");
+}
