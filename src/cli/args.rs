@@ -39,8 +39,9 @@ pub enum Command {
         what: ObjectsCmd,
     },
     /// Combine the shards of a run made as a cluster job array: check that every unit is there
-    /// with the same settings (names the missing ones), then write manifest.json and
-    /// failures.jsonl. Reads the run's settings from DIR/.dexfarm/run.json.
+    /// with the same settings (names the missing ones), validate the dataset as `synth
+    /// validate` does, then write manifest.json and failures.jsonl. Reads the run's settings
+    /// from DIR/.dexfarm/run.json.
     Merge {
         /// The dataset folder the shards wrote into.
         #[arg(long, value_name = "DIR", default_value = "output/latest")]

@@ -112,6 +112,7 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         // the default folders of different settings share one preparation cache
         cache: args.db.cache(if default_out { Path::new("output") } else { &out }),
         progress: &progress,
+        check: Some(&check_dataset),
     };
     let summary = crate::farm::run(&job)?;
     if summary.merged {
@@ -176,10 +177,15 @@ fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {
         anyhow::bail!("cannot merge {}: its units were made under other inputs ({}); run the farm again with the same files and build, or with --overwrite", out.display(), crate::farm::inputs::explain_change(&v["settings"], &serde_json::to_value(&settings)?, 6));
     }
     let plan = crate::farm::plan(&settings);
-    let job = crate::farm::FarmJob { settings, hands, out: out.to_path_buf(), stages: stage.stages(), shard: (0, 1), overwrite: false, cache: None, progress: &crate::farm::Silent };
+    let job = crate::farm::FarmJob { settings, hands, out: out.to_path_buf(), stages: stage.stages(), shard: (0, 1), overwrite: false, cache: None, progress: &crate::farm::Silent, check: Some(&check_dataset) };
     let m = crate::farm::merge(&job, &plan, stage.stages())?;
     println!("merged {}: {}; {} failures", out.display(), m.rows.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "), m.counts.get("failures").copied().unwrap_or(0));
     Ok(ExitCode::SUCCESS)
+}
+
+/// The check `merge` runs before it writes a manifest: `synth validate`'s.
+fn check_dataset(dir: &Path, m: &crate::farm::Manifest) -> Result<Vec<String>> {
+    Ok(crate::dataset::validate_manifest(dir, m)?.errors)
 }
 
 fn validate_cmd(dir: &Path, json: bool) -> Result<ExitCode> {

@@ -9,4 +9,4 @@ mod validate;
 
 pub use reader::{ContactMapRow, Dataset, ObjectCloud, ObjectGrasp, ObjectRow, SceneGraspRow, SceneRow, ValidMap, ValidMaps};
 pub use report::{bar_chart_png, report};
-pub use validate::{validate, Validation};
+pub use validate::{validate, validate_manifest, Validation};

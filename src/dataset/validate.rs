@@ -37,12 +37,18 @@ impl Validation {
     }
 }
 
-/// Check the dataset in `dir`.
+/// Check the dataset in `dir` against its `manifest.json`.
 pub fn validate(dir: &Path) -> Result<Validation> {
-    let mut v = Validation::default();
     let mp = dir.join("manifest.json");
     let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: cannot read the manifest", mp.display()))?;
     let m: Manifest = serde_json::from_str(&text).with_context(|| format!("{}: not a dexfarm manifest", mp.display()))?;
+    validate_manifest(dir, &m)
+}
+
+/// Check the files of `dir` against the manifest `m` (not yet written, when `merge` checks a
+/// dataset before writing its manifest).
+pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
+    let mut v = Validation::default();
     if m.schema_version != SCHEMA_VERSION {
         v.err(format!("manifest schema version {} ≠ {SCHEMA_VERSION}", m.schema_version));
         return Ok(v);

@@ -1,5 +1,6 @@
-//! Merge: every unit of the plan checked complete under the run key, then `hands/`,
-//! `failures.jsonl` and `manifest.json` written.
+//! Merge: every unit of the plan checked complete under the run key, then `hands/` and
+//! `failures.jsonl` written, the dataset validated ([`super::FarmJob::check`]) and, when it is
+//! valid, `manifest.json` written.
 
 use std::path::Path;
 
@@ -49,8 +50,9 @@ fn write_hands(job: &FarmJob) -> Result<Vec<FileRecord>> {
     Ok(files)
 }
 
-/// Merge: check that every unit of the plan is complete with this run key, then write
-/// `hands/`, `failures.jsonl` and `manifest.json`. Returns the manifest.
+/// Merge: check that every unit of the plan is complete with this run key, write `hands/` and
+/// `failures.jsonl`, run the job's check, and write `manifest.json` only when it finds no
+/// problem. Returns the manifest.
 pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
     let s = &job.settings;
     let key = s.run_key();
@@ -106,6 +108,14 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
     counts.insert("object_units".into(), u64::from(plan.object_units));
     counts.insert("scene_units".into(), if stages == Stages::Objects { 0 } else { u64::from(plan.scene_units) });
     let m = Manifest { schema_version: SCHEMA_VERSION, run_key: key, settings: s.clone(), seed: s.seed, files, rows, counts, seconds };
+    // no manifest for a dataset that does not validate
+    if let Some(check) = job.check {
+        let problems = check(&job.out, &m)?;
+        if !problems.is_empty() {
+            let shown: Vec<&str> = problems.iter().take(5).map(String::as_str).collect();
+            bail!("cannot merge {}: the dataset does not validate ({} problem{}, no manifest written): {}", job.out.display(), problems.len(), if problems.len() == 1 { "" } else { "s" }, shown.join("; "));
+        }
+    }
     write_atomic(&job.out, "manifest.json", serde_json::to_string_pretty(&m)?.as_bytes(), 0)?;
     crate::io::columns::clean_tmp(&job.out);
     Ok(m)

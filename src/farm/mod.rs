@@ -12,8 +12,8 @@
 //! random draw flows from the master seed and the item's index, ends with the same bytes.
 //!
 //! A cluster task `--shard-index I --shard-count N` runs the units `u` with `u mod N = I`; `merge`
-//! checks that every unit of the plan is there, made with the same settings, and writes
-//! `manifest.json` and `failures.jsonl`. A single run does the merge itself when it has run
+//! checks that every unit of the plan is there, made with the same settings, validates the
+//! dataset ([`FarmJob::check`]) and writes `manifest.json` and `failures.jsonl`. A single run does the merge itself when it has run
 //! every unit.
 
 mod merge;
@@ -78,7 +78,14 @@ pub struct FarmJob<'a> {
     pub cache: Option<PrepCache>,
     /// Progress sink.
     pub progress: &'a dyn Progress,
+    /// The check a merge runs on the dataset before it writes the manifest: the problems
+    /// found, none when it is valid (the read side's `dexfarm::dataset::validate_manifest`;
+    /// `None` writes the manifest unchecked).
+    pub check: Option<&'a Check>,
 }
+
+/// A dataset check: the folder and the manifest about to be written → the problems found.
+pub type Check = dyn Fn(&std::path::Path, &Manifest) -> Result<Vec<String>> + Sync;
 
 /// What a run did.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

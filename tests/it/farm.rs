@@ -474,3 +474,43 @@ fn issue_32_adding_an_object_leaves_the_other_objects_rows_byte_identical() {
     let (code, out, err) = synth(&["validate", "ds2"], tmp.path());
     assert_eq!(code, 0, "{out}{err}");
 }
+
+/// Issue #32, point 1: `merge` validates the dataset before it writes the manifest. A shard
+/// whose unit record matches its bytes but whose labels break their definitions (Q1 above the
+/// fraction of trials run, as a bug or a hand edit would leave it) is refused, and no manifest
+/// is written.
+#[test]
+fn issue_32_merge_validates_before_it_writes_the_manifest() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().expect("tmp");
+    for i in ["0", "1"] {
+        let (code, _, err) = small_run(tmp.path(), "sharded", &["--stage", "objects", "--shard-index", i, "--shard-count", "2"]);
+        assert_eq!(code, 0, "shard {i}: {err}");
+    }
+    // Q1 = 1.5 in the first grasp of unit 0, the unit record updated to the new bytes
+    let script = r#"
+import hashlib, json, sys
+import pyarrow as pa, pyarrow.parquet as pq
+d = sys.argv[1]
+path = d + "/grasps/grasps-00000.parquet"
+orig = pq.read_table(path)
+q1 = orig.column("q1").to_pylist()
+q1[0] = 1.5
+t = orig.set_column(orig.schema.get_field_index("q1"), orig.schema.field("q1"), pa.array(q1, pa.float64()))
+t = t.replace_schema_metadata({k: v for k, v in pq.ParquetFile(path).metadata.metadata.items() if k != b"ARROW:schema"})
+pq.write_table(t, path, compression="zstd", use_compliant_nested_type=False)
+rec_path = d + "/.dexfarm/units/objects-00000.json"
+rec = json.load(open(rec_path))
+b = open(path, "rb").read()
+for f in rec["files"]:
+    if f["path"] == "grasps/grasps-00000.parquet":
+        f["bytes"], f["sha256"] = len(b), hashlib.sha256(b).hexdigest()
+json.dump(rec, open(rec_path, "w"))
+"#;
+    let out = Command::new(&py).args(["-c", script, &tmp.path().join("sharded").display().to_string()]).output().expect("python");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (code, _, err) = synth(&["merge", "--out", "sharded", "--stage", "objects"], tmp.path());
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("does not validate") && err.contains("grasps/grasps-00000.parquet") && err.contains("q1 = 1.5"), "{err}");
+    assert!(!tmp.path().join("sharded/manifest.json").exists(), "no manifest for an invalid dataset");
+}
