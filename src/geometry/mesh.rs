@@ -105,6 +105,13 @@ pub enum MeshError {
         /// remaining area
         area_m2: f64,
     },
+    /// The bounding box has no thickness: a single sheet (or a file cut off after its first
+    /// faces) encloses no volume to grasp.
+    #[error("mesh is flat: bounding box {:.4} × {:.4} × {:.4} m, its thinnest side below 0.1 % of its diagonal (a single sheet, or a file cut off after its first faces?)", extents_m[0], extents_m[1], extents_m[2])]
+    Flat {
+        /// bounding-box size, m
+        extents_m: [f64; 3],
+    },
     /// Bounding box larger than allowed (wrong units?).
     #[error("mesh is absurdly large: bounding-box diagonal {diagonal_m:.3} m exceeds {max_m} m (wrong units?)")]
     TooLarge {
@@ -256,7 +263,8 @@ impl Mesh {
             .sum()
     }
 
-    /// Check for emptiness, bad indices, non-finite coordinates, zero area and absurd size.
+    /// Check for emptiness, bad indices, non-finite coordinates, zero area, no thickness and
+    /// absurd size.
     pub fn validate(&self, limits: &SizeLimits) -> Result<(), MeshError> {
         if self.vertices.is_empty() || self.triangles.is_empty() {
             return Err(MeshError::Empty { vertices: self.vertices.len(), triangles: self.triangles.len() });
@@ -274,6 +282,10 @@ impl Mesh {
         let area = self.area();
         if area <= (1e-6 * diag).powi(2) || !area.is_finite() {
             return Err(MeshError::Degenerate { area_m2: area });
+        }
+        let e = self.aabb().extents();
+        if e.min() <= 1e-3 * diag {
+            return Err(MeshError::Flat { extents_m: [e.x, e.y, e.z] });
         }
         if diag > limits.max_diagonal_m {
             return Err(MeshError::TooLarge { diagonal_m: diag, max_m: limits.max_diagonal_m });
@@ -665,5 +677,8 @@ mod tests {
         assert!(matches!(big.validate(&lim), Err(MeshError::IndexOutOfRange { triangle: 0, vertex: 999, .. })));
         let flat = Mesh::new(vec![P3::origin(), P3::new(0.1, 0.0, 0.0), P3::new(0.2, 0.0, 0.0)], vec![[0, 1, 2]], Part::Body);
         assert!(matches!(flat.validate(&lim), Err(MeshError::Degenerate { .. })));
+        // one triangle has area but no thickness
+        let sheet = Mesh::new(vec![P3::new(0.0, 0.0, 0.0), P3::new(0.0, 0.05, 0.0), P3::new(0.0, 0.0, 0.04)], vec![[0, 1, 2]], Part::Unknown);
+        assert!(matches!(sheet.validate(&lim), Err(MeshError::Flat { .. })));
     }
 }

@@ -514,3 +514,42 @@ json.dump(rec, open(rec_path, "w"))
     assert!(err.contains("does not validate") && err.contains("grasps/grasps-00000.parquet") && err.contains("q1 = 1.5"), "{err}");
     assert!(!tmp.path().join("sharded/manifest.json").exists(), "no manifest for an invalid dataset");
 }
+
+/// Issue #32, point 7: every mesh of the bad-input corpus (`tests/data/bad/meshes/`, see its
+/// README) in one object database beside a good box. Each bad file is a failure whose reason
+/// names the file, the inverted box is repaired and prepared, the run ends with exit code 3
+/// (finished with failures), and what it wrote is complete and valid.
+#[test]
+fn issue_32_every_file_of_the_bad_mesh_corpus_is_a_named_failure_and_the_run_completes() {
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bad/meshes");
+    let tmp = tempfile::tempdir().expect("tmp");
+    let db = tmp.path().join("db");
+    std::fs::create_dir_all(&db).expect("dir");
+    let mut bad = Vec::new();
+    for e in std::fs::read_dir(&corpus).expect("corpus") {
+        let p = e.expect("entry").path();
+        let name = p.file_name().expect("name").to_string_lossy().into_owned();
+        std::fs::copy(&p, db.join(&name)).expect("copy");
+        if name != "inverted.obj" {
+            bad.push(name);
+        }
+    }
+    bad.sort();
+    assert!(bad.len() >= 7, "{bad:?}");
+    dexfarm::geometry::primitives::box_mesh(dexfarm::math::V3::new(0.05, 0.06, 0.07), dexfarm::geometry::Part::Unknown).write_obj(&db.join("ok_box.obj")).expect("obj");
+    let spec = ci_spec();
+    let (code, _, err) = synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "leap", "--stage", "objects", "--out", "ds", "--check", "--quiet"], tmp.path());
+    assert_eq!(code, 3, "finished, with failures: {err}");
+    let failures = std::fs::read_to_string(tmp.path().join("ds/failures.jsonl")).expect("failures");
+    let lines: Vec<serde_json::Value> = failures.lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    for name in &bad {
+        let hit = lines.iter().find(|l| l["reason"].as_str().unwrap_or("").contains(name.as_str()));
+        println!("{name}: {}", hit.map_or("NOT A FAILURE".to_string(), |l| l["reason"].to_string()));
+        assert!(hit.is_some_and(|l| l["stage"] == "objects"), "{name} is a failure naming the file: {failures}");
+    }
+    assert_eq!(lines.len(), bad.len(), "one failure per bad file: {failures}");
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("manifest")).expect("json");
+    assert_eq!(m["rows"]["objects"], 2, "the good box and the repaired inverted box");
+    let (code, out, err) = synth(&["validate", "ds"], tmp.path());
+    assert_eq!(code, 0, "{out}{err}");
+}
