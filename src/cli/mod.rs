@@ -174,7 +174,12 @@ fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {
     // the files as they are now and this build: units made under anything else are refused
     let settings = crate::farm::FarmSettings { versions: crate::farm::Versions::current(), ..settings }.with_inputs(&hands);
     if v["run_key"].as_str() != Some(settings.run_key().as_str()) {
-        anyhow::bail!("cannot merge {}: its units were made under other inputs ({}); run the farm again with the same files and build, or with --overwrite", out.display(), crate::farm::inputs::explain_change(&v["settings"], &serde_json::to_value(&settings)?, 6));
+        anyhow::bail!(
+            "cannot merge {}: its units ({}) were made under other inputs ({}); run the farm again with the same files and build, or with --overwrite",
+            out.display(),
+            crate::farm::made_units(out),
+            crate::farm::inputs::explain_change(&v["settings"], &serde_json::to_value(&settings)?, 6)
+        );
     }
     let plan = crate::farm::plan(&settings);
     let job = crate::farm::FarmJob { settings, hands, out: out.to_path_buf(), stages: stage.stages(), shard: (0, 1), overwrite: false, cache: None, progress: &crate::farm::Silent, check: Some(&check_dataset) };

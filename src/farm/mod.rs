@@ -40,7 +40,7 @@ pub use merge::merge;
 pub use plan::{grasp_id, plan, Plan};
 pub use scenes::{load_object_stage, ObjectStageData};
 pub use settings::{FarmSettings, Manifest, Stages, Versions};
-pub use units::UnitRecord;
+pub use units::{made_units, UnitRecord};
 
 /// How a run reports progress.
 pub trait Progress: Sync {

@@ -55,6 +55,33 @@ pub(super) fn done_unit(out: &Path, kind: &str, unit: u32, run_key: &str) -> Opt
     Some(rec)
 }
 
+/// The units that have a record in `out`, per kind, as index ranges: `objects 0–3, 5; scenes 0`
+/// (`none` when there is none).
+pub fn made_units(out: &Path) -> String {
+    let mut by_kind: std::collections::BTreeMap<String, Vec<u32>> = std::collections::BTreeMap::new();
+    for e in std::fs::read_dir(out.join(STATE).join("units")).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some((kind, rest)) = name.strip_suffix(".json").and_then(|n| n.rsplit_once('-')) else { continue };
+        if let Ok(u) = rest.parse::<u32>() {
+            by_kind.entry(kind.to_string()).or_default().push(u);
+        }
+    }
+    let mut parts = Vec::new();
+    for (kind, mut us) in by_kind {
+        us.sort_unstable();
+        let mut ranges: Vec<(u32, u32)> = Vec::new();
+        for u in us {
+            match ranges.last_mut() {
+                Some(r) if r.1 + 1 == u => r.1 = u,
+                _ => ranges.push((u, u)),
+            }
+        }
+        let text: Vec<String> = ranges.iter().map(|&(a, b)| if a == b { a.to_string() } else { format!("{a}–{b}") }).collect();
+        parts.push(format!("{kind} {}", text.join(", ")));
+    }
+    if parts.is_empty() { "none".into() } else { parts.join("; ") }
+}
+
 pub(super) fn write_unit_record(out: &Path, rec: &UnitRecord) -> Result<()> {
     let rel = format!("{STATE}/units/{}-{:05}.json", rec.kind, rec.unit);
     write_atomic(out, &rel, serde_json::to_string_pretty(rec)?.as_bytes(), 0)?;
@@ -71,11 +98,12 @@ pub(super) fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool)
         if old["run_key"].as_str() != Some(key.as_str()) {
             if !overwrite {
                 bail!(
-                    "{} holds a dataset made with other settings (run key {} ≠ {}: {}); use another --out, the same settings, or --overwrite to replace it",
+                    "{} holds a dataset made with other settings (run key {} ≠ {}: {}; units made under the old key: {}); use another --out, the same settings, or --overwrite to replace it",
                     out.display(),
                     old["run_key"].as_str().unwrap_or("?"),
                     key,
-                    inputs::explain_change(&old["settings"], &serde_json::to_value(settings)?, 6)
+                    inputs::explain_change(&old["settings"], &serde_json::to_value(settings)?, 6),
+                    made_units(out)
                 );
             }
             remove_dataset(out)?;
@@ -148,4 +176,21 @@ pub(super) fn run_pending(job: &FarmJob, pending: &[u32], summary: &mut FarmSumm
 
 pub(super) fn panic_message(e: Box<dyn std::any::Any + Send>) -> String {
     e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "panic".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn made_units_lists_index_ranges_per_kind() {
+        let tmp = tempfile::tempdir().expect("tmp");
+        assert_eq!(made_units(tmp.path()), "none");
+        let dir = tmp.path().join(STATE).join("units");
+        std::fs::create_dir_all(&dir).expect("dir");
+        for name in ["objects-00000.json", "objects-00001.json", "objects-00002.json", "objects-00003.json", "objects-00005.json", "scenes-00000.json", "notes.txt"] {
+            std::fs::write(dir.join(name), "{}").expect("write");
+        }
+        assert_eq!(made_units(tmp.path()), "objects 0–3, 5; scenes 0");
+    }
 }

@@ -373,6 +373,7 @@ fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
     let (code, _, err) = run();
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("other settings") && err.contains("leap.toml (hand leap: sidecar) changed since the run was made"), "{err}");
+    assert!(err.contains("units made under the old key: objects 0;") || err.contains("units made under the old key: objects 0)"), "the refusal lists the units made: {err}");
     std::fs::write(hand.join("leap.toml"), &sidecar).expect("write");
     let mesh = std::fs::read(&obj).expect("read");
     std::fs::write(&obj, [mesh.as_slice(), b"# an edit\n"].concat()).expect("write");
