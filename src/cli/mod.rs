@@ -102,6 +102,16 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         point_latest_at(&out)?;
     }
     let progress = Progress::new(args.quiet);
+    // the merge's validation, kept for --check's report (a single run merges itself)
+    let merged_check = std::sync::Mutex::new(None);
+    let check = |dir: &Path, m: &crate::farm::Manifest| -> Result<Vec<String>> {
+        let v = crate::dataset::validate_manifest(dir, m)?;
+        let errors = v.errors.clone();
+        if let Ok(mut slot) = merged_check.lock() {
+            *slot = Some(v);
+        }
+        Ok(errors)
+    };
     let job = crate::farm::FarmJob {
         settings,
         hands,
@@ -112,7 +122,7 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         // the default folders of different settings share one preparation cache
         cache: args.db.cache(if default_out { Path::new("output") } else { &out }),
         progress: &progress,
-        check: Some(&check_dataset),
+        check: Some(&check),
     };
     let summary = crate::farm::run(&job)?;
     if summary.merged {
@@ -131,7 +141,11 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
     }
     let mut invalid = false;
     if args.check && summary.merged {
-        let v = crate::dataset::validate(&out)?;
+        let done = merged_check.lock().ok().and_then(|mut s| s.take());
+        let v = match done {
+            Some(v) => v,
+            None => crate::dataset::validate(&out)?,
+        };
         for e in &v.errors {
             eprintln!("invalid: {e}");
         }

@@ -81,11 +81,11 @@ pub struct FarmJob<'a> {
     /// The check a merge runs on the dataset before it writes the manifest: the problems
     /// found, none when it is valid (the read side's `dexfarm::dataset::validate_manifest`;
     /// `None` writes the manifest unchecked).
-    pub check: Option<&'a Check>,
+    pub check: Option<&'a Check<'a>>,
 }
 
 /// A dataset check: the folder and the manifest about to be written → the problems found.
-pub type Check = dyn Fn(&std::path::Path, &Manifest) -> Result<Vec<String>> + Sync;
+pub type Check<'a> = dyn Fn(&std::path::Path, &Manifest) -> Result<Vec<String>> + Sync + 'a;
 
 /// What a run did.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
