@@ -2,7 +2,8 @@
 # Runs the whole test suite on a fresh machine (Rust toolchain, gcc and Python 3.11 only).
 # - makes a Python venv (.venv, or $DEXFARM_VENV) with pyarrow, mcap and numpy, which the
 #   round-trip tests of the dataset read files with, and mujoco for the cross-check of Q1
-#   (scripts/crosscheck_mujoco.py; exported as $DEXFARM_PYTHON);
+#   (scripts/crosscheck_mujoco.py; exported as $DEXFARM_PYTHON), and selenium, which drives
+#   Debian's chromium (installed here when run as root) to check the report's HTML page;
 # - fails on compiler warnings in our crate;
 # - runs every Rust test with cargo-nextest when installed, else cargo test: the farm crate
 #   first, then the learning crate (learn/, burn), which is built only here and for training.
@@ -14,7 +15,13 @@ venv="${DEXFARM_VENV:-.venv}"
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check pyarrow mcap numpy mujoco==4.1.0
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check pyarrow mcap numpy mujoco==4.1.0 selenium
+# a real browser for the report's page (tests/it/farm.rs opens report/index.html in it): Debian's
+# chromium and chromium-driver, when we may install packages; the test skips without them
+if [ ! -x /usr/bin/chromedriver ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null) \
+    || echo "test.sh: could not install chromium; the browser check of the report will be skipped" >&2
+fi
 export DEXFARM_PYTHON="$PWD/$venv/bin/python"
 
 # build everything once (same profile as the tests) and refuse warnings from our own code

@@ -13,6 +13,7 @@
 //! - [`quality`]: ε and Q1 (the executed hand of Q1 v2 in rapier);
 //! - [`grasp`]: the object SDF, the DexGraspNet energy, synthesis, polish, the approach;
 //! - [`scene`]: piles, cameras, Q2, the lift check; [`detect`]: grasps from contact maps;
+//! - [`plot`]: labelled charts (plotters) and shaded pictures of meshes and points;
 //! - [`io`]: the dataset schema, Parquet columns and rows, the MCAP view;
 //! - [`farm`]: the write side — units, resume, shards, merge;
 //! - [`dataset`]: the read side — reader, validate, report;
@@ -30,6 +31,7 @@ pub mod hand;
 pub mod io;
 pub mod labels;
 pub mod math;
+pub mod plot;
 pub mod quality;
 pub mod rng;
 pub mod scene;

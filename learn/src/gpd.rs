@@ -517,10 +517,21 @@ pub fn train_gpd(cfg: &GpdTrainConfig, data: &GpdData, run: &Path, resume: bool,
         save_epoch(run, epoch, &model, &optim, &rec, steps, Vec::new())?;
         progress.line(&format!("epoch {}: train CE {:.4}, val CE {:.4}, val accuracy {:.3}, {:.1} grasps/s", epoch + 1, rec.train_loss, rec.val_loss, rec.val_accuracy, rec.samples_per_s));
         history.push(rec);
-        let col = |f: &dyn Fn(&GpdEpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
-        crate::plot::curves_png(&[(col(&|r| r.train_loss), [31, 119, 180]), (col(&|r| r.val_loss), [255, 127, 14])], &run.join("loss.png"))?;
+        write_page(run, cfg, &history)?;
     }
     Ok((history, model))
+}
+
+/// The run's page (`RUN/index.html`): cross-entropy and accuracy curves, the epochs, the config.
+pub fn write_page(run: &Path, cfg: &GpdTrainConfig, history: &[GpdEpochRecord]) -> Result<()> {
+    use dexfarm::plot::{Axis, Format};
+    let col = |f: &dyn Fn(&GpdEpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
+    let loss = crate::plot::epoch_curves("PointNetGPD++ cross-entropy per epoch", Axis::new("cross-entropy per grasp (nats)", Format::Decimals(3)), &[("train", col(&|r| r.train_loss)), ("validation", col(&|r| r.val_loss))]);
+    let acc = crate::plot::epoch_curves("PointNetGPD++ validation accuracy per epoch", Axis::new("accuracy (fraction of grasps, 3 classes)", Format::Fraction), &[("validation", col(&|r| r.val_accuracy))]);
+    let f = |v: f64| format!("{v:.4}");
+    let rows = history.iter().map(|r| vec![(r.epoch + 1).to_string(), f(r.train_loss), f(r.val_loss), format!("{:.3}", r.val_accuracy), format!("{:.1}", r.samples_per_s)]).collect();
+    let headers = ["epoch", "train cross-entropy", "validation cross-entropy", "validation accuracy", "grasps/s"].map(String::from).to_vec();
+    crate::plot::write_run_page(run, "PointNetGPD++ training run", vec![("loss.png", loss), ("accuracy.png", acc)], dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
 }
 
 /// A trained evaluator run: its config and model.

@@ -188,18 +188,8 @@ pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Optio
     Outcome { q1: r.q1, collides, success: r.q1 >= 0.5 && !collides }
 }
 
-/// The 95 % Wilson score interval of `k` successes in `n` trials.
-pub fn wilson(k: usize, n: usize) -> (f64, f64) {
-    if n == 0 {
-        return (0.0, 1.0);
-    }
-    let (z, nf) = (1.959_963_985, n as f64);
-    let p = k as f64 / nf;
-    let den = 1.0 + z * z / nf;
-    let centre = (p + z * z / (2.0 * nf)) / den;
-    let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / den;
-    ((centre - half).max(0.0), (centre + half).min(1.0))
-}
+/// The 95 % Wilson score interval (the farm's report draws the same).
+pub use dexfarm::plot::wilson;
 
 /// One cell of the table.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]

@@ -1,75 +1,65 @@
-//! Loss curve PNGs of given curves (the CVAE's and the evaluator's runs choose theirs): linear
-//! axes from 0 to the largest value, a tick every epoch on x and every tenth of the range on y.
+//! A training run's page: labelled curves of its epochs (drawn by the farm's plot module,
+//! `dexfarm::plot`) and `RUN/index.html` (with `RUN/report.md`) holding the curves, the table of
+//! epochs and the run's config. The CVAE's and the evaluator's runs choose their curves.
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
+use dexfarm::plot::page::{Block, Page, Table};
+use dexfarm::plot::{Axis, Chart, Data, Format, LineSeries};
 
-const W: usize = 720;
-const H: usize = 420;
-const M: usize = 40;
-
-struct Canvas(Vec<u8>);
-
-impl Canvas {
-    fn put(&mut self, x: i64, y: i64, c: [u8; 3]) {
-        if x >= 0 && y >= 0 && (x as usize) < W && (y as usize) < H {
-            let i = (y as usize * W + x as usize) * 3;
-            self.0[i..i + 3].copy_from_slice(&c);
-        }
-    }
-    fn line(&mut self, (x0, y0): (f64, f64), (x1, y1): (f64, f64), c: [u8; 3], thick: i64) {
-        let steps = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as i64).max(1);
-        for s in 0..=steps {
-            let t = s as f64 / steps as f64;
-            let (x, y) = ((x0 + t * (x1 - x0)).round() as i64, (y0 + t * (y1 - y0)).round() as i64);
-            for dx in -thick / 2..=thick / 2 {
-                for dy in -thick / 2..=thick / 2 {
-                    self.put(x + dx, y + dy, c);
-                }
-            }
-        }
+/// A chart of per-epoch values (epoch 1, 2, … on x), one line per named series.
+pub fn epoch_curves(title: &str, y: Axis, series: &[(&str, Vec<f64>)]) -> Chart {
+    Chart {
+        title: title.into(),
+        x: Axis::new("epoch", Format::Count),
+        y,
+        data: Data::Lines(series.iter().map(|(name, v)| LineSeries { name: (*name).into(), points: v.iter().enumerate().map(|(i, y)| ((i + 1) as f64, *y)).collect() }).collect()),
     }
 }
 
-/// Write curves (one value per epoch, with an RGB colour each) to `path`.
-pub fn curves_png(series: &[(Vec<f64>, [u8; 3])], path: &Path) -> Result<()> {
-    let mut cv = Canvas(vec![255; W * H * 3]);
-    let epochs = series.iter().map(|s| s.0.len()).max().unwrap_or(0);
-    let ymax = series.iter().flat_map(|s| s.0.iter().copied()).filter(|v| v.is_finite()).fold(1e-9, f64::max) * 1.05;
-    let n = epochs.max(2) as f64 - 1.0;
-    let px = |i: f64| M as f64 + i / n * (W - 2 * M) as f64;
-    let py = |v: f64| (H - M) as f64 - v / ymax * (H - 2 * M) as f64;
-    let axis = [90, 90, 90];
-    cv.line((M as f64, (H - M) as f64), ((W - M) as f64, (H - M) as f64), axis, 1);
-    cv.line((M as f64, M as f64), (M as f64, (H - M) as f64), axis, 1);
-    for i in 0..epochs {
-        cv.line((px(i as f64), (H - M) as f64), (px(i as f64), (H - M + 5) as f64), axis, 1);
+/// Write the run's page into `run`: each chart as `file` beside it, the validation metrics
+/// against the baselines (`RUN/metrics.md`, once training has ended), the epochs' table and the
+/// config (JSON).
+pub fn write_run_page(run: &Path, title: &str, charts: Vec<(&str, Chart)>, epochs: Table, config_json: &str) -> Result<()> {
+    let mut blocks = vec![Block::Text(format!("Run folder <code>{}</code>.", run.display())), Block::Heading("Curves".into())];
+    blocks.extend(charts.into_iter().map(|(file, chart)| Block::Figure { file: file.into(), chart }));
+    // the validation metrics against the baselines, which the binary writes when training ends
+    if let Ok(md) = std::fs::read_to_string(run.join("metrics.md")) {
+        blocks.push(Block::Heading("Validation metrics against the baselines".into()));
+        blocks.extend(markdown_blocks(&md));
     }
-    for k in 0..=10 {
-        let y = py(ymax / 1.05 * k as f64 / 10.0);
-        cv.line(((M - 5) as f64, y), (M as f64, y), axis, 1);
-        cv.line(((M + 1) as f64, y), ((W - M) as f64, y), [235, 235, 235], 1);
-    }
-    for (vals, c) in series {
-        let pts: Vec<(f64, f64)> = vals.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, v)| (px(i as f64), py(*v))).collect();
-        for w in pts.windows(2) {
-            cv.line(w[0], w[1], *c, 3);
-        }
-        for p in &pts {
-            cv.line(*p, *p, *c, 7);
-        }
-    }
-    let mut bytes = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut bytes, W as u32, H as u32);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc.write_header()?;
-        w.write_image_data(&cv.0)?;
-    }
-    let tmp = path.with_extension("png.tmp");
-    std::fs::write(&tmp, &bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {}", tmp.display()))?;
+    blocks.push(Block::Heading("Epochs".into()));
+    blocks.push(Block::Table(epochs));
+    blocks.push(Block::Heading("Config".into()));
+    blocks.push(Block::Pre(config_json.into()));
+    Page { title: title.into(), blocks }.write(run)?;
     Ok(())
+}
+
+/// A Markdown table (`| a | b |` lines, a `|---|` rule) as a table block; other lines as text.
+fn markdown_blocks(md: &str) -> Vec<Block> {
+    let mut out = Vec::new();
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    let flush = |rows: &mut Vec<Vec<String>>, out: &mut Vec<Block>| {
+        if !rows.is_empty() {
+            let headers = rows.remove(0);
+            out.push(Block::Table(Table { headers, rows: std::mem::take(rows) }));
+        }
+    };
+    for l in md.lines().map(str::trim) {
+        if l.starts_with('|') {
+            let cells: Vec<String> = l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect();
+            if !cells.iter().all(|c| c.chars().all(|ch| ch == '-' || ch == ':')) {
+                rows.push(cells);
+            }
+        } else {
+            flush(&mut rows, &mut out);
+            if !l.is_empty() {
+                out.push(Block::Text(l.to_string()));
+            }
+        }
+    }
+    flush(&mut rows, &mut out);
+    out
 }

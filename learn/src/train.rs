@@ -8,7 +8,8 @@
 //! RUN/history.jsonl               one line per epoch: train/val losses, β, samples/s
 //! RUN/checkpoints/epoch-NNNN/     model.safetensors (weights), model.bpk + optim.bpk (resume)
 //! RUN/model.safetensors           the latest weights (what `infer` loads)
-//! RUN/loss.png                    loss curve: train (blue) and validation (orange) per epoch
+//! RUN/index.html, report.md       the run's page: curves, metrics, epochs, config (`write_page`)
+//! RUN/loss.png, kl.png            labelled curves per epoch: losses, KL (train and validation)
 //! RUN/metrics.json                validation metrics against the prior baseline (see `metrics`)
 //! ```
 //! Every random draw (data order, augmentation, latent noise) flows from the seed, the epoch and
@@ -284,11 +285,25 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
         save_epoch(run, epoch, &model, &optim, &rec, steps, w.to_vec())?;
         progress.epoch(&rec);
         history.push(rec);
-        // training total loss (grey), training reconstruction (blue), validation reconstruction (orange)
-        let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
-        crate::plot::curves_png(&[(col(&|r| r.train_loss), [150, 150, 150]), (col(&|r| r.train_recon), [31, 119, 180]), (col(&|r| r.val_recon), [255, 127, 14])], &run.join("loss.png"))?;
+        write_page(run, cfg, &history)?;
     }
     Ok((history, model))
+}
+
+/// The run's page (`RUN/index.html`): loss and KL curves, the epochs, the config.
+pub fn write_page(run: &Path, cfg: &TrainConfig, history: &[EpochRecord]) -> Result<()> {
+    use dexfarm::plot::{Axis, Format};
+    let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
+    let loss = crate::plot::epoch_curves(
+        "CoSe-CVAE loss per epoch",
+        Axis::new("loss per point (nats)", Format::Decimals(3)),
+        &[("train: reconstruction + β·KL", col(&|r| r.train_loss)), ("train: reconstruction", col(&|r| r.train_recon)), ("validation: reconstruction", col(&|r| r.val_recon))],
+    );
+    let kl = crate::plot::epoch_curves("CoSe-CVAE KL divergence per epoch", Axis::new("KL per sample (nats)", Format::Decimals(3)), &[("train", col(&|r| r.train_kl)), ("validation", col(&|r| r.val_kl))]);
+    let f = |v: f64| format!("{v:.4}");
+    let rows = history.iter().map(|r| vec![(r.epoch + 1).to_string(), format!("{:.3}", r.beta), f(r.train_loss), f(r.train_recon), f(r.train_kl), f(r.val_recon), f(r.val_kl), format!("{:.1}", r.samples_per_s)]).collect();
+    let headers = ["epoch", "β", "train loss", "train reconstruction", "train KL", "validation reconstruction", "validation KL", "samples/s"].map(String::from).to_vec();
+    crate::plot::write_run_page(run, "CoSe-CVAE training run", vec![("loss.png", loss), ("kl.png", kl)], dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
 }
 
 /// The epoch records of a run (the last record of an epoch wins, so a rerun epoch replaces one

@@ -168,6 +168,7 @@ fn training_resumes_exactly() {
     let pb = dexfarm_learn::gpd::predict(&mb, &cfg.model, &d.val, 8);
     assert_eq!(pa, pb, "identical weights give identical predictions");
     assert!(tmp.path().join("a/loss.png").exists());
+    assert!(std::fs::read_to_string(tmp.path().join("a/index.html")).expect("the run's page").contains("<img src=\"accuracy.png\""));
     // a run is not overwritten without --resume
     assert!(train_gpd(&cfg, &d, &tmp.path().join("a"), false, &Quiet).is_err());
 }

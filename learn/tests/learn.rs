@@ -410,6 +410,8 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     let ha = train::train(&cfg, d, &a, false, &train::Quiet).expect("train a");
     assert_eq!(ha.len(), 2);
     assert!(a.join("loss.png").exists() && a.join("state.json").exists() && a.join("checkpoints/epoch-0002/model.safetensors").exists());
+    let page = std::fs::read_to_string(a.join("index.html")).expect("the run's page");
+    assert!(page.contains("CoSe-CVAE loss per epoch") && page.contains("<img src=\"loss.png\"") && page.contains("<th>validation reconstruction</th>"), "{page}");
     // same seed, same result
     let b = tmpp.join("b");
     train::train(&cfg, d, &b, false, &train::Quiet).expect("train b");

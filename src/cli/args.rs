@@ -59,8 +59,9 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Write DIR/report/report.md with PNG plots (class balance, Q1/Q2/ε, grasp types,
-    /// per-category yield, settle statistics, time per stage).
+    /// Write DIR/report/index.html (and report.md): tables per category and hand, labelled
+    /// charts (class balance, lift, Q1/Q2/ε, grasp types, yield, settling, time per stage), the
+    /// run's settings and failures, and a gallery of rendered grasps and scenes.
     Report {
         /// Dataset folder.
         dir: PathBuf,

@@ -137,6 +137,8 @@ pub struct SceneRow {
     pub cloud_points: Vec<[f32; 3]>,
     /// Segmentation per point.
     pub cloud_instance: Vec<u16>,
+    /// Table top size x, y, m (the top is the plane z = 0, centred at the origin).
+    pub table_size_m: [f64; 2],
     /// Shard the scene is in.
     pub shard: usize,
 }
@@ -360,9 +362,9 @@ impl Dataset {
 }
 
 fn read_scene_shard(f: &Path, shard: usize) -> Result<Vec<SceneRow>> {
-    let b = read_parquet(f, Some(&["scene_id", "instance_object_id", "instance_scene_from_object", "cloud_points", "cloud_instance"]))?;
+    let b = read_parquet(f, Some(&["scene_id", "instance_object_id", "instance_scene_from_object", "cloud_points", "cloud_instance", "table_size_m"]))?;
     let c = Cols(&b);
-    let (id, objs, poses, pts, inst) = (c.u64("scene_id")?, c.list_str("instance_object_id")?, c.list_fixed_f64("instance_scene_from_object")?, c.list_points("cloud_points")?, c.list_u16("cloud_instance")?);
+    let (id, objs, poses, pts, inst, table) = (c.u64("scene_id")?, c.list_str("instance_object_id")?, c.list_fixed_f64("instance_scene_from_object")?, c.list_points("cloud_points")?, c.list_u16("cloud_instance")?, c.fixed_f64("table_size_m")?);
     Ok((0..b.num_rows())
         .map(|r| SceneRow {
             scene_id: id[r],
@@ -370,6 +372,7 @@ fn read_scene_shard(f: &Path, shard: usize) -> Result<Vec<SceneRow>> {
             instance_scene_from_object: poses[r].chunks(7).map(pose_from7).collect(),
             cloud_points: pts[r].chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
             cloud_instance: inst[r].clone(),
+            table_size_m: [table[r * 2], table[r * 2 + 1]],
             shard,
         })
         .collect())

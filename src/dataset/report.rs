@@ -1,158 +1,349 @@
-//! `synth report DIR`: a Markdown report (`DIR/report/report.md`) with PNG bar charts of the
-//! class balance, Q1 / Q2 / ε histograms, grasp types, per-category yield, settle statistics and
-//! time per stage. Every chart's numbers are also in a table beside it (the PNGs carry no text).
+//! `synth report DIR`: `DIR/report/index.html` (self-contained: its pictures lie beside it, no
+//! network) and the same content as Markdown (`report.md`): the dataset summary, tables per
+//! category and per hand (objects, grasps, valid fraction, Q1 and ε, grasp types,
+//! affordances), the class balance of scene grasps and the lift check, settle statistics, time
+//! per stage, labelled charts of each ([`crate::plot`]), the run's settings and failures, and a
+//! gallery of rendered grasps and scenes ([`super::gallery`]).
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use crate::farm::Manifest;
+use super::gallery::gallery;
+use super::reader::Dataset;
 use crate::io::columns::{read_parquet, Cols};
+use crate::plot::page::{table, Block, Page};
+use crate::plot::{wilson, Axis, BarSeries, Chart, Data, Format};
 
-/// Draw a bar chart (values ≥ 0) as PNG bytes: 480 × 240, grey axes, one colour per bar.
-pub fn bar_chart_png(values: &[f64]) -> Result<Vec<u8>> {
-    let (w, h) = (480usize, 240usize);
-    let mut px = vec![0u8; w * h]; // palette index 0 = white
-    let (x0, y0, x1, y1) = (30usize, 10usize, w - 10, h - 20);
-    for x in x0..=x1 {
-        px[y1 * w + x] = 1;
+fn median(v: &mut [f64]) -> f64 {
+    let mut f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if f.is_empty() {
+        return f64::NAN;
     }
-    for y in y0..=y1 {
-        px[y * w + x0] = 1;
+    f.sort_by(f64::total_cmp);
+    let n = f.len();
+    if n % 2 == 1 {
+        f[n / 2]
+    } else {
+        0.5 * (f[n / 2 - 1] + f[n / 2])
     }
-    let max = values.iter().copied().fold(0.0f64, f64::max);
-    let n = values.len().max(1);
-    let slot = (x1 - x0 - 2) as f64 / n as f64;
-    for (i, v) in values.iter().enumerate() {
-        let frac = if max > 0.0 { (v / max).clamp(0.0, 1.0) } else { 0.0 };
-        let top = y1 as f64 - frac * (y1 - y0) as f64;
-        let a = x0 + 2 + (i as f64 * slot + slot * 0.1) as usize;
-        let b = x0 + 2 + ((i + 1) as f64 * slot - slot * 0.1) as usize;
-        for y in top.round() as usize..y1 {
-            for x in a..b.max(a + 1).min(x1) {
-                px[y * w + x] = 2 + (i % 6) as u8;
-            }
-        }
-    }
-    let palette: [u8; 24] = [255, 255, 255, 90, 90, 90, 31, 119, 180, 255, 127, 14, 44, 160, 44, 214, 39, 40, 148, 103, 189, 140, 86, 75];
-    let mut out = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut out, w as u32, h as u32);
-        enc.set_color(png::ColorType::Indexed);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_palette(palette.to_vec());
-        let mut wr = enc.write_header()?;
-        wr.write_image_data(&px)?;
-    }
-    Ok(out)
 }
 
-fn histogram(v: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<f64> {
+fn histogram(v: &[f64], edges: &[f64]) -> Vec<f64> {
+    let bins = edges.len() - 1;
+    let (lo, hi) = (edges[0], edges[bins]);
     let mut h = vec![0.0; bins];
     for &x in v.iter().filter(|x| x.is_finite()) {
+        // values beyond the last edge count in the last bin (its label says so)
         let k = (((x - lo) / (hi - lo)) * bins as f64).floor().clamp(0.0, bins as f64 - 1.0) as usize;
         h[k] += 1.0;
     }
     h
 }
 
-struct Section<'a> {
-    title: &'a str,
-    file: &'a str,
-    labels: Vec<String>,
-    values: Vec<f64>,
+fn edges(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect()
 }
 
-/// Write `DIR/report/report.md` and its PNGs; returns the report's path.
-pub fn report(dir: &Path) -> Result<std::path::PathBuf> {
-    let mp = dir.join("manifest.json");
-    let m: Manifest = serde_json::from_str(&std::fs::read_to_string(&mp).with_context(|| format!("reading {}", mp.display()))?)?;
-    let (mut q1, mut eps, mut types, mut cat_total, mut cat_valid) = (Vec::new(), Vec::new(), BTreeMap::<String, f64>::new(), BTreeMap::<String, f64>::new(), BTreeMap::<String, f64>::new());
+fn frac(k: usize, n: usize) -> String {
+    if n == 0 {
+        "–".into()
+    } else {
+        format!("{:.2}", k as f64 / n as f64)
+    }
+}
+
+fn num(v: f64, digits: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.digits$}")
+    } else {
+        "–".into()
+    }
+}
+
+/// "pinch 3, tripod 2" from counts, largest first.
+fn tally(m: &BTreeMap<String, usize>) -> String {
+    let mut v: Vec<(&String, &usize)> = m.iter().collect();
+    v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+    v.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+}
+
+#[derive(Default)]
+struct GraspStats {
+    grasps: usize,
+    valid: usize,
+    q1: Vec<f64>,
+    eps: Vec<f64>,
+    types: BTreeMap<String, usize>,
+    affordances: BTreeMap<String, usize>,
+    objects: std::collections::BTreeSet<String>,
+}
+
+impl GraspStats {
+    fn add(&mut self, object: &str, q1: f64, eps: f64, ty: &str, aff: &str, valid: bool) {
+        self.grasps += 1;
+        self.valid += usize::from(valid);
+        self.q1.push(q1);
+        self.eps.push(eps);
+        *self.types.entry(ty.to_string()).or_default() += 1;
+        *self.affordances.entry(aff.to_string()).or_default() += 1;
+        self.objects.insert(object.to_string());
+    }
+}
+
+/// Scene-grasp counts of one hand: per class, grasps, lifted and held.
+#[derive(Default, Clone, Copy)]
+struct ClassStats {
+    grasps: [usize; 3],
+    lifted: [usize; 3],
+    held: [usize; 3],
+}
+
+/// Write `DIR/report/` (index.html, report.md, the charts and the gallery); returns the path
+/// of `index.html`.
+pub fn report(dir: &Path) -> Result<PathBuf> {
+    let ds = Dataset::open(dir)?;
+    let m = &ds.manifest;
+    let out = dir.join("report");
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+
+    // objects and grasps
     let mut obj_cat = BTreeMap::<String, String>::new();
-    for f in m.files.iter().filter(|f| f.path.starts_with("objects/")) {
-        let b = read_parquet(&dir.join(&f.path), Some(&["object_id", "category"]))?;
+    let mut objects_per_cat = BTreeMap::<String, usize>::new();
+    for f in ds.files("objects") {
+        let b = read_parquet(&f, Some(&["object_id", "category"]))?;
         let c = Cols(&b);
         for (i, k) in c.str("object_id")?.into_iter().zip(c.str("category")?) {
+            *objects_per_cat.entry(k.clone()).or_default() += 1;
             obj_cat.insert(i, k);
         }
     }
-    for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
-        let b = read_parquet(&dir.join(&f.path), Some(&["object_id", "q1", "epsilon", "grasp_type", "valid"]))?;
+    let (mut per_cat, mut per_hand) = (BTreeMap::<String, GraspStats>::new(), BTreeMap::<String, GraspStats>::new());
+    let mut cat_hand = BTreeMap::<(String, String), (usize, usize)>::new();
+    let (mut all_q1, mut all_eps) = (Vec::new(), Vec::new());
+    for f in ds.files("grasps") {
+        let b = read_parquet(&f, Some(&["object_id", "hand", "q1", "epsilon", "grasp_type", "affordance", "valid"]))?;
         let c = Cols(&b);
-        let (oid, qq, ee, tt, vv) = (c.str("object_id")?, c.f64("q1")?, c.f64("epsilon")?, c.str("grasp_type")?, c.bool("valid")?);
+        let (oid, hand, qq, ee, tt, aa, vv) = (c.str("object_id")?, c.str("hand")?, c.f64("q1")?, c.f64("epsilon")?, c.str("grasp_type")?, c.str("affordance")?, c.bool("valid")?);
         for r in 0..b.num_rows() {
-            q1.push(qq[r]);
-            eps.push(ee[r]);
-            *types.entry(tt[r].clone()).or_default() += 1.0;
             let cat = obj_cat.get(&oid[r]).cloned().unwrap_or_default();
-            *cat_total.entry(cat.clone()).or_default() += 1.0;
-            *cat_valid.entry(cat).or_default() += if vv[r] { 1.0 } else { 0.0 };
+            per_cat.entry(cat.clone()).or_default().add(&oid[r], qq[r], ee[r], &tt[r], &aa[r], vv[r]);
+            per_hand.entry(hand[r].clone()).or_default().add(&oid[r], qq[r], ee[r], &tt[r], &aa[r], vv[r]);
+            let e = cat_hand.entry((cat, hand[r].clone())).or_default();
+            e.0 += 1;
+            e.1 += usize::from(vv[r]);
+            all_q1.push(qq[r]);
+            all_eps.push(ee[r]);
         }
     }
-    let (mut classes, mut pen, mut steps) = ([0.0f64; 3], Vec::new(), Vec::new());
-    // per class: grasps lifted, lifts that held
-    let (mut lifted, mut held) = ([0.0f64; 3], [0.0f64; 3]);
-    for f in m.files.iter().filter(|f| f.path.starts_with("scene_grasps/")) {
-        let b = read_parquet(&dir.join(&f.path), Some(&["class", "approach_penetration_m", "squeeze_penetration_m", "lift_checked", "lift_success"]))?;
+    // scene grasps
+    let mut classes = BTreeMap::<String, ClassStats>::new();
+    let mut pen_mm = Vec::new();
+    for f in ds.files("scene_grasps") {
+        let b = read_parquet(&f, Some(&["hand", "class", "approach_penetration_m", "squeeze_penetration_m", "lift_checked", "lift_success"]))?;
         let c = Cols(&b);
-        let (cls, apen, spen, chk, ok) = (c.u8("class")?, c.f64("approach_penetration_m")?, c.f64("squeeze_penetration_m")?, c.bool("lift_checked")?, c.bool("lift_success")?);
+        let (hand, cls, apen, spen, chk, ok) = (c.str("hand")?, c.u8("class")?, c.f64("approach_penetration_m")?, c.f64("squeeze_penetration_m")?, c.bool("lift_checked")?, c.bool("lift_success")?);
         for r in 0..b.num_rows() {
-            let k = cls[r].min(2) as usize;
-            classes[k] += 1.0;
-            pen.push(apen[r].max(spen[r]));
-            lifted[k] += f64::from(u8::from(chk[r]));
-            held[k] += f64::from(u8::from(ok[r]));
+            let k = usize::from(cls[r].min(2));
+            let s = classes.entry(hand[r].clone()).or_default();
+            s.grasps[k] += 1;
+            s.lifted[k] += usize::from(chk[r]);
+            s.held[k] += usize::from(chk[r] && ok[r]);
+            pen_mm.push(apen[r].max(spen[r]) * 1000.0);
         }
     }
-    for f in m.files.iter().filter(|f| f.path.starts_with("scenes/")) {
-        let b = read_parquet(&dir.join(&f.path), Some(&["settle_steps"]))?;
-        steps.extend(Cols(&b).u32("settle_steps")?.iter().map(|&s| f64::from(s)));
+    // scenes
+    let (mut steps, mut drift_mm, mut rest_pen_mm, mut hit_cap, mut respawns) = (Vec::new(), Vec::new(), Vec::new(), 0u64, 0u64);
+    for f in ds.files("scenes") {
+        let b = read_parquet(&f, Some(&["settle_steps", "settle_hit_cap", "settle_respawns", "rest_drift_m", "rest_penetration_m"]))?;
+        let c = Cols(&b);
+        steps.extend(c.u32("settle_steps")?.iter().map(|&s| f64::from(s)));
+        hit_cap += c.u32("settle_hit_cap")?.iter().map(|&s| u64::from(s)).sum::<u64>();
+        respawns += c.u32("settle_respawns")?.iter().map(|&s| u64::from(s)).sum::<u64>();
+        drift_mm.extend(c.f64("rest_drift_m")?.iter().map(|d| d * 1000.0));
+        rest_pen_mm.extend(c.f64("rest_penetration_m")?.iter().map(|d| d * 1000.0));
     }
-    let bins = |lo: f64, hi: f64, n: usize, unit: &str| (0..n).map(|i| format!("{:.3}–{:.3}{unit}", lo + (hi - lo) * i as f64 / n as f64, lo + (hi - lo) * (i + 1) as f64 / n as f64)).collect::<Vec<_>>();
-    let max_eps = eps.iter().copied().fold(0.0f64, f64::max).max(1e-6);
-    let max_steps = steps.iter().copied().fold(0.0f64, f64::max).max(1.0);
-    let sections = vec![
-        Section { title: "Class balance of scene grasps", file: "classes.png", labels: vec!["0 collision".into(), "1 negative".into(), "2 positive".into()], values: classes.to_vec() },
-        Section { title: "Q1 of object grasps", file: "q1.png", labels: (0..=6).map(|k| format!("{k}/6")).collect(), values: histogram(&q1, -1.0 / 12.0, 13.0 / 12.0, 7) },
-        Section {
-            title: "Lift check: fraction of the lifted scene grasps that held, per class",
-            file: "lift.png",
-            labels: ["0 collision", "1 negative", "2 positive"].iter().zip(lifted).map(|(n, k)| format!("{n} ({k} lifted)")).collect(),
-            values: (0..3).map(|k| if lifted[k] > 0.0 { held[k] / lifted[k] } else { 0.0 }).collect(),
+    let failures: Vec<crate::assets::ItemFailure> = match std::fs::read_to_string(dir.join("failures.jsonl")) {
+        Ok(t) => t.lines().filter(|l| !l.trim().is_empty()).map(|l| serde_json::from_str(l).with_context(|| format!("{}: a line is not a failure record", dir.join("failures.jsonl").display()))).collect::<Result<_>>()?,
+        Err(_) => Vec::new(),
+    };
+
+    let hands: Vec<String> = per_hand.keys().cloned().collect();
+    let cats: Vec<String> = per_cat.keys().cloned().collect();
+    let mut doc = Vec::new();
+    doc.push(Block::Text(format!(
+        "Dataset <code>{}</code>: schema {}, master seed {}, run key <code>{}</code>, built by {}.",
+        dir.display(),
+        m.schema_version,
+        m.seed,
+        &m.run_key[..12.min(m.run_key.len())],
+        m.settings.versions.build
+    )));
+    doc.push(Block::Heading("Summary".into()));
+    let mut rows: Vec<[String; 2]> = m.rows.iter().map(|(t, r)| [format!("{t} rows"), r.to_string()]).collect();
+    rows.push(["failures (failures.jsonl)".into(), failures.len().to_string()]);
+    doc.push(table(["table", "count"], rows));
+
+    doc.push(Block::Heading("Objects and grasps per category".into()));
+    doc.push(table(
+        ["category", "objects", "grasps", "valid", "valid fraction", "Q1 median", "ε median", "grasp types", "affordances"],
+        cats.iter()
+            .map(|k| {
+                let s = per_cat.get_mut(k).expect("category");
+                [k.clone(), objects_per_cat.get(k).copied().unwrap_or(0).to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&mut s.q1), 2), num(median(&mut s.eps), 3), tally(&s.types), tally(&s.affordances)]
+            })
+            .collect(),
+    ));
+    let yield_chart = Chart {
+        title: "Yield per category: fraction of grasps that are valid (95 % Wilson intervals)".into(),
+        x: Axis::new("valid fraction of the category's grasps", Format::Fraction),
+        y: Axis::new("category", Format::Count),
+        data: Data::Bars {
+            categories: cats.clone(),
+            series: hands
+                .iter()
+                .map(|h| {
+                    let kn: Vec<(usize, usize)> = cats.iter().map(|c| cat_hand.get(&(c.clone(), h.clone())).map_or((0, 0), |e| (e.1, e.0))).collect();
+                    BarSeries { name: h.clone(), values: kn.iter().map(|&(k, n)| if n > 0 { k as f64 / n as f64 } else { 0.0 }).collect(), intervals: Some(kn.iter().map(|&(k, n)| wilson(k, n)).map(|(a, b)| [a, b]).collect()) }
+                })
+                .collect(),
         },
-        Section { title: "Q2 deepest penetration along the execution (approach and squeeze) of scene grasps (m)", file: "q2.png", labels: bins(0.0, 0.02, 10, " m"), values: histogram(&pen, 0.0, 0.02, 10) },
-        Section { title: "Epsilon (Ferrari–Canny L1)", file: "epsilon.png", labels: bins(0.0, max_eps, 10, ""), values: histogram(&eps, 0.0, max_eps * 1.0000001, 10) },
-        Section { title: "Grasp types", file: "types.png", labels: types.keys().cloned().collect(), values: types.values().copied().collect() },
-        Section {
-            title: "Yield per category (fraction of valid grasps)",
-            file: "yield.png",
-            labels: cat_total.keys().cloned().collect(),
-            values: cat_total.iter().map(|(k, t)| cat_valid.get(k).copied().unwrap_or(0.0) / t.max(1.0)).collect(),
+    };
+    doc.push(Block::Figure { file: "yield.png".into(), chart: yield_chart });
+
+    doc.push(Block::Heading("Grasps per hand".into()));
+    doc.push(table(
+        ["hand", "objects", "grasps", "valid", "valid fraction", "Q1 median", "ε median", "grasp types", "affordances"],
+        hands
+            .iter()
+            .map(|h| {
+                let s = per_hand.get_mut(h).expect("hand");
+                [h.clone(), s.objects.len().to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&mut s.q1), 2), num(median(&mut s.eps), 3), tally(&s.types), tally(&s.affordances)]
+            })
+            .collect(),
+    ));
+    let type_names: Vec<String> = {
+        let mut t: Vec<String> = per_hand.values().flat_map(|s| s.types.keys().cloned()).collect();
+        t.sort();
+        t.dedup();
+        t
+    };
+    doc.push(Block::Figure {
+        file: "types.png".into(),
+        chart: Chart {
+            title: "Grasp types per hand".into(),
+            x: Axis::new("object grasps", Format::Count),
+            y: Axis::new("grasp type", Format::Count),
+            data: Data::Bars { categories: type_names.clone(), series: hands.iter().map(|h| BarSeries { name: h.clone(), values: type_names.iter().map(|t| per_hand[h].types.get(t).copied().unwrap_or(0) as f64).collect(), intervals: None }).collect() },
         },
-        Section { title: "Settle steps per scene", file: "settle.png", labels: bins(0.0, max_steps, 10, ""), values: histogram(&steps, 0.0, max_steps * 1.0000001, 10) },
-        Section { title: "Time per stage part (s, summed over units)", file: "time.png", labels: m.seconds.keys().cloned().collect(), values: m.seconds.values().copied().collect() },
-    ];
-    let out = dir.join("report");
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let mut md = String::new();
-    writeln!(md, "# dexfarm dataset report\n")?;
-    writeln!(md, "Dataset `{}`, schema {}, seed {}, run key `{}`.\n", dir.display(), m.schema_version, m.seed, &m.run_key[..12.min(m.run_key.len())])?;
-    writeln!(md, "| table | rows |\n|---|---|")?;
-    for (t, r) in &m.rows {
-        writeln!(md, "| {t} | {r} |")?;
-    }
-    writeln!(md, "\nFailures: {} (see `failures.jsonl`).\n", m.counts.get("failures").copied().unwrap_or(0))?;
-    for s in &sections {
-        std::fs::write(out.join(s.file), bar_chart_png(&s.values)?).with_context(|| format!("writing {}", out.join(s.file).display()))?;
-        writeln!(md, "## {}\n\n![{}]({})\n\n| bar | value |\n|---|---|", s.title, s.title, s.file)?;
-        for (l, v) in s.labels.iter().zip(&s.values) {
-            writeln!(md, "| {l} | {v:.4} |")?;
+    });
+    let q1_edges = edges(-1.0 / 12.0, 13.0 / 12.0, 7);
+    doc.push(Block::Figure {
+        file: "q1.png".into(),
+        chart: Chart { title: "Q1 of object grasps".into(), x: Axis::new("Q1 (fraction of the six shake trials passed)", Format::Decimals(2)), y: Axis::new("object grasps", Format::Count), data: Data::Histogram { counts: histogram(&all_q1, &q1_edges), edges: q1_edges } },
+    });
+    let max_eps = all_eps.iter().copied().filter(|e| e.is_finite()).fold(0.0f64, f64::max).max(1e-3);
+    let eps_edges = edges(0.0, max_eps, 12);
+    doc.push(Block::Figure {
+        file: "epsilon.png".into(),
+        chart: Chart { title: "ε (Ferrari–Canny L1) of object grasps".into(), x: Axis::new("ε (0: not force closure)", Format::Decimals(3)), y: Axis::new("object grasps", Format::Count).log(), data: Data::Histogram { counts: histogram(&all_eps, &eps_edges), edges: eps_edges } },
+    });
+
+    doc.push(Block::Heading("Scene grasps: class balance and the lift check".into()));
+    let class_names = ["0 collision", "1 negative", "2 positive"];
+    let mut rows = Vec::new();
+    for h in &hands {
+        let s = classes.get(h).copied().unwrap_or_default();
+        let n: usize = s.grasps.iter().sum();
+        for k in 0..3 {
+            let (lo, hi) = wilson(s.held[k], s.lifted[k]);
+            rows.push([h.clone(), class_names[k].to_string(), s.grasps[k].to_string(), frac(s.grasps[k], n), s.lifted[k].to_string(), s.held[k].to_string(), if s.lifted[k] > 0 { format!("{} [{lo:.2}, {hi:.2}]", frac(s.held[k], s.lifted[k])) } else { "–".into() }]);
         }
-        writeln!(md)?;
     }
-    let p = out.join("report.md");
-    std::fs::write(&p, md).with_context(|| format!("writing {}", p.display()))?;
-    Ok(p)
+    doc.push(table(["hand", "class", "scene grasps", "fraction", "lifted", "held", "held fraction [95 % interval]"], rows));
+    doc.push(Block::Figure {
+        file: "classes.png".into(),
+        chart: Chart {
+            title: "Class balance of scene grasps".into(),
+            x: Axis::new("scene grasps", Format::Count),
+            y: Axis::new("class", Format::Count),
+            data: Data::Bars { categories: class_names.iter().map(|s| s.to_string()).collect(), series: hands.iter().map(|h| BarSeries { name: h.clone(), values: (0..3).map(|k| classes.get(h).map_or(0.0, |s| s.grasps[k] as f64)).collect(), intervals: None }).collect() },
+        },
+    });
+    doc.push(Block::Figure {
+        file: "lift.png".into(),
+        chart: Chart {
+            title: "Lift check in the pile: fraction of lifted grasps that held (95 % Wilson intervals)".into(),
+            x: Axis::new("held fraction", Format::Fraction),
+            y: Axis::new("class", Format::Count),
+            data: Data::Bars {
+                categories: class_names.iter().map(|s| s.to_string()).collect(),
+                series: hands
+                    .iter()
+                    .map(|h| {
+                        let s = classes.get(h).copied().unwrap_or_default();
+                        BarSeries { name: h.clone(), values: (0..3).map(|k| if s.lifted[k] > 0 { s.held[k] as f64 / s.lifted[k] as f64 } else { 0.0 }).collect(), intervals: Some((0..3).map(|k| wilson(s.held[k], s.lifted[k])).map(|(a, b)| [a, b]).collect()) }
+                    })
+                    .collect(),
+            },
+        },
+    });
+    let pen_edges = edges(0.0, 20.0, 20);
+    doc.push(Block::Figure {
+        file: "q2.png".into(),
+        chart: Chart {
+            title: "Q2: deepest penetration into the pile along the approach and at the squeeze".into(),
+            x: Axis::new("penetration (mm; the last bin holds all deeper)", Format::Count),
+            y: Axis::new("scene grasps", Format::Count).log(),
+            data: Data::Histogram { counts: histogram(&pen_mm, &pen_edges), edges: pen_edges },
+        },
+    });
+
+    doc.push(Block::Heading("Settling".into()));
+    let n_scenes = steps.len();
+    let max = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).fold(f64::NAN, f64::max);
+    doc.push(table(
+        ["scenes", "physics steps (median)", "steps (max)", "drops that hit the step cap", "piles re-drawn", "rest drift median (mm)", "rest drift max (mm)", "deepest inter-object penetration at rest (mm)"],
+        vec![[n_scenes.to_string(), num(median(&mut steps.clone()), 0), num(max(&steps), 0), hit_cap.to_string(), respawns.to_string(), num(median(&mut drift_mm), 2), num(max(&drift_mm), 2), num(max(&rest_pen_mm), 2)]],
+    ));
+    let max_steps = max(&steps).max(1.0);
+    let step_edges = edges(0.0, max_steps * 1.000001, 10);
+    doc.push(Block::Figure {
+        file: "settle.png".into(),
+        chart: Chart { title: "Physics steps per scene (drops, settling and the rest check)".into(), x: Axis::new("steps", Format::Count), y: Axis::new("scenes", Format::Count), data: Data::Histogram { counts: histogram(&steps, &step_edges), edges: step_edges } },
+    });
+
+    doc.push(Block::Heading("Time per stage".into()));
+    doc.push(table(["stage part", "seconds (summed over units)"], m.seconds.iter().map(|(k, v)| [k.clone(), format!("{v:.1}")]).collect()));
+    doc.push(Block::Figure {
+        file: "time.png".into(),
+        chart: Chart {
+            title: "Time per stage part, summed over units".into(),
+            x: Axis::new("time (s)", Format::Decimals(1)),
+            y: Axis::new("stage part", Format::Count),
+            data: Data::Bars { categories: m.seconds.keys().cloned().collect(), series: vec![BarSeries { name: "seconds".into(), values: m.seconds.values().copied().collect(), intervals: None }] },
+        },
+    });
+
+    doc.push(Block::Heading("Gallery".into()));
+    doc.push(Block::Text(
+        "Per hand, grasps chosen by grasp id (valid and invalid in turn, across categories), each from two views: along the approach (over the back of the hand) and from the side. The object is grey with its contact semantic map Ω as coloured points; the hand's collision shapes are drawn half transparent, fingers in their Ω colours and the palm in tan. Then one scene per hand with its partial cloud and grasps coloured by class.".into(),
+    ));
+    doc.push(Block::Gallery(gallery(&ds, &out)?));
+
+    doc.push(Block::Heading("Failures".into()));
+    if failures.is_empty() {
+        doc.push(Block::Text("None.".into()));
+    } else {
+        doc.push(table(["item", "stage", "reason"], failures.iter().take(200).map(|f| [f.item.clone(), f.stage.clone(), f.reason.clone()]).collect()));
+        if failures.len() > 200 {
+            doc.push(Block::Text(format!("… and {} more in failures.jsonl.", failures.len() - 200)));
+        }
+    }
+    doc.push(Block::Heading("Settings of the run".into()));
+    doc.push(Block::Pre(serde_json::to_string_pretty(&m.settings)?));
+
+    Page { title: "dexfarm dataset report".into(), blocks: doc }.write(&out)
 }
+

@@ -172,9 +172,37 @@ fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
     assert_eq!(code, 0, "{err}");
     let md = std::fs::read_to_string(dir.join("report/report.md")).expect("report");
     assert!(md.contains("Class balance") && md.contains("classes.png"));
-    let png = std::fs::read(dir.join("report/q1.png")).expect("png");
-    assert_eq!(&png[1..4], b"PNG");
+    let html = std::fs::read_to_string(dir.join("report/index.html")).expect("index.html");
+    // every picture the page names is a PNG beside it; the gallery has 16 grasps per hand (or all,
+    // here 5 objects × 2) and a scene per hand
+    let srcs: Vec<&str> = html.split("<img src=\"").skip(1).filter_map(|t| t.split('"').next()).collect();
+    for s in &srcs {
+        let png = std::fs::read(dir.join("report").join(s)).unwrap_or_else(|e| panic!("{s}: {e}"));
+        assert_eq!(&png[1..4], b"PNG", "{s}");
+    }
+    for h in ["dlr_hit2", "leap"] {
+        assert_eq!(srcs.iter().filter(|s| s.starts_with(&format!("gallery/{h}_")) && !s.ends_with("_scene.png")).count(), (5 * 2).min(dexfarm::dataset::gallery::PER_HAND), "gallery of {h}: {srcs:?}");
+        assert!(srcs.contains(&format!("gallery/{h}_scene.png").as_str()), "no scene picture of {h}");
+    }
     let Some(py) = python() else { return };
+    // the page in a real browser: every image loads, the titles and table headers are there
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/check_report_browser.py");
+    let shot = tmp.path().join("report.png");
+    let expect = ["Summary", "Objects and grasps per category", "Grasps per hand", "Scene grasps: class balance and the lift check", "Settling", "Time per stage", "Gallery", "Failures", "Settings of the run", "valid fraction", "Q1 median", "ε median", "grasp types", "affordances", "held fraction [95 % interval]"];
+    let out = Command::new(&py).arg(&script).arg(&dir).arg(&shot).arg("--expect").args(expect).output().expect("browser check runs");
+    match out.status.code() {
+        Some(0) => {
+            println!("{}", String::from_utf8_lossy(&out.stdout));
+            assert_eq!(&std::fs::read(&shot).expect("screenshot")[1..4], b"PNG");
+            // the check sees a broken image: remove one picture and it fails, naming it
+            std::fs::remove_file(dir.join("report/q1.png")).expect("remove");
+            let out = Command::new(&py).arg(&script).arg(&dir).arg(&shot).output().expect("browser check runs");
+            assert_eq!(out.status.code(), Some(1), "a missing picture passed: {}", String::from_utf8_lossy(&out.stdout));
+            assert!(String::from_utf8_lossy(&out.stderr).contains("q1.png"), "{}", String::from_utf8_lossy(&out.stderr));
+        }
+        Some(2) => println!("{}", String::from_utf8_lossy(&out.stdout)),
+        _ => panic!("the report fails in Chromium: {}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout)),
+    }
     let out = Command::new(py).arg("-c").arg(PY_CHECK).arg(&dir).output().expect("python runs");
     assert!(out.status.success(), "pyarrow/mcap check failed: {}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout));
     println!("{}", String::from_utf8_lossy(&out.stdout));

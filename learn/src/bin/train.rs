@@ -31,7 +31,7 @@ struct RunArgs {
     /// Dataset folder written by `synth` (the evaluator needs its scene stage).
     #[arg(long)]
     data: PathBuf,
-    /// Run folder (config, checkpoints, history, loss.png, metrics).
+    /// Run folder (config, checkpoints, history, index.html with its curves, metrics).
     #[arg(long)]
     out: PathBuf,
     /// Model sizes: `small` (trains on 2 CPU cores: 512 points for the CVAE, 256 per cloud for
@@ -168,9 +168,10 @@ fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     std::fs::write(a.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = metrics_table(&m);
     std::fs::write(a.out.join("metrics.md"), &t)?;
+    dexfarm_learn::gpd::write_page(&a.out, &cfg, &history)?;
     println!("{} epochs", history.len());
     println!("{t}");
-    println!("run: {} (model.safetensors, loss.png, metrics.json)", a.out.display());
+    println!("run: {} (index.html, model.safetensors, loss.png, metrics.json)", a.out.display());
     Ok(())
 }
 
@@ -208,9 +209,10 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     std::fs::write(a.run.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = table(&m);
     std::fs::write(a.run.out.join("metrics.md"), &t)?;
+    dexfarm_learn::train::write_page(&a.run.out, &cfg, &history)?;
     println!("{} epochs; train maps {}, validation maps {}", history.len(), data.maps[0], data.maps[1]);
     println!("{t}");
-    println!("run: {} (model.safetensors, loss.png, metrics.json)", a.run.out.display());
+    println!("run: {} (index.html, model.safetensors, loss.png, metrics.json)", a.run.out.display());
     Ok(())
 }
 
