@@ -531,7 +531,7 @@ pub fn write_page(run: &Path, cfg: &GpdTrainConfig, history: &[GpdEpochRecord]) 
     let f = |v: f64| format!("{v:.4}");
     let rows = history.iter().map(|r| vec![(r.epoch + 1).to_string(), f(r.train_loss), f(r.val_loss), format!("{:.3}", r.val_accuracy), format!("{:.1}", r.samples_per_s)]).collect();
     let headers = ["epoch", "train cross-entropy", "validation cross-entropy", "validation accuracy", "grasps/s"].map(String::from).to_vec();
-    crate::plot::write_run_page(run, "PointNetGPD++ training run", vec![("loss.png", loss), ("accuracy.png", acc)], dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
+    crate::plot::write_run_page(run, "PointNetGPD++ training run", vec![("loss.png", loss), ("accuracy.png", acc)], &[], dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
 }
 
 /// A trained evaluator run: its config and model.

@@ -287,11 +287,31 @@ pub struct EvalTable {
     pub trials: Vec<(usize, usize, String, Option<Outcome>)>,
 }
 
+const METHODS: [&str; 3] = ["ours (CoSe-CVAE + detection + PointNetGPD++)", "ours without the evaluator (random detected grasp)", "contact-map CVAE (Ω_d > 0.5, no fingers) + fit, best fit (GenDexGrasp-style)"];
+
 impl EvalTable {
+    /// The table as a bar chart: success per cell and method with its 95 % Wilson interval
+    /// (methods without trials left out).
+    pub fn chart(&self, cfg: &EvalConfig) -> dexfarm::plot::Chart {
+        use dexfarm::plot::{Axis, BarSeries, Chart, Data, Format};
+        let cells = vec![format!("single object, known hand ({})", cfg.known_hand), format!("single object, unknown hand ({})", cfg.unknown_hand), format!("clutter, known hand ({})", cfg.known_hand)];
+        let series = METHODS
+            .iter()
+            .zip(&self.cells)
+            .filter(|(_, row)| row.iter().any(|c| c.trials > 0))
+            .map(|(name, row)| BarSeries {
+                name: (*name).into(),
+                values: row.iter().map(|c| if c.trials > 0 { c.successes as f64 / c.trials as f64 } else { 0.0 }).collect(),
+                intervals: Some(row.iter().map(|c| wilson(c.successes, c.trials)).map(|(a, b)| [a, b]).collect()),
+            })
+            .collect();
+        Chart { title: "Simulated grasp success (95 % Wilson intervals)".into(), x: Axis::new("success (fraction of targets)", Format::Fraction), y: Axis::new("cell", Format::Count), data: Data::Bars { categories: cells, series } }
+    }
+
     /// Markdown, like the paper's Table II.
     pub fn markdown(&self, cfg: &EvalConfig) -> String {
         let mut t = format!("| method | single object, known hand ({}) | single object, unknown hand ({}) | clutter, known hand ({}) |\n|---|---|---|---|\n", cfg.known_hand, cfg.unknown_hand, cfg.known_hand);
-        for (m, name) in ["ours (CoSe-CVAE + detection + PointNetGPD++)", "ours without the evaluator (random detected grasp)", "contact-map CVAE (Ω_d > 0.5, no fingers) + fit, best fit (GenDexGrasp-style)"].iter().enumerate() {
+        for (m, name) in METHODS.iter().enumerate() {
             if m == 2 && self.cells[2].iter().all(|c| c.trials == 0) {
                 t += &format!("| {name} | not run (no `--cvae-contact`) | | |\n");
                 continue;

@@ -4,9 +4,15 @@
 
 use std::path::Path;
 
-use anyhow::Result;
-use dexfarm::plot::page::{Block, Page, Table};
+use anyhow::{Context, Result};
+use dexfarm::math::P3;
+use dexfarm::plot::page::{Block, Page, Picture, Table};
+use dexfarm::plot::picture::{panels, Dot, Layer, View, CLASS_RGB};
 use dexfarm::plot::{Axis, Chart, Data, Format, LineSeries};
+
+use crate::cvae::Cvae;
+use crate::data::{MapData, Split};
+use crate::train::TrainConfig;
 
 /// A chart of per-epoch values (epoch 1, 2, … on x), one line per named series.
 pub fn epoch_curves(title: &str, y: Axis, series: &[(&str, Vec<f64>)]) -> Chart {
@@ -19,11 +25,15 @@ pub fn epoch_curves(title: &str, y: Axis, series: &[(&str, Vec<f64>)]) -> Chart 
 }
 
 /// Write the run's page into `run`: each chart as `file` beside it, the validation metrics
-/// against the baselines (`RUN/metrics.md`, once training has ended), the epochs' table and the
-/// config (JSON).
-pub fn write_run_page(run: &Path, title: &str, charts: Vec<(&str, Chart)>, epochs: Table, config_json: &str) -> Result<()> {
+/// against the baselines (`RUN/metrics.md`, once training has ended), pictures already written
+/// beside it (sampled maps), the epochs' table and the config (JSON).
+pub fn write_run_page(run: &Path, title: &str, charts: Vec<(&str, Chart)>, pictures: &[Picture], epochs: Table, config_json: &str) -> Result<()> {
     let mut blocks = vec![Block::Text(format!("Run folder <code>{}</code>.", run.display())), Block::Heading("Curves".into())];
     blocks.extend(charts.into_iter().map(|(file, chart)| Block::Figure { file: file.into(), chart }));
+    if !pictures.is_empty() {
+        blocks.push(Block::Heading("Maps sampled on validation objects".into()));
+        blocks.push(Block::Gallery(pictures.to_vec()));
+    }
     // the validation metrics against the baselines, which the binary writes when training ends
     if let Ok(md) = std::fs::read_to_string(run.join("metrics.md")) {
         blocks.push(Block::Heading("Validation metrics against the baselines".into()));
@@ -62,4 +72,30 @@ fn markdown_blocks(md: &str) -> Vec<Block> {
     }
     flush(&mut rows, &mut out);
     out
+}
+
+/// Pictures of maps the model samples on the first `objects` validation objects, written as
+/// `RUN/maps/OBJECT.png`: the object's points coloured by class (no contact grey, thumb red,
+/// index blue, middle green, ring purple, little orange), two samples side by side.
+pub fn sampled_maps(run: &Path, model: &Cvae, cfg: &TrainConfig, data: &MapData, objects: usize) -> Result<Vec<Picture>> {
+    let dir = run.join("maps");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut out = Vec::new();
+    for (o, _) in data.objects.iter().zip(&data.split).filter(|(_, s)| **s == Split::Val).take(objects) {
+        let cloud = crate::infer::ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() };
+        let g = crate::infer::generate(model, cfg, &cloud, 2, cfg.seed);
+        let pts: Vec<P3> = g.points.iter().map(|p| P3::new(p[0].into(), p[1].into(), p[2].into())).collect();
+        let (lo, hi) = pts.iter().fold((P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY), P3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY)), |(a, b), p| (a.inf(p), b.sup(p)));
+        // a third of the cloud's spacing: √(box surface / points)
+        let e = hi - lo;
+        let radius_m = 0.35 * (2.0 * (e.x * e.y + e.y * e.z + e.z * e.x) / pts.len().max(1) as f64).sqrt();
+        let layers: Vec<[Layer; 1]> = g.labels.iter().map(|l| [Layer { solids: vec![], dots: pts.iter().zip(l).map(|(p, c)| Dot { p: *p, rgb: CLASS_RGB[usize::from(*c).min(5)], radius_m }).collect(), opacity: 1.0 }]).collect();
+        let view = View { azimuth_rad: 0.8, elevation_rad: 0.5 };
+        let caption = vec![format!("{} ({}): two maps sampled by the model", o.object_id, o.category), "no contact grey; thumb red, index blue, middle green, ring purple, little orange".to_string()];
+        let png = panels(&layers.iter().map(|l| (l.as_slice(), view)).collect::<Vec<_>>(), (320, 300), &caption)?;
+        let file = format!("maps/{}.png", o.object_id);
+        std::fs::write(run.join(&file), png).with_context(|| format!("writing {}", run.join(&file).display()))?;
+        out.push(Picture { file, caption: caption[0].clone() });
+    }
+    Ok(out)
 }

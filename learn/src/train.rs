@@ -285,13 +285,14 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
         save_epoch(run, epoch, &model, &optim, &rec, steps, w.to_vec())?;
         progress.epoch(&rec);
         history.push(rec);
-        write_page(run, cfg, &history)?;
+        write_page(run, cfg, &history, &[])?;
     }
     Ok((history, model))
 }
 
-/// The run's page (`RUN/index.html`): loss and KL curves, the epochs, the config.
-pub fn write_page(run: &Path, cfg: &TrainConfig, history: &[EpochRecord]) -> Result<()> {
+/// The run's page (`RUN/index.html`): loss and KL curves, the metrics and `pictures` (sampled
+/// maps, [`crate::plot::sampled_maps`]) once training has ended, the epochs, the config.
+pub fn write_page(run: &Path, cfg: &TrainConfig, history: &[EpochRecord], pictures: &[dexfarm::plot::page::Picture]) -> Result<()> {
     use dexfarm::plot::{Axis, Format};
     let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
     let loss = crate::plot::epoch_curves(
@@ -303,7 +304,7 @@ pub fn write_page(run: &Path, cfg: &TrainConfig, history: &[EpochRecord]) -> Res
     let f = |v: f64| format!("{v:.4}");
     let rows = history.iter().map(|r| vec![(r.epoch + 1).to_string(), format!("{:.3}", r.beta), f(r.train_loss), f(r.train_recon), f(r.train_kl), f(r.val_recon), f(r.val_kl), format!("{:.1}", r.samples_per_s)]).collect();
     let headers = ["epoch", "β", "train loss", "train reconstruction", "train KL", "validation reconstruction", "validation KL", "samples/s"].map(String::from).to_vec();
-    crate::plot::write_run_page(run, "CoSe-CVAE training run", vec![("loss.png", loss), ("kl.png", kl)], dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
+    crate::plot::write_run_page(run, "CoSe-CVAE training run", vec![("loss.png", loss), ("kl.png", kl)], pictures, dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
 }
 
 /// The epoch records of a run (the last record of an epoch wins, so a rerun epoch replaces one

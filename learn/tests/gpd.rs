@@ -216,6 +216,11 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     assert!(a.cells[0][2].trials >= 1, "a held-out scene's instances");
     assert_eq!(a.trials.len(), 3 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials));
     println!("{}", a.markdown(&cfg));
+    // the table as a chart: its cells and methods are named, the title drawn
+    let svg = a.chart(&cfg).svg((1000, 420)).expect("svg");
+    for want in ["Simulated grasp success", "single object, unknown hand", "clutter, known hand", "ours without the evaluator"] {
+        assert!(svg.contains(want), "the success chart lacks {want:?}");
+    }
     // the Wilson interval: contains the rate, and matches a known value (k = 5, n = 10)
     let (lo, hi) = wilson(5, 10);
     assert!((lo - 0.2366).abs() < 1e-3 && (hi - 0.7634).abs() < 1e-3, "{lo} {hi}");

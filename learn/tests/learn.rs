@@ -412,6 +412,17 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     assert!(a.join("loss.png").exists() && a.join("state.json").exists() && a.join("checkpoints/epoch-0002/model.safetensors").exists());
     let page = std::fs::read_to_string(a.join("index.html")).expect("the run's page");
     assert!(page.contains("CoSe-CVAE loss per epoch") && page.contains("<img src=\"loss.png\"") && page.contains("<th>validation reconstruction</th>"), "{page}");
+    // the page once training has ended: maps sampled on validation objects, drawn beside it
+    let (rcfg, model) = train::load_run(&a, &train::compute_device()).expect("load run");
+    let data = dexfarm_learn::data::MapData::open(d, &rcfg.data, rcfg.seed).expect("data");
+    let pics = dexfarm_learn::plot::sampled_maps(&a, &model, &rcfg, &data, 2).expect("sampled maps");
+    assert!(!pics.is_empty());
+    train::write_page(&a, &rcfg, &ha, &pics).expect("page");
+    let page = std::fs::read_to_string(a.join("index.html")).expect("the run's page");
+    for p in &pics {
+        assert_eq!(&std::fs::read(a.join(&p.file)).expect("map picture")[1..4], b"PNG");
+        assert!(page.contains(&format!("<img src=\"{}\"", p.file)), "{page}");
+    }
     // same seed, same result
     let b = tmpp.join("b");
     train::train(&cfg, d, &b, false, &train::Quiet).expect("train b");

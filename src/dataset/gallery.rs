@@ -22,14 +22,12 @@ use crate::hand::HandModel;
 use crate::io::columns::{read_parquet, Cols};
 use crate::math::{Pose, P3, V3};
 use crate::plot::page::Picture;
-use crate::plot::picture::{render, Dot, Layer, Solid, View, CLASS_RGB};
+use crate::plot::picture::{panels, Dot, Layer, Solid, View, CLASS_RGB};
 
 /// Grasps drawn per hand.
 pub const PER_HAND: usize = 16;
 /// Size of one view, px.
 const VIEW: (u32, u32) = (320, 300);
-/// Height of the caption band above the views, px.
-const BAND: u32 = 60;
 const PALM_RGB: [u8; 3] = [222, 184, 135];
 const OBJECT_RGB: [u8; 3] = [205, 205, 205];
 /// Class colours of scene grasps (0 collision, 1 negative, 2 positive), as in the MCAP view.
@@ -138,27 +136,6 @@ fn view_from(toward_eye: V3) -> View {
     View { azimuth_rad: d.y.atan2(d.x), elevation_rad: d.z.clamp(-1.0, 1.0).asin() }
 }
 
-/// Two views side by side under a caption band, as PNG bytes.
-fn two_views(layers: &[Layer], views: [View; 2], caption: &[String]) -> Result<Vec<u8>> {
-    let (w, h) = (VIEW.0 * 2, VIEW.1 + BAND);
-    let mut rgb = vec![255u8; (w * h * 3) as usize];
-    for (k, v) in views.iter().enumerate() {
-        let img = render(layers, *v, VIEW);
-        for y in 0..VIEW.1 as usize {
-            let src = &img[y * VIEW.0 as usize * 3..(y + 1) * VIEW.0 as usize * 3];
-            let dst = ((y + BAND as usize) * w as usize + k * VIEW.0 as usize) * 3;
-            rgb[dst..dst + src.len()].copy_from_slice(src);
-        }
-    }
-    // a thin rule between the views
-    for y in BAND as usize..h as usize {
-        let i = (y * w as usize + VIEW.0 as usize) * 3;
-        rgb[i..i + 3].copy_from_slice(&[160, 160, 160]);
-    }
-    crate::plot::caption(&mut rgb, (w, h), (8, 5), 14, caption)?;
-    crate::plot::encode_png(&rgb, (w, h))
-}
-
 fn grasp_picture(hand: &HandModel, g: &ObjectGrasp, o: &ObjectLook, omega: Option<&[u8]>, caption: &str) -> Result<Vec<u8>> {
     let parts = hand_meshes(hand, &g.object_from_wrist, &g.q);
     let hand_layer = Layer {
@@ -173,7 +150,8 @@ fn grasp_picture(hand: &HandModel, g: &ObjectGrasp, o: &ObjectLook, omega: Optio
     let side = a.cross(&V3::z()).try_normalize(1e-6).unwrap_or(V3::y());
     let views = [view_from(-a + V3::z() * 0.3), view_from(side + V3::z() * 0.35)];
     let legend = ["Ω on the grey object, and the fingers: thumb red, index blue,".to_string(), "middle green, ring purple, little orange; the palm tan".to_string()];
-    two_views(&[object_layer, hand_layer], views, &[caption.to_string(), legend[0].clone(), legend[1].clone()])
+    let layers = [object_layer, hand_layer];
+    panels(&[(&layers, views[0]), (&layers, views[1])], VIEW, &[caption.to_string(), legend[0].clone(), legend[1].clone()])
 }
 
 fn scene_picture(ds: &Dataset, hand: &HandModel, objects: &BTreeMap<String, ObjectLook>, out: &Path) -> Result<Option<Picture>> {
@@ -234,7 +212,7 @@ fn scene_picture(ds: &Dataset, hand: &HandModel, objects: &BTreeMap<String, Obje
     }
     let counts = [0u8, 1, 2].map(|c| gs.iter().filter(|g| g.class == c).count());
     let caption = format!("scene {} ({} instances), {}: {} grasps drawn: {} positive (green), {} negative (orange), {} collision (red)", scene.scene_id, scene.instance_object_id.len(), hand.name, gs.len(), counts[2], counts[1], counts[0]);
-    let png = two_views(&layers, [View { azimuth_rad: 0.6, elevation_rad: 0.75 }, View { azimuth_rad: 2.4, elevation_rad: 0.35 }], &[caption.clone(), "dark points: the fused partial cloud of the scene's cameras".to_string()])?;
+    let png = panels(&[(&layers, View { azimuth_rad: 0.6, elevation_rad: 0.75 }), (&layers, View { azimuth_rad: 2.4, elevation_rad: 0.35 })], VIEW, &[caption.clone(), "dark points: the fused partial cloud of the scene's cameras".to_string()])?;
     let file = format!("gallery/{}_scene.png", hand.name);
     std::fs::write(out.join(&file), png).with_context(|| format!("writing {}", out.join(&file).display()))?;
     Ok(Some(Picture { file, caption }))

@@ -32,6 +32,15 @@ pub enum Format {
 }
 
 impl Format {
+    /// A tick label: as [`Format::show`], but no label at a fractional tick of a count axis.
+    pub fn tick(self, v: f64) -> String {
+        if self == Format::Count && (v - v.round()).abs() > 1e-9 {
+            String::new()
+        } else {
+            self.show(v)
+        }
+    }
+
     /// The value as text.
     pub fn show(self, v: f64) -> String {
         match self {
@@ -197,7 +206,7 @@ impl Chart {
                 let k = (n as f64 - 1.0 - v).round();
                 if (n as f64 - 1.0 - v - k).abs() < 1e-6 && k >= 0.0 { names.get(k as usize).cloned().unwrap_or_default() } else { String::new() }
             })
-            .x_label_formatter(&|v: &f64| xf.show(*v))
+            .x_label_formatter(&|v: &f64| xf.tick(*v))
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 15))
             .draw()?;
@@ -250,12 +259,12 @@ impl Chart {
         b.x_label_area_size(44).y_label_area_size(64);
         if self.y.log {
             let mut c = b.build_cartesian_2d(x0..x1, (0.5..top * 2.0).log_scale())?;
-            c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.show(*v)).y_label_formatter(&|v| yf.show(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
+            c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.tick(*v)).y_label_formatter(&|v| yf.tick(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
             c.draw_series(bins.iter().filter(|b| b.2 > 0.0).map(|&(a, z, n)| Rectangle::new([(a, 0.5), (z, n)], col.filled())))?;
             c.draw_series(bins.iter().filter(|b| b.2 > 0.0).map(|&(a, z, n)| Rectangle::new([(a, 0.5), (z, n)], WHITE.stroke_width(1))))?;
         } else {
             let mut c = b.build_cartesian_2d(x0..x1, 0.0..top * 1.1)?;
-            c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.show(*v)).y_label_formatter(&|v| yf.show(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
+            c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.tick(*v)).y_label_formatter(&|v| yf.tick(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
             c.draw_series(bins.iter().map(|&(a, z, n)| Rectangle::new([(a, 0.0), (z, n)], col.filled())))?;
             c.draw_series(bins.iter().map(|&(a, z, n)| Rectangle::new([(a, 0.0), (z, n)], WHITE.stroke_width(1))))?;
         }
@@ -276,7 +285,7 @@ impl Chart {
         let (y0, y1) = (if y0 >= 0.0 { (y0 - pad).max(0.0) } else { y0 - pad }, y1 + pad);
         let (xf, yf) = (self.x.format, self.y.format);
         let mut c = b.x_label_area_size(44).y_label_area_size(72).build_cartesian_2d(x0..x1, y0..y1)?;
-        c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.show(*v)).y_label_formatter(&|v| yf.show(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
+        c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.tick(*v)).y_label_formatter(&|v| yf.tick(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
         for (i, l) in lines.iter().enumerate() {
             let col = colour(i);
             let p: Vec<(f64, f64)> = l.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();

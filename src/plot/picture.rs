@@ -128,6 +128,32 @@ pub fn render(layers: &[Layer], view: View, size: (u32, u32)) -> Vec<u8> {
     out
 }
 
+/// Pictures side by side (each its layers seen from its view, `size` px) under a band of
+/// caption lines, as PNG bytes.
+pub fn panels(panels: &[(&[Layer], View)], size: (u32, u32), caption: &[String]) -> anyhow::Result<Vec<u8>> {
+    let band = 6 + 17 * caption.len() as u32 + 4;
+    let n = panels.len().max(1) as u32;
+    let (w, h) = (size.0 * n, size.1 + band);
+    let mut rgb = vec![255u8; (w * h * 3) as usize];
+    for (k, (layers, view)) in panels.iter().enumerate() {
+        let img = render(layers, *view, size);
+        for y in 0..size.1 as usize {
+            let src = &img[y * size.0 as usize * 3..(y + 1) * size.0 as usize * 3];
+            let dst = ((y + band as usize) * w as usize + k * size.0 as usize) * 3;
+            rgb[dst..dst + src.len()].copy_from_slice(src);
+        }
+        // a thin rule between the panels
+        if k > 0 {
+            for y in band as usize..h as usize {
+                let i = (y * w as usize + k * size.0 as usize) * 3;
+                rgb[i..i + 3].copy_from_slice(&[160, 160, 160]);
+            }
+        }
+    }
+    super::caption(&mut rgb, (w, h), (8, 5), 14, caption)?;
+    super::encode_png(&rgb, (w, h))
+}
+
 fn raster(l: &Layer, f: &Frame, light: &V3) -> Buffer {
     let (w, h) = (f.w, f.h);
     let mut depth = vec![f64::NEG_INFINITY; w * h];

@@ -114,7 +114,8 @@ enum Cmd {
         /// Seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Writes PREFIX.md (the table) and PREFIX.json (every trial).
+        /// Writes PREFIX.md (the table), PREFIX.png (it as a bar chart with the intervals) and
+        /// PREFIX.json (every trial).
         #[arg(long, default_value = "eval")]
         out: PathBuf,
         /// What the evaluator sees of an object alone: `camera` (a partial view from the
@@ -237,6 +238,9 @@ fn main() -> ExitCode {
                 let mut p = out.clone().into_os_string();
                 p.push(".md");
                 std::fs::write(&p, &md)?;
+                let mut png = out.clone().into_os_string();
+                png.push(".png");
+                std::fs::write(&png, t.chart(&cfg).png((1000, 420))?)?;
                 let mut j = out.into_os_string();
                 j.push(".json");
                 std::fs::write(&j, serde_json::to_vec_pretty(&t)?)?;

@@ -209,7 +209,8 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     std::fs::write(a.run.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = table(&m);
     std::fs::write(a.run.out.join("metrics.md"), &t)?;
-    dexfarm_learn::train::write_page(&a.run.out, &cfg, &history)?;
+    let maps = dexfarm_learn::plot::sampled_maps(&a.run.out, &model, &cfg, &data, 4)?;
+    dexfarm_learn::train::write_page(&a.run.out, &cfg, &history, &maps)?;
     println!("{} epochs; train maps {}, validation maps {}", history.len(), data.maps[0], data.maps[1]);
     println!("{t}");
     println!("run: {} (index.html, model.safetensors, loss.png, metrics.json)", a.run.out.display());
