@@ -18,8 +18,75 @@
 //!
 //! Points carry their frame as a suffix (`p_obj`, `p_wrist`, `p_link`). All geometry is f64: parry's
 //! f32 distance queries lose millimetres at finger scale in metre units.
+//!
+//! # The same bits on every machine
+//! The platform's `sin`, `exp`, `ln`, … (glibc's libm) pick other code on CPUs with and without
+//! FMA, and their last bits differ: the same binary made other grasps and labels on a machine
+//! without FMA. Every transcendental function whose result reaches the data goes through
+//! [`Portable`] (the `libm` crate, pure Rust, the same everywhere); nalgebra, parry and rapier
+//! use `libm` too (their `enhanced-determinism` features). `sqrt` and the arithmetic operators
+//! are IEEE-exact and stay as they are. A test (`tests/it/objects.rs`) finds any platform call
+//! left in the data path.
 
 pub use nalgebra::{Isometry3, Matrix3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+
+/// Transcendental functions that give the same bits on every machine (the `libm` crate): use
+/// `x.sin_p()` where the result can reach the data, never the platform's `x.sin()`.
+pub trait Portable: Copy {
+    /// sin.
+    fn sin_p(self) -> Self;
+    /// cos.
+    fn cos_p(self) -> Self;
+    /// tan.
+    fn tan_p(self) -> Self;
+    /// arcsin.
+    fn asin_p(self) -> Self;
+    /// arccos.
+    fn acos_p(self) -> Self;
+    /// arctan.
+    fn atan_p(self) -> Self;
+    /// atan2(self, x).
+    fn atan2_p(self, x: Self) -> Self;
+    /// e^self.
+    fn exp_p(self) -> Self;
+    /// Natural logarithm.
+    fn ln_p(self) -> Self;
+    /// self^e.
+    fn powf_p(self, e: Self) -> Self;
+}
+
+impl Portable for f64 {
+    fn sin_p(self) -> f64 {
+        libm::sin(self)
+    }
+    fn cos_p(self) -> f64 {
+        libm::cos(self)
+    }
+    fn tan_p(self) -> f64 {
+        libm::tan(self)
+    }
+    fn asin_p(self) -> f64 {
+        libm::asin(self)
+    }
+    fn acos_p(self) -> f64 {
+        libm::acos(self)
+    }
+    fn atan_p(self) -> f64 {
+        libm::atan(self)
+    }
+    fn atan2_p(self, x: f64) -> f64 {
+        libm::atan2(self, x)
+    }
+    fn exp_p(self) -> f64 {
+        libm::exp(self)
+    }
+    fn ln_p(self) -> f64 {
+        libm::log(self)
+    }
+    fn powf_p(self, e: f64) -> f64 {
+        libm::pow(self, e)
+    }
+}
 
 /// A rigid transform (rotation + translation), f64, metres. Name instances `b_from_a`.
 pub type Pose = Isometry3<f64>;
@@ -90,4 +157,45 @@ pub fn pose_lerp(a: &Pose, b: &Pose, t: f64) -> Pose {
 /// Joint vectors a fraction `t` along the straight path from `a` to `b` (rad or m per joint).
 pub fn joints_lerp(a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
     a.iter().zip(b).map(|(x, y)| x + (y - x) * t).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Portable as _;
+
+    /// Issue #32: no platform transcendental function is called where results reach the data
+    /// (everything under `src/` but the pictures); each must be a [`super::Portable`] call.
+    #[test]
+    fn the_data_path_calls_no_platform_libm() {
+        let names = ["sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "ln", "powf", "sin_cos", "log10", "log2", "exp2", "hypot", "cbrt", "sinh", "cosh", "tanh", "exp_m1", "ln_1p"];
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let mut stack = vec![root.clone()];
+        let mut found = Vec::new();
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).expect("src").flatten() {
+                let p = e.path();
+                let rel = p.strip_prefix(&root).expect("under src").to_string_lossy().replace('\\', "/");
+                if p.is_dir() {
+                    if rel != "plot" {
+                        stack.push(p);
+                    }
+                    continue;
+                }
+                if rel == "math.rs" || rel == "dataset/gallery.rs" || p.extension().is_none_or(|x| x != "rs") {
+                    continue;
+                }
+                for (k, line) in std::fs::read_to_string(&p).expect("read").lines().enumerate() {
+                    let code = line.split("//").next().unwrap_or("");
+                    for n in names {
+                        if code.contains(&format!(".{n}(")) || code.contains(&format!("f64::{n}(")) {
+                            found.push(format!("src/{rel}:{}: {}", k + 1, line.trim()));
+                        }
+                    }
+                }
+            }
+        }
+        assert!(found.is_empty(), "platform libm calls in the data path (use math::Portable):\n{}", found.join("\n"));
+        // and Portable is libm's, bit for bit
+        assert_eq!(0.7f64.sin_p().to_bits(), libm::sin(0.7).to_bits());
+    }
 }

@@ -7,6 +7,7 @@
 
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
+use crate::math::Portable as _;
 
 pub use rand::{Rng, RngExt};
 
@@ -65,7 +66,7 @@ pub type StreamRng = ChaCha8Rng;
 pub fn standard_normal(rng: &mut StreamRng) -> f64 {
     let u1 = rng.random::<f64>().max(1e-300);
     let u2 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    (-2.0 * u1.ln_p()).sqrt() * (std::f64::consts::TAU * u2).cos_p()
 }
 
 /// `k` distinct indices of `0..n` by a partial Fisher–Yates shuffle, in draw order (all of

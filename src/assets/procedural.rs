@@ -16,6 +16,7 @@ use crate::geometry::mesh::{Mesh, Part};
 use crate::geometry::primitives::{box_mesh, lathe, superquadric, tube};
 use crate::math::{pose_from_xyz_rpy, P3, V3};
 use crate::rng::{stream, RngExt, Stage, StreamRng};
+use crate::math::Portable as _;
 
 /// The built-in categories, in their fixed order (the order is part of the seed derivation).
 pub const CATEGORIES: [Category; 13] = [
@@ -184,7 +185,7 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let pts: Vec<P3> = (0..=16)
                 .map(|i| {
                     let t = PI * i as f64 / 16.0;
-                    P3::new(x0 + reach * t.sin(), 0.0, zc + span * 0.5 * t.cos())
+                    P3::new(x0 + reach * t.sin_p(), 0.0, zc + span * 0.5 * t.cos_p())
                 })
                 .collect();
             let n = pts.len();
@@ -198,7 +199,7 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let outer: Vec<(f64, f64)> = (0..=8)
                 .map(|i| {
                     let t = i as f64 / 8.0;
-                    (foot + (rim_r - foot) * (t * PI / 2.0).sin(), h * t)
+                    (foot + (rim_r - foot) * (t * PI / 2.0).sin_p(), h * t)
                 })
                 .collect();
             cavity_vessel(&outer, wall, 0.005, Part::Body)
@@ -235,13 +236,13 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let pts: Vec<P3> = (0..n)
                 .map(|i| {
                     let a = -bend / 2.0 + bend * i as f64 / (n - 1) as f64;
-                    P3::new(big_r * a.sin(), 0.0, big_r * (1.0 - a.cos()))
+                    P3::new(big_r * a.sin_p(), 0.0, big_r * (1.0 - a.cos_p()))
                 })
                 .collect();
             let radii: Vec<f64> = (0..n)
                 .map(|i| {
                     let t = i as f64 / (n - 1) as f64;
-                    rad * (0.25 + 0.75 * (PI * t).sin().powf(0.5))
+                    rad * (0.25 + 0.75 * (PI * t).sin_p().powf_p(0.5))
                 })
                 .collect();
             let parts: Vec<Part> = (0..=n).map(|i| if i <= 2 || i >= n - 2 { Part::Stem } else { Part::Body }).collect();
@@ -273,7 +274,7 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let pts: Vec<P3> = (0..n)
                 .map(|i| {
                     let s = (rad - 0.006) + hl * i as f64 / (n - 1) as f64;
-                    P3::new(s, 0.0, z0 + (s - rad).max(0.0) * tilt.tan())
+                    P3::new(s, 0.0, z0 + (s - rad).max(0.0) * tilt.tan_p())
                 })
                 .collect();
             m.append(&tube(&pts, &vec![hr; n], &vec![Part::Handle; n + 1], 16));

@@ -7,6 +7,7 @@ use std::f64::consts::{PI, TAU};
 
 use crate::geometry::mesh::{Mesh, Part};
 use crate::math::{P3, V3};
+use crate::math::Portable as _;
 
 /// Build a closed mesh from a sequence of vertex rings between two pole vertices:
 /// `pole0 – ring[0] – … – ring[n-1] – pole1`. All rings have the same length. `band_parts[i]`
@@ -56,7 +57,7 @@ pub fn lathe(profile: &[(f64, f64)], parts: &[Part], segments: usize) -> Mesh {
         .iter()
         .map(|&(r, z)| (0..segments).map(|j| {
             let a = TAU * j as f64 / segments as f64;
-            P3::new(r * a.cos(), r * a.sin(), z)
+            P3::new(r * a.cos_p(), r * a.sin_p(), z)
         }).collect())
         .collect();
     rings_between_poles(P3::new(0.0, 0.0, profile[0].1), &rings, P3::new(0.0, 0.0, profile[n - 1].1), parts)
@@ -85,7 +86,7 @@ pub fn tube(centre: &[P3], radius_m: &[f64], parts: &[Part], segments: usize) ->
         // tangents it can round above 1, and its `acos` made pan_007 of seed 3 non-finite)
         let (na, nb) = (prev_t.normalize(), t.normalize());
         if let Some(axis) = nalgebra::Unit::try_new(na.cross(&nb), f64::EPSILON) {
-            u = (nalgebra::Rotation3::from_axis_angle(&axis, na.dot(&nb).clamp(-1.0, 1.0).acos()) * u).normalize();
+            u = (nalgebra::Rotation3::from_axis_angle(&axis, na.dot(&nb).clamp(-1.0, 1.0).acos_p()) * u).normalize();
         } else if na.dot(&nb) >= 0.0 {
             u = u.normalize();
         }
@@ -94,7 +95,7 @@ pub fn tube(centre: &[P3], radius_m: &[f64], parts: &[Part], segments: usize) ->
         prev_t = t;
         rings.push((0..segments).map(|j| {
             let a = TAU * j as f64 / segments as f64;
-            centre[i] + (u * a.cos() + v * a.sin()) * radius_m[i]
+            centre[i] + (u * a.cos_p() + v * a.sin_p()) * radius_m[i]
         }).collect::<Vec<_>>());
     }
     rings_between_poles(centre[0], &rings, centre[n - 1], parts)
@@ -103,16 +104,16 @@ pub fn tube(centre: &[P3], radius_m: &[f64], parts: &[Part], segments: usize) ->
 /// A superquadric (superellipsoid) centred at the origin with semi-axes `a` (m) and exponents
 /// `e1` (north–south) and `e2` (east–west); `e = 1` is an ellipsoid, smaller is boxier.
 pub fn superquadric(a: V3, e1: f64, e2: f64, part: Part, lat: usize, lon: usize) -> Mesh {
-    let spow = |x: f64, e: f64| x.signum() * x.abs().powf(e);
+    let spow = |x: f64, e: f64| x.signum() * x.abs().powf_p(e);
     let rings: Vec<Vec<P3>> = (1..lat)
         .map(|i| {
             let eta = -PI / 2.0 + PI * i as f64 / lat as f64;
             (0..lon).map(|j| {
                 let w = -PI + TAU * j as f64 / lon as f64;
                 P3::new(
-                    a.x * spow(eta.cos(), e1) * spow(w.cos(), e2),
-                    a.y * spow(eta.cos(), e1) * spow(w.sin(), e2),
-                    a.z * spow(eta.sin(), e1),
+                    a.x * spow(eta.cos_p(), e1) * spow(w.cos_p(), e2),
+                    a.y * spow(eta.cos_p(), e1) * spow(w.sin_p(), e2),
+                    a.z * spow(eta.sin_p(), e1),
                 )
             }).collect()
         })
@@ -134,8 +135,8 @@ pub fn capsule(radius: f64, half_length: f64, part: Part, segments: usize) -> Me
     for (z0, a0, a1) in [(-half_length, -PI / 2.0, 0.0), (half_length, 0.0, PI / 2.0)] {
         for i in 0..=n {
             let a = a0 + (a1 - a0) * i as f64 / n as f64;
-            pts.push(P3::new(0.0, 0.0, z0 + radius * a.sin()));
-            rad.push((radius * a.cos()).max(radius * 1e-3));
+            pts.push(P3::new(0.0, 0.0, z0 + radius * a.sin_p()));
+            rad.push((radius * a.cos_p()).max(radius * 1e-3));
         }
     }
     let k = pts.len();

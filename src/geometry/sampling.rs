@@ -76,6 +76,7 @@ pub fn farthest_point_sampling(points: &[P3], k: usize, first: usize) -> Vec<usi
 mod tests {
     use super::*;
     use crate::geometry::primitives::box_mesh;
+    use crate::math::Portable as _;
     use crate::rng::{stream, Stage};
 
     #[test]
@@ -95,7 +96,7 @@ mod tests {
 
     #[test]
     fn fps_spreads_points_and_matches_brute_force_order() {
-        let pts: Vec<P3> = (0..200).map(|i| P3::new((i as f64 * 0.37).sin(), (i as f64 * 0.91).cos(), i as f64 * 0.001)).collect();
+        let pts: Vec<P3> = (0..200).map(|i| P3::new((i as f64 * 0.37).sin_p(), (i as f64 * 0.91).cos_p(), i as f64 * 0.001)).collect();
         let idx = farthest_point_sampling(&pts, 20, 0);
         // brute force re-derivation of each choice
         for j in 1..idx.len() {

@@ -16,6 +16,7 @@ use crate::math::{Pose, UnitQuaternion, Unit, P3, V3};
 use crate::quality::epsilon::{epsilon, EpsilonSettings};
 use crate::quality::sim_trial::{Q1Model, Q1Result, Q1Settings};
 use crate::rng::{fnv1a64, mix64, stream, RngExt, Stage, StreamRng};
+use crate::math::Portable as _;
 
 /// Initialisation settings (DexGraspNet's recipe; our defaults put the hand closer because we
 /// run fewer iterations, see the field docs).
@@ -330,7 +331,7 @@ impl<'a> Synthesizer<'a> {
             // and comes from what the evaluation kept
             let e_new = energy.evaluate(&x_new, &c_new, None).total(&w);
             let u: f64 = rng.random();
-            if e_new.is_finite() && u < ((e - e_new) / temp).exp() {
+            if e_new.is_finite() && u < ((e - e_new) / temp).exp_p() {
                 energy.gradient_at_last(&mut g_new);
                 std::mem::swap(&mut x, &mut x_new);
                 std::mem::swap(&mut g, &mut g_new);

@@ -29,6 +29,7 @@ use parry3d_f64::shape::{SharedShape, SupportMap};
 
 use crate::hand::{Collider, HandModel, Shape};
 use crate::math::{from_glam, to_glam, to_parry_pose, Pose, UnitQuaternion, P3, V3};
+use crate::math::Portable as _;
 
 /// A collider as a parry shape with the pose of that shape in the link frame
 /// (`link_from_parry_shape`). Our cylinders and capsules run along their local z; parry's
@@ -242,7 +243,7 @@ fn overlap_depth(pa: &parry3d_f64::math::Pose, a: &dyn SupportMap, pb: &parry3d_
             let t2 = u.cross(&t1);
             let mut moved = false;
             for t in [t1, -t1, t2, -t2] {
-                let w = (u * step.cos() + t * step.sin()).normalize();
+                let w = (u * step.cos_p() + t * step.sin_p()).normalize();
                 let fw = f(&w);
                 if fw < v {
                     (v, u, moved) = (fw, w, true);

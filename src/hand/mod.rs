@@ -28,6 +28,7 @@ pub use sidecar::{FingerRole, Sidecar, CLASS_NAMES};
 use crate::geometry::sampling::{farthest_point_sampling, sample_surface};
 use crate::math::{skew, Pose, P3, V3};
 use crate::rng::{fnv1a64, stream, Stage};
+use crate::math::Portable as _;
 
 /// A link's colliders as one mesh, link frame, with the collider index of every face.
 struct LinkMesh {
@@ -333,7 +334,7 @@ impl HandModel {
                 };
                 let palmar_l = fk0[l].rotation.inverse() * palmar_w;
                 let dense = self.link_surface_samples(l, &self.link_mesh(l), 400, &mut rng);
-                let cos_max = (45f64).to_radians().cos();
+                let cos_max = (45f64).to_radians().cos_p();
                 let mut facing: Vec<(P3, V3)> = dense.iter().copied().filter(|(_, n)| n.dot(&palmar_l) >= cos_max).collect();
                 if facing.len() < per_link {
                     facing = dense.clone();

@@ -24,6 +24,7 @@ pub use packet::Isa;
 
 use crate::geometry::grid::PointGrid;
 use crate::math::{P3, V3};
+use crate::math::Portable as _;
 
 /// Settings of the maps.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -49,12 +50,12 @@ pub fn aligned_distance(o: &P3, n_o: &V3, h: &P3, gamma: f64) -> f64 {
     let v = h - o;
     let d = v.norm();
     let cos = v.dot(n_o) / (d + 1e-5);
-    d * (gamma * (1.0 - cos)).exp()
+    d * (gamma * (1.0 - cos)).exp_p()
 }
 
 /// Contact value from a smallest aligned distance.
 pub fn contact_value(d_min: f64, scale: f64) -> f64 {
-    let s = 1.0 / (1.0 + (-scale * d_min.max(0.0).sqrt()).exp());
+    let s = 1.0 / (1.0 + (-scale * d_min.max(0.0).sqrt()).exp_p());
     1.0 - 2.0 * (s - 0.5)
 }
 
@@ -82,7 +83,7 @@ fn aligned_below(h: &[f64; 3], o: &[f64; 3], n: &[f64; 3], gamma: f64, u: f64) -
     let v = [h[0] - o[0], h[1] - o[1], h[2] - o[2]];
     let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     let x = gamma * (1.0 - (v[0] * n[0] + v[1] * n[1] + v[2] * n[2]) / (d + 1e-5));
-    (d * exp_lower(x) <= u).then(|| d * x.exp())
+    (d * exp_lower(x) <= u).then(|| d * x.exp_p())
 }
 
 /// Leaf size of the hand-point tree of [`min_aligned_distances`].
@@ -105,7 +106,7 @@ fn egg_ball(gamma: f64) -> (f64, f64) {
     }
     const SAMPLES: usize = 8192;
     let dc = 2.0 / SAMPLES as f64;
-    let cs: Vec<(f64, f64)> = (0..=SAMPLES).map(|i| -1.0 + dc * i as f64).map(|c| (c, (-gamma * (1.0 - c)).exp())).collect();
+    let cs: Vec<(f64, f64)> = (0..=SAMPLES).map(|i| -1.0 + dc * i as f64).map(|c| (c, (-gamma * (1.0 - c)).exp_p())).collect();
     let ab = (0..=25)
         .map(|k| {
             let a = 0.02 * k as f64;
@@ -152,7 +153,7 @@ pub fn min_aligned_distances_with(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3
         return min_aligned_distances_brute_force(obj_pts, obj_nrm, hand_pts, gamma);
     }
     let (a, b) = egg_ball(gamma);
-    let egg = packet::Egg { gamma, a, b, grow: gamma * 1e-5 * (2.0 * gamma).exp() };
+    let egg = packet::Egg { gamma, a, b, grow: gamma * 1e-5 * (2.0 * gamma).exp_p() };
     let ht = tree::BoxTree::new(hand_pts, HAND_LEAF);
     let order = tree::coherent_order(obj_pts, obj_nrm, NORMAL_WEIGHT_M);
     let mut out = vec![f64::INFINITY; obj_pts.len()];

@@ -325,15 +325,16 @@ pub(super) fn run(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, e
 #[cfg(test)]
 mod tests {
     use super::exp_upper;
+    use crate::math::Portable as _;
 
     #[test]
     fn exp_upper_bounds_exp_from_above_and_is_tight_for_gamma_2() {
         for i in 0..=4000 {
             let x = i as f64 * 1e-3;
-            let (e, u) = (x.exp(), exp_upper(x));
+            let (e, u) = (x.exp_p(), exp_upper(x));
             assert!(u >= e && u <= e * (1.0 + 3e-4), "x {x}: {u} vs {e}");
         }
-        assert!(exp_upper(40.0) >= 40f64.exp());
+        assert!(exp_upper(40.0) >= 40f64.exp_p());
         assert_eq!(exp_upper(200.0), f64::INFINITY);
     }
 }

@@ -10,6 +10,7 @@
 //! reference cases `../shared/refdata/epsilon_cases.json` were made with scipy's Qhull.
 
 use crate::math::{P3, V3};
+use crate::math::Portable as _;
 
 /// Settings of the epsilon metric.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -43,7 +44,7 @@ pub fn contact_wrenches(points: &[P3], normals: &[V3], tangent_pairs: &[(V3, V3)
         let r = p - center;
         for j in 0..edges {
             let a = std::f64::consts::TAU * j as f64 / edges as f64;
-            let f = -n + (t1 * a.cos() + t2 * a.sin()) * mu;
+            let f = -n + (t1 * a.cos_p() + t2 * a.sin_p()) * mu;
             let tau = r.cross(&f) / torque_scale_m;
             out.push([f.x, f.y, f.z, tau.x, tau.y, tau.z]);
         }

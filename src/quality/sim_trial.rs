@@ -26,6 +26,7 @@ use crate::assets::object_db::PreparedObject;
 use crate::hand::{parry_shape, HandModel};
 use crate::math::{to_glam, Pose, V3};
 use crate::quality::executed::{executed_q1, ExecutedGrasp, ExecutionModel};
+use crate::math::Portable as _;
 
 /// Which protocol Q1 follows (see the module's documentation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -92,7 +93,7 @@ impl ExecutionSettings {
 
 /// The angle of a rotation, rad (0..π).
 pub(crate) fn rotation_angle(q: &rp::Rotation) -> f64 {
-    2.0 * q.w.abs().min(1.0).acos()
+    2.0 * q.w.abs().min(1.0).acos_p()
 }
 
 impl Default for ExecutionSettings {

@@ -30,6 +30,7 @@ use super::spec::SceneSpec;
 use crate::assets::object_db::PreparedObject;
 use crate::math::{from_parry_pose, to_glam, to_parry_pose, Pose, UnitQuaternion};
 use crate::rng::{stream, RngExt, Stage, StreamRng};
+use crate::math::Portable as _;
 
 /// One object instance in a scene.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -200,7 +201,7 @@ fn uniform_rotation(rng: &mut StreamRng) -> UnitQuaternion<f64> {
     let (u1, u2, u3) = (rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>());
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
     let t = std::f64::consts::TAU;
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(b * (t * u3).cos(), a * (t * u2).sin(), a * (t * u2).cos(), b * (t * u3).sin()))
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(b * (t * u3).cos_p(), a * (t * u2).sin_p(), a * (t * u2).cos_p(), b * (t * u3).sin_p()))
 }
 
 struct Body {

@@ -14,6 +14,7 @@ use super::spec::{CameraSpec, Intrinsics};
 use crate::geometry::mesh::Mesh;
 use crate::math::{Pose, P3, V3};
 use crate::rng::{RngExt, StreamRng};
+use crate::math::Portable as _;
 
 /// Segmentation value of pixels that see nothing.
 pub const NOTHING: u16 = u16::MAX;
@@ -48,7 +49,7 @@ pub fn sample_camera(spec: &CameraSpec, rng: &mut StreamRng) -> Camera {
     let a = u(rng, spec.azimuth_deg).to_radians();
     let j = spec.look_at_jitter_m;
     let target = P3::new((rng.random::<f64>() * 2.0 - 1.0) * j, (rng.random::<f64>() * 2.0 - 1.0) * j, 0.0);
-    let pos = target + V3::new(e.cos() * a.cos(), e.cos() * a.sin(), e.sin()) * d;
+    let pos = target + V3::new(e.cos_p() * a.cos_p(), e.cos_p() * a.sin_p(), e.sin_p()) * d;
     look_at(spec.intrinsics(), pos, target)
 }
 
@@ -231,7 +232,7 @@ pub fn back_project(camera: &Camera, img: &DepthImage, view: u8, noise_m: f64, r
             let mut z = img.depth[i] as f64;
             if noise_m > 0.0 {
                 let (u1, u2) = (rng.random::<f64>().max(1e-300), rng.random::<f64>());
-                z += noise_m * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                z += noise_m * (-2.0 * u1.ln_p()).sqrt() * (std::f64::consts::TAU * u2).cos_p();
             }
             let p_cam = P3::new((u as f64 - k.cx) / k.fx * z, (v as f64 - k.cy) / k.fy * z, z);
             let p = camera.scene_from_camera * p_cam;

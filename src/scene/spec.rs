@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use crate::math::Portable as _;
 
 /// An error in a scene specification: the file, the key (dotted path) and what is wrong.
 #[derive(Debug, thiserror::Error)]
@@ -466,7 +467,7 @@ impl LabelSpec {
     /// only three of the six; in a pile the load that matters is gravity.
     pub fn holds_against_gravity(&self, scene_from_object: &crate::math::Pose, q1_passed: &[bool; 6]) -> bool {
         let down = scene_from_object.inverse_transform_vector(&-crate::math::V3::z());
-        let cos = self.gravity_trials_within_rad.cos();
+        let cos = self.gravity_trials_within_rad.cos_p();
         crate::quality::sim_trial::DIRECTIONS.iter().zip(q1_passed).all(|(d, &ok)| ok || crate::math::V3::from(*d).dot(&down) < cos)
     }
 

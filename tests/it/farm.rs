@@ -215,6 +215,34 @@ fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
     assert!(text.contains("72 scene grasps"), "{text}");
 }
 
+/// Issue #32: the same bytes on a machine whose libm is another. glibc picks its `sin`, `exp`,
+/// `log`, … by the CPU (FMA versions where the CPU has FMA) and their last bits differ; with
+/// `GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA` it takes the code of a CPU without them. The
+/// farm's float functions come from the `libm` crate (`math::Portable`, rapier's and parry's
+/// `enhanced-determinism`), so both runs, each preparing its objects afresh, write the same
+/// files. Before, 23 of 49 files of the CI-spec job differed (grasps, labels, classes, the
+/// convex parts).
+#[test]
+fn issue_32_the_same_bytes_whichever_code_glibc_picks_for_its_libm() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec = ci_spec();
+    let run = |out: &str, tunables: Option<&str>| {
+        let cache = tmp.path().join(format!("cache-{out}")).display().to_string();
+        let mut c = Command::new(env!("CARGO_BIN_EXE_synth"));
+        c.args(["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--hands", "dlr_hit2,leap", "--out", out, "--quiet", "--cache-dir", &cache]).current_dir(tmp.path());
+        if let Some(t) = tunables {
+            c.env("GLIBC_TUNABLES", t);
+        }
+        let o = c.output().expect("runs");
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run("plain", None);
+    run("no-fma", Some("glibc.cpu.hwcaps=-AVX2,-FMA"));
+    let (a, b) = (data_files(&tmp.path().join("plain")), data_files(&tmp.path().join("no-fma")));
+    let differ: Vec<&String> = a.iter().zip(&b).filter(|(x, y)| x != y).map(|(x, _)| &x.0).collect();
+    assert!(a.len() == b.len() && differ.is_empty(), "files that differ when glibc takes its non-FMA code: {differ:?}");
+}
+
 #[test]
 fn kill_9_then_resume_gives_the_bytes_of_an_uninterrupted_run_and_threads_do_not_matter() {
     let tmp = tempfile::tempdir().expect("tmp");
