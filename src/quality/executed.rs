@@ -133,7 +133,7 @@ impl ExecutionModel {
 
     /// Deepest penetration of the hand's shapes into the object (m, 0 when apart) at a wrist pose
     /// and link poses `wrist_from_link`.
-    fn object_penetration_m(&self, object_shape: &SharedShape, object_from_wrist: &Pose, fk: &[Pose]) -> f64 {
+    pub(crate) fn object_penetration_m(&self, object_shape: &SharedShape, object_from_wrist: &Pose, fk: &[Pose]) -> f64 {
         let mut deepest = 0.0f64;
         for (lb, wl) in self.links.iter().zip(fk) {
             let link_pose = to_parry_pose(&(object_from_wrist * wl));
@@ -184,13 +184,14 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
     let (mut max_d, mut max_r) = (0.0f64, 0.0f64);
     let too_far = |d: f64, r: f64| !(d < s.max_displacement_m && r < s.max_rotation_rad);
     let object = w.object;
-    drive_execution(&mut w.world, &w.hand, hand, s, g, |world| {
+    let ran = drive_execution(&mut w.world, &w.hand, hand, s, g, |world| {
         let (d, r) = object_motion(world, object);
         (max_d, max_r) = (max_d.max(d), max_r.max(r));
         !too_far(d, r)
     });
-    // a trial that does not run keeps NaN; with a failed execution, every trial reads its motion
-    let failed_execution = too_far(max_d, max_r);
+    // a trial that does not run keeps NaN; with a failed execution (moved too far, or diverged),
+    // every trial reads its motion
+    let failed_execution = !ran || too_far(max_d, max_r);
     let unrun = if failed_execution { (max_d, max_r) } else { (f64::NAN, f64::NAN) };
     let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [unrun.0; 6], rotation_rad: [unrun.1; 6], execution_displacement_m: max_d, execution_rotation_rad: max_r, trials_run: 0 };
     if failed_execution {
@@ -209,8 +210,13 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
         let (mut td, mut trr) = (max_d, max_r);
         let window = e.rest_window_steps;
         let mut window_start = *tw.bodies[w.object].position();
+        let mut diverged = false;
         for step in 1..=n_tr {
             tw.step();
+            if !world_is_sane(&tw) {
+                diverged = true;
+                break;
+            }
             let (dd, rr) = object_motion(&tw, w.object);
             (td, trr) = (td.max(dd), trr.max(rr));
             if too_far(dd, rr) {
@@ -232,18 +238,42 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
         r.trials_run += 1;
         r.displacement_m[i] = td;
         r.rotation_rad[i] = trr;
-        r.passed[i] = !too_far(td, trr);
+        r.passed[i] = !diverged && !too_far(td, trr);
         failed += usize::from(!r.passed[i]);
     }
     r.q1 = r.passed.iter().filter(|&&p| p).count() as f64 / 6.0;
     r
 }
 
+/// The fastest a body may move before a simulation counts as diverged, m/s: a hand link or an
+/// object at 100 m/s is not physics but a solver blowing up (seen in the lift of a collision
+/// grasp, where the welded wrist drives links into the fixed table: 3 m/s of chatter, then
+/// 6e2, 5e4 and 6e29 m/s over three steps, then NaN inside the next step, which rapier's motor
+/// clamp panics on).
+pub(crate) const DIVERGED_SPEED_M_S: f64 = 100.0;
+
+/// The fastest a body may turn, rad/s (as [`DIVERGED_SPEED_M_S`]: a 2 cm link at 10⁴ rad/s
+/// moves its tip at 200 m/s).
+pub(crate) const DIVERGED_TURN_RAD_S: f64 = 1.0e4;
+
+/// Whether `world` still holds physics: every body has a finite pose and moves slower than
+/// [`DIVERGED_SPEED_M_S`] and [`DIVERGED_TURN_RAD_S`]. A simulation that diverges grows its
+/// velocities by orders of magnitude per step before it turns NaN (and rapier's next step
+/// panics on a NaN joint coordinate); the executions, trials and lifts stop, as failed, at the
+/// first step after which this is false.
+pub(crate) fn world_is_sane(world: &rp::PhysicsWorld) -> bool {
+    world.bodies.iter().all(|(_, b)| {
+        let p = b.position();
+        p.translation.is_finite() && p.rotation.is_finite() && b.linvel().length() < DIVERGED_SPEED_M_S && b.angvel().length() < DIVERGED_TURN_RAD_S
+    })
+}
+
 /// Execute a grasp with a hand in `world` (its poses are `world_from_wrist` here, whatever the
 /// world's frame): the wrist moves pregrasp → grasp one step at a time while the joint targets
 /// step `pregrasp_q` → `q` (`targets_per_phase` targets × `steps_per_target` steps), then the
 /// joint targets step `q` → `squeeze_q`, the wrist still. `after_step` runs after every step and
-/// stops the execution by returning false. Returns whether it ran to the end.
+/// stops the execution by returning false. Returns whether it ran to the end (false also when the
+/// simulation diverged, [`world_is_sane`]).
 pub(crate) fn drive_execution(world: &mut rp::PhysicsWorld, h: &HandInWorld, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp, mut after_step: impl FnMut(&rp::PhysicsWorld) -> bool) -> bool {
     let e = &s.execution;
     let full = |q: &[f64]| hand.tree.full_positions(q);
@@ -259,7 +289,7 @@ pub(crate) fn drive_execution(world: &mut rp::PhysicsWorld, h: &HandInWorld, han
                     world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&pose_lerp(g.pregrasp_object_from_wrist, g.object_from_wrist, b)));
                 }
                 world.step();
-                if !after_step(world) {
+                if !world_is_sane(world) || !after_step(world) {
                     return false;
                 }
             }

@@ -12,6 +12,13 @@
 //! (default 4) Gauss–Seidel iterations per substep: with Q1's one, friction lets a pinched cube
 //! creep out while the wrist rises (measured: 3 cm behind after 0.6 s, then dropped; with 4 it
 //! rides 6–7 mm below its squeezed place all the way).
+//! 0. **rejection**, as Q1 v2's: a pregrasp whose hand already penetrates the table, the grasped
+//!    instance or another instance by more than `execution.max_pregrasp_penetration_m` (1 mm,
+//!    exact distances of the collision shapes) is not executed — a robot cannot start there, and
+//!    a hand started inside the fixed table, its wrist welded in place, makes the solver diverge.
+//!    A rejected lift fails with the values of a hand that passes through everything: rise 0,
+//!    carry error `lift.height_m` (the instance stays where it was while the wrist rises),
+//!    others 0;
 //! 1. pregrasp → grasp → squeeze exactly as Q1 v2 executes it;
 //! 2. the wrist rises `lift.height_m` (0.2 m) straight up in `lift.lift_time_s` (1 s), the motors
 //!    holding the squeeze targets;
@@ -35,7 +42,7 @@ use super::build::DropObject;
 use super::spec::SceneSpec;
 use crate::hand::HandModel;
 use crate::math::{from_parry_pose, to_parry_pose, Pose};
-use crate::quality::executed::{drive_execution, execution_world, ExecutedGrasp, ExecutionModel};
+use crate::quality::executed::{drive_execution, execution_world, world_is_sane, ExecutedGrasp, ExecutionModel};
 use crate::quality::sim_trial::Q1Settings;
 
 /// The lift check of one scene grasp.
@@ -101,6 +108,15 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
             b
         })
         .collect();
+    // the rejection: the hand at the pregrasp against the table and every instance
+    let fk = hand.forward(g.pregrasp_q);
+    let table_shape = rapier3d_f64::parry::shape::SharedShape::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0);
+    let scene_from_table = Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0);
+    let penetration = |shape: &rapier3d_f64::parry::shape::SharedShape, scene_from_shape: &Pose| model.object_penetration_m(shape, &(scene_from_shape.inverse() * g.pregrasp_scene_from_wrist), &fk);
+    let deepest = instances.iter().map(|(d, pose)| penetration(&d.shape, pose)).fold(penetration(&table_shape, &scene_from_table), f64::max);
+    if deepest > q1.execution.max_pregrasp_penetration_m {
+        return LiftResult { success: false, rise_m: 0.0, carry_error_m: l.height_m, other_displacement_m: 0.0 };
+    }
     let h = model.insert_hand(&mut world, hand, q1, g.pregrasp_scene_from_wrist, g.pregrasp_q, hand_groups());
     let start: Vec<Pose> = instances.iter().map(|(_, p)| *p).collect();
     // the largest displacement of another instance so far
@@ -115,24 +131,38 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
     };
     // once another instance has moved too far the lift has failed, whatever follows: stop there
     let exec = ExecutedGrasp { pregrasp_object_from_wrist: g.pregrasp_scene_from_wrist, pregrasp_q: g.pregrasp_q, object_from_wrist: g.scene_from_wrist, q: g.q, squeeze_q: g.squeeze_q };
-    let mut going = drive_execution(&mut world, &h, hand, q1, &exec, |w| track(w) <= l.max_other_displacement_m);
+    // the target's pose after the last step whose state was sane (a diverged simulation stops
+    // there: `world_is_sane`), and the largest displacement of the others until then
+    let mut last = (from_parry_pose(world.bodies[bodies[target]].position()), 0.0f64);
+    let mut going = drive_execution(&mut world, &h, hand, q1, &exec, |w| {
+        let o = track(w);
+        last = (from_parry_pose(w.bodies[bodies[target]].position()), o);
+        o <= l.max_other_displacement_m
+    });
+    let finite = world_is_sane(&world);
     // the instance in the wrist frame at the end of the squeeze: where a rigid carry keeps it
-    let wrist_from_target = g.scene_from_wrist.inverse() * from_parry_pose(world.bodies[bodies[target]].position());
+    let wrist_from_target = g.scene_from_wrist.inverse() * last.0;
     let lift_steps = (l.lift_time_s / q1.dt_s).round().max(1.0) as usize;
     let hold_steps = (l.hold_time_s / q1.dt_s).round() as usize;
     let mut wrist = *g.scene_from_wrist;
+    going &= finite;
     for i in 0..lift_steps + hold_steps {
         if !going {
             break;
         }
         let up = l.height_m * ((i + 1).min(lift_steps) as f64 / lift_steps as f64);
-        wrist = Pose::translation(0.0, 0.0, up) * g.scene_from_wrist;
-        world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&wrist));
+        let next = Pose::translation(0.0, 0.0, up) * g.scene_from_wrist;
+        world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&next));
         world.step();
-        going = track(&world) <= l.max_other_displacement_m;
+        if !world_is_sane(&world) {
+            break;
+        }
+        wrist = next;
+        let o = track(&world);
+        last = (from_parry_pose(world.bodies[bodies[target]].position()), o);
+        going = o <= l.max_other_displacement_m;
     }
-    let other = track(&world);
-    let end = from_parry_pose(world.bodies[bodies[target]].position());
+    let (end, other) = last;
     let rise_m = end.translation.vector.z - start[target].translation.vector.z;
     let carry_error_m = ((wrist * wrist_from_target).translation.vector - end.translation.vector).norm();
     let success = l.success(rise_m, carry_error_m, other);
