@@ -92,11 +92,13 @@ impl GraspStats {
     }
 }
 
-/// Scene-grasp counts of one hand: per class, grasps, lifted and held.
+/// Scene-grasp counts of one hand: per class, grasps, lifted, rejected and held.
 #[derive(Default, Clone, Copy)]
 struct ClassStats {
     grasps: [usize; 3],
     lifted: [usize; 3],
+    /// Lifts not executed (the pregrasp inside the table or an instance).
+    rejected: [usize; 3],
     held: [usize; 3],
 }
 
@@ -141,15 +143,17 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     let mut classes = BTreeMap::<String, ClassStats>::new();
     let mut pen_mm = Vec::new();
     for f in ds.files("scene_grasps") {
-        let b = read_parquet(&f, Some(&["hand", "class", "approach_penetration_m", "squeeze_penetration_m", "lift_checked", "lift_success"]))?;
+        let b = read_parquet(&f, Some(&["hand", "class", "approach_penetration_m", "squeeze_penetration_m", "lift_checked", "lift_success", "lift_rejected"]))?;
         let c = Cols(&b);
         let (hand, cls, apen, spen, chk, ok) = (c.str("hand")?, c.u8("class")?, c.f64("approach_penetration_m")?, c.f64("squeeze_penetration_m")?, c.bool("lift_checked")?, c.bool("lift_success")?);
+        let rej = c.bool("lift_rejected")?;
         for r in 0..b.num_rows() {
             let k = usize::from(cls[r].min(2));
             let s = classes.entry(hand[r].clone()).or_default();
             s.grasps[k] += 1;
             s.lifted[k] += usize::from(chk[r]);
             s.held[k] += usize::from(chk[r] && ok[r]);
+            s.rejected[k] += usize::from(chk[r] && rej[r]);
             pen_mm.push(apen[r].max(spen[r]) * 1000.0);
         }
     }
@@ -258,10 +262,10 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         let n: usize = s.grasps.iter().sum();
         for k in 0..3 {
             let (lo, hi) = wilson(s.held[k], s.lifted[k]);
-            rows.push([h.clone(), class_names[k].to_string(), s.grasps[k].to_string(), frac(s.grasps[k], n), s.lifted[k].to_string(), s.held[k].to_string(), if s.lifted[k] > 0 { format!("{} [{lo:.2}, {hi:.2}]", frac(s.held[k], s.lifted[k])) } else { "–".into() }]);
+            rows.push([h.clone(), class_names[k].to_string(), s.grasps[k].to_string(), frac(s.grasps[k], n), s.lifted[k].to_string(), s.rejected[k].to_string(), s.held[k].to_string(), if s.lifted[k] > 0 { format!("{} [{lo:.2}, {hi:.2}]", frac(s.held[k], s.lifted[k])) } else { "–".into() }]);
         }
     }
-    doc.push(table(["hand", "class", "scene grasps", "fraction", "lifted", "held", "held fraction [95 % interval]"], rows));
+    doc.push(table(["hand", "class", "scene grasps", "fraction", "lifted", "of which rejected (pregrasp inside the pile)", "held", "held fraction [95 % interval]"], rows));
     doc.push(Block::Figure {
         file: "classes.png".into(),
         chart: Chart {

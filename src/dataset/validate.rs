@@ -187,6 +187,7 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
         );
         let (hold, sid, inst, nup) = (c.bool("holds_against_gravity")?, c.u64("scene_id")?, c.u16("instance")?, c.f64("neighbour_contact_up")?);
         let (lchk, lok, lrise, lcarry, lother) = (c.bool("lift_checked")?, c.bool("lift_success")?, c.f64("lift_rise_m")?, c.f64("lift_carry_error_m")?, c.f64("lift_other_displacement_m")?);
+        let lrej = c.bool("lift_rejected")?;
         let lift = &m.settings.spec.lift;
         for r in 0..b.num_rows() {
             let Some((h, q1, valid, passed)) = grasp_info.get(&gid[r]) else {
@@ -209,8 +210,12 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
                 if measured.iter().any(|x| !x.is_finite()) || lok[r] != lift.success(lrise[r], lcarry[r], lother[r]) {
                     v.err(format!("{}: row {r}: lift_success = {} but rise {} m, carry error {} m, others moved {} m", f.path, lok[r], lrise[r], lcarry[r], lother[r]));
                 }
-            } else if lok[r] || measured.iter().any(|x| !x.is_nan()) {
-                v.err(format!("{}: row {r}: not lift-checked but lift_success = {} and lift values {measured:?}", f.path, lok[r]));
+                let r0 = crate::scene::LiftResult::rejected(lift.height_m);
+                if lrej[r] && measured != [r0.rise_m, r0.carry_error_m, r0.other_displacement_m] {
+                    v.err(format!("{}: row {r}: lift_rejected but lift values {measured:?}, not a rejected lift's", f.path));
+                }
+            } else if lok[r] || lrej[r] || measured.iter().any(|x| !x.is_nan()) {
+                v.err(format!("{}: row {r}: not lift-checked but lift_success = {}, lift_rejected = {} and lift values {measured:?}", f.path, lok[r], lrej[r]));
             }
             let k = usize::from(inst[r]).wrapping_sub(1) * 7;
             match scene_poses.get(&sid[r]).and_then(|p| p.get(k..k + 7)) {

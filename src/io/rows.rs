@@ -179,6 +179,7 @@ pub fn scene_grasps(scenes: &[&SceneOutput], object_ids: &[String], hand_names: 
         .col("squeeze_penetration_m", f(&|g| g.label.q2.squeeze.penetration_m))
         .col("lift_checked", Col::Bool(all.iter().map(|(_, g)| g.lift.is_some()).collect()))
         .col("lift_success", Col::Bool(all.iter().map(|(_, g)| g.lift.is_some_and(|l| l.success)).collect()))
+        .col("lift_rejected", Col::Bool(all.iter().map(|(_, g)| g.lift.is_some_and(|l| l.rejected)).collect()))
         .col("lift_rise_m", f(&|g| g.lift.map_or(f64::NAN, |l| l.rise_m)))
         .col("lift_carry_error_m", f(&|g| g.lift.map_or(f64::NAN, |l| l.carry_error_m)))
         .col("lift_other_displacement_m", f(&|g| g.lift.map_or(f64::NAN, |l| l.other_displacement_m)))

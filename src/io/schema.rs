@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 6;
+pub const SCHEMA_VERSION: u32 = 7;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -315,6 +315,7 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "class": U8 => "0 collision, 1 negative (Q1 < 0.5, not valid, not holds_against_gravity, or neighbour_contact_up ≥ labels.max_neighbour_contact_up), 2 positive",
                 "lift_checked": Bool => "the grasp is in the scene's lift sample (lift.per_class): executed and lifted in the settled pile",
                 "lift_success": Bool => "the lift held: rise ≥ lift.min_rise_m, carry error ≤ lift.max_carry_error_m, every other instance within lift.max_other_displacement_m (false when not checked)",
+                "lift_rejected": Bool => "the lift was not executed: its pregrasp already penetrated the table or an instance by more than execution.max_pregrasp_penetration_m (it then fails with rise 0, carry error lift.height_m, others 0; false when not checked)",
                 "lift_rise_m": F64 => "how much higher the grasped instance ended, m (NaN: not checked)",
                 "lift_carry_error_m": F64 => "distance of its final position from where the wrist would have carried it rigidly from the squeeze, m (NaN: not checked)",
                 "lift_other_displacement_m": F64 => "largest displacement of any other instance from its settled pose during the check, m (NaN: not checked)",

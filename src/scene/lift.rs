@@ -50,6 +50,9 @@ use crate::quality::sim_trial::Q1Settings;
 pub struct LiftResult {
     /// Every condition of the protocol held.
     pub success: bool,
+    /// The pregrasp already penetrated the table or an instance: not executed (the protocol's
+    /// rejection; the values are then those of a hand that passes through everything).
+    pub rejected: bool,
     /// How much higher the grasped instance ended, m (negative: lower).
     pub rise_m: f64,
     /// Distance of its final position from where the wrist would have carried it rigidly, m.
@@ -115,7 +118,7 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
     let penetration = |shape: &rapier3d_f64::parry::shape::SharedShape, scene_from_shape: &Pose| model.object_penetration_m(shape, &(scene_from_shape.inverse() * g.pregrasp_scene_from_wrist), &fk);
     let deepest = instances.iter().map(|(d, pose)| penetration(&d.shape, pose)).fold(penetration(&table_shape, &scene_from_table), f64::max);
     if deepest > q1.execution.max_pregrasp_penetration_m {
-        return LiftResult { success: false, rise_m: 0.0, carry_error_m: l.height_m, other_displacement_m: 0.0 };
+        return LiftResult::rejected(l.height_m);
     }
     let h = model.insert_hand(&mut world, hand, q1, g.pregrasp_scene_from_wrist, g.pregrasp_q, hand_groups());
     let start: Vec<Pose> = instances.iter().map(|(_, p)| *p).collect();
@@ -166,5 +169,13 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
     let rise_m = end.translation.vector.z - start[target].translation.vector.z;
     let carry_error_m = ((wrist * wrist_from_target).translation.vector - end.translation.vector).norm();
     let success = l.success(rise_m, carry_error_m, other);
-    LiftResult { success, rise_m, carry_error_m, other_displacement_m: other }
+    LiftResult { success, rejected: false, rise_m, carry_error_m, other_displacement_m: other }
+}
+
+impl LiftResult {
+    /// The result of a rejected lift (see the protocol): the instance stays while the wrist
+    /// rises `height_m`.
+    pub fn rejected(height_m: f64) -> Self {
+        Self { success: false, rejected: true, rise_m: 0.0, carry_error_m: height_m, other_displacement_m: 0.0 }
+    }
 }

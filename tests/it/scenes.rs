@@ -349,6 +349,18 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
     // the same lift of the top cube's neighbour: the result does not depend on instance order
     let swapped = lift(&spec, &[(&d, top), (&d, bottom)], 1, &hand, &model, &q1, &g);
     assert_eq!(swapped.success, stacked.success);
+    assert!(!alone.rejected && !stacked.rejected);
+    // the rejection: the same grasp 8 cm lower (the fingers' pregrasp, z 55–95 mm before, 2.5 cm
+    // into the table) is not executed, and nor is a pregrasp with a finger inside a neighbour
+    let sunk = Pose::translation(0.0, 0.0, -0.08);
+    let (pre_low, grasp_low) = (sunk * pre, sunk * grasp);
+    let low = LiftGrasp { pregrasp_scene_from_wrist: &pre_low, scene_from_wrist: &grasp_low, ..g };
+    let r = lift(&spec, &[(&d, sunk * bottom)], 0, &hand, &model, &q1, &low);
+    assert_eq!(r, dexfarm::scene::LiftResult::rejected(spec.lift.height_m), "{r:?}");
+    assert!(!r.success && r.rejected);
+    let inside = Pose::translation(0.0, 0.03, 0.075);
+    let r = lift(&spec, &[(&d, bottom), (&d, inside)], 0, &hand, &model, &q1, &g);
+    assert!(r.rejected && !r.success, "a pregrasp inside the neighbour: {r:?}");
 }
 
 /// Issue 29: a positive needs the object-level trials that push the object the way the scene's
