@@ -16,7 +16,8 @@ use crate::io::columns::{read_parquet, Cols};
 use crate::plot::page::{table, Block, Page};
 use crate::plot::{wilson, Axis, BarSeries, Chart, Data, Format};
 
-fn median(v: &mut [f64]) -> f64 {
+/// The median of the finite values (NaN when there is none).
+fn median(v: &[f64]) -> f64 {
     let mut f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if f.is_empty() {
         return f64::NAN;
@@ -195,7 +196,7 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         cats.iter()
             .map(|k| {
                 let s = per_cat.get_mut(k).expect("category");
-                [k.clone(), objects_per_cat.get(k).copied().unwrap_or(0).to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&mut s.q1), 2), num(median(&mut s.eps), 3), tally(&s.types), tally(&s.affordances)]
+                [k.clone(), objects_per_cat.get(k).copied().unwrap_or(0).to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&s.q1), 2), num(median(&s.eps), 3), tally(&s.types), tally(&s.affordances)]
             })
             .collect(),
     ));
@@ -223,7 +224,7 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             .iter()
             .map(|h| {
                 let s = per_hand.get_mut(h).expect("hand");
-                [h.clone(), s.objects.len().to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&mut s.q1), 2), num(median(&mut s.eps), 3), tally(&s.types), tally(&s.affordances)]
+                [h.clone(), s.objects.len().to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&s.q1), 2), num(median(&s.eps), 3), tally(&s.types), tally(&s.affordances)]
             })
             .collect(),
     ));
@@ -309,7 +310,7 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     let max = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).fold(f64::NAN, f64::max);
     doc.push(table(
         ["scenes", "physics steps (median)", "steps (max)", "drops that hit the step cap", "piles re-drawn", "rest drift median (mm)", "rest drift max (mm)", "deepest inter-object penetration at rest (mm)"],
-        vec![[n_scenes.to_string(), num(median(&mut steps.clone()), 0), num(max(&steps), 0), hit_cap.to_string(), respawns.to_string(), num(median(&mut drift_mm), 2), num(max(&drift_mm), 2), num(max(&rest_pen_mm), 2)]],
+        vec![[n_scenes.to_string(), num(median(&steps), 0), num(max(&steps), 0), hit_cap.to_string(), respawns.to_string(), num(median(&drift_mm), 2), num(max(&drift_mm), 2), num(max(&rest_pen_mm), 2)]],
     ));
     let max_steps = max(&steps).max(1.0);
     let step_edges = edges(0.0, max_steps * 1.000001, 10);
