@@ -7,6 +7,9 @@
 # the files that differ. Takes two full release builds (about 10 minutes each on 2 cores).
 #   scripts/determinism_isa.sh [WORK_DIR]
 set -euo pipefail
+for a in "$@"; do
+  case "$a" in -*) echo "usage: scripts/determinism_isa.sh [WORK_DIR]  (the lines at the top of this file say what it does)" >&2; exit 2 ;; esac
+done
 cd "$(dirname "$0")/.."
 work="${1:-/tmp/dexfarm-isa}"
 mkdir -p "$work"

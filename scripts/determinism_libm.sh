@@ -6,6 +6,9 @@
 # afresh) and compares the datasets (scripts/compare_datasets.py). Exit 0 when identical.
 #   scripts/determinism_libm.sh [SYNTH_BINARY] [WORK_DIR]
 set -euo pipefail
+for a in "$@"; do
+  case "$a" in -*) echo "usage: scripts/determinism_libm.sh [SYNTH_BINARY] [WORK_DIR]  (the lines at the top of this file say what it does)" >&2; exit 2 ;; esac
+done
 cd "$(dirname "$0")/.."
 bin="${1:-target/release/synth}"
 work="${2:-/tmp/dexfarm-libm}"
