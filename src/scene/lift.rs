@@ -92,14 +92,23 @@ fn scene_groups() -> rp::InteractionGroups {
 pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, hand: &HandModel, model: &ExecutionModel, q1: &Q1Settings, g: &LiftGrasp) -> LiftResult {
     let l = &spec.lift;
     let ph = &spec.physics;
+    let [sx, sy] = spec.table.size_m;
+    // the rejection: the hand at the pregrasp against the table and every instance
+    let fk = hand.forward(g.pregrasp_q);
+    let table_shape = rapier3d_f64::parry::shape::SharedShape::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0);
+    let scene_from_table = Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0);
+    let penetration = |shape: &rapier3d_f64::parry::shape::SharedShape, scene_from_shape: &Pose| model.object_penetration_m(shape, &(scene_from_shape.inverse() * g.pregrasp_scene_from_wrist), &fk);
+    let deepest = instances.iter().map(|(d, pose)| penetration(&d.shape, pose)).fold(penetration(&table_shape, &scene_from_table), f64::max);
+    if deepest > q1.execution.max_pregrasp_penetration_m {
+        return LiftResult::rejected(l.height_m);
+    }
     let mut world = execution_world(q1);
     world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
     // one Gauss–Seidel iteration per substep (Q1's setting, where nothing moves fast) lets a
     // carried object creep out of a pinch at centimetres per second: more here
     world.integration_parameters.num_internal_pgs_iterations = l.pgs_iterations.max(1);
-    let [sx, sy] = spec.table.size_m;
     let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
-    world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction).collision_groups(scene_groups()), Some(table));
+    world.insert_collider(rp::ColliderBuilder::new(table_shape).friction(ph.friction).collision_groups(scene_groups()), Some(table));
     let bodies: Vec<rp::RigidBodyHandle> = instances
         .iter()
         .enumerate()
@@ -111,15 +120,6 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
             b
         })
         .collect();
-    // the rejection: the hand at the pregrasp against the table and every instance
-    let fk = hand.forward(g.pregrasp_q);
-    let table_shape = rapier3d_f64::parry::shape::SharedShape::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0);
-    let scene_from_table = Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0);
-    let penetration = |shape: &rapier3d_f64::parry::shape::SharedShape, scene_from_shape: &Pose| model.object_penetration_m(shape, &(scene_from_shape.inverse() * g.pregrasp_scene_from_wrist), &fk);
-    let deepest = instances.iter().map(|(d, pose)| penetration(&d.shape, pose)).fold(penetration(&table_shape, &scene_from_table), f64::max);
-    if deepest > q1.execution.max_pregrasp_penetration_m {
-        return LiftResult::rejected(l.height_m);
-    }
     let h = model.insert_hand(&mut world, hand, q1, g.pregrasp_scene_from_wrist, g.pregrasp_q, hand_groups());
     let start: Vec<Pose> = instances.iter().map(|(_, p)| *p).collect();
     // the largest displacement of another instance so far
@@ -137,18 +137,17 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
     // the target's pose after the last step whose state was sane (a diverged simulation stops
     // there: `world_is_sane`), and the largest displacement of the others until then
     let mut last = (from_parry_pose(world.bodies[bodies[target]].position()), 0.0f64);
+    // (false also when the simulation diverged: it then stopped at the last sane step)
     let mut going = drive_execution(&mut world, &h, hand, q1, &exec, |w| {
         let o = track(w);
         last = (from_parry_pose(w.bodies[bodies[target]].position()), o);
         o <= l.max_other_displacement_m
     });
-    let finite = world_is_sane(&world);
     // the instance in the wrist frame at the end of the squeeze: where a rigid carry keeps it
     let wrist_from_target = g.scene_from_wrist.inverse() * last.0;
     let lift_steps = (l.lift_time_s / q1.dt_s).round().max(1.0) as usize;
     let hold_steps = (l.hold_time_s / q1.dt_s).round() as usize;
     let mut wrist = *g.scene_from_wrist;
-    going &= finite;
     for i in 0..lift_steps + hold_steps {
         if !going {
             break;
