@@ -148,12 +148,15 @@ squeue -h -j "$rest" -o "%i %T %r" || true
 scancel $(echo "$rest" | tr , ' ')
 wait_jobs "$rest"
 [ ! -f "$work/b/manifest.json" ] || { echo "B: a manifest exists although a task was cancelled"; exit 1; }
-[ ! -f "$work/b/.dexfarm/units/objects-00001.json" ] || { echo "B: unit 1 is complete: the cancel came too late to show anything"; exit 1; }
+# object units are named by their first object: count them against the reference run's
+made=$(ls "$work/b/.dexfarm/units/" | grep -c '^objects-' || true)
+planned=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['counts']['object_units'])" "$work/ref/manifest.json")
+[ "$made" -lt "$planned" ] || { echo "B: all $planned object units are complete: the cancel came too late to show anything"; exit 1; }
 # no half-written shard under its final name: every shard file is listed in a unit record
 for f in $(cd "$work/b" && ls objects/*.parquet grasps/*.parquet 2>/dev/null); do
   grep -q "\"$f\"" "$work/b/.dexfarm/units/"*.json || { echo "B: $f is not in any unit record"; exit 1; }
 done
-say "B: unit 1 missing, no partial shard; merge refuses: $("$synth" merge --out "$work/b" 2>&1 | tail -1 | cut -c1-160)"
+say "B: $made of $planned object units made, no partial shard; merge refuses: $("$synth" merge --out "$work/b" 2>&1 | tail -1 | cut -c1-160)"
 ids=$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/b" --synth "$synth" --tasks 1 -- "${flags[@]}")
 say "resubmitted task 1 and the later stages: $ids"
 all=$(echo "$ids" | tr ' ' '\n' | cut -d= -f2 | paste -sd,)

@@ -622,7 +622,9 @@ impl PrepCache {
 /// A cache that cannot be written only costs time later, so write errors are ignored.
 pub fn prepare_cached(entry: &ObjectEntry, settings: &ObjectDbSettings, cache: Option<&PrepCache>) -> Result<(PreparedObject, bool), PrepError> {
     if let Some(c) = cache {
-        if let Some(o) = c.get(&content_key(entry, settings)?) {
+        if let Some(mut o) = c.get(&content_key(entry, settings)?) {
+            // the cache holds content: two objects of the same bytes share it, each keeps its name
+            o.entry = entry.clone();
             return Ok((o, true));
         }
     }

@@ -74,7 +74,7 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
     let hands = load_hands(&args.hands)?;
     let settings = settings.with_inputs(&hands);
     let default_out = args.out.is_none();
-    let out = args.out.clone().unwrap_or_else(|| Path::new("output").join(&settings.run_key()[..12]));
+    let out = args.out.clone().unwrap_or_else(|| Path::new("output").join(&settings.folder_key()[..12]));
     let say = |s: String| {
         if !args.quiet {
             eprintln!("{s}");
@@ -125,6 +125,9 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         check: Some(&check),
     };
     let summary = crate::farm::run(&job)?;
+    for n in &summary.notes {
+        say(format!("note: {n}"));
+    }
     if summary.merged {
         say(format!(
             "dataset complete in {}: {} ({} bytes) in {:.1} s; units run {}, kept {}; failures {} (failures.jsonl)",
@@ -187,17 +190,16 @@ fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {
     let hands = load_hands(&settings.hands)?;
     // the files as they are now and this build: units made under anything else are refused
     let settings = crate::farm::FarmSettings { versions: crate::farm::Versions::current(), ..settings }.with_inputs(&hands);
-    if v["run_key"].as_str() != Some(settings.run_key().as_str()) {
+    if let Some(why) = crate::farm::refusal(&v, &settings)? {
         anyhow::bail!(
-            "cannot merge {}: its units ({}) were made under other inputs ({}); run the farm again with the same files and build, or with --overwrite",
+            "cannot merge {}: its units ({}) were made under other inputs ({why}); run the farm again with the same files and build, or with --overwrite",
             out.display(),
             crate::farm::made_units(out),
-            crate::farm::inputs::explain_change(&v["settings"], &serde_json::to_value(&settings)?, 6)
         );
     }
     let plan = crate::farm::plan(&settings);
     let job = crate::farm::FarmJob { settings, hands, out: out.to_path_buf(), stages: stage.stages(), shard: (0, 1), overwrite: false, cache: None, progress: &crate::farm::Silent, check: Some(&check_dataset) };
-    let m = crate::farm::merge(&job, &plan, stage.stages())?;
+    let (m, _) = crate::farm::merge(&job, &plan, stage.stages())?;
     println!("merged {}: {}; {} failures", out.display(), m.rows.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "), m.counts.get("failures").copied().unwrap_or(0));
     Ok(ExitCode::SUCCESS)
 }

@@ -1,8 +1,10 @@
 //! What decides a run besides its settings (issue #32): the contents of the input files and the
 //! build of the code. Both are part of [`super::FarmSettings`], so of the run key: editing a
-//! user hand's sidecar, URDF or meshes, or a user object file, or building other sources, gives
-//! another key, and resume and merge refuse the units made under the old one —
-//! [`explain_change`] says which input changed.
+//! user hand's sidecar, URDF or meshes, or building other sources, gives another folder key,
+//! and resume and merge refuse the units made under the old one — [`explain_change`] says which
+//! input changed. An object file is part of its unit's key only: an object may be added or
+//! removed (its unit is made or dropped, the others are kept), but an edited object file is
+//! refused too ([`edited`]).
 //!
 //! Built-in hands and procedural objects have no files: they are part of the build
 //! ([`super::Versions::build`], a hash of `src/`, `hands/` and `Cargo.lock`: `build.rs`).
@@ -31,6 +33,19 @@ pub struct InputFile {
 fn file(role: String, path: &Path) -> InputFile {
     let sha256 = std::fs::read(path).map(|b| sha256_hex(&b)).unwrap_or_else(|_| "unreadable".into());
     InputFile { role, path: path.display().to_string(), sha256 }
+}
+
+/// The kinds of file an object has (the `WHAT` of its role `object NAME: WHAT`).
+const OBJECT_FILES: [&str; 3] = ["mesh", "urdf", "collision"];
+
+/// Whether `role` is an object file's (`object NAME: WHAT`).
+pub fn is_object_role(role: &str) -> bool {
+    role.starts_with("object ") && OBJECT_FILES.iter().any(|w| role.strip_suffix(w).is_some_and(|r| r.ends_with(": ")))
+}
+
+/// Whether `role` is a file of the object `name`.
+pub fn is_role_of_object(role: &str, name: &str) -> bool {
+    role.strip_prefix("object ").and_then(|r| r.strip_prefix(name)).and_then(|r| r.strip_prefix(": ")).is_some_and(|w| OBJECT_FILES.contains(&w))
 }
 
 /// The input files of a run, in a fixed order: each user hand's sidecar, URDF and the files its
@@ -63,12 +78,33 @@ pub fn collect(hands: &[HandModel], entries: &[ObjectEntry]) -> Vec<InputFile> {
     v
 }
 
+/// The input files of settings as JSON (none when it has no readable list).
+fn files(settings: &Value) -> Vec<InputFile> {
+    serde_json::from_value(settings["inputs"].clone()).unwrap_or_default()
+}
+
+/// The input files of `new` (settings as JSON) that `old` has under the same path and role with
+/// other contents: `PATH (ROLE)`.
+pub fn edited(old: &Value, new: &Value) -> Vec<String> {
+    let a = files(old);
+    files(new).into_iter().filter(|f| a.iter().any(|o| o.path == f.path && o.role == f.role && o.sha256 != f.sha256)).map(|f| format!("{} ({})", f.path, f.role)).collect()
+}
+
+/// The object files in one of `old` and `new` (settings as JSON) but not the other, as notes
+/// for a resume: `PATH (ROLE) was added` or `… is no longer an input`.
+pub fn objects_added_or_removed(old: &Value, new: &Value) -> Vec<String> {
+    let (a, b) = (files(old), files(new));
+    let has = |v: &[InputFile], f: &InputFile| v.iter().any(|o| o.path == f.path && o.role == f.role);
+    let mut notes: Vec<String> = b.iter().filter(|f| is_object_role(&f.role) && !has(&a, f)).map(|f| format!("{} ({}) was added", f.path, f.role)).collect();
+    notes.extend(a.iter().filter(|f| is_object_role(&f.role) && !has(&b, f)).map(|f| format!("{} ({}) is no longer an input", f.path, f.role)));
+    notes
+}
+
 /// Why two runs' settings (as JSON, `FarmSettings` of any build) have different keys, for a
 /// refusal: the input files that changed, appeared or went, a change of build, then the
 /// settings that differ (dotted keys). At most `max` reasons, then a count.
 pub fn explain_change(old: &Value, new: &Value, max: usize) -> String {
     let mut why = Vec::new();
-    let files = |v: &Value| -> Vec<InputFile> { serde_json::from_value(v["inputs"].clone()).unwrap_or_default() };
     let (a, b) = (files(old), files(new));
     for f in &b {
         match a.iter().find(|o| o.path == f.path && o.role == f.role) {

@@ -1,13 +1,13 @@
-//! Merge: every unit of the plan checked complete under the run key, then `hands/` and
+//! Merge: every unit of the plan checked complete under its key, then `hands/` and
 //! `failures.jsonl` written, the dataset validated ([`super::FarmJob::check`]) and, when it is
-//! valid, `manifest.json` written.
+//! valid, `manifest.json` written and the units no longer in the plan dropped.
 
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
-use super::units::{done_unit, unit_record_path, UnitRecord};
-use super::{FarmJob, Manifest, Plan, Stages};
+use super::units::{done_unit, drop_stale_units, read_record};
+use super::{FarmJob, Manifest, Plan, Stages, Unit};
 use crate::assets::object_db::ItemFailure;
 use crate::io::columns::{write_atomic, write_parquet, FileRecord};
 use crate::io::rows;
@@ -52,33 +52,34 @@ fn write_hands(job: &FarmJob) -> Result<Vec<FileRecord>> {
 
 /// Merge: check that every unit of the plan is complete with this run key, write `hands/` and
 /// `failures.jsonl`, run the job's check, and write `manifest.json` only when it finds no
-/// problem. Returns the manifest.
-pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
+/// problem, then drop the units no longer in the plan. Returns the manifest and how many units
+/// were dropped.
+pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<(Manifest, usize)> {
     let s = &job.settings;
     let key = s.run_key();
     let mut recs = Vec::new();
     let mut missing = Vec::new();
-    let kinds: Vec<(&str, u32)> = match stages {
-        Stages::Objects => vec![("objects", plan.object_units)],
-        Stages::Scenes | Stages::All => vec![("objects", plan.object_units), ("scenes", plan.scene_units)],
+    let units: Vec<&Unit> = match stages {
+        Stages::Objects => plan.object_units.iter().collect(),
+        Stages::Scenes | Stages::All => plan.object_units.iter().chain(&plan.scene_units).collect(),
     };
-    for (kind, n) in &kinds {
-        for u in 0..*n {
-            match done_unit(&job.out, kind, u, &key) {
-                Some(r) => recs.push(r),
-                None => {
-                    let why = match std::fs::read_to_string(unit_record_path(&job.out, kind, u)).ok().and_then(|t| serde_json::from_str::<UnitRecord>(&t).ok()) {
-                        None => "missing",
-                        Some(r) if r.run_key != key => "made with other settings",
-                        Some(_) => "files do not match their checksums",
-                    };
-                    missing.push(format!("{kind} unit {u} ({why})"));
-                }
+    for u in &units {
+        match done_unit(&job.out, u) {
+            Some(r) => recs.push(r),
+            None => {
+                let why = match read_record(&job.out, u) {
+                    None => "missing",
+                    Some(r) if r.run_key != u.key => "made with other settings or object files",
+                    Some(_) => "files do not match their checksums",
+                };
+                missing.push(format!("{} unit {} ({why})", u.kind, u.id));
             }
         }
     }
     if !missing.is_empty() {
-        bail!("cannot merge {}: {} of {} units are not complete: {}", job.out.display(), missing.len(), kinds.iter().map(|k| k.1).sum::<u32>(), missing.join(", "));
+        let shown: Vec<&str> = missing.iter().take(8).map(String::as_str).collect();
+        let more = if missing.len() > shown.len() { format!(" and {} more", missing.len() - shown.len()) } else { String::new() };
+        bail!("cannot merge {}: {} of {} units are not complete: {}{more}", job.out.display(), missing.len(), units.len(), shown.join(", "));
     }
     let mut files: Vec<FileRecord> = recs.iter().flat_map(|r| r.files.clone()).collect();
     files.extend(write_hands(job)?);
@@ -105,8 +106,8 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
     counts.insert("objects_planned".into(), plan.entries.len() as u64);
     counts.insert("scenes_planned".into(), if stages == Stages::Objects { 0 } else { s.spec.scenes });
     counts.insert("failures".into(), failures.len() as u64);
-    counts.insert("object_units".into(), u64::from(plan.object_units));
-    counts.insert("scene_units".into(), if stages == Stages::Objects { 0 } else { u64::from(plan.scene_units) });
+    counts.insert("object_units".into(), plan.object_units.len() as u64);
+    counts.insert("scene_units".into(), if stages == Stages::Objects { 0 } else { plan.scene_units.len() as u64 });
     let m = Manifest { schema_version: SCHEMA_VERSION, run_key: key, settings: s.clone(), seed: s.seed, files, rows, counts, seconds };
     // no manifest for a dataset that does not validate
     if let Some(check) = job.check {
@@ -118,5 +119,6 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<Manifest> {
     }
     write_atomic(&job.out, "manifest.json", serde_json::to_string_pretty(&m)?.as_bytes(), 0)?;
     crate::io::columns::clean_tmp(&job.out);
-    Ok(m)
+    let dropped = drop_stale_units(&job.out, plan, &recs)?;
+    Ok((m, dropped))
 }

@@ -2,19 +2,24 @@
 //! splittable across a cluster's job array, and merged into one dataset with a manifest.
 //!
 //! # Units, shards and resume
-//! Object jobs come in *object units* (`output.objects_per_shard` objects of the database in
-//! discovery order: prepare, synthesize K grasps per hand, Q1, ε, Ω, Ω_d, grasp types), scene
-//! jobs in *scene units* (`output.scenes_per_shard` scenes: build, render, Q2, classes). Unit `u`
-//! writes its files under fixed names (`objects/objects-u.parquet`, …), each to a temporary name
-//! first and renamed when complete, then a unit record `.dexfarm/units/KIND-u.json` with every
-//! file's rows and sha256. A unit is done when its record exists and its files match it, so a
-//! run killed at any moment and started again redoes only the missing units — and, because every
-//! random draw flows from the master seed and the item's index, ends with the same bytes.
+//! Object jobs come in *object units* (runs of consecutive objects of the database, cut by the
+//! objects' names, `output.objects_per_shard` on average, [`plan`]: prepare, synthesize K grasps
+//! per hand, Q1, ε, Ω, Ω_d, grasp types), scene jobs in *scene units* (`output.scenes_per_shard`
+//! scenes: build, render, Q2, classes). A unit with id `ID` (its first object's name, or the
+//! scene unit's index) writes its files under fixed names (`objects/objects-ID.parquet`, …), each
+//! to a temporary name first and renamed when complete, then a unit record
+//! `.dexfarm/units/KIND-ID.json` with its key and every file's rows and sha256. A unit is done
+//! when its record exists under its key and its files match it, so a run killed at any moment
+//! and started again redoes only the missing units — and, because every random draw flows from
+//! the master seed and the item's identity, ends with the same bytes. An object added to the
+//! database makes its own unit (or remakes the one it lands in) and every scene unit; the other
+//! object units are kept.
 //!
-//! A cluster task `--shard-index I --shard-count N` runs the units `u` with `u mod N = I`; `merge`
-//! checks that every unit of the plan is there, made with the same settings, validates the
-//! dataset ([`FarmJob::check`]) and writes `manifest.json` and `failures.jsonl`. A single run does the merge itself when it has run
-//! every unit.
+//! A cluster task `--shard-index I --shard-count N` runs the units at positions `k` (in plan
+//! order) with `k mod N = I`; `merge` checks that every unit of the plan is there under its key,
+//! validates the dataset ([`FarmJob::check`]), writes `manifest.json` and `failures.jsonl`, then
+//! drops the records and files of units no longer in the plan. A single run does the merge
+//! itself when it has run every unit.
 
 mod merge;
 mod objects;
@@ -37,10 +42,10 @@ use crate::scene::SceneContext;
 use units::{claim_folder, pending_units, run_pending};
 
 pub use merge::merge;
-pub use plan::{grasp_id, plan, Plan};
+pub use plan::{cut_by_name, grasp_id, plan, Plan, Unit};
 pub use scenes::{load_object_stage, ObjectStageData};
 pub use settings::{FarmSettings, Manifest, Stages, Versions};
-pub use units::{made_units, UnitRecord};
+pub use units::{made_units, refusal, UnitRecord};
 
 /// How a run reports progress.
 pub trait Progress: Sync {
@@ -104,6 +109,15 @@ pub struct FarmSummary {
     pub bytes: u64,
     /// Wall time, s.
     pub seconds: f64,
+    /// What changed in the folder's objects since it was last claimed (files added or no longer
+    /// inputs), and stale units dropped by the merge.
+    #[serde(default)]
+    pub notes: Vec<String>,
+}
+
+/// The units at positions `k` with `k mod count = index`: a cluster task's share.
+fn mine(units: &[Unit], (index, count): (u32, u32)) -> Vec<&Unit> {
+    units.iter().enumerate().filter(|(k, _)| *k as u32 % count == index).map(|(_, u)| u).collect()
 }
 
 /// Run the farm job: claim the folder, run this shard's missing units of the requested stages,
@@ -116,40 +130,37 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
         bail!("--shard-index {si} must be below --shard-count {sn}");
     }
     std::fs::create_dir_all(&job.out).with_context(|| format!("creating output folder {}", job.out.display()))?;
-    claim_folder(&job.out, s, job.overwrite)?;
+    let mut summary = FarmSummary { notes: claim_folder(&job.out, s, job.overwrite)?, ..FarmSummary::default() };
     if sn == 1 {
         crate::io::columns::clean_tmp(&job.out);
     }
-    let key = s.run_key();
     let plan = plan(s);
-    let mine = |u: u32| u % sn == si;
-    let mut summary = FarmSummary::default();
+    let items = |units: &[&Unit]| units.iter().map(|u| u.items.len() as u64).sum::<u64>();
     if job.stages != Stages::Scenes {
-        let units: Vec<u32> = (0..plan.object_units).filter(|&u| mine(u)).collect();
-        let per = s.spec.output.objects_per_shard.max(1) as usize;
-        let total: usize = units.iter().map(|&u| (plan.entries.len() - u as usize * per).min(per)).sum();
-        job.progress.start("objects", total as u64);
-        let pending = pending_units(job, "objects", &units, &key, &mut summary);
-        run_pending(job, &pending, &mut summary, |u| objects::run_object_unit(job, &plan, u, &key))?;
+        let units = mine(&plan.object_units, (si, sn));
+        job.progress.start("objects", items(&units));
+        let pending = pending_units(job, &units, &mut summary);
+        run_pending(job, &pending, &mut summary, |u| objects::run_object_unit(job, &plan, u))?;
         job.progress.finish();
     }
     if job.stages != Stages::Objects && s.spec.scenes > 0 {
-        let units: Vec<u32> = (0..plan.scene_units).filter(|&u| mine(u)).collect();
-        let per = u64::from(s.spec.output.scenes_per_shard.max(1));
-        let total: u64 = units.iter().map(|&u| (s.spec.scenes - u64::from(u) * per).min(per)).sum();
-        job.progress.start("scenes", total);
-        let pending = pending_units(job, "scenes", &units, &key, &mut summary);
+        let units = mine(&plan.scene_units, (si, sn));
+        job.progress.start("scenes", items(&units));
+        let pending = pending_units(job, &units, &mut summary);
         if !pending.is_empty() {
             let data = load_object_stage(job, &plan)?;
             // the lift check executes grasps as Q1 v2 does, whichever protocol labelled Q1
             let q1 = s.synth.q1.filter(|q| q.protocol == crate::quality::sim_trial::Q1Protocol::Executed).unwrap_or_default();
             let ctx = SceneContext::new(&s.spec, s.seed, &data.objects, &job.hands, &data.grasps, q1);
-            run_pending(job, &pending, &mut summary, |u| scenes::run_scene_unit(job, &ctx, &data, u, &key))?;
+            run_pending(job, &pending, &mut summary, |u| scenes::run_scene_unit(job, &ctx, &data, u))?;
         }
         job.progress.finish();
     }
     if sn == 1 {
-        let m = merge(job, &plan, job.stages)?;
+        let (m, dropped) = merge(job, &plan, job.stages)?;
+        if dropped > 0 {
+            summary.notes.push(format!("dropped {dropped} unit{} no longer in the plan", if dropped == 1 { "" } else { "s" }));
+        }
         summary.merged = true;
         summary.rows = m.rows.clone();
         summary.bytes = m.files.iter().map(|f| f.bytes).sum();

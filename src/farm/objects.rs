@@ -8,7 +8,7 @@ use anyhow::Result;
 use rayon::prelude::*;
 
 use super::units::{panic_message, UnitRecord};
-use super::{grasp_id, FarmJob, Plan};
+use super::{grasp_id, FarmJob, Plan, Unit};
 use crate::assets::object_db::{prepare_cached, ItemFailure, PreparedObject};
 use crate::grasp::synth::Grasp;
 use crate::io::columns::{write_atomic, write_parquet};
@@ -34,11 +34,10 @@ fn convex_obj(o: &PreparedObject) -> String {
 }
 
 /// Run one object unit.
-pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) -> Result<UnitRecord> {
+pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result<UnitRecord> {
     let s = &job.settings;
-    let per = s.spec.output.objects_per_shard.max(1) as usize;
-    let lo = unit as usize * per;
-    let hi = (lo + per).min(plan.entries.len());
+    let (lo, hi) = (unit.items.start, unit.items.end);
+    let id = &unit.id;
     let t0 = Instant::now();
     let prepared: Vec<(usize, Result<(PreparedObject, bool), String>)> = (lo..hi)
         .into_par_iter()
@@ -114,9 +113,9 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) 
     }
     let n = s.db.cloud_points as i32;
     let orefs: Vec<&PreparedObject> = objs.iter().map(|(_, o)| o).collect();
-    files.push(write_parquet(&job.out, &format!("objects/objects-{unit:05}.parquet"), &schema::table("objects", n), rows::objects(&orefs, s.db.density_kg_m3))?);
+    files.push(write_parquet(&job.out, &format!("objects/objects-{id}.parquet"), &schema::table("objects", n), rows::objects(&orefs, s.db.density_kg_m3))?);
     let grows: Vec<rows::GraspRow> = grasps.iter().map(|(id, o, h, g)| rows::GraspRow { grasp_id: *id, object_id: &objs[*o].1.entry.name, hand: &job.hands[*h].name, grasp: g }).collect();
-    files.push(write_parquet(&job.out, &format!("grasps/grasps-{unit:05}.parquet"), &schema::table("grasps", n), rows::grasps(&grows))?);
+    files.push(write_parquet(&job.out, &format!("grasps/grasps-{id}.parquet"), &schema::table("grasps", n), rows::grasps(&grows))?);
     let mut rowsm = std::collections::BTreeMap::new();
     rowsm.insert("objects".to_string(), objs.len() as u64);
     rowsm.insert("grasps".to_string(), grasps.len() as u64);
@@ -124,5 +123,5 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: u32, key: &str) 
     seconds.insert("prepare".to_string(), t_prep);
     seconds.insert("grasps".to_string(), t_grasp);
     seconds.insert("total".to_string(), t0.elapsed().as_secs_f64());
-    Ok(UnitRecord { kind: "objects".into(), unit, run_key: key.into(), files, failures, items: (hi - lo) as u64, rows: rowsm, seconds })
+    Ok(UnitRecord { kind: unit.kind.into(), unit: id.clone(), run_key: unit.key.clone(), files, failures, items: (hi - lo) as u64, rows: rowsm, seconds })
 }

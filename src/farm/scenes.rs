@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
 
 use super::units::{done_unit, panic_message, unit_record_path, UnitRecord};
-use super::{FarmJob, Plan};
+use super::{FarmJob, Plan, Unit};
 use crate::assets::object_db::{prepare_cached, ItemFailure, ObjectEntry, PreparedObject};
 use crate::io::columns::{read_parquet, write_atomic, write_parquet, Cols};
 use crate::io::rows;
@@ -31,25 +31,20 @@ pub struct ObjectStageData {
 /// objects (cache or re-preparation: deterministic), and the grasps.
 pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> {
     let s = &job.settings;
-    let key = s.run_key();
-    let mut missing = Vec::new();
-    for u in 0..plan.object_units {
-        if !unit_record_path(&job.out, "objects", u).exists() {
-            missing.push(u);
-        }
-    }
+    let missing: Vec<&str> = plan.object_units.iter().filter(|u| !unit_record_path(&job.out, u).exists()).map(|u| u.id.as_str()).collect();
     if !missing.is_empty() {
-        bail!("the object stage is incomplete in {}: object units {:?} of {} are missing (run --stage objects first)", job.out.display(), missing, plan.object_units);
+        bail!("the object stage is incomplete in {}: {} of {} object units are missing ({}; run --stage objects first)", job.out.display(), missing.len(), plan.object_units.len(), missing.join(", "));
     }
     let mut ids = Vec::new();
     let mut keys = Vec::new();
     let mut grasp_rows = Vec::new();
-    for u in 0..plan.object_units {
-        done_unit(&job.out, "objects", u, &key).with_context(|| format!("object unit {u}: record or files do not match (corrupted or made with other settings)"))?;
-        let ob = read_parquet(&job.out.join(format!("objects/objects-{u:05}.parquet")), Some(&["object_id", "object_key"]))?;
+    for u in &plan.object_units {
+        let id = &u.id;
+        done_unit(&job.out, u).with_context(|| format!("object unit {id}: record or files do not match (corrupted, or made with other settings or object files)"))?;
+        let ob = read_parquet(&job.out.join(format!("objects/objects-{id}.parquet")), Some(&["object_id", "object_key"]))?;
         ids.extend(Cols(&ob).str("object_id")?);
         keys.extend(Cols(&ob).str("object_key")?);
-        let gb = read_parquet(&job.out.join(format!("grasps/grasps-{u:05}.parquet")), Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "pregrasp_object_from_wrist", "pregrasp_q", "squeeze_q", "q1", "q1_passed", "valid"]))?;
+        let gb = read_parquet(&job.out.join(format!("grasps/grasps-{id}.parquet")), Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "pregrasp_object_from_wrist", "pregrasp_q", "squeeze_q", "q1", "q1_passed", "valid"]))?;
         grasp_rows.push(gb);
     }
     let by_name: std::collections::HashMap<&str, &ObjectEntry> = plan.entries.iter().map(|e| (e.name.as_str(), e)).collect();
@@ -103,11 +98,10 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
 }
 
 /// Run one scene unit.
-pub(super) fn run_scene_unit(job: &FarmJob, ctx: &SceneContext, data: &ObjectStageData, unit: u32, key: &str) -> Result<UnitRecord> {
+pub(super) fn run_scene_unit(job: &FarmJob, ctx: &SceneContext, data: &ObjectStageData, unit: &Unit) -> Result<UnitRecord> {
     let s = &job.settings;
-    let per = s.spec.output.scenes_per_shard.max(1) as u64;
-    let lo = u64::from(unit) * per;
-    let hi = (lo + per).min(s.spec.scenes);
+    let (lo, hi) = (unit.items.start as u64, unit.items.end as u64);
+    let id = &unit.id;
     let t0 = Instant::now();
     let results: Vec<(u64, Result<SceneOutput, String>)> = (lo..hi)
         .into_par_iter()
@@ -133,8 +127,8 @@ pub(super) fn run_scene_unit(job: &FarmJob, ctx: &SceneContext, data: &ObjectSta
     let refs: Vec<&SceneOutput> = outs.iter().collect();
     let hand_names: Vec<String> = job.hands.iter().map(|h| h.name.clone()).collect();
     let mut files = Vec::new();
-    files.push(write_parquet(&job.out, &format!("scenes/scenes-{unit:05}.parquet"), &schema::table("scenes", s.db.cloud_points as i32), rows::scenes(&refs, s.seed, s.spec.table.size_m, &data.ids))?);
-    files.push(write_parquet(&job.out, &format!("scene_grasps/scene_grasps-{unit:05}.parquet"), &schema::table("scene_grasps", s.db.cloud_points as i32), rows::scene_grasps(&refs, &data.ids, &hand_names))?);
+    files.push(write_parquet(&job.out, &format!("scenes/scenes-{id}.parquet"), &schema::table("scenes", s.db.cloud_points as i32), rows::scenes(&refs, s.seed, s.spec.table.size_m, &data.ids))?);
+    files.push(write_parquet(&job.out, &format!("scene_grasps/scene_grasps-{id}.parquet"), &schema::table("scene_grasps", s.db.cloud_points as i32), rows::scene_grasps(&refs, &data.ids, &hand_names))?);
     let mut n_scene_grasps = 0;
     for o in &outs {
         n_scene_grasps += o.grasps.len() as u64;
@@ -142,7 +136,7 @@ pub(super) fn run_scene_unit(job: &FarmJob, ctx: &SceneContext, data: &ObjectSta
     if s.spec.output.mcap_every > 0 {
         let views = mcap_views(job, ctx, data, &outs);
         let (bytes, msgs) = crate::io::mcap_view::write_mcap(&views)?;
-        files.push(write_atomic(&job.out, &format!("mcap/scenes-{unit:05}.mcap"), &bytes, msgs)?);
+        files.push(write_atomic(&job.out, &format!("mcap/scenes-{id}.mcap"), &bytes, msgs)?);
     }
     let mut rowsm = std::collections::BTreeMap::new();
     rowsm.insert("scenes".to_string(), outs.len() as u64);
@@ -153,7 +147,7 @@ pub(super) fn run_scene_unit(job: &FarmJob, ctx: &SceneContext, data: &ObjectSta
     seconds.insert("q2".to_string(), outs.iter().map(|o| o.times.label_s).sum());
     seconds.insert("lift".to_string(), outs.iter().map(|o| o.times.lift_s).sum());
     seconds.insert("total".to_string(), t0.elapsed().as_secs_f64());
-    Ok(UnitRecord { kind: "scenes".into(), unit, run_key: key.into(), files, failures, items: hi - lo, rows: rowsm, seconds })
+    Ok(UnitRecord { kind: unit.kind.into(), unit: id.clone(), run_key: unit.key.clone(), files, failures, items: hi - lo, rows: rowsm, seconds })
 }
 
 fn mcap_views<'a>(job: &'a FarmJob, ctx: &'a SceneContext, data: &'a ObjectStageData, outs: &'a [SceneOutput]) -> Vec<crate::io::mcap_view::SceneView<'a>> {

@@ -78,9 +78,33 @@ impl FarmSettings {
         Self { seed, db, hands, spec, synth, versions: Versions::current(), inputs: Vec::new() }
     }
 
-    /// Hex sha256 of the canonical JSON of the settings (inputs and build included).
+    /// Hex sha256 of the canonical JSON of the settings (inputs and build included): the key of
+    /// the whole dataset (its manifest) and of every scene unit (a scene may hold any object).
     pub fn run_key(&self) -> String {
         sha256_hex(serde_json::to_string(self).unwrap_or_default().as_bytes())
+    }
+
+    /// The run key without the object files: settings, hands (with their files) and build. A
+    /// folder holds one folder key; objects may come and go under it (their units are made or
+    /// dropped, [`super::plan`]), an object file may not change (resume refuses).
+    pub fn folder_key(&self) -> String {
+        let mut s = self.clone();
+        s.inputs.retain(|f| !inputs::is_object_role(&f.role));
+        s.run_key()
+    }
+
+    /// The key of an object unit of the objects `names` under the folder key `folder`: the
+    /// folder key, then each object's name and the sha256 of its input files.
+    pub fn object_unit_key(&self, folder: &str, names: &[&str]) -> String {
+        let mut text = String::from(folder);
+        for n in names {
+            text.push('\n');
+            text.push_str(n);
+            for f in self.inputs.iter().filter(|f| inputs::is_role_of_object(&f.role, n)) {
+                text.push_str(&format!(" {}={}", f.role, f.sha256));
+            }
+        }
+        sha256_hex(text.as_bytes())
     }
 
     /// These settings with [`Self::inputs`] read from the files now on disk: the user hands'

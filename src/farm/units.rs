@@ -1,6 +1,7 @@
-//! Unit records and the run folder: a unit is done when its record `.dexfarm/units/KIND-u.json`
-//! exists and its files match it; the folder's run file `.dexfarm/run.json` holds the run key
-//! and the settings it was claimed with. Resume and `merge` read both.
+//! Unit records and the run folder: a unit is done when its record `.dexfarm/units/KIND-ID.json`
+//! exists, was made under the unit's key ([`super::Unit::key`]) and its files match it; the
+//! folder's run file `.dexfarm/run.json` holds the folder key and the settings it was claimed
+//! with. Resume and `merge` read both.
 
 use std::path::{Path, PathBuf};
 
@@ -8,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{inputs, FarmJob, FarmSettings, FarmSummary};
+use super::{inputs, FarmJob, FarmSettings, FarmSummary, Plan, Unit};
 use crate::assets::object_db::ItemFailure;
 use crate::io::columns::{sha256_hex, write_atomic, FileRecord};
 
@@ -17,9 +18,9 @@ use crate::io::columns::{sha256_hex, write_atomic, FileRecord};
 pub struct UnitRecord {
     /// `objects` or `scenes`.
     pub kind: String,
-    /// Unit index.
-    pub unit: u32,
-    /// Run key it was made with.
+    /// Unit id ([`Unit::id`]).
+    pub unit: String,
+    /// The unit key it was made under ([`Unit::key`]).
     pub run_key: String,
     /// Files written (relative paths).
     pub files: Vec<FileRecord>,
@@ -35,15 +36,24 @@ pub struct UnitRecord {
 
 const STATE: &str = ".dexfarm";
 
-pub(super) fn unit_record_path(out: &Path, kind: &str, unit: u32) -> PathBuf {
-    out.join(STATE).join("units").join(format!("{kind}-{unit:05}.json"))
+fn record_rel(kind: &str, id: &str) -> String {
+    format!("{STATE}/units/{kind}-{id}.json")
 }
 
-/// Read a unit record if it exists and all its files are present with the recorded checksums.
-pub(super) fn done_unit(out: &Path, kind: &str, unit: u32, run_key: &str) -> Option<UnitRecord> {
-    let text = std::fs::read_to_string(unit_record_path(out, kind, unit)).ok()?;
-    let rec: UnitRecord = serde_json::from_str(&text).ok()?;
-    if rec.run_key != run_key {
+pub(super) fn unit_record_path(out: &Path, unit: &Unit) -> PathBuf {
+    out.join(record_rel(unit.kind, &unit.id))
+}
+
+/// The unit's record if it exists, whatever key it was made under.
+pub(super) fn read_record(out: &Path, unit: &Unit) -> Option<UnitRecord> {
+    serde_json::from_str(&std::fs::read_to_string(unit_record_path(out, unit)).ok()?).ok()
+}
+
+/// Read a unit record if it exists, was made under the unit's key and all its files are
+/// present with the recorded checksums.
+pub(super) fn done_unit(out: &Path, unit: &Unit) -> Option<UnitRecord> {
+    let rec = read_record(out, unit)?;
+    if rec.run_key != unit.key {
         return None;
     }
     for f in &rec.files {
@@ -55,18 +65,39 @@ pub(super) fn done_unit(out: &Path, kind: &str, unit: u32, run_key: &str) -> Opt
     Some(rec)
 }
 
-/// The units that have a record in `out`, per kind, as index ranges: `objects 0–3, 5; scenes 0`
-/// (`none` when there is none).
+/// The records in `out`: (kind, id) in name order.
+fn records(out: &Path) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = std::fs::read_dir(out.join(STATE).join("units"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let (kind, id) = name.strip_suffix(".json")?.split_once('-')?;
+            Some((kind.to_string(), id.to_string()))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// The units that have a record in `out`, per kind: scene units as index ranges, object units
+/// by count and first and last id: `objects 3 (box_000 … mug_001); scenes 0–3, 5` (`none` when
+/// there is none).
 pub fn made_units(out: &Path) -> String {
     let mut by_kind: std::collections::BTreeMap<String, Vec<u32>> = std::collections::BTreeMap::new();
-    for e in std::fs::read_dir(out.join(STATE).join("units")).into_iter().flatten().flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let Some((kind, rest)) = name.strip_suffix(".json").and_then(|n| n.rsplit_once('-')) else { continue };
-        if let Ok(u) = rest.parse::<u32>() {
-            by_kind.entry(kind.to_string()).or_default().push(u);
+    let mut named: std::collections::BTreeMap<String, Vec<String>> = std::collections::BTreeMap::new();
+    for (kind, id) in records(out) {
+        match id.parse::<u32>() {
+            Ok(u) if kind == "scenes" => by_kind.entry(kind).or_default().push(u),
+            _ => named.entry(kind).or_default().push(id),
         }
     }
     let mut parts = Vec::new();
+    for (kind, ids) in named {
+        let span = if ids.len() == 1 { ids[0].clone() } else { format!("{} … {}", ids[0], ids[ids.len() - 1]) };
+        parts.push(format!("{kind} {} ({span})", ids.len()));
+    }
     for (kind, mut us) in by_kind {
         us.sort_unstable();
         let mut ranges: Vec<(u32, u32)> = Vec::new();
@@ -83,30 +114,27 @@ pub fn made_units(out: &Path) -> String {
 }
 
 pub(super) fn write_unit_record(out: &Path, rec: &UnitRecord) -> Result<()> {
-    let rel = format!("{STATE}/units/{}-{:05}.json", rec.kind, rec.unit);
-    write_atomic(out, &rel, serde_json::to_string_pretty(rec)?.as_bytes(), 0)?;
+    write_atomic(out, &record_rel(&rec.kind, &rec.unit), serde_json::to_string_pretty(rec)?.as_bytes(), 0)?;
     Ok(())
 }
 
-/// The run-state file: settings and run key. Refuses a folder made with other settings unless
-/// `overwrite`, in which case the old dataset is removed first.
-pub(super) fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool) -> Result<()> {
-    let key = settings.run_key();
+/// The run-state file: the folder key, the run key and the settings. Refuses a folder whose
+/// units cannot be kept under `settings` ([`refusal`]) unless `overwrite`, in which case the old
+/// dataset is removed first. Objects added or removed since the last claim are no reason: their
+/// units are made or dropped; the returned notes say which.
+pub(super) fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool) -> Result<Vec<String>> {
     let run = out.join(STATE).join("run.json");
+    let mut notes = Vec::new();
     if let Ok(text) = std::fs::read_to_string(&run) {
         let old: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not a run file", run.display()))?;
-        if old["run_key"].as_str() != Some(key.as_str()) {
-            if !overwrite {
-                bail!(
-                    "{} holds a dataset made with other settings (run key {} ≠ {}: {}; units made under the old key: {}); use another --out, the same settings, or --overwrite to replace it",
-                    out.display(),
-                    old["run_key"].as_str().unwrap_or("?"),
-                    key,
-                    inputs::explain_change(&old["settings"], &serde_json::to_value(settings)?, 6),
-                    made_units(out)
-                );
-            }
-            remove_dataset(out)?;
+        match refusal(&old, settings)? {
+            Some(why) if !overwrite => bail!(
+                "{} holds a dataset made with other settings or inputs ({why}; units made under the old key: {}); use another --out, the same settings and files, or --overwrite to replace it",
+                out.display(),
+                made_units(out)
+            ),
+            Some(_) => remove_dataset(out)?,
+            None => notes = inputs::objects_added_or_removed(&old["settings"], &serde_json::to_value(settings)?),
         }
     } else if out.is_dir() && has_dataset_files(out) {
         if !overwrite {
@@ -114,9 +142,27 @@ pub(super) fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool)
         }
         remove_dataset(out)?;
     }
-    let v = serde_json::json!({ "run_key": key, "settings": settings });
+    let v = serde_json::json!({ "folder_key": settings.folder_key(), "run_key": settings.run_key(), "settings": settings });
     write_atomic(out, &format!("{STATE}/run.json"), serde_json::to_string_pretty(&v)?.as_bytes(), 0)?;
-    Ok(())
+    Ok(notes)
+}
+
+/// Why the units of a folder whose run file is `old` cannot be kept under `settings`, if they
+/// cannot: another folder key (settings, hands and their files, build: [`FarmSettings::folder_key`])
+/// or an object file edited since (an object may come or go; its file may not change under the
+/// same name). `None` when they can.
+pub fn refusal(old: &serde_json::Value, settings: &FarmSettings) -> Result<Option<String>> {
+    let new = serde_json::to_value(settings)?;
+    let same_folder = old["folder_key"].as_str() == Some(settings.folder_key().as_str());
+    if same_folder && inputs::edited(&old["settings"], &new).is_empty() {
+        return Ok(None);
+    }
+    let why = inputs::explain_change(&old["settings"], &new, 6);
+    if same_folder {
+        return Ok(Some(why));
+    }
+    let old_key: String = old["folder_key"].as_str().unwrap_or("unrecorded").chars().take(12).collect();
+    Ok(Some(format!("folder key {old_key} ≠ {}: {why}", &settings.folder_key()[..12])))
 }
 
 const DATASET_ENTRIES: [&str; 10] = ["objects", "grasps", "scenes", "scene_grasps", "mcap", "meshes", "hands", "manifest.json", "failures.jsonl", STATE];
@@ -138,11 +184,11 @@ fn remove_dataset(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Split `units` of `kind` into done ones (counted, their items ticked) and pending ones.
-pub(super) fn pending_units(job: &FarmJob, kind: &str, units: &[u32], key: &str, summary: &mut FarmSummary) -> Vec<u32> {
+/// Split `units` into done ones (counted, their items ticked) and pending ones.
+pub(super) fn pending_units<'p>(job: &FarmJob, units: &[&'p Unit], summary: &mut FarmSummary) -> Vec<&'p Unit> {
     let mut pending = Vec::new();
     for &u in units {
-        match done_unit(&job.out, kind, u, key) {
+        match done_unit(&job.out, u) {
             Some(rec) => {
                 summary.units_skipped += 1;
                 summary.failures += rec.failures.len() as u64;
@@ -158,7 +204,7 @@ pub(super) fn pending_units(job: &FarmJob, kind: &str, units: &[u32], key: &str,
 
 /// Run the pending units side by side (each is also parallel inside), so one unit's writing
 /// overlaps another's computing; each writes only its own files, then its record.
-pub(super) fn run_pending(job: &FarmJob, pending: &[u32], summary: &mut FarmSummary, run_unit: impl Fn(u32) -> Result<UnitRecord> + Sync) -> Result<()> {
+pub(super) fn run_pending(job: &FarmJob, pending: &[&Unit], summary: &mut FarmSummary, run_unit: impl Fn(&Unit) -> Result<UnitRecord> + Sync) -> Result<()> {
     let recs: Vec<Result<UnitRecord>> = pending
         .par_iter()
         .map(|&u| {
@@ -174,6 +220,32 @@ pub(super) fn run_pending(job: &FarmJob, pending: &[u32], summary: &mut FarmSumm
     Ok(())
 }
 
+/// Remove the records of units that are not in `plan` (an object removed from the database, or
+/// one added before the first of a unit, renames or merges units) and their files, except the
+/// files a unit of the plan also lists. Returns how many records went.
+pub(super) fn drop_stale_units(out: &Path, plan: &Plan, kept: &[UnitRecord]) -> Result<usize> {
+    let planned: std::collections::BTreeSet<(&str, &str)> = plan.object_units.iter().chain(&plan.scene_units).map(|u| (u.kind, u.id.as_str())).collect();
+    let keep: std::collections::BTreeSet<&str> = kept.iter().flat_map(|r| r.files.iter().map(|f| f.path.as_str())).collect();
+    let mut n = 0;
+    for (kind, id) in records(out) {
+        if planned.contains(&(kind.as_str(), id.as_str())) {
+            continue;
+        }
+        let path = out.join(record_rel(&kind, &id));
+        if let Some(rec) = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str::<UnitRecord>(&t).ok()) {
+            for f in rec.files.iter().filter(|f| !keep.contains(f.path.as_str())) {
+                let p = out.join(&f.path);
+                if p.exists() {
+                    std::fs::remove_file(&p).with_context(|| format!("removing {} of the stale unit {kind} {id}", p.display()))?;
+                }
+            }
+        }
+        std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+        n += 1;
+    }
+    Ok(n)
+}
+
 pub(super) fn panic_message(e: Box<dyn std::any::Any + Send>) -> String {
     e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "panic".into())
 }
@@ -183,14 +255,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn made_units_lists_index_ranges_per_kind() {
+    fn made_units_lists_scene_ranges_and_object_ids() {
         let tmp = tempfile::tempdir().expect("tmp");
         assert_eq!(made_units(tmp.path()), "none");
         let dir = tmp.path().join(STATE).join("units");
         std::fs::create_dir_all(&dir).expect("dir");
-        for name in ["objects-00000.json", "objects-00001.json", "objects-00002.json", "objects-00003.json", "objects-00005.json", "scenes-00000.json", "notes.txt"] {
+        for name in ["scenes-00000.json", "scenes-00001.json", "scenes-00002.json", "scenes-00003.json", "scenes-00005.json", "objects-box_000.json", "objects-mug-a.json", "objects-can_001.json", "notes.txt"] {
             std::fs::write(dir.join(name), "{}").expect("write");
         }
-        assert_eq!(made_units(tmp.path()), "objects 0–3, 5; scenes 0");
+        assert_eq!(made_units(tmp.path()), "objects 3 (box_000 … mug-a); scenes 0–3, 5");
     }
 }

@@ -317,7 +317,8 @@ pub struct GraspSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputSpec {
-    /// Objects per object shard (default 8).
+    /// Objects per object shard, on average: units are cut by the objects' names (`farm::plan`)
+    /// (default 8).
     pub objects_per_shard: u32,
     /// Scenes per scene shard (default 50).
     pub scenes_per_shard: u32,

@@ -23,6 +23,14 @@ fn small_run(cwd: &Path, out: &str, extra: &[&str]) -> (i32, String, String) {
     synth(&args, cwd)
 }
 
+/// The first shard of `table` in a dataset's manifest (its path relative to the dataset).
+fn first_shard(dir: &Path, table: &str) -> String {
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).expect("manifest")).expect("json");
+    let files = m["files"].as_array().expect("files");
+    let prefix = format!("{table}/{table}-");
+    files.iter().filter_map(|f| f["path"].as_str()).find(|p| p.starts_with(&prefix)).expect("a shard").to_string()
+}
+
 /// Every data file of a dataset (relative path → bytes), without run state, cache and manifest.
 fn data_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
@@ -305,7 +313,8 @@ fn shards_made_separately_and_merged_equal_a_single_run() {
     }
     let (code, _, err) = synth(&["merge", "--out", "partial", "--stage", "objects"], tmp.path());
     assert_eq!(code, 1);
-    assert!(err.contains("objects unit 1 (missing)"), "{err}");
+    // task 1 of 2 has the second unit of the plan (mug_000 heads it: units are cut by name)
+    assert!(err.contains("objects unit mug_000 (missing)"), "{err}");
     // the scene stage before the object stage is complete is refused
     let (code, _, err) = small_run(tmp.path(), "partial", &["--stage", "scenes", "--shard-index", "0", "--shard-count", "2"]);
     assert_eq!(code, 1);
@@ -334,14 +343,15 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     assert_eq!(code, 0, "{out}");
     assert!(out.contains("valid"), "{out}");
     // flip one byte in the middle of a grasps shard
-    let p = tmp.path().join("ds/grasps/grasps-00000.parquet");
+    let first = first_shard(&tmp.path().join("ds"), "grasps");
+    let p = tmp.path().join("ds").join(&first);
     let mut b = std::fs::read(&p).expect("read");
     let k = b.len() / 2;
     b[k] ^= 0x55;
     std::fs::write(&p, &b).expect("write");
     let (code, out, _) = synth(&["validate", "ds"], tmp.path());
     assert_eq!(code, 1, "{out}");
-    assert!(out.contains("grasps/grasps-00000.parquet") && out.contains("checksum"), "{out}");
+    assert!(out.contains(&first) && out.contains("checksum"), "{out}");
     // a run with other settings into the folder is refused …
     let (code, _, err) = small_run(tmp.path(), "ds", &["--seed", "5"]);
     assert_eq!(code, 1);
@@ -353,6 +363,7 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     assert_eq!(code, 0, "{out}");
     // issue #32's corpus: a truncated shard and a manifest with a wrong checksum are named
     let shard = tmp.path().join("ds/scene_grasps/scene_grasps-00000.parquet");
+    assert_eq!(first_shard(&tmp.path().join("ds"), "scene_grasps"), "scene_grasps/scene_grasps-00000.parquet", "scene units are numbered");
     let whole = std::fs::read(&shard).expect("read");
     std::fs::write(&shard, &whole[..whole.len() / 2]).expect("truncate");
     let (code, out, _) = synth(&["validate", "ds"], tmp.path());
@@ -403,9 +414,10 @@ fn docs_schema_md_is_the_generated_schema() {
     assert!(have == want, "docs/SCHEMA.md is stale: regenerate with `cargo run -- schema > docs/SCHEMA.md`");
 }
 
-/// Issue #32: the run key covers the contents of the input files. Editing a user hand's
-/// sidecar or a user object file between two runs makes the second refuse, naming the file;
-/// with the files restored the run resumes and keeps every unit.
+/// Issue #32: the keys cover the contents of the input files and the build. Editing a user
+/// hand's sidecar or URDF or a user object file between two runs, or a run file left by another
+/// build, makes the second run (and `merge`) refuse, naming the file or the build; with the files
+/// restored the run resumes and keeps every unit.
 #[test]
 fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
     let tmp = tempfile::tempdir().expect("tmp");
@@ -429,7 +441,7 @@ fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
     let (code, _, err) = run();
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("other settings") && err.contains("leap.toml (hand leap: sidecar) changed since the run was made"), "{err}");
-    assert!(err.contains("units made under the old key: objects 0;") || err.contains("units made under the old key: objects 0)"), "the refusal lists the units made: {err}");
+    assert!(err.contains("units made under the old key: objects 1 (ok_box)"), "the refusal lists the units made: {err}");
     std::fs::write(hand.join("leap.toml"), &sidecar).expect("write");
     let mesh = std::fs::read(&obj).expect("read");
     std::fs::write(&obj, [mesh.as_slice(), b"# an edit\n"].concat()).expect("write");
@@ -437,6 +449,27 @@ fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("ok_box.obj (object ok_box: mesh) changed since the run was made"), "{err}");
     std::fs::write(&obj, &mesh).expect("write");
+    // the URDF, likewise
+    let urdf = std::fs::read(hand.join("leap.urdf")).expect("read");
+    std::fs::write(hand.join("leap.urdf"), [urdf.as_slice(), b"<!-- an edit -->\n"].concat()).expect("write");
+    let (code, _, err) = run();
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("leap.urdf (hand leap: urdf) changed since the run was made"), "{err}");
+    std::fs::write(hand.join("leap.urdf"), &urdf).expect("write");
+    // another build: the run file as another commit's binary would have left it
+    let run_path = tmp.path().join("ds/.dexfarm/run.json");
+    let run_text = std::fs::read_to_string(&run_path).expect("run.json");
+    let mut other: serde_json::Value = serde_json::from_str(&run_text).expect("json");
+    other["settings"]["versions"]["build"] = serde_json::json!("0.1.0+0123456789ab");
+    other["folder_key"] = serde_json::json!("f".repeat(64));
+    std::fs::write(&run_path, serde_json::to_string(&other).expect("json")).expect("write");
+    let (code, _, err) = run();
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("the run was made by another build of dexfarm (0.1.0+0123456789ab ≠"), "{err}");
+    let (code, _, err) = synth(&["merge", "--out", "ds", "--stage", "objects"], tmp.path());
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("cannot merge") && err.contains("another build of dexfarm"), "merge refuses the same way: {err}");
+    std::fs::write(&run_path, &run_text).expect("write");
     let (code, out, err) = synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "hand/leap.toml", "--stage", "objects", "--out", "ds", "--json", "--quiet"], tmp.path());
     assert_eq!(code, 0, "{err}");
     let summary: serde_json::Value = serde_json::from_str(out.trim()).expect("summary json");
@@ -487,26 +520,43 @@ fn issue_32_a_disk_that_fills_up_stops_cleanly_and_a_resume_completes_the_same_b
     assert!(data_files(&full.join("ds")) == want, "the resumed run differs from the uninterrupted one");
 }
 
-/// Issue #32, point 2: grasp ids and every row come from each object's identity (its name and
-/// content key), not from its place in the discovery order, so an object added to the database
-/// leaves the rows of the others as they were, whichever shard they land in now.
+/// Issue #32, point 2: object units, grasp ids and every row come from each object's identity
+/// (its name and content), not from its place in the discovery order. Objects added to the
+/// database mid-run make their own unit (or remake the one they land in) when the run is
+/// resumed: the other units are kept, and the folder ends byte-identical to a fresh run of the
+/// larger database; removed again, the folder returns to the first run's bytes. One added object
+/// is a byte copy of another under another name: each keeps its own name and grasp ids (the
+/// preparation cache holds content, not names).
 #[test]
-fn issue_32_adding_an_object_leaves_the_other_objects_rows_byte_identical() {
+fn issue_32_adding_an_object_keeps_the_other_units_and_their_bytes() {
     use dexfarm::geometry::{primitives::box_mesh, Part};
     let tmp = tempfile::tempdir().expect("tmp");
     let db = tmp.path().join("db");
     std::fs::create_dir_all(&db).expect("dir");
     let make = |name: &str, x: f64| box_mesh(dexfarm::math::V3::new(x, 0.06, 0.07), Part::Unknown).write_obj(&db.join(name)).expect("obj");
-    make("a_box.obj", 0.05);
-    make("c_box.obj", 0.045);
+    for (name, x) in [("a_box.obj", 0.05), ("e_box.obj", 0.045), ("f_box.obj", 0.052)] {
+        make(name, x);
+    }
     let spec = ci_spec();
-    let run = |out: &str| synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "leap", "--stage", "objects", "--out", out, "--quiet"], tmp.path());
+    let run = |out: &str| synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "leap", "--stage", "objects", "--out", out, "--quiet", "--json"], tmp.path());
+    let summary = |out: &str| -> serde_json::Value { serde_json::from_str(out.trim()).expect("summary json") };
     let (code, _, err) = run("ds1");
     assert_eq!(code, 0, "{err}");
-    // b_box sorts between the two: it takes a_box's neighbour's place in the discovery order
+    let first = data_files(&tmp.path().join("ds1"));
+    // b_box and c_box sort between a_box and e_box; c_box has a_box's bytes
     make("b_box.obj", 0.055);
-    let (code, _, err) = run("ds2");
+    std::fs::copy(db.join("a_box.obj"), db.join("c_box.obj")).expect("copy");
+    let names = ["a_box", "b_box", "c_box", "e_box", "f_box"];
+    let units: Vec<Vec<&str>> = dexfarm::farm::cut_by_name(&names, 4).into_iter().map(|r| names[r].to_vec()).collect();
+    assert_eq!(units, [vec!["a_box"], vec!["b_box", "c_box"], vec!["e_box"], vec!["f_box"]], "the CI spec's 4 objects per shard cut these names so");
+    let (code, out, err) = run("ds2");
     assert_eq!(code, 0, "{err}");
+    let (code, out1, err) = run("ds1");
+    assert_eq!(code, 0, "{err}");
+    let resumed = summary(&out1);
+    assert_eq!((resumed["units_run"].as_u64(), resumed["units_skipped"].as_u64()), (Some(1), Some(3)), "one new unit, three kept: {out1}");
+    assert!(resumed["notes"].to_string().contains("db/b_box.obj (object b_box: mesh) was added"), "{out1}");
+    assert!(data_files(&tmp.path().join("ds1")) == data_files(&tmp.path().join("ds2")), "the resumed folder differs from a fresh run of the larger database: {out}");
     let rows = |ds: &str, table: &str, keep: &dyn Fn(&str) -> bool| {
         let mut files: Vec<PathBuf> = std::fs::read_dir(tmp.path().join(ds).join(table)).expect("table folder").map(|e| e.expect("entry").path()).collect();
         files.sort();
@@ -521,15 +571,23 @@ fn issue_32_adding_an_object_leaves_the_other_objects_rows_byte_identical() {
             .collect();
         arrow::compute::concat_batches(&batches[0].schema(), &batches).expect("concat")
     };
-    let others = |id: &str| id != "b_box";
-    for table in ["objects", "grasps"] {
-        let (before, after) = (rows("ds1", table, &others), rows("ds2", table, &others));
-        assert!(before.num_rows() >= 2, "{table}: rows of a_box and c_box");
-        assert_eq!(before, after, "{table}: the rows of a_box and c_box changed when b_box was added");
-        assert!(rows("ds2", table, &|id| id == "b_box").num_rows() > 0, "{table}: b_box has its rows");
-    }
-    let (code, out, err) = synth(&["validate", "ds2"], tmp.path());
+    let copy = rows("ds2", "grasps", &|id| id == "c_box");
+    assert!(copy.num_rows() > 0, "c_box has its rows under its own name");
+    let ids = |b: &arrow::record_batch::RecordBatch| dexfarm::io::Cols(b).u64("grasp_id").expect("grasp_id").to_vec();
+    let original = rows("ds2", "grasps", &|id| id == "a_box");
+    assert!(ids(&copy).iter().all(|g| !ids(&original).contains(g)), "a byte copy under another name has other grasp ids");
+    let (code, out, err) = synth(&["validate", "ds1"], tmp.path());
     assert_eq!(code, 0, "{out}{err}");
+    // removed again: the unit goes, records and files, and the folder is the first run's
+    std::fs::remove_file(db.join("b_box.obj")).expect("rm");
+    std::fs::remove_file(db.join("c_box.obj")).expect("rm");
+    let (code, out1, err) = run("ds1");
+    assert_eq!(code, 0, "{err}");
+    let back = summary(&out1);
+    assert_eq!((back["units_run"].as_u64(), back["units_skipped"].as_u64()), (Some(0), Some(3)), "{out1}");
+    assert!(back["notes"].to_string().contains("dropped 1 unit no longer in the plan"), "{out1}");
+    assert!(data_files(&tmp.path().join("ds1")) == first, "removing the objects again does not give the first run's files back");
+    assert!(!tmp.path().join("ds1/.dexfarm/units/objects-b_box.json").exists(), "the stale unit's record is gone");
 }
 
 /// Issue #32, point 1: `merge` validates the dataset before it writes the manifest. A shard
@@ -544,31 +602,34 @@ fn issue_32_merge_validates_before_it_writes_the_manifest() {
         let (code, _, err) = small_run(tmp.path(), "sharded", &["--stage", "objects", "--shard-index", i, "--shard-count", "2"]);
         assert_eq!(code, 0, "shard {i}: {err}");
     }
-    // Q1 = 1.5 in the first grasp of unit 0, the unit record updated to the new bytes
+    // Q1 = 1.5 in the first grasp of the first object unit, the unit record updated to the new bytes
     let script = r#"
-import hashlib, json, sys
+import glob, hashlib, json, sys
 import pyarrow as pa, pyarrow.parquet as pq
 d = sys.argv[1]
-path = d + "/grasps/grasps-00000.parquet"
+rec_path = sorted(glob.glob(d + "/.dexfarm/units/objects-*.json"))[0]
+rel = [f["path"] for f in json.load(open(rec_path))["files"] if f["path"].startswith("grasps/")][0]
+print(rel)
+path = d + "/" + rel
 orig = pq.read_table(path)
 q1 = orig.column("q1").to_pylist()
 q1[0] = 1.5
 t = orig.set_column(orig.schema.get_field_index("q1"), orig.schema.field("q1"), pa.array(q1, pa.float64()))
 t = t.replace_schema_metadata({k: v for k, v in pq.ParquetFile(path).metadata.metadata.items() if k != b"ARROW:schema"})
 pq.write_table(t, path, compression="zstd", use_compliant_nested_type=False)
-rec_path = d + "/.dexfarm/units/objects-00000.json"
 rec = json.load(open(rec_path))
 b = open(path, "rb").read()
 for f in rec["files"]:
-    if f["path"] == "grasps/grasps-00000.parquet":
+    if f["path"] == rel:
         f["bytes"], f["sha256"] = len(b), hashlib.sha256(b).hexdigest()
 json.dump(rec, open(rec_path, "w"))
 "#;
     let out = Command::new(&py).args(["-c", script, &tmp.path().join("sharded").display().to_string()]).output().expect("python");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rel = String::from_utf8_lossy(&out.stdout).trim().to_string();
     let (code, _, err) = synth(&["merge", "--out", "sharded", "--stage", "objects"], tmp.path());
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("does not validate") && err.contains("grasps/grasps-00000.parquet") && err.contains("q1 = 1.5"), "{err}");
+    assert!(err.contains("does not validate") && err.contains(&rel) && err.contains("q1 = 1.5"), "{err}");
     assert!(!tmp.path().join("sharded/manifest.json").exists(), "no manifest for an invalid dataset");
 }
 
