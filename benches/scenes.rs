@@ -1,6 +1,7 @@
 //! Scene stage benchmark: time per part for 5-object scenes on the built-in objects (one per
 //! category), one thread. Prints a table of medians over several repetitions.
-//! `cargo bench --bench scenes [-- REPS]`
+//! `cargo bench --bench scenes [-- REPS]`; with `DEXFARM_BENCH_EXPORT_DROPS=FILE` it also writes the
+//! objects' convex parts for the MuJoCo baseline (`scripts/bench_settle_mujoco.py FILE`).
 use std::time::Instant;
 
 use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
@@ -22,6 +23,14 @@ fn main() {
     let reps: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(5);
     let objs = prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects;
     let drops: Vec<DropObject> = objs.iter().map(|o| DropObject::new(o)).collect();
+    // the same objects for the MuJoCo baseline (`scripts/bench_settle_mujoco.py`): each object's
+    // convex parts (vertices, object frame, m)
+    if let Some(path) = std::env::var_os("DEXFARM_BENCH_EXPORT_DROPS") {
+        let parts = |o: &dexfarm::assets::object_db::PreparedObject| o.convex_parts.iter().map(|p| p.vertices.iter().map(|v| [v.x, v.y, v.z]).collect::<Vec<_>>()).collect::<Vec<_>>();
+        let out: Vec<_> = objs.iter().map(|o| serde_json::json!({ "id": o.entry.name, "category": o.entry.category, "parts": parts(o) })).collect();
+        std::fs::write(&path, serde_json::to_vec(&out).expect("json")).expect("write the exported drops");
+        eprintln!("wrote {} objects to {}", out.len(), path.to_string_lossy());
+    }
     let spec = SceneSpec::default();
     let pool = Pool::new(&drops, &spec).expect("pool");
     let scenes_per_rep = 16u64;
