@@ -4,8 +4,12 @@
 //!   are streamed shard by shard: an epoch visits the shards in an order drawn from
 //!   (seed, epoch), holds `shuffle_shards` of them in a buffer, shuffles the buffer and cuts
 //!   batches from it, so memory stays bounded by the buffer, not the dataset.
-//! * Train/validation split by object: an object's side is drawn from (seed, object id), so no
-//!   object is in both and the split does not depend on the dataset's order or size.
+//! * Train/validation/test split by object: the test objects are whole categories and a fixed
+//!   share drawn from the object id alone ([`TestSplit`], the same for every seed and every
+//!   model); of the others, an
+//!   object's side is drawn from (seed, object id), so no object is in two splits and the split
+//!   does not depend on the dataset's order or size. Nothing trains or validates on test
+//!   objects.
 //! * Augmentation (training only): a random rotation about the object frame's vertical axis z,
 //!   Gaussian point jitter (σ = 1 mm, GenDexGrasp) and, when the model takes fewer points than
 //!   the dataset's clouds, a random subset of them. Validation uses a fixed subset per object and
@@ -27,6 +31,113 @@ pub enum Split {
     Train,
     /// Validation objects.
     Val,
+    /// Test objects ([`TestSplit`]): never trained or validated on; the success table is
+    /// reported on them only.
+    Test,
+}
+
+/// The test split, fixed before any further design work (issue #30, session 28): an object is a
+/// test one when its category is one of `categories` (the **category split**: whole categories
+/// never seen in training) or when its id hashes below `fraction` under a fixed tag (the
+/// **instance split**); a scene is a test one when `scene:ID` hashes below `scene_fraction`.
+/// The draws do not depend on the run's seed, so every model of every run with the same split
+/// leaves out the same objects and scenes. A run records the split it was trained with; the
+/// evaluation refuses models trained with another.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TestSplit {
+    /// Fraction of the object ids that are test ones (default: `0.2`; `0` with `categories`: a
+    /// pure category split).
+    pub fraction: f64,
+    /// Fraction of the scene ids that are test ones (default: `0.2`).
+    #[serde(default = "default_test_fraction")]
+    pub scene_fraction: f64,
+    /// Categories whose every object is a test one (default: none).
+    #[serde(default)]
+    pub categories: Vec<String>,
+}
+
+fn default_test_fraction() -> f64 {
+    0.2
+}
+
+impl Default for TestSplit {
+    fn default() -> Self {
+        Self { fraction: default_test_fraction(), scene_fraction: default_test_fraction(), categories: Vec::new() }
+    }
+}
+
+/// The command-line options of a test split (`train cvae`, `train gpd` and `infer eval` take
+/// the same ones, and must be given the same values).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct TestSplitArgs {
+    /// Test split: fraction of the objects left out as test ones, drawn from the object id
+    /// alone, whatever the seed (default: 0.2).
+    #[arg(long)]
+    pub test_fraction: Option<f64>,
+    /// Test split: fraction of the scenes left out (default: 0.2).
+    #[arg(long)]
+    pub test_scene_fraction: Option<f64>,
+    /// Test split: whole categories left out, comma separated (the category split).
+    #[arg(long)]
+    pub test_categories: Option<String>,
+}
+
+impl TestSplitArgs {
+    /// The split these options give ([`TestSplit::from_options`]).
+    pub fn split(&self) -> Result<TestSplit> {
+        TestSplit::from_options(self.test_fraction, self.test_scene_fraction, self.test_categories.as_deref())
+    }
+}
+
+const TEST_TAG: u64 = 0x5445_5354_0000_0001;
+
+/// The fixed draw of an id for the test split, in [0, 1).
+fn test_draw(id: &str) -> f64 {
+    unit_interval(mix64(TEST_TAG ^ fnv1a64(id.as_bytes())))
+}
+
+impl TestSplit {
+    /// No test split: what a run config made before it reads as.
+    pub fn none() -> Self {
+        Self { fraction: 0.0, scene_fraction: 0.0, categories: Vec::new() }
+    }
+
+    /// The split of command-line options (each `None` keeps the default; `categories` comma
+    /// separated), checked.
+    pub fn from_options(fraction: Option<f64>, scene_fraction: Option<f64>, categories: Option<&str>) -> Result<Self> {
+        let d = Self::default();
+        let t = Self { fraction: fraction.unwrap_or(d.fraction), scene_fraction: scene_fraction.unwrap_or(d.scene_fraction), categories: categories.map(|c| c.split(',').map(|x| x.trim().to_string()).collect()).unwrap_or_default() };
+        for (name, v) in [("--test-fraction", t.fraction), ("--test-scene-fraction", t.scene_fraction)] {
+            anyhow::ensure!((0.0..1.0).contains(&v), "{name}: {v} is not a fraction in [0, 1)");
+        }
+        anyhow::ensure!(t.categories.iter().all(|c| !c.is_empty()), "--test-categories: an empty category name in {:?}", categories.unwrap_or_default());
+        Ok(t)
+    }
+
+    /// Check that every category of the split is one of the dataset's (`known`), so a typo does
+    /// not silently leave nothing out.
+    pub fn check_categories<'a>(&self, known: impl IntoIterator<Item = &'a str>, dataset: &Path) -> Result<()> {
+        let known: BTreeSet<&str> = known.into_iter().collect();
+        for c in &self.categories {
+            anyhow::ensure!(known.contains(c.as_str()), "test split: category `{c}` is not a category of {} (it has: {})", dataset.display(), known.iter().copied().collect::<Vec<_>>().join(", "));
+        }
+        Ok(())
+    }
+
+    /// Whether an object (its id and category) is a test one.
+    pub fn holds(&self, object_id: &str, category: &str) -> bool {
+        self.categories.iter().any(|c| c == category) || test_draw(object_id) < self.fraction
+    }
+
+    /// Whether a scene is a test one.
+    pub fn holds_scene(&self, scene_id: u64) -> bool {
+        test_draw(&format!("scene:{scene_id}")) < self.scene_fraction
+    }
+}
+
+/// A hash as a number in [0, 1).
+fn unit_interval(h: u64) -> f64 {
+    (h >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// Data settings.
@@ -47,6 +158,10 @@ pub struct DataConfig {
     /// Which map is learnt (default: the contact semantic map Ω).
     #[serde(default)]
     pub target: MapTarget,
+    /// The test objects left out (default: [`TestSplit::default`]; a run made before reads as
+    /// none).
+    #[serde(default = "TestSplit::none")]
+    pub test_split: TestSplit,
 }
 
 /// The map a CVAE learns.
@@ -67,7 +182,7 @@ pub const CONTACT_THRESHOLD: f32 = 0.5;
 
 impl Default for DataConfig {
     fn default() -> Self {
-        Self { hand: "dlr_hit2".into(), only_valid: true, val_fraction: 0.2, jitter_m: 0.001, rotate: true, shuffle_shards: 4, target: MapTarget::Semantic }
+        Self { hand: "dlr_hit2".into(), only_valid: true, val_fraction: 0.2, jitter_m: 0.001, rotate: true, shuffle_shards: 4, target: MapTarget::Semantic, test_split: TestSplit::default() }
     }
 }
 
@@ -109,8 +224,8 @@ pub struct MapData {
     pub split: Vec<Split>,
     by_id: HashMap<String, usize>,
     shards: Vec<PathBuf>,
-    /// Maps per split.
-    pub maps: [usize; 2],
+    /// Maps per split (train, validation, test).
+    pub maps: [usize; 3],
     /// Class counts of the training maps (for the class weights and the prior baseline).
     pub train_counts: [u64; CLASSES],
     /// Finger sets (bit c−1 for class c) of the training maps.
@@ -121,10 +236,18 @@ pub struct MapData {
 
 const SPLIT_TAG: u64 = 0x5350_4c49_5400_0001;
 
-/// The split of an object id under a seed.
-pub fn split_of(seed: u64, object_id: &str, val_fraction: f64) -> Split {
-    let h = mix64(mix64(seed ^ SPLIT_TAG) ^ fnv1a64(object_id.as_bytes()));
-    let u = (h >> 11) as f64 / (1u64 << 53) as f64;
+/// The split of an object (its id and category) under a seed: [`Split::Test`] when `test` holds
+/// it, else validation for `val_fraction` of the ids (drawn from the seed), else training.
+pub fn split_of(seed: u64, object_id: &str, category: &str, val_fraction: f64, test: &TestSplit) -> Split {
+    if test.holds(object_id, category) {
+        return Split::Test;
+    }
+    val_or_train(seed, object_id, val_fraction)
+}
+
+/// Validation for `val_fraction` of the ids (drawn from the seed and the id), else training.
+pub fn val_or_train(seed: u64, id: &str, val_fraction: f64) -> Split {
+    let u = unit_interval(mix64(mix64(seed ^ SPLIT_TAG) ^ fnv1a64(id.as_bytes())));
     if u < val_fraction { Split::Val } else { Split::Train }
 }
 
@@ -169,9 +292,10 @@ impl MapData {
         let objects = dataset.objects()?;
         anyhow::ensure!(!objects.is_empty(), "{}: the dataset has no objects", dir.display());
         let by_id: HashMap<String, usize> = objects.iter().enumerate().map(|(i, o)| (o.object_id.clone(), i)).collect();
-        let split: Vec<Split> = objects.iter().map(|o| split_of(seed, &o.object_id, cfg.val_fraction)).collect();
+        cfg.test_split.check_categories(objects.iter().map(|o| o.category.as_str()), dir)?;
+        let split: Vec<Split> = objects.iter().map(|o| split_of(seed, &o.object_id, &o.category, cfg.val_fraction, &cfg.test_split)).collect();
         let shards = dataset.files("grasps");
-        let mut me = Self { dataset, objects, split, by_id, shards, maps: [0, 0], train_counts: [0; CLASSES], train_finger_sets: BTreeSet::new(), cfg: cfg.clone(), seed };
+        let mut me = Self { dataset, objects, split, by_id, shards, maps: [0, 0, 0], train_counts: [0; CLASSES], train_finger_sets: BTreeSet::new(), cfg: cfg.clone(), seed };
         for s in 0..me.shards.len() {
             for m in me.read_shard(s)? {
                 let side = me.split[m.object];

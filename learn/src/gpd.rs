@@ -15,7 +15,8 @@
 //! * split by scene *and* object: a row is for validation when its scene is held out
 //!   (`val_fraction` of the scenes, drawn from the seed), for training when its scene and its
 //!   object are both training ones; training rows on held-out objects are dropped, so
-//!   validation objects are never trained on in any scene;
+//!   validation objects are never trained on in any scene; test scenes and the rows of test
+//!   objects ([`crate::data::TestSplit`]) are left out everywhere;
 //! * class-balanced sampling: every training draw picks a class uniformly among the classes
 //!   present, then a row of that class, from the seed and the epoch; jitter σ = `jitter_m`.
 //!
@@ -35,7 +36,7 @@ use dexfarm::dataset::Dataset;
 use dexfarm::rng::{sample_indices, RngExt};
 use serde::{Deserialize, Serialize};
 
-use crate::data::{learn_rng, split_of, Split};
+use crate::data::{learn_rng, split_of, val_or_train, Split, TestSplit};
 use crate::geom::BatchGeom;
 use crate::pointnet::{coord_features, BackboneConfig, Encoder, SaConfig};
 use crate::train::{compute_device, load_checkpoint, open_run, read_history_of, save_epoch, scalar, Progress};
@@ -144,11 +145,15 @@ pub struct GpdDataConfig {
     pub val_fraction: f64,
     /// Training point jitter σ, m (default: `0.001`).
     pub jitter_m: f32,
+    /// The test objects and scenes left out (default: [`TestSplit::default`]; a run made before
+    /// reads as none).
+    #[serde(default = "TestSplit::none")]
+    pub test_split: TestSplit,
 }
 
 impl Default for GpdDataConfig {
     fn default() -> Self {
-        Self { hand: "dlr_hit2".into(), val_fraction: 0.2, jitter_m: 0.001 }
+        Self { hand: "dlr_hit2".into(), val_fraction: 0.2, jitter_m: 0.001, test_split: TestSplit::default() }
     }
 }
 
@@ -180,8 +185,11 @@ pub struct GpdData {
     pub train: Vec<GpdSample>,
     /// Validation samples.
     pub val: Vec<GpdSample>,
-    /// Training rows dropped because their object is held out.
+    /// Training-scene rows dropped because their object is a validation one.
     pub dropped: usize,
+    /// Rows left out for the test split: every row of a test scene, and the rows of test objects
+    /// in the other scenes.
+    pub test_rows: usize,
 }
 
 const GPD_TAG: u64 = 0x4750_442b_2b;
@@ -197,9 +205,13 @@ fn resample(pts: &[f32], k: usize, rng: &mut dexfarm::rng::StreamRng) -> Vec<f32
     idx.iter().flat_map(|&i| pts[i * 3..i * 3 + 3].iter().copied()).collect()
 }
 
-/// The evaluator's split of a scene (drawn from the seed and the scene id).
-pub fn scene_split(seed: u64, scene_id: u64, val_fraction: f64) -> Split {
-    split_of(seed ^ GPD_TAG, &format!("scene:{scene_id}"), val_fraction)
+/// The evaluator's split of a scene: [`Split::Test`] when `test` holds it, else drawn from the
+/// seed and the scene id.
+pub fn scene_split(seed: u64, scene_id: u64, val_fraction: f64, test: &TestSplit) -> Split {
+    if test.holds_scene(scene_id) {
+        return Split::Test;
+    }
+    val_or_train(seed ^ GPD_TAG, &format!("scene:{scene_id}"), val_fraction)
 }
 
 /// The evaluator's inputs for a hand configuration: H (the hand's surface points at joints `q`,
@@ -228,16 +240,25 @@ impl GpdData {
         let ds = Dataset::open(dir)?;
         let hand = ds.hand(&cfg.hand).with_context(|| format!("--hand: `{}` is not a hand of {}", cfg.hand, dir.display()))?.clone();
         let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
-        let (mut train, mut val, mut dropped) = (Vec::new(), Vec::new(), 0usize);
+        let (mut train, mut val, mut dropped, mut test_rows) = (Vec::new(), Vec::new(), 0usize, 0usize);
+        let objects = ds.objects()?;
+        cfg.test_split.check_categories(objects.iter().map(|o| o.category.as_str()), dir)?;
+        let category: std::collections::HashMap<String, String> = objects.into_iter().map(|o| (o.object_id, o.category)).collect();
         for scene in ds.scenes() {
             let scene = scene?;
-            let split = scene_split(seed, scene.scene_id, cfg.val_fraction);
+            let split = scene_split(seed, scene.scene_id, cfg.val_fraction, &cfg.test_split);
             for (row, sg) in ds.scene_grasps_of(&scene)?.into_iter().enumerate() {
                 if sg.grasp.hand != hand.name {
                     continue;
                 }
                 let object_id = sg.grasp.object_id.clone();
-                let obj_split = split_of(seed, &object_id, cfg.val_fraction);
+                let cat = category.get(&object_id).with_context(|| format!("{}: scene {}: object {object_id} is not in the objects table", dir.display(), scene.scene_id))?;
+                let obj_split = split_of(seed, &object_id, cat, cfg.val_fraction, &cfg.test_split);
+                // test scenes and test objects nowhere, validation objects only in validation scenes
+                if split == Split::Test || obj_split == Split::Test {
+                    test_rows += 1;
+                    continue;
+                }
                 if split == Split::Train && obj_split == Split::Val {
                     dropped += 1;
                     continue;
@@ -248,7 +269,7 @@ impl GpdData {
                 if split == Split::Train { train.push(s) } else { val.push(s) }
             }
         }
-        Ok(Self { cfg: cfg.clone(), train, val, dropped })
+        Ok(Self { cfg: cfg.clone(), train, val, dropped, test_rows })
     }
 
     /// The settings it was opened with.
@@ -258,7 +279,11 @@ impl GpdData {
 
     /// Samples of a split.
     pub fn split(&self, s: Split) -> &[GpdSample] {
-        if s == Split::Train { &self.train } else { &self.val }
+        match s {
+            Split::Train => &self.train,
+            Split::Val => &self.val,
+            Split::Test => &[],
+        }
     }
 
     /// Rows per class of a split.

@@ -7,20 +7,23 @@
 //! (among all when none is), or, without the evaluator, one detected grasp drawn at random from
 //! the seed.
 //!
-//! **Judge**: the chosen grasp's Q1 by the farm's simulation trial (the object alone), and in a
-//! scene also the farm's Q2 check against the other objects and the table along the execution
-//! (the approach from the pre-grasp, the grasp, the squeeze: `LabelSpec::collides`). Success =
-//! Q1 ≥ 0.5 (the object is held), and in clutter also no collision; the farm's class 2 also asks
-//! for the gravity trial and a free instance, which the judge does not (yet). In a scene the
-//! detection keeps the hand 1 cm above the table top.
+//! **Judge** ([`crate::judge`]): the farm's own labels with the dataset's thresholds. Alone, the
+//! chosen grasp succeeds when it is valid (Q1 v2 ≥ 0.5, penetration and self-overlap within
+//! their thresholds, a clear approach); in a scene, when its class is 2 (Q2 along the execution,
+//! the trials along gravity, no neighbour on top) and the grasp-and-lift check in the settled
+//! pile succeeds. A failure names its cause (collision, penetration, self-overlap, approach, no
+//! contact, slip; "no detection" when no map gave a grasp). In a scene the detection keeps the
+//! hand 1 cm above the table top. The detection labels its grasps with the dataset's approach
+//! and contact settings.
 //!
-//! **Eval**: held-out objects (the CVAE run's validation objects) alone with the known hand
-//! (`dlr_hit2`) and the unknown hand (`leap`), and held-out scenes (the evaluator run's
-//! validation scenes) with the known hand; per cell the successes, trials and a 95 % Wilson
-//! interval. With a second CVAE trained on finger-agnostic contact maps (`train cvae --target
-//! contact`, Ω_d > 0.5), a third row plans GenDexGrasp-style: its maps, fitted by any fingers,
-//! the best-fitting grasp chosen (no evaluator). All random draws flow from the seed, so a run
-//! is reproducible.
+//! **Eval**: the test objects ([`crate::data::TestSplit`], which no model trained or was
+//! validated on) alone with the known hand (`dlr_hit2`) and the unknown hand (`leap`), and the
+//! instances of test objects in the test scenes with the known hand; every model must have been
+//! trained with the evaluation's test split (it refuses otherwise). Per cell the successes,
+//! trials and a 95 % Wilson interval, for the rows of [`crate::table`]. With a second CVAE
+//! trained on finger-agnostic contact maps (`train cvae --target contact`, Ω_d > 0.5), the
+//! baseline row plans GenDexGrasp-style: its maps, fitted by any fingers, the best-fitting grasp
+//! chosen (no evaluator). All random draws flow from the seed, so a run is reproducible.
 
 use std::path::Path;
 
@@ -36,7 +39,7 @@ use dexfarm::rng::RngExt;
 use serde::{Deserialize, Serialize};
 
 use crate::cvae::Cvae;
-use crate::data::{learn_rng, split_of, Split};
+use crate::data::{learn_rng, split_of, Split, TestSplit};
 use crate::gpd::{gpd_input, make_batch, scene_split, Gpd, GpdConfig, GpdSample, GPD_CLASSES};
 use crate::infer::{detect_grasps, generate, ObjectCloud};
 use crate::train::TrainConfig;
@@ -152,63 +155,9 @@ pub fn choose(candidates: &[Candidate], select: Select, seed: u64) -> Result<Opt
     })
 }
 
-/// How the chosen grasp fared in simulation.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Outcome {
-    /// Q1 by the farm's trial.
-    pub q1: f64,
-    /// Collides with the scene (false when alone).
-    pub collides: bool,
-    /// Q1 ≥ 0.5 and no collision.
-    pub success: bool,
-}
+pub use crate::judge::{Failure, Judge, Outcome, SceneJudge};
 
-/// The scene a target sits in, for the collision judge.
-pub struct SceneJudge<'a> {
-    /// Geometry of every instance and the table.
-    pub geometry: &'a dexfarm::scene::SceneGeometry,
-    /// The target's instance index (0-based), excluded from the check.
-    pub instance: usize,
-    /// Collision thresholds.
-    pub labels: &'a dexfarm::scene::LabelSpec,
-}
-
-/// Judge a candidate (see the module doc).
-pub fn judge(obj: &PreparedObject, hand: &HandModel, c: &Candidate, scene: Option<&SceneJudge>, q1: &dexfarm::quality::Q1Settings) -> Outcome {
-    let g = &c.detection.grasp;
-    let r = dexfarm::quality::q1(obj, hand, &g.executed(), &q1.for_object(obj));
-    let collides = scene.is_some_and(|s| {
-        let checker = dexfarm::scene::HandChecker::new(hand);
-        let cap = s.labels.clearance_cap_m;
-        // Q2 along the execution: the approach from the pregrasp, the grasp and the squeeze
-        let pre_pose = c.scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
-        let e = checker.check_execution(s.geometry, &pre_pose, &g.pregrasp_q, &c.scene_from_wrist, &g.q, &g.squeeze_q, s.instance, cap, s.labels.approach_configs);
-        s.labels.collides(e.deepest_penetration_m(), e.pregrasp.clearance_m)
-    });
-    Outcome { q1: r.q1, collides, success: r.q1 >= 0.5 && !collides }
-}
-
-/// The 95 % Wilson score interval (the farm's report draws the same).
-pub use dexfarm::plot::wilson;
-
-/// One cell of the table.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct Cell {
-    /// Successful trials.
-    pub successes: usize,
-    /// Trials (targets planned; a plan without a grasp counts as a failure).
-    pub trials: usize,
-}
-
-impl Cell {
-    fn text(&self) -> String {
-        if self.trials == 0 {
-            return "–".into();
-        }
-        let (lo, hi) = wilson(self.successes, self.trials);
-        format!("{:.0} % ({}/{}, 95 % CI {:.0}–{:.0} %)", 100.0 * self.successes as f64 / self.trials as f64, self.successes, self.trials, 100.0 * lo, 100.0 * hi)
-    }
-}
+pub use crate::table::{mcnemar, wilson, Cell, EvalTable, Row};
 
 /// Evaluation settings.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -239,11 +188,14 @@ pub struct EvalConfig {
     /// [`DetectSettings::for_prior`]; the other detections keep `detect` as it is.
     #[serde(default)]
     pub prior_starts: usize,
+    /// The test split the table is reported on; every model must have been trained with it.
+    #[serde(default)]
+    pub test_split: TestSplit,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default(), single_view: SingleView::default(), prior_starts: 0 }
+        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default(), single_view: SingleView::default(), prior_starts: 0, test_split: TestSplit::default() }
     }
 }
 
@@ -277,51 +229,6 @@ pub fn lone_object_view(obj: &PreparedObject, camera: &dexfarm::scene::CameraSpe
     downsample(&cloud, camera.points as usize, &mut rng).points
 }
 
-/// The table: rows ours / ours without the evaluator; columns single-object known hand,
-/// single-object unknown hand, clutter known hand.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct EvalTable {
-    /// `[method][cell]`: methods ours, ours without the evaluator, the contact-map baseline.
-    pub cells: [[Cell; 3]; 3],
-    /// Every trial: (method, cell, target, outcome).
-    pub trials: Vec<(usize, usize, String, Option<Outcome>)>,
-}
-
-const METHODS: [&str; 3] = ["ours (CoSe-CVAE + detection + PointNetGPD++)", "ours without the evaluator (random detected grasp)", "contact-map CVAE (Ω_d > 0.5, no fingers) + fit, best fit (GenDexGrasp-style)"];
-
-impl EvalTable {
-    /// The table as a bar chart: success per cell and method with its 95 % Wilson interval
-    /// (methods without trials left out).
-    pub fn chart(&self, cfg: &EvalConfig) -> dexfarm::plot::Chart {
-        use dexfarm::plot::{Axis, BarSeries, Chart, Data, Format};
-        let cells = vec![format!("single object, known hand ({})", cfg.known_hand), format!("single object, unknown hand ({})", cfg.unknown_hand), format!("clutter, known hand ({})", cfg.known_hand)];
-        let series = METHODS
-            .iter()
-            .zip(&self.cells)
-            .filter(|(_, row)| row.iter().any(|c| c.trials > 0))
-            .map(|(name, row)| BarSeries {
-                name: (*name).into(),
-                values: row.iter().map(|c| if c.trials > 0 { c.successes as f64 / c.trials as f64 } else { 0.0 }).collect(),
-                intervals: Some(row.iter().map(|c| wilson(c.successes, c.trials)).map(|(a, b)| [a, b]).collect()),
-            })
-            .collect();
-        Chart { title: "Simulated grasp success (95 % Wilson intervals)".into(), x: Axis::new("success (fraction of targets)", Format::Fraction), y: Axis::new("cell", Format::Count), data: Data::Bars { categories: cells, series } }
-    }
-
-    /// Markdown, like the paper's Table II.
-    pub fn markdown(&self, cfg: &EvalConfig) -> String {
-        let mut t = format!("| method | single object, known hand ({}) | single object, unknown hand ({}) | clutter, known hand ({}) |\n|---|---|---|---|\n", cfg.known_hand, cfg.unknown_hand, cfg.known_hand);
-        for (m, name) in METHODS.iter().enumerate() {
-            if m == 2 && self.cells[2].iter().all(|c| c.trials == 0) {
-                t += &format!("| {name} | not run (no `--cvae-contact`) | | |\n");
-                continue;
-            }
-            t += &format!("| {name} | {} | {} | {} |\n", self.cells[m][0].text(), self.cells[m][1].text(), self.cells[m][2].text());
-        }
-        t
-    }
-}
-
 /// A dataset object as a prepared object: the built-in object of that id, else the dataset's
 /// own mesh (`meshes/ID.obj`, with `meshes/ID_convex.obj` as its collision shape).
 pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
@@ -345,29 +252,58 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
     let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| dexfarm::hand::HandModel::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
     let unknown = ds.hand(&cfg.unknown_hand).cloned().or_else(|_| dexfarm::hand::HandModel::resolve(&cfg.unknown_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
     let labels = ds.manifest.settings.spec.labels.clone();
-    let q1s = dexfarm::quality::Q1Settings::default();
-    let detect = cfg.detect.clone();
+    let judge_by = Judge::of(&ds);
+    // the detection labels its grasps (contacts, approach) as the farm labelled the dataset's
+    let mut detect = cfg.detect.clone();
+    detect.label.contact_threshold_m = judge_by.synth.contact_threshold_m;
+    detect.label.approach = judge_by.synth.approach.clone();
     let models = Models { cvae, gpd: Some((gpd.0, &gpd.1.model)) };
     let baseline = contact.map(|c| Models { cvae: c, gpd: None });
     let mut table = EvalTable::default();
-    let record = |table: &mut EvalTable, m: usize, cell: usize, name: String, o: Option<Outcome>| {
-        table.cells[m][cell].trials += 1;
-        table.cells[m][cell].successes += usize::from(o.is_some_and(|o| o.success));
-        progress(&format!("{} cell {cell} {name}: {}", ["ours", "random", "contact-map baseline"][m], o.map_or("no grasp".to_string(), |o| format!("Q1 {:.2}, collides {}, success {}", o.q1, o.collides, o.success))));
-        table.trials.push((m, cell, name, o));
+    let record = |table: &mut EvalTable, row: Row, cell: usize, name: &str, o: Option<Outcome>| {
+        let q1 = |o: &Outcome| o.q1.map_or("not simulated".to_string(), |q| format!("{q:.2}"));
+        progress(&format!("{row:?} cell {cell} {name}: {}", o.map_or("no detection".to_string(), |o| format!("Q1 {}, collides {}, {}", q1(&o), o.collides, o.failure.map_or("success", Failure::name)))));
+        table.record(row, cell, name.to_string(), o);
     };
+    // ours' candidates, every one judged: the evaluator's choice, a random draw, the best map
+    // fit, the oracle and the expected random candidate all read the same verdicts
+    let record_ours = |table: &mut EvalTable, cell: usize, name: &str, p: &Plan, seed: u64, judge_one: &dyn Fn(&Candidate) -> Outcome| -> Result<()> {
+        let outcomes: Vec<Outcome> = p.candidates.iter().map(judge_one).collect();
+        for (row, select) in [(Row::Ours, Select::Evaluator), (Row::Random, Select::Random), (Row::BestFit, Select::BestFit)] {
+            record(table, row, cell, name, choose(&p.candidates, select, seed)?.map(|i| outcomes[i]));
+        }
+        let oracle = outcomes.iter().find(|o| o.success).copied().or_else(|| choose(&p.candidates, Select::Evaluator, seed).ok().flatten().map(|i| outcomes[i]));
+        record(table, Row::Oracle, cell, name, oracle);
+        table.all_collide[cell] += usize::from(!outcomes.is_empty() && outcomes.iter().all(|o| o.failure == Some(Failure::Collision)));
+        let e = &mut table.expected_random[cell];
+        e.trials += 1;
+        e.sum += if outcomes.is_empty() { 0.0 } else { outcomes.iter().filter(|o| o.success).count() as f64 / outcomes.len() as f64 };
+        Ok(())
+    };
+    // every model left out the table's test objects and scenes
+    let test = &cfg.test_split;
+    let runs = [("the CVAE", Some(&cvae.1.data.test_split)), ("the evaluator", Some(&gpd.1.data.test_split)), ("the contact-map CVAE", contact.map(|c| &c.1.data.test_split))];
+    for (what, split) in runs {
+        if let Some(split) = split {
+            anyhow::ensure!(split == test, "eval: {what} run was trained with test split {split:?}, the evaluation uses {test:?}: a model trained on test objects (runs made before the test split record fraction 0) cannot be judged on them; retrain it");
+        }
+    }
+    let all_objects = ds.objects()?;
+    test.check_categories(all_objects.iter().map(|o| o.category.as_str()), data)?;
+    let category: std::collections::HashMap<String, String> = all_objects.iter().map(|o| (o.object_id.clone(), o.category.clone())).collect();
+    let is_test = |id: &str| category.get(id).is_some_and(|c| test.holds(id, c));
     let (ccfg_seed, ccfg_val) = (cvae.1.seed, cvae.1.data.val_fraction);
     // the known hand's grasps of the CVAE's training objects, as detection starts
     let prior = if cfg.prior_starts > 0 {
-        let p = WristPrior::from_known(ds.valid_maps(&known.name, &|id| split_of(ccfg_seed, id, ccfg_val) == Split::Train)?.known_grasps());
+        let p = WristPrior::from_known(ds.valid_maps(&known.name, &|id| category.get(id).is_some_and(|c| split_of(ccfg_seed, id, c, ccfg_val, test) == Split::Train))?.known_grasps());
         progress(&format!("wrist prior: {} valid {} grasps of training objects, {} starts per map", p.entries.len(), known.name, cfg.prior_starts));
         Some(p)
     } else {
         None
     };
     let known_prior = prior.as_ref().map(|p| (p, cfg.prior_starts));
-    // held-out objects alone
-    let objects: Vec<_> = ds.objects()?.into_iter().filter(|o| split_of(ccfg_seed, &o.object_id, ccfg_val) == Split::Val).take(cfg.objects).collect();
+    // test objects alone
+    let objects: Vec<_> = all_objects.iter().filter(|o| test.holds(&o.object_id, &o.category)).take(cfg.objects).collect();
     for o in &objects {
         let obj = dataset_object(data, &o.object_id)?;
         let cloud = ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() };
@@ -380,44 +316,43 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
             let crop = labels.crop_for(&hand.name);
             let hand_prior = if cell == 0 { known_prior } else { None };
             let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, Select::Evaluator, &detect, hand_prior)?;
-            for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
-                let out = choose(&p.candidates, select, cfg.seed)?.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
-                record(&mut table, m, cell, o.object_id.clone(), out);
-            }
+            let judge_one = |c: &Candidate| judge_by.judge(&obj, hand, &c.detection.grasp, &c.scene_from_wrist, None);
+            record_ours(&mut table, cell, &o.object_id, &p, cfg.seed, &judge_one)?;
             if let Some(bm) = &baseline {
                 let p = plan(bm, hand, &target, cfg.maps, cfg.seed, &crop, Select::BestFit, &detect, None)?;
-                let out = p.chosen.map(|i| judge(&obj, hand, &p.candidates[i], None, &q1s));
-                record(&mut table, 2, cell, o.object_id.clone(), out);
+                record(&mut table, Row::Baseline, cell, &o.object_id, p.chosen.map(|i| judge_one(&p.candidates[i])));
             }
         }
     }
-    // held-out scenes with the known hand
-    let objects_by_id: std::collections::HashMap<String, _> = ds.objects()?.into_iter().map(|o| (o.object_id.clone(), o)).collect();
-    let scenes: Vec<_> = ds.scenes().filter_map(|s| s.ok()).filter(|s| scene_split(gpd.1.seed, s.scene_id, gpd.1.data.val_fraction) == Split::Val).take(cfg.scenes).collect();
+    // the test objects in the test scenes, with the known hand
+    let objects_by_id: std::collections::HashMap<&str, _> = all_objects.iter().map(|o| (o.object_id.as_str(), o)).collect();
+    let scenes: Vec<_> = ds.scenes().filter_map(|s| s.ok()).filter(|s| scene_split(gpd.1.seed, s.scene_id, gpd.1.data.val_fraction, test) == Split::Test).take(cfg.scenes).collect();
     let crop = labels.crop_for(&known.name);
     for s in &scenes {
         let prepared: Vec<PreparedObject> = s.instance_object_id.iter().map(|id| dataset_object(data, id)).collect::<Result<_>>()?;
         let drops: Vec<dexfarm::scene::DropObject> = prepared.iter().map(dexfarm::scene::DropObject::new).collect();
         let geo_in: Vec<(&PreparedObject, &dexfarm::scene::DropObject, Pose)> = prepared.iter().zip(&drops).zip(&s.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
         let geometry = dexfarm::scene::SceneGeometry::new(&geo_in);
+        let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops.iter().zip(&s.instance_scene_from_object).map(|(d, p)| (d, *p)).collect();
         for (k, id) in s.instance_object_id.iter().enumerate() {
-            let row = objects_by_id.get(id).with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
+            if !is_test(id) {
+                continue; // a target must be an object no model has seen
+            }
+            let row = objects_by_id.get(id.as_str()).with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
             let cloud = ObjectCloud { object_id: id.clone(), points: row.points.clone() };
             let target = Target { obj: &prepared[k], cloud: &cloud, scene_from_object: s.instance_scene_from_object[k], scene_cloud: &s.cloud_points };
-            let sj = SceneJudge { geometry: &geometry, instance: k, labels: &labels };
+            let sj = SceneJudge { geometry: &geometry, piles: &piles, instance: k };
             let seed = cfg.seed ^ s.scene_id;
             let on_table = DetectSettings { plane: Some(dexfarm::detect::Plane::table(&s.instance_scene_from_object[k], 0.01)), ..detect.clone() };
             // the target's own grasps are left out of the prior (a scene may hold training objects)
             let own_out = prior.as_ref().map(|p| WristPrior { entries: p.entries.iter().filter(|e| e.object_id.as_deref() != Some(id.as_str())).cloned().collect() });
             let p = plan(&models, &known, &target, cfg.maps, seed, &crop, Select::Evaluator, &on_table, own_out.as_ref().map(|p| (p, cfg.prior_starts)))?;
-            for (m, select) in [(0usize, Select::Evaluator), (1, Select::Random)] {
-                let out = choose(&p.candidates, select, seed)?.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
-                record(&mut table, m, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
-            }
+            let name = format!("scene {} #{}", s.scene_id, k + 1);
+            let judge_one = |c: &Candidate| judge_by.judge(&prepared[k], &known, &c.detection.grasp, &c.scene_from_wrist, Some(&sj));
+            record_ours(&mut table, 2, &name, &p, seed, &judge_one)?;
             if let Some(bm) = &baseline {
                 let p = plan(bm, &known, &target, cfg.maps, seed, &crop, Select::BestFit, &on_table, None)?;
-                let out = p.chosen.map(|i| judge(&prepared[k], &known, &p.candidates[i], Some(&sj), &q1s));
-                record(&mut table, 2, 2, format!("scene {} #{}", s.scene_id, k + 1), out);
+                record(&mut table, Row::Baseline, 2, &name, p.chosen.map(|i| judge_one(&p.candidates[i])));
             }
         }
     }

@@ -49,11 +49,17 @@ fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
     for scene in ds.scenes() {
         total += ds.scene_grasps_of(&scene.expect("scene")).expect("grasps").iter().filter(|g| g.grasp.hand == "dlr_hit2").count();
     }
-    assert_eq!(d.train.len() + d.val.len() + d.dropped, total);
+    assert_eq!(d.train.len() + d.val.len() + d.dropped + d.test_rows, total);
+    assert!(d.test_rows > 0, "the test split leaves rows out");
     let val_scenes: std::collections::BTreeSet<u64> = d.val.iter().map(|s| s.scene_id).collect();
+    let test = data_cfg().test_split;
+    let category: std::collections::HashMap<String, String> = ds.objects().expect("objects").into_iter().map(|o| (o.object_id, o.category)).collect();
+    for s in d.train.iter().chain(&d.val) {
+        assert!(!test.holds(&s.object_id, &category[&s.object_id]) && !test.holds_scene(s.scene_id), "a test object or scene in the data: scene {} object {}", s.scene_id, s.object_id);
+    }
     for s in &d.train {
         assert!(!val_scenes.contains(&s.scene_id), "scene {} in both splits", s.scene_id);
-        assert_eq!(split_of(7, &s.object_id, 0.3), Split::Train, "held-out object {} trained on", s.object_id);
+        assert_eq!(split_of(7, &s.object_id, &category[&s.object_id], 0.3, &test), Split::Train, "held-out object {} trained on", s.object_id);
         assert_eq!(s.hand_xyz.len(), 64 * 3);
         assert_eq!(s.scene_xyz.len(), 64 * 3);
     }
@@ -194,6 +200,10 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     let a = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|l| println!("{l}")).expect("eval");
     let b = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|_| {}).expect("eval again");
     assert_eq!(a, b, "eval is deterministic for a seed");
+    // models trained with another test split (here: the evaluation's has none) are refused
+    let other = EvalConfig { test_split: dexfarm_learn::data::TestSplit::none(), ..cfg.clone() };
+    let e = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), None, &other, &|_| {}).err().expect("another test split is refused").to_string();
+    assert!(e.contains("the CVAE run was trained with test split") && e.contains("retrain"), "{e}");
     // with starts from the known hand's training grasps: the unknown hand's cell and the
     // baseline's row (which never get a prior) are unchanged
     let with_prior = EvalConfig { prior_starts: 2, ..cfg.clone() };
@@ -214,8 +224,36 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     }
     assert!(a.cells[0][0].trials == 1 && a.cells[0][1].trials == 1, "one held-out object, both hands");
     assert!(a.cells[0][2].trials >= 1, "a held-out scene's instances");
-    assert_eq!(a.trials.len(), 3 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials));
-    println!("{}", a.markdown(&cfg));
+    // per target: ours, the random draw, the best fit, the oracle (the same candidates) and the baseline
+    assert_eq!(a.trials.len(), 5 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials));
+    use dexfarm_learn::plan::Row;
+    for cell in 0..3 {
+        let n = a.cells[0][cell].trials;
+        let oracle = a.cells[Row::Oracle as usize][cell].successes;
+        for r in [Row::Ours, Row::Random, Row::BestFit] {
+            assert_eq!(a.cells[r as usize][cell].trials, n);
+            assert!(a.cells[r as usize][cell].successes <= oracle, "no choice among the candidates beats the oracle");
+        }
+        let e = &a.expected_random[cell];
+        assert_eq!(e.trials, n);
+        assert!(e.sum >= 0.0 && e.sum <= oracle as f64 + 1e-12, "the expected random candidate is at most the oracle");
+        // every trial's cause is counted once
+        for r in Row::SHOWN {
+            let (ok, causes, none) = a.causes(r, cell);
+            assert_eq!(ok, a.cells[r as usize][cell].successes);
+            assert_eq!(ok + causes.iter().sum::<usize>() + none, a.cells[r as usize][cell].trials);
+        }
+    }
+    // McNemar's exact test against hand-computed values: b = 0, c = 6 → 2/64; b = 1, c = 5 → 2·7/64
+    assert!((dexfarm_learn::plan::mcnemar(0, 6) - 2.0 / 64.0).abs() < 1e-12);
+    assert!((dexfarm_learn::plan::mcnemar(1, 5) - 14.0 / 64.0).abs() < 1e-12);
+    assert_eq!(dexfarm_learn::plan::mcnemar(3, 3), 1.0);
+    assert_eq!(dexfarm_learn::plan::mcnemar(0, 0), 1.0);
+    let md = a.markdown(&cfg);
+    assert!(md.contains("oracle") && md.contains("best map fit") && md.contains("expected") && md.contains("McNemar"), "{md}");
+    let causes = a.causes_markdown(&cfg);
+    assert!(causes.contains("no detection") && causes.contains("slip"), "{causes}");
+    println!("{md}\n{causes}");
     // the table as a chart: its cells and methods are named, the title drawn
     let svg = a.chart(&cfg).svg((1000, 420)).expect("svg");
     for want in ["Simulated grasp success", "single object, unknown hand", "clutter, known hand", "ours without the evaluator"] {
@@ -327,4 +365,103 @@ fn a_wrist_prior_from_a_dataset_holds_its_valid_grasps_of_kept_objects() {
     assert!(!got.is_empty(), "the test dataset has valid grasps of two fingers");
     println!("{} of the dataset's valid grasps in the prior", got.len());
     assert!(WristPrior::from_known(ds.valid_maps("no_such_hand", &kept).expect("valid maps").known_grasps()).entries.is_empty());
+}
+
+/// The farm's labelling of a configuration (wrist pose in the object frame, joints): what a
+/// detection returns for it, with the dataset's synthesis settings.
+fn relabel(ds: &dexfarm::dataset::Dataset, obj: &dexfarm::assets::PreparedObject, hand: &dexfarm::hand::HandModel, object_from_wrist: &dexfarm::math::Pose, q: &[f64]) -> dexfarm::grasp::Grasp {
+    let settings = dexfarm::grasp::SynthSettings { q1: None, ..ds.manifest.settings.synth.clone() };
+    let sdf = dexfarm::grasp::ObjectSdf::new(obj);
+    let mut energy = dexfarm::grasp::GraspEnergy::new(hand, &sdf, &obj.cloud.points, settings.weights);
+    let synth = dexfarm::grasp::Synthesizer::new(obj, hand, &sdf, settings);
+    synth.label_config(&mut energy, 0, &dexfarm::grasp::x_from_pose(object_from_wrist, q), &[], 0.0)
+}
+
+/// A farm dataset with positives that the farm lifted in their piles (the CI spec on one object
+/// of every built-in category, 8 grasps each: 4 class-2 scene grasps lifted, 3 of them held).
+fn judge_dataset() -> &'static Path {
+    static D: OnceLock<PathBuf> = OnceLock::new();
+    D.get_or_init(|| common::farm_dataset_with("judge", false, &["--per-category", "1", "--grasps-per-object", "8"]))
+}
+
+#[test]
+fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
+    use dexfarm::io::{read_parquet, Cols};
+    use dexfarm::math::Pose;
+    use dexfarm_learn::judge::{Failure, Judge, SceneJudge};
+    use dexfarm_learn::plan::dataset_object;
+    let data = judge_dataset();
+    let ds = dexfarm::dataset::Dataset::open(data).expect("dataset");
+    let judge = Judge::of(&ds);
+    let hand = ds.hand("dlr_hit2").expect("hand").clone();
+    let object = |id: &str| dataset_object(data, id).expect("object");
+    // alone: the farm's labelling of a dataset grasp's configuration, judged, is the dataset's
+    // `valid`, and Q1 v2 of the same execution is the dataset's, bit for bit
+    let mut grasps: Vec<_> = ds.object_grasps().expect("grasps").values().filter(|g| g.hand == hand.name).cloned().collect();
+    grasps.sort_by_key(|g| g.grasp_id);
+    let (mut agree, mut valid_seen) = (0, None);
+    for og in grasps.iter().take(24) {
+        let obj = object(&og.object_id);
+        let g = relabel(&ds, &obj, &hand, &og.object_from_wrist, &og.q);
+        let o = judge.judge(&obj, &hand, &g, &g.object_from_wrist, None);
+        assert_eq!(o.success, og.valid, "grasp {}: judged {o:?}, the dataset says valid = {}", og.grasp_id, og.valid);
+        assert_eq!(o.success, o.failure.is_none());
+        if let Some(q1) = o.q1 {
+            assert_eq!(q1, og.q1, "grasp {}: Q1 v2 of the same execution", og.grasp_id);
+        }
+        agree += 1;
+        if og.valid && valid_seen.is_none() {
+            valid_seen = Some((og.clone(), obj, g));
+        }
+    }
+    assert_eq!(agree, 24);
+    let (_, obj, g) = valid_seen.expect("a valid grasp among the first 24");
+    // in the pile: every class-2 grasp the farm lifted is judged as the farm's lift went, and
+    // grasps the farm classed as collisions fail as such before any simulation
+    let scenes: Vec<_> = ds.scenes().collect::<Result<_, _>>().expect("scenes");
+    let (mut lifted, mut collided) = (0, 0);
+    for (shard, f) in ds.files("scene_grasps").iter().enumerate() {
+        let rows = ds.read_scene_grasps(f).expect("scene grasps");
+        let b = read_parquet(f, Some(&["lift_checked", "lift_success"])).expect("lift columns");
+        let c = Cols(&b);
+        let (checked, held) = (c.bool("lift_checked").expect("col"), c.bool("lift_success").expect("col"));
+        for (r, row) in rows.iter().enumerate() {
+            let want_lift = row.class == 2 && checked[r];
+            if row.grasp.hand != hand.name || !(want_lift || (row.class == 0 && collided < 3)) {
+                continue;
+            }
+            let scene = scenes.iter().find(|s| s.shard == shard && s.scene_id == row.scene_id).expect("the grasp's scene");
+            let prepared: Vec<_> = scene.instance_object_id.iter().map(|id| object(id)).collect();
+            let drops: Vec<_> = prepared.iter().map(dexfarm::scene::DropObject::new).collect();
+            let geo_in: Vec<_> = prepared.iter().zip(&drops).zip(&scene.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
+            let geometry = dexfarm::scene::SceneGeometry::new(&geo_in);
+            let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops.iter().zip(&scene.instance_scene_from_object).map(|(d, p)| (d, *p)).collect();
+            let k = row.instance as usize - 1;
+            let sj = SceneJudge { geometry: &geometry, piles: &piles, instance: k };
+            let gk = relabel(&ds, &prepared[k], &hand, &row.grasp.object_from_wrist, &row.grasp.q);
+            let o = judge.judge(&prepared[k], &hand, &gk, &row.scene_from_wrist, Some(&sj));
+            if want_lift {
+                assert_eq!(o.success, held[r], "scene {} grasp {}: judged {o:?}, the farm's lift held = {}", row.scene_id, row.grasp.grasp_id, held[r]);
+                assert!(o.lift.is_some(), "a class-2 grasp is lifted");
+                lifted += 1;
+            } else {
+                assert!(!o.success && o.collides && o.failure == Some(Failure::Collision) && o.q1.is_none(), "a collision grasp: {o:?}");
+                collided += 1;
+            }
+        }
+    }
+    assert!(lifted >= 2 && collided == 3, "lifted {lifted}, collided {collided}");
+    // the valid grasp's wrist 30 cm further from the object: nothing touches
+    let t = g.object_from_wrist.translation.vector;
+    let far = Pose::from_parts((t + t.normalize() * 0.3).into(), g.object_from_wrist.rotation);
+    let gf = relabel(&ds, &obj, &hand, &far, &g.q);
+    let o = judge.judge(&obj, &hand, &gf, &gf.object_from_wrist, None);
+    assert!(gf.contact_fingers == 0 && !gf.palm_contact, "a hand 30 cm away touches nothing");
+    assert_eq!((o.success, o.failure, o.q1), (false, Some(Failure::NoContact), None), "{o:?}");
+    // and 3 cm closer: it sinks into the object
+    let near = Pose::from_parts((t - t.normalize() * 0.03).into(), g.object_from_wrist.rotation);
+    let gn = relabel(&ds, &obj, &hand, &near, &g.q);
+    let o = judge.judge(&obj, &hand, &gn, &gn.object_from_wrist, None);
+    assert!(gn.max_penetration_m > 0.001, "3 cm closer, the hand is inside the object");
+    assert_eq!((o.success, o.failure), (false, Some(Failure::Penetration)), "{o:?}");
 }

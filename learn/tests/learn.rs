@@ -349,6 +349,29 @@ fn loader_splits_by_object_and_streams_every_map() {
         }
     }
     assert!(data.maps[0] > 0 && data.maps[1] > 0, "both splits have maps: {:?}", data.maps);
+    // the test objects' maps are counted, never streamed into training or validation
+    for (o, split) in data.objects.iter().zip(&data.split) {
+        assert_eq!(*split == Split::Test, data_cfg().test_split.holds(&o.object_id, &o.category), "{}: the test split is the id's alone", o.object_id);
+        if let Some(s) = seen.get(&o.object_id) {
+            assert_ne!(*s, Split::Test);
+        }
+    }
+    assert!(data.split.contains(&Split::Test) && data.maps[2] > 0, "the CI dataset has test objects with maps: {:?}", data.maps);
+    assert!(seen.keys().all(|id| data.objects.iter().any(|o| &o.object_id == id && !data_cfg().test_split.holds(id, &o.category))), "a test object streamed");
+    // the category split: a whole category is left out, whatever its ids draw; a misspelt
+    // category is refused, naming the dataset
+    let cat = data.objects[0].category.clone();
+    let by_category = DataConfig { test_split: dexfarm_learn::data::TestSplit { categories: vec![cat.clone()], ..Default::default() }, ..data_cfg() };
+    let c = MapData::open(d, &by_category, 11).expect("open with a category split");
+    for (o, split) in c.objects.iter().zip(&c.split) {
+        if o.category == cat {
+            assert_eq!(*split, Split::Test, "{} is of the held-out category {cat}", o.object_id);
+        }
+    }
+    let typo = DataConfig { test_split: dexfarm_learn::data::TestSplit { categories: vec!["mgu".into()], ..Default::default() }, ..data_cfg() };
+    let e = MapData::open(d, &typo, 11).err().expect("an unknown category is refused").to_string();
+    assert!(e.contains("`mgu`") && e.contains(&d.display().to_string()), "{e}");
+    assert!(dexfarm_learn::data::TestSplit::from_options(Some(1.5), None, None).is_err(), "a fraction above 1 is refused");
     assert_eq!(total, data.maps[0] + data.maps[1]);
     // the split depends on the seed and the object id only
     let again = MapData::open(d, &data_cfg(), 11).expect("open");

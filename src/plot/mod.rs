@@ -302,11 +302,16 @@ impl Chart {
 /// The 95 % Wilson score interval `(low, high)` of `k` successes in `n` trials; `(0, 1)` for
 /// no trials.
 pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    wilson_rate(if n == 0 { 0.0 } else { k as f64 / n as f64 }, n)
+}
+
+/// The 95 % Wilson score interval of a rate `p` observed on `n` trials ([`wilson`] for a rate
+/// that is not a count over `n`, e.g. a mean of per-trial fractions; (0, 1) when `n` is 0).
+pub fn wilson_rate(p: f64, n: usize) -> (f64, f64) {
     if n == 0 {
         return (0.0, 1.0);
     }
     let (z, nf) = (1.959_963_985, n as f64);
-    let p = k as f64 / nf;
     let den = 1.0 + z * z / nf;
     let centre = (p + z * z / (2.0 * nf)) / den;
     let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / den;

@@ -102,12 +102,15 @@ enum Cmd {
         /// Dataset (with scenes).
         #[arg(long)]
         data: PathBuf,
-        /// Held-out objects per single-object cell, at most.
+        /// Test objects per single-object cell, at most.
         #[arg(long, default_value_t = 8)]
         objects: usize,
-        /// Held-out scenes, at most.
+        /// Test scenes, at most (their instances of test objects are the clutter targets).
         #[arg(long, default_value_t = 4)]
         scenes: usize,
+        /// The test split the models were trained with.
+        #[command(flatten)]
+        test: dexfarm_learn::data::TestSplitArgs,
         /// Maps per target.
         #[arg(short = 'n', long, default_value_t = 8)]
         n: usize,
@@ -224,7 +227,8 @@ fn main() -> ExitCode {
                     None => println!("no map gave a grasp of {}; {}", hand.name, f.display()),
                 }
             }
-            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, n, seed, out, single_view, prior_starts } => {
+            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, test, n, seed, out, single_view, prior_starts } => {
+                let test_split = test.split()?;
                 let (ccfg, cm) = load_run(&cvae, &device)?;
                 anyhow::ensure!(ccfg.data.target == dexfarm_learn::data::MapTarget::Semantic, "--cvae: {} learns contact maps; give it as --cvae-contact", cvae.display());
                 let (gcfg, gm) = dexfarm_learn::gpd::load_gpd_run(&gpd, &device)?;
@@ -232,9 +236,9 @@ fn main() -> ExitCode {
                 if let (Some((c, _)), Some(p)) = (&contact, &cvae_contact) {
                     anyhow::ensure!(c.data.target == dexfarm_learn::data::MapTarget::Contact, "--cvae-contact: {} was not trained with --target contact", p.display());
                 }
-                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, prior_starts, ..Default::default() };
+                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, prior_starts, test_split, ..Default::default() };
                 let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), contact.as_ref().map(|(c, m)| (m, c)), &cfg, &|l| eprintln!("{l}"))?;
-                let md = t.markdown(&cfg);
+                let md = format!("{}\nHow the trials ended (the judge's failure causes, `dexfarm_learn::judge`):\n\n{}", t.markdown(&cfg), t.causes_markdown(&cfg));
                 let mut p = out.clone().into_os_string();
                 p.push(".md");
                 std::fs::write(&p, &md)?;

@@ -53,6 +53,9 @@ struct RunArgs {
     /// Fraction held out: of the objects (CVAE), of the scenes and the objects (evaluator).
     #[arg(long)]
     val_fraction: Option<f64>,
+    /// The test split (`infer eval` must be given the same).
+    #[command(flatten)]
+    test: dexfarm_learn::data::TestSplitArgs,
     /// Master seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -158,8 +161,9 @@ fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     set_if(&mut cfg.lr, a.lr);
     set_if(&mut cfg.data.hand, a.hand);
     set_if(&mut cfg.data.val_fraction, a.val_fraction);
+    cfg.data.test_split = a.test.split()?;
     let data = GpdData::open(&a.data, &cfg.data, &cfg.model, cfg.seed)?;
-    println!("scene grasps: train {:?} (per class 0/1/2), validation {:?}, dropped (held-out objects in training scenes) {}", data.counts(dexfarm_learn::data::Split::Train), data.counts(dexfarm_learn::data::Split::Val), data.dropped);
+    println!("scene grasps: train {:?} (per class 0/1/2), validation {:?}, dropped (held-out objects in training scenes) {}, left out for the test split {}", data.counts(dexfarm_learn::data::Split::Train), data.counts(dexfarm_learn::data::Split::Val), data.dropped, data.test_rows);
     let bar = bar()?;
     let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
     let (history, model) = train_gpd(&cfg, &data, &a.out, a.resume, progress)?;
@@ -192,6 +196,7 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     set_if(&mut cfg.model.direct_anchors, a.direct_anchors);
     set_if(&mut cfg.data.hand, a.run.hand);
     set_if(&mut cfg.data.val_fraction, a.run.val_fraction);
+    cfg.data.test_split = a.run.test.split()?;
     cfg.data.only_valid = !a.all_grasps;
     cfg.data.rotate = !a.no_rotate;
     cfg.data.target = match a.target.as_str() {
@@ -211,7 +216,7 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     std::fs::write(a.run.out.join("metrics.md"), &t)?;
     let maps = dexfarm_learn::plot::sampled_maps(&a.run.out, &model, &cfg, &data, 4)?;
     dexfarm_learn::train::write_page(&a.run.out, &cfg, &history, &maps)?;
-    println!("{} epochs; train maps {}, validation maps {}", history.len(), data.maps[0], data.maps[1]);
+    println!("{} epochs; train maps {}, validation maps {}, test maps left out {}", history.len(), data.maps[0], data.maps[1], data.maps[2]);
     println!("{t}");
     println!("run: {} (index.html, model.safetensors, loss.png, metrics.json)", a.run.out.display());
     Ok(())
