@@ -5,6 +5,8 @@
 //! synthesized grasp (`docs/PIPELINE.md`).
 //!
 //! `cargo run --release --example detect -- [--grasps-per-object 4] [--types power=1] …`;
+//! `--executed` measures issue #30's detection figures (maps of valid grasps, the detections'
+//! validity by Q1 v2 and the approach);
 //! `--help` lists the detection settings and experiments it can switch.
 use std::time::Instant;
 
@@ -19,8 +21,8 @@ use dexfarm::hand::builtin;
 use dexfarm::labels::{fingers_in_map, grasp_type, GraspType};
 
 /// One detection: (hand, type of the synthesized grasp, wrist error m, rotation error °, same
-/// fingers, map IoU, coverage RMS m, time ms).
-type Row = (&'static str, GraspType, f64, f64, bool, f64, f64, f64);
+/// fingers, map IoU, coverage RMS m, time ms, valid: None without `--executed`).
+type Row = (&'static str, GraspType, f64, f64, bool, f64, f64, f64, Option<bool>);
 
 /// Distance (m) and rotation angle (°) between two wrist poses.
 fn wrist_error(a: &dexfarm::math::Pose, b: &dexfarm::math::Pose) -> (f64, f64) {
@@ -113,6 +115,14 @@ struct Args {
     /// Fit each start alone and keep the lowest synthesis energy.
     #[arg(long)]
     pick_energy: bool,
+    /// Issue #30's detection figures: maps only from valid grasps (synthesized with Q1 v2: Q1 ≥
+    /// 0.5, penetration and self-overlap ≤ 1 mm, a clear approach), and every detected grasp
+    /// labelled the same way; the table adds the valid fraction of the detections.
+    #[arg(long)]
+    executed: bool,
+    /// Detection setting `polish`: the synthesis' penetration polish on every fitted grasp.
+    #[arg(long)]
+    polish: bool,
 }
 
 fn parse_type(s: &str) -> Result<(GraspType, f64), String> {
@@ -129,8 +139,11 @@ fn main() {
     let verbose = args.verbose;
     let use_palm = args.palm;
     let d = DetectSettings::default();
-    let settings = DetectSettings { facing_cos: args.facing_cos, joints_first_iterations: args.joints_first, w_pen: args.w_pen.unwrap_or(d.w_pen), cover_normal_m: args.cover_normal_m.unwrap_or(d.cover_normal_m), cover_tangent_m: args.cover_tangent_m.unwrap_or(d.cover_tangent_m), ..d };
+    let settings = DetectSettings { facing_cos: args.facing_cos, joints_first_iterations: args.joints_first, w_pen: args.w_pen.unwrap_or(d.w_pen), cover_normal_m: args.cover_normal_m.unwrap_or(d.cover_normal_m), cover_tangent_m: args.cover_tangent_m.unwrap_or(d.cover_tangent_m), polish: args.polish, ..d };
     let mut rows: Vec<Row> = Vec::new();
+    // with --executed, per detection: (hand, penetration > 1 mm, self-overlap > 1 mm, approach
+    // not clear, Q1 v2 < 0.5)
+    let mut why: Vec<(&'static str, [bool; 4])> = Vec::new();
     let prior_k = args.prior;
     let prior_per_object = args.prior_grasps;
     let own_only = args.prior_self;
@@ -164,12 +177,14 @@ fn main() {
             }
             prior.entries.extend(from_data.entries.iter().filter(|e| e.object_id.as_deref() != Some(o.entry.name.as_str())).cloned());
             let sdf = ObjectSdf::new(o);
-            let synth = SynthSettings { iterations: 2000, q1: None, seed: 5, type_mix: type_mix.clone(), ..Default::default() };
+            // with --executed, Q1 v2 labels the synthesized grasps and the detected ones
+            let q1 = if args.executed { SynthSettings::default().q1 } else { None };
+            let synth = SynthSettings { iterations: 2000, q1, seed: 5, type_mix: type_mix.clone(), ..Default::default() };
             let grasps = synthesize(o, &hand, &synth, per_object);
-            let det = Detector::new(o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..settings.clone() });
+            let det = Detector::new(o, &hand, &sdf, DetectSettings { label: SynthSettings { q1, ..Default::default() }, ..settings.clone() });
             let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, synth.weights);
             let hop_det = hops.map(|_| hopper(o, &hand, &sdf, &settings, args.hop_iterations));
-            for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).len() >= 2) {
+            for g in grasps.iter().filter(|g| g.max_penetration_m <= 0.001 && fingers_in_map(&g.contact_semantic).len() >= 2 && (!args.executed || g.valid)) {
                 let t0 = Instant::now();
                 let palm_map = use_palm.then_some(&g.palm_map[..]);
                 // experiment: start from the true wrist moved 2 cm along its x axis, open joints
@@ -246,12 +261,16 @@ fn main() {
                     }
                     println!("{hname} {} #{}: {} fingers {fingers:05b} palm {palm}: {:.1} mm {dr:.1}° IoU {:.2} cost {:.2e} (at the truth {:.2e}; from the true wrist, open joints: {e2_mm:.1} mm {r2:.1}° IoU {:.2} cost {:.2e})", o.entry.name, g.index, t.name(), dt * 1e3, d.map_iou, d.cost, own.cost, open.map_iou, open.cost);
                 }
-                rows.push((hname, t, dt, dr, s, d.map_iou, d.coverage_rms_m, ms));
+                rows.push((hname, t, dt, dr, s, d.map_iou, d.coverage_rms_m, ms, args.executed.then_some(d.grasp.valid)));
+                if args.executed {
+                    let q1 = d.grasp.q1.map_or(0.0, |r| r.q1);
+                    why.push((hname, [d.grasp.max_penetration_m > synth.valid_max_penetration_m, d.grasp.self_penetration_m > synth.valid_max_self_penetration_m, !d.grasp.approach.clear, q1 < 0.5]));
+                }
             }
         }
     }
-    println!("| hand | grasp type | maps | recovered (1 cm, 10°, same fingers) | same fingers | median wrist error | median rotation error | median map IoU | median coverage RMS | median time per map |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("| hand | grasp type | maps | recovered (1 cm, 10°, same fingers) | same fingers | median wrist error | median rotation error | median map IoU | median coverage RMS | median time per map | valid (Q1 v2, clear approach) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for hname in builtin::names() {
         let types: Vec<Option<GraspType>> = std::iter::once(None).chain(GraspType::ALL.into_iter().map(Some)).collect();
         for t in types {
@@ -263,8 +282,14 @@ fn main() {
             let same = sel.iter().filter(|r| r.4).count();
             let rec = sel.iter().filter(|r| r.4 && r.2 < 0.01 && r.3 < 10.0).count();
             let med = |f: &dyn Fn(&&Row) -> f64| median(sel.iter().map(f).collect());
+            let valid = if args.executed {
+                let v = sel.iter().filter(|r| r.8 == Some(true)).count();
+                format!("{v} ({:.0} %)", 100.0 * v as f64 / n as f64)
+            } else {
+                "– (`--executed`)".into()
+            };
             println!(
-                "| {hname} | {} | {n} | {rec} ({:.0} %) | {same} ({:.0} %) | {:.1} mm | {:.1}° | {:.2} | {:.1} mm | {:.0} ms |",
+                "| {hname} | {} | {n} | {rec} ({:.0} %) | {same} ({:.0} %) | {:.1} mm | {:.1}° | {:.2} | {:.1} mm | {:.0} ms | {valid} |",
                 t.map_or("all", |t| t.name()),
                 100.0 * rec as f64 / n as f64,
                 100.0 * same as f64 / n as f64,
@@ -275,6 +300,24 @@ fn main() {
                 med(&|r| r.7)
             );
         }
+    }
+    print_why(&why);
+}
+
+/// With `--executed`: why the detections are not valid, per hand (each detection may fail
+/// several rules).
+fn print_why(why: &[(&'static str, [bool; 4])]) {
+    if why.is_empty() {
+        return;
+    }
+    println!();
+    println!("| hand | detections | penetration > 1 mm | self-overlap > 1 mm | approach not clear | Q1 v2 < 0.5 | valid |");
+    println!("|---|---|---|---|---|---|---|");
+    for hname in builtin::names() {
+        let sel: Vec<&[bool; 4]> = why.iter().filter(|w| w.0 == hname).map(|w| &w.1).collect();
+        let count = |k: usize| sel.iter().filter(|f| f[k]).count();
+        let valid = sel.iter().filter(|f| f.iter().all(|x| !x)).count();
+        println!("| {hname} | {} | {} | {} | {} | {} | {valid} |", sel.len(), count(0), count(1), count(2), count(3));
     }
 }
 

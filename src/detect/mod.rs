@@ -124,6 +124,14 @@ pub struct DetectSettings {
     /// A plane the hand must stay above, e.g. the table under an object in a scene (none by
     /// default): hand points closer to it than its clearance get a clearance residual.
     pub plane: Option<Plane>,
+    /// Run the synthesis' penetration polish ([`crate::grasp::polish`], `label.polish`'s
+    /// settings) on the fitted grasp before it is labelled (default: off). Measured on the
+    /// ground-truth maps of valid grasps (`cargo run --release --example detect -- --executed
+    /// --grasps-per-object 8 [--polish]`, session 28): detections deeper than 1 mm in the object
+    /// fall from 18 of 25 to 4 (`dlr_hit2`) and 30 of 40 to 6 (`leap`), valid detections rise
+    /// from 0 to 3 and 2 to 9, the same-finger fraction moves 84 → 76 % and 65 → 70 %.
+    #[serde(default)]
+    pub polish: bool,
     /// Print every start's screening cost to stderr (default: off; a diagnostic).
     #[serde(default)]
     pub debug: bool,
@@ -165,6 +173,7 @@ impl Default for DetectSettings {
             max_step_rad: 0.1,
             label: SynthSettings::default(),
             plane: None,
+            polish: false,
             debug: false,
         }
     }
@@ -428,7 +437,13 @@ impl<'a> Detector<'a> {
                     .expect("finger has candidates")
             })
             .collect();
-        let x = x_from_pose(&fit.wrist, &fit.q);
+        let mut x = x_from_pose(&fit.wrist, &fit.q);
+        if self.settings.polish
+            && let Some(ps) = &self.settings.label.polish
+            && let Some(p) = crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, &contacts, None, ps)
+        {
+            x = p.x;
+        }
         let e = energy.evaluate(&x, &contacts, None).total(&self.settings.label.weights);
         let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
         let map_iou = if any {
