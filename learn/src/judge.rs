@@ -130,12 +130,13 @@ impl Judge {
     pub fn judge(&self, obj: &PreparedObject, hand: &HandModel, g: &Grasp, scene_from_wrist: &Pose, scene: Option<&SceneJudge>) -> Outcome {
         let labels = &self.spec.labels;
         let fail = |q1: Option<f64>, collides: bool, lift: Option<LiftResult>, f: Failure| Outcome { q1, collides, lift, failure: Some(f), success: false };
+        // the pregrasp wrist where the grasp's wrist is scene_from_wrist
+        let pre = *scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
         // Q2 along the execution (the approach from the pregrasp, the grasp and the squeeze)
         let mut collides = false;
         let mut neighbour_up = f64::NAN;
         if let Some(s) = scene {
             let checker = dexfarm::scene::HandChecker::new(hand);
-            let pre = *scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
             let e = checker.check_execution(s.geometry, &pre, &g.pregrasp_q, scene_from_wrist, &g.q, &g.squeeze_q, s.instance, labels.clearance_cap_m, labels.approach_configs);
             collides = labels.collides(e.deepest_penetration_m(), e.pregrasp.clearance_m);
             let (a, pa) = s.piles[s.instance];
@@ -174,7 +175,6 @@ impl Judge {
             return fail(Some(r.q1), collides, None, Failure::Slip);
         }
         // the grasp and lift in the settled pile
-        let pre = *scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
         let lg = dexfarm::scene::LiftGrasp { pregrasp_scene_from_wrist: &pre, pregrasp_q: &g.pregrasp_q, scene_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
         let q1_scene = self.lift_settings();
         let model = ExecutionModel::new(hand, &q1_scene);
