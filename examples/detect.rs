@@ -120,9 +120,19 @@ struct Args {
     /// labelled the same way; the table adds the valid fraction of the detections.
     #[arg(long)]
     executed: bool,
-    /// Detection setting `polish`: the synthesis' penetration polish on every fitted grasp.
+    /// Detection setting `polish` off (the synthesis' penetration polish on every finished fit).
     #[arg(long)]
-    polish: bool,
+    no_polish: bool,
+    /// Detection setting `w_self` (the self-collision residual's weight; 0 switches it off)
+    /// [default: the detector's].
+    #[arg(long)]
+    w_self: Option<f64>,
+    /// Detection setting `finish` (starts run to the end) [default: the detector's].
+    #[arg(long)]
+    finish: Option<usize>,
+    /// Detection setting `prefer_executable` off: the lowest cost alone picks the fit.
+    #[arg(long)]
+    by_cost: bool,
 }
 
 fn parse_type(s: &str) -> Result<(GraspType, f64), String> {
@@ -139,7 +149,7 @@ fn main() {
     let verbose = args.verbose;
     let use_palm = args.palm;
     let d = DetectSettings::default();
-    let settings = DetectSettings { facing_cos: args.facing_cos, joints_first_iterations: args.joints_first, w_pen: args.w_pen.unwrap_or(d.w_pen), cover_normal_m: args.cover_normal_m.unwrap_or(d.cover_normal_m), cover_tangent_m: args.cover_tangent_m.unwrap_or(d.cover_tangent_m), polish: args.polish, ..d };
+    let settings = DetectSettings { facing_cos: args.facing_cos, joints_first_iterations: args.joints_first, w_pen: args.w_pen.unwrap_or(d.w_pen), cover_normal_m: args.cover_normal_m.unwrap_or(d.cover_normal_m), cover_tangent_m: args.cover_tangent_m.unwrap_or(d.cover_tangent_m), polish: d.polish && !args.no_polish, w_self: args.w_self.unwrap_or(d.w_self), finish: args.finish.unwrap_or(d.finish), prefer_executable: d.prefer_executable && !args.by_cost, ..d };
     let mut rows: Vec<Row> = Vec::new();
     // with --executed, per detection: (hand, penetration > 1 mm, self-overlap > 1 mm, approach
     // not clear, Q1 v2 < 0.5)

@@ -1,6 +1,6 @@
 //! The fit: damped least squares (Levenberg–Marquardt with adaptive damping) over the wrist
 //! twist and the joints, with the residuals of the module's documentation (coverage,
-//! penetration, clearance, the plane, the pull toward the open pose).
+//! penetration, clearance, the plane, self-collision, the pull toward the open pose).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -193,6 +193,28 @@ impl Detector<'_> {
                 }
             }
         }
+        // self-collision: every counted pair of the hand's shapes closer than the margin; the
+        // wrist moves both shapes alike, so only the joints change their distance
+        // (∂d/∂q = nᵀ(J_b − J_a) at the two nearest points, wrist frame)
+        if s.w_self > 0.0 {
+            let dof = self.hand.dof();
+            for c in self.self_collision.contacts(&fk, s.self_margin_m) {
+                let r = s.w_self * (c.distance_m - s.self_margin_m);
+                cost += r * r;
+                if jac {
+                    let (la, lb) = c.links;
+                    let (_, ja) = self.hand.tree.point_jacobian(&fk, la, &(fk[la].inverse() * c.point_a));
+                    let (_, jb) = self.hand.tree.point_jacobian(&fk, lb, &(fk[lb].inverse() * c.point_b));
+                    let row = c.normal.transpose() * (jb - ja) * s.w_self;
+                    for a in 0..dof {
+                        jtr[6 + a] += row[a] * r;
+                        for b in a..dof {
+                            jtj[(6 + a, 6 + b)] += row[a] * row[b];
+                        }
+                    }
+                }
+            }
+        }
         // a weak pull of the joints toward the open pose, the synthesis prior, to choose among
         // the many joint configurations that touch the same patches
         if s.w_open > 0.0 {
@@ -213,5 +235,72 @@ impl Detector<'_> {
             }
         }
         (cost, jtj, jtr, if cov_n > 0 { (cov_sum / cov_n as f64).sqrt() } else { 0.0 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::rng::RngExt;
+
+    use super::{SdfCache, P3};
+    use crate::assets::object_db::{discover, prepare, ObjectDbSettings};
+    use crate::detect::{DetectSettings, Detector};
+    use crate::grasp::sdf::ObjectSdf;
+    use crate::grasp::synth::SynthSettings;
+    use crate::hand::{builtin, SelfCollision};
+    use crate::math::{Pose, Translation3};
+
+    /// Far from the object, with no map, the fit's only residuals are the self-collision ones:
+    /// their Gauss–Newton gradient `Jᵀr` is half the finite-difference gradient of the cost
+    /// over the joints (and zero over the wrist), and a fit from a configuration whose fingers
+    /// overlap each other ends with the overlap gone.
+    #[test]
+    fn the_self_collision_residual_has_the_gradient_of_its_cost_and_removes_overlaps() {
+        let s = ObjectDbSettings::default();
+        let (entries, _) = discover(&s);
+        let o = prepare(&entries[0], &s).expect("prepares");
+        let sdf = ObjectSdf::new(&o);
+        for hname in ["leap", "dlr_hit2"] {
+            let hand = builtin::load(hname).expect("hand");
+            let det = Detector::new(&o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
+            let selfc = SelfCollision::new(&hand);
+            let far = Pose::from_parts(Translation3::new(1.0, 0.0, 0.0), crate::math::UnitQuaternion::identity());
+            let (lo, hi) = hand.tree.limits();
+            let mut rng = crate::rng::stream(3, crate::rng::Stage::Learn, 0);
+            // a configuration whose fingers overlap each other by more than 2 mm
+            let q = (0..10_000)
+                .map(|_| (0..hand.dof()).map(|k| lo[k] + (hi[k] - lo[k]) * rng.random::<f64>()).collect::<Vec<f64>>())
+                .find(|q| selfc.deepest_overlap_m(&hand.forward(q)) > 0.002)
+                .expect("a self-colliding configuration");
+            let omega = vec![0u8; o.cloud.points.len()];
+            let clear = vec![false; hand.surface_points.len()];
+            let cost_at = |q: &[f64]| {
+                let mut cache = SdfCache { pos: vec![P3::origin(); hand.surface_points.len()], d: vec![f64::NEG_INFINITY; hand.surface_points.len()] };
+                det.normal_equations(&far, q, &[], &omega, &clear, true, &mut cache)
+            };
+            let (c0, _, jtr, _) = cost_at(&q);
+            assert!(c0 > 0.0);
+            for a in 0..6 {
+                assert_eq!(jtr[a], 0.0, "{hname}: the wrist does not move the hand's shapes against each other");
+            }
+            let fd: Vec<f64> = (0..hand.dof())
+                .map(|k| {
+                    let h = 1e-6;
+                    let (mut qp, mut qm) = (q.clone(), q.clone());
+                    qp[k] += h;
+                    qm[k] -= h;
+                    (cost_at(&qp).0 - cost_at(&qm).0) / (2.0 * h)
+                })
+                .collect();
+            // within 3 % of the gradient's norm (EPA's penetration depths converge to a tolerance)
+            let norm = fd.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!(norm > 0.0);
+            for (k, fd) in fd.iter().enumerate() {
+                assert!((2.0 * jtr[6 + k] - fd).abs() <= 0.03 * norm, "{hname} joint {k}: Gauss–Newton {} vs finite differences {fd} (gradient norm {norm})", 2.0 * jtr[6 + k]);
+            }
+            let fit = det.fit(far, q, &[], &omega, &clear, 100, false);
+            let left = selfc.deepest_overlap_m(&hand.forward(&fit.q));
+            assert!(left <= 1e-4, "{hname}: {:.2} mm of self-overlap left after the fit", left * 1e3);
+        }
     }
 }

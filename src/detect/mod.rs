@@ -28,6 +28,8 @@
 //!    - clearance: `w_clear · (d(h) − clearance_m)` for surface points of fingers *not* in the
 //!      map, and `w_clear · (d(h) − 5 mm)` for points of a map finger that touch the object
 //!      where no point of its class lies within `τ + 2 mm`;
+//!    - self-collision: `w_self · (d − self_margin_m)` for every counted pair of the hand's own
+//!      shapes closer than the margin (`d` their signed distance; the joints alone move it);
 //!    - optionally `w_open · (q − q_open)` (off by default), and a plane to stay above (a
 //!      table under the object in a scene, `plane`);
 //!    - joint limits by projection after each step.
@@ -35,7 +37,9 @@
 //!    Two options, off by default: coverage may match only finger points that face the patch
 //!    point (`facing_cos`), and each start may move only its joints for its first
 //!    `joints_first_iterations` (closing the fingers before the wrist moves).
-//! 4. The lowest final cost wins; its grasp is labelled by the synthesizer's own labelling
+//! 4. The lowest final cost wins, unless it is not executable and another finished fit is
+//!    (`prefer_executable`: penetration and self-overlap within the label's thresholds and a
+//!    clear approach, labelled without Q1, fits tried by cost); its grasp is labelled by the synthesizer's own labelling
 //!    (pre-grasp, squeeze targets, ε, Q1 when switched on, Ω, Ω_d), and the result says how
 //!    well it matches the map (per-finger IoU of its Ω against the input, coverage RMS).
 //!
@@ -81,7 +85,7 @@ pub struct DetectSettings {
     pub iterations: usize,
     /// Iterations every start gets before the best `finish` starts go on (default: `25`).
     pub screen_iterations: usize,
-    /// Starts that run all iterations (default: `2`).
+    /// Starts that run all iterations (default: `4`).
     pub finish: usize,
     /// Spins of the starts about the mean patch normal (default: `6`, every 60°).
     pub spins: usize,
@@ -94,9 +98,9 @@ pub struct DetectSettings {
     /// Weight of the coverage residual (default: `1`).
     pub w_cover: f64,
     /// A patch point is covered by a finger point within this distance along the object's
-    /// normal, m (default: `0.002`) …
+    /// normal, m (default: `0.004`) …
     pub cover_normal_m: f64,
-    /// … and within this distance along the surface, m (default: `0.003`).
+    /// … and within this distance along the surface, m (default: `0.004`).
     pub cover_tangent_m: f64,
     /// Coverage matches a patch point only to finger points whose outward normal has a cosine
     /// of at most this with the object normal (facing it), when any does (the normal
@@ -117,6 +121,20 @@ pub struct DetectSettings {
     /// Fingers not in the map keep this far from the object, m (default: `0.006`, beyond the
     /// map's 5 mm contact threshold).
     pub clearance_m: f64,
+    /// Weight of the self-collision residual (default: `3`): every counted pair of the hand's
+    /// own shapes ([`crate::hand::SelfCollision`]) closer than `self_margin_m` adds
+    /// `w_self · (d − self_margin_m)`, `d` their signed distance (m).
+    #[serde(default = "default_w_self")]
+    pub w_self: f64,
+    /// The hand's shapes keep this far from each other, m (default: `0.001`).
+    #[serde(default = "default_self_margin_m")]
+    pub self_margin_m: f64,
+    /// Choose among the finished fits by the labels a robot's execution needs (default: on):
+    /// each of the `finish` fits is labelled without Q1 and the lowest-cost fit whose
+    /// penetration and self-overlap are within the label's thresholds and whose approach is
+    /// clear wins; only when none is, the lowest cost alone decides.
+    #[serde(default = "default_true")]
+    pub prefer_executable: bool,
     /// Largest wrist translation per step, m (default: `0.01`), and rotation, rad (`0.1`).
     pub max_step_m: f64,
     /// Largest wrist rotation per step, rad (default: `0.1`).
@@ -125,12 +143,12 @@ pub struct DetectSettings {
     /// default): hand points closer to it than its clearance get a clearance residual.
     pub plane: Option<Plane>,
     /// Run the synthesis' penetration polish ([`crate::grasp::polish`], `label.polish`'s
-    /// settings) on the fitted grasp before it is labelled (default: off). Measured on the
+    /// settings) on every finished fit before it is labelled (default: on). Measured on the
     /// ground-truth maps of valid grasps (`cargo run --release --example detect -- --executed
-    /// --grasps-per-object 8 [--polish]`, session 28): detections deeper than 1 mm in the object
-    /// fall from 18 of 25 to 4 (`dlr_hit2`) and 30 of 40 to 6 (`leap`), valid detections rise
-    /// from 0 to 3 and 2 to 9, the same-finger fraction moves 84 → 76 % and 65 → 70 %.
-    #[serde(default)]
+    /// --grasps-per-object 8`, with the self-collision residual and `prefer_executable`,
+    /// session 29): detections deeper than 1 mm in the object fall from 13 of 25 to 2
+    /// (`dlr_hit2`) and 25 of 40 to 5 (`leap`), valid detections rise from 9 to 14 and 7 to 18.
+    #[serde(default = "default_true")]
     pub polish: bool,
     /// Print every start's screening cost to stderr (default: off; a diagnostic).
     #[serde(default)]
@@ -156,7 +174,7 @@ impl Default for DetectSettings {
         Self {
             iterations: 150,
             screen_iterations: 25,
-            finish: 2,
+            finish: 4,
             spins: 6,
             backoffs_m: vec![0.0],
             patch_points: 24,
@@ -169,14 +187,29 @@ impl Default for DetectSettings {
             w_pen: 3.0,
             w_clear: 1.0,
             clearance_m: 0.006,
+            w_self: default_w_self(),
+            self_margin_m: default_self_margin_m(),
+            prefer_executable: true,
             max_step_m: 0.01,
             max_step_rad: 0.1,
             label: SynthSettings::default(),
             plane: None,
-            polish: false,
+            polish: true,
             debug: false,
         }
     }
+}
+
+fn default_w_self() -> f64 {
+    3.0
+}
+
+fn default_self_margin_m() -> f64 {
+    0.001
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// A plane in the object frame: the allowed side has `normal · x + offset_m ≥ clearance_m`.
@@ -312,6 +345,10 @@ pub struct Detector<'a> {
     sdf: &'a ObjectSdf,
     settings: DetectSettings,
     synth: Synthesizer<'a>,
+    /// The labelling without Q1, to screen the finished fits ([`DetectSettings::prefer_executable`]).
+    screen: Synthesizer<'a>,
+    /// The hand's own shape pairs, for the self-collision residual.
+    self_collision: crate::hand::SelfCollision,
     /// Surface point indices per class 0..=5, slot 6 every finger's ([`ANY_FINGER`]), slot 7
     /// the palm's palmar side ([`PALM_PATCH`]).
     finger_points: Vec<Vec<usize>>,
@@ -326,6 +363,8 @@ impl<'a> Detector<'a> {
     /// [`ObjectSdf::new`]).
     pub fn new(obj: &'a PreparedObject, hand: &'a HandModel, sdf: &'a ObjectSdf, settings: DetectSettings) -> Self {
         let synth = Synthesizer::new(obj, hand, sdf, settings.label.clone());
+        let screen = Synthesizer::new(obj, hand, sdf, SynthSettings { q1: None, ..settings.label.clone() });
+        let self_collision = crate::hand::SelfCollision::new(hand);
         // per class 0..=5, and slot 6 for ANY_FINGER: every finger's
         // slot 7: the palm's surface points that face along the approach (its palmar side)
         let mut finger_points = vec![Vec::new(); 8];
@@ -347,7 +386,7 @@ impl<'a> Detector<'a> {
             }
         }
         let grid = crate::geometry::grid::PointGrid::new(&obj.cloud.points, 0.01);
-        Self { obj, hand, sdf, settings, synth, finger_points, finger_candidates, grid }
+        Self { obj, hand, sdf, settings, synth, screen, self_collision, finger_points, finger_candidates, grid }
     }
 
     /// Detect a grasp for the map of `query`.
@@ -411,15 +450,38 @@ impl<'a> Detector<'a> {
                 eprintln!("start {k}: cost {:.3e}", f.cost);
             }
         }
-        let mut best: Option<(Fit, usize)> = None;
-        for (f, k) in screened.into_iter().take(self.settings.finish.max(1)) {
-            let fit = self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short, false);
-            if best.as_ref().is_none_or(|b| fit.cost < b.0.cost) {
-                best = Some((fit, k));
+        let mut finished: Vec<(Fit, usize)> = screened.into_iter().take(self.settings.finish.max(1)).map(|(f, k)| (self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short, false), k)).collect();
+        finished.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost).then(a.1.cmp(&b.1)));
+        // the lowest cost wins, unless it is not executable and a costlier fit is
+        let mut chosen = None;
+        if self.settings.prefer_executable && finished.len() > 1 {
+            for (k, (f, _)) in finished.iter().enumerate() {
+                let (x, contacts, e) = self.configure(energy, f, &patches);
+                let g = self.screen.label_config(energy, index, &x, &contacts, e);
+                let l = &self.settings.label;
+                if g.max_penetration_m <= l.valid_max_penetration_m && g.self_penetration_m <= l.valid_max_self_penetration_m && g.approach.clear {
+                    chosen = Some((k, (x, contacts, e)));
+                    break;
+                }
             }
         }
-        let (fit, start) = best.expect("at least one start");
-        // the energy's contact points: per map finger, its candidate nearest the patch centroid
+        let (k, (x, contacts, e)) = chosen.unwrap_or_else(|| (0, self.configure(energy, &finished[0].0, &patches)));
+        let (fit, start) = finished.swap_remove(k);
+        let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
+        let map_iou = if any {
+            let touched: Vec<u8> = grasp.contact_semantic.iter().map(|&c| if c > 0 { ANY_FINGER } else { 0 }).collect();
+            class_iou(&touched, omega, ANY_FINGER)
+        } else {
+            map_iou(&grasp.contact_semantic, omega, map_fingers)
+        };
+        Ok(Detection { grasp, map_fingers, ignored_fingers: ignored, coverage_rms_m: fit.coverage_rms_m, map_iou, cost: fit.cost, start })
+    }
+
+    /// A finished fit as a configuration to label: the configuration vector `x` (after the
+    /// polish when it is on), the energy's contact points (per map finger, its contact candidate
+    /// nearest the patch centroid) and the synthesis energy there.
+    fn configure(&self, energy: &mut GraspEnergy, fit: &Fit, patches: &[(u8, Vec<usize>)]) -> (Vec<f64>, Vec<usize>, f64) {
+        let cloud = &self.obj.cloud;
         let fk = self.hand.forward(&fit.q);
         let contacts: Vec<usize> = patches
             .iter()
@@ -445,14 +507,7 @@ impl<'a> Detector<'a> {
             x = p.x;
         }
         let e = energy.evaluate(&x, &contacts, None).total(&self.settings.label.weights);
-        let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
-        let map_iou = if any {
-            let touched: Vec<u8> = grasp.contact_semantic.iter().map(|&c| if c > 0 { ANY_FINGER } else { 0 }).collect();
-            class_iou(&touched, omega, ANY_FINGER)
-        } else {
-            map_iou(&grasp.contact_semantic, omega, map_fingers)
-        };
-        Ok(Detection { grasp, map_fingers, ignored_fingers: ignored, coverage_rms_m: fit.coverage_rms_m, map_iou, cost: fit.cost, start })
+        (x, contacts, e)
     }
 
     /// The starts (wrist pose, joints) detection would use for `omega` (for diagnostics).

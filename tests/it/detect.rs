@@ -175,8 +175,9 @@ fn joints_first_holds_the_wrist_and_facing_and_palm_options_keep_detection_valid
     let label = SynthSettings { q1: None, ..Default::default() };
     let mut energy = GraspEnergy::new(&hand, &sdf, &o.cloud.points, Default::default());
     let start = vec![(g.object_from_wrist, hand.open_pose.clone())];
-    // every iteration of the screen moves only the joints, and nothing runs after it
-    let hold = DetectSettings { iterations: 12, screen_iterations: 12, finish: 1, joints_first_iterations: 12, label: label.clone(), ..Default::default() };
+    // every iteration of the screen moves only the joints, and nothing runs after it (nor the
+    // polish, which may move the wrist)
+    let hold = DetectSettings { iterations: 12, screen_iterations: 12, finish: 1, joints_first_iterations: 12, polish: false, label: label.clone(), ..Default::default() };
     let d = Detector::new(&o, &hand, &sdf, hold).detect(&mut energy, &MapQuery::new(&g.contact_semantic, 0).with_starts(Starts::Given(start.clone()))).expect("detects");
     // (the grasp's pose passes through the synthesizer's 6D rotation parameters: rounding only)
     let (dt, dr) = wrist_error(&d.grasp.object_from_wrist, &g.object_from_wrist);
