@@ -4,8 +4,11 @@
 //! N grasps by detection (`dexfarm::grasp::detect`, any hand with a sidecar) → a score for each
 //! from the evaluator (PointNetGPD++ on the hand cloud and the scene points in the crop) → the
 //! chosen grasp: the highest positive-class probability among the grasps predicted positive
-//! (among all when none is), or, without the evaluator, one detected grasp drawn at random from
-//! the seed.
+//! (among those not predicted to collide when none is, among all when every one is), or,
+//! without the evaluator, one detected grasp drawn at random from the seed. In a pile the
+//! evaluator chooses only among the grasps whose execution (approach, grasp, squeeze) keeps
+//! clear of the other instances' points in the scene cloud and of the table ([`Observed`]; all
+//! of them when none does).
 //!
 //! **Judge** ([`crate::judge`]): the farm's own labels with the dataset's thresholds. Alone, the
 //! chosen grasp succeeds when it is valid (Q1 v2 ≥ 0.5, penetration and self-overlap within
@@ -67,6 +70,9 @@ pub struct Candidate {
     pub scene_from_wrist: Pose,
     /// Evaluator probabilities (collision, negative, positive), when scored.
     pub probs: Option<[f32; GPD_CLASSES]>,
+    /// Whether its execution (approach, grasp, squeeze) collides with the pile as the scene
+    /// cloud shows it ([`Target::observed`]; none when alone).
+    pub observed_collides: Option<bool>,
 }
 
 /// A plan: the candidates and the chosen one.
@@ -89,6 +95,47 @@ pub struct Target<'a> {
     pub scene_from_object: Pose,
     /// Scene points the evaluator sees (scene frame).
     pub scene_cloud: &'a [[f32; 3]],
+    /// In a pile: what the scene cloud shows of it (see [`Observed`]); none alone.
+    pub observed: Option<Observed<'a>>,
+}
+
+/// A pile as the robot's own view shows it: the scene cloud's points of every instance (no
+/// meshes, no hidden sides) and which instance is the target. A candidate whose execution comes
+/// closer to another instance's seen points (or the table) than the labels allow collides
+/// ([`dexfarm::scene::LabelSpec::collides`], Q2 along the execution against the points only).
+#[derive(Clone, Copy)]
+pub struct Observed<'a> {
+    /// The seen points of each instance, scene frame ([`dexfarm::scene::SceneGeometry::from_points`]).
+    pub geometry: &'a dexfarm::scene::SceneGeometry,
+    /// The target's instance, 0-based.
+    pub instance: usize,
+    /// The dataset's label settings (thresholds, approach configurations).
+    pub labels: &'a dexfarm::scene::LabelSpec,
+}
+
+/// What the cameras saw of each of a scene's `instances` instances: the scene cloud's points
+/// by segmentation id (`k + 1` = instance `k`; the table's points, id 0, are left out: the table
+/// is the plane z = 0), as geometry for [`Observed`].
+pub fn seen_pile(points: &[[f32; 3]], segmentation: &[u16], instances: usize) -> dexfarm::scene::SceneGeometry {
+    let mut seen = vec![Vec::new(); instances];
+    for (p, &i) in points.iter().zip(segmentation) {
+        if let Some(v) = (i as usize).checked_sub(1).and_then(|k| seen.get_mut(k)) {
+            v.push(dexfarm::math::P3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+        }
+    }
+    dexfarm::scene::SceneGeometry::from_points(&seen)
+}
+
+impl Observed<'_> {
+    /// Whether `grasp` (object frame) of the target at `scene_from_object` collides with what
+    /// is seen of the rest of the pile along its execution.
+    pub fn collides(&self, hand: &HandModel, grasp: &dexfarm::grasp::Grasp, scene_from_object: &Pose) -> bool {
+        let checker = dexfarm::scene::HandChecker::new(hand);
+        let (pre, at) = (scene_from_object * grasp.approach.pregrasp_object_from_wrist, scene_from_object * grasp.object_from_wrist);
+        let l = self.labels;
+        let e = checker.check_execution(self.geometry, &pre, &grasp.approach.pregrasp_q, &at, &grasp.q, &grasp.squeeze_q, self.instance, l.clearance_cap_m, l.approach_configs);
+        l.collides(e.deepest_penetration_m(), e.pregrasp.clearance_m)
+    }
 }
 
 /// The trained models a plan uses.
@@ -109,7 +156,10 @@ pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: 
     let mut settings = detect.clone();
     settings.label.q1 = None; // Q1 is the judge's, for the chosen grasp only
     let det = detect_grasps(&g, target.obj, hand, settings, ccfg.data.target == crate::data::MapTarget::Contact, prior);
-    let mut candidates: Vec<Candidate> = det.grasps.into_iter().map(|(sample, detection)| Candidate { sample, scene_from_wrist: target.scene_from_object * detection.grasp.object_from_wrist, detection, probs: None }).collect();
+    let mut candidates: Vec<Candidate> = det.grasps.into_iter().map(|(sample, detection)| {
+            let observed_collides = target.observed.map(|o| o.collides(hand, &detection.grasp, &target.scene_from_object));
+            Candidate { sample, scene_from_wrist: target.scene_from_object * detection.grasp.object_from_wrist, detection, probs: None, observed_collides }
+        }).collect();
     if candidates.is_empty() {
         return Ok(Plan { candidates, chosen: None });
     }
@@ -143,9 +193,13 @@ pub fn choose(candidates: &[Candidate], select: Select, seed: u64) -> Result<Opt
         Select::Evaluator => {
             anyhow::ensure!(candidates.iter().all(|c| c.probs.is_some()), "plan: selecting by the evaluator needs an evaluator model");
             let p2 = |c: &Candidate| c.probs.map_or(0.0, |p| p[2]);
-            let positive = |c: &Candidate| c.probs.is_some_and(|p| p[2] >= p[0] && p[2] >= p[1]);
-            let any_positive = candidates.iter().any(positive);
-            (0..candidates.len()).filter(|&i| !any_positive || positive(&candidates[i])).max_by(|&a, &b| p2(&candidates[a]).total_cmp(&p2(&candidates[b])).then(b.cmp(&a)))
+            let argmax = |c: &Candidate| c.probs.map_or(0, |p| if p[2] >= p[0] && p[2] >= p[1] { 2 } else if p[1] >= p[0] { 1 } else { 0 });
+            // in a pile: the candidates whose execution is clear of what is seen (all when none is)
+            let clear: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].observed_collides != Some(true)).collect();
+            let pool = if clear.is_empty() { (0..candidates.len()).collect() } else { clear };
+            // then the evaluator: its positives, else those it does not call collisions, else all
+            let best_class = pool.iter().map(|&i| argmax(&candidates[i])).max().unwrap_or(0);
+            pool.into_iter().filter(|&i| argmax(&candidates[i]) >= best_class).max_by(|&a, &b| p2(&candidates[a]).total_cmp(&p2(&candidates[b])).then(b.cmp(&a)))
         }
         Select::Random => {
             let mut rng = learn_rng(seed, 0x5241_4e44, candidates.len() as u64);
@@ -311,7 +365,7 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
             SingleView::Camera => lone_object_view(&obj, &ds.manifest.settings.spec.camera, cfg.seed),
             SingleView::Full => o.points.clone(),
         };
-        let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &view };
+        let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &view, observed: None };
         for (cell, hand) in [(0usize, &known), (1, &unknown)] {
             let crop = labels.crop_for(&hand.name);
             let hand_prior = if cell == 0 { known_prior } else { None };
@@ -334,13 +388,14 @@ pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gp
         let geo_in: Vec<(&PreparedObject, &dexfarm::scene::DropObject, Pose)> = prepared.iter().zip(&drops).zip(&s.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
         let geometry = dexfarm::scene::SceneGeometry::new(&geo_in);
         let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops.iter().zip(&s.instance_scene_from_object).map(|(d, p)| (d, *p)).collect();
+        let seen = seen_pile(&s.cloud_points, &s.cloud_instance, s.instance_object_id.len());
         for (k, id) in s.instance_object_id.iter().enumerate() {
             if !is_test(id) {
                 continue; // a target must be an object no model has seen
             }
             let row = objects_by_id.get(id.as_str()).with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
             let cloud = ObjectCloud { object_id: id.clone(), points: row.points.clone() };
-            let target = Target { obj: &prepared[k], cloud: &cloud, scene_from_object: s.instance_scene_from_object[k], scene_cloud: &s.cloud_points };
+            let target = Target { obj: &prepared[k], cloud: &cloud, scene_from_object: s.instance_scene_from_object[k], scene_cloud: &s.cloud_points, observed: Some(Observed { geometry: &seen, instance: k, labels: &labels }) };
             let sj = SceneJudge { geometry: &geometry, piles: &piles, instance: k };
             let seed = cfg.seed ^ s.scene_id;
             let on_table = DetectSettings { plane: Some(dexfarm::detect::Plane::table(&s.instance_scene_from_object[k], 0.01)), ..detect.clone() };

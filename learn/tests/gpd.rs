@@ -465,3 +465,54 @@ fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
     assert!(gn.max_penetration_m > 0.001, "3 cm closer, the hand is inside the object");
     assert_eq!((o.success, o.failure), (false, Some(Failure::Penetration)), "{o:?}");
 }
+
+/// In a pile the plan sees only the scene cloud: a grasp whose execution hits what the cameras
+/// saw of another instance truly collides (checked against the farm's own Q2 labels, made with
+/// the instances' whole clouds and convex parts), and the choice passes such grasps over before
+/// the evaluator's ranking.
+#[test]
+fn the_pile_as_seen_passes_over_grasps_that_hit_what_the_cameras_saw() {
+    use dexfarm_learn::plan::{choose, dataset_object, seen_pile, Candidate, Observed, Select};
+    let data = judge_dataset();
+    let ds = dexfarm::dataset::Dataset::open(data).expect("dataset");
+    let hand = ds.hand("dlr_hit2").expect("hand").clone();
+    let labels = ds.manifest.settings.spec.labels.clone();
+    let scenes: Vec<_> = ds.scenes().collect::<Result<_, _>>().expect("scenes");
+    // per truth (collides or not), up to 30 grasps: how often the seen points agree
+    let (mut seen_hit, mut seen_clear) = ([0usize; 2], [0usize; 2]);
+    let mut example = None;
+    for (shard, f) in ds.files("scene_grasps").iter().enumerate() {
+        for row in ds.read_scene_grasps(f).expect("scene grasps") {
+            let truth = row.class == 0;
+            if row.grasp.hand != hand.name || seen_hit[truth as usize] + seen_clear[truth as usize] >= 30 {
+                continue;
+            }
+            let scene = scenes.iter().find(|s| s.shard == shard && s.scene_id == row.scene_id).expect("the grasp's scene");
+            let k = row.instance as usize - 1;
+            let obj = dataset_object(data, &scene.instance_object_id[k]).expect("object");
+            let g = relabel(&ds, &obj, &hand, &row.grasp.object_from_wrist, &row.grasp.q);
+            let seen = seen_pile(&scene.cloud_points, &scene.cloud_instance, scene.instance_object_id.len());
+            let observed = Observed { geometry: &seen, instance: k, labels: &labels };
+            if observed.collides(&hand, &g, &scene.instance_scene_from_object[k]) {
+                seen_hit[truth as usize] += 1;
+            } else {
+                seen_clear[truth as usize] += 1;
+            }
+            example.get_or_insert(g);
+        }
+    }
+    eprintln!("seen points call a collision: {} of {} colliding grasps, {} of {} clear ones", seen_hit[1], seen_hit[1] + seen_clear[1], seen_hit[0], seen_hit[0] + seen_clear[0]);
+    assert!(seen_hit[1] + seen_clear[1] >= 10 && seen_hit[0] + seen_clear[0] >= 10, "both kinds of grasps are in the dataset");
+    assert!(seen_hit[1] * 10 >= 8 * (seen_hit[1] + seen_clear[1]), "the seen points find at least 80 % of the collisions");
+    assert!(seen_hit[0] * 10 <= seen_hit[0] + seen_clear[0], "at most one clear grasp in ten is called a collision");
+    // the choice: clear of what is seen first, then the evaluator's best class, then p(positive)
+    let g = example.expect("a grasp");
+    let det = dexfarm::detect::Detection { grasp: g, map_fingers: dexfarm::labels::FingerSet::EMPTY, ignored_fingers: dexfarm::labels::FingerSet::EMPTY, coverage_rms_m: 0.0, map_iou: 0.0, cost: 0.0, start: 0 };
+    let cand = |probs: [f32; 3], hit: Option<bool>| Candidate { sample: 0, detection: det.clone(), scene_from_wrist: dexfarm::math::Pose::identity(), probs: Some(probs), observed_collides: hit };
+    let pick = |c: &[Candidate]| choose(c, Select::Evaluator, 0).expect("chooses");
+    let three = |a, b, c| vec![cand([0.1, 0.1, 0.8], a), cand([0.2, 0.5, 0.3], b), cand([0.6, 0.1, 0.3], c)];
+    assert_eq!(pick(&three(Some(true), Some(false), Some(false))), Some(1), "the evaluator's positive hits what is seen: its best non-collision among the clear ones");
+    assert_eq!(pick(&three(None, None, None)), Some(0), "alone: the evaluator's positive");
+    assert_eq!(pick(&three(Some(true), Some(true), Some(true))), Some(0), "every one hits: the evaluator decides among all");
+    assert_eq!(pick(&three(Some(true), Some(true), Some(false))), Some(2), "only one is clear");
+}

@@ -95,6 +95,29 @@ impl SceneGeometry {
             .collect();
         Self { instances }
     }
+
+    /// Geometry known only by points, scene frame: one point set per instance (e.g. what a
+    /// depth camera saw of each, [`crate::scene::instance_cloud`]), without convex parts, so
+    /// only the points' signed distances to the hand's primitives count (and the table). A
+    /// grasp's Q2 against it is what a robot can check from its own view of the pile.
+    pub fn from_points(instances: &[Vec<P3>]) -> Self {
+        let instances = instances
+            .iter()
+            .map(|pts| {
+                let mut lo = P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
+                let mut hi = -lo;
+                for q in pts {
+                    lo = lo.inf(q);
+                    hi = hi.sup(q);
+                }
+                let order = PointGrid::new(pts, 0.0075).cell_order().to_vec();
+                let points: Vec<P3> = order.iter().map(|&i| pts[i as usize]).collect();
+                let grid = PointGrid::new(&points, 0.0075);
+                InstanceGeometry { points, grid, object_from_scene: Pose::identity(), parts: Vec::new(), aabb: Aabb { min: lo, max: hi } }
+            })
+            .collect();
+        Self { instances }
+    }
 }
 
 /// Distance between a point and a box (0 inside).

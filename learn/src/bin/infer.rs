@@ -193,15 +193,20 @@ fn main() -> ExitCode {
                         let sc = ds.scenes().filter_map(|s| s.ok()).find(|s| s.scene_id == sid).ok_or_else(|| anyhow::anyhow!("--scene: no scene {sid} in {}", data.display()))?;
                         let k: usize = target.parse().map_err(|_| anyhow::anyhow!("--target: with --scene, an instance number (1-based), not `{target}`"))?;
                         anyhow::ensure!(k >= 1 && k <= sc.instance_object_id.len(), "--target: scene {sid} has instances 1..={}", sc.instance_object_id.len());
-                        (sc.instance_object_id[k - 1].clone(), sc.instance_scene_from_object[k - 1], Some(sc.cloud_points.clone()))
+                        let seen = dexfarm_learn::plan::seen_pile(&sc.cloud_points, &sc.cloud_instance, sc.instance_object_id.len());
+                        (sc.instance_object_id[k - 1].clone(), sc.instance_scene_from_object[k - 1], Some((sc.cloud_points.clone(), seen, k - 1)))
                     }
                     None => (target.clone(), dexfarm::math::Pose::identity(), None),
                 };
                 let cloud = cloud_of(&object_id)?;
                 let obj = dataset_object(&data, &object_id)?;
                 // an object alone: the evaluator sees it as the dataset's scene cameras would
-                let scene_cloud = scene_cloud.unwrap_or_else(|| dexfarm_learn::plan::lone_object_view(&obj, &ds.manifest.settings.spec.camera, seed));
-                let t = Target { obj: &obj, cloud: &cloud, scene_from_object: pose, scene_cloud: &scene_cloud };
+                let labels = ds.manifest.settings.spec.labels.clone();
+                let (scene_cloud, observed) = match &scene_cloud {
+                    Some((c, seen, k)) => (c.clone(), Some(dexfarm_learn::plan::Observed { geometry: seen, instance: *k, labels: &labels })),
+                    None => (dexfarm_learn::plan::lone_object_view(&obj, &ds.manifest.settings.spec.camera, seed), None),
+                };
+                let t = Target { obj: &obj, cloud: &cloud, scene_from_object: pose, scene_cloud: &scene_cloud, observed };
                 let models = Models { cvae: (&cm, &ccfg), gpd: g.as_ref().map(|(c, m)| (m, &c.model)) };
                 let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
                 let select = if g.is_some() { Select::Evaluator } else { Select::Random };
