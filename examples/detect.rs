@@ -133,6 +133,15 @@ struct Args {
     /// Detection setting `prefer_executable` off: the lowest cost alone picks the fit.
     #[arg(long)]
     by_cost: bool,
+    /// Detection setting `executable_by_epsilon`: of the executable fits, the largest ε wins.
+    #[arg(long)]
+    by_epsilon: bool,
+    /// Detection setting `refine_steps` (descent on the synthesis energy from each fit).
+    #[arg(long, default_value_t = 0)]
+    refine: usize,
+    /// Detection setting `refine_step`.
+    #[arg(long)]
+    refine_step: Option<f64>,
 }
 
 fn parse_type(s: &str) -> Result<(GraspType, f64), String> {
@@ -149,7 +158,7 @@ fn main() {
     let verbose = args.verbose;
     let use_palm = args.palm;
     let d = DetectSettings::default();
-    let settings = DetectSettings { facing_cos: args.facing_cos, joints_first_iterations: args.joints_first, w_pen: args.w_pen.unwrap_or(d.w_pen), cover_normal_m: args.cover_normal_m.unwrap_or(d.cover_normal_m), cover_tangent_m: args.cover_tangent_m.unwrap_or(d.cover_tangent_m), polish: d.polish && !args.no_polish, w_self: args.w_self.unwrap_or(d.w_self), finish: args.finish.unwrap_or(d.finish), prefer_executable: d.prefer_executable && !args.by_cost, ..d };
+    let settings = DetectSettings { facing_cos: args.facing_cos, joints_first_iterations: args.joints_first, w_pen: args.w_pen.unwrap_or(d.w_pen), cover_normal_m: args.cover_normal_m.unwrap_or(d.cover_normal_m), cover_tangent_m: args.cover_tangent_m.unwrap_or(d.cover_tangent_m), polish: d.polish && !args.no_polish, w_self: args.w_self.unwrap_or(d.w_self), finish: args.finish.unwrap_or(d.finish), prefer_executable: d.prefer_executable && !args.by_cost, executable_by_epsilon: args.by_epsilon, refine_steps: args.refine, refine_step: args.refine_step.unwrap_or(d.refine_step), ..d };
     let mut rows: Vec<Row> = Vec::new();
     // with --executed, per detection: (hand, penetration > 1 mm, self-overlap > 1 mm, approach
     // not clear, Q1 v2 < 0.5)

@@ -135,6 +135,17 @@ pub struct DetectSettings {
     /// clear wins; only when none is, the lowest cost alone decides.
     #[serde(default = "default_true")]
     pub prefer_executable: bool,
+    /// Steps of greedy descent on the synthesis energy (DexGraspNet's, with E_fc) from each
+    /// finished fit, before the polish (default: `0`, off).
+    #[serde(default)]
+    pub refine_steps: usize,
+    /// The descent's first step (RMSprop-scaled, per coordinate; default: `0.001`).
+    #[serde(default = "default_refine_step")]
+    pub refine_step: f64,
+    /// With `prefer_executable`: of the executable fits, the one of largest Ferrari–Canny ε
+    /// wins (rather than the cheapest; default: off).
+    #[serde(default)]
+    pub executable_by_epsilon: bool,
     /// Largest wrist translation per step, m (default: `0.01`), and rotation, rad (`0.1`).
     pub max_step_m: f64,
     /// Largest wrist rotation per step, rad (default: `0.1`).
@@ -190,6 +201,9 @@ impl Default for DetectSettings {
             w_self: default_w_self(),
             self_margin_m: default_self_margin_m(),
             prefer_executable: true,
+            executable_by_epsilon: false,
+            refine_steps: 0,
+            refine_step: default_refine_step(),
             max_step_m: 0.01,
             max_step_rad: 0.1,
             label: SynthSettings::default(),
@@ -205,6 +219,10 @@ fn default_w_self() -> f64 {
 }
 
 fn default_self_margin_m() -> f64 {
+    0.001
+}
+
+fn default_refine_step() -> f64 {
     0.001
 }
 
@@ -453,18 +471,24 @@ impl<'a> Detector<'a> {
         let mut finished: Vec<(Fit, usize)> = screened.into_iter().take(self.settings.finish.max(1)).map(|(f, k)| (self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short, false), k)).collect();
         finished.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost).then(a.1.cmp(&b.1)));
         // the lowest cost wins, unless it is not executable and a costlier fit is
-        let mut chosen = None;
+        // (with `executable_by_epsilon`, the executable fit of largest ε)
+        let mut chosen: Option<(usize, f64, _)> = None;
         if self.settings.prefer_executable && finished.len() > 1 {
             for (k, (f, _)) in finished.iter().enumerate() {
                 let (x, contacts, e) = self.configure(energy, f, &patches);
                 let g = self.screen.label_config(energy, index, &x, &contacts, e);
                 let l = &self.settings.label;
                 if g.max_penetration_m <= l.valid_max_penetration_m && g.self_penetration_m <= l.valid_max_self_penetration_m && g.approach.clear {
-                    chosen = Some((k, (x, contacts, e)));
-                    break;
+                    if chosen.as_ref().is_none_or(|c| g.epsilon > c.1) {
+                        chosen = Some((k, g.epsilon, (x, contacts, e)));
+                    }
+                    if !self.settings.executable_by_epsilon {
+                        break;
+                    }
                 }
             }
         }
+        let chosen = chosen.map(|(k, _, c)| (k, c));
         let (k, (x, contacts, e)) = chosen.unwrap_or_else(|| (0, self.configure(energy, &finished[0].0, &patches)));
         let (fit, start) = finished.swap_remove(k);
         let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
@@ -500,6 +524,9 @@ impl<'a> Detector<'a> {
             })
             .collect();
         let mut x = x_from_pose(&fit.wrist, &fit.q);
+        if self.settings.refine_steps > 0 {
+            x = self.refine(energy, x, &contacts);
+        }
         if self.settings.polish
             && let Some(ps) = &self.settings.label.polish
             && let Some(p) = crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, &contacts, None, ps)
@@ -508,6 +535,34 @@ impl<'a> Detector<'a> {
         }
         let e = energy.evaluate(&x, &contacts, None).total(&self.settings.label.weights);
         (x, contacts, e)
+    }
+
+    /// `refine_steps` of greedy descent on the synthesis energy (its weights, the fit's
+    /// contacts; RMSprop steps of `refine_step` as the annealing takes them, a step kept only
+    /// when the energy falls, else the step halved).
+    fn refine(&self, energy: &mut GraspEnergy, mut x: Vec<f64>, contacts: &[usize]) -> Vec<f64> {
+        let w = self.settings.label.weights;
+        let mu = self.settings.label.rms_mu;
+        let dim = x.len();
+        let (mut g, mut v, mut xn, mut gn) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
+        let mut e = energy.evaluate(&x, contacts, Some(&mut g)).total(&w);
+        let mut step = self.settings.refine_step;
+        for _ in 0..self.settings.refine_steps {
+            for k in 0..dim {
+                v[k] = mu * g[k] * g[k] + (1.0 - mu) * v[k];
+                xn[k] = x[k] - step * g[k] / (v[k].sqrt() + 1e-6);
+            }
+            let en = energy.evaluate(&xn, contacts, None).total(&w);
+            if en.is_finite() && en < e {
+                energy.gradient_at_last(&mut gn);
+                std::mem::swap(&mut x, &mut xn);
+                std::mem::swap(&mut g, &mut gn);
+                e = en;
+            } else {
+                step *= 0.5;
+            }
+        }
+        x
     }
 
     /// The starts (wrist pose, joints) detection would use for `omega` (for diagnostics).
