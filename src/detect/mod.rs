@@ -473,23 +473,28 @@ impl<'a> Detector<'a> {
         // the lowest cost wins, unless it is not executable and a costlier fit is
         // (with `executable_by_epsilon`, the executable fit of largest ε)
         let mut chosen: Option<(usize, f64, _)> = None;
+        // the cheapest fit's configuration, kept for when no fit is executable
+        let mut cheapest = None;
         if self.settings.prefer_executable && finished.len() > 1 {
             for (k, (f, _)) in finished.iter().enumerate() {
-                let (x, contacts, e) = self.configure(energy, f, &patches);
-                let g = self.screen.label_config(energy, index, &x, &contacts, e);
-                let l = &self.settings.label;
-                if g.max_penetration_m <= l.valid_max_penetration_m && g.self_penetration_m <= l.valid_max_self_penetration_m && g.approach.clear {
-                    if chosen.as_ref().is_none_or(|c| g.epsilon > c.1) {
-                        chosen = Some((k, g.epsilon, (x, contacts, e)));
+                let c = self.configure(energy, f, &patches);
+                let g = self.screen.label_config(energy, index, &c.0, &c.1, c.2);
+                if self.settings.label.is_executable(g.max_penetration_m, g.self_penetration_m, g.approach.clear) {
+                    if chosen.as_ref().is_none_or(|b| g.epsilon > b.1) {
+                        chosen = Some((k, g.epsilon, c));
                     }
                     if !self.settings.executable_by_epsilon {
                         break;
                     }
+                } else if k == 0 {
+                    cheapest = Some(c);
                 }
             }
         }
-        let chosen = chosen.map(|(k, _, c)| (k, c));
-        let (k, (x, contacts, e)) = chosen.unwrap_or_else(|| (0, self.configure(energy, &finished[0].0, &patches)));
+        let (k, (x, contacts, e)) = match chosen {
+            Some((k, _, c)) => (k, c),
+            None => (0, cheapest.unwrap_or_else(|| self.configure(energy, &finished[0].0, &patches))),
+        };
         let (fit, start) = finished.swap_remove(k);
         let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
         let map_iou = if any {

@@ -115,7 +115,13 @@ impl SynthSettings {
     /// datasets too): Q1 (None without the simulation) ≥ 0.5, penetration and self-penetration
     /// (m) within their thresholds, and a clear approach.
     pub fn is_valid(&self, q1: Option<f64>, penetration_m: f64, self_penetration_m: f64, approach_clear: bool) -> bool {
-        q1.is_some_and(|q| q >= 0.5) && penetration_m <= self.valid_max_penetration_m && self_penetration_m <= self.valid_max_self_penetration_m && approach_clear
+        q1.is_some_and(|q| q >= 0.5) && self.is_executable(penetration_m, self_penetration_m, approach_clear)
+    }
+
+    /// The validity rule without Q1: penetration and self-penetration (m) within their
+    /// thresholds, and a clear approach (what grasp detection checks before any simulation).
+    pub fn is_executable(&self, penetration_m: f64, self_penetration_m: f64, approach_clear: bool) -> bool {
+        penetration_m <= self.valid_max_penetration_m && self_penetration_m <= self.valid_max_self_penetration_m && approach_clear
     }
 }
 
