@@ -91,8 +91,10 @@ class Protocol:
     hand_solref = (0.005, 1.0)
     object_mass_kg = 0.1
     kp = 5.0
+    kv = 0.0  # the position actuator's own damping (menagerie's LEAP: 0.01)
     joint_damping = 0.1
     joint_armature = 0.001
+    joint_frictionloss = 0.0
     interp_targets = 10
     steps_per_target = 10
     force_factor = 10.0  # the force is force_factor x object mass, N
@@ -263,7 +265,8 @@ def add_hand(spec, urdf_path, proto, prefix="hand/"):
                 jt = cbody.add_joint(
                     name=f"{prefix}{name}",
                     type=mujoco.mjtJoint.mjJNT_SLIDE if kind == "prismatic" else mujoco.mjtJoint.mjJNT_HINGE,
-                    axis=axis, damping=damping, armature=proto.joint_armature)
+                    axis=axis, damping=damping, armature=proto.joint_armature,
+                    frictionloss=proto.joint_frictionloss)
                 lim = j.find("limit")
                 effort = None
                 if lim is not None:
@@ -299,7 +302,7 @@ def add_hand(spec, urdf_path, proto, prefix="hand/"):
         else:
             act = spec.add_actuator(name=f"{prefix}{name}", target=f"{prefix}{name}",
                                     trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_position(kp=proto.kp)
+            act.set_to_position(kp=proto.kp, kv=proto.kv)
             if info[2] is not None:
                 act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 act.ctrlrange = list(info[2])
@@ -559,8 +562,9 @@ def sample(grasps, hand, per_hand, seed):
     """Up to per_hand grasps of a hand, half with Q1 >= 0.5 and half below where there are."""
     rng = np.random.default_rng(seed)
     mine = [g for g in grasps if g["hand"] == hand]
-    pos = [g for g in mine if g["q1"] >= 0.5]
-    neg = [g for g in mine if g["q1"] < 0.5]
+    # a grasp the cascade did not simulate (q1 null) is not valid; it joins the negatives
+    pos = [g for g in mine if g["q1"] is not None and g["q1"] >= 0.5]
+    neg = [g for g in mine if g["q1"] is None or g["q1"] < 0.5]
     rng.shuffle(pos)
     rng.shuffle(neg)
     k_pos = min(len(pos), max(per_hand // 2, per_hand - len(neg)))
@@ -602,6 +606,72 @@ def summarize(rows):
                         q1=stats("q1_pos"), valid=stats("valid"), failure_stages=stages))
 
 
+def stress_protocols(proto):
+    """The protocol's open settings, each changed on its own (issue #44): what a label should not
+    hang on. Each is (name, protocol)."""
+    sub = lambda **kw: type("P", (proto,), kw)
+    return [
+        ("nominal", proto),
+        ("armature 0", sub(joint_armature=0.0)),
+        # DexGraspBench's own LEAP (mujoco_menagerie leap_hand/right_hand.xml), for every hand
+        ("menagerie LEAP drive", sub(kp=3.0, kv=0.01, joint_damping=0.03, joint_frictionloss=0.001, joint_armature=0.0)),
+        ("friction 0.5", sub(friction=(0.5, proto.friction[1]))),
+    ]
+
+
+def model_settings(ex):
+    """The settings a compiled hand model really has (read back from MuJoCo, to show that a
+    stress setting changed what it claims): armature, joint damping and frictionloss of the
+    hand's joints, the actuators' kp and kv, the hand geoms' sliding friction (sets of values)."""
+    m = ex.model
+    dofs = [m.jnt_dofadr[m.joint(f"hand/{n}").id] for n in ex.joint_info]
+    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in ex.hand_bodies]
+    r = lambda v: sorted({round(float(x), 9) for x in v})
+    return dict(armature=r(m.dof_armature[dofs]), damping=r(m.dof_damping[dofs]), frictionloss=r(m.dof_frictionloss[dofs]),
+                kp=r(m.actuator_gainprm[ex.act, 0]), kv=r(-m.actuator_biasprm[ex.act, 2]), friction=r(m.geom_friction[geoms, 0]))
+
+
+def run_stress(root, hands_wanted, per_hand, seed, proto, out_path):
+    """The same sample under each of stress_protocols(); prints one table row per hand and
+    setting and returns {hand: {setting: summary}}."""
+    hands, objects, grasps = load_dataset(root)
+    names = hands_wanted or sorted(hands)
+    report = {}
+    out = open(out_path, "w") if out_path else None
+    print(f"{'hand':<14} {'setting':<22} {'grasps':>6} {'Q1>=0.5':>8} {'agree':>6} {'prec':>6} {'valid':>6} {'agree':>6} {'prec':>6}  failures")
+    for hand in names:
+        if hand not in hands:
+            sys.exit(f"crosscheck_mujoco.py: {root}: no hand '{hand}' (has {sorted(hands)})")
+        h = hands[hand]
+        urdf = os.path.join(root, h["urdf_path"])
+        chosen = sample(grasps, hand, per_hand, seed)
+        report[hand] = {}
+        for name, p in stress_protocols(proto):
+            executors = {}
+            rows = []
+            for g in chosen:
+                oid = g["object_id"]
+                if oid not in executors:
+                    parts = read_obj_parts(os.path.join(root, objects[oid]["convex_path"]))
+                    executors[oid] = Executor(urdf, h["joint_names"], object_parts=parts, open_q=h["open_pose"], proto=p)
+                r = executors[oid].execute(g["pregrasp_object_from_wrist"], g["pregrasp_q"], g["object_from_wrist"], g["q"], g["squeeze_q"])
+                row = dict(grasp_id=g["grasp_id"], object_id=oid, hand=hand, setting=name, q1=g["q1"],
+                           q1_pos=g["q1"] is not None and g["q1"] >= 0.5, valid=g["valid"],
+                           sim_pass=r["directions"] >= p.pass_directions, **r)
+                rows.append(row)
+                if out:
+                    out.write(json.dumps(_finite(row)) + "\n")
+            s = summarize(rows)
+            s["model"] = model_settings(next(iter(executors.values()))) if executors else None
+            report[hand][name] = s
+            q, v = s["q1"], s["valid"]
+            print(f"{hand:<14} {name:<22} {s['grasps']:>6} {q['positives']:>8} {_fmt(q['agreement']):>6} {_fmt(q['precision']):>6} "
+                  f"{v['positives']:>6} {_fmt(v['agreement']):>6} {_fmt(v['precision']):>6}  {json.dumps(s['failure_stages'], sort_keys=True)}")
+    if out:
+        out.close()
+    return report
+
+
 def run_dataset(root, hands_wanted, per_hand, seed, proto, out_path):
     hands, objects, grasps = load_dataset(root)
     names = hands_wanted or sorted(hands)
@@ -624,7 +694,7 @@ def run_dataset(root, hands_wanted, per_hand, seed, proto, out_path):
             r = executors[oid].execute(g["pregrasp_object_from_wrist"], g["pregrasp_q"],
                                        g["object_from_wrist"], g["q"], g["squeeze_q"])
             row = dict(grasp_id=g["grasp_id"], object_id=oid, hand=hand, q1=g["q1"],
-                       q1_pos=g["q1"] >= 0.5, valid=g["valid"],
+                       q1_pos=g["q1"] is not None and g["q1"] >= 0.5, valid=g["valid"],
                        sim_pass=r["directions"] >= proto.pass_directions, **r)
             rows.append(row)
             if out:
@@ -652,6 +722,9 @@ def main():
     ap.add_argument("--seed", type=int, default=0, help="seed of the sample")
     ap.add_argument("--out", help="write one JSON line per grasp here")
     ap.add_argument("--summary", help="write the per-hand summary as JSON here")
+    ap.add_argument("--stress", action="store_true",
+                    help="run the sample under each of the protocol's open settings too (armature 0, "
+                         "the menagerie LEAP drive for every hand, friction 0.5) and print one row each")
     ap.add_argument("--kp", type=float, default=Protocol.kp, help="actuator stiffness, N m/rad")
     ap.add_argument("--damping", type=float, default=Protocol.joint_damping,
                     help="joint damping where the URDF gives none, N m s/rad")
@@ -670,7 +743,8 @@ def main():
         ap.error("give a DATASET or --cases FILE")
     hands = a.hands.split(",") if a.hands else None
     try:
-        report = run_dataset(a.dataset, hands, a.per_hand, a.seed, proto, a.out)
+        run = run_stress if a.stress else run_dataset
+        report = run(a.dataset, hands, a.per_hand, a.seed, proto, a.out)
     except UrdfError as e:
         sys.exit(f"crosscheck_mujoco.py: {e}")
     if a.summary:

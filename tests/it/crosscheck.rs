@@ -81,4 +81,27 @@ fn the_mujoco_crosscheck_runs_on_a_fresh_dataset_of_both_hands() {
         assert_eq!(r["directions"].as_u64(), Some(n as u64), "{r}");
         assert!(["none", "rejected", "approach", "squeeze", "trial"].contains(&r["stage"].as_str().unwrap_or("")), "{r}");
     }
+    // the stress settings (issue #44): the same sample under each, and each MuJoCo model really
+    // has the settings it claims (read back from the compiled model)
+    let stress = tmp.path().join("stress.json");
+    let out = Command::new(python_with_mujoco().expect("python")).arg(script()).arg(tmp.path().join("ds")).args(["--per-hand", "2", "--stress", "--summary"]).arg(&stress).output().expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(out.status.success(), "stress cross-check failed:\n{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stress).expect("summary")).expect("json");
+    let want: [(&str, &[(&str, f64)]); 4] = [
+        ("nominal", &[("armature", 0.001), ("kp", 5.0), ("kv", 0.0), ("friction", 0.6)]),
+        ("armature 0", &[("armature", 0.0), ("kp", 5.0), ("friction", 0.6)]),
+        ("menagerie LEAP drive", &[("armature", 0.0), ("kp", 3.0), ("kv", 0.01), ("damping", 0.03), ("frictionloss", 0.001)]),
+        ("friction 0.5", &[("armature", 0.001), ("friction", 0.5)]),
+    ];
+    for hand in ["dlr_hit2", "leap"] {
+        for (setting, values) in want {
+            let m = &s[hand][setting]["model"];
+            for (k, v) in values {
+                assert_eq!(m[k].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect::<Vec<_>>()), Some(vec![*v]), "{hand} / {setting}: {k} in {m}");
+            }
+            assert_eq!(s[hand][setting]["grasps"], 2, "{hand} / {setting}");
+        }
+    }
 }
