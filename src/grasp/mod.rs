@@ -6,6 +6,7 @@ pub mod approach;
 pub mod energy;
 pub mod polish;
 pub mod sdf;
+pub mod squeeze;
 pub mod synth;
 
 pub use approach::{ApproachCheck, ApproachSettings};
