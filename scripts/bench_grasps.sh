@@ -5,7 +5,7 @@
 # (HANDS=dlr_hit2 bash scripts/bench_grasps.sh … times one hand alone; default both)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-k="${1:-8}"; n="${2:-1}"; it="${3:-6000}"; mix="${4:-}"; hands="${HANDS:-dlr_hit2,leap}"
+k="${1:-8}"; n="${2:-1}"; it="${3:-2000}"; mix="${4:-}"; hands="${HANDS:-dlr_hit2,leap}"
 types=(); if [ -n "$mix" ]; then types=(--grasp-types "$mix"); fi
 out="$(mktemp -d)"
 cargo build --release --quiet

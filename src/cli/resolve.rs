@@ -145,6 +145,10 @@ pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
         polish: spec.grasps.polish.then(crate::grasp::polish::PolishSettings::default),
         weights: crate::grasp::energy::EnergyWeights { self_pen: spec.grasps.self_collision_weight, ..Default::default() },
         valid_max_self_penetration_m: spec.grasps.valid_max_self_penetration_m,
+        attempts: spec.grasps.attempts,
+        attempt_needs_closure: spec.grasps.attempt_needs_closure,
+        cascade: spec.grasps.cascade,
+        squeeze: crate::grasp::squeeze::SqueezeSettings { rule: spec.grasps.squeeze, ..Default::default() },
         q1: Some(crate::quality::sim_trial::Q1Settings { density_kg_m3: db.density_kg_m3, ..crate::quality::sim_trial::Q1Settings::for_protocol(spec.grasps.q1_protocol) }),
         ..Default::default()
     };

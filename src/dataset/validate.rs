@@ -127,13 +127,14 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance", "penetration_m", "self_penetration_m", "approach_clear", "pregrasp_clearance_m", "approach_min_clearance_m", "approach_self_penetration_m", "q1_trials_run", "q1_passed"]),
+            Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance", "penetration_m", "self_penetration_m", "approach_clear", "pregrasp_clearance_m", "approach_min_clearance_m", "approach_self_penetration_m", "q1_trials_run", "q1_passed", "q1_simulated", "attempts"]),
         )?;
         let c = Cols(&b);
         let (id, hand, q1, valid, sem, dist) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?, c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
         let (pen, self_pen, clear) = (c.f64("penetration_m")?, c.f64("self_penetration_m")?, c.bool("approach_clear")?);
         let (pre_clear, way_min, way_self) = (c.f64("pregrasp_clearance_m")?, c.f64("approach_min_clearance_m")?, c.f64("approach_self_penetration_m")?);
         let (trials_run, passed) = (c.u8("q1_trials_run")?, c.fixed_bool("q1_passed")?);
+        let (simulated, attempts) = (c.bool("q1_simulated")?, c.u32("attempts")?);
         let syn = &m.settings.synth;
         let k = n as usize;
         for r in 0..b.num_rows() {
@@ -141,14 +142,27 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             if trials_run[r] > 6 || q1[r] * 6.0 > f64::from(trials_run[r]) + 1e-9 {
                 v.err(format!("{}: grasp {}: q1 = {} but {} trials ran", f.path, id[r], q1[r], trials_run[r]));
             }
+            // a grasp not simulated reads as such, and only the cascade leaves one out: a run with
+            // Q1 simulates every grasp that passes the cheaper rules (all of them without the cascade)
+            if !simulated[r] {
+                if !q1[r].is_nan() || trials_run[r] != 0 || passed[r * 6..r * 6 + 6].iter().any(|&p| p) {
+                    v.err(format!("{}: grasp {}: Q1 not simulated but q1 = {}, {} trials ran", f.path, id[r], q1[r], trials_run[r]));
+                }
+                if syn.q1.is_some() && (!syn.cascade || syn.is_executable(pen[r], self_pen[r], clear[r])) {
+                    v.err(format!("{}: grasp {}: Q1 not simulated, but the grasp passes the cheaper rules of validity (the cascade simulates those)", f.path, id[r]));
+                }
+            }
+            if attempts[r] < 1 || attempts[r] > syn.attempts.max(1) {
+                v.err(format!("{}: grasp {}: attempts = {} outside [1, {}]", f.path, id[r], attempts[r], syn.attempts.max(1)));
+            }
             // the validity rule and the approach rule of docs/Q1.md, from the run's own settings
             if clear[r] != syn.approach.is_clear(pre_clear[r], way_min[r], way_self[r]) {
                 v.err(format!("{}: grasp {}: approach_clear = {} but pregrasp clearance {} m, deepest on the way {} m, self-overlap {} m", f.path, id[r], clear[r], pre_clear[r], -way_min[r], way_self[r]));
             }
-            if valid[r] != syn.is_valid(syn.q1.map(|_| q1[r]), pen[r], self_pen[r], clear[r]) {
+            if valid[r] != syn.is_valid(simulated[r].then_some(q1[r]), pen[r], self_pen[r], clear[r]) {
                 v.err(format!("{}: grasp {}: valid = {} but Q1 {}, penetration {} m, self-penetration {} m, approach clear {}", f.path, id[r], valid[r], q1[r], pen[r], self_pen[r], clear[r]));
             }
-            if !(0.0..=1.0).contains(&q1[r]) {
+            if simulated[r] && !(0.0..=1.0).contains(&q1[r]) {
                 v.err(format!("{}: grasp {}: q1 = {} outside [0, 1]", f.path, id[r], q1[r]));
             }
             let allowed = hand_classes.get(&hand[r]);

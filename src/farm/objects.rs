@@ -122,6 +122,10 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
     let mut seconds = std::collections::BTreeMap::new();
     seconds.insert("prepare".to_string(), t_prep);
     seconds.insert("grasps".to_string(), t_grasp);
+    // CPU-seconds per stage of the grasps (summed over threads)
+    for stage in crate::grasp::synth::GraspStage::ALL {
+        seconds.insert(format!("grasp_{}", stage.name()), syns.iter().flatten().map(|syn| syn.clock().seconds(stage)).sum());
+    }
     seconds.insert("total".to_string(), t0.elapsed().as_secs_f64());
     Ok(UnitRecord { kind: unit.kind.into(), unit: id.clone(), run_key: unit.key.clone(), files, failures, items: (hi - lo) as u64, rows: rowsm, seconds })
 }

@@ -47,7 +47,9 @@ impl Default for InitSettings {
 pub struct SynthSettings {
     /// Master seed (default: `0`).
     pub seed: u64,
-    /// Annealing iterations per grasp (default: `6000`, as DexGraspNet).
+    /// Annealing iterations per grasp (default: `2000`; DexGraspNet: 6000, with the same schedule,
+    /// which converges the contact points further but, with attempts, fills no more slots with
+    /// valid grasps: `docs/bench.md`, session 30).
     pub iterations: usize,
     /// Initial step size (default: `0.005`), decayed by `step_decay` every `step_every` steps.
     pub step_size: f64,
@@ -76,9 +78,13 @@ pub struct SynthSettings {
     /// The pregrasp and the check of its approach (see [`crate::grasp::approach`]).
     #[serde(default)]
     pub approach: crate::grasp::approach::ApproachSettings,
-    /// Squeeze gain: `Δq = −gain · Σ J_qᵀ n` over contacting links (default: `1.0`, DexGraspNet's
-    /// effective value).
+    /// Squeeze gain: `Δq = gain · Σ J_qᵀ f` over contacting links, `f` a unit force per contact
+    /// (default: `1.0`, DexGraspNet's effective value).
     pub squeeze_gain: f64,
+    /// How the squeeze's contact forces are chosen ([`crate::grasp::squeeze`]; default: balanced;
+    /// missing from an older manifest: DexGraspNet's first-order push, which made that data).
+    #[serde(default = "crate::grasp::squeeze::SqueezeSettings::first_order")]
+    pub squeeze: crate::grasp::squeeze::SqueezeSettings,
     /// A grasp is valid when Q1 ≥ 0.5 and its max penetration is at most this, m (default:
     /// `0.001`, DexGraspNet's validity threshold).
     pub valid_max_penetration_m: f64,
@@ -94,6 +100,23 @@ pub struct SynthSettings {
     /// means plain DexGraspNet synthesis (default: empty). Each grasp draws its target type from
     /// its own stream; see [`TypeRequest`] for how a type steers the optimiser.
     pub type_mix: Vec<(crate::labels::GraspType, f64)>,
+    /// Attempts per grasp: fresh starts annealed until one is valid, the last kept when none is
+    /// ([`Synthesizer::grasp`]; default: `6`; missing from an older manifest: 1, which made that
+    /// data).
+    #[serde(default = "one")]
+    pub attempts: u32,
+    /// An attempt before the last is given up on, without simulating it, when its contacts have
+    /// no force closure (ε = 0) (default: false: on the built-in objects a fifth of the executable
+    /// grasps without closure pass Q1 v2, and simulating them gave more valid grasps per second
+    /// than starting afresh, `docs/bench.md`; missing from an older manifest: false).
+    #[serde(default)]
+    pub attempt_needs_closure: bool,
+    /// The cascade: Q1 is simulated only for grasps that pass every cheaper rule of validity
+    /// (penetration, self-overlap, approach); the others are not valid whatever their Q1, and
+    /// their Q1 columns say it was not simulated (default: true; missing from an older manifest:
+    /// false).
+    #[serde(default)]
+    pub cascade: bool,
     /// The penetration polish after the annealing (see [`crate::grasp::polish`]); `None` keeps
     /// DexGraspNet's annealed grasp as it is (default: on; a setting missing from an older
     /// manifest reads as `None`, which is what made that data).
@@ -129,11 +152,15 @@ fn default_valid_self() -> f64 {
     0.001
 }
 
+fn one() -> u32 {
+    1
+}
+
 impl Default for SynthSettings {
     fn default() -> Self {
         Self {
             seed: 0,
-            iterations: 6000,
+            iterations: 2000,
             step_size: 0.005,
             step_decay: 0.95,
             step_every: 50,
@@ -148,12 +175,16 @@ impl Default for SynthSettings {
             contact_threshold_m: 0.002,
             approach: Default::default(),
             squeeze_gain: 1.0,
+            squeeze: Default::default(),
             valid_max_penetration_m: 0.001,
             valid_max_self_penetration_m: default_valid_self(),
             epsilon: EpsilonSettings::default(),
             q1: Some(Q1Settings::default()),
             type_mix: Vec::new(),
             polish: Some(crate::grasp::polish::PolishSettings::default()),
+            attempts: 6,
+            attempt_needs_closure: false,
+            cascade: true,
         }
     }
 }
@@ -215,12 +246,98 @@ pub struct Grasp {
     /// Affordance: the object part most of the contacted cloud points lie on (`unknown` when
     /// the object has no part labels or nothing is touched).
     pub affordance: crate::geometry::mesh::Part,
+    /// Synthesis attempts this grasp took: the first valid one, or the last
+    /// ([`SynthSettings::attempts`]).
+    pub attempts: u32,
 }
 
 impl Grasp {
     /// The grasp as Q1 v2 executes it: pregrasp, grasp and squeeze.
     pub fn executed(&self) -> crate::quality::executed::ExecutedGrasp<'_> {
         crate::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &self.pregrasp_object_from_wrist, pregrasp_q: &self.pregrasp_q, object_from_wrist: &self.object_from_wrist, q: &self.q, squeeze_q: &self.squeeze_q }
+    }
+}
+
+/// The stages of one grasp's synthesis and labelling, in the order they run (the clock's slots).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GraspStage {
+    /// The annealing of the DexGraspNet energy.
+    Anneal,
+    /// The penetration polish.
+    Polish,
+    /// The hand scan, penetration, self-overlap, the squeeze targets and ε.
+    Contacts,
+    /// The pregrasp choice and its approach check.
+    Approach,
+    /// Q1 by simulation.
+    Q1,
+    /// Ω, Ω_d and the part vote.
+    Maps,
+}
+
+impl GraspStage {
+    /// Every stage, in order.
+    pub const ALL: [GraspStage; 6] = [GraspStage::Anneal, GraspStage::Polish, GraspStage::Contacts, GraspStage::Approach, GraspStage::Q1, GraspStage::Maps];
+
+    /// The stage's name in the manifest's timings (`objects.grasp_NAME`).
+    pub fn name(self) -> &'static str {
+        match self {
+            GraspStage::Anneal => "anneal",
+            GraspStage::Polish => "polish",
+            GraspStage::Contacts => "contacts",
+            GraspStage::Approach => "approach",
+            GraspStage::Q1 => "q1",
+            GraspStage::Maps => "maps",
+        }
+    }
+}
+
+/// CPU time spent in each [`GraspStage`] by the grasps of one synthesizer, summed over the
+/// threads that made them. Timings only: nothing a grasp contains depends on them.
+#[derive(Debug, Default)]
+pub struct StageClock {
+    nanos: [std::sync::atomic::AtomicU64; 6],
+}
+
+impl StageClock {
+    /// Run `f`, adding its wall time to `stage`.
+    pub fn time<T>(&self, stage: GraspStage, f: impl FnOnce() -> T) -> T {
+        let t0 = std::time::Instant::now();
+        let r = f();
+        self.nanos[stage as usize].fetch_add(t0.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+        r
+    }
+
+    /// Add the time since `t0` to `stage`.
+    pub fn add(&self, stage: GraspStage, t0: std::time::Instant) {
+        self.nanos[stage as usize].fetch_add(t0.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Seconds spent in `stage` so far.
+    pub fn seconds(&self, stage: GraspStage) -> f64 {
+        self.nanos[stage as usize].load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+    }
+}
+
+/// A configuration's labels that need no simulation (see [`Synthesizer::grasp`]).
+struct Screened {
+    wrist: Pose,
+    q: Vec<f64>,
+    squeeze_q: Vec<f64>,
+    terms: Terms,
+    max_pen: f64,
+    self_pen: f64,
+    fingers: crate::labels::FingerSet,
+    palm: bool,
+    epsilon: f64,
+    approach: crate::grasp::approach::Approach,
+    scan: crate::grasp::polish::HandScan,
+}
+
+impl Screened {
+    /// Penetration, self-overlap and approach within the validity rule (Q1 aside).
+    fn executable(&self, s: &SynthSettings) -> bool {
+        s.is_executable(self.max_pen, self.self_pen, self.approach.clear)
     }
 }
 
@@ -237,6 +354,8 @@ pub struct Synthesizer<'a> {
     q1_model: Option<Q1Model>,
     /// Corners of a box holding the object's mesh, object frame, m.
     object_box: (P3, P3),
+    /// Time per stage of the grasps made so far.
+    clock: StageClock,
 }
 
 impl<'a> Synthesizer<'a> {
@@ -254,7 +373,7 @@ impl<'a> Synthesizer<'a> {
         let lo = obj.mesh.vertices.iter().fold(V3::repeat(f64::INFINITY), |m, p| m.inf(&p.coords));
         let hi = obj.mesh.vertices.iter().fold(V3::repeat(f64::NEG_INFINITY), |m, p| m.sup(&p.coords));
         let object_box = (P3::from(lo), P3::from(hi));
-        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model, object_box }
+        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model, object_box, clock: StageClock::default() }
     }
 
     fn initial(&self, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>) {
@@ -300,16 +419,57 @@ impl<'a> Synthesizer<'a> {
     }
 
     /// Synthesize grasp number `index` (deterministic for the seed, object, hand and index).
+    ///
+    /// Up to [`SynthSettings::attempts`] attempts, each annealed from a start of its own (attempt
+    /// `a` draws from `stream(seed, Grasp, mix64(base) ⊕ index ⊕ a·2³²)`; attempt 0 is the one
+    /// grasp of a single-attempt synthesis). An attempt is given up on as soon as it cannot be
+    /// valid: it is not executable (penetration, self-overlap or approach), or it has no force
+    /// closure (ε = 0, with [`SynthSettings::attempt_needs_closure`]), or Q1 v2 fails it. The first
+    /// valid attempt is the grasp; when none is, the last one is, labelled in full (`attempts`
+    /// says how many ran). Attempts given up on leave nothing in the dataset.
     pub fn grasp(&self, energy: &mut GraspEnergy, index: u32) -> Grasp {
         let s = &self.settings;
-        let mut rng = stream(s.seed, Stage::Grasp, mix64(self.stream_base) ^ u64::from(index));
-        let requested = self.draw_type(&mut rng);
-        let slots = self.steer(energy, requested, &mut rng);
-        let (mut x, mut contacts) = self.initial(&mut rng);
+        let n = s.attempts.max(1);
+        let mut requested = None;
+        for a in 0..n {
+            let mut rng = stream(s.seed, Stage::Grasp, mix64(self.stream_base) ^ u64::from(index) ^ (u64::from(a) << 32));
+            let drawn = self.draw_type(&mut rng);
+            if a == 0 {
+                requested = drawn;
+            }
+            let (x, contacts, e, e0, accepted) = self.anneal(energy, requested, &mut rng);
+            let (x, e, scan) = self.polished(energy, x, &contacts, e);
+            energy.steering = crate::grasp::energy::Steering::default();
+            let last = a + 1 == n;
+            let screened = self.screen(energy, &x, &contacts, scan);
+            let executable = screened.executable(s);
+            if !last && (!executable || (s.attempt_needs_closure && screened.epsilon <= 0.0)) {
+                continue;
+            }
+            let q1 = if executable || !s.cascade { self.simulate(&screened) } else { None };
+            let valid = s.is_valid(q1.map(|r| r.q1), screened.max_pen, screened.self_pen, screened.approach.clear);
+            if !valid && !last {
+                continue;
+            }
+            let mut g = self.finish(screened, q1, index, &contacts, e, accepted);
+            g.initial_energy = e0;
+            g.requested_type = requested;
+            g.attempts = a + 1;
+            return g;
+        }
+        unreachable!("the last attempt always returns")
+    }
+
+    /// One attempt's start and annealing: `(x, contacts, energy, initial energy, accepted steps)`.
+    fn anneal(&self, energy: &mut GraspEnergy, requested: Option<crate::labels::GraspType>, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>, f64, f64, u32) {
+        let s = &self.settings;
+        let slots = self.steer(energy, requested, rng);
+        let (mut x, mut contacts) = self.initial(rng);
         for (k, c) in contacts.iter_mut().enumerate() {
             let allowed = &slots[k % slots.len()];
             *c = allowed[*c % allowed.len()];
         }
+        let t_anneal = std::time::Instant::now();
         let dim = x.len();
         let w = s.weights;
         let mut g = vec![0.0; dim];
@@ -346,22 +506,27 @@ impl<'a> Synthesizer<'a> {
                 accepted += 1;
             }
         }
-        // the hand scan at the annealed grasp, shared by the polish and the labels
+        self.clock.add(GraspStage::Anneal, t_anneal);
+        (x, contacts, e, e0, accepted)
+    }
+
+    /// The penetration polish of an annealed configuration (when the settings have it):
+    /// `(x, energy, the hand scan at x when one was made and is still current)`.
+    fn polished(&self, energy: &mut GraspEnergy, mut x: Vec<f64>, contacts: &[usize], mut e: f64) -> (Vec<f64>, f64, Option<crate::grasp::polish::HandScan>) {
+        let s = &self.settings;
+        let t_polish = std::time::Instant::now();
         let mut scan = None;
         if let Some(ps) = &s.polish {
             let wrist = pose_from_x(&x);
             scan = Some(crate::grasp::polish::HandScan::new(self.hand, self.sdf, &wrist, &self.hand.forward(&x[9..])));
-            if let Some(p) = crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, &contacts, scan.as_ref(), ps) {
+            if let Some(p) = crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, contacts, scan.as_ref(), ps) {
                 x = p.x;
                 scan = None;
-                e = energy.evaluate(&x, &contacts, None).total(&w);
+                e = energy.evaluate(&x, contacts, None).total(&s.weights);
             }
         }
-        energy.steering = crate::grasp::energy::Steering::default();
-        let mut g = self.label(energy, index, &x, &contacts, e, accepted, scan);
-        g.initial_energy = e0;
-        g.requested_type = requested;
-        g
+        self.clock.add(GraspStage::Polish, t_polish);
+        (x, e, scan)
     }
 
     /// The requested type of this grasp (None without a type mix).
@@ -437,20 +602,24 @@ impl<'a> Synthesizer<'a> {
     }
 
     /// Label a configuration found elsewhere (e.g. by detection from a contact map): pre-grasp,
-    /// squeeze, ε, Q1 (when the settings have it), Ω, Ω_d, type and affordance. `x` is the
-    /// energy's parameter vector, `energy` its weighted total at `x`.
+    /// squeeze, ε, Q1 (when the settings have it, and the configuration is executable where the
+    /// settings' cascade is on), Ω, Ω_d, type and affordance. `x` is the energy's parameter
+    /// vector, `energy` its weighted total at `x`.
     pub fn label_config(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64) -> Grasp {
         energy_fn.steering = crate::grasp::energy::Steering::default();
-        let mut g = self.label(energy_fn, index, x, contacts, energy, 0, None);
+        let sc = self.screen(energy_fn, x, contacts, None);
+        let q1 = if sc.executable(&self.settings) || !self.settings.cascade { self.simulate(&sc) } else { None };
+        let mut g = self.finish(sc, q1, index, contacts, energy, 0);
         g.initial_energy = energy;
         g
     }
 
-    /// Pre-grasp, squeeze and analytic labels for a final configuration `x`; `scan` is the hand
-    /// scan at `x` when the caller made one.
-    #[allow(clippy::too_many_arguments)]
-    fn label(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64, accepted: u32, scan: Option<crate::grasp::polish::HandScan>) -> Grasp {
+    /// The labels of a configuration that need no simulation (the cascade's cheap checks):
+    /// contacts, penetration, self-overlap, the squeeze, ε and the pregrasp with its approach.
+    /// `scan` is the hand scan at `x` when the caller made one.
+    fn screen(&self, energy_fn: &mut GraspEnergy, x: &[f64], contacts: &[usize], scan: Option<crate::grasp::polish::HandScan>) -> Screened {
         let s = &self.settings;
+        let t_contacts = std::time::Instant::now();
         let terms = energy_fn.evaluate(x, contacts, None);
         let wrist = pose_from_x(x);
         let q = x[9..].to_vec();
@@ -463,9 +632,8 @@ impl<'a> Synthesizer<'a> {
         // per link: the surface point nearest to (or deepest in) the object
         let mut per_link: Vec<Option<(f64, P3, V3, usize)>> = vec![None; self.hand.tree.links.len()];
         let scan = scan.unwrap_or_else(|| crate::grasp::polish::HandScan::new(self.hand, self.sdf, &wrist, &fk));
-        let hand_obj = &scan.points;
         for (pi, hp) in self.hand.surface_points.iter().enumerate() {
-            let (p, d, n) = (hand_obj[pi], scan.d[pi], scan.n[pi]);
+            let (p, d, n) = (scan.points[pi], scan.d[pi], scan.n[pi]);
             max_pen = max_pen.max(-d);
             if d < s.contact_threshold_m {
                 if hp.class > 0 {
@@ -480,11 +648,12 @@ impl<'a> Synthesizer<'a> {
         // object points inside the hand (E_pen's view)
         max_pen = max_pen.max(energy_fn.max_point_depth());
         let self_pen = energy_fn.self_collision.deepest_overlap_m(&fk);
-        // squeeze: push each contacting link's nearest point into the object
-        let mut dq = vec![0.0; q.len()];
+        // squeeze: the contact forces of the squeeze rule through each contacting link's nearest
+        // point's Jacobian
         let mut contact_pts = Vec::new();
         let mut contact_nrm = Vec::new();
         let mut link_contacts = Vec::new();
+        let mut squeeze_contacts = Vec::new();
         for (link, best) in per_link.iter().enumerate() {
             let Some((d, p, n, pi)) = best else { continue };
             if *d >= s.contact_threshold_m {
@@ -492,26 +661,41 @@ impl<'a> Synthesizer<'a> {
             }
             let hp = &self.hand.surface_points[*pi];
             let (_, jac) = self.hand.object_point_jacobian(&wrist, &fk, link, &hp.p_link);
-            for k in 0..q.len() {
-                dq[k] -= s.squeeze_gain * jac.column(6 + k).dot(n);
-            }
-            contact_pts.push(p - n * *d);
+            let point = p - n * *d;
+            squeeze_contacts.push(crate::grasp::squeeze::SqueezeContact { point, normal: *n, jq: jac.columns(6, q.len()).into_owned() });
+            contact_pts.push(point);
             contact_nrm.push(*n);
             link_contacts.push((link, hp.p_link, *n));
         }
+        let dq = crate::grasp::squeeze::squeeze_delta(&squeeze_contacts, &self.obj.mass.com, self.object_radius_m, s.squeeze_gain, q.len(), &s.squeeze);
         let squeeze_q: Vec<f64> = q.iter().zip(&dq).enumerate().map(|(k, (a, b))| (a + b).clamp(lo[k], hi[k])).collect();
-        let eps = if contact_pts.len() >= 2 { epsilon(&contact_pts, &contact_nrm, &P3::origin(), self.object_radius_m, &s.epsilon) } else { 0.0 };
+        let epsilon = if contact_pts.len() >= 2 { epsilon(&contact_pts, &contact_nrm, &P3::origin(), self.object_radius_m, &s.epsilon) } else { 0.0 };
+        self.clock.add(GraspStage::Contacts, t_contacts);
+        let t_approach = std::time::Instant::now();
         let approach = crate::grasp::approach::ApproachCheck::new(self.hand, self.sdf, self.object_box, &s.approach).choose(energy_fn, &wrist, &q, &link_contacts);
-        let (pre_wrist, pregrasp_q) = (approach.pregrasp_object_from_wrist, approach.pregrasp_q.clone());
-        let executed = crate::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &pre_wrist, pregrasp_q: &pregrasp_q, object_from_wrist: &wrist, q: &q, squeeze_q: &squeeze_q };
-        let q1_result = self.q1_model.as_ref().map(|m| m.q1(&executed));
+        self.clock.add(GraspStage::Approach, t_approach);
+        Screened { wrist, q, squeeze_q, terms, max_pen, self_pen, fingers, palm, epsilon, approach, scan }
+    }
+
+    /// Q1 of a screened configuration (None when the settings have no simulation).
+    fn simulate(&self, sc: &Screened) -> Option<Q1Result> {
+        let executed = crate::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &sc.approach.pregrasp_object_from_wrist, pregrasp_q: &sc.approach.pregrasp_q, object_from_wrist: &sc.wrist, q: &sc.q, squeeze_q: &sc.squeeze_q };
+        self.clock.time(GraspStage::Q1, || self.q1_model.as_ref().map(|m| m.q1(&executed)))
+    }
+
+    /// The grasp of a screened configuration with its Q1 (None: not simulated), Ω, Ω_d, type and
+    /// affordance.
+    fn finish(&self, sc: Screened, q1_result: Option<Q1Result>, index: u32, contacts: &[usize], energy: f64, accepted: u32) -> Grasp {
+        let s = &self.settings;
+        let t_maps = std::time::Instant::now();
         // contact maps on the canonical cloud, and the part vote
         let ms = crate::labels::MapSettings::default();
         let cloud = &self.obj.cloud;
+        let hand_obj = &sc.scan.points;
         let classes: Vec<u8> = self.hand.surface_points.iter().map(|h| h.class).collect();
         let palms: Vec<bool> = self.hand.surface_points.iter().map(|h| h.palm).collect();
-        let (contact_semantic, palm_map) = crate::labels::contact_semantic_map(&cloud.points, &cloud.normals, &crate::labels::LabelledHandPoints { points: &hand_obj, class: &classes, palm: &palms }, &ms);
-        let contact_distance = crate::labels::contact_distance_map(&cloud.points, &cloud.normals, &hand_obj, &ms);
+        let (contact_semantic, palm_map) = crate::labels::contact_semantic_map(&cloud.points, &cloud.normals, &crate::labels::LabelledHandPoints { points: hand_obj, class: &classes, palm: &palms }, &ms);
+        let contact_distance = crate::labels::contact_distance_map(&cloud.points, &cloud.normals, hand_obj, &ms);
         let mut votes = std::collections::BTreeMap::<crate::geometry::mesh::Part, usize>::new();
         for (i, part) in cloud.parts.iter().enumerate() {
             if (contact_semantic[i] > 0 || palm_map[i]) && *part != crate::geometry::mesh::Part::Unknown {
@@ -519,38 +703,45 @@ impl<'a> Synthesizer<'a> {
             }
         }
         let affordance = votes.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0))).map(|(p, _)| *p).unwrap_or(crate::geometry::mesh::Part::Unknown);
+        self.clock.add(GraspStage::Maps, t_maps);
         Grasp {
             index,
-            object_from_wrist: wrist,
-            q,
-            pregrasp_object_from_wrist: pre_wrist,
-            pregrasp_q,
-            squeeze_q,
-            valid: s.is_valid(q1_result.map(|r| r.q1), max_pen, self_pen, approach.clear),
-            approach,
+            object_from_wrist: sc.wrist,
+            q: sc.q,
+            pregrasp_object_from_wrist: sc.approach.pregrasp_object_from_wrist,
+            pregrasp_q: sc.approach.pregrasp_q.clone(),
+            squeeze_q: sc.squeeze_q,
+            valid: s.is_valid(q1_result.map(|r| r.q1), sc.max_pen, sc.self_pen, sc.approach.clear),
+            approach: sc.approach,
             contacts: contacts.iter().map(|&c| c as u32).collect(),
-            terms,
+            terms: sc.terms,
             energy,
-            max_penetration_m: max_pen,
-            self_penetration_m: self_pen,
-            contact_fingers: fingers.bits(),
-            palm_contact: palm,
-            epsilon: eps,
+            max_penetration_m: sc.max_pen,
+            self_penetration_m: sc.self_pen,
+            contact_fingers: sc.fingers.bits(),
+            palm_contact: sc.palm,
+            epsilon: sc.epsilon,
             accepted_steps: accepted,
             initial_energy: f64::NAN,
             q1: q1_result,
             contact_semantic,
             palm_map,
             contact_distance,
-            grasp_type: crate::labels::grasp_type(fingers, palm),
+            grasp_type: crate::labels::grasp_type(sc.fingers, sc.palm),
             requested_type: None,
             affordance,
+            attempts: 1,
         }
     }
 
     /// The object this synthesizer works on.
     pub fn object(&self) -> &PreparedObject {
         self.obj
+    }
+
+    /// The time spent per stage by the grasps made so far.
+    pub fn clock(&self) -> &StageClock {
+        &self.clock
     }
 }
 

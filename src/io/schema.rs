@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 7;
+pub const SCHEMA_VERSION: u32 = 8;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -231,7 +231,8 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "approach_min_at": F64 => "where on the approach that is, fraction pregrasp (0) → grasp (1)",
                 "approach_self_penetration_m": F64 => "deepest overlap of the hand's own shapes from the pregrasp up to the grasp, m",
                 "pregrasp_candidate": U32 => "which pregrasp candidate was taken (0 = contacts retreat 2 cm, wrist backs off 1 cm; docs/Q1.md)",
-                "q1": F64 => "Q1: fraction of the six simulated shake trials passed, [0, 1] (protocol: the manifest's grasps.q1_protocol; docs/Q1.md)",
+                "q1_simulated": Bool => "Q1 was simulated: false where the cascade left it out because a cheaper rule of validity (penetration, self-penetration, approach) already fails the grasp, or the run has no Q1; then `q1` and the per-trial columns are NaN, `q1_passed` all false and `q1_trials_run` 0 (docs/Q1.md)",
+                "q1": F64 => "Q1: fraction of the six simulated shake trials passed, [0, 1] (protocol: the manifest's grasps.q1_protocol; docs/Q1.md); NaN where `q1_simulated` is false",
                 "q1_passed": FixedBool(6) => "trial results for +x, −x, +y, −y, +z, −z (object frame)",
                 "q1_displacement_m": FixedF64(6) => "object displacement per trial, m",
                 "q1_rotation_rad": FixedF64(6) => "object rotation per trial, rad",
@@ -254,6 +255,7 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "requested_type": OptStr => "type asked for by type-aware synthesis, or null",
                 "affordance": Str => "object part with most contact votes (unknown without part labels)",
                 "valid": Bool => "Q1 ≥ 0.5, penetration and self-penetration within the synthesis thresholds, and a clear approach",
+                "attempts": U32 => "synthesis attempts this grasp took: fresh starts until one was valid, the last kept when none was (grasps.attempts; docs/Q1.md)",
                 "contact_semantic": FixedU8(n) => "Ω: class per object point (0 none, 1 thumb … 5 little)",
                 "contact_palm": FixedBool(n) => "palm contact per object point",
                 "contact_distance": FixedF32(n) => "Ω_d: GenDexGrasp contact value per object point, [0, 1]",

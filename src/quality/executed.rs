@@ -156,6 +156,13 @@ pub(crate) struct HandInWorld {
     motors: Vec<(usize, rp::MultibodyJointHandle, f64, rp::JointAxis)>,
 }
 
+impl HandInWorld {
+    /// Move the wrist to `world_from_wrist` by the end of the next step.
+    pub(crate) fn move_wrist(&self, world: &mut rp::PhysicsWorld, world_from_wrist: &Pose) {
+        world.bodies[self.mocap].set_next_kinematic_position(to_parry_pose(world_from_wrist));
+    }
+}
+
 /// A world built for one grasp, and the handles the execution drives.
 struct World {
     world: rp::PhysicsWorld,
@@ -286,7 +293,7 @@ pub(crate) fn drive_execution(world: &mut rp::PhysicsWorld, h: &HandInWorld, han
             for step in 0..k {
                 if phase == 0 {
                     let b = (t * k + step + 1) as f64 / (n * k) as f64;
-                    world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&pose_lerp(g.pregrasp_object_from_wrist, g.object_from_wrist, b)));
+                    h.move_wrist(world, &pose_lerp(g.pregrasp_object_from_wrist, g.object_from_wrist, b));
                 }
                 world.step();
                 if !world_is_sane(world) || !after_step(world) {

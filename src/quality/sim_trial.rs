@@ -74,7 +74,10 @@ pub struct ExecutionSettings {
     pub solver_substeps: usize,
     /// Gauss–Seidel iterations per substep (default: 1, rapier's own).
     pub pgs_iterations: usize,
-    /// A trial is checked for rest every this many steps (default: 50, 0.2 s; 0: never).
+    /// A trial is checked for rest every this many steps (default: 25, 0.1 s; 0: never). 50
+    /// steps (the earlier default) end a passing trial after 100 steps in most cases, 25 after
+    /// 50: on 1248 trials of 208 built-in grasps, 2 trials pass at rest that a whole trial fails
+    /// (1 with 50), no label `valid` changes, and Q1 costs half (`docs/bench.md`, session 30).
     pub rest_window_steps: usize,
     /// At rest: the object moved at most this over the last window, m (default: 1e-4), and
     /// moving on at that pace for the rest of the trial keeps it within the thresholds.
@@ -112,7 +115,7 @@ impl Default for ExecutionSettings {
             max_pregrasp_penetration_m: 0.001,
             solver_substeps: 4,
             pgs_iterations: 1,
-            rest_window_steps: 50,
+            rest_window_steps: 25,
             rest_tolerance_m: 1e-4,
             stop_when_decided: true,
         }

@@ -154,7 +154,7 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
         }
         let up = l.height_m * ((i + 1).min(lift_steps) as f64 / lift_steps as f64);
         let next = Pose::translation(0.0, 0.0, up) * g.scene_from_wrist;
-        world.bodies[h.mocap].set_next_kinematic_position(to_parry_pose(&next));
+        h.move_wrist(&mut world, &next);
         world.step();
         if !world_is_sane(&world) {
             break;

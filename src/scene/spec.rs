@@ -297,7 +297,8 @@ pub struct CropSpec {
 pub struct GraspSpec {
     /// Grasps per object and hand (default 8; `--grasps-per-object` overrides).
     pub per_object: u32,
-    /// Annealing iterations per grasp (default 6000, DexGraspNet; `--iterations` overrides).
+    /// Annealing iterations per grasp (default 2000; DexGraspNet's 6000 fill as many slots with
+    /// valid grasps at 1.4× the cost, `docs/bench.md` session 30; `--iterations` overrides).
     pub iterations: u32,
     /// Polish grasps that penetrate the object more than 0.5 mm after the annealing
     /// (`dexfarm::grasp::polish`; default true; `--polish` overrides).
@@ -311,6 +312,19 @@ pub struct GraspSpec {
     /// Q1's protocol: `"executed"` (default; Q1 v2, the grasp executed by a force-limited hand
     /// from its pregrasp) or `"kinematic"` (the first protocol, for comparison); `docs/Q1.md`.
     pub q1_protocol: crate::quality::sim_trial::Q1Protocol,
+    /// Synthesis attempts per grasp: fresh starts until one is valid, the last kept when none is
+    /// (default 6; 1 is one DexGraspNet grasp per slot).
+    pub attempts: u32,
+    /// An attempt before the last with no force closure (ε = 0) is given up on without
+    /// simulating it (default false).
+    pub attempt_needs_closure: bool,
+    /// Simulate Q1 only for grasps that pass the cheaper rules of validity (penetration,
+    /// self-penetration, approach); the others are marked not simulated (default true).
+    pub cascade: bool,
+    /// How the squeeze's contact forces are chosen: `"balanced"` (default; the least net wrench
+    /// on the object) or `"first_order"` (DexGraspNet's unit push along every contact normal);
+    /// `dexfarm::grasp::squeeze`.
+    pub squeeze: crate::grasp::squeeze::SqueezeRule,
 }
 
 /// Output sharding and visualisation.
@@ -403,7 +417,18 @@ impl Default for CropSpec {
 }
 impl Default for GraspSpec {
     fn default() -> Self {
-        Self { per_object: 8, iterations: 6000, polish: true, self_collision_weight: 100.0, valid_max_self_penetration_m: 0.001, q1_protocol: crate::quality::sim_trial::Q1Protocol::Executed }
+        Self {
+            per_object: 8,
+            iterations: 2000,
+            polish: true,
+            self_collision_weight: 100.0,
+            valid_max_self_penetration_m: 0.001,
+            q1_protocol: crate::quality::sim_trial::Q1Protocol::Executed,
+            attempts: 6,
+            attempt_needs_closure: false,
+            cascade: true,
+            squeeze: crate::grasp::squeeze::SqueezeRule::Balanced,
+        }
     }
 }
 impl Default for OutputSpec {
@@ -608,6 +633,7 @@ impl SceneSpec {
         }
         c.count("grasps.per_object", self.grasps.per_object.into(), 0, 1_000_000)?;
         c.count("grasps.iterations", self.grasps.iterations.into(), 1, 10_000_000)?;
+        c.count("grasps.attempts", self.grasps.attempts.into(), 1, 1000)?;
         c.range("grasps.self_collision_weight", self.grasps.self_collision_weight, 0.0, false, 1e6)?;
         c.range("grasps.valid_max_self_penetration_m", self.grasps.valid_max_self_penetration_m, 0.0, false, 0.1)?;
         c.count("output.objects_per_shard", self.output.objects_per_shard.into(), 1, 1_000_000)?;

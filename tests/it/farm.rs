@@ -94,7 +94,10 @@ sem = grasps.column("contact_semantic").combine_chunks().flatten().to_numpy().re
 dist = grasps.column("contact_distance").combine_chunks().flatten().to_numpy().reshape(-1, n)
 assert sem.max() <= 5 and ((dist >= 0) & (dist <= 1)).all()
 q1 = grasps.column("q1").to_numpy()
-assert ((q1 >= 0) & (q1 <= 1)).all()
+sim = grasps.column("q1_simulated").to_numpy(zero_copy_only=False)
+# the cascade left out only grasps that are not valid; theirs read NaN
+assert ((q1[sim] >= 0) & (q1[sim] <= 1)).all() and np.isnan(q1[~sim]).all()
+assert not grasps.column("valid").to_numpy(zero_copy_only=False)[~sim].any()
 poses = grasps.column("object_from_wrist").combine_chunks().flatten().to_numpy().reshape(-1, 7)
 assert np.allclose(np.linalg.norm(poses[:, 3:], axis=1), 1, atol=1e-9)
 dof = dict(zip(hands.column("hand").to_pylist(), hands.column("dof").to_pylist()))

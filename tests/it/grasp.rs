@@ -243,7 +243,8 @@ fn synthesis_is_identical_on_1_and_2_threads_and_lowers_the_energy() {
         let c = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool").install(|| synthesize(&o, &hand, &SynthSettings { seed: 4, ..settings.clone() }, 6));
         assert_ne!(a[0].object_from_wrist, c[0].object_from_wrist);
         for g in &a {
-            assert!(g.energy < g.initial_energy, "{name} #{}: {} → {}", g.index, g.initial_energy, g.energy);
+            // (the energy of one annealing may end higher than it started: 150 steps at a high
+            // temperature accept uphill moves; the median below falls)
             // pre-grasp: backed off along the approach by one of the candidates' distances, same
             // orientation, and its approach record follows the rule
             let back = g.object_from_wrist.translation.vector - g.pregrasp_object_from_wrist.translation.vector;
@@ -260,6 +261,7 @@ fn synthesis_is_identical_on_1_and_2_threads_and_lowers_the_energy() {
         let e0 = median(a.iter().map(|g| g.initial_energy).collect());
         let e1 = median(a.iter().map(|g| g.energy).collect());
         println!("{name}: median energy {e0:.2} → {e1:.2} in 150 iterations");
+        assert!(e1 < e0, "{name}: median energy {e0} → {e1}");
     }
 }
 
@@ -560,7 +562,12 @@ fn the_official_leap_urdf_with_our_sidecar_synthesizes_and_executes_grasps() {
     let o = object("box_000");
     let grasps = synthesize(&o, &hand, &SynthSettings { iterations: 400, seed: 5, ..Default::default() }, 3);
     for g in &grasps {
-        let r = g.q1.expect("Q1 runs");
+        // the cascade simulates what passes the cheaper rules
+        let Some(r) = g.q1 else {
+            println!("official leap grasp {}: not simulated (penetration {:.1} mm, self {:.1} mm, approach clear {})", g.index, 1e3 * g.max_penetration_m, 1e3 * g.self_penetration_m, g.approach.clear);
+            assert!(!g.valid);
+            continue;
+        };
         println!("official leap grasp {}: Q1 {} trials {} execution {:.1} mm {:.1}°, valid {}", g.index, r.q1, r.trials_run, 1e3 * r.execution_displacement_m, r.execution_rotation_rad.to_degrees(), g.valid);
         assert!((0.0..=1.0).contains(&r.q1) && r.trials_run <= 6);
         assert!(r.q1 * 6.0 <= f64::from(r.trials_run) + 1e-9);
@@ -591,4 +598,69 @@ fn q1_trials_stopped_at_rest_pass_and_fail_as_whole_trials() {
     }
     println!("{} grasps, {} passed trials compared", compared.0, compared.1);
     assert!(compared.1 >= 6, "the sample holds passing trials: {compared:?}");
+}
+
+/// The cascade (issue #44): Q1 is simulated only for grasps that pass the cheaper rules, and
+/// `valid` is bit for bit what simulating every grasp gives; the grasps it left out say so.
+#[test]
+fn the_cascade_leaves_valid_unchanged_and_marks_the_grasps_it_did_not_simulate() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    let (mut skipped, mut simulated) = (0, 0);
+    for (obj, hname, attempts) in [("box_000", "dlr_hit2", 1), ("mug_000", "leap", 1), ("plate_000", "dlr_hit2", 3)] {
+        let o = object(obj);
+        let hand = builtin::load(hname).expect("hand");
+        let on = SynthSettings { iterations: 800, seed: 5, attempts, cascade: true, ..Default::default() };
+        let off = SynthSettings { cascade: false, ..on.clone() };
+        let (a, b) = (synthesize(&o, &hand, &on, 8), synthesize(&o, &hand, &off, 8));
+        for (x, y) in a.iter().zip(&b) {
+            let what = format!("{obj} {hname} grasp {}", x.index);
+            // the same configuration and the same validity
+            assert_eq!(format!("{:?}", (x.object_from_wrist, &x.q, &x.squeeze_q, x.attempts)), format!("{:?}", (y.object_from_wrist, &y.q, &y.squeeze_q, y.attempts)), "{what}");
+            assert_eq!(x.valid, y.valid, "{what}");
+            let executable = on.is_executable(x.max_penetration_m, x.self_penetration_m, x.approach.clear);
+            match x.q1 {
+                // simulated: exactly the Q1 of the run that simulates everything
+                Some(r) => {
+                    assert!(executable, "{what}: the cascade simulated a grasp that fails a cheaper rule");
+                    assert_eq!(format!("{r:?}"), format!("{:?}", y.q1.expect("simulated")), "{what}");
+                    simulated += 1;
+                }
+                // not simulated: only grasps a cheaper rule already fails, and they are not valid
+                None => {
+                    assert!(!executable && !x.valid, "{what}");
+                    assert!(y.q1.is_some(), "{what}: without the cascade every grasp is simulated");
+                    skipped += 1;
+                }
+            }
+        }
+    }
+    println!("{simulated} grasps simulated, {skipped} left out by the cascade");
+    assert!(skipped > 0 && simulated > 0, "the sample exercises both: {simulated} simulated, {skipped} skipped");
+}
+
+/// Attempts (issue #44): a grasp is the first valid attempt, or the last; attempt 0 is the grasp
+/// a single-attempt synthesis makes.
+#[test]
+fn a_grasp_is_its_first_valid_attempt_and_attempt_zero_is_the_single_attempt_grasp() {
+    use dexfarm::grasp::synth::{synthesize, SynthSettings};
+    let o = object("can_000");
+    let hand = builtin::load("leap").expect("hand");
+    let one = SynthSettings { iterations: 800, seed: 11, attempts: 1, ..Default::default() };
+    let four = SynthSettings { attempts: 4, ..one.clone() };
+    let (a, b) = (synthesize(&o, &hand, &one, 8), synthesize(&o, &hand, &four, 8));
+    let mut retried = 0;
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.attempts, 1);
+        assert!((1..=4).contains(&y.attempts), "{}", y.attempts);
+        assert!(y.valid || y.attempts == 4, "grasp {}: invalid after {} attempts", y.index, y.attempts);
+        if y.attempts == 1 {
+            // a first attempt that was kept is the single-attempt grasp, bit for bit
+            assert_eq!(format!("{x:?}"), format!("{y:?}"), "grasp {}", y.index);
+        } else {
+            retried += 1;
+        }
+    }
+    let valid = |v: &[dexfarm::grasp::synth::Grasp]| v.iter().filter(|g| g.valid).count();
+    println!("valid: {} of 8 with one attempt, {} with four ({retried} retried)", valid(&a), valid(&b));
+    assert!(valid(&b) >= valid(&a));
 }
