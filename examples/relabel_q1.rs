@@ -5,7 +5,7 @@
 //! ```text
 //! cargo run --release --example relabel_q1 -- DATASET [--per-category N] [--acceleration 20]
 //!     [--armature 0] [--stiffness 3] [--damping 0.03] [--friction 0.5] [--targets 10]
-//!     [--steps-per-target 10] [--hands leap]
+//!     [--steps-per-target 10] [--substeps 4] [--hands leap]
 //! ```
 //! Prints `grasp_id,hand,object_id,q1_dataset,q1_relabelled` for every grasp the dataset
 //! simulated. Objects are the built-in ones, prepared again with the given `--per-category` (the
@@ -41,6 +41,9 @@ fn main() -> anyhow::Result<()> {
     }
     if let Some(v) = num("--friction")? {
         s.friction = v;
+    }
+    if let Some(v) = num("--substeps")? {
+        s.execution.solver_substeps = v as usize;
     }
     if let Some(v) = num("--targets")? {
         s.execution.targets_per_phase = v as usize;
