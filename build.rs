@@ -31,12 +31,19 @@ fn main() {
     list.sort();
     let mut h = Sha256::new();
     for p in &list {
-        let rel = p.strip_prefix(&root).unwrap_or(p).to_string_lossy().replace('\\', "/");
+        let rel = p
+            .strip_prefix(&root)
+            .unwrap_or(p)
+            .to_string_lossy()
+            .replace('\\', "/");
         let bytes = std::fs::read(p).unwrap_or_default();
         h.update(rel.as_bytes());
         h.update((bytes.len() as u64).to_le_bytes());
         h.update(&bytes);
     }
     let hex: String = h.finalize().iter().take(6).map(|b| format!("{b:02x}")).collect();
-    println!("cargo:rustc-env=DEXFARM_BUILD_ID={}+{hex}", std::env::var("CARGO_PKG_VERSION").unwrap_or_default());
+    println!(
+        "cargo:rustc-env=DEXFARM_BUILD_ID={}+{hex}",
+        std::env::var("CARGO_PKG_VERSION").unwrap_or_default()
+    );
 }

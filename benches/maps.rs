@@ -13,10 +13,10 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings};
-use dexfarm::grasp::synth::{synthesize, SynthSettings};
+use dexfarm::assets::object_db::{ObjectDbSettings, prepare_all};
+use dexfarm::grasp::synth::{SynthSettings, synthesize};
 use dexfarm::hand::builtin;
-use dexfarm::labels::{contact_distance_map, contact_semantic_map, LabelledHandPoints, MapSettings};
+use dexfarm::labels::{LabelledHandPoints, MapSettings, contact_distance_map, contact_semantic_map};
 use dexfarm::math::P3;
 
 /// (object index, hand points in the object frame)
@@ -31,9 +31,19 @@ fn main() {
     let args: Vec<u32> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let per_object = args.first().copied().unwrap_or(2);
     let repeats = args.get(1).copied().unwrap_or(7).max(1);
-    let objs = prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects;
+    let objs = prepare_all(
+        &ObjectDbSettings {
+            per_category: 1,
+            ..Default::default()
+        },
+        None,
+        &|| {},
+    )
+    .objects;
     let ms = MapSettings::default();
-    println!("| hand | hand points | maps | Ω (+ palm) per map | Ω_d per map | both per map | maps/s per core (both) |");
+    println!(
+        "| hand | hand points | maps | Ω (+ palm) per map | Ω_d per map | both per map | maps/s per core (both) |"
+    );
     println!("|---|---|---|---|---|---|---|");
     let mut baseline = Vec::new();
     for hname in builtin::names() {
@@ -43,14 +53,39 @@ fn main() {
         // (object index, hand points in the object frame)
         let mut cases: Vec<(usize, Vec<P3>)> = Vec::new();
         for (oi, o) in objs.iter().enumerate() {
-            for g in synthesize(o, &hand, &SynthSettings { iterations: 1500, q1: None, seed: 3, ..Default::default() }, per_object) {
+            for g in synthesize(
+                o,
+                &hand,
+                &SynthSettings {
+                    iterations: 1500,
+                    q1: None,
+                    seed: 3,
+                    ..Default::default()
+                },
+                per_object,
+            ) {
                 let fk = hand.forward(&g.q);
-                cases.push((oi, hand.surface_points.iter().map(|h| g.object_from_wrist * (fk[h.link] * h.p_link)).collect()));
+                cases.push((
+                    oi,
+                    hand.surface_points
+                        .iter()
+                        .map(|h| g.object_from_wrist * (fk[h.link] * h.p_link))
+                        .collect(),
+                ));
             }
         }
         let omega = |(oi, h): &(usize, Vec<P3>)| {
             let c = &objs[*oi].cloud;
-            black_box(contact_semantic_map(&c.points, &c.normals, &LabelledHandPoints { points: h, class: &classes, palm: &palms }, &ms));
+            black_box(contact_semantic_map(
+                &c.points,
+                &c.normals,
+                &LabelledHandPoints {
+                    points: h,
+                    class: &classes,
+                    palm: &palms,
+                },
+                &ms,
+            ));
         };
         let omega_d = |(oi, h): &(usize, Vec<P3>)| {
             let c = &objs[*oi].cloud;
@@ -72,11 +107,24 @@ fn main() {
             omega(c);
             omega_d(c)
         });
-        println!("| {hname} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.0} |", hand.surface_points.len(), cases.len(), t_o * 1e3, t_d * 1e3, t_b * 1e3, 1.0 / t_b);
+        println!(
+            "| {hname} | {} | {} | {:.3} ms | {:.3} ms | {:.3} ms | {:.0} |",
+            hand.surface_points.len(),
+            cases.len(),
+            t_o * 1e3,
+            t_d * 1e3,
+            t_b * 1e3,
+            1.0 / t_b
+        );
         if std::env::var_os("MAPS_NN_BASELINE").is_some() {
             let nn = |(oi, h): &(usize, Vec<P3>)| {
                 let tree = rstar::RTree::bulk_load(h.iter().map(|p| [p.x, p.y, p.z]).collect());
-                let s: f64 = objs[*oi].cloud.points.iter().map(|o| tree.nearest_neighbor([o.x, o.y, o.z]).map_or(0.0, |q| q[0])).sum();
+                let s: f64 = objs[*oi]
+                    .cloud
+                    .points
+                    .iter()
+                    .map(|o| tree.nearest_neighbor([o.x, o.y, o.z]).map_or(0.0, |q| q[0]))
+                    .sum();
                 black_box(s);
             };
             let kiddo_tree = |h: &[P3]| {
@@ -85,7 +133,17 @@ fn main() {
             };
             let nn_kiddo = |(oi, h): &(usize, Vec<P3>)| {
                 let tree = kiddo_tree(h);
-                let s: f64 = objs[*oi].cloud.points.iter().map(|o| tree.query(&[o.x, o.y, o.z]).nearest_one::<kiddo::SquaredEuclidean<f64>>().execute().distance).sum();
+                let s: f64 = objs[*oi]
+                    .cloud
+                    .points
+                    .iter()
+                    .map(|o| {
+                        tree.query(&[o.x, o.y, o.z])
+                            .nearest_one::<kiddo::SquaredEuclidean<f64>>()
+                            .execute()
+                            .distance
+                    })
+                    .sum();
                 black_box(s);
             };
             let kiddo_build = |(_, h): &(usize, Vec<P3>)| {
@@ -96,10 +154,18 @@ fn main() {
     }
     if !baseline.is_empty() {
         println!();
-        println!("| hand | Euclidean nearest hand point of every object point, per map: rstar R-tree | kiddo k-d tree (of which the build) | exact Ω_d per map |");
+        println!(
+            "| hand | Euclidean nearest hand point of every object point, per map: rstar R-tree | kiddo k-d tree (of which the build) | exact Ω_d per map |"
+        );
         println!("|---|---|---|---|");
         for (h, t_r, t_k, t_kb, t_d) in baseline {
-            println!("| {h} | {:.3} ms | {:.3} ms ({:.3} ms) | {:.3} ms |", t_r * 1e3, t_k * 1e3, t_kb * 1e3, t_d * 1e3);
+            println!(
+                "| {h} | {:.3} ms | {:.3} ms ({:.3} ms) | {:.3} ms |",
+                t_r * 1e3,
+                t_k * 1e3,
+                t_kb * 1e3,
+                t_d * 1e3
+            );
         }
     }
 }

@@ -125,14 +125,20 @@ pub use parry3d_f64::glamx;
 /// A pose as parry/rapier's glam pose type (same frames, same meaning).
 pub fn to_parry_pose(p: &Pose) -> parry3d_f64::math::Pose {
     let q = p.rotation;
-    parry3d_f64::math::Pose::from_parts(to_glam(&p.translation.vector.into()), glamx::DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize())
+    parry3d_f64::math::Pose::from_parts(
+        to_glam(&p.translation.vector.into()),
+        glamx::DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize(),
+    )
 }
 
 /// A parry/rapier pose as an nalgebra [`Pose`].
 pub fn from_parry_pose(p: &parry3d_f64::math::Pose) -> Pose {
     let t = p.translation;
     let r = p.rotation;
-    Pose::from_parts(Translation3::new(t.x, t.y, t.z), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)))
+    Pose::from_parts(
+        Translation3::new(t.x, t.y, t.z),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
 }
 
 /// A pose as 7 numbers `[x, y, z, qw, qx, qy, qz]` (m, unit quaternion): the dataset layout.
@@ -144,14 +150,20 @@ pub fn pose7(p: &Pose) -> [f64; 7] {
 
 /// The inverse of [`pose7`] (the quaternion is normalised).
 pub fn pose_from7(v: &[f64]) -> Pose {
-    Pose::from_parts(Translation3::new(v[0], v[1], v[2]), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[3], v[4], v[5], v[6])))
+    Pose::from_parts(
+        Translation3::new(v[0], v[1], v[2]),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(v[3], v[4], v[5], v[6])),
+    )
 }
 
 /// The pose a fraction `t` (0 → `a`, 1 → `b`) along the straight path from `a` to `b`, as a
 /// robot executes it: translation linear, rotation by slerp (the approach of a grasp, its
 /// execution and the scene checks all move the wrist this way).
 pub fn pose_lerp(a: &Pose, b: &Pose, t: f64) -> Pose {
-    Pose::from_parts((a.translation.vector * (1.0 - t) + b.translation.vector * t).into(), a.rotation.slerp(&b.rotation, t))
+    Pose::from_parts(
+        (a.translation.vector * (1.0 - t) + b.translation.vector * t).into(),
+        a.rotation.slerp(&b.rotation, t),
+    )
 }
 
 /// Joint vectors a fraction `t` along the straight path from `a` to `b` (rad or m per joint).
@@ -167,21 +179,29 @@ mod tests {
     /// (everything under `src/` but the pictures); each must be a [`super::Portable`] call.
     #[test]
     fn the_data_path_calls_no_platform_libm() {
-        let names = ["sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "ln", "powf", "sin_cos", "log10", "log2", "exp2", "hypot", "cbrt", "sinh", "cosh", "tanh", "exp_m1", "ln_1p"];
+        let names = [
+            "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "ln", "powf", "sin_cos", "log10",
+            "log2", "exp2", "hypot", "cbrt", "sinh", "cosh", "tanh", "exp_m1", "ln_1p",
+        ];
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
         let mut stack = vec![root.clone()];
         let mut found = Vec::new();
         while let Some(d) = stack.pop() {
             for e in std::fs::read_dir(&d).expect("src").flatten() {
                 let p = e.path();
-                let rel = p.strip_prefix(&root).expect("under src").to_string_lossy().replace('\\', "/");
+                let rel = p
+                    .strip_prefix(&root)
+                    .expect("under src")
+                    .to_string_lossy()
+                    .replace('\\', "/");
                 if p.is_dir() {
                     if rel != "plot" {
                         stack.push(p);
                     }
                     continue;
                 }
-                if rel == "math.rs" || rel == "dataset/gallery.rs" || p.extension().is_none_or(|x| x != "rs") {
+                if rel == "math.rs" || rel == "dataset/gallery.rs" || p.extension().is_none_or(|x| x != "rs")
+                {
                     continue;
                 }
                 for (k, line) in std::fs::read_to_string(&p).expect("read").lines().enumerate() {
@@ -194,7 +214,11 @@ mod tests {
                 }
             }
         }
-        assert!(found.is_empty(), "platform libm calls in the data path (use math::Portable):\n{}", found.join("\n"));
+        assert!(
+            found.is_empty(),
+            "platform libm calls in the data path (use math::Portable):\n{}",
+            found.join("\n")
+        );
         // and Portable is libm's, bit for bit
         assert_eq!(0.7f64.sin_p().to_bits(), libm::sin(0.7).to_bits());
     }

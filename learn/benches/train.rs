@@ -3,10 +3,10 @@
 //! synthetic clouds (the compute does not depend on the data). `cargo bench -p dexfarm-learn`.
 use burn::optim::AdamConfig;
 use burn::prelude::*;
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use dexfarm_learn::cvae::{Cvae, CvaeConfig, CLASSES};
-use dexfarm_learn::data::{learn_rng, normals, Batch};
-use dexfarm_learn::train::{train_step, TrainConfig};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use dexfarm_learn::cvae::{CLASSES, Cvae, CvaeConfig};
+use dexfarm_learn::data::{Batch, learn_rng, normals};
+use dexfarm_learn::train::{TrainConfig, train_step};
 
 fn batch(b: usize, n: usize) -> Batch {
     let v = normals(&mut learn_rng(1, 2, 3), b * n * 3);
@@ -18,7 +18,14 @@ fn batch(b: usize, n: usize) -> Batch {
         })
         .collect();
     let labels = (0..b * n).map(|i| (i % 7 % CLASSES) as u8).collect();
-    Batch { b, n, xyz, labels, grasp_ids: (0..b as u64).collect(), objects: (0..b).collect() }
+    Batch {
+        b,
+        n,
+        xyz,
+        labels,
+        grasp_ids: (0..b as u64).collect(),
+        objects: (0..b).collect(),
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -35,7 +42,16 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(cfg.batch as u64));
     g.bench_function(format!("train_step_{preset}_b{}", cfg.batch), |bn| {
         bn.iter(|| {
-            let (m, v) = train_step(model.take().expect("model"), &mut opt, &cfg, &b, &w, 0, step, &device);
+            let (m, v) = train_step(
+                model.take().expect("model"),
+                &mut opt,
+                &cfg,
+                &b,
+                &w,
+                0,
+                step,
+                &device,
+            );
             model = Some(m);
             step += 1;
             v
@@ -45,7 +61,9 @@ fn bench(c: &mut Criterion) {
     let m = Cvae::new(&CvaeConfig::preset(&preset).expect("preset"), &inf);
     let xyz: Vec<f32> = b.xyz[..cfg.model.backbone.points * 3].to_vec();
     g.throughput(Throughput::Elements(16));
-    g.bench_function(format!("sample_16_maps_{preset}"), |bn| bn.iter(|| dexfarm_learn::metrics::sample_maps(&m, &cfg, &xyz, 16, 0, &inf)));
+    g.bench_function(format!("sample_16_maps_{preset}"), |bn| {
+        bn.iter(|| dexfarm_learn::metrics::sample_maps(&m, &cfg, &xyz, 16, 0, &inf))
+    });
     g.finish();
 }
 

@@ -30,7 +30,9 @@ use burn::tensor::activation::log_softmax;
 use serde::{Deserialize, Serialize};
 
 use crate::geom::BatchGeom;
-use crate::pointnet::{coord_encoding, coord_features, COORD_SCALE_M, BackboneConfig, Encoder, FeaturePropagation, SaConfig};
+use crate::pointnet::{
+    BackboneConfig, COORD_SCALE_M, Encoder, FeaturePropagation, SaConfig, coord_encoding, coord_features,
+};
 
 /// Semantic classes of Ω: 0 none, 1 thumb, 2 index, 3 middle, 4 ring, 5 little.
 pub const CLASSES: usize = 6;
@@ -78,8 +80,18 @@ impl CvaeConfig {
             backbone: BackboneConfig {
                 points: 512,
                 sa: vec![
-                    SaConfig { centres: 128, radius_m: 0.03, samples: 16, mlp: vec![32, 32, 64] },
-                    SaConfig { centres: 32, radius_m: 0.08, samples: 16, mlp: vec![64, 64, 128] },
+                    SaConfig {
+                        centres: 128,
+                        radius_m: 0.03,
+                        samples: 16,
+                        mlp: vec![32, 32, 64],
+                    },
+                    SaConfig {
+                        centres: 32,
+                        radius_m: 0.08,
+                        samples: 16,
+                        mlp: vec![64, 64, 128],
+                    },
                 ],
                 global_mlp: vec![128, 256],
             },
@@ -99,8 +111,18 @@ impl CvaeConfig {
             backbone: BackboneConfig {
                 points: 2048,
                 sa: vec![
-                    SaConfig { centres: 512, radius_m: 0.02, samples: 32, mlp: vec![64, 64, 128] },
-                    SaConfig { centres: 128, radius_m: 0.05, samples: 64, mlp: vec![128, 128, 256] },
+                    SaConfig {
+                        centres: 512,
+                        radius_m: 0.02,
+                        samples: 32,
+                        mlp: vec![64, 64, 128],
+                    },
+                    SaConfig {
+                        centres: 128,
+                        radius_m: 0.05,
+                        samples: 64,
+                        mlp: vec![128, 128, 256],
+                    },
                 ],
                 global_mlp: vec![256, 512, 1024],
             },
@@ -126,16 +148,36 @@ impl CvaeConfig {
     pub fn validate(&self) -> anyhow::Result<()> {
         let b = &self.backbone;
         anyhow::ensure!(!b.sa.is_empty(), "backbone.sa: at least one level");
-        anyhow::ensure!(self.fp_mlp.len() == b.sa.len() + 1, "fp_mlp: {} stages for {} levels (needs levels + 1)", self.fp_mlp.len(), b.sa.len());
+        anyhow::ensure!(
+            self.fp_mlp.len() == b.sa.len() + 1,
+            "fp_mlp: {} stages for {} levels (needs levels + 1)",
+            self.fp_mlp.len(),
+            b.sa.len()
+        );
         let mut n = b.points;
         for (i, s) in b.sa.iter().enumerate() {
-            anyhow::ensure!(s.centres <= n && s.centres > 0, "backbone.sa[{i}].centres: {} of {} points", s.centres, n);
+            anyhow::ensure!(
+                s.centres <= n && s.centres > 0,
+                "backbone.sa[{i}].centres: {} of {} points",
+                s.centres,
+                n
+            );
             anyhow::ensure!(s.radius_m > 0.0, "backbone.sa[{i}].radius_m must be > 0");
-            anyhow::ensure!(!s.mlp.is_empty() && s.samples > 0, "backbone.sa[{i}]: empty mlp or samples");
+            anyhow::ensure!(
+                !s.mlp.is_empty() && s.samples > 0,
+                "backbone.sa[{i}]: empty mlp or samples"
+            );
             n = s.centres;
         }
-        anyhow::ensure!(!self.direct_anchors || (self.class_pooling && self.anchors == CLASSES - 1 && self.latent >= 3 * self.anchors), "direct_anchors needs class_pooling, 5 anchors and a latent of at least 15");
-        anyhow::ensure!(!b.global_mlp.is_empty() && self.fp_mlp.iter().all(|m| !m.is_empty()) && self.latent > 0, "empty global_mlp, fp_mlp stage or latent");
+        anyhow::ensure!(
+            !self.direct_anchors
+                || (self.class_pooling && self.anchors == CLASSES - 1 && self.latent >= 3 * self.anchors),
+            "direct_anchors needs class_pooling, 5 anchors and a latent of at least 15"
+        );
+        anyhow::ensure!(
+            !b.global_mlp.is_empty() && self.fp_mlp.iter().all(|m| !m.is_empty()) && self.latent > 0,
+            "empty global_mlp, fp_mlp stage or latent"
+        );
         Ok(())
     }
 }
@@ -180,7 +222,11 @@ fn logvar_layer(input: usize, latent: usize, device: &Device) -> Linear {
 fn small_layer(input: usize, output: usize, bias: f32, device: &Device) -> Linear {
     let mut l = LinearConfig::new(input, output).init(device);
     l.weight = burn::module::Param::from_tensor(l.weight.val().mul_scalar(0.1).detach());
-    l.bias = Some(burn::module::Param::from_tensor(Tensor::full([output], bias, device)));
+    l.bias = Some(burn::module::Param::from_tensor(Tensor::full(
+        [output],
+        bias,
+        device,
+    )));
     l
 }
 
@@ -243,7 +289,9 @@ impl Cvae {
         let dw = cw + cfg.latent + 2 * cfg.anchors;
         let dec = Encoder::new(dw, b, device);
         // decoder feature propagation: global → level L → … → level 0 (the input features)
-        let level_widths: Vec<usize> = std::iter::once(dw).chain(b.sa.iter().map(|s| *s.mlp.last().expect("mlp"))).collect();
+        let level_widths: Vec<usize> = std::iter::once(dw)
+            .chain(b.sa.iter().map(|s| *s.mlp.last().expect("mlp")))
+            .collect();
         let mut fp = Vec::new();
         // the first stage sees the global feature and z (a direct route for the latent code)
         let mut coarse = gw + cfg.latent;
@@ -252,9 +300,25 @@ impl Cvae {
             fp.push(FeaturePropagation::new(coarse, skip, widths, device));
             coarse = *widths.last().expect("fp mlp");
         }
-        let ew = gw + if cfg.class_pooling { CLASS_MOMENTS * (CLASSES - 1) } else { 0 };
-        let m = Self { enc, mu: if cfg.direct_anchors { small_layer(ew, cfg.latent, 0.0, device) } else { LinearConfig::new(ew, cfg.latent).init(device) }, logvar: logvar_layer(ew, cfg.latent, device), dec, fp, head: LinearConfig::new(coarse, CLASSES).init(device),
-            anchor: (cfg.anchors > 0 && !cfg.direct_anchors).then(|| LinearConfig::new(cfg.latent, 3 * cfg.anchors).init(device)),
+        let ew = gw
+            + if cfg.class_pooling {
+                CLASS_MOMENTS * (CLASSES - 1)
+            } else {
+                0
+            };
+        let m = Self {
+            enc,
+            mu: if cfg.direct_anchors {
+                small_layer(ew, cfg.latent, 0.0, device)
+            } else {
+                LinearConfig::new(ew, cfg.latent).init(device)
+            },
+            logvar: logvar_layer(ew, cfg.latent, device),
+            dec,
+            fp,
+            head: LinearConfig::new(coarse, CLASSES).init(device),
+            anchor: (cfg.anchors > 0 && !cfg.direct_anchors)
+                .then(|| LinearConfig::new(cfg.latent, 3 * cfg.anchors).init(device)),
             fourier_octaves: cfg.fourier_octaves,
             anchors: cfg.anchors,
             class_pooling: cfg.class_pooling,
@@ -270,7 +334,9 @@ impl Cvae {
     /// Posterior (μ, log σ²) of maps `onehot` `[B, N, 6]` on the clouds of `g`.
     pub fn encode(&self, g: &BatchGeom, onehot: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
         let device = onehot.device();
-        let moments = self.class_pooling.then(|| class_moments(g, onehot.clone(), &device));
+        let moments = self
+            .class_pooling
+            .then(|| class_moments(g, onehot.clone(), &device));
         let x = Tensor::cat(vec![coord_encoding(g, self.fourier_octaves, &device), onehot], 2);
         let (_, mut global) = self.enc.forward(x, g);
         let mut centroids = None;
@@ -278,9 +344,17 @@ impl Cvae {
             if self.direct_anchors {
                 let [b, _] = m.dims();
                 let m3 = m.clone().reshape([b, CLASSES - 1, CLASS_MOMENTS]);
-                let absent = m3.clone().narrow(2, 0, 1).equal_elem(0.0).float().mul_scalar(ABSENT_ANCHOR); // [B, 5, 1]
+                let absent = m3
+                    .clone()
+                    .narrow(2, 0, 1)
+                    .equal_elem(0.0)
+                    .float()
+                    .mul_scalar(ABSENT_ANCHOR); // [B, 5, 1]
                 let shift = Tensor::cat(vec![absent, Tensor::zeros([b, CLASSES - 1, 2], &device)], 2);
-                centroids = Some((m3.narrow(2, 1, 3).mul_scalar(COORD_SCALE_M / ANCHOR_UNIT_M) + shift).reshape([b, 3 * (CLASSES - 1)]));
+                centroids = Some(
+                    (m3.narrow(2, 1, 3).mul_scalar(COORD_SCALE_M / ANCHOR_UNIT_M) + shift)
+                        .reshape([b, 3 * (CLASSES - 1)]),
+                );
             }
             global = Tensor::cat(vec![global, m], 1);
         }
@@ -295,7 +369,15 @@ impl Cvae {
 
     /// Logits `[B, N, 6]` for latent codes `z` `[B, Z]` on the clouds of `g`.
     pub fn decode(&self, g: &BatchGeom, z: Tensor<2>) -> Tensor<3> {
-        let a = if self.direct_anchors { Some(z.clone().narrow(1, 0, 3 * self.anchors).mul_scalar(ANCHOR_UNIT_M / COORD_SCALE_M)) } else { self.anchor.as_ref().map(|lin| lin.forward(z.clone())) };
+        let a = if self.direct_anchors {
+            Some(
+                z.clone()
+                    .narrow(1, 0, 3 * self.anchors)
+                    .mul_scalar(ANCHOR_UNIT_M / COORD_SCALE_M),
+            )
+        } else {
+            self.anchor.as_ref().map(|lin| lin.forward(z.clone()))
+        };
         self.decode_anchored(g, z, a)
     }
 
@@ -324,7 +406,9 @@ impl Cvae {
     fn anchor_features(&self, g: &BatchGeom, a: Tensor<2>) -> Tensor<3> {
         let device = a.device();
         let (b, n, k) = (g.batch, g.points, self.anchors);
-        let x = coord_features(g, &device).unsqueeze_dim::<4>(2).expand([b, n, k, 3]);
+        let x = coord_features(g, &device)
+            .unsqueeze_dim::<4>(2)
+            .expand([b, n, k, 3]);
         let a = a.reshape([b, 1, k, 3]).expand([b, n, k, 3]);
         let d2 = (x - a).powi_scalar(2).sum_dim(3).reshape([b, n, k]);
         let d = d2.clone().add_scalar(1e-6).sqrt();
@@ -344,7 +428,9 @@ impl Cvae {
         for row in z.chunks_exact_mut(latent) {
             for k in 0..self.anchors {
                 let a: [f32; 3] = std::array::from_fn(|d| row[3 * k + d] * ANCHOR_UNIT_M);
-                let best = xyz.chunks_exact(3).min_by(|p, q| dist2(p, &a).total_cmp(&dist2(q, &a)));
+                let best = xyz
+                    .chunks_exact(3)
+                    .min_by(|p, q| dist2(p, &a).total_cmp(&dist2(q, &a)));
                 if let Some(p) = best {
                     for d in 0..3 {
                         row[3 * k + d] = p[d] / ANCHOR_UNIT_M;
@@ -358,7 +444,11 @@ impl Cvae {
     pub fn forward(&self, g: &BatchGeom, onehot: Tensor<3>, eps: Tensor<2>) -> CvaeOut {
         let (mu, logvar) = self.encode(g, onehot);
         let z = mu.clone() + logvar.clone().mul_scalar(0.5).exp() * eps;
-        CvaeOut { logits: self.decode(g, z), mu, logvar }
+        CvaeOut {
+            logits: self.decode(g, z),
+            mu,
+            logvar,
+        }
     }
 }
 
@@ -377,8 +467,14 @@ pub fn loss(out: &CvaeOut, target_weighted: Tensor<3>, beta: f32) -> Loss {
     let [b, n, _] = out.logits.dims();
     let logp = log_softmax(out.logits.clone(), 2);
     let recon = (logp * target_weighted).sum().neg().div_scalar((b * n) as f32);
-    let kl = (out.logvar.clone().add_scalar(1.0) - out.mu.clone().powi_scalar(2) - out.logvar.clone().exp()).sum().mul_scalar(-0.5 / b as f32);
-    Loss { total: recon.clone() + kl.clone().mul_scalar(beta), recon, kl }
+    let kl = (out.logvar.clone().add_scalar(1.0) - out.mu.clone().powi_scalar(2) - out.logvar.clone().exp())
+        .sum()
+        .mul_scalar(-0.5 / b as f32);
+    Loss {
+        total: recon.clone() + kl.clone().mul_scalar(beta),
+        recon,
+        kl,
+    }
 }
 
 /// Class weights ω_c ∝ f_c^(−power), normalised so that Σ_c f_c ω_c = 1 (a class never seen gets
@@ -386,7 +482,10 @@ pub fn loss(out: &CvaeOut, target_weighted: Tensor<3>, beta: f32) -> Loss {
 pub fn class_weights(counts: &[u64; CLASSES], power: f64) -> [f32; CLASSES] {
     let total: u64 = counts.iter().sum::<u64>().max(1);
     let f: Vec<f64> = counts.iter().map(|&c| c as f64 / total as f64).collect();
-    let mut w: Vec<f64> = f.iter().map(|&x| if x > 0.0 { x.powf(-power) } else { f64::NAN }).collect();
+    let mut w: Vec<f64> = f
+        .iter()
+        .map(|&x| if x > 0.0 { x.powf(-power) } else { f64::NAN })
+        .collect();
     let maxw = w.iter().copied().filter(|x| x.is_finite()).fold(1.0, f64::max);
     for x in &mut w {
         if !x.is_finite() {

@@ -20,7 +20,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use dexfarm::dataset::{ContactMapRow, Dataset, ObjectRow};
-use dexfarm::rng::{fnv1a64, mix64, sample_indices, shuffle, standard_normal, stream, RngExt, Stage, StreamRng};
+use dexfarm::rng::{
+    RngExt, Stage, StreamRng, fnv1a64, mix64, sample_indices, shuffle, standard_normal, stream,
+};
 
 use crate::cvae::CLASSES;
 
@@ -62,7 +64,11 @@ fn default_test_fraction() -> f64 {
 
 impl Default for TestSplit {
     fn default() -> Self {
-        Self { fraction: default_test_fraction(), scene_fraction: default_test_fraction(), categories: Vec::new() }
+        Self {
+            fraction: default_test_fraction(),
+            scene_fraction: default_test_fraction(),
+            categories: Vec::new(),
+        }
     }
 }
 
@@ -85,7 +91,11 @@ pub struct TestSplitArgs {
 impl TestSplitArgs {
     /// The split these options give ([`TestSplit::from_options`]).
     pub fn split(&self) -> Result<TestSplit> {
-        TestSplit::from_options(self.test_fraction, self.test_scene_fraction, self.test_categories.as_deref())
+        TestSplit::from_options(
+            self.test_fraction,
+            self.test_scene_fraction,
+            self.test_categories.as_deref(),
+        )
     }
 }
 
@@ -99,27 +109,57 @@ fn test_draw(id: &str) -> f64 {
 impl TestSplit {
     /// No test split: what a run config made before it reads as.
     pub fn none() -> Self {
-        Self { fraction: 0.0, scene_fraction: 0.0, categories: Vec::new() }
+        Self {
+            fraction: 0.0,
+            scene_fraction: 0.0,
+            categories: Vec::new(),
+        }
     }
 
     /// The split of command-line options (each `None` keeps the default; `categories` comma
     /// separated), checked.
-    pub fn from_options(fraction: Option<f64>, scene_fraction: Option<f64>, categories: Option<&str>) -> Result<Self> {
+    pub fn from_options(
+        fraction: Option<f64>,
+        scene_fraction: Option<f64>,
+        categories: Option<&str>,
+    ) -> Result<Self> {
         let d = Self::default();
-        let t = Self { fraction: fraction.unwrap_or(d.fraction), scene_fraction: scene_fraction.unwrap_or(d.scene_fraction), categories: categories.map(|c| c.split(',').map(|x| x.trim().to_string()).collect()).unwrap_or_default() };
-        for (name, v) in [("--test-fraction", t.fraction), ("--test-scene-fraction", t.scene_fraction)] {
+        let t = Self {
+            fraction: fraction.unwrap_or(d.fraction),
+            scene_fraction: scene_fraction.unwrap_or(d.scene_fraction),
+            categories: categories
+                .map(|c| c.split(',').map(|x| x.trim().to_string()).collect())
+                .unwrap_or_default(),
+        };
+        for (name, v) in [
+            ("--test-fraction", t.fraction),
+            ("--test-scene-fraction", t.scene_fraction),
+        ] {
             anyhow::ensure!((0.0..1.0).contains(&v), "{name}: {v} is not a fraction in [0, 1)");
         }
-        anyhow::ensure!(t.categories.iter().all(|c| !c.is_empty()), "--test-categories: an empty category name in {:?}", categories.unwrap_or_default());
+        anyhow::ensure!(
+            t.categories.iter().all(|c| !c.is_empty()),
+            "--test-categories: an empty category name in {:?}",
+            categories.unwrap_or_default()
+        );
         Ok(t)
     }
 
     /// Check that every category of the split is one of the dataset's (`known`), so a typo does
     /// not silently leave nothing out.
-    pub fn check_categories<'a>(&self, known: impl IntoIterator<Item = &'a str>, dataset: &Path) -> Result<()> {
+    pub fn check_categories<'a>(
+        &self,
+        known: impl IntoIterator<Item = &'a str>,
+        dataset: &Path,
+    ) -> Result<()> {
         let known: BTreeSet<&str> = known.into_iter().collect();
         for c in &self.categories {
-            anyhow::ensure!(known.contains(c.as_str()), "test split: category `{c}` is not a category of {} (it has: {})", dataset.display(), known.iter().copied().collect::<Vec<_>>().join(", "));
+            anyhow::ensure!(
+                known.contains(c.as_str()),
+                "test split: category `{c}` is not a category of {} (it has: {})",
+                dataset.display(),
+                known.iter().copied().collect::<Vec<_>>().join(", ")
+            );
         }
         Ok(())
     }
@@ -182,7 +222,16 @@ pub const CONTACT_THRESHOLD: f32 = 0.5;
 
 impl Default for DataConfig {
     fn default() -> Self {
-        Self { hand: "dlr_hit2".into(), only_valid: true, val_fraction: 0.2, jitter_m: 0.001, rotate: true, shuffle_shards: 4, target: MapTarget::Semantic, test_split: TestSplit::default() }
+        Self {
+            hand: "dlr_hit2".into(),
+            only_valid: true,
+            val_fraction: 0.2,
+            jitter_m: 0.001,
+            rotate: true,
+            shuffle_shards: 4,
+            target: MapTarget::Semantic,
+            test_split: TestSplit::default(),
+        }
     }
 }
 
@@ -248,7 +297,11 @@ pub fn split_of(seed: u64, object_id: &str, category: &str, val_fraction: f64, t
 /// Validation for `val_fraction` of the ids (drawn from the seed and the id), else training.
 pub fn val_or_train(seed: u64, id: &str, val_fraction: f64) -> Split {
     let u = unit_interval(mix64(mix64(seed ^ SPLIT_TAG) ^ fnv1a64(id.as_bytes())));
-    if u < val_fraction { Split::Val } else { Split::Train }
+    if u < val_fraction {
+        Split::Val
+    } else {
+        Split::Train
+    }
 }
 
 /// Bit c−1 set for every finger class c with at least `min_points` points in `labels`.
@@ -257,7 +310,9 @@ pub fn finger_set(labels: &[u8], min_points: usize) -> u8 {
     for &l in labels {
         counts[(l as usize).min(CLASSES - 1)] += 1;
     }
-    (1..CLASSES).filter(|&c| counts[c] >= min_points.max(1)).fold(0u8, |m, c| m | (1 << (c - 1)))
+    (1..CLASSES)
+        .filter(|&c| counts[c] >= min_points.max(1))
+        .fold(0u8, |m, c| m | (1 << (c - 1)))
 }
 
 /// Points a finger needs in a map of `n` points to count as labelled (4 of 2048, at least 2).
@@ -276,26 +331,59 @@ pub fn normals(r: &mut StreamRng, count: usize) -> Vec<f32> {
 
 /// A random stream of the learning stage for `(seed, a, b)`.
 pub fn learn_rng(seed: u64, a: u64, b: u64) -> StreamRng {
-    stream(seed, Stage::Learn, mix64(a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ mix64(b)))
+    stream(
+        seed,
+        Stage::Learn,
+        mix64(a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ mix64(b)),
+    )
 }
 
 /// The fixed evaluation subset of an object's cloud (same for every map of the object).
 pub fn eval_subset(seed: u64, object_id: &str, n: usize, k: usize) -> Vec<usize> {
-    sample_indices(n, k, &mut learn_rng(seed, u64::MAX, fnv1a64(object_id.as_bytes())))
+    sample_indices(
+        n,
+        k,
+        &mut learn_rng(seed, u64::MAX, fnv1a64(object_id.as_bytes())),
+    )
 }
 
 impl MapData {
     /// Open a dataset and index its maps (one pass over the `grasps` shards, one at a time).
     pub fn open(dir: &Path, cfg: &DataConfig, seed: u64) -> Result<Self> {
         let dataset = Dataset::open(dir)?;
-        dataset.hand(&cfg.hand).with_context(|| format!("{}: data.hand", dir.display()))?;
+        dataset
+            .hand(&cfg.hand)
+            .with_context(|| format!("{}: data.hand", dir.display()))?;
         let objects = dataset.objects()?;
-        anyhow::ensure!(!objects.is_empty(), "{}: the dataset has no objects", dir.display());
-        let by_id: HashMap<String, usize> = objects.iter().enumerate().map(|(i, o)| (o.object_id.clone(), i)).collect();
-        cfg.test_split.check_categories(objects.iter().map(|o| o.category.as_str()), dir)?;
-        let split: Vec<Split> = objects.iter().map(|o| split_of(seed, &o.object_id, &o.category, cfg.val_fraction, &cfg.test_split)).collect();
+        anyhow::ensure!(
+            !objects.is_empty(),
+            "{}: the dataset has no objects",
+            dir.display()
+        );
+        let by_id: HashMap<String, usize> = objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (o.object_id.clone(), i))
+            .collect();
+        cfg.test_split
+            .check_categories(objects.iter().map(|o| o.category.as_str()), dir)?;
+        let split: Vec<Split> = objects
+            .iter()
+            .map(|o| split_of(seed, &o.object_id, &o.category, cfg.val_fraction, &cfg.test_split))
+            .collect();
         let shards = dataset.files("grasps");
-        let mut me = Self { dataset, objects, split, by_id, shards, maps: [0, 0, 0], train_counts: [0; CLASSES], train_finger_sets: BTreeSet::new(), cfg: cfg.clone(), seed };
+        let mut me = Self {
+            dataset,
+            objects,
+            split,
+            by_id,
+            shards,
+            maps: [0, 0, 0],
+            train_counts: [0; CLASSES],
+            train_finger_sets: BTreeSet::new(),
+            cfg: cfg.clone(),
+            seed,
+        };
         for s in 0..me.shards.len() {
             for m in me.read_shard(s)? {
                 let side = me.split[m.object];
@@ -304,11 +392,18 @@ impl MapData {
                     for &l in &m.omega {
                         me.train_counts[(l as usize).min(CLASSES - 1)] += 1;
                     }
-                    me.train_finger_sets.insert(finger_set(&m.omega, min_finger_points(m.omega.len())));
+                    me.train_finger_sets
+                        .insert(finger_set(&m.omega, min_finger_points(m.omega.len())));
                 }
             }
         }
-        anyhow::ensure!(me.maps[0] > 0, "{}: no training maps for hand {} (only_valid = {})", dir.display(), cfg.hand, cfg.only_valid);
+        anyhow::ensure!(
+            me.maps[0] > 0,
+            "{}: no training maps for hand {} (only_valid = {})",
+            dir.display(),
+            cfg.hand,
+            cfg.only_valid
+        );
         Ok(me)
     }
 
@@ -326,20 +421,44 @@ impl MapData {
             if r.hand != self.cfg.hand || (self.cfg.only_valid && !r.valid) {
                 continue;
             }
-            let object = *self.by_id.get(&r.object_id).with_context(|| format!("{}: grasp {} names object {} that is not in the objects table", f.display(), r.grasp_id, r.object_id))?;
-            anyhow::ensure!(r.contact_semantic.len() == self.objects[object].points.len(), "{}: grasp {}: Ω has {} points, the object cloud {}", f.display(), r.grasp_id, r.contact_semantic.len(), self.objects[object].points.len());
+            let object = *self.by_id.get(&r.object_id).with_context(|| {
+                format!(
+                    "{}: grasp {} names object {} that is not in the objects table",
+                    f.display(),
+                    r.grasp_id,
+                    r.object_id
+                )
+            })?;
+            anyhow::ensure!(
+                r.contact_semantic.len() == self.objects[object].points.len(),
+                "{}: grasp {}: Ω has {} points, the object cloud {}",
+                f.display(),
+                r.grasp_id,
+                r.contact_semantic.len(),
+                self.objects[object].points.len()
+            );
             let omega = match self.cfg.target {
                 MapTarget::Semantic => r.contact_semantic,
-                MapTarget::Contact => r.contact_distance.iter().map(|&v| u8::from(v > CONTACT_THRESHOLD)).collect(),
+                MapTarget::Contact => r
+                    .contact_distance
+                    .iter()
+                    .map(|&v| u8::from(v > CONTACT_THRESHOLD))
+                    .collect(),
             };
-            out.push(Sample { grasp_id: r.grasp_id, object, omega });
+            out.push(Sample {
+                grasp_id: r.grasp_id,
+                object,
+                omega,
+            });
         }
         Ok(out)
     }
 
     /// Objects of a split, in dataset order.
     pub fn objects_of(&self, split: Split) -> Vec<usize> {
-        (0..self.objects.len()).filter(|&i| self.split[i] == split).collect()
+        (0..self.objects.len())
+            .filter(|&i| self.split[i] == split)
+            .collect()
     }
 
     /// Number of grasp shards.
@@ -353,7 +472,17 @@ impl MapData {
         if split == Split::Train {
             shuffle(&mut order, &mut learn_rng(self.seed, epoch, 0x5348_4152_4453));
         }
-        Batches { data: self, split, epoch, batch: batch.max(1), points, order, next_shard: 0, buffer: Vec::new(), pos: 0 }
+        Batches {
+            data: self,
+            split,
+            epoch,
+            batch: batch.max(1),
+            points,
+            order,
+            next_shard: 0,
+            buffer: Vec::new(),
+            pos: 0,
+        }
     }
 
     /// Turn samples into a batch of `points`-point clouds (augmented when `train`).
@@ -366,7 +495,11 @@ impl MapData {
             let (idx, rot, jitter) = if train {
                 let mut r = learn_rng(self.seed, epoch, s.grasp_id);
                 let idx = sample_indices(n, points, &mut r);
-                let th: f32 = if self.cfg.rotate { r.random_range(0.0..std::f32::consts::TAU) } else { 0.0 };
+                let th: f32 = if self.cfg.rotate {
+                    r.random_range(0.0..std::f32::consts::TAU)
+                } else {
+                    0.0
+                };
                 (idx, th, Some(r))
             } else {
                 (eval_subset(self.seed, &o.object_id, n, points), 0.0, None)
@@ -387,7 +520,14 @@ impl MapData {
                 labels.push(s.omega[i]);
             }
         }
-        Batch { b: samples.len(), n: points, xyz, labels, grasp_ids: samples.iter().map(|s| s.grasp_id).collect(), objects: samples.iter().map(|s| s.object).collect() }
+        Batch {
+            b: samples.len(),
+            n: points,
+            xyz,
+            labels,
+            grasp_ids: samples.iter().map(|s| s.grasp_id).collect(),
+            objects: samples.iter().map(|s| s.object).collect(),
+        }
     }
 }
 
@@ -414,7 +554,9 @@ impl Iterator for Batches<'_> {
             let more = self.next_shard < self.order.len();
             if left >= self.batch || (!more && left > 0) {
                 let end = (self.pos + self.batch).min(self.buffer.len());
-                let b = self.data.make_batch(&self.buffer[self.pos..end], self.points, train, self.epoch);
+                let b = self
+                    .data
+                    .make_batch(&self.buffer[self.pos..end], self.points, train, self.epoch);
                 self.pos = end;
                 return Some(Ok(b));
             }
@@ -424,7 +566,11 @@ impl Iterator for Batches<'_> {
             // refill: keep the remainder, read the next group of shards, shuffle
             let mut buf: Vec<Sample> = self.buffer.drain(self.pos..).collect();
             self.pos = 0;
-            let group = if train { self.data.cfg.shuffle_shards.max(1) } else { 1 };
+            let group = if train {
+                self.data.cfg.shuffle_shards.max(1)
+            } else {
+                1
+            };
             for _ in 0..group {
                 if self.next_shard >= self.order.len() {
                     break;
@@ -437,7 +583,14 @@ impl Iterator for Batches<'_> {
                 }
             }
             if train {
-                shuffle(&mut buf, &mut learn_rng(self.data.seed, self.epoch, 0x4255_4646_0000 + self.next_shard as u64));
+                shuffle(
+                    &mut buf,
+                    &mut learn_rng(
+                        self.data.seed,
+                        self.epoch,
+                        0x4255_4646_0000 + self.next_shard as u64,
+                    ),
+                );
             }
             self.buffer = buf;
         }

@@ -5,8 +5,14 @@
 /// Farthest point sampling: `k` indices into `pts`, starting from index `first` (dexfarm's
 /// sampler, in f64; ties go to the lowest index, so the result is deterministic).
 pub fn farthest_point_sampling(pts: &[[f32; 3]], k: usize, first: usize) -> Vec<u32> {
-    let p: Vec<dexfarm::math::P3> = pts.iter().map(|q| dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]))).collect();
-    dexfarm::geometry::farthest_point_sampling(&p, k, first).into_iter().map(|i| i as u32).collect()
+    let p: Vec<dexfarm::math::P3> = pts
+        .iter()
+        .map(|q| dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2])))
+        .collect();
+    dexfarm::geometry::farthest_point_sampling(&p, k, first)
+        .into_iter()
+        .map(|i| i as u32)
+        .collect()
 }
 
 #[inline]
@@ -32,7 +38,9 @@ pub fn ball_query(pts: &[[f32; 3]], centres: &[[f32; 3]], radius: f32, k: usize)
             }
         }
         if out.len() == start {
-            let nearest = (0..pts.len()).min_by(|&a, &b| dist2(&pts[a], c).total_cmp(&dist2(&pts[b], c))).unwrap_or(0);
+            let nearest = (0..pts.len())
+                .min_by(|&a, &b| dist2(&pts[a], c).total_cmp(&dist2(&pts[b], c)))
+                .unwrap_or(0);
             out.push(nearest as u32);
         }
         let first = out[start];
@@ -124,10 +132,28 @@ impl BatchGeom {
     /// Build the levels of `batch` clouds of `points` points each (`xyz` is `[B·N·3]`, m).
     pub fn new(xyz: &[f32], batch: usize, points: usize, specs: &[LevelSpec]) -> Self {
         assert_eq!(xyz.len(), batch * points * 3, "xyz must be [B·N·3]");
-        let mut levels: Vec<Level> = specs.iter().map(|&(m, _, k)| Level { centres: m, samples: k, group: Vec::new(), rel: Vec::new(), xyz: Vec::new() }).collect();
-        let mut interps: Vec<Interp> = specs.iter().map(|_| Interp { idx: Vec::new(), w: Vec::new() }).collect();
+        let mut levels: Vec<Level> = specs
+            .iter()
+            .map(|&(m, _, k)| Level {
+                centres: m,
+                samples: k,
+                group: Vec::new(),
+                rel: Vec::new(),
+                xyz: Vec::new(),
+            })
+            .collect();
+        let mut interps: Vec<Interp> = specs
+            .iter()
+            .map(|_| Interp {
+                idx: Vec::new(),
+                w: Vec::new(),
+            })
+            .collect();
         for b in 0..batch {
-            let mut prev: Vec<[f32; 3]> = xyz[b * points * 3..(b + 1) * points * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+            let mut prev: Vec<[f32; 3]> = xyz[b * points * 3..(b + 1) * points * 3]
+                .chunks(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect();
             for (l, &(m, r, k)) in specs.iter().enumerate() {
                 let n_prev = prev.len();
                 let cidx = farthest_point_sampling(&prev, m, 0);
@@ -139,28 +165,45 @@ impl BatchGeom {
                     for &gi in &g[ci * k..(ci + 1) * k] {
                         let p = prev[gi as usize];
                         lv.group.push((b * n_prev + gi as usize) as i64);
-                        lv.rel.extend([(p[0] - c[0]) / r, (p[1] - c[1]) / r, (p[2] - c[2]) / r]);
+                        lv.rel
+                            .extend([(p[0] - c[0]) / r, (p[1] - c[1]) / r, (p[2] - c[2]) / r]);
                     }
                     lv.xyz.extend(c);
                 }
                 let (ii, ww) = three_nn(&prev, &centres);
-                interps[l].idx.extend(ii.iter().map(|&i| (b * m + i as usize) as i64));
+                interps[l]
+                    .idx
+                    .extend(ii.iter().map(|&i| (b * m + i as usize) as i64));
                 interps[l].w.extend(ww);
                 prev = centres;
             }
         }
-        Self { batch, points, xyz: xyz.to_vec(), levels, interps }
+        Self {
+            batch,
+            points,
+            xyz: xyz.to_vec(),
+            levels,
+            interps,
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dexfarm::rng::{stream, RngExt, Stage};
+    use dexfarm::rng::{RngExt, Stage, stream};
 
     fn cloud(n: usize, seed: u64) -> Vec<[f32; 3]> {
         let mut r = stream(seed, Stage::Learn, 0);
-        (0..n).map(|_| [r.random_range(-0.05f32..0.05), r.random_range(-0.05f32..0.05), r.random_range(-0.05f32..0.05)]).collect()
+        (0..n)
+            .map(|_| {
+                [
+                    r.random_range(-0.05f32..0.05),
+                    r.random_range(-0.05f32..0.05),
+                    r.random_range(-0.05f32..0.05),
+                ]
+            })
+            .collect()
     }
 
     #[test]
@@ -172,7 +215,10 @@ mod tests {
         while chosen.len() < 40 {
             let mut best = (-1.0f32, 0usize);
             for i in 0..p.len() {
-                let d = chosen.iter().map(|&c| dist2(&p[i], &p[c])).fold(f32::INFINITY, f32::min);
+                let d = chosen
+                    .iter()
+                    .map(|&c| dist2(&p[i], &p[c]))
+                    .fold(f32::INFINITY, f32::min);
                 if d > best.0 {
                     best = (d, i);
                 }
@@ -190,11 +236,16 @@ mod tests {
         let r = 0.02f32;
         let got = ball_query(&p, &c, r, k);
         for (ci, cc) in c.iter().enumerate() {
-            let all: Vec<u32> = (0..p.len() as u32).filter(|&i| dist2(&p[i as usize], cc) <= r * r).collect();
+            let all: Vec<u32> = (0..p.len() as u32)
+                .filter(|&i| dist2(&p[i as usize], cc) <= r * r)
+                .collect();
             let g = &got[ci * k..(ci + 1) * k];
             let take = all.len().min(k);
             assert_eq!(&g[..take], &all[..take], "centre {ci}");
-            assert!(g[take..].iter().all(|&x| x == all[0]), "padding repeats the first member");
+            assert!(
+                g[take..].iter().all(|&x| x == all[0]),
+                "padding repeats the first member"
+            );
         }
     }
 
@@ -228,7 +279,10 @@ mod tests {
         for (j, &gi) in g.levels[1].group.iter().enumerate() {
             assert_eq!(gi as usize / 32, j / (8 * 8));
         }
-        assert!(l0.rel.iter().all(|v| v.abs() <= 1.0 + 1e-5), "offsets are within the radius");
+        assert!(
+            l0.rel.iter().all(|v| v.abs() <= 1.0 + 1e-5),
+            "offsets are within the radius"
+        );
         assert_eq!(g.interps[0].idx.len(), b * n * 3);
         for (j, &ii) in g.interps[0].idx.iter().enumerate() {
             assert_eq!(ii as usize / 32, j / (n * 3));

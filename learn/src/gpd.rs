@@ -33,13 +33,15 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, relu, softmax};
 use dexfarm::dataset::Dataset;
-use dexfarm::rng::{sample_indices, RngExt};
+use dexfarm::rng::{RngExt, sample_indices};
 use serde::{Deserialize, Serialize};
 
-use crate::data::{learn_rng, split_of, val_or_train, Split, TestSplit};
+use crate::data::{Split, TestSplit, learn_rng, split_of, val_or_train};
 use crate::geom::BatchGeom;
-use crate::pointnet::{coord_features, BackboneConfig, Encoder, SaConfig};
-use crate::train::{compute_device, load_checkpoint, open_run, read_history_of, save_epoch, scalar, Progress};
+use crate::pointnet::{BackboneConfig, Encoder, SaConfig, coord_features};
+use crate::train::{
+    Progress, compute_device, load_checkpoint, open_run, read_history_of, save_epoch, scalar,
+};
 
 /// Classes of a scene grasp: 0 collision, 1 negative, 2 positive.
 pub const GPD_CLASSES: usize = 3;
@@ -55,10 +57,24 @@ pub struct GpdConfig {
     pub head: Vec<usize>,
 }
 
-fn backbone(points: usize, centres: [usize; 2], radii_m: [f32; 2], samples: usize, widths: [[usize; 3]; 2], global: Vec<usize>) -> BackboneConfig {
+fn backbone(
+    points: usize,
+    centres: [usize; 2],
+    radii_m: [f32; 2],
+    samples: usize,
+    widths: [[usize; 3]; 2],
+    global: Vec<usize>,
+) -> BackboneConfig {
     BackboneConfig {
         points,
-        sa: (0..2).map(|i| SaConfig { centres: centres[i], radius_m: radii_m[i], samples, mlp: widths[i].to_vec() }).collect(),
+        sa: (0..2)
+            .map(|i| SaConfig {
+                centres: centres[i],
+                radius_m: radii_m[i],
+                samples,
+                mlp: widths[i].to_vec(),
+            })
+            .collect(),
         global_mlp: global,
     }
 }
@@ -66,14 +82,40 @@ fn backbone(points: usize, centres: [usize; 2], radii_m: [f32; 2], samples: usiz
 impl GpdConfig {
     /// Trains on 2 CPU cores: 256 points per cloud.
     pub fn small() -> Self {
-        let b = || backbone(256, [64, 16], [0.03, 0.08], 16, [[32, 32, 64], [64, 64, 128]], vec![128, 256]);
-        Self { hand: b(), scene: b(), head: vec![256, 128] }
+        let b = || {
+            backbone(
+                256,
+                [64, 16],
+                [0.03, 0.08],
+                16,
+                [[32, 32, 64], [64, 64, 128]],
+                vec![128, 256],
+            )
+        };
+        Self {
+            hand: b(),
+            scene: b(),
+            head: vec![256, 128],
+        }
     }
 
     /// Paper-sized: 1024 points per cloud, PointNet++ SSG widths.
     pub fn paper() -> Self {
-        let b = || backbone(1024, [256, 64], [0.02, 0.06], 32, [[64, 64, 128], [128, 128, 256]], vec![256, 512, 1024]);
-        Self { hand: b(), scene: b(), head: vec![512, 256] }
+        let b = || {
+            backbone(
+                1024,
+                [256, 64],
+                [0.02, 0.06],
+                32,
+                [[64, 64, 128], [128, 128, 256]],
+                vec![256, 512, 1024],
+            )
+        };
+        Self {
+            hand: b(),
+            scene: b(),
+            head: vec![512, 256],
+        }
     }
 
     /// A preset by name.
@@ -88,11 +130,21 @@ impl GpdConfig {
     /// Check the sizes fit together.
     pub fn validate(&self) -> Result<()> {
         for (name, b) in [("hand", &self.hand), ("scene", &self.scene)] {
-            anyhow::ensure!(!b.sa.is_empty() && !b.global_mlp.is_empty(), "{name}: needs set abstraction levels and a global mlp");
+            anyhow::ensure!(
+                !b.sa.is_empty() && !b.global_mlp.is_empty(),
+                "{name}: needs set abstraction levels and a global mlp"
+            );
             let mut n = b.points;
             for (i, s) in b.sa.iter().enumerate() {
-                anyhow::ensure!(s.centres > 0 && s.centres <= n, "{name}.sa[{i}].centres: {} of {n} points", s.centres);
-                anyhow::ensure!(s.radius_m > 0.0 && s.samples > 0 && !s.mlp.is_empty(), "{name}.sa[{i}]: radius, samples and mlp must be positive / non-empty");
+                anyhow::ensure!(
+                    s.centres > 0 && s.centres <= n,
+                    "{name}.sa[{i}].centres: {} of {n} points",
+                    s.centres
+                );
+                anyhow::ensure!(
+                    s.radius_m > 0.0 && s.samples > 0 && !s.mlp.is_empty(),
+                    "{name}.sa[{i}]: radius, samples and mlp must be positive / non-empty"
+                );
                 n = s.centres;
             }
         }
@@ -118,7 +170,12 @@ impl Gpd {
             head.push(LinearConfig::new(c, w).init(device));
             c = w;
         }
-        let m = Self { hand: Encoder::new(3, &cfg.hand, device), scene: Encoder::new(3, &cfg.scene, device), head, out: LinearConfig::new(c, GPD_CLASSES).init(device) };
+        let m = Self {
+            hand: Encoder::new(3, &cfg.hand, device),
+            scene: Encoder::new(3, &cfg.scene, device),
+            head,
+            out: LinearConfig::new(c, GPD_CLASSES).init(device),
+        };
         m.visit(&mut crate::cvae::Touch);
         m
     }
@@ -153,7 +210,12 @@ pub struct GpdDataConfig {
 
 impl Default for GpdDataConfig {
     fn default() -> Self {
-        Self { hand: "dlr_hit2".into(), val_fraction: 0.2, jitter_m: 0.001, test_split: TestSplit::default() }
+        Self {
+            hand: "dlr_hit2".into(),
+            val_fraction: 0.2,
+            jitter_m: 0.001,
+            test_split: TestSplit::default(),
+        }
     }
 }
 
@@ -201,8 +263,14 @@ fn resample(pts: &[f32], k: usize, rng: &mut dexfarm::rng::StreamRng) -> Vec<f32
     if n == 0 {
         return vec![0.0; k * 3];
     }
-    let idx: Vec<usize> = if n >= k { sample_indices(n, k, rng) } else { (0..k).map(|i| i % n).collect() };
-    idx.iter().flat_map(|&i| pts[i * 3..i * 3 + 3].iter().copied()).collect()
+    let idx: Vec<usize> = if n >= k {
+        sample_indices(n, k, rng)
+    } else {
+        (0..k).map(|i| i % n).collect()
+    };
+    idx.iter()
+        .flat_map(|&i| pts[i * 3..i * 3 + 3].iter().copied())
+        .collect()
 }
 
 /// The evaluator's split of a scene: [`Split::Test`] when `test` holds it, else drawn from the
@@ -218,32 +286,53 @@ pub fn scene_split(seed: u64, scene_id: u64, val_fraction: f64, test: &TestSplit
 /// wrist frame) and P (the points of `scene_cloud` (scene frame) inside the crop cylinder at
 /// `scene_from_wrist`, moved to the wrist frame), resampled to the model's sizes; and how many
 /// points the crop held.
-pub fn gpd_input(hand: &dexfarm::hand::HandModel, q: &[f64], scene_from_wrist: &dexfarm::math::Pose, scene_cloud: &[[f32; 3]], crop: &dexfarm::scene::CropSpec, cfg: &GpdConfig, rng: &mut dexfarm::rng::StreamRng) -> (Vec<f32>, Vec<f32>, usize) {
+pub fn gpd_input(
+    hand: &dexfarm::hand::HandModel,
+    q: &[f64],
+    scene_from_wrist: &dexfarm::math::Pose,
+    scene_cloud: &[[f32; 3]],
+    crop: &dexfarm::scene::CropSpec,
+    cfg: &GpdConfig,
+    rng: &mut dexfarm::rng::StreamRng,
+) -> (Vec<f32>, Vec<f32>, usize) {
     let (h, _) = dexfarm::scene::hand_cloud(hand, &dexfarm::math::Pose::identity(), q);
-    let h: Vec<f32> = h.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    let h: Vec<f32> = h
+        .iter()
+        .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
+        .collect();
     let idx = dexfarm::scene::crop_indices(scene_cloud, scene_from_wrist, &hand.approach_wrist, crop);
     let wrist_from_scene = scene_from_wrist.inverse();
     let p: Vec<f32> = idx
         .iter()
         .flat_map(|&i| {
             let q = scene_cloud[i as usize];
-            let w = wrist_from_scene * dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+            let w =
+                wrist_from_scene * dexfarm::math::P3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
             [w.x as f32, w.y as f32, w.z as f32]
         })
         .collect();
-    (resample(&h, cfg.hand.points, rng), resample(&p, cfg.scene.points, rng), idx.len())
+    (
+        resample(&h, cfg.hand.points, rng),
+        resample(&p, cfg.scene.points, rng),
+        idx.len(),
+    )
 }
 
 impl GpdData {
     /// Read every scene grasp of `cfg.hand` from the dataset at `dir`.
     pub fn open(dir: &Path, cfg: &GpdDataConfig, model: &GpdConfig, seed: u64) -> Result<Self> {
         let ds = Dataset::open(dir)?;
-        let hand = ds.hand(&cfg.hand).with_context(|| format!("--hand: `{}` is not a hand of {}", cfg.hand, dir.display()))?.clone();
+        let hand = ds
+            .hand(&cfg.hand)
+            .with_context(|| format!("--hand: `{}` is not a hand of {}", cfg.hand, dir.display()))?
+            .clone();
         let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
         let (mut train, mut val, mut dropped, mut test_rows) = (Vec::new(), Vec::new(), 0usize, 0usize);
         let objects = ds.objects()?;
-        cfg.test_split.check_categories(objects.iter().map(|o| o.category.as_str()), dir)?;
-        let category: std::collections::HashMap<String, String> = objects.into_iter().map(|o| (o.object_id, o.category)).collect();
+        cfg.test_split
+            .check_categories(objects.iter().map(|o| o.category.as_str()), dir)?;
+        let category: std::collections::HashMap<String, String> =
+            objects.into_iter().map(|o| (o.object_id, o.category)).collect();
         for scene in ds.scenes() {
             let scene = scene?;
             let split = scene_split(seed, scene.scene_id, cfg.val_fraction, &cfg.test_split);
@@ -252,7 +341,13 @@ impl GpdData {
                     continue;
                 }
                 let object_id = sg.grasp.object_id.clone();
-                let cat = category.get(&object_id).with_context(|| format!("{}: scene {}: object {object_id} is not in the objects table", dir.display(), scene.scene_id))?;
+                let cat = category.get(&object_id).with_context(|| {
+                    format!(
+                        "{}: scene {}: object {object_id} is not in the objects table",
+                        dir.display(),
+                        scene.scene_id
+                    )
+                })?;
                 let obj_split = split_of(seed, &object_id, cat, cfg.val_fraction, &cfg.test_split);
                 // test scenes and test objects nowhere, validation objects only in validation scenes
                 if split == Split::Test || obj_split == Split::Test {
@@ -264,12 +359,39 @@ impl GpdData {
                     continue;
                 }
                 let mut rng = learn_rng(seed ^ GPD_TAG, scene.scene_id, row as u64);
-                let (hand_xyz, scene_xyz, crop_points) = gpd_input(&hand, &sg.grasp.q, &sg.scene_from_wrist, &scene.cloud_points, &crop, model, &mut rng);
-                let s = GpdSample { scene_id: scene.scene_id, instance: sg.instance, object_id, grasp_id: sg.grasp.grasp_id, class: sg.class.min(2), hand_xyz, scene_xyz, crop_points };
-                if split == Split::Train { train.push(s) } else { val.push(s) }
+                let (hand_xyz, scene_xyz, crop_points) = gpd_input(
+                    &hand,
+                    &sg.grasp.q,
+                    &sg.scene_from_wrist,
+                    &scene.cloud_points,
+                    &crop,
+                    model,
+                    &mut rng,
+                );
+                let s = GpdSample {
+                    scene_id: scene.scene_id,
+                    instance: sg.instance,
+                    object_id,
+                    grasp_id: sg.grasp.grasp_id,
+                    class: sg.class.min(2),
+                    hand_xyz,
+                    scene_xyz,
+                    crop_points,
+                };
+                if split == Split::Train {
+                    train.push(s)
+                } else {
+                    val.push(s)
+                }
             }
         }
-        Ok(Self { cfg: cfg.clone(), train, val, dropped, test_rows })
+        Ok(Self {
+            cfg: cfg.clone(),
+            train,
+            val,
+            dropped,
+            test_rows,
+        })
     }
 
     /// The settings it was opened with.
@@ -381,7 +503,16 @@ pub struct GpdTrainConfig {
 impl GpdTrainConfig {
     /// Defaults for a preset.
     pub fn for_preset(preset: &str) -> Result<Self> {
-        Ok(Self { model_kind: "gpd".into(), preset: preset.into(), model: GpdConfig::preset(preset)?, data: GpdDataConfig::default(), epochs: 20, batch: 16, lr: 1e-3, seed: 0 })
+        Ok(Self {
+            model_kind: "gpd".into(),
+            preset: preset.into(),
+            model: GpdConfig::preset(preset)?,
+            data: GpdDataConfig::default(),
+            epochs: 20,
+            batch: 16,
+            lr: 1e-3,
+            seed: 0,
+        })
     }
 }
 
@@ -440,14 +571,19 @@ pub fn predict(model: &Gpd, cfg: &GpdConfig, samples: &[GpdSample], batch: usize
 /// Score predictions against the samples' labels.
 pub fn score(samples: &[GpdSample], probs: &[[f32; GPD_CLASSES]]) -> GpdMetrics {
     let n = samples.len();
-    let mut m = GpdMetrics { rows: n, ..Default::default() };
+    let mut m = GpdMetrics {
+        rows: n,
+        ..Default::default()
+    };
     if n == 0 {
         return m;
     }
     let mut conf = [[0usize; GPD_CLASSES]; GPD_CLASSES];
     let mut loss = 0.0;
     for (s, p) in samples.iter().zip(probs) {
-        let pred = (0..GPD_CLASSES).max_by(|&a, &b| p[a].total_cmp(&p[b]).then(b.cmp(&a))).unwrap_or(0);
+        let pred = (0..GPD_CLASSES)
+            .max_by(|&a, &b| p[a].total_cmp(&p[b]).then(b.cmp(&a)))
+            .unwrap_or(0);
         conf[s.class as usize][pred] += 1;
         loss -= f64::from(p[s.class as usize].max(1e-12)).ln();
     }
@@ -466,7 +602,11 @@ pub fn score(samples: &[GpdSample], probs: &[[f32; GPD_CLASSES]]) -> GpdMetrics 
     m.objects = groups.len();
     let (mut hit, mut ceil) = (0usize, 0usize);
     for rows in groups.values() {
-        let best = rows.iter().copied().max_by(|&a, &b| probs[a][2].total_cmp(&probs[b][2]).then(b.cmp(&a))).expect("non-empty group");
+        let best = rows
+            .iter()
+            .copied()
+            .max_by(|&a, &b| probs[a][2].total_cmp(&probs[b][2]).then(b.cmp(&a)))
+            .expect("non-empty group");
         hit += usize::from(samples[best].class == 2);
         ceil += usize::from(rows.iter().any(|&r| samples[r].class == 2));
     }
@@ -478,7 +618,9 @@ pub fn score(samples: &[GpdSample], probs: &[[f32; GPD_CLASSES]]) -> GpdMetrics 
 /// A markdown table of metrics.
 pub fn metrics_table(m: &GpdMetrics) -> String {
     let f = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.3}"));
-    let mut t = String::from("| rows | objects | loss | accuracy | precision 0/1/2 | recall 0/1/2 | top-1 precision | top-1 ceiling |\n|---|---|---|---|---|---|---|---|\n");
+    let mut t = String::from(
+        "| rows | objects | loss | accuracy | precision 0/1/2 | recall 0/1/2 | top-1 precision | top-1 ceiling |\n|---|---|---|---|---|---|---|---|\n",
+    );
     t += &format!(
         "| {} | {} | {:.3} | {:.3} | {} / {} / {} | {} / {} / {} | {:.3} | {:.3} |\n",
         m.rows,
@@ -506,20 +648,41 @@ pub fn train_step(model: Gpd, optim: &mut ModuleOptimizer, lr: f64, b: &GpdBatch
 }
 
 /// Train (or resume) an evaluator run in `run` (the same folder layout as the CVAE's).
-pub fn train_gpd(cfg: &GpdTrainConfig, data: &GpdData, run: &Path, resume: bool, progress: &dyn Progress) -> Result<(Vec<GpdEpochRecord>, Gpd)> {
-    anyhow::ensure!(data.config() == &cfg.data, "train_gpd: the dataset was opened with other data settings");
-    anyhow::ensure!(!data.train.is_empty(), "no training scene grasps of hand `{}` (a dataset needs its scene stage for the evaluator)", cfg.data.hand);
+pub fn train_gpd(
+    cfg: &GpdTrainConfig,
+    data: &GpdData,
+    run: &Path,
+    resume: bool,
+    progress: &dyn Progress,
+) -> Result<(Vec<GpdEpochRecord>, Gpd)> {
+    anyhow::ensure!(
+        data.config() == &cfg.data,
+        "train_gpd: the dataset was opened with other data settings"
+    );
+    anyhow::ensure!(
+        !data.train.is_empty(),
+        "no training scene grasps of hand `{}` (a dataset needs its scene stage for the evaluator)",
+        cfg.data.hand
+    );
     cfg.model.validate().context("model config")?;
     let device = compute_device().autodiff();
     device.seed(cfg.seed);
     let mut model = Gpd::new(&cfg.model, &device);
     let mut optim = AdamConfig::new().init();
     let (mut start, mut steps, mut history) = (0u64, 0u64, Vec::new());
-    if let Some(st) = open_run(run, cfg, resume, |saved: &GpdTrainConfig| saved.model == cfg.model && saved.data == cfg.data && saved.seed == cfg.seed && saved.batch == cfg.batch)? {
+    if let Some(st) = open_run(run, cfg, resume, |saved: &GpdTrainConfig| {
+        saved.model == cfg.model
+            && saved.data == cfg.data
+            && saved.seed == cfg.seed
+            && saved.batch == cfg.batch
+    })? {
         (model, optim) = load_checkpoint(run, &st, model, optim)?;
         start = st.epochs_done;
         steps = st.steps;
-        history = read_history_of(run, |r: &GpdEpochRecord| r.epoch)?.into_iter().filter(|h| h.epoch < start).collect();
+        history = read_history_of(run, |r: &GpdEpochRecord| r.epoch)?
+            .into_iter()
+            .filter(|h| h.epoch < start)
+            .collect();
     }
     for epoch in start..cfg.epochs {
         let t0 = Instant::now();
@@ -528,19 +691,43 @@ pub fn train_gpd(cfg: &GpdTrainConfig, data: &GpdData, run: &Path, resume: bool,
         let (mut sum, mut n) = (0.0, 0usize);
         for (k, chunk) in order.chunks(cfg.batch).enumerate() {
             let refs: Vec<&GpdSample> = chunk.iter().map(|&i| &data.train[i]).collect();
-            let b = make_batch(&cfg.model, &refs, Some((cfg.data.jitter_m, cfg.seed, epoch, steps)));
+            let b = make_batch(
+                &cfg.model,
+                &refs,
+                Some((cfg.data.jitter_m, cfg.seed, epoch, steps)),
+            );
             let (m, v) = train_step(model, &mut optim, cfg.lr, &b);
             model = m;
             steps += 1;
             sum += v * refs.len() as f64;
             n += refs.len();
-            progress.step(epoch, k as u64 + 1, total, v, n as f64 / t0.elapsed().as_secs_f64());
+            progress.step(
+                epoch,
+                k as u64 + 1,
+                total,
+                v,
+                n as f64 / t0.elapsed().as_secs_f64(),
+            );
         }
         let secs = t0.elapsed().as_secs_f64();
         let vm = score(&data.val, &predict(&model, &cfg.model, &data.val, cfg.batch));
-        let rec = GpdEpochRecord { epoch, train_loss: sum / n.max(1) as f64, val_loss: if vm.rows > 0 { vm.loss } else { f64::NAN }, val_accuracy: vm.accuracy, samples_per_s: n as f64 / secs, steps };
+        let rec = GpdEpochRecord {
+            epoch,
+            train_loss: sum / n.max(1) as f64,
+            val_loss: if vm.rows > 0 { vm.loss } else { f64::NAN },
+            val_accuracy: vm.accuracy,
+            samples_per_s: n as f64 / secs,
+            steps,
+        };
         save_epoch(run, epoch, &model, &optim, &rec, steps, Vec::new())?;
-        progress.line(&format!("epoch {}: train CE {:.4}, val CE {:.4}, val accuracy {:.3}, {:.1} grasps/s", epoch + 1, rec.train_loss, rec.val_loss, rec.val_accuracy, rec.samples_per_s));
+        progress.line(&format!(
+            "epoch {}: train CE {:.4}, val CE {:.4}, val accuracy {:.3}, {:.1} grasps/s",
+            epoch + 1,
+            rec.train_loss,
+            rec.val_loss,
+            rec.val_accuracy,
+            rec.samples_per_s
+        ));
         history.push(rec);
         write_page(run, cfg, &history)?;
     }
@@ -551,18 +738,59 @@ pub fn train_gpd(cfg: &GpdTrainConfig, data: &GpdData, run: &Path, resume: bool,
 pub fn write_page(run: &Path, cfg: &GpdTrainConfig, history: &[GpdEpochRecord]) -> Result<()> {
     use dexfarm::plot::{Axis, Format};
     let col = |f: &dyn Fn(&GpdEpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
-    let loss = crate::plot::epoch_curves("PointNetGPD++ cross-entropy per epoch", Axis::new("cross-entropy per grasp (nats)", Format::Decimals(3)), &[("train", col(&|r| r.train_loss)), ("validation", col(&|r| r.val_loss))]);
-    let acc = crate::plot::epoch_curves("PointNetGPD++ validation accuracy per epoch", Axis::new("accuracy (fraction of grasps, 3 classes)", Format::Fraction), &[("validation", col(&|r| r.val_accuracy))]);
+    let loss = crate::plot::epoch_curves(
+        "PointNetGPD++ cross-entropy per epoch",
+        Axis::new("cross-entropy per grasp (nats)", Format::Decimals(3)),
+        &[
+            ("train", col(&|r| r.train_loss)),
+            ("validation", col(&|r| r.val_loss)),
+        ],
+    );
+    let acc = crate::plot::epoch_curves(
+        "PointNetGPD++ validation accuracy per epoch",
+        Axis::new("accuracy (fraction of grasps, 3 classes)", Format::Fraction),
+        &[("validation", col(&|r| r.val_accuracy))],
+    );
     let f = |v: f64| format!("{v:.4}");
-    let rows = history.iter().map(|r| vec![(r.epoch + 1).to_string(), f(r.train_loss), f(r.val_loss), format!("{:.3}", r.val_accuracy), format!("{:.1}", r.samples_per_s)]).collect();
-    let headers = ["epoch", "train cross-entropy", "validation cross-entropy", "validation accuracy", "grasps/s"].map(String::from).to_vec();
-    crate::plot::write_run_page(run, "PointNetGPD++ training run", vec![("loss.png", loss), ("accuracy.png", acc)], &[], dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
+    let rows = history
+        .iter()
+        .map(|r| {
+            vec![
+                (r.epoch + 1).to_string(),
+                f(r.train_loss),
+                f(r.val_loss),
+                format!("{:.3}", r.val_accuracy),
+                format!("{:.1}", r.samples_per_s),
+            ]
+        })
+        .collect();
+    let headers = [
+        "epoch",
+        "train cross-entropy",
+        "validation cross-entropy",
+        "validation accuracy",
+        "grasps/s",
+    ]
+    .map(String::from)
+    .to_vec();
+    crate::plot::write_run_page(
+        run,
+        "PointNetGPD++ training run",
+        vec![("loss.png", loss), ("accuracy.png", acc)],
+        &[],
+        dexfarm::plot::page::Table { headers, rows },
+        &serde_json::to_string_pretty(cfg)?,
+    )
 }
 
 /// A trained evaluator run: its config and model.
 pub fn load_gpd_run(run: &Path, device: &Device) -> Result<(GpdTrainConfig, Gpd)> {
     let cp = run.join("config.json");
-    let cfg: GpdTrainConfig = serde_json::from_str(&std::fs::read_to_string(&cp).with_context(|| format!("{}: not a training run (no config.json)", run.display()))?).with_context(|| format!("{}: not an evaluator run", cp.display()))?;
+    let cfg: GpdTrainConfig = serde_json::from_str(
+        &std::fs::read_to_string(&cp)
+            .with_context(|| format!("{}: not a training run (no config.json)", run.display()))?,
+    )
+    .with_context(|| format!("{}: not an evaluator run", cp.display()))?;
     let model = crate::train::load_weights(Gpd::new(&cfg.model, device), &run.join("model.safetensors"))?;
     Ok((cfg, model))
 }

@@ -13,11 +13,11 @@ use anyhow::{Context, Result};
 use base64::Engine;
 use burn::prelude::*;
 use dexfarm::assets::{self, Layout, ObjectDbSettings, ObjectEntry, ObjectSource};
-use dexfarm::io::{parquet_bytes, write_atomic, Col, Rows};
+use dexfarm::io::{Col, Rows, parquet_bytes, write_atomic};
 use dexfarm::io::{Column, Kind, Table};
 use serde_json::json;
 
-use crate::cvae::{Cvae, CLASSES};
+use crate::cvae::{CLASSES, Cvae};
 use crate::data::eval_subset;
 use crate::metrics::sample_maps;
 use crate::train::TrainConfig;
@@ -36,27 +36,53 @@ pub fn resolve_object(object: &str, data: Option<&Path>) -> Result<ObjectCloud> 
     let p = Path::new(object);
     if p.is_file() {
         return prepared_cloud(ObjectEntry {
-            name: p.file_stem().map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
+            name: p
+                .file_stem()
+                .map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
             category: "mesh".into(),
-            source: ObjectSource::File { path: p.to_path_buf(), collision: None, layout: Layout::MeshFile },
+            source: ObjectSource::File {
+                path: p.to_path_buf(),
+                collision: None,
+                layout: Layout::MeshFile,
+            },
             scale: 1.0,
         });
     }
     if let Some(d) = data {
         let ds = dexfarm::dataset::Dataset::open(d)?;
         if let Some(o) = ds.objects()?.into_iter().find(|o| o.object_id == object) {
-            return Ok(ObjectCloud { object_id: o.object_id, points: o.points });
+            return Ok(ObjectCloud {
+                object_id: o.object_id,
+                points: o.points,
+            });
         }
     }
     let (entries, _) = assets::discover(&ObjectDbSettings::default());
-    let entry = entries.into_iter().find(|e| e.name == object).with_context(|| format!("--object: `{object}` is not a file, {}a built-in object id", if data.is_some() { "an object of the dataset or " } else { "" }))?;
+    let entry = entries.into_iter().find(|e| e.name == object).with_context(|| {
+        format!(
+            "--object: `{object}` is not a file, {}a built-in object id",
+            if data.is_some() {
+                "an object of the dataset or "
+            } else {
+                ""
+            }
+        )
+    })?;
     prepared_cloud(entry)
 }
 
 /// Prepare an object as the farm does and take its canonical cloud.
 fn prepared_cloud(entry: ObjectEntry) -> Result<ObjectCloud> {
     let prep = assets::prepare(&entry, &ObjectDbSettings::default()).map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(ObjectCloud { object_id: entry.name, points: prep.cloud.points.iter().map(|q| [q.x as f32, q.y as f32, q.z as f32]).collect() })
+    Ok(ObjectCloud {
+        object_id: entry.name,
+        points: prep
+            .cloud
+            .points
+            .iter()
+            .map(|q| [q.x as f32, q.y as f32, q.z as f32])
+            .collect(),
+    })
 }
 
 /// Generated maps of one object.
@@ -81,7 +107,13 @@ pub fn generate(model: &Cvae, cfg: &TrainConfig, obj: &ObjectCloud, n: usize, se
     let points: Vec<[f32; 3]> = idx.iter().map(|&i| obj.points[i]).collect();
     let xyz: Vec<f32> = points.iter().flatten().copied().collect();
     let (labels, probs) = sample_maps(&model, cfg, &xyz, n, seed, &device);
-    Generated { object_id: obj.object_id.clone(), points, cloud_index: idx.iter().map(|&i| i as u32).collect(), labels, probs }
+    Generated {
+        object_id: obj.object_id.clone(),
+        points,
+        cloud_index: idx.iter().map(|&i| i as u32).collect(),
+        labels,
+        probs,
+    }
 }
 
 /// The table `infer cvae` writes: one row per generated map.
@@ -91,22 +123,56 @@ pub fn maps_table(p: usize) -> Table {
         name: "generated_maps",
         doc: "One row per generated contact semantic map (CoSe-CVAE samples of one object).",
         columns: vec![
-            Column { name: "object_id", kind: Kind::Str, doc: "object" },
-            Column { name: "sample", kind: Kind::U32, doc: "sample index (z ~ N(0, I) from the seed)" },
-            Column { name: "points", kind: Kind::Points(p), doc: "object points the map is on, object frame, m" },
-            Column { name: "contact_semantic", kind: Kind::FixedU8(p), doc: "Ω: class per point (0 none, 1 thumb … 5 little), argmax" },
-            Column { name: "probabilities", kind: Kind::FixedF32(p * CLASSES as i32), doc: "class probabilities per point, [P][6] flattened" },
+            Column {
+                name: "object_id",
+                kind: Kind::Str,
+                doc: "object",
+            },
+            Column {
+                name: "sample",
+                kind: Kind::U32,
+                doc: "sample index (z ~ N(0, I) from the seed)",
+            },
+            Column {
+                name: "points",
+                kind: Kind::Points(p),
+                doc: "object points the map is on, object frame, m",
+            },
+            Column {
+                name: "contact_semantic",
+                kind: Kind::FixedU8(p),
+                doc: "Ω: class per point (0 none, 1 thumb … 5 little), argmax",
+            },
+            Column {
+                name: "probabilities",
+                kind: Kind::FixedF32(p * CLASSES as i32),
+                doc: "class probabilities per point, [P][6] flattened",
+            },
         ],
     }
 }
 
 /// Colour per class: none grey, thumb red, index orange, middle yellow, ring green, little blue.
-pub const CLASS_RGB: [[u8; 3]; CLASSES] = [[170, 170, 170], [228, 26, 28], [255, 127, 0], [230, 200, 0], [77, 175, 74], [55, 126, 184]];
+pub const CLASS_RGB: [[u8; 3]; CLASSES] = [
+    [170, 170, 170],
+    [228, 26, 28],
+    [255, 127, 0],
+    [230, 200, 0],
+    [77, 175, 74],
+    [55, 126, 184],
+];
 
 /// Write `PREFIX.parquet` and `PREFIX.mcap`.
 pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
-    let dir = prefix.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let stem = prefix.file_name().context("--out: needs a file name prefix")?.to_string_lossy().into_owned();
+    let dir = prefix
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let stem = prefix
+        .file_name()
+        .context("--out: needs a file name prefix")?
+        .to_string_lossy()
+        .into_owned();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let n = g.labels.len();
     let p = g.points.len();
@@ -114,14 +180,25 @@ pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::p
     let rows = Rows::new()
         .col("object_id", Col::Str(vec![g.object_id.clone(); n]))
         .col("sample", Col::U32((0..n as u32).collect()))
-        .col("points", Col::FlatF32((0..n).flat_map(|_| g.points.iter().flatten().copied()).collect()))
-        .col("contact_semantic", Col::FlatU8(g.labels.iter().flatten().copied().collect()))
-        .col("probabilities", Col::FlatF32(g.probs.iter().flatten().copied().collect()));
+        .col(
+            "points",
+            Col::FlatF32((0..n).flat_map(|_| g.points.iter().flatten().copied()).collect()),
+        )
+        .col(
+            "contact_semantic",
+            Col::FlatU8(g.labels.iter().flatten().copied().collect()),
+        )
+        .col(
+            "probabilities",
+            Col::FlatF32(g.probs.iter().flatten().copied().collect()),
+        );
     let batch = rows.batch(&table)?;
     let bytes = parquet_bytes(&batch, &[("dexfarm.table", "generated_maps".to_string())])?;
     write_atomic(dir, &format!("{stem}.parquet"), &bytes, n as u64)?;
     // MCAP: one foxglove.PointCloud per sample, one second apart
-    let mut w = mcap::WriteOptions::new().library(format!("dexfarm-learn {}", env!("CARGO_PKG_VERSION"))).create(Cursor::new(Vec::new()))?;
+    let mut w = mcap::WriteOptions::new()
+        .library(format!("dexfarm-learn {}", env!("CARGO_PKG_VERSION")))
+        .create(Cursor::new(Vec::new()))?;
     let schema = r#"{"title":"foxglove.PointCloud","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"frame_id":{"type":"string"},"pose":{"type":"object"},"point_stride":{"type":"integer"},"fields":{"type":"array"},"data":{"type":"string","contentEncoding":"base64"}}}"#;
     let sid = w.add_schema("foxglove.PointCloud", "jsonschema", schema.as_bytes())?;
     let ch = w.add_channel(sid, "/contact_map", "json", &BTreeMap::new())?;
@@ -145,12 +222,23 @@ pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::p
             "data": base64::engine::general_purpose::STANDARD.encode(&data),
         });
         let t = sec * 1_000_000_000;
-        w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: ch, sequence: s as u32 + 1, log_time: t, publish_time: t }, serde_json::to_string(&msg)?.as_bytes())?;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: s as u32 + 1,
+                log_time: t,
+                publish_time: t,
+            },
+            serde_json::to_string(&msg)?.as_bytes(),
+        )?;
     }
     w.finish()?;
     let mbytes = w.into_inner().into_inner();
     write_atomic(dir, &format!("{stem}.mcap"), &mbytes, n as u64)?;
-    Ok((dir.join(format!("{stem}.parquet")), dir.join(format!("{stem}.mcap"))))
+    Ok((
+        dir.join(format!("{stem}.parquet")),
+        dir.join(format!("{stem}.mcap")),
+    ))
 }
 
 /// Prepare `--object` as a mesh the detector can use (a mesh file or a built-in object id; a
@@ -159,9 +247,15 @@ pub fn resolve_prepared(object: &str) -> Result<dexfarm::assets::PreparedObject>
     let p = Path::new(object);
     let entry = if p.is_file() {
         ObjectEntry {
-            name: p.file_stem().map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
+            name: p
+                .file_stem()
+                .map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
             category: "mesh".into(),
-            source: ObjectSource::File { path: p.to_path_buf(), collision: None, layout: Layout::MeshFile },
+            source: ObjectSource::File {
+                path: p.to_path_buf(),
+                collision: None,
+                layout: Layout::MeshFile,
+            },
             scale: 1.0,
         }
     } else {
@@ -174,11 +268,18 @@ pub fn resolve_prepared(object: &str) -> Result<dexfarm::assets::PreparedObject>
 /// A generated map on the model's point subset, carried to every point of `cloud` (object
 /// frame, m) by its nearest subset point.
 pub fn lift_map(points: &[[f32; 3]], labels: &[u8], cloud: &[dexfarm::math::P3]) -> Vec<u8> {
-    let sub: Vec<dexfarm::math::P3> = points.iter().map(|p| dexfarm::math::P3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))).collect();
+    let sub: Vec<dexfarm::math::P3> = points
+        .iter()
+        .map(|p| dexfarm::math::P3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
+        .collect();
     cloud
         .iter()
         .map(|q| {
-            let (i, _) = sub.iter().enumerate().map(|(i, s)| (i, (s - q).norm_squared())).fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+            let (i, _) = sub
+                .iter()
+                .enumerate()
+                .map(|(i, s)| (i, (s - q).norm_squared()))
+                .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
             labels.get(i).copied().unwrap_or(0)
         })
         .collect()
@@ -198,10 +299,21 @@ pub struct DetectedGrasps {
 /// every map is detected from the prior's starts ([`dexfarm::detect::Starts::Prior`]), with the
 /// settings made by [`dexfarm::detect::DetectSettings::for_prior`] (not for `any_finger`
 /// maps, which have no finger patches to place a known grasp on).
-pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::PreparedObject, hand: &dexfarm::hand::HandModel, settings: dexfarm::detect::DetectSettings, any_finger: bool, prior: Option<(&dexfarm::detect::WristPrior, usize)>) -> DetectedGrasps {
+pub fn detect_grasps(
+    g: &Generated,
+    obj: &dexfarm::assets::PreparedObject,
+    hand: &dexfarm::hand::HandModel,
+    settings: dexfarm::detect::DetectSettings,
+    any_finger: bool,
+    prior: Option<(&dexfarm::detect::WristPrior, usize)>,
+) -> DetectedGrasps {
     use dexfarm::detect::{Detector, MapQuery, Starts};
     let prior = prior.filter(|_| !any_finger);
-    let settings = if prior.is_some() { settings.for_prior() } else { settings };
+    let settings = if prior.is_some() {
+        settings.for_prior()
+    } else {
+        settings
+    };
     let sdf = dexfarm::grasp::ObjectSdf::new(obj);
     let weights = settings.label.weights;
     let det = Detector::new(obj, hand, &sdf, settings);
@@ -220,14 +332,20 @@ pub fn detect_grasps(g: &Generated, obj: &dexfarm::assets::PreparedObject, hand:
                 }
             }
             match prior {
-                Some((p, k)) => det.detect(&mut energy, &MapQuery::new(&omega, s as u32).with_starts(Starts::Prior { prior: p, k })),
+                Some((p, k)) => det.detect(
+                    &mut energy,
+                    &MapQuery::new(&omega, s as u32).with_starts(Starts::Prior { prior: p, k }),
+                ),
                 _ => det.detect(&mut energy, &MapQuery::new(&omega, s as u32)),
             }
             .ok()
             .map(|d| (s as u32, d))
         })
         .collect();
-    DetectedGrasps { hand: hand.name.clone(), grasps }
+    DetectedGrasps {
+        hand: hand.name.clone(),
+        grasps,
+    }
 }
 
 /// The table of detected grasps: one row per map that gave a grasp.
@@ -236,26 +354,106 @@ pub fn grasps_table() -> Table {
         name: "detected_grasps",
         doc: "One row per grasp detected from a generated contact map. Poses are object_from_wrist [x, y, z (m), qx, qy, qz, qw].",
         columns: vec![
-            Column { name: "object_id", kind: Kind::Str, doc: "object" },
-            Column { name: "sample", kind: Kind::U32, doc: "the generated map's sample index" },
-            Column { name: "hand", kind: Kind::Str, doc: "hand name" },
-            Column { name: "object_from_wrist", kind: Kind::FixedF64(7), doc: "wrist pose in the object frame" },
-            Column { name: "q", kind: Kind::ListF64, doc: "actuated joints, rad" },
-            Column { name: "pregrasp_object_from_wrist", kind: Kind::FixedF64(7), doc: "pre-grasp wrist pose" },
-            Column { name: "pregrasp_q", kind: Kind::ListF64, doc: "pre-grasp joints, rad" },
-            Column { name: "squeeze_q", kind: Kind::ListF64, doc: "squeeze joint targets, rad" },
-            Column { name: "map_fingers", kind: Kind::U8, doc: "finger classes of the map the hand has (bit c − 1)" },
-            Column { name: "contact_fingers", kind: Kind::U8, doc: "fingers of the detected grasp touching the object (bit c − 1)" },
-            Column { name: "map_iou", kind: Kind::F64, doc: "mean per-finger IoU of the grasp's Ω against the map" },
-            Column { name: "coverage_rms_m", kind: Kind::F64, doc: "RMS distance from map points to the nearest point of their finger, m" },
-            Column { name: "max_penetration_m", kind: Kind::F64, doc: "deepest hand–object penetration, m" },
-            Column { name: "epsilon", kind: Kind::F64, doc: "Ferrari–Canny ε of the squeezed contacts" },
-            Column { name: "q1", kind: Kind::F64, doc: "Q1 by simulation (NaN when switched off)" },
-            Column { name: "scene_from_wrist", kind: Kind::FixedF64(7), doc: "wrist pose in the scene frame (= object_from_wrist for an object alone)" },
-            Column { name: "p_collision", kind: Kind::F64, doc: "evaluator probability of class 0 (NaN without the evaluator)" },
-            Column { name: "p_negative", kind: Kind::F64, doc: "evaluator probability of class 1" },
-            Column { name: "p_positive", kind: Kind::F64, doc: "evaluator probability of class 2" },
-            Column { name: "chosen", kind: Kind::Bool, doc: "the grasp the plan chose" },
+            Column {
+                name: "object_id",
+                kind: Kind::Str,
+                doc: "object",
+            },
+            Column {
+                name: "sample",
+                kind: Kind::U32,
+                doc: "the generated map's sample index",
+            },
+            Column {
+                name: "hand",
+                kind: Kind::Str,
+                doc: "hand name",
+            },
+            Column {
+                name: "object_from_wrist",
+                kind: Kind::FixedF64(7),
+                doc: "wrist pose in the object frame",
+            },
+            Column {
+                name: "q",
+                kind: Kind::ListF64,
+                doc: "actuated joints, rad",
+            },
+            Column {
+                name: "pregrasp_object_from_wrist",
+                kind: Kind::FixedF64(7),
+                doc: "pre-grasp wrist pose",
+            },
+            Column {
+                name: "pregrasp_q",
+                kind: Kind::ListF64,
+                doc: "pre-grasp joints, rad",
+            },
+            Column {
+                name: "squeeze_q",
+                kind: Kind::ListF64,
+                doc: "squeeze joint targets, rad",
+            },
+            Column {
+                name: "map_fingers",
+                kind: Kind::U8,
+                doc: "finger classes of the map the hand has (bit c − 1)",
+            },
+            Column {
+                name: "contact_fingers",
+                kind: Kind::U8,
+                doc: "fingers of the detected grasp touching the object (bit c − 1)",
+            },
+            Column {
+                name: "map_iou",
+                kind: Kind::F64,
+                doc: "mean per-finger IoU of the grasp's Ω against the map",
+            },
+            Column {
+                name: "coverage_rms_m",
+                kind: Kind::F64,
+                doc: "RMS distance from map points to the nearest point of their finger, m",
+            },
+            Column {
+                name: "max_penetration_m",
+                kind: Kind::F64,
+                doc: "deepest hand–object penetration, m",
+            },
+            Column {
+                name: "epsilon",
+                kind: Kind::F64,
+                doc: "Ferrari–Canny ε of the squeezed contacts",
+            },
+            Column {
+                name: "q1",
+                kind: Kind::F64,
+                doc: "Q1 by simulation (NaN when switched off)",
+            },
+            Column {
+                name: "scene_from_wrist",
+                kind: Kind::FixedF64(7),
+                doc: "wrist pose in the scene frame (= object_from_wrist for an object alone)",
+            },
+            Column {
+                name: "p_collision",
+                kind: Kind::F64,
+                doc: "evaluator probability of class 0 (NaN without the evaluator)",
+            },
+            Column {
+                name: "p_negative",
+                kind: Kind::F64,
+                doc: "evaluator probability of class 1",
+            },
+            Column {
+                name: "p_positive",
+                kind: Kind::F64,
+                doc: "evaluator probability of class 2",
+            },
+            Column {
+                name: "chosen",
+                kind: Kind::Bool,
+                doc: "the grasp the plan chose",
+            },
         ],
     }
 }
@@ -272,9 +470,21 @@ pub struct PlanScores {
 }
 
 /// Write the detected grasps as `PATH` (Parquet), with a plan's scores when given.
-pub fn write_grasps(object_id: &str, d: &DetectedGrasps, scores: Option<&PlanScores>, path: &Path) -> Result<std::path::PathBuf> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().context("grasps output needs a file name")?.to_string_lossy().into_owned();
+pub fn write_grasps(
+    object_id: &str,
+    d: &DetectedGrasps,
+    scores: Option<&PlanScores>,
+    path: &Path,
+) -> Result<std::path::PathBuf> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .context("grasps output needs a file name")?
+        .to_string_lossy()
+        .into_owned();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let n = d.grasps.len();
     let gs: Vec<&dexfarm::grasp::Grasp> = d.grasps.iter().map(|(_, x)| &x.grasp).collect();
@@ -282,21 +492,91 @@ pub fn write_grasps(object_id: &str, d: &DetectedGrasps, scores: Option<&PlanSco
         .col("object_id", Col::Str(vec![object_id.to_string(); n]))
         .col("sample", Col::U32(d.grasps.iter().map(|(s, _)| *s).collect()))
         .col("hand", Col::Str(vec![d.hand.clone(); n]))
-        .col("object_from_wrist", Col::FlatF64(gs.iter().flat_map(|g| dexfarm::math::pose7(&g.object_from_wrist)).collect()))
+        .col(
+            "object_from_wrist",
+            Col::FlatF64(
+                gs.iter()
+                    .flat_map(|g| dexfarm::math::pose7(&g.object_from_wrist))
+                    .collect(),
+            ),
+        )
         .col("q", Col::ListF64(gs.iter().map(|g| g.q.clone()).collect()))
-        .col("pregrasp_object_from_wrist", Col::FlatF64(gs.iter().flat_map(|g| dexfarm::math::pose7(&g.pregrasp_object_from_wrist)).collect()))
-        .col("pregrasp_q", Col::ListF64(gs.iter().map(|g| g.pregrasp_q.clone()).collect()))
-        .col("squeeze_q", Col::ListF64(gs.iter().map(|g| g.squeeze_q.clone()).collect()))
-        .col("map_fingers", Col::U8(d.grasps.iter().map(|(_, x)| x.map_fingers.bits()).collect()))
-        .col("contact_fingers", Col::U8(gs.iter().map(|g| g.contact_fingers).collect()))
-        .col("map_iou", Col::F64(d.grasps.iter().map(|(_, x)| x.map_iou).collect()))
-        .col("coverage_rms_m", Col::F64(d.grasps.iter().map(|(_, x)| x.coverage_rms_m).collect()))
-        .col("max_penetration_m", Col::F64(gs.iter().map(|g| g.max_penetration_m).collect()))
+        .col(
+            "pregrasp_object_from_wrist",
+            Col::FlatF64(
+                gs.iter()
+                    .flat_map(|g| dexfarm::math::pose7(&g.pregrasp_object_from_wrist))
+                    .collect(),
+            ),
+        )
+        .col(
+            "pregrasp_q",
+            Col::ListF64(gs.iter().map(|g| g.pregrasp_q.clone()).collect()),
+        )
+        .col(
+            "squeeze_q",
+            Col::ListF64(gs.iter().map(|g| g.squeeze_q.clone()).collect()),
+        )
+        .col(
+            "map_fingers",
+            Col::U8(d.grasps.iter().map(|(_, x)| x.map_fingers.bits()).collect()),
+        )
+        .col(
+            "contact_fingers",
+            Col::U8(gs.iter().map(|g| g.contact_fingers).collect()),
+        )
+        .col(
+            "map_iou",
+            Col::F64(d.grasps.iter().map(|(_, x)| x.map_iou).collect()),
+        )
+        .col(
+            "coverage_rms_m",
+            Col::F64(d.grasps.iter().map(|(_, x)| x.coverage_rms_m).collect()),
+        )
+        .col(
+            "max_penetration_m",
+            Col::F64(gs.iter().map(|g| g.max_penetration_m).collect()),
+        )
         .col("epsilon", Col::F64(gs.iter().map(|g| g.epsilon).collect()))
-        .col("q1", Col::F64(gs.iter().map(|g| g.q1.map_or(f64::NAN, |r| r.q1)).collect()))
-        .col("scene_from_wrist", Col::FlatF64((0..n).flat_map(|i| dexfarm::math::pose7(scores.map_or(&gs[i].object_from_wrist, |s| &s.scene_from_wrist[i]))).collect()));
-    let prob = |c: usize| Col::F64((0..n).map(|i| scores.and_then(|s| s.probs[i]).map_or(f64::NAN, |p| f64::from(p[c]))).collect());
-    let rows = rows.col("p_collision", prob(0)).col("p_negative", prob(1)).col("p_positive", prob(2)).col("chosen", Col::Bool((0..n).map(|i| scores.is_some_and(|s| s.chosen == Some(i))).collect()));
+        .col(
+            "q1",
+            Col::F64(gs.iter().map(|g| g.q1.map_or(f64::NAN, |r| r.q1)).collect()),
+        )
+        .col(
+            "scene_from_wrist",
+            Col::FlatF64(
+                (0..n)
+                    .flat_map(|i| {
+                        dexfarm::math::pose7(
+                            scores.map_or(&gs[i].object_from_wrist, |s| &s.scene_from_wrist[i]),
+                        )
+                    })
+                    .collect(),
+            ),
+        );
+    let prob = |c: usize| {
+        Col::F64(
+            (0..n)
+                .map(|i| {
+                    scores
+                        .and_then(|s| s.probs[i])
+                        .map_or(f64::NAN, |p| f64::from(p[c]))
+                })
+                .collect(),
+        )
+    };
+    let rows = rows
+        .col("p_collision", prob(0))
+        .col("p_negative", prob(1))
+        .col("p_positive", prob(2))
+        .col(
+            "chosen",
+            Col::Bool(
+                (0..n)
+                    .map(|i| scores.is_some_and(|s| s.chosen == Some(i)))
+                    .collect(),
+            ),
+        );
     let batch = rows.batch(&grasps_table())?;
     let bytes = parquet_bytes(&batch, &[("dexfarm.table", "detected_grasps".to_string())])?;
     write_atomic(dir, &name, &bytes, n as u64)?;

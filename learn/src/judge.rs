@@ -29,8 +29,8 @@ use dexfarm::assets::PreparedObject;
 use dexfarm::grasp::{Grasp, SynthSettings};
 use dexfarm::hand::HandModel;
 use dexfarm::math::Pose;
-use dexfarm::quality::executed::ExecutionModel;
 use dexfarm::quality::Q1Settings;
+use dexfarm::quality::executed::ExecutionModel;
 use dexfarm::scene::{DropObject, LiftResult, SceneGeometry, SceneSpec};
 use serde::{Deserialize, Serialize};
 
@@ -60,7 +60,14 @@ pub enum Failure {
 
 impl Failure {
     /// Every cause, in the judge's order.
-    pub const ALL: [Failure; 6] = [Failure::Collision, Failure::Penetration, Failure::SelfOverlap, Failure::Approach, Failure::NoContact, Failure::Slip];
+    pub const ALL: [Failure; 6] = [
+        Failure::Collision,
+        Failure::Penetration,
+        Failure::SelfOverlap,
+        Failure::Approach,
+        Failure::NoContact,
+        Failure::Slip,
+    ];
 
     /// A short name for tables.
     pub fn name(self) -> &'static str {
@@ -111,7 +118,10 @@ pub struct SceneJudge<'a> {
 impl Judge {
     /// The judge of a dataset: its manifest's settings.
     pub fn of(ds: &dexfarm::dataset::Dataset) -> Self {
-        Self { synth: ds.manifest.settings.synth.clone(), spec: ds.manifest.settings.spec.clone() }
+        Self {
+            synth: ds.manifest.settings.synth.clone(),
+            spec: ds.manifest.settings.spec.clone(),
+        }
     }
 
     /// Q1's settings (the dataset's, or the defaults where it was made without Q1).
@@ -122,14 +132,30 @@ impl Judge {
     /// The settings the lift executes its grasps with: the farm's, Q1 v2's whichever protocol
     /// labelled Q1.
     fn lift_settings(&self) -> Q1Settings {
-        self.synth.q1.filter(|q| q.protocol == dexfarm::quality::Q1Protocol::Executed).unwrap_or_default()
+        self.synth
+            .q1
+            .filter(|q| q.protocol == dexfarm::quality::Q1Protocol::Executed)
+            .unwrap_or_default()
     }
 
     /// Judge grasp `g` of `hand` on `obj` (object frame), placed at `scene_from_wrist` in
     /// `scene` when there is one (see the module doc).
-    pub fn judge(&self, obj: &PreparedObject, hand: &HandModel, g: &Grasp, scene_from_wrist: &Pose, scene: Option<&SceneJudge>) -> Outcome {
+    pub fn judge(
+        &self,
+        obj: &PreparedObject,
+        hand: &HandModel,
+        g: &Grasp,
+        scene_from_wrist: &Pose,
+        scene: Option<&SceneJudge>,
+    ) -> Outcome {
         let labels = &self.spec.labels;
-        let fail = |q1: Option<f64>, collides: bool, lift: Option<LiftResult>, f: Failure| Outcome { q1, collides, lift, failure: Some(f), success: false };
+        let fail = |q1: Option<f64>, collides: bool, lift: Option<LiftResult>, f: Failure| Outcome {
+            q1,
+            collides,
+            lift,
+            failure: Some(f),
+            success: false,
+        };
         // the pregrasp wrist where the grasp's wrist is scene_from_wrist
         let pre = *scene_from_wrist * (g.object_from_wrist.inverse() * g.pregrasp_object_from_wrist);
         // Q2 along the execution (the approach from the pregrasp, the grasp and the squeeze)
@@ -137,10 +163,28 @@ impl Judge {
         let mut neighbour_up = f64::NAN;
         if let Some(s) = scene {
             let checker = dexfarm::scene::HandChecker::new(hand);
-            let e = checker.check_execution(s.geometry, &pre, &g.pregrasp_q, scene_from_wrist, &g.q, &g.squeeze_q, s.instance, labels.clearance_cap_m, labels.approach_configs);
+            let e = checker.check_execution(
+                s.geometry,
+                &pre,
+                &g.pregrasp_q,
+                scene_from_wrist,
+                &g.q,
+                &g.squeeze_q,
+                s.instance,
+                labels.clearance_cap_m,
+                labels.approach_configs,
+            );
             collides = labels.collides(e.deepest_penetration_m(), e.pregrasp.clearance_m);
             let (a, pa) = s.piles[s.instance];
-            neighbour_up = s.piles.iter().enumerate().filter(|(j, _)| *j != s.instance).filter_map(|(_, (b, pb))| dexfarm::scene::build::contact_up(a, &pa, b, pb, labels.contact_margin_m)).fold(f64::NAN, f64::max);
+            neighbour_up = s
+                .piles
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != s.instance)
+                .filter_map(|(_, (b, pb))| {
+                    dexfarm::scene::build::contact_up(a, &pa, b, pb, labels.contact_margin_m)
+                })
+                .fold(f64::NAN, f64::max);
             if collides || neighbour_up >= labels.max_neighbour_contact_up {
                 return fail(None, collides, None, Failure::Collision);
             }
@@ -162,12 +206,32 @@ impl Judge {
         // Q1 v2: the executed grasp and its six trials
         let q1s = self.q1_settings().for_object(obj);
         let r = dexfarm::quality::q1(obj, hand, &g.executed(), &q1s);
-        let valid = s.is_valid(Some(r.q1), g.max_penetration_m, g.self_penetration_m, g.approach.clear);
+        let valid = s.is_valid(
+            Some(r.q1),
+            g.max_penetration_m,
+            g.self_penetration_m,
+            g.approach.clear,
+        );
         if !valid {
-            return fail(Some(r.q1), collides, None, if g.epsilon > 0.0 { Failure::Slip } else { Failure::NoContact });
+            return fail(
+                Some(r.q1),
+                collides,
+                None,
+                if g.epsilon > 0.0 {
+                    Failure::Slip
+                } else {
+                    Failure::NoContact
+                },
+            );
         }
         let Some(sc) = scene else {
-            return Outcome { q1: Some(r.q1), collides, lift: None, failure: None, success: true };
+            return Outcome {
+                q1: Some(r.q1),
+                collides,
+                lift: None,
+                failure: None,
+                success: true,
+            };
         };
         let scene_from_object = sc.piles[sc.instance].1;
         let holds = labels.holds_against_gravity(&scene_from_object, &r.passed);
@@ -175,14 +239,35 @@ impl Judge {
             return fail(Some(r.q1), collides, None, Failure::Slip);
         }
         // the grasp and lift in the settled pile
-        let lg = dexfarm::scene::LiftGrasp { pregrasp_scene_from_wrist: &pre, pregrasp_q: &g.pregrasp_q, scene_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
+        let lg = dexfarm::scene::LiftGrasp {
+            pregrasp_scene_from_wrist: &pre,
+            pregrasp_q: &g.pregrasp_q,
+            scene_from_wrist,
+            q: &g.q,
+            squeeze_q: &g.squeeze_q,
+        };
         let q1_scene = self.lift_settings();
         let model = ExecutionModel::new(hand, &q1_scene);
         let l = dexfarm::scene::lift(&self.spec, sc.piles, sc.instance, hand, &model, &q1_scene, &lg);
         if l.success {
-            return Outcome { q1: Some(r.q1), collides, lift: Some(l), failure: None, success: true };
+            return Outcome {
+                q1: Some(r.q1),
+                collides,
+                lift: Some(l),
+                failure: None,
+                success: true,
+            };
         }
         let disturbed = l.rejected || l.other_displacement_m > self.spec.lift.max_other_displacement_m;
-        fail(Some(r.q1), collides, Some(l), if disturbed { Failure::Collision } else { Failure::Slip })
+        fail(
+            Some(r.q1),
+            collides,
+            Some(l),
+            if disturbed {
+                Failure::Collision
+            } else {
+                Failure::Slip
+            },
+        )
     }
 }

@@ -19,8 +19,8 @@ use burn::prelude::*;
 use burn::tensor::activation::softmax;
 use serde::{Deserialize, Serialize};
 
-use crate::cvae::{Cvae, CLASSES};
-use crate::data::{eval_subset, finger_set, learn_rng, min_finger_points, normals, MapData, Sample, Split};
+use crate::cvae::{CLASSES, Cvae};
+use crate::data::{MapData, Sample, Split, eval_subset, finger_set, learn_rng, min_finger_points, normals};
 use crate::geom::BatchGeom;
 use crate::train::TrainConfig;
 use dexfarm::rng::RngExt;
@@ -56,7 +56,14 @@ pub struct Metrics {
 }
 
 /// Sample `n` maps (labels per point, argmax) for one cloud `xyz` (`[P·3]`, m).
-pub fn sample_maps(model: &Cvae, cfg: &TrainConfig, xyz: &[f32], n: usize, seed: u64, device: &Device) -> (Vec<Vec<u8>>, Vec<Vec<f32>>) {
+pub fn sample_maps(
+    model: &Cvae,
+    cfg: &TrainConfig,
+    xyz: &[f32],
+    n: usize,
+    seed: u64,
+    device: &Device,
+) -> (Vec<Vec<u8>>, Vec<Vec<f32>>) {
     let p = xyz.len() / 3;
     let rep: Vec<f32> = (0..n).flat_map(|_| xyz.iter().copied()).collect();
     let g = BatchGeom::new(&rep, n, p, &cfg.model.backbone.level_specs());
@@ -71,7 +78,12 @@ pub fn sample_maps(model: &Cvae, cfg: &TrainConfig, xyz: &[f32], n: usize, seed:
     let mut pr = Vec::with_capacity(n);
     for s in 0..n {
         let chunk = &v[s * p * CLASSES..(s + 1) * p * CLASSES];
-        labels.push(chunk.chunks(CLASSES).map(|c| (0..CLASSES).max_by(|&a, &b| c[a].total_cmp(&c[b])).unwrap_or(0) as u8).collect());
+        labels.push(
+            chunk
+                .chunks(CLASSES)
+                .map(|c| (0..CLASSES).max_by(|&a, &b| c[a].total_cmp(&c[b])).unwrap_or(0) as u8)
+                .collect(),
+        );
         pr.push(chunk.to_vec());
     }
     (labels, pr)
@@ -89,10 +101,14 @@ fn iou_of(gt: &[u8], s: &[u8], c: u8) -> Option<f64> {
 
 /// Score sample sets against ground-truth maps: `per_object` holds (ground-truth maps, samples)
 /// on the same points.
-pub fn score(per_object: &[(Vec<Vec<u8>>, Vec<Vec<u8>>)], seen: &std::collections::BTreeSet<u8>) -> MapScores {
+pub fn score(
+    per_object: &[(Vec<Vec<u8>>, Vec<Vec<u8>>)],
+    seen: &std::collections::BTreeSet<u8>,
+) -> MapScores {
     let mut sums = [0.0f64; 5];
     let mut counts = [0usize; 5];
-    let (mut maps, mut samples_total, mut opp, mut seen_n, mut div_sum, mut div_n) = (0usize, 0usize, 0usize, 0usize, 0.0f64, 0usize);
+    let (mut maps, mut samples_total, mut opp, mut seen_n, mut div_sum, mut div_n) =
+        (0usize, 0usize, 0usize, 0usize, 0.0f64, 0usize);
     for (gts, samples) in per_object {
         let p = samples.first().map_or(0, Vec::len);
         let mp = min_finger_points(p);
@@ -116,7 +132,14 @@ pub fn score(per_object: &[(Vec<Vec<u8>>, Vec<Vec<u8>>)], seen: &std::collection
                 .iter()
                 .map(|s| {
                     let v: Vec<f64> = present.iter().map(|&c| iou_of(gt, s, c).unwrap_or(0.0)).collect();
-                    (if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }, s)
+                    (
+                        if v.is_empty() {
+                            0.0
+                        } else {
+                            v.iter().sum::<f64>() / v.len() as f64
+                        },
+                        s,
+                    )
                 })
                 .max_by(|a, b| a.0.total_cmp(&b.0));
             if let Some((_, s)) = best {
@@ -136,7 +159,11 @@ pub fn score(per_object: &[(Vec<Vec<u8>>, Vec<Vec<u8>>)], seen: &std::collection
         objects: per_object.len(),
         samples: per_object.first().map_or(0, |o| o.1.len()),
         iou,
-        mean_iou: if defined.is_empty() { 0.0 } else { defined.iter().sum::<f64>() / defined.len() as f64 },
+        mean_iou: if defined.is_empty() {
+            0.0
+        } else {
+            defined.iter().sum::<f64>() / defined.len() as f64
+        },
         plausible_opposition: opp as f64 / samples_total.max(1) as f64,
         plausible_seen: seen_n as f64 / samples_total.max(1) as f64,
         diversity: if div_n == 0 { 0.0 } else { div_sum / div_n as f64 },
@@ -160,10 +187,14 @@ pub fn evaluate(model: &Cvae, data: &MapData, cfg: &TrainConfig, split: Split, n
         }
     }
     let total: u64 = data.train_counts.iter().sum::<u64>().max(1);
-    let cdf: Vec<f64> = data.train_counts.iter().scan(0.0, |a, &c| {
-        *a += c as f64 / total as f64;
-        Some(*a)
-    }).collect();
+    let cdf: Vec<f64> = data
+        .train_counts
+        .iter()
+        .scan(0.0, |a, &c| {
+            *a += c as f64 / total as f64;
+            Some(*a)
+        })
+        .collect();
     let mut ours = Vec::new();
     let mut prior = Vec::new();
     for &o in &objects {
@@ -173,7 +204,10 @@ pub fn evaluate(model: &Cvae, data: &MapData, cfg: &TrainConfig, split: Split, n
         let obj = &data.objects[o];
         let idx = eval_subset(cfg.seed, &obj.object_id, obj.points.len(), points);
         let xyz: Vec<f32> = idx.iter().flat_map(|&i| obj.points[i]).collect();
-        let gt: Vec<Vec<u8>> = gts[o].iter().map(|m| idx.iter().map(|&i| m.omega[i]).collect()).collect();
+        let gt: Vec<Vec<u8>> = gts[o]
+            .iter()
+            .map(|m| idx.iter().map(|&i| m.omega[i]).collect())
+            .collect();
         let seed = cfg.seed ^ dexfarm::rng::fnv1a64(obj.object_id.as_bytes());
         let (samples, _) = sample_maps(&model, cfg, &xyz, n, seed, &device);
         let mut r = learn_rng(seed, 0x5052_494f_52, 0);
@@ -190,7 +224,10 @@ pub fn evaluate(model: &Cvae, data: &MapData, cfg: &TrainConfig, split: Split, n
         ours.push((gt.clone(), samples));
         prior.push((gt, ps));
     }
-    Ok(Metrics { cvae: score(&ours, &data.train_finger_sets), prior: score(&prior, &data.train_finger_sets) })
+    Ok(Metrics {
+        cvae: score(&ours, &data.train_finger_sets),
+        prior: score(&prior, &data.train_finger_sets),
+    })
 }
 
 /// A markdown table of the metrics.

@@ -42,9 +42,9 @@ use dexfarm::rng::RngExt;
 use serde::{Deserialize, Serialize};
 
 use crate::cvae::Cvae;
-use crate::data::{learn_rng, split_of, Split, TestSplit};
-use crate::gpd::{gpd_input, make_batch, scene_split, Gpd, GpdConfig, GpdSample, GPD_CLASSES};
-use crate::infer::{detect_grasps, generate, ObjectCloud};
+use crate::data::{Split, TestSplit, learn_rng, split_of};
+use crate::gpd::{GPD_CLASSES, Gpd, GpdConfig, GpdSample, gpd_input, make_batch, scene_split};
+use crate::infer::{ObjectCloud, detect_grasps, generate};
 use crate::train::TrainConfig;
 
 /// How the plan picks its grasp.
@@ -116,7 +116,11 @@ pub struct Observed<'a> {
 /// What the cameras saw of each of a scene's `instances` instances: the scene cloud's points
 /// by segmentation id (`k + 1` = instance `k`; the table's points, id 0, are left out: the table
 /// is the plane z = 0), as geometry for [`Observed`].
-pub fn seen_pile(points: &[[f32; 3]], segmentation: &[u16], instances: usize) -> dexfarm::scene::SceneGeometry {
+pub fn seen_pile(
+    points: &[[f32; 3]],
+    segmentation: &[u16],
+    instances: usize,
+) -> dexfarm::scene::SceneGeometry {
     let mut seen = vec![Vec::new(); instances];
     for (p, &i) in points.iter().zip(segmentation) {
         if let Some(v) = (i as usize).checked_sub(1).and_then(|k| seen.get_mut(k)) {
@@ -129,11 +133,29 @@ pub fn seen_pile(points: &[[f32; 3]], segmentation: &[u16], instances: usize) ->
 impl Observed<'_> {
     /// Whether `grasp` (object frame) of the target at `scene_from_object` collides with what
     /// is seen of the rest of the pile along its execution.
-    pub fn collides(&self, hand: &HandModel, grasp: &dexfarm::grasp::Grasp, scene_from_object: &Pose) -> bool {
+    pub fn collides(
+        &self,
+        hand: &HandModel,
+        grasp: &dexfarm::grasp::Grasp,
+        scene_from_object: &Pose,
+    ) -> bool {
         let checker = dexfarm::scene::HandChecker::new(hand);
-        let (pre, at) = (scene_from_object * grasp.approach.pregrasp_object_from_wrist, scene_from_object * grasp.object_from_wrist);
+        let (pre, at) = (
+            scene_from_object * grasp.approach.pregrasp_object_from_wrist,
+            scene_from_object * grasp.object_from_wrist,
+        );
         let l = self.labels;
-        let e = checker.check_execution(self.geometry, &pre, &grasp.approach.pregrasp_q, &at, &grasp.q, &grasp.squeeze_q, self.instance, l.clearance_cap_m, l.approach_configs);
+        let e = checker.check_execution(
+            self.geometry,
+            &pre,
+            &grasp.approach.pregrasp_q,
+            &at,
+            &grasp.q,
+            &grasp.squeeze_q,
+            self.instance,
+            l.clearance_cap_m,
+            l.approach_configs,
+        );
         l.collides(e.deepest_penetration_m(), e.pregrasp.clearance_m)
     }
 }
@@ -150,26 +172,75 @@ pub struct Models<'a> {
 /// `hand` and a start count) the detection starts from known grasps placed on each map
 /// ([`detect_grasps`]).
 #[allow(clippy::too_many_arguments)]
-pub fn plan(models: &Models, hand: &HandModel, target: &Target, n: usize, seed: u64, crop: &dexfarm::scene::CropSpec, select: Select, detect: &DetectSettings, prior: Option<(&WristPrior, usize)>) -> Result<Plan> {
+pub fn plan(
+    models: &Models,
+    hand: &HandModel,
+    target: &Target,
+    n: usize,
+    seed: u64,
+    crop: &dexfarm::scene::CropSpec,
+    select: Select,
+    detect: &DetectSettings,
+    prior: Option<(&WristPrior, usize)>,
+) -> Result<Plan> {
     let (cvae, ccfg) = models.cvae;
     let g = generate(cvae, ccfg, target.cloud, n, seed);
     let mut settings = detect.clone();
     settings.label.q1 = None; // Q1 is the judge's, for the chosen grasp only
-    let det = detect_grasps(&g, target.obj, hand, settings, ccfg.data.target == crate::data::MapTarget::Contact, prior);
-    let mut candidates: Vec<Candidate> = det.grasps.into_iter().map(|(sample, detection)| {
-            let observed_collides = target.observed.map(|o| o.collides(hand, &detection.grasp, &target.scene_from_object));
-            Candidate { sample, scene_from_wrist: target.scene_from_object * detection.grasp.object_from_wrist, detection, probs: None, observed_collides }
-        }).collect();
+    let det = detect_grasps(
+        &g,
+        target.obj,
+        hand,
+        settings,
+        ccfg.data.target == crate::data::MapTarget::Contact,
+        prior,
+    );
+    let mut candidates: Vec<Candidate> = det
+        .grasps
+        .into_iter()
+        .map(|(sample, detection)| {
+            let observed_collides = target
+                .observed
+                .map(|o| o.collides(hand, &detection.grasp, &target.scene_from_object));
+            Candidate {
+                sample,
+                scene_from_wrist: target.scene_from_object * detection.grasp.object_from_wrist,
+                detection,
+                probs: None,
+                observed_collides,
+            }
+        })
+        .collect();
     if candidates.is_empty() {
-        return Ok(Plan { candidates, chosen: None });
+        return Ok(Plan {
+            candidates,
+            chosen: None,
+        });
     }
     if let Some((gpd, gcfg)) = models.gpd {
         let samples: Vec<GpdSample> = candidates
             .iter()
             .map(|c| {
                 let mut rng = learn_rng(seed, 0x504c_414e, u64::from(c.sample));
-                let (hand_xyz, scene_xyz, crop_points) = gpd_input(hand, &c.detection.grasp.q, &c.scene_from_wrist, target.scene_cloud, crop, gcfg, &mut rng);
-                GpdSample { scene_id: 0, instance: 0, object_id: target.obj.entry.name.clone(), grasp_id: 0, class: 0, hand_xyz, scene_xyz, crop_points }
+                let (hand_xyz, scene_xyz, crop_points) = gpd_input(
+                    hand,
+                    &c.detection.grasp.q,
+                    &c.scene_from_wrist,
+                    target.scene_cloud,
+                    crop,
+                    gcfg,
+                    &mut rng,
+                );
+                GpdSample {
+                    scene_id: 0,
+                    instance: 0,
+                    object_id: target.obj.entry.name.clone(),
+                    grasp_id: 0,
+                    class: 0,
+                    hand_xyz,
+                    scene_xyz,
+                    crop_points,
+                }
             })
             .collect();
         let refs: Vec<&GpdSample> = samples.iter().collect();
@@ -191,27 +262,54 @@ pub fn choose(candidates: &[Candidate], select: Select, seed: u64) -> Result<Opt
     }
     Ok(match select {
         Select::Evaluator => {
-            anyhow::ensure!(candidates.iter().all(|c| c.probs.is_some()), "plan: selecting by the evaluator needs an evaluator model");
+            anyhow::ensure!(
+                candidates.iter().all(|c| c.probs.is_some()),
+                "plan: selecting by the evaluator needs an evaluator model"
+            );
             let p2 = |c: &Candidate| c.probs.map_or(0.0, |p| p[2]);
-            let argmax = |c: &Candidate| c.probs.map_or(0, |p| if p[2] >= p[0] && p[2] >= p[1] { 2 } else if p[1] >= p[0] { 1 } else { 0 });
+            let argmax = |c: &Candidate| {
+                c.probs.map_or(0, |p| {
+                    if p[2] >= p[0] && p[2] >= p[1] {
+                        2
+                    } else if p[1] >= p[0] {
+                        1
+                    } else {
+                        0
+                    }
+                })
+            };
             // in a pile: the candidates whose execution is clear of what is seen (all when none is)
-            let clear: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].observed_collides != Some(true)).collect();
-            let pool = if clear.is_empty() { (0..candidates.len()).collect() } else { clear };
+            let clear: Vec<usize> = (0..candidates.len())
+                .filter(|&i| candidates[i].observed_collides != Some(true))
+                .collect();
+            let pool = if clear.is_empty() {
+                (0..candidates.len()).collect()
+            } else {
+                clear
+            };
             // then the evaluator: its positives, else those it does not call collisions, else all
             let best_class = pool.iter().map(|&i| argmax(&candidates[i])).max().unwrap_or(0);
-            pool.into_iter().filter(|&i| argmax(&candidates[i]) >= best_class).max_by(|&a, &b| p2(&candidates[a]).total_cmp(&p2(&candidates[b])).then(b.cmp(&a)))
+            pool.into_iter()
+                .filter(|&i| argmax(&candidates[i]) >= best_class)
+                .max_by(|&a, &b| p2(&candidates[a]).total_cmp(&p2(&candidates[b])).then(b.cmp(&a)))
         }
         Select::Random => {
             let mut rng = learn_rng(seed, 0x5241_4e44, candidates.len() as u64);
             Some((rng.random::<f64>() * candidates.len() as f64) as usize % candidates.len())
         }
-        Select::BestFit => (0..candidates.len()).max_by(|&a, &b| candidates[a].detection.map_iou.total_cmp(&candidates[b].detection.map_iou).then(b.cmp(&a))),
+        Select::BestFit => (0..candidates.len()).max_by(|&a, &b| {
+            candidates[a]
+                .detection
+                .map_iou
+                .total_cmp(&candidates[b].detection.map_iou)
+                .then(b.cmp(&a))
+        }),
     })
 }
 
 pub use crate::judge::{Failure, Judge, Outcome, SceneJudge};
 
-pub use crate::table::{mcnemar, wilson, Cell, EvalTable, Row};
+pub use crate::table::{Cell, EvalTable, Row, mcnemar, wilson};
 
 /// Evaluation settings.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -249,7 +347,18 @@ pub struct EvalConfig {
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { maps: 8, objects: 8, scenes: 4, known_hand: "dlr_hit2".into(), unknown_hand: "leap".into(), seed: 0, detect: DetectSettings::default(), single_view: SingleView::default(), prior_starts: 0, test_split: TestSplit::default() }
+        Self {
+            maps: 8,
+            objects: 8,
+            scenes: 4,
+            known_hand: "dlr_hit2".into(),
+            unknown_hand: "leap".into(),
+            seed: 0,
+            detect: DetectSettings::default(),
+            single_view: SingleView::default(),
+            prior_starts: 0,
+            test_split: TestSplit::default(),
+        }
     }
 }
 
@@ -270,10 +379,23 @@ pub enum SingleView {
 /// from `camera` about the object frame's origin, downsampled to `camera.points`: what the
 /// dataset's scene cameras would see of it without a table or neighbours. Deterministic in
 /// `seed` and the object id.
-pub fn lone_object_view(obj: &PreparedObject, camera: &dexfarm::scene::CameraSpec, seed: u64) -> Vec<[f32; 3]> {
-    use dexfarm::scene::{back_project, downsample, render, sample_camera, Drawable, PartialCloud};
-    let mut rng = dexfarm::rng::stream(seed ^ 0x5eed_1a7e, dexfarm::rng::Stage::Learn, dexfarm::rng::fnv1a64(obj.entry.name.as_bytes()));
-    let items = [Drawable { mesh: &obj.mesh, scene_from_mesh: Pose::identity(), id: 1, cull_back: obj.watertight }];
+pub fn lone_object_view(
+    obj: &PreparedObject,
+    camera: &dexfarm::scene::CameraSpec,
+    seed: u64,
+) -> Vec<[f32; 3]> {
+    use dexfarm::scene::{Drawable, PartialCloud, back_project, downsample, render, sample_camera};
+    let mut rng = dexfarm::rng::stream(
+        seed ^ 0x5eed_1a7e,
+        dexfarm::rng::Stage::Learn,
+        dexfarm::rng::fnv1a64(obj.entry.name.as_bytes()),
+    );
+    let items = [Drawable {
+        mesh: &obj.mesh,
+        scene_from_mesh: Pose::identity(),
+        id: 1,
+        cull_back: obj.watertight,
+    }];
     let mut cloud = PartialCloud::default();
     for v in 0..camera.views.max(1) {
         let cam = sample_camera(camera, &mut rng);
@@ -292,122 +414,332 @@ pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
         Some(e) => e,
         None => {
             let mesh = data.join("meshes").join(format!("{object_id}.obj"));
-            anyhow::ensure!(mesh.exists(), "{}: object `{object_id}` is neither built-in nor has its mesh in the dataset", mesh.display());
+            anyhow::ensure!(
+                mesh.exists(),
+                "{}: object `{object_id}` is neither built-in nor has its mesh in the dataset",
+                mesh.display()
+            );
             let convex = data.join("meshes").join(format!("{object_id}_convex.obj"));
-            ObjectEntry { name: object_id.into(), category: "dataset".into(), source: ObjectSource::File { path: mesh, collision: convex.exists().then_some(convex), layout: Layout::MeshFile }, scale: 1.0 }
+            ObjectEntry {
+                name: object_id.into(),
+                category: "dataset".into(),
+                source: ObjectSource::File {
+                    path: mesh,
+                    collision: convex.exists().then_some(convex),
+                    layout: Layout::MeshFile,
+                },
+                scale: 1.0,
+            }
         }
     };
     assets::prepare(&entry, &s).map_err(|e| anyhow::anyhow!("{object_id}: {e}"))
 }
 
 /// Run the evaluation (see the module doc). `progress` gets a line per trial.
-pub fn evaluate(data: &Path, cvae: (&Cvae, &TrainConfig), gpd: (&Gpd, &crate::gpd::GpdTrainConfig), contact: Option<(&Cvae, &TrainConfig)>, cfg: &EvalConfig, progress: &dyn Fn(&str)) -> Result<EvalTable> {
+pub fn evaluate(
+    data: &Path,
+    cvae: (&Cvae, &TrainConfig),
+    gpd: (&Gpd, &crate::gpd::GpdTrainConfig),
+    contact: Option<(&Cvae, &TrainConfig)>,
+    cfg: &EvalConfig,
+    progress: &dyn Fn(&str),
+) -> Result<EvalTable> {
     let ds = Dataset::open(data)?;
-    let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| dexfarm::hand::HandModel::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
-    let unknown = ds.hand(&cfg.unknown_hand).cloned().or_else(|_| dexfarm::hand::HandModel::resolve(&cfg.unknown_hand).map_err(|e| anyhow::anyhow!("{e}")))?;
+    let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| {
+        dexfarm::hand::HandModel::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}"))
+    })?;
+    let unknown = ds.hand(&cfg.unknown_hand).cloned().or_else(|_| {
+        dexfarm::hand::HandModel::resolve(&cfg.unknown_hand).map_err(|e| anyhow::anyhow!("{e}"))
+    })?;
     let labels = ds.manifest.settings.spec.labels.clone();
     let judge_by = Judge::of(&ds);
     // the detection labels its grasps (contacts, approach) as the farm labelled the dataset's
     let mut detect = cfg.detect.clone();
     detect.label.contact_threshold_m = judge_by.synth.contact_threshold_m;
     detect.label.approach = judge_by.synth.approach.clone();
-    let models = Models { cvae, gpd: Some((gpd.0, &gpd.1.model)) };
+    let models = Models {
+        cvae,
+        gpd: Some((gpd.0, &gpd.1.model)),
+    };
     let baseline = contact.map(|c| Models { cvae: c, gpd: None });
     let mut table = EvalTable::default();
     let record = |table: &mut EvalTable, row: Row, cell: usize, name: &str, o: Option<Outcome>| {
         let q1 = |o: &Outcome| o.q1.map_or("not simulated".to_string(), |q| format!("{q:.2}"));
-        progress(&format!("{row:?} cell {cell} {name}: {}", o.map_or("no detection".to_string(), |o| format!("Q1 {}, collides {}, {}", q1(&o), o.collides, o.failure.map_or("success", Failure::name)))));
+        progress(&format!(
+            "{row:?} cell {cell} {name}: {}",
+            o.map_or("no detection".to_string(), |o| format!(
+                "Q1 {}, collides {}, {}",
+                q1(&o),
+                o.collides,
+                o.failure.map_or("success", Failure::name)
+            ))
+        ));
         table.record(row, cell, name.to_string(), o);
     };
     // ours' candidates, every one judged: the evaluator's choice, a random draw, the best map
     // fit, the oracle and the expected random candidate all read the same verdicts
-    let record_ours = |table: &mut EvalTable, cell: usize, name: &str, p: &Plan, seed: u64, judge_one: &dyn Fn(&Candidate) -> Outcome| -> Result<()> {
+    let record_ours = |table: &mut EvalTable,
+                       cell: usize,
+                       name: &str,
+                       p: &Plan,
+                       seed: u64,
+                       judge_one: &dyn Fn(&Candidate) -> Outcome|
+     -> Result<()> {
         let outcomes: Vec<Outcome> = p.candidates.iter().map(judge_one).collect();
-        for (row, select) in [(Row::Ours, Select::Evaluator), (Row::Random, Select::Random), (Row::BestFit, Select::BestFit)] {
-            record(table, row, cell, name, choose(&p.candidates, select, seed)?.map(|i| outcomes[i]));
+        for (row, select) in [
+            (Row::Ours, Select::Evaluator),
+            (Row::Random, Select::Random),
+            (Row::BestFit, Select::BestFit),
+        ] {
+            record(
+                table,
+                row,
+                cell,
+                name,
+                choose(&p.candidates, select, seed)?.map(|i| outcomes[i]),
+            );
         }
-        let oracle = outcomes.iter().find(|o| o.success).copied().or_else(|| choose(&p.candidates, Select::Evaluator, seed).ok().flatten().map(|i| outcomes[i]));
+        let oracle = outcomes.iter().find(|o| o.success).copied().or_else(|| {
+            choose(&p.candidates, Select::Evaluator, seed)
+                .ok()
+                .flatten()
+                .map(|i| outcomes[i])
+        });
         record(table, Row::Oracle, cell, name, oracle);
-        table.all_collide[cell] += usize::from(!outcomes.is_empty() && outcomes.iter().all(|o| o.failure == Some(Failure::Collision)));
+        table.all_collide[cell] += usize::from(
+            !outcomes.is_empty() && outcomes.iter().all(|o| o.failure == Some(Failure::Collision)),
+        );
         let e = &mut table.expected_random[cell];
         e.trials += 1;
-        e.sum += if outcomes.is_empty() { 0.0 } else { outcomes.iter().filter(|o| o.success).count() as f64 / outcomes.len() as f64 };
+        e.sum += if outcomes.is_empty() {
+            0.0
+        } else {
+            outcomes.iter().filter(|o| o.success).count() as f64 / outcomes.len() as f64
+        };
         Ok(())
     };
     // every model left out the table's test objects and scenes
     let test = &cfg.test_split;
-    let runs = [("the CVAE", Some(&cvae.1.data.test_split)), ("the evaluator", Some(&gpd.1.data.test_split)), ("the contact-map CVAE", contact.map(|c| &c.1.data.test_split))];
+    let runs = [
+        ("the CVAE", Some(&cvae.1.data.test_split)),
+        ("the evaluator", Some(&gpd.1.data.test_split)),
+        ("the contact-map CVAE", contact.map(|c| &c.1.data.test_split)),
+    ];
     for (what, split) in runs {
         if let Some(split) = split {
-            anyhow::ensure!(split == test, "eval: {what} run was trained with test split {split:?}, the evaluation uses {test:?}: a model trained on test objects (runs made before the test split record fraction 0) cannot be judged on them; retrain it");
+            anyhow::ensure!(
+                split == test,
+                "eval: {what} run was trained with test split {split:?}, the evaluation uses {test:?}: a model trained on test objects (runs made before the test split record fraction 0) cannot be judged on them; retrain it"
+            );
         }
     }
     let all_objects = ds.objects()?;
     test.check_categories(all_objects.iter().map(|o| o.category.as_str()), data)?;
-    let category: std::collections::HashMap<String, String> = all_objects.iter().map(|o| (o.object_id.clone(), o.category.clone())).collect();
+    let category: std::collections::HashMap<String, String> = all_objects
+        .iter()
+        .map(|o| (o.object_id.clone(), o.category.clone()))
+        .collect();
     let is_test = |id: &str| category.get(id).is_some_and(|c| test.holds(id, c));
     let (ccfg_seed, ccfg_val) = (cvae.1.seed, cvae.1.data.val_fraction);
     // the known hand's grasps of the CVAE's training objects, as detection starts
     let prior = if cfg.prior_starts > 0 {
-        let p = WristPrior::from_known(ds.valid_maps(&known.name, &|id| category.get(id).is_some_and(|c| split_of(ccfg_seed, id, c, ccfg_val, test) == Split::Train))?.known_grasps());
-        progress(&format!("wrist prior: {} valid {} grasps of training objects, {} starts per map", p.entries.len(), known.name, cfg.prior_starts));
+        let p = WristPrior::from_known(
+            ds.valid_maps(&known.name, &|id| {
+                category
+                    .get(id)
+                    .is_some_and(|c| split_of(ccfg_seed, id, c, ccfg_val, test) == Split::Train)
+            })?
+            .known_grasps(),
+        );
+        progress(&format!(
+            "wrist prior: {} valid {} grasps of training objects, {} starts per map",
+            p.entries.len(),
+            known.name,
+            cfg.prior_starts
+        ));
         Some(p)
     } else {
         None
     };
     let known_prior = prior.as_ref().map(|p| (p, cfg.prior_starts));
     // test objects alone
-    let objects: Vec<_> = all_objects.iter().filter(|o| test.holds(&o.object_id, &o.category)).take(cfg.objects).collect();
+    let objects: Vec<_> = all_objects
+        .iter()
+        .filter(|o| test.holds(&o.object_id, &o.category))
+        .take(cfg.objects)
+        .collect();
     for o in &objects {
         let obj = dataset_object(data, &o.object_id)?;
-        let cloud = ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() };
+        let cloud = ObjectCloud {
+            object_id: o.object_id.clone(),
+            points: o.points.clone(),
+        };
         let view = match cfg.single_view {
             SingleView::Camera => lone_object_view(&obj, &ds.manifest.settings.spec.camera, cfg.seed),
             SingleView::Full => o.points.clone(),
         };
-        let target = Target { obj: &obj, cloud: &cloud, scene_from_object: Pose::identity(), scene_cloud: &view, observed: None };
+        let target = Target {
+            obj: &obj,
+            cloud: &cloud,
+            scene_from_object: Pose::identity(),
+            scene_cloud: &view,
+            observed: None,
+        };
         for (cell, hand) in [(0usize, &known), (1, &unknown)] {
             let crop = labels.crop_for(&hand.name);
             let hand_prior = if cell == 0 { known_prior } else { None };
-            let p = plan(&models, hand, &target, cfg.maps, cfg.seed, &crop, Select::Evaluator, &detect, hand_prior)?;
-            let judge_one = |c: &Candidate| judge_by.judge(&obj, hand, &c.detection.grasp, &c.scene_from_wrist, None);
+            let p = plan(
+                &models,
+                hand,
+                &target,
+                cfg.maps,
+                cfg.seed,
+                &crop,
+                Select::Evaluator,
+                &detect,
+                hand_prior,
+            )?;
+            let judge_one =
+                |c: &Candidate| judge_by.judge(&obj, hand, &c.detection.grasp, &c.scene_from_wrist, None);
             record_ours(&mut table, cell, &o.object_id, &p, cfg.seed, &judge_one)?;
             if let Some(bm) = &baseline {
-                let p = plan(bm, hand, &target, cfg.maps, cfg.seed, &crop, Select::BestFit, &detect, None)?;
-                record(&mut table, Row::Baseline, cell, &o.object_id, p.chosen.map(|i| judge_one(&p.candidates[i])));
+                let p = plan(
+                    bm,
+                    hand,
+                    &target,
+                    cfg.maps,
+                    cfg.seed,
+                    &crop,
+                    Select::BestFit,
+                    &detect,
+                    None,
+                )?;
+                record(
+                    &mut table,
+                    Row::Baseline,
+                    cell,
+                    &o.object_id,
+                    p.chosen.map(|i| judge_one(&p.candidates[i])),
+                );
             }
         }
     }
     // the test objects in the test scenes, with the known hand
-    let objects_by_id: std::collections::HashMap<&str, _> = all_objects.iter().map(|o| (o.object_id.as_str(), o)).collect();
-    let scenes: Vec<_> = ds.scenes().filter_map(|s| s.ok()).filter(|s| scene_split(gpd.1.seed, s.scene_id, gpd.1.data.val_fraction, test) == Split::Test).take(cfg.scenes).collect();
+    let objects_by_id: std::collections::HashMap<&str, _> =
+        all_objects.iter().map(|o| (o.object_id.as_str(), o)).collect();
+    let scenes: Vec<_> = ds
+        .scenes()
+        .filter_map(|s| s.ok())
+        .filter(|s| scene_split(gpd.1.seed, s.scene_id, gpd.1.data.val_fraction, test) == Split::Test)
+        .take(cfg.scenes)
+        .collect();
     let crop = labels.crop_for(&known.name);
     for s in &scenes {
-        let prepared: Vec<PreparedObject> = s.instance_object_id.iter().map(|id| dataset_object(data, id)).collect::<Result<_>>()?;
-        let drops: Vec<dexfarm::scene::DropObject> = prepared.iter().map(dexfarm::scene::DropObject::new).collect();
-        let geo_in: Vec<(&PreparedObject, &dexfarm::scene::DropObject, Pose)> = prepared.iter().zip(&drops).zip(&s.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
+        let prepared: Vec<PreparedObject> = s
+            .instance_object_id
+            .iter()
+            .map(|id| dataset_object(data, id))
+            .collect::<Result<_>>()?;
+        let drops: Vec<dexfarm::scene::DropObject> =
+            prepared.iter().map(dexfarm::scene::DropObject::new).collect();
+        let geo_in: Vec<(&PreparedObject, &dexfarm::scene::DropObject, Pose)> = prepared
+            .iter()
+            .zip(&drops)
+            .zip(&s.instance_scene_from_object)
+            .map(|((o, d), p)| (o, d, *p))
+            .collect();
         let geometry = dexfarm::scene::SceneGeometry::new(&geo_in);
-        let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops.iter().zip(&s.instance_scene_from_object).map(|(d, p)| (d, *p)).collect();
+        let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops
+            .iter()
+            .zip(&s.instance_scene_from_object)
+            .map(|(d, p)| (d, *p))
+            .collect();
         let seen = seen_pile(&s.cloud_points, &s.cloud_instance, s.instance_object_id.len());
         for (k, id) in s.instance_object_id.iter().enumerate() {
             if !is_test(id) {
                 continue; // a target must be an object no model has seen
             }
-            let row = objects_by_id.get(id.as_str()).with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
-            let cloud = ObjectCloud { object_id: id.clone(), points: row.points.clone() };
-            let target = Target { obj: &prepared[k], cloud: &cloud, scene_from_object: s.instance_scene_from_object[k], scene_cloud: &s.cloud_points, observed: Some(Observed { geometry: &seen, instance: k, labels: &labels }) };
-            let sj = SceneJudge { geometry: &geometry, piles: &piles, instance: k };
+            let row = objects_by_id
+                .get(id.as_str())
+                .with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
+            let cloud = ObjectCloud {
+                object_id: id.clone(),
+                points: row.points.clone(),
+            };
+            let target = Target {
+                obj: &prepared[k],
+                cloud: &cloud,
+                scene_from_object: s.instance_scene_from_object[k],
+                scene_cloud: &s.cloud_points,
+                observed: Some(Observed {
+                    geometry: &seen,
+                    instance: k,
+                    labels: &labels,
+                }),
+            };
+            let sj = SceneJudge {
+                geometry: &geometry,
+                piles: &piles,
+                instance: k,
+            };
             let seed = cfg.seed ^ s.scene_id;
-            let on_table = DetectSettings { plane: Some(dexfarm::detect::Plane::table(&s.instance_scene_from_object[k], 0.01)), ..detect.clone() };
+            let on_table = DetectSettings {
+                plane: Some(dexfarm::detect::Plane::table(
+                    &s.instance_scene_from_object[k],
+                    0.01,
+                )),
+                ..detect.clone()
+            };
             // the target's own grasps are left out of the prior (a scene may hold training objects)
-            let own_out = prior.as_ref().map(|p| WristPrior { entries: p.entries.iter().filter(|e| e.object_id.as_deref() != Some(id.as_str())).cloned().collect() });
-            let p = plan(&models, &known, &target, cfg.maps, seed, &crop, Select::Evaluator, &on_table, own_out.as_ref().map(|p| (p, cfg.prior_starts)))?;
+            let own_out = prior.as_ref().map(|p| WristPrior {
+                entries: p
+                    .entries
+                    .iter()
+                    .filter(|e| e.object_id.as_deref() != Some(id.as_str()))
+                    .cloned()
+                    .collect(),
+            });
+            let p = plan(
+                &models,
+                &known,
+                &target,
+                cfg.maps,
+                seed,
+                &crop,
+                Select::Evaluator,
+                &on_table,
+                own_out.as_ref().map(|p| (p, cfg.prior_starts)),
+            )?;
             let name = format!("scene {} #{}", s.scene_id, k + 1);
-            let judge_one = |c: &Candidate| judge_by.judge(&prepared[k], &known, &c.detection.grasp, &c.scene_from_wrist, Some(&sj));
+            let judge_one = |c: &Candidate| {
+                judge_by.judge(
+                    &prepared[k],
+                    &known,
+                    &c.detection.grasp,
+                    &c.scene_from_wrist,
+                    Some(&sj),
+                )
+            };
             record_ours(&mut table, 2, &name, &p, seed, &judge_one)?;
             if let Some(bm) = &baseline {
-                let p = plan(bm, &known, &target, cfg.maps, seed, &crop, Select::BestFit, &on_table, None)?;
-                record(&mut table, Row::Baseline, 2, &name, p.chosen.map(|i| judge_one(&p.candidates[i])));
+                let p = plan(
+                    bm,
+                    &known,
+                    &target,
+                    cfg.maps,
+                    seed,
+                    &crop,
+                    Select::BestFit,
+                    &on_table,
+                    None,
+                )?;
+                record(
+                    &mut table,
+                    Row::Baseline,
+                    2,
+                    &name,
+                    p.chosen.map(|i| judge_one(&p.candidates[i])),
+                );
             }
         }
     }

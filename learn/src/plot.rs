@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use dexfarm::math::P3;
 use dexfarm::plot::page::{Block, Page, Picture, Table};
-use dexfarm::plot::picture::{panels, Dot, Layer, View, CLASS_RGB};
+use dexfarm::plot::picture::{CLASS_RGB, Dot, Layer, View, panels};
 use dexfarm::plot::{Axis, Chart, Data, Format, LineSeries};
 
 use crate::cvae::Cvae;
@@ -20,16 +20,37 @@ pub fn epoch_curves(title: &str, y: Axis, series: &[(&str, Vec<f64>)]) -> Chart 
         title: title.into(),
         x: Axis::new("epoch", Format::Count),
         y,
-        data: Data::Lines(series.iter().map(|(name, v)| LineSeries { name: (*name).into(), points: v.iter().enumerate().map(|(i, y)| ((i + 1) as f64, *y)).collect() }).collect()),
+        data: Data::Lines(
+            series
+                .iter()
+                .map(|(name, v)| LineSeries {
+                    name: (*name).into(),
+                    points: v.iter().enumerate().map(|(i, y)| ((i + 1) as f64, *y)).collect(),
+                })
+                .collect(),
+        ),
     }
 }
 
 /// Write the run's page into `run`: each chart as `file` beside it, the validation metrics
 /// against the baselines (`RUN/metrics.md`, once training has ended), pictures already written
 /// beside it (sampled maps), the epochs' table and the config (JSON).
-pub fn write_run_page(run: &Path, title: &str, charts: Vec<(&str, Chart)>, pictures: &[Picture], epochs: Table, config_json: &str) -> Result<()> {
-    let mut blocks = vec![Block::Text(format!("Run folder <code>{}</code>.", run.display())), Block::Heading("Curves".into())];
-    blocks.extend(charts.into_iter().map(|(file, chart)| Block::Figure { file: file.into(), chart }));
+pub fn write_run_page(
+    run: &Path,
+    title: &str,
+    charts: Vec<(&str, Chart)>,
+    pictures: &[Picture],
+    epochs: Table,
+    config_json: &str,
+) -> Result<()> {
+    let mut blocks = vec![
+        Block::Text(format!("Run folder <code>{}</code>.", run.display())),
+        Block::Heading("Curves".into()),
+    ];
+    blocks.extend(charts.into_iter().map(|(file, chart)| Block::Figure {
+        file: file.into(),
+        chart,
+    }));
     if !pictures.is_empty() {
         blocks.push(Block::Heading("Maps sampled on validation objects".into()));
         blocks.push(Block::Gallery(pictures.to_vec()));
@@ -43,7 +64,11 @@ pub fn write_run_page(run: &Path, title: &str, charts: Vec<(&str, Chart)>, pictu
     blocks.push(Block::Table(epochs));
     blocks.push(Block::Heading("Config".into()));
     blocks.push(Block::Pre(config_json.into()));
-    Page { title: title.into(), blocks }.write(run)?;
+    Page {
+        title: title.into(),
+        blocks,
+    }
+    .write(run)?;
     Ok(())
 }
 
@@ -54,12 +79,19 @@ fn markdown_blocks(md: &str) -> Vec<Block> {
     let flush = |rows: &mut Vec<Vec<String>>, out: &mut Vec<Block>| {
         if !rows.is_empty() {
             let headers = rows.remove(0);
-            out.push(Block::Table(Table { headers, rows: std::mem::take(rows) }));
+            out.push(Block::Table(Table {
+                headers,
+                rows: std::mem::take(rows),
+            }));
         }
     };
     for l in md.lines().map(str::trim) {
         if l.starts_with('|') {
-            let cells: Vec<String> = l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect();
+            let cells: Vec<String> = l
+                .trim_matches('|')
+                .split('|')
+                .map(|c| c.trim().to_string())
+                .collect();
             if !cells.iter().all(|c| c.chars().all(|ch| ch == '-' || ch == ':')) {
                 rows.push(cells);
             }
@@ -77,25 +109,82 @@ fn markdown_blocks(md: &str) -> Vec<Block> {
 /// Pictures of maps the model samples on the first `objects` validation objects, written as
 /// `RUN/maps/OBJECT.png`: the object's points coloured by class (no contact grey, thumb red,
 /// index blue, middle green, ring purple, little orange), two samples side by side.
-pub fn sampled_maps(run: &Path, model: &Cvae, cfg: &TrainConfig, data: &MapData, objects: usize) -> Result<Vec<Picture>> {
+pub fn sampled_maps(
+    run: &Path,
+    model: &Cvae,
+    cfg: &TrainConfig,
+    data: &MapData,
+    objects: usize,
+) -> Result<Vec<Picture>> {
     let dir = run.join("maps");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut out = Vec::new();
-    for (o, _) in data.objects.iter().zip(&data.split).filter(|(_, s)| **s == Split::Val).take(objects) {
-        let cloud = crate::infer::ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() };
+    for (o, _) in data
+        .objects
+        .iter()
+        .zip(&data.split)
+        .filter(|(_, s)| **s == Split::Val)
+        .take(objects)
+    {
+        let cloud = crate::infer::ObjectCloud {
+            object_id: o.object_id.clone(),
+            points: o.points.clone(),
+        };
         let g = crate::infer::generate(model, cfg, &cloud, 2, cfg.seed);
-        let pts: Vec<P3> = g.points.iter().map(|p| P3::new(p[0].into(), p[1].into(), p[2].into())).collect();
-        let (lo, hi) = pts.iter().fold((P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY), P3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY)), |(a, b), p| (a.inf(p), b.sup(p)));
+        let pts: Vec<P3> = g
+            .points
+            .iter()
+            .map(|p| P3::new(p[0].into(), p[1].into(), p[2].into()))
+            .collect();
+        let (lo, hi) = pts.iter().fold(
+            (
+                P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
+                P3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
+            ),
+            |(a, b), p| (a.inf(p), b.sup(p)),
+        );
         // a third of the cloud's spacing: √(box surface / points)
         let e = hi - lo;
         let radius_m = 0.35 * (2.0 * (e.x * e.y + e.y * e.z + e.z * e.x) / pts.len().max(1) as f64).sqrt();
-        let layers: Vec<[Layer; 1]> = g.labels.iter().map(|l| [Layer { solids: vec![], dots: pts.iter().zip(l).map(|(p, c)| Dot { p: *p, rgb: CLASS_RGB[usize::from(*c).min(5)], radius_m }).collect(), opacity: 1.0 }]).collect();
-        let view = View { azimuth_rad: 0.8, elevation_rad: 0.5 };
-        let caption = vec![format!("{} ({}): two maps sampled by the model", o.object_id, o.category), "no contact grey; thumb red, index blue, middle green, ring purple, little orange".to_string()];
-        let png = panels(&layers.iter().map(|l| (l.as_slice(), view)).collect::<Vec<_>>(), (320, 300), &caption)?;
+        let layers: Vec<[Layer; 1]> = g
+            .labels
+            .iter()
+            .map(|l| {
+                [Layer {
+                    solids: vec![],
+                    dots: pts
+                        .iter()
+                        .zip(l)
+                        .map(|(p, c)| Dot {
+                            p: *p,
+                            rgb: CLASS_RGB[usize::from(*c).min(5)],
+                            radius_m,
+                        })
+                        .collect(),
+                    opacity: 1.0,
+                }]
+            })
+            .collect();
+        let view = View {
+            azimuth_rad: 0.8,
+            elevation_rad: 0.5,
+        };
+        let caption = vec![
+            format!("{} ({}): two maps sampled by the model", o.object_id, o.category),
+            "no contact grey; thumb red, index blue, middle green, ring purple, little orange".to_string(),
+        ];
+        let png = panels(
+            &layers.iter().map(|l| (l.as_slice(), view)).collect::<Vec<_>>(),
+            (320, 300),
+            &caption,
+        )?;
         let file = format!("maps/{}.png", o.object_id);
-        std::fs::write(run.join(&file), png).with_context(|| format!("writing {}", run.join(&file).display()))?;
-        out.push(Picture { file, caption: caption[0].clone() });
+        std::fs::write(run.join(&file), png)
+            .with_context(|| format!("writing {}", run.join(&file).display()))?;
+        out.push(Picture {
+            file,
+            caption: caption[0].clone(),
+        });
     }
     Ok(out)
 }

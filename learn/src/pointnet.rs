@@ -44,7 +44,10 @@ pub struct BackboneConfig {
 impl BackboneConfig {
     /// The level specs for [`BatchGeom::new`].
     pub fn level_specs(&self) -> Vec<LevelSpec> {
-        self.sa.iter().map(|s| (s.centres, s.radius_m, s.samples)).collect()
+        self.sa
+            .iter()
+            .map(|s| (s.centres, s.radius_m, s.samples))
+            .collect()
     }
 
     /// Global feature width.
@@ -101,7 +104,9 @@ pub struct SetAbstraction {
 impl SetAbstraction {
     /// `input` feature channels of the previous level.
     pub fn new(input: usize, cfg: &SaConfig, device: &Device) -> Self {
-        Self { mlp: SharedMlp::new(input + 3, &cfg.mlp, device) }
+        Self {
+            mlp: SharedMlp::new(input + 3, &cfg.mlp, device),
+        }
     }
 
     /// `feats` `[B, N_prev, C]` → `[B, M, C_out]`.
@@ -109,7 +114,10 @@ impl SetAbstraction {
         let device = feats.device();
         let [_, n_prev, c] = feats.dims();
         let (m, k) = (lv.centres, lv.samples);
-        let grouped = feats.reshape([batch * n_prev, c]).select(0, int_tensor(&lv.group, &device)).reshape([batch, m, k, c]);
+        let grouped = feats
+            .reshape([batch * n_prev, c])
+            .select(0, int_tensor(&lv.group, &device))
+            .reshape([batch, m, k, c]);
         let rel = float_tensor(&lv.rel, [batch, m, k, 3], &device);
         let x = self.mlp.forward(Tensor::cat(vec![rel, grouped], 3));
         x.max_dim(2).squeeze_dim::<3>(2)
@@ -125,7 +133,9 @@ pub struct GlobalAbstraction {
 impl GlobalAbstraction {
     /// `input` feature channels.
     pub fn new(input: usize, widths: &[usize], device: &Device) -> Self {
-        Self { mlp: SharedMlp::new(input + 3, widths, device) }
+        Self {
+            mlp: SharedMlp::new(input + 3, widths, device),
+        }
     }
 
     /// `feats` `[B, M, C]` at centres `xyz` (`[B·M·3]`, m) → `[B, C_out]`.
@@ -147,7 +157,9 @@ pub struct FeaturePropagation {
 impl FeaturePropagation {
     /// `coarse` + `skip` input channels.
     pub fn new(coarse: usize, skip: usize, widths: &[usize], device: &Device) -> Self {
-        Self { mlp: SharedMlp::new(coarse + skip, widths, device) }
+        Self {
+            mlp: SharedMlp::new(coarse + skip, widths, device),
+        }
     }
 
     /// `coarse` `[B, M, C]`, `skip` `[B, N, S]` → `[B, N, C_out]`.
@@ -155,7 +167,10 @@ impl FeaturePropagation {
         let device = coarse.device();
         let [b, m, c] = coarse.dims();
         let n = skip.dims()[1];
-        let gathered = coarse.reshape([b * m, c]).select(0, int_tensor(&it.idx, &device)).reshape([b, n, 3, c]);
+        let gathered = coarse
+            .reshape([b * m, c])
+            .select(0, int_tensor(&it.idx, &device))
+            .reshape([b, n, 3, c]);
         let w = float_tensor(&it.w, [b, n, 3, 1], &device);
         let interp = (gathered * w).sum_dim(2).reshape([b, n, c]);
         self.mlp.forward(Tensor::cat(vec![interp, skip], 2))
@@ -217,7 +232,10 @@ impl Encoder {
             sa.push(SetAbstraction::new(c, s, device));
             c = *s.mlp.last().expect("sa mlp is not empty");
         }
-        Self { sa, global: GlobalAbstraction::new(c, &cfg.global_mlp, device) }
+        Self {
+            sa,
+            global: GlobalAbstraction::new(c, &cfg.global_mlp, device),
+        }
     }
 
     /// `feats` `[B, N, C]` → (features per level, finest first, `[B, G]` global).
@@ -228,7 +246,9 @@ impl Encoder {
             levels.push(x);
         }
         let last_xyz = g.levels.last().map_or(&g.xyz, |l| &l.xyz);
-        let global = self.global.forward(levels.last().expect("level").clone(), last_xyz);
+        let global = self
+            .global
+            .forward(levels.last().expect("level").clone(), last_xyz);
         (levels, global)
     }
 }

@@ -66,7 +66,14 @@ impl Cell {
             return "–".into();
         }
         let (lo, hi) = wilson(self.successes, self.trials);
-        format!("{:.0} % ({}/{}, 95 % CI {:.0}–{:.0} %)", 100.0 * self.successes as f64 / self.trials as f64, self.successes, self.trials, 100.0 * lo, 100.0 * hi)
+        format!(
+            "{:.0} % ({}/{}, 95 % CI {:.0}–{:.0} %)",
+            100.0 * self.successes as f64 / self.trials as f64,
+            self.successes,
+            self.trials,
+            100.0 * lo,
+            100.0 * hi
+        )
     }
 }
 
@@ -87,7 +94,14 @@ impl Expected {
         }
         let p = self.sum / self.trials as f64;
         let (lo, hi) = wilson_rate(p, self.trials);
-        format!("{:.0} % ({:.1}/{}, 95 % CI {:.0}–{:.0} %)", 100.0 * p, self.sum, self.trials, 100.0 * lo, 100.0 * hi)
+        format!(
+            "{:.0} % ({:.1}/{}, 95 % CI {:.0}–{:.0} %)",
+            100.0 * p,
+            self.sum,
+            self.trials,
+            100.0 * lo,
+            100.0 * hi
+        )
     }
 }
 
@@ -129,7 +143,11 @@ pub struct EvalTable {
 
 /// The cells' names.
 fn cell_names(cfg: &EvalConfig) -> [String; 3] {
-    [format!("single object, known hand ({})", cfg.known_hand), format!("single object, unknown hand ({})", cfg.unknown_hand), format!("clutter, known hand ({})", cfg.known_hand)]
+    [
+        format!("single object, known hand ({})", cfg.known_hand),
+        format!("single object, unknown hand ({})", cfg.unknown_hand),
+        format!("clutter, known hand ({})", cfg.known_hand),
+    ]
 }
 
 impl EvalTable {
@@ -149,7 +167,13 @@ impl EvalTable {
     /// McNemar's test of ours against `other` in `cell`, on the targets both were judged on:
     /// (ours only, the other only, p).
     pub fn mcnemar(&self, other: Row, cell: usize) -> (usize, usize, f64) {
-        let of = |row: Row| -> std::collections::BTreeMap<&str, bool> { self.trials.iter().filter(|t| t.0 == row as usize && t.1 == cell).map(|t| (t.2.as_str(), t.3.is_some_and(|o| o.success))).collect() };
+        let of = |row: Row| -> std::collections::BTreeMap<&str, bool> {
+            self.trials
+                .iter()
+                .filter(|t| t.0 == row as usize && t.1 == cell)
+                .map(|t| (t.2.as_str(), t.3.is_some_and(|o| o.success)))
+                .collect()
+        };
         let (ours, theirs) = (of(Row::Ours), of(other));
         let (mut b, mut c) = (0, 0);
         for (name, &a) in &ours {
@@ -170,7 +194,9 @@ impl EvalTable {
                 None => none += 1,
                 Some(o) => match o.failure {
                     None => ok += 1,
-                    Some(f) => causes[Failure::ALL.iter().position(|&x| x == f).expect("a listed cause")] += 1,
+                    Some(f) => {
+                        causes[Failure::ALL.iter().position(|&x| x == f).expect("a listed cause")] += 1
+                    }
                 },
             }
         }
@@ -188,12 +214,34 @@ impl EvalTable {
                 let row = &self.cells[r as usize];
                 BarSeries {
                     name: r.name().into(),
-                    values: row.iter().map(|c| if c.trials > 0 { c.successes as f64 / c.trials as f64 } else { 0.0 }).collect(),
-                    intervals: Some(row.iter().map(|c| wilson(c.successes, c.trials)).map(|(a, b)| [a, b]).collect()),
+                    values: row
+                        .iter()
+                        .map(|c| {
+                            if c.trials > 0 {
+                                c.successes as f64 / c.trials as f64
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                    intervals: Some(
+                        row.iter()
+                            .map(|c| wilson(c.successes, c.trials))
+                            .map(|(a, b)| [a, b])
+                            .collect(),
+                    ),
                 }
             })
             .collect();
-        Chart { title: "Simulated grasp success (95 % Wilson intervals)".into(), x: Axis::new("success (fraction of targets)", Format::Fraction), y: Axis::new("cell", Format::Count), data: Data::Bars { categories: cell_names(cfg).to_vec(), series } }
+        Chart {
+            title: "Simulated grasp success (95 % Wilson intervals)".into(),
+            x: Axis::new("success (fraction of targets)", Format::Fraction),
+            y: Axis::new("cell", Format::Count),
+            data: Data::Bars {
+                categories: cell_names(cfg).to_vec(),
+                series,
+            },
+        }
     }
 
     /// Markdown, like the paper's Table II, then McNemar's tests of ours against each ablation.
@@ -206,10 +254,21 @@ impl EvalTable {
                 continue;
             }
             let row = &self.cells[r as usize];
-            t += &format!("| {} | {} | {} | {} |\n", r.name(), row[0].text(), row[1].text(), row[2].text());
+            t += &format!(
+                "| {} | {} | {} | {} |\n",
+                r.name(),
+                row[0].text(),
+                row[1].text(),
+                row[2].text()
+            );
             if r == Row::Random {
                 let e = &self.expected_random;
-                t += &format!("| ours without the evaluator (a random candidate, expected: every candidate judged) | {} | {} | {} |\n", e[0].text(), e[1].text(), e[2].text());
+                t += &format!(
+                    "| ours without the evaluator (a random candidate, expected: every candidate judged) | {} | {} | {} |\n",
+                    e[0].text(),
+                    e[1].text(),
+                    e[2].text()
+                );
             }
         }
         t += "\nMcNemar's exact test, ours against each ablation on the same targets (targets only ours / only the other succeeded on, two-sided p):\n\n";
@@ -218,7 +277,16 @@ impl EvalTable {
             if !self.ran(r) {
                 continue;
             }
-            let cells: Vec<String> = (0..3).map(|cell| if self.cells[r as usize][cell].trials == 0 { "–".into() } else { let (b, c, p) = self.mcnemar(r, cell); format!("{b} / {c}, p = {p:.3}") }).collect();
+            let cells: Vec<String> = (0..3)
+                .map(|cell| {
+                    if self.cells[r as usize][cell].trials == 0 {
+                        "–".into()
+                    } else {
+                        let (b, c, p) = self.mcnemar(r, cell);
+                        format!("{b} / {c}, p = {p:.3}")
+                    }
+                })
+                .collect();
             t += &format!("| {} | {} | {} | {} |\n", r.name(), cells[0], cells[1], cells[2]);
         }
         t
@@ -250,7 +318,11 @@ impl EvalTable {
         }
         for (c, cell) in names.iter().enumerate() {
             if self.all_collide[c] > 0 {
-                t += &format!("\n{cell}: {} of {} targets have candidates that all collide with the surroundings.\n", self.all_collide[c], self.cells[Row::Ours as usize][c].trials);
+                t += &format!(
+                    "\n{cell}: {} of {} targets have candidates that all collide with the surroundings.\n",
+                    self.all_collide[c],
+                    self.cells[Row::Ours as usize][c].trials
+                );
             }
         }
         t

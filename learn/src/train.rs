@@ -26,8 +26,8 @@ use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 use serde::{Deserialize, Serialize};
 
-use crate::cvae::{class_weights, loss, Cvae, CvaeConfig, CLASSES};
-use crate::data::{learn_rng, normals, Batch, DataConfig, MapData, Split};
+use crate::cvae::{CLASSES, Cvae, CvaeConfig, class_weights, loss};
+use crate::data::{Batch, DataConfig, MapData, Split, learn_rng, normals};
 use crate::geom::BatchGeom;
 
 /// The device models run on: burn's pure-Rust CPU backend (`flex`), or the first CUDA GPU when
@@ -80,12 +80,29 @@ impl TrainConfig {
     pub fn for_preset(preset: &str) -> Result<Self> {
         let model = CvaeConfig::preset(preset)?;
         let lr = if preset == "paper" { 1e-4 } else { 1e-3 };
-        Ok(Self { preset: preset.into(), model, data: DataConfig::default(), epochs: 30, batch: 8, lr, beta: 0.001, kl_warmup_epochs: 10, class_weight_power: 1.0, eval_samples: 16, snap_anchors: true, seed: 0 })
+        Ok(Self {
+            preset: preset.into(),
+            model,
+            data: DataConfig::default(),
+            epochs: 30,
+            batch: 8,
+            lr,
+            beta: 0.001,
+            kl_warmup_epochs: 10,
+            class_weight_power: 1.0,
+            eval_samples: 16,
+            snap_anchors: true,
+            seed: 0,
+        })
     }
 
     /// β at an epoch (0-based).
     pub fn beta_at(&self, epoch: u64) -> f32 {
-        if self.kl_warmup_epochs == 0 { self.beta } else { self.beta * ((epoch + 1) as f32 / self.kl_warmup_epochs as f32).min(1.0) }
+        if self.kl_warmup_epochs == 0 {
+            self.beta
+        } else {
+            self.beta * ((epoch + 1) as f32 / self.kl_warmup_epochs as f32).min(1.0)
+        }
     }
 }
 
@@ -135,7 +152,10 @@ pub fn targets(b: &Batch, w: &[f32; CLASSES], device: &Device) -> (Tensor<3>, Te
         tw[i * CLASSES + c] = w[c];
     }
     let shape = [b.b, b.n, CLASSES];
-    (Tensor::from_data(TensorData::new(oh, shape), device), Tensor::from_data(TensorData::new(tw, shape), device))
+    (
+        Tensor::from_data(TensorData::new(oh, shape), device),
+        Tensor::from_data(TensorData::new(tw, shape), device),
+    )
 }
 
 /// The geometry of a batch for a model.
@@ -149,20 +169,43 @@ pub fn scalar(t: Tensor<1>) -> f64 {
 }
 
 /// One optimiser step on a batch; returns the model and (loss, recon, kl).
-pub fn train_step(model: Cvae, optim: &mut ModuleOptimizer, cfg: &TrainConfig, b: &Batch, w: &[f32; CLASSES], epoch: u64, step: u64, device: &Device) -> (Cvae, [f64; 3]) {
+pub fn train_step(
+    model: Cvae,
+    optim: &mut ModuleOptimizer,
+    cfg: &TrainConfig,
+    b: &Batch,
+    w: &[f32; CLASSES],
+    epoch: u64,
+    step: u64,
+    device: &Device,
+) -> (Cvae, [f64; 3]) {
     let g = geom(&cfg.model, b);
     let (oh, tw) = targets(b, w, device);
-    let eps = normals(&mut learn_rng(cfg.seed ^ 0x4e4f_4953_45, epoch, step), b.b * cfg.model.latent);
+    let eps = normals(
+        &mut learn_rng(cfg.seed ^ 0x4e4f_4953_45, epoch, step),
+        b.b * cfg.model.latent,
+    );
     let eps = Tensor::from_data(TensorData::new(eps, [b.b, cfg.model.latent]), device);
     let out = model.forward(&g, oh, eps);
     let l = loss(&out, tw, cfg.beta_at(epoch));
-    let vals = [scalar(l.total.clone()), scalar(l.recon.clone()), scalar(l.kl.clone())];
+    let vals = [
+        scalar(l.total.clone()),
+        scalar(l.recon.clone()),
+        scalar(l.kl.clone()),
+    ];
     let grads = GradientsParams::from_grads(l.total.backward(), &model);
     (optim.step(cfg.lr, model, grads), vals)
 }
 
 /// Validation (recon with z = μ, KL) over a split.
-pub fn evaluate_loss(model: &Cvae, data: &MapData, cfg: &TrainConfig, w: &[f32; CLASSES], split: Split, device: &Device) -> Result<(f64, f64)> {
+pub fn evaluate_loss(
+    model: &Cvae,
+    data: &MapData,
+    cfg: &TrainConfig,
+    w: &[f32; CLASSES],
+    split: Split,
+    device: &Device,
+) -> Result<(f64, f64)> {
     let m = model.valid();
     let (mut r, mut k, mut n) = (0.0, 0.0, 0usize);
     for b in data.batches(split, 0, cfg.batch, cfg.model.backbone.points) {
@@ -170,19 +213,29 @@ pub fn evaluate_loss(model: &Cvae, data: &MapData, cfg: &TrainConfig, w: &[f32; 
         let g = geom(&cfg.model, &b);
         let (oh, tw) = targets(&b, w, device);
         let (mu, logvar) = m.encode(&g, oh);
-        let out = crate::cvae::CvaeOut { logits: m.decode(&g, mu.clone()), mu, logvar };
+        let out = crate::cvae::CvaeOut {
+            logits: m.decode(&g, mu.clone()),
+            mu,
+            logvar,
+        };
         let l = loss(&out, tw, 0.0);
         r += scalar(l.recon) * b.b as f64;
         k += scalar(l.kl) * b.b as f64;
         n += b.b;
     }
-    Ok(if n == 0 { (f64::NAN, f64::NAN) } else { (r / n as f64, k / n as f64) })
+    Ok(if n == 0 {
+        (f64::NAN, f64::NAN)
+    } else {
+        (r / n as f64, k / n as f64)
+    })
 }
 
 fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
     let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(v)?).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::write(&tmp, serde_json::to_vec_pretty(v)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 
@@ -191,14 +244,17 @@ pub fn save_safetensors<M: Module>(model: &M, path: &Path) -> Result<()> {
     let tmp = path.with_extension("safetensors.tmp");
     let _ = std::fs::remove_file(&tmp);
     let mut store = SafetensorsStore::from_file(tmp.clone());
-    model.save_into(&mut store).map_err(|e| anyhow::anyhow!("saving {}: {e:?}", path.display()))?;
+    model
+        .save_into(&mut store)
+        .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", path.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("renaming {}", tmp.display()))?;
     Ok(())
 }
 
 /// Load weights saved by [`save_safetensors`] into a model of `cfg`.
 pub fn load_safetensors(cfg: &CvaeConfig, path: &Path, device: &Device) -> Result<Cvae> {
-    cfg.validate().with_context(|| format!("{}: the model config that goes with it", path.display()))?;
+    cfg.validate()
+        .with_context(|| format!("{}: the model config that goes with it", path.display()))?;
     load_weights(Cvae::new(cfg, device), path)
 }
 
@@ -206,15 +262,27 @@ pub fn load_safetensors(cfg: &CvaeConfig, path: &Path, device: &Device) -> Resul
 pub fn load_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
     anyhow::ensure!(path.exists(), "{}: no such model file", path.display());
     let mut store = SafetensorsStore::from_file(path.to_path_buf());
-    let r = model.load_from(&mut store).map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
-    anyhow::ensure!(r.errors.is_empty() && r.missing.is_empty(), "{}: does not fit the config ({} errors, {} missing tensors)", path.display(), r.errors.len(), r.missing.len());
+    let r = model
+        .load_from(&mut store)
+        .map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
+    anyhow::ensure!(
+        r.errors.is_empty() && r.missing.is_empty(),
+        "{}: does not fit the config ({} errors, {} missing tensors)",
+        path.display(),
+        r.errors.len(),
+        r.missing.len()
+    );
     Ok(model)
 }
 
 /// A trained run: its config and model.
 pub fn load_run(run: &Path, device: &Device) -> Result<(TrainConfig, Cvae)> {
     let cp = run.join("config.json");
-    let cfg: TrainConfig = serde_json::from_str(&std::fs::read_to_string(&cp).with_context(|| format!("{}: not a training run (no config.json)", run.display()))?).with_context(|| format!("{}: bad config", cp.display()))?;
+    let cfg: TrainConfig = serde_json::from_str(
+        &std::fs::read_to_string(&cp)
+            .with_context(|| format!("{}: not a training run (no config.json)", run.display()))?,
+    )
+    .with_context(|| format!("{}: bad config", cp.display()))?;
     let model = load_safetensors(&cfg.model, &run.join("model.safetensors"), device)?;
     Ok((cfg, model))
 }
@@ -237,17 +305,33 @@ impl Progress for Quiet {
 }
 
 /// Train (or resume) a run. Returns the epoch records of the whole run.
-pub fn train(cfg: &TrainConfig, data_dir: &Path, run: &Path, resume: bool, progress: &dyn Progress) -> Result<Vec<EpochRecord>> {
+pub fn train(
+    cfg: &TrainConfig,
+    data_dir: &Path,
+    run: &Path,
+    resume: bool,
+    progress: &dyn Progress,
+) -> Result<Vec<EpochRecord>> {
     let data = MapData::open(data_dir, &cfg.data, cfg.seed)?;
     Ok(train_on(cfg, &data, run, resume, progress)?.0)
 }
 
 /// [`train`] on an opened dataset (opened with `cfg.data` and `cfg.seed`); also returns the
 /// trained model.
-pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, progress: &dyn Progress) -> Result<(Vec<EpochRecord>, Cvae)> {
-    anyhow::ensure!(data.config() == &cfg.data, "train_on: the dataset was opened with other data settings");
+pub fn train_on(
+    cfg: &TrainConfig,
+    data: &MapData,
+    run: &Path,
+    resume: bool,
+    progress: &dyn Progress,
+) -> Result<(Vec<EpochRecord>, Cvae)> {
+    anyhow::ensure!(
+        data.config() == &cfg.data,
+        "train_on: the dataset was opened with other data settings"
+    );
     cfg.model.validate().context("model config")?;
-    std::fs::create_dir_all(run.join("checkpoints")).with_context(|| format!("creating {}", run.display()))?;
+    std::fs::create_dir_all(run.join("checkpoints"))
+        .with_context(|| format!("creating {}", run.display()))?;
     let device = compute_device().autodiff();
     device.seed(cfg.seed);
     let mut model = Cvae::new(&cfg.model, &device);
@@ -256,12 +340,20 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
     let mut steps = 0u64;
     let mut history: Vec<EpochRecord> = Vec::new();
     let w = class_weights(&data.train_counts, cfg.class_weight_power);
-    if let Some(st) = open_run(run, cfg, resume, |saved: &TrainConfig| saved.model == cfg.model && saved.data == cfg.data && saved.seed == cfg.seed && saved.batch == cfg.batch)? {
+    if let Some(st) = open_run(run, cfg, resume, |saved: &TrainConfig| {
+        saved.model == cfg.model
+            && saved.data == cfg.data
+            && saved.seed == cfg.seed
+            && saved.batch == cfg.batch
+    })? {
         let (m, o) = load_checkpoint(run, &st, model, optim)?;
         (model, optim) = (m, o);
         start = st.epochs_done;
         steps = st.steps;
-        history = read_history(run)?.into_iter().filter(|h| h.epoch < start).collect();
+        history = read_history(run)?
+            .into_iter()
+            .filter(|h| h.epoch < start)
+            .collect();
     }
     for epoch in start..cfg.epochs {
         let t0 = Instant::now();
@@ -281,7 +373,17 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
         }
         let secs = t0.elapsed().as_secs_f64();
         let (vr, vk) = evaluate_loss(&model, data, cfg, &w, Split::Val, &device)?;
-        let rec = EpochRecord { epoch, beta: cfg.beta_at(epoch), train_loss: sl / n as f64, train_recon: sr / n as f64, train_kl: sk / n as f64, val_recon: vr, val_kl: vk, samples_per_s: n as f64 / secs, steps };
+        let rec = EpochRecord {
+            epoch,
+            beta: cfg.beta_at(epoch),
+            train_loss: sl / n as f64,
+            train_recon: sr / n as f64,
+            train_kl: sk / n as f64,
+            val_recon: vr,
+            val_kl: vk,
+            samples_per_s: n as f64 / secs,
+            steps,
+        };
         save_epoch(run, epoch, &model, &optim, &rec, steps, w.to_vec())?;
         progress.epoch(&rec);
         history.push(rec);
@@ -292,19 +394,67 @@ pub fn train_on(cfg: &TrainConfig, data: &MapData, run: &Path, resume: bool, pro
 
 /// The run's page (`RUN/index.html`): loss and KL curves, the metrics and `pictures` (sampled
 /// maps, [`crate::plot::sampled_maps`]) once training has ended, the epochs, the config.
-pub fn write_page(run: &Path, cfg: &TrainConfig, history: &[EpochRecord], pictures: &[dexfarm::plot::page::Picture]) -> Result<()> {
+pub fn write_page(
+    run: &Path,
+    cfg: &TrainConfig,
+    history: &[EpochRecord],
+    pictures: &[dexfarm::plot::page::Picture],
+) -> Result<()> {
     use dexfarm::plot::{Axis, Format};
     let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
     let loss = crate::plot::epoch_curves(
         "CoSe-CVAE loss per epoch",
         Axis::new("loss per point (nats)", Format::Decimals(3)),
-        &[("train: reconstruction + β·KL", col(&|r| r.train_loss)), ("train: reconstruction", col(&|r| r.train_recon)), ("validation: reconstruction", col(&|r| r.val_recon))],
+        &[
+            ("train: reconstruction + β·KL", col(&|r| r.train_loss)),
+            ("train: reconstruction", col(&|r| r.train_recon)),
+            ("validation: reconstruction", col(&|r| r.val_recon)),
+        ],
     );
-    let kl = crate::plot::epoch_curves("CoSe-CVAE KL divergence per epoch", Axis::new("KL per sample (nats)", Format::Decimals(3)), &[("train", col(&|r| r.train_kl)), ("validation", col(&|r| r.val_kl))]);
+    let kl = crate::plot::epoch_curves(
+        "CoSe-CVAE KL divergence per epoch",
+        Axis::new("KL per sample (nats)", Format::Decimals(3)),
+        &[
+            ("train", col(&|r| r.train_kl)),
+            ("validation", col(&|r| r.val_kl)),
+        ],
+    );
     let f = |v: f64| format!("{v:.4}");
-    let rows = history.iter().map(|r| vec![(r.epoch + 1).to_string(), format!("{:.3}", r.beta), f(r.train_loss), f(r.train_recon), f(r.train_kl), f(r.val_recon), f(r.val_kl), format!("{:.1}", r.samples_per_s)]).collect();
-    let headers = ["epoch", "β", "train loss", "train reconstruction", "train KL", "validation reconstruction", "validation KL", "samples/s"].map(String::from).to_vec();
-    crate::plot::write_run_page(run, "CoSe-CVAE training run", vec![("loss.png", loss), ("kl.png", kl)], pictures, dexfarm::plot::page::Table { headers, rows }, &serde_json::to_string_pretty(cfg)?)
+    let rows = history
+        .iter()
+        .map(|r| {
+            vec![
+                (r.epoch + 1).to_string(),
+                format!("{:.3}", r.beta),
+                f(r.train_loss),
+                f(r.train_recon),
+                f(r.train_kl),
+                f(r.val_recon),
+                f(r.val_kl),
+                format!("{:.1}", r.samples_per_s),
+            ]
+        })
+        .collect();
+    let headers = [
+        "epoch",
+        "β",
+        "train loss",
+        "train reconstruction",
+        "train KL",
+        "validation reconstruction",
+        "validation KL",
+        "samples/s",
+    ]
+    .map(String::from)
+    .to_vec();
+    crate::plot::write_run_page(
+        run,
+        "CoSe-CVAE training run",
+        vec![("loss.png", loss), ("kl.png", kl)],
+        pictures,
+        dexfarm::plot::page::Table { headers, rows },
+        &serde_json::to_string_pretty(cfg)?,
+    )
 }
 
 /// The epoch records of a run (the last record of an epoch wins, so a rerun epoch replaces one
@@ -314,9 +464,14 @@ pub fn read_history(run: &Path) -> Result<Vec<EpochRecord>> {
 }
 
 /// [`read_history`] for any record type with an epoch.
-pub fn read_history_of<R: serde::de::DeserializeOwned>(run: &Path, epoch_of: impl Fn(&R) -> u64) -> Result<Vec<R>> {
+pub fn read_history_of<R: serde::de::DeserializeOwned>(
+    run: &Path,
+    epoch_of: impl Fn(&R) -> u64,
+) -> Result<Vec<R>> {
     let p = run.join("history.jsonl");
-    let Ok(text) = std::fs::read_to_string(&p) else { return Ok(Vec::new()) };
+    let Ok(text) = std::fs::read_to_string(&p) else {
+        return Ok(Vec::new());
+    };
     let mut out: Vec<R> = Vec::new();
     let lines = text.lines().count();
     for (i, line) in text.lines().enumerate() {
@@ -339,52 +494,110 @@ pub fn read_history_of<R: serde::de::DeserializeOwned>(run: &Path, epoch_of: imp
 /// Start or resume a run folder: refuses an existing run without `resume`, and a resume with
 /// settings that `compatible` rejects; writes `config.json`. Returns the saved state when
 /// resuming.
-pub fn open_run<C: Serialize + serde::de::DeserializeOwned>(run: &Path, cfg: &C, resume: bool, compatible: impl Fn(&C) -> bool) -> Result<Option<RunState>> {
-    std::fs::create_dir_all(run.join("checkpoints")).with_context(|| format!("creating {}", run.display()))?;
+pub fn open_run<C: Serialize + serde::de::DeserializeOwned>(
+    run: &Path,
+    cfg: &C,
+    resume: bool,
+    compatible: impl Fn(&C) -> bool,
+) -> Result<Option<RunState>> {
+    std::fs::create_dir_all(run.join("checkpoints"))
+        .with_context(|| format!("creating {}", run.display()))?;
     let cfg_path = run.join("config.json");
     let state_path = run.join("state.json");
     let mut state = None;
     if resume && state_path.exists() {
-        let saved: C = serde_json::from_str(&std::fs::read_to_string(&cfg_path)?).with_context(|| format!("{}: bad config", cfg_path.display()))?;
-        anyhow::ensure!(compatible(&saved), "{}: the run was made with other settings (model, data, seed or batch); use a new --out", cfg_path.display());
-        state = Some(serde_json::from_str(&std::fs::read_to_string(&state_path)?).with_context(|| format!("{}: bad state", state_path.display()))?);
+        let saved: C = serde_json::from_str(&std::fs::read_to_string(&cfg_path)?)
+            .with_context(|| format!("{}: bad config", cfg_path.display()))?;
+        anyhow::ensure!(
+            compatible(&saved),
+            "{}: the run was made with other settings (model, data, seed or batch); use a new --out",
+            cfg_path.display()
+        );
+        state = Some(
+            serde_json::from_str(&std::fs::read_to_string(&state_path)?)
+                .with_context(|| format!("{}: bad state", state_path.display()))?,
+        );
     } else if state_path.exists() {
-        anyhow::bail!("{}: a run is already there (use --resume to continue it, or a new --out)", run.display());
+        anyhow::bail!(
+            "{}: a run is already there (use --resume to continue it, or a new --out)",
+            run.display()
+        );
     }
     write_json(&cfg_path, cfg)?;
     Ok(state)
 }
 
 /// The model and optimiser of a run's last checkpoint.
-pub fn load_checkpoint<M: Module>(run: &Path, st: &RunState, model: M, optim: ModuleOptimizer) -> Result<(M, ModuleOptimizer)> {
+pub fn load_checkpoint<M: Module>(
+    run: &Path,
+    st: &RunState,
+    model: M,
+    optim: ModuleOptimizer,
+) -> Result<(M, ModuleOptimizer)> {
     let ck = run.join(&st.checkpoint);
-    let model = model.try_load_file(ck.join("model.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("model.bpk").display()))?;
-    let rec = OptimizerRecord::load(ck.join("optim.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("optim.bpk").display()))?;
+    let model = model
+        .try_load_file(ck.join("model.bpk"))
+        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("model.bpk").display()))?;
+    let rec = OptimizerRecord::load(ck.join("optim.bpk"))
+        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("optim.bpk").display()))?;
     Ok((model, optim.load_record(rec)))
 }
 
 /// After an epoch: the checkpoint folder (weights as safetensors, model and optimiser records
 /// for resume), the latest weights, the history line, then the state that points at the
 /// checkpoint (so a crash in between leaves the previous state valid); keeps 3 checkpoints.
-pub fn save_epoch<M: Module, R: Serialize>(run: &Path, epoch: u64, model: &M, optim: &ModuleOptimizer, rec: &R, steps: u64, class_weights: Vec<f32>) -> Result<()> {
+pub fn save_epoch<M: Module, R: Serialize>(
+    run: &Path,
+    epoch: u64,
+    model: &M,
+    optim: &ModuleOptimizer,
+    rec: &R,
+    steps: u64,
+    class_weights: Vec<f32>,
+) -> Result<()> {
     let name = format!("checkpoints/epoch-{:04}", epoch + 1);
     let ck = run.join(&name);
     std::fs::create_dir_all(&ck)?;
     save_safetensors(model, &ck.join("model.safetensors"))?;
-    model.clone().save_file(ck.join("model.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
-    optim.to_record().save(ck.join("optim.bpk")).map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
+    model
+        .clone()
+        .save_file(ck.join("model.bpk"))
+        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
+    optim
+        .to_record()
+        .save(ck.join("optim.bpk"))
+        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
     save_safetensors(model, &run.join("model.safetensors"))?;
-    let mut hf = std::fs::OpenOptions::new().create(true).append(true).open(run.join("history.jsonl"))?;
+    let mut hf = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(run.join("history.jsonl"))?;
     writeln!(hf, "{}", serde_json::to_string(rec)?)?;
     hf.sync_all()?;
-    write_json(&run.join("state.json"), &RunState { epochs_done: epoch + 1, steps, checkpoint: name, class_weights })?;
+    write_json(
+        &run.join("state.json"),
+        &RunState {
+            epochs_done: epoch + 1,
+            steps,
+            checkpoint: name,
+            class_weights,
+        },
+    )?;
     prune_checkpoints(run, 3);
     Ok(())
 }
 
 fn prune_checkpoints(run: &Path, keep: usize) {
-    let Ok(rd) = std::fs::read_dir(run.join("checkpoints")) else { return };
-    let mut dirs: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("epoch-"))).collect();
+    let Ok(rd) = std::fs::read_dir(run.join("checkpoints")) else {
+        return;
+    };
+    let mut dirs: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("epoch-"))
+        })
+        .collect();
     dirs.sort();
     if dirs.len() > keep {
         for d in &dirs[..dirs.len() - keep] {

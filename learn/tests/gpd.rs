@@ -8,8 +8,11 @@ use std::sync::OnceLock;
 
 use burn::optim::AdamConfig;
 use burn::prelude::*;
-use dexfarm_learn::data::{split_of, Split};
-use dexfarm_learn::gpd::{make_batch, score, train_gpd, train_step, Gpd, GpdConfig, GpdData, GpdDataConfig, GpdSample, GpdTrainConfig};
+use dexfarm_learn::data::{Split, split_of};
+use dexfarm_learn::gpd::{
+    Gpd, GpdConfig, GpdData, GpdDataConfig, GpdSample, GpdTrainConfig, make_batch, score, train_gpd,
+    train_step,
+};
 use dexfarm_learn::pointnet::{BackboneConfig, SaConfig};
 use dexfarm_learn::train::Quiet;
 
@@ -20,22 +23,47 @@ fn dataset() -> &'static Path {
 }
 
 fn tiny() -> GpdConfig {
-    let b = BackboneConfig { points: 64, sa: vec![SaConfig { centres: 16, radius_m: 0.05, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
-    GpdConfig { hand: b.clone(), scene: b, head: vec![32] }
+    let b = BackboneConfig {
+        points: 64,
+        sa: vec![SaConfig {
+            centres: 16,
+            radius_m: 0.05,
+            samples: 8,
+            mlp: vec![16, 32],
+        }],
+        global_mlp: vec![32, 64],
+    };
+    GpdConfig {
+        hand: b.clone(),
+        scene: b,
+        head: vec![32],
+    }
 }
 
 /// A tiny CVAE run config (128 points, one level, latent 16: the 15 finger-anchor dimensions of
 /// the presets' structured latent and one more).
 fn tiny_cvae() -> dexfarm_learn::train::TrainConfig {
     let mut c = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
-    c.model.backbone = BackboneConfig { points: 128, sa: vec![SaConfig { centres: 32, radius_m: 0.04, samples: 8, mlp: vec![16, 32] }], global_mlp: vec![32, 64] };
+    c.model.backbone = BackboneConfig {
+        points: 128,
+        sa: vec![SaConfig {
+            centres: 32,
+            radius_m: 0.04,
+            samples: 8,
+            mlp: vec![16, 32],
+        }],
+        global_mlp: vec![32, 64],
+    };
     c.model.fp_mlp = vec![vec![32], vec![32]];
     c.model.latent = 16;
     c
 }
 
 fn data_cfg() -> GpdDataConfig {
-    GpdDataConfig { val_fraction: 0.3, ..Default::default() }
+    GpdDataConfig {
+        val_fraction: 0.3,
+        ..Default::default()
+    }
 }
 
 #[test]
@@ -43,23 +71,52 @@ fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
     let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let cfg = tiny();
     let d = GpdData::open(dataset(), &data_cfg(), &cfg, 7).expect("open gpd data");
-    assert!(!d.train.is_empty() && !d.val.is_empty(), "train {} val {}", d.train.len(), d.val.len());
+    assert!(
+        !d.train.is_empty() && !d.val.is_empty(),
+        "train {} val {}",
+        d.train.len(),
+        d.val.len()
+    );
     // every scene grasp of the hand is in exactly one place
     let mut total = 0;
     for scene in ds.scenes() {
-        total += ds.scene_grasps_of(&scene.expect("scene")).expect("grasps").iter().filter(|g| g.grasp.hand == "dlr_hit2").count();
+        total += ds
+            .scene_grasps_of(&scene.expect("scene"))
+            .expect("grasps")
+            .iter()
+            .filter(|g| g.grasp.hand == "dlr_hit2")
+            .count();
     }
     assert_eq!(d.train.len() + d.val.len() + d.dropped + d.test_rows, total);
     assert!(d.test_rows > 0, "the test split leaves rows out");
     let val_scenes: std::collections::BTreeSet<u64> = d.val.iter().map(|s| s.scene_id).collect();
     let test = data_cfg().test_split;
-    let category: std::collections::HashMap<String, String> = ds.objects().expect("objects").into_iter().map(|o| (o.object_id, o.category)).collect();
+    let category: std::collections::HashMap<String, String> = ds
+        .objects()
+        .expect("objects")
+        .into_iter()
+        .map(|o| (o.object_id, o.category))
+        .collect();
     for s in d.train.iter().chain(&d.val) {
-        assert!(!test.holds(&s.object_id, &category[&s.object_id]) && !test.holds_scene(s.scene_id), "a test object or scene in the data: scene {} object {}", s.scene_id, s.object_id);
+        assert!(
+            !test.holds(&s.object_id, &category[&s.object_id]) && !test.holds_scene(s.scene_id),
+            "a test object or scene in the data: scene {} object {}",
+            s.scene_id,
+            s.object_id
+        );
     }
     for s in &d.train {
-        assert!(!val_scenes.contains(&s.scene_id), "scene {} in both splits", s.scene_id);
-        assert_eq!(split_of(7, &s.object_id, &category[&s.object_id], 0.3, &test), Split::Train, "held-out object {} trained on", s.object_id);
+        assert!(
+            !val_scenes.contains(&s.scene_id),
+            "scene {} in both splits",
+            s.scene_id
+        );
+        assert_eq!(
+            split_of(7, &s.object_id, &category[&s.object_id], 0.3, &test),
+            Split::Train,
+            "held-out object {} trained on",
+            s.object_id
+        );
         assert_eq!(s.hand_xyz.len(), 64 * 3);
         assert_eq!(s.scene_xyz.len(), 64 * 3);
     }
@@ -71,7 +128,10 @@ fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
         for p in s.scene_xyz.chunks(3) {
             let v = dexfarm::math::V3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
             let axial = v.dot(&a);
-            assert!(axial >= crop.start_m - 1e-5 && axial <= crop.start_m + crop.height_m + 1e-5, "axial {axial}");
+            assert!(
+                axial >= crop.start_m - 1e-5 && axial <= crop.start_m + crop.height_m + 1e-5,
+                "axial {axial}"
+            );
             assert!((v - a * axial).norm() <= crop.radius_m + 1e-5);
         }
     }
@@ -82,7 +142,15 @@ fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
         let g = &grasps[&s.grasp_id];
         let (fk, _) = dexfarm::scene::hand_cloud(hand, &dexfarm::math::Pose::identity(), &g.q);
         for p in s.hand_xyz.chunks(3) {
-            let best = fk.iter().map(|q| ((q.x - f64::from(p[0])).powi(2) + (q.y - f64::from(p[1])).powi(2) + (q.z - f64::from(p[2])).powi(2)).sqrt()).fold(f64::INFINITY, f64::min);
+            let best = fk
+                .iter()
+                .map(|q| {
+                    ((q.x - f64::from(p[0])).powi(2)
+                        + (q.y - f64::from(p[1])).powi(2)
+                        + (q.z - f64::from(p[2])).powi(2))
+                    .sqrt()
+                })
+                .fold(f64::INFINITY, f64::min);
             assert!(best < 1e-6, "hand point {p:?} is {best} m from the hand surface");
         }
     }
@@ -107,7 +175,14 @@ fn a_tiny_evaluator_overfits_a_few_grasps() {
         pick.extend(d.train.iter().chain(&d.val).filter(|s| s.class == c).take(3));
     }
     pick.truncate(8);
-    assert!(pick.iter().map(|s| s.class).collect::<std::collections::BTreeSet<_>>().len() >= 2, "needs two classes");
+    assert!(
+        pick.iter()
+            .map(|s| s.class)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+            >= 2,
+        "needs two classes"
+    );
     let device = Device::flex().autodiff();
     device.seed(3);
     let mut model = Gpd::new(&cfg, &device);
@@ -125,18 +200,38 @@ fn a_tiny_evaluator_overfits_a_few_grasps() {
     }
     println!("evaluator overfit: CE {first:.4} → {last:.4}");
     assert!(last < 0.1 * first, "loss {first} → {last}");
-    let probs = dexfarm_learn::gpd::predict(&model, &cfg, &pick.iter().map(|s| (*s).clone()).collect::<Vec<_>>(), 8);
+    let probs = dexfarm_learn::gpd::predict(
+        &model,
+        &cfg,
+        &pick.iter().map(|s| (*s).clone()).collect::<Vec<_>>(),
+        8,
+    );
     let m = score(&pick.iter().map(|s| (*s).clone()).collect::<Vec<_>>(), &probs);
     assert_eq!(m.accuracy, 1.0, "{m:?}");
 }
 
 #[test]
 fn metrics_follow_their_definitions() {
-    let s = |scene: u64, instance: u16, class: u8| GpdSample { scene_id: scene, instance, object_id: "o".into(), grasp_id: 0, class, hand_xyz: vec![], scene_xyz: vec![], crop_points: 0 };
+    let s = |scene: u64, instance: u16, class: u8| GpdSample {
+        scene_id: scene,
+        instance,
+        object_id: "o".into(),
+        grasp_id: 0,
+        class,
+        hand_xyz: vec![],
+        scene_xyz: vec![],
+        crop_points: 0,
+    };
     let samples = vec![s(1, 1, 2), s(1, 1, 0), s(1, 2, 1), s(1, 2, 2), s(2, 1, 0)];
     // predictions: argmax 2, 0, 2, 1, 0; p(positive) ranks the first grasp of (1,1) and the
     // first grasp of (1,2) on top
-    let probs = vec![[0.1, 0.1, 0.8], [0.8, 0.1, 0.1], [0.2, 0.2, 0.6], [0.1, 0.5, 0.4], [0.9, 0.05, 0.05]];
+    let probs = vec![
+        [0.1, 0.1, 0.8],
+        [0.8, 0.1, 0.1],
+        [0.2, 0.2, 0.6],
+        [0.1, 0.5, 0.4],
+        [0.9, 0.05, 0.05],
+    ];
     let m = score(&samples, &probs);
     assert_eq!(m.rows, 5);
     assert!((m.accuracy - 3.0 / 5.0).abs() < 1e-12);
@@ -145,7 +240,10 @@ fn metrics_follow_their_definitions() {
     assert_eq!(m.recall[0], Some(1.0));
     assert_eq!(m.precision[1], Some(0.0));
     assert_eq!(m.objects, 3);
-    assert!((m.top1_precision - 1.0 / 3.0).abs() < 1e-12, "top-1 of (1,1) positive, of (1,2) negative, of (2,1) collision");
+    assert!(
+        (m.top1_precision - 1.0 / 3.0).abs() < 1e-12,
+        "top-1 of (1,1) positive, of (1,2) negative, of (2,1) collision"
+    );
     assert!((m.top1_ceiling - 2.0 / 3.0).abs() < 1e-12);
 }
 
@@ -174,14 +272,18 @@ fn training_resumes_exactly() {
     let pb = dexfarm_learn::gpd::predict(&mb, &cfg.model, &d.val, 8);
     assert_eq!(pa, pb, "identical weights give identical predictions");
     assert!(tmp.path().join("a/loss.png").exists());
-    assert!(std::fs::read_to_string(tmp.path().join("a/index.html")).expect("the run's page").contains("<img src=\"accuracy.png\""));
+    assert!(
+        std::fs::read_to_string(tmp.path().join("a/index.html"))
+            .expect("the run's page")
+            .contains("<img src=\"accuracy.png\"")
+    );
     // a run is not overwritten without --resume
     assert!(train_gpd(&cfg, &d, &tmp.path().join("a"), false, &Quiet).is_err());
 }
 
 #[test]
 fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
-    use dexfarm_learn::plan::{evaluate, wilson, EvalConfig};
+    use dexfarm_learn::plan::{EvalConfig, evaluate, wilson};
     // untrained tiny models: the pipeline, not the models, is under test here
     let device = Device::flex();
     let mut ccfg = tiny_cvae();
@@ -190,25 +292,81 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     let cvae = dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device);
     let mut gcfg = GpdTrainConfig::for_preset("small").expect("preset");
     gcfg.model = tiny();
-    gcfg.data = GpdDataConfig { val_fraction: 0.5, ..Default::default() };
+    gcfg.data = GpdDataConfig {
+        val_fraction: 0.5,
+        ..Default::default()
+    };
     let gpd = Gpd::new(&gcfg.model, &device);
-    let mut detect = dexfarm::detect::DetectSettings { iterations: 15, screen_iterations: 5, spins: 2, ..Default::default() };
+    let mut detect = dexfarm::detect::DetectSettings {
+        iterations: 15,
+        screen_iterations: 5,
+        spins: 2,
+        ..Default::default()
+    };
     detect.label.q1 = None;
-    let cfg = EvalConfig { maps: 2, objects: 1, scenes: 1, detect, ..Default::default() };
+    let cfg = EvalConfig {
+        maps: 2,
+        objects: 1,
+        scenes: 1,
+        detect,
+        ..Default::default()
+    };
     let mut kcfg = ccfg.clone();
     kcfg.data.target = dexfarm_learn::data::MapTarget::Contact;
-    let a = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|l| println!("{l}")).expect("eval");
-    let b = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &cfg, &|_| {}).expect("eval again");
+    let a = evaluate(
+        dataset(),
+        (&cvae, &ccfg),
+        (&gpd, &gcfg),
+        Some((&cvae, &kcfg)),
+        &cfg,
+        &|l| println!("{l}"),
+    )
+    .expect("eval");
+    let b = evaluate(
+        dataset(),
+        (&cvae, &ccfg),
+        (&gpd, &gcfg),
+        Some((&cvae, &kcfg)),
+        &cfg,
+        &|_| {},
+    )
+    .expect("eval again");
     assert_eq!(a, b, "eval is deterministic for a seed");
     // models trained with another test split (here: the evaluation's has none) are refused
-    let other = EvalConfig { test_split: dexfarm_learn::data::TestSplit::none(), ..cfg.clone() };
-    let e = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), None, &other, &|_| {}).err().expect("another test split is refused").to_string();
-    assert!(e.contains("the CVAE run was trained with test split") && e.contains("retrain"), "{e}");
+    let other = EvalConfig {
+        test_split: dexfarm_learn::data::TestSplit::none(),
+        ..cfg.clone()
+    };
+    let e = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), None, &other, &|_| {})
+        .err()
+        .expect("another test split is refused")
+        .to_string();
+    assert!(
+        e.contains("the CVAE run was trained with test split") && e.contains("retrain"),
+        "{e}"
+    );
     // with starts from the known hand's training grasps: the unknown hand's cell and the
     // baseline's row (which never get a prior) are unchanged
-    let with_prior = EvalConfig { prior_starts: 2, ..cfg.clone() };
-    let c = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), Some((&cvae, &kcfg)), &with_prior, &|l| println!("{l}")).expect("eval with a prior");
-    let of = |t: &dexfarm_learn::plan::EvalTable, m: usize, cell: usize| t.trials.iter().filter(|x| x.0 == m && x.1 == cell).cloned().collect::<Vec<_>>();
+    let with_prior = EvalConfig {
+        prior_starts: 2,
+        ..cfg.clone()
+    };
+    let c = evaluate(
+        dataset(),
+        (&cvae, &ccfg),
+        (&gpd, &gcfg),
+        Some((&cvae, &kcfg)),
+        &with_prior,
+        &|l| println!("{l}"),
+    )
+    .expect("eval with a prior");
+    let of = |t: &dexfarm_learn::plan::EvalTable, m: usize, cell: usize| {
+        t.trials
+            .iter()
+            .filter(|x| x.0 == m && x.1 == cell)
+            .cloned()
+            .collect::<Vec<_>>()
+    };
     for m in 0..2 {
         assert_eq!(of(&c, m, 1), of(&a, m, 1), "the unknown hand has no prior");
     }
@@ -219,29 +377,47 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     // every cell that had targets counted both methods the same number of times
     for cell in 0..3 {
         assert_eq!(a.cells[0][cell].trials, a.cells[1][cell].trials);
-        assert_eq!(a.cells[0][cell].trials, a.cells[2][cell].trials, "the baseline plans the same targets");
+        assert_eq!(
+            a.cells[0][cell].trials, a.cells[2][cell].trials,
+            "the baseline plans the same targets"
+        );
         assert!(a.cells[0][cell].successes <= a.cells[0][cell].trials);
     }
-    assert!(a.cells[0][0].trials == 1 && a.cells[0][1].trials == 1, "one held-out object, both hands");
+    assert!(
+        a.cells[0][0].trials == 1 && a.cells[0][1].trials == 1,
+        "one held-out object, both hands"
+    );
     assert!(a.cells[0][2].trials >= 1, "a held-out scene's instances");
     // per target: ours, the random draw, the best fit, the oracle (the same candidates) and the baseline
-    assert_eq!(a.trials.len(), 5 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials));
+    assert_eq!(
+        a.trials.len(),
+        5 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials)
+    );
     use dexfarm_learn::plan::Row;
     for cell in 0..3 {
         let n = a.cells[0][cell].trials;
         let oracle = a.cells[Row::Oracle as usize][cell].successes;
         for r in [Row::Ours, Row::Random, Row::BestFit] {
             assert_eq!(a.cells[r as usize][cell].trials, n);
-            assert!(a.cells[r as usize][cell].successes <= oracle, "no choice among the candidates beats the oracle");
+            assert!(
+                a.cells[r as usize][cell].successes <= oracle,
+                "no choice among the candidates beats the oracle"
+            );
         }
         let e = &a.expected_random[cell];
         assert_eq!(e.trials, n);
-        assert!(e.sum >= 0.0 && e.sum <= oracle as f64 + 1e-12, "the expected random candidate is at most the oracle");
+        assert!(
+            e.sum >= 0.0 && e.sum <= oracle as f64 + 1e-12,
+            "the expected random candidate is at most the oracle"
+        );
         // every trial's cause is counted once
         for r in Row::SHOWN {
             let (ok, causes, none) = a.causes(r, cell);
             assert_eq!(ok, a.cells[r as usize][cell].successes);
-            assert_eq!(ok + causes.iter().sum::<usize>() + none, a.cells[r as usize][cell].trials);
+            assert_eq!(
+                ok + causes.iter().sum::<usize>() + none,
+                a.cells[r as usize][cell].trials
+            );
         }
     }
     // McNemar's exact test against hand-computed values: b = 0, c = 6 → 2/64; b = 1, c = 5 → 2·7/64
@@ -250,18 +426,35 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     assert_eq!(dexfarm_learn::plan::mcnemar(3, 3), 1.0);
     assert_eq!(dexfarm_learn::plan::mcnemar(0, 0), 1.0);
     let md = a.markdown(&cfg);
-    assert!(md.contains("oracle") && md.contains("best map fit") && md.contains("expected") && md.contains("McNemar"), "{md}");
+    assert!(
+        md.contains("oracle")
+            && md.contains("best map fit")
+            && md.contains("expected")
+            && md.contains("McNemar"),
+        "{md}"
+    );
     let causes = a.causes_markdown(&cfg);
-    assert!(causes.contains("no detection") && causes.contains("slip"), "{causes}");
+    assert!(
+        causes.contains("no detection") && causes.contains("slip"),
+        "{causes}"
+    );
     println!("{md}\n{causes}");
     // the table as a chart: its cells and methods are named, the title drawn
     let svg = a.chart(&cfg).svg((1000, 420)).expect("svg");
-    for want in ["Simulated grasp success", "single object, unknown hand", "clutter, known hand", "ours without the evaluator"] {
+    for want in [
+        "Simulated grasp success",
+        "single object, unknown hand",
+        "clutter, known hand",
+        "ours without the evaluator",
+    ] {
         assert!(svg.contains(want), "the success chart lacks {want:?}");
     }
     // the Wilson interval: contains the rate, and matches a known value (k = 5, n = 10)
     let (lo, hi) = wilson(5, 10);
-    assert!((lo - 0.2366).abs() < 1e-3 && (hi - 0.7634).abs() < 1e-3, "{lo} {hi}");
+    assert!(
+        (lo - 0.2366).abs() < 1e-3 && (hi - 0.7634).abs() < 1e-3,
+        "{lo} {hi}"
+    );
     assert_eq!(wilson(0, 0), (0.0, 1.0));
 }
 
@@ -274,19 +467,36 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     let crun = tmp.path().join("cvae");
     std::fs::create_dir_all(&crun).expect("dir");
     std::fs::write(crun.join("config.json"), serde_json::to_vec(&ccfg).expect("json")).expect("config");
-    dexfarm_learn::train::save_safetensors(&dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device), &crun.join("model.safetensors")).expect("save");
+    dexfarm_learn::train::save_safetensors(
+        &dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device),
+        &crun.join("model.safetensors"),
+    )
+    .expect("save");
     let mut gcfg = GpdTrainConfig::for_preset("small").expect("preset");
     gcfg.model = tiny();
     let grun = tmp.path().join("gpd");
     std::fs::create_dir_all(&grun).expect("dir");
     std::fs::write(grun.join("config.json"), serde_json::to_vec(&gcfg).expect("json")).expect("config");
-    dexfarm_learn::train::save_safetensors(&Gpd::new(&gcfg.model, &device), &grun.join("model.safetensors")).expect("save");
+    dexfarm_learn::train::save_safetensors(&Gpd::new(&gcfg.model, &device), &grun.join("model.safetensors"))
+        .expect("save");
     let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let scene = ds.scenes().next().expect("a scene").expect("scene");
     let out = tmp.path().join("plan");
     let run = |extra: &[&str]| {
         let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_infer"));
-        c.args(["plan", "--cvae", crun.to_str().expect("utf8"), "--gpd", grun.to_str().expect("utf8"), "--data", dataset().to_str().expect("utf8"), "-n", "2", "--out", out.to_str().expect("utf8")]);
+        c.args([
+            "plan",
+            "--cvae",
+            crun.to_str().expect("utf8"),
+            "--gpd",
+            grun.to_str().expect("utf8"),
+            "--data",
+            dataset().to_str().expect("utf8"),
+            "-n",
+            "2",
+            "--out",
+            out.to_str().expect("utf8"),
+        ]);
         c.args(extra);
         c.output().expect("infer runs")
     };
@@ -296,7 +506,11 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     let b = dexfarm::io::read_parquet(&tmp.path().join("plan.parquet"), None).expect("plan parquet");
     let c = dexfarm::io::Cols(&b);
     let chosen = c.bool("chosen").expect("col");
-    assert_eq!(chosen.iter().filter(|x| **x).count(), usize::from(b.num_rows() > 0), "one chosen grasp when there are candidates");
+    assert_eq!(
+        chosen.iter().filter(|x| **x).count(),
+        usize::from(b.num_rows() > 0),
+        "one chosen grasp when there are candidates"
+    );
     let p2 = c.f64("p_positive").expect("col");
     assert!(p2.iter().all(|p| (0.0..=1.0).contains(p)), "{p2:?}");
     // a scene-frame wrist pose is the object-frame one moved by the instance pose
@@ -304,16 +518,31 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     let ow = c.fixed_f64("object_from_wrist").expect("col");
     for r in 0..b.num_rows() {
         let a = scene.instance_scene_from_object[0] * dexfarm::math::pose_from7(&ow[r * 7..r * 7 + 7]);
-        assert!((a.translation.vector - dexfarm::math::pose_from7(&sw[r * 7..r * 7 + 7]).translation.vector).norm() < 1e-9);
+        assert!(
+            (a.translation.vector
+                - dexfarm::math::pose_from7(&sw[r * 7..r * 7 + 7])
+                    .translation
+                    .vector)
+                .norm()
+                < 1e-9
+        );
     }
     // detection from the dataset's grasps (the target object's own left out)
     let o = run(&["--scene", &sid, "--target", "1", "--prior-starts", "2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("wrist prior: "), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("wrist prior: "),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     // a bad target is refused with a message naming the flag
     let bad = run(&["--scene", &sid, "--target", "99"]);
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("--target"), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("--target"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
 }
 
 #[test]
@@ -325,21 +554,60 @@ fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
     let obj = dataset_object(dataset(), &id).expect("object");
     let view = lone_object_view(&obj, &camera, 3);
     assert_eq!(view, lone_object_view(&obj, &camera, 3), "deterministic");
-    assert_ne!(view, lone_object_view(&obj, &camera, 4), "the seed draws the cameras");
+    assert_ne!(
+        view,
+        lone_object_view(&obj, &camera, 4),
+        "the seed draws the cameras"
+    );
     assert!(!view.is_empty() && view.len() <= camera.points as usize);
     // every point lies on the object's surface (depth is exact with the CI spec's zero noise)
     let sdf = dexfarm::grasp::ObjectSdf::new(&obj);
-    let worst = view.iter().map(|p| sdf.distance_and_gradient(&dexfarm::math::P3::new(p[0].into(), p[1].into(), p[2].into())).0.abs()).fold(0.0, f64::max);
-    assert!(worst < 1e-3, "a view point is {:.2} mm off the surface", worst * 1e3);
+    let worst = view
+        .iter()
+        .map(|p| {
+            sdf.distance_and_gradient(&dexfarm::math::P3::new(p[0].into(), p[1].into(), p[2].into()))
+                .0
+                .abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-3,
+        "a view point is {:.2} mm off the surface",
+        worst * 1e3
+    );
     // the cameras look down from 45° or more: the view covers a part of the object (not its
     // underside), unlike the whole canonical cloud the evaluator was given before
-    let near = |o: &dexfarm::math::P3| view.iter().any(|p| (f64::from(p[0]) - o.x).powi(2) + (f64::from(p[1]) - o.y).powi(2) + (f64::from(p[2]) - o.z).powi(2) < 0.004f64.powi(2));
+    let near = |o: &dexfarm::math::P3| {
+        view.iter().any(|p| {
+            (f64::from(p[0]) - o.x).powi(2)
+                + (f64::from(p[1]) - o.y).powi(2)
+                + (f64::from(p[2]) - o.z).powi(2)
+                < 0.004f64.powi(2)
+        })
+    };
     let covered = obj.cloud.points.iter().filter(|o| near(o)).count() as f64 / obj.cloud.points.len() as f64;
-    assert!(covered > 0.1 && covered < 0.85, "the view covers {:.0} % of the canonical cloud", covered * 100.0);
+    assert!(
+        covered > 0.1 && covered < 0.85,
+        "the view covers {:.0} % of the canonical cloud",
+        covered * 100.0
+    );
     let zmin = obj.cloud.points.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-    let (bottom, seen) = obj.cloud.points.iter().zip(&obj.cloud.normals).filter(|(p, n)| p.z < zmin + 1e-3 && n.z < -0.9).fold((0, 0), |(b, s), (p, _)| (b + 1, s + usize::from(near(p))));
-    assert!(bottom == 0 || seen * 5 < bottom, "{seen} of the {bottom} underside points are seen");
-    println!("{id}: {} view points cover {:.0} % of the canonical cloud", view.len(), covered * 100.0);
+    let (bottom, seen) = obj
+        .cloud
+        .points
+        .iter()
+        .zip(&obj.cloud.normals)
+        .filter(|(p, n)| p.z < zmin + 1e-3 && n.z < -0.9)
+        .fold((0, 0), |(b, s), (p, _)| (b + 1, s + usize::from(near(p))));
+    assert!(
+        bottom == 0 || seen * 5 < bottom,
+        "{seen} of the {bottom} underside points are seen"
+    );
+    println!(
+        "{id}: {} view points cover {:.0} % of the canonical cloud",
+        view.len(),
+        covered * 100.0
+    );
 }
 
 #[test]
@@ -348,45 +616,90 @@ fn a_wrist_prior_from_a_dataset_holds_its_valid_grasps_of_kept_objects() {
     use dexfarm::labels::fingers_in_map;
     let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let hand = &ds.manifest.settings.hands[0];
-    let ids: Vec<String> = ds.objects().expect("objects").into_iter().map(|o| o.object_id).collect();
+    let ids: Vec<String> = ds
+        .objects()
+        .expect("objects")
+        .into_iter()
+        .map(|o| o.object_id)
+        .collect();
     let kept = |id: &str| ids.iter().position(|x| x == id).is_some_and(|i| i % 2 == 0);
     let prior = WristPrior::from_known(ds.valid_maps(hand, &kept).expect("valid maps").known_grasps());
     // what it should hold: every valid map of two fingers or more of a kept object
     let mut expect: Vec<String> = Vec::new();
     for f in ds.files("grasps") {
         for m in ds.read_contact_maps(&f).expect("maps") {
-            if m.hand == *hand && m.valid && kept(&m.object_id) && fingers_in_map(&m.contact_semantic).len() >= 2 {
+            if m.hand == *hand
+                && m.valid
+                && kept(&m.object_id)
+                && fingers_in_map(&m.contact_semantic).len() >= 2
+            {
                 expect.push(m.object_id.clone());
             }
         }
     }
-    let got: Vec<String> = prior.entries.iter().map(|e| e.object_id.clone().expect("tagged")).collect();
+    let got: Vec<String> = prior
+        .entries
+        .iter()
+        .map(|e| e.object_id.clone().expect("tagged"))
+        .collect();
     assert_eq!(got, expect);
-    assert!(!got.is_empty(), "the test dataset has valid grasps of two fingers");
+    assert!(
+        !got.is_empty(),
+        "the test dataset has valid grasps of two fingers"
+    );
     println!("{} of the dataset's valid grasps in the prior", got.len());
-    assert!(WristPrior::from_known(ds.valid_maps("no_such_hand", &kept).expect("valid maps").known_grasps()).entries.is_empty());
+    assert!(
+        WristPrior::from_known(
+            ds.valid_maps("no_such_hand", &kept)
+                .expect("valid maps")
+                .known_grasps()
+        )
+        .entries
+        .is_empty()
+    );
 }
 
 /// The farm's labelling of a configuration (wrist pose in the object frame, joints): what a
 /// detection returns for it, with the dataset's synthesis settings.
-fn relabel(ds: &dexfarm::dataset::Dataset, obj: &dexfarm::assets::PreparedObject, hand: &dexfarm::hand::HandModel, object_from_wrist: &dexfarm::math::Pose, q: &[f64]) -> dexfarm::grasp::Grasp {
-    let settings = dexfarm::grasp::SynthSettings { q1: None, ..ds.manifest.settings.synth.clone() };
+fn relabel(
+    ds: &dexfarm::dataset::Dataset,
+    obj: &dexfarm::assets::PreparedObject,
+    hand: &dexfarm::hand::HandModel,
+    object_from_wrist: &dexfarm::math::Pose,
+    q: &[f64],
+) -> dexfarm::grasp::Grasp {
+    let settings = dexfarm::grasp::SynthSettings {
+        q1: None,
+        ..ds.manifest.settings.synth.clone()
+    };
     let sdf = dexfarm::grasp::ObjectSdf::new(obj);
     let mut energy = dexfarm::grasp::GraspEnergy::new(hand, &sdf, &obj.cloud.points, settings.weights);
     let synth = dexfarm::grasp::Synthesizer::new(obj, hand, &sdf, settings);
-    synth.label_config(&mut energy, 0, &dexfarm::grasp::x_from_pose(object_from_wrist, q), &[], 0.0)
+    synth.label_config(
+        &mut energy,
+        0,
+        &dexfarm::grasp::x_from_pose(object_from_wrist, q),
+        &[],
+        0.0,
+    )
 }
 
 /// A farm dataset with positives that the farm lifted in their piles (the CI spec on one object
 /// of every built-in category, 8 grasps each: 4 class-2 scene grasps lifted, 3 of them held).
 fn judge_dataset() -> &'static Path {
     static D: OnceLock<PathBuf> = OnceLock::new();
-    D.get_or_init(|| common::farm_dataset_with("judge", false, &["--per-category", "1", "--grasps-per-object", "8"]))
+    D.get_or_init(|| {
+        common::farm_dataset_with(
+            "judge",
+            false,
+            &["--per-category", "1", "--grasps-per-object", "8"],
+        )
+    })
 }
 
 #[test]
 fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
-    use dexfarm::io::{read_parquet, Cols};
+    use dexfarm::io::{Cols, read_parquet};
     use dexfarm::math::Pose;
     use dexfarm_learn::judge::{Failure, Judge, SceneJudge};
     use dexfarm_learn::plan::dataset_object;
@@ -397,14 +710,24 @@ fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
     let object = |id: &str| dataset_object(data, id).expect("object");
     // alone: the farm's labelling of a dataset grasp's configuration, judged, is the dataset's
     // `valid`, and Q1 v2 of the same execution is the dataset's, bit for bit
-    let mut grasps: Vec<_> = ds.object_grasps().expect("grasps").values().filter(|g| g.hand == hand.name).cloned().collect();
+    let mut grasps: Vec<_> = ds
+        .object_grasps()
+        .expect("grasps")
+        .values()
+        .filter(|g| g.hand == hand.name)
+        .cloned()
+        .collect();
     grasps.sort_by_key(|g| g.grasp_id);
     let (mut agree, mut valid_seen) = (0, None);
     for og in grasps.iter().take(24) {
         let obj = object(&og.object_id);
         let g = relabel(&ds, &obj, &hand, &og.object_from_wrist, &og.q);
         let o = judge.judge(&obj, &hand, &g, &g.object_from_wrist, None);
-        assert_eq!(o.success, og.valid, "grasp {}: judged {o:?}, the dataset says valid = {}", og.grasp_id, og.valid);
+        assert_eq!(
+            o.success, og.valid,
+            "grasp {}: judged {o:?}, the dataset says valid = {}",
+            og.grasp_id, og.valid
+        );
         assert_eq!(o.success, o.failure.is_none());
         if let Some(q1) = o.q1 {
             assert_eq!(q1, og.q1, "grasp {}: Q1 v2 of the same execution", og.grasp_id);
@@ -424,46 +747,95 @@ fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
         let rows = ds.read_scene_grasps(f).expect("scene grasps");
         let b = read_parquet(f, Some(&["lift_checked", "lift_success"])).expect("lift columns");
         let c = Cols(&b);
-        let (checked, held) = (c.bool("lift_checked").expect("col"), c.bool("lift_success").expect("col"));
+        let (checked, held) = (
+            c.bool("lift_checked").expect("col"),
+            c.bool("lift_success").expect("col"),
+        );
         for (r, row) in rows.iter().enumerate() {
             let want_lift = row.class == 2 && checked[r];
             if row.grasp.hand != hand.name || !(want_lift || (row.class == 0 && collided < 3)) {
                 continue;
             }
-            let scene = scenes.iter().find(|s| s.shard == shard && s.scene_id == row.scene_id).expect("the grasp's scene");
+            let scene = scenes
+                .iter()
+                .find(|s| s.shard == shard && s.scene_id == row.scene_id)
+                .expect("the grasp's scene");
             let prepared: Vec<_> = scene.instance_object_id.iter().map(|id| object(id)).collect();
             let drops: Vec<_> = prepared.iter().map(dexfarm::scene::DropObject::new).collect();
-            let geo_in: Vec<_> = prepared.iter().zip(&drops).zip(&scene.instance_scene_from_object).map(|((o, d), p)| (o, d, *p)).collect();
+            let geo_in: Vec<_> = prepared
+                .iter()
+                .zip(&drops)
+                .zip(&scene.instance_scene_from_object)
+                .map(|((o, d), p)| (o, d, *p))
+                .collect();
             let geometry = dexfarm::scene::SceneGeometry::new(&geo_in);
-            let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops.iter().zip(&scene.instance_scene_from_object).map(|(d, p)| (d, *p)).collect();
+            let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops
+                .iter()
+                .zip(&scene.instance_scene_from_object)
+                .map(|(d, p)| (d, *p))
+                .collect();
             let k = row.instance as usize - 1;
-            let sj = SceneJudge { geometry: &geometry, piles: &piles, instance: k };
-            let gk = relabel(&ds, &prepared[k], &hand, &row.grasp.object_from_wrist, &row.grasp.q);
+            let sj = SceneJudge {
+                geometry: &geometry,
+                piles: &piles,
+                instance: k,
+            };
+            let gk = relabel(
+                &ds,
+                &prepared[k],
+                &hand,
+                &row.grasp.object_from_wrist,
+                &row.grasp.q,
+            );
             let o = judge.judge(&prepared[k], &hand, &gk, &row.scene_from_wrist, Some(&sj));
             if want_lift {
-                assert_eq!(o.success, held[r], "scene {} grasp {}: judged {o:?}, the farm's lift held = {}", row.scene_id, row.grasp.grasp_id, held[r]);
+                assert_eq!(
+                    o.success, held[r],
+                    "scene {} grasp {}: judged {o:?}, the farm's lift held = {}",
+                    row.scene_id, row.grasp.grasp_id, held[r]
+                );
                 assert!(o.lift.is_some(), "a class-2 grasp is lifted");
                 lifted += 1;
             } else {
-                assert!(!o.success && o.collides && o.failure == Some(Failure::Collision) && o.q1.is_none(), "a collision grasp: {o:?}");
+                assert!(
+                    !o.success && o.collides && o.failure == Some(Failure::Collision) && o.q1.is_none(),
+                    "a collision grasp: {o:?}"
+                );
                 collided += 1;
             }
         }
     }
-    assert!(lifted >= 2 && collided == 3, "lifted {lifted}, collided {collided}");
+    assert!(
+        lifted >= 2 && collided == 3,
+        "lifted {lifted}, collided {collided}"
+    );
     // the valid grasp's wrist 30 cm further from the object: nothing touches
     let t = g.object_from_wrist.translation.vector;
     let far = Pose::from_parts((t + t.normalize() * 0.3).into(), g.object_from_wrist.rotation);
     let gf = relabel(&ds, &obj, &hand, &far, &g.q);
     let o = judge.judge(&obj, &hand, &gf, &gf.object_from_wrist, None);
-    assert!(gf.contact_fingers == 0 && !gf.palm_contact, "a hand 30 cm away touches nothing");
-    assert_eq!((o.success, o.failure, o.q1), (false, Some(Failure::NoContact), None), "{o:?}");
+    assert!(
+        gf.contact_fingers == 0 && !gf.palm_contact,
+        "a hand 30 cm away touches nothing"
+    );
+    assert_eq!(
+        (o.success, o.failure, o.q1),
+        (false, Some(Failure::NoContact), None),
+        "{o:?}"
+    );
     // and 3 cm closer: it sinks into the object
     let near = Pose::from_parts((t - t.normalize() * 0.03).into(), g.object_from_wrist.rotation);
     let gn = relabel(&ds, &obj, &hand, &near, &g.q);
     let o = judge.judge(&obj, &hand, &gn, &gn.object_from_wrist, None);
-    assert!(gn.max_penetration_m > 0.001, "3 cm closer, the hand is inside the object");
-    assert_eq!((o.success, o.failure), (false, Some(Failure::Penetration)), "{o:?}");
+    assert!(
+        gn.max_penetration_m > 0.001,
+        "3 cm closer, the hand is inside the object"
+    );
+    assert_eq!(
+        (o.success, o.failure),
+        (false, Some(Failure::Penetration)),
+        "{o:?}"
+    );
 }
 
 /// In a pile the plan sees only the scene cloud: a grasp whose execution hits what the cameras
@@ -472,7 +844,7 @@ fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
 /// the evaluator's ranking.
 #[test]
 fn the_pile_as_seen_passes_over_grasps_that_hit_what_the_cameras_saw() {
-    use dexfarm_learn::plan::{choose, dataset_object, seen_pile, Candidate, Observed, Select};
+    use dexfarm_learn::plan::{Candidate, Observed, Select, choose, dataset_object, seen_pile};
     let data = judge_dataset();
     let ds = dexfarm::dataset::Dataset::open(data).expect("dataset");
     let hand = ds.hand("dlr_hit2").expect("hand").clone();
@@ -487,12 +859,23 @@ fn the_pile_as_seen_passes_over_grasps_that_hit_what_the_cameras_saw() {
             if row.grasp.hand != hand.name || seen_hit[truth as usize] + seen_clear[truth as usize] >= 30 {
                 continue;
             }
-            let scene = scenes.iter().find(|s| s.shard == shard && s.scene_id == row.scene_id).expect("the grasp's scene");
+            let scene = scenes
+                .iter()
+                .find(|s| s.shard == shard && s.scene_id == row.scene_id)
+                .expect("the grasp's scene");
             let k = row.instance as usize - 1;
             let obj = dataset_object(data, &scene.instance_object_id[k]).expect("object");
             let g = relabel(&ds, &obj, &hand, &row.grasp.object_from_wrist, &row.grasp.q);
-            let seen = seen_pile(&scene.cloud_points, &scene.cloud_instance, scene.instance_object_id.len());
-            let observed = Observed { geometry: &seen, instance: k, labels: &labels };
+            let seen = seen_pile(
+                &scene.cloud_points,
+                &scene.cloud_instance,
+                scene.instance_object_id.len(),
+            );
+            let observed = Observed {
+                geometry: &seen,
+                instance: k,
+                labels: &labels,
+            };
             if observed.collides(&hand, &g, &scene.instance_scene_from_object[k]) {
                 seen_hit[truth as usize] += 1;
             } else {
@@ -501,18 +884,69 @@ fn the_pile_as_seen_passes_over_grasps_that_hit_what_the_cameras_saw() {
             example.get_or_insert(g);
         }
     }
-    eprintln!("seen points call a collision: {} of {} colliding grasps, {} of {} clear ones", seen_hit[1], seen_hit[1] + seen_clear[1], seen_hit[0], seen_hit[0] + seen_clear[0]);
-    assert!(seen_hit[1] + seen_clear[1] >= 10 && seen_hit[0] + seen_clear[0] >= 10, "both kinds of grasps are in the dataset");
-    assert!(seen_hit[1] * 10 >= 8 * (seen_hit[1] + seen_clear[1]), "the seen points find at least 80 % of the collisions");
-    assert!(seen_hit[0] * 10 <= seen_hit[0] + seen_clear[0], "at most one clear grasp in ten is called a collision");
+    eprintln!(
+        "seen points call a collision: {} of {} colliding grasps, {} of {} clear ones",
+        seen_hit[1],
+        seen_hit[1] + seen_clear[1],
+        seen_hit[0],
+        seen_hit[0] + seen_clear[0]
+    );
+    assert!(
+        seen_hit[1] + seen_clear[1] >= 10 && seen_hit[0] + seen_clear[0] >= 10,
+        "both kinds of grasps are in the dataset"
+    );
+    assert!(
+        seen_hit[1] * 10 >= 8 * (seen_hit[1] + seen_clear[1]),
+        "the seen points find at least 80 % of the collisions"
+    );
+    assert!(
+        seen_hit[0] * 10 <= seen_hit[0] + seen_clear[0],
+        "at most one clear grasp in ten is called a collision"
+    );
     // the choice: clear of what is seen first, then the evaluator's best class, then p(positive)
     let g = example.expect("a grasp");
-    let det = dexfarm::detect::Detection { grasp: g, map_fingers: dexfarm::labels::FingerSet::EMPTY, ignored_fingers: dexfarm::labels::FingerSet::EMPTY, coverage_rms_m: 0.0, map_iou: 0.0, cost: 0.0, start: 0 };
-    let cand = |probs: [f32; 3], hit: Option<bool>| Candidate { sample: 0, detection: det.clone(), scene_from_wrist: dexfarm::math::Pose::identity(), probs: Some(probs), observed_collides: hit };
+    let det = dexfarm::detect::Detection {
+        grasp: g,
+        map_fingers: dexfarm::labels::FingerSet::EMPTY,
+        ignored_fingers: dexfarm::labels::FingerSet::EMPTY,
+        coverage_rms_m: 0.0,
+        map_iou: 0.0,
+        cost: 0.0,
+        start: 0,
+    };
+    let cand = |probs: [f32; 3], hit: Option<bool>| Candidate {
+        sample: 0,
+        detection: det.clone(),
+        scene_from_wrist: dexfarm::math::Pose::identity(),
+        probs: Some(probs),
+        observed_collides: hit,
+    };
     let pick = |c: &[Candidate]| choose(c, Select::Evaluator, 0).expect("chooses");
-    let three = |a, b, c| vec![cand([0.1, 0.1, 0.8], a), cand([0.2, 0.5, 0.3], b), cand([0.6, 0.1, 0.3], c)];
-    assert_eq!(pick(&three(Some(true), Some(false), Some(false))), Some(1), "the evaluator's positive hits what is seen: its best non-collision among the clear ones");
-    assert_eq!(pick(&three(None, None, None)), Some(0), "alone: the evaluator's positive");
-    assert_eq!(pick(&three(Some(true), Some(true), Some(true))), Some(0), "every one hits: the evaluator decides among all");
-    assert_eq!(pick(&three(Some(true), Some(true), Some(false))), Some(2), "only one is clear");
+    let three = |a, b, c| {
+        vec![
+            cand([0.1, 0.1, 0.8], a),
+            cand([0.2, 0.5, 0.3], b),
+            cand([0.6, 0.1, 0.3], c),
+        ]
+    };
+    assert_eq!(
+        pick(&three(Some(true), Some(false), Some(false))),
+        Some(1),
+        "the evaluator's positive hits what is seen: its best non-collision among the clear ones"
+    );
+    assert_eq!(
+        pick(&three(None, None, None)),
+        Some(0),
+        "alone: the evaluator's positive"
+    );
+    assert_eq!(
+        pick(&three(Some(true), Some(true), Some(true))),
+        Some(0),
+        "every one hits: the evaluator decides among all"
+    );
+    assert_eq!(
+        pick(&three(Some(true), Some(true), Some(false))),
+        Some(2),
+        "only one is clear"
+    );
 }

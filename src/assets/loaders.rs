@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use crate::geometry::mesh::{Mesh, Part};
 use crate::geometry::primitives::{box_mesh, capsule, cylinder, superquadric};
-use crate::math::{pose_from_xyz_rpy, Pose, P3, V3};
+use crate::math::{P3, Pose, V3, pose_from_xyz_rpy};
 
 /// A file could not be read as a mesh. Displays as `reason: path`.
 #[derive(Debug, Clone, thiserror::Error)]
@@ -27,7 +27,10 @@ pub struct LoadError {
 impl LoadError {
     /// A load error for `path`.
     pub fn new(path: &Path, reason: impl Into<String>) -> Self {
-        Self { path: path.to_path_buf(), reason: reason.into() }
+        Self {
+            path: path.to_path_buf(),
+            reason: reason.into(),
+        }
     }
 }
 
@@ -60,20 +63,37 @@ pub fn load_mesh_file(path: &Path) -> Result<Mesh, LoadError> {
         Some(MeshFormat::Obj) => load_obj(path),
         Some(MeshFormat::Stl) => load_stl(path),
         Some(MeshFormat::Ply) => load_ply(path),
-        None => Err(LoadError::new(path, "unsupported mesh format (expected .obj, .stl or .ply)")),
+        None => Err(LoadError::new(
+            path,
+            "unsupported mesh format (expected .obj, .stl or .ply)",
+        )),
     }
 }
 
 /// Load an OBJ file; all objects/groups are merged, polygons triangulated.
 pub fn load_obj(path: &Path) -> Result<Mesh, LoadError> {
-    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_lines: true, ignore_points: true, ..Default::default() };
-    let (models, _materials) = tobj::load_obj(path, &opts).map_err(|e| LoadError::new(path, format!("OBJ parse error ({e})")))?;
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_lines: true,
+        ignore_points: true,
+        ..Default::default()
+    };
+    let (models, _materials) =
+        tobj::load_obj(path, &opts).map_err(|e| LoadError::new(path, format!("OBJ parse error ({e})")))?;
     let mut mesh = Mesh::default();
     for m in &models {
-        let part = Part::ALL.iter().copied().find(|p| *p != Part::Unknown && p.name() == m.name).unwrap_or(Part::Unknown);
+        let part = Part::ALL
+            .iter()
+            .copied()
+            .find(|p| *p != Part::Unknown && p.name() == m.name)
+            .unwrap_or(Part::Unknown);
         let pos = &m.mesh.positions;
         let off = mesh.vertices.len() as u32;
-        mesh.vertices.extend(pos.chunks_exact(3).map(|c| P3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]))));
+        mesh.vertices.extend(
+            pos.chunks_exact(3)
+                .map(|c| P3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]))),
+        );
         for t in m.mesh.indices.chunks_exact(3) {
             mesh.triangles.push([t[0] + off, t[1] + off, t[2] + off]);
             mesh.parts.push(part);
@@ -86,14 +106,31 @@ pub fn load_obj(path: &Path) -> Result<Mesh, LoadError> {
 /// or per connected component for STL/PLY (and for an OBJ with a single group).
 pub fn load_pieces(path: &Path) -> Result<Vec<Mesh>, LoadError> {
     if MeshFormat::from_path(path) == Some(MeshFormat::Obj) {
-        let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_lines: true, ignore_points: true, ..Default::default() };
-        let (models, _) = tobj::load_obj(path, &opts).map_err(|e| LoadError::new(path, format!("OBJ parse error ({e})")))?;
+        let opts = tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ignore_lines: true,
+            ignore_points: true,
+            ..Default::default()
+        };
+        let (models, _) = tobj::load_obj(path, &opts)
+            .map_err(|e| LoadError::new(path, format!("OBJ parse error ({e})")))?;
         if models.len() > 1 {
             return Ok(models
                 .iter()
                 .map(|m| {
-                    let v = m.mesh.positions.chunks_exact(3).map(|c| P3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]))).collect();
-                    let t = m.mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+                    let v = m
+                        .mesh
+                        .positions
+                        .chunks_exact(3)
+                        .map(|c| P3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2])))
+                        .collect();
+                    let t = m
+                        .mesh
+                        .indices
+                        .chunks_exact(3)
+                        .map(|t| [t[0], t[1], t[2]])
+                        .collect();
                     Mesh::new(v, t, Part::Unknown)
                 })
                 .filter(|m| !m.triangles.is_empty())
@@ -112,8 +149,16 @@ pub fn load_pieces(path: &Path) -> Result<Vec<Mesh>, LoadError> {
 pub fn load_stl(path: &Path) -> Result<Mesh, LoadError> {
     let mut f = std::fs::File::open(path).map_err(|e| LoadError::new(path, format!("cannot open ({e})")))?;
     let stl = stl_io::read_stl(&mut f).map_err(|e| LoadError::new(path, format!("STL parse error ({e})")))?;
-    let vertices = stl.vertices.iter().map(|v| P3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2]))).collect();
-    let triangles = stl.faces.iter().map(|f| [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32]).collect();
+    let vertices = stl
+        .vertices
+        .iter()
+        .map(|v| P3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2])))
+        .collect();
+    let triangles = stl
+        .faces
+        .iter()
+        .map(|f| [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32])
+        .collect();
     Ok(Mesh::new(vertices, triangles, Part::Unknown))
 }
 
@@ -123,7 +168,9 @@ pub fn load_ply(path: &Path) -> Result<Mesh, LoadError> {
     use ply_rs_bw::ply::Property;
     let mut f = std::fs::File::open(path).map_err(|e| LoadError::new(path, format!("cannot open ({e})")))?;
     let parser = ply_rs_bw::parser::Parser::<ply_rs_bw::ply::DefaultElement>::new();
-    let ply = parser.read_ply(&mut f).map_err(|e| LoadError::new(path, format!("PLY parse error ({e})")))?;
+    let ply = parser
+        .read_ply(&mut f)
+        .map_err(|e| LoadError::new(path, format!("PLY parse error ({e})")))?;
     let scalar = |p: &Property| -> Option<f64> {
         Some(match p {
             Property::Float(v) => f64::from(*v),
@@ -148,22 +195,40 @@ pub fn load_ply(path: &Path) -> Result<Mesh, LoadError> {
             _ => return None,
         })
     };
-    let verts = ply.payload.get("vertex").ok_or_else(|| LoadError::new(path, "PLY has no element 'vertex'"))?;
+    let verts = ply
+        .payload
+        .get("vertex")
+        .ok_or_else(|| LoadError::new(path, "PLY has no element 'vertex'"))?;
     let mut vertices = Vec::with_capacity(verts.len());
     for (i, v) in verts.iter().enumerate() {
-        let c = |k: &str| v.get(k).and_then(scalar).ok_or_else(|| LoadError::new(path, format!("PLY vertex {i} lacks a numeric property '{k}'")));
+        let c = |k: &str| {
+            v.get(k)
+                .and_then(scalar)
+                .ok_or_else(|| LoadError::new(path, format!("PLY vertex {i} lacks a numeric property '{k}'")))
+        };
         vertices.push(P3::new(c("x")?, c("y")?, c("z")?));
     }
-    let faces = ply.payload.get("face").ok_or_else(|| LoadError::new(path, "PLY has no element 'face'"))?;
+    let faces = ply
+        .payload
+        .get("face")
+        .ok_or_else(|| LoadError::new(path, "PLY has no element 'face'"))?;
     let mut triangles = Vec::with_capacity(faces.len());
     for (i, fc) in faces.iter().enumerate() {
         let idx = fc
             .get("vertex_indices")
             .or_else(|| fc.get("vertex_index"))
             .and_then(list)
-            .ok_or_else(|| LoadError::new(path, format!("PLY face {i} lacks a list property 'vertex_indices'")))?;
+            .ok_or_else(|| {
+                LoadError::new(
+                    path,
+                    format!("PLY face {i} lacks a list property 'vertex_indices'"),
+                )
+            })?;
         if idx.len() < 3 || idx.iter().any(|&x| x < 0 || x > i64::from(u32::MAX)) {
-            return Err(LoadError::new(path, format!("PLY face {i} has bad vertex indices {idx:?}")));
+            return Err(LoadError::new(
+                path,
+                format!("PLY face {i} has bad vertex indices {idx:?}"),
+            ));
         }
         for k in 1..idx.len() - 1 {
             triangles.push([idx[0] as u32, idx[k] as u32, idx[k + 1] as u32]);
@@ -186,16 +251,24 @@ pub struct UrdfObject {
 /// zero joint positions. Mesh file names are resolved relative to the URDF's folder
 /// (`package://pkg/` prefixes are stripped to a relative path).
 pub fn load_urdf_object(path: &Path) -> Result<UrdfObject, LoadError> {
-    let text = std::fs::read_to_string(path).map_err(|e| LoadError::new(path, format!("cannot read ({e})")))?;
-    let robot = urdf_rs::read_from_string(&text).map_err(|e| LoadError::new(path, format!("URDF parse error ({e})")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| LoadError::new(path, format!("cannot read ({e})")))?;
+    let robot = urdf_rs::read_from_string(&text)
+        .map_err(|e| LoadError::new(path, format!("URDF parse error ({e})")))?;
     if robot.links.is_empty() {
         return Err(LoadError::new(path, "URDF has no <link>"));
     }
     let dir = path.parent().unwrap_or(Path::new("."));
     // link poses at q = 0 (root: the link that is nobody's child)
-    let children: HashMap<&str, &urdf_rs::Joint> = robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+    let children: HashMap<&str, &urdf_rs::Joint> =
+        robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
     let mut pose_cache: HashMap<String, Pose> = HashMap::new();
-    fn link_pose<'a>(name: &'a str, children: &HashMap<&str, &'a urdf_rs::Joint>, cache: &mut HashMap<String, Pose>, depth: usize) -> Option<Pose> {
+    fn link_pose<'a>(
+        name: &'a str,
+        children: &HashMap<&str, &'a urdf_rs::Joint>,
+        cache: &mut HashMap<String, Pose>,
+        depth: usize,
+    ) -> Option<Pose> {
         if let Some(p) = cache.get(name) {
             return Some(*p);
         }
@@ -204,7 +277,10 @@ pub fn load_urdf_object(path: &Path) -> Result<UrdfObject, LoadError> {
         }
         let p = match children.get(name) {
             None => Pose::identity(),
-            Some(j) => link_pose(&j.parent.link, children, cache, depth + 1)? * pose_from_xyz_rpy(*j.origin.xyz, *j.origin.rpy),
+            Some(j) => {
+                link_pose(&j.parent.link, children, cache, depth + 1)?
+                    * pose_from_xyz_rpy(*j.origin.xyz, *j.origin.rpy)
+            }
         };
         cache.insert(name.to_string(), p);
         Some(p)
@@ -226,7 +302,13 @@ pub fn load_urdf_object(path: &Path) -> Result<UrdfObject, LoadError> {
                 urdf_rs::Geometry::Mesh { filename, scale } => {
                     let p = resolve_urdf_path(filename, dir);
                     if !p.exists() {
-                        return Err(LoadError::new(path, format!("<mesh filename=\"{filename}\"> does not exist (looked for {})", p.display())));
+                        return Err(LoadError::new(
+                            path,
+                            format!(
+                                "<mesh filename=\"{filename}\"> does not exist (looked for {})",
+                                p.display()
+                            ),
+                        ));
                     }
                     let mut pieces = load_pieces(&p)?;
                     if let Some(s) = scale {
@@ -249,7 +331,10 @@ pub fn load_urdf_object(path: &Path) -> Result<UrdfObject, LoadError> {
     }
     if surface.triangles.is_empty() {
         if collision.is_empty() {
-            return Err(LoadError::new(path, "URDF has no <visual> or <collision> geometry"));
+            return Err(LoadError::new(
+                path,
+                "URDF has no <visual> or <collision> geometry",
+            ));
         }
         for c in &collision {
             surface.append(c);
@@ -272,7 +357,11 @@ pub fn resolve_urdf_path(filename: &str, dir: &Path) -> PathBuf {
         return dir.join("..").join(sub);
     }
     let p = Path::new(f);
-    if p.is_absolute() { p.to_path_buf() } else { dir.join(p) }
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        dir.join(p)
+    }
 }
 
 /// Triangle mesh of a URDF geometry element (in its own frame).
@@ -281,11 +370,24 @@ pub fn geometry_mesh(g: &urdf_rs::Geometry, dir: &Path, urdf_path: &Path) -> Res
         urdf_rs::Geometry::Box { size } => box_mesh(V3::new(size[0], size[1], size[2]), Part::Unknown),
         urdf_rs::Geometry::Cylinder { radius, length } => cylinder(*radius, length / 2.0, Part::Unknown, 32),
         urdf_rs::Geometry::Capsule { radius, length } => capsule(*radius, length / 2.0, Part::Unknown, 24),
-        urdf_rs::Geometry::Sphere { radius } => superquadric(V3::new(*radius, *radius, *radius), 1.0, 1.0, Part::Unknown, 16, 24),
+        urdf_rs::Geometry::Sphere { radius } => superquadric(
+            V3::new(*radius, *radius, *radius),
+            1.0,
+            1.0,
+            Part::Unknown,
+            16,
+            24,
+        ),
         urdf_rs::Geometry::Mesh { filename, scale } => {
             let p = resolve_urdf_path(filename, dir);
             if !p.exists() {
-                return Err(LoadError::new(urdf_path, format!("<mesh filename=\"{filename}\"> does not exist (looked for {})", p.display())));
+                return Err(LoadError::new(
+                    urdf_path,
+                    format!(
+                        "<mesh filename=\"{filename}\"> does not exist (looked for {})",
+                        p.display()
+                    ),
+                ));
             }
             let mut m = load_mesh_file(&p)?;
             if let Some(s) = scale {
@@ -313,7 +415,13 @@ fn apply_scale(m: &mut Mesh, s: [f64; 3]) {
 /// Files named by `filename="…"` attributes of a URDF (resolved), to tell mesh folders that
 /// belong to a URDF from object folders.
 pub fn urdf_referenced_files(urdf: &Path) -> Vec<PathBuf> {
-    let Ok(text) = std::fs::read_to_string(urdf) else { return Vec::new() };
+    let Ok(text) = std::fs::read_to_string(urdf) else {
+        return Vec::new();
+    };
     let dir = urdf.parent().unwrap_or(Path::new("."));
-    text.split("filename=\"").skip(1).filter_map(|r| r.split('"').next()).map(|f| resolve_urdf_path(f, dir)).collect()
+    text.split("filename=\"")
+        .skip(1)
+        .filter_map(|r| r.split('"').next())
+        .map(|f| resolve_urdf_path(f, dir))
+        .collect()
 }

@@ -3,6 +3,10 @@ pub mod loaders;
 pub mod object_db;
 pub mod procedural;
 
-pub use loaders::{load_mesh_file, LoadError, MeshFormat};
-pub use object_db::{discover, prepare, prepare_all, prepare_cached, ItemFailure, Layout, MeshUnits, ObjectDbSettings, ObjectEntry, ObjectSet, ObjectSource, PrepCache, PrepError, PreparedObject, PREPARATION_VERSION};
-pub use procedural::{Category, Recipe, CATEGORIES};
+pub use loaders::{LoadError, MeshFormat, load_mesh_file};
+pub use object_db::{
+    ItemFailure, Layout, MeshUnits, ObjectDbSettings, ObjectEntry, ObjectSet, ObjectSource,
+    PREPARATION_VERSION, PrepCache, PrepError, PreparedObject, discover, prepare, prepare_all,
+    prepare_cached,
+};
+pub use procedural::{CATEGORIES, Category, Recipe};

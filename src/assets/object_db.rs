@@ -26,12 +26,14 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::assets::loaders::{load_mesh_file, load_pieces, load_urdf_object, urdf_referenced_files, LoadError, MeshFormat};
+use crate::assets::loaders::{
+    LoadError, MeshFormat, load_mesh_file, load_pieces, load_urdf_object, urdf_referenced_files,
+};
 use crate::assets::procedural::{self, Category, Recipe};
 use crate::geometry::mesh::{Aabb, MassProps, Mesh, MeshError, Part, SizeLimits, Topology};
 use crate::geometry::sampling::{farthest_point_sampling, sample_surface};
-use crate::math::{to_glam, Pose, Translation3, P3, V3};
-use crate::rng::{fnv1a64, stream, Stage};
+use crate::math::{P3, Pose, Translation3, V3, to_glam};
+use crate::rng::{Stage, fnv1a64, stream};
 
 /// Bump when preparation changes its output, so old cache entries are not reused.
 pub const PREPARATION_VERSION: u32 = 2;
@@ -269,40 +271,64 @@ pub struct PreparedObject {
 }
 
 fn source_name(p: &Path) -> String {
-    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "object".into())
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "object".into())
 }
 
 fn is_collision_name(p: &Path) -> bool {
-    let n = p.file_name().map(|s| s.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    let n = p
+        .file_name()
+        .map(|s| s.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
     n.contains("collision") || n.contains("vhacd") || n.contains("coacd") || n.contains("decomposed")
 }
 
 fn sorted_dir(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
     v.sort();
     Ok(v)
 }
 
 fn is_hidden(p: &Path) -> bool {
-    p.file_name().map(|n| n.to_string_lossy().starts_with('.')).unwrap_or(false)
+    p.file_name()
+        .map(|n| n.to_string_lossy().starts_with('.'))
+        .unwrap_or(false)
 }
 
 /// Recognise one folder entry; `Ok(None)` for files that are not objects (textures, notes).
 fn recognise(path: &Path) -> Result<Option<(String, String, ObjectSource)>, String> {
-    let file = |p: &Path, collision: Option<PathBuf>, layout: Layout| ObjectSource::File { path: p.to_path_buf(), collision, layout };
+    let file = |p: &Path, collision: Option<PathBuf>, layout: Layout| ObjectSource::File {
+        path: p.to_path_buf(),
+        collision,
+        layout,
+    };
     if path.is_file() {
         if MeshFormat::from_path(path).is_some() {
-            return Ok(Some((source_name(path), "mesh".into(), file(path, None, Layout::MeshFile))));
+            return Ok(Some((
+                source_name(path),
+                "mesh".into(),
+                file(path, None, Layout::MeshFile),
+            )));
         }
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
-            return Ok(Some((source_name(path), "urdf".into(), file(path, None, Layout::Urdf))));
+            return Ok(Some((
+                source_name(path),
+                "urdf".into(),
+                file(path, None, Layout::Urdf),
+            )));
         }
         return Ok(None);
     }
     if !path.is_dir() {
         return Ok(None);
     }
-    let name = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     for sub in ["google_16k/textured.obj", "poisson/textured.obj"] {
         let p = path.join(sub);
         if p.is_file() {
@@ -311,13 +337,23 @@ fn recognise(path: &Path) -> Result<Option<(String, String, ObjectSource)>, Stri
     }
     let coacd = path.join("coacd/decomposed.obj");
     if coacd.is_file() {
-        return Ok(Some((name, "dexgraspnet".into(), file(&coacd, Some(coacd.clone()), Layout::DexGraspNet))));
+        return Ok(Some((
+            name,
+            "dexgraspnet".into(),
+            file(&coacd, Some(coacd.clone()), Layout::DexGraspNet),
+        )));
     }
     let entries = sorted_dir(path).map_err(|e| format!("cannot list folder ({e})"))?;
-    if let Some(u) = entries.iter().find(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf"))) {
+    if let Some(u) = entries
+        .iter()
+        .find(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")))
+    {
         return Ok(Some((name, "ycb".into(), file(u, None, Layout::Urdf))));
     }
-    let meshes: Vec<&PathBuf> = entries.iter().filter(|p| p.is_file() && MeshFormat::from_path(p).is_some()).collect();
+    let meshes: Vec<&PathBuf> = entries
+        .iter()
+        .filter(|p| p.is_file() && MeshFormat::from_path(p).is_some())
+        .collect();
     let surface = meshes.iter().find(|p| !is_collision_name(p));
     let collision = meshes.iter().find(|p| is_collision_name(p)).map(|p| (*p).clone());
     match surface {
@@ -348,25 +384,49 @@ pub fn discover(settings: &ObjectDbSettings) -> (Vec<ObjectEntry>, Vec<ItemFailu
         let list = match sorted_dir(dir) {
             Ok(l) => l,
             Err(e) => {
-                failures.push(ItemFailure { item: dir.display().to_string(), stage: "discover".into(), reason: format!("cannot list object folder ({e}): {}", dir.display()) });
+                failures.push(ItemFailure {
+                    item: dir.display().to_string(),
+                    stage: "discover".into(),
+                    reason: format!("cannot list object folder ({e}): {}", dir.display()),
+                });
                 continue;
             }
         };
         let mut found = Vec::new();
         // folders that hold a sibling URDF's meshes are part of that object, not objects
-        let referenced: Vec<PathBuf> = list.iter().filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf"))).flat_map(|u| urdf_referenced_files(u)).collect();
-        let owned_by_urdf = |dirp: &Path| referenced.iter().any(|f| f.starts_with(dirp) || f.canonicalize().ok().zip(dirp.canonicalize().ok()).is_some_and(|(f, d)| f.starts_with(d)));
+        let referenced: Vec<PathBuf> = list
+            .iter()
+            .filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")))
+            .flat_map(|u| urdf_referenced_files(u))
+            .collect();
+        let owned_by_urdf = |dirp: &Path| {
+            referenced.iter().any(|f| {
+                f.starts_with(dirp)
+                    || f.canonicalize()
+                        .ok()
+                        .zip(dirp.canonicalize().ok())
+                        .is_some_and(|(f, d)| f.starts_with(d))
+            })
+        };
         for p in list.into_iter().filter(|p| !is_hidden(p)) {
             if p.is_dir() && owned_by_urdf(&p) {
                 continue;
             }
             if p.file_name().is_some_and(|n| n == "meshdata") && p.is_dir() {
                 // DexGraspNet: DIR/meshdata/CODE/coacd/decomposed.obj
-                for code in sorted_dir(&p).unwrap_or_default().into_iter().filter(|p| !is_hidden(p)) {
+                for code in sorted_dir(&p)
+                    .unwrap_or_default()
+                    .into_iter()
+                    .filter(|p| !is_hidden(p))
+                {
                     match recognise(&code) {
                         Ok(Some(x)) => found.push(x),
                         Ok(None) => {}
-                        Err(reason) => failures.push(ItemFailure { item: code.display().to_string(), stage: "discover".into(), reason: format!("{reason}: {}", code.display()) }),
+                        Err(reason) => failures.push(ItemFailure {
+                            item: code.display().to_string(),
+                            stage: "discover".into(),
+                            reason: format!("{reason}: {}", code.display()),
+                        }),
                     }
                 }
                 continue;
@@ -374,13 +434,26 @@ pub fn discover(settings: &ObjectDbSettings) -> (Vec<ObjectEntry>, Vec<ItemFailu
             match recognise(&p) {
                 Ok(Some(x)) => found.push(x),
                 Ok(None) => {}
-                Err(reason) => failures.push(ItemFailure { item: p.display().to_string(), stage: "discover".into(), reason: format!("{reason}: {}", p.display()) }),
+                Err(reason) => failures.push(ItemFailure {
+                    item: p.display().to_string(),
+                    stage: "discover".into(),
+                    reason: format!("{reason}: {}", p.display()),
+                }),
             }
         }
         for (name, category, source) in found {
             for &s in &settings.scales {
-                let n = if settings.scales.len() > 1 { format!("{name}@{s}") } else { name.clone() };
-                entries.push(ObjectEntry { name: n, category: category.clone(), source: source.clone(), scale: s });
+                let n = if settings.scales.len() > 1 {
+                    format!("{name}@{s}")
+                } else {
+                    name.clone()
+                };
+                entries.push(ObjectEntry {
+                    name: n,
+                    category: category.clone(),
+                    source: source.clone(),
+                    scale: s,
+                });
             }
         }
     }
@@ -404,7 +477,8 @@ pub fn content_key(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<S
     match &entry.source {
         ObjectSource::Procedural(r) => h.update(r.describe().as_bytes()),
         ObjectSource::File { path, collision, .. } => {
-            let bytes = std::fs::read(path).map_err(|e| LoadError::new(path, format!("cannot read ({e})")))?;
+            let bytes =
+                std::fs::read(path).map_err(|e| LoadError::new(path, format!("cannot read ({e})")))?;
             h.update(&bytes);
             if let Some(c) = collision {
                 h.update(std::fs::read(c).map_err(|e| LoadError::new(c, format!("cannot read ({e})")))?);
@@ -415,7 +489,15 @@ pub fn content_key(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<S
     let s = settings;
     let knobs = format!(
         "{:?}|{}|{}|{}|{}|{}|{}|{}|{}",
-        s.size_limits, s.density_kg_m3, s.weld_tolerance_m, s.vhacd_resolution, s.vhacd_concavity, s.vhacd_max_hulls, s.cloud_points, s.cloud_oversample, s.seed
+        s.size_limits,
+        s.density_kg_m3,
+        s.weld_tolerance_m,
+        s.vhacd_resolution,
+        s.vhacd_concavity,
+        s.vhacd_max_hulls,
+        s.cloud_points,
+        s.cloud_oversample,
+        s.seed
     );
     h.update(knobs.as_bytes());
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
@@ -429,10 +511,17 @@ fn source_path(entry: &ObjectEntry) -> PathBuf {
 }
 
 /// Load the raw surface (source frame, metres, scaled) and optional precomputed convex pieces.
-fn load_source(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<(Mesh, Option<Vec<Mesh>>), LoadError> {
+fn load_source(
+    entry: &ObjectEntry,
+    settings: &ObjectDbSettings,
+) -> Result<(Mesh, Option<Vec<Mesh>>), LoadError> {
     let (mut surface, mut collision) = match &entry.source {
         ObjectSource::Procedural(r) => (procedural::build(r), None),
-        ObjectSource::File { path, collision, layout } => {
+        ObjectSource::File {
+            path,
+            collision,
+            layout,
+        } => {
             if *layout == Layout::Urdf {
                 let u = load_urdf_object(path)?;
                 (u.surface, u.collision)
@@ -469,14 +558,21 @@ fn hull(points: &[P3]) -> Option<ConvexPart> {
     if t.len() < 4 {
         return None;
     }
-    Some(ConvexPart { vertices: v.into_iter().map(crate::math::from_glam).collect(), triangles: t })
+    Some(ConvexPart {
+        vertices: v.into_iter().map(crate::math::from_glam).collect(),
+        triangles: t,
+    })
 }
 
 /// A watertight mesh whose volume is at least this fraction of its convex hull's is treated as
 /// convex (one part).
 pub const CONVEX_VOLUME_RATIO: f64 = 0.97;
 
-fn convex_decomposition(mesh: &Mesh, pieces: Option<&[Mesh]>, settings: &ObjectDbSettings) -> Vec<ConvexPart> {
+fn convex_decomposition(
+    mesh: &Mesh,
+    pieces: Option<&[Mesh]>,
+    settings: &ObjectDbSettings,
+) -> Vec<ConvexPart> {
     if let Some(pieces) = pieces {
         // precomputed pieces (CoACD / V-HACD files): one hull each
         return pieces.iter().filter_map(|p| hull(&p.vertices)).collect();
@@ -484,7 +580,12 @@ fn convex_decomposition(mesh: &Mesh, pieces: Option<&[Mesh]>, settings: &ObjectD
     // a convex object (a box, a can, a fruit without stem) is its own hull: one part, not the
     // handful of slivers V-HACD would cut it into (fewer parts, faster and steadier dynamics)
     if let Some(h) = hull(&mesh.vertices) {
-        let hull_volume = Mesh::new(h.vertices.clone(), h.triangles.clone(), crate::geometry::mesh::Part::Unknown).signed_volume();
+        let hull_volume = Mesh::new(
+            h.vertices.clone(),
+            h.triangles.clone(),
+            crate::geometry::mesh::Part::Unknown,
+        )
+        .signed_volume();
         let volume = mesh.signed_volume();
         if mesh.topology().watertight() && volume > 0.0 && volume >= CONVEX_VOLUME_RATIO * hull_volume {
             return vec![h];
@@ -508,7 +609,11 @@ fn convex_decomposition(mesh: &Mesh, pieces: Option<&[Mesh]>, settings: &ObjectD
 /// component of the mesh, then farthest-point sampling down to `settings.cloud_points`.
 fn canonical_cloud(mesh: &Mesh, key: &str, settings: &ObjectDbSettings) -> ObjectCloud {
     let mut rng = stream(settings.seed, Stage::ObjectCloud, fnv1a64(key.as_bytes()));
-    let dense = sample_surface(mesh, settings.cloud_points * settings.cloud_oversample.max(1), &mut rng);
+    let dense = sample_surface(
+        mesh,
+        settings.cloud_points * settings.cloud_oversample.max(1),
+        &mut rng,
+    );
     let (comp, ncomp) = mesh.components();
     let dense = if ncomp > 1 {
         // containment tests against every other closed component (parry, oriented trimesh)
@@ -519,7 +624,12 @@ fn canonical_cloud(mesh: &Mesh, key: &str, settings: &ObjectDbSettings) -> Objec
                     return None;
                 }
                 let v: Vec<_> = cm.vertices.iter().map(to_glam).collect();
-                let tm = parry3d_f64::shape::TriMesh::with_flags(v, cm.triangles.clone(), parry3d_f64::shape::TriMeshFlags::ORIENTED).ok()?;
+                let tm = parry3d_f64::shape::TriMesh::with_flags(
+                    v,
+                    cm.triangles.clone(),
+                    parry3d_f64::shape::TriMeshFlags::ORIENTED,
+                )
+                .ok()?;
                 Some((cm.aabb(), tm))
             })
             .collect();
@@ -529,7 +639,10 @@ fn canonical_cloud(mesh: &Mesh, key: &str, settings: &ObjectDbSettings) -> Objec
             .filter(|s| {
                 let own = comp[s.face as usize] as usize;
                 !shapes.iter().enumerate().any(|(c, sh)| {
-                    c != own && sh.as_ref().is_some_and(|(bb, tm)| bb.contains(&s.p, 0.0) && tm.contains_local_point(to_glam(&s.p)))
+                    c != own
+                        && sh.as_ref().is_some_and(|(bb, tm)| {
+                            bb.contains(&s.p, 0.0) && tm.contains_local_point(to_glam(&s.p))
+                        })
                 })
             })
             .collect()
@@ -550,10 +663,22 @@ pub fn prepare(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<Prepa
     let key = content_key(entry, settings)?;
     let path = source_path(entry);
     let (mut mesh, collision) = load_source(entry, settings)?;
-    let mut repairs = RepairStats { input_vertices: mesh.vertices.len(), input_triangles: mesh.triangles.len(), ..Default::default() };
-    mesh.validate(&settings.size_limits).map_err(|source| PrepError::Invalid { source, path: path.clone() })?;
+    let mut repairs = RepairStats {
+        input_vertices: mesh.vertices.len(),
+        input_triangles: mesh.triangles.len(),
+        ..Default::default()
+    };
+    mesh.validate(&settings.size_limits)
+        .map_err(|source| PrepError::Invalid {
+            source,
+            path: path.clone(),
+        })?;
     repairs.removed_triangles = mesh.weld(settings.weld_tolerance_m);
-    mesh.validate(&settings.size_limits).map_err(|source| PrepError::Invalid { source, path: path.clone() })?;
+    mesh.validate(&settings.size_limits)
+        .map_err(|source| PrepError::Invalid {
+            source,
+            path: path.clone(),
+        })?;
     repairs.flipped_triangles = mesh.repair_orientation();
     let topology = mesh.topology();
     let watertight = topology.watertight();
@@ -582,7 +707,19 @@ pub fn prepare(entry: &ObjectEntry, settings: &ObjectDbSettings) -> Result<Prepa
     mass.volume_m3 = mass.mass_kg / settings.density_kg_m3;
     let cloud = canonical_cloud(&mesh, &key, settings);
     let aabb = mesh.aabb();
-    Ok(PreparedObject { entry: entry.clone(), key, object_from_source, mesh, topology, watertight, repairs, convex_parts, mass, aabb, cloud })
+    Ok(PreparedObject {
+        entry: entry.clone(),
+        key,
+        object_from_source,
+        mesh,
+        topology,
+        watertight,
+        repairs,
+        convex_parts,
+        mass,
+        aabb,
+        cloud,
+    })
 }
 
 /// An on-disk cache of prepared objects: `DIR/<key>.bin` (postcard), written atomically.
@@ -620,7 +757,11 @@ impl PrepCache {
 
 /// Prepare one object through the cache: returns the object and whether it came from the cache.
 /// A cache that cannot be written only costs time later, so write errors are ignored.
-pub fn prepare_cached(entry: &ObjectEntry, settings: &ObjectDbSettings, cache: Option<&PrepCache>) -> Result<(PreparedObject, bool), PrepError> {
+pub fn prepare_cached(
+    entry: &ObjectEntry,
+    settings: &ObjectDbSettings,
+    cache: Option<&PrepCache>,
+) -> Result<(PreparedObject, bool), PrepError> {
     if let Some(c) = cache {
         if let Some(mut o) = c.get(&content_key(entry, settings)?) {
             // the cache holds content: two objects of the same bytes share it, each keeps its name
@@ -648,7 +789,11 @@ pub struct ObjectSet {
 
 /// Discover and prepare the database in parallel (rayon), using `cache` when given.
 /// Output order is the discovery order whatever the thread count.
-pub fn prepare_all(settings: &ObjectDbSettings, cache: Option<&PrepCache>, progress: &(dyn Fn() + Sync)) -> ObjectSet {
+pub fn prepare_all(
+    settings: &ObjectDbSettings,
+    cache: Option<&PrepCache>,
+    progress: &(dyn Fn() + Sync),
+) -> ObjectSet {
     let (entries, mut failures) = discover(settings);
     let results: Vec<(Result<PreparedObject, PrepError>, bool)> = entries
         .par_iter()
@@ -668,7 +813,11 @@ pub fn prepare_all(settings: &ObjectDbSettings, cache: Option<&PrepCache>, progr
                 set.cache_hits += usize::from(hit);
                 set.objects.push(Arc::new(o));
             }
-            Err(err) => failures.push(ItemFailure { item: e.name.clone(), stage: "prepare".into(), reason: err.to_string() }),
+            Err(err) => failures.push(ItemFailure {
+                item: e.name.clone(),
+                stage: "prepare".into(),
+                reason: err.to_string(),
+            }),
         }
     }
     set.failures = failures;

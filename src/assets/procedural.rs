@@ -14,9 +14,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::geometry::mesh::{Mesh, Part};
 use crate::geometry::primitives::{box_mesh, lathe, superquadric, tube};
-use crate::math::{pose_from_xyz_rpy, P3, V3};
-use crate::rng::{stream, RngExt, Stage, StreamRng};
 use crate::math::Portable as _;
+use crate::math::{P3, V3, pose_from_xyz_rpy};
+use crate::rng::{RngExt, Stage, StreamRng, stream};
 
 /// The built-in categories, in their fixed order (the order is part of the seed derivation).
 pub const CATEGORIES: [Category; 13] = [
@@ -112,7 +112,12 @@ pub struct Recipe {
 impl Recipe {
     /// A human-readable description, e.g. `procedural:mug#3@seed=0`.
     pub fn describe(&self) -> String {
-        format!("procedural:{}#{}@seed={}", self.category.name(), self.instance, self.seed)
+        format!(
+            "procedural:{}#{}@seed={}",
+            self.category.name(),
+            self.instance,
+            self.seed
+        )
     }
 }
 
@@ -140,7 +145,14 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let (rad, h) = (u(r, 0.026, 0.042), u(r, 0.06, 0.14));
             let rim = 0.003;
             lathe(
-                &[(0.0, 0.0), (rad - rim, 0.0), (rad, rim), (rad, h - rim), (rad - rim, h), (0.0, h)],
+                &[
+                    (0.0, 0.0),
+                    (rad - rim, 0.0),
+                    (rad, rim),
+                    (rad, h - rim),
+                    (rad - rim, h),
+                    (0.0, h),
+                ],
                 &[Part::Body, Part::Body, Part::Body, Part::Lid, Part::Lid],
                 SEG,
             )
@@ -168,7 +180,18 @@ pub fn build(recipe: &Recipe) -> Mesh {
                     (cap_r - 0.002, h),
                     (0.0, h),
                 ],
-                &[Part::Body, Part::Body, Part::Body, Part::Body, Part::Neck, Part::Neck, Part::Lid, Part::Lid, Part::Lid, Part::Lid],
+                &[
+                    Part::Body,
+                    Part::Body,
+                    Part::Body,
+                    Part::Body,
+                    Part::Neck,
+                    Part::Neck,
+                    Part::Lid,
+                    Part::Lid,
+                    Part::Lid,
+                    Part::Lid,
+                ],
                 SEG,
             )
         }
@@ -214,16 +237,29 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let rad = u(r, 0.09, 0.13);
             let h = u(r, 0.015, 0.025);
             let flat = rad * u(r, 0.55, 0.7);
-            cavity_vessel(&[(flat, 0.0), (flat + (rad - flat) * 0.6, h * 0.6), (rad, h)], 0.003, 0.004, Part::Body)
+            cavity_vessel(
+                &[(flat, 0.0), (flat + (rad - flat) * 0.6, h * 0.6), (rad, h)],
+                0.003,
+                0.004,
+                Part::Body,
+            )
         }
         Category::Fruit => {
             let base = u(r, 0.03, 0.05);
-            let a = V3::new(base * u(r, 0.92, 1.08), base * u(r, 0.92, 1.08), base * u(r, 0.8, 1.25));
+            let a = V3::new(
+                base * u(r, 0.92, 1.08),
+                base * u(r, 0.92, 1.08),
+                base * u(r, 0.8, 1.25),
+            );
             let e = u(r, 0.8, 1.05);
             let mut m = superquadric(a, e, u(r, 0.9, 1.05), Part::Body, 24, SEG);
             m.transform(&pose_from_xyz_rpy([0.0, 0.0, a.z], [0.0, 0.0, 0.0]));
             let sl = u(r, 0.008, 0.015);
-            let stem = [P3::new(0.0, 0.0, 2.0 * a.z - 0.004), P3::new(0.001, 0.0, 2.0 * a.z + sl * 0.5), P3::new(0.003, 0.0, 2.0 * a.z + sl)];
+            let stem = [
+                P3::new(0.0, 0.0, 2.0 * a.z - 0.004),
+                P3::new(0.001, 0.0, 2.0 * a.z + sl * 0.5),
+                P3::new(0.003, 0.0, 2.0 * a.z + sl),
+            ];
             m.append(&tube(&stem, &[0.002; 3], &[Part::Stem; 4], 10));
             m
         }
@@ -245,7 +281,15 @@ pub fn build(recipe: &Recipe) -> Mesh {
                     rad * (0.25 + 0.75 * (PI * t).sin_p().powf_p(0.5))
                 })
                 .collect();
-            let parts: Vec<Part> = (0..=n).map(|i| if i <= 2 || i >= n - 2 { Part::Stem } else { Part::Body }).collect();
+            let parts: Vec<Part> = (0..=n)
+                .map(|i| {
+                    if i <= 2 || i >= n - 2 {
+                        Part::Stem
+                    } else {
+                        Part::Body
+                    }
+                })
+                .collect();
             let mut m = tube(&pts, &radii, &parts, 20);
             m.transform(&pose_from_xyz_rpy([0.0, 0.0, rad], [0.0, 0.0, 0.0]));
             m
@@ -255,10 +299,15 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let hr = u(r, 0.012, 0.016);
             let head = V3::new(u(r, 0.08, 0.12), u(r, 0.022, 0.03), u(r, 0.022, 0.03));
             let n = 6;
-            let pts: Vec<P3> = (0..n).map(|i| P3::new(0.0, 0.0, hl * i as f64 / (n - 1) as f64)).collect();
+            let pts: Vec<P3> = (0..n)
+                .map(|i| P3::new(0.0, 0.0, hl * i as f64 / (n - 1) as f64))
+                .collect();
             let mut m = tube(&pts, &vec![hr; n], &vec![Part::Handle; n + 1], 20);
             let mut hm = box_mesh(head, Part::Head);
-            hm.transform(&pose_from_xyz_rpy([head.x * 0.15, 0.0, hl - head.z * 0.3], [0.0, 0.0, 0.0]));
+            hm.transform(&pose_from_xyz_rpy(
+                [head.x * 0.15, 0.0, hl - head.z * 0.3],
+                [0.0, 0.0, 0.0],
+            ));
             m.append(&hm);
             m
         }
@@ -287,17 +336,40 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let body_h = h * 0.72;
             let neck_top = h * 0.84;
             let mut m = lathe(
-                &[(0.0, 0.0), (rad - 0.004, 0.0), (rad, 0.004), (rad, body_h), (neck_r + 0.006, body_h + 0.012), (neck_r, body_h + 0.018), (neck_r, neck_top), (0.0, neck_top)],
-                &[Part::Body, Part::Body, Part::Body, Part::Body, Part::Neck, Part::Neck, Part::Neck],
+                &[
+                    (0.0, 0.0),
+                    (rad - 0.004, 0.0),
+                    (rad, 0.004),
+                    (rad, body_h),
+                    (neck_r + 0.006, body_h + 0.012),
+                    (neck_r, body_h + 0.018),
+                    (neck_r, neck_top),
+                    (0.0, neck_top),
+                ],
+                &[
+                    Part::Body,
+                    Part::Body,
+                    Part::Body,
+                    Part::Body,
+                    Part::Neck,
+                    Part::Neck,
+                    Part::Neck,
+                ],
                 SEG,
             );
             let head = V3::new(u(r, 0.05, 0.07), 0.026, h - neck_top + 0.004);
             let mut hm = box_mesh(head, Part::Head);
-            hm.transform(&pose_from_xyz_rpy([head.x * 0.3, 0.0, neck_top - 0.004 + head.z / 2.0], [0.0, 0.0, 0.0]));
+            hm.transform(&pose_from_xyz_rpy(
+                [head.x * 0.3, 0.0, neck_top - 0.004 + head.z / 2.0],
+                [0.0, 0.0, 0.0],
+            ));
             m.append(&hm);
             let trig = V3::new(0.008, 0.012, u(r, 0.025, 0.035));
             let mut tm = box_mesh(trig, Part::Trigger);
-            tm.transform(&pose_from_xyz_rpy([head.x * 0.55, 0.0, neck_top - trig.z / 2.0 + 0.002], [0.0, 0.25, 0.0]));
+            tm.transform(&pose_from_xyz_rpy(
+                [head.x * 0.55, 0.0, neck_top - trig.z / 2.0 + 0.002],
+                [0.0, 0.25, 0.0],
+            ));
             m.append(&tm);
             m
         }
@@ -307,12 +379,21 @@ pub fn build(recipe: &Recipe) -> Mesh {
             let sl = u(r, 0.07, 0.13);
             let sr = u(r, 0.0025, 0.004);
             let mut m = lathe(
-                &[(0.0, 0.0), (hr * 0.8, 0.0), (hr, hl * 0.1), (hr, hl * 0.85), (hr * 0.6, hl), (0.0, hl)],
+                &[
+                    (0.0, 0.0),
+                    (hr * 0.8, 0.0),
+                    (hr, hl * 0.1),
+                    (hr, hl * 0.85),
+                    (hr * 0.6, hl),
+                    (0.0, hl),
+                ],
                 &[Part::Handle; 5],
                 24,
             );
             let n = 4;
-            let pts: Vec<P3> = (0..n).map(|i| P3::new(0.0, 0.0, hl - 0.005 + (sl + 0.005) * i as f64 / (n - 1) as f64)).collect();
+            let pts: Vec<P3> = (0..n)
+                .map(|i| P3::new(0.0, 0.0, hl - 0.005 + (sl + 0.005) * i as f64 / (n - 1) as f64))
+                .collect();
             m.append(&tube(&pts, &vec![sr; n], &vec![Part::Shaft; n + 1], 12));
             // lie it down: long axis along +x, so it rests like a real screwdriver
             m.transform(&pose_from_xyz_rpy([0.0, 0.0, hr], [0.0, PI / 2.0, 0.0]));
@@ -328,7 +409,11 @@ fn cavity_vessel(outer: &[(f64, f64)], wall: f64, base: f64, part: Part) -> Mesh
     let mut prof = vec![(0.0, 0.0)];
     prof.extend_from_slice(outer);
     let &(rim_r, rim_z) = outer.last().unwrap_or(&(0.05, 0.05));
-    let inner: Vec<(f64, f64)> = outer.iter().rev().map(|&(rr, z)| ((rr - wall).max(0.002), z.max(base))).collect();
+    let inner: Vec<(f64, f64)> = outer
+        .iter()
+        .rev()
+        .map(|&(rr, z)| ((rr - wall).max(0.002), z.max(base)))
+        .collect();
     // rim: flat top across the wall thickness
     prof.push(((rim_r - wall).max(0.002), rim_z));
     prof.extend(inner.into_iter().skip(1));
@@ -343,6 +428,12 @@ fn cavity_vessel(outer: &[(f64, f64)], wall: f64, base: f64, part: Part) -> Mesh
 pub fn default_recipes(seed: u64, per_category: u32) -> Vec<Recipe> {
     CATEGORIES
         .iter()
-        .flat_map(|&category| (0..per_category).map(move |instance| Recipe { category, instance, seed }))
+        .flat_map(|&category| {
+            (0..per_category).map(move |instance| Recipe {
+                category,
+                instance,
+                seed,
+            })
+        })
         .collect()
 }

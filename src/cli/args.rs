@@ -13,7 +13,12 @@ use crate::assets::object_db::MeshUnits;
 /// kilograms. Exit codes: 0 success, 1 fatal error, 2 usage error, 3 finished but some items
 /// failed (see the failure list).
 #[derive(Parser, Debug)]
-#[command(name = "synth", version, args_conflicts_with_subcommands = true, disable_help_subcommand = true)]
+#[command(
+    name = "synth",
+    version,
+    args_conflicts_with_subcommands = true,
+    disable_help_subcommand = true
+)]
 pub struct Cli {
     /// Inspect hands or objects instead of running the farm.
     #[command(subcommand)]

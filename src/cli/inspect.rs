@@ -7,10 +7,10 @@ use anyhow::{Context, Result};
 
 use super::args::DbArgs;
 use super::progress::Progress;
-use crate::assets::object_db::{discover, prepare_all, ObjectSet, PreparedObject};
+use crate::assets::object_db::{ObjectSet, PreparedObject, discover, prepare_all};
 use crate::farm::Progress as _;
 use crate::geometry::mesh::Part;
-use crate::hand::{builtin, HandModel, JointKind, CLASS_NAMES};
+use crate::hand::{CLASS_NAMES, HandModel, JointKind, builtin};
 
 fn load_set(db: &DbArgs, out: &Path, quiet: bool) -> Result<ObjectSet> {
     db.install_threads();
@@ -28,8 +28,18 @@ pub(super) fn hands_list() -> Result<ExitCode> {
     println!("{:<10} {:>4} {:>7}  fingers (class)", "hand", "DOF", "joints");
     for name in builtin::names() {
         let h = builtin::load(name).with_context(|| format!("loading built-in hand {name}"))?;
-        let fingers: Vec<String> = h.fingers.iter().map(|f| format!("{} ({})", f.role.name(), f.role.class())).collect();
-        println!("{:<10} {:>4} {:>7}  {}", h.name, h.dof(), h.tree.joints.len(), fingers.join(", "));
+        let fingers: Vec<String> = h
+            .fingers
+            .iter()
+            .map(|f| format!("{} ({})", f.role.name(), f.role.class()))
+            .collect();
+        println!(
+            "{:<10} {:>4} {:>7}  {}",
+            h.name,
+            h.dof(),
+            h.tree.joints.len(),
+            fingers.join(", ")
+        );
     }
     println!("\nA user hand is a URDF plus a sidecar .toml: `synth hands show path/to/hand.toml`.");
     Ok(ExitCode::SUCCESS)
@@ -41,10 +51,26 @@ pub(super) fn hands_show(spec: &str, json: bool) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&hand_json(&h))?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!("hand {}  (sidecar {}, URDF {})", h.name, h.sidecar_path.display(), h.urdf_path.display());
-    println!("DOF {} (actuated joints), {} joints, {} links", h.dof(), h.tree.joints.len(), h.tree.links.len());
-    println!("palm link {}; approach (palm normal, wrist frame) [{:.3}, {:.3}, {:.3}]", h.tree.links[h.palm_link].name, h.approach_wrist.x, h.approach_wrist.y, h.approach_wrist.z);
-    println!("\n{:>3} {:<14} {:<10} {:<18} {:<18} {:>9} {:>9} {:>8}  {:<12} finger", "#", "joint", "type", "parent", "child", "lower", "upper", "open", "drive");
+    println!(
+        "hand {}  (sidecar {}, URDF {})",
+        h.name,
+        h.sidecar_path.display(),
+        h.urdf_path.display()
+    );
+    println!(
+        "DOF {} (actuated joints), {} joints, {} links",
+        h.dof(),
+        h.tree.joints.len(),
+        h.tree.links.len()
+    );
+    println!(
+        "palm link {}; approach (palm normal, wrist frame) [{:.3}, {:.3}, {:.3}]",
+        h.tree.links[h.palm_link].name, h.approach_wrist.x, h.approach_wrist.y, h.approach_wrist.z
+    );
+    println!(
+        "\n{:>3} {:<14} {:<10} {:<18} {:<18} {:>9} {:>9} {:>8}  {:<12} finger",
+        "#", "joint", "type", "parent", "child", "lower", "upper", "open", "drive"
+    );
     for j in &h.tree.joints {
         let kind = match j.kind {
             JointKind::Fixed => "fixed",
@@ -56,10 +82,21 @@ pub(super) fn hands_show(spec: &str, json: bool) -> Result<ExitCode> {
             None => (String::from("-"), String::from("-")),
             Some((a, m, o)) => {
                 let is_own = h.tree.actuated[a] == h.tree.joint_index(&j.name).unwrap_or(usize::MAX);
-                (a.to_string(), if is_own { "actuated".into() } else { format!("{m}·{}+{o}", h.tree.joints[h.tree.actuated[a]].name) })
+                (
+                    a.to_string(),
+                    if is_own {
+                        "actuated".into()
+                    } else {
+                        format!("{m}·{}+{o}", h.tree.joints[h.tree.actuated[a]].name)
+                    },
+                )
             }
         };
-        let unit = if j.kind == JointKind::Prismatic { "m" } else { "rad" };
+        let unit = if j.kind == JointKind::Prismatic {
+            "m"
+        } else {
+            "rad"
+        };
         let open = j.drive.map(|(a, m, o)| m * h.open_pose[a] + o).unwrap_or(0.0);
         println!(
             "{:>3} {:<14} {:<10} {:<18} {:<18} {:>9.4} {:>9.4} {:>8.3}  {:<12} {}  [{unit}]",
@@ -79,7 +116,11 @@ pub(super) fn hands_show(spec: &str, json: bool) -> Result<ExitCode> {
     let fk = h.forward(&h.open_pose);
     for (f, (_, tip)) in h.fingers.iter().zip(h.fingertips(&fk)) {
         let links: Vec<&str> = f.links.iter().map(|&l| h.tree.links[l].name.as_str()).collect();
-        let n_cand = h.contact_candidates.iter().filter(|c| c.class == f.role.class()).count();
+        let n_cand = h
+            .contact_candidates
+            .iter()
+            .filter(|c| c.class == f.role.class())
+            .count();
         println!(
             "  {:<7} class {}  links [{}]  tip {} @ ({:.4}, {:.4}, {:.4})  tip at open pose (wrist) ({:.4}, {:.4}, {:.4}) m  {} contact candidates",
             f.role.name(),
@@ -96,7 +137,12 @@ pub(super) fn hands_show(spec: &str, json: bool) -> Result<ExitCode> {
         );
     }
     let palm_pts = h.surface_points.iter().filter(|p| p.palm).count();
-    println!("\nsurface points: {} ({} on the palm); contact candidates: {}", h.surface_points.len(), palm_pts, h.contact_candidates.len());
+    println!(
+        "\nsurface points: {} ({} on the palm); contact candidates: {}",
+        h.surface_points.len(),
+        palm_pts,
+        h.contact_candidates.len()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -137,7 +183,10 @@ pub(super) fn objects_list(db: &DbArgs, json: bool) -> Result<ExitCode> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("{:<24} {:<13} {:>6} {:>5} {:>6} {:>8}  {:<20}", "object", "category", "tris", "water", "parts", "mass g", "extents cm");
+        println!(
+            "{:<24} {:<13} {:>6} {:>5} {:>6} {:>8}  {:<20}",
+            "object", "category", "tris", "water", "parts", "mass g", "extents cm"
+        );
         for o in &set.objects {
             let e = o.aabb.extents() * 100.0;
             println!(
@@ -163,7 +212,11 @@ pub(super) fn objects_list(db: &DbArgs, json: bool) -> Result<ExitCode> {
         }
         print_failures(&set);
     }
-    Ok(if set.failures.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(3) })
+    Ok(if set.failures.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    })
 }
 
 fn print_failures(set: &ObjectSet) {
@@ -181,27 +234,44 @@ pub(super) fn objects_show(name: &str, db: &DbArgs, export: Option<&Path>) -> Re
     db.install_threads();
     let settings = db.settings()?;
     let (entries, _) = discover(&settings);
-    let e = entries.iter().find(|e| e.name == name).with_context(|| format!("no object named '{name}' (see `synth objects list`)"))?;
+    let e = entries
+        .iter()
+        .find(|e| e.name == name)
+        .with_context(|| format!("no object named '{name}' (see `synth objects list`)"))?;
     let cache = db.cache(Path::new("output"));
     let (o, _) = crate::assets::object_db::prepare_cached(e, &settings, cache.as_ref())?;
     println!("{}", serde_json::to_string_pretty(&object_row(&o))?);
     println!("topology: {:?}; repairs: {:?}", o.topology, o.repairs);
-    println!("centre of mass (object frame, m): ({:.4}, {:.4}, {:.4}); volume {:.3e} m³", o.mass.com.x, o.mass.com.y, o.mass.com.z, o.mass.volume_m3);
+    println!(
+        "centre of mass (object frame, m): ({:.4}, {:.4}, {:.4}); volume {:.3e} m³",
+        o.mass.com.x, o.mass.com.y, o.mass.com.z, o.mass.volume_m3
+    );
     let mut parts = std::collections::BTreeMap::<&str, usize>::new();
     for p in &o.cloud.parts {
         *parts.entry(p.name()).or_default() += 1;
     }
-    println!("canonical cloud: {} points; by part: {parts:?}", o.cloud.points.len());
+    println!(
+        "canonical cloud: {} points; by part: {parts:?}",
+        o.cloud.points.len()
+    );
     if let Some(dir) = export {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let p = dir.join(format!("{}.obj", o.entry.name));
-        o.mesh.write_obj(&p).with_context(|| format!("writing {}", p.display()))?;
+        o.mesh
+            .write_obj(&p)
+            .with_context(|| format!("writing {}", p.display()))?;
         let mut parts_mesh = crate::geometry::mesh::Mesh::default();
         for c in &o.convex_parts {
-            parts_mesh.append(&crate::geometry::mesh::Mesh::new(c.vertices.clone(), c.triangles.clone(), Part::Unknown));
+            parts_mesh.append(&crate::geometry::mesh::Mesh::new(
+                c.vertices.clone(),
+                c.triangles.clone(),
+                Part::Unknown,
+            ));
         }
         let q = dir.join(format!("{}_convex.obj", o.entry.name));
-        parts_mesh.write_obj(&q).with_context(|| format!("writing {}", q.display()))?;
+        parts_mesh
+            .write_obj(&q)
+            .with_context(|| format!("writing {}", q.display()))?;
         println!("wrote {} and {}", p.display(), q.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -16,8 +16,8 @@ use clap::Parser;
 pub use args::{Cli, Command, DbArgs, HandsCmd, ObjectsCmd, RunArgs, StageArg};
 use inspect::{hands_list, hands_show, objects_list, objects_show};
 use progress::Progress;
-pub use resolve::{install_threads, set_if};
 use resolve::{farm_settings, load_hands, shard_from_env};
+pub use resolve::{install_threads, set_if};
 
 /// Entry point of the `synth` binary.
 pub fn main() -> ExitCode {
@@ -50,9 +50,15 @@ where
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Some(Command::Hands { what: HandsCmd::List }) => hands_list(),
-        Some(Command::Hands { what: HandsCmd::Show { hand, json } }) => hands_show(&hand, json),
-        Some(Command::Objects { what: ObjectsCmd::List { db, json } }) => objects_list(&db, json),
-        Some(Command::Objects { what: ObjectsCmd::Show { name, db, export } }) => objects_show(&name, &db, export.as_deref()),
+        Some(Command::Hands {
+            what: HandsCmd::Show { hand, json },
+        }) => hands_show(&hand, json),
+        Some(Command::Objects {
+            what: ObjectsCmd::List { db, json },
+        }) => objects_list(&db, json),
+        Some(Command::Objects {
+            what: ObjectsCmd::Show { name, db, export },
+        }) => objects_show(&name, &db, export.as_deref()),
         Some(Command::Merge { out, stage }) => merge_cmd(&out, stage),
         Some(Command::Validate { dir, json }) => validate_cmd(&dir, json),
         Some(Command::Report { dir }) => {
@@ -74,14 +80,22 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
     let hands = load_hands(&args.hands)?;
     let settings = settings.with_inputs(&hands);
     let default_out = args.out.is_none();
-    let out = args.out.clone().unwrap_or_else(|| Path::new("output").join(&settings.folder_key()[..12]));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("output").join(&settings.folder_key()[..12]));
     let say = |s: String| {
         if !args.quiet {
             eprintln!("{s}");
         }
     };
     for h in &hands {
-        say(format!("hand {}: {} DOF, {} fingers", h.name, h.dof(), h.fingers.len()));
+        say(format!(
+            "hand {}: {} DOF, {} fingers",
+            h.name,
+            h.dof(),
+            h.fingers.len()
+        ));
     }
     let shard = shard_from_env(args)?;
     let sp = &settings.spec;
@@ -120,7 +134,9 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         shard,
         overwrite: args.overwrite,
         // the default folders of different settings share one preparation cache
-        cache: args.db.cache(if default_out { Path::new("output") } else { &out }),
+        cache: args
+            .db
+            .cache(if default_out { Path::new("output") } else { &out }),
         progress: &progress,
         check: Some(&check),
     };
@@ -132,7 +148,12 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         say(format!(
             "dataset complete in {}: {} ({} bytes) in {:.1} s; units run {}, kept {}; failures {} (failures.jsonl)",
             out.display(),
-            summary.rows.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "),
+            summary
+                .rows
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", "),
             summary.bytes,
             summary.seconds,
             summary.units_run,
@@ -140,7 +161,16 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
             summary.failures
         ));
     } else {
-        say(format!("shard {}/{} done in {:.1} s: units run {}, kept {}; failures {}; run `synth merge --out {}` when every shard is done", shard.0, shard.1, summary.seconds, summary.units_run, summary.units_skipped, summary.failures, out.display()));
+        say(format!(
+            "shard {}/{} done in {:.1} s: units run {}, kept {}; failures {}; run `synth merge --out {}` when every shard is done",
+            shard.0,
+            shard.1,
+            summary.seconds,
+            summary.units_run,
+            summary.units_skipped,
+            summary.failures,
+            out.display()
+        ));
     }
     let mut invalid = false;
     if args.check && summary.merged {
@@ -153,7 +183,11 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
             eprintln!("invalid: {e}");
         }
         invalid = !v.errors.is_empty();
-        say(format!("check: {} ({:?})", if invalid { "INVALID" } else { "valid" }, v.checked));
+        say(format!(
+            "check: {} ({:?})",
+            if invalid { "INVALID" } else { "valid" },
+            v.checked
+        ));
     }
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
@@ -172,24 +206,41 @@ fn point_latest_at(out: &Path) -> Result<()> {
     let latest = Path::new("output/latest");
     std::fs::create_dir_all("output").context("output: cannot create the folder")?;
     if latest.is_symlink() {
-        std::fs::remove_file(latest).with_context(|| format!("{}: cannot replace the link", latest.display()))?;
+        std::fs::remove_file(latest)
+            .with_context(|| format!("{}: cannot replace the link", latest.display()))?;
     } else if latest.exists() {
         anyhow::bail!("{}: exists and is not a link; move it away", latest.display());
     }
-    let target = out.file_name().map(PathBuf::from).unwrap_or_else(|| out.to_path_buf());
+    let target = out
+        .file_name()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| out.to_path_buf());
     #[cfg(unix)]
-    std::os::unix::fs::symlink(&target, latest).with_context(|| format!("{}: cannot create the link", latest.display()))?;
+    std::os::unix::fs::symlink(&target, latest)
+        .with_context(|| format!("{}: cannot create the link", latest.display()))?;
     Ok(())
 }
 
 fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {
     let run = out.join(".dexfarm/run.json");
-    let text = std::fs::read_to_string(&run).with_context(|| format!("{}: no run state (was a farm run made into {}?)", run.display(), out.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not a run file", run.display()))?;
-    let settings: crate::farm::FarmSettings = serde_json::from_value(v["settings"].clone()).with_context(|| format!("{}: settings of another dexfarm version", run.display()))?;
+    let text = std::fs::read_to_string(&run).with_context(|| {
+        format!(
+            "{}: no run state (was a farm run made into {}?)",
+            run.display(),
+            out.display()
+        )
+    })?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a run file", run.display()))?;
+    let settings: crate::farm::FarmSettings = serde_json::from_value(v["settings"].clone())
+        .with_context(|| format!("{}: settings of another dexfarm version", run.display()))?;
     let hands = load_hands(&settings.hands)?;
     // the files as they are now and this build: units made under anything else are refused
-    let settings = crate::farm::FarmSettings { versions: crate::farm::Versions::current(), ..settings }.with_inputs(&hands);
+    let settings = crate::farm::FarmSettings {
+        versions: crate::farm::Versions::current(),
+        ..settings
+    }
+    .with_inputs(&hands);
     if let Some(why) = crate::farm::refusal(&v, &settings)? {
         anyhow::bail!(
             "cannot merge {}: its units ({}) were made under other inputs ({why}); run the farm again with the same files and build, or with --overwrite",
@@ -198,9 +249,28 @@ fn merge_cmd(out: &Path, stage: StageArg) -> Result<ExitCode> {
         );
     }
     let plan = crate::farm::plan(&settings);
-    let job = crate::farm::FarmJob { settings, hands, out: out.to_path_buf(), stages: stage.stages(), shard: (0, 1), overwrite: false, cache: None, progress: &crate::farm::Silent, check: Some(&check_dataset) };
+    let job = crate::farm::FarmJob {
+        settings,
+        hands,
+        out: out.to_path_buf(),
+        stages: stage.stages(),
+        shard: (0, 1),
+        overwrite: false,
+        cache: None,
+        progress: &crate::farm::Silent,
+        check: Some(&check_dataset),
+    };
     let (m, _) = crate::farm::merge(&job, &plan, stage.stages())?;
-    println!("merged {}: {}; {} failures", out.display(), m.rows.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "), m.counts.get("failures").copied().unwrap_or(0));
+    println!(
+        "merged {}: {}; {} failures",
+        out.display(),
+        m.rows
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        m.counts.get("failures").copied().unwrap_or(0)
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -217,8 +287,20 @@ fn validate_cmd(dir: &Path, json: bool) -> Result<ExitCode> {
         for e in &v.errors {
             println!("invalid: {e}");
         }
-        println!("{}: {} ({})", dir.display(), if v.errors.is_empty() { "valid" } else { "INVALID" }, v.checked.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", "));
+        println!(
+            "{}: {} ({})",
+            dir.display(),
+            if v.errors.is_empty() { "valid" } else { "INVALID" },
+            v.checked
+                .iter()
+                .map(|(k, n)| format!("{k} {n}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
-    Ok(if v.errors.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if v.errors.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
-

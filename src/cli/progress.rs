@@ -21,12 +21,22 @@ impl StageBar {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total as u64);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{prefix:>10} [{bar:40}] {pos}/{len} {per_sec} eta {eta} {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                indicatif::ProgressStyle::with_template(
+                    "{prefix:>10} [{bar:40}] {pos}/{len} {per_sec} eta {eta} {msg}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
             b.set_prefix(label.to_string());
             b
         });
-        Self { bar, total, done: AtomicUsize::new(0), start: Instant::now(), label: label.into(), quiet }
+        Self {
+            bar,
+            total,
+            done: AtomicUsize::new(0),
+            start: Instant::now(),
+            label: label.into(),
+            quiet,
+        }
     }
 
     /// One item done; `failed` items of the stage have failed so far.
@@ -40,7 +50,10 @@ impl StageBar {
                 let s = self.start.elapsed().as_secs_f64();
                 let rate = n as f64 / s.max(1e-9);
                 let eta = (self.total - n.min(self.total)) as f64 / rate.max(1e-9);
-                eprintln!("{}: {n}/{} ({rate:.1}/s, {s:.1} s, eta {eta:.0} s, {failed} failed)", self.label, self.total);
+                eprintln!(
+                    "{}: {n}/{} ({rate:.1}/s, {s:.1} s, eta {eta:.0} s, {failed} failed)",
+                    self.label, self.total
+                );
             }
         }
     }
@@ -62,7 +75,11 @@ pub(super) struct Progress {
 impl Progress {
     /// Progress that prints nothing when `quiet`.
     pub(super) fn new(quiet: bool) -> Self {
-        Self { quiet, state: std::sync::Mutex::new(None), failed: AtomicUsize::new(0) }
+        Self {
+            quiet,
+            state: std::sync::Mutex::new(None),
+            failed: AtomicUsize::new(0),
+        }
     }
 }
 
@@ -95,7 +112,12 @@ impl crate::farm::Progress for Progress {
                 if !self.quiet {
                     let secs = p.start.elapsed().as_secs_f64();
                     let n = p.done.load(Ordering::Relaxed);
-                    eprintln!("{}: {n} done in {secs:.1} s ({:.2}/s), {} failed", p.label, n as f64 / secs.max(1e-9), self.failed.load(Ordering::Relaxed));
+                    eprintln!(
+                        "{}: {n} done in {secs:.1} s ({:.2}/s), {} failed",
+                        p.label,
+                        n as f64 / secs.max(1e-9),
+                        self.failed.load(Ordering::Relaxed)
+                    );
                 }
             }
         }

@@ -9,7 +9,9 @@ mod reader;
 mod report;
 mod validate;
 
-pub use reader::{ContactMapRow, Dataset, ObjectCloud, ObjectGrasp, ObjectRow, SceneGraspRow, SceneRow, ValidMap, ValidMaps};
 pub use gallery::gallery;
+pub use reader::{
+    ContactMapRow, Dataset, ObjectCloud, ObjectGrasp, ObjectRow, SceneGraspRow, SceneRow, ValidMap, ValidMaps,
+};
 pub use report::report;
-pub use validate::{validate, validate_manifest, Validation};
+pub use validate::{Validation, validate, validate_manifest};

@@ -22,8 +22,8 @@ use anyhow::{Context, Result};
 
 use crate::farm::Manifest;
 use crate::hand::HandModel;
-use crate::io::columns::{read_parquet, Cols};
-use crate::math::{pose_from7, Pose, P3, V3};
+use crate::io::columns::{Cols, read_parquet};
+use crate::math::{P3, Pose, V3, pose_from7};
 
 /// An object row (without its meshes).
 #[derive(Clone, Debug)]
@@ -119,7 +119,14 @@ impl ValidMaps {
     pub fn known_grasps(&self) -> impl Iterator<Item = crate::detect::KnownGrasp<'_>> {
         self.maps.iter().filter_map(|m| {
             let c = self.clouds.get(&m.object_id)?;
-            Some(crate::detect::KnownGrasp { points: &c.points, normals: &c.normals, omega: &m.contact_semantic, object_from_wrist: m.object_from_wrist, q: &m.q, object_id: Some(&m.object_id) })
+            Some(crate::detect::KnownGrasp {
+                points: &c.points,
+                normals: &c.normals,
+                omega: &m.contact_semantic,
+                object_from_wrist: m.object_from_wrist,
+                q: &m.q,
+                object_id: Some(&m.object_id),
+            })
         })
     }
 }
@@ -182,22 +189,46 @@ impl Dataset {
     /// Open a dataset folder (reads the manifest and the hands).
     pub fn open(dir: &Path) -> Result<Self> {
         let mp = dir.join("manifest.json");
-        let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: no manifest (is the run complete? `synth merge`)", mp.display()))?;
-        let manifest: Manifest = serde_json::from_str(&text).with_context(|| format!("{}: not a dexfarm manifest", mp.display()))?;
+        let text = std::fs::read_to_string(&mp).with_context(|| {
+            format!(
+                "{}: no manifest (is the run complete? `synth merge`)",
+                mp.display()
+            )
+        })?;
+        let manifest: Manifest = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a dexfarm manifest", mp.display()))?;
         if manifest.schema_version != crate::io::schema::SCHEMA_VERSION {
-            anyhow::bail!("{}: schema version {} (this build reads {})", mp.display(), manifest.schema_version, crate::io::schema::SCHEMA_VERSION);
+            anyhow::bail!(
+                "{}: schema version {} (this build reads {})",
+                mp.display(),
+                manifest.schema_version,
+                crate::io::schema::SCHEMA_VERSION
+            );
         }
         let hb = read_parquet(&dir.join("hands/hands.parquet"), None)?;
         let mut hands = Vec::new();
         for sc in Cols(&hb).str("sidecar_path")? {
-            hands.push(HandModel::load(&dir.join(&sc)).with_context(|| format!("loading hand {sc} of the dataset"))?);
+            hands.push(
+                HandModel::load(&dir.join(&sc))
+                    .with_context(|| format!("loading hand {sc} of the dataset"))?,
+            );
         }
-        Ok(Self { dir: dir.to_path_buf(), manifest, hands, grasps: std::sync::OnceLock::new() })
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            manifest,
+            hands,
+            grasps: std::sync::OnceLock::new(),
+        })
     }
 
     /// Shard files of a table, in order.
     pub fn files(&self, table: &str) -> Vec<PathBuf> {
-        self.manifest.files.iter().filter(|f| f.path.starts_with(&format!("{table}/{table}-")) && f.path.ends_with(".parquet")).map(|f| self.dir.join(&f.path)).collect()
+        self.manifest
+            .files
+            .iter()
+            .filter(|f| f.path.starts_with(&format!("{table}/{table}-")) && f.path.ends_with(".parquet"))
+            .map(|f| self.dir.join(&f.path))
+            .collect()
     }
 
     /// The hands of the dataset.
@@ -207,20 +238,43 @@ impl Dataset {
 
     /// A hand by name.
     pub fn hand(&self, name: &str) -> Result<&HandModel> {
-        self.hands.iter().find(|h| h.name == name).with_context(|| format!("no hand {name} in the dataset"))
+        self.hands
+            .iter()
+            .find(|h| h.name == name)
+            .with_context(|| format!("no hand {name} in the dataset"))
     }
 
     /// Every object row.
     pub fn objects(&self) -> Result<Vec<ObjectRow>> {
         let mut out = Vec::new();
         for f in self.files("objects") {
-            let b = read_parquet(&f, Some(&["object_id", "category", "points", "normals", "part_labels"]))?;
+            let b = read_parquet(
+                &f,
+                Some(&["object_id", "category", "points", "normals", "part_labels"]),
+            )?;
             let c = Cols(&b);
-            let (ids, cats, p, n, l) = (c.str("object_id")?, c.str("category")?, c.fixed_f32("points")?, c.fixed_f32("normals")?, c.fixed_u8("part_labels")?);
+            let (ids, cats, p, n, l) = (
+                c.str("object_id")?,
+                c.str("category")?,
+                c.fixed_f32("points")?,
+                c.fixed_f32("normals")?,
+                c.fixed_u8("part_labels")?,
+            );
             let k = if ids.is_empty() { 0 } else { l.len() / ids.len() };
             for i in 0..ids.len() {
-                let pts = |v: &[f32]| v[i * k * 3..(i + 1) * k * 3].chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
-                out.push(ObjectRow { object_id: ids[i].clone(), category: cats[i].clone(), points: pts(p), normals: pts(n), part_labels: l[i * k..(i + 1) * k].to_vec() });
+                let pts = |v: &[f32]| {
+                    v[i * k * 3..(i + 1) * k * 3]
+                        .chunks(3)
+                        .map(|c| [c[0], c[1], c[2]])
+                        .collect()
+                };
+                out.push(ObjectRow {
+                    object_id: ids[i].clone(),
+                    category: cats[i].clone(),
+                    points: pts(p),
+                    normals: pts(n),
+                    part_labels: l[i * k..(i + 1) * k].to_vec(),
+                });
             }
         }
         Ok(out)
@@ -233,13 +287,43 @@ impl Dataset {
         }
         let mut m = HashMap::new();
         for f in self.files("grasps") {
-            let b = read_parquet(&f, Some(&["grasp_id", "object_id", "hand", "object_from_wrist", "q", "q1", "grasp_type", "valid"]))?;
+            let b = read_parquet(
+                &f,
+                Some(&[
+                    "grasp_id",
+                    "object_id",
+                    "hand",
+                    "object_from_wrist",
+                    "q",
+                    "q1",
+                    "grasp_type",
+                    "valid",
+                ]),
+            )?;
             let c = Cols(&b);
-            let (id, oid, hand, pose, q, q1, ty, valid) = (c.u64("grasp_id")?, c.str("object_id")?, c.str("hand")?, c.fixed_f64("object_from_wrist")?, c.list_f64("q")?, c.f64("q1")?, c.str("grasp_type")?, c.bool("valid")?);
+            let (id, oid, hand, pose, q, q1, ty, valid) = (
+                c.u64("grasp_id")?,
+                c.str("object_id")?,
+                c.str("hand")?,
+                c.fixed_f64("object_from_wrist")?,
+                c.list_f64("q")?,
+                c.f64("q1")?,
+                c.str("grasp_type")?,
+                c.bool("valid")?,
+            );
             for r in 0..b.num_rows() {
                 m.insert(
                     id[r],
-                    ObjectGrasp { grasp_id: id[r], object_id: oid[r].clone(), hand: hand[r].clone(), object_from_wrist: pose_from7(&pose[r * 7..r * 7 + 7]), q: q[r].clone(), q1: q1[r], grasp_type: ty[r].clone(), valid: valid[r] },
+                    ObjectGrasp {
+                        grasp_id: id[r],
+                        object_id: oid[r].clone(),
+                        hand: hand[r].clone(),
+                        object_from_wrist: pose_from7(&pose[r * 7..r * 7 + 7]),
+                        q: q[r].clone(),
+                        q1: q1[r],
+                        grasp_type: ty[r].clone(),
+                        valid: valid[r],
+                    },
                 );
             }
         }
@@ -255,8 +339,16 @@ impl Dataset {
             .into_iter()
             .filter(|o| keep(&o.object_id))
             .map(|o| {
-                let points = o.points.iter().map(|p| P3::new(p[0].into(), p[1].into(), p[2].into())).collect();
-                let normals = o.normals.iter().map(|n| V3::new(n[0].into(), n[1].into(), n[2].into())).collect();
+                let points = o
+                    .points
+                    .iter()
+                    .map(|p| P3::new(p[0].into(), p[1].into(), p[2].into()))
+                    .collect();
+                let normals = o
+                    .normals
+                    .iter()
+                    .map(|n| V3::new(n[0].into(), n[1].into(), n[2].into()))
+                    .collect();
                 (o.object_id, ObjectCloud { points, normals })
             })
             .collect();
@@ -264,9 +356,17 @@ impl Dataset {
         let mut maps = Vec::new();
         for f in self.files("grasps") {
             for m in self.read_contact_maps(&f)? {
-                let Some(g) = grasps.get(&m.grasp_id) else { continue };
+                let Some(g) = grasps.get(&m.grasp_id) else {
+                    continue;
+                };
                 if m.hand == hand && m.valid && clouds.contains_key(&m.object_id) {
-                    maps.push(ValidMap { grasp_id: m.grasp_id, object_id: m.object_id, contact_semantic: m.contact_semantic, object_from_wrist: g.object_from_wrist, q: g.q.clone() });
+                    maps.push(ValidMap {
+                        grasp_id: m.grasp_id,
+                        object_id: m.object_id,
+                        contact_semantic: m.contact_semantic,
+                        object_from_wrist: g.object_from_wrist,
+                        q: g.q.clone(),
+                    });
                 }
             }
         }
@@ -276,13 +376,34 @@ impl Dataset {
     /// The grasps of one `grasps` shard file with their contact maps (one shard in memory at a
     /// time: iterate over [`Dataset::files`]`("grasps")`).
     pub fn read_contact_maps(&self, f: &Path) -> Result<Vec<ContactMapRow>> {
-        let b = read_parquet(f, Some(&["grasp_id", "object_id", "hand", "q1", "valid", "contact_semantic", "contact_distance"]))?;
+        let b = read_parquet(
+            f,
+            Some(&[
+                "grasp_id",
+                "object_id",
+                "hand",
+                "q1",
+                "valid",
+                "contact_semantic",
+                "contact_distance",
+            ]),
+        )?;
         let c = Cols(&b);
-        let (id, oid, hand, q1, valid) = (c.u64("grasp_id")?, c.str("object_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?);
+        let (id, oid, hand, q1, valid) = (
+            c.u64("grasp_id")?,
+            c.str("object_id")?,
+            c.str("hand")?,
+            c.f64("q1")?,
+            c.bool("valid")?,
+        );
         let (sem, dist) = (c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
         let n = b.num_rows();
         let k = if n == 0 { 0 } else { sem.len() / n };
-        anyhow::ensure!(dist.len() == n * k, "{}: contact_distance and contact_semantic sizes differ", f.display());
+        anyhow::ensure!(
+            dist.len() == n * k,
+            "{}: contact_distance and contact_semantic sizes differ",
+            f.display()
+        );
         Ok((0..n)
             .map(|r| ContactMapRow {
                 grasp_id: id[r],
@@ -298,22 +419,47 @@ impl Dataset {
 
     /// Scenes, streamed shard by shard.
     pub fn scenes(&self) -> impl Iterator<Item = Result<SceneRow>> + '_ {
-        self.files("scenes").into_iter().enumerate().flat_map(move |(shard, f)| match read_scene_shard(&f, shard) {
-            Ok(v) => v.into_iter().map(Ok).collect::<Vec<_>>(),
-            Err(e) => vec![Err(e)],
-        })
+        self.files("scenes")
+            .into_iter()
+            .enumerate()
+            .flat_map(move |(shard, f)| match read_scene_shard(&f, shard) {
+                Ok(v) => v.into_iter().map(Ok).collect::<Vec<_>>(),
+                Err(e) => vec![Err(e)],
+            })
     }
 
     /// The grasps of one scene, joined to their object grasps.
     pub fn scene_grasps_of(&self, scene: &SceneRow) -> Result<Vec<SceneGraspRow>> {
-        let f = self.files("scene_grasps").into_iter().nth(scene.shard).context("scene shard without scene_grasps")?;
-        Ok(self.read_scene_grasps(&f)?.into_iter().filter(|g| g.scene_id == scene.scene_id).collect())
+        let f = self
+            .files("scene_grasps")
+            .into_iter()
+            .nth(scene.shard)
+            .context("scene shard without scene_grasps")?;
+        Ok(self
+            .read_scene_grasps(&f)?
+            .into_iter()
+            .filter(|g| g.scene_id == scene.scene_id)
+            .collect())
     }
 
     /// Every scene grasp of one shard file, joined.
     pub fn read_scene_grasps(&self, f: &Path) -> Result<Vec<SceneGraspRow>> {
         let og = self.object_grasps()?;
-        let b = read_parquet(f, Some(&["scene_id", "instance", "grasp_id", "scene_from_wrist", "q2_penetration_m", "approach_penetration_m", "squeeze_penetration_m", "pregrasp_clearance_m", "collides", "class"]))?;
+        let b = read_parquet(
+            f,
+            Some(&[
+                "scene_id",
+                "instance",
+                "grasp_id",
+                "scene_from_wrist",
+                "q2_penetration_m",
+                "approach_penetration_m",
+                "squeeze_penetration_m",
+                "pregrasp_clearance_m",
+                "collides",
+                "class",
+            ]),
+        )?;
         let c = Cols(&b);
         let (sid, inst, gid, pose, pen, apen, spen, clr, col, cls) = (
             c.u64("scene_id")?,
@@ -329,7 +475,16 @@ impl Dataset {
         );
         (0..b.num_rows())
             .map(|r| {
-                let grasp = og.get(&gid[r]).with_context(|| format!("{}: scene grasp row {r}: grasp_id {} is not in the grasps table", f.display(), gid[r]))?.clone();
+                let grasp = og
+                    .get(&gid[r])
+                    .with_context(|| {
+                        format!(
+                            "{}: scene grasp row {r}: grasp_id {} is not in the grasps table",
+                            f.display(),
+                            gid[r]
+                        )
+                    })?
+                    .clone();
                 Ok(SceneGraspRow {
                     scene_id: sid[r],
                     instance: inst[r],
@@ -356,15 +511,37 @@ impl Dataset {
     pub fn crop(&self, scene: &SceneRow, sg: &SceneGraspRow) -> Result<Vec<[f32; 3]>> {
         let h = self.hand(&sg.grasp.hand)?;
         let crop = self.manifest.settings.spec.labels.crop_for(&h.name);
-        let idx = crate::scene::q2::crop_indices(&scene.cloud_points, &sg.scene_from_wrist, &h.approach_wrist, &crop);
+        let idx = crate::scene::q2::crop_indices(
+            &scene.cloud_points,
+            &sg.scene_from_wrist,
+            &h.approach_wrist,
+            &crop,
+        );
         Ok(idx.iter().map(|&i| scene.cloud_points[i as usize]).collect())
     }
 }
 
 fn read_scene_shard(f: &Path, shard: usize) -> Result<Vec<SceneRow>> {
-    let b = read_parquet(f, Some(&["scene_id", "instance_object_id", "instance_scene_from_object", "cloud_points", "cloud_instance", "table_size_m"]))?;
+    let b = read_parquet(
+        f,
+        Some(&[
+            "scene_id",
+            "instance_object_id",
+            "instance_scene_from_object",
+            "cloud_points",
+            "cloud_instance",
+            "table_size_m",
+        ]),
+    )?;
     let c = Cols(&b);
-    let (id, objs, poses, pts, inst, table) = (c.u64("scene_id")?, c.list_str("instance_object_id")?, c.list_fixed_f64("instance_scene_from_object")?, c.list_points("cloud_points")?, c.list_u16("cloud_instance")?, c.fixed_f64("table_size_m")?);
+    let (id, objs, poses, pts, inst, table) = (
+        c.u64("scene_id")?,
+        c.list_str("instance_object_id")?,
+        c.list_fixed_f64("instance_scene_from_object")?,
+        c.list_points("cloud_points")?,
+        c.list_u16("cloud_instance")?,
+        c.fixed_f64("table_size_m")?,
+    );
     Ok((0..b.num_rows())
         .map(|r| SceneRow {
             scene_id: id[r],

@@ -12,9 +12,9 @@ use anyhow::{Context, Result};
 
 use super::gallery::gallery;
 use super::reader::Dataset;
-use crate::io::columns::{read_parquet, Cols};
-use crate::plot::page::{table, Block, Page};
-use crate::plot::{wilson, Axis, BarSeries, Chart, Data, Format};
+use crate::io::columns::{Cols, read_parquet};
+use crate::plot::page::{Block, Page, table};
+use crate::plot::{Axis, BarSeries, Chart, Data, Format, wilson};
 
 /// The median of the finite values (NaN when there is none).
 fn median(v: &[f64]) -> f64 {
@@ -37,7 +37,9 @@ fn histogram(v: &[f64], edges: &[f64]) -> Vec<f64> {
     let mut h = vec![0.0; bins];
     for &x in v.iter().filter(|x| x.is_finite()) {
         // values beyond the last edge count in the last bin (its label says so)
-        let k = (((x - lo) / (hi - lo)) * bins as f64).floor().clamp(0.0, bins as f64 - 1.0) as usize;
+        let k = (((x - lo) / (hi - lo)) * bins as f64)
+            .floor()
+            .clamp(0.0, bins as f64 - 1.0) as usize;
         h[k] += 1.0;
     }
     h
@@ -67,7 +69,10 @@ fn num(v: f64, digits: usize) -> String {
 fn tally(m: &BTreeMap<String, usize>) -> String {
     let mut v: Vec<(&String, &usize)> = m.iter().collect();
     v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-    v.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|(k, n)| format!("{k} {n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 #[derive(Default)]
@@ -122,17 +127,45 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             obj_cat.insert(i, k);
         }
     }
-    let (mut per_cat, mut per_hand) = (BTreeMap::<String, GraspStats>::new(), BTreeMap::<String, GraspStats>::new());
+    let (mut per_cat, mut per_hand) = (
+        BTreeMap::<String, GraspStats>::new(),
+        BTreeMap::<String, GraspStats>::new(),
+    );
     let mut cat_hand = BTreeMap::<(String, String), (usize, usize)>::new();
     let (mut all_q1, mut all_eps) = (Vec::new(), Vec::new());
     for f in ds.files("grasps") {
-        let b = read_parquet(&f, Some(&["object_id", "hand", "q1", "epsilon", "grasp_type", "affordance", "valid"]))?;
+        let b = read_parquet(
+            &f,
+            Some(&[
+                "object_id",
+                "hand",
+                "q1",
+                "epsilon",
+                "grasp_type",
+                "affordance",
+                "valid",
+            ]),
+        )?;
         let c = Cols(&b);
-        let (oid, hand, qq, ee, tt, aa, vv) = (c.str("object_id")?, c.str("hand")?, c.f64("q1")?, c.f64("epsilon")?, c.str("grasp_type")?, c.str("affordance")?, c.bool("valid")?);
+        let (oid, hand, qq, ee, tt, aa, vv) = (
+            c.str("object_id")?,
+            c.str("hand")?,
+            c.f64("q1")?,
+            c.f64("epsilon")?,
+            c.str("grasp_type")?,
+            c.str("affordance")?,
+            c.bool("valid")?,
+        );
         for r in 0..b.num_rows() {
             let cat = obj_cat.get(&oid[r]).cloned().unwrap_or_default();
-            per_cat.entry(cat.clone()).or_default().add(&oid[r], qq[r], ee[r], &tt[r], &aa[r], vv[r]);
-            per_hand.entry(hand[r].clone()).or_default().add(&oid[r], qq[r], ee[r], &tt[r], &aa[r], vv[r]);
+            per_cat
+                .entry(cat.clone())
+                .or_default()
+                .add(&oid[r], qq[r], ee[r], &tt[r], &aa[r], vv[r]);
+            per_hand
+                .entry(hand[r].clone())
+                .or_default()
+                .add(&oid[r], qq[r], ee[r], &tt[r], &aa[r], vv[r]);
             let e = cat_hand.entry((cat, hand[r].clone())).or_default();
             e.0 += 1;
             e.1 += usize::from(vv[r]);
@@ -144,9 +177,27 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     let mut classes = BTreeMap::<String, ClassStats>::new();
     let mut pen_mm = Vec::new();
     for f in ds.files("scene_grasps") {
-        let b = read_parquet(&f, Some(&["hand", "class", "approach_penetration_m", "squeeze_penetration_m", "lift_checked", "lift_success", "lift_rejected"]))?;
+        let b = read_parquet(
+            &f,
+            Some(&[
+                "hand",
+                "class",
+                "approach_penetration_m",
+                "squeeze_penetration_m",
+                "lift_checked",
+                "lift_success",
+                "lift_rejected",
+            ]),
+        )?;
         let c = Cols(&b);
-        let (hand, cls, apen, spen, chk, ok) = (c.str("hand")?, c.u8("class")?, c.f64("approach_penetration_m")?, c.f64("squeeze_penetration_m")?, c.bool("lift_checked")?, c.bool("lift_success")?);
+        let (hand, cls, apen, spen, chk, ok) = (
+            c.str("hand")?,
+            c.u8("class")?,
+            c.f64("approach_penetration_m")?,
+            c.f64("squeeze_penetration_m")?,
+            c.bool("lift_checked")?,
+            c.bool("lift_success")?,
+        );
         let rej = c.bool("lift_rejected")?;
         for r in 0..b.num_rows() {
             let k = usize::from(cls[r].min(2));
@@ -159,18 +210,48 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         }
     }
     // scenes
-    let (mut steps, mut drift_mm, mut rest_pen_mm, mut hit_cap, mut respawns) = (Vec::new(), Vec::new(), Vec::new(), 0u64, 0u64);
+    let (mut steps, mut drift_mm, mut rest_pen_mm, mut hit_cap, mut respawns) =
+        (Vec::new(), Vec::new(), Vec::new(), 0u64, 0u64);
     for f in ds.files("scenes") {
-        let b = read_parquet(&f, Some(&["settle_steps", "settle_hit_cap", "settle_respawns", "rest_drift_m", "rest_penetration_m"]))?;
+        let b = read_parquet(
+            &f,
+            Some(&[
+                "settle_steps",
+                "settle_hit_cap",
+                "settle_respawns",
+                "rest_drift_m",
+                "rest_penetration_m",
+            ]),
+        )?;
         let c = Cols(&b);
         steps.extend(c.u32("settle_steps")?.iter().map(|&s| f64::from(s)));
-        hit_cap += c.u32("settle_hit_cap")?.iter().map(|&s| u64::from(s)).sum::<u64>();
-        respawns += c.u32("settle_respawns")?.iter().map(|&s| u64::from(s)).sum::<u64>();
+        hit_cap += c
+            .u32("settle_hit_cap")?
+            .iter()
+            .map(|&s| u64::from(s))
+            .sum::<u64>();
+        respawns += c
+            .u32("settle_respawns")?
+            .iter()
+            .map(|&s| u64::from(s))
+            .sum::<u64>();
         drift_mm.extend(c.f64("rest_drift_m")?.iter().map(|d| d * 1000.0));
         rest_pen_mm.extend(c.f64("rest_penetration_m")?.iter().map(|d| d * 1000.0));
     }
-    let failures: Vec<crate::assets::ItemFailure> = match std::fs::read_to_string(dir.join("failures.jsonl")) {
-        Ok(t) => t.lines().filter(|l| !l.trim().is_empty()).map(|l| serde_json::from_str(l).with_context(|| format!("{}: a line is not a failure record", dir.join("failures.jsonl").display()))).collect::<Result<_>>()?,
+    let failures: Vec<crate::assets::ItemFailure> = match std::fs::read_to_string(dir.join("failures.jsonl"))
+    {
+        Ok(t) => t
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| {
+                serde_json::from_str(l).with_context(|| {
+                    format!(
+                        "{}: a line is not a failure record",
+                        dir.join("failures.jsonl").display()
+                    )
+                })
+            })
+            .collect::<Result<_>>()?,
         Err(_) => Vec::new(),
     };
 
@@ -186,17 +267,41 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         m.settings.versions.build
     )));
     doc.push(Block::Heading("Summary".into()));
-    let mut rows: Vec<[String; 2]> = m.rows.iter().map(|(t, r)| [format!("{t} rows"), r.to_string()]).collect();
+    let mut rows: Vec<[String; 2]> = m
+        .rows
+        .iter()
+        .map(|(t, r)| [format!("{t} rows"), r.to_string()])
+        .collect();
     rows.push(["failures (failures.jsonl)".into(), failures.len().to_string()]);
     doc.push(table(["table", "count"], rows));
 
     doc.push(Block::Heading("Objects and grasps per category".into()));
     doc.push(table(
-        ["category", "objects", "grasps", "valid", "valid fraction", "Q1 median", "ε median", "grasp types", "affordances"],
+        [
+            "category",
+            "objects",
+            "grasps",
+            "valid",
+            "valid fraction",
+            "Q1 median",
+            "ε median",
+            "grasp types",
+            "affordances",
+        ],
         cats.iter()
             .map(|k| {
                 let s = per_cat.get_mut(k).expect("category");
-                [k.clone(), objects_per_cat.get(k).copied().unwrap_or(0).to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&s.q1), 2), num(median(&s.eps), 3), tally(&s.types), tally(&s.affordances)]
+                [
+                    k.clone(),
+                    objects_per_cat.get(k).copied().unwrap_or(0).to_string(),
+                    s.grasps.to_string(),
+                    s.valid.to_string(),
+                    frac(s.valid, s.grasps),
+                    num(median(&s.q1), 2),
+                    num(median(&s.eps), 3),
+                    tally(&s.types),
+                    tally(&s.affordances),
+                ]
             })
             .collect(),
     ));
@@ -209,22 +314,64 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             series: hands
                 .iter()
                 .map(|h| {
-                    let kn: Vec<(usize, usize)> = cats.iter().map(|c| cat_hand.get(&(c.clone(), h.clone())).map_or((0, 0), |e| (e.1, e.0))).collect();
-                    BarSeries { name: h.clone(), values: kn.iter().map(|&(k, n)| if n > 0 { k as f64 / n as f64 } else { 0.0 }).collect(), intervals: Some(kn.iter().map(|&(k, n)| wilson(k, n)).map(|(a, b)| [a, b]).collect()) }
+                    let kn: Vec<(usize, usize)> = cats
+                        .iter()
+                        .map(|c| {
+                            cat_hand
+                                .get(&(c.clone(), h.clone()))
+                                .map_or((0, 0), |e| (e.1, e.0))
+                        })
+                        .collect();
+                    BarSeries {
+                        name: h.clone(),
+                        values: kn
+                            .iter()
+                            .map(|&(k, n)| if n > 0 { k as f64 / n as f64 } else { 0.0 })
+                            .collect(),
+                        intervals: Some(
+                            kn.iter()
+                                .map(|&(k, n)| wilson(k, n))
+                                .map(|(a, b)| [a, b])
+                                .collect(),
+                        ),
+                    }
                 })
                 .collect(),
         },
     };
-    doc.push(Block::Figure { file: "yield.png".into(), chart: yield_chart });
+    doc.push(Block::Figure {
+        file: "yield.png".into(),
+        chart: yield_chart,
+    });
 
     doc.push(Block::Heading("Grasps per hand".into()));
     doc.push(table(
-        ["hand", "objects", "grasps", "valid", "valid fraction", "Q1 median", "ε median", "grasp types", "affordances"],
+        [
+            "hand",
+            "objects",
+            "grasps",
+            "valid",
+            "valid fraction",
+            "Q1 median",
+            "ε median",
+            "grasp types",
+            "affordances",
+        ],
         hands
             .iter()
             .map(|h| {
                 let s = per_hand.get_mut(h).expect("hand");
-                [h.clone(), s.objects.len().to_string(), s.grasps.to_string(), s.valid.to_string(), frac(s.valid, s.grasps), num(median(&s.q1), 2), num(median(&s.eps), 3), tally(&s.types), tally(&s.affordances)]
+                [
+                    h.clone(),
+                    s.objects.len().to_string(),
+                    s.grasps.to_string(),
+                    s.valid.to_string(),
+                    frac(s.valid, s.grasps),
+                    num(median(&s.q1), 2),
+                    num(median(&s.eps), 3),
+                    tally(&s.types),
+                    tally(&s.affordances),
+                ]
             })
             .collect(),
     ));
@@ -240,22 +387,61 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             title: "Grasp types per hand".into(),
             x: Axis::new("object grasps", Format::Count),
             y: Axis::new("grasp type", Format::Count),
-            data: Data::Bars { categories: type_names.clone(), series: hands.iter().map(|h| BarSeries { name: h.clone(), values: type_names.iter().map(|t| per_hand[h].types.get(t).copied().unwrap_or(0) as f64).collect(), intervals: None }).collect() },
+            data: Data::Bars {
+                categories: type_names.clone(),
+                series: hands
+                    .iter()
+                    .map(|h| BarSeries {
+                        name: h.clone(),
+                        values: type_names
+                            .iter()
+                            .map(|t| per_hand[h].types.get(t).copied().unwrap_or(0) as f64)
+                            .collect(),
+                        intervals: None,
+                    })
+                    .collect(),
+            },
         },
     });
     let q1_edges = edges(-1.0 / 12.0, 13.0 / 12.0, 7);
     doc.push(Block::Figure {
         file: "q1.png".into(),
-        chart: Chart { title: "Q1 of object grasps".into(), x: Axis::new("Q1 (fraction of the six shake trials passed)", Format::Decimals(2)), y: Axis::new("object grasps", Format::Count), data: Data::Histogram { counts: histogram(&all_q1, &q1_edges), edges: q1_edges } },
+        chart: Chart {
+            title: "Q1 of object grasps".into(),
+            x: Axis::new(
+                "Q1 (fraction of the six shake trials passed)",
+                Format::Decimals(2),
+            ),
+            y: Axis::new("object grasps", Format::Count),
+            data: Data::Histogram {
+                counts: histogram(&all_q1, &q1_edges),
+                edges: q1_edges,
+            },
+        },
     });
-    let max_eps = all_eps.iter().copied().filter(|e| e.is_finite()).fold(0.0f64, f64::max).max(1e-3);
+    let max_eps = all_eps
+        .iter()
+        .copied()
+        .filter(|e| e.is_finite())
+        .fold(0.0f64, f64::max)
+        .max(1e-3);
     let eps_edges = edges(0.0, max_eps, 12);
     doc.push(Block::Figure {
         file: "epsilon.png".into(),
-        chart: Chart { title: "ε (Ferrari–Canny L1) of object grasps".into(), x: Axis::new("ε (0: not force closure)", Format::Decimals(3)), y: Axis::new("object grasps", Format::Count).log(), data: Data::Histogram { counts: histogram(&all_eps, &eps_edges), edges: eps_edges } },
+        chart: Chart {
+            title: "ε (Ferrari–Canny L1) of object grasps".into(),
+            x: Axis::new("ε (0: not force closure)", Format::Decimals(3)),
+            y: Axis::new("object grasps", Format::Count).log(),
+            data: Data::Histogram {
+                counts: histogram(&all_eps, &eps_edges),
+                edges: eps_edges,
+            },
+        },
     });
 
-    doc.push(Block::Heading("Scene grasps: class balance and the lift check".into()));
+    doc.push(Block::Heading(
+        "Scene grasps: class balance and the lift check".into(),
+    ));
     let class_names = ["0 collision", "1 negative", "2 positive"];
     let mut rows = Vec::new();
     for h in &hands {
@@ -263,23 +449,61 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         let n: usize = s.grasps.iter().sum();
         for k in 0..3 {
             let (lo, hi) = wilson(s.held[k], s.lifted[k]);
-            rows.push([h.clone(), class_names[k].to_string(), s.grasps[k].to_string(), frac(s.grasps[k], n), s.lifted[k].to_string(), s.rejected[k].to_string(), s.held[k].to_string(), if s.lifted[k] > 0 { format!("{} [{lo:.2}, {hi:.2}]", frac(s.held[k], s.lifted[k])) } else { "–".into() }]);
+            rows.push([
+                h.clone(),
+                class_names[k].to_string(),
+                s.grasps[k].to_string(),
+                frac(s.grasps[k], n),
+                s.lifted[k].to_string(),
+                s.rejected[k].to_string(),
+                s.held[k].to_string(),
+                if s.lifted[k] > 0 {
+                    format!("{} [{lo:.2}, {hi:.2}]", frac(s.held[k], s.lifted[k]))
+                } else {
+                    "–".into()
+                },
+            ]);
         }
     }
-    doc.push(table(["hand", "class", "scene grasps", "fraction", "lifted", "of which rejected (pregrasp inside the pile)", "held", "held fraction [95 % interval]"], rows));
+    doc.push(table(
+        [
+            "hand",
+            "class",
+            "scene grasps",
+            "fraction",
+            "lifted",
+            "of which rejected (pregrasp inside the pile)",
+            "held",
+            "held fraction [95 % interval]",
+        ],
+        rows,
+    ));
     doc.push(Block::Figure {
         file: "classes.png".into(),
         chart: Chart {
             title: "Class balance of scene grasps".into(),
             x: Axis::new("scene grasps", Format::Count),
             y: Axis::new("class", Format::Count),
-            data: Data::Bars { categories: class_names.iter().map(|s| s.to_string()).collect(), series: hands.iter().map(|h| BarSeries { name: h.clone(), values: (0..3).map(|k| classes.get(h).map_or(0.0, |s| s.grasps[k] as f64)).collect(), intervals: None }).collect() },
+            data: Data::Bars {
+                categories: class_names.iter().map(|s| s.to_string()).collect(),
+                series: hands
+                    .iter()
+                    .map(|h| BarSeries {
+                        name: h.clone(),
+                        values: (0..3)
+                            .map(|k| classes.get(h).map_or(0.0, |s| s.grasps[k] as f64))
+                            .collect(),
+                        intervals: None,
+                    })
+                    .collect(),
+            },
         },
     });
     doc.push(Block::Figure {
         file: "lift.png".into(),
         chart: Chart {
-            title: "Lift check in the pile: fraction of lifted grasps that held (95 % Wilson intervals)".into(),
+            title: "Lift check in the pile: fraction of lifted grasps that held (95 % Wilson intervals)"
+                .into(),
             x: Axis::new("held fraction", Format::Fraction),
             y: Axis::new("class", Format::Count),
             data: Data::Bars {
@@ -288,7 +512,24 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
                     .iter()
                     .map(|h| {
                         let s = classes.get(h).copied().unwrap_or_default();
-                        BarSeries { name: h.clone(), values: (0..3).map(|k| if s.lifted[k] > 0 { s.held[k] as f64 / s.lifted[k] as f64 } else { 0.0 }).collect(), intervals: Some((0..3).map(|k| wilson(s.held[k], s.lifted[k])).map(|(a, b)| [a, b]).collect()) }
+                        BarSeries {
+                            name: h.clone(),
+                            values: (0..3)
+                                .map(|k| {
+                                    if s.lifted[k] > 0 {
+                                        s.held[k] as f64 / s.lifted[k] as f64
+                                    } else {
+                                        0.0
+                                    }
+                                })
+                                .collect(),
+                            intervals: Some(
+                                (0..3)
+                                    .map(|k| wilson(s.held[k], s.lifted[k]))
+                                    .map(|(a, b)| [a, b])
+                                    .collect(),
+                            ),
+                        }
                     })
                     .collect(),
             },
@@ -301,33 +542,80 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             title: "Q2: deepest penetration into the pile along the approach and at the squeeze".into(),
             x: Axis::new("penetration (mm; the last bin holds all deeper)", Format::Count),
             y: Axis::new("scene grasps", Format::Count).log(),
-            data: Data::Histogram { counts: histogram(&pen_mm, &pen_edges), edges: pen_edges },
+            data: Data::Histogram {
+                counts: histogram(&pen_mm, &pen_edges),
+                edges: pen_edges,
+            },
         },
     });
 
     doc.push(Block::Heading("Settling".into()));
     let n_scenes = steps.len();
-    let max = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).fold(f64::NAN, f64::max);
+    let max = |v: &[f64]| {
+        v.iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .fold(f64::NAN, f64::max)
+    };
     doc.push(table(
-        ["scenes", "physics steps (median)", "steps (max)", "drops that hit the step cap", "piles re-drawn", "rest drift median (mm)", "rest drift max (mm)", "deepest inter-object penetration at rest (mm)"],
-        vec![[n_scenes.to_string(), num(median(&steps), 0), num(max(&steps), 0), hit_cap.to_string(), respawns.to_string(), num(median(&drift_mm), 2), num(max(&drift_mm), 2), num(max(&rest_pen_mm), 2)]],
+        [
+            "scenes",
+            "physics steps (median)",
+            "steps (max)",
+            "drops that hit the step cap",
+            "piles re-drawn",
+            "rest drift median (mm)",
+            "rest drift max (mm)",
+            "deepest inter-object penetration at rest (mm)",
+        ],
+        vec![[
+            n_scenes.to_string(),
+            num(median(&steps), 0),
+            num(max(&steps), 0),
+            hit_cap.to_string(),
+            respawns.to_string(),
+            num(median(&drift_mm), 2),
+            num(max(&drift_mm), 2),
+            num(max(&rest_pen_mm), 2),
+        ]],
     ));
     let max_steps = max(&steps).max(1.0);
     let step_edges = edges(0.0, max_steps * 1.000001, 10);
     doc.push(Block::Figure {
         file: "settle.png".into(),
-        chart: Chart { title: "Physics steps per scene (drops, settling and the rest check)".into(), x: Axis::new("steps", Format::Count), y: Axis::new("scenes", Format::Count), data: Data::Histogram { counts: histogram(&steps, &step_edges), edges: step_edges } },
+        chart: Chart {
+            title: "Physics steps per scene (drops, settling and the rest check)".into(),
+            x: Axis::new("steps", Format::Count),
+            y: Axis::new("scenes", Format::Count),
+            data: Data::Histogram {
+                counts: histogram(&steps, &step_edges),
+                edges: step_edges,
+            },
+        },
     });
 
     doc.push(Block::Heading("Time per stage".into()));
-    doc.push(table(["stage part", "seconds (summed over units)"], m.seconds.iter().map(|(k, v)| [k.clone(), format!("{v:.1}")]).collect()));
+    doc.push(table(
+        ["stage part", "seconds (summed over units)"],
+        m.seconds
+            .iter()
+            .map(|(k, v)| [k.clone(), format!("{v:.1}")])
+            .collect(),
+    ));
     doc.push(Block::Figure {
         file: "time.png".into(),
         chart: Chart {
             title: "Time per stage part, summed over units".into(),
             x: Axis::new("time (s)", Format::Decimals(1)),
             y: Axis::new("stage part", Format::Count),
-            data: Data::Bars { categories: m.seconds.keys().cloned().collect(), series: vec![BarSeries { name: "seconds".into(), values: m.seconds.values().copied().collect(), intervals: None }] },
+            data: Data::Bars {
+                categories: m.seconds.keys().cloned().collect(),
+                series: vec![BarSeries {
+                    name: "seconds".into(),
+                    values: m.seconds.values().copied().collect(),
+                    intervals: None,
+                }],
+            },
         },
     });
 
@@ -341,14 +629,27 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     if failures.is_empty() {
         doc.push(Block::Text("None.".into()));
     } else {
-        doc.push(table(["item", "stage", "reason"], failures.iter().take(200).map(|f| [f.item.clone(), f.stage.clone(), f.reason.clone()]).collect()));
+        doc.push(table(
+            ["item", "stage", "reason"],
+            failures
+                .iter()
+                .take(200)
+                .map(|f| [f.item.clone(), f.stage.clone(), f.reason.clone()])
+                .collect(),
+        ));
         if failures.len() > 200 {
-            doc.push(Block::Text(format!("… and {} more in failures.jsonl.", failures.len() - 200)));
+            doc.push(Block::Text(format!(
+                "… and {} more in failures.jsonl.",
+                failures.len() - 200
+            )));
         }
     }
     doc.push(Block::Heading("Settings of the run".into()));
     doc.push(Block::Pre(serde_json::to_string_pretty(&m.settings)?));
 
-    Page { title: "dexfarm dataset report".into(), blocks: doc }.write(&out)
+    Page {
+        title: "dexfarm dataset report".into(),
+        blocks: doc,
+    }
+    .write(&out)
 }
-

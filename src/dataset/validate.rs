@@ -17,7 +17,7 @@ use anyhow::{Context, Result};
 use arrow::array::Array;
 
 use crate::farm::Manifest;
-use crate::io::columns::{read_parquet, sha256_hex, Cols};
+use crate::io::columns::{Cols, read_parquet, sha256_hex};
 use crate::io::schema::{self, SCHEMA_VERSION};
 
 /// The outcome of a check.
@@ -40,8 +40,10 @@ impl Validation {
 /// Check the dataset in `dir` against its `manifest.json`.
 pub fn validate(dir: &Path) -> Result<Validation> {
     let mp = dir.join("manifest.json");
-    let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: cannot read the manifest", mp.display()))?;
-    let m: Manifest = serde_json::from_str(&text).with_context(|| format!("{}: not a dexfarm manifest", mp.display()))?;
+    let text = std::fs::read_to_string(&mp)
+        .with_context(|| format!("{}: cannot read the manifest", mp.display()))?;
+    let m: Manifest =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a dexfarm manifest", mp.display()))?;
     validate_manifest(dir, &m)
 }
 
@@ -50,7 +52,10 @@ pub fn validate(dir: &Path) -> Result<Validation> {
 pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     let mut v = Validation::default();
     if m.schema_version != SCHEMA_VERSION {
-        v.err(format!("manifest schema version {} ≠ {SCHEMA_VERSION}", m.schema_version));
+        v.err(format!(
+            "manifest schema version {} ≠ {SCHEMA_VERSION}",
+            m.schema_version
+        ));
         return Ok(v);
     }
     // files and checksums
@@ -59,9 +64,17 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             Err(e) => v.err(format!("{}: missing ({e})", f.path)),
             Ok(b) => {
                 if b.len() as u64 != f.bytes {
-                    v.err(format!("{}: size {} ≠ {} in the manifest", f.path, b.len(), f.bytes));
+                    v.err(format!(
+                        "{}: size {} ≠ {} in the manifest",
+                        f.path,
+                        b.len(),
+                        f.bytes
+                    ));
                 } else if sha256_hex(&b) != f.sha256 {
-                    v.err(format!("{}: checksum mismatch (corrupted or changed since the manifest)", f.path));
+                    v.err(format!(
+                        "{}: checksum mismatch (corrupted or changed since the manifest)",
+                        f.path
+                    ));
                 }
             }
         }
@@ -74,7 +87,11 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     let mut rows = std::collections::BTreeMap::<String, u64>::new();
     for f in m.files.iter().filter(|f| f.path.ends_with(".parquet")) {
         let name = f.path.split('/').next().unwrap_or("");
-        let table = if f.path == "hands/hands.parquet" { "hands" } else { name };
+        let table = if f.path == "hands/hands.parquet" {
+            "hands"
+        } else {
+            name
+        };
         let def = schema::table(table, n);
         let b = match read_parquet(&dir.join(&f.path), None) {
             Ok(b) => b,
@@ -83,24 +100,46 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
                 continue;
             }
         };
-        if b.schema().metadata().get("dexfarm.schema_version").map(String::as_str) != Some(&SCHEMA_VERSION.to_string()) {
-            v.err(format!("{}: no or wrong dexfarm.schema_version in the file metadata", f.path));
+        if b.schema()
+            .metadata()
+            .get("dexfarm.schema_version")
+            .map(String::as_str)
+            != Some(&SCHEMA_VERSION.to_string())
+        {
+            v.err(format!(
+                "{}: no or wrong dexfarm.schema_version in the file metadata",
+                f.path
+            ));
         }
         for c in &def.columns {
             match b.schema().field_with_name(c.name) {
                 Ok(field) if *field.data_type() == c.kind.data_type() => {}
-                Ok(field) => v.err(format!("{}: column {} has type {} (schema: {})", f.path, c.name, field.data_type(), c.kind.describe())),
+                Ok(field) => v.err(format!(
+                    "{}: column {} has type {} (schema: {})",
+                    f.path,
+                    c.name,
+                    field.data_type(),
+                    c.kind.describe()
+                )),
                 Err(_) => v.err(format!("{}: column {} missing", f.path, c.name)),
             }
         }
         if b.num_rows() as u64 != f.rows {
-            v.err(format!("{}: {} rows, manifest says {}", f.path, b.num_rows(), f.rows));
+            v.err(format!(
+                "{}: {} rows, manifest says {}",
+                f.path,
+                b.num_rows(),
+                f.rows
+            ));
         }
         *rows.entry(table.to_string()).or_default() += b.num_rows() as u64;
     }
     for (t, r) in &m.rows {
         if rows.get(t).copied().unwrap_or(0) != *r {
-            v.err(format!("table {t}: {} rows in the files, manifest says {r}", rows.get(t).copied().unwrap_or(0)));
+            v.err(format!(
+                "table {t}: {} rows in the files, manifest says {r}",
+                rows.get(t).copied().unwrap_or(0)
+            ));
         }
     }
     if !v.errors.is_empty() {
@@ -112,11 +151,18 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     let names = hc.str("hand")?;
     let classes = {
         let a = hb.column_by_name("finger_classes").context("finger_classes")?;
-        let l = a.as_any().downcast_ref::<arrow::array::ListArray>().context("finger_classes type")?;
+        let l = a
+            .as_any()
+            .downcast_ref::<arrow::array::ListArray>()
+            .context("finger_classes type")?;
         (0..l.len())
             .map(|i| {
                 let x = l.value(i);
-                let u = x.as_any().downcast_ref::<arrow::array::UInt8Array>().map(|u| u.values().to_vec()).unwrap_or_default();
+                let u = x
+                    .as_any()
+                    .downcast_ref::<arrow::array::UInt8Array>()
+                    .map(|u| u.values().to_vec())
+                    .unwrap_or_default();
                 u.into_iter().collect::<HashSet<u8>>()
             })
             .collect::<Vec<_>>()
@@ -127,12 +173,44 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&["grasp_id", "hand", "q1", "valid", "contact_semantic", "contact_distance", "penetration_m", "self_penetration_m", "approach_clear", "pregrasp_clearance_m", "approach_min_clearance_m", "approach_self_penetration_m", "q1_trials_run", "q1_passed", "q1_simulated", "attempts"]),
+            Some(&[
+                "grasp_id",
+                "hand",
+                "q1",
+                "valid",
+                "contact_semantic",
+                "contact_distance",
+                "penetration_m",
+                "self_penetration_m",
+                "approach_clear",
+                "pregrasp_clearance_m",
+                "approach_min_clearance_m",
+                "approach_self_penetration_m",
+                "q1_trials_run",
+                "q1_passed",
+                "q1_simulated",
+                "attempts",
+            ]),
         )?;
         let c = Cols(&b);
-        let (id, hand, q1, valid, sem, dist) = (c.u64("grasp_id")?, c.str("hand")?, c.f64("q1")?, c.bool("valid")?, c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
-        let (pen, self_pen, clear) = (c.f64("penetration_m")?, c.f64("self_penetration_m")?, c.bool("approach_clear")?);
-        let (pre_clear, way_min, way_self) = (c.f64("pregrasp_clearance_m")?, c.f64("approach_min_clearance_m")?, c.f64("approach_self_penetration_m")?);
+        let (id, hand, q1, valid, sem, dist) = (
+            c.u64("grasp_id")?,
+            c.str("hand")?,
+            c.f64("q1")?,
+            c.bool("valid")?,
+            c.fixed_u8("contact_semantic")?,
+            c.fixed_f32("contact_distance")?,
+        );
+        let (pen, self_pen, clear) = (
+            c.f64("penetration_m")?,
+            c.f64("self_penetration_m")?,
+            c.bool("approach_clear")?,
+        );
+        let (pre_clear, way_min, way_self) = (
+            c.f64("pregrasp_clearance_m")?,
+            c.f64("approach_min_clearance_m")?,
+            c.f64("approach_self_penetration_m")?,
+        );
         let (trials_run, passed) = (c.u8("q1_trials_run")?, c.fixed_bool("q1_passed")?);
         let (simulated, attempts) = (c.bool("q1_simulated")?, c.u32("attempts")?);
         let syn = &m.settings.synth;
@@ -140,20 +218,32 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
         for r in 0..b.num_rows() {
             // Q1 counts passed trials out of six, and only trials that ran can pass
             if trials_run[r] > 6 || q1[r] * 6.0 > f64::from(trials_run[r]) + 1e-9 {
-                v.err(format!("{}: grasp {}: q1 = {} but {} trials ran", f.path, id[r], q1[r], trials_run[r]));
+                v.err(format!(
+                    "{}: grasp {}: q1 = {} but {} trials ran",
+                    f.path, id[r], q1[r], trials_run[r]
+                ));
             }
             // a grasp not simulated reads as such, and only the cascade leaves one out: a run with
             // Q1 simulates every grasp that passes the cheaper rules (all of them without the cascade)
             if !simulated[r] {
                 if !q1[r].is_nan() || trials_run[r] != 0 || passed[r * 6..r * 6 + 6].iter().any(|&p| p) {
-                    v.err(format!("{}: grasp {}: Q1 not simulated but q1 = {}, {} trials ran", f.path, id[r], q1[r], trials_run[r]));
+                    v.err(format!(
+                        "{}: grasp {}: Q1 not simulated but q1 = {}, {} trials ran",
+                        f.path, id[r], q1[r], trials_run[r]
+                    ));
                 }
                 if syn.q1.is_some() && (!syn.cascade || syn.is_executable(pen[r], self_pen[r], clear[r])) {
                     v.err(format!("{}: grasp {}: Q1 not simulated, but the grasp passes the cheaper rules of validity (the cascade simulates those)", f.path, id[r]));
                 }
             }
             if attempts[r] < 1 || attempts[r] > syn.attempts.max(1) {
-                v.err(format!("{}: grasp {}: attempts = {} outside [1, {}]", f.path, id[r], attempts[r], syn.attempts.max(1)));
+                v.err(format!(
+                    "{}: grasp {}: attempts = {} outside [1, {}]",
+                    f.path,
+                    id[r],
+                    attempts[r],
+                    syn.attempts.max(1)
+                ));
             }
             // the validity rule and the approach rule of docs/Q1.md, from the run's own settings
             if clear[r] != syn.approach.is_clear(pre_clear[r], way_min[r], way_self[r]) {
@@ -163,16 +253,42 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
                 v.err(format!("{}: grasp {}: valid = {} but Q1 {}, penetration {} m, self-penetration {} m, approach clear {}", f.path, id[r], valid[r], q1[r], pen[r], self_pen[r], clear[r]));
             }
             if simulated[r] && !(0.0..=1.0).contains(&q1[r]) {
-                v.err(format!("{}: grasp {}: q1 = {} outside [0, 1]", f.path, id[r], q1[r]));
+                v.err(format!(
+                    "{}: grasp {}: q1 = {} outside [0, 1]",
+                    f.path, id[r], q1[r]
+                ));
             }
             let allowed = hand_classes.get(&hand[r]);
-            if let Some(bad) = sem[r * k..(r + 1) * k].iter().find(|&&c| c != 0 && !allowed.is_some_and(|a| a.contains(&c))) {
-                v.err(format!("{}: grasp {}: contact_semantic class {bad} is not a finger of hand {}", f.path, id[r], hand[r]));
+            if let Some(bad) = sem[r * k..(r + 1) * k]
+                .iter()
+                .find(|&&c| c != 0 && !allowed.is_some_and(|a| a.contains(&c)))
+            {
+                v.err(format!(
+                    "{}: grasp {}: contact_semantic class {bad} is not a finger of hand {}",
+                    f.path, id[r], hand[r]
+                ));
             }
-            if let Some(bad) = dist[r * k..(r + 1) * k].iter().find(|d| !(0.0..=1.0).contains(*d)) {
-                v.err(format!("{}: grasp {}: contact_distance {bad} outside [0, 1]", f.path, id[r]));
+            if let Some(bad) = dist[r * k..(r + 1) * k]
+                .iter()
+                .find(|d| !(0.0..=1.0).contains(*d))
+            {
+                v.err(format!(
+                    "{}: grasp {}: contact_distance {bad} outside [0, 1]",
+                    f.path, id[r]
+                ));
             }
-            if grasp_info.insert(id[r], (hand[r].clone(), q1[r], valid[r], std::array::from_fn(|k| passed[r * 6 + k]))).is_some() {
+            if grasp_info
+                .insert(
+                    id[r],
+                    (
+                        hand[r].clone(),
+                        q1[r],
+                        valid[r],
+                        std::array::from_fn(|k| passed[r * 6 + k]),
+                    ),
+                )
+                .is_some()
+            {
                 v.err(format!("{}: grasp id {} appears twice", f.path, id[r]));
             }
         }
@@ -182,9 +298,17 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     let l = &m.settings.spec.labels;
     let mut scene_poses: HashMap<u64, Vec<f64>> = HashMap::new();
     for f in m.files.iter().filter(|f| f.path.starts_with("scenes/")) {
-        let b = read_parquet(&dir.join(&f.path), Some(&["scene_id", "instance_scene_from_object"]))?;
+        let b = read_parquet(
+            &dir.join(&f.path),
+            Some(&["scene_id", "instance_scene_from_object"]),
+        )?;
         let c = Cols(&b);
-        scene_poses.extend(c.u64("scene_id")?.iter().copied().zip(c.list_fixed_f64("instance_scene_from_object")?));
+        scene_poses.extend(
+            c.u64("scene_id")?
+                .iter()
+                .copied()
+                .zip(c.list_fixed_f64("instance_scene_from_object")?),
+        );
     }
     for f in m.files.iter().filter(|f| f.path.starts_with("scene_grasps/")) {
         let b = read_parquet(&dir.join(&f.path), None)?;
@@ -199,21 +323,41 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             c.bool("collides")?,
             c.u8("class")?,
         );
-        let (hold, sid, inst, nup) = (c.bool("holds_against_gravity")?, c.u64("scene_id")?, c.u16("instance")?, c.f64("neighbour_contact_up")?);
-        let (lchk, lok, lrise, lcarry, lother) = (c.bool("lift_checked")?, c.bool("lift_success")?, c.f64("lift_rise_m")?, c.f64("lift_carry_error_m")?, c.f64("lift_other_displacement_m")?);
+        let (hold, sid, inst, nup) = (
+            c.bool("holds_against_gravity")?,
+            c.u64("scene_id")?,
+            c.u16("instance")?,
+            c.f64("neighbour_contact_up")?,
+        );
+        let (lchk, lok, lrise, lcarry, lother) = (
+            c.bool("lift_checked")?,
+            c.bool("lift_success")?,
+            c.f64("lift_rise_m")?,
+            c.f64("lift_carry_error_m")?,
+            c.f64("lift_other_displacement_m")?,
+        );
         let lrej = c.bool("lift_rejected")?;
         let lift = &m.settings.spec.lift;
         for r in 0..b.num_rows() {
             let Some((h, q1, valid, passed)) = grasp_info.get(&gid[r]) else {
-                v.err(format!("{}: row {r}: grasp_id {} does not join the grasps table", f.path, gid[r]));
+                v.err(format!(
+                    "{}: row {r}: grasp_id {} does not join the grasps table",
+                    f.path, gid[r]
+                ));
                 continue;
             };
             if *h != hand[r] {
-                v.err(format!("{}: row {r}: hand {} ≠ the grasp's hand {h}", f.path, hand[r]));
+                v.err(format!(
+                    "{}: row {r}: hand {} ≠ the grasp's hand {h}",
+                    f.path, hand[r]
+                ));
             }
             // the approach includes the grasp: its deepest penetration is at least the grasp's
             if apen[r] < pen[r] {
-                v.err(format!("{}: row {r}: approach_penetration_m {} is below the grasp's q2_penetration_m {}", f.path, apen[r], pen[r]));
+                v.err(format!(
+                    "{}: row {r}: approach_penetration_m {} is below the grasp's q2_penetration_m {}",
+                    f.path, apen[r], pen[r]
+                ));
             }
             let deepest = apen[r].max(spen[r]);
             if l.collides(deepest, pclr[r]) != col[r] {
@@ -221,12 +365,20 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             }
             let measured = [lrise[r], lcarry[r], lother[r]];
             if lchk[r] {
-                if measured.iter().any(|x| !x.is_finite()) || lok[r] != lift.success(lrise[r], lcarry[r], lother[r]) {
-                    v.err(format!("{}: row {r}: lift_success = {} but rise {} m, carry error {} m, others moved {} m", f.path, lok[r], lrise[r], lcarry[r], lother[r]));
+                if measured.iter().any(|x| !x.is_finite())
+                    || lok[r] != lift.success(lrise[r], lcarry[r], lother[r])
+                {
+                    v.err(format!(
+                        "{}: row {r}: lift_success = {} but rise {} m, carry error {} m, others moved {} m",
+                        f.path, lok[r], lrise[r], lcarry[r], lother[r]
+                    ));
                 }
                 let r0 = crate::scene::LiftResult::rejected(lift.height_m);
                 if lrej[r] && measured != [r0.rise_m, r0.carry_error_m, r0.other_displacement_m] {
-                    v.err(format!("{}: row {r}: lift_rejected but lift values {measured:?}, not a rejected lift's", f.path));
+                    v.err(format!(
+                        "{}: row {r}: lift_rejected but lift values {measured:?}, not a rejected lift's",
+                        f.path
+                    ));
                 }
             } else if lok[r] || lrej[r] || measured.iter().any(|x| !x.is_nan()) {
                 v.err(format!("{}: row {r}: not lift-checked but lift_success = {}, lift_rejected = {} and lift values {measured:?}", f.path, lok[r], lrej[r]));
@@ -237,11 +389,17 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
                     v.err(format!("{}: row {r}: holds_against_gravity = {} but Q1's trials {passed:?} and the instance's pose say otherwise", f.path, hold[r]));
                 }
                 Some(_) => {}
-                None => v.err(format!("{}: row {r}: scene {} has no instance {}", f.path, sid[r], inst[r])),
+                None => v.err(format!(
+                    "{}: row {r}: scene {} has no instance {}",
+                    f.path, sid[r], inst[r]
+                )),
             }
             let want = l.class(col[r], *q1, *valid, hold[r], nup[r]);
             if cls[r] != want {
-                v.err(format!("{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid} give {want}", f.path, cls[r], col[r]));
+                v.err(format!(
+                    "{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid} give {want}",
+                    f.path, cls[r], col[r]
+                ));
             }
         }
         *v.checked.entry("scene_grasps".into()).or_default() += b.num_rows() as u64;

@@ -5,8 +5,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::starts::slot;
-use super::{Detector, ANY_FINGER};
-use crate::math::{Pose, P3, V3};
+use super::{ANY_FINGER, Detector};
+use crate::math::{P3, Pose, V3};
 
 /// Signed distances of the hand surface points at the positions they were last queried at:
 /// the SDF is 1-Lipschitz, so a point that moved by `δ` since has `d ≥ d_cached − δ`, and a
@@ -24,15 +24,27 @@ pub(super) struct Fit {
     pub coverage_rms_m: f64,
 }
 
-
 impl Detector<'_> {
     /// Levenberg–Marquardt from one start.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn fit(&self, mut wrist: Pose, mut q: Vec<f64>, patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], iterations: usize, joints_first: bool) -> Fit {
+    pub(super) fn fit(
+        &self,
+        mut wrist: Pose,
+        mut q: Vec<f64>,
+        patches: &[(u8, Vec<usize>)],
+        omega: &[u8],
+        clear: &[bool],
+        iterations: usize,
+        joints_first: bool,
+    ) -> Fit {
         let n = 6 + self.hand.dof();
         let mut lambda = 1e-3;
-        let mut cache = SdfCache { pos: vec![P3::origin(); self.hand.surface_points.len()], d: vec![f64::NEG_INFINITY; self.hand.surface_points.len()] };
-        let (mut cost, mut jtj, mut jtr, mut cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
+        let mut cache = SdfCache {
+            pos: vec![P3::origin(); self.hand.surface_points.len()],
+            d: vec![f64::NEG_INFINITY; self.hand.surface_points.len()],
+        };
+        let (mut cost, mut jtj, mut jtr, mut cov) =
+            self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
         // the first `joints_first_iterations` of a start move only the joints (until they stall)
         let mut holding = joints_first && self.settings.joints_first_iterations > 0;
         for it in 0..iterations {
@@ -57,7 +69,13 @@ impl Detector<'_> {
                     // the damping made the wrist part of the step negligible; make it exact
                     step.rows_mut(0, 6).fill(0.0);
                 }
-                let (w2, q2) = self.hand.apply_step(&wrist, &q, &step, self.settings.max_step_m, self.settings.max_step_rad);
+                let (w2, q2) = self.hand.apply_step(
+                    &wrist,
+                    &q,
+                    &step,
+                    self.settings.max_step_m,
+                    self.settings.max_step_rad,
+                );
                 let (c2, ..) = self.normal_equations(&w2, &q2, patches, omega, clear, false, &mut cache);
                 if c2 < cost {
                     wrist = w2;
@@ -77,7 +95,8 @@ impl Detector<'_> {
                 break;
             }
             let prev = cost;
-            (cost, jtj, jtr, cov) = self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
+            (cost, jtj, jtr, cov) =
+                self.normal_equations(&wrist, &q, patches, omega, clear, true, &mut cache);
             if prev - cost < 1e-12 * prev.max(1e-12) {
                 if hold {
                     holding = false;
@@ -86,13 +105,27 @@ impl Detector<'_> {
                 break;
             }
         }
-        Fit { wrist, q, cost, coverage_rms_m: cov }
+        Fit {
+            wrist,
+            q,
+            cost,
+            coverage_rms_m: cov,
+        }
     }
 
     /// Cost `Σ r²` and, when `jac`, the normal equations `JᵀJ`, `Jᵀr` and the coverage RMS.
     #[allow(clippy::type_complexity)]
     #[allow(clippy::too_many_arguments)]
-    fn normal_equations(&self, wrist: &Pose, q: &[f64], patches: &[(u8, Vec<usize>)], omega: &[u8], clear: &[bool], jac: bool, cache: &mut SdfCache) -> (f64, DMatrix<f64>, DVector<f64>, f64) {
+    fn normal_equations(
+        &self,
+        wrist: &Pose,
+        q: &[f64],
+        patches: &[(u8, Vec<usize>)],
+        omega: &[u8],
+        clear: &[bool],
+        jac: bool,
+        cache: &mut SdfCache,
+    ) -> (f64, DMatrix<f64>, DVector<f64>, f64) {
         let s = &self.settings;
         let n = 6 + self.hand.dof();
         let cloud = &self.obj.cloud;
@@ -100,7 +133,13 @@ impl Detector<'_> {
         let sp = &self.hand.surface_points;
         let world: Vec<P3> = sp.iter().map(|h| wrist * (fk[h.link] * h.p_link)).collect();
         // outward normals in the object frame, only for the facing test
-        let world_n: Vec<V3> = if s.facing_cos.is_some() { sp.iter().map(|h| wrist.rotation * (fk[h.link].rotation * h.n_link)).collect() } else { Vec::new() };
+        let world_n: Vec<V3> = if s.facing_cos.is_some() {
+            sp.iter()
+                .map(|h| wrist.rotation * (fk[h.link].rotation * h.n_link))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let m = if jac { n } else { 0 };
         let mut jtj = DMatrix::<f64>::zeros(m, m);
         let mut jtr = DVector::<f64>::zeros(m);
@@ -109,7 +148,9 @@ impl Detector<'_> {
         let mut add = |r: f64, dir: &V3, i: usize, cost: &mut f64| {
             *cost += r * r;
             if jac {
-                let (_, j) = self.hand.object_point_jacobian(wrist, &fk, sp[i].link, &sp[i].p_link);
+                let (_, j) = self
+                    .hand
+                    .object_point_jacobian(wrist, &fk, sp[i].link, &sp[i].p_link);
                 let row = dir.transpose() * j;
                 for a in 0..n {
                     jtr[a] += row[a] * r;
@@ -131,18 +172,34 @@ impl Detector<'_> {
                 // `facing_cos` is set (Rusinkiewicz & Levoy's normal compatibility), else any
                 let dist = |a: &usize| (world[*a] - o).norm_squared();
                 let facing = |a: &usize| s.facing_cos.is_none_or(|c| world_n[*a].dot(&no) <= c);
-                let h = fingers.iter().copied().filter(facing).min_by(|a, b| dist(a).total_cmp(&dist(b))).or_else(|| fingers.iter().copied().min_by(|a, b| dist(a).total_cmp(&dist(b)))).expect("finger points");
+                let h = fingers
+                    .iter()
+                    .copied()
+                    .filter(facing)
+                    .min_by(|a, b| dist(a).total_cmp(&dist(b)))
+                    .or_else(|| fingers.iter().copied().min_by(|a, b| dist(a).total_cmp(&dist(b))))
+                    .expect("finger points");
                 let w = world[h] - o;
                 cov_sum += w.norm_squared();
                 cov_n += 1;
                 let a = w.dot(&no);
                 let t = w - no * a;
                 if a.abs() > s.cover_normal_m {
-                    add(scale * (a.abs() - s.cover_normal_m), &(no * (scale * a.signum())), h, &mut cost);
+                    add(
+                        scale * (a.abs() - s.cover_normal_m),
+                        &(no * (scale * a.signum())),
+                        h,
+                        &mut cost,
+                    );
                 }
                 let tn = t.norm();
                 if tn > s.cover_tangent_m {
-                    add(scale * (tn - s.cover_tangent_m), &(t * (scale / tn)), h, &mut cost);
+                    add(
+                        scale * (tn - s.cover_tangent_m),
+                        &(t * (scale / tn)),
+                        h,
+                        &mut cost,
+                    );
                 }
             }
         }
@@ -173,7 +230,9 @@ impl Detector<'_> {
             } else if h.class > 0 && d < thr {
                 // a map finger touching where its class is not
                 let mut near = false;
-                self.grid.for_each_near(&world[i], reach, |pi| near |= omega[pi] == h.class || omega[pi] == ANY_FINGER);
+                self.grid.for_each_near(&world[i], reach, |pi| {
+                    near |= omega[pi] == h.class || omega[pi] == ANY_FINGER
+                });
                 if !near {
                     r += s.w_clear * (d - thr);
                     dr += s.w_clear;
@@ -203,8 +262,14 @@ impl Detector<'_> {
                 cost += r * r;
                 if jac {
                     let (la, lb) = c.links;
-                    let (_, ja) = self.hand.tree.point_jacobian(&fk, la, &(fk[la].inverse() * c.point_a));
-                    let (_, jb) = self.hand.tree.point_jacobian(&fk, lb, &(fk[lb].inverse() * c.point_b));
+                    let (_, ja) = self
+                        .hand
+                        .tree
+                        .point_jacobian(&fk, la, &(fk[la].inverse() * c.point_a));
+                    let (_, jb) = self
+                        .hand
+                        .tree
+                        .point_jacobian(&fk, lb, &(fk[lb].inverse() * c.point_b));
                     let row = c.normal.transpose() * (jb - ja) * s.w_self;
                     for a in 0..dof {
                         jtr[6 + a] += row[a] * r;
@@ -234,7 +299,16 @@ impl Detector<'_> {
                 }
             }
         }
-        (cost, jtj, jtr, if cov_n > 0 { (cov_sum / cov_n as f64).sqrt() } else { 0.0 })
+        (
+            cost,
+            jtj,
+            jtr,
+            if cov_n > 0 {
+                (cov_sum / cov_n as f64).sqrt()
+            } else {
+                0.0
+            },
+        )
     }
 }
 
@@ -242,12 +316,12 @@ impl Detector<'_> {
 mod tests {
     use crate::rng::RngExt;
 
-    use super::{SdfCache, P3};
-    use crate::assets::object_db::{discover, prepare, ObjectDbSettings};
+    use super::{P3, SdfCache};
+    use crate::assets::object_db::{ObjectDbSettings, discover, prepare};
     use crate::detect::{DetectSettings, Detector};
     use crate::grasp::sdf::ObjectSdf;
     use crate::grasp::synth::SynthSettings;
-    use crate::hand::{builtin, SelfCollision};
+    use crate::hand::{SelfCollision, builtin};
     use crate::math::{Pose, Translation3};
 
     /// Far from the object, with no map, the fit's only residuals are the self-collision ones:
@@ -262,26 +336,50 @@ mod tests {
         let sdf = ObjectSdf::new(&o);
         for hname in ["leap", "dlr_hit2"] {
             let hand = builtin::load(hname).expect("hand");
-            let det = Detector::new(&o, &hand, &sdf, DetectSettings { label: SynthSettings { q1: None, ..Default::default() }, ..Default::default() });
+            let det = Detector::new(
+                &o,
+                &hand,
+                &sdf,
+                DetectSettings {
+                    label: SynthSettings {
+                        q1: None,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                },
+            );
             let selfc = SelfCollision::new(&hand);
-            let far = Pose::from_parts(Translation3::new(1.0, 0.0, 0.0), crate::math::UnitQuaternion::identity());
+            let far = Pose::from_parts(
+                Translation3::new(1.0, 0.0, 0.0),
+                crate::math::UnitQuaternion::identity(),
+            );
             let (lo, hi) = hand.tree.limits();
             let mut rng = crate::rng::stream(3, crate::rng::Stage::Learn, 0);
             // a configuration whose fingers overlap each other by more than 2 mm
             let q = (0..10_000)
-                .map(|_| (0..hand.dof()).map(|k| lo[k] + (hi[k] - lo[k]) * rng.random::<f64>()).collect::<Vec<f64>>())
+                .map(|_| {
+                    (0..hand.dof())
+                        .map(|k| lo[k] + (hi[k] - lo[k]) * rng.random::<f64>())
+                        .collect::<Vec<f64>>()
+                })
                 .find(|q| selfc.deepest_overlap_m(&hand.forward(q)) > 0.002)
                 .expect("a self-colliding configuration");
             let omega = vec![0u8; o.cloud.points.len()];
             let clear = vec![false; hand.surface_points.len()];
             let cost_at = |q: &[f64]| {
-                let mut cache = SdfCache { pos: vec![P3::origin(); hand.surface_points.len()], d: vec![f64::NEG_INFINITY; hand.surface_points.len()] };
+                let mut cache = SdfCache {
+                    pos: vec![P3::origin(); hand.surface_points.len()],
+                    d: vec![f64::NEG_INFINITY; hand.surface_points.len()],
+                };
                 det.normal_equations(&far, q, &[], &omega, &clear, true, &mut cache)
             };
             let (c0, _, jtr, _) = cost_at(&q);
             assert!(c0 > 0.0);
             for a in 0..6 {
-                assert_eq!(jtr[a], 0.0, "{hname}: the wrist does not move the hand's shapes against each other");
+                assert_eq!(
+                    jtr[a], 0.0,
+                    "{hname}: the wrist does not move the hand's shapes against each other"
+                );
             }
             let fd: Vec<f64> = (0..hand.dof())
                 .map(|k| {
@@ -296,11 +394,19 @@ mod tests {
             let norm = fd.iter().map(|x| x * x).sum::<f64>().sqrt();
             assert!(norm > 0.0);
             for (k, fd) in fd.iter().enumerate() {
-                assert!((2.0 * jtr[6 + k] - fd).abs() <= 0.03 * norm, "{hname} joint {k}: Gauss–Newton {} vs finite differences {fd} (gradient norm {norm})", 2.0 * jtr[6 + k]);
+                assert!(
+                    (2.0 * jtr[6 + k] - fd).abs() <= 0.03 * norm,
+                    "{hname} joint {k}: Gauss–Newton {} vs finite differences {fd} (gradient norm {norm})",
+                    2.0 * jtr[6 + k]
+                );
             }
             let fit = det.fit(far, q, &[], &omega, &clear, 100, false);
             let left = selfc.deepest_overlap_m(&hand.forward(&fit.q));
-            assert!(left <= 1e-4, "{hname}: {:.2} mm of self-overlap left after the fit", left * 1e3);
+            assert!(
+                left <= 1e-4,
+                "{hname}: {:.2} mm of self-overlap left after the fit",
+                left * 1e3
+            );
         }
     }
 }

@@ -68,15 +68,15 @@ mod starts;
 use serde::{Deserialize, Serialize};
 
 use crate::assets::object_db::PreparedObject;
-use crate::grasp::energy::{x_from_pose, GraspEnergy};
+use crate::grasp::energy::{GraspEnergy, x_from_pose};
 use crate::grasp::sdf::ObjectSdf;
 use crate::grasp::synth::{Grasp, SynthSettings, Synthesizer};
 use crate::hand::HandModel;
-use crate::labels::{class_iou, map_iou, FingerSet};
+use crate::labels::{FingerSet, class_iou, map_iou};
 use crate::math::{Pose, V3};
 use fit::Fit;
 pub use prior::{KnownGrasp, PriorEntry, WristPrior};
-use starts::{centroid, fps_subset, slot, Patches};
+use starts::{Patches, centroid, fps_subset, slot};
 
 /// Detection settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -245,7 +245,11 @@ impl Plane {
     /// The table top z = 0 of a scene under an object at `scene_from_object`.
     pub fn table(scene_from_object: &Pose, clearance_m: f64) -> Self {
         let n = scene_from_object.rotation.inverse() * V3::z();
-        Self { normal: [n.x, n.y, n.z], offset_m: scene_from_object.translation.vector.z, clearance_m }
+        Self {
+            normal: [n.x, n.y, n.z],
+            offset_m: scene_from_object.translation.vector.z,
+            clearance_m,
+        }
     }
 }
 
@@ -340,7 +344,12 @@ impl<'m> MapQuery<'m> {
     /// The map `omega`, started from its patches, without a palm map; `index` becomes the
     /// grasp's index.
     pub fn new(omega: &'m [u8], index: u32) -> Self {
-        Self { omega, palm: None, starts: Starts::Patches, index }
+        Self {
+            omega,
+            palm: None,
+            starts: Starts::Patches,
+            index,
+        }
     }
 
     /// This query with the map's palm contacts.
@@ -379,9 +388,22 @@ pub struct Detector<'a> {
 impl<'a> Detector<'a> {
     /// Prepare detection for one object and hand (the SDF is the object's, see
     /// [`ObjectSdf::new`]).
-    pub fn new(obj: &'a PreparedObject, hand: &'a HandModel, sdf: &'a ObjectSdf, settings: DetectSettings) -> Self {
+    pub fn new(
+        obj: &'a PreparedObject,
+        hand: &'a HandModel,
+        sdf: &'a ObjectSdf,
+        settings: DetectSettings,
+    ) -> Self {
         let synth = Synthesizer::new(obj, hand, sdf, settings.label.clone());
-        let screen = Synthesizer::new(obj, hand, sdf, SynthSettings { q1: None, ..settings.label.clone() });
+        let screen = Synthesizer::new(
+            obj,
+            hand,
+            sdf,
+            SynthSettings {
+                q1: None,
+                ..settings.label.clone()
+            },
+        );
         let self_collision = crate::hand::SelfCollision::new(hand);
         // per class 0..=5, and slot 6 for ANY_FINGER: every finger's
         // slot 7: the palm's surface points that face along the approach (its palmar side)
@@ -404,24 +426,50 @@ impl<'a> Detector<'a> {
             }
         }
         let grid = crate::geometry::grid::PointGrid::new(&obj.cloud.points, 0.01);
-        Self { obj, hand, sdf, settings, synth, screen, self_collision, finger_points, finger_candidates, grid }
+        Self {
+            obj,
+            hand,
+            sdf,
+            settings,
+            synth,
+            screen,
+            self_collision,
+            finger_points,
+            finger_candidates,
+            grid,
+        }
     }
 
     /// Detect a grasp for the map of `query`.
     pub fn detect(&self, energy: &mut GraspEnergy, query: &MapQuery) -> Result<Detection, DetectError> {
-        let MapQuery { omega, palm, index, .. } = *query;
+        let MapQuery {
+            omega, palm, index, ..
+        } = *query;
         match &query.starts {
             Starts::Patches => self.detect_from(energy, omega, palm, index, None),
             Starts::Given(v) => self.detect_from(energy, omega, palm, index, Some(v.clone())),
             Starts::Prior { prior, k } => {
                 if omega.len() != self.obj.cloud.points.len() {
-                    return Err(DetectError::MapLength { map: omega.len(), cloud: self.obj.cloud.points.len() });
+                    return Err(DetectError::MapLength {
+                        map: omega.len(),
+                        cloud: self.obj.cloud.points.len(),
+                    });
                 }
-                let hand_fingers: FingerSet = (1..=5u8).filter(|&c| !self.finger_points[c as usize].is_empty()).collect();
-                let starts = prior.starts(&self.obj.cloud.points, &self.obj.cloud.normals, omega, hand_fingers, *k);
+                let hand_fingers: FingerSet = (1..=5u8)
+                    .filter(|&c| !self.finger_points[c as usize].is_empty())
+                    .collect();
+                let starts = prior.starts(
+                    &self.obj.cloud.points,
+                    &self.obj.cloud.normals,
+                    omega,
+                    hand_fingers,
+                    *k,
+                );
                 let mut best: Option<Detection> = None;
                 for (i, (w, q, _)) in starts.into_iter().enumerate() {
-                    let Ok(mut d) = self.detect_from(energy, omega, palm, index, Some(vec![(w, q)])) else { continue };
+                    let Ok(mut d) = self.detect_from(energy, omega, palm, index, Some(vec![(w, q)])) else {
+                        continue;
+                    };
                     d.start = i;
                     if best.as_ref().is_none_or(|b| d.grasp.energy < b.grasp.energy) {
                         best = Some(d);
@@ -436,39 +484,90 @@ impl<'a> Detector<'a> {
     }
 
     /// One detection from `starts` (none: the patches' own), the fit of lowest cost kept.
-    fn detect_from(&self, energy: &mut GraspEnergy, omega: &[u8], palm: Option<&[bool]>, index: u32, starts: Option<Vec<(Pose, Vec<f64>)>>) -> Result<Detection, DetectError> {
+    fn detect_from(
+        &self,
+        energy: &mut GraspEnergy,
+        omega: &[u8],
+        palm: Option<&[bool]>,
+        index: u32,
+        starts: Option<Vec<(Pose, Vec<f64>)>>,
+    ) -> Result<Detection, DetectError> {
         let cloud = &self.obj.cloud;
         if omega.len() != cloud.points.len() {
-            return Err(DetectError::MapLength { map: omega.len(), cloud: cloud.points.len() });
+            return Err(DetectError::MapLength {
+                map: omega.len(),
+                cloud: cloud.points.len(),
+            });
         }
         if let Some(p) = palm.filter(|p| p.len() != cloud.points.len()) {
-            return Err(DetectError::MapLength { map: p.len(), cloud: cloud.points.len() });
+            return Err(DetectError::MapLength {
+                map: p.len(),
+                cloud: cloud.points.len(),
+            });
         }
-        let Patches { any, present, fitted: map_fingers, list: mut patches } = self.patches(omega);
+        let Patches {
+            any,
+            present,
+            fitted: map_fingers,
+            list: mut patches,
+        } = self.patches(omega);
         if let Some(p) = palm.filter(|_| !patches.is_empty() && !self.finger_points[7].is_empty()) {
             let idx: Vec<usize> = (0..p.len()).filter(|&i| p[i]).collect();
             if !idx.is_empty() {
-                patches.push((PALM_PATCH, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
+                patches.push((
+                    PALM_PATCH,
+                    fps_subset(&cloud.points, &idx, self.settings.patch_points),
+                ));
             }
         }
         if patches.is_empty() {
             return Err(DetectError::NoFingers);
         }
-        let ignored = if any { FingerSet::EMPTY } else { present.difference(map_fingers) };
+        let ignored = if any {
+            FingerSet::EMPTY
+        } else {
+            present.difference(map_fingers)
+        };
         // clearance points: surface points of the hand's fingers that are not in the map
-        let clear: Vec<bool> = self.hand.surface_points.iter().map(|h| !any && h.class > 0 && !map_fingers.contains(h.class)).collect();
+        let clear: Vec<bool> = self
+            .hand
+            .surface_points
+            .iter()
+            .map(|h| !any && h.class > 0 && !map_fingers.contains(h.class))
+            .collect();
 
         // every start gets a short fit; the best `finish` of them run to the end
         let starts = starts.unwrap_or_else(|| self.starts(&patches));
         let short = self.settings.screen_iterations.min(self.settings.iterations);
-        let mut screened: Vec<(Fit, usize)> = starts.into_iter().enumerate().map(|(k, (w, q))| (self.fit(w, q, &patches, omega, &clear, short, true), k)).collect();
+        let mut screened: Vec<(Fit, usize)> = starts
+            .into_iter()
+            .enumerate()
+            .map(|(k, (w, q))| (self.fit(w, q, &patches, omega, &clear, short, true), k))
+            .collect();
         screened.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost).then(a.1.cmp(&b.1)));
         if self.settings.debug {
             for (f, k) in &screened {
                 eprintln!("start {k}: cost {:.3e}", f.cost);
             }
         }
-        let mut finished: Vec<(Fit, usize)> = screened.into_iter().take(self.settings.finish.max(1)).map(|(f, k)| (self.fit(f.wrist, f.q, &patches, omega, &clear, self.settings.iterations - short, false), k)).collect();
+        let mut finished: Vec<(Fit, usize)> = screened
+            .into_iter()
+            .take(self.settings.finish.max(1))
+            .map(|(f, k)| {
+                (
+                    self.fit(
+                        f.wrist,
+                        f.q,
+                        &patches,
+                        omega,
+                        &clear,
+                        self.settings.iterations - short,
+                        false,
+                    ),
+                    k,
+                )
+            })
+            .collect();
         finished.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost).then(a.1.cmp(&b.1)));
         // the lowest cost wins, unless it is not executable and a costlier fit is
         // (with `executable_by_epsilon`, the executable fit of largest ε)
@@ -479,7 +578,11 @@ impl<'a> Detector<'a> {
             for (k, (f, _)) in finished.iter().enumerate() {
                 let c = self.configure(energy, f, &patches);
                 let g = self.screen.label_config(energy, index, &c.0, &c.1, c.2);
-                if self.settings.label.is_executable(g.max_penetration_m, g.self_penetration_m, g.approach.clear) {
+                if self.settings.label.is_executable(
+                    g.max_penetration_m,
+                    g.self_penetration_m,
+                    g.approach.clear,
+                ) {
                     if chosen.as_ref().is_none_or(|b| g.epsilon > b.1) {
                         chosen = Some((k, g.epsilon, c));
                     }
@@ -493,23 +596,43 @@ impl<'a> Detector<'a> {
         }
         let (k, (x, contacts, e)) = match chosen {
             Some((k, _, c)) => (k, c),
-            None => (0, cheapest.unwrap_or_else(|| self.configure(energy, &finished[0].0, &patches))),
+            None => (
+                0,
+                cheapest.unwrap_or_else(|| self.configure(energy, &finished[0].0, &patches)),
+            ),
         };
         let (fit, start) = finished.swap_remove(k);
         let grasp = self.synth.label_config(energy, index, &x, &contacts, e);
         let map_iou = if any {
-            let touched: Vec<u8> = grasp.contact_semantic.iter().map(|&c| if c > 0 { ANY_FINGER } else { 0 }).collect();
+            let touched: Vec<u8> = grasp
+                .contact_semantic
+                .iter()
+                .map(|&c| if c > 0 { ANY_FINGER } else { 0 })
+                .collect();
             class_iou(&touched, omega, ANY_FINGER)
         } else {
             map_iou(&grasp.contact_semantic, omega, map_fingers)
         };
-        Ok(Detection { grasp, map_fingers, ignored_fingers: ignored, coverage_rms_m: fit.coverage_rms_m, map_iou, cost: fit.cost, start })
+        Ok(Detection {
+            grasp,
+            map_fingers,
+            ignored_fingers: ignored,
+            coverage_rms_m: fit.coverage_rms_m,
+            map_iou,
+            cost: fit.cost,
+            start,
+        })
     }
 
     /// A finished fit as a configuration to label: the configuration vector `x` (after the
     /// polish when it is on), the energy's contact points (per map finger, its contact candidate
     /// nearest the patch centroid) and the synthesis energy there.
-    fn configure(&self, energy: &mut GraspEnergy, fit: &Fit, patches: &[(u8, Vec<usize>)]) -> (Vec<f64>, Vec<usize>, f64) {
+    fn configure(
+        &self,
+        energy: &mut GraspEnergy,
+        fit: &Fit,
+        patches: &[(u8, Vec<usize>)],
+    ) -> (Vec<f64>, Vec<usize>, f64) {
         let cloud = &self.obj.cloud;
         let fk = self.hand.forward(&fit.q);
         let contacts: Vec<usize> = patches
@@ -521,8 +644,12 @@ impl<'a> Detector<'a> {
                     .iter()
                     .copied()
                     .min_by(|&a, &b| {
-                        let pa = fit.wrist * (fk[self.hand.contact_candidates[a].link] * self.hand.contact_candidates[a].p_link);
-                        let pb = fit.wrist * (fk[self.hand.contact_candidates[b].link] * self.hand.contact_candidates[b].p_link);
+                        let pa = fit.wrist
+                            * (fk[self.hand.contact_candidates[a].link]
+                                * self.hand.contact_candidates[a].p_link);
+                        let pb = fit.wrist
+                            * (fk[self.hand.contact_candidates[b].link]
+                                * self.hand.contact_candidates[b].p_link);
                         (pa - oc).norm_squared().total_cmp(&(pb - oc).norm_squared())
                     })
                     .expect("finger has candidates")
@@ -534,11 +661,14 @@ impl<'a> Detector<'a> {
         }
         if self.settings.polish
             && let Some(ps) = &self.settings.label.polish
-            && let Some(p) = crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, &contacts, None, ps)
+            && let Some(p) =
+                crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, &contacts, None, ps)
         {
             x = p.x;
         }
-        let e = energy.evaluate(&x, &contacts, None).total(&self.settings.label.weights);
+        let e = energy
+            .evaluate(&x, &contacts, None)
+            .total(&self.settings.label.weights);
         (x, contacts, e)
     }
 
@@ -581,5 +711,4 @@ impl<'a> Detector<'a> {
         }
         self.starts(&patches.list)
     }
-
 }

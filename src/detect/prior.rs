@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::starts::centroid;
 use crate::geometry::kabsch;
 use crate::labels::FingerSet;
-use crate::math::{Pose, P3, V3};
+use crate::math::{P3, Pose, V3};
 
 /// One known grasp to build a [`WristPrior`] from: its map on its object's cloud, its wrist pose
 /// and joints.
@@ -63,8 +63,20 @@ fn patch_fingers(s: &[(u8, P3, V3)]) -> FingerSet {
 fn patch_summary(points: &[P3], normals: &[V3], omega: &[u8]) -> Vec<(u8, P3, V3)> {
     (1..=5u8)
         .filter_map(|c| {
-            let idx: Vec<usize> = (0..omega.len().min(points.len()).min(normals.len())).filter(|&i| omega[i] == c).collect();
-            (!idx.is_empty()).then(|| (c, centroid(points, &idx), idx.iter().map(|&i| normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z())))
+            let idx: Vec<usize> = (0..omega.len().min(points.len()).min(normals.len()))
+                .filter(|&i| omega[i] == c)
+                .collect();
+            (!idx.is_empty()).then(|| {
+                (
+                    c,
+                    centroid(points, &idx),
+                    idx.iter()
+                        .map(|&i| normals[i])
+                        .sum::<V3>()
+                        .try_normalize(1e-9)
+                        .unwrap_or(V3::z()),
+                )
+            })
         })
         .collect()
 }
@@ -78,14 +90,27 @@ impl WristPrior {
     }
 
     /// [`WristPrior::add`], with the entry tagged with the object it is of.
-    pub fn add_of(&mut self, points: &[P3], normals: &[V3], omega: &[u8], object_from_wrist: &Pose, q: &[f64], object_id: Option<String>) {
+    pub fn add_of(
+        &mut self,
+        points: &[P3],
+        normals: &[V3],
+        omega: &[u8],
+        object_from_wrist: &Pose,
+        q: &[f64],
+        object_id: Option<String>,
+    ) {
         let s = patch_summary(points, normals, omega);
         if s.len() < 2 {
             return;
         }
         let wo = object_from_wrist.inverse();
         let fingers = patch_fingers(&s);
-        self.entries.push(PriorEntry { fingers, patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(), q: q.to_vec(), object_id });
+        self.entries.push(PriorEntry {
+            fingers,
+            patches: s.iter().map(|(c, o, n)| (*c, wo * o, wo.rotation * n)).collect(),
+            q: q.to_vec(),
+            object_id,
+        });
     }
 
     /// A prior of known grasps, in their order (e.g. a dataset's valid grasps of one hand:
@@ -93,7 +118,14 @@ impl WristPrior {
     pub fn from_known<'k>(known: impl IntoIterator<Item = KnownGrasp<'k>>) -> Self {
         let mut prior = Self::default();
         for k in known {
-            prior.add_of(k.points, k.normals, k.omega, &k.object_from_wrist, k.q, k.object_id.map(str::to_string));
+            prior.add_of(
+                k.points,
+                k.normals,
+                k.omega,
+                &k.object_from_wrist,
+                k.q,
+                k.object_id.map(str::to_string),
+            );
         }
         prior
     }
@@ -104,8 +136,18 @@ impl WristPrior {
     /// hand lacks are left out of the comparison), best aligned first
     /// (root mean square distance of the aligned centroids, m, also returned). Ties keep the
     /// order of the entries, so the result is deterministic.
-    pub fn starts(&self, points: &[P3], normals: &[V3], omega: &[u8], hand_fingers: FingerSet, k: usize) -> Vec<(Pose, Vec<f64>, f64)> {
-        let s: Vec<_> = patch_summary(points, normals, omega).into_iter().filter(|(c, ..)| hand_fingers.contains(*c)).collect();
+    pub fn starts(
+        &self,
+        points: &[P3],
+        normals: &[V3],
+        omega: &[u8],
+        hand_fingers: FingerSet,
+        k: usize,
+    ) -> Vec<(Pose, Vec<f64>, f64)> {
+        let s: Vec<_> = patch_summary(points, normals, omega)
+            .into_iter()
+            .filter(|(c, ..)| hand_fingers.contains(*c))
+            .collect();
         if s.len() < 2 {
             return Vec::new();
         }
@@ -117,14 +159,24 @@ impl WristPrior {
             .filter(|e| e.fingers.intersection(hand_fingers) == fingers)
             .map(|e| {
                 let (mut a, mut b) = (Vec::new(), Vec::new());
-                for ((_, o, n), (_, ow, nw)) in s.iter().zip(e.patches.iter().filter(|(c, ..)| hand_fingers.contains(*c))) {
+                for ((_, o, n), (_, ow, nw)) in s
+                    .iter()
+                    .zip(e.patches.iter().filter(|(c, ..)| hand_fingers.contains(*c)))
+                {
                     a.push(*ow);
                     b.push(*o);
                     a.push(ow + nw * off);
                     b.push(o + n * off);
                 }
                 let w = kabsch(&a, &b);
-                let rms = (a.iter().zip(&b).step_by(2).map(|(p, q)| (w * p - q).norm_squared()).sum::<f64>() / s.len() as f64).sqrt();
+                let rms = (a
+                    .iter()
+                    .zip(&b)
+                    .step_by(2)
+                    .map(|(p, q)| (w * p - q).norm_squared())
+                    .sum::<f64>()
+                    / s.len() as f64)
+                    .sqrt();
                 (w, e.q.clone(), rms)
             })
             .collect();

@@ -3,10 +3,10 @@
 //! the hand's contact candidates of those fingers onto the patches by rigid alignment
 //! ([`kabsch`]) and spin the result about the mean patch normal.
 
-use super::{Detector, ANY_FINGER, PALM_PATCH};
+use super::{ANY_FINGER, Detector, PALM_PATCH};
 use crate::geometry::kabsch;
-use crate::labels::{fingers_in_map, FingerSet};
-use crate::math::{Pose, Translation3, Unit, UnitQuaternion, P3, V3};
+use crate::labels::{FingerSet, fingers_in_map};
+use crate::math::{P3, Pose, Translation3, Unit, UnitQuaternion, V3};
 
 /// What detection fits of a map: its patches, and which fingers they belong to.
 pub(super) struct Patches {
@@ -36,11 +36,26 @@ pub(super) fn fps_subset(points: &[P3], idx: &[usize], k: usize) -> Vec<usize> {
         return idx.to_vec();
     }
     let c = idx.iter().map(|&i| points[i].coords).sum::<V3>() / idx.len() as f64;
-    let first = idx.iter().copied().min_by(|&a, &b| (points[a].coords - c).norm_squared().total_cmp(&(points[b].coords - c).norm_squared())).unwrap_or(idx[0]);
+    let first = idx
+        .iter()
+        .copied()
+        .min_by(|&a, &b| {
+            (points[a].coords - c)
+                .norm_squared()
+                .total_cmp(&(points[b].coords - c).norm_squared())
+        })
+        .unwrap_or(idx[0]);
     let mut out = vec![first];
-    let mut dist: Vec<f64> = idx.iter().map(|&i| (points[i] - points[first]).norm_squared()).collect();
+    let mut dist: Vec<f64> = idx
+        .iter()
+        .map(|&i| (points[i] - points[first]).norm_squared())
+        .collect();
     while out.len() < k {
-        let (j, _) = dist.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0))).unwrap_or((0, &0.0));
+        let (j, _) = dist
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+            .unwrap_or((0, &0.0));
         let pick = idx[j];
         out.push(pick);
         for (d, &i) in dist.iter_mut().zip(idx) {
@@ -50,12 +65,10 @@ pub(super) fn fps_subset(points: &[P3], idx: &[usize], k: usize) -> Vec<usize> {
     out
 }
 
-
 /// Centroid of the points `idx` of `points`.
 pub(super) fn centroid(points: &[P3], idx: &[usize]) -> P3 {
     P3::from(idx.iter().map(|&i| points[i].coords).sum::<V3>() / idx.len().max(1) as f64)
 }
-
 
 impl Detector<'_> {
     /// The map's patches (see [`Patches`]).
@@ -69,11 +82,15 @@ impl Detector<'_> {
         if any {
             let idx: Vec<usize> = (0..omega.len()).filter(|&i| omega[i] == ANY_FINGER).collect();
             if !self.finger_points[6].is_empty() && !self.finger_candidates[6].is_empty() {
-                patches.push((ANY_FINGER, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
+                patches.push((
+                    ANY_FINGER,
+                    fps_subset(&cloud.points, &idx, self.settings.patch_points),
+                ));
             }
         } else {
             for c in present.classes() {
-                if self.finger_points[c as usize].is_empty() || self.finger_candidates[c as usize].is_empty() {
+                if self.finger_points[c as usize].is_empty() || self.finger_candidates[c as usize].is_empty()
+                {
                     continue;
                 }
                 fitted.insert(c);
@@ -81,7 +98,12 @@ impl Detector<'_> {
                 patches.push((c, fps_subset(&cloud.points, &idx, self.settings.patch_points)));
             }
         }
-        Patches { any, present, fitted, list: patches }
+        Patches {
+            any,
+            present,
+            fitted,
+            list: patches,
+        }
     }
 
     /// Initial (wrist, joints) of every start: per joint set (the open pose, and half-way to
@@ -91,7 +113,11 @@ impl Detector<'_> {
         let cloud = &self.obj.cloud;
         let (lo, hi) = self.hand.tree.limits();
         let open = self.hand.open_pose.clone();
-        let half: Vec<f64> = open.iter().enumerate().map(|(k, o)| o + 0.5 * (0.5 * (lo[k] + hi[k]) - o)).collect();
+        let half: Vec<f64> = open
+            .iter()
+            .enumerate()
+            .map(|(k, o)| o + 0.5 * (0.5 * (lo[k] + hi[k]) - o))
+            .collect();
         let s = 0.02;
         let mut n_mean = V3::zeros();
         let mut out = Vec::new();
@@ -101,14 +127,32 @@ impl Detector<'_> {
             for (c, idx) in patches {
                 // a finger's contact candidates, or the palm's palmar surface points
                 let pts: Vec<&crate::hand::HandPoint> = if *c == PALM_PATCH {
-                    self.finger_points[7].iter().map(|&i| &self.hand.surface_points[i]).collect()
+                    self.finger_points[7]
+                        .iter()
+                        .map(|&i| &self.hand.surface_points[i])
+                        .collect()
                 } else {
-                    self.finger_candidates[slot(*c)].iter().map(|&i| &self.hand.contact_candidates[i]).collect()
+                    self.finger_candidates[slot(*c)]
+                        .iter()
+                        .map(|&i| &self.hand.contact_candidates[i])
+                        .collect()
                 };
-                let h = P3::from(pts.iter().map(|p| (fk[p.link] * p.p_link).coords).sum::<V3>() / pts.len() as f64);
-                let m = pts.iter().map(|p| fk[p.link].rotation * p.n_link).sum::<V3>().try_normalize(1e-9).unwrap_or(self.hand.approach_wrist);
+                let h = P3::from(
+                    pts.iter().map(|p| (fk[p.link] * p.p_link).coords).sum::<V3>() / pts.len() as f64,
+                );
+                let m = pts
+                    .iter()
+                    .map(|p| fk[p.link].rotation * p.n_link)
+                    .sum::<V3>()
+                    .try_normalize(1e-9)
+                    .unwrap_or(self.hand.approach_wrist);
                 let o = centroid(&cloud.points, idx);
-                let n = idx.iter().map(|&i| cloud.normals[i]).sum::<V3>().try_normalize(1e-9).unwrap_or(V3::z());
+                let n = idx
+                    .iter()
+                    .map(|&i| cloud.normals[i])
+                    .sum::<V3>()
+                    .try_normalize(1e-9)
+                    .unwrap_or(V3::z());
                 n_mean += n;
                 a.push(h);
                 b.push(o);
@@ -119,17 +163,31 @@ impl Detector<'_> {
             }
             if patches.len() == 1 {
                 let all = &self.hand.contact_candidates;
-                a.push(P3::from(all.iter().map(|p| (fk[p.link] * p.p_link).coords).sum::<V3>() / all.len().max(1) as f64));
-                b.push(P3::from(cloud.points.iter().map(|p| p.coords).sum::<V3>() / cloud.points.len().max(1) as f64));
+                a.push(P3::from(
+                    all.iter().map(|p| (fk[p.link] * p.p_link).coords).sum::<V3>() / all.len().max(1) as f64,
+                ));
+                b.push(P3::from(
+                    cloud.points.iter().map(|p| p.coords).sum::<V3>() / cloud.points.len().max(1) as f64,
+                ));
             }
             let w = kabsch(&a, &b);
             let axis = Unit::new_normalize(n_mean.try_normalize(1e-9).unwrap_or(V3::z()));
             let pivot = P3::from(b.iter().map(|p| p.coords).sum::<V3>() / b.len() as f64);
             for k in 0..self.settings.spins.max(1) {
-                let r = UnitQuaternion::from_axis_angle(&axis, std::f64::consts::TAU * k as f64 / self.settings.spins.max(1) as f64);
+                let r = UnitQuaternion::from_axis_angle(
+                    &axis,
+                    std::f64::consts::TAU * k as f64 / self.settings.spins.max(1) as f64,
+                );
                 let spin = Pose::from_parts(Translation3::from(pivot.coords - r * pivot.coords), r);
                 for &back in &self.settings.backoffs_m {
-                    out.push((Pose::from_parts(Translation3::from(axis.into_inner() * back), UnitQuaternion::identity()) * spin * w, q.clone()));
+                    out.push((
+                        Pose::from_parts(
+                            Translation3::from(axis.into_inner() * back),
+                            UnitQuaternion::identity(),
+                        ) * spin
+                            * w,
+                        q.clone(),
+                    ));
                 }
             }
         }

@@ -31,8 +31,14 @@ pub struct InputFile {
 }
 
 fn file(role: String, path: &Path) -> InputFile {
-    let sha256 = std::fs::read(path).map(|b| sha256_hex(&b)).unwrap_or_else(|_| "unreadable".into());
-    InputFile { role, path: path.display().to_string(), sha256 }
+    let sha256 = std::fs::read(path)
+        .map(|b| sha256_hex(&b))
+        .unwrap_or_else(|_| "unreadable".into());
+    InputFile {
+        role,
+        path: path.display().to_string(),
+        sha256,
+    }
 }
 
 /// The kinds of file an object has (the `WHAT` of its role `object NAME: WHAT`).
@@ -40,12 +46,18 @@ const OBJECT_FILES: [&str; 3] = ["mesh", "urdf", "collision"];
 
 /// Whether `role` is an object file's (`object NAME: WHAT`).
 pub fn is_object_role(role: &str) -> bool {
-    role.starts_with("object ") && OBJECT_FILES.iter().any(|w| role.strip_suffix(w).is_some_and(|r| r.ends_with(": ")))
+    role.starts_with("object ")
+        && OBJECT_FILES
+            .iter()
+            .any(|w| role.strip_suffix(w).is_some_and(|r| r.ends_with(": ")))
 }
 
 /// Whether `role` is a file of the object `name`.
 pub fn is_role_of_object(role: &str, name: &str) -> bool {
-    role.strip_prefix("object ").and_then(|r| r.strip_prefix(name)).and_then(|r| r.strip_prefix(": ")).is_some_and(|w| OBJECT_FILES.contains(&w))
+    role.strip_prefix("object ")
+        .and_then(|r| r.strip_prefix(name))
+        .and_then(|r| r.strip_prefix(": "))
+        .is_some_and(|w| OBJECT_FILES.contains(&w))
 }
 
 /// The input files of a run, in a fixed order: each user hand's sidecar, URDF and the files its
@@ -56,15 +68,35 @@ pub fn collect(hands: &[HandModel], entries: &[ObjectEntry]) -> Vec<InputFile> {
         if h.sidecar_path.to_string_lossy().starts_with("builtin:") {
             continue;
         }
-        v.push(InputFile { role: format!("hand {}: sidecar", h.name), path: h.sidecar_path.display().to_string(), sha256: sha256_hex(h.sidecar_text.as_bytes()) });
-        v.push(InputFile { role: format!("hand {}: urdf", h.name), path: h.urdf_path.display().to_string(), sha256: sha256_hex(h.urdf_text.as_bytes()) });
+        v.push(InputFile {
+            role: format!("hand {}: sidecar", h.name),
+            path: h.sidecar_path.display().to_string(),
+            sha256: sha256_hex(h.sidecar_text.as_bytes()),
+        });
+        v.push(InputFile {
+            role: format!("hand {}: urdf", h.name),
+            path: h.urdf_path.display().to_string(),
+            sha256: sha256_hex(h.urdf_text.as_bytes()),
+        });
         for m in urdf_referenced_files(&h.urdf_path) {
             v.push(file(format!("hand {}: mesh", h.name), &m));
         }
     }
     for e in entries {
-        if let ObjectSource::File { path, collision, layout } = &e.source {
-            v.push(file(format!("object {}: {}", e.name, if *layout == Layout::Urdf { "urdf" } else { "mesh" }), path));
+        if let ObjectSource::File {
+            path,
+            collision,
+            layout,
+        } = &e.source
+        {
+            v.push(file(
+                format!(
+                    "object {}: {}",
+                    e.name,
+                    if *layout == Layout::Urdf { "urdf" } else { "mesh" }
+                ),
+                path,
+            ));
             if let Some(c) = collision {
                 v.push(file(format!("object {}: collision", e.name), c));
             }
@@ -87,7 +119,14 @@ fn files(settings: &Value) -> Vec<InputFile> {
 /// other contents: `PATH (ROLE)`.
 pub fn edited(old: &Value, new: &Value) -> Vec<String> {
     let a = files(old);
-    files(new).into_iter().filter(|f| a.iter().any(|o| o.path == f.path && o.role == f.role && o.sha256 != f.sha256)).map(|f| format!("{} ({})", f.path, f.role)).collect()
+    files(new)
+        .into_iter()
+        .filter(|f| {
+            a.iter()
+                .any(|o| o.path == f.path && o.role == f.role && o.sha256 != f.sha256)
+        })
+        .map(|f| format!("{} ({})", f.path, f.role))
+        .collect()
 }
 
 /// The object files in one of `old` and `new` (settings as JSON) but not the other, as notes
@@ -95,8 +134,16 @@ pub fn edited(old: &Value, new: &Value) -> Vec<String> {
 pub fn objects_added_or_removed(old: &Value, new: &Value) -> Vec<String> {
     let (a, b) = (files(old), files(new));
     let has = |v: &[InputFile], f: &InputFile| v.iter().any(|o| o.path == f.path && o.role == f.role);
-    let mut notes: Vec<String> = b.iter().filter(|f| is_object_role(&f.role) && !has(&a, f)).map(|f| format!("{} ({}) was added", f.path, f.role)).collect();
-    notes.extend(a.iter().filter(|f| is_object_role(&f.role) && !has(&b, f)).map(|f| format!("{} ({}) is no longer an input", f.path, f.role)));
+    let mut notes: Vec<String> = b
+        .iter()
+        .filter(|f| is_object_role(&f.role) && !has(&a, f))
+        .map(|f| format!("{} ({}) was added", f.path, f.role))
+        .collect();
+    notes.extend(
+        a.iter()
+            .filter(|f| is_object_role(&f.role) && !has(&b, f))
+            .map(|f| format!("{} ({}) is no longer an input", f.path, f.role)),
+    );
     notes
 }
 
@@ -108,7 +155,9 @@ pub fn explain_change(old: &Value, new: &Value, max: usize) -> String {
     let (a, b) = (files(old), files(new));
     for f in &b {
         match a.iter().find(|o| o.path == f.path && o.role == f.role) {
-            Some(o) if o.sha256 != f.sha256 => why.push(format!("{} ({}) changed since the run was made", f.path, f.role)),
+            Some(o) if o.sha256 != f.sha256 => {
+                why.push(format!("{} ({}) changed since the run was made", f.path, f.role))
+            }
             None => why.push(format!("{} ({}) was added", f.path, f.role)),
             _ => {}
         }
@@ -123,7 +172,11 @@ pub fn explain_change(old: &Value, new: &Value, max: usize) -> String {
     }
     let (ob, nb) = (&old["versions"]["build"], &new["versions"]["build"]);
     if ob != nb {
-        why.push(format!("the run was made by another build of dexfarm ({} ≠ {})", ob.as_str().unwrap_or("unrecorded"), nb.as_str().unwrap_or("?")));
+        why.push(format!(
+            "the run was made by another build of dexfarm ({} ≠ {})",
+            ob.as_str().unwrap_or("unrecorded"),
+            nb.as_str().unwrap_or("?")
+        ));
     }
     let mut keys = Vec::new();
     settings_diff(old, new, "", &mut keys);
@@ -150,8 +203,17 @@ fn settings_diff(a: &Value, b: &Value, at: &str, out: &mut Vec<String>) {
             keys.sort();
             keys.dedup();
             for k in keys {
-                let p = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
-                settings_diff(x.get(k).unwrap_or(&Value::Null), y.get(k).unwrap_or(&Value::Null), &p, out);
+                let p = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                settings_diff(
+                    x.get(k).unwrap_or(&Value::Null),
+                    y.get(k).unwrap_or(&Value::Null),
+                    &p,
+                    out,
+                );
             }
         }
         _ if a != b => out.push(at.to_string()),
@@ -169,9 +231,18 @@ mod tests {
         let old = serde_json::json!({ "seed": 0, "spec": { "scenes": 5 }, "versions": { "build": "0.1.0+aaa" }, "inputs": [f("hands/x.toml", "11"), f("gone.urdf", "22")] });
         let new = serde_json::json!({ "seed": 0, "spec": { "scenes": 6 }, "versions": { "build": "0.1.0+bbb" }, "inputs": [f("hands/x.toml", "12")] });
         let why = explain_change(&old, &new, 10);
-        assert!(why.contains("hands/x.toml (hand x: sidecar) changed since the run was made"), "{why}");
-        assert!(why.contains("gone.urdf (hand x: sidecar) is no longer an input"), "{why}");
-        assert!(why.contains("another build of dexfarm (0.1.0+aaa ≠ 0.1.0+bbb)"), "{why}");
+        assert!(
+            why.contains("hands/x.toml (hand x: sidecar) changed since the run was made"),
+            "{why}"
+        );
+        assert!(
+            why.contains("gone.urdf (hand x: sidecar) is no longer an input"),
+            "{why}"
+        );
+        assert!(
+            why.contains("another build of dexfarm (0.1.0+aaa ≠ 0.1.0+bbb)"),
+            "{why}"
+        );
         assert!(why.contains("settings differ: spec.scenes"), "{why}");
         assert_eq!(explain_change(&old, &old, 10), "the settings differ");
     }

@@ -4,12 +4,12 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 
 use super::units::{done_unit, drop_stale_units, read_record};
 use super::{FarmJob, Manifest, Plan, Stages, Unit};
 use crate::assets::object_db::ItemFailure;
-use crate::io::columns::{write_atomic, write_parquet, FileRecord};
+use crate::io::columns::{FileRecord, write_atomic, write_parquet};
 use crate::io::rows;
 use crate::io::schema::{self, SCHEMA_VERSION};
 
@@ -18,11 +18,21 @@ fn write_hands(job: &FarmJob) -> Result<Vec<FileRecord>> {
     let mut files = Vec::new();
     let (mut urdfs, mut sidecars) = (Vec::new(), Vec::new());
     for h in &job.hands {
-        let urdf_name = h.urdf_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| format!("{}.urdf", h.name));
+        let urdf_name = h
+            .urdf_path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| format!("{}.urdf", h.name));
         let dir = format!("hands/{}", h.name);
-        files.push(write_atomic(&job.out, &format!("{dir}/{urdf_name}"), h.urdf_text.as_bytes(), 0)?);
+        files.push(write_atomic(
+            &job.out,
+            &format!("{dir}/{urdf_name}"),
+            h.urdf_text.as_bytes(),
+            0,
+        )?);
         // the sidecar names its URDF relative to itself: point it at the copy beside it
-        let mut sc: toml::Table = toml::from_str(&h.sidecar_text).with_context(|| format!("{}: re-reading the sidecar", h.sidecar_path.display()))?;
+        let mut sc: toml::Table = toml::from_str(&h.sidecar_text)
+            .with_context(|| format!("{}: re-reading the sidecar", h.sidecar_path.display()))?;
         let same = sc.get("urdf").and_then(|v| v.as_str()) == Some(urdf_name.as_str());
         let text = if same {
             h.sidecar_text.clone()
@@ -30,11 +40,18 @@ fn write_hands(job: &FarmJob) -> Result<Vec<FileRecord>> {
             sc.insert("urdf".into(), toml::Value::String(urdf_name.clone()));
             toml::to_string(&sc)?
         };
-        files.push(write_atomic(&job.out, &format!("{dir}/{}.toml", h.name), text.as_bytes(), 0)?);
+        files.push(write_atomic(
+            &job.out,
+            &format!("{dir}/{}.toml", h.name),
+            text.as_bytes(),
+            0,
+        )?);
         // mesh files the URDF names by a relative path
         let base = h.urdf_path.parent().map(Path::to_path_buf).unwrap_or_default();
         for part in h.urdf_text.split("filename=\"").skip(1) {
-            let Some(name) = part.split('"').next() else { continue };
+            let Some(name) = part.split('"').next() else {
+                continue;
+            };
             let rel = Path::new(name);
             if rel.is_absolute() || name.contains("://") || name.contains("..") {
                 continue;
@@ -46,7 +63,12 @@ fn write_hands(job: &FarmJob) -> Result<Vec<FileRecord>> {
         urdfs.push(format!("{dir}/{urdf_name}"));
         sidecars.push(format!("{dir}/{}.toml", h.name));
     }
-    files.push(write_parquet(&job.out, "hands/hands.parquet", &schema::table("hands", 0), rows::hands(&job.hands, &urdfs, &sidecars))?);
+    files.push(write_parquet(
+        &job.out,
+        "hands/hands.parquet",
+        &schema::table("hands", 0),
+        rows::hands(&job.hands, &urdfs, &sidecars),
+    )?);
     Ok(files)
 }
 
@@ -78,8 +100,18 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<(Manifest, us
     }
     if !missing.is_empty() {
         let shown: Vec<&str> = missing.iter().take(8).map(String::as_str).collect();
-        let more = if missing.len() > shown.len() { format!(" and {} more", missing.len() - shown.len()) } else { String::new() };
-        bail!("cannot merge {}: {} of {} units are not complete: {}{more}", job.out.display(), missing.len(), units.len(), shown.join(", "));
+        let more = if missing.len() > shown.len() {
+            format!(" and {} more", missing.len() - shown.len())
+        } else {
+            String::new()
+        };
+        bail!(
+            "cannot merge {}: {} of {} units are not complete: {}{more}",
+            job.out.display(),
+            missing.len(),
+            units.len(),
+            shown.join(", ")
+        );
     }
     let mut files: Vec<FileRecord> = recs.iter().flat_map(|r| r.files.clone()).collect();
     files.extend(write_hands(job)?);
@@ -104,20 +136,54 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<(Manifest, us
     rows.insert("hands".into(), job.hands.len() as u64);
     let mut counts = std::collections::BTreeMap::new();
     counts.insert("objects_planned".into(), plan.entries.len() as u64);
-    counts.insert("scenes_planned".into(), if stages == Stages::Objects { 0 } else { s.spec.scenes });
+    counts.insert(
+        "scenes_planned".into(),
+        if stages == Stages::Objects {
+            0
+        } else {
+            s.spec.scenes
+        },
+    );
     counts.insert("failures".into(), failures.len() as u64);
     counts.insert("object_units".into(), plan.object_units.len() as u64);
-    counts.insert("scene_units".into(), if stages == Stages::Objects { 0 } else { plan.scene_units.len() as u64 });
-    let m = Manifest { schema_version: SCHEMA_VERSION, run_key: key, settings: s.clone(), seed: s.seed, files, rows, counts, seconds };
+    counts.insert(
+        "scene_units".into(),
+        if stages == Stages::Objects {
+            0
+        } else {
+            plan.scene_units.len() as u64
+        },
+    );
+    let m = Manifest {
+        schema_version: SCHEMA_VERSION,
+        run_key: key,
+        settings: s.clone(),
+        seed: s.seed,
+        files,
+        rows,
+        counts,
+        seconds,
+    };
     // no manifest for a dataset that does not validate
     if let Some(check) = job.check {
         let problems = check(&job.out, &m)?;
         if !problems.is_empty() {
             let shown: Vec<&str> = problems.iter().take(5).map(String::as_str).collect();
-            bail!("cannot merge {}: the dataset does not validate ({} problem{}, no manifest written): {}", job.out.display(), problems.len(), if problems.len() == 1 { "" } else { "s" }, shown.join("; "));
+            bail!(
+                "cannot merge {}: the dataset does not validate ({} problem{}, no manifest written): {}",
+                job.out.display(),
+                problems.len(),
+                if problems.len() == 1 { "" } else { "s" },
+                shown.join("; ")
+            );
         }
     }
-    write_atomic(&job.out, "manifest.json", serde_json::to_string_pretty(&m)?.as_bytes(), 0)?;
+    write_atomic(
+        &job.out,
+        "manifest.json",
+        serde_json::to_string_pretty(&m)?.as_bytes(),
+        0,
+    )?;
     crate::io::columns::clean_tmp(&job.out);
     let dropped = drop_stale_units(&job.out, plan, &recs)?;
     Ok((m, dropped))

@@ -33,7 +33,7 @@ pub mod inputs;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::assets::object_db::PrepCache;
@@ -42,10 +42,10 @@ use crate::scene::SceneContext;
 use units::{claim_folder, pending_units, run_pending};
 
 pub use merge::merge;
-pub use plan::{cut_by_name, grasp_id, plan, Plan, Unit};
-pub use scenes::{load_object_stage, ObjectStageData};
+pub use plan::{Plan, Unit, cut_by_name, grasp_id, plan};
+pub use scenes::{ObjectStageData, load_object_stage};
 pub use settings::{FarmSettings, Manifest, Stages, Versions};
-pub use units::{made_units, refusal, UnitRecord};
+pub use units::{UnitRecord, made_units, refusal};
 
 /// How a run reports progress.
 pub trait Progress: Sync {
@@ -117,7 +117,12 @@ pub struct FarmSummary {
 
 /// The units at positions `k` with `k mod count = index`: a cluster task's share.
 fn mine(units: &[Unit], (index, count): (u32, u32)) -> Vec<&Unit> {
-    units.iter().enumerate().filter(|(k, _)| *k as u32 % count == index).map(|(_, u)| u).collect()
+    units
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| *k as u32 % count == index)
+        .map(|(_, u)| u)
+        .collect()
 }
 
 /// Run the farm job: claim the folder, run this shard's missing units of the requested stages,
@@ -129,8 +134,12 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
     if sn == 0 || si >= sn {
         bail!("--shard-index {si} must be below --shard-count {sn}");
     }
-    std::fs::create_dir_all(&job.out).with_context(|| format!("creating output folder {}", job.out.display()))?;
-    let mut summary = FarmSummary { notes: claim_folder(&job.out, s, job.overwrite)?, ..FarmSummary::default() };
+    std::fs::create_dir_all(&job.out)
+        .with_context(|| format!("creating output folder {}", job.out.display()))?;
+    let mut summary = FarmSummary {
+        notes: claim_folder(&job.out, s, job.overwrite)?,
+        ..FarmSummary::default()
+    };
     if sn == 1 {
         crate::io::columns::clean_tmp(&job.out);
     }
@@ -140,7 +149,9 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
         let units = mine(&plan.object_units, (si, sn));
         job.progress.start("objects", items(&units));
         let pending = pending_units(job, &units, &mut summary);
-        run_pending(job, &pending, &mut summary, |u| objects::run_object_unit(job, &plan, u))?;
+        run_pending(job, &pending, &mut summary, |u| {
+            objects::run_object_unit(job, &plan, u)
+        })?;
         job.progress.finish();
     }
     if job.stages != Stages::Objects && s.spec.scenes > 0 {
@@ -150,16 +161,25 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
         if !pending.is_empty() {
             let data = load_object_stage(job, &plan)?;
             // the lift check executes grasps as Q1 v2 does, whichever protocol labelled Q1
-            let q1 = s.synth.q1.filter(|q| q.protocol == crate::quality::sim_trial::Q1Protocol::Executed).unwrap_or_default();
+            let q1 = s
+                .synth
+                .q1
+                .filter(|q| q.protocol == crate::quality::sim_trial::Q1Protocol::Executed)
+                .unwrap_or_default();
             let ctx = SceneContext::new(&s.spec, s.seed, &data.objects, &job.hands, &data.grasps, q1);
-            run_pending(job, &pending, &mut summary, |u| scenes::run_scene_unit(job, &ctx, &data, u))?;
+            run_pending(job, &pending, &mut summary, |u| {
+                scenes::run_scene_unit(job, &ctx, &data, u)
+            })?;
         }
         job.progress.finish();
     }
     if sn == 1 {
         let (m, dropped) = merge(job, &plan, job.stages)?;
         if dropped > 0 {
-            summary.notes.push(format!("dropped {dropped} unit{} no longer in the plan", if dropped == 1 { "" } else { "s" }));
+            summary.notes.push(format!(
+                "dropped {dropped} unit{} no longer in the plan",
+                if dropped == 1 { "" } else { "s" }
+            ));
         }
         summary.merged = true;
         summary.rows = m.rows.clone();
@@ -169,4 +189,3 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
     summary.seconds = t0.elapsed().as_secs_f64();
     Ok(summary)
 }
-

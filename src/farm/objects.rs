@@ -7,9 +7,9 @@ use std::time::Instant;
 use anyhow::Result;
 use rayon::prelude::*;
 
-use super::units::{panic_message, UnitRecord};
-use super::{grasp_id, FarmJob, Plan, Unit};
-use crate::assets::object_db::{prepare_cached, ItemFailure, PreparedObject};
+use super::units::{UnitRecord, panic_message};
+use super::{FarmJob, Plan, Unit, grasp_id};
+use crate::assets::object_db::{ItemFailure, PreparedObject, prepare_cached};
 use crate::grasp::synth::Grasp;
 use crate::io::columns::{write_atomic, write_parquet};
 use crate::io::rows;
@@ -42,7 +42,9 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
     let prepared: Vec<(usize, Result<(PreparedObject, bool), String>)> = (lo..hi)
         .into_par_iter()
         .map(|i| {
-            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| prepare_cached(&plan.entries[i], &s.db, job.cache.as_ref())));
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                prepare_cached(&plan.entries[i], &s.db, job.cache.as_ref())
+            }));
             let r = match r {
                 Ok(Ok(x)) => Ok(x),
                 Ok(Err(e)) => Err(e.to_string()),
@@ -58,7 +60,11 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
         match r {
             Ok((o, _)) => objs.push((i, o)),
             Err(reason) => {
-                failures.push(ItemFailure { item: plan.entries[i].name.clone(), stage: "objects".into(), reason });
+                failures.push(ItemFailure {
+                    item: plan.entries[i].name.clone(),
+                    stage: "objects".into(),
+                    reason,
+                });
                 job.progress.tick(true);
             }
         }
@@ -66,12 +72,28 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
     // grasps: every (object, hand, grasp) is its own job
     let k = s.spec.grasps.per_object;
     let t1 = Instant::now();
-    let jobs: Vec<(usize, usize, u32)> = (0..objs.len()).flat_map(|o| (0..job.hands.len()).flat_map(move |h| (0..k).map(move |g| (o, h, g)))).collect();
-    let sdfs: Vec<crate::grasp::sdf::ObjectSdf> = objs.par_iter().map(|(_, o)| crate::grasp::sdf::ObjectSdf::new(o)).collect();
-    let syns: Vec<Vec<crate::grasp::synth::Synthesizer>> =
-        objs.iter().zip(&sdfs).map(|((_, o), sdf)| job.hands.iter().map(|h| crate::grasp::synth::Synthesizer::new(o, h, sdf, s.synth.clone())).collect()).collect();
+    let jobs: Vec<(usize, usize, u32)> = (0..objs.len())
+        .flat_map(|o| (0..job.hands.len()).flat_map(move |h| (0..k).map(move |g| (o, h, g))))
+        .collect();
+    let sdfs: Vec<crate::grasp::sdf::ObjectSdf> = objs
+        .par_iter()
+        .map(|(_, o)| crate::grasp::sdf::ObjectSdf::new(o))
+        .collect();
+    let syns: Vec<Vec<crate::grasp::synth::Synthesizer>> = objs
+        .iter()
+        .zip(&sdfs)
+        .map(|((_, o), sdf)| {
+            job.hands
+                .iter()
+                .map(|h| crate::grasp::synth::Synthesizer::new(o, h, sdf, s.synth.clone()))
+                .collect()
+        })
+        .collect();
     // an object counts as done (progress) when its last grasp is
-    let left: Vec<std::sync::atomic::AtomicUsize> = objs.iter().map(|_| std::sync::atomic::AtomicUsize::new(job.hands.len() * k as usize)).collect();
+    let left: Vec<std::sync::atomic::AtomicUsize> = objs
+        .iter()
+        .map(|_| std::sync::atomic::AtomicUsize::new(job.hands.len() * k as usize))
+        .collect();
     for l in &left {
         if l.load(std::sync::atomic::Ordering::Relaxed) == 0 {
             job.progress.tick(false);
@@ -82,7 +104,14 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
         .map_init(std::collections::HashMap::new, |energies, &(o, h, g)| {
             let obj = &objs[o].1;
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                let energy = energies.entry((o, h)).or_insert_with(|| crate::grasp::energy::GraspEnergy::new(&job.hands[h], &sdfs[o], &obj.cloud.points, s.synth.weights));
+                let energy = energies.entry((o, h)).or_insert_with(|| {
+                    crate::grasp::energy::GraspEnergy::new(
+                        &job.hands[h],
+                        &sdfs[o],
+                        &obj.cloud.points,
+                        s.synth.weights,
+                    )
+                });
                 syns[o][h].grasp(energy, g)
             }))
             .map_err(panic_message);
@@ -100,7 +129,11 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
             Ok(gr) => grasps.push((grasp_id(&objs[o].1, &job.hands[h].name, g), o, h, gr)),
             Err(msg) => {
                 if failed_pairs.insert((o, h)) {
-                    failures.push(ItemFailure { item: format!("{}/{}", objs[o].1.entry.name, job.hands[h].name), stage: "grasps".into(), reason: format!("grasp synthesis failed: {msg}") });
+                    failures.push(ItemFailure {
+                        item: format!("{}/{}", objs[o].1.entry.name, job.hands[h].name),
+                        stage: "grasps".into(),
+                        reason: format!("grasp synthesis failed: {msg}"),
+                    });
                 }
             }
         }
@@ -108,14 +141,42 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
     // files
     let mut files = Vec::new();
     for (_, o) in &objs {
-        files.push(write_atomic(&job.out, &rows::mesh_path(&o.entry.name), o.mesh.to_obj().as_bytes(), 0)?);
-        files.push(write_atomic(&job.out, &rows::convex_path(&o.entry.name), convex_obj(o).as_bytes(), 0)?);
+        files.push(write_atomic(
+            &job.out,
+            &rows::mesh_path(&o.entry.name),
+            o.mesh.to_obj().as_bytes(),
+            0,
+        )?);
+        files.push(write_atomic(
+            &job.out,
+            &rows::convex_path(&o.entry.name),
+            convex_obj(o).as_bytes(),
+            0,
+        )?);
     }
     let n = s.db.cloud_points as i32;
     let orefs: Vec<&PreparedObject> = objs.iter().map(|(_, o)| o).collect();
-    files.push(write_parquet(&job.out, &format!("objects/objects-{id}.parquet"), &schema::table("objects", n), rows::objects(&orefs, s.db.density_kg_m3))?);
-    let grows: Vec<rows::GraspRow> = grasps.iter().map(|(id, o, h, g)| rows::GraspRow { grasp_id: *id, object_id: &objs[*o].1.entry.name, hand: &job.hands[*h].name, grasp: g }).collect();
-    files.push(write_parquet(&job.out, &format!("grasps/grasps-{id}.parquet"), &schema::table("grasps", n), rows::grasps(&grows))?);
+    files.push(write_parquet(
+        &job.out,
+        &format!("objects/objects-{id}.parquet"),
+        &schema::table("objects", n),
+        rows::objects(&orefs, s.db.density_kg_m3),
+    )?);
+    let grows: Vec<rows::GraspRow> = grasps
+        .iter()
+        .map(|(id, o, h, g)| rows::GraspRow {
+            grasp_id: *id,
+            object_id: &objs[*o].1.entry.name,
+            hand: &job.hands[*h].name,
+            grasp: g,
+        })
+        .collect();
+    files.push(write_parquet(
+        &job.out,
+        &format!("grasps/grasps-{id}.parquet"),
+        &schema::table("grasps", n),
+        rows::grasps(&grows),
+    )?);
     let mut rowsm = std::collections::BTreeMap::new();
     rowsm.insert("objects".to_string(), objs.len() as u64);
     rowsm.insert("grasps".to_string(), grasps.len() as u64);
@@ -124,8 +185,20 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
     seconds.insert("grasps".to_string(), t_grasp);
     // CPU-seconds per stage of the grasps (summed over threads)
     for stage in crate::grasp::synth::GraspStage::ALL {
-        seconds.insert(format!("grasp_{}", stage.name()), syns.iter().flatten().map(|syn| syn.clock().seconds(stage)).sum());
+        seconds.insert(
+            format!("grasp_{}", stage.name()),
+            syns.iter().flatten().map(|syn| syn.clock().seconds(stage)).sum(),
+        );
     }
     seconds.insert("total".to_string(), t0.elapsed().as_secs_f64());
-    Ok(UnitRecord { kind: unit.kind.into(), unit: id.clone(), run_key: unit.key.clone(), files, failures, items: (hi - lo) as u64, rows: rowsm, seconds })
+    Ok(UnitRecord {
+        kind: unit.kind.into(),
+        unit: id.clone(),
+        run_key: unit.key.clone(),
+        files,
+        failures,
+        items: (hi - lo) as u64,
+        rows: rowsm,
+        seconds,
+    })
 }

@@ -15,7 +15,7 @@
 use std::ops::Range;
 
 use super::FarmSettings;
-use crate::assets::object_db::{discover, ItemFailure, ObjectEntry, PreparedObject};
+use crate::assets::object_db::{ItemFailure, ObjectEntry, PreparedObject, discover};
 
 /// One unit of the plan.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -51,13 +51,30 @@ pub fn plan(settings: &FarmSettings) -> Plan {
     let folder = settings.folder_key();
     let object_units = cut_by_name(&names, per)
         .into_iter()
-        .map(|r| Unit { kind: "objects", id: names[r.start].to_string(), key: settings.object_unit_key(&folder, &names[r.clone()]), items: r })
+        .map(|r| Unit {
+            kind: "objects",
+            id: names[r.start].to_string(),
+            key: settings.object_unit_key(&folder, &names[r.clone()]),
+            items: r,
+        })
         .collect();
     let sper = settings.spec.output.scenes_per_shard.max(1) as usize;
     let scenes = settings.spec.scenes as usize;
     let key = settings.run_key();
-    let scene_units = (0..scenes.div_ceil(sper)).map(|u| Unit { kind: "scenes", id: format!("{u:05}"), items: u * sper..((u + 1) * sper).min(scenes), key: key.clone() }).collect();
-    Plan { entries, discovery_failures, object_units, scene_units }
+    let scene_units = (0..scenes.div_ceil(sper))
+        .map(|u| Unit {
+            kind: "scenes",
+            id: format!("{u:05}"),
+            items: u * sper..((u + 1) * sper).min(scenes),
+            key: key.clone(),
+        })
+        .collect();
+    Plan {
+        entries,
+        discovery_failures,
+        object_units,
+        scene_units,
+    }
 }
 
 /// Cut `names` (in order) into runs: a run starts at the first name and at every name whose
@@ -88,7 +105,11 @@ fn name_hash(name: &str) -> u64 {
 pub fn grasp_id(object: &PreparedObject, hand: &str, g: u32) -> u64 {
     use sha2::{Digest, Sha256};
     let mut h = Sha256::new();
-    for part in [object.entry.name.as_bytes(), object.key.as_bytes(), hand.as_bytes()] {
+    for part in [
+        object.entry.name.as_bytes(),
+        object.key.as_bytes(),
+        hand.as_bytes(),
+    ] {
         h.update((part.len() as u64).to_le_bytes());
         h.update(part);
     }
@@ -104,7 +125,10 @@ mod tests {
     /// Units as (id, members).
     fn units(names: &[String], per: usize) -> Vec<(String, Vec<String>)> {
         let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-        cut_by_name(&refs, per).into_iter().map(|r| (names[r.start].clone(), names[r].to_vec())).collect()
+        cut_by_name(&refs, per)
+            .into_iter()
+            .map(|r| (names[r.start].clone(), names[r].to_vec()))
+            .collect()
     }
 
     #[test]
@@ -113,19 +137,36 @@ mod tests {
             let all: Vec<String> = (0..400).map(|i| format!("obj_{i:04}")).collect();
             let mut sizes = Vec::new();
             for skip in (0..400).step_by(7) {
-                let before: Vec<String> = all.iter().enumerate().filter(|(i, _)| *i != skip).map(|(_, n)| n.clone()).collect();
+                let before: Vec<String> = all
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != skip)
+                    .map(|(_, n)| n.clone())
+                    .collect();
                 let (a, b) = (units(&before, per), units(&all, per));
                 let gone: Vec<_> = a.iter().filter(|u| !b.contains(u)).collect();
                 let new: Vec<_> = b.iter().filter(|u| !a.contains(u)).collect();
-                assert!(gone.len() <= 1, "per {per}, adding {}: {} units changed", all[skip], gone.len());
-                assert!(new.len() <= 2 && new.iter().any(|u| u.1.contains(&all[skip])), "per {per}, adding {}: {new:?}", all[skip]);
+                assert!(
+                    gone.len() <= 1,
+                    "per {per}, adding {}: {} units changed",
+                    all[skip],
+                    gone.len()
+                );
+                assert!(
+                    new.len() <= 2 && new.iter().any(|u| u.1.contains(&all[skip])),
+                    "per {per}, adding {}: {new:?}",
+                    all[skip]
+                );
                 // every name in exactly one unit, in order
                 assert_eq!(b.iter().flat_map(|u| u.1.clone()).collect::<Vec<_>>(), all);
                 sizes.push(b.len());
             }
             // about per names a unit
             let mean = 400.0 / (sizes.iter().sum::<usize>() as f64 / sizes.len() as f64);
-            assert!((mean - per as f64).abs() <= 0.35 * per as f64 + 0.01, "per {per}: mean unit size {mean}");
+            assert!(
+                (mean - per as f64).abs() <= 0.35 * per as f64 + 0.01,
+                "per {per}: mean unit size {mean}"
+            );
         }
     }
 }

@@ -5,10 +5,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::inputs;
-use crate::assets::object_db::{discover, ObjectDbSettings};
+use crate::assets::object_db::{ObjectDbSettings, discover};
 use crate::grasp::synth::SynthSettings;
 use crate::hand::HandModel;
-use crate::io::columns::{sha256_hex, FileRecord};
+use crate::io::columns::{FileRecord, sha256_hex};
 use crate::io::schema::SCHEMA_VERSION;
 use crate::scene::spec::SceneSpec;
 
@@ -64,7 +64,12 @@ pub struct Versions {
 impl Versions {
     /// This build's versions.
     pub fn current() -> Self {
-        Self { dexfarm: env!("CARGO_PKG_VERSION").into(), schema: SCHEMA_VERSION, preparation: crate::assets::object_db::PREPARATION_VERSION, build: env!("DEXFARM_BUILD_ID").into() }
+        Self {
+            dexfarm: env!("CARGO_PKG_VERSION").into(),
+            schema: SCHEMA_VERSION,
+            preparation: crate::assets::object_db::PREPARATION_VERSION,
+            build: env!("DEXFARM_BUILD_ID").into(),
+        }
     }
 }
 
@@ -72,10 +77,24 @@ impl FarmSettings {
     /// Settings of one master `seed`, which is also the object database's and the synthesis'
     /// seed (the three fields are set here, from one value), made by this build, with no
     /// input files yet ([`Self::with_inputs`]).
-    pub fn new(seed: u64, mut db: ObjectDbSettings, hands: Vec<String>, spec: SceneSpec, mut synth: SynthSettings) -> Self {
+    pub fn new(
+        seed: u64,
+        mut db: ObjectDbSettings,
+        hands: Vec<String>,
+        spec: SceneSpec,
+        mut synth: SynthSettings,
+    ) -> Self {
         db.seed = seed;
         synth.seed = seed;
-        Self { seed, db, hands, spec, synth, versions: Versions::current(), inputs: Vec::new() }
+        Self {
+            seed,
+            db,
+            hands,
+            spec,
+            synth,
+            versions: Versions::current(),
+            inputs: Vec::new(),
+        }
     }
 
     /// Hex sha256 of the canonical JSON of the settings (inputs and build included): the key of
@@ -100,7 +119,11 @@ impl FarmSettings {
         for n in names {
             text.push('\n');
             text.push_str(n);
-            for f in self.inputs.iter().filter(|f| inputs::is_role_of_object(&f.role, n)) {
+            for f in self
+                .inputs
+                .iter()
+                .filter(|f| inputs::is_role_of_object(&f.role, n))
+            {
                 text.push_str(&format!(" {}={}", f.role, f.sha256));
             }
         }

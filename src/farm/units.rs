@@ -5,13 +5,13 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{inputs, FarmJob, FarmSettings, FarmSummary, Plan, Unit};
+use super::{FarmJob, FarmSettings, FarmSummary, Plan, Unit, inputs};
 use crate::assets::object_db::ItemFailure;
-use crate::io::columns::{sha256_hex, write_atomic, FileRecord};
+use crate::io::columns::{FileRecord, sha256_hex, write_atomic};
 
 /// A finished unit: its files, failures, item count and wall time.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -95,7 +95,11 @@ pub fn made_units(out: &Path) -> String {
     }
     let mut parts = Vec::new();
     for (kind, ids) in named {
-        let span = if ids.len() == 1 { ids[0].clone() } else { format!("{} … {}", ids[0], ids[ids.len() - 1]) };
+        let span = if ids.len() == 1 {
+            ids[0].clone()
+        } else {
+            format!("{} … {}", ids[0], ids[ids.len() - 1])
+        };
         parts.push(format!("{kind} {} ({span})", ids.len()));
     }
     for (kind, mut us) in by_kind {
@@ -107,14 +111,32 @@ pub fn made_units(out: &Path) -> String {
                 _ => ranges.push((u, u)),
             }
         }
-        let text: Vec<String> = ranges.iter().map(|&(a, b)| if a == b { a.to_string() } else { format!("{a}–{b}") }).collect();
+        let text: Vec<String> = ranges
+            .iter()
+            .map(|&(a, b)| {
+                if a == b {
+                    a.to_string()
+                } else {
+                    format!("{a}–{b}")
+                }
+            })
+            .collect();
         parts.push(format!("{kind} {}", text.join(", ")));
     }
-    if parts.is_empty() { "none".into() } else { parts.join("; ") }
+    if parts.is_empty() {
+        "none".into()
+    } else {
+        parts.join("; ")
+    }
 }
 
 pub(super) fn write_unit_record(out: &Path, rec: &UnitRecord) -> Result<()> {
-    write_atomic(out, &record_rel(&rec.kind, &rec.unit), serde_json::to_string_pretty(rec)?.as_bytes(), 0)?;
+    write_atomic(
+        out,
+        &record_rel(&rec.kind, &rec.unit),
+        serde_json::to_string_pretty(rec)?.as_bytes(),
+        0,
+    )?;
     Ok(())
 }
 
@@ -126,7 +148,8 @@ pub(super) fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool)
     let run = out.join(STATE).join("run.json");
     let mut notes = Vec::new();
     if let Ok(text) = std::fs::read_to_string(&run) {
-        let old: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not a run file", run.display()))?;
+        let old: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{}: not a run file", run.display()))?;
         match refusal(&old, settings)? {
             Some(why) if !overwrite => bail!(
                 "{} holds a dataset made with other settings or inputs ({why}; units made under the old key: {}); use another --out, the same settings and files, or --overwrite to replace it",
@@ -134,16 +157,26 @@ pub(super) fn claim_folder(out: &Path, settings: &FarmSettings, overwrite: bool)
                 made_units(out)
             ),
             Some(_) => remove_dataset(out)?,
-            None => notes = inputs::objects_added_or_removed(&old["settings"], &serde_json::to_value(settings)?),
+            None => {
+                notes = inputs::objects_added_or_removed(&old["settings"], &serde_json::to_value(settings)?)
+            }
         }
     } else if out.is_dir() && has_dataset_files(out) {
         if !overwrite {
-            bail!("{} is not empty and holds no dexfarm run state; use another --out or --overwrite", out.display());
+            bail!(
+                "{} is not empty and holds no dexfarm run state; use another --out or --overwrite",
+                out.display()
+            );
         }
         remove_dataset(out)?;
     }
     let v = serde_json::json!({ "folder_key": settings.folder_key(), "run_key": settings.run_key(), "settings": settings });
-    write_atomic(out, &format!("{STATE}/run.json"), serde_json::to_string_pretty(&v)?.as_bytes(), 0)?;
+    write_atomic(
+        out,
+        &format!("{STATE}/run.json"),
+        serde_json::to_string_pretty(&v)?.as_bytes(),
+        0,
+    )?;
     Ok(notes)
 }
 
@@ -161,15 +194,37 @@ pub fn refusal(old: &serde_json::Value, settings: &FarmSettings) -> Result<Optio
     if same_folder {
         return Ok(Some(why));
     }
-    let old_key: String = old["folder_key"].as_str().unwrap_or("unrecorded").chars().take(12).collect();
-    Ok(Some(format!("folder key {old_key} ≠ {}: {why}", &settings.folder_key()[..12])))
+    let old_key: String = old["folder_key"]
+        .as_str()
+        .unwrap_or("unrecorded")
+        .chars()
+        .take(12)
+        .collect();
+    Ok(Some(format!(
+        "folder key {old_key} ≠ {}: {why}",
+        &settings.folder_key()[..12]
+    )))
 }
 
-const DATASET_ENTRIES: [&str; 10] = ["objects", "grasps", "scenes", "scene_grasps", "mcap", "meshes", "hands", "manifest.json", "failures.jsonl", STATE];
+const DATASET_ENTRIES: [&str; 10] = [
+    "objects",
+    "grasps",
+    "scenes",
+    "scene_grasps",
+    "mcap",
+    "meshes",
+    "hands",
+    "manifest.json",
+    "failures.jsonl",
+    STATE,
+];
 
 /// Whether the folder holds dataset files (other things — logs, caches, reports — are fine).
 fn has_dataset_files(out: &Path) -> bool {
-    DATASET_ENTRIES.iter().filter(|e| **e != STATE).any(|e| out.join(e).exists())
+    DATASET_ENTRIES
+        .iter()
+        .filter(|e| **e != STATE)
+        .any(|e| out.join(e).exists())
 }
 
 fn remove_dataset(out: &Path) -> Result<()> {
@@ -185,7 +240,11 @@ fn remove_dataset(out: &Path) -> Result<()> {
 }
 
 /// Split `units` into done ones (counted, their items ticked) and pending ones.
-pub(super) fn pending_units<'p>(job: &FarmJob, units: &[&'p Unit], summary: &mut FarmSummary) -> Vec<&'p Unit> {
+pub(super) fn pending_units<'p>(
+    job: &FarmJob,
+    units: &[&'p Unit],
+    summary: &mut FarmSummary,
+) -> Vec<&'p Unit> {
     let mut pending = Vec::new();
     for &u in units {
         match done_unit(&job.out, u) {
@@ -204,7 +263,12 @@ pub(super) fn pending_units<'p>(job: &FarmJob, units: &[&'p Unit], summary: &mut
 
 /// Run the pending units side by side (each is also parallel inside), so one unit's writing
 /// overlaps another's computing; each writes only its own files, then its record.
-pub(super) fn run_pending(job: &FarmJob, pending: &[&Unit], summary: &mut FarmSummary, run_unit: impl Fn(&Unit) -> Result<UnitRecord> + Sync) -> Result<()> {
+pub(super) fn run_pending(
+    job: &FarmJob,
+    pending: &[&Unit],
+    summary: &mut FarmSummary,
+    run_unit: impl Fn(&Unit) -> Result<UnitRecord> + Sync,
+) -> Result<()> {
     let recs: Vec<Result<UnitRecord>> = pending
         .par_iter()
         .map(|&u| {
@@ -224,19 +288,31 @@ pub(super) fn run_pending(job: &FarmJob, pending: &[&Unit], summary: &mut FarmSu
 /// one added before the first of a unit, renames or merges units) and their files, except the
 /// files a unit of the plan also lists. Returns how many records went.
 pub(super) fn drop_stale_units(out: &Path, plan: &Plan, kept: &[UnitRecord]) -> Result<usize> {
-    let planned: std::collections::BTreeSet<(&str, &str)> = plan.object_units.iter().chain(&plan.scene_units).map(|u| (u.kind, u.id.as_str())).collect();
-    let keep: std::collections::BTreeSet<&str> = kept.iter().flat_map(|r| r.files.iter().map(|f| f.path.as_str())).collect();
+    let planned: std::collections::BTreeSet<(&str, &str)> = plan
+        .object_units
+        .iter()
+        .chain(&plan.scene_units)
+        .map(|u| (u.kind, u.id.as_str()))
+        .collect();
+    let keep: std::collections::BTreeSet<&str> = kept
+        .iter()
+        .flat_map(|r| r.files.iter().map(|f| f.path.as_str()))
+        .collect();
     let mut n = 0;
     for (kind, id) in records(out) {
         if planned.contains(&(kind.as_str(), id.as_str())) {
             continue;
         }
         let path = out.join(record_rel(&kind, &id));
-        if let Some(rec) = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str::<UnitRecord>(&t).ok()) {
+        if let Some(rec) = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<UnitRecord>(&t).ok())
+        {
             for f in rec.files.iter().filter(|f| !keep.contains(f.path.as_str())) {
                 let p = out.join(&f.path);
                 if p.exists() {
-                    std::fs::remove_file(&p).with_context(|| format!("removing {} of the stale unit {kind} {id}", p.display()))?;
+                    std::fs::remove_file(&p)
+                        .with_context(|| format!("removing {} of the stale unit {kind} {id}", p.display()))?;
                 }
             }
         }
@@ -247,7 +323,10 @@ pub(super) fn drop_stale_units(out: &Path, plan: &Plan, kept: &[UnitRecord]) -> 
 }
 
 pub(super) fn panic_message(e: Box<dyn std::any::Any + Send>) -> String {
-    e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "panic".into())
+    e.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".into())
 }
 
 #[cfg(test)]
@@ -260,9 +339,22 @@ mod tests {
         assert_eq!(made_units(tmp.path()), "none");
         let dir = tmp.path().join(STATE).join("units");
         std::fs::create_dir_all(&dir).expect("dir");
-        for name in ["scenes-00000.json", "scenes-00001.json", "scenes-00002.json", "scenes-00003.json", "scenes-00005.json", "objects-box_000.json", "objects-mug-a.json", "objects-can_001.json", "notes.txt"] {
+        for name in [
+            "scenes-00000.json",
+            "scenes-00001.json",
+            "scenes-00002.json",
+            "scenes-00003.json",
+            "scenes-00005.json",
+            "objects-box_000.json",
+            "objects-mug-a.json",
+            "objects-can_001.json",
+            "notes.txt",
+        ] {
             std::fs::write(dir.join(name), "{}").expect("write");
         }
-        assert_eq!(made_units(tmp.path()), "objects 3 (box_000 … mug-a); scenes 0–3, 5");
+        assert_eq!(
+            made_units(tmp.path()),
+            "objects 3 (box_000 … mug-a); scenes 0–3, 5"
+        );
     }
 }

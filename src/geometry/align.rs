@@ -1,6 +1,6 @@
 //! Rigid alignment of corresponding point sets.
 
-use crate::math::{Pose, Translation3, UnitQuaternion, P3, V3};
+use crate::math::{P3, Pose, Translation3, UnitQuaternion, V3};
 
 /// Rigid transform `T` minimising `Σ ‖T a_i − b_i‖²` (Kabsch, reflection-corrected); a pure
 /// translation of the centroids when the covariance has no SVD.
@@ -13,7 +13,9 @@ pub fn kabsch(a: &[P3], b: &[P3]) -> Pose {
         h += (p.coords - ca) * (q.coords - cb).transpose();
     }
     let svd = h.svd(true, true);
-    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else { return Pose::translation(cb.x - ca.x, cb.y - ca.y, cb.z - ca.z) };
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+        return Pose::translation(cb.x - ca.x, cb.y - ca.y, cb.z - ca.z);
+    };
     let mut d = nalgebra::Matrix3::<f64>::identity();
     if (vt.transpose() * u.transpose()).determinant() < 0.0 {
         d[(2, 2)] = -1.0;

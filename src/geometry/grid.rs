@@ -44,7 +44,13 @@ impl PointGrid {
             ids[fill[c] as usize] = k as u32;
             fill[c] += 1;
         }
-        Self { cell, min, dims, starts: counts, ids }
+        Self {
+            cell,
+            min,
+            dims,
+            starts: counts,
+            ids,
+        }
     }
 
     /// Point indices in cell order (points of one cell together, cells row by row): reorder
@@ -55,7 +61,11 @@ impl PointGrid {
 
     /// Call `f` with every point index whose cell overlaps the ball (centre, radius).
     pub fn for_each_near(&self, c: &P3, r: f64, f: impl FnMut(usize)) {
-        self.for_each_in_box(&P3::new(c.x - r, c.y - r, c.z - r), &P3::new(c.x + r, c.y + r, c.z + r), f);
+        self.for_each_in_box(
+            &P3::new(c.x - r, c.y - r, c.z - r),
+            &P3::new(c.x + r, c.y + r, c.z + r),
+            f,
+        );
     }
 
     /// Call `f` with every point index whose cell overlaps the box [lo, hi].
@@ -72,7 +82,10 @@ impl PointGrid {
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
                 let row = (z * self.dims[1] + y) * self.dims[0];
-                let (a, b) = (self.starts[row + lo[0]] as usize, self.starts[row + hi[0] + 1] as usize);
+                let (a, b) = (
+                    self.starts[row + lo[0]] as usize,
+                    self.starts[row + hi[0] + 1] as usize,
+                );
                 for &id in &self.ids[a..b] {
                     f(id as usize);
                 }

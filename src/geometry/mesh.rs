@@ -113,7 +113,9 @@ pub enum MeshError {
         extents_m: [f64; 3],
     },
     /// Bounding box larger than allowed (wrong units?).
-    #[error("mesh is absurdly large: bounding-box diagonal {diagonal_m:.3} m exceeds {max_m} m (wrong units?)")]
+    #[error(
+        "mesh is absurdly large: bounding-box diagonal {diagonal_m:.3} m exceeds {max_m} m (wrong units?)"
+    )]
     TooLarge {
         /// diagonal
         diagonal_m: f64,
@@ -121,7 +123,9 @@ pub enum MeshError {
         max_m: f64,
     },
     /// Bounding box smaller than allowed (wrong units?).
-    #[error("mesh is absurdly small: bounding-box diagonal {diagonal_m:.3e} m is below {min_m} m (wrong units?)")]
+    #[error(
+        "mesh is absurdly small: bounding-box diagonal {diagonal_m:.3e} m is below {min_m} m (wrong units?)"
+    )]
     TooSmall {
         /// diagonal
         diagonal_m: f64,
@@ -141,7 +145,10 @@ pub struct SizeLimits {
 
 impl Default for SizeLimits {
     fn default() -> Self {
-        Self { min_diagonal_m: 0.005, max_diagonal_m: 2.0 }
+        Self {
+            min_diagonal_m: 0.005,
+            max_diagonal_m: 2.0,
+        }
     }
 }
 
@@ -208,14 +215,23 @@ impl Mesh {
     /// A mesh whose faces all carry `part`.
     pub fn new(vertices: Vec<P3>, triangles: Vec<[u32; 3]>, part: Part) -> Self {
         let parts = vec![part; triangles.len()];
-        Self { vertices, triangles, parts }
+        Self {
+            vertices,
+            triangles,
+            parts,
+        }
     }
 
     /// Append another mesh (its own vertices and labels).
     pub fn append(&mut self, other: &Mesh) {
         let off = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);
-        self.triangles.extend(other.triangles.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+        self.triangles.extend(
+            other
+                .triangles
+                .iter()
+                .map(|t| [t[0] + off, t[1] + off, t[2] + off]),
+        );
         self.parts.extend_from_slice(&other.parts);
     }
 
@@ -235,7 +251,11 @@ impl Mesh {
     /// The three corners of triangle `t`.
     pub fn corners(&self, t: usize) -> [P3; 3] {
         let [a, b, c] = self.triangles[t];
-        [self.vertices[a as usize], self.vertices[b as usize], self.vertices[c as usize]]
+        [
+            self.vertices[a as usize],
+            self.vertices[b as usize],
+            self.vertices[c as usize],
+        ]
     }
 
     /// Area-weighted normal (cross product / 2) of triangle `t`; its norm is the area, m².
@@ -246,7 +266,9 @@ impl Mesh {
 
     /// Total surface area, m².
     pub fn area(&self) -> f64 {
-        (0..self.triangles.len()).map(|t| self.area_vector(t).norm()).sum()
+        (0..self.triangles.len())
+            .map(|t| self.area_vector(t).norm())
+            .sum()
     }
 
     /// Signed enclosed volume, m³ (positive for a closed mesh with outward normals).
@@ -267,15 +289,26 @@ impl Mesh {
     /// absurd size.
     pub fn validate(&self, limits: &SizeLimits) -> Result<(), MeshError> {
         if self.vertices.is_empty() || self.triangles.is_empty() {
-            return Err(MeshError::Empty { vertices: self.vertices.len(), triangles: self.triangles.len() });
+            return Err(MeshError::Empty {
+                vertices: self.vertices.len(),
+                triangles: self.triangles.len(),
+            });
         }
-        if let Some(index) = self.vertices.iter().position(|v| !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite())) {
+        if let Some(index) = self
+            .vertices
+            .iter()
+            .position(|v| !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()))
+        {
             return Err(MeshError::NonFinite { index });
         }
         let n = self.vertices.len();
         for (ti, t) in self.triangles.iter().enumerate() {
             if let Some(&v) = t.iter().find(|&&v| v as usize >= n) {
-                return Err(MeshError::IndexOutOfRange { triangle: ti, vertex: v, count: n });
+                return Err(MeshError::IndexOutOfRange {
+                    triangle: ti,
+                    vertex: v,
+                    count: n,
+                });
             }
         }
         let diag = self.aabb().diagonal();
@@ -285,13 +318,21 @@ impl Mesh {
         }
         let e = self.aabb().extents();
         if e.min() <= 1e-3 * diag {
-            return Err(MeshError::Flat { extents_m: [e.x, e.y, e.z] });
+            return Err(MeshError::Flat {
+                extents_m: [e.x, e.y, e.z],
+            });
         }
         if diag > limits.max_diagonal_m {
-            return Err(MeshError::TooLarge { diagonal_m: diag, max_m: limits.max_diagonal_m });
+            return Err(MeshError::TooLarge {
+                diagonal_m: diag,
+                max_m: limits.max_diagonal_m,
+            });
         }
         if diag < limits.min_diagonal_m {
-            return Err(MeshError::TooSmall { diagonal_m: diag, min_m: limits.min_diagonal_m });
+            return Err(MeshError::TooSmall {
+                diagonal_m: diag,
+                min_m: limits.min_diagonal_m,
+            });
         }
         Ok(())
     }
@@ -303,7 +344,13 @@ impl Mesh {
     /// within `tol_m` in its own or a neighbouring cell. Deterministic (input order).
     pub fn weld(&mut self, tol_m: f64) -> usize {
         let tol = tol_m.max(1e-12);
-        let key = |p: &P3| [(p.x / tol).floor() as i64, (p.y / tol).floor() as i64, (p.z / tol).floor() as i64];
+        let key = |p: &P3| {
+            [
+                (p.x / tol).floor() as i64,
+                (p.y / tol).floor() as i64,
+                (p.z / tol).floor() as i64,
+            ]
+        };
         let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
         let mut new_pos: Vec<P3> = Vec::new();
         let mut remap = vec![0u32; self.vertices.len()];
@@ -342,7 +389,11 @@ impl Mesh {
             if m[0] == m[1] || m[1] == m[2] || m[0] == m[2] {
                 continue;
             }
-            let (a, b, c) = (new_pos[m[0] as usize], new_pos[m[1] as usize], new_pos[m[2] as usize]);
+            let (a, b, c) = (
+                new_pos[m[0] as usize],
+                new_pos[m[1] as usize],
+                new_pos[m[2] as usize],
+            );
             if (b - a).cross(&(c - a)).norm() * 0.5 <= area_eps * 1e-6 {
                 continue;
             }
@@ -419,7 +470,10 @@ impl Mesh {
 
     /// Boundary, non-manifold and inconsistently oriented edges, and the component count.
     pub fn topology(&self) -> Topology {
-        let mut topo = Topology { components: self.components().1, ..Default::default() };
+        let mut topo = Topology {
+            components: self.components().1,
+            ..Default::default()
+        };
         for uses in self.edge_map().values() {
             match uses.len() {
                 1 => topo.boundary_edges += 1,
@@ -544,7 +598,11 @@ impl Mesh {
     /// (divergence theorem, via parry). Meaningful for closed, outward-oriented meshes.
     pub fn mass_properties(&self, density_kg_m3: f64) -> MassProps {
         let verts: Vec<_> = self.vertices.iter().map(crate::math::to_glam).collect();
-        let mp = parry3d_f64::mass_properties::MassProperties::from_trimesh(density_kg_m3, &verts, &self.triangles);
+        let mp = parry3d_f64::mass_properties::MassProperties::from_trimesh(
+            density_kg_m3,
+            &verts,
+            &self.triangles,
+        );
         MassProps::from_parry(&mp)
     }
 
@@ -612,8 +670,16 @@ impl MassProps {
     fn from_parry(mp: &parry3d_f64::mass_properties::MassProperties) -> Self {
         let mass = mp.mass();
         let i = mp.reconstruct_inertia_matrix();
-        let inertia = Matrix3::new(i.x_axis.x, i.y_axis.x, i.z_axis.x, i.x_axis.y, i.y_axis.y, i.z_axis.y, i.x_axis.z, i.y_axis.z, i.z_axis.z);
-        Self { mass_kg: mass, volume_m3: 0.0, com: crate::math::from_glam(mp.local_com), inertia_kg_m2: inertia }
+        let inertia = Matrix3::new(
+            i.x_axis.x, i.y_axis.x, i.z_axis.x, i.x_axis.y, i.y_axis.y, i.z_axis.y, i.x_axis.z, i.y_axis.z,
+            i.z_axis.z,
+        );
+        Self {
+            mass_kg: mass,
+            volume_m3: 0.0,
+            com: crate::math::from_glam(mp.local_com),
+            inertia_kg_m2: inertia,
+        }
     }
 }
 
@@ -630,7 +696,11 @@ mod tests {
         let mp = m.mass_properties(500.0);
         assert!((mp.mass_kg - 3.0).abs() < 1e-9);
         let ixx = 3.0 / 12.0 * (0.2f64.powi(2) + 0.3f64.powi(2));
-        assert!((mp.inertia_kg_m2[(0, 0)] - ixx).abs() < 1e-9, "{}", mp.inertia_kg_m2);
+        assert!(
+            (mp.inertia_kg_m2[(0, 0)] - ixx).abs() < 1e-9,
+            "{}",
+            mp.inertia_kg_m2
+        );
         assert!(mp.com.coords.norm() < 1e-12);
     }
 
@@ -643,7 +713,11 @@ mod tests {
             let [a, b, c] = m.corners(t);
             let n = soup.vertices.len() as u32;
             soup.vertices.extend([a, b, c]);
-            soup.triangles.push(if t % 2 == 0 { [n, n + 1, n + 2] } else { [n, n + 2, n + 1] });
+            soup.triangles.push(if t % 2 == 0 {
+                [n, n + 1, n + 2]
+            } else {
+                [n, n + 2, n + 1]
+            });
             soup.parts.push(Part::Body);
         }
         assert!(!soup.topology().watertight());
@@ -666,7 +740,10 @@ mod tests {
     #[test]
     fn validation_rejects_bad_meshes_with_reasons() {
         let lim = SizeLimits::default();
-        assert!(matches!(Mesh::default().validate(&lim), Err(MeshError::Empty { .. })));
+        assert!(matches!(
+            Mesh::default().validate(&lim),
+            Err(MeshError::Empty { .. })
+        ));
         let mut m = box_mesh(V3::new(0.1, 0.1, 0.1), Part::Body);
         assert!(m.validate(&lim).is_ok());
         m.vertices[0].x = f64::NAN;
@@ -674,11 +751,30 @@ mod tests {
         let mut big = box_mesh(V3::new(10.0, 10.0, 10.0), Part::Body);
         assert!(matches!(big.validate(&lim), Err(MeshError::TooLarge { .. })));
         big.triangles[0][0] = 999;
-        assert!(matches!(big.validate(&lim), Err(MeshError::IndexOutOfRange { triangle: 0, vertex: 999, .. })));
-        let flat = Mesh::new(vec![P3::origin(), P3::new(0.1, 0.0, 0.0), P3::new(0.2, 0.0, 0.0)], vec![[0, 1, 2]], Part::Body);
+        assert!(matches!(
+            big.validate(&lim),
+            Err(MeshError::IndexOutOfRange {
+                triangle: 0,
+                vertex: 999,
+                ..
+            })
+        ));
+        let flat = Mesh::new(
+            vec![P3::origin(), P3::new(0.1, 0.0, 0.0), P3::new(0.2, 0.0, 0.0)],
+            vec![[0, 1, 2]],
+            Part::Body,
+        );
         assert!(matches!(flat.validate(&lim), Err(MeshError::Degenerate { .. })));
         // one triangle has area but no thickness
-        let sheet = Mesh::new(vec![P3::new(0.0, 0.0, 0.0), P3::new(0.0, 0.05, 0.0), P3::new(0.0, 0.0, 0.04)], vec![[0, 1, 2]], Part::Unknown);
+        let sheet = Mesh::new(
+            vec![
+                P3::new(0.0, 0.0, 0.0),
+                P3::new(0.0, 0.05, 0.0),
+                P3::new(0.0, 0.0, 0.04),
+            ],
+            vec![[0, 1, 2]],
+            Part::Unknown,
+        );
         assert!(matches!(sheet.validate(&lim), Err(MeshError::Flat { .. })));
     }
 }

@@ -9,4 +9,4 @@ pub mod sampling;
 pub use align::kabsch;
 pub use grid::PointGrid;
 pub use mesh::{Aabb, MassProps, Mesh, MeshError, Part, SizeLimits};
-pub use sampling::{farthest_point_sampling, sample_surface, SurfaceSample};
+pub use sampling::{SurfaceSample, farthest_point_sampling, sample_surface};

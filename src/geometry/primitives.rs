@@ -6,8 +6,8 @@
 use std::f64::consts::{PI, TAU};
 
 use crate::geometry::mesh::{Mesh, Part};
-use crate::math::{P3, V3};
 use crate::math::Portable as _;
+use crate::math::{P3, V3};
 
 /// Build a closed mesh from a sequence of vertex rings between two pole vertices:
 /// `pole0 – ring[0] – … – ring[n-1] – pole1`. All rings have the same length. `band_parts[i]`
@@ -55,12 +55,21 @@ pub fn lathe(profile: &[(f64, f64)], parts: &[Part], segments: usize) -> Mesh {
     let n = profile.len();
     let rings: Vec<Vec<P3>> = profile[1..n - 1]
         .iter()
-        .map(|&(r, z)| (0..segments).map(|j| {
-            let a = TAU * j as f64 / segments as f64;
-            P3::new(r * a.cos_p(), r * a.sin_p(), z)
-        }).collect())
+        .map(|&(r, z)| {
+            (0..segments)
+                .map(|j| {
+                    let a = TAU * j as f64 / segments as f64;
+                    P3::new(r * a.cos_p(), r * a.sin_p(), z)
+                })
+                .collect()
+        })
         .collect();
-    rings_between_poles(P3::new(0.0, 0.0, profile[0].1), &rings, P3::new(0.0, 0.0, profile[n - 1].1), parts)
+    rings_between_poles(
+        P3::new(0.0, 0.0, profile[0].1),
+        &rings,
+        P3::new(0.0, 0.0, profile[n - 1].1),
+        parts,
+    )
 }
 
 /// A tube of circular cross-section along a centreline with flat end caps. `centre[i]` and
@@ -71,7 +80,13 @@ pub fn tube(centre: &[P3], radius_m: &[f64], parts: &[Part], segments: usize) ->
     assert!(centre.len() >= 2 && radius_m.len() == centre.len() && parts.len() == centre.len() + 1);
     let n = centre.len();
     let tangent = |i: usize| -> V3 {
-        let d = if i == 0 { centre[1] - centre[0] } else if i == n - 1 { centre[n - 1] - centre[n - 2] } else { centre[i + 1] - centre[i - 1] };
+        let d = if i == 0 {
+            centre[1] - centre[0]
+        } else if i == n - 1 {
+            centre[n - 1] - centre[n - 2]
+        } else {
+            centre[i + 1] - centre[i - 1]
+        };
         d.normalize()
     };
     let t0 = tangent(0);
@@ -86,17 +101,22 @@ pub fn tube(centre: &[P3], radius_m: &[f64], parts: &[Part], segments: usize) ->
         // tangents it can round above 1, and its `acos` made pan_007 of seed 3 non-finite)
         let (na, nb) = (prev_t.normalize(), t.normalize());
         if let Some(axis) = nalgebra::Unit::try_new(na.cross(&nb), f64::EPSILON) {
-            u = (nalgebra::Rotation3::from_axis_angle(&axis, na.dot(&nb).clamp(-1.0, 1.0).acos_p()) * u).normalize();
+            u = (nalgebra::Rotation3::from_axis_angle(&axis, na.dot(&nb).clamp(-1.0, 1.0).acos_p()) * u)
+                .normalize();
         } else if na.dot(&nb) >= 0.0 {
             u = u.normalize();
         }
         u = (u - t * u.dot(&t)).normalize();
         let v = t.cross(&u);
         prev_t = t;
-        rings.push((0..segments).map(|j| {
-            let a = TAU * j as f64 / segments as f64;
-            centre[i] + (u * a.cos_p() + v * a.sin_p()) * radius_m[i]
-        }).collect::<Vec<_>>());
+        rings.push(
+            (0..segments)
+                .map(|j| {
+                    let a = TAU * j as f64 / segments as f64;
+                    centre[i] + (u * a.cos_p() + v * a.sin_p()) * radius_m[i]
+                })
+                .collect::<Vec<_>>(),
+        );
     }
     rings_between_poles(centre[0], &rings, centre[n - 1], parts)
 }
@@ -108,22 +128,38 @@ pub fn superquadric(a: V3, e1: f64, e2: f64, part: Part, lat: usize, lon: usize)
     let rings: Vec<Vec<P3>> = (1..lat)
         .map(|i| {
             let eta = -PI / 2.0 + PI * i as f64 / lat as f64;
-            (0..lon).map(|j| {
-                let w = -PI + TAU * j as f64 / lon as f64;
-                P3::new(
-                    a.x * spow(eta.cos_p(), e1) * spow(w.cos_p(), e2),
-                    a.y * spow(eta.cos_p(), e1) * spow(w.sin_p(), e2),
-                    a.z * spow(eta.sin_p(), e1),
-                )
-            }).collect()
+            (0..lon)
+                .map(|j| {
+                    let w = -PI + TAU * j as f64 / lon as f64;
+                    P3::new(
+                        a.x * spow(eta.cos_p(), e1) * spow(w.cos_p(), e2),
+                        a.y * spow(eta.cos_p(), e1) * spow(w.sin_p(), e2),
+                        a.z * spow(eta.sin_p(), e1),
+                    )
+                })
+                .collect()
         })
         .collect();
-    rings_between_poles(P3::new(0.0, 0.0, -a.z), &rings, P3::new(0.0, 0.0, a.z), &vec![part; lat])
+    rings_between_poles(
+        P3::new(0.0, 0.0, -a.z),
+        &rings,
+        P3::new(0.0, 0.0, a.z),
+        &vec![part; lat],
+    )
 }
 
 /// A cylinder along z centred at the origin (radius, half-length in m), flat caps.
 pub fn cylinder(radius: f64, half_length: f64, part: Part, segments: usize) -> Mesh {
-    lathe(&[(0.0, -half_length), (radius, -half_length), (radius, half_length), (0.0, half_length)], &[part; 3], segments)
+    lathe(
+        &[
+            (0.0, -half_length),
+            (radius, -half_length),
+            (radius, half_length),
+            (0.0, half_length),
+        ],
+        &[part; 3],
+        segments,
+    )
 }
 
 /// A capsule along z centred at the origin: the segment from −half_length to +half_length swept
@@ -147,10 +183,26 @@ pub fn capsule(radius: f64, half_length: f64, part: Part, segments: usize) -> Me
 pub fn box_mesh(size: V3, part: Part) -> Mesh {
     let h = size * 0.5;
     let v: Vec<P3> = (0..8)
-        .map(|i| P3::new(if i & 1 == 0 { -h.x } else { h.x }, if i & 2 == 0 { -h.y } else { h.y }, if i & 4 == 0 { -h.z } else { h.z }))
+        .map(|i| {
+            P3::new(
+                if i & 1 == 0 { -h.x } else { h.x },
+                if i & 2 == 0 { -h.y } else { h.y },
+                if i & 4 == 0 { -h.z } else { h.z },
+            )
+        })
         .collect();
-    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    let mut m = Mesh { vertices: v, ..Default::default() };
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let mut m = Mesh {
+        vertices: v,
+        ..Default::default()
+    };
     for q in quads {
         m.triangles.push([q[0], q[1], q[2]]);
         m.triangles.push([q[0], q[2], q[3]]);
@@ -167,11 +219,20 @@ mod tests {
 
     #[test]
     fn builders_make_closed_outward_meshes() {
-        let cyl = lathe(&[(0.0, 0.0), (0.03, 0.0), (0.03, 0.1), (0.0, 0.1)], &[Part::Body; 3], 48);
+        let cyl = lathe(
+            &[(0.0, 0.0), (0.03, 0.0), (0.03, 0.1), (0.0, 0.1)],
+            &[Part::Body; 3],
+            48,
+        );
         assert!(cyl.topology().watertight());
         let exact = PI * 0.03f64.powi(2) * 0.1;
         assert!((cyl.signed_volume() - exact).abs() / exact < 0.01);
-        let t = tube(&[P3::origin(), P3::new(0.0, 0.05, 0.05), P3::new(0.0, 0.1, 0.0)], &[0.01; 3], &[Part::Handle; 4], 16);
+        let t = tube(
+            &[P3::origin(), P3::new(0.0, 0.05, 0.05), P3::new(0.0, 0.1, 0.0)],
+            &[0.01; 3],
+            &[Part::Handle; 4],
+            16,
+        );
         assert!(t.topology().watertight() && t.signed_volume() > 0.0);
         let s = superquadric(V3::new(0.03, 0.04, 0.05), 1.0, 1.0, Part::Body, 24, 32);
         let ell = 4.0 / 3.0 * PI * 0.03 * 0.04 * 0.05;

@@ -38,7 +38,12 @@ pub fn sample_surface(mesh: &Mesh, count: usize, rng: &mut StreamRng) -> Vec<Sur
             let s = r1.sqrt();
             let p = P3::from(a.coords * (1.0 - s) + b.coords * (s * (1.0 - r2)) + c.coords * (s * r2));
             let n = mesh.area_vector(t).normalize();
-            SurfaceSample { p, n, part: mesh.parts[t], face: t as u32 }
+            SurfaceSample {
+                p,
+                n,
+                part: mesh.parts[t],
+                face: t as u32,
+            }
         })
         .collect()
 }
@@ -77,14 +82,16 @@ mod tests {
     use super::*;
     use crate::geometry::primitives::box_mesh;
     use crate::math::Portable as _;
-    use crate::rng::{stream, Stage};
+    use crate::rng::{Stage, stream};
 
     #[test]
     fn samples_lie_on_the_surface_with_unit_normals() {
         let m = box_mesh(V3::new(0.1, 0.2, 0.3), Part::Body);
         let s = sample_surface(&m, 2000, &mut stream(1, Stage::ObjectCloud, 0));
         for x in &s {
-            let on_face = (x.p.x.abs() - 0.05).abs() < 1e-12 || (x.p.y.abs() - 0.1).abs() < 1e-12 || (x.p.z.abs() - 0.15).abs() < 1e-12;
+            let on_face = (x.p.x.abs() - 0.05).abs() < 1e-12
+                || (x.p.y.abs() - 0.1).abs() < 1e-12
+                || (x.p.z.abs() - 0.15).abs() < 1e-12;
             assert!(on_face, "{:?}", x.p);
             assert!((x.n.norm() - 1.0).abs() < 1e-12);
             assert!(x.n.dot(&x.p.coords) > 0.0, "normal points outward");
@@ -96,12 +103,27 @@ mod tests {
 
     #[test]
     fn fps_spreads_points_and_matches_brute_force_order() {
-        let pts: Vec<P3> = (0..200).map(|i| P3::new((i as f64 * 0.37).sin_p(), (i as f64 * 0.91).cos_p(), i as f64 * 0.001)).collect();
+        let pts: Vec<P3> = (0..200)
+            .map(|i| {
+                P3::new(
+                    (i as f64 * 0.37).sin_p(),
+                    (i as f64 * 0.91).cos_p(),
+                    i as f64 * 0.001,
+                )
+            })
+            .collect();
         let idx = farthest_point_sampling(&pts, 20, 0);
         // brute force re-derivation of each choice
         for j in 1..idx.len() {
-            let d = |i: usize| idx[..j].iter().map(|&c| (pts[i] - pts[c]).norm_squared()).fold(f64::INFINITY, f64::min);
-            let best = (0..pts.len()).max_by(|&a, &b| d(a).total_cmp(&d(b)).then(b.cmp(&a))).unwrap_or(0);
+            let d = |i: usize| {
+                idx[..j]
+                    .iter()
+                    .map(|&c| (pts[i] - pts[c]).norm_squared())
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let best = (0..pts.len())
+                .max_by(|&a, &b| d(a).total_cmp(&d(b)).then(b.cmp(&a)))
+                .unwrap_or(0);
             assert_eq!(idx[j], best);
         }
     }

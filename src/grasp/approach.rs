@@ -31,10 +31,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::grasp::energy::{x_from_pose, GraspEnergy};
+use crate::grasp::energy::{GraspEnergy, x_from_pose};
 use crate::grasp::sdf::ObjectSdf;
 use crate::hand::HandModel;
-use crate::math::{joints_lerp, pose_lerp, Pose, P3, V3};
+use crate::math::{P3, Pose, V3, joints_lerp, pose_lerp};
 
 /// Settings of the approach check and of the pregrasp choice.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -63,13 +63,23 @@ impl ApproachSettings {
     /// the deepest self-overlap (m) against the thresholds (the one definition, which `validate`
     /// applies to written datasets too).
     pub fn is_clear(&self, pregrasp_clearance_m: f64, min_clearance_m: f64, self_overlap_m: f64) -> bool {
-        pregrasp_clearance_m >= self.pregrasp_clearance_m && min_clearance_m >= -self.max_penetration_m && self_overlap_m <= self.max_self_penetration_m
+        pregrasp_clearance_m >= self.pregrasp_clearance_m
+            && min_clearance_m >= -self.max_penetration_m
+            && self_overlap_m <= self.max_self_penetration_m
     }
 }
 
 impl Default for ApproachSettings {
     fn default() -> Self {
-        Self { configs: 10, pregrasp_clearance_m: 0.002, max_penetration_m: 0.001, max_self_penetration_m: 0.001, backoff_m: vec![0.01, 0.03, 0.05, 0.08], retreat_m: 0.02, open_fractions: vec![1.0, 0.5] }
+        Self {
+            configs: 10,
+            pregrasp_clearance_m: 0.002,
+            max_penetration_m: 0.001,
+            max_self_penetration_m: 0.001,
+            backoff_m: vec![0.01, 0.03, 0.05, 0.08],
+            retreat_m: 0.02,
+            open_fractions: vec![1.0, 0.5],
+        }
     }
 }
 
@@ -111,20 +121,47 @@ pub struct ApproachCheck<'a> {
 impl<'a> ApproachCheck<'a> {
     /// A checker for a hand, an object (its signed distance and a box holding it: the corners
     /// `lo`, `hi` in the object frame) and settings.
-    pub fn new(hand: &'a HandModel, sdf: &'a ObjectSdf, object_box: (P3, P3), settings: &'a ApproachSettings) -> Self {
-        Self { hand, sdf, settings, object_box }
+    pub fn new(
+        hand: &'a HandModel,
+        sdf: &'a ObjectSdf,
+        object_box: (P3, P3),
+        settings: &'a ApproachSettings,
+    ) -> Self {
+        Self {
+            hand,
+            sdf,
+            settings,
+            object_box,
+        }
     }
 
     /// The approach from `(pre, pre_q)` to `(grasp, q)`; `energy` supplies E_pen's view (its
     /// state is left at the last configuration).
-    pub fn check(&self, energy: &mut GraspEnergy, pre: &Pose, pre_q: &[f64], grasp: &Pose, q: &[f64], candidate: u32) -> Approach {
+    pub fn check(
+        &self,
+        energy: &mut GraspEnergy,
+        pre: &Pose,
+        pre_q: &[f64],
+        grasp: &Pose,
+        q: &[f64],
+        candidate: u32,
+    ) -> Approach {
         self.run(energy, pre, pre_q, grasp, q, candidate, false)
     }
 
     /// [`ApproachCheck::check`]; with `stop_early`, it returns as soon as a condition fails
     /// (the record then holds only what was measured up to there).
     #[allow(clippy::too_many_arguments)]
-    fn run(&self, energy: &mut GraspEnergy, pre: &Pose, pre_q: &[f64], grasp: &Pose, q: &[f64], candidate: u32, stop_early: bool) -> Approach {
+    fn run(
+        &self,
+        energy: &mut GraspEnergy,
+        pre: &Pose,
+        pre_q: &[f64],
+        grasp: &Pose,
+        q: &[f64],
+        candidate: u32,
+        stop_early: bool,
+    ) -> Approach {
         let s = self.settings;
         let n = s.configs.max(1);
         let hp = &self.hand.surface_points;
@@ -172,22 +209,38 @@ impl<'a> ApproachCheck<'a> {
             }
         }
         let clear = s.is_clear(pre_clear, min_d, self_overlap);
-        Approach { pregrasp_object_from_wrist: *pre, pregrasp_q: pre_q.to_vec(), pregrasp_clearance_m: pre_clear, min_clearance_m: min_d, min_at, self_overlap_m: self_overlap, candidate, clear }
+        Approach {
+            pregrasp_object_from_wrist: *pre,
+            pregrasp_q: pre_q.to_vec(),
+            pregrasp_clearance_m: pre_clear,
+            min_clearance_m: min_d,
+            min_at,
+            self_overlap_m: self_overlap,
+            candidate,
+            clear,
+        }
     }
 
     /// Distance from `p` to the box holding the object (0 inside it), m: a lower bound of the
     /// object's signed distance wherever it is positive.
     fn box_distance(&self, p: &P3) -> f64 {
         let (lo, hi) = self.object_box;
-        let v = (lo.coords - p.coords).sup(&(p.coords - hi.coords)).sup(&V3::zeros());
-        if v == V3::zeros() { f64::NEG_INFINITY } else { v.norm() }
+        let v = (lo.coords - p.coords)
+            .sup(&(p.coords - hi.coords))
+            .sup(&V3::zeros());
+        if v == V3::zeros() {
+            f64::NEG_INFINITY
+        } else {
+            v.norm()
+        }
     }
 
     /// The pregrasp candidates of the module doc for a grasp with its contacting links, in order.
     pub fn candidates(&self, grasp: &Pose, q: &[f64], contacts: &[LinkContact]) -> Vec<(Pose, Vec<f64>)> {
         let s = self.settings;
         let (lo, hi) = self.hand.tree.limits();
-        let clamp = |v: Vec<f64>| -> Vec<f64> { v.iter().enumerate().map(|(k, x)| x.clamp(lo[k], hi[k])).collect() };
+        let clamp =
+            |v: Vec<f64>| -> Vec<f64> { v.iter().enumerate().map(|(k, x)| x.clamp(lo[k], hi[k])).collect() };
         let back = |b: f64| {
             let d = grasp.rotation * self.hand.approach_wrist * b;
             Pose::from_parts((grasp.translation.vector - d).into(), grasp.rotation)
@@ -198,7 +251,12 @@ impl<'a> ApproachCheck<'a> {
             out.push((back(b), retreat.clone()));
         }
         for &f in &s.open_fractions {
-            let opened = clamp(q.iter().zip(&self.hand.open_pose).map(|(a, o)| a + (o - a) * f).collect());
+            let opened = clamp(
+                q.iter()
+                    .zip(&self.hand.open_pose)
+                    .map(|(a, o)| a + (o - a) * f)
+                    .collect(),
+            );
             for &b in &s.backoff_m {
                 out.push((back(b), opened.clone()));
             }
@@ -222,13 +280,22 @@ impl<'a> ApproachCheck<'a> {
             jtj += jq.transpose() * &jq;
             jtr += jq.transpose() * (n * self.settings.retreat_m);
         }
-        let dq = jtj.lu().solve(&jtr).unwrap_or_else(|| nalgebra::DVector::zeros(dof));
+        let dq = jtj
+            .lu()
+            .solve(&jtr)
+            .unwrap_or_else(|| nalgebra::DVector::zeros(dof));
         q.iter().zip(dq.iter()).map(|(a, d)| a + d).collect()
     }
 
     /// The first clear candidate (each is checked until a condition fails); when none is
     /// clear, the first candidate, checked in full.
-    pub fn choose(&self, energy: &mut GraspEnergy, grasp: &Pose, q: &[f64], contacts: &[LinkContact]) -> Approach {
+    pub fn choose(
+        &self,
+        energy: &mut GraspEnergy,
+        grasp: &Pose,
+        q: &[f64],
+        contacts: &[LinkContact],
+    ) -> Approach {
         let candidates = self.candidates(grasp, q, contacts);
         for (k, (pose, pq)) in candidates.iter().enumerate() {
             let a = self.run(energy, pose, pq, grasp, q, k as u32, true);

@@ -34,8 +34,8 @@ use nalgebra::{DVector, Matrix3xX};
 
 use crate::geometry::grid::PointGrid;
 use crate::grasp::sdf::ObjectSdf;
-use crate::hand::{shape_sdf_grad, HandModel, Shape};
-use crate::math::{skew, Matrix3, Pose, Translation3, UnitQuaternion, P3, V3};
+use crate::hand::{HandModel, Shape, shape_sdf_grad};
+use crate::math::{Matrix3, P3, Pose, Translation3, UnitQuaternion, V3, skew};
 
 /// Term weights (defaults: DexGraspNet's).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -60,7 +60,13 @@ fn default_self_weight() -> f64 {
 
 impl Default for EnergyWeights {
     fn default() -> Self {
-        Self { dis: 100.0, pen: 100.0, spen: 10.0, joints: 1.0, self_pen: default_self_weight() }
+        Self {
+            dis: 100.0,
+            pen: 100.0,
+            spen: 10.0,
+            joints: 1.0,
+            self_pen: default_self_weight(),
+        }
     }
 }
 
@@ -85,7 +91,12 @@ pub struct Terms {
 impl Terms {
     /// The weighted total.
     pub fn total(&self, w: &EnergyWeights) -> f64 {
-        self.fc + w.dis * self.dis + w.pen * self.pen + w.spen * self.spen + w.self_pen * self.self_pen + w.joints * self.joints
+        self.fc
+            + w.dis * self.dis
+            + w.pen * self.pen
+            + w.spen * self.spen
+            + w.self_pen * self.self_pen
+            + w.joints * self.joints
     }
 }
 
@@ -116,7 +127,11 @@ pub fn rot6d(r6: &[f64]) -> (Matrix3<f64>, [V3; 6]) {
         let db3 = db1.cross(&b2) + b1.cross(&db2);
         let dr = Matrix3::from_columns(&[db1, db2, db3]);
         let a = dr * r.transpose();
-        *w = V3::new(a[(2, 1)] - a[(1, 2)], a[(0, 2)] - a[(2, 0)], a[(1, 0)] - a[(0, 1)]) * 0.5;
+        *w = V3::new(
+            a[(2, 1)] - a[(1, 2)],
+            a[(0, 2)] - a[(2, 0)],
+            a[(1, 0)] - a[(0, 1)],
+        ) * 0.5;
     }
     (r, om)
 }
@@ -167,11 +182,19 @@ pub fn keypoints(hand: &HandModel) -> Vec<Keypoint> {
             match &c.shape {
                 Shape::Capsule { half_length, .. } | Shape::Cylinder { half_length, .. } => {
                     for s in [-0.5, 0.5] {
-                        out.push(Keypoint { link: l, p_link: c.link_from_shape * P3::new(0.0, 0.0, s * half_length), finger });
+                        out.push(Keypoint {
+                            link: l,
+                            p_link: c.link_from_shape * P3::new(0.0, 0.0, s * half_length),
+                            finger,
+                        });
                     }
                 }
                 Shape::Mesh(_) => {}
-                _ => out.push(Keypoint { link: l, p_link: c.link_from_shape * P3::origin(), finger }),
+                _ => out.push(Keypoint {
+                    link: l,
+                    p_link: c.link_from_shape * P3::origin(),
+                    finger,
+                }),
             }
         }
     }
@@ -208,7 +231,9 @@ fn inside_distance(shape: &Shape, y: &V3) -> Option<f64> {
         }
         // inside exactly when every |y_i| < half_i; the signed distance is then the largest
         // |y_i| − half_i
-        Shape::Box { half } => (y.x.abs() - half.x).max(y.y.abs() - half.y).max(y.z.abs() - half.z),
+        Shape::Box { half } => (y.x.abs() - half.x)
+            .max(y.y.abs() - half.y)
+            .max(y.z.abs() - half.z),
         Shape::Sphere { radius } => y.norm() - radius,
         _ => crate::hand::shape_signed_distance(shape, &P3::from(*y)),
     };
@@ -310,25 +335,47 @@ struct SphereNode {
 /// (points, and balls given as centre and radius), m.
 fn bounding_sphere(pts: &[P3], balls: &[(P3, f64)]) -> (P3, f64) {
     let n = (pts.len() + balls.len()).max(1) as f64;
-    let centre = P3::from((pts.iter().map(|p| p.coords).sum::<V3>() + balls.iter().map(|b| b.0.coords).sum::<V3>()) / n);
-    let radius = pts.iter().map(|p| (p - centre).norm()).chain(balls.iter().map(|(c, r)| (c - centre).norm() + r)).fold(0.0, f64::max);
+    let centre = P3::from(
+        (pts.iter().map(|p| p.coords).sum::<V3>() + balls.iter().map(|b| b.0.coords).sum::<V3>()) / n,
+    );
+    let radius = pts
+        .iter()
+        .map(|p| (p - centre).norm())
+        .chain(balls.iter().map(|(c, r)| (c - centre).norm() + r))
+        .fold(0.0, f64::max);
     (centre, radius)
 }
 
 /// Appends the tree over the surface points `idx` to `tree`; returns the root's index.
 fn build_sphere_tree(hand: &HandModel, mut idx: Vec<u32>, tree: &mut Vec<SphereNode>) -> usize {
-    let pts: Vec<P3> = idx.iter().map(|&i| hand.surface_points[i as usize].p_link).collect();
+    let pts: Vec<P3> = idx
+        .iter()
+        .map(|&i| hand.surface_points[i as usize].p_link)
+        .collect();
     let (centre, radius) = bounding_sphere(&pts, &[]);
     let me = tree.len();
-    tree.push(SphereNode { centre, radius, children: None, points: Vec::new() });
+    tree.push(SphereNode {
+        centre,
+        radius,
+        children: None,
+        points: Vec::new(),
+    });
     if idx.len() <= 8 {
         tree[me].points = idx;
         return me;
     }
-    let lo = pts.iter().fold(V3::repeat(f64::INFINITY), |m, p| m.inf(&p.coords));
-    let hi = pts.iter().fold(V3::repeat(f64::NEG_INFINITY), |m, p| m.sup(&p.coords));
+    let lo = pts
+        .iter()
+        .fold(V3::repeat(f64::INFINITY), |m, p| m.inf(&p.coords));
+    let hi = pts
+        .iter()
+        .fold(V3::repeat(f64::NEG_INFINITY), |m, p| m.sup(&p.coords));
     let axis = (hi - lo).imax();
-    idx.sort_by(|&x, &y| hand.surface_points[x as usize].p_link[axis].total_cmp(&hand.surface_points[y as usize].p_link[axis]).then(x.cmp(&y)));
+    idx.sort_by(|&x, &y| {
+        hand.surface_points[x as usize].p_link[axis]
+            .total_cmp(&hand.surface_points[y as usize].p_link[axis])
+            .then(x.cmp(&y))
+    });
     let rest = idx.split_off(idx.len() / 2);
     let x = build_sphere_tree(hand, idx, tree);
     let y = build_sphere_tree(hand, rest, tree);
@@ -347,7 +394,9 @@ impl<'a> GraspEnergy<'a> {
             for (ci, c) in link.colliders.iter().enumerate() {
                 let r = match &c.shape {
                     Shape::Box { half } => half.norm(),
-                    Shape::Capsule { radius, half_length } | Shape::Cylinder { radius, half_length } => radius + half_length,
+                    Shape::Capsule { radius, half_length } | Shape::Cylinder { radius, half_length } => {
+                        radius + half_length
+                    }
                     Shape::Sphere { radius } => *radius,
                     Shape::Mesh(_) => continue,
                 };
@@ -362,9 +411,17 @@ impl<'a> GraspEnergy<'a> {
         let mut link_trees = Vec::new();
         let mut link_spheres = Vec::new();
         for (l, link) in hand.tree.links.iter().enumerate() {
-            let idx: Vec<u32> = (0..hand.surface_points.len() as u32).filter(|&i| hand.surface_points[i as usize].link == l).collect();
-            let pts: Vec<P3> = idx.iter().map(|&i| hand.surface_points[i as usize].p_link).collect();
-            let cols: Vec<(P3, f64)> = link_colliders[l].iter().map(|&(ci, r)| (link.colliders[ci].link_from_shape * P3::origin(), r)).collect();
+            let idx: Vec<u32> = (0..hand.surface_points.len() as u32)
+                .filter(|&i| hand.surface_points[i as usize].link == l)
+                .collect();
+            let pts: Vec<P3> = idx
+                .iter()
+                .map(|&i| hand.surface_points[i as usize].p_link)
+                .collect();
+            let cols: Vec<(P3, f64)> = link_colliders[l]
+                .iter()
+                .map(|&(ci, r)| (link.colliders[ci].link_from_shape * P3::origin(), r))
+                .collect();
             link_spheres.push((!pts.is_empty() || !cols.is_empty()).then(|| bounding_sphere(&pts, &cols)));
             let mut tree = Vec::new();
             if !idx.is_empty() {
@@ -385,7 +442,11 @@ impl<'a> GraspEnergy<'a> {
             link_spheres,
             self_scratch: Vec::new(),
             steering: Steering::default(),
-            spen_pairs: (0..kp.len()).flat_map(|a| (a + 1..kp.len()).map(move |b| (a, b))).filter(|&(a, b)| kp[a].finger != kp[b].finger).map(|(a, b)| (a as u16, b as u16)).collect(),
+            spen_pairs: (0..kp.len())
+                .flat_map(|a| (a + 1..kp.len()).map(move |b| (a, b)))
+                .filter(|&(a, b)| kp[a].finger != kp[b].finger)
+                .map(|(a, b)| (a as u16, b as u16))
+                .collect(),
             keypoints: kp,
             grid: PointGrid::new(points, 0.01),
             lower,
@@ -402,7 +463,10 @@ impl<'a> GraspEnergy<'a> {
 
     /// Deepest penetration of an object cloud point into the hand at the last evaluation, m.
     pub fn max_point_depth(&self) -> f64 {
-        self.touched.iter().map(|&i| self.depth[i as usize].0).fold(0.0, f64::max)
+        self.touched
+            .iter()
+            .map(|&i| self.depth[i as usize].0)
+            .fold(0.0, f64::max)
     }
 
     /// Dimension of the parameter vector: 9 + dof.
@@ -435,15 +499,24 @@ impl<'a> GraspEnergy<'a> {
             *g += (row * jac).transpose();
         };
         // E_dis, then E_fc: ∂E_fc/∂x_i = 2Fᵀ H_i + 2Mᵀ(−[n_i]× + [x_i]× H_i)
-        let js: Vec<Matrix3xX<f64>> = c.contacts.iter().map(|&ci| {
-            let cc = &self.hand.contact_candidates[ci];
-            self.hand.object_point_jacobian(wrist, fk, cc.link, &cc.p_link).1
-        }).collect();
+        let js: Vec<Matrix3xX<f64>> = c
+            .contacts
+            .iter()
+            .map(|&ci| {
+                let cc = &self.hand.contact_candidates[ci];
+                self.hand.object_point_jacobian(wrist, fk, cc.link, &cc.p_link).1
+            })
+            .collect();
         for i in 0..js.len() {
-            add(&mut g, &(c.ns[i].transpose() * (w.dis * c.ds[i].signum())), &js[i]);
+            add(
+                &mut g,
+                &(c.ns[i].transpose() * (w.dis * c.ds[i].signum())),
+                &js[i],
+            );
         }
         for i in 0..js.len() {
-            let row = (c.f.transpose() * c.hs[i]) * 2.0 + (c.m.transpose() * (-skew(&c.ns[i]) + skew(&c.xs[i].coords) * c.hs[i])) * 2.0;
+            let row = (c.f.transpose() * c.hs[i]) * 2.0
+                + (c.m.transpose() * (-skew(&c.ns[i]) + skew(&c.xs[i].coords) * c.hs[i])) * 2.0;
             add(&mut g, &row, &js[i]);
         }
         // E_pen over the penetrating points, ascending
@@ -479,7 +552,9 @@ impl<'a> GraspEnergy<'a> {
             let (_, gy) = shape_sdf_grad(&col.shape, &(object_from_shape.inverse() * x));
             let row = (object_from_shape.rotation * gy).transpose() * w.self_pen;
             let (_, ja) = self.hand.object_point_jacobian(wrist, fk, hp.link, &hp.p_link);
-            let (_, jl) = self.hand.object_point_jacobian(wrist, fk, l, &(c.object_from_link[l].inverse() * x));
+            let (_, jl) =
+                self.hand
+                    .object_point_jacobian(wrist, fk, l, &(c.object_from_link[l].inverse() * x));
             add(&mut g, &(-row), &ja);
             add(&mut g, &row, &jl);
         }
@@ -526,7 +601,12 @@ impl<'a> GraspEnergy<'a> {
                 let object_from_shape = c.object_from_link[l] * col.link_from_shape;
                 let (_, gy) = shape_sdf_grad(&col.shape, &(object_from_shape.inverse() * self.points[pi]));
                 let gw = object_from_shape.rotation * gy;
-                let (_, jac) = self.hand.object_point_jacobian(&c.wrist, &c.fk, l, &(c.object_from_link[l].inverse() * self.points[pi]));
+                let (_, jac) = self.hand.object_point_jacobian(
+                    &c.wrist,
+                    &c.fk,
+                    l,
+                    &(c.object_from_link[l].inverse() * self.points[pi]),
+                );
                 (pi, depth, gw.transpose() * jac)
             })
             .collect()
@@ -536,7 +616,9 @@ impl<'a> GraspEnergy<'a> {
     /// evaluation, with the points' indices, in ascending point order (what
     /// [`GraspEnergy::penetration_rows`] gives, without the derivatives).
     pub fn penetration_depths(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
-        self.touched.iter().map(|&pi| (pi as usize, self.depth[pi as usize].0))
+        self.touched
+            .iter()
+            .map(|&pi| (pi as usize, self.depth[pi as usize].0))
     }
 
     /// The contact points at the last evaluation: each one's signed distance to the object (m)
@@ -549,7 +631,9 @@ impl<'a> GraspEnergy<'a> {
             .enumerate()
             .map(|(i, &ci)| {
                 let cc = &self.hand.contact_candidates[ci];
-                let (_, jac) = self.hand.object_point_jacobian(&c.wrist, &c.fk, cc.link, &cc.p_link);
+                let (_, jac) = self
+                    .hand
+                    .object_point_jacobian(&c.wrist, &c.fk, cc.link, &cc.p_link);
                 (c.ds[i], c.ns[i].transpose() * jac)
             })
             .collect()
@@ -581,7 +665,9 @@ impl<'a> GraspEnergy<'a> {
             let cc = &self.hand.contact_candidates[c];
             let xi = wrist * (fk[cc.link] * cc.p_link);
             // the candidate's nearest surface point at the last evaluation bounds the search
-            let (d, n, h, q) = self.sdf.distance_gradient_hessian_near(&xi, self.sdf_hints[c].as_ref());
+            let (d, n, h, q) = self
+                .sdf
+                .distance_gradient_hessian_near(&xi, self.sdf_hints[c].as_ref());
             self.sdf_hints[c] = q;
             terms.dis += d.abs();
             cache.xs.push(xi);
@@ -590,7 +676,12 @@ impl<'a> GraspEnergy<'a> {
             cache.ds.push(d);
         }
         let f: V3 = cache.ns.iter().sum();
-        let m: V3 = cache.xs.iter().zip(&cache.ns).map(|(x, n)| x.coords.cross(n)).sum();
+        let m: V3 = cache
+            .xs
+            .iter()
+            .zip(&cache.ns)
+            .map(|(x, n)| x.coords.cross(n))
+            .sum();
         terms.fc = f.norm_squared() + m.norm_squared();
         (cache.f, cache.m) = (f, m);
 
@@ -640,7 +731,10 @@ impl<'a> GraspEnergy<'a> {
             // dilated by the margin, that lie within the margin of it
             list.clear();
             *built = (margin > 0.0).then_some(object_from_shape);
-            let ext = crate::hand::shape_aabb_half_extents(shape, rot.matrix()).unwrap_or(V3::repeat(rad)).inf(&V3::repeat(rad)) + V3::repeat(margin);
+            let ext = crate::hand::shape_aabb_half_extents(shape, rot.matrix())
+                .unwrap_or(V3::repeat(rad))
+                .inf(&V3::repeat(rad))
+                + V3::repeat(margin);
             let (lo, hi) = (centre - ext, centre + ext);
             self.grid.for_each_in_box(&lo, &hi, |pi| {
                 let p = &points[pi];
@@ -660,7 +754,11 @@ impl<'a> GraspEnergy<'a> {
         }
 
         // --- E_spen: keypoints of different fingers closer than the margin
-        let kp: Vec<P3> = self.keypoints.iter().map(|k| object_from_link[k.link] * k.p_link).collect();
+        let kp: Vec<P3> = self
+            .keypoints
+            .iter()
+            .map(|k| object_from_link[k.link] * k.p_link)
+            .collect();
         // the pairs of different fingers, in (a, b) order; the square test only skips the
         // square root for pairs certainly beyond the margin
         let far2 = self.spen_margin_m * self.spen_margin_m * (1.0 + 1e-9);
@@ -682,9 +780,17 @@ impl<'a> GraspEnergy<'a> {
         // the margin; a point counts once, at its nearest primitive of the other link)
         let margin = self.self_margin_m;
         let mut scratch = std::mem::take(&mut self.self_scratch);
-        let rot: Vec<Matrix3<f64>> = fk.iter().map(|t| *t.rotation.to_rotation_matrix().matrix()).collect();
+        let rot: Vec<Matrix3<f64>> = fk
+            .iter()
+            .map(|t| *t.rotation.to_rotation_matrix().matrix())
+            .collect();
         let at = |l: usize, p: &P3| P3::from(rot[l] * p.coords + fk[l].translation.vector);
-        let link_c: Vec<Option<(P3, f64)>> = self.link_spheres.iter().enumerate().map(|(l, s)| s.map(|(c, r)| (at(l, &c), r))).collect();
+        let link_c: Vec<Option<(P3, f64)>> = self
+            .link_spheres
+            .iter()
+            .enumerate()
+            .map(|(l, s)| s.map(|(c, r)| (at(l, &c), r)))
+            .collect();
         // each primitive's centre and Rᵀ (shape frame: y = Rᵀ (p − centre)), wrist frame
         let prims: Vec<Vec<(usize, f64, P3, Matrix3<f64>)>> = self
             .link_colliders
@@ -694,14 +800,21 @@ impl<'a> GraspEnergy<'a> {
                 cs.iter()
                     .map(|&(ci, r)| {
                         let lfs = &self.hand.tree.links[l].colliders[ci].link_from_shape;
-                        (ci, r, at(l, &P3::from(lfs.translation.vector)), (rot[l] * lfs.rotation.to_rotation_matrix().matrix()).transpose())
+                        (
+                            ci,
+                            r,
+                            at(l, &P3::from(lfs.translation.vector)),
+                            (rot[l] * lfs.rotation.to_rotation_matrix().matrix()).transpose(),
+                        )
                     })
                     .collect()
             })
             .collect();
         let mut stack = Vec::new();
         for (a, b) in self.self_collision.link_pairs() {
-            let (Some((ca, ra)), Some((cb, rb))) = (link_c[a], link_c[b]) else { continue };
+            let (Some((ca, ra)), Some((cb, rb))) = (link_c[a], link_c[b]) else {
+                continue;
+            };
             if (ca - cb).norm() - ra - rb >= margin {
                 continue;
             }
@@ -720,7 +833,11 @@ impl<'a> GraspEnergy<'a> {
                     while let Some(k) = stack.pop() {
                         let node = &tree[k];
                         let g = at(pl, &node.centre);
-                        if (g - centre).norm() - node.radius - r >= margin || crate::hand::shape_signed_distance(shape, &P3::from(rt * (g - centre))) - node.radius >= margin {
+                        if (g - centre).norm() - node.radius - r >= margin
+                            || crate::hand::shape_signed_distance(shape, &P3::from(rt * (g - centre)))
+                                - node.radius
+                                >= margin
+                        {
                             continue;
                         }
                         match node.children {
@@ -728,7 +845,10 @@ impl<'a> GraspEnergy<'a> {
                             None => {
                                 for &pi in &node.points {
                                     let p = at(pl, &self.hand.surface_points[pi as usize].p_link);
-                                    let d = crate::hand::shape_signed_distance(shape, &P3::from(rt * (p - centre)));
+                                    let d = crate::hand::shape_signed_distance(
+                                        shape,
+                                        &P3::from(rt * (p - centre)),
+                                    );
                                     if d < margin {
                                         scratch.push((pi, d, other, ci));
                                     }

@@ -10,7 +10,7 @@ pub mod squeeze;
 pub mod synth;
 
 pub use approach::{ApproachCheck, ApproachSettings};
-pub use energy::{pose_from_x, rot6d, x_from_pose, EnergyWeights, GraspEnergy};
+pub use energy::{EnergyWeights, GraspEnergy, pose_from_x, rot6d, x_from_pose};
 pub use polish::PolishSettings;
 pub use sdf::ObjectSdf;
-pub use synth::{synthesize, Grasp, InitSettings, SynthSettings, Synthesizer, TypeRequest};
+pub use synth::{Grasp, InitSettings, SynthSettings, Synthesizer, TypeRequest, synthesize};

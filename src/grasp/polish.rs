@@ -20,10 +20,10 @@
 use nalgebra::{DMatrix, DVector, RowDVector};
 use serde::{Deserialize, Serialize};
 
-use crate::grasp::energy::{pose_from_x, x_from_pose, GraspEnergy};
+use crate::grasp::energy::{GraspEnergy, pose_from_x, x_from_pose};
 use crate::grasp::sdf::ObjectSdf;
 use crate::hand::HandModel;
-use crate::math::{Pose, P3, V3};
+use crate::math::{P3, Pose, V3};
 
 /// Settings of the penetration polish.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -45,7 +45,14 @@ pub struct PolishSettings {
 
 impl Default for PolishSettings {
     fn default() -> Self {
-        Self { iterations: 20, target_depth_m: 0.0005, contact_weight: 0.3, anchor_weight: 0.1, max_step_m: 0.002, max_step_rad: 0.03 }
+        Self {
+            iterations: 20,
+            target_depth_m: 0.0005,
+            contact_weight: 0.3,
+            anchor_weight: 0.1,
+            max_step_m: 0.002,
+            max_step_rad: 0.03,
+        }
     }
 }
 
@@ -64,7 +71,11 @@ pub struct HandScan {
 impl HandScan {
     /// Scan the hand at `object_from_wrist` with the link poses `fk` (wrist frame).
     pub fn new(hand: &HandModel, sdf: &ObjectSdf, object_from_wrist: &Pose, fk: &[Pose]) -> Self {
-        let points: Vec<P3> = hand.surface_points.iter().map(|hp| object_from_wrist * (fk[hp.link] * hp.p_link)).collect();
+        let points: Vec<P3> = hand
+            .surface_points
+            .iter()
+            .map(|hp| object_from_wrist * (fk[hp.link] * hp.p_link))
+            .collect();
         let mut d = Vec::with_capacity(points.len());
         let mut n = Vec::with_capacity(points.len());
         let mut near: Option<P3> = None;
@@ -129,7 +140,13 @@ impl Polisher<'_, '_> {
     fn eval(&mut self, wrist: &Pose, q: &[f64], jac: bool) -> Eval {
         let n = 6 + self.hand.dof();
         let m = if jac { n } else { 0 };
-        let mut e = Eval { cost: 0.0, jtj: DMatrix::zeros(m, m), jtr: DVector::zeros(m), depth: 0.0, violated: false };
+        let mut e = Eval {
+            cost: 0.0,
+            jtj: DMatrix::zeros(m, m),
+            jtr: DVector::zeros(m),
+            depth: 0.0,
+            violated: false,
+        };
         let add = |e: &mut Eval, r: f64, row: Option<RowDVector<f64>>| {
             e.cost += r * r;
             if let Some(row) = row {
@@ -143,9 +160,16 @@ impl Polisher<'_, '_> {
         self.energy.evaluate(&x, self.contacts, None);
         // object points inside the hand's primitives
         let depths: Vec<(f64, Option<RowDVector<f64>>)> = if jac {
-            self.energy.penetration_rows().into_iter().map(|(_, depth, row)| (depth, Some(row))).collect()
+            self.energy
+                .penetration_rows()
+                .into_iter()
+                .map(|(_, depth, row)| (depth, Some(row)))
+                .collect()
         } else {
-            self.energy.penetration_depths().map(|(_, depth)| (depth, None)).collect()
+            self.energy
+                .penetration_depths()
+                .map(|(_, depth)| (depth, None))
+                .collect()
         };
         for (depth, row) in depths {
             e.depth = e.depth.max(depth);
@@ -169,7 +193,9 @@ impl Polisher<'_, '_> {
             e.depth = e.depth.max(-d);
             e.violated |= d < -t;
             if d < -aim {
-                let row = jac.then(|| -(grad.transpose() * self.hand.object_point_jacobian(wrist, &fk, hp.link, &hp.p_link).1));
+                let row = jac.then(|| {
+                    -(grad.transpose() * self.hand.object_point_jacobian(wrist, &fk, hp.link, &hp.p_link).1)
+                });
                 add(&mut e, -aim - d, row);
             }
         }
@@ -210,18 +236,41 @@ impl Polisher<'_, '_> {
 /// hand's points). Returns `None` when it penetrates no deeper than `target_depth_m`, or when the
 /// polish could not make its deepest penetration smaller. Leaves `energy` evaluated somewhere on
 /// the way: the caller evaluates it again at the grasp it keeps.
-pub fn polish(hand: &HandModel, sdf: &ObjectSdf, energy: &mut GraspEnergy, x: &[f64], contacts: &[usize], scan: Option<&HandScan>, s: &PolishSettings) -> Option<Polished> {
+pub fn polish(
+    hand: &HandModel,
+    sdf: &ObjectSdf,
+    energy: &mut GraspEnergy,
+    x: &[f64],
+    contacts: &[usize],
+    scan: Option<&HandScan>,
+    s: &PolishSettings,
+) -> Option<Polished> {
     let wrist0 = pose_from_x(x);
     let q0 = x[9..].to_vec();
     energy.evaluate(x, contacts, None);
-    let contact_targets = energy.contact_rows().iter().map(|(d, _)| d.max(-s.target_depth_m)).collect();
+    let contact_targets = energy
+        .contact_rows()
+        .iter()
+        .map(|(d, _)| d.max(-s.target_depth_m))
+        .collect();
     let np = hand.surface_points.len();
     let (pos, d) = match scan {
         Some(sc) => (sc.points.clone(), sc.d.clone()),
         None => (vec![P3::origin(); np], vec![f64::NEG_INFINITY; np]),
     };
     let scan_depth = scan.map_or(0.0, |sc| sc.d.iter().fold(0.0, |m: f64, d| m.max(-d)));
-    let mut p = Polisher { hand, sdf, energy, contacts, s: *s, wrist0, q0: q0.clone(), contact_targets, pos, d };
+    let mut p = Polisher {
+        hand,
+        sdf,
+        energy,
+        contacts,
+        s: *s,
+        wrist0,
+        q0: q0.clone(),
+        contact_targets,
+        pos,
+        d,
+    };
     let mut e = p.eval(&wrist0, &q0, true);
     if !e.violated {
         return None;
@@ -261,5 +310,10 @@ pub fn polish(hand: &HandModel, sdf: &ObjectSdf, energy: &mut GraspEnergy, x: &[
             break;
         }
     }
-    (steps > 0 && e.depth < depth_before).then(|| Polished { x: x_from_pose(&wrist, &q), depth_before_m: depth_before, depth_after_m: e.depth, steps })
+    (steps > 0 && e.depth < depth_before).then(|| Polished {
+        x: x_from_pose(&wrist, &q),
+        depth_before_m: depth_before,
+        depth_after_m: e.depth,
+        steps,
+    })
 }

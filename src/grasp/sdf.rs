@@ -13,7 +13,7 @@ use parry3d_f64::shape::{ConvexPolyhedron, TriMesh, TriMeshFlags};
 
 use crate::assets::object_db::PreparedObject;
 use crate::geometry::mesh::Mesh;
-use crate::math::{from_glam, to_glam, Matrix3, P3, V3};
+use crate::math::{Matrix3, P3, V3, from_glam, to_glam};
 
 struct Component {
     tri: TriMesh,
@@ -32,7 +32,9 @@ impl ObjectSdf {
         let parts = obj
             .convex_parts
             .iter()
-            .filter_map(|p| ConvexPolyhedron::from_convex_mesh(p.vertices.iter().map(to_glam).collect(), &p.triangles))
+            .filter_map(|p| {
+                ConvexPolyhedron::from_convex_mesh(p.vertices.iter().map(to_glam).collect(), &p.triangles)
+            })
             .collect();
         Self::from_mesh(&obj.mesh, parts)
     }
@@ -44,8 +46,14 @@ impl ObjectSdf {
                 let cm = mesh.component_mesh(&comp, k);
                 let oriented = cm.topology().watertight();
                 let v: Vec<_> = cm.vertices.iter().map(to_glam).collect();
-                let flags = if oriented { TriMeshFlags::ORIENTED } else { TriMeshFlags::empty() };
-                TriMesh::with_flags(v, cm.triangles, flags).ok().map(|tri| Component { tri, oriented })
+                let flags = if oriented {
+                    TriMeshFlags::ORIENTED
+                } else {
+                    TriMeshFlags::empty()
+                };
+                TriMesh::with_flags(v, cm.triangles, flags)
+                    .ok()
+                    .map(|tri| Component { tri, oriented })
             })
             .collect();
         Self { comps, parts }
@@ -55,7 +63,11 @@ impl ObjectSdf {
     /// is not watertight, inside a convex part of the decomposition.
     pub fn contains(&self, p: &P3) -> bool {
         let g = to_glam(p);
-        if self.comps.iter().any(|c| c.oriented && c.tri.contains_local_point(g)) {
+        if self
+            .comps
+            .iter()
+            .any(|c| c.oriented && c.tri.contains_local_point(g))
+        {
             return true;
         }
         self.comps.iter().any(|c| !c.oriented) && self.parts.iter().any(|h| h.contains_local_point(g))
@@ -71,12 +83,19 @@ impl ObjectSdf {
     /// bounds the search of a one-component object: the nearest point is at most `|p − near|`
     /// away, so the BVH skips everything farther from the start. The result is the same as
     /// without the bound.
-    fn project_near(&self, p: &P3, near: Option<&P3>) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
+    fn project_near(
+        &self,
+        p: &P3,
+        near: Option<&P3>,
+    ) -> (Option<(f64, P3, usize, u32, TrianglePointLocation)>, bool) {
         let g = to_glam(p);
         let in_parts = || self.parts.iter().any(|h| h.contains_local_point(g));
         if let (Some(q0), [c]) = (near, self.comps.as_slice()) {
             let bound = (p - q0).norm() * (1.0 + 1e-9) + 1e-12;
-            if let Some((proj, (tid, loc))) = c.tri.project_local_point_and_get_location_with_max_dist(g, false, bound) {
+            if let Some((proj, (tid, loc))) = c
+                .tri
+                .project_local_point_and_get_location_with_max_dist(g, false, bound)
+            {
                 let q = from_glam(proj.point);
                 let inside = if c.oriented { proj.is_inside } else { in_parts() };
                 return (Some(((p - q).norm(), q, 0, tid, loc)), inside);
@@ -123,7 +142,13 @@ impl ObjectSdf {
         let (best, inside) = self.project_near(p, near);
         let (d, q) = best.map_or((f64::INFINITY, None), |(d, q, ..)| (d, Some(q)));
         let dir = match q.and_then(|q| (p - q).try_normalize(1e-12)) {
-            Some(v) => if inside { -v } else { v },
+            Some(v) => {
+                if inside {
+                    -v
+                } else {
+                    v
+                }
+            }
             None => self.normal_by_differences(p),
         };
         (if inside { -d } else { d }, dir, q)
@@ -141,9 +166,15 @@ impl ObjectSdf {
 
     /// [`ObjectSdf::distance_gradient_hessian`] with a search bound (see `project_near`: the
     /// same result), also returning the nearest surface point, to bound the next query.
-    pub fn distance_gradient_hessian_near(&self, p: &P3, near: Option<&P3>) -> (f64, V3, Matrix3<f64>, Option<P3>) {
+    pub fn distance_gradient_hessian_near(
+        &self,
+        p: &P3,
+        near: Option<&P3>,
+    ) -> (f64, V3, Matrix3<f64>, Option<P3>) {
         let (best, inside) = self.project_near(p, near);
-        let Some((d, q, ci, tid, loc)) = best else { return (f64::INFINITY, V3::z(), Matrix3::zeros(), None) };
+        let Some((d, q, ci, tid, loc)) = best else {
+            return (f64::INFINITY, V3::z(), Matrix3::zeros(), None);
+        };
         let s = if inside { -1.0 } else { 1.0 };
         let Some(v) = (p - q).try_normalize(1e-12) else {
             return (0.0, self.normal_by_differences(p), Matrix3::zeros(), Some(q));

@@ -23,8 +23,8 @@
 use nalgebra::{DMatrix, DVector, Matrix3xX};
 use serde::{Deserialize, Serialize};
 
-use crate::math::{P3, V3};
 use crate::math::Portable as _;
+use crate::math::{P3, V3};
 
 /// How the squeeze forces are chosen (see the module's documentation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -53,14 +53,21 @@ pub struct SqueezeSettings {
 
 impl Default for SqueezeSettings {
     fn default() -> Self {
-        Self { rule: SqueezeRule::Balanced, mu: 0.3, spread_weight: 0.1 }
+        Self {
+            rule: SqueezeRule::Balanced,
+            mu: 0.3,
+            spread_weight: 0.1,
+        }
     }
 }
 
 impl SqueezeSettings {
     /// The first-order rule (DexGraspNet's).
     pub fn first_order() -> Self {
-        Self { rule: SqueezeRule::FirstOrder, ..Self::default() }
+        Self {
+            rule: SqueezeRule::FirstOrder,
+            ..Self::default()
+        }
     }
 }
 
@@ -86,7 +93,12 @@ const EDGES: usize = 8;
 
 /// The contact forces of a rule (units of `k · gain`, object frame), one per contact; `centre`
 /// is the object's centre of mass and `torque_scale_m` divides the torques (the object radius).
-pub fn squeeze_forces(contacts: &[SqueezeContact], centre: &P3, torque_scale_m: f64, s: &SqueezeSettings) -> Vec<V3> {
+pub fn squeeze_forces(
+    contacts: &[SqueezeContact],
+    centre: &P3,
+    torque_scale_m: f64,
+    s: &SqueezeSettings,
+) -> Vec<V3> {
     if s.rule == SqueezeRule::FirstOrder || contacts.is_empty() {
         return contacts.iter().map(|c| -c.normal).collect();
     }
@@ -114,7 +126,15 @@ pub fn squeeze_forces(contacts: &[SqueezeContact], centre: &P3, torque_scale_m: 
     let spread = s.spread_weight.max(0.0).sqrt();
     let cmd_row: Vec<Option<usize>> = {
         let mut k = 7;
-        commanded.iter().map(|&c| c.then(|| { k += 1; k - 1 })).collect()
+        commanded
+            .iter()
+            .map(|&c| {
+                c.then(|| {
+                    k += 1;
+                    k - 1
+                })
+            })
+            .collect()
     };
     for (col, (i, e)) in edges.iter().enumerate() {
         let r = contacts[*i].point - centre;
@@ -141,7 +161,14 @@ pub fn squeeze_forces(contacts: &[SqueezeContact], centre: &P3, torque_scale_m: 
 }
 
 /// The joint offsets of the squeeze, `Δq = gain · Σ_i J_qᵢᵀ f_i` over the commanded contacts.
-pub fn squeeze_delta(contacts: &[SqueezeContact], centre: &P3, torque_scale_m: f64, gain: f64, dof: usize, s: &SqueezeSettings) -> Vec<f64> {
+pub fn squeeze_delta(
+    contacts: &[SqueezeContact],
+    centre: &P3,
+    torque_scale_m: f64,
+    gain: f64,
+    dof: usize,
+    s: &SqueezeSettings,
+) -> Vec<f64> {
     let f = squeeze_forces(contacts, centre, torque_scale_m, s);
     let mut dq = vec![0.0; dof];
     for (c, fi) in contacts.iter().zip(&f) {
@@ -198,7 +225,12 @@ fn nnls(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
     };
     for _ in 0..3 * n + 10 {
         let w = &g - &h * &x;
-        let Some(j) = (0..n).filter(|&j| !passive[j] && w[j] > tol).max_by(|&p, &q| w[p].total_cmp(&w[q]).then(q.cmp(&p))) else { break };
+        let Some(j) = (0..n)
+            .filter(|&j| !passive[j] && w[j] > tol)
+            .max_by(|&p, &q| w[p].total_cmp(&w[q]).then(q.cmp(&p)))
+        else {
+            break;
+        };
         passive[j] = true;
         for _ in 0..3 * n + 10 {
             let z = solve(&passive);
@@ -207,7 +239,10 @@ fn nnls(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
                 break;
             }
             // step from x towards z until the first passive variable reaches zero
-            let alpha = (0..n).filter(|&i| passive[i] && z[i] <= 0.0).map(|i| x[i] / (x[i] - z[i])).fold(f64::INFINITY, f64::min);
+            let alpha = (0..n)
+                .filter(|&i| passive[i] && z[i] <= 0.0)
+                .map(|i| x[i] / (x[i] - z[i]))
+                .fold(f64::INFINITY, f64::min);
             x += (z - &x) * alpha.clamp(0.0, 1.0);
             for i in 0..n {
                 if passive[i] && x[i] <= tol.sqrt() * 1e-6 {
@@ -229,17 +264,27 @@ mod tests {
         let mut jq = Matrix3xX::zeros(dof);
         // a joint that moves the point along its inward normal
         jq.set_column(col, &(-normal * 0.05));
-        SqueezeContact { point: P3::from(p), normal, jq }
+        SqueezeContact {
+            point: P3::from(p),
+            normal,
+            jq,
+        }
     }
 
     #[test]
     fn an_antipodal_pinch_is_balanced_by_both_rules_and_a_lopsided_grasp_only_by_the_balanced_one() {
         let s = SqueezeSettings::default();
-        let pinch = [contact([0.03, 0.0, 0.0], [1.0, 0.0, 0.0], 2, 0), contact([-0.03, 0.0, 0.0], [-1.0, 0.0, 0.0], 2, 1)];
+        let pinch = [
+            contact([0.03, 0.0, 0.0], [1.0, 0.0, 0.0], 2, 0),
+            contact([-0.03, 0.0, 0.0], [-1.0, 0.0, 0.0], 2, 1),
+        ];
         for rule in [SqueezeSettings::first_order(), s] {
             let f = squeeze_forces(&pinch, &P3::origin(), 0.03, &rule);
             let w = net_wrench(&pinch, &f, &P3::origin(), 0.03);
-            assert!(w.iter().map(|v| v * v).sum::<f64>().sqrt() < 1e-6, "{rule:?}: {w:?}");
+            assert!(
+                w.iter().map(|v| v * v).sum::<f64>().sqrt() < 1e-6,
+                "{rule:?}: {w:?}"
+            );
         }
         // three fingers on one side of a sphere and one opposite: the first-order push has a net
         // force of twice a contact's; the balanced one presses the lone finger harder
@@ -253,7 +298,12 @@ mod tests {
             let w = net_wrench(&lopsided, f, &P3::origin(), 0.03);
             w.iter().map(|v| v * v).sum::<f64>().sqrt()
         };
-        let first = norm(&squeeze_forces(&lopsided, &P3::origin(), 0.03, &SqueezeSettings::first_order()));
+        let first = norm(&squeeze_forces(
+            &lopsided,
+            &P3::origin(),
+            0.03,
+            &SqueezeSettings::first_order(),
+        ));
         let fb = squeeze_forces(&lopsided, &P3::origin(), 0.03, &s);
         let balanced = norm(&fb);
         assert!(first > 1.0, "{first}");
@@ -265,7 +315,12 @@ mod tests {
             assert!((f + c.normal * normal).norm() <= s.mu * normal + 1e-9);
         }
         // the commanded contacts press with a mean normal force of about 1
-        let mean: f64 = lopsided.iter().zip(&fb).map(|(c, f)| -f.dot(&c.normal)).sum::<f64>() / 4.0;
+        let mean: f64 = lopsided
+            .iter()
+            .zip(&fb)
+            .map(|(c, f)| -f.dot(&c.normal))
+            .sum::<f64>()
+            / 4.0;
         assert!((mean - 1.0).abs() < 0.05, "{mean}");
     }
 
@@ -274,7 +329,11 @@ mod tests {
         // one finger pressing the object onto the palm: the palm (no joint moves it) takes the
         // reaction, the finger keeps its unit force, and the squeeze moves only the finger's joint
         let finger = contact([0.0, 0.0, 0.03], [0.0, 0.0, 1.0], 1, 0);
-        let palm = SqueezeContact { point: P3::new(0.0, 0.0, -0.03), normal: -V3::z(), jq: Matrix3xX::zeros(1) };
+        let palm = SqueezeContact {
+            point: P3::new(0.0, 0.0, -0.03),
+            normal: -V3::z(),
+            jq: Matrix3xX::zeros(1),
+        };
         let cs = [finger, palm];
         let f = squeeze_forces(&cs, &P3::origin(), 0.03, &SqueezeSettings::default());
         let w = net_wrench(&cs, &f, &P3::origin(), 0.03);

@@ -9,14 +9,14 @@
 use serde::{Deserialize, Serialize};
 
 use crate::assets::object_db::PreparedObject;
-use crate::grasp::energy::{pose_from_x, x_from_pose, EnergyWeights, GraspEnergy, Terms};
+use crate::grasp::energy::{EnergyWeights, GraspEnergy, Terms, pose_from_x, x_from_pose};
 use crate::grasp::sdf::ObjectSdf;
 use crate::hand::HandModel;
-use crate::math::{Pose, UnitQuaternion, Unit, P3, V3};
-use crate::quality::epsilon::{epsilon, EpsilonSettings};
-use crate::quality::sim_trial::{Q1Model, Q1Result, Q1Settings};
-use crate::rng::{fnv1a64, mix64, stream, RngExt, Stage, StreamRng};
 use crate::math::Portable as _;
+use crate::math::{P3, Pose, Unit, UnitQuaternion, V3};
+use crate::quality::epsilon::{EpsilonSettings, epsilon};
+use crate::quality::sim_trial::{Q1Model, Q1Result, Q1Settings};
+use crate::rng::{RngExt, Stage, StreamRng, fnv1a64, mix64, stream};
 
 /// Initialisation settings (DexGraspNet's recipe; our defaults put the hand closer because we
 /// run fewer iterations, see the field docs).
@@ -38,7 +38,12 @@ pub struct InitSettings {
 
 impl Default for InitSettings {
     fn default() -> Self {
-        Self { hull_inflation_m: 0.03, distance_m: (0.0, 0.04), deviate_rad: std::f64::consts::PI / 6.0, jitter_strength: 0.1 }
+        Self {
+            hull_inflation_m: 0.03,
+            distance_m: (0.0, 0.04),
+            deviate_rad: std::f64::consts::PI / 6.0,
+            jitter_strength: 0.1,
+        }
     }
 }
 
@@ -137,14 +142,22 @@ impl SynthSettings {
     /// The validity rule of docs/Q1.md (the one definition, which `validate` applies to written
     /// datasets too): Q1 (None without the simulation) ≥ 0.5, penetration and self-penetration
     /// (m) within their thresholds, and a clear approach.
-    pub fn is_valid(&self, q1: Option<f64>, penetration_m: f64, self_penetration_m: f64, approach_clear: bool) -> bool {
+    pub fn is_valid(
+        &self,
+        q1: Option<f64>,
+        penetration_m: f64,
+        self_penetration_m: f64,
+        approach_clear: bool,
+    ) -> bool {
         q1.is_some_and(|q| q >= 0.5) && self.is_executable(penetration_m, self_penetration_m, approach_clear)
     }
 
     /// The validity rule without Q1: penetration and self-penetration (m) within their
     /// thresholds, and a clear approach (what grasp detection checks before any simulation).
     pub fn is_executable(&self, penetration_m: f64, self_penetration_m: f64, approach_clear: bool) -> bool {
-        penetration_m <= self.valid_max_penetration_m && self_penetration_m <= self.valid_max_self_penetration_m && approach_clear
+        penetration_m <= self.valid_max_penetration_m
+            && self_penetration_m <= self.valid_max_self_penetration_m
+            && approach_clear
     }
 }
 
@@ -254,7 +267,13 @@ pub struct Grasp {
 impl Grasp {
     /// The grasp as Q1 v2 executes it: pregrasp, grasp and squeeze.
     pub fn executed(&self) -> crate::quality::executed::ExecutedGrasp<'_> {
-        crate::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &self.pregrasp_object_from_wrist, pregrasp_q: &self.pregrasp_q, object_from_wrist: &self.object_from_wrist, q: &self.q, squeeze_q: &self.squeeze_q }
+        crate::quality::executed::ExecutedGrasp {
+            pregrasp_object_from_wrist: &self.pregrasp_object_from_wrist,
+            pregrasp_q: &self.pregrasp_q,
+            object_from_wrist: &self.object_from_wrist,
+            q: &self.q,
+            squeeze_q: &self.squeeze_q,
+        }
     }
 }
 
@@ -277,7 +296,14 @@ pub enum GraspStage {
 
 impl GraspStage {
     /// Every stage, in order.
-    pub const ALL: [GraspStage; 6] = [GraspStage::Anneal, GraspStage::Polish, GraspStage::Contacts, GraspStage::Approach, GraspStage::Q1, GraspStage::Maps];
+    pub const ALL: [GraspStage; 6] = [
+        GraspStage::Anneal,
+        GraspStage::Polish,
+        GraspStage::Contacts,
+        GraspStage::Approach,
+        GraspStage::Q1,
+        GraspStage::Maps,
+    ];
 
     /// The stage's name in the manifest's timings (`objects.grasp_NAME`).
     pub fn name(self) -> &'static str {
@@ -304,13 +330,19 @@ impl StageClock {
     pub fn time<T>(&self, stage: GraspStage, f: impl FnOnce() -> T) -> T {
         let t0 = std::time::Instant::now();
         let r = f();
-        self.nanos[stage as usize].fetch_add(t0.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+        self.nanos[stage as usize].fetch_add(
+            t0.elapsed().as_nanos() as u64,
+            std::sync::atomic::Ordering::Relaxed,
+        );
         r
     }
 
     /// Add the time since `t0` to `stage`.
     pub fn add(&self, stage: GraspStage, t0: std::time::Instant) {
-        self.nanos[stage as usize].fetch_add(t0.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+        self.nanos[stage as usize].fetch_add(
+            t0.elapsed().as_nanos() as u64,
+            std::sync::atomic::Ordering::Relaxed,
+        );
     }
 
     /// Seconds spent in `stage` so far.
@@ -360,20 +392,62 @@ pub struct Synthesizer<'a> {
 
 impl<'a> Synthesizer<'a> {
     /// Prepare synthesis for one object and hand.
-    pub fn new(obj: &'a PreparedObject, hand: &'a HandModel, sdf: &'a ObjectSdf, settings: SynthSettings) -> Self {
-        let mut all: Vec<P3> = obj.convex_parts.iter().flat_map(|p| p.vertices.iter().copied()).collect();
+    pub fn new(
+        obj: &'a PreparedObject,
+        hand: &'a HandModel,
+        sdf: &'a ObjectSdf,
+        settings: SynthSettings,
+    ) -> Self {
+        let mut all: Vec<P3> = obj
+            .convex_parts
+            .iter()
+            .flat_map(|p| p.vertices.iter().copied())
+            .collect();
         if all.len() < 4 {
             all = obj.cloud.points.clone();
         }
         let fk = hand.forward(&hand.open_pose);
-        let hand_centre_w = hand.contact_candidates.iter().map(|c| (fk[c.link] * c.p_link).coords).sum::<V3>() / hand.contact_candidates.len().max(1) as f64;
-        let object_radius_m = obj.cloud.points.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
+        let hand_centre_w = hand
+            .contact_candidates
+            .iter()
+            .map(|c| (fk[c.link] * c.p_link).coords)
+            .sum::<V3>()
+            / hand.contact_candidates.len().max(1) as f64;
+        let object_radius_m = obj
+            .cloud
+            .points
+            .iter()
+            .map(|p| p.coords.norm())
+            .fold(0.0, f64::max);
         let stream_base = fnv1a64(format!("{}|{}", obj.key, hand.name).as_bytes());
-        let q1_model = settings.q1.as_ref().map(|qs| Q1Model::new(obj, hand, qs.for_object(obj)));
-        let lo = obj.mesh.vertices.iter().fold(V3::repeat(f64::INFINITY), |m, p| m.inf(&p.coords));
-        let hi = obj.mesh.vertices.iter().fold(V3::repeat(f64::NEG_INFINITY), |m, p| m.sup(&p.coords));
+        let q1_model = settings
+            .q1
+            .as_ref()
+            .map(|qs| Q1Model::new(obj, hand, qs.for_object(obj)));
+        let lo = obj
+            .mesh
+            .vertices
+            .iter()
+            .fold(V3::repeat(f64::INFINITY), |m, p| m.inf(&p.coords));
+        let hi = obj
+            .mesh
+            .vertices
+            .iter()
+            .fold(V3::repeat(f64::NEG_INFINITY), |m, p| m.sup(&p.coords));
         let object_box = (P3::from(lo), P3::from(hi));
-        Self { obj, hand, sdf, settings, hull_pts: all, hand_centre_w, object_radius_m, stream_base, q1_model, object_box, clock: StageClock::default() }
+        Self {
+            obj,
+            hand,
+            sdf,
+            settings,
+            hull_pts: all,
+            hand_centre_w,
+            object_radius_m,
+            stream_base,
+            q1_model,
+            object_box,
+            clock: StageClock::default(),
+        }
     }
 
     fn initial(&self, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>) {
@@ -392,29 +466,45 @@ impl<'a> Synthesizer<'a> {
         // approach: the inward direction tilted by up to `deviate`, spun about itself
         let tilt = s.deviate_rad * (2.0 * rng.random::<f64>() - 1.0);
         let spin = std::f64::consts::TAU * rng.random::<f64>();
-        let perp = inward.cross(&if inward.x.abs() < 0.9 { V3::x() } else { V3::y() }).normalize();
-        let axis = UnitQuaternion::from_axis_angle(&Unit::new_normalize(inward), rng.random::<f64>() * std::f64::consts::TAU) * perp;
+        let perp = inward
+            .cross(&if inward.x.abs() < 0.9 { V3::x() } else { V3::y() })
+            .normalize();
+        let axis = UnitQuaternion::from_axis_angle(
+            &Unit::new_normalize(inward),
+            rng.random::<f64>() * std::f64::consts::TAU,
+        ) * perp;
         let approach = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), tilt) * inward;
-        let align = UnitQuaternion::rotation_between(&self.hand.approach_wrist, &approach).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Unit::new_normalize(perp), std::f64::consts::PI));
+        let align =
+            UnitQuaternion::rotation_between(&self.hand.approach_wrist, &approach).unwrap_or_else(|| {
+                UnitQuaternion::from_axis_angle(&Unit::new_normalize(perp), std::f64::consts::PI)
+            });
         let rot = UnitQuaternion::from_axis_angle(&Unit::new_normalize(approach), spin) * align;
         let dist = s.distance_m.0 + (s.distance_m.1 - s.distance_m.0) * rng.random::<f64>();
         let centre = anchor - approach * dist;
         let t = centre.coords - rot * self.hand_centre_w;
         let wrist = Pose::from_parts(t.into(), rot);
         let (lo, hi) = self.hand.tree.limits();
-        let q: Vec<f64> = self.hand.open_pose.iter().enumerate().map(|(k, &m)| {
-            let sigma = s.jitter_strength * (hi[k] - lo[k]);
-            let mut v = m + sigma * crate::rng::standard_normal(rng);
-            for _ in 0..8 {
-                if v >= lo[k] && v <= hi[k] {
-                    break;
+        let q: Vec<f64> = self
+            .hand
+            .open_pose
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| {
+                let sigma = s.jitter_strength * (hi[k] - lo[k]);
+                let mut v = m + sigma * crate::rng::standard_normal(rng);
+                for _ in 0..8 {
+                    if v >= lo[k] && v <= hi[k] {
+                        break;
+                    }
+                    v = m + sigma * crate::rng::standard_normal(rng);
                 }
-                v = m + sigma * crate::rng::standard_normal(rng);
-            }
-            v.clamp(lo[k], hi[k])
-        }).collect();
+                v.clamp(lo[k], hi[k])
+            })
+            .collect();
         let n = self.hand.contact_candidates.len();
-        let contacts = (0..self.settings.n_contacts).map(|_| (rng.random::<f64>() * n as f64) as usize % n).collect();
+        let contacts = (0..self.settings.n_contacts)
+            .map(|_| (rng.random::<f64>() * n as f64) as usize % n)
+            .collect();
         (x_from_pose(&wrist, &q), contacts)
     }
 
@@ -432,7 +522,11 @@ impl<'a> Synthesizer<'a> {
         let n = s.attempts.max(1);
         let mut requested = None;
         for a in 0..n {
-            let mut rng = stream(s.seed, Stage::Grasp, mix64(self.stream_base) ^ u64::from(index) ^ (u64::from(a) << 32));
+            let mut rng = stream(
+                s.seed,
+                Stage::Grasp,
+                mix64(self.stream_base) ^ u64::from(index) ^ (u64::from(a) << 32),
+            );
             let drawn = self.draw_type(&mut rng);
             if a == 0 {
                 requested = drawn;
@@ -446,8 +540,17 @@ impl<'a> Synthesizer<'a> {
             if !last && (!executable || (s.attempt_needs_closure && screened.epsilon <= 0.0)) {
                 continue;
             }
-            let q1 = if executable || !s.cascade { self.simulate(&screened) } else { None };
-            let valid = s.is_valid(q1.map(|r| r.q1), screened.max_pen, screened.self_pen, screened.approach.clear);
+            let q1 = if executable || !s.cascade {
+                self.simulate(&screened)
+            } else {
+                None
+            };
+            let valid = s.is_valid(
+                q1.map(|r| r.q1),
+                screened.max_pen,
+                screened.self_pen,
+                screened.approach.clear,
+            );
             if !valid && !last {
                 continue;
             }
@@ -461,7 +564,12 @@ impl<'a> Synthesizer<'a> {
     }
 
     /// One attempt's start and annealing: `(x, contacts, energy, initial energy, accepted steps)`.
-    fn anneal(&self, energy: &mut GraspEnergy, requested: Option<crate::labels::GraspType>, rng: &mut StreamRng) -> (Vec<f64>, Vec<usize>, f64, f64, u32) {
+    fn anneal(
+        &self,
+        energy: &mut GraspEnergy,
+        requested: Option<crate::labels::GraspType>,
+        rng: &mut StreamRng,
+    ) -> (Vec<f64>, Vec<usize>, f64, f64, u32) {
         let s = &self.settings;
         let slots = self.steer(energy, requested, rng);
         let (mut x, mut contacts) = self.initial(rng);
@@ -481,7 +589,9 @@ impl<'a> Synthesizer<'a> {
         let mut accepted = 0u32;
         for step in 0..s.iterations {
             let step_size = s.step_size * s.step_decay.powi((step / s.step_every.max(1)) as i32);
-            let temp = s.temperature * s.temperature_decay.powi((step / s.temperature_every.max(1)) as i32);
+            let temp = s.temperature
+                * s.temperature_decay
+                    .powi((step / s.temperature_every.max(1)) as i32);
             for k in 0..dim {
                 v[k] = s.rms_mu * g[k] * g[k] + (1.0 - s.rms_mu) * v[k];
                 x_new[k] = x[k] - step_size * g[k] / (v[k].sqrt() + 1e-6);
@@ -512,14 +622,27 @@ impl<'a> Synthesizer<'a> {
 
     /// The penetration polish of an annealed configuration (when the settings have it):
     /// `(x, energy, the hand scan at x when one was made and is still current)`.
-    fn polished(&self, energy: &mut GraspEnergy, mut x: Vec<f64>, contacts: &[usize], mut e: f64) -> (Vec<f64>, f64, Option<crate::grasp::polish::HandScan>) {
+    fn polished(
+        &self,
+        energy: &mut GraspEnergy,
+        mut x: Vec<f64>,
+        contacts: &[usize],
+        mut e: f64,
+    ) -> (Vec<f64>, f64, Option<crate::grasp::polish::HandScan>) {
         let s = &self.settings;
         let t_polish = std::time::Instant::now();
         let mut scan = None;
         if let Some(ps) = &s.polish {
             let wrist = pose_from_x(&x);
-            scan = Some(crate::grasp::polish::HandScan::new(self.hand, self.sdf, &wrist, &self.hand.forward(&x[9..])));
-            if let Some(p) = crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, contacts, scan.as_ref(), ps) {
+            scan = Some(crate::grasp::polish::HandScan::new(
+                self.hand,
+                self.sdf,
+                &wrist,
+                &self.hand.forward(&x[9..]),
+            ));
+            if let Some(p) =
+                crate::grasp::polish::polish(self.hand, self.sdf, energy, &x, contacts, scan.as_ref(), ps)
+            {
                 x = p.x;
                 scan = None;
                 e = energy.evaluate(&x, contacts, None).total(&s.weights);
@@ -549,19 +672,36 @@ impl<'a> Synthesizer<'a> {
     /// Set the energy's steering terms for a requested type; returns, per contact slot, the
     /// candidates it may use (slots go round-robin over the type's fingers, so each of them
     /// carries a contact point; all candidates for every slot without a request).
-    fn steer(&self, energy: &mut GraspEnergy, requested: Option<crate::labels::GraspType>, rng: &mut StreamRng) -> Vec<Vec<usize>> {
+    fn steer(
+        &self,
+        energy: &mut GraspEnergy,
+        requested: Option<crate::labels::GraspType>,
+        rng: &mut StreamRng,
+    ) -> Vec<Vec<usize>> {
         use crate::labels::GraspType as T;
         let all: Vec<usize> = (0..self.hand.contact_candidates.len()).collect();
         energy.steering = crate::grasp::energy::Steering::default();
         let Some(t) = requested else { return vec![all] };
-        let thumb = self.hand.fingers.iter().find(|f| f.role.class() == 1).map(|f| f.role.class());
-        let mut others: Vec<u8> = self.hand.fingers.iter().map(|f| f.role.class()).filter(|&c| c != 1).collect();
+        let thumb = self
+            .hand
+            .fingers
+            .iter()
+            .find(|f| f.role.class() == 1)
+            .map(|f| f.role.class());
+        let mut others: Vec<u8> = self
+            .hand
+            .fingers
+            .iter()
+            .map(|f| f.role.class())
+            .filter(|&c| c != 1)
+            .collect();
         others.sort_unstable();
         let pick_adjacent = |k: usize, rng: &mut StreamRng| -> Vec<u8> {
             if others.len() <= k {
                 return others.clone();
             }
-            let start = (rng.random::<f64>() * (others.len() - k + 1) as f64) as usize % (others.len() - k + 1);
+            let start =
+                (rng.random::<f64>() * (others.len() - k + 1) as f64) as usize % (others.len() - k + 1);
             others[start..start + k].to_vec()
         };
         let classes: Vec<u8> = match t {
@@ -571,7 +711,13 @@ impl<'a> Synthesizer<'a> {
             T::Precision | T::Power | T::Other => self.hand.fingers.iter().map(|f| f.role.class()).collect(),
         };
         if matches!(t, T::Pinch | T::Tripod | T::Lateral) {
-            energy.steering.avoid = self.hand.fingers.iter().filter(|f| !classes.contains(&f.role.class())).map(|f| (f.tip_link, f.tip_point)).collect();
+            energy.steering.avoid = self
+                .hand
+                .fingers
+                .iter()
+                .filter(|f| !classes.contains(&f.role.class()))
+                .map(|f| (f.tip_link, f.tip_point))
+                .collect();
             energy.steering.avoid_margin_m = 0.01;
             energy.steering.avoid_weight = 100.0;
         }
@@ -582,7 +728,10 @@ impl<'a> Synthesizer<'a> {
                 .hand
                 .surface_points
                 .iter()
-                .filter(|p| p.link == self.hand.palm_link && (fk[p.link].rotation * p.n_link).dot(&self.hand.approach_wrist) > 0.9)
+                .filter(|p| {
+                    p.link == self.hand.palm_link
+                        && (fk[p.link].rotation * p.n_link).dot(&self.hand.approach_wrist) > 0.9
+                })
                 .map(|p| p.p_link)
                 .collect();
             if !front.is_empty() {
@@ -595,20 +744,40 @@ impl<'a> Synthesizer<'a> {
         }
         let per_finger: Vec<Vec<usize>> = classes
             .iter()
-            .map(|&c| all.iter().copied().filter(|&i| self.hand.contact_candidates[i].class == c).collect::<Vec<_>>())
+            .map(|&c| {
+                all.iter()
+                    .copied()
+                    .filter(|&i| self.hand.contact_candidates[i].class == c)
+                    .collect::<Vec<_>>()
+            })
             .filter(|v| !v.is_empty())
             .collect();
-        if per_finger.is_empty() { vec![all] } else { per_finger }
+        if per_finger.is_empty() {
+            vec![all]
+        } else {
+            per_finger
+        }
     }
 
     /// Label a configuration found elsewhere (e.g. by detection from a contact map): pre-grasp,
     /// squeeze, ε, Q1 (when the settings have it, and the configuration is executable where the
     /// settings' cascade is on), Ω, Ω_d, type and affordance. `x` is the energy's parameter
     /// vector, `energy` its weighted total at `x`.
-    pub fn label_config(&self, energy_fn: &mut GraspEnergy, index: u32, x: &[f64], contacts: &[usize], energy: f64) -> Grasp {
+    pub fn label_config(
+        &self,
+        energy_fn: &mut GraspEnergy,
+        index: u32,
+        x: &[f64],
+        contacts: &[usize],
+        energy: f64,
+    ) -> Grasp {
         energy_fn.steering = crate::grasp::energy::Steering::default();
         let sc = self.screen(energy_fn, x, contacts, None);
-        let q1 = if sc.executable(&self.settings) || !self.settings.cascade { self.simulate(&sc) } else { None };
+        let q1 = if sc.executable(&self.settings) || !self.settings.cascade {
+            self.simulate(&sc)
+        } else {
+            None
+        };
         let mut g = self.finish(sc, q1, index, contacts, energy, 0);
         g.initial_energy = energy;
         g
@@ -617,7 +786,13 @@ impl<'a> Synthesizer<'a> {
     /// The labels of a configuration that need no simulation (the cascade's cheap checks):
     /// contacts, penetration, self-overlap, the squeeze, ε and the pregrasp with its approach.
     /// `scan` is the hand scan at `x` when the caller made one.
-    fn screen(&self, energy_fn: &mut GraspEnergy, x: &[f64], contacts: &[usize], scan: Option<crate::grasp::polish::HandScan>) -> Screened {
+    fn screen(
+        &self,
+        energy_fn: &mut GraspEnergy,
+        x: &[f64],
+        contacts: &[usize],
+        scan: Option<crate::grasp::polish::HandScan>,
+    ) -> Screened {
         let s = &self.settings;
         let t_contacts = std::time::Instant::now();
         let terms = energy_fn.evaluate(x, contacts, None);
@@ -631,7 +806,8 @@ impl<'a> Synthesizer<'a> {
         let mut palm = false;
         // per link: the surface point nearest to (or deepest in) the object
         let mut per_link: Vec<Option<(f64, P3, V3, usize)>> = vec![None; self.hand.tree.links.len()];
-        let scan = scan.unwrap_or_else(|| crate::grasp::polish::HandScan::new(self.hand, self.sdf, &wrist, &fk));
+        let scan =
+            scan.unwrap_or_else(|| crate::grasp::polish::HandScan::new(self.hand, self.sdf, &wrist, &fk));
         for (pi, hp) in self.hand.surface_points.iter().enumerate() {
             let (p, d, n) = (scan.points[pi], scan.d[pi], scan.n[pi]);
             max_pen = max_pen.max(-d);
@@ -662,30 +838,85 @@ impl<'a> Synthesizer<'a> {
             let hp = &self.hand.surface_points[*pi];
             let (_, jac) = self.hand.object_point_jacobian(&wrist, &fk, link, &hp.p_link);
             let point = p - n * *d;
-            squeeze_contacts.push(crate::grasp::squeeze::SqueezeContact { point, normal: *n, jq: jac.columns(6, q.len()).into_owned() });
+            squeeze_contacts.push(crate::grasp::squeeze::SqueezeContact {
+                point,
+                normal: *n,
+                jq: jac.columns(6, q.len()).into_owned(),
+            });
             contact_pts.push(point);
             contact_nrm.push(*n);
             link_contacts.push((link, hp.p_link, *n));
         }
-        let dq = crate::grasp::squeeze::squeeze_delta(&squeeze_contacts, &self.obj.mass.com, self.object_radius_m, s.squeeze_gain, q.len(), &s.squeeze);
-        let squeeze_q: Vec<f64> = q.iter().zip(&dq).enumerate().map(|(k, (a, b))| (a + b).clamp(lo[k], hi[k])).collect();
-        let epsilon = if contact_pts.len() >= 2 { epsilon(&contact_pts, &contact_nrm, &P3::origin(), self.object_radius_m, &s.epsilon) } else { 0.0 };
+        let dq = crate::grasp::squeeze::squeeze_delta(
+            &squeeze_contacts,
+            &self.obj.mass.com,
+            self.object_radius_m,
+            s.squeeze_gain,
+            q.len(),
+            &s.squeeze,
+        );
+        let squeeze_q: Vec<f64> = q
+            .iter()
+            .zip(&dq)
+            .enumerate()
+            .map(|(k, (a, b))| (a + b).clamp(lo[k], hi[k]))
+            .collect();
+        let epsilon = if contact_pts.len() >= 2 {
+            epsilon(
+                &contact_pts,
+                &contact_nrm,
+                &P3::origin(),
+                self.object_radius_m,
+                &s.epsilon,
+            )
+        } else {
+            0.0
+        };
         self.clock.add(GraspStage::Contacts, t_contacts);
         let t_approach = std::time::Instant::now();
-        let approach = crate::grasp::approach::ApproachCheck::new(self.hand, self.sdf, self.object_box, &s.approach).choose(energy_fn, &wrist, &q, &link_contacts);
+        let approach =
+            crate::grasp::approach::ApproachCheck::new(self.hand, self.sdf, self.object_box, &s.approach)
+                .choose(energy_fn, &wrist, &q, &link_contacts);
         self.clock.add(GraspStage::Approach, t_approach);
-        Screened { wrist, q, squeeze_q, terms, max_pen, self_pen, fingers, palm, epsilon, approach, scan }
+        Screened {
+            wrist,
+            q,
+            squeeze_q,
+            terms,
+            max_pen,
+            self_pen,
+            fingers,
+            palm,
+            epsilon,
+            approach,
+            scan,
+        }
     }
 
     /// Q1 of a screened configuration (None when the settings have no simulation).
     fn simulate(&self, sc: &Screened) -> Option<Q1Result> {
-        let executed = crate::quality::executed::ExecutedGrasp { pregrasp_object_from_wrist: &sc.approach.pregrasp_object_from_wrist, pregrasp_q: &sc.approach.pregrasp_q, object_from_wrist: &sc.wrist, q: &sc.q, squeeze_q: &sc.squeeze_q };
-        self.clock.time(GraspStage::Q1, || self.q1_model.as_ref().map(|m| m.q1(&executed)))
+        let executed = crate::quality::executed::ExecutedGrasp {
+            pregrasp_object_from_wrist: &sc.approach.pregrasp_object_from_wrist,
+            pregrasp_q: &sc.approach.pregrasp_q,
+            object_from_wrist: &sc.wrist,
+            q: &sc.q,
+            squeeze_q: &sc.squeeze_q,
+        };
+        self.clock
+            .time(GraspStage::Q1, || self.q1_model.as_ref().map(|m| m.q1(&executed)))
     }
 
     /// The grasp of a screened configuration with its Q1 (None: not simulated), Ω, Ω_d, type and
     /// affordance.
-    fn finish(&self, sc: Screened, q1_result: Option<Q1Result>, index: u32, contacts: &[usize], energy: f64, accepted: u32) -> Grasp {
+    fn finish(
+        &self,
+        sc: Screened,
+        q1_result: Option<Q1Result>,
+        index: u32,
+        contacts: &[usize],
+        energy: f64,
+        accepted: u32,
+    ) -> Grasp {
         let s = &self.settings;
         let t_maps = std::time::Instant::now();
         // contact maps on the canonical cloud, and the part vote
@@ -694,15 +925,29 @@ impl<'a> Synthesizer<'a> {
         let hand_obj = &sc.scan.points;
         let classes: Vec<u8> = self.hand.surface_points.iter().map(|h| h.class).collect();
         let palms: Vec<bool> = self.hand.surface_points.iter().map(|h| h.palm).collect();
-        let (contact_semantic, palm_map) = crate::labels::contact_semantic_map(&cloud.points, &cloud.normals, &crate::labels::LabelledHandPoints { points: hand_obj, class: &classes, palm: &palms }, &ms);
-        let contact_distance = crate::labels::contact_distance_map(&cloud.points, &cloud.normals, hand_obj, &ms);
+        let (contact_semantic, palm_map) = crate::labels::contact_semantic_map(
+            &cloud.points,
+            &cloud.normals,
+            &crate::labels::LabelledHandPoints {
+                points: hand_obj,
+                class: &classes,
+                palm: &palms,
+            },
+            &ms,
+        );
+        let contact_distance =
+            crate::labels::contact_distance_map(&cloud.points, &cloud.normals, hand_obj, &ms);
         let mut votes = std::collections::BTreeMap::<crate::geometry::mesh::Part, usize>::new();
         for (i, part) in cloud.parts.iter().enumerate() {
             if (contact_semantic[i] > 0 || palm_map[i]) && *part != crate::geometry::mesh::Part::Unknown {
                 *votes.entry(*part).or_default() += 1;
             }
         }
-        let affordance = votes.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0))).map(|(p, _)| *p).unwrap_or(crate::geometry::mesh::Part::Unknown);
+        let affordance = votes
+            .iter()
+            .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+            .map(|(p, _)| *p)
+            .unwrap_or(crate::geometry::mesh::Part::Unknown);
         self.clock.add(GraspStage::Maps, t_maps);
         Grasp {
             index,
@@ -711,7 +956,12 @@ impl<'a> Synthesizer<'a> {
             pregrasp_object_from_wrist: sc.approach.pregrasp_object_from_wrist,
             pregrasp_q: sc.approach.pregrasp_q.clone(),
             squeeze_q: sc.squeeze_q,
-            valid: s.is_valid(q1_result.map(|r| r.q1), sc.max_pen, sc.self_pen, sc.approach.clear),
+            valid: s.is_valid(
+                q1_result.map(|r| r.q1),
+                sc.max_pen,
+                sc.self_pen,
+                sc.approach.clear,
+            ),
             approach: sc.approach,
             contacts: contacts.iter().map(|&c| c as u32).collect(),
             terms: sc.terms,
@@ -747,12 +997,20 @@ impl<'a> Synthesizer<'a> {
 
 /// Synthesize `count` grasps for one (object, hand) on the rayon pool; grasp `k` is independent
 /// of the others, so the result is the same for any thread count. Output is in index order.
-pub fn synthesize(obj: &PreparedObject, hand: &HandModel, settings: &SynthSettings, count: u32) -> Vec<Grasp> {
+pub fn synthesize(
+    obj: &PreparedObject,
+    hand: &HandModel,
+    settings: &SynthSettings,
+    count: u32,
+) -> Vec<Grasp> {
     use rayon::prelude::*;
     let sdf = ObjectSdf::new(obj);
     let syn = Synthesizer::new(obj, hand, &sdf, settings.clone());
     (0..count)
         .into_par_iter()
-        .map_init(|| GraspEnergy::new(hand, &sdf, &obj.cloud.points, settings.weights), |energy, k| syn.grasp(energy, k))
+        .map_init(
+            || GraspEnergy::new(hand, &sdf, &obj.cloud.points, settings.weights),
+            |energy, k| syn.grasp(energy, k),
+        )
         .collect()
 }

@@ -9,8 +9,16 @@ use super::{HandError, HandModel};
 
 /// Name, sidecar text and URDF text of each built-in hand.
 pub const BUILTIN: [(&str, &str, &str); 2] = [
-    ("dlr_hit2", include_str!("../../hands/dlr_hit2/dlr_hit2.toml"), include_str!("../../hands/dlr_hit2/dlr_hit2.urdf")),
-    ("leap", include_str!("../../hands/leap/leap.toml"), include_str!("../../hands/leap/leap.urdf")),
+    (
+        "dlr_hit2",
+        include_str!("../../hands/dlr_hit2/dlr_hit2.toml"),
+        include_str!("../../hands/dlr_hit2/dlr_hit2.urdf"),
+    ),
+    (
+        "leap",
+        include_str!("../../hands/leap/leap.toml"),
+        include_str!("../../hands/leap/leap.urdf"),
+    ),
 ];
 
 /// Names of the built-in hands.
@@ -20,11 +28,22 @@ pub fn names() -> Vec<&'static str> {
 
 /// Load a built-in hand by name.
 pub fn load(name: &str) -> Result<HandModel, HandError> {
-    let (_, sc, urdf) = BUILTIN
-        .iter()
-        .find(|b| b.0 == name)
-        .ok_or_else(|| HandError::new(Path::new(name), "hand", format!("no built-in hand named '{name}' (built-in: {})", names().join(", "))))?;
-    HandModel::from_texts(sc, &PathBuf::from(format!("builtin:{name}/{name}.toml")), urdf, &PathBuf::from(format!("builtin:{name}/{name}.urdf")))
+    let (_, sc, urdf) = BUILTIN.iter().find(|b| b.0 == name).ok_or_else(|| {
+        HandError::new(
+            Path::new(name),
+            "hand",
+            format!(
+                "no built-in hand named '{name}' (built-in: {})",
+                names().join(", ")
+            ),
+        )
+    })?;
+    HandModel::from_texts(
+        sc,
+        &PathBuf::from(format!("builtin:{name}/{name}.toml")),
+        urdf,
+        &PathBuf::from(format!("builtin:{name}/{name}.urdf")),
+    )
 }
 
 /// Resolve a `--hands` item: a built-in name, or a path to a sidecar `.toml`.
@@ -36,5 +55,12 @@ pub fn resolve(spec: &str) -> Result<HandModel, HandError> {
     if p.exists() {
         return HandModel::load(p);
     }
-    Err(HandError::new(p, "hand", format!("not a built-in hand ({}) and no such sidecar file", names().join(", "))))
+    Err(HandError::new(
+        p,
+        "hand",
+        format!(
+            "not a built-in hand ({}) and no such sidecar file",
+            names().join(", ")
+        ),
+    ))
 }

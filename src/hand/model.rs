@@ -8,9 +8,9 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use crate::assets::loaders::{geometry_mesh, LoadError};
+use crate::assets::loaders::{LoadError, geometry_mesh};
 use crate::geometry::mesh::Mesh;
-use crate::math::{pose_from_xyz_rpy, Matrix3, Pose, Unit, P3, V3};
+use crate::math::{Matrix3, P3, Pose, Unit, V3, pose_from_xyz_rpy};
 
 /// A hand description error, naming the file and the element. Displays as
 /// `element: reason: path`.
@@ -28,7 +28,11 @@ pub struct HandError {
 impl HandError {
     /// An error about `element` in `path`.
     pub fn new(path: &Path, element: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self { path: path.to_path_buf(), element: element.into(), reason: reason.into() }
+        Self {
+            path: path.to_path_buf(),
+            element: element.into(),
+            reason: reason.into(),
+        }
     }
 }
 
@@ -162,26 +166,33 @@ impl KinematicTree {
 
     /// Lower and upper limits of the actuated joints.
     pub fn limits(&self) -> (Vec<f64>, Vec<f64>) {
-        (self.actuated.iter().map(|&j| self.joints[j].lower).collect(), self.actuated.iter().map(|&j| self.joints[j].upper).collect())
+        (
+            self.actuated.iter().map(|&j| self.joints[j].lower).collect(),
+            self.actuated.iter().map(|&j| self.joints[j].upper).collect(),
+        )
     }
 
     /// Read a URDF file.
     pub fn from_urdf_file(path: &Path) -> Result<Self, HandError> {
-        let text = std::fs::read_to_string(path).map_err(|e| HandError::new(path, "file", format!("cannot read ({e})")))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| HandError::new(path, "file", format!("cannot read ({e})")))?;
         Self::from_urdf_str(&text, path)
     }
 
     /// Parse URDF text; `path` names the file in errors and resolves mesh file names.
     pub fn from_urdf_str(text: &str, path: &Path) -> Result<Self, HandError> {
-        let robot = urdf_rs::read_from_string(text).map_err(|e| HandError::new(path, "robot", format!("URDF parse error ({e})")))?;
+        let robot = urdf_rs::read_from_string(text)
+            .map_err(|e| HandError::new(path, "robot", format!("URDF parse error ({e})")))?;
         Self::from_robot(&robot, path)
     }
 
     /// Read only the kinematics of a URDF file: mesh collision geometry is skipped (not loaded),
     /// so a URDF whose mesh files are absent still gives its joint tree.
     pub fn kinematics_from_urdf_file(path: &Path) -> Result<Self, HandError> {
-        let text = std::fs::read_to_string(path).map_err(|e| HandError::new(path, "file", format!("cannot read ({e})")))?;
-        let robot = urdf_rs::read_from_string(&text).map_err(|e| HandError::new(path, "robot", format!("URDF parse error ({e})")))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| HandError::new(path, "file", format!("cannot read ({e})")))?;
+        let robot = urdf_rs::read_from_string(&text)
+            .map_err(|e| HandError::new(path, "robot", format!("URDF parse error ({e})")))?;
         Self::build(&robot, path, false)
     }
 
@@ -193,31 +204,74 @@ impl KinematicTree {
 
     fn build(robot: &urdf_rs::Robot, path: &Path, load_meshes: bool) -> Result<Self, HandError> {
         let dir = path.parent().unwrap_or(Path::new("."));
-        let link_idx: HashMap<&str, usize> = robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
+        let link_idx: HashMap<&str, usize> = robot
+            .links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| (l.name.as_str(), i))
+            .collect();
         if link_idx.len() != robot.links.len() {
             let mut seen = std::collections::BTreeSet::new();
-            let dup = robot.links.iter().find(|l| !seen.insert(l.name.as_str())).map(|l| l.name.clone()).unwrap_or_default();
+            let dup = robot
+                .links
+                .iter()
+                .find(|l| !seen.insert(l.name.as_str()))
+                .map(|l| l.name.clone())
+                .unwrap_or_default();
             return Err(HandError::new(path, format!("link '{dup}'"), "defined twice"));
         }
         let mut parent_of: Vec<Option<usize>> = vec![None; robot.links.len()];
         for (ji, j) in robot.joints.iter().enumerate() {
-            let p = *link_idx.get(j.parent.link.as_str()).ok_or_else(|| HandError::new(path, format!("joint '{}'", j.name), format!("parent link '{}' does not exist", j.parent.link)))?;
-            let c = *link_idx.get(j.child.link.as_str()).ok_or_else(|| HandError::new(path, format!("joint '{}'", j.name), format!("child link '{}' does not exist", j.child.link)))?;
+            let p = *link_idx.get(j.parent.link.as_str()).ok_or_else(|| {
+                HandError::new(
+                    path,
+                    format!("joint '{}'", j.name),
+                    format!("parent link '{}' does not exist", j.parent.link),
+                )
+            })?;
+            let c = *link_idx.get(j.child.link.as_str()).ok_or_else(|| {
+                HandError::new(
+                    path,
+                    format!("joint '{}'", j.name),
+                    format!("child link '{}' does not exist", j.child.link),
+                )
+            })?;
             if let Some(other) = parent_of[c] {
-                return Err(HandError::new(path, format!("joint '{}'", j.name), format!("link '{}' already has parent joint '{}' (a link can have only one parent)", j.child.link, robot.joints[other].name)));
+                return Err(HandError::new(
+                    path,
+                    format!("joint '{}'", j.name),
+                    format!(
+                        "link '{}' already has parent joint '{}' (a link can have only one parent)",
+                        j.child.link, robot.joints[other].name
+                    ),
+                ));
             }
             if p == c {
-                return Err(HandError::new(path, format!("joint '{}'", j.name), "joint cycle: parent and child are the same link"));
+                return Err(HandError::new(
+                    path,
+                    format!("joint '{}'", j.name),
+                    "joint cycle: parent and child are the same link",
+                ));
             }
             parent_of[c] = Some(ji);
         }
-        let roots: Vec<usize> = (0..robot.links.len()).filter(|&l| parent_of[l].is_none()).collect();
+        let roots: Vec<usize> = (0..robot.links.len())
+            .filter(|&l| parent_of[l].is_none())
+            .collect();
         if roots.is_empty() {
-            return Err(HandError::new(path, "robot", "joint cycle: every link has a parent, so there is no root link"));
+            return Err(HandError::new(
+                path,
+                "robot",
+                "joint cycle: every link has a parent, so there is no root link",
+            ));
         }
         if roots.len() > 1 {
             let names: Vec<&str> = roots.iter().map(|&r| robot.links[r].name.as_str()).collect();
-            return Err(HandError::new(path, "robot", format!("several root links {names:?}: the links must form one tree")));
+            return Err(HandError::new(
+                path,
+                "robot",
+                format!("several root links {names:?}: the links must form one tree"),
+            ));
         }
         // breadth-first from the root, children in joint declaration order
         let mut order = vec![roots[0]];
@@ -234,19 +288,44 @@ impl KinematicTree {
             k += 1;
         }
         if order.len() != robot.links.len() {
-            let unreached = (0..robot.links.len()).find(|l| !order.contains(l)).map(|l| robot.links[l].name.clone()).unwrap_or_default();
-            return Err(HandError::new(path, format!("link '{unreached}'"), "joint cycle: link is not reachable from the root"));
+            let unreached = (0..robot.links.len())
+                .find(|l| !order.contains(l))
+                .map(|l| robot.links[l].name.clone())
+                .unwrap_or_default();
+            return Err(HandError::new(
+                path,
+                format!("link '{unreached}'"),
+                "joint cycle: link is not reachable from the root",
+            ));
         }
         let new_of_old: HashMap<usize, usize> = order.iter().enumerate().map(|(n, &o)| (o, n)).collect();
         // actuated joints: movable, non-mimic, declaration order
         let movable = |j: &urdf_rs::Joint| !matches!(j.joint_type, urdf_rs::JointType::Fixed);
         for j in &robot.joints {
-            if matches!(j.joint_type, urdf_rs::JointType::Floating | urdf_rs::JointType::Planar | urdf_rs::JointType::Spherical) {
-                return Err(HandError::new(path, format!("joint '{}'", j.name), "joint type is not supported (use revolute, continuous, prismatic or fixed)"));
+            if matches!(
+                j.joint_type,
+                urdf_rs::JointType::Floating | urdf_rs::JointType::Planar | urdf_rs::JointType::Spherical
+            ) {
+                return Err(HandError::new(
+                    path,
+                    format!("joint '{}'", j.name),
+                    "joint type is not supported (use revolute, continuous, prismatic or fixed)",
+                ));
             }
         }
-        let decl_actuated: Vec<usize> = robot.joints.iter().enumerate().filter(|(_, j)| movable(j) && j.mimic.is_none()).map(|(i, _)| i).collect();
-        let joint_by_name: HashMap<&str, usize> = robot.joints.iter().enumerate().map(|(i, j)| (j.name.as_str(), i)).collect();
+        let decl_actuated: Vec<usize> = robot
+            .joints
+            .iter()
+            .enumerate()
+            .filter(|(_, j)| movable(j) && j.mimic.is_none())
+            .map(|(i, _)| i)
+            .collect();
+        let joint_by_name: HashMap<&str, usize> = robot
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| (j.name.as_str(), i))
+            .collect();
         // resolve mimic chains to (actuated, mult, offset)
         let resolve = |start: usize| -> Result<Option<(usize, f64, f64)>, HandError> {
             let (mut mult, mut off) = (1.0, 0.0);
@@ -254,7 +333,15 @@ impl KinematicTree {
             for _ in 0..=robot.joints.len() {
                 let j = &robot.joints[cur];
                 if !movable(j) {
-                    return if cur == start { Ok(None) } else { Err(HandError::new(path, format!("joint '{}'", robot.joints[start].name), format!("mimics fixed joint '{}'", j.name))) };
+                    return if cur == start {
+                        Ok(None)
+                    } else {
+                        Err(HandError::new(
+                            path,
+                            format!("joint '{}'", robot.joints[start].name),
+                            format!("mimics fixed joint '{}'", j.name),
+                        ))
+                    };
                 }
                 match &j.mimic {
                     None => {
@@ -262,7 +349,13 @@ impl KinematicTree {
                         return Ok(Some((a, mult, off)));
                     }
                     Some(m) => {
-                        let target = *joint_by_name.get(m.joint.as_str()).ok_or_else(|| HandError::new(path, format!("joint '{}'", j.name), format!("<mimic joint=\"{}\"> names an unknown joint", m.joint)))?;
+                        let target = *joint_by_name.get(m.joint.as_str()).ok_or_else(|| {
+                            HandError::new(
+                                path,
+                                format!("joint '{}'", j.name),
+                                format!("<mimic joint=\"{}\"> names an unknown joint", m.joint),
+                            )
+                        })?;
                         let (mm, mo) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
                         // q_cur = mm·q_target + mo
                         off += mult * mo;
@@ -271,7 +364,11 @@ impl KinematicTree {
                     }
                 }
             }
-            Err(HandError::new(path, format!("joint '{}'", robot.joints[start].name), "mimic cycle"))
+            Err(HandError::new(
+                path,
+                format!("joint '{}'", robot.joints[start].name),
+                "mimic cycle",
+            ))
         };
         let mut links: Vec<Link> = Vec::with_capacity(order.len());
         let mut joints: Vec<Joint> = Vec::new();
@@ -290,7 +387,11 @@ impl KinematicTree {
                     };
                     let a = V3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
                     if kind != JointKind::Fixed && !(a.norm() > 1e-9) {
-                        return Err(HandError::new(path, format!("joint '{}'", j.name), "axis has zero length"));
+                        return Err(HandError::new(
+                            path,
+                            format!("joint '{}'", j.name),
+                            "axis has zero length",
+                        ));
                     }
                     let (lower, upper) = match kind {
                         JointKind::Continuous => (-std::f64::consts::PI, std::f64::consts::PI),
@@ -298,12 +399,25 @@ impl KinematicTree {
                         _ => (j.limit.lower, j.limit.upper),
                     };
                     if lower > upper {
-                        return Err(HandError::new(path, format!("joint '{}'", j.name), format!("limit lower {lower} > upper {upper}")));
+                        return Err(HandError::new(
+                            path,
+                            format!("joint '{}'", j.name),
+                            format!("limit lower {lower} > upper {upper}"),
+                        ));
                     }
                     // urdf-rs reads a missing <limit> as all zeros: a joint that could never move
                     let l = &j.limit;
-                    if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && l.lower == 0.0 && l.upper == 0.0 && l.effort == 0.0 && l.velocity == 0.0 {
-                        return Err(HandError::new(path, format!("joint '{}'", j.name), "a revolute or prismatic joint needs <limit lower=… upper=… effort=… velocity=…> (none given)"));
+                    if matches!(kind, JointKind::Revolute | JointKind::Prismatic)
+                        && l.lower == 0.0
+                        && l.upper == 0.0
+                        && l.effort == 0.0
+                        && l.velocity == 0.0
+                    {
+                        return Err(HandError::new(
+                            path,
+                            format!("joint '{}'", j.name),
+                            "a revolute or prismatic joint needs <limit lower=… upper=… effort=… velocity=…> (none given)",
+                        ));
                     }
                     joints.push(Joint {
                         name: j.name.clone(),
@@ -315,7 +429,8 @@ impl KinematicTree {
                         lower,
                         upper,
                         drive: resolve(ji)?,
-                        effort: (j.limit.effort > 0.0 && j.limit.effort.is_finite()).then_some(j.limit.effort),
+                        effort: (j.limit.effort > 0.0 && j.limit.effort.is_finite())
+                            .then_some(j.limit.effort),
                     });
                     joint_new_index.insert(ji, joints.len() - 1);
                     Some(joints.len() - 1)
@@ -325,20 +440,35 @@ impl KinematicTree {
             for c in &ul.collision {
                 let link_from_shape = pose_from_xyz_rpy(*c.origin.xyz, *c.origin.rpy);
                 let shape = match &c.geometry {
-                    urdf_rs::Geometry::Box { size } => Shape::Box { half: V3::new(size[0], size[1], size[2]) * 0.5 },
-                    urdf_rs::Geometry::Capsule { radius, length } => Shape::Capsule { radius: *radius, half_length: length / 2.0 },
-                    urdf_rs::Geometry::Cylinder { radius, length } => Shape::Cylinder { radius: *radius, half_length: length / 2.0 },
+                    urdf_rs::Geometry::Box { size } => Shape::Box {
+                        half: V3::new(size[0], size[1], size[2]) * 0.5,
+                    },
+                    urdf_rs::Geometry::Capsule { radius, length } => Shape::Capsule {
+                        radius: *radius,
+                        half_length: length / 2.0,
+                    },
+                    urdf_rs::Geometry::Cylinder { radius, length } => Shape::Cylinder {
+                        radius: *radius,
+                        half_length: length / 2.0,
+                    },
                     urdf_rs::Geometry::Sphere { radius } => Shape::Sphere { radius: *radius },
                     urdf_rs::Geometry::Mesh { .. } if !load_meshes => continue,
                     g @ urdf_rs::Geometry::Mesh { .. } => {
-                        let m = geometry_mesh(g, dir, path).map_err(|e: LoadError| HandError::new(path, format!("link '{}' collision mesh", ul.name), e.to_string()))?;
+                        let m = geometry_mesh(g, dir, path).map_err(|e: LoadError| {
+                            HandError::new(path, format!("link '{}' collision mesh", ul.name), e.to_string())
+                        })?;
                         Shape::Mesh(m)
                     }
                 };
-                colliders.push(Collider { link_from_shape, shape });
+                colliders.push(Collider {
+                    link_from_shape,
+                    shape,
+                });
             }
             let (ine, io) = (&ul.inertial.inertia, &ul.inertial.origin);
-            let inertia = Matrix3::new(ine.ixx, ine.ixy, ine.ixz, ine.ixy, ine.iyy, ine.iyz, ine.ixz, ine.iyz, ine.izz);
+            let inertia = Matrix3::new(
+                ine.ixx, ine.ixy, ine.ixz, ine.ixy, ine.iyy, ine.iyz, ine.ixz, ine.iyz, ine.izz,
+            );
             let r = pose_from_xyz_rpy(*io.xyz, *io.rpy);
             let rm = r.rotation.to_rotation_matrix().into_inner();
             links.push(Link {
@@ -360,12 +490,21 @@ impl KinematicTree {
             }
             chains[l] = c;
         }
-        Ok(Self { robot_name: robot.name.clone(), links, joints, actuated, chains })
+        Ok(Self {
+            robot_name: robot.name.clone(),
+            links,
+            joints,
+            actuated,
+            chains,
+        })
     }
 
     /// Positions of all joints from the actuated ones.
     pub fn full_positions(&self, q_act: &[f64]) -> Vec<f64> {
-        self.joints.iter().map(|j| j.drive.map_or(0.0, |(a, m, o)| m * q_act[a] + o)).collect()
+        self.joints
+            .iter()
+            .map(|j| j.drive.map_or(0.0, |(a, m, o)| m * q_act[a] + o))
+            .collect()
     }
 
     /// Forward kinematics: `wrist_from_link` for every link, for actuated positions `q_act`
@@ -379,8 +518,13 @@ impl KinematicTree {
             let q = j.drive.map_or(0.0, |(a, m, o)| m * q_act[a] + o);
             let motion = match j.kind {
                 JointKind::Fixed => Pose::identity(),
-                JointKind::Revolute | JointKind::Continuous => Pose::from_parts(Default::default(), nalgebra::UnitQuaternion::from_axis_angle(&j.axis, q)),
-                JointKind::Prismatic => Pose::from_parts((j.axis.into_inner() * q).into(), Default::default()),
+                JointKind::Revolute | JointKind::Continuous => Pose::from_parts(
+                    Default::default(),
+                    nalgebra::UnitQuaternion::from_axis_angle(&j.axis, q),
+                ),
+                JointKind::Prismatic => {
+                    Pose::from_parts((j.axis.into_inner() * q).into(), Default::default())
+                }
             };
             out.push(out[j.parent] * j.parent_from_joint * motion);
         }

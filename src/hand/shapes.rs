@@ -20,7 +20,11 @@ pub fn shape_signed_distance(shape: &Shape, p: &P3) -> f64 {
             (p - P3::new(0.0, 0.0, z)).norm() - radius
         }
         Shape::Cylinder { radius, half_length } => {
-            let d = V3::new((p.x * p.x + p.y * p.y).sqrt() - radius, p.z.abs() - half_length, 0.0);
+            let d = V3::new(
+                (p.x * p.x + p.y * p.y).sqrt() - radius,
+                p.z.abs() - half_length,
+                0.0,
+            );
             d.x.max(d.y).min(0.0) + V3::new(d.x.max(0.0), d.y.max(0.0), 0.0).norm()
         }
         Shape::Sphere { radius } => p.coords.norm() - radius,
@@ -35,7 +39,9 @@ pub fn shape_aabb_half_extents(shape: &Shape, rotation: &crate::math::Matrix3<f6
     let r = rotation.abs();
     match shape {
         Shape::Box { half } => Some(r * half),
-        Shape::Capsule { radius, half_length } | Shape::Cylinder { radius, half_length } => Some(r.column(2) * *half_length + V3::repeat(*radius)),
+        Shape::Capsule { radius, half_length } | Shape::Cylinder { radius, half_length } => {
+            Some(r.column(2) * *half_length + V3::repeat(*radius))
+        }
         Shape::Sphere { radius } => Some(V3::repeat(*radius)),
         Shape::Mesh(_) => None,
     }
@@ -120,9 +126,11 @@ pub fn project_to_surface(c: &Collider, p_link: P3, n_link: V3) -> (P3, V3) {
 /// Outward normal at a point near the surface of a link (from the nearest primitive, by
 /// finite differences of its signed distance).
 pub fn link_normal_at(colliders: &[Collider], p: &P3) -> V3 {
-    let best = colliders
-        .iter()
-        .min_by(|a, b| collider_signed_distance(a, p).abs().total_cmp(&collider_signed_distance(b, p).abs()));
+    let best = colliders.iter().min_by(|a, b| {
+        collider_signed_distance(a, p)
+            .abs()
+            .total_cmp(&collider_signed_distance(b, p).abs())
+    });
     let Some(c) = best else { return V3::z() };
     let h = 1e-6;
     let g = V3::new(
@@ -139,7 +147,14 @@ pub fn collider_mesh(c: &Collider) -> Mesh {
         Shape::Box { half } => box_mesh(half * 2.0, Part::Unknown),
         Shape::Cylinder { radius, half_length } => cylinder(*radius, *half_length, Part::Unknown, 32),
         Shape::Capsule { radius, half_length } => capsule(*radius, *half_length, Part::Unknown, 32),
-        Shape::Sphere { radius } => superquadric(V3::new(*radius, *radius, *radius), 1.0, 1.0, Part::Unknown, 16, 32),
+        Shape::Sphere { radius } => superquadric(
+            V3::new(*radius, *radius, *radius),
+            1.0,
+            1.0,
+            Part::Unknown,
+            16,
+            32,
+        ),
         Shape::Mesh(mesh) => mesh.clone(),
     };
     m.transform(&c.link_from_shape);
@@ -153,23 +168,38 @@ mod tests {
     #[test]
     fn sdf_gradients_match_finite_differences_and_values_match() {
         let shapes = [
-            Shape::Box { half: V3::new(0.01, 0.02, 0.03) },
-            Shape::Capsule { radius: 0.01, half_length: 0.02 },
-            Shape::Cylinder { radius: 0.01, half_length: 0.02 },
+            Shape::Box {
+                half: V3::new(0.01, 0.02, 0.03),
+            },
+            Shape::Capsule {
+                radius: 0.01,
+                half_length: 0.02,
+            },
+            Shape::Cylinder {
+                radius: 0.01,
+                half_length: 0.02,
+            },
             Shape::Sphere { radius: 0.015 },
         ];
         let mut r = crate::rng::stream(5, crate::rng::Stage::Grasp, 0);
         use crate::rng::RngExt;
         for sh in &shapes {
             for _ in 0..200 {
-                let p = P3::new(r.random::<f64>() * 0.08 - 0.04, r.random::<f64>() * 0.08 - 0.04, r.random::<f64>() * 0.1 - 0.05);
+                let p = P3::new(
+                    r.random::<f64>() * 0.08 - 0.04,
+                    r.random::<f64>() * 0.08 - 0.04,
+                    r.random::<f64>() * 0.1 - 0.05,
+                );
                 let (s, g) = shape_sdf_grad(sh, &p);
                 assert!((s - shape_signed_distance(sh, &p)).abs() < 1e-12);
                 let h = 1e-7;
                 let fd = V3::new(
-                    shape_signed_distance(sh, &(p + V3::x() * h)) - shape_signed_distance(sh, &(p - V3::x() * h)),
-                    shape_signed_distance(sh, &(p + V3::y() * h)) - shape_signed_distance(sh, &(p - V3::y() * h)),
-                    shape_signed_distance(sh, &(p + V3::z() * h)) - shape_signed_distance(sh, &(p - V3::z() * h)),
+                    shape_signed_distance(sh, &(p + V3::x() * h))
+                        - shape_signed_distance(sh, &(p - V3::x() * h)),
+                    shape_signed_distance(sh, &(p + V3::y() * h))
+                        - shape_signed_distance(sh, &(p - V3::y() * h)),
+                    shape_signed_distance(sh, &(p + V3::z() * h))
+                        - shape_signed_distance(sh, &(p - V3::z() * h)),
                 ) / (2.0 * h);
                 // away from the non-smooth set (medial axis), the two agree
                 if (fd.norm() - 1.0).abs() < 1e-4 {
@@ -181,14 +211,22 @@ mod tests {
 
     #[test]
     fn signed_distances_match_simple_cases() {
-        let b = Shape::Box { half: V3::new(0.01, 0.02, 0.03) };
+        let b = Shape::Box {
+            half: V3::new(0.01, 0.02, 0.03),
+        };
         assert!((shape_signed_distance(&b, &P3::new(0.02, 0.0, 0.0)) - 0.01).abs() < 1e-12);
         assert!((shape_signed_distance(&b, &P3::origin()) + 0.01).abs() < 1e-12);
         assert!((shape_signed_distance(&b, &P3::new(0.02, 0.03, 0.0)) - 2f64.sqrt() * 0.01).abs() < 1e-12);
-        let c = Shape::Capsule { radius: 0.01, half_length: 0.02 };
+        let c = Shape::Capsule {
+            radius: 0.01,
+            half_length: 0.02,
+        };
         assert!((shape_signed_distance(&c, &P3::new(0.0, 0.0, 0.04)) - 0.01).abs() < 1e-12);
         assert!((shape_signed_distance(&c, &P3::new(0.005, 0.0, 0.0)) + 0.005).abs() < 1e-12);
-        let y = Shape::Cylinder { radius: 0.01, half_length: 0.02 };
+        let y = Shape::Cylinder {
+            radius: 0.01,
+            half_length: 0.02,
+        };
         assert!((shape_signed_distance(&y, &P3::new(0.0, 0.0, 0.025)) - 0.005).abs() < 1e-12);
         assert!((shape_signed_distance(&y, &P3::new(0.013, 0.0, 0.024)) - 0.005).abs() < 1e-12);
         let s = Shape::Sphere { radius: 0.01 };

@@ -5,7 +5,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow::array::{
-    Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, ListArray, StringArray, UInt16Array, UInt32Array, UInt64Array, UInt8Array,
+    Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, ListArray, StringArray,
+    UInt8Array, UInt16Array, UInt32Array, UInt64Array,
 };
 use arrow::buffer::OffsetBuffer;
 use arrow::datatypes::{DataType, Field};
@@ -151,7 +152,11 @@ impl Rows {
     pub fn batch(mut self, table: &Table) -> anyhow::Result<RecordBatch> {
         let mut arrays = Vec::with_capacity(table.columns.len());
         for c in &table.columns {
-            let k = self.cols.iter().position(|(n, _)| *n == c.name).ok_or_else(|| anyhow::anyhow!("table {}: column {} missing", table.name, c.name))?;
+            let k = self
+                .cols
+                .iter()
+                .position(|(n, _)| *n == c.name)
+                .ok_or_else(|| anyhow::anyhow!("table {}: column {} missing", table.name, c.name))?;
             let (_, col) = self.cols.swap_remove(k);
             arrays.push(to_array(c.kind, col));
         }
@@ -190,8 +195,13 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 pub const TMP_DIR: &str = ".dexfarm/tmp";
 
 fn host_tag() -> String {
-    let h = std::fs::read_to_string("/proc/sys/kernel/hostname").or_else(|_| std::env::var("HOSTNAME")).unwrap_or_default();
-    h.trim().chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-').collect()
+    let h = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .or_else(|_| std::env::var("HOSTNAME"))
+        .unwrap_or_default();
+    h.trim()
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric() || *c == '-')
+        .collect()
 }
 
 /// Write `bytes` to `dir/rel` atomically: a temporary file in `dir/.dexfarm/tmp` (named by
@@ -206,11 +216,26 @@ pub fn write_atomic(dir: &Path, rel: &str, bytes: &[u8], rows: u64) -> anyhow::R
     std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
     let tmp_dir = dir.join(TMP_DIR);
     std::fs::create_dir_all(&tmp_dir).with_context(|| format!("creating {}", tmp_dir.display()))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = tmp_dir.join(format!("{}-{}-{}-{name}", host_tag(), std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = tmp_dir.join(format!(
+        "{}-{}-{}-{name}",
+        host_tag(),
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
     let written = (|| {
         let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes).with_context(|| format!("writing {} ({} bytes) for {}", tmp.display(), bytes.len(), path.display()))?;
+        f.write_all(bytes).with_context(|| {
+            format!(
+                "writing {} ({} bytes) for {}",
+                tmp.display(),
+                bytes.len(),
+                path.display()
+            )
+        })?;
         f.sync_all().with_context(|| format!("syncing {}", tmp.display()))
     })();
     if written.is_err() {
@@ -218,8 +243,14 @@ pub fn write_atomic(dir: &Path, rel: &str, bytes: &[u8], rows: u64) -> anyhow::R
         let _ = std::fs::remove_file(&tmp);
     }
     written?;
-    std::fs::rename(&tmp, &path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(FileRecord { path: rel.to_string(), rows, bytes: bytes.len() as u64, sha256: sha256_hex(bytes) })
+    std::fs::rename(&tmp, &path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(FileRecord {
+        path: rel.to_string(),
+        rows,
+        bytes: bytes.len() as u64,
+        sha256: sha256_hex(bytes),
+    })
 }
 
 /// Remove temporary files left by killed writers (only when no other writer can be running:
@@ -237,7 +268,11 @@ pub fn parquet_bytes(batch: &RecordBatch, kv: &[(&str, String)]) -> anyhow::Resu
         .set_created_by(format!("dexfarm {}", env!("CARGO_PKG_VERSION")))
         // schema version and table name as Parquet key-value metadata, in a fixed order (Arrow's
         // schema metadata is a hash map, whose order would change the bytes from run to run)
-        .set_key_value_metadata(Some(kv.iter().map(|(k, v)| parquet::file::metadata::KeyValue::new(k.to_string(), v.to_string())).collect()))
+        .set_key_value_metadata(Some(
+            kv.iter()
+                .map(|(k, v)| parquet::file::metadata::KeyValue::new(k.to_string(), v.to_string()))
+                .collect(),
+        ))
         .build();
     let mut buf = Vec::new();
     let mut w = ArrowWriter::try_new(&mut buf, batch.schema(), Some(props))?;
@@ -250,7 +285,16 @@ pub fn parquet_bytes(batch: &RecordBatch, kv: &[(&str, String)]) -> anyhow::Resu
 pub fn write_parquet(dir: &Path, rel: &str, table: &Table, rows: Rows) -> anyhow::Result<FileRecord> {
     let batch = rows.batch(table)?;
     let n = batch.num_rows() as u64;
-    let bytes = parquet_bytes(&batch, &[("dexfarm.schema_version", super::schema::SCHEMA_VERSION.to_string()), ("dexfarm.table", table.name.to_string())])?;
+    let bytes = parquet_bytes(
+        &batch,
+        &[
+            (
+                "dexfarm.schema_version",
+                super::schema::SCHEMA_VERSION.to_string(),
+            ),
+            ("dexfarm.table", table.name.to_string()),
+        ],
+    )?;
     write_atomic(dir, rel, &bytes, n)
 }
 
@@ -259,13 +303,18 @@ pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> anyhow::Result<Rec
     use anyhow::Context;
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let f = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let b = ParquetRecordBatchReaderBuilder::try_new(f).with_context(|| format!("reading {}", path.display()))?;
+    let b =
+        ParquetRecordBatchReaderBuilder::try_new(f).with_context(|| format!("reading {}", path.display()))?;
     let b = match columns {
         Some(cols) => {
             let schema = b.parquet_schema();
             let idx: Vec<usize> = cols
                 .iter()
-                .map(|c| (0..schema.root_schema().get_fields().len()).find(|&i| schema.root_schema().get_fields()[i].name() == *c).with_context(|| format!("{}: no column {c}", path.display())))
+                .map(|c| {
+                    (0..schema.root_schema().get_fields().len())
+                        .find(|&i| schema.root_schema().get_fields()[i].name() == *c)
+                        .with_context(|| format!("{}: no column {c}", path.display()))
+                })
                 .collect::<anyhow::Result<_>>()?;
             let mask = parquet::arrow::ProjectionMask::roots(schema, idx);
             b.with_projection(mask)
@@ -274,8 +323,15 @@ pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> anyhow::Result<Rec
     };
     let md = b.schema().metadata().clone();
     let reader = b.build()?;
-    let schema = Arc::new(arrow::record_batch::RecordBatchReader::schema(&reader).as_ref().clone().with_metadata(md));
-    let batches: Vec<RecordBatch> = reader.collect::<Result<_, _>>().with_context(|| format!("decoding {}", path.display()))?;
+    let schema = Arc::new(
+        arrow::record_batch::RecordBatchReader::schema(&reader)
+            .as_ref()
+            .clone()
+            .with_metadata(md),
+    );
+    let batches: Vec<RecordBatch> = reader
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("decoding {}", path.display()))?;
     Ok(arrow::compute::concat_batches(&schema, &batches)?)
 }
 
@@ -284,8 +340,13 @@ pub struct Cols<'a>(pub &'a RecordBatch);
 
 impl<'a> Cols<'a> {
     fn get<T: 'static>(&self, name: &str) -> anyhow::Result<&'a T> {
-        let c = self.0.column_by_name(name).ok_or_else(|| anyhow::anyhow!("no column {name}"))?;
-        c.as_any().downcast_ref::<T>().ok_or_else(|| anyhow::anyhow!("column {name} has type {}", c.data_type()))
+        let c = self
+            .0
+            .column_by_name(name)
+            .ok_or_else(|| anyhow::anyhow!("no column {name}"))?;
+        c.as_any()
+            .downcast_ref::<T>()
+            .ok_or_else(|| anyhow::anyhow!("column {name} has type {}", c.data_type()))
     }
     /// u64 column.
     pub fn u64(&self, name: &str) -> anyhow::Result<&'a [u64]> {
@@ -309,27 +370,47 @@ impl<'a> Cols<'a> {
     }
     /// bool column.
     pub fn bool(&self, name: &str) -> anyhow::Result<Vec<bool>> {
-        Ok(self.get::<BooleanArray>(name)?.iter().map(|b| b.unwrap_or(false)).collect())
+        Ok(self
+            .get::<BooleanArray>(name)?
+            .iter()
+            .map(|b| b.unwrap_or(false))
+            .collect())
     }
     /// string column.
     pub fn str(&self, name: &str) -> anyhow::Result<Vec<String>> {
-        Ok(self.get::<StringArray>(name)?.iter().map(|s| s.unwrap_or("").to_string()).collect())
+        Ok(self
+            .get::<StringArray>(name)?
+            .iter()
+            .map(|s| s.unwrap_or("").to_string())
+            .collect())
     }
     /// Fixed-size list of f64, flattened.
     pub fn fixed_f64(&self, name: &str) -> anyhow::Result<&'a [f64]> {
         let a = self.get::<FixedSizeListArray>(name)?;
-        a.values().as_any().downcast_ref::<Float64Array>().map(|v| v.values().as_ref()).ok_or_else(|| anyhow::anyhow!("column {name}: not f64 items"))
+        a.values()
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .map(|v| v.values().as_ref())
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not f64 items"))
     }
     /// Fixed-size list of bool, flattened.
     pub fn fixed_bool(&self, name: &str) -> anyhow::Result<Vec<bool>> {
         let a = self.get::<FixedSizeListArray>(name)?;
-        let v = a.values().as_any().downcast_ref::<BooleanArray>().ok_or_else(|| anyhow::anyhow!("column {name}: not bool items"))?;
+        let v = a
+            .values()
+            .as_any()
+            .downcast_ref::<BooleanArray>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not bool items"))?;
         Ok(v.iter().map(|b| b.unwrap_or(false)).collect())
     }
     /// Fixed-size list of u8, flattened.
     pub fn fixed_u8(&self, name: &str) -> anyhow::Result<&'a [u8]> {
         let a = self.get::<FixedSizeListArray>(name)?;
-        a.values().as_any().downcast_ref::<UInt8Array>().map(|v| v.values().as_ref()).ok_or_else(|| anyhow::anyhow!("column {name}: not u8 items"))
+        a.values()
+            .as_any()
+            .downcast_ref::<UInt8Array>()
+            .map(|v| v.values().as_ref())
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not u8 items"))
     }
     /// Fixed-size list of f32 (or of points), flattened.
     pub fn fixed_f32(&self, name: &str) -> anyhow::Result<&'a [f32]> {
@@ -338,45 +419,95 @@ impl<'a> Cols<'a> {
         if let Some(f) = v.as_any().downcast_ref::<Float32Array>() {
             return Ok(f.values().as_ref());
         }
-        let inner = v.as_any().downcast_ref::<FixedSizeListArray>().ok_or_else(|| anyhow::anyhow!("column {name}: not f32 items"))?;
-        inner.values().as_any().downcast_ref::<Float32Array>().map(|v| v.values().as_ref()).ok_or_else(|| anyhow::anyhow!("column {name}: not f32 points"))
+        let inner = v
+            .as_any()
+            .downcast_ref::<FixedSizeListArray>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not f32 items"))?;
+        inner
+            .values()
+            .as_any()
+            .downcast_ref::<Float32Array>()
+            .map(|v| v.values().as_ref())
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not f32 points"))
     }
     /// Variable list of f64: row `i`'s values.
     pub fn list_f64(&self, name: &str) -> anyhow::Result<Vec<Vec<f64>>> {
         let a = self.get::<ListArray>(name)?;
-        let v = a.values().as_any().downcast_ref::<Float64Array>().ok_or_else(|| anyhow::anyhow!("column {name}: not f64 items"))?;
+        let v = a
+            .values()
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not f64 items"))?;
         let o = a.value_offsets();
-        Ok((0..a.len()).map(|i| v.values()[o[i] as usize..o[i + 1] as usize].to_vec()).collect())
+        Ok((0..a.len())
+            .map(|i| v.values()[o[i] as usize..o[i + 1] as usize].to_vec())
+            .collect())
     }
     /// Variable list of strings.
     pub fn list_str(&self, name: &str) -> anyhow::Result<Vec<Vec<String>>> {
         let a = self.get::<ListArray>(name)?;
-        let v = a.values().as_any().downcast_ref::<StringArray>().ok_or_else(|| anyhow::anyhow!("column {name}: not string items"))?;
+        let v = a
+            .values()
+            .as_any()
+            .downcast_ref::<StringArray>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not string items"))?;
         let o = a.value_offsets();
-        Ok((0..a.len()).map(|i| (o[i] as usize..o[i + 1] as usize).map(|k| v.value(k).to_string()).collect()).collect())
+        Ok((0..a.len())
+            .map(|i| {
+                (o[i] as usize..o[i + 1] as usize)
+                    .map(|k| v.value(k).to_string())
+                    .collect()
+            })
+            .collect())
     }
     /// Variable list of fixed-size f64 lists (width `n`), flattened per row.
     pub fn list_fixed_f64(&self, name: &str) -> anyhow::Result<Vec<Vec<f64>>> {
         let a = self.get::<ListArray>(name)?;
-        let inner = a.values().as_any().downcast_ref::<FixedSizeListArray>().ok_or_else(|| anyhow::anyhow!("column {name}: not fixed-size items"))?;
+        let inner = a
+            .values()
+            .as_any()
+            .downcast_ref::<FixedSizeListArray>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not fixed-size items"))?;
         let n = inner.value_length() as usize;
-        let v = inner.values().as_any().downcast_ref::<Float64Array>().ok_or_else(|| anyhow::anyhow!("column {name}: not f64"))?;
+        let v = inner
+            .values()
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not f64"))?;
         let o = a.value_offsets();
-        Ok((0..a.len()).map(|i| v.values()[o[i] as usize * n..o[i + 1] as usize * n].to_vec()).collect())
+        Ok((0..a.len())
+            .map(|i| v.values()[o[i] as usize * n..o[i + 1] as usize * n].to_vec())
+            .collect())
     }
     /// Variable list of points, flattened per row.
     pub fn list_points(&self, name: &str) -> anyhow::Result<Vec<Vec<f32>>> {
         let a = self.get::<ListArray>(name)?;
-        let inner = a.values().as_any().downcast_ref::<FixedSizeListArray>().ok_or_else(|| anyhow::anyhow!("column {name}: not fixed-size items"))?;
-        let v = inner.values().as_any().downcast_ref::<Float32Array>().ok_or_else(|| anyhow::anyhow!("column {name}: not f32"))?;
+        let inner = a
+            .values()
+            .as_any()
+            .downcast_ref::<FixedSizeListArray>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not fixed-size items"))?;
+        let v = inner
+            .values()
+            .as_any()
+            .downcast_ref::<Float32Array>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not f32"))?;
         let o = a.value_offsets();
-        Ok((0..a.len()).map(|i| v.values()[o[i] as usize * 3..o[i + 1] as usize * 3].to_vec()).collect())
+        Ok((0..a.len())
+            .map(|i| v.values()[o[i] as usize * 3..o[i + 1] as usize * 3].to_vec())
+            .collect())
     }
     /// Variable list of u16.
     pub fn list_u16(&self, name: &str) -> anyhow::Result<Vec<Vec<u16>>> {
         let a = self.get::<ListArray>(name)?;
-        let v = a.values().as_any().downcast_ref::<UInt16Array>().ok_or_else(|| anyhow::anyhow!("column {name}: not u16"))?;
+        let v = a
+            .values()
+            .as_any()
+            .downcast_ref::<UInt16Array>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not u16"))?;
         let o = a.value_offsets();
-        Ok((0..a.len()).map(|i| v.values()[o[i] as usize..o[i + 1] as usize].to_vec()).collect())
+        Ok((0..a.len())
+            .map(|i| v.values()[o[i] as usize..o[i + 1] as usize].to_vec())
+            .collect())
     }
 }

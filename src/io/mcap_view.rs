@@ -15,14 +15,15 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 
 use base64::Engine;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 
 use crate::geometry::mesh::Mesh;
 use crate::hand::{HandModel, Shape};
 use crate::math::Pose;
 use crate::scene::camera::{Camera, PartialCloud};
 
-const VEC3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
+const VEC3: &str =
+    r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
 const QUAT: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}"#;
 const TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}}"#;
 
@@ -34,7 +35,9 @@ fn schema_scene_update() -> String {
     let color = r#"{"type":"object","properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}"#;
     let pose = pose_schema();
     let prim = format!(r#"{{"type":"object","properties":{{"pose":{pose},"size":{VEC3},"color":{color}}}}}"#);
-    let cyl = format!(r#"{{"type":"object","properties":{{"pose":{pose},"size":{VEC3},"bottom_scale":{{"type":"number"}},"top_scale":{{"type":"number"}},"color":{color}}}}}"#);
+    let cyl = format!(
+        r#"{{"type":"object","properties":{{"pose":{pose},"size":{VEC3},"bottom_scale":{{"type":"number"}},"top_scale":{{"type":"number"}},"color":{color}}}}}"#
+    );
     let tri = format!(
         r#"{{"type":"object","properties":{{"pose":{pose},"points":{{"type":"array","items":{VEC3}}},"color":{color},"colors":{{"type":"array","items":{color}}},"indices":{{"type":"array","items":{{"type":"integer"}}}}}}}}"#
     );
@@ -75,7 +78,11 @@ fn stamp(sec: u64) -> Value {
 }
 
 fn mesh_entity(id: &str, mesh: &Mesh, pose: &Pose, c: [f64; 4], sec: u64) -> Value {
-    let points: Vec<Value> = mesh.vertices.iter().map(|v| json!({"x": r4(v.x), "y": r4(v.y), "z": r4(v.z)})).collect();
+    let points: Vec<Value> = mesh
+        .vertices
+        .iter()
+        .map(|v| json!({"x": r4(v.x), "y": r4(v.y), "z": r4(v.z)}))
+        .collect();
     let indices: Vec<u32> = mesh.triangles.iter().flat_map(|t| t.iter().copied()).collect();
     json!({
         "timestamp": stamp(sec), "frame_id": "scene", "id": id, "lifetime": stamp(0), "frame_locked": false, "metadata": [],
@@ -85,7 +92,14 @@ fn mesh_entity(id: &str, mesh: &Mesh, pose: &Pose, c: [f64; 4], sec: u64) -> Val
 }
 
 /// The hand's collision primitives at a configuration as a scene entity.
-pub fn hand_entity(id: &str, hand: &HandModel, scene_from_wrist: &Pose, q: &[f64], c: [f64; 4], sec: u64) -> Value {
+pub fn hand_entity(
+    id: &str,
+    hand: &HandModel,
+    scene_from_wrist: &Pose,
+    q: &[f64],
+    c: [f64; 4],
+    sec: u64,
+) -> Value {
     let fk = hand.forward(q);
     let (mut cubes, mut spheres, mut cylinders) = (Vec::new(), Vec::new(), Vec::new());
     for (l, link) in hand.tree.links.iter().enumerate() {
@@ -158,10 +172,24 @@ const PALETTE: [[f64; 4]; 8] = [
 
 /// Write the scenes of one shard as MCAP bytes (zstd chunks). Returns (bytes, messages).
 pub fn write_mcap(scenes: &[SceneView]) -> anyhow::Result<(Vec<u8>, u64)> {
-    let mut w = mcap::WriteOptions::new().library(format!("dexfarm {}", env!("CARGO_PKG_VERSION"))).create(Cursor::new(Vec::new()))?;
-    let s_scene = w.add_schema("foxglove.SceneUpdate", "jsonschema", schema_scene_update().as_bytes())?;
-    let s_cloud = w.add_schema("foxglove.PointCloud", "jsonschema", schema_point_cloud().as_bytes())?;
-    let s_tf = w.add_schema("foxglove.FrameTransforms", "jsonschema", schema_frame_transforms().as_bytes())?;
+    let mut w = mcap::WriteOptions::new()
+        .library(format!("dexfarm {}", env!("CARGO_PKG_VERSION")))
+        .create(Cursor::new(Vec::new()))?;
+    let s_scene = w.add_schema(
+        "foxglove.SceneUpdate",
+        "jsonschema",
+        schema_scene_update().as_bytes(),
+    )?;
+    let s_cloud = w.add_schema(
+        "foxglove.PointCloud",
+        "jsonschema",
+        schema_point_cloud().as_bytes(),
+    )?;
+    let s_tf = w.add_schema(
+        "foxglove.FrameTransforms",
+        "jsonschema",
+        schema_frame_transforms().as_bytes(),
+    )?;
     let md = BTreeMap::new();
     let c_scene = w.add_channel(s_scene, "/scene", "json", &md)?;
     let c_cloud = w.add_channel(s_cloud, "/cloud", "json", &md)?;
@@ -174,7 +202,15 @@ pub fn write_mcap(scenes: &[SceneView]) -> anyhow::Result<(Vec<u8>, u64)> {
         let mut put = |w: &mut mcap::Writer<Cursor<Vec<u8>>>, ch: u16, v: &Value| -> anyhow::Result<()> {
             seq += 1;
             msgs += 1;
-            w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: ch, sequence: seq, log_time: t, publish_time: t }, serde_json::to_string(v)?.as_bytes())?;
+            w.write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: ch,
+                    sequence: seq,
+                    log_time: t,
+                    publish_time: t,
+                },
+                serde_json::to_string(v)?.as_bytes(),
+            )?;
             Ok(())
         };
         let tfs: Vec<Value> = sv
@@ -187,9 +223,21 @@ pub fn write_mcap(scenes: &[SceneView]) -> anyhow::Result<(Vec<u8>, u64)> {
             })
             .collect();
         put(&mut w, c_tf, &json!({ "transforms": tfs }))?;
-        let mut entities = vec![mesh_entity("table", sv.table, &Pose::identity(), [0.6, 0.6, 0.6, 1.0], sec)];
+        let mut entities = vec![mesh_entity(
+            "table",
+            sv.table,
+            &Pose::identity(),
+            [0.6, 0.6, 0.6, 1.0],
+            sec,
+        )];
         for (k, (id, mesh, pose)) in sv.objects.iter().enumerate() {
-            entities.push(mesh_entity(&format!("instance_{}_{id}", k + 1), mesh, pose, PALETTE[k % PALETTE.len()], sec));
+            entities.push(mesh_entity(
+                &format!("instance_{}_{id}", k + 1),
+                mesh,
+                pose,
+                PALETTE[k % PALETTE.len()],
+                sec,
+            ));
         }
         for (k, g) in sv.grasps.iter().enumerate() {
             let c = match g.class {
@@ -197,12 +245,30 @@ pub fn write_mcap(scenes: &[SceneView]) -> anyhow::Result<(Vec<u8>, u64)> {
                 1 => [1.0, 0.6, 0.0, 0.6],
                 _ => [0.1, 0.8, 0.2, 0.8],
             };
-            entities.push(hand_entity(&format!("grasp_{k}"), g.hand, &g.scene_from_wrist, g.q, c, sec));
+            entities.push(hand_entity(
+                &format!("grasp_{k}"),
+                g.hand,
+                &g.scene_from_wrist,
+                g.q,
+                c,
+                sec,
+            ));
             for (j, (w, q)) in g.approach.iter().enumerate() {
-                entities.push(hand_entity(&format!("grasp_{k}_approach_{j}"), g.hand, w, q, [c[0], c[1], c[2], 0.15], sec));
+                entities.push(hand_entity(
+                    &format!("grasp_{k}_approach_{j}"),
+                    g.hand,
+                    w,
+                    q,
+                    [c[0], c[1], c[2], 0.15],
+                    sec,
+                ));
             }
         }
-        put(&mut w, c_scene, &json!({"deletions": [{"timestamp": stamp(sec), "type": 1, "id": ""}], "entities": entities}))?;
+        put(
+            &mut w,
+            c_scene,
+            &json!({"deletions": [{"timestamp": stamp(sec), "type": 1, "id": ""}], "entities": entities}),
+        )?;
         let mut data = Vec::with_capacity(sv.cloud.points.len() * 16);
         for (p, i) in sv.cloud.points.iter().zip(&sv.cloud.instance) {
             for x in p {

@@ -6,6 +6,8 @@ pub mod mcap_view;
 pub mod rows;
 pub mod schema;
 
-pub use columns::{parquet_bytes, read_parquet, sha256_hex, write_atomic, write_parquet, Col, Cols, FileRecord, Rows};
+pub use columns::{
+    Col, Cols, FileRecord, Rows, parquet_bytes, read_parquet, sha256_hex, write_atomic, write_parquet,
+};
 pub use mcap_view::write_mcap;
-pub use schema::{Column, Kind, Table, SCHEMA_VERSION};
+pub use schema::{Column, Kind, SCHEMA_VERSION, Table};

@@ -152,7 +152,11 @@ impl Table {
     /// The Arrow schema. (The schema version and table name go into the Parquet file's
     /// key-value metadata, `dexfarm.schema_version` and `dexfarm.table`.)
     pub fn schema(&self) -> Arc<Schema> {
-        let fields: Vec<Field> = self.columns.iter().map(|c| Field::new(c.name, c.kind.data_type(), c.kind == Kind::OptStr)).collect();
+        let fields: Vec<Field> = self
+            .columns
+            .iter()
+            .map(|c| Field::new(c.name, c.kind.data_type(), c.kind == Kind::OptStr))
+            .collect();
         Arc::new(Schema::new(fields))
     }
 
@@ -328,7 +332,10 @@ pub fn tables(n: i32) -> Vec<Table> {
 
 /// One table by name.
 pub fn table(name: &str, n: i32) -> Table {
-    tables(n).into_iter().find(|t| t.name == name).unwrap_or_else(|| panic!("no table {name}"))
+    tables(n)
+        .into_iter()
+        .find(|t| t.name == name)
+        .unwrap_or_else(|| panic!("no table {name}"))
 }
 
 /// `docs/SCHEMA.md`, generated.
@@ -340,9 +347,17 @@ pub fn markdown() -> String {
     s.push_str("Poses are `[x, y, z, qw, qx, qy, qz]` (metres, unit quaternion) named `target_from_source`; joint vectors are rad in the order of `hands.joint_names`.\n\n");
     s.push_str("## Layout\n\n```\nDIR/\n  manifest.json            settings, versions, seed, every file with rows and sha256, counts, timings\n  failures.jsonl           one JSON object per failed item: item, stage, reason\n  hands/hands.parquet      the hands table\n  hands/NAME/              URDF + sidecar of every hand (and the mesh files they name)\n  meshes/ID.obj            prepared surface mesh, object frame, m\n  meshes/ID_convex.obj     convex parts (one group each)\n  objects/objects-ID.parquet             object shards, ID the shard's first object\n  grasps/grasps-ID.parquet               (same shards as objects)\n  scenes/scenes-SSSSS.parquet            scene shards\n  scene_grasps/scene_grasps-SSSSS.parquet\n  mcap/scenes-SSSSS.mcap   Foxglove view of the shard's scenes\n```\n\n");
     for t in tables(2048) {
-        s.push_str(&format!("## `{}`\n\n{}\n\n| column | type | meaning |\n|---|---|---|\n", t.name, t.doc));
+        s.push_str(&format!(
+            "## `{}`\n\n{}\n\n| column | type | meaning |\n|---|---|---|\n",
+            t.name, t.doc
+        ));
         for c in &t.columns {
-            s.push_str(&format!("| `{}` | {} | {} |\n", c.name, c.kind.describe().replace("2048", "N"), c.doc));
+            s.push_str(&format!(
+                "| `{}` | {} | {} |\n",
+                c.name,
+                c.kind.describe().replace("2048", "N"),
+                c.doc
+            ));
         }
         s.push('\n');
     }

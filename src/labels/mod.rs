@@ -23,8 +23,8 @@ mod tree;
 pub use packet::Isa;
 
 use crate::geometry::grid::PointGrid;
-use crate::math::{P3, V3};
 use crate::math::Portable as _;
+use crate::math::{P3, V3};
 
 /// Settings of the maps.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -41,7 +41,12 @@ pub struct MapSettings {
 
 impl Default for MapSettings {
     fn default() -> Self {
-        Self { gamma: 2.0, scale: 10.0, contact_threshold_m: 0.005, tau_m: 0.005 }
+        Self {
+            gamma: 2.0,
+            scale: 10.0,
+            contact_threshold_m: 0.005,
+            tau_m: 0.005,
+        }
     }
 }
 
@@ -101,20 +106,34 @@ const NORMAL_WEIGHT_M: f64 = 0.03;
 /// further 1e-4·U. Cached for the last γ.
 fn egg_ball(gamma: f64) -> (f64, f64) {
     static LAST: std::sync::Mutex<Option<(u64, (f64, f64))>> = std::sync::Mutex::new(None);
-    if let Some((_, ab)) = LAST.lock().ok().and_then(|g| *g).filter(|(bits, _)| *bits == gamma.to_bits()) {
+    if let Some((_, ab)) = LAST
+        .lock()
+        .ok()
+        .and_then(|g| *g)
+        .filter(|(bits, _)| *bits == gamma.to_bits())
+    {
         return ab;
     }
     const SAMPLES: usize = 8192;
     let dc = 2.0 / SAMPLES as f64;
-    let cs: Vec<(f64, f64)> = (0..=SAMPLES).map(|i| -1.0 + dc * i as f64).map(|c| (c, (-gamma * (1.0 - c)).exp_p())).collect();
+    let cs: Vec<(f64, f64)> = (0..=SAMPLES)
+        .map(|i| -1.0 + dc * i as f64)
+        .map(|c| (c, (-gamma * (1.0 - c)).exp_p()))
+        .collect();
     let ab = (0..=25)
         .map(|k| {
             let a = 0.02 * k as f64;
-            let m2 = cs.iter().map(|&(c, r)| r * r - 2.0 * a * r * c + a * a).fold(a * a, f64::max);
+            let m2 = cs
+                .iter()
+                .map(|&(c, r)| r * r - 2.0 * a * r * c + a * a)
+                .fold(a * a, f64::max);
             let slack = (2.0 * gamma + 2.0 * a * (1.0 + gamma)) * dc / 2.0;
             (a, (m2 + slack).sqrt() + 1e-4)
         })
-        .fold((0.0, f64::INFINITY), |best, ab| if ab.1 < best.1 { ab } else { best });
+        .fold(
+            (0.0, f64::INFINITY),
+            |best, ab| if ab.1 < best.1 { ab } else { best },
+        );
     if let Ok(mut g) = LAST.lock() {
         *g = Some((gamma.to_bits(), ab));
     }
@@ -144,7 +163,13 @@ pub fn min_aligned_distances(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], ga
 /// [`min_aligned_distances`] on the chosen instruction set (for tests: every path gives the
 /// same values).
 #[doc(hidden)]
-pub fn min_aligned_distances_with(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64, isa: Isa) -> Vec<f64> {
+pub fn min_aligned_distances_with(
+    obj_pts: &[P3],
+    obj_nrm: &[V3],
+    hand_pts: &[P3],
+    gamma: f64,
+    isa: Isa,
+) -> Vec<f64> {
     if hand_pts.is_empty() {
         return vec![f64::INFINITY; obj_pts.len()];
     }
@@ -153,7 +178,12 @@ pub fn min_aligned_distances_with(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3
         return min_aligned_distances_brute_force(obj_pts, obj_nrm, hand_pts, gamma);
     }
     let (a, b) = egg_ball(gamma);
-    let egg = packet::Egg { gamma, a, b, grow: gamma * 1e-5 * (2.0 * gamma).exp_p() };
+    let egg = packet::Egg {
+        gamma,
+        a,
+        b,
+        grow: gamma * 1e-5 * (2.0 * gamma).exp_p(),
+    };
     let ht = tree::BoxTree::new(hand_pts, HAND_LEAF);
     let order = tree::coherent_order(obj_pts, obj_nrm, NORMAL_WEIGHT_M);
     let mut out = vec![f64::INFINITY; obj_pts.len()];
@@ -162,13 +192,30 @@ pub fn min_aligned_distances_with(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3
 }
 
 /// Brute-force `min_h D(o, h)` (all pairs), the oracle for tests.
-pub fn min_aligned_distances_brute_force(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], gamma: f64) -> Vec<f64> {
-    obj_pts.iter().zip(obj_nrm).map(|(o, n)| hand_pts.iter().map(|h| aligned_distance(o, n, h, gamma)).fold(f64::INFINITY, f64::min)).collect()
+pub fn min_aligned_distances_brute_force(
+    obj_pts: &[P3],
+    obj_nrm: &[V3],
+    hand_pts: &[P3],
+    gamma: f64,
+) -> Vec<f64> {
+    obj_pts
+        .iter()
+        .zip(obj_nrm)
+        .map(|(o, n)| {
+            hand_pts
+                .iter()
+                .map(|h| aligned_distance(o, n, h, gamma))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect()
 }
 
 /// The contact distance map Ω_d over the object cloud.
 pub fn contact_distance_map(obj_pts: &[P3], obj_nrm: &[V3], hand_pts: &[P3], s: &MapSettings) -> Vec<f32> {
-    min_aligned_distances(obj_pts, obj_nrm, hand_pts, s.gamma).into_iter().map(|d| contact_value(d, s.scale) as f32).collect()
+    min_aligned_distances(obj_pts, obj_nrm, hand_pts, s.gamma)
+        .into_iter()
+        .map(|d| contact_value(d, s.scale) as f32)
+        .collect()
 }
 
 /// Hand surface points with their class (0 for none) and palm flag, object frame.
@@ -182,7 +229,12 @@ pub struct LabelledHandPoints<'a> {
 }
 
 /// The contact semantic map Ω (class per object point) and the palm contact map.
-pub fn contact_semantic_map(obj_pts: &[P3], obj_nrm: &[V3], hand: &LabelledHandPoints, s: &MapSettings) -> (Vec<u8>, Vec<bool>) {
+pub fn contact_semantic_map(
+    obj_pts: &[P3],
+    obj_nrm: &[V3],
+    hand: &LabelledHandPoints,
+    s: &MapSettings,
+) -> (Vec<u8>, Vec<bool>) {
     let n = obj_pts.len();
     let grid = PointGrid::new(obj_pts, 0.01);
     let mut best: Vec<(f64, u8)> = vec![(f64::INFINITY, 0); n];
@@ -200,7 +252,11 @@ pub fn contact_semantic_map(obj_pts: &[P3], obj_nrm: &[V3], hand: &LabelledHandP
         let mut arg = usize::MAX;
         let v3 = [v.x, v.y, v.z];
         grid.for_each_near(v, s.contact_threshold_m, |i| {
-            let bound = if s.gamma >= 0.0 { eps.min(s.contact_threshold_m) * (1.0 + 1e-12) } else { f64::INFINITY };
+            let bound = if s.gamma >= 0.0 {
+                eps.min(s.contact_threshold_m) * (1.0 + 1e-12)
+            } else {
+                f64::INFINITY
+            };
             let (o, n) = (&obj_pts[i], &obj_nrm[i]);
             let w = [v3[0] - o.x, v3[1] - o.y, v3[2] - o.z];
             let r2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
@@ -255,12 +311,22 @@ pub enum GraspType {
 
 impl GraspType {
     /// Every type, in the order of the enum.
-    pub const ALL: [GraspType; 6] = [GraspType::Pinch, GraspType::Tripod, GraspType::Precision, GraspType::Power, GraspType::Lateral, GraspType::Other];
+    pub const ALL: [GraspType; 6] = [
+        GraspType::Pinch,
+        GraspType::Tripod,
+        GraspType::Precision,
+        GraspType::Power,
+        GraspType::Lateral,
+        GraspType::Other,
+    ];
 
     /// The type type-aware synthesis can be asked for under this name (every type but
     /// `other`).
     pub fn requestable(name: &str) -> Option<GraspType> {
-        Self::ALL.into_iter().filter(|t| *t != GraspType::Other).find(|t| t.name() == name)
+        Self::ALL
+            .into_iter()
+            .filter(|t| *t != GraspType::Other)
+            .find(|t| t.name() == name)
     }
 
     /// Name used in files.
@@ -321,7 +387,11 @@ impl FingerSet {
 
     /// The set of one class; empty for a value that is not a finger class (0, the palm, 6+).
     pub fn of(class: u8) -> Self {
-        if (1..=5).contains(&class) { Self(1 << (class - 1)) } else { Self::EMPTY }
+        if (1..=5).contains(&class) {
+            Self(1 << (class - 1))
+        } else {
+            Self::EMPTY
+        }
     }
 
     /// Whether finger class `class` is in the set.
@@ -387,7 +457,11 @@ pub fn fingers_in_map(map: &[u8]) -> FingerSet {
 pub fn class_iou(a: &[u8], b: &[u8], c: u8) -> f64 {
     let inter = a.iter().zip(b).filter(|(x, y)| **x == c && **y == c).count();
     let union = a.iter().zip(b).filter(|(x, y)| **x == c || **y == c).count();
-    if union == 0 { 1.0 } else { inter as f64 / union as f64 }
+    if union == 0 {
+        1.0
+    } else {
+        inter as f64 / union as f64
+    }
 }
 
 /// Mean over the fingers in `fingers` of the per-class IoU between two maps ([`class_iou`]);
@@ -406,13 +480,25 @@ mod tests {
     #[test]
     fn grasp_type_rules() {
         assert_eq!(grasp_type(FingerSet::from_bits(0b00011), false), GraspType::Pinch);
-        assert_eq!(grasp_type(FingerSet::from_bits(0b00111), false), GraspType::Tripod);
-        assert_eq!(grasp_type(FingerSet::from_bits(0b01111), false), GraspType::Precision);
-        assert_eq!(grasp_type(FingerSet::from_bits(0b11111), false), GraspType::Precision);
+        assert_eq!(
+            grasp_type(FingerSet::from_bits(0b00111), false),
+            GraspType::Tripod
+        );
+        assert_eq!(
+            grasp_type(FingerSet::from_bits(0b01111), false),
+            GraspType::Precision
+        );
+        assert_eq!(
+            grasp_type(FingerSet::from_bits(0b11111), false),
+            GraspType::Precision
+        );
         assert_eq!(grasp_type(FingerSet::from_bits(0b00111), true), GraspType::Power);
         assert_eq!(grasp_type(FingerSet::from_bits(0b01110), true), GraspType::Power);
         assert_eq!(grasp_type(FingerSet::from_bits(0b00011), true), GraspType::Other);
-        assert_eq!(grasp_type(FingerSet::from_bits(0b00110), false), GraspType::Lateral);
+        assert_eq!(
+            grasp_type(FingerSet::from_bits(0b00110), false),
+            GraspType::Lateral
+        );
         assert_eq!(grasp_type(FingerSet::from_bits(0b00010), false), GraspType::Other);
         assert_eq!(grasp_type(FingerSet::from_bits(0), false), GraspType::Other);
     }

@@ -9,7 +9,7 @@
 //! exact minimum on every path.
 
 use super::tree::BoxTree;
-use super::{exp_lower, HAND_LEAF};
+use super::{HAND_LEAF, exp_lower};
 use crate::math::{P3, V3};
 
 /// Object points per packet.
@@ -39,7 +39,11 @@ fn exp_upper(x: f64) -> f64 {
     let e = t / den;
     let e2 = e * e;
     let e4 = e2 * e2;
-    if den > 0.0 { e4 * e4 * (1.0 + 1e-12) } else { f64::INFINITY }
+    if den > 0.0 {
+        e4 * e4 * (1.0 + 1e-12)
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// What the packet search needs besides the points: the egg's ball constants of
@@ -64,7 +68,14 @@ impl Egg {
             return (o, u * u);
         }
         let r = self.b * u + self.gamma * 1e-5 * exp_upper(x);
-        ([o[0] + self.a * u * n[0], o[1] + self.a * u * n[1], o[2] + self.a * u * n[2]], r * r)
+        (
+            [
+                o[0] + self.a * u * n[0],
+                o[1] + self.a * u * n[1],
+                o[2] + self.a * u * n[2],
+            ],
+            r * r,
+        )
     }
 }
 
@@ -134,7 +145,11 @@ impl Packet {
                 sup += (a * self.n[k][l]).max(b * self.n[k][l]);
             }
             let d = d2.sqrt();
-            let cos_ub = if sup > 0.0 { (sup / d).min(1.0) } else { sup / (f2.sqrt() + 1e-5) };
+            let cos_ub = if sup > 0.0 {
+                (sup / d).min(1.0)
+            } else {
+                sup / (f2.sqrt() + 1e-5)
+            };
             let bound = d * exp_lower(gamma * (1.0 - cos_ub)) * (1.0 - 1e-12);
             // d = 0 (the point in the box) gives NaN or 0 here: the lane passes either way
             bits |= ((!(bound > self.u[l])) as u32) << l;
@@ -148,7 +163,8 @@ impl Packet {
         let v = [h[0] - self.o[0][l], h[1] - self.o[1][l], h[2] - self.o[2][l]];
         let d2o = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         let d = d2o.sqrt();
-        let x = gamma * (1.0 - (v[0] * self.n[0][l] + v[1] * self.n[1][l] + v[2] * self.n[2][l]) / (d + 1e-5));
+        let x =
+            gamma * (1.0 - (v[0] * self.n[0][l] + v[1] * self.n[1][l] + v[2] * self.n[2][l]) / (d + 1e-5));
         (d2o, d, x)
     }
     /// The lanes where the hand point `h` passes the balls and the polynomial lower bound of
@@ -196,11 +212,17 @@ fn search(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg,
     // leaf slots (node → leaf number), the padded leaf points, and each hand point's leaf
     let mut slot = vec![u32::MAX; ht.nodes.len()];
     let mut leaf_of = vec![0u32; ht.pts.len()];
-    let mut lp = LeafPoints { x: Vec::new(), y: Vec::new(), z: Vec::new(), id: Vec::new() };
+    let mut lp = LeafPoints {
+        x: Vec::new(),
+        y: Vec::new(),
+        z: Vec::new(),
+        id: Vec::new(),
+    };
     for (i, &[s0, s1, l, _]) in ht.nodes.iter().enumerate() {
         if l == 0 {
             slot[i] = lp.x.len() as u32;
-            let ids: [u32; HAND_LEAF] = std::array::from_fn(|j| (s0 as usize + j).min(s1 as usize - 1) as u32);
+            let ids: [u32; HAND_LEAF] =
+                std::array::from_fn(|j| (s0 as usize + j).min(s1 as usize - 1) as u32);
             lp.x.push(ids.map(|k| ht.pts[k as usize][0]));
             lp.y.push(ids.map(|k| ht.pts[k as usize][1]));
             lp.z.push(ids.map(|k| ht.pts[k as usize][2]));
@@ -214,7 +236,14 @@ fn search(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg,
         let idx: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)] as usize);
         let o = [0, 1, 2].map(|d| idx.map(|i| obj_pts[i][d]));
         let n = [0, 1, 2].map(|d| idx.map(|i| obj_nrm[i][d]));
-        let mut pk = Packet { c: o, o, n, u: [f64::INFINITY; LANES], arg: [u32::MAX; LANES], r2: [f64::INFINITY; LANES] };
+        let mut pk = Packet {
+            c: o,
+            o,
+            n,
+            u: [f64::INFINITY; LANES],
+            arg: [u32::MAX; LANES],
+            r2: [f64::INFINITY; LANES],
+        };
         // seeds: upper bounds from the leaves that held the previous packet's nearest points
         let mut seen = [u32::MAX; LANES];
         for (k, &a) in prev_args.iter().enumerate() {
@@ -252,7 +281,9 @@ fn search(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg,
                     while bits != 0 {
                         let ln = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
-                        if let Some(dd) = super::aligned_below(&h, &pk.lane_o(ln), &pk.lane_n(ln), gamma, pk.u[ln]) {
+                        if let Some(dd) =
+                            super::aligned_below(&h, &pk.lane_o(ln), &pk.lane_n(ln), gamma, pk.u[ln])
+                        {
                             if dd < pk.u[ln] {
                                 pk.lower(ln, dd, lp.id[s][j], &egg);
                             }
@@ -305,7 +336,15 @@ pub enum Isa {
 }
 
 /// [`search`] with the widest vectors the CPU has, up to `isa`.
-pub(super) fn run(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg, out: &mut [f64], isa: Isa) {
+pub(super) fn run(
+    obj_pts: &[P3],
+    obj_nrm: &[V3],
+    order: &[u32],
+    ht: &BoxTree,
+    egg: Egg,
+    out: &mut [f64],
+    isa: Isa,
+) {
     #[cfg(target_arch = "x86_64")]
     {
         if isa == Isa::Best && std::arch::is_x86_feature_detected!("avx512f") {

@@ -9,7 +9,12 @@ use crate::math::{P3, V3};
 /// Median k-d splits of `items` (key, original index) in place until a node holds at most
 /// `leaf` items. Appends the nodes in preorder as (start, end, left, right); a leaf has
 /// `left == right == 0` (the root is node 0 and never a child).
-fn kd_split<const D: usize>(items: &mut [([f64; D], u32)], offset: usize, leaf: usize, nodes: &mut Vec<[u32; 4]>) -> u32 {
+fn kd_split<const D: usize>(
+    items: &mut [([f64; D], u32)],
+    offset: usize,
+    leaf: usize,
+    nodes: &mut Vec<[u32; 4]>,
+) -> u32 {
     let me = nodes.len() as u32;
     nodes.push([offset as u32, (offset + items.len()) as u32, 0, 0]);
     if items.len() > leaf {
@@ -20,7 +25,9 @@ fn kd_split<const D: usize>(items: &mut [([f64; D], u32)], offset: usize, leaf: 
                 hi[d] = hi[d].max(k[d]);
             }
         }
-        let axis = (0..D).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])).then(b.cmp(&a))).unwrap_or(0);
+        let axis = (0..D)
+            .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])).then(b.cmp(&a)))
+            .unwrap_or(0);
         let mid = items.len() / 2;
         items.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]).then(a.1.cmp(&b.1)));
         let (a, b) = items.split_at_mut(mid);
@@ -45,7 +52,11 @@ pub(crate) struct BoxTree {
 impl BoxTree {
     /// Leaves of at most `leaf` points.
     pub fn new(points: &[P3], leaf: usize) -> Self {
-        let mut items: Vec<([f64; 3], u32)> = points.iter().enumerate().map(|(i, p)| ([p.x, p.y, p.z], i as u32)).collect();
+        let mut items: Vec<([f64; 3], u32)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| ([p.x, p.y, p.z], i as u32))
+            .collect();
         let mut nodes = Vec::with_capacity(4 * points.len() / leaf.max(1) + 2);
         if !items.is_empty() {
             kd_split(&mut items, 0, leaf.max(1), &mut nodes);
@@ -65,7 +76,9 @@ impl BoxTree {
             if l == 0 {
                 pts[s as usize..e as usize].iter().for_each(|p| grow(p, p));
             } else {
-                [l, r].iter().for_each(|&c| grow(&boxes[c as usize].0, &boxes[c as usize].1));
+                [l, r]
+                    .iter()
+                    .for_each(|&c| grow(&boxes[c as usize].0, &boxes[c as usize].1));
             }
             boxes[i] = (lo, hi);
         }
@@ -86,7 +99,12 @@ pub(crate) fn coherent_order(points: &[P3], normals: &[V3], weight_m: f64) -> Ve
         .iter()
         .zip(normals)
         .enumerate()
-        .map(|(i, (p, n))| ([p.x, p.y, p.z, weight_m * n.x, weight_m * n.y, weight_m * n.z], i as u32))
+        .map(|(i, (p, n))| {
+            (
+                [p.x, p.y, p.z, weight_m * n.x, weight_m * n.y, weight_m * n.z],
+                i as u32,
+            )
+        })
         .collect();
     if !items.is_empty() {
         kd_split(&mut items, 0, 16, &mut Vec::new());

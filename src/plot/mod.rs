@@ -15,7 +15,7 @@ pub mod picture;
 
 use std::sync::Once;
 
-use anyhow::{anyhow, Result};
+use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -66,7 +66,11 @@ pub struct Axis {
 impl Axis {
     /// A linear axis.
     pub fn new(label: impl Into<String>, format: Format) -> Self {
-        Self { label: label.into(), format, log: false }
+        Self {
+            label: label.into(),
+            format,
+            log: false,
+        }
     }
     /// The same axis, logarithmic.
     pub fn log(mut self) -> Self {
@@ -133,7 +137,16 @@ pub struct Chart {
 }
 
 /// The series colours (Tableau 10), also the report's and the gallery's.
-pub const PALETTE: [[u8; 3]; 8] = [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75], [227, 119, 194], [127, 127, 127]];
+pub const PALETTE: [[u8; 3]; 8] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+];
 
 const FONT: &str = "sans-serif";
 
@@ -158,7 +171,8 @@ impl Chart {
         {
             let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
             self.draw(&root)?;
-            root.present().map_err(|e| anyhow!("drawing chart '{}': {e}", self.title))?;
+            root.present()
+                .map_err(|e| anyhow!("drawing chart '{}': {e}", self.title))?;
         }
         encode_png(&rgb, size)
     }
@@ -169,7 +183,8 @@ impl Chart {
         {
             let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
             self.draw(&root)?;
-            root.present().map_err(|e| anyhow!("drawing chart '{}': {e}", self.title))?;
+            root.present()
+                .map_err(|e| anyhow!("drawing chart '{}': {e}", self.title))?;
         }
         Ok(out)
     }
@@ -188,12 +203,29 @@ impl Chart {
         }
     }
 
-    fn draw_bars<DB: DrawingBackend>(&self, b: &mut ChartBuilder<DB>, categories: &[String], series: &[BarSeries]) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    fn draw_bars<DB: DrawingBackend>(
+        &self,
+        b: &mut ChartBuilder<DB>,
+        categories: &[String],
+        series: &[BarSeries],
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         let n = categories.len().max(1);
-        let top = series.iter().flat_map(|s| s.values.iter().copied().chain(s.intervals.iter().flatten().map(|iv| iv[1]))).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+        let top = series
+            .iter()
+            .flat_map(|s| {
+                s.values
+                    .iter()
+                    .copied()
+                    .chain(s.intervals.iter().flatten().map(|iv| iv[1]))
+            })
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, f64::max);
         let hi = if top > 0.0 { top * 1.15 } else { 1.0 };
         let longest = categories.iter().map(|c| c.chars().count()).max().unwrap_or(4);
-        let mut c = b.x_label_area_size(44).y_label_area_size((longest as u32 * 8 + 16).clamp(40, 260)).build_cartesian_2d(0.0..hi, -0.5..n as f64 - 0.5)?;
+        let mut c = b
+            .x_label_area_size(44)
+            .y_label_area_size((longest as u32 * 8 + 16).clamp(40, 260))
+            .build_cartesian_2d(0.0..hi, -0.5..n as f64 - 0.5)?;
         let xf = self.x.format;
         let names = categories.to_vec();
         c.configure_mesh()
@@ -204,7 +236,11 @@ impl Chart {
             .y_label_formatter(&|v: &f64| {
                 // rows are drawn top to bottom: row k sits at y = n − 1 − k
                 let k = (n as f64 - 1.0 - v).round();
-                if (n as f64 - 1.0 - v - k).abs() < 1e-6 && k >= 0.0 { names.get(k as usize).cloned().unwrap_or_default() } else { String::new() }
+                if (n as f64 - 1.0 - v - k).abs() < 1e-6 && k >= 0.0 {
+                    names.get(k as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
             })
             .x_label_formatter(&|v: &f64| xf.tick(*v))
             .label_style((FONT, 13))
@@ -220,14 +256,23 @@ impl Chart {
             });
             let drawn = c.draw_series(bars)?;
             if series.len() > 1 {
-                drawn.label(s.name.clone()).legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], col.filled()));
+                drawn
+                    .label(s.name.clone())
+                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], col.filled()));
             }
             // the value at the end of each bar (after the interval, if any)
             let ivs = s.intervals.clone();
             let labels = s.values.iter().enumerate().map(|(k, v)| {
                 let y = n as f64 - 1.0 - k as f64 + 0.4 - 0.8 * (j as f64 + 0.5) / m;
-                let end = ivs.as_ref().and_then(|iv| iv.get(k)).map_or(*v, |iv| iv[1].max(*v));
-                Text::new(xf.show(*v), (end.max(0.0) + hi * 0.01, y), TextStyle::from((FONT, 12).into_font()).pos(Pos::new(HPos::Left, VPos::Center)))
+                let end = ivs
+                    .as_ref()
+                    .and_then(|iv| iv.get(k))
+                    .map_or(*v, |iv| iv[1].max(*v));
+                Text::new(
+                    xf.show(*v),
+                    (end.max(0.0) + hi * 0.01, y),
+                    TextStyle::from((FONT, 12).into_font()).pos(Pos::new(HPos::Left, VPos::Center)),
+                )
             });
             c.draw_series(labels)?;
             if let Some(iv) = &s.intervals {
@@ -236,64 +281,163 @@ impl Chart {
                     let h = 0.15 / m;
                     [
                         PathElement::new(vec![(iv[0], y), (iv[1], y)], RGBColor(40, 40, 40).stroke_width(1)),
-                        PathElement::new(vec![(iv[0], y - h), (iv[0], y + h)], RGBColor(40, 40, 40).stroke_width(1)),
-                        PathElement::new(vec![(iv[1], y - h), (iv[1], y + h)], RGBColor(40, 40, 40).stroke_width(1)),
+                        PathElement::new(
+                            vec![(iv[0], y - h), (iv[0], y + h)],
+                            RGBColor(40, 40, 40).stroke_width(1),
+                        ),
+                        PathElement::new(
+                            vec![(iv[1], y - h), (iv[1], y + h)],
+                            RGBColor(40, 40, 40).stroke_width(1),
+                        ),
                     ]
                 });
                 c.draw_series(bars)?;
             }
         }
         if series.len() > 1 {
-            c.configure_series_labels().position(SeriesLabelPosition::LowerRight).background_style(WHITE.mix(0.85)).border_style(BLACK).label_font((FONT, 13)).draw()?;
+            c.configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FONT, 13))
+                .draw()?;
         }
         Ok(())
     }
 
-    fn draw_histogram<DB: DrawingBackend>(&self, b: &mut ChartBuilder<DB>, edges: &[f64], counts: &[f64]) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-        let (x0, x1) = (edges.first().copied().unwrap_or(0.0), edges.last().copied().unwrap_or(1.0));
+    fn draw_histogram<DB: DrawingBackend>(
+        &self,
+        b: &mut ChartBuilder<DB>,
+        edges: &[f64],
+        counts: &[f64],
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let (x0, x1) = (
+            edges.first().copied().unwrap_or(0.0),
+            edges.last().copied().unwrap_or(1.0),
+        );
         let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
-        let top = counts.iter().copied().filter(|v| v.is_finite()).fold(0.0f64, f64::max).max(1.0);
+        let top = counts
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, f64::max)
+            .max(1.0);
         let (xf, yf) = (self.x.format, self.y.format);
-        let bins: Vec<(f64, f64, f64)> = edges.windows(2).zip(counts).map(|(w, c)| (w[0], w[1], *c)).collect();
+        let bins: Vec<(f64, f64, f64)> = edges
+            .windows(2)
+            .zip(counts)
+            .map(|(w, c)| (w[0], w[1], *c))
+            .collect();
         let col = colour(0);
         b.x_label_area_size(44).y_label_area_size(64);
         if self.y.log {
             let mut c = b.build_cartesian_2d(x0..x1, (0.5..top * 2.0).log_scale())?;
-            c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.tick(*v)).y_label_formatter(&|v| yf.tick(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
-            c.draw_series(bins.iter().filter(|b| b.2 > 0.0).map(|&(a, z, n)| Rectangle::new([(a, 0.5), (z, n)], col.filled())))?;
-            c.draw_series(bins.iter().filter(|b| b.2 > 0.0).map(|&(a, z, n)| Rectangle::new([(a, 0.5), (z, n)], WHITE.stroke_width(1))))?;
+            c.configure_mesh()
+                .x_desc(&self.x.label)
+                .y_desc(&self.y.label)
+                .x_label_formatter(&|v| xf.tick(*v))
+                .y_label_formatter(&|v| yf.tick(*v))
+                .label_style((FONT, 13))
+                .axis_desc_style((FONT, 15))
+                .draw()?;
+            c.draw_series(
+                bins.iter()
+                    .filter(|b| b.2 > 0.0)
+                    .map(|&(a, z, n)| Rectangle::new([(a, 0.5), (z, n)], col.filled())),
+            )?;
+            c.draw_series(
+                bins.iter()
+                    .filter(|b| b.2 > 0.0)
+                    .map(|&(a, z, n)| Rectangle::new([(a, 0.5), (z, n)], WHITE.stroke_width(1))),
+            )?;
         } else {
             let mut c = b.build_cartesian_2d(x0..x1, 0.0..top * 1.1)?;
-            c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.tick(*v)).y_label_formatter(&|v| yf.tick(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
-            c.draw_series(bins.iter().map(|&(a, z, n)| Rectangle::new([(a, 0.0), (z, n)], col.filled())))?;
-            c.draw_series(bins.iter().map(|&(a, z, n)| Rectangle::new([(a, 0.0), (z, n)], WHITE.stroke_width(1))))?;
+            c.configure_mesh()
+                .x_desc(&self.x.label)
+                .y_desc(&self.y.label)
+                .x_label_formatter(&|v| xf.tick(*v))
+                .y_label_formatter(&|v| yf.tick(*v))
+                .label_style((FONT, 13))
+                .axis_desc_style((FONT, 15))
+                .draw()?;
+            c.draw_series(
+                bins.iter()
+                    .map(|&(a, z, n)| Rectangle::new([(a, 0.0), (z, n)], col.filled())),
+            )?;
+            c.draw_series(
+                bins.iter()
+                    .map(|&(a, z, n)| Rectangle::new([(a, 0.0), (z, n)], WHITE.stroke_width(1))),
+            )?;
         }
         Ok(())
     }
 
-    fn draw_lines<DB: DrawingBackend>(&self, b: &mut ChartBuilder<DB>, lines: &[LineSeries]) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-        let pts = || lines.iter().flat_map(|l| l.points.iter().copied()).filter(|p| p.0.is_finite() && p.1.is_finite());
-        let (mut x0, mut x1) = pts().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| (a.0.min(p.0), a.1.max(p.0)));
-        let (mut y0, mut y1) = pts().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+    fn draw_lines<DB: DrawingBackend>(
+        &self,
+        b: &mut ChartBuilder<DB>,
+        lines: &[LineSeries],
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let pts = || {
+            lines
+                .iter()
+                .flat_map(|l| l.points.iter().copied())
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+        };
+        let (mut x0, mut x1) = pts().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+            (a.0.min(p.0), a.1.max(p.0))
+        });
+        let (mut y0, mut y1) = pts().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+            (a.0.min(p.1), a.1.max(p.1))
+        });
         if !(x0 < x1) {
-            (x0, x1) = if x0.is_finite() { (x0 - 0.5, x0 + 0.5) } else { (0.0, 1.0) };
+            (x0, x1) = if x0.is_finite() {
+                (x0 - 0.5, x0 + 0.5)
+            } else {
+                (0.0, 1.0)
+            };
         }
         if !(y0 < y1) {
-            (y0, y1) = if y0.is_finite() { (y0 - 0.5, y0 + 0.5) } else { (0.0, 1.0) };
+            (y0, y1) = if y0.is_finite() {
+                (y0 - 0.5, y0 + 0.5)
+            } else {
+                (0.0, 1.0)
+            };
         }
         let pad = (y1 - y0) * 0.05;
         let (y0, y1) = (if y0 >= 0.0 { (y0 - pad).max(0.0) } else { y0 - pad }, y1 + pad);
         let (xf, yf) = (self.x.format, self.y.format);
-        let mut c = b.x_label_area_size(44).y_label_area_size(72).build_cartesian_2d(x0..x1, y0..y1)?;
-        c.configure_mesh().x_desc(&self.x.label).y_desc(&self.y.label).x_label_formatter(&|v| xf.tick(*v)).y_label_formatter(&|v| yf.tick(*v)).label_style((FONT, 13)).axis_desc_style((FONT, 15)).draw()?;
+        let mut c = b
+            .x_label_area_size(44)
+            .y_label_area_size(72)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        c.configure_mesh()
+            .x_desc(&self.x.label)
+            .y_desc(&self.y.label)
+            .x_label_formatter(&|v| xf.tick(*v))
+            .y_label_formatter(&|v| yf.tick(*v))
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 15))
+            .draw()?;
         for (i, l) in lines.iter().enumerate() {
             let col = colour(i);
-            let p: Vec<(f64, f64)> = l.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            let p: Vec<(f64, f64)> = l
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
             c.draw_series(p.iter().map(|&q| Circle::new(q, 3, col.filled())))?;
-            c.draw_series(plotters::series::LineSeries::new(p, col.stroke_width(2)))?.label(l.name.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(3)));
+            c.draw_series(plotters::series::LineSeries::new(p, col.stroke_width(2)))?
+                .label(l.name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(3)));
         }
         if lines.len() > 1 {
-            c.configure_series_labels().position(SeriesLabelPosition::UpperRight).background_style(WHITE.mix(0.85)).border_style(BLACK).label_font((FONT, 13)).draw()?;
+            c.configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FONT, 13))
+                .draw()?;
         }
         Ok(())
     }
@@ -332,11 +476,22 @@ pub fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>> {
 
 /// Draw lines of text onto RGB pixels (a caption on a picture): from the top-left corner
 /// `(x, y)` px, `size` px high, black on the picture.
-pub fn caption(rgb: &mut [u8], (w, h): (u32, u32), (x, y): (i32, i32), size: u32, lines: &[String]) -> Result<()> {
+pub fn caption(
+    rgb: &mut [u8],
+    (w, h): (u32, u32),
+    (x, y): (i32, i32),
+    size: u32,
+    lines: &[String],
+) -> Result<()> {
     register_font();
     let root = BitMapBackend::with_buffer(rgb, (w, h)).into_drawing_area();
     for (i, l) in lines.iter().enumerate() {
-        root.draw_text(l, &(FONT, size).into_font().color(&BLACK), (x, y + i as i32 * (size as i32 + 3))).map_err(|e| anyhow!("drawing a caption: {e:?}"))?;
+        root.draw_text(
+            l,
+            &(FONT, size).into_font().color(&BLACK),
+            (x, y + i as i32 * (size as i32 + 3)),
+        )
+        .map_err(|e| anyhow!("drawing a caption: {e:?}"))?;
     }
     root.present().map_err(|e| anyhow!("drawing a caption: {e:?}"))?;
     Ok(())
@@ -348,7 +503,10 @@ mod tests {
 
     fn texts(svg: &str) -> Vec<String> {
         // the content of every <text …>…</text> element
-        svg.split("<text").skip(1).filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim().to_string())).collect()
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim().to_string()))
+            .collect()
     }
 
     #[test]
@@ -360,37 +518,82 @@ mod tests {
             data: Data::Bars {
                 categories: vec!["mug".into(), "bottle".into(), "pan".into()],
                 series: vec![
-                    BarSeries { name: "dlr_hit2".into(), values: vec![0.5, 0.25, 0.75], intervals: Some(vec![[0.4, 0.6], [0.1, 0.4], [0.6, 0.85]]) },
-                    BarSeries { name: "leap".into(), values: vec![0.3, 0.2, 0.1], intervals: None },
+                    BarSeries {
+                        name: "dlr_hit2".into(),
+                        values: vec![0.5, 0.25, 0.75],
+                        intervals: Some(vec![[0.4, 0.6], [0.1, 0.4], [0.6, 0.85]]),
+                    },
+                    BarSeries {
+                        name: "leap".into(),
+                        values: vec![0.3, 0.2, 0.1],
+                        intervals: None,
+                    },
                 ],
             },
         };
         let t = texts(&bars.svg((640, 360)).expect("svg"));
-        for want in ["Yield per category", "valid fraction", "category", "mug", "bottle", "pan", "dlr_hit2", "leap", "0.50", "0.75", "0.10"] {
-            assert!(t.iter().any(|s| s == want), "bar chart lacks text {want:?}: {t:?}");
+        for want in [
+            "Yield per category",
+            "valid fraction",
+            "category",
+            "mug",
+            "bottle",
+            "pan",
+            "dlr_hit2",
+            "leap",
+            "0.50",
+            "0.75",
+            "0.10",
+        ] {
+            assert!(
+                t.iter().any(|s| s == want),
+                "bar chart lacks text {want:?}: {t:?}"
+            );
         }
         let hist = Chart {
             title: "Q2 penetration".into(),
             x: Axis::new("penetration (mm)", Format::Decimals(1)),
             y: Axis::new("scene grasps", Format::Count).log(),
-            data: Data::Histogram { edges: (0..=10).map(|i| i as f64 * 2.0).collect(), counts: vec![5000.0, 300.0, 20.0, 2.0, 0.0, 1.0, 0.0, 0.0, 0.0, 7.0] },
+            data: Data::Histogram {
+                edges: (0..=10).map(|i| i as f64 * 2.0).collect(),
+                counts: vec![5000.0, 300.0, 20.0, 2.0, 0.0, 1.0, 0.0, 0.0, 0.0, 7.0],
+            },
         };
         let t = texts(&hist.svg((640, 360)).expect("svg"));
-        for want in ["Q2 penetration", "penetration (mm)", "scene grasps", "1000", "10", "4.0"] {
-            assert!(t.iter().any(|s| s == want), "histogram lacks text {want:?}: {t:?}");
+        for want in [
+            "Q2 penetration",
+            "penetration (mm)",
+            "scene grasps",
+            "1000",
+            "10",
+            "4.0",
+        ] {
+            assert!(
+                t.iter().any(|s| s == want),
+                "histogram lacks text {want:?}: {t:?}"
+            );
         }
         let lines = Chart {
             title: "Loss".into(),
             x: Axis::new("epoch", Format::Count),
             y: Axis::new("loss (nats)", Format::Decimals(2)),
             data: Data::Lines(vec![
-                LineSeries { name: "train".into(), points: (0..5).map(|i| (i as f64, 1.0 / (1.0 + i as f64))).collect() },
-                LineSeries { name: "validation".into(), points: (0..5).map(|i| (i as f64, 1.2 / (1.0 + i as f64))).collect() },
+                LineSeries {
+                    name: "train".into(),
+                    points: (0..5).map(|i| (i as f64, 1.0 / (1.0 + i as f64))).collect(),
+                },
+                LineSeries {
+                    name: "validation".into(),
+                    points: (0..5).map(|i| (i as f64, 1.2 / (1.0 + i as f64))).collect(),
+                },
             ]),
         };
         let t = texts(&lines.svg((640, 360)).expect("svg"));
         for want in ["Loss", "epoch", "loss (nats)", "train", "validation", "0", "4"] {
-            assert!(t.iter().any(|s| s == want), "line chart lacks text {want:?}: {t:?}");
+            assert!(
+                t.iter().any(|s| s == want),
+                "line chart lacks text {want:?}: {t:?}"
+            );
         }
         // the PNG of the same chart has dark text pixels in its title band
         let png = lines.png((640, 360)).expect("png");
@@ -398,7 +601,13 @@ mod tests {
         let mut r = dec.read_info().expect("png header");
         let mut buf = vec![0u8; r.output_buffer_size().expect("size")];
         r.next_frame(&mut buf).expect("png data");
-        let dark = buf[..640 * 3 * 40].chunks(3).filter(|p| p[0] < 100 && p[1] < 100 && p[2] < 100).count();
-        assert!(dark > 50, "no title drawn into the PNG ({dark} dark pixels in the top 40 rows)");
+        let dark = buf[..640 * 3 * 40]
+            .chunks(3)
+            .filter(|p| p[0] < 100 && p[1] < 100 && p[2] < 100)
+            .count();
+        assert!(
+            dark > 50,
+            "no title drawn into the PNG ({dark} dark pixels in the top 40 rows)"
+        );
     }
 }

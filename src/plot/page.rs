@@ -51,7 +51,10 @@ pub enum Block {
 
 /// A table block from fixed-width rows.
 pub fn table<const N: usize>(headers: [&str; N], rows: Vec<[String; N]>) -> Block {
-    Block::Table(Table { headers: headers.iter().map(|h| h.to_string()).collect(), rows: rows.into_iter().map(|r| r.to_vec()).collect() })
+    Block::Table(Table {
+        headers: headers.iter().map(|h| h.to_string()).collect(),
+        rows: rows.into_iter().map(|r| r.to_vec()).collect(),
+    })
 }
 
 /// A page: its title and blocks.
@@ -71,7 +74,8 @@ impl Page {
         for b in &self.blocks {
             if let Block::Figure { file, chart } = b {
                 let p = dir.join(file);
-                std::fs::write(&p, chart.png((900, chart_height(chart)))?).with_context(|| format!("writing {}", p.display()))?;
+                std::fs::write(&p, chart.png((900, chart_height(chart)))?)
+                    .with_context(|| format!("writing {}", p.display()))?;
             }
         }
         let md = dir.join("report.md");
@@ -95,7 +99,13 @@ impl Page {
                     let _ = writeln!(h, "<h2>{}</h2>", esc(t));
                 }
                 Block::Text(t) => {
-                    let _ = writeln!(h, "<p>{}</p>", esc(t).replace("&lt;code&gt;", "<code>").replace("&lt;/code&gt;", "</code>"));
+                    let _ = writeln!(
+                        h,
+                        "<p>{}</p>",
+                        esc(t)
+                            .replace("&lt;code&gt;", "<code>")
+                            .replace("&lt;/code&gt;", "</code>")
+                    );
                 }
                 Block::Table(t) => {
                     h.push_str("<table><thead><tr>");
@@ -113,7 +123,12 @@ impl Page {
                     h.push_str("</tbody></table>\n");
                 }
                 Block::Figure { file, chart } => {
-                    let _ = writeln!(h, "<figure><img src=\"{}\" alt=\"{}\"></figure>", esc(file), esc(&chart.title));
+                    let _ = writeln!(
+                        h,
+                        "<figure><img src=\"{}\" alt=\"{}\"></figure>",
+                        esc(file),
+                        esc(&chart.title)
+                    );
                 }
                 Block::Pre(t) => {
                     let _ = writeln!(h, "<pre>{}</pre>", esc(t));
@@ -121,7 +136,13 @@ impl Page {
                 Block::Gallery(ps) => {
                     h.push_str("<div class=\"gallery\">\n");
                     for p in ps {
-                        let _ = writeln!(h, "<figure><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>", esc(&p.file), esc(&p.caption), esc(&p.caption));
+                        let _ = writeln!(
+                            h,
+                            "<figure><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
+                            esc(&p.file),
+                            esc(&p.caption),
+                            esc(&p.caption)
+                        );
                     }
                     h.push_str("</div>\n");
                 }
@@ -144,10 +165,18 @@ impl Page {
                     let _ = writeln!(md, "{}\n", t.replace("<code>", "`").replace("</code>", "`"));
                 }
                 Block::Table(t) => {
-                    let _ = writeln!(md, "| {} |", t.headers.iter().map(|c| cell(c)).collect::<Vec<_>>().join(" | "));
+                    let _ = writeln!(
+                        md,
+                        "| {} |",
+                        t.headers.iter().map(|c| cell(c)).collect::<Vec<_>>().join(" | ")
+                    );
                     let _ = writeln!(md, "|{}", "---|".repeat(t.headers.len()));
                     for r in &t.rows {
-                        let _ = writeln!(md, "| {} |", r.iter().map(|c| cell(c)).collect::<Vec<_>>().join(" | "));
+                        let _ = writeln!(
+                            md,
+                            "| {} |",
+                            r.iter().map(|c| cell(c)).collect::<Vec<_>>().join(" | ")
+                        );
                     }
                     md.push('\n');
                 }
@@ -171,11 +200,16 @@ impl Page {
 /// Taller bar charts for many categories.
 fn chart_height(c: &Chart) -> u32 {
     match &c.data {
-        Data::Bars { categories, series } => (120 + categories.len() * series.len().max(1) * 22).clamp(300, 900) as u32,
+        Data::Bars { categories, series } => {
+            (120 + categories.len() * series.len().max(1) * 22).clamp(300, 900) as u32
+        }
         _ => 420,
     }
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }

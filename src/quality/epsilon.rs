@@ -9,8 +9,8 @@
 //! The hull comes from our D-dimensional beneath–beyond hull ([`crate::quality::hull`]); the
 //! reference cases `../shared/refdata/epsilon_cases.json` were made with scipy's Qhull.
 
-use crate::math::{P3, V3};
 use crate::math::Portable as _;
+use crate::math::{P3, V3};
 
 /// Settings of the epsilon metric.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -25,7 +25,11 @@ pub struct EpsilonSettings {
 
 impl Default for EpsilonSettings {
     fn default() -> Self {
-        Self { mu: 0.5, edges: 8, torque_scale_m: None }
+        Self {
+            mu: 0.5,
+            edges: 8,
+            torque_scale_m: None,
+        }
     }
 }
 
@@ -38,7 +42,15 @@ pub fn tangents(n: &V3) -> (V3, V3) {
 
 /// The contact wrenches `[f; (p − c) × f / ρ]` of point contacts with linearised friction cones.
 /// `tangents` gives `(t1, t2)` per contact (use [`tangents`] when free to choose).
-pub fn contact_wrenches(points: &[P3], normals: &[V3], tangent_pairs: &[(V3, V3)], center: &P3, mu: f64, edges: usize, torque_scale_m: f64) -> Vec<[f64; 6]> {
+pub fn contact_wrenches(
+    points: &[P3],
+    normals: &[V3],
+    tangent_pairs: &[(V3, V3)],
+    center: &P3,
+    mu: f64,
+    edges: usize,
+    torque_scale_m: f64,
+) -> Vec<[f64; 6]> {
     let mut out = Vec::with_capacity(points.len() * edges);
     for ((p, n), (t1, t2)) in points.iter().zip(normals).zip(tangent_pairs) {
         let r = p - center;
@@ -55,17 +67,33 @@ pub fn contact_wrenches(points: &[P3], normals: &[V3], tangent_pairs: &[(V3, V3)
 /// ε of a set of 6-D wrenches: the smallest distance from the origin to a facet of their convex
 /// hull if the origin is strictly inside, else 0 (also 0 when the hull is not full-dimensional).
 pub fn epsilon_from_wrenches(wrenches: &[[f64; 6]]) -> f64 {
-    let Some(facets) = crate::quality::hull::hull_facets(wrenches) else { return 0.0 };
+    let Some(facets) = crate::quality::hull::hull_facets(wrenches) else {
+        return 0.0;
+    };
     // the origin is strictly inside iff every offset is negative; ε is the nearest facet
     let eps = facets.iter().map(|f| -f.offset).fold(f64::INFINITY, f64::min);
     if eps.is_finite() && eps > 1e-12 { eps } else { 0.0 }
 }
 
 /// ε for contacts on an object with centre `center` and radius (torque scale default).
-pub fn epsilon(points: &[P3], normals: &[V3], center: &P3, object_radius_m: f64, settings: &EpsilonSettings) -> f64 {
+pub fn epsilon(
+    points: &[P3],
+    normals: &[V3],
+    center: &P3,
+    object_radius_m: f64,
+    settings: &EpsilonSettings,
+) -> f64 {
     let t: Vec<(V3, V3)> = normals.iter().map(tangents).collect();
     let rho = settings.torque_scale_m.unwrap_or(object_radius_m);
-    epsilon_from_wrenches(&contact_wrenches(points, normals, &t, center, settings.mu, settings.edges, rho))
+    epsilon_from_wrenches(&contact_wrenches(
+        points,
+        normals,
+        &t,
+        center,
+        settings.mu,
+        settings.edges,
+        rho,
+    ))
 }
 
 #[cfg(test)]
@@ -77,7 +105,10 @@ mod tests {
         // two opposite point contacts cannot resist torsion about their axis: ε = 0
         let p = [P3::new(0.05, 0.0, 0.0), P3::new(-0.05, 0.0, 0.0)];
         let n = [V3::x(), -V3::x()];
-        assert_eq!(epsilon(&p, &n, &P3::origin(), 0.05, &EpsilonSettings::default()), 0.0);
+        assert_eq!(
+            epsilon(&p, &n, &P3::origin(), 0.05, &EpsilonSettings::default()),
+            0.0
+        );
         // contacts at the centres of all six faces of a cube, off-centre to resist torsion
         let mut pts = Vec::new();
         let mut nrm = Vec::new();

@@ -39,9 +39,9 @@ use rapier3d_f64::glamx::DMat3;
 use rapier3d_f64::parry::shape::SharedShape;
 use rapier3d_f64::prelude as rp;
 
-use crate::hand::{parry_shape, HandModel, JointKind, SelfCollision};
-use crate::math::{pose_lerp, to_glam, to_parry_pose, Pose, UnitQuaternion, V3};
-use crate::quality::sim_trial::{copy_world, rotation_angle, Q1Result, Q1Settings, DIRECTIONS};
+use crate::hand::{HandModel, JointKind, SelfCollision, parry_shape};
+use crate::math::{Pose, UnitQuaternion, V3, pose_lerp, to_glam, to_parry_pose};
+use crate::quality::sim_trial::{DIRECTIONS, Q1Result, Q1Settings, copy_world, rotation_angle};
 
 /// One grasp as a robot executes it: pregrasp, grasp, squeeze. Poses are `object_from_wrist`
 /// (m); joints are the actuated joints (rad or m).
@@ -78,16 +78,25 @@ pub struct ExecutionModel {
 
 /// Collision groups: the hand's links meet the object, not each other.
 fn hand_groups() -> rp::InteractionGroups {
-    rp::InteractionGroups::new(rp::Group::GROUP_1, rp::Group::GROUP_2, rp::InteractionTestMode::And)
+    rp::InteractionGroups::new(
+        rp::Group::GROUP_1,
+        rp::Group::GROUP_2,
+        rp::InteractionTestMode::And,
+    )
 }
 
 fn object_groups() -> rp::InteractionGroups {
-    rp::InteractionGroups::new(rp::Group::GROUP_2, rp::Group::GROUP_1, rp::InteractionTestMode::And)
+    rp::InteractionGroups::new(
+        rp::Group::GROUP_2,
+        rp::Group::GROUP_1,
+        rp::InteractionTestMode::And,
+    )
 }
 
 /// A rotation taking the x axis to `axis`.
 fn x_to(axis: &V3) -> UnitQuaternion<f64> {
-    UnitQuaternion::rotation_between(&V3::x(), axis).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&V3::z_axis(), std::f64::consts::PI))
+    UnitQuaternion::rotation_between(&V3::x(), axis)
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&V3::z_axis(), std::f64::consts::PI))
 }
 
 impl ExecutionModel {
@@ -100,20 +109,44 @@ impl ExecutionModel {
             .links
             .iter()
             .map(|l| {
-                let shapes: Vec<(rp::Pose, SharedShape)> = l.colliders.iter().filter_map(|c| parry_shape(c).map(|(p, sh)| (to_parry_pose(&p), sh))).collect();
-                let mass_kg = if l.mass_kg > 0.0 { l.mass_kg } else { e.default_link_mass_kg };
+                let shapes: Vec<(rp::Pose, SharedShape)> = l
+                    .colliders
+                    .iter()
+                    .filter_map(|c| parry_shape(c).map(|(p, sh)| (to_parry_pose(&p), sh)))
+                    .collect();
+                let mass_kg = if l.mass_kg > 0.0 {
+                    l.mass_kg
+                } else {
+                    e.default_link_mass_kg
+                };
                 let i = &l.inertia_kg_m2;
                 let mass = if l.mass_kg > 0.0 && i.trace() > 0.0 {
-                    let m = DMat3::from_cols_array(&[i[(0, 0)], i[(1, 0)], i[(2, 0)], i[(0, 1)], i[(1, 1)], i[(2, 1)], i[(0, 2)], i[(1, 2)], i[(2, 2)]]);
+                    let m = DMat3::from_cols_array(&[
+                        i[(0, 0)],
+                        i[(1, 0)],
+                        i[(2, 0)],
+                        i[(0, 1)],
+                        i[(1, 1)],
+                        i[(2, 1)],
+                        i[(0, 2)],
+                        i[(1, 2)],
+                        i[(2, 2)],
+                    ]);
                     rp::MassProperties::with_inertia_matrix(to_glam(&l.com_link), mass_kg, m)
                 } else {
                     // no inertia in the URDF: the colliders' shape at the link's mass, or a
                     // 1 cm ball where the link has no collider
                     let vol: f64 = shapes.iter().map(|(_, sh)| sh.mass_properties(1.0).mass()).sum();
                     if vol > 0.0 {
-                        shapes.iter().map(|(p, sh)| sh.mass_properties(mass_kg / vol).transform_by(p)).fold(rp::MassProperties::default(), |a, b| a + b)
+                        shapes
+                            .iter()
+                            .map(|(p, sh)| sh.mass_properties(mass_kg / vol).transform_by(p))
+                            .fold(rp::MassProperties::default(), |a, b| a + b)
                     } else {
-                        rp::MassProperties::from_ball(mass_kg / (4.0 / 3.0 * std::f64::consts::PI * 1e-6), 0.01)
+                        rp::MassProperties::from_ball(
+                            mass_kg / (4.0 / 3.0 * std::f64::consts::PI * 1e-6),
+                            0.01,
+                        )
                     }
                 };
                 LinkBody { shapes, mass }
@@ -125,20 +158,37 @@ impl ExecutionModel {
             .iter()
             .map(|j| {
                 let master = j.drive.map(|(a, _, _)| &hand.tree.joints[hand.tree.actuated[a]]);
-                j.effort.or(master.and_then(|m| m.effort)).unwrap_or(hand.default_effort.unwrap_or(e.default_effort))
+                j.effort
+                    .or(master.and_then(|m| m.effort))
+                    .unwrap_or(hand.default_effort.unwrap_or(e.default_effort))
             })
             .collect();
-        Self { links, self_collision: SelfCollision::new(hand), effort }
+        Self {
+            links,
+            self_collision: SelfCollision::new(hand),
+            effort,
+        }
     }
 
     /// Deepest penetration of the hand's shapes into the object (m, 0 when apart) at a wrist pose
     /// and link poses `wrist_from_link`.
-    pub(crate) fn object_penetration_m(&self, object_shape: &SharedShape, object_from_wrist: &Pose, fk: &[Pose]) -> f64 {
+    pub(crate) fn object_penetration_m(
+        &self,
+        object_shape: &SharedShape,
+        object_from_wrist: &Pose,
+        fk: &[Pose],
+    ) -> f64 {
         let mut deepest = 0.0f64;
         for (lb, wl) in self.links.iter().zip(fk) {
             let link_pose = to_parry_pose(&(object_from_wrist * wl));
             for (p, sh) in &lb.shapes {
-                if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&rp::Pose::IDENTITY, object_shape.as_ref(), &(link_pose * *p), sh.as_ref(), 0.0) {
+                if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(
+                    &rp::Pose::IDENTITY,
+                    object_shape.as_ref(),
+                    &(link_pose * *p),
+                    sh.as_ref(),
+                    0.0,
+                ) {
                     deepest = deepest.max(-c.dist);
                 }
             }
@@ -178,14 +228,32 @@ fn object_motion(world: &rp::PhysicsWorld, object: rp::RigidBodyHandle) -> (f64,
 }
 
 /// The executed Q1 of one grasp (see the module's protocol).
-pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::MassProperties, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp) -> Q1Result {
+pub(crate) fn executed_q1(
+    model: &ExecutionModel,
+    object_shape: &SharedShape,
+    object_mass: &rp::MassProperties,
+    hand: &HandModel,
+    s: &Q1Settings,
+    g: &ExecutedGrasp,
+) -> Q1Result {
     let e = &s.execution;
     // DexGraspBench's rejection (at its own 1 cm, or ours): a pregrasp that already penetrates
     // the object or the hand itself by more than max_pregrasp_penetration_m is not executed (all
     // six trials fail)
     let fk_pre = hand.forward(g.pregrasp_q);
-    if model.object_penetration_m(object_shape, g.pregrasp_object_from_wrist, &fk_pre) > e.max_pregrasp_penetration_m || model.self_collision.deepest_overlap_m(&fk_pre) > e.max_pregrasp_penetration_m {
-        return Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [f64::NAN; 6], rotation_rad: [f64::NAN; 6], execution_displacement_m: 0.0, execution_rotation_rad: 0.0, trials_run: 0 };
+    if model.object_penetration_m(object_shape, g.pregrasp_object_from_wrist, &fk_pre)
+        > e.max_pregrasp_penetration_m
+        || model.self_collision.deepest_overlap_m(&fk_pre) > e.max_pregrasp_penetration_m
+    {
+        return Q1Result {
+            q1: 0.0,
+            passed: [false; 6],
+            displacement_m: [f64::NAN; 6],
+            rotation_rad: [f64::NAN; 6],
+            execution_displacement_m: 0.0,
+            execution_rotation_rad: 0.0,
+            trials_run: 0,
+        };
     }
     let mut w = build(model, object_shape, object_mass, hand, s, g);
     let (mut max_d, mut max_r) = (0.0f64, 0.0f64);
@@ -199,8 +267,20 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
     // a trial that does not run keeps NaN; with a failed execution (moved too far, or diverged),
     // every trial reads its motion
     let failed_execution = !ran || too_far(max_d, max_r);
-    let unrun = if failed_execution { (max_d, max_r) } else { (f64::NAN, f64::NAN) };
-    let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [unrun.0; 6], rotation_rad: [unrun.1; 6], execution_displacement_m: max_d, execution_rotation_rad: max_r, trials_run: 0 };
+    let unrun = if failed_execution {
+        (max_d, max_r)
+    } else {
+        (f64::NAN, f64::NAN)
+    };
+    let mut r = Q1Result {
+        q1: 0.0,
+        passed: [false; 6],
+        displacement_m: [unrun.0; 6],
+        rotation_rad: [unrun.1; 6],
+        execution_displacement_m: max_d,
+        execution_rotation_rad: max_r,
+        trials_run: 0,
+    };
     if failed_execution {
         return r;
     }
@@ -236,7 +316,9 @@ pub(crate) fn executed_q1(model: &ExecutionModel, object_shape: &SharedShape, ob
                 let moved = (now.translation - window_start.translation).length();
                 let turned = rotation_angle(&(window_start.rotation.inverse() * now.rotation));
                 let windows_left = (n_tr - step) as f64 / window as f64;
-                if moved <= e.rest_tolerance_m && !too_far(td + moved * windows_left, trr + turned * windows_left) {
+                if moved <= e.rest_tolerance_m
+                    && !too_far(td + moved * windows_left, trr + turned * windows_left)
+                {
                     break;
                 }
                 window_start = now;
@@ -271,7 +353,10 @@ pub(crate) const DIVERGED_TURN_RAD_S: f64 = 1.0e4;
 pub(crate) fn world_is_sane(world: &rp::PhysicsWorld) -> bool {
     world.bodies.iter().all(|(_, b)| {
         let p = b.position();
-        p.translation.is_finite() && p.rotation.is_finite() && b.linvel().length() < DIVERGED_SPEED_M_S && b.angvel().length() < DIVERGED_TURN_RAD_S
+        p.translation.is_finite()
+            && p.rotation.is_finite()
+            && b.linvel().length() < DIVERGED_SPEED_M_S
+            && b.angvel().length() < DIVERGED_TURN_RAD_S
     })
 }
 
@@ -281,19 +366,32 @@ pub(crate) fn world_is_sane(world: &rp::PhysicsWorld) -> bool {
 /// joint targets step `q` → `squeeze_q`, the wrist still. `after_step` runs after every step and
 /// stops the execution by returning false. Returns whether it ran to the end (false also when the
 /// simulation diverged, [`world_is_sane`]).
-pub(crate) fn drive_execution(world: &mut rp::PhysicsWorld, h: &HandInWorld, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp, mut after_step: impl FnMut(&rp::PhysicsWorld) -> bool) -> bool {
+pub(crate) fn drive_execution(
+    world: &mut rp::PhysicsWorld,
+    h: &HandInWorld,
+    hand: &HandModel,
+    s: &Q1Settings,
+    g: &ExecutedGrasp,
+    mut after_step: impl FnMut(&rp::PhysicsWorld) -> bool,
+) -> bool {
     let e = &s.execution;
     let full = |q: &[f64]| hand.tree.full_positions(q);
     let (q_pre, q_grasp, q_squeeze) = (full(g.pregrasp_q), full(g.q), full(g.squeeze_q));
     let n = e.targets_per_phase.max(1);
     let k = e.steps_per_target.max(1);
-    for (phase, (from, to)) in [(&q_pre, &q_grasp), (&q_grasp, &q_squeeze)].into_iter().enumerate() {
+    for (phase, (from, to)) in [(&q_pre, &q_grasp), (&q_grasp, &q_squeeze)]
+        .into_iter()
+        .enumerate()
+    {
         for t in 0..n {
             set_targets(world, h, s, from, to, (t + 1) as f64 / n as f64);
             for step in 0..k {
                 if phase == 0 {
                     let b = (t * k + step + 1) as f64 / (n * k) as f64;
-                    h.move_wrist(world, &pose_lerp(g.pregrasp_object_from_wrist, g.object_from_wrist, b));
+                    h.move_wrist(
+                        world,
+                        &pose_lerp(g.pregrasp_object_from_wrist, g.object_from_wrist, b),
+                    );
                 }
                 world.step();
                 if !world_is_sane(world) || !after_step(world) {
@@ -306,7 +404,14 @@ pub(crate) fn drive_execution(world: &mut rp::PhysicsWorld, h: &HandInWorld, han
 }
 
 /// Motor targets at fraction `a` of the way `from` → `to` (full joint positions).
-pub(crate) fn set_targets(world: &mut rp::PhysicsWorld, h: &HandInWorld, s: &Q1Settings, from: &[f64], to: &[f64], a: f64) {
+pub(crate) fn set_targets(
+    world: &mut rp::PhysicsWorld,
+    h: &HandInWorld,
+    s: &Q1Settings,
+    from: &[f64],
+    to: &[f64],
+    a: f64,
+) {
     let e = &s.execution;
     for &(j, jh, zero, axis) in &h.motors {
         let target = from[j] + (to[j] - from[j]) * a - zero;
@@ -314,7 +419,9 @@ pub(crate) fn set_targets(world: &mut rp::PhysicsWorld, h: &HandInWorld, s: &Q1S
         if let Some((mb, link)) = world.multibody_joints.get_mut(jh)
             && let Some(l) = mb.link_mut(link)
         {
-            l.joint.data.set_motor_position(axis, target, stiffness, e.motor_damping);
+            l.joint
+                .data
+                .set_motor_position(axis, target, stiffness, e.motor_damping);
         }
     }
 }
@@ -342,19 +449,51 @@ pub(crate) fn execution_world(s: &Q1Settings) -> rp::PhysicsWorld {
 
 /// The world at the pregrasp: object at the origin, hand multibody at the pregrasp pose with its
 /// joints at `pregrasp_q` (each joint's rapier zero is its pregrasp position).
-fn build(model: &ExecutionModel, object_shape: &SharedShape, object_mass: &rp::MassProperties, hand: &HandModel, s: &Q1Settings, g: &ExecutedGrasp) -> World {
+fn build(
+    model: &ExecutionModel,
+    object_shape: &SharedShape,
+    object_mass: &rp::MassProperties,
+    hand: &HandModel,
+    s: &Q1Settings,
+    g: &ExecutedGrasp,
+) -> World {
     let mut world = execution_world(s);
     let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
-    world.insert_collider(rp::ColliderBuilder::new(object_shape.clone()).mass_properties(*object_mass).friction(s.friction).collision_groups(object_groups()), Some(object));
-    let h = model.insert_hand(&mut world, hand, s, g.pregrasp_object_from_wrist, g.pregrasp_q, hand_groups());
-    World { world, object, hand: h }
+    world.insert_collider(
+        rp::ColliderBuilder::new(object_shape.clone())
+            .mass_properties(*object_mass)
+            .friction(s.friction)
+            .collision_groups(object_groups()),
+        Some(object),
+    );
+    let h = model.insert_hand(
+        &mut world,
+        hand,
+        s,
+        g.pregrasp_object_from_wrist,
+        g.pregrasp_q,
+        hand_groups(),
+    );
+    World {
+        world,
+        object,
+        hand: h,
+    }
 }
 
 impl ExecutionModel {
     /// Insert the hand into `world`: its multibody at `world_from_wrist` with the actuated
     /// joints at `q` (each joint's rapier zero is its position there), its colliders in
     /// `groups`, its root welded to a new kinematic mocap body.
-    pub(crate) fn insert_hand(&self, world: &mut rp::PhysicsWorld, hand: &HandModel, s: &Q1Settings, world_from_wrist: &Pose, q: &[f64], groups: rp::InteractionGroups) -> HandInWorld {
+    pub(crate) fn insert_hand(
+        &self,
+        world: &mut rp::PhysicsWorld,
+        hand: &HandModel,
+        s: &Q1Settings,
+        world_from_wrist: &Pose,
+        q: &[f64],
+        groups: rp::InteractionGroups,
+    ) -> HandInWorld {
         let e = &s.execution;
         let q_pre = hand.tree.full_positions(q);
         let fk = hand.forward(q);
@@ -367,7 +506,14 @@ impl ExecutionModel {
                 let builder = rp::RigidBodyBuilder::dynamic().additional_mass_properties(lb.mass);
                 let b = world.insert_body(builder.pose(pose).can_sleep(false));
                 for (p, sh) in &lb.shapes {
-                    world.insert_collider(rp::ColliderBuilder::new(sh.clone()).position(*p).density(0.0).friction(s.friction).collision_groups(groups), Some(b));
+                    world.insert_collider(
+                        rp::ColliderBuilder::new(sh.clone())
+                            .position(*p)
+                            .density(0.0)
+                            .friction(s.friction)
+                            .collision_groups(groups),
+                        Some(b),
+                    );
                 }
                 b
             })
@@ -378,20 +524,36 @@ impl ExecutionModel {
             let to_axis = x_to(&j.axis);
             let (mask, axis, motion) = match j.kind {
                 JointKind::Fixed => (rp::JointAxesMask::LOCKED_FIXED_AXES, None, Pose::identity()),
-                JointKind::Prismatic => (rp::JointAxesMask::LOCKED_PRISMATIC_AXES, Some(rp::JointAxis::LinX), Pose::from_parts((j.axis.into_inner() * zero).into(), UnitQuaternion::identity())),
-                JointKind::Revolute | JointKind::Continuous => (rp::JointAxesMask::LOCKED_REVOLUTE_AXES, Some(rp::JointAxis::AngX), Pose::from_parts(Default::default(), UnitQuaternion::from_axis_angle(&j.axis, zero))),
+                JointKind::Prismatic => (
+                    rp::JointAxesMask::LOCKED_PRISMATIC_AXES,
+                    Some(rp::JointAxis::LinX),
+                    Pose::from_parts((j.axis.into_inner() * zero).into(), UnitQuaternion::identity()),
+                ),
+                JointKind::Revolute | JointKind::Continuous => (
+                    rp::JointAxesMask::LOCKED_REVOLUTE_AXES,
+                    Some(rp::JointAxis::AngX),
+                    Pose::from_parts(Default::default(), UnitQuaternion::from_axis_angle(&j.axis, zero)),
+                ),
             };
             let frame2 = Pose::from_parts(Default::default(), to_axis);
             let frame1 = j.parent_from_joint * motion * frame2;
-            let mut b = rp::GenericJointBuilder::new(mask).local_frame1(to_parry_pose(&frame1)).local_frame2(to_parry_pose(&frame2)).contacts_enabled(false);
+            let mut b = rp::GenericJointBuilder::new(mask)
+                .local_frame1(to_parry_pose(&frame1))
+                .local_frame2(to_parry_pose(&frame2))
+                .contacts_enabled(false);
             if let Some(ax) = axis {
                 if j.kind != JointKind::Continuous {
                     b = b.limits(ax, [j.lower - zero, j.upper - zero]);
                 }
                 let stiffness = e.stiffness(ax == rp::JointAxis::LinX);
-                b = b.motor_model(ax, rp::MotorModel::ForceBased).motor_position(ax, 0.0, stiffness, e.motor_damping).motor_max_force(ax, self.effort[ji]);
+                b = b
+                    .motor_model(ax, rp::MotorModel::ForceBased)
+                    .motor_position(ax, 0.0, stiffness, e.motor_damping)
+                    .motor_max_force(ax, self.effort[ji]);
             }
-            let h = world.insert_multibody_joint(bodies[j.parent], bodies[j.child], b).expect("a URDF tree has no cycles");
+            let h = world
+                .insert_multibody_joint(bodies[j.parent], bodies[j.child], b)
+                .expect("a URDF tree has no cycles");
             if let Some(ax) = axis {
                 motors.push((ji, h, zero, ax));
             }
@@ -400,15 +562,31 @@ impl ExecutionModel {
         // moves, as DexGraspBench welds it to a mocap body: a kinematic body has the velocity of its
         // motion, so the hand pushes what it meets, and a multibody root would not keep a kinematic
         // target (it reads its root's pose at the start of each step)
-        let mocap = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(to_parry_pose(world_from_wrist)));
-        world.insert_impulse_joint(mocap, bodies[0], rp::FixedJointBuilder::new().contacts_enabled(false));
+        let mocap = world.insert_body(
+            rp::RigidBodyBuilder::kinematic_position_based().pose(to_parry_pose(world_from_wrist)),
+        );
+        world.insert_impulse_joint(
+            mocap,
+            bodies[0],
+            rp::FixedJointBuilder::new().contacts_enabled(false),
+        );
         // the per-DoF armature and damping apply to the joints, not to the free root's six DoFs
         // (the multibody is that of any link: the last one's; none for a hand without joints)
-        let root = bodies.last().and_then(|b| world.multibody_joints.rigid_body_link(*b)).map(|l| l.multibody);
+        let root = bodies
+            .last()
+            .and_then(|b| world.multibody_joints.rigid_body_link(*b))
+            .map(|l| l.multibody);
         if let Some(mi) = root {
             let mb = world.multibody_joints.get_multibody_mut(mi).expect("multibody");
             mb.forward_kinematics(&world.bodies, true);
-            let root_dofs = mb.root().joint().data.locked_axes.complement().bits().count_ones() as usize;
+            let root_dofs = mb
+                .root()
+                .joint()
+                .data
+                .locked_axes
+                .complement()
+                .bits()
+                .count_ones() as usize;
             mb.armature_mut().fill(e.armature_kg_m2);
             mb.damping_mut().fill(e.joint_damping);
             for k in 0..root_dofs.min(mb.ndofs()) {

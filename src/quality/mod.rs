@@ -5,6 +5,6 @@ pub mod executed;
 pub mod hull;
 pub mod sim_trial;
 
-pub use epsilon::{epsilon, EpsilonSettings};
+pub use epsilon::{EpsilonSettings, epsilon};
 pub use executed::{ExecutedGrasp, ExecutionModel};
-pub use sim_trial::{q1, ExecutionSettings, Q1Model, Q1Protocol, Q1Result, Q1Settings};
+pub use sim_trial::{ExecutionSettings, Q1Model, Q1Protocol, Q1Result, Q1Settings, q1};

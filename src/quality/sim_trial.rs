@@ -18,15 +18,15 @@
 //! the result is deterministic and independent of other grasps and threads. `docs/Q1.md` gives
 //! the protocols and their measured agreement with MuJoCo.
 
-use rapier3d_f64::prelude as rp;
 use rapier3d_f64::parry::shape::SharedShape;
+use rapier3d_f64::prelude as rp;
 use serde::{Deserialize, Serialize};
 
 use crate::assets::object_db::PreparedObject;
-use crate::hand::{parry_shape, HandModel};
-use crate::math::{to_glam, Pose, V3};
-use crate::quality::executed::{executed_q1, ExecutedGrasp, ExecutionModel};
+use crate::hand::{HandModel, parry_shape};
 use crate::math::Portable as _;
+use crate::math::{Pose, V3, to_glam};
+use crate::quality::executed::{ExecutedGrasp, ExecutionModel, executed_q1};
 
 /// Which protocol Q1 follows (see the module's documentation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -90,7 +90,11 @@ pub struct ExecutionSettings {
 impl ExecutionSettings {
     /// The position motor's stiffness of a prismatic (N/m) or revolute (N m/rad) joint.
     pub fn stiffness(&self, prismatic: bool) -> f64 {
-        if prismatic { self.stiffness_n_per_m } else { self.stiffness_nm_per_rad }
+        if prismatic {
+            self.stiffness_n_per_m
+        } else {
+            self.stiffness_nm_per_rad
+        }
     }
 }
 
@@ -157,7 +161,10 @@ impl Q1Settings {
     /// These settings with the density of a prepared object (its mass over its volume), as the
     /// trials of its grasps use.
     pub fn for_object(&self, obj: &PreparedObject) -> Self {
-        Self { density_kg_m3: obj.mass.mass_kg / obj.mass.volume_m3.max(1e-12), ..*self }
+        Self {
+            density_kg_m3: obj.mass.mass_kg / obj.mass.volume_m3.max(1e-12),
+            ..*self
+        }
     }
 }
 
@@ -193,12 +200,26 @@ impl Q1Settings {
 
 impl Default for Q1Settings {
     fn default() -> Self {
-        Self { protocol: Q1Protocol::Executed, dt_s: 0.004, trial_time_s: 2.0, acceleration_m_s2: 10.0, friction: 0.6, ..Self::kinematic() }
+        Self {
+            protocol: Q1Protocol::Executed,
+            dt_s: 0.004,
+            trial_time_s: 2.0,
+            acceleration_m_s2: 10.0,
+            friction: 0.6,
+            ..Self::kinematic()
+        }
     }
 }
 
 /// The six trial directions, object frame: +x, −x, +y, −y, +z, −z.
-pub const DIRECTIONS: [[f64; 3]; 6] = [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
+pub const DIRECTIONS: [[f64; 3]; 6] = [
+    [1.0, 0.0, 0.0],
+    [-1.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0],
+    [0.0, -1.0, 0.0],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.0, -1.0],
+];
 
 /// Outcome of the six trials.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -226,7 +247,10 @@ pub struct Q1Result {
 
 fn rapier_pose(p: &Pose) -> rp::Pose {
     let q = p.rotation;
-    rp::Pose::from_parts(to_glam(&p.translation.vector.into()), rapier3d_f64::glamx::DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize())
+    rp::Pose::from_parts(
+        to_glam(&p.translation.vector.into()),
+        rapier3d_f64::glamx::DQuat::from_xyzw(q.i, q.j, q.k, q.w).normalize(),
+    )
 }
 
 /// The shapes of one (object, hand) pair, built once and reused by every trial.
@@ -249,7 +273,10 @@ impl Q1Model {
         let parts: Vec<(rp::Pose, SharedShape)> = obj
             .convex_parts
             .iter()
-            .filter_map(|p| SharedShape::convex_hull(&p.vertices.iter().map(to_glam).collect::<Vec<_>>()).map(|sh| (rp::Pose::IDENTITY, sh)))
+            .filter_map(|p| {
+                SharedShape::convex_hull(&p.vertices.iter().map(to_glam).collect::<Vec<_>>())
+                    .map(|sh| (rp::Pose::IDENTITY, sh))
+            })
             .collect();
         let links = hand
             .tree
@@ -257,7 +284,15 @@ impl Q1Model {
             .iter()
             .enumerate()
             .filter(|(_, l)| !l.colliders.is_empty())
-            .map(|(i, l)| (i, l.colliders.iter().filter_map(|c| parry_shape(c).map(|(pose, sh)| (rapier_pose(&pose), sh))).collect()))
+            .map(|(i, l)| {
+                (
+                    i,
+                    l.colliders
+                        .iter()
+                        .filter_map(|c| parry_shape(c).map(|(pose, sh)| (rapier_pose(&pose), sh)))
+                        .collect(),
+                )
+            })
             .collect();
         let object = SharedShape::compound(parts);
         let executed = settings.protocol == Q1Protocol::Executed;
@@ -267,15 +302,31 @@ impl Q1Model {
         } else {
             settings.density_kg_m3
         };
-        let object_mass = if density != 0.0 { object.mass_properties(density) } else { rp::MassProperties::default() };
+        let object_mass = if density != 0.0 {
+            object.mass_properties(density)
+        } else {
+            rp::MassProperties::default()
+        };
         let execution = executed.then(|| ExecutionModel::new(hand, &settings));
-        Self { settings, object, object_mass, links, hand: hand.clone(), execution }
+        Self {
+            settings,
+            object,
+            object_mass,
+            links,
+            hand: hand.clone(),
+            execution,
+        }
     }
 
     /// The world after the squeeze (step 1 of the protocol), with the object's body handle.
     /// Nothing in it depends on the trial direction (no gravity yet), so the six trials start
     /// from copies of one squeeze.
-    fn squeezed(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> (rp::PhysicsWorld, rp::RigidBodyHandle) {
+    fn squeezed(
+        &self,
+        object_from_wrist: &Pose,
+        q: &[f64],
+        squeeze_q: &[f64],
+    ) -> (rp::PhysicsWorld, rp::RigidBodyHandle) {
         let s = &self.settings;
         let hand = &self.hand;
         let mut world = rp::PhysicsWorld::default();
@@ -292,13 +343,26 @@ impl Q1Model {
         // this world has none (the links are kinematic): off, it saves the sweeps' set-up
         world.integration_parameters.max_ccd_substeps = 0;
         let object = world.insert_body(rp::RigidBodyBuilder::dynamic().can_sleep(false));
-        world.insert_collider(rp::ColliderBuilder::new(self.object.clone()).mass_properties(self.object_mass).friction(s.friction), Some(object));
+        world.insert_collider(
+            rp::ColliderBuilder::new(self.object.clone())
+                .mass_properties(self.object_mass)
+                .friction(s.friction),
+            Some(object),
+        );
         let fk0 = hand.forward(q);
         let mut links = Vec::new();
         for (l, shapes) in &self.links {
-            let body = world.insert_body(rp::RigidBodyBuilder::kinematic_position_based().pose(rapier_pose(&(object_from_wrist * fk0[*l]))));
+            let body = world.insert_body(
+                rp::RigidBodyBuilder::kinematic_position_based()
+                    .pose(rapier_pose(&(object_from_wrist * fk0[*l]))),
+            );
             for (pose, sh) in shapes {
-                world.insert_collider(rp::ColliderBuilder::new(sh.clone()).position(*pose).friction(s.friction), Some(body));
+                world.insert_collider(
+                    rp::ColliderBuilder::new(sh.clone())
+                        .position(*pose)
+                        .friction(s.friction),
+                    Some(body),
+                );
             }
             links.push((*l, body));
         }
@@ -348,13 +412,24 @@ impl Q1Model {
     /// squeezed to `squeeze_q`.
     fn kinematic_q1(&self, object_from_wrist: &Pose, q: &[f64], squeeze_q: &[f64]) -> Q1Result {
         let s = &self.settings;
-        let mut r = Q1Result { q1: 0.0, passed: [false; 6], displacement_m: [0.0; 6], rotation_rad: [0.0; 6], execution_displacement_m: 0.0, execution_rotation_rad: 0.0, trials_run: 6 };
+        let mut r = Q1Result {
+            q1: 0.0,
+            passed: [false; 6],
+            displacement_m: [0.0; 6],
+            rotation_rad: [0.0; 6],
+            execution_displacement_m: 0.0,
+            execution_rotation_rad: 0.0,
+            trials_run: 6,
+        };
         let (squeezed, object) = self.squeezed(object_from_wrist, q, squeeze_q);
         for (k, d) in DIRECTIONS.iter().enumerate() {
             let (disp, rot) = self.trial(&squeezed, object, V3::from(*d));
             r.displacement_m[k] = disp;
             r.rotation_rad[k] = rot;
-            r.passed[k] = disp.is_finite() && rot.is_finite() && disp < s.max_displacement_m && rot < s.max_rotation_rad;
+            r.passed[k] = disp.is_finite()
+                && rot.is_finite()
+                && disp < s.max_displacement_m
+                && rot < s.max_rotation_rad;
         }
         r.q1 = r.passed.iter().filter(|&&p| p).count() as f64 / 6.0;
         r

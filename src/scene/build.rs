@@ -28,9 +28,9 @@ use serde::{Deserialize, Serialize};
 
 use super::spec::SceneSpec;
 use crate::assets::object_db::PreparedObject;
-use crate::math::{from_parry_pose, to_glam, to_parry_pose, Pose, UnitQuaternion};
-use crate::rng::{stream, RngExt, Stage, StreamRng};
 use crate::math::Portable as _;
+use crate::math::{Pose, UnitQuaternion, from_parry_pose, to_glam, to_parry_pose};
+use crate::rng::{RngExt, Stage, StreamRng, stream};
 
 /// One object instance in a scene.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -104,7 +104,9 @@ pub enum SceneError {
     #[error("gave up after {0} replaced objects (they kept falling off or never settled)")]
     TooManyReplacements(u32),
     /// The pile kept moving in the rest check.
-    #[error("settle.rest_*: the pile is not at rest in any of {draws} draws (spawn.respawns + 1), each after {tries} rest checks (in the last an instance moved {drift_m} m and turned {drift_rad} rad; deepest penetration {penetration_m} m)")]
+    #[error(
+        "settle.rest_*: the pile is not at rest in any of {draws} draws (spawn.respawns + 1), each after {tries} rest checks (in the last an instance moved {drift_m} m and turned {drift_rad} rad; deepest penetration {penetration_m} m)"
+    )]
     NotAtRest {
         /// piles drawn
         draws: u32,
@@ -136,14 +138,27 @@ pub struct DropObject {
 impl DropObject {
     /// Build from a prepared object (the compound of its convex parts).
     pub fn new(obj: &PreparedObject) -> Self {
-        let hull = |pts: &[crate::math::P3]| SharedShape::convex_hull(&pts.iter().map(to_glam).collect::<Vec<_>>());
-        let mut parts: Vec<SharedShape> = obj.convex_parts.iter().filter_map(|p| hull(&p.vertices)).collect();
+        let hull =
+            |pts: &[crate::math::P3]| SharedShape::convex_hull(&pts.iter().map(to_glam).collect::<Vec<_>>());
+        let mut parts: Vec<SharedShape> = obj
+            .convex_parts
+            .iter()
+            .filter_map(|p| hull(&p.vertices))
+            .collect();
         if parts.is_empty() {
             // no usable parts: the hull of the mesh
-            parts.push(hull(&obj.mesh.vertices).unwrap_or_else(|| SharedShape::ball(obj.aabb.diagonal() / 2.0)));
+            parts.push(
+                hull(&obj.mesh.vertices).unwrap_or_else(|| SharedShape::ball(obj.aabb.diagonal() / 2.0)),
+            );
         }
         let shape = SharedShape::compound(parts.iter().map(|p| (rp::Pose::IDENTITY, p.clone())).collect());
-        Self { shape, parts, vertices: obj.mesh.vertices.clone(), category: obj.entry.category.clone(), id: obj.entry.name.clone() }
+        Self {
+            shape,
+            parts,
+            vertices: obj.mesh.vertices.clone(),
+            category: obj.entry.category.clone(),
+            id: obj.entry.name.clone(),
+        }
     }
 }
 
@@ -160,18 +175,29 @@ impl<'a> Pool<'a> {
         let o = &spec.objects;
         let mut by_cat = std::collections::BTreeMap::<&str, Vec<usize>>::new();
         for (i, d) in objects.iter().enumerate() {
-            let keep = if !o.ids.is_empty() { o.ids.iter().any(|id| *id == d.id) } else { o.categories.is_empty() || o.categories.iter().any(|c| *c == d.category) };
+            let keep = if !o.ids.is_empty() {
+                o.ids.iter().any(|id| *id == d.id)
+            } else {
+                o.categories.is_empty() || o.categories.iter().any(|c| *c == d.category)
+            };
             if keep {
                 by_cat.entry(d.category.as_str()).or_default().push(i);
             }
         }
-        let groups: Vec<(Vec<usize>, f64)> = by_cat.into_iter().map(|(c, v)| (v, o.weights.get(c).copied().unwrap_or(1.0))).filter(|(_, w)| *w > 0.0).collect();
+        let groups: Vec<(Vec<usize>, f64)> = by_cat
+            .into_iter()
+            .map(|(c, v)| (v, o.weights.get(c).copied().unwrap_or(1.0)))
+            .filter(|(_, w)| *w > 0.0)
+            .collect();
         if groups.is_empty() {
             return Err(SceneError::EmptyPool);
         }
         let have: usize = groups.iter().map(|g| g.0.len()).sum();
         if !o.allow_repeats && have < o.count_max as usize {
-            return Err(SceneError::TooFewObjects { have, need: o.count_max as usize });
+            return Err(SceneError::TooFewObjects {
+                have,
+                need: o.count_max as usize,
+            });
         }
         Ok(Self { objects, groups })
     }
@@ -201,7 +227,12 @@ fn uniform_rotation(rng: &mut StreamRng) -> UnitQuaternion<f64> {
     let (u1, u2, u3) = (rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>());
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
     let t = std::f64::consts::TAU;
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(b * (t * u3).cos_p(), a * (t * u2).sin_p(), a * (t * u2).cos_p(), b * (t * u3).sin_p()))
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        b * (t * u3).cos_p(),
+        a * (t * u2).sin_p(),
+        a * (t * u2).cos_p(),
+        b * (t * u3).sin_p(),
+    ))
 }
 
 struct Body {
@@ -220,7 +251,12 @@ fn fell_off(world: &rp::PhysicsWorld, b: &Body, spec: &SceneSpec) -> bool {
 }
 
 /// Step until settled or the cap; removes fallen bodies as it goes. Returns (steps, settled).
-fn settle(world: &mut rp::PhysicsWorld, bodies: &mut Vec<Body>, spec: &SceneSpec, removed: &mut Vec<usize>) -> (u32, bool) {
+fn settle(
+    world: &mut rp::PhysicsWorld,
+    bodies: &mut Vec<Body>,
+    spec: &SceneSpec,
+    removed: &mut Vec<usize>,
+) -> (u32, bool) {
     let s = &spec.settle;
     let mut quiet = 0;
     for step in 1..=s.max_steps {
@@ -237,7 +273,8 @@ fn settle(world: &mut rp::PhysicsWorld, bodies: &mut Vec<Body>, spec: &SceneSpec
         }
         let calm = bodies.iter().all(|b| {
             let rb = &world.bodies[b.handle];
-            rb.is_sleeping() || (rb.linvel().length() < s.linear_speed_m_s && rb.angvel().length() < s.angular_speed_rad_s)
+            rb.is_sleeping()
+                || (rb.linvel().length() < s.linear_speed_m_s && rb.angvel().length() < s.angular_speed_rad_s)
         });
         quiet = if calm { quiet + 1 } else { 0 };
         if quiet >= s.quiet_steps {
@@ -254,13 +291,32 @@ fn settle(world: &mut rp::PhysicsWorld, bodies: &mut Vec<Body>, spec: &SceneSpec
 pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Result<Scene, SceneError> {
     let mut draw = 0u32;
     loop {
-        match build_pile(pool, spec, stream(seed, Stage::Scene, index ^ (u64::from(draw) << 40)), index) {
+        match build_pile(
+            pool,
+            spec,
+            stream(seed, Stage::Scene, index ^ (u64::from(draw) << 40)),
+            index,
+        ) {
             Ok(mut scene) => {
                 scene.stats.respawns = draw;
                 return Ok(scene);
             }
             Err(SceneError::NotAtRest { .. }) if draw < spec.spawn.respawns => draw += 1,
-            Err(SceneError::NotAtRest { tries, drift_m, drift_rad, penetration_m, .. }) => return Err(SceneError::NotAtRest { draws: draw + 1, tries, drift_m, drift_rad, penetration_m }),
+            Err(SceneError::NotAtRest {
+                tries,
+                drift_m,
+                drift_rad,
+                penetration_m,
+                ..
+            }) => {
+                return Err(SceneError::NotAtRest {
+                    draws: draw + 1,
+                    tries,
+                    drift_m,
+                    drift_rad,
+                    penetration_m,
+                });
+            }
             Err(e) => return Err(e),
         }
     }
@@ -269,7 +325,11 @@ pub fn build_scene(pool: &Pool, spec: &SceneSpec, seed: u64, index: u64) -> Resu
 /// One draw of scene `index` from `rng`.
 fn build_pile(pool: &Pool, spec: &SceneSpec, mut rng: StreamRng, index: u64) -> Result<Scene, SceneError> {
     let o = &spec.objects;
-    let count = if o.count_max > o.count_min { rng.random_range(o.count_min..=o.count_max) } else { o.count_min } as usize;
+    let count = if o.count_max > o.count_min {
+        rng.random_range(o.count_min..=o.count_max)
+    } else {
+        o.count_min
+    } as usize;
     let ph = &spec.physics;
     let mut world = table_world(spec);
     let mut bodies: Vec<Body> = Vec::new();
@@ -295,15 +355,31 @@ fn build_pile(pool: &Pool, spec: &SceneSpec, mut rng: StreamRng, index: u64) -> 
             let rot = uniform_rotation(&mut rng);
             let x = (rng.random::<f64>() * 2.0 - 1.0) * spec.spawn.half_extent_m[0];
             let y = (rng.random::<f64>() * 2.0 - 1.0) * spec.spawn.half_extent_m[1];
-            let h = spec.spawn.drop_height_m[0] + rng.random::<f64>() * (spec.spawn.drop_height_m[1] - spec.spawn.drop_height_m[0]);
-            let low = d.vertices.iter().map(|v| (rot * v.coords).z).fold(f64::INFINITY, f64::min);
+            let h = spec.spawn.drop_height_m[0]
+                + rng.random::<f64>() * (spec.spawn.drop_height_m[1] - spec.spawn.drop_height_m[0]);
+            let low = d
+                .vertices
+                .iter()
+                .map(|v| (rot * v.coords).z)
+                .fold(f64::INFINITY, f64::min);
             // the first half of the tries drops from just above the table, the rest above the pile
-            let base = if attempt < spec.spawn.max_tries / 2 { 0.0 } else { pile_top };
+            let base = if attempt < spec.spawn.max_tries / 2 {
+                0.0
+            } else {
+                pile_top
+            };
             let pose = Pose::from_parts(nalgebra::Translation3::new(x, y, base + h - low), rot);
             let pp = to_parry_pose(&pose);
             let hits = bodies.iter().any(|b| {
                 let other = to_parry_pose(&pose_of(&world, b.handle));
-                rapier3d_f64::parry::query::intersection_test(&pp, d.shape.as_ref(), &other, pool.objects[b.object].shape.as_ref()).map(|r| r.intersecting).unwrap_or(true)
+                rapier3d_f64::parry::query::intersection_test(
+                    &pp,
+                    d.shape.as_ref(),
+                    &other,
+                    pool.objects[b.object].shape.as_ref(),
+                )
+                .map(|r| r.intersecting)
+                .unwrap_or(true)
             });
             if hits {
                 stats.rejected_poses += 1;
@@ -317,7 +393,10 @@ fn build_pile(pool: &Pool, spec: &SceneSpec, mut rng: StreamRng, index: u64) -> 
             continue;
         };
         let rb = insert_instance(&mut world, d, &pose, spec, true);
-        bodies.push(Body { object: i, handle: rb });
+        bodies.push(Body {
+            object: i,
+            handle: rb,
+        });
         removed.clear();
         let (steps, ok) = settle(&mut world, &mut bodies, spec, &mut removed);
         stats.steps += steps;
@@ -342,7 +421,10 @@ fn build_pile(pool: &Pool, spec: &SceneSpec, mut rng: StreamRng, index: u64) -> 
         stats.final_steps = steps;
         stats.steps += steps;
         stats.replaced += removed.len() as u32;
-        stats.final_max_speed_m_s = bodies.iter().map(|b| world.bodies[b.handle].linvel().length()).fold(0.0, f64::max);
+        stats.final_max_speed_m_s = bodies
+            .iter()
+            .map(|b| world.bodies[b.handle].linvel().length())
+            .fold(0.0, f64::max);
         let (poses, d, r, steps, mut fresh, handles) = rest_check(&world, pool, &bodies, spec);
         stats.steps += steps;
         (stats.rest_drift_m, stats.rest_drift_rad) = (d, r);
@@ -352,7 +434,13 @@ fn build_pile(pool: &Pool, spec: &SceneSpec, mut rng: StreamRng, index: u64) -> 
             break poses;
         }
         if stats.rest_resettles >= s.rest_retries {
-            return Err(SceneError::NotAtRest { draws: 1, tries: stats.rest_resettles + 1, drift_m: d, drift_rad: r, penetration_m: pen });
+            return Err(SceneError::NotAtRest {
+                draws: 1,
+                tries: stats.rest_resettles + 1,
+                drift_m: d,
+                drift_rad: r,
+                penetration_m: pen,
+            });
         }
         stats.rest_resettles += 1;
         // settle on from where the check left the pile, with the damping back on
@@ -365,8 +453,20 @@ fn build_pile(pool: &Pool, spec: &SceneSpec, mut rng: StreamRng, index: u64) -> 
         world = fresh;
     };
     // an object lost in the final settle leaves the scene one short; that is recorded, not hidden
-    let instances: Vec<Instance> = bodies.iter().zip(poses).map(|(b, p)| Instance { object: b.object, object_id: pool.objects[b.object].id.clone(), scene_from_object: p }).collect();
-    Ok(Scene { index, instances, stats })
+    let instances: Vec<Instance> = bodies
+        .iter()
+        .zip(poses)
+        .map(|(b, p)| Instance {
+            object: b.object,
+            object_id: pool.objects[b.object].id.clone(),
+            scene_from_object: p,
+        })
+        .collect();
+    Ok(Scene {
+        index,
+        instances,
+        stats,
+    })
 }
 
 /// At the given poses: the deepest penetration between two instances and the deepest of an
@@ -377,7 +477,11 @@ fn rest_penetrations(pool: &Pool, bodies: &[Body], poses: &[Pose]) -> (f64, f64)
         let da = &pool.objects[a.object];
         // each part's box is exact in z (a convex part's lowest vertex); the compound's is not
         let qa = to_parry_pose(pa);
-        let low = da.parts.iter().map(|p| p.compute_aabb(&qa).mins.z).fold(f64::INFINITY, f64::min);
+        let low = da
+            .parts
+            .iter()
+            .map(|p| p.compute_aabb(&qa).mins.z)
+            .fold(f64::INFINITY, f64::min);
         table = table.max(-low);
         for (b, pb) in bodies[i + 1..].iter().zip(&poses[i + 1..]) {
             between = between.max(pair_penetration(da, pa, &pool.objects[b.object], pb));
@@ -401,19 +505,45 @@ fn table_world(spec: &SceneSpec) -> rp::PhysicsWorld {
     // stiffer contacts than rapier's 30 Hz, or the pile sinks into itself (see PhysicsSpec)
     world.integration_parameters.contact_softness.natural_frequency = ph.contact_stiffness_hz;
     let [sx, sy] = spec.table.size_m;
-    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
-    world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction).restitution(ph.restitution), Some(table));
+    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(
+        0.0,
+        0.0,
+        -spec.table.thickness_m / 2.0,
+    )));
+    world.insert_collider(
+        rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0)
+            .friction(ph.friction)
+            .restitution(ph.restitution),
+        Some(table),
+    );
     world
 }
 
 /// Add an instance as a dynamic body at `scene_from_object`, with the damping of `physics`
 /// (`damped`) or none and never asleep (the rest check).
-fn insert_instance(world: &mut rp::PhysicsWorld, d: &DropObject, scene_from_object: &Pose, spec: &SceneSpec, damped: bool) -> rp::RigidBodyHandle {
+fn insert_instance(
+    world: &mut rp::PhysicsWorld,
+    d: &DropObject,
+    scene_from_object: &Pose,
+    spec: &SceneSpec,
+    damped: bool,
+) -> rp::RigidBodyHandle {
     let ph = &spec.physics;
     let b = rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(scene_from_object));
-    let b = if damped { b.linear_damping(ph.linear_damping).angular_damping(ph.angular_damping) } else { b.can_sleep(false) };
+    let b = if damped {
+        b.linear_damping(ph.linear_damping)
+            .angular_damping(ph.angular_damping)
+    } else {
+        b.can_sleep(false)
+    };
     let rb = world.insert_body(b);
-    world.insert_collider(rp::ColliderBuilder::new(d.shape.clone()).density(ph.density_kg_m3).friction(ph.friction).restitution(ph.restitution), Some(rb));
+    world.insert_collider(
+        rp::ColliderBuilder::new(d.shape.clone())
+            .density(ph.density_kg_m3)
+            .friction(ph.friction)
+            .restitution(ph.restitution),
+        Some(rb),
+    );
     rb
 }
 
@@ -422,11 +552,27 @@ fn insert_instance(world: &mut rp::PhysicsWorld, d: &DropObject, scene_from_obje
 /// without the damping of `physics`, every body awake. Returns the poses at the start, the
 /// largest displacement (m) and rotation (rad) of any body from them over every step, the steps
 /// run, and the fresh world with its bodies (in `bodies`' order) where a failed check settles on.
-fn rest_check(world: &rp::PhysicsWorld, pool: &Pool, bodies: &[Body], spec: &SceneSpec) -> (Vec<Pose>, f64, f64, u32, rp::PhysicsWorld, Vec<rp::RigidBodyHandle>) {
+fn rest_check(
+    world: &rp::PhysicsWorld,
+    pool: &Pool,
+    bodies: &[Body],
+    spec: &SceneSpec,
+) -> (
+    Vec<Pose>,
+    f64,
+    f64,
+    u32,
+    rp::PhysicsWorld,
+    Vec<rp::RigidBodyHandle>,
+) {
     let steps = (spec.settle.rest_s / spec.physics.dt_s).round() as u32;
     let start: Vec<Pose> = bodies.iter().map(|b| pose_of(world, b.handle)).collect();
     let mut fresh = table_world(spec);
-    let handles: Vec<rp::RigidBodyHandle> = bodies.iter().zip(&start).map(|(b, p)| insert_instance(&mut fresh, &pool.objects[b.object], p, spec, false)).collect();
+    let handles: Vec<rp::RigidBodyHandle> = bodies
+        .iter()
+        .zip(&start)
+        .map(|(b, p)| insert_instance(&mut fresh, &pool.objects[b.object], p, spec, false))
+        .collect();
     let (mut d, mut r) = (0.0f64, 0.0f64);
     for _ in 0..steps {
         fresh.step();
@@ -441,7 +587,10 @@ fn rest_check(world: &rp::PhysicsWorld, pool: &Pool, bodies: &[Body], spec: &Sce
 
 /// Lowest point of an instance above the table (m; negative = below the table top).
 pub fn lowest_point_z(d: &DropObject, scene_from_object: &Pose) -> f64 {
-    d.vertices.iter().map(|v| (scene_from_object * v).z).fold(f64::INFINITY, f64::min)
+    d.vertices
+        .iter()
+        .map(|v| (scene_from_object * v).z)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// How instance `b` touches instance `a`: over the contacts of their convex parts closer than
@@ -450,7 +599,12 @@ pub fn lowest_point_z(d: &DropObject, scene_from_object: &Pose) -> f64 {
 /// when they are further apart.
 pub fn contact_up(a: &DropObject, pa: &Pose, b: &DropObject, pb: &Pose, margin_m: f64) -> Option<f64> {
     let (qa, qb) = (to_parry_pose(pa), to_parry_pose(pb));
-    if !a.shape.compute_aabb(&qa).loosened(margin_m).intersects(&b.shape.compute_aabb(&qb)) {
+    if !a
+        .shape
+        .compute_aabb(&qa)
+        .loosened(margin_m)
+        .intersects(&b.shape.compute_aabb(&qb))
+    {
         return None;
     }
     let mut up: Option<f64> = None;
@@ -460,7 +614,9 @@ pub fn contact_up(a: &DropObject, pa: &Pose, b: &DropObject, pb: &Pose, margin_m
             if !xa.intersects(&sb.compute_aabb(&qb)) {
                 continue;
             }
-            if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&qa, sa.as_ref(), &qb, sb.as_ref(), margin_m) {
+            if let Ok(Some(c)) =
+                rapier3d_f64::parry::query::contact(&qa, sa.as_ref(), &qb, sb.as_ref(), margin_m)
+            {
                 up = Some(up.map_or(c.normal1.z, |u| u.max(c.normal1.z)));
             }
         }
@@ -482,7 +638,8 @@ pub fn pair_penetration(a: &DropObject, pa: &Pose, b: &DropObject, pb: &Pose) ->
             if !xa.intersects(xb) {
                 continue;
             }
-            if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&qa, sa.as_ref(), &qb, sb.as_ref(), 0.0) {
+            if let Ok(Some(c)) = rapier3d_f64::parry::query::contact(&qa, sa.as_ref(), &qb, sb.as_ref(), 0.0)
+            {
                 deepest = deepest.max(-c.dist);
             }
         }

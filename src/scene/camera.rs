@@ -12,9 +12,9 @@ use serde::{Deserialize, Serialize};
 
 use super::spec::{CameraSpec, Intrinsics};
 use crate::geometry::mesh::Mesh;
-use crate::math::{Pose, P3, V3};
-use crate::rng::{RngExt, StreamRng};
 use crate::math::Portable as _;
+use crate::math::{P3, Pose, V3};
+use crate::rng::{RngExt, StreamRng};
 
 /// Segmentation value of pixels that see nothing.
 pub const NOTHING: u16 = u16::MAX;
@@ -32,12 +32,19 @@ pub struct Camera {
 /// vertical as far as possible.
 pub fn look_at(intrinsics: Intrinsics, position: P3, target: P3) -> Camera {
     let f = (target - position).normalize();
-    let up = if f.cross(&V3::z()).norm() < 1e-6 { V3::y() } else { V3::z() };
+    let up = if f.cross(&V3::z()).norm() < 1e-6 {
+        V3::y()
+    } else {
+        V3::z()
+    };
     let r = f.cross(&up).normalize();
     let d = f.cross(&r);
     let m = nalgebra::Matrix3::from_columns(&[r, d, f]);
     let rot = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m));
-    Camera { intrinsics, scene_from_camera: Pose::from_parts(nalgebra::Translation3::from(position.coords), rot) }
+    Camera {
+        intrinsics,
+        scene_from_camera: Pose::from_parts(nalgebra::Translation3::from(position.coords), rot),
+    }
 }
 
 /// Draw a camera pose from the spec's distance, elevation and azimuth ranges around the table
@@ -48,7 +55,11 @@ pub fn sample_camera(spec: &CameraSpec, rng: &mut StreamRng) -> Camera {
     let e = u(rng, spec.elevation_deg).to_radians();
     let a = u(rng, spec.azimuth_deg).to_radians();
     let j = spec.look_at_jitter_m;
-    let target = P3::new((rng.random::<f64>() * 2.0 - 1.0) * j, (rng.random::<f64>() * 2.0 - 1.0) * j, 0.0);
+    let target = P3::new(
+        (rng.random::<f64>() * 2.0 - 1.0) * j,
+        (rng.random::<f64>() * 2.0 - 1.0) * j,
+        0.0,
+    );
     let pos = target + V3::new(e.cos_p() * a.cos_p(), e.cos_p() * a.sin_p(), e.sin_p()) * d;
     look_at(spec.intrinsics(), pos, target)
 }
@@ -95,9 +106,15 @@ pub fn render(camera: &Camera, items: &[Drawable], clip_m: [f64; 2]) -> DepthIma
         cam_pts.clear();
         cam_pts.extend(it.mesh.vertices.iter().map(|v| camera_from_mesh * v));
         for t in &it.mesh.triangles {
-            let tri = [cam_pts[t[0] as usize], cam_pts[t[1] as usize], cam_pts[t[2] as usize]];
+            let tri = [
+                cam_pts[t[0] as usize],
+                cam_pts[t[1] as usize],
+                cam_pts[t[2] as usize],
+            ];
             let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
-            let Some(mut n) = n.try_normalize(1e-18) else { continue };
+            let Some(mut n) = n.try_normalize(1e-18) else {
+                continue;
+            };
             if n.dot(&tri[0].coords) > 0.0 {
                 if it.cull_back {
                     continue;
@@ -122,27 +139,82 @@ pub fn render(camera: &Camera, items: &[Drawable], clip_m: [f64; 2]) -> DepthIma
                 }
             }
             for f in 1..np.saturating_sub(1) {
-                raster_triangle(&k, [poly[0], poly[f], poly[f + 1]], &mut zbuf, &mut seg, &mut nrm, nf, it.id, (w, h));
+                raster_triangle(
+                    &k,
+                    [poly[0], poly[f], poly[f + 1]],
+                    &mut zbuf,
+                    &mut seg,
+                    &mut nrm,
+                    nf,
+                    it.id,
+                    (w, h),
+                );
             }
         }
     }
     let far = clip_m[1];
-    let depth = zbuf.iter().zip(seg.iter_mut()).map(|(z, s)| if z.is_finite() && *z <= far { *z as f32 } else { *s = NOTHING; 0.0 }).collect();
-    DepthImage { width: w, height: h, depth, segmentation: seg, normal: nrm }
+    let depth = zbuf
+        .iter()
+        .zip(seg.iter_mut())
+        .map(|(z, s)| {
+            if z.is_finite() && *z <= far {
+                *z as f32
+            } else {
+                *s = NOTHING;
+                0.0
+            }
+        })
+        .collect();
+    DepthImage {
+        width: w,
+        height: h,
+        depth,
+        segmentation: seg,
+        normal: nrm,
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
-fn raster_triangle(k: &Intrinsics, t: [P3; 3], zbuf: &mut [f64], seg: &mut [u16], nrm: &mut [[f32; 3]], n: [f32; 3], id: u16, (w, h): (usize, usize)) {
+fn raster_triangle(
+    k: &Intrinsics,
+    t: [P3; 3],
+    zbuf: &mut [f64],
+    seg: &mut [u16],
+    nrm: &mut [[f32; 3]],
+    n: [f32; 3],
+    id: u16,
+    (w, h): (usize, usize),
+) {
     let proj = |p: &P3| (k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy);
     let s = [proj(&t[0]), proj(&t[1]), proj(&t[2])];
     let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[1].1 - s[0].1) * (s[2].0 - s[0].0);
     if area.abs() < 1e-12 || !area.is_finite() {
         return;
     }
-    let minx = s.iter().map(|p| p.0).fold(f64::INFINITY, f64::min).ceil().max(0.0);
-    let maxx = s.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max).floor().min(w as f64 - 1.0);
-    let miny = s.iter().map(|p| p.1).fold(f64::INFINITY, f64::min).ceil().max(0.0);
-    let maxy = s.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max).floor().min(h as f64 - 1.0);
+    let minx = s
+        .iter()
+        .map(|p| p.0)
+        .fold(f64::INFINITY, f64::min)
+        .ceil()
+        .max(0.0);
+    let maxx = s
+        .iter()
+        .map(|p| p.0)
+        .fold(f64::NEG_INFINITY, f64::max)
+        .floor()
+        .min(w as f64 - 1.0);
+    let miny = s
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::INFINITY, f64::min)
+        .ceil()
+        .max(0.0);
+    let maxy = s
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::NEG_INFINITY, f64::max)
+        .floor()
+        .min(h as f64 - 1.0);
     if minx > maxx || miny > maxy {
         return;
     }
@@ -180,7 +252,13 @@ fn raster_triangle(k: &Intrinsics, t: [P3; 3], zbuf: &mut [f64], seg: &mut [u16]
 
 /// The exact depth through the centre of pixel (u, v) by ray casting every drawable's mesh with
 /// parry (the oracle of the rasteriser). Returns (depth m, id), or None.
-pub fn ray_cast_pixel(camera: &Camera, items: &[(Drawable, rapier3d_f64::parry::shape::TriMesh)], u: usize, v: usize, clip_m: [f64; 2]) -> Option<(f64, u16)> {
+pub fn ray_cast_pixel(
+    camera: &Camera,
+    items: &[(Drawable, rapier3d_f64::parry::shape::TriMesh)],
+    u: usize,
+    v: usize,
+    clip_m: [f64; 2],
+) -> Option<(f64, u16)> {
     use rapier3d_f64::parry::query::{Ray, RayCast};
     let k = camera.intrinsics;
     let d_cam = V3::new((u as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
@@ -202,7 +280,11 @@ pub fn ray_cast_pixel(camera: &Camera, items: &[(Drawable, rapier3d_f64::parry::
 
 /// A parry triangle mesh of a [`Mesh`] (for ray casting).
 pub fn trimesh(mesh: &Mesh) -> Option<rapier3d_f64::parry::shape::TriMesh> {
-    rapier3d_f64::parry::shape::TriMesh::new(mesh.vertices.iter().map(crate::math::to_glam).collect(), mesh.triangles.clone()).ok()
+    rapier3d_f64::parry::shape::TriMesh::new(
+        mesh.vertices.iter().map(crate::math::to_glam).collect(),
+        mesh.triangles.clone(),
+    )
+    .ok()
 }
 
 /// A partial point cloud in the scene frame.
@@ -220,7 +302,14 @@ pub struct PartialCloud {
 
 /// Back-project a depth image into the scene frame (with optional Gaussian depth noise σ, m),
 /// appending to `cloud`.
-pub fn back_project(camera: &Camera, img: &DepthImage, view: u8, noise_m: f64, rng: &mut StreamRng, cloud: &mut PartialCloud) {
+pub fn back_project(
+    camera: &Camera,
+    img: &DepthImage,
+    view: u8,
+    noise_m: f64,
+    rng: &mut StreamRng,
+    cloud: &mut PartialCloud,
+) {
     let k = camera.intrinsics;
     let rot = camera.scene_from_camera.rotation;
     for v in 0..img.height {
@@ -236,7 +325,12 @@ pub fn back_project(camera: &Camera, img: &DepthImage, view: u8, noise_m: f64, r
             }
             let p_cam = P3::new((u as f64 - k.cx) / k.fx * z, (v as f64 - k.cy) / k.fy * z, z);
             let p = camera.scene_from_camera * p_cam;
-            let n = rot * V3::new(img.normal[i][0] as f64, img.normal[i][1] as f64, img.normal[i][2] as f64);
+            let n = rot
+                * V3::new(
+                    img.normal[i][0] as f64,
+                    img.normal[i][1] as f64,
+                    img.normal[i][2] as f64,
+                );
             cloud.points.push([p.x as f32, p.y as f32, p.z as f32]);
             cloud.normals.push([n.x as f32, n.y as f32, n.z as f32]);
             cloud.instance.push(img.segmentation[i]);
@@ -263,7 +357,16 @@ pub fn downsample(cloud: &PartialCloud, n: usize, rng: &mut StreamRng) -> Partia
 /// Which of an object's surface points (object frame, with outward normals) a view sees: inside
 /// the image, facing the camera, and not hidden (depth within `tol_m` of the z-buffer at a pixel
 /// of the same instance).
-pub fn visible_points(camera: &Camera, img: &DepthImage, id: u16, scene_from_object: &Pose, points: &[P3], normals: &[V3], tol_m: f64, seen: &mut [bool]) {
+pub fn visible_points(
+    camera: &Camera,
+    img: &DepthImage,
+    id: u16,
+    scene_from_object: &Pose,
+    points: &[P3],
+    normals: &[V3],
+    tol_m: f64,
+    seen: &mut [bool],
+) {
     let k = camera.intrinsics;
     let camera_from_object = camera.scene_from_camera.inverse() * scene_from_object;
     for (j, (p, n)) in points.iter().zip(normals).enumerate() {
@@ -275,7 +378,10 @@ pub fn visible_points(camera: &Camera, img: &DepthImage, id: u16, scene_from_obj
         if nc.dot(&pc.coords) >= 0.0 {
             continue;
         }
-        let (u, v) = ((k.fx * pc.x / pc.z + k.cx).round(), (k.fy * pc.y / pc.z + k.cy).round());
+        let (u, v) = (
+            (k.fx * pc.x / pc.z + k.cx).round(),
+            (k.fy * pc.y / pc.z + k.cy).round(),
+        );
         if u < 0.0 || v < 0.0 || u >= img.width as f64 || v >= img.height as f64 {
             continue;
         }

@@ -41,8 +41,10 @@ use serde::{Deserialize, Serialize};
 use super::build::DropObject;
 use super::spec::SceneSpec;
 use crate::hand::HandModel;
-use crate::math::{from_parry_pose, to_parry_pose, Pose};
-use crate::quality::executed::{drive_execution, execution_world, world_is_sane, ExecutedGrasp, ExecutionModel};
+use crate::math::{Pose, from_parry_pose, to_parry_pose};
+use crate::quality::executed::{
+    ExecutedGrasp, ExecutionModel, drive_execution, execution_world, world_is_sane,
+};
 use crate::quality::sim_trial::Q1Settings;
 
 /// The lift check of one scene grasp.
@@ -78,27 +80,53 @@ pub struct LiftGrasp<'a> {
 
 /// Collision groups: the hand meets the scene (instances and table), not itself.
 fn hand_groups() -> rp::InteractionGroups {
-    rp::InteractionGroups::new(rp::Group::GROUP_1, rp::Group::GROUP_2, rp::InteractionTestMode::And)
+    rp::InteractionGroups::new(
+        rp::Group::GROUP_1,
+        rp::Group::GROUP_2,
+        rp::InteractionTestMode::And,
+    )
 }
 
 fn scene_groups() -> rp::InteractionGroups {
-    rp::InteractionGroups::new(rp::Group::GROUP_2, rp::Group::GROUP_1 | rp::Group::GROUP_2, rp::InteractionTestMode::And)
+    rp::InteractionGroups::new(
+        rp::Group::GROUP_2,
+        rp::Group::GROUP_1 | rp::Group::GROUP_2,
+        rp::InteractionTestMode::And,
+    )
 }
 
 /// Lift grasp `g` of instance `target` in the scene `instances` (drop shapes and settled
 /// `scene_from_object` poses), with `hand` prepared for execution as `model` under `q1`'s
 /// execution settings (see the module's protocol).
 #[allow(clippy::too_many_arguments)]
-pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, hand: &HandModel, model: &ExecutionModel, q1: &Q1Settings, g: &LiftGrasp) -> LiftResult {
+pub fn lift(
+    spec: &SceneSpec,
+    instances: &[(&DropObject, Pose)],
+    target: usize,
+    hand: &HandModel,
+    model: &ExecutionModel,
+    q1: &Q1Settings,
+    g: &LiftGrasp,
+) -> LiftResult {
     let l = &spec.lift;
     let ph = &spec.physics;
     let [sx, sy] = spec.table.size_m;
     // the rejection: the hand at the pregrasp against the table and every instance
     let fk = hand.forward(g.pregrasp_q);
-    let table_shape = rapier3d_f64::parry::shape::SharedShape::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0);
+    let table_shape =
+        rapier3d_f64::parry::shape::SharedShape::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0);
     let scene_from_table = Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0);
-    let penetration = |shape: &rapier3d_f64::parry::shape::SharedShape, scene_from_shape: &Pose| model.object_penetration_m(shape, &(scene_from_shape.inverse() * g.pregrasp_scene_from_wrist), &fk);
-    let deepest = instances.iter().map(|(d, pose)| penetration(&d.shape, pose)).fold(penetration(&table_shape, &scene_from_table), f64::max);
+    let penetration = |shape: &rapier3d_f64::parry::shape::SharedShape, scene_from_shape: &Pose| {
+        model.object_penetration_m(
+            shape,
+            &(scene_from_shape.inverse() * g.pregrasp_scene_from_wrist),
+            &fk,
+        )
+    };
+    let deepest = instances
+        .iter()
+        .map(|(d, pose)| penetration(&d.shape, pose))
+        .fold(penetration(&table_shape, &scene_from_table), f64::max);
     if deepest > q1.execution.max_pregrasp_penetration_m {
         return LiftResult::rejected(l.height_m);
     }
@@ -107,33 +135,68 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
     // one Gauss–Seidel iteration per substep (Q1's setting, where nothing moves fast) lets a
     // carried object creep out of a pinch at centimetres per second: more here
     world.integration_parameters.num_internal_pgs_iterations = l.pgs_iterations.max(1);
-    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
-    world.insert_collider(rp::ColliderBuilder::new(table_shape).friction(ph.friction).collision_groups(scene_groups()), Some(table));
+    let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(
+        0.0,
+        0.0,
+        -spec.table.thickness_m / 2.0,
+    )));
+    world.insert_collider(
+        rp::ColliderBuilder::new(table_shape)
+            .friction(ph.friction)
+            .collision_groups(scene_groups()),
+        Some(table),
+    );
     let bodies: Vec<rp::RigidBodyHandle> = instances
         .iter()
         .enumerate()
         .map(|(k, (d, pose))| {
-            let b = world.insert_body(rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(pose)).can_sleep(false));
-            let c = rp::ColliderBuilder::new(d.shape.clone()).friction(ph.friction).collision_groups(scene_groups());
-            let c = if k == target && l.object_mass_kg > 0.0 { c.mass(l.object_mass_kg) } else { c.density(ph.density_kg_m3) };
+            let b = world.insert_body(
+                rp::RigidBodyBuilder::dynamic()
+                    .pose(to_parry_pose(pose))
+                    .can_sleep(false),
+            );
+            let c = rp::ColliderBuilder::new(d.shape.clone())
+                .friction(ph.friction)
+                .collision_groups(scene_groups());
+            let c = if k == target && l.object_mass_kg > 0.0 {
+                c.mass(l.object_mass_kg)
+            } else {
+                c.density(ph.density_kg_m3)
+            };
             world.insert_collider(c, Some(b));
             b
         })
         .collect();
-    let h = model.insert_hand(&mut world, hand, q1, g.pregrasp_scene_from_wrist, g.pregrasp_q, hand_groups());
+    let h = model.insert_hand(
+        &mut world,
+        hand,
+        q1,
+        g.pregrasp_scene_from_wrist,
+        g.pregrasp_q,
+        hand_groups(),
+    );
     let start: Vec<Pose> = instances.iter().map(|(_, p)| *p).collect();
     // the largest displacement of another instance so far
     let mut other = 0.0f64;
     let mut track = |w: &rp::PhysicsWorld| {
         for (k, (b, p0)) in bodies.iter().zip(&start).enumerate() {
             if k != target {
-                other = other.max((from_parry_pose(w.bodies[*b].position()).translation.vector - p0.translation.vector).norm());
+                other = other.max(
+                    (from_parry_pose(w.bodies[*b].position()).translation.vector - p0.translation.vector)
+                        .norm(),
+                );
             }
         }
         other
     };
     // once another instance has moved too far the lift has failed, whatever follows: stop there
-    let exec = ExecutedGrasp { pregrasp_object_from_wrist: g.pregrasp_scene_from_wrist, pregrasp_q: g.pregrasp_q, object_from_wrist: g.scene_from_wrist, q: g.q, squeeze_q: g.squeeze_q };
+    let exec = ExecutedGrasp {
+        pregrasp_object_from_wrist: g.pregrasp_scene_from_wrist,
+        pregrasp_q: g.pregrasp_q,
+        object_from_wrist: g.scene_from_wrist,
+        q: g.q,
+        squeeze_q: g.squeeze_q,
+    };
     // the target's pose after the last step whose state was sane (a diverged simulation stops
     // there: `world_is_sane`), and the largest displacement of the others until then
     let mut last = (from_parry_pose(world.bodies[bodies[target]].position()), 0.0f64);
@@ -168,13 +231,25 @@ pub fn lift(spec: &SceneSpec, instances: &[(&DropObject, Pose)], target: usize, 
     let rise_m = end.translation.vector.z - start[target].translation.vector.z;
     let carry_error_m = ((wrist * wrist_from_target).translation.vector - end.translation.vector).norm();
     let success = l.success(rise_m, carry_error_m, other);
-    LiftResult { success, rejected: false, rise_m, carry_error_m, other_displacement_m: other }
+    LiftResult {
+        success,
+        rejected: false,
+        rise_m,
+        carry_error_m,
+        other_displacement_m: other,
+    }
 }
 
 impl LiftResult {
     /// The result of a rejected lift (see the protocol): the instance stays while the wrist
     /// rises `height_m`.
     pub fn rejected(height_m: f64) -> Self {
-        Self { success: false, rejected: true, rise_m: 0.0, carry_error_m: height_m, other_displacement_m: 0.0 }
+        Self {
+            success: false,
+            rejected: true,
+            rise_m: 0.0,
+            carry_error_m: height_m,
+            other_displacement_m: 0.0,
+        }
     }
 }

@@ -20,15 +20,17 @@ use serde::{Deserialize, Serialize};
 use crate::assets::object_db::PreparedObject;
 use crate::geometry::mesh::{Mesh, Part};
 use crate::hand::HandModel;
+use crate::math::{P3, Pose};
 use crate::quality::executed::ExecutionModel;
 use crate::quality::sim_trial::Q1Settings;
-use crate::math::{Pose, P3};
-use crate::rng::{stream, Stage};
-pub use build::{build_scene, DropObject, Instance, Pool, Scene, SceneError, SettleStats};
-pub use camera::{back_project, downsample, render, sample_camera, visible_points, Camera, Drawable, PartialCloud};
-pub use lift::{lift, LiftGrasp, LiftResult};
+use crate::rng::{Stage, stream};
+pub use build::{DropObject, Instance, Pool, Scene, SceneError, SettleStats, build_scene};
+pub use camera::{
+    Camera, Drawable, PartialCloud, back_project, downsample, render, sample_camera, visible_points,
+};
+pub use lift::{LiftGrasp, LiftResult, lift};
 use q2::label;
-pub use q2::{crop_indices, hand_cloud, HandChecker, SceneGeometry, SceneGraspLabel};
+pub use q2::{HandChecker, SceneGeometry, SceneGraspLabel, crop_indices, hand_cloud};
 pub use spec::{CameraSpec, CropSpec, LabelSpec, LiftSpec, SceneSpec, SpecError};
 
 /// What the scene stage needs of an object-level grasp.
@@ -78,13 +80,33 @@ pub struct SceneContext<'a> {
 
 impl<'a> SceneContext<'a> {
     /// Prepare the shared parts; `q1` are the execution settings of the lift check.
-    pub fn new(spec: &'a SceneSpec, seed: u64, objects: &'a [std::sync::Arc<PreparedObject>], hands: &'a [HandModel], grasps: &'a [Vec<Vec<GraspRef>>], q1: Q1Settings) -> Self {
+    pub fn new(
+        spec: &'a SceneSpec,
+        seed: u64,
+        objects: &'a [std::sync::Arc<PreparedObject>],
+        hands: &'a [HandModel],
+        grasps: &'a [Vec<Vec<GraspRef>>],
+        q1: Q1Settings,
+    ) -> Self {
         let drops = objects.iter().map(|o| DropObject::new(o)).collect();
         let [sx, sy] = spec.table.size_m;
-        let mut table = crate::geometry::primitives::box_mesh(nalgebra::Vector3::new(sx, sy, spec.table.thickness_m), Part::Unknown);
+        let mut table = crate::geometry::primitives::box_mesh(
+            nalgebra::Vector3::new(sx, sy, spec.table.thickness_m),
+            Part::Unknown,
+        );
         table.transform(&Pose::translation(0.0, 0.0, -spec.table.thickness_m / 2.0));
         let execution = hands.iter().map(|h| ExecutionModel::new(h, &q1)).collect();
-        Self { spec, seed, objects, drops, hands, grasps, table, q1, execution }
+        Self {
+            spec,
+            seed,
+            objects,
+            drops,
+            hands,
+            grasps,
+            table,
+            q1,
+            execution,
+        }
     }
 }
 
@@ -148,26 +170,59 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
     let t1 = Instant::now();
     // cameras and clouds draw from their own stream so changing the camera leaves the pile alone
     let mut rng = stream(ctx.seed ^ 0x00ca_3e7a, Stage::Scene, index);
-    let mut items = vec![Drawable { mesh: &ctx.table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true }];
+    let mut items = vec![Drawable {
+        mesh: &ctx.table,
+        scene_from_mesh: Pose::identity(),
+        id: 0,
+        cull_back: true,
+    }];
     for (k, inst) in scene.instances.iter().enumerate() {
-        items.push(Drawable { mesh: &ctx.objects[inst.object].mesh, scene_from_mesh: inst.scene_from_object, id: (k + 1) as u16, cull_back: ctx.objects[inst.object].watertight });
+        items.push(Drawable {
+            mesh: &ctx.objects[inst.object].mesh,
+            scene_from_mesh: inst.scene_from_object,
+            id: (k + 1) as u16,
+            cull_back: ctx.objects[inst.object].watertight,
+        });
     }
     let mut cameras = Vec::new();
     let mut cloud = PartialCloud::default();
-    let mut seen: Vec<Vec<bool>> = scene.instances.iter().map(|i| vec![false; ctx.objects[i.object].cloud.points.len()]).collect();
+    let mut seen: Vec<Vec<bool>> = scene
+        .instances
+        .iter()
+        .map(|i| vec![false; ctx.objects[i.object].cloud.points.len()])
+        .collect();
     for v in 0..spec.camera.views {
         let cam = sample_camera(&spec.camera, &mut rng);
         let img = render(&cam, &items, spec.camera.clip_m);
-        back_project(&cam, &img, v as u8, spec.camera.depth_noise_m, &mut rng, &mut cloud);
+        back_project(
+            &cam,
+            &img,
+            v as u8,
+            spec.camera.depth_noise_m,
+            &mut rng,
+            &mut cloud,
+        );
         for (k, inst) in scene.instances.iter().enumerate() {
             let o = &ctx.objects[inst.object];
-            visible_points(&cam, &img, (k + 1) as u16, &inst.scene_from_object, &o.cloud.points, &o.cloud.normals, 0.005, &mut seen[k]);
+            visible_points(
+                &cam,
+                &img,
+                (k + 1) as u16,
+                &inst.scene_from_object,
+                &o.cloud.points,
+                &o.cloud.normals,
+                0.005,
+                &mut seen[k],
+            );
         }
         cameras.push(cam);
     }
     let raw_points = cloud.points.len() as u32;
     let cloud = downsample(&cloud, spec.camera.points as usize, &mut rng);
-    let visible_fraction = seen.iter().map(|s| s.iter().filter(|&&b| b).count() as f32 / s.len().max(1) as f32).collect();
+    let visible_fraction = seen
+        .iter()
+        .map(|s| s.iter().filter(|&&b| b).count() as f32 / s.len().max(1) as f32)
+        .collect();
     let mut instance_points = vec![0u32; scene.instances.len()];
     for &i in &cloud.instance {
         if i > 0 {
@@ -175,15 +230,35 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
         }
     }
     let t2 = Instant::now();
-    let geo_in: Vec<(&PreparedObject, &DropObject, Pose)> = scene.instances.iter().map(|i| (&*ctx.objects[i.object], &ctx.drops[i.object], i.scene_from_object)).collect();
+    let geo_in: Vec<(&PreparedObject, &DropObject, Pose)> = scene
+        .instances
+        .iter()
+        .map(|i| (&*ctx.objects[i.object], &ctx.drops[i.object], i.scene_from_object))
+        .collect();
     let geo = SceneGeometry::new(&geo_in);
     let mut grasps = Vec::new();
     let cap = spec.labels.clearance_cap_m;
     // per instance: how its neighbours touch it (the largest upward contact normal; NaN: none)
     let touch: Vec<f64> = (0..scene.instances.len())
         .map(|k| {
-            let (a, pa) = (&ctx.drops[scene.instances[k].object], &scene.instances[k].scene_from_object);
-            let ups = scene.instances.iter().enumerate().filter(|(j, _)| *j != k).filter_map(|(_, b)| build::contact_up(a, pa, &ctx.drops[b.object], &b.scene_from_object, spec.labels.contact_margin_m));
+            let (a, pa) = (
+                &ctx.drops[scene.instances[k].object],
+                &scene.instances[k].scene_from_object,
+            );
+            let ups = scene
+                .instances
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != k)
+                .filter_map(|(_, b)| {
+                    build::contact_up(
+                        a,
+                        pa,
+                        &ctx.drops[b.object],
+                        &b.scene_from_object,
+                        spec.labels.contact_margin_m,
+                    )
+                });
             ups.fold(f64::NAN, f64::max)
         })
         .collect();
@@ -193,9 +268,28 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
             for g in &ctx.grasps[inst.object][h] {
                 let scene_from_wrist = inst.scene_from_object * g.object_from_wrist;
                 let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
-                let q2 = checker.check_execution(&geo, &pre, &g.pregrasp_q, &scene_from_wrist, &g.q, &g.squeeze_q, k, cap, spec.labels.approach_configs);
-                let holds = spec.labels.holds_against_gravity(&inst.scene_from_object, &g.q1_passed);
-                grasps.push(SceneGrasp { instance: (k + 1) as u16, hand: h, grasp_id: g.grasp_id, scene_from_wrist, label: label(q2, g.q1, g.valid, holds, touch[k], &spec.labels), lift: None });
+                let q2 = checker.check_execution(
+                    &geo,
+                    &pre,
+                    &g.pregrasp_q,
+                    &scene_from_wrist,
+                    &g.q,
+                    &g.squeeze_q,
+                    k,
+                    cap,
+                    spec.labels.approach_configs,
+                );
+                let holds = spec
+                    .labels
+                    .holds_against_gravity(&inst.scene_from_object, &g.q1_passed);
+                grasps.push(SceneGrasp {
+                    instance: (k + 1) as u16,
+                    hand: h,
+                    grasp_id: g.grasp_id,
+                    scene_from_wrist,
+                    label: label(q2, g.q1, g.valid, holds, touch[k], &spec.labels),
+                    lift: None,
+                });
             }
         }
     }
@@ -203,27 +297,72 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
     grasps.sort_by_key(|g| (g.instance, g.hand));
     let t3 = Instant::now();
     // the lift sample: per class, evenly in the grasp order
-    let piles: Vec<(&DropObject, Pose)> = scene.instances.iter().map(|i| (&ctx.drops[i.object], i.scene_from_object)).collect();
+    let piles: Vec<(&DropObject, Pose)> = scene
+        .instances
+        .iter()
+        .map(|i| (&ctx.drops[i.object], i.scene_from_object))
+        .collect();
     for (class, &want) in spec.lift.per_class.iter().enumerate() {
-        let of_class: Vec<usize> = (0..grasps.len()).filter(|&i| usize::from(grasps[i].label.class) == class).collect();
+        let of_class: Vec<usize> = (0..grasps.len())
+            .filter(|&i| usize::from(grasps[i].label.class) == class)
+            .collect();
         let m = (want as usize).min(of_class.len());
         for k in 0..m {
             let i = of_class[k * of_class.len() / m];
             let sg = &grasps[i];
             let inst = &scene.instances[sg.instance as usize - 1];
-            let Some(g) = ctx.grasps[inst.object][sg.hand].iter().find(|g| g.grasp_id == sg.grasp_id) else { continue };
+            let Some(g) = ctx.grasps[inst.object][sg.hand]
+                .iter()
+                .find(|g| g.grasp_id == sg.grasp_id)
+            else {
+                continue;
+            };
             let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
-            let lg = LiftGrasp { pregrasp_scene_from_wrist: &pre, pregrasp_q: &g.pregrasp_q, scene_from_wrist: &sg.scene_from_wrist, q: &g.q, squeeze_q: &g.squeeze_q };
-            let r = lift::lift(spec, &piles, sg.instance as usize - 1, &ctx.hands[sg.hand], &ctx.execution[sg.hand], &ctx.q1, &lg);
+            let lg = LiftGrasp {
+                pregrasp_scene_from_wrist: &pre,
+                pregrasp_q: &g.pregrasp_q,
+                scene_from_wrist: &sg.scene_from_wrist,
+                q: &g.q,
+                squeeze_q: &g.squeeze_q,
+            };
+            let r = lift::lift(
+                spec,
+                &piles,
+                sg.instance as usize - 1,
+                &ctx.hands[sg.hand],
+                &ctx.execution[sg.hand],
+                &ctx.q1,
+                &lg,
+            );
             grasps[i].lift = Some(r);
         }
     }
     let t4 = Instant::now();
-    let times = SceneTimes { settle_s: (t1 - t0).as_secs_f64(), render_s: (t2 - t1).as_secs_f64(), label_s: (t3 - t2).as_secs_f64(), lift_s: (t4 - t3).as_secs_f64() };
-    Ok(SceneOutput { scene, cameras, cloud, raw_points, visible_fraction, instance_points, grasps, times })
+    let times = SceneTimes {
+        settle_s: (t1 - t0).as_secs_f64(),
+        render_s: (t2 - t1).as_secs_f64(),
+        label_s: (t3 - t2).as_secs_f64(),
+        lift_s: (t4 - t3).as_secs_f64(),
+    };
+    Ok(SceneOutput {
+        scene,
+        cameras,
+        cloud,
+        raw_points,
+        visible_fraction,
+        instance_points,
+        grasps,
+        times,
+    })
 }
 
 /// The points of one instance in a scene cloud (scene frame).
 pub fn instance_cloud(cloud: &PartialCloud, instance: u16) -> Vec<P3> {
-    cloud.points.iter().zip(&cloud.instance).filter(|(_, i)| **i == instance).map(|(p, _)| P3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect()
+    cloud
+        .points
+        .iter()
+        .zip(&cloud.instance)
+        .filter(|(_, i)| **i == instance)
+        .map(|(p, _)| P3::new(p[0] as f64, p[1] as f64, p[2] as f64))
+        .collect()
 }

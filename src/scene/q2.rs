@@ -35,7 +35,7 @@ use crate::geometry::grid::PointGrid;
 use crate::geometry::mesh::Aabb;
 use crate::hand::shapes::shape_signed_distance;
 use crate::hand::{HandModel, Shape};
-use crate::math::{joints_lerp, pose_lerp, P3, Pose, V3};
+use crate::math::{P3, Pose, V3, joints_lerp, pose_lerp};
 
 /// One instance's collision data, scene frame.
 struct InstanceGeometry {
@@ -64,7 +64,11 @@ impl SceneGeometry {
                 let points: Vec<P3> = obj.cloud.points.iter().map(|p| pose * p).collect();
                 let mut lo = P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
                 let mut hi = -lo;
-                for q in points.iter().copied().chain(obj.mesh.vertices.iter().map(|v| pose * v)) {
+                for q in points
+                    .iter()
+                    .copied()
+                    .chain(obj.mesh.vertices.iter().map(|v| pose * v))
+                {
                     lo = lo.inf(&q);
                     hi = hi.sup(&q);
                 }
@@ -82,7 +86,11 @@ impl SceneGeometry {
                                 Some((n, n.dot(&a.coords)))
                             })
                             .collect();
-                        let m = crate::geometry::mesh::Mesh::new(cp.vertices.clone(), Vec::new(), crate::geometry::mesh::Part::Unknown);
+                        let m = crate::geometry::mesh::Mesh::new(
+                            cp.vertices.clone(),
+                            Vec::new(),
+                            crate::geometry::mesh::Part::Unknown,
+                        );
                         (planes, m.aabb())
                     })
                     .collect();
@@ -90,7 +98,13 @@ impl SceneGeometry {
                 let order = PointGrid::new(&points, 0.0075).cell_order().to_vec();
                 let points: Vec<P3> = order.iter().map(|&i| points[i as usize]).collect();
                 let grid = PointGrid::new(&points, 0.0075);
-                InstanceGeometry { points, grid, object_from_scene: pose.inverse(), parts, aabb: Aabb { min: lo, max: hi } }
+                InstanceGeometry {
+                    points,
+                    grid,
+                    object_from_scene: pose.inverse(),
+                    parts,
+                    aabb: Aabb { min: lo, max: hi },
+                }
             })
             .collect();
         Self { instances }
@@ -113,7 +127,13 @@ impl SceneGeometry {
                 let order = PointGrid::new(pts, 0.0075).cell_order().to_vec();
                 let points: Vec<P3> = order.iter().map(|&i| pts[i as usize]).collect();
                 let grid = PointGrid::new(&points, 0.0075);
-                InstanceGeometry { points, grid, object_from_scene: Pose::identity(), parts: Vec::new(), aabb: Aabb { min: lo, max: hi } }
+                InstanceGeometry {
+                    points,
+                    grid,
+                    object_from_scene: Pose::identity(),
+                    parts: Vec::new(),
+                    aabb: Aabb { min: lo, max: hi },
+                }
             })
             .collect();
         Self { instances }
@@ -177,11 +197,19 @@ fn lowest_z(s: &Shape, scene_from_shape: &Pose) -> f64 {
     let z = scene_from_shape.translation.vector.z;
     let az = m[(2, 2)]; // z component of the shape's local z axis
     match s {
-        Shape::Box { half } => z - (m[(2, 0)].abs() * half.x + m[(2, 1)].abs() * half.y + m[(2, 2)].abs() * half.z),
+        Shape::Box { half } => {
+            z - (m[(2, 0)].abs() * half.x + m[(2, 1)].abs() * half.y + m[(2, 2)].abs() * half.z)
+        }
         Shape::Capsule { radius, half_length } => z - az.abs() * half_length - radius,
-        Shape::Cylinder { radius, half_length } => z - az.abs() * half_length - radius * (1.0 - az * az).max(0.0).sqrt(),
+        Shape::Cylinder { radius, half_length } => {
+            z - az.abs() * half_length - radius * (1.0 - az * az).max(0.0).sqrt()
+        }
         Shape::Sphere { radius } => z - radius,
-        Shape::Mesh(mesh) => mesh.vertices.iter().map(|v| (scene_from_shape * v).z).fold(f64::INFINITY, f64::min),
+        Shape::Mesh(mesh) => mesh
+            .vertices
+            .iter()
+            .map(|v| (scene_from_shape * v).z)
+            .fold(f64::INFINITY, f64::min),
     }
 }
 
@@ -206,12 +234,23 @@ impl<'a> HandChecker<'a> {
                 (l, c, r, pts)
             })
             .collect();
-        Self { hand, prims, keypoints }
+        Self {
+            hand,
+            prims,
+            keypoints,
+        }
     }
 
     /// Q2 of the hand at `scene_from_wrist` with joints `q` against everything but instance
     /// `exclude` (0-based; `usize::MAX` excludes nothing).
-    pub fn check(&self, geo: &SceneGeometry, scene_from_wrist: &Pose, q: &[f64], exclude: usize, cap_m: f64) -> Q2 {
+    pub fn check(
+        &self,
+        geo: &SceneGeometry,
+        scene_from_wrist: &Pose,
+        q: &[f64],
+        exclude: usize,
+        cap_m: f64,
+    ) -> Q2 {
         let fk = self.hand.forward(q);
         let mut min_sd = cap_m;
         // primitives in the scene frame, their bounding spheres, the table
@@ -219,7 +258,12 @@ impl<'a> HandChecker<'a> {
         for (l, link_from_shape, shape, rb) in &self.prims {
             let scene_from_shape = scene_from_wrist * fk[*l] * link_from_shape;
             min_sd = min_sd.min(lowest_z(shape, &scene_from_shape));
-            posed.push((scene_from_shape, P3::from(scene_from_shape.translation.vector), *shape, *rb));
+            posed.push((
+                scene_from_shape,
+                P3::from(scene_from_shape.translation.vector),
+                *shape,
+                *rb,
+            ));
         }
         let mut keypoints: Vec<Option<Vec<P3>>> = vec![None; self.keypoints.len()];
         for (k, inst) in geo.instances.iter().enumerate() {
@@ -241,7 +285,11 @@ impl<'a> HandChecker<'a> {
                     continue;
                 }
                 // shape frame = R_inv (p − c): a matrix product is cheaper than a quaternion turn
-                let r_inv = scene_from_shape.rotation.inverse().to_rotation_matrix().into_inner();
+                let r_inv = scene_from_shape
+                    .rotation
+                    .inverse()
+                    .to_rotation_matrix()
+                    .into_inner();
                 let h = half_extents(shape, scene_from_shape, *rb) + V3::repeat(margin);
                 let (lo, hi) = (c - h, c + h);
                 inst.grid.for_each_in_box(&lo, &hi, |i| {
@@ -273,7 +321,8 @@ impl<'a> HandChecker<'a> {
                 if box_distance(&inst.aabb, &(scene_from_link * centre)) > *radius {
                     continue;
                 }
-                let kp = keypoints[g].get_or_insert_with(|| pts.iter().map(|p| scene_from_link * p).collect());
+                let kp =
+                    keypoints[g].get_or_insert_with(|| pts.iter().map(|p| scene_from_link * p).collect());
                 for p in kp.iter() {
                     if !inst.aabb.contains(p, 0.0) {
                         continue;
@@ -301,7 +350,10 @@ impl<'a> HandChecker<'a> {
                 }
             }
         }
-        Q2 { penetration_m: (-min_sd).max(0.0), clearance_m: min_sd.min(cap_m) }
+        Q2 {
+            penetration_m: (-min_sd).max(0.0),
+            clearance_m: min_sd.min(cap_m),
+        }
     }
 }
 
@@ -338,20 +390,50 @@ impl HandChecker<'_> {
     /// (`grasp`, `q`) (wrist poses scene frame, joints rad), then `squeeze_q` at `grasp`; against
     /// everything but instance `exclude`.
     #[allow(clippy::too_many_arguments)]
-    pub fn check_execution(&self, geo: &SceneGeometry, pre: &Pose, pre_q: &[f64], grasp: &Pose, q: &[f64], squeeze_q: &[f64], exclude: usize, cap_m: f64, configs: usize) -> ExecutionQ2 {
+    pub fn check_execution(
+        &self,
+        geo: &SceneGeometry,
+        pre: &Pose,
+        pre_q: &[f64],
+        grasp: &Pose,
+        q: &[f64],
+        squeeze_q: &[f64],
+        exclude: usize,
+        cap_m: f64,
+        configs: usize,
+    ) -> ExecutionQ2 {
         let n = configs.max(1);
-        let at = |t: f64| self.check(geo, &pose_lerp(pre, grasp, t), &joints_lerp(pre_q, q, t), exclude, cap_m);
+        let at = |t: f64| {
+            self.check(
+                geo,
+                &pose_lerp(pre, grasp, t),
+                &joints_lerp(pre_q, q, t),
+                exclude,
+                cap_m,
+            )
+        };
         let (pregrasp, grasp_q2) = (at(0.0), at(1.0));
         let (mut min_c, mut min_at) = (pregrasp.clearance_m, 0.0);
         for k in 1..=n {
             let t = k as f64 / n as f64;
-            let c = if k == n { grasp_q2.clearance_m } else { at(t).clearance_m };
+            let c = if k == n {
+                grasp_q2.clearance_m
+            } else {
+                at(t).clearance_m
+            };
             if c < min_c {
                 (min_c, min_at) = (c, t);
             }
         }
         let squeeze = self.check(geo, grasp, squeeze_q, exclude, cap_m);
-        ExecutionQ2 { pregrasp, grasp: grasp_q2, squeeze, approach_penetration_m: (-min_c).max(0.0), approach_min_clearance_m: min_c, approach_min_at: min_at }
+        ExecutionQ2 {
+            pregrasp,
+            grasp: grasp_q2,
+            squeeze,
+            approach_penetration_m: (-min_c).max(0.0),
+            approach_min_clearance_m: min_c,
+            approach_min_at: min_at,
+        }
     }
 }
 
@@ -374,14 +456,32 @@ pub struct SceneGraspLabel {
 
 /// Label a grasp from its Q2 along the execution, its object-level quality and whether its
 /// trials along the scene's gravity held.
-pub fn label(q2: ExecutionQ2, q1: f64, valid: bool, holds_against_gravity: bool, neighbour_contact_up: f64, spec: &LabelSpec) -> SceneGraspLabel {
+pub fn label(
+    q2: ExecutionQ2,
+    q1: f64,
+    valid: bool,
+    holds_against_gravity: bool,
+    neighbour_contact_up: f64,
+    spec: &LabelSpec,
+) -> SceneGraspLabel {
     let collides = spec.collides(q2.deepest_penetration_m(), q2.pregrasp.clearance_m);
-    SceneGraspLabel { q2, holds_against_gravity, neighbour_contact_up, collides, class: spec.class(collides, q1, valid, holds_against_gravity, neighbour_contact_up) }
+    SceneGraspLabel {
+        q2,
+        holds_against_gravity,
+        neighbour_contact_up,
+        collides,
+        class: spec.class(collides, q1, valid, holds_against_gravity, neighbour_contact_up),
+    }
 }
 
 /// Indices of the scene points inside a hand's crop cylinder (axis along the approach direction
 /// through the wrist origin, from `start_m` to `start_m + height_m`, radius `radius_m`).
-pub fn crop_indices(points: &[[f32; 3]], scene_from_wrist: &Pose, approach_wrist: &V3, crop: &CropSpec) -> Vec<u32> {
+pub fn crop_indices(
+    points: &[[f32; 3]],
+    scene_from_wrist: &Pose,
+    approach_wrist: &V3,
+    crop: &CropSpec,
+) -> Vec<u32> {
     let wrist_from_scene = scene_from_wrist.inverse();
     let a = approach_wrist.normalize();
     let mut out = Vec::new();
@@ -402,5 +502,8 @@ pub fn crop_indices(points: &[[f32; 3]], scene_from_wrist: &Pose, approach_wrist
 /// (`target_from_wrist` — e.g. the scene or the object frame), with their finger classes.
 pub fn hand_cloud(hand: &HandModel, target_from_wrist: &Pose, q: &[f64]) -> (Vec<P3>, Vec<u8>) {
     let fk = hand.forward(q);
-    hand.surface_points.iter().map(|p| (target_from_wrist * (fk[p.link] * p.p_link), p.class)).unzip()
+    hand.surface_points
+        .iter()
+        .map(|p| (target_from_wrist * (fk[p.link] * p.p_link), p.class))
+        .unzip()
 }

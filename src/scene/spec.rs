@@ -11,8 +11,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
 use crate::math::Portable as _;
+use serde::{Deserialize, Serialize};
 
 /// An error in a scene specification: the file, the key (dotted path) and what is wrong.
 #[derive(Debug, thiserror::Error)]
@@ -83,7 +83,17 @@ pub struct LiftSpec {
 
 impl Default for LiftSpec {
     fn default() -> Self {
-        Self { per_class: [0, 0, 1], object_mass_kg: 0.1, height_m: 0.2, lift_time_s: 1.0, hold_time_s: 1.0, min_rise_m: 0.15, max_carry_error_m: 0.02, max_other_displacement_m: 0.02, pgs_iterations: 4 }
+        Self {
+            per_class: [0, 0, 1],
+            object_mass_kg: 0.1,
+            height_m: 0.2,
+            lift_time_s: 1.0,
+            hold_time_s: 1.0,
+            min_rise_m: 0.15,
+            max_carry_error_m: 0.02,
+            max_other_displacement_m: 0.02,
+            pgs_iterations: 4,
+        }
     }
 }
 
@@ -91,7 +101,9 @@ impl LiftSpec {
     /// The success rule, written once (the lift and `validate` both apply it): rise, carry
     /// error and the other instances' largest displacement, m.
     pub fn success(&self, rise_m: f64, carry_error_m: f64, other_displacement_m: f64) -> bool {
-        rise_m >= self.min_rise_m && carry_error_m <= self.max_carry_error_m && other_displacement_m <= self.max_other_displacement_m
+        rise_m >= self.min_rise_m
+            && carry_error_m <= self.max_carry_error_m
+            && other_displacement_m <= self.max_other_displacement_m
     }
 }
 
@@ -361,27 +373,63 @@ impl Default for SceneSpec {
 }
 impl Default for TableSpec {
     fn default() -> Self {
-        Self { size_m: [1.0, 0.8], thickness_m: 0.05, height_m: 0.75 }
+        Self {
+            size_m: [1.0, 0.8],
+            thickness_m: 0.05,
+            height_m: 0.75,
+        }
     }
 }
 impl Default for ObjectsSpec {
     fn default() -> Self {
-        Self { count_min: 5, count_max: 5, categories: Vec::new(), weights: BTreeMap::new(), ids: Vec::new(), allow_repeats: false }
+        Self {
+            count_min: 5,
+            count_max: 5,
+            categories: Vec::new(),
+            weights: BTreeMap::new(),
+            ids: Vec::new(),
+            allow_repeats: false,
+        }
     }
 }
 impl Default for SpawnSpec {
     fn default() -> Self {
-        Self { half_extent_m: [0.15, 0.12], drop_height_m: [0.01, 0.05], max_tries: 50, max_replacements: 20, respawns: 3 }
+        Self {
+            half_extent_m: [0.15, 0.12],
+            drop_height_m: [0.01, 0.05],
+            max_tries: 50,
+            max_replacements: 20,
+            respawns: 3,
+        }
     }
 }
 impl Default for PhysicsSpec {
     fn default() -> Self {
-        Self { dt_s: 1.0 / 60.0, friction: 0.6, restitution: 0.0, density_kg_m3: 500.0, gravity_m_s2: 9.81, linear_damping: 0.2, angular_damping: 2.0, contact_stiffness_hz: 120.0 }
+        Self {
+            dt_s: 1.0 / 60.0,
+            friction: 0.6,
+            restitution: 0.0,
+            density_kg_m3: 500.0,
+            gravity_m_s2: 9.81,
+            linear_damping: 0.2,
+            angular_damping: 2.0,
+            contact_stiffness_hz: 120.0,
+        }
     }
 }
 impl Default for SettleSpec {
     fn default() -> Self {
-        Self { linear_speed_m_s: 0.01, angular_speed_rad_s: 0.1, quiet_steps: 5, max_steps: 400, rest_s: 1.0, rest_max_drift_m: 0.002, rest_max_drift_rad: 2f64.to_radians(), rest_max_penetration_m: 0.001, rest_retries: 3 }
+        Self {
+            linear_speed_m_s: 0.01,
+            angular_speed_rad_s: 0.1,
+            quiet_steps: 5,
+            max_steps: 400,
+            rest_s: 1.0,
+            rest_max_drift_m: 0.002,
+            rest_max_drift_rad: 2f64.to_radians(),
+            rest_max_penetration_m: 0.001,
+            rest_retries: 3,
+        }
     }
 }
 impl Default for CameraSpec {
@@ -407,12 +455,26 @@ impl Default for CameraSpec {
 }
 impl Default for LabelSpec {
     fn default() -> Self {
-        Self { penetration_threshold_m: 0.001, clearance_m: 0.0025, approach_configs: 10, gravity_trials_within_rad: std::f64::consts::FRAC_PI_3, contact_margin_m: 0.002, max_neighbour_contact_up: -0.2, clearance_cap_m: 0.01, crop: BTreeMap::new(), default_crop: CropSpec::default() }
+        Self {
+            penetration_threshold_m: 0.001,
+            clearance_m: 0.0025,
+            approach_configs: 10,
+            gravity_trials_within_rad: std::f64::consts::FRAC_PI_3,
+            contact_margin_m: 0.002,
+            max_neighbour_contact_up: -0.2,
+            clearance_cap_m: 0.01,
+            crop: BTreeMap::new(),
+            default_crop: CropSpec::default(),
+        }
     }
 }
 impl Default for CropSpec {
     fn default() -> Self {
-        Self { radius_m: 0.1, height_m: 0.3, start_m: -0.05 }
+        Self {
+            radius_m: 0.1,
+            height_m: 0.3,
+            start_m: -0.05,
+        }
     }
 }
 impl Default for GraspSpec {
@@ -433,7 +495,12 @@ impl Default for GraspSpec {
 }
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self { objects_per_shard: 8, scenes_per_shard: 50, mcap_grasps_per_scene: 8, mcap_every: 1 }
+        Self {
+            objects_per_shard: 8,
+            scenes_per_shard: 50,
+            mcap_grasps_per_scene: 8,
+            mcap_every: 1,
+        }
     }
 }
 
@@ -459,9 +526,30 @@ impl CameraSpec {
     /// The intrinsics of the preset (or the custom values).
     pub fn intrinsics(&self) -> Intrinsics {
         match self.preset {
-            CameraPreset::Realsense => Intrinsics { width: 640, height: 480, fx: 615.0, fy: 615.0, cx: 319.5, cy: 239.5 },
-            CameraPreset::PhoxiM => Intrinsics { width: 1032, height: 772, fx: 1100.0, fy: 1100.0, cx: 515.5, cy: 385.5 },
-            CameraPreset::Custom => Intrinsics { width: self.width, height: self.height, fx: self.fx_px, fy: self.fy_px, cx: self.cx_px, cy: self.cy_px },
+            CameraPreset::Realsense => Intrinsics {
+                width: 640,
+                height: 480,
+                fx: 615.0,
+                fy: 615.0,
+                cx: 319.5,
+                cy: 239.5,
+            },
+            CameraPreset::PhoxiM => Intrinsics {
+                width: 1032,
+                height: 772,
+                fx: 1100.0,
+                fy: 1100.0,
+                cx: 515.5,
+                cy: 385.5,
+            },
+            CameraPreset::Custom => Intrinsics {
+                width: self.width,
+                height: self.height,
+                fx: self.fx_px,
+                fy: self.fy_px,
+                cx: self.cx_px,
+                cy: self.cy_px,
+            },
         }
     }
 }
@@ -477,10 +565,21 @@ impl LabelSpec {
     /// The class rule: 0 collides; 1 negative (Q1 < 0.5, not valid at object level, a trial
     /// along the scene's gravity failed, or a neighbour touches the grasped instance from above
     /// `max_neighbour_contact_up`; NaN: none touches); 2 positive.
-    pub fn class(&self, collides: bool, q1: f64, valid: bool, holds_against_gravity: bool, neighbour_contact_up: f64) -> u8 {
+    pub fn class(
+        &self,
+        collides: bool,
+        q1: f64,
+        valid: bool,
+        holds_against_gravity: bool,
+        neighbour_contact_up: f64,
+    ) -> u8 {
         if collides {
             0
-        } else if q1 < 0.5 || !valid || !holds_against_gravity || neighbour_contact_up >= self.max_neighbour_contact_up {
+        } else if q1 < 0.5
+            || !valid
+            || !holds_against_gravity
+            || neighbour_contact_up >= self.max_neighbour_contact_up
+        {
             1
         } else {
             2
@@ -491,10 +590,17 @@ impl LabelSpec {
     /// all passed: every trial of [`crate::quality::sim_trial::DIRECTIONS`] (object frame) within
     /// `gravity_trials_within_rad` of gravity, `scene_from_object⁻¹ · (0, 0, −1)`. Q1 ≥ 0.5 needs
     /// only three of the six; in a pile the load that matters is gravity.
-    pub fn holds_against_gravity(&self, scene_from_object: &crate::math::Pose, q1_passed: &[bool; 6]) -> bool {
+    pub fn holds_against_gravity(
+        &self,
+        scene_from_object: &crate::math::Pose,
+        q1_passed: &[bool; 6],
+    ) -> bool {
         let down = scene_from_object.inverse_transform_vector(&-crate::math::V3::z());
         let cos = self.gravity_trials_within_rad.cos_p();
-        crate::quality::sim_trial::DIRECTIONS.iter().zip(q1_passed).all(|(d, &ok)| ok || crate::math::V3::from(*d).dot(&down) < cos)
+        crate::quality::sim_trial::DIRECTIONS
+            .iter()
+            .zip(q1_passed)
+            .all(|(d, &ok)| ok || crate::math::V3::from(*d).dot(&down) < cos)
     }
 
     /// The crop cylinder of a hand.
@@ -509,7 +615,11 @@ struct Check<'a> {
 
 impl Check<'_> {
     fn err(&self, key: &str, message: String) -> SpecError {
-        SpecError { file: self.file.to_path_buf(), key: key.into(), message }
+        SpecError {
+            file: self.file.to_path_buf(),
+            key: key.into(),
+            message,
+        }
     }
     /// `lo <(=) v <(=) hi`
     fn range(&self, key: &str, v: f64, lo: f64, lo_open: bool, hi: f64) -> Result<(), SpecError> {
@@ -517,14 +627,23 @@ impl Check<'_> {
         if ok {
             Ok(())
         } else {
-            Err(self.err(key, format!("{v} is out of range {}{lo}, {hi}]", if lo_open { "(" } else { "[" })))
+            Err(self.err(
+                key,
+                format!(
+                    "{v} is out of range {}{lo}, {hi}]",
+                    if lo_open { "(" } else { "[" }
+                ),
+            ))
         }
     }
     fn pair(&self, key: &str, v: [f64; 2], lo: f64, hi: f64) -> Result<(), SpecError> {
         self.range(&format!("{key}[0]"), v[0], lo, false, hi)?;
         self.range(&format!("{key}[1]"), v[1], lo, false, hi)?;
         if v[0] > v[1] {
-            return Err(self.err(key, format!("[min, max] must have min ≤ max, got [{}, {}]", v[0], v[1])));
+            return Err(self.err(
+                key,
+                format!("[min, max] must have min ≤ max, got [{}, {}]", v[0], v[1]),
+            ));
         }
         Ok(())
     }
@@ -539,7 +658,11 @@ impl Check<'_> {
 impl SceneSpec {
     /// Read a spec file (unknown keys and bad values are errors naming the file and key).
     pub fn load(path: &Path) -> Result<Self, SpecError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SpecError { file: path.to_path_buf(), key: "file".into(), message: format!("cannot read ({e})") })?;
+        let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+            file: path.to_path_buf(),
+            key: "file".into(),
+            message: format!("cannot read ({e})"),
+        })?;
         Self::from_toml(&text, path)
     }
 
@@ -547,7 +670,11 @@ impl SceneSpec {
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, SpecError> {
         let spec: SceneSpec = toml::from_str(text).map_err(|e| {
             let he = crate::hand::toml_error(path, text, &e);
-            SpecError { file: path.to_path_buf(), key: he.element.clone(), message: he.reason.clone() }
+            SpecError {
+                file: path.to_path_buf(),
+                key: he.element.clone(),
+                message: he.reason.clone(),
+            }
         })?;
         spec.validate(path)?;
         Ok(spec)
@@ -562,32 +689,114 @@ impl SceneSpec {
         c.range("table.thickness_m", self.table.thickness_m, 0.0, true, 1.0)?;
         c.range("table.height_m", self.table.height_m, 0.0, false, 3.0)?;
         c.count("objects.count_min", self.objects.count_min.into(), 1, 64)?;
-        c.count("objects.count_max", self.objects.count_max.into(), self.objects.count_min.into(), 64)?;
+        c.count(
+            "objects.count_max",
+            self.objects.count_max.into(),
+            self.objects.count_min.into(),
+            64,
+        )?;
         for (k, w) in &self.objects.weights {
             c.range(&format!("objects.weights.{k}"), *w, 0.0, false, 1e9)?;
         }
-        c.range("spawn.half_extent_m[0]", self.spawn.half_extent_m[0], 0.0, false, self.table.size_m[0] / 2.0)?;
-        c.range("spawn.half_extent_m[1]", self.spawn.half_extent_m[1], 0.0, false, self.table.size_m[1] / 2.0)?;
+        c.range(
+            "spawn.half_extent_m[0]",
+            self.spawn.half_extent_m[0],
+            0.0,
+            false,
+            self.table.size_m[0] / 2.0,
+        )?;
+        c.range(
+            "spawn.half_extent_m[1]",
+            self.spawn.half_extent_m[1],
+            0.0,
+            false,
+            self.table.size_m[1] / 2.0,
+        )?;
         c.pair("spawn.drop_height_m", self.spawn.drop_height_m, 0.0, 2.0)?;
         c.count("spawn.max_tries", self.spawn.max_tries.into(), 1, 100_000)?;
-        c.count("spawn.max_replacements", self.spawn.max_replacements.into(), 0, 100_000)?;
+        c.count(
+            "spawn.max_replacements",
+            self.spawn.max_replacements.into(),
+            0,
+            100_000,
+        )?;
         c.count("spawn.respawns", self.spawn.respawns.into(), 0, 1000)?;
         c.range("physics.dt_s", self.physics.dt_s, 0.0, true, 0.05)?;
         c.range("physics.friction", self.physics.friction, 0.0, false, 10.0)?;
         c.range("physics.restitution", self.physics.restitution, 0.0, false, 1.0)?;
-        c.range("physics.density_kg_m3", self.physics.density_kg_m3, 0.0, true, 1e5)?;
-        c.range("physics.gravity_m_s2", self.physics.gravity_m_s2, 0.0, true, 100.0)?;
-        c.range("physics.linear_damping", self.physics.linear_damping, 0.0, false, 100.0)?;
-        c.range("physics.angular_damping", self.physics.angular_damping, 0.0, false, 100.0)?;
-        c.range("physics.contact_stiffness_hz", self.physics.contact_stiffness_hz, 0.0, true, 1e4)?;
-        c.range("settle.linear_speed_m_s", self.settle.linear_speed_m_s, 0.0, true, 10.0)?;
-        c.range("settle.angular_speed_rad_s", self.settle.angular_speed_rad_s, 0.0, true, 100.0)?;
+        c.range(
+            "physics.density_kg_m3",
+            self.physics.density_kg_m3,
+            0.0,
+            true,
+            1e5,
+        )?;
+        c.range(
+            "physics.gravity_m_s2",
+            self.physics.gravity_m_s2,
+            0.0,
+            true,
+            100.0,
+        )?;
+        c.range(
+            "physics.linear_damping",
+            self.physics.linear_damping,
+            0.0,
+            false,
+            100.0,
+        )?;
+        c.range(
+            "physics.angular_damping",
+            self.physics.angular_damping,
+            0.0,
+            false,
+            100.0,
+        )?;
+        c.range(
+            "physics.contact_stiffness_hz",
+            self.physics.contact_stiffness_hz,
+            0.0,
+            true,
+            1e4,
+        )?;
+        c.range(
+            "settle.linear_speed_m_s",
+            self.settle.linear_speed_m_s,
+            0.0,
+            true,
+            10.0,
+        )?;
+        c.range(
+            "settle.angular_speed_rad_s",
+            self.settle.angular_speed_rad_s,
+            0.0,
+            true,
+            100.0,
+        )?;
         c.count("settle.quiet_steps", self.settle.quiet_steps.into(), 1, 10_000)?;
         c.count("settle.max_steps", self.settle.max_steps.into(), 1, 1_000_000)?;
         c.range("settle.rest_s", self.settle.rest_s, 0.0, false, 100.0)?;
-        c.range("settle.rest_max_drift_m", self.settle.rest_max_drift_m, 0.0, true, 1.0)?;
-        c.range("settle.rest_max_drift_rad", self.settle.rest_max_drift_rad, 0.0, true, std::f64::consts::PI)?;
-        c.range("settle.rest_max_penetration_m", self.settle.rest_max_penetration_m, 0.0, true, 1.0)?;
+        c.range(
+            "settle.rest_max_drift_m",
+            self.settle.rest_max_drift_m,
+            0.0,
+            true,
+            1.0,
+        )?;
+        c.range(
+            "settle.rest_max_drift_rad",
+            self.settle.rest_max_drift_rad,
+            0.0,
+            true,
+            std::f64::consts::PI,
+        )?;
+        c.range(
+            "settle.rest_max_penetration_m",
+            self.settle.rest_max_penetration_m,
+            0.0,
+            true,
+            1.0,
+        )?;
         c.count("settle.rest_retries", self.settle.rest_retries.into(), 0, 1000)?;
         let lf = &self.lift;
         for (k, n) in lf.per_class.iter().enumerate() {
@@ -599,7 +808,13 @@ impl SceneSpec {
         c.range("lift.hold_time_s", lf.hold_time_s, 0.0, false, 60.0)?;
         c.range("lift.min_rise_m", lf.min_rise_m, 0.0, false, lf.height_m)?;
         c.range("lift.max_carry_error_m", lf.max_carry_error_m, 0.0, true, 1.0)?;
-        c.range("lift.max_other_displacement_m", lf.max_other_displacement_m, 0.0, true, 1.0)?;
+        c.range(
+            "lift.max_other_displacement_m",
+            lf.max_other_displacement_m,
+            0.0,
+            true,
+            1.0,
+        )?;
         c.count("lift.pgs_iterations", lf.pgs_iterations as u64, 1, 100)?;
         let cam = &self.camera;
         if cam.preset == CameraPreset::Custom {
@@ -619,14 +834,46 @@ impl SceneSpec {
         c.range("camera.depth_noise_m", cam.depth_noise_m, 0.0, false, 0.1)?;
         c.count("camera.points", cam.points.into(), 1, 10_000_000)?;
         let l = &self.labels;
-        c.range("labels.penetration_threshold_m", l.penetration_threshold_m, 0.0, false, 0.1)?;
+        c.range(
+            "labels.penetration_threshold_m",
+            l.penetration_threshold_m,
+            0.0,
+            false,
+            0.1,
+        )?;
         c.range("labels.clearance_m", l.clearance_m, 0.0, false, 0.1)?;
         c.count("labels.approach_configs", l.approach_configs as u64, 1, 1000)?;
-        c.range("labels.gravity_trials_within_rad", l.gravity_trials_within_rad, 0.0, false, std::f64::consts::PI)?;
+        c.range(
+            "labels.gravity_trials_within_rad",
+            l.gravity_trials_within_rad,
+            0.0,
+            false,
+            std::f64::consts::PI,
+        )?;
         c.range("labels.contact_margin_m", l.contact_margin_m, 0.0, false, 0.1)?;
-        c.range("labels.max_neighbour_contact_up", l.max_neighbour_contact_up, -1.0, false, 2.0)?;
-        c.range("labels.clearance_cap_m", l.clearance_cap_m, l.clearance_m, true, 1.0)?;
-        for (name, crop) in l.crop.iter().map(|(k, v)| (format!("labels.crop.{k}"), v)).chain(std::iter::once(("labels.default_crop".to_string(), &l.default_crop))) {
+        c.range(
+            "labels.max_neighbour_contact_up",
+            l.max_neighbour_contact_up,
+            -1.0,
+            false,
+            2.0,
+        )?;
+        c.range(
+            "labels.clearance_cap_m",
+            l.clearance_cap_m,
+            l.clearance_m,
+            true,
+            1.0,
+        )?;
+        for (name, crop) in
+            l.crop
+                .iter()
+                .map(|(k, v)| (format!("labels.crop.{k}"), v))
+                .chain(std::iter::once((
+                    "labels.default_crop".to_string(),
+                    &l.default_crop,
+                )))
+        {
             c.range(&format!("{name}.radius_m"), crop.radius_m, 0.0, true, 2.0)?;
             c.range(&format!("{name}.height_m"), crop.height_m, 0.0, true, 2.0)?;
             c.range(&format!("{name}.start_m"), crop.start_m, -2.0, false, 2.0)?;
@@ -634,11 +881,38 @@ impl SceneSpec {
         c.count("grasps.per_object", self.grasps.per_object.into(), 0, 1_000_000)?;
         c.count("grasps.iterations", self.grasps.iterations.into(), 1, 10_000_000)?;
         c.count("grasps.attempts", self.grasps.attempts.into(), 1, 1000)?;
-        c.range("grasps.self_collision_weight", self.grasps.self_collision_weight, 0.0, false, 1e6)?;
-        c.range("grasps.valid_max_self_penetration_m", self.grasps.valid_max_self_penetration_m, 0.0, false, 0.1)?;
-        c.count("output.objects_per_shard", self.output.objects_per_shard.into(), 1, 1_000_000)?;
-        c.count("output.scenes_per_shard", self.output.scenes_per_shard.into(), 1, 1_000_000)?;
-        c.count("output.mcap_grasps_per_scene", self.output.mcap_grasps_per_scene.into(), 0, 10_000)?;
+        c.range(
+            "grasps.self_collision_weight",
+            self.grasps.self_collision_weight,
+            0.0,
+            false,
+            1e6,
+        )?;
+        c.range(
+            "grasps.valid_max_self_penetration_m",
+            self.grasps.valid_max_self_penetration_m,
+            0.0,
+            false,
+            0.1,
+        )?;
+        c.count(
+            "output.objects_per_shard",
+            self.output.objects_per_shard.into(),
+            1,
+            1_000_000,
+        )?;
+        c.count(
+            "output.scenes_per_shard",
+            self.output.scenes_per_shard.into(),
+            1,
+            1_000_000,
+        )?;
+        c.count(
+            "output.mcap_grasps_per_scene",
+            self.output.mcap_grasps_per_scene.into(),
+            0,
+            10_000,
+        )?;
         Ok(())
     }
 }

@@ -12,10 +12,16 @@ fn script() -> PathBuf {
 /// The venv of scripts/test.sh, when it has mujoco.
 fn python_with_mujoco() -> Option<String> {
     let Ok(py) = std::env::var("DEXFARM_PYTHON") else {
-        println!("SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); the MuJoCo cross-check is not run");
+        println!(
+            "SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); the MuJoCo cross-check is not run"
+        );
         return None;
     };
-    let ok = Command::new(&py).args(["-c", "import mujoco"]).output().map(|o| o.status.success()).unwrap_or(false);
+    let ok = Command::new(&py)
+        .args(["-c", "import mujoco"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
     if !ok {
         println!("SKIP: {py} has no mujoco (scripts/test.sh installs it); the MuJoCo cross-check is not run");
         return None;
@@ -31,10 +37,19 @@ fn the_mujoco_crosscheck_gives_the_reference_outcomes_of_the_execution_cases() {
         return;
     }
     let Some(py) = python_with_mujoco() else { return };
-    let out = Command::new(py).arg(script()).arg("--cases").arg(&cases).output().expect("python runs");
+    let out = Command::new(py)
+        .arg(script())
+        .arg("--cases")
+        .arg(&cases)
+        .output()
+        .expect("python runs");
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
-    assert!(out.status.success(), "cross-check disagrees with the reference cases:\n{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "cross-check disagrees with the reference cases:\n{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(text.contains("8 passed, 0 failed"), "{text}");
 }
 
@@ -45,7 +60,16 @@ fn the_mujoco_crosscheck_runs_on_a_fresh_dataset_of_both_hands() {
     let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scene_specs/ci.toml");
     let spec = spec.display().to_string();
     let out = Command::new(env!("CARGO_BIN_EXE_synth"))
-        .args(["--spec", &spec, "--stage", "objects", "--categories", "box,can,mug", "--per-category", "1"])
+        .args([
+            "--spec",
+            &spec,
+            "--stage",
+            "objects",
+            "--categories",
+            "box,can,mug",
+            "--per-category",
+            "1",
+        ])
         .args(["--hands", "dlr_hit2,leap", "--out", "ds", "--quiet"])
         .current_dir(tmp.path())
         .output()
@@ -64,42 +88,86 @@ fn the_mujoco_crosscheck_runs_on_a_fresh_dataset_of_both_hands() {
         .expect("python runs");
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
-    assert!(out.status.success(), "cross-check failed:\n{text}\n{}", String::from_utf8_lossy(&out.stderr));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).expect("summary")).expect("json");
+    assert!(
+        out.status.success(),
+        "cross-check failed:\n{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).expect("summary")).expect("json");
     for hand in ["dlr_hit2", "leap"] {
         assert_eq!(s[hand]["grasps"], 4, "{hand}: {s}");
         let agreement = s[hand]["q1"]["agreement"].as_f64().expect("agreement");
         assert!((0.0..=1.0).contains(&agreement), "{hand}: {s}");
     }
     // one line per grasp, each with six direction results and a stage
-    let rows: Vec<serde_json::Value> =
-        std::fs::read_to_string(&lines).expect("lines").lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    let rows: Vec<serde_json::Value> = std::fs::read_to_string(&lines)
+        .expect("lines")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
     assert_eq!(rows.len(), 8);
     for r in &rows {
         assert_eq!(r["passed"].as_array().map(|a| a.len()), Some(6), "{r}");
-        let n = r["passed"].as_array().expect("passed").iter().filter(|v| v.as_bool() == Some(true)).count();
+        let n = r["passed"]
+            .as_array()
+            .expect("passed")
+            .iter()
+            .filter(|v| v.as_bool() == Some(true))
+            .count();
         assert_eq!(r["directions"].as_u64(), Some(n as u64), "{r}");
-        assert!(["none", "rejected", "approach", "squeeze", "trial"].contains(&r["stage"].as_str().unwrap_or("")), "{r}");
+        assert!(
+            ["none", "rejected", "approach", "squeeze", "trial"].contains(&r["stage"].as_str().unwrap_or("")),
+            "{r}"
+        );
     }
     // the stress settings (issue #44): the same sample under each, and each MuJoCo model really
     // has the settings it claims (read back from the compiled model)
     let stress = tmp.path().join("stress.json");
-    let out = Command::new(python_with_mujoco().expect("python")).arg(script()).arg(tmp.path().join("ds")).args(["--per-hand", "2", "--stress", "--summary"]).arg(&stress).output().expect("python runs");
+    let out = Command::new(python_with_mujoco().expect("python"))
+        .arg(script())
+        .arg(tmp.path().join("ds"))
+        .args(["--per-hand", "2", "--stress", "--summary"])
+        .arg(&stress)
+        .output()
+        .expect("python runs");
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
-    assert!(out.status.success(), "stress cross-check failed:\n{text}\n{}", String::from_utf8_lossy(&out.stderr));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stress).expect("summary")).expect("json");
+    assert!(
+        out.status.success(),
+        "stress cross-check failed:\n{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stress).expect("summary")).expect("json");
     let want: [(&str, &[(&str, f64)]); 4] = [
-        ("nominal", &[("armature", 0.001), ("kp", 5.0), ("kv", 0.0), ("friction", 0.6)]),
+        (
+            "nominal",
+            &[("armature", 0.001), ("kp", 5.0), ("kv", 0.0), ("friction", 0.6)],
+        ),
         ("armature 0", &[("armature", 0.0), ("kp", 5.0), ("friction", 0.6)]),
-        ("menagerie LEAP drive", &[("armature", 0.0), ("kp", 3.0), ("kv", 0.01), ("damping", 0.03), ("frictionloss", 0.001)]),
+        (
+            "menagerie LEAP drive",
+            &[
+                ("armature", 0.0),
+                ("kp", 3.0),
+                ("kv", 0.01),
+                ("damping", 0.03),
+                ("frictionloss", 0.001),
+            ],
+        ),
         ("friction 0.5", &[("armature", 0.001), ("friction", 0.5)]),
     ];
     for hand in ["dlr_hit2", "leap"] {
         for (setting, values) in want {
             let m = &s[hand][setting]["model"];
             for (k, v) in values {
-                assert_eq!(m[k].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect::<Vec<_>>()), Some(vec![*v]), "{hand} / {setting}: {k} in {m}");
+                assert_eq!(
+                    m[k].as_array()
+                        .map(|a| a.iter().filter_map(|x| x.as_f64()).collect::<Vec<_>>()),
+                    Some(vec![*v]),
+                    "{hand} / {setting}: {k} in {m}"
+                );
             }
             assert_eq!(s[hand][setting]["grasps"], 2, "{hand} / {setting}");
         }

@@ -5,12 +5,23 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn synth(args: &[&str], cwd: &Path) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_synth")).args(args).current_dir(cwd).output().expect("runs");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let out = Command::new(env!("CARGO_BIN_EXE_synth"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 fn ci_spec() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scene_specs/ci.toml").display().to_string()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scene_specs/ci.toml")
+        .display()
+        .to_string()
 }
 
 /// A small run: 5 built-in objects (5 categories, 2 object units), the CI spec (6 scenes of 3 objects, 2 grasps
@@ -18,23 +29,50 @@ fn ci_spec() -> String {
 fn small_run(cwd: &Path, out: &str, extra: &[&str]) -> (i32, String, String) {
     let spec = ci_spec();
     let cache = cwd.join("prep-cache").display().to_string();
-    let mut args = vec!["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--out", out, "--quiet", "--cache-dir", &cache];
+    let mut args = vec![
+        "--spec",
+        &spec,
+        "--categories",
+        "box,can,mug,banana,plate",
+        "--per-category",
+        "1",
+        "--out",
+        out,
+        "--quiet",
+        "--cache-dir",
+        &cache,
+    ];
     args.extend_from_slice(extra);
     synth(&args, cwd)
 }
 
 /// The first shard of `table` in a dataset's manifest (its path relative to the dataset).
 fn first_shard(dir: &Path, table: &str) -> String {
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).expect("manifest")).expect("json");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).expect("manifest"))
+            .expect("json");
     let files = m["files"].as_array().expect("files");
     let prefix = format!("{table}/{table}-");
-    files.iter().filter_map(|f| f["path"].as_str()).find(|p| p.starts_with(&prefix)).expect("a shard").to_string()
+    files
+        .iter()
+        .filter_map(|f| f["path"].as_str())
+        .find(|p| p.starts_with(&prefix))
+        .expect("a shard")
+        .to_string()
 }
 
 /// Every data file of a dataset (relative path → bytes), without run state, cache and manifest.
 fn data_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
-    for top in ["objects", "grasps", "scenes", "scene_grasps", "mcap", "meshes", "hands"] {
+    for top in [
+        "objects",
+        "grasps",
+        "scenes",
+        "scene_grasps",
+        "mcap",
+        "meshes",
+        "hands",
+    ] {
         let mut stack = vec![dir.join(top)];
         while let Some(d) = stack.pop() {
             let Ok(rd) = std::fs::read_dir(&d) else { continue };
@@ -43,18 +81,26 @@ fn data_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
                 if p.is_dir() {
                     stack.push(p);
                 } else {
-                    out.push((p.strip_prefix(dir).expect("prefix").display().to_string(), std::fs::read(&p).expect("read")));
+                    out.push((
+                        p.strip_prefix(dir).expect("prefix").display().to_string(),
+                        std::fs::read(&p).expect("read"),
+                    ));
                 }
             }
         }
     }
-    out.push(("failures.jsonl".into(), std::fs::read(dir.join("failures.jsonl")).unwrap_or_default()));
+    out.push((
+        "failures.jsonl".into(),
+        std::fs::read(dir.join("failures.jsonl")).unwrap_or_default(),
+    ));
     out.sort();
     out
 }
 
 fn manifest_files(dir: &Path) -> serde_json::Value {
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).expect("manifest")).expect("json");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).expect("manifest"))
+            .expect("json");
     m["files"].clone()
 }
 
@@ -62,7 +108,9 @@ fn python() -> Option<String> {
     match std::env::var("DEXFARM_PYTHON") {
         Ok(p) if Path::new(&p).exists() => Some(p),
         _ => {
-            println!("SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); pyarrow/mcap checks not run");
+            println!(
+                "SKIP: DEXFARM_PYTHON is not set (scripts/test.sh sets it); pyarrow/mcap checks not run"
+            );
             None
         }
     }
@@ -148,14 +196,23 @@ print("ok", objects.num_rows, grasps.num_rows, scenes.num_rows, sg.num_rows)
 #[test]
 fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let (code, out, err) = small_run(tmp.path(), "ds", &["--hands", "dlr_hit2,leap", "--check", "--json"]);
+    let (code, out, err) = small_run(
+        tmp.path(),
+        "ds",
+        &["--hands", "dlr_hit2,leap", "--check", "--json"],
+    );
     assert_eq!(code, 0, "{err}");
-    let summary: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap_or("")).expect("json summary");
+    let summary: serde_json::Value =
+        serde_json::from_str(out.trim().lines().last().unwrap_or("")).expect("json summary");
     assert_eq!(summary["merged"], true);
     assert_eq!(summary["rows"]["objects"], 5);
     assert_eq!(summary["rows"]["grasps"], 5 * 2 * 2);
     assert_eq!(summary["rows"]["scenes"], 6);
-    assert_eq!(summary["rows"]["scene_grasps"], 6 * 3 * 2 * 2, "every instance's grasps for both hands");
+    assert_eq!(
+        summary["rows"]["scene_grasps"],
+        6 * 3 * 2 * 2,
+        "every instance's grasps for both hands"
+    );
     let dir = tmp.path().join("ds");
     // our reader: scenes joined to grasps, hand clouds and crops
     let ds = dexfarm::dataset::Dataset::open(&dir).expect("open");
@@ -165,12 +222,19 @@ fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
         let scene = scene.expect("scene");
         for sg in ds.scene_grasps_of(&scene).expect("scene grasps") {
             assert_eq!(sg.scene_id, scene.scene_id);
-            assert_eq!(scene.instance_object_id[sg.instance as usize - 1], sg.grasp.object_id);
+            assert_eq!(
+                scene.instance_object_id[sg.instance as usize - 1],
+                sg.grasp.object_id
+            );
             // the scene pose is the instance pose times the object-level grasp
-            let want = scene.instance_scene_from_object[sg.instance as usize - 1] * sg.grasp.object_from_wrist;
+            let want =
+                scene.instance_scene_from_object[sg.instance as usize - 1] * sg.grasp.object_from_wrist;
             assert!((want.translation.vector - sg.scene_from_wrist.translation.vector).norm() < 1e-9);
             let h = ds.hand_cloud(&sg).expect("hand cloud");
-            assert_eq!(h.len(), ds.hand(&sg.grasp.hand).expect("hand").surface_points.len());
+            assert_eq!(
+                h.len(),
+                ds.hand(&sg.grasp.hand).expect("hand").surface_points.len()
+            );
             let crop = ds.crop(&scene, &sg).expect("crop");
             assert!(crop.len() <= scene.cloud_points.len());
             assert_eq!(sg.class == 0, sg.collides);
@@ -186,42 +250,114 @@ fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
     let html = std::fs::read_to_string(dir.join("report/index.html")).expect("index.html");
     // every picture the page names is a PNG beside it; the gallery has 16 grasps per hand (or all,
     // here 5 objects × 2) and a scene per hand
-    let srcs: Vec<&str> = html.split("<img src=\"").skip(1).filter_map(|t| t.split('"').next()).collect();
+    let srcs: Vec<&str> = html
+        .split("<img src=\"")
+        .skip(1)
+        .filter_map(|t| t.split('"').next())
+        .collect();
     for s in &srcs {
         let png = std::fs::read(dir.join("report").join(s)).unwrap_or_else(|e| panic!("{s}: {e}"));
         assert_eq!(&png[1..4], b"PNG", "{s}");
     }
     for h in ["dlr_hit2", "leap"] {
-        assert_eq!(srcs.iter().filter(|s| s.starts_with(&format!("gallery/{h}_")) && !s.ends_with("_scene.png")).count(), (5 * 2).min(dexfarm::dataset::gallery::PER_HAND), "gallery of {h}: {srcs:?}");
-        assert!(srcs.contains(&format!("gallery/{h}_scene.png").as_str()), "no scene picture of {h}");
+        assert_eq!(
+            srcs.iter()
+                .filter(|s| s.starts_with(&format!("gallery/{h}_")) && !s.ends_with("_scene.png"))
+                .count(),
+            (5 * 2).min(dexfarm::dataset::gallery::PER_HAND),
+            "gallery of {h}: {srcs:?}"
+        );
+        assert!(
+            srcs.contains(&format!("gallery/{h}_scene.png").as_str()),
+            "no scene picture of {h}"
+        );
     }
     let Some(py) = python() else { return };
     // the page in a real browser: every image loads, the titles and table headers are there
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/check_report_browser.py");
     let shot = tmp.path().join("report.png");
-    let expect = ["Summary", "Objects and grasps per category", "Grasps per hand", "Scene grasps: class balance and the lift check", "Settling", "Time per stage", "Gallery", "Failures", "Settings of the run", "valid fraction", "Q1 median", "ε median", "grasp types", "affordances", "held fraction [95 % interval]"];
-    let out = Command::new(&py).arg(&script).arg(&dir).arg(&shot).arg("--expect").args(expect).output().expect("browser check runs");
+    let expect = [
+        "Summary",
+        "Objects and grasps per category",
+        "Grasps per hand",
+        "Scene grasps: class balance and the lift check",
+        "Settling",
+        "Time per stage",
+        "Gallery",
+        "Failures",
+        "Settings of the run",
+        "valid fraction",
+        "Q1 median",
+        "ε median",
+        "grasp types",
+        "affordances",
+        "held fraction [95 % interval]",
+    ];
+    let out = Command::new(&py)
+        .arg(&script)
+        .arg(&dir)
+        .arg(&shot)
+        .arg("--expect")
+        .args(expect)
+        .output()
+        .expect("browser check runs");
     match out.status.code() {
         Some(0) => {
             println!("{}", String::from_utf8_lossy(&out.stdout));
             assert_eq!(&std::fs::read(&shot).expect("screenshot")[1..4], b"PNG");
             // the check sees a broken image: remove one picture and it fails, naming it
             std::fs::remove_file(dir.join("report/q1.png")).expect("remove");
-            let out = Command::new(&py).arg(&script).arg(&dir).arg(&shot).output().expect("browser check runs");
-            assert_eq!(out.status.code(), Some(1), "a missing picture passed: {}", String::from_utf8_lossy(&out.stdout));
-            assert!(String::from_utf8_lossy(&out.stderr).contains("q1.png"), "{}", String::from_utf8_lossy(&out.stderr));
+            let out = Command::new(&py)
+                .arg(&script)
+                .arg(&dir)
+                .arg(&shot)
+                .output()
+                .expect("browser check runs");
+            assert_eq!(
+                out.status.code(),
+                Some(1),
+                "a missing picture passed: {}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+            assert!(
+                String::from_utf8_lossy(&out.stderr).contains("q1.png"),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
         }
         Some(2) => println!("{}", String::from_utf8_lossy(&out.stdout)),
-        _ => panic!("the report fails in Chromium: {}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout)),
+        _ => panic!(
+            "the report fails in Chromium: {}\n{}",
+            String::from_utf8_lossy(&out.stderr),
+            String::from_utf8_lossy(&out.stdout)
+        ),
     }
-    let out = Command::new(py).arg("-c").arg(PY_CHECK).arg(&dir).output().expect("python runs");
-    assert!(out.status.success(), "pyarrow/mcap check failed: {}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout));
+    let out = Command::new(py)
+        .arg("-c")
+        .arg(PY_CHECK)
+        .arg(&dir)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "pyarrow/mcap check failed: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
     println!("{}", String::from_utf8_lossy(&out.stdout));
     // the loader script
     let py = std::env::var("DEXFARM_PYTHON").expect("python");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/load_dataset.py");
-    let out = Command::new(py).arg(&script).arg(&dir).output().expect("loader runs");
-    assert!(out.status.success(), "load_dataset.py failed: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(py)
+        .arg(&script)
+        .arg(&dir)
+        .output()
+        .expect("loader runs");
+    assert!(
+        out.status.success(),
+        "load_dataset.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("72 scene grasps"), "{text}");
 }
@@ -240,7 +376,22 @@ fn issue_32_the_same_bytes_whichever_code_glibc_picks_for_its_libm() {
     let run = |out: &str, tunables: Option<&str>| {
         let cache = tmp.path().join(format!("cache-{out}")).display().to_string();
         let mut c = Command::new(env!("CARGO_BIN_EXE_synth"));
-        c.args(["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--hands", "dlr_hit2,leap", "--out", out, "--quiet", "--cache-dir", &cache]).current_dir(tmp.path());
+        c.args([
+            "--spec",
+            &spec,
+            "--categories",
+            "box,can,mug,banana,plate",
+            "--per-category",
+            "1",
+            "--hands",
+            "dlr_hit2,leap",
+            "--out",
+            out,
+            "--quiet",
+            "--cache-dir",
+            &cache,
+        ])
+        .current_dir(tmp.path());
         if let Some(t) = tunables {
             c.env("GLIBC_TUNABLES", t);
         }
@@ -249,9 +400,20 @@ fn issue_32_the_same_bytes_whichever_code_glibc_picks_for_its_libm() {
     };
     run("plain", None);
     run("no-fma", Some("glibc.cpu.hwcaps=-AVX2,-FMA"));
-    let (a, b) = (data_files(&tmp.path().join("plain")), data_files(&tmp.path().join("no-fma")));
-    let differ: Vec<&String> = a.iter().zip(&b).filter(|(x, y)| x != y).map(|(x, _)| &x.0).collect();
-    assert!(a.len() == b.len() && differ.is_empty(), "files that differ when glibc takes its non-FMA code: {differ:?}");
+    let (a, b) = (
+        data_files(&tmp.path().join("plain")),
+        data_files(&tmp.path().join("no-fma")),
+    );
+    let differ: Vec<&String> = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| x != y)
+        .map(|(x, _)| &x.0)
+        .collect();
+    assert!(
+        a.len() == b.len() && differ.is_empty(),
+        "files that differ when glibc takes its non-FMA code: {differ:?}"
+    );
 }
 
 #[test]
@@ -263,14 +425,31 @@ fn kill_9_then_resume_gives_the_bytes_of_an_uninterrupted_run_and_threads_do_not
     // one thread, same bytes
     let (code, _, err) = small_run(tmp.path(), "one", &["--threads", "1"]);
     assert_eq!(code, 0, "{err}");
-    assert!(whole == data_files(&tmp.path().join("one")), "1 and 2 threads must give the same bytes");
+    assert!(
+        whole == data_files(&tmp.path().join("one")),
+        "1 and 2 threads must give the same bytes"
+    );
     // kill -9 at several moments, resume each time until complete
     let spec = ci_spec();
     let cache = tmp.path().join("prep-cache").display().to_string();
     let mut kills = 0;
     for delay_ms in [150u64, 400, 900] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_synth"))
-            .args(["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--out", "killed", "--quiet", "--cache-dir", &cache, "--threads", "2"])
+            .args([
+                "--spec",
+                &spec,
+                "--categories",
+                "box,can,mug,banana,plate",
+                "--per-category",
+                "1",
+                "--out",
+                "killed",
+                "--quiet",
+                "--cache-dir",
+                &cache,
+                "--threads",
+                "2",
+            ])
             .current_dir(tmp.path())
             .spawn()
             .expect("spawn");
@@ -284,11 +463,29 @@ fn kill_9_then_resume_gives_the_bytes_of_an_uninterrupted_run_and_threads_do_not
     println!("killed {kills} runs");
     let (code, _, err) = small_run(tmp.path(), "killed", &["--resume"]);
     assert_eq!(code, 0, "{err}");
-    assert!(whole == data_files(&tmp.path().join("killed")), "resumed dataset differs from the uninterrupted one");
-    assert_eq!(manifest_files(&tmp.path().join("whole")), manifest_files(&tmp.path().join("killed")));
+    assert!(
+        whole == data_files(&tmp.path().join("killed")),
+        "resumed dataset differs from the uninterrupted one"
+    );
+    assert_eq!(
+        manifest_files(&tmp.path().join("whole")),
+        manifest_files(&tmp.path().join("killed"))
+    );
     // nothing half-written is left visible
-    let leftovers: Vec<_> = data_files(&tmp.path().join("killed")).into_iter().filter(|(p, _)| p.contains(".tmp-")).map(|(p, _)| p).collect();
-    assert!(leftovers.is_empty() || leftovers.iter().all(|p| !manifest_files(&tmp.path().join("killed")).to_string().contains(p.as_str())), "{leftovers:?}");
+    let leftovers: Vec<_> = data_files(&tmp.path().join("killed"))
+        .into_iter()
+        .filter(|(p, _)| p.contains(".tmp-"))
+        .map(|(p, _)| p)
+        .collect();
+    assert!(
+        leftovers.is_empty()
+            || leftovers
+                .iter()
+                .all(|p| !manifest_files(&tmp.path().join("killed"))
+                    .to_string()
+                    .contains(p.as_str())),
+        "{leftovers:?}"
+    );
 }
 
 #[test]
@@ -299,19 +496,33 @@ fn shards_made_separately_and_merged_equal_a_single_run() {
     // the object stage as 2 shards, then the scene stage as 2 shards, then merge
     for stage in ["objects", "scenes"] {
         for i in ["0", "1"] {
-            let (code, _, err) = small_run(tmp.path(), "sharded", &["--stage", stage, "--shard-index", i, "--shard-count", "2"]);
+            let (code, _, err) = small_run(
+                tmp.path(),
+                "sharded",
+                &["--stage", stage, "--shard-index", i, "--shard-count", "2"],
+            );
             assert_eq!(code, 0, "{stage} shard {i}: {err}");
         }
     }
-    assert!(!tmp.path().join("sharded/manifest.json").exists(), "no manifest before merge");
+    assert!(
+        !tmp.path().join("sharded/manifest.json").exists(),
+        "no manifest before merge"
+    );
     let (code, out, err) = synth(&["merge", "--out", "sharded"], tmp.path());
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("merged"), "{out}");
     assert!(data_files(&tmp.path().join("single")) == data_files(&tmp.path().join("sharded")));
-    assert_eq!(manifest_files(&tmp.path().join("single")), manifest_files(&tmp.path().join("sharded")));
+    assert_eq!(
+        manifest_files(&tmp.path().join("single")),
+        manifest_files(&tmp.path().join("sharded"))
+    );
     // an incomplete set is refused, naming what is missing
     for i in ["0"] {
-        let (code, _, err) = small_run(tmp.path(), "partial", &["--stage", "objects", "--shard-index", i, "--shard-count", "2"]);
+        let (code, _, err) = small_run(
+            tmp.path(),
+            "partial",
+            &["--stage", "objects", "--shard-index", i, "--shard-count", "2"],
+        );
         assert_eq!(code, 0, "{err}");
     }
     let (code, _, err) = synth(&["merge", "--out", "partial", "--stage", "objects"], tmp.path());
@@ -319,14 +530,32 @@ fn shards_made_separately_and_merged_equal_a_single_run() {
     // task 1 of 2 has the second unit of the plan (mug_000 heads it: units are cut by name)
     assert!(err.contains("objects unit mug_000 (missing)"), "{err}");
     // the scene stage before the object stage is complete is refused
-    let (code, _, err) = small_run(tmp.path(), "partial", &["--stage", "scenes", "--shard-index", "0", "--shard-count", "2"]);
+    let (code, _, err) = small_run(
+        tmp.path(),
+        "partial",
+        &["--stage", "scenes", "--shard-index", "0", "--shard-count", "2"],
+    );
     assert_eq!(code, 1);
     assert!(err.contains("object stage is incomplete"), "{err}");
     // SLURM variables pick the shard
     let spec = ci_spec();
     let cache = tmp.path().join("prep-cache").display().to_string();
     let out = Command::new(env!("CARGO_BIN_EXE_synth"))
-        .args(["--spec", &spec, "--categories", "box,can,mug,banana,plate", "--per-category", "1", "--out", "partial", "--quiet", "--cache-dir", &cache, "--stage", "objects"])
+        .args([
+            "--spec",
+            &spec,
+            "--categories",
+            "box,can,mug,banana,plate",
+            "--per-category",
+            "1",
+            "--out",
+            "partial",
+            "--quiet",
+            "--cache-dir",
+            &cache,
+            "--stage",
+            "objects",
+        ])
         .env("SLURM_ARRAY_TASK_ID", "1")
         .env("SLURM_ARRAY_TASK_COUNT", "2")
         .current_dir(tmp.path())
@@ -358,7 +587,10 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     // a run with other settings into the folder is refused …
     let (code, _, err) = small_run(tmp.path(), "ds", &["--seed", "5"]);
     assert_eq!(code, 1);
-    assert!(err.contains("other settings") && err.contains("--overwrite"), "{err}");
+    assert!(
+        err.contains("other settings") && err.contains("--overwrite"),
+        "{err}"
+    );
     // … and the same settings repair the corrupted unit (its checksum no longer matches)
     let (code, _, err) = small_run(tmp.path(), "ds", &[]);
     assert_eq!(code, 0, "{err}");
@@ -366,7 +598,11 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     assert_eq!(code, 0, "{out}");
     // issue #32's corpus: a truncated shard and a manifest with a wrong checksum are named
     let shard = tmp.path().join("ds/scene_grasps/scene_grasps-00000.parquet");
-    assert_eq!(first_shard(&tmp.path().join("ds"), "scene_grasps"), "scene_grasps/scene_grasps-00000.parquet", "scene units are numbered");
+    assert_eq!(
+        first_shard(&tmp.path().join("ds"), "scene_grasps"),
+        "scene_grasps/scene_grasps-00000.parquet",
+        "scene units are numbered"
+    );
     let whole = std::fs::read(&shard).expect("read");
     std::fs::write(&shard, &whole[..whole.len() / 2]).expect("truncate");
     let (code, out, _) = synth(&["validate", "ds"], tmp.path());
@@ -387,7 +623,9 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     // whose pile would not come to rest)
     let (code, _, err) = small_run(tmp.path(), "ds", &["--seed", "5", "--overwrite"]);
     assert!(code == 0 || code == 3, "{code}: {err}");
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m")).expect("json");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m"))
+            .expect("json");
     assert_eq!(m["seed"], 5);
 }
 
@@ -396,16 +634,33 @@ fn a_bad_mesh_in_the_object_database_is_listed_in_failures_while_the_run_complet
     let tmp = tempfile::tempdir().expect("tmp");
     let db: PathBuf = tmp.path().join("db");
     std::fs::create_dir_all(&db).expect("dir");
-    dexfarm::geometry::primitives::box_mesh(dexfarm::math::V3::new(0.05, 0.06, 0.07), dexfarm::geometry::mesh::Part::Unknown).write_obj(&db.join("ok_box.obj")).expect("obj");
-    std::fs::write(db.join("broken.stl"), b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0\n").expect("w");
+    dexfarm::geometry::primitives::box_mesh(
+        dexfarm::math::V3::new(0.05, 0.06, 0.07),
+        dexfarm::geometry::mesh::Part::Unknown,
+    )
+    .write_obj(&db.join("ok_box.obj"))
+    .expect("obj");
+    std::fs::write(
+        db.join("broken.stl"),
+        b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0\n",
+    )
+    .expect("w");
     let (code, _, err) = small_run(tmp.path(), "ds", &["--object-db", "db", "--check"]);
     assert_eq!(code, 3, "finished, with failures: {err}");
     let failures = std::fs::read_to_string(tmp.path().join("ds/failures.jsonl")).expect("failures");
-    let lines: Vec<serde_json::Value> = failures.lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    let lines: Vec<serde_json::Value> = failures
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
     assert_eq!(lines.len(), 1, "{failures}");
     assert_eq!(lines[0]["stage"], "objects");
-    assert!(lines[0]["reason"].as_str().unwrap_or("").contains("broken.stl"), "{failures}");
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m")).expect("json");
+    assert!(
+        lines[0]["reason"].as_str().unwrap_or("").contains("broken.stl"),
+        "{failures}"
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m"))
+            .expect("json");
     assert_eq!(m["rows"]["objects"], 6, "5 built-in objects and the good box");
     assert_eq!(m["rows"]["scenes"], 6);
 }
@@ -413,8 +668,12 @@ fn a_bad_mesh_in_the_object_database_is_listed_in_failures_while_the_run_complet
 #[test]
 fn docs_schema_md_is_the_generated_schema() {
     let want = dexfarm::io::schema::markdown();
-    let have = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/SCHEMA.md")).expect("docs/SCHEMA.md");
-    assert!(have == want, "docs/SCHEMA.md is stale: regenerate with `cargo run -- schema > docs/SCHEMA.md`");
+    let have = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/SCHEMA.md"))
+        .expect("docs/SCHEMA.md");
+    assert!(
+        have == want,
+        "docs/SCHEMA.md is stale: regenerate with `cargo run -- schema > docs/SCHEMA.md`"
+    );
 }
 
 /// Issue #32: the keys cover the contents of the input files and the build. Editing a user
@@ -432,9 +691,32 @@ fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
         std::fs::copy(leap.join(f), hand.join(f)).expect("copy");
     }
     let obj = db.join("ok_box.obj");
-    dexfarm::geometry::primitives::box_mesh(dexfarm::math::V3::new(0.05, 0.06, 0.07), dexfarm::geometry::mesh::Part::Unknown).write_obj(&obj).expect("obj");
+    dexfarm::geometry::primitives::box_mesh(
+        dexfarm::math::V3::new(0.05, 0.06, 0.07),
+        dexfarm::geometry::mesh::Part::Unknown,
+    )
+    .write_obj(&obj)
+    .expect("obj");
     let spec = ci_spec();
-    let run = || synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "hand/leap.toml", "--stage", "objects", "--out", "ds", "--quiet"], tmp.path());
+    let run = || {
+        synth(
+            &[
+                "--spec",
+                &spec,
+                "--no-builtin",
+                "--object-db",
+                "db",
+                "--hands",
+                "hand/leap.toml",
+                "--stage",
+                "objects",
+                "--out",
+                "ds",
+                "--quiet",
+            ],
+            tmp.path(),
+        )
+    };
     let (code, _, err) = run();
     assert_eq!(code, 0, "{err}");
     let sidecar = std::fs::read(hand.join("leap.toml")).expect("read");
@@ -443,21 +725,38 @@ fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
     std::fs::write(hand.join("leap.toml"), &edited).expect("write");
     let (code, _, err) = run();
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("other settings") && err.contains("leap.toml (hand leap: sidecar) changed since the run was made"), "{err}");
-    assert!(err.contains("units made under the old key: objects 1 (ok_box)"), "the refusal lists the units made: {err}");
+    assert!(
+        err.contains("other settings")
+            && err.contains("leap.toml (hand leap: sidecar) changed since the run was made"),
+        "{err}"
+    );
+    assert!(
+        err.contains("units made under the old key: objects 1 (ok_box)"),
+        "the refusal lists the units made: {err}"
+    );
     std::fs::write(hand.join("leap.toml"), &sidecar).expect("write");
     let mesh = std::fs::read(&obj).expect("read");
     std::fs::write(&obj, [mesh.as_slice(), b"# an edit\n"].concat()).expect("write");
     let (code, _, err) = run();
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("ok_box.obj (object ok_box: mesh) changed since the run was made"), "{err}");
+    assert!(
+        err.contains("ok_box.obj (object ok_box: mesh) changed since the run was made"),
+        "{err}"
+    );
     std::fs::write(&obj, &mesh).expect("write");
     // the URDF, likewise
     let urdf = std::fs::read(hand.join("leap.urdf")).expect("read");
-    std::fs::write(hand.join("leap.urdf"), [urdf.as_slice(), b"<!-- an edit -->\n"].concat()).expect("write");
+    std::fs::write(
+        hand.join("leap.urdf"),
+        [urdf.as_slice(), b"<!-- an edit -->\n"].concat(),
+    )
+    .expect("write");
     let (code, _, err) = run();
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("leap.urdf (hand leap: urdf) changed since the run was made"), "{err}");
+    assert!(
+        err.contains("leap.urdf (hand leap: urdf) changed since the run was made"),
+        "{err}"
+    );
     std::fs::write(hand.join("leap.urdf"), &urdf).expect("write");
     // another build: the run file as another commit's binary would have left it
     let run_path = tmp.path().join("ds/.dexfarm/run.json");
@@ -468,19 +767,55 @@ fn issue_32_an_edited_sidecar_or_object_file_makes_resume_refuse_naming_it() {
     std::fs::write(&run_path, serde_json::to_string(&other).expect("json")).expect("write");
     let (code, _, err) = run();
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("the run was made by another build of dexfarm (0.1.0+0123456789ab ≠"), "{err}");
+    assert!(
+        err.contains("the run was made by another build of dexfarm (0.1.0+0123456789ab ≠"),
+        "{err}"
+    );
     let (code, _, err) = synth(&["merge", "--out", "ds", "--stage", "objects"], tmp.path());
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("cannot merge") && err.contains("another build of dexfarm"), "merge refuses the same way: {err}");
+    assert!(
+        err.contains("cannot merge") && err.contains("another build of dexfarm"),
+        "merge refuses the same way: {err}"
+    );
     std::fs::write(&run_path, &run_text).expect("write");
-    let (code, out, err) = synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "hand/leap.toml", "--stage", "objects", "--out", "ds", "--json", "--quiet"], tmp.path());
+    let (code, out, err) = synth(
+        &[
+            "--spec",
+            &spec,
+            "--no-builtin",
+            "--object-db",
+            "db",
+            "--hands",
+            "hand/leap.toml",
+            "--stage",
+            "objects",
+            "--out",
+            "ds",
+            "--json",
+            "--quiet",
+        ],
+        tmp.path(),
+    );
     assert_eq!(code, 0, "{err}");
     let summary: serde_json::Value = serde_json::from_str(out.trim()).expect("summary json");
-    assert_eq!(summary["units_run"], 0, "the restored files resume the finished run: {out}");
+    assert_eq!(
+        summary["units_run"], 0,
+        "the restored files resume the finished run: {out}"
+    );
     // the build is part of the key: the run state records it
-    let run_json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/.dexfarm/run.json")).expect("run.json")).expect("json");
-    assert_eq!(run_json["settings"]["versions"]["build"], dexfarm::farm::Versions::current().build);
-    assert!(dexfarm::farm::Versions::current().build.starts_with(env!("CARGO_PKG_VERSION")));
+    let run_json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("ds/.dexfarm/run.json")).expect("run.json"),
+    )
+    .expect("json");
+    assert_eq!(
+        run_json["settings"]["versions"]["build"],
+        dexfarm::farm::Versions::current().build
+    );
+    assert!(
+        dexfarm::farm::Versions::current()
+            .build
+            .starts_with(env!("CARGO_PKG_VERSION"))
+    );
 }
 
 /// Issue #32: a disk that fills up mid-run. The run goes into a 600 kB tmpfs (the dataset takes
@@ -492,7 +827,12 @@ fn issue_32_a_disk_that_fills_up_stops_cleanly_and_a_resume_completes_the_same_b
     let tmp = tempfile::tempdir().expect("tmp");
     let full = tmp.path().join("full");
     std::fs::create_dir_all(&full).expect("dir");
-    let mounted = Command::new("mount").args(["-t", "tmpfs", "-o", "size=600k", "tmpfs"]).arg(&full).status().map(|s| s.success()).unwrap_or(false);
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=600k", "tmpfs"])
+        .arg(&full)
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
     if !mounted {
         println!("SKIP: cannot mount a tmpfs here (needs root)");
         return;
@@ -510,17 +850,39 @@ fn issue_32_a_disk_that_fills_up_stops_cleanly_and_a_resume_completes_the_same_b
     let (code, _, err) = small_run(tmp.path(), "full/ds", &[]);
     println!("on the full disk: exit {code}: {err}");
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("No space left on device") && err.contains("full/ds/"), "{err}");
+    assert!(
+        err.contains("No space left on device") && err.contains("full/ds/"),
+        "{err}"
+    );
     let left = data_files(&full.join("ds"));
     for (path, bytes) in &left {
-        let w = want.iter().find(|(p, _)| p == path).unwrap_or_else(|| panic!("{path} is not a file of the dataset"));
+        let w = want
+            .iter()
+            .find(|(p, _)| p == path)
+            .unwrap_or_else(|| panic!("{path} is not a file of the dataset"));
         assert!(&w.1 == bytes, "{path} was left half-written");
     }
-    assert!(left.len() < want.len(), "the disk filled up before the end: {} of {} files", left.len(), want.len());
-    assert!(Command::new("mount").args(["-o", "remount,size=64m"]).arg(&full).status().map(|s| s.success()).unwrap_or(false), "remount");
+    assert!(
+        left.len() < want.len(),
+        "the disk filled up before the end: {} of {} files",
+        left.len(),
+        want.len()
+    );
+    assert!(
+        Command::new("mount")
+            .args(["-o", "remount,size=64m"])
+            .arg(&full)
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false),
+        "remount"
+    );
     let (code, _, err) = small_run(tmp.path(), "full/ds", &[]);
     assert_eq!(code, 0, "{err}");
-    assert!(data_files(&full.join("ds")) == want, "the resumed run differs from the uninterrupted one");
+    assert!(
+        data_files(&full.join("ds")) == want,
+        "the resumed run differs from the uninterrupted one"
+    );
 }
 
 /// Issue #32, point 2: object units, grasp ids and every row come from each object's identity
@@ -532,17 +894,41 @@ fn issue_32_a_disk_that_fills_up_stops_cleanly_and_a_resume_completes_the_same_b
 /// preparation cache holds content, not names).
 #[test]
 fn issue_32_adding_an_object_keeps_the_other_units_and_their_bytes() {
-    use dexfarm::geometry::{primitives::box_mesh, Part};
+    use dexfarm::geometry::{Part, primitives::box_mesh};
     let tmp = tempfile::tempdir().expect("tmp");
     let db = tmp.path().join("db");
     std::fs::create_dir_all(&db).expect("dir");
-    let make = |name: &str, x: f64| box_mesh(dexfarm::math::V3::new(x, 0.06, 0.07), Part::Unknown).write_obj(&db.join(name)).expect("obj");
+    let make = |name: &str, x: f64| {
+        box_mesh(dexfarm::math::V3::new(x, 0.06, 0.07), Part::Unknown)
+            .write_obj(&db.join(name))
+            .expect("obj")
+    };
     for (name, x) in [("a_box.obj", 0.05), ("e_box.obj", 0.045), ("f_box.obj", 0.052)] {
         make(name, x);
     }
     let spec = ci_spec();
-    let run = |out: &str| synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "leap", "--stage", "objects", "--out", out, "--quiet", "--json"], tmp.path());
-    let summary = |out: &str| -> serde_json::Value { serde_json::from_str(out.trim()).expect("summary json") };
+    let run = |out: &str| {
+        synth(
+            &[
+                "--spec",
+                &spec,
+                "--no-builtin",
+                "--object-db",
+                "db",
+                "--hands",
+                "leap",
+                "--stage",
+                "objects",
+                "--out",
+                out,
+                "--quiet",
+                "--json",
+            ],
+            tmp.path(),
+        )
+    };
+    let summary =
+        |out: &str| -> serde_json::Value { serde_json::from_str(out.trim()).expect("summary json") };
     let (code, _, err) = run("ds1");
     assert_eq!(code, 0, "{err}");
     let first = data_files(&tmp.path().join("ds1"));
@@ -550,25 +936,53 @@ fn issue_32_adding_an_object_keeps_the_other_units_and_their_bytes() {
     make("b_box.obj", 0.055);
     std::fs::copy(db.join("a_box.obj"), db.join("c_box.obj")).expect("copy");
     let names = ["a_box", "b_box", "c_box", "e_box", "f_box"];
-    let units: Vec<Vec<&str>> = dexfarm::farm::cut_by_name(&names, 4).into_iter().map(|r| names[r].to_vec()).collect();
-    assert_eq!(units, [vec!["a_box"], vec!["b_box", "c_box"], vec!["e_box"], vec!["f_box"]], "the CI spec's 4 objects per shard cut these names so");
+    let units: Vec<Vec<&str>> = dexfarm::farm::cut_by_name(&names, 4)
+        .into_iter()
+        .map(|r| names[r].to_vec())
+        .collect();
+    assert_eq!(
+        units,
+        [
+            vec!["a_box"],
+            vec!["b_box", "c_box"],
+            vec!["e_box"],
+            vec!["f_box"]
+        ],
+        "the CI spec's 4 objects per shard cut these names so"
+    );
     let (code, out, err) = run("ds2");
     assert_eq!(code, 0, "{err}");
     let (code, out1, err) = run("ds1");
     assert_eq!(code, 0, "{err}");
     let resumed = summary(&out1);
-    assert_eq!((resumed["units_run"].as_u64(), resumed["units_skipped"].as_u64()), (Some(1), Some(3)), "one new unit, three kept: {out1}");
-    assert!(resumed["notes"].to_string().contains("db/b_box.obj (object b_box: mesh) was added"), "{out1}");
-    assert!(data_files(&tmp.path().join("ds1")) == data_files(&tmp.path().join("ds2")), "the resumed folder differs from a fresh run of the larger database: {out}");
+    assert_eq!(
+        (resumed["units_run"].as_u64(), resumed["units_skipped"].as_u64()),
+        (Some(1), Some(3)),
+        "one new unit, three kept: {out1}"
+    );
+    assert!(
+        resumed["notes"]
+            .to_string()
+            .contains("db/b_box.obj (object b_box: mesh) was added"),
+        "{out1}"
+    );
+    assert!(
+        data_files(&tmp.path().join("ds1")) == data_files(&tmp.path().join("ds2")),
+        "the resumed folder differs from a fresh run of the larger database: {out}"
+    );
     let rows = |ds: &str, table: &str, keep: &dyn Fn(&str) -> bool| {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(tmp.path().join(ds).join(table)).expect("table folder").map(|e| e.expect("entry").path()).collect();
+        let mut files: Vec<PathBuf> = std::fs::read_dir(tmp.path().join(ds).join(table))
+            .expect("table folder")
+            .map(|e| e.expect("entry").path())
+            .collect();
         files.sort();
         let batches: Vec<arrow::record_batch::RecordBatch> = files
             .iter()
             .map(|f| {
                 let b = dexfarm::io::read_parquet(f, None).expect("shard");
                 let ids = dexfarm::io::Cols(&b).str("object_id").expect("object_id");
-                let mask = arrow::array::BooleanArray::from(ids.iter().map(|id| keep(id)).collect::<Vec<bool>>());
+                let mask =
+                    arrow::array::BooleanArray::from(ids.iter().map(|id| keep(id)).collect::<Vec<bool>>());
                 arrow::compute::filter_record_batch(&b, &mask).expect("filter")
             })
             .collect();
@@ -576,9 +990,14 @@ fn issue_32_adding_an_object_keeps_the_other_units_and_their_bytes() {
     };
     let copy = rows("ds2", "grasps", &|id| id == "c_box");
     assert!(copy.num_rows() > 0, "c_box has its rows under its own name");
-    let ids = |b: &arrow::record_batch::RecordBatch| dexfarm::io::Cols(b).u64("grasp_id").expect("grasp_id").to_vec();
+    let ids = |b: &arrow::record_batch::RecordBatch| {
+        dexfarm::io::Cols(b).u64("grasp_id").expect("grasp_id").to_vec()
+    };
     let original = rows("ds2", "grasps", &|id| id == "a_box");
-    assert!(ids(&copy).iter().all(|g| !ids(&original).contains(g)), "a byte copy under another name has other grasp ids");
+    assert!(
+        ids(&copy).iter().all(|g| !ids(&original).contains(g)),
+        "a byte copy under another name has other grasp ids"
+    );
     let (code, out, err) = synth(&["validate", "ds1"], tmp.path());
     assert_eq!(code, 0, "{out}{err}");
     // removed again: the unit goes, records and files, and the folder is the first run's
@@ -587,10 +1006,25 @@ fn issue_32_adding_an_object_keeps_the_other_units_and_their_bytes() {
     let (code, out1, err) = run("ds1");
     assert_eq!(code, 0, "{err}");
     let back = summary(&out1);
-    assert_eq!((back["units_run"].as_u64(), back["units_skipped"].as_u64()), (Some(0), Some(3)), "{out1}");
-    assert!(back["notes"].to_string().contains("dropped 1 unit no longer in the plan"), "{out1}");
-    assert!(data_files(&tmp.path().join("ds1")) == first, "removing the objects again does not give the first run's files back");
-    assert!(!tmp.path().join("ds1/.dexfarm/units/objects-b_box.json").exists(), "the stale unit's record is gone");
+    assert_eq!(
+        (back["units_run"].as_u64(), back["units_skipped"].as_u64()),
+        (Some(0), Some(3)),
+        "{out1}"
+    );
+    assert!(
+        back["notes"]
+            .to_string()
+            .contains("dropped 1 unit no longer in the plan"),
+        "{out1}"
+    );
+    assert!(
+        data_files(&tmp.path().join("ds1")) == first,
+        "removing the objects again does not give the first run's files back"
+    );
+    assert!(
+        !tmp.path().join("ds1/.dexfarm/units/objects-b_box.json").exists(),
+        "the stale unit's record is gone"
+    );
 }
 
 /// Issue #32, point 1: `merge` validates the dataset before it writes the manifest. A shard
@@ -602,7 +1036,11 @@ fn issue_32_merge_validates_before_it_writes_the_manifest() {
     let Some(py) = python() else { return };
     let tmp = tempfile::tempdir().expect("tmp");
     for i in ["0", "1"] {
-        let (code, _, err) = small_run(tmp.path(), "sharded", &["--stage", "objects", "--shard-index", i, "--shard-count", "2"]);
+        let (code, _, err) = small_run(
+            tmp.path(),
+            "sharded",
+            &["--stage", "objects", "--shard-index", i, "--shard-count", "2"],
+        );
         assert_eq!(code, 0, "shard {i}: {err}");
     }
     // Q1 = 1.5 in the first grasp of the first object unit, the unit record updated to the new bytes
@@ -627,13 +1065,22 @@ for f in rec["files"]:
         f["bytes"], f["sha256"] = len(b), hashlib.sha256(b).hexdigest()
 json.dump(rec, open(rec_path, "w"))
 "#;
-    let out = Command::new(&py).args(["-c", script, &tmp.path().join("sharded").display().to_string()]).output().expect("python");
+    let out = Command::new(&py)
+        .args(["-c", script, &tmp.path().join("sharded").display().to_string()])
+        .output()
+        .expect("python");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let rel = String::from_utf8_lossy(&out.stdout).trim().to_string();
     let (code, _, err) = synth(&["merge", "--out", "sharded", "--stage", "objects"], tmp.path());
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("does not validate") && err.contains(&rel) && err.contains("q1 = 1.5"), "{err}");
-    assert!(!tmp.path().join("sharded/manifest.json").exists(), "no manifest for an invalid dataset");
+    assert!(
+        err.contains("does not validate") && err.contains(&rel) && err.contains("q1 = 1.5"),
+        "{err}"
+    );
+    assert!(
+        !tmp.path().join("sharded/manifest.json").exists(),
+        "no manifest for an invalid dataset"
+    );
 }
 
 /// Issue #32, point 7: every mesh of the bad-input corpus (`tests/data/bad/meshes/`, see its
@@ -657,20 +1104,59 @@ fn issue_32_every_file_of_the_bad_mesh_corpus_is_a_named_failure_and_the_run_com
     }
     bad.sort();
     assert!(bad.len() >= 7, "{bad:?}");
-    dexfarm::geometry::primitives::box_mesh(dexfarm::math::V3::new(0.05, 0.06, 0.07), dexfarm::geometry::Part::Unknown).write_obj(&db.join("ok_box.obj")).expect("obj");
+    dexfarm::geometry::primitives::box_mesh(
+        dexfarm::math::V3::new(0.05, 0.06, 0.07),
+        dexfarm::geometry::Part::Unknown,
+    )
+    .write_obj(&db.join("ok_box.obj"))
+    .expect("obj");
     let spec = ci_spec();
-    let (code, _, err) = synth(&["--spec", &spec, "--no-builtin", "--object-db", "db", "--hands", "leap", "--stage", "objects", "--out", "ds", "--check", "--quiet"], tmp.path());
+    let (code, _, err) = synth(
+        &[
+            "--spec",
+            &spec,
+            "--no-builtin",
+            "--object-db",
+            "db",
+            "--hands",
+            "leap",
+            "--stage",
+            "objects",
+            "--out",
+            "ds",
+            "--check",
+            "--quiet",
+        ],
+        tmp.path(),
+    );
     assert_eq!(code, 3, "finished, with failures: {err}");
     let failures = std::fs::read_to_string(tmp.path().join("ds/failures.jsonl")).expect("failures");
-    let lines: Vec<serde_json::Value> = failures.lines().map(|l| serde_json::from_str(l).expect("json line")).collect();
+    let lines: Vec<serde_json::Value> = failures
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
     for name in &bad {
-        let hit = lines.iter().find(|l| l["reason"].as_str().unwrap_or("").contains(name.as_str()));
-        println!("{name}: {}", hit.map_or("NOT A FAILURE".to_string(), |l| l["reason"].to_string()));
-        assert!(hit.is_some_and(|l| l["stage"] == "objects"), "{name} is a failure naming the file: {failures}");
+        let hit = lines
+            .iter()
+            .find(|l| l["reason"].as_str().unwrap_or("").contains(name.as_str()));
+        println!(
+            "{name}: {}",
+            hit.map_or("NOT A FAILURE".to_string(), |l| l["reason"].to_string())
+        );
+        assert!(
+            hit.is_some_and(|l| l["stage"] == "objects"),
+            "{name} is a failure naming the file: {failures}"
+        );
     }
     assert_eq!(lines.len(), bad.len(), "one failure per bad file: {failures}");
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("manifest")).expect("json");
-    assert_eq!(m["rows"]["objects"], 2, "the good box and the repaired inverted box");
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("manifest"),
+    )
+    .expect("json");
+    assert_eq!(
+        m["rows"]["objects"], 2,
+        "the good box and the repaired inverted box"
+    );
     let (code, out, err) = synth(&["validate", "ds"], tmp.path());
     assert_eq!(code, 0, "{out}{err}");
 }

@@ -1,13 +1,31 @@
 //! Contact maps: Ω_d against GenDexGrasp reference cases (numpy, float64); Ω on constructed
 //! fingertip contacts against its definition.
-use dexfarm::labels::{contact_distance_map, contact_semantic_map, fingers_in_map, min_aligned_distances, min_aligned_distances_brute_force, min_aligned_distances_with, Isa, LabelledHandPoints, MapSettings};
+use dexfarm::labels::{
+    Isa, LabelledHandPoints, MapSettings, contact_distance_map, contact_semantic_map, fingers_in_map,
+    min_aligned_distances, min_aligned_distances_brute_force, min_aligned_distances_with,
+};
 use dexfarm::math::{P3, V3};
 
 #[test]
 fn contact_distance_map_matches_the_numpy_reference_cases() {
-    let Some(path) = crate::util::refdata("contact_distance_cases.json") else { return };
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("json");
-    let pts = |a: &serde_json::Value| a.as_array().expect("array").iter().map(|p| P3::new(p[0].as_f64().unwrap_or(0.0), p[1].as_f64().unwrap_or(0.0), p[2].as_f64().unwrap_or(0.0))).collect::<Vec<_>>();
+    let Some(path) = crate::util::refdata("contact_distance_cases.json") else {
+        return;
+    };
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("json");
+    let pts = |a: &serde_json::Value| {
+        a.as_array()
+            .expect("array")
+            .iter()
+            .map(|p| {
+                P3::new(
+                    p[0].as_f64().unwrap_or(0.0),
+                    p[1].as_f64().unwrap_or(0.0),
+                    p[2].as_f64().unwrap_or(0.0),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
     let mut worst: f64 = 0.0;
     for c in v["cases"].as_array().expect("cases") {
         let o = pts(&c["object_points"]);
@@ -18,7 +36,11 @@ fn contact_distance_map_matches_the_numpy_reference_cases() {
         for i in 0..o.len() {
             let want_d = c["aligned_distance_min"][i].as_f64().expect("d");
             let want_c = c["contact"][i].as_f64().expect("c");
-            assert!((dmin[i] - want_d).abs() < 1e-12, "D_min {i}: {} vs {want_d}", dmin[i]);
+            assert!(
+                (dmin[i] - want_d).abs() < 1e-12,
+                "D_min {i}: {} vs {want_d}",
+                dmin[i]
+            );
             worst = worst.max((f64::from(cmap[i]) - want_c).abs());
         }
     }
@@ -55,17 +77,50 @@ fn a_fingertip_pressed_on_a_sphere_labels_one_patch_of_the_expected_radius() {
     let class = vec![2u8; hand.len()];
     let palm = vec![false; hand.len()];
     let s = MapSettings::default();
-    let (map, palm_map) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &hand, class: &class, palm: &palm }, &s);
+    let (map, palm_map) = contact_semantic_map(
+        &o,
+        &n,
+        &LabelledHandPoints {
+            points: &hand,
+            class: &class,
+            palm: &palm,
+        },
+        &s,
+    );
     assert!(palm_map.iter().all(|p| !p));
     assert_eq!(fingers_in_map(&map).bits(), 0b10, "only the index class");
     // expected: touching pad points are those within 5 mm of the sphere (|h| − r, and D ≈ d
     // near the normal); their surface points spread to lateral radius ρ_t, plus τ
-    let rho_t = hand.iter().filter(|h| h.coords.norm() - r < s.contact_threshold_m).map(|h| (h.x * h.x + h.y * h.y).sqrt() * r / h.coords.norm()).fold(0.0f64, f64::max);
-    let labelled: Vec<&P3> = o.iter().zip(&map).filter(|(_, c)| **c == 2).map(|(p, _)| p).collect();
-    let rho = labelled.iter().map(|p| (p.x * p.x + p.y * p.y).sqrt()).fold(0.0f64, f64::max);
-    println!("patch: {} points, lateral radius {:.1} mm (expected about {:.1} mm)", labelled.len(), rho * 1e3, (rho_t + s.tau_m) * 1e3);
-    assert!(labelled.iter().all(|p| p.z > 0.0), "the patch is on the touched side");
-    assert!((rho - (rho_t + s.tau_m)).abs() < 0.003, "patch radius {rho} vs expected {}", rho_t + s.tau_m);
+    let rho_t = hand
+        .iter()
+        .filter(|h| h.coords.norm() - r < s.contact_threshold_m)
+        .map(|h| (h.x * h.x + h.y * h.y).sqrt() * r / h.coords.norm())
+        .fold(0.0f64, f64::max);
+    let labelled: Vec<&P3> = o
+        .iter()
+        .zip(&map)
+        .filter(|(_, c)| **c == 2)
+        .map(|(p, _)| p)
+        .collect();
+    let rho = labelled
+        .iter()
+        .map(|p| (p.x * p.x + p.y * p.y).sqrt())
+        .fold(0.0f64, f64::max);
+    println!(
+        "patch: {} points, lateral radius {:.1} mm (expected about {:.1} mm)",
+        labelled.len(),
+        rho * 1e3,
+        (rho_t + s.tau_m) * 1e3
+    );
+    assert!(
+        labelled.iter().all(|p| p.z > 0.0),
+        "the patch is on the touched side"
+    );
+    assert!(
+        (rho - (rho_t + s.tau_m)).abs() < 0.003,
+        "patch radius {rho} vs expected {}",
+        rho_t + s.tau_m
+    );
 }
 
 #[test]
@@ -74,13 +129,31 @@ fn a_hand_3cm_away_labels_nothing_and_two_opposite_fingers_make_two_patches() {
     let (o, n) = sphere_cloud(r, 2048);
     let s = MapSettings::default();
     let far = pad(P3::new(0.0, 0.0, r + rp + 0.03), rp, 400);
-    let (map, _) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &far, class: &vec![2; far.len()], palm: &vec![false; far.len()] }, &s);
+    let (map, _) = contact_semantic_map(
+        &o,
+        &n,
+        &LabelledHandPoints {
+            points: &far,
+            class: &vec![2; far.len()],
+            palm: &vec![false; far.len()],
+        },
+        &s,
+    );
     assert!(map.iter().all(|&c| c == 0), "3 cm away: nothing");
     let mut hand = pad(P3::new(r + rp - 0.001, 0.0, 0.0), rp, 400);
     let mut class = vec![1u8; hand.len()];
     hand.extend(pad(P3::new(-(r + rp - 0.001), 0.0, 0.0), rp, 400));
     class.extend(vec![2u8; 400]);
-    let (map, _) = contact_semantic_map(&o, &n, &LabelledHandPoints { points: &hand, class: &class, palm: &vec![false; hand.len()] }, &s);
+    let (map, _) = contact_semantic_map(
+        &o,
+        &n,
+        &LabelledHandPoints {
+            points: &hand,
+            class: &class,
+            palm: &vec![false; hand.len()],
+        },
+        &s,
+    );
     assert_eq!(fingers_in_map(&map).bits(), 0b11);
     for (p, c) in o.iter().zip(&map) {
         match c {
@@ -91,11 +164,24 @@ fn a_hand_3cm_away_labels_nothing_and_two_opposite_fingers_make_two_patches() {
     }
     // Ω_d is high under the contacts and low on the far side
     let cd = contact_distance_map(&o, &n, &hand, &s);
-    let top = o.iter().zip(&cd).filter(|(p, _)| p.z > 0.035).map(|(_, c)| *c).fold(0.0f32, f32::max);
-    let under = o.iter().zip(&cd).filter(|(p, _)| p.x > 0.039).map(|(_, c)| *c).fold(0.0f32, f32::max);
+    let top = o
+        .iter()
+        .zip(&cd)
+        .filter(|(p, _)| p.z > 0.035)
+        .map(|(_, c)| *c)
+        .fold(0.0f32, f32::max);
+    let under = o
+        .iter()
+        .zip(&cd)
+        .filter(|(p, _)| p.x > 0.039)
+        .map(|(_, c)| *c)
+        .fold(0.0f32, f32::max);
     // pressed 1 mm in: the nearest pad points lie inside the object (cos = −1), so with 2–3 mm
     // point spacing the peak is about 0.85
-    assert!(under > 0.8 && top < 0.1, "peak under the thumb {under}, far side {top}");
+    assert!(
+        under > 0.8 && top < 0.1,
+        "peak under the thumb {under}, far side {top}"
+    );
 }
 
 /// The pruned search on the widest vectors the CPU has, on AVX2 at most, and on the portable
@@ -105,15 +191,18 @@ fn pruned(o: &[P3], n: &[V3], h: &[P3], gamma: f64) -> Vec<f64> {
     let best = min_aligned_distances(o, n, h, gamma);
     for isa in [Isa::Avx2, Isa::Portable] {
         let other = min_aligned_distances_with(o, n, h, gamma, isa);
-        assert!(best.iter().zip(&other).all(|(a, b)| a.to_bits() == b.to_bits()), "the best and the {isa:?} paths differ");
+        assert!(
+            best.iter().zip(&other).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "the best and the {isa:?} paths differ"
+        );
     }
     best
 }
 
 #[test]
 fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
-    use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
-    use dexfarm::rng::{stream, RngExt, Stage};
+    use dexfarm::assets::object_db::{ObjectDbSettings, discover, prepare};
+    use dexfarm::rng::{RngExt, Stage, stream};
     let s = ObjectDbSettings::default();
     let (e, _) = discover(&s);
     let o = prepare(e.iter().find(|e| e.name == "mug_000").expect("mug"), &s).expect("prepares");
@@ -122,9 +211,24 @@ fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
         let mut r = stream(9, Stage::Grasp, 3);
         for _ in 0..3 {
             // the hand somewhere around the object, touching or not
-            let wrist = dexfarm::math::pose_from_xyz_rpy([r.random::<f64>() * 0.2 - 0.1, r.random::<f64>() * 0.2 - 0.1, r.random::<f64>() * 0.2 - 0.15], [r.random::<f64>() * 6.0, r.random::<f64>() * 3.0, r.random::<f64>() * 6.0]);
+            let wrist = dexfarm::math::pose_from_xyz_rpy(
+                [
+                    r.random::<f64>() * 0.2 - 0.1,
+                    r.random::<f64>() * 0.2 - 0.1,
+                    r.random::<f64>() * 0.2 - 0.15,
+                ],
+                [
+                    r.random::<f64>() * 6.0,
+                    r.random::<f64>() * 3.0,
+                    r.random::<f64>() * 6.0,
+                ],
+            );
             let fk = hand.forward(&hand.open_pose);
-            let h: Vec<P3> = hand.surface_points.iter().map(|p| wrist * (fk[p.link] * p.p_link)).collect();
+            let h: Vec<P3> = hand
+                .surface_points
+                .iter()
+                .map(|p| wrist * (fk[p.link] * p.p_link))
+                .collect();
             let fast = pruned(&o.cloud.points, &o.cloud.normals, &h, 2.0);
             let slow = min_aligned_distances_brute_force(&o.cloud.points, &o.cloud.normals, &h, 2.0);
             for (a, b) in fast.iter().zip(&slow) {
@@ -137,7 +241,12 @@ fn pruned_min_aligned_distance_equals_brute_force_on_real_grasps() {
 /// Ω by its definition over all pairs (no grid, no bounds): for each classed or palm hand point,
 /// `o* = argmin_o D(o, v)` (lowest index on ties), and when `D < threshold` every object point
 /// within τ of `p = v − D·n_{o*}` is labelled, the nearest finger winning.
-fn semantic_map_brute_force(o: &[P3], n: &[V3], h: &LabelledHandPoints, s: &MapSettings) -> (Vec<u8>, Vec<bool>) {
+fn semantic_map_brute_force(
+    o: &[P3],
+    n: &[V3],
+    h: &LabelledHandPoints,
+    s: &MapSettings,
+) -> (Vec<u8>, Vec<bool>) {
     use dexfarm::labels::aligned_distance;
     let mut best = vec![(f64::INFINITY, 0u8); o.len()];
     let mut palm = vec![false; o.len()];
@@ -172,8 +281,8 @@ fn semantic_map_brute_force(o: &[P3], n: &[V3], h: &LabelledHandPoints, s: &MapS
 
 #[test]
 fn contact_semantic_map_equals_its_all_pairs_definition() {
-    use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
-    use dexfarm::rng::{stream, RngExt, Stage};
+    use dexfarm::assets::object_db::{ObjectDbSettings, discover, prepare};
+    use dexfarm::rng::{RngExt, Stage, stream};
     let s = ObjectDbSettings::default();
     let (e, _) = discover(&s);
     let ms = MapSettings::default();
@@ -188,14 +297,28 @@ fn contact_semantic_map_equals_its_all_pairs_definition() {
             let (mut class, mut palm) = (Vec::new(), Vec::new());
             for i in (case..op.len()).step_by(3) {
                 let off = r.random::<f64>() * 0.012 - 0.004;
-                let j = V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 0.004;
+                let j = V3::new(
+                    r.random::<f64>() - 0.5,
+                    r.random::<f64>() - 0.5,
+                    r.random::<f64>() - 0.5,
+                ) * 0.004;
                 pts.push(op[i] + on[i] * off + j);
                 class.push((r.random::<f64>() * 6.0) as u8);
                 palm.push(r.random::<f64>() < 0.15);
             }
-            let hp = LabelledHandPoints { points: &pts, class: &class, palm: &palm };
-            let (fast, slow) = (contact_semantic_map(op, on, &hp, &ms), semantic_map_brute_force(op, on, &hp, &ms));
-            assert!(fast.0.iter().any(|&c| c != 0) && fast.1.iter().any(|&p| p), "{obj} case {case}: the case touches");
+            let hp = LabelledHandPoints {
+                points: &pts,
+                class: &class,
+                palm: &palm,
+            };
+            let (fast, slow) = (
+                contact_semantic_map(op, on, &hp, &ms),
+                semantic_map_brute_force(op, on, &hp, &ms),
+            );
+            assert!(
+                fast.0.iter().any(|&c| c != 0) && fast.1.iter().any(|&p| p),
+                "{obj} case {case}: the case touches"
+            );
             assert_eq!(fast, slow, "{obj} case {case}");
         }
     }
@@ -207,11 +330,14 @@ fn contact_semantic_map_equals_its_all_pairs_definition() {
 /// and for other values of γ.
 #[test]
 fn pruned_min_aligned_distance_equals_brute_force_at_the_surface_and_for_any_gamma() {
-    use dexfarm::assets::object_db::{discover, prepare, ObjectDbSettings};
-    use dexfarm::rng::{stream, RngExt, Stage};
+    use dexfarm::assets::object_db::{ObjectDbSettings, discover, prepare};
+    use dexfarm::rng::{RngExt, Stage, stream};
     let same = |fast: &[f64], slow: &[f64], what: &str| {
         for (i, (a, b)) in fast.iter().zip(slow).enumerate() {
-            assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{what}, point {i}: {a} vs {b}");
+            assert!(
+                (a - b).abs() <= 1e-15 * b.abs().max(1.0),
+                "{what}, point {i}: {a} vs {b}"
+            );
         }
     };
     let s = ObjectDbSettings::default();
@@ -223,22 +349,60 @@ fn pruned_min_aligned_distance_equals_brute_force_at_the_surface_and_for_any_gam
     let h: Vec<P3> = (0..op.len())
         .step_by(3)
         .map(|i| {
-            let off = if i % 7 == 0 { 0.0 } else { 10f64.powf(-7.0 + 4.5 * r.random::<f64>()) * if r.random::<bool>() { 1.0 } else { -1.0 } };
-            let t = V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 1e-4;
+            let off = if i % 7 == 0 {
+                0.0
+            } else {
+                10f64.powf(-7.0 + 4.5 * r.random::<f64>()) * if r.random::<bool>() { 1.0 } else { -1.0 }
+            };
+            let t = V3::new(
+                r.random::<f64>() - 0.5,
+                r.random::<f64>() - 0.5,
+                r.random::<f64>() - 0.5,
+            ) * 1e-4;
             op[i] + on[i] * off + t * f64::from(u8::from(i % 5 == 0))
         })
         .collect();
     for gamma in [2.0, 0.0, 0.5, 5.0] {
-        same(&pruned(op, on, &h, gamma), &min_aligned_distances_brute_force(op, on, &h, gamma), &format!("surface, γ {gamma}"));
+        same(
+            &pruned(op, on, &h, gamma),
+            &min_aligned_distances_brute_force(op, on, &h, gamma),
+            &format!("surface, γ {gamma}"),
+        );
     }
     // random clouds: object points in a 10 cm cube with random unit normals, hand points in clusters
     for case in 0..4 {
-        let op: Vec<P3> = (0..400).map(|_| P3::new(r.random::<f64>(), r.random::<f64>(), r.random::<f64>()) * 0.1).collect();
-        let on: Vec<V3> = (0..400).map(|_| V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5).normalize()).collect();
-        let centres: Vec<P3> = (0..6).map(|_| P3::new(r.random::<f64>(), r.random::<f64>(), r.random::<f64>()) * 0.3 - V3::repeat(0.1)).collect();
-        let h: Vec<P3> = (0..600).map(|k| centres[k % 6] + V3::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, r.random::<f64>() - 0.5) * 0.04).collect();
+        let op: Vec<P3> = (0..400)
+            .map(|_| P3::new(r.random::<f64>(), r.random::<f64>(), r.random::<f64>()) * 0.1)
+            .collect();
+        let on: Vec<V3> = (0..400)
+            .map(|_| {
+                V3::new(
+                    r.random::<f64>() - 0.5,
+                    r.random::<f64>() - 0.5,
+                    r.random::<f64>() - 0.5,
+                )
+                .normalize()
+            })
+            .collect();
+        let centres: Vec<P3> = (0..6)
+            .map(|_| P3::new(r.random::<f64>(), r.random::<f64>(), r.random::<f64>()) * 0.3 - V3::repeat(0.1))
+            .collect();
+        let h: Vec<P3> = (0..600)
+            .map(|k| {
+                centres[k % 6]
+                    + V3::new(
+                        r.random::<f64>() - 0.5,
+                        r.random::<f64>() - 0.5,
+                        r.random::<f64>() - 0.5,
+                    ) * 0.04
+            })
+            .collect();
         for gamma in [2.0, 1.0, 3.0] {
-            same(&pruned(&op, &on, &h, gamma), &min_aligned_distances_brute_force(&op, &on, &h, gamma), &format!("random case {case}, γ {gamma}"));
+            same(
+                &pruned(&op, &on, &h, gamma),
+                &min_aligned_distances_brute_force(&op, &on, &h, gamma),
+                &format!("random case {case}, γ {gamma}"),
+            );
         }
     }
 }

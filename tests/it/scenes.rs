@@ -3,37 +3,59 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use dexfarm::assets::object_db::{prepare_all, ObjectDbSettings, PreparedObject};
+use dexfarm::assets::object_db::{ObjectDbSettings, PreparedObject, prepare_all};
 use dexfarm::geometry::mesh::Part;
 use dexfarm::geometry::primitives::box_mesh;
 use dexfarm::hand::builtin;
-use dexfarm::math::{Pose, P3, V3};
-use dexfarm::rng::{stream, RngExt, Stage};
-use dexfarm::scene::build::{build_scene, lowest_point_z, pair_penetration, DropObject, Pool};
-use dexfarm::scene::camera::{look_at, ray_cast_pixel, render, trimesh, Drawable};
-use dexfarm::scene::q2::{crop_indices, label, HandChecker, SceneGeometry};
+use dexfarm::math::{P3, Pose, V3};
+use dexfarm::rng::{RngExt, Stage, stream};
+use dexfarm::scene::build::{DropObject, Pool, build_scene, lowest_point_z, pair_penetration};
+use dexfarm::scene::camera::{Drawable, look_at, ray_cast_pixel, render, trimesh};
+use dexfarm::scene::q2::{HandChecker, SceneGeometry, crop_indices, label};
 use dexfarm::scene::spec::{CropSpec, SceneSpec};
 
 fn objects() -> &'static Vec<PreparedObject> {
     static O: OnceLock<Vec<PreparedObject>> = OnceLock::new();
-    O.get_or_init(|| prepare_all(&ObjectDbSettings { per_category: 1, ..Default::default() }, None, &|| {}).objects.iter().map(|o| (**o).clone()).collect())
+    O.get_or_init(|| {
+        prepare_all(
+            &ObjectDbSettings {
+                per_category: 1,
+                ..Default::default()
+            },
+            None,
+            &|| {},
+        )
+        .objects
+        .iter()
+        .map(|o| (**o).clone())
+        .collect()
+    })
 }
 
 fn spec_file(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scene_specs").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scene_specs")
+        .join(name)
 }
 
 #[test]
 fn shipped_specs_parse_and_typos_are_rejected_with_file_and_key() {
     let d = SceneSpec::load(&spec_file("default.toml")).expect("default.toml");
-    assert_eq!(d, SceneSpec::default(), "default.toml must state the built-in defaults");
+    assert_eq!(
+        d,
+        SceneSpec::default(),
+        "default.toml must state the built-in defaults"
+    );
     let ci = SceneSpec::load(&spec_file("ci.toml")).expect("ci.toml");
     assert!(ci.scenes < d.scenes);
     let p = Path::new("specs/typo.toml");
     let e = SceneSpec::from_toml("scenes = 3\n[physics]\nfriciton = 0.5\n", p).expect_err("typo");
     let msg = e.to_string();
     println!("{msg}");
-    assert!(msg.contains("specs/typo.toml") && msg.contains("friciton") && msg.contains("line 3"), "{msg}");
+    assert!(
+        msg.contains("specs/typo.toml") && msg.contains("friciton") && msg.contains("line 3"),
+        "{msg}"
+    );
     let e = SceneSpec::from_toml("[physics]\ndt_s = 0.5\n", p).expect_err("range");
     let msg = e.to_string();
     println!("{msg}");
@@ -44,9 +66,15 @@ fn shipped_specs_parse_and_typos_are_rejected_with_file_and_key() {
     assert!(e.to_string().contains("kinect"), "{e}");
     // issue #32's corpus: a wrong type and an unknown table
     let e = SceneSpec::from_toml("scenes = \"many\"\n", p).expect_err("type");
-    assert!(e.to_string().contains("specs/typo.toml") && e.to_string().contains("line 1"), "{e}");
+    assert!(
+        e.to_string().contains("specs/typo.toml") && e.to_string().contains("line 1"),
+        "{e}"
+    );
     let e = SceneSpec::from_toml("[lfit]\nheight_m = 0.1\n", p).expect_err("unknown table");
-    assert!(e.to_string().contains("specs/typo.toml") && e.to_string().contains("lfit"), "{e}");
+    assert!(
+        e.to_string().contains("specs/typo.toml") && e.to_string().contains("lfit"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -57,24 +85,55 @@ fn settled_piles_are_on_the_table_not_inside_each_other_and_stop_early() {
     let pool = Pool::new(&drops, &spec).expect("pool");
     for index in 0..4 {
         let s = build_scene(&pool, &spec, 7, index).expect("scene");
-        println!("scene {index}: {:?} {:?}", s.instances.iter().map(|i| &i.object_id).collect::<Vec<_>>(), s.stats);
+        println!(
+            "scene {index}: {:?} {:?}",
+            s.instances.iter().map(|i| &i.object_id).collect::<Vec<_>>(),
+            s.stats
+        );
         assert_eq!(s.instances.len(), 5, "{:?}", s.stats);
-        assert!(s.stats.settled_early >= 5, "every kept drop settled before the cap: {:?}", s.stats);
+        assert!(
+            s.stats.settled_early >= 5,
+            "every kept drop settled before the cap: {:?}",
+            s.stats
+        );
         assert!(s.stats.final_steps < spec.settle.max_steps, "{:?}", s.stats);
-        assert!(s.stats.steps < spec.settle.max_steps * 5, "settling stops early: {:?}", s.stats);
+        assert!(
+            s.stats.steps < spec.settle.max_steps * 5,
+            "settling stops early: {:?}",
+            s.stats
+        );
         for (a, ia) in s.instances.iter().enumerate() {
             let low = lowest_point_z(&drops[ia.object], &ia.scene_from_object);
             assert!(low > -0.003, "{} ends {low} m below the table top", ia.object_id);
             let t = ia.scene_from_object.translation.vector;
             assert!(t.x.abs() < 0.5 && t.y.abs() < 0.4, "on the table: {t:?}");
             for ib in &s.instances[a + 1..] {
-                let pen = pair_penetration(&drops[ia.object], &ia.scene_from_object, &drops[ib.object], &ib.scene_from_object);
-                assert!(pen <= s.stats.rest_penetration_m, "{} and {} interpenetrate by {pen} m, more than the recorded deepest", ia.object_id, ib.object_id);
+                let pen = pair_penetration(
+                    &drops[ia.object],
+                    &ia.scene_from_object,
+                    &drops[ib.object],
+                    &ib.scene_from_object,
+                );
+                assert!(
+                    pen <= s.stats.rest_penetration_m,
+                    "{} and {} interpenetrate by {pen} m, more than the recorded deepest",
+                    ia.object_id,
+                    ib.object_id
+                );
             }
         }
         // at rest (issue 29): the rest check passed and nothing interpenetrates by more than 1 mm
-        assert!(s.stats.rest_drift_m <= spec.settle.rest_max_drift_m && s.stats.rest_drift_rad <= spec.settle.rest_max_drift_rad, "{:?}", s.stats);
-        assert!(s.stats.rest_penetration_m <= 0.001 && s.stats.rest_table_penetration_m <= 0.001, "{:?}", s.stats);
+        assert!(
+            s.stats.rest_drift_m <= spec.settle.rest_max_drift_m
+                && s.stats.rest_drift_rad <= spec.settle.rest_max_drift_rad,
+            "{:?}",
+            s.stats
+        );
+        assert!(
+            s.stats.rest_penetration_m <= 0.001 && s.stats.rest_table_penetration_m <= 0.001,
+            "{:?}",
+            s.stats
+        );
     }
 }
 
@@ -101,14 +160,31 @@ fn issue_29_a_settled_scene_resimulated_from_its_poses_stays_put() {
         // by tenths of a millimetre and tips (measured: 2.8 mm and 3.6° in scene 3)
         world.integration_parameters.contact_softness.natural_frequency = ph.contact_stiffness_hz;
         let [sx, sy] = spec.table.size_m;
-        let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(0.0, 0.0, -spec.table.thickness_m / 2.0)));
-        world.insert_collider(rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0).friction(ph.friction), Some(table));
+        let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(
+            0.0,
+            0.0,
+            -spec.table.thickness_m / 2.0,
+        )));
+        world.insert_collider(
+            rp::ColliderBuilder::cuboid(sx / 2.0, sy / 2.0, spec.table.thickness_m / 2.0)
+                .friction(ph.friction),
+            Some(table),
+        );
         let handles: Vec<_> = s
             .instances
             .iter()
             .map(|i| {
-                let h = world.insert_body(rp::RigidBodyBuilder::dynamic().pose(to_parry_pose(&i.scene_from_object)).can_sleep(false));
-                world.insert_collider(rp::ColliderBuilder::new(drops[i.object].shape.clone()).density(ph.density_kg_m3).friction(ph.friction), Some(h));
+                let h = world.insert_body(
+                    rp::RigidBodyBuilder::dynamic()
+                        .pose(to_parry_pose(&i.scene_from_object))
+                        .can_sleep(false),
+                );
+                world.insert_collider(
+                    rp::ColliderBuilder::new(drops[i.object].shape.clone())
+                        .density(ph.density_kg_m3)
+                        .friction(ph.friction),
+                    Some(h),
+                );
                 h
             })
             .collect();
@@ -121,10 +197,17 @@ fn issue_29_a_settled_scene_resimulated_from_its_poses_stays_put() {
                 r = r.max(p.rotation.angle_to(&i.scene_from_object.rotation));
             }
         }
-        println!("scene {index}: re-simulated drift {d:.5} m {:.3}°; recorded {:?}", r.to_degrees(), s.stats);
+        println!(
+            "scene {index}: re-simulated drift {d:.5} m {:.3}°; recorded {:?}",
+            r.to_degrees(),
+            s.stats
+        );
         worst = (worst.0.max(d), worst.1.max(r));
     }
-    assert!(worst.0 <= 0.002 && worst.1 <= 2f64.to_radians(), "worst drift {worst:?}");
+    assert!(
+        worst.0 <= 0.002 && worst.1 <= 2f64.to_radians(),
+        "worst drift {worst:?}"
+    );
 }
 
 #[test]
@@ -135,7 +218,16 @@ fn same_seed_same_scenes_with_1_and_2_threads() {
     let spec = SceneSpec::default();
     let pool = Pool::new(&drops, &spec).expect("pool");
     let run = |t: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool").install(|| (0..4u64).into_par_iter().map(|i| build_scene(&pool, &spec, 11, i).expect("scene")).collect::<Vec<_>>())
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .expect("pool")
+            .install(|| {
+                (0..4u64)
+                    .into_par_iter()
+                    .map(|i| build_scene(&pool, &spec, 11, i).expect("scene"))
+                    .collect::<Vec<_>>()
+            })
     };
     let (a, b) = (run(1), run(2));
     assert_eq!(a, b, "poses must be bit-identical");
@@ -153,31 +245,88 @@ fn camera_sees_the_front_face_of_a_box_at_distance_minus_half_size_and_matches_r
     let cube_pose = Pose::translation(0.0, 0.0, 0.05);
     // a camera on the +x axis at 0.6 m from the cube centre, level with it
     let cam = look_at(k, P3::new(0.6, 0.0, 0.05), P3::new(0.0, 0.0, 0.05));
-    let items = [Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true }, Drawable { mesh: &cube, scene_from_mesh: cube_pose, id: 1, cull_back: true }];
+    let items = [
+        Drawable {
+            mesh: &table,
+            scene_from_mesh: Pose::identity(),
+            id: 0,
+            cull_back: true,
+        },
+        Drawable {
+            mesh: &cube,
+            scene_from_mesh: cube_pose,
+            id: 1,
+            cull_back: true,
+        },
+    ];
     let img = render(&cam, &items, spec.camera.clip_m);
     let c = (k.height as usize / 2) * k.width as usize + k.width as usize / 2;
     assert_eq!(img.segmentation[c], 1);
-    assert!((img.depth[c] as f64 - 0.55).abs() < 1e-3, "front face depth {}", img.depth[c]);
+    assert!(
+        (img.depth[c] as f64 - 0.55).abs() < 1e-3,
+        "front face depth {}",
+        img.depth[c]
+    );
     // the whole front face: 0.1 m at 0.55 m is about 615·0.1/0.55 ≈ 112 px wide, all at 0.55 m
-    let cube_px: Vec<usize> = (0..img.depth.len()).filter(|&i| img.segmentation[i] == 1).collect();
-    assert!(cube_px.len() > 100 * 100 && cube_px.len() < 115 * 115, "{} px", cube_px.len());
-    assert!(cube_px.iter().all(|&i| (img.depth[i] as f64 - 0.55).abs() < 1e-3), "only the front face is visible from the front");
+    let cube_px: Vec<usize> = (0..img.depth.len())
+        .filter(|&i| img.segmentation[i] == 1)
+        .collect();
+    assert!(
+        cube_px.len() > 100 * 100 && cube_px.len() < 115 * 115,
+        "{} px",
+        cube_px.len()
+    );
+    assert!(
+        cube_px.iter().all(|&i| (img.depth[i] as f64 - 0.55).abs() < 1e-3),
+        "only the front face is visible from the front"
+    );
     // against exact ray casting at random pixels of a tilted view of a real object pile
     let objs = objects();
     let mug = objs.iter().find(|o| o.entry.category == "mug").expect("mug");
     let bowl = objs.iter().find(|o| o.entry.category == "bowl").expect("bowl");
     let scene_items = [
-        Drawable { mesh: &table, scene_from_mesh: Pose::identity(), id: 0, cull_back: true },
-        Drawable { mesh: &mug.mesh, scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([0.05, 0.0, 0.05], [0.3, 0.2, 0.1]), id: 1, cull_back: true },
-        Drawable { mesh: &bowl.mesh, scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([-0.08, 0.05, 0.03], [0.0, 0.0, 0.7]), id: 2, cull_back: false },
+        Drawable {
+            mesh: &table,
+            scene_from_mesh: Pose::identity(),
+            id: 0,
+            cull_back: true,
+        },
+        Drawable {
+            mesh: &mug.mesh,
+            scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([0.05, 0.0, 0.05], [0.3, 0.2, 0.1]),
+            id: 1,
+            cull_back: true,
+        },
+        Drawable {
+            mesh: &bowl.mesh,
+            scene_from_mesh: dexfarm::math::pose_from_xyz_rpy([-0.08, 0.05, 0.03], [0.0, 0.0, 0.7]),
+            id: 2,
+            cull_back: false,
+        },
     ];
     let cam = look_at(k, P3::new(0.4, -0.3, 0.5), P3::new(0.0, 0.0, 0.0));
     let img = render(&cam, &scene_items, spec.camera.clip_m);
-    let casts: Vec<(Drawable, _)> = scene_items.iter().map(|d| (Drawable { mesh: d.mesh, scene_from_mesh: d.scene_from_mesh, id: d.id, cull_back: false }, trimesh(d.mesh).expect("trimesh"))).collect();
+    let casts: Vec<(Drawable, _)> = scene_items
+        .iter()
+        .map(|d| {
+            (
+                Drawable {
+                    mesh: d.mesh,
+                    scene_from_mesh: d.scene_from_mesh,
+                    id: d.id,
+                    cull_back: false,
+                },
+                trimesh(d.mesh).expect("trimesh"),
+            )
+        })
+        .collect();
     let mut rng = stream(3, Stage::Scene, 0);
     let (mut same, mut n, mut worst) = (0, 0, 0.0f64);
     for _ in 0..3000 {
-        let (u, v) = (rng.random_range(0..k.width as usize), rng.random_range(0..k.height as usize));
+        let (u, v) = (
+            rng.random_range(0..k.width as usize),
+            rng.random_range(0..k.height as usize),
+        );
         let i = v * k.width as usize + u;
         let exact = ray_cast_pixel(&cam, &casts, u, v, spec.camera.clip_m);
         n += 1;
@@ -192,7 +341,10 @@ fn camera_sees_the_front_face_of_a_box_at_distance_minus_half_size_and_matches_r
     }
     println!("{same}/{n} pixels agree on what they see; worst depth error {worst:e} m");
     assert!(worst < 1e-3, "depth must match ray casting within 1 mm: {worst}");
-    assert!(same as f64 >= 0.995 * n as f64, "only silhouette pixels may disagree: {same}/{n}");
+    assert!(
+        same as f64 >= 0.995 * n as f64,
+        "only silhouette pixels may disagree: {same}/{n}"
+    );
 }
 
 #[test]
@@ -254,39 +406,104 @@ fn issue_29_an_approach_through_a_neighbour_is_class_0_though_its_ends_are_free(
     let cap = spec.labels.clearance_cap_m;
     let q = hand.open_pose.clone();
     // the wrist 8 cm above the table, moving along x from one side of the can to the other
-    let (pre, grasp) = (Pose::translation(-0.35, 0.0, 0.08), Pose::translation(0.35, 0.0, 0.08));
-    let e = checker.check_execution(&geo, &pre, &q, &grasp, &q, &q, 0, cap, spec.labels.approach_configs);
+    let (pre, grasp) = (
+        Pose::translation(-0.35, 0.0, 0.08),
+        Pose::translation(0.35, 0.0, 0.08),
+    );
+    let e = checker.check_execution(
+        &geo,
+        &pre,
+        &q,
+        &grasp,
+        &q,
+        &q,
+        0,
+        cap,
+        spec.labels.approach_configs,
+    );
     println!("{e:?}");
-    assert!(e.pregrasp.clearance_m >= spec.labels.clearance_m && e.grasp.penetration_m == 0.0, "the ends must be free: {e:?}");
-    assert_eq!(e.squeeze, e.grasp, "squeeze joints = grasp joints: the same check");
-    assert!(e.approach_penetration_m > 0.01, "the middle of the approach is inside the can: {e:?}");
-    assert!((0.3..=0.7).contains(&e.approach_min_at), "deepest near the middle: {e:?}");
+    assert!(
+        e.pregrasp.clearance_m >= spec.labels.clearance_m && e.grasp.penetration_m == 0.0,
+        "the ends must be free: {e:?}"
+    );
+    assert_eq!(
+        e.squeeze, e.grasp,
+        "squeeze joints = grasp joints: the same check"
+    );
+    assert!(
+        e.approach_penetration_m > 0.01,
+        "the middle of the approach is inside the can: {e:?}"
+    );
+    assert!(
+        (0.3..=0.7).contains(&e.approach_min_at),
+        "deepest near the middle: {e:?}"
+    );
     assert_eq!(e.approach_min_clearance_m, -e.approach_penetration_m);
     let l = label(e, 1.0, true, true, f64::NAN, &spec.labels);
     assert_eq!((l.collides, l.class), (true, 0));
     // the same approach with the can as the grasped instance: nothing else is in the way
-    let own = checker.check_execution(&geo, &pre, &q, &grasp, &q, &q, 1, cap, spec.labels.approach_configs);
-    assert_eq!(label(own, 1.0, true, true, f64::NAN, &spec.labels).class, 2, "{own:?}");
+    let own = checker.check_execution(
+        &geo,
+        &pre,
+        &q,
+        &grasp,
+        &q,
+        &q,
+        1,
+        cap,
+        spec.labels.approach_configs,
+    );
+    assert_eq!(
+        label(own, 1.0, true, true, f64::NAN, &spec.labels).class,
+        2,
+        "{own:?}"
+    );
     // the hand still beside the can (held up at the height of the fingers: Q2 needs no physics)
     // at a pose where closing its fingers reaches into it
     let up = Pose::translation(0.0, 0.0, 0.2);
     let geo = SceneGeometry::new(&[(boxo, &db, pb), (can, &dc, up)]);
     let (lo, hi) = hand.tree.limits();
     let closed: Vec<f64> = lo.iter().zip(&hi).map(|(a, b)| a + 0.9 * (b - a)).collect();
-    let poses = (1..=40).flat_map(|i| (0..=10).map(move |j| Pose::translation(-0.005 * i as f64, 0.0, 0.02 * j as f64)));
-    let hit = poses.map(|w| checker.check_execution(&geo, &w, &q, &w, &q, &closed, 0, cap, 10)).find(|s| s.approach_penetration_m == 0.0 && s.pregrasp.clearance_m >= spec.labels.clearance_m && s.squeeze.penetration_m > 0.002);
+    let poses = (1..=40)
+        .flat_map(|i| (0..=10).map(move |j| Pose::translation(-0.005 * i as f64, 0.0, 0.02 * j as f64)));
+    let hit = poses
+        .map(|w| checker.check_execution(&geo, &w, &q, &w, &q, &closed, 0, cap, 10))
+        .find(|s| {
+            s.approach_penetration_m == 0.0
+                && s.pregrasp.clearance_m >= spec.labels.clearance_m
+                && s.squeeze.penetration_m > 0.002
+        });
     let s = hit.expect("some pose beside the can is clear with open fingers and closes into it");
     println!("squeeze into the can: {s:?}");
-    assert_eq!(label(s, 1.0, true, true, f64::NAN, &spec.labels).class, 0, "{s:?}");
+    assert_eq!(
+        label(s, 1.0, true, true, f64::NAN, &spec.labels).class,
+        0,
+        "{s:?}"
+    );
 }
 
 #[test]
 fn crop_keeps_exactly_the_points_inside_the_cylinder() {
-    let crop = CropSpec { radius_m: 0.1, height_m: 0.3, start_m: -0.05 };
+    let crop = CropSpec {
+        radius_m: 0.1,
+        height_m: 0.3,
+        start_m: -0.05,
+    };
     let wrist = dexfarm::math::pose_from_xyz_rpy([0.1, 0.2, 0.3], [0.4, -0.2, 1.0]);
     let a = V3::new(1.0, 0.0, 0.0);
-    let pts_w = [P3::new(0.0, 0.0, 0.0), P3::new(0.24, 0.09, 0.0), P3::new(0.26, 0.0, 0.0), P3::new(-0.06, 0.0, 0.0), P3::new(0.1, 0.0, 0.11), P3::new(-0.04, 0.0, -0.099)];
-    let pts: Vec<[f32; 3]> = pts_w.iter().map(|p| wrist * p).map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    let pts_w = [
+        P3::new(0.0, 0.0, 0.0),
+        P3::new(0.24, 0.09, 0.0),
+        P3::new(0.26, 0.0, 0.0),
+        P3::new(-0.06, 0.0, 0.0),
+        P3::new(0.1, 0.0, 0.11),
+        P3::new(-0.04, 0.0, -0.099),
+    ];
+    let pts: Vec<[f32; 3]> = pts_w
+        .iter()
+        .map(|p| wrist * p)
+        .map(|p| [p.x as f32, p.y as f32, p.z as f32])
+        .collect();
     assert_eq!(crop_indices(&pts, &wrist, &a, &crop), vec![0, 1, 5]);
 }
 
@@ -297,12 +514,32 @@ fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
     let geo = SceneGeometry::new(&[]);
     let checker = HandChecker::new(&hand);
     let mut rng = stream(5, Stage::Scene, 1);
-    let meshes: Vec<(usize, dexfarm::geometry::mesh::Mesh)> =
-        hand.tree.links.iter().enumerate().flat_map(|(l, link)| link.colliders.iter().map(move |c| (l, dexfarm::hand::shapes::collider_mesh(c)))).collect();
+    let meshes: Vec<(usize, dexfarm::geometry::mesh::Mesh)> = hand
+        .tree
+        .links
+        .iter()
+        .enumerate()
+        .flat_map(|(l, link)| {
+            link.colliders
+                .iter()
+                .map(move |c| (l, dexfarm::hand::shapes::collider_mesh(c)))
+        })
+        .collect();
     for _ in 0..50 {
-        let rpy = [rng.random::<f64>() * 6.3, rng.random::<f64>() * 6.3, rng.random::<f64>() * 6.3];
+        let rpy = [
+            rng.random::<f64>() * 6.3,
+            rng.random::<f64>() * 6.3,
+            rng.random::<f64>() * 6.3,
+        ];
         let wrist = dexfarm::math::pose_from_xyz_rpy([0.0, 0.0, 0.05 + rng.random::<f64>() * 0.1], rpy);
-        let q: Vec<f64> = hand.tree.limits().0.iter().zip(hand.tree.limits().1.iter()).map(|(lo, hi)| lo + rng.random::<f64>() * (hi - lo)).collect();
+        let q: Vec<f64> = hand
+            .tree
+            .limits()
+            .0
+            .iter()
+            .zip(hand.tree.limits().1.iter())
+            .map(|(lo, hi)| lo + rng.random::<f64>() * (hi - lo))
+            .collect();
         let fk = hand.forward(&q);
         let mut low = f64::INFINITY;
         for (l, m) in &meshes {
@@ -313,7 +550,12 @@ fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
         }
         let r = checker.check(&geo, &wrist, &q, usize::MAX, 0.01);
         let want = (-low).max(0.0);
-        assert!((r.penetration_m - want).abs() < 1.5e-3 && r.penetration_m >= want - 1e-12, "Q2 {} vs lowest mesh vertex {}", r.penetration_m, want);
+        assert!(
+            (r.penetration_m - want).abs() < 1.5e-3 && r.penetration_m >= want - 1e-12,
+            "Q2 {} vs lowest mesh vertex {}",
+            r.penetration_m,
+            want
+        );
     }
 }
 
@@ -324,9 +566,10 @@ fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
 fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() {
     use dexfarm::quality::executed::ExecutionModel;
     use dexfarm::quality::sim_trial::Q1Settings;
-    use dexfarm::scene::lift::{lift, LiftGrasp};
+    use dexfarm::scene::lift::{LiftGrasp, lift};
     let tmp = tempfile::tempdir().expect("tmp");
-    let urdf = crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
+    let urdf =
+        crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
     let (hand, cube) = crate::grasp::hand_and_cube(tmp.path(), &urdf);
     let d = DropObject::new(&cube);
     let spec = SceneSpec::default();
@@ -337,15 +580,27 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
     let down = nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI);
     let grasp = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.025), down);
     let pre = Pose::translation(0.0, 0.0, 0.05) * grasp;
-    let g = LiftGrasp { pregrasp_scene_from_wrist: &pre, pregrasp_q: &[0.0, 0.0], scene_from_wrist: &grasp, q: &[0.005, 0.005], squeeze_q: &[0.009, 0.009] };
+    let g = LiftGrasp {
+        pregrasp_scene_from_wrist: &pre,
+        pregrasp_q: &[0.0, 0.0],
+        scene_from_wrist: &grasp,
+        q: &[0.005, 0.005],
+        squeeze_q: &[0.009, 0.009],
+    };
     let bottom = Pose::translation(0.0, 0.0, 0.02);
     let alone = lift(&spec, &[(&d, bottom)], 0, &hand, &model, &q1, &g);
     println!("alone: {alone:?}");
-    assert!(alone.success && alone.rise_m > 0.19 && alone.carry_error_m < 0.005, "{alone:?}");
+    assert!(
+        alone.success && alone.rise_m > 0.19 && alone.carry_error_m < 0.005,
+        "{alone:?}"
+    );
     let top = Pose::translation(0.0, 0.0, 0.06);
     let stacked = lift(&spec, &[(&d, bottom), (&d, top)], 0, &hand, &model, &q1, &g);
     println!("with a cube on top: {stacked:?}");
-    assert!(!stacked.success && stacked.other_displacement_m > spec.lift.max_other_displacement_m, "{stacked:?}");
+    assert!(
+        !stacked.success && stacked.other_displacement_m > spec.lift.max_other_displacement_m,
+        "{stacked:?}"
+    );
     // the same lift of the top cube's neighbour: the result does not depend on instance order
     let swapped = lift(&spec, &[(&d, top), (&d, bottom)], 1, &hand, &model, &q1, &g);
     assert_eq!(swapped.success, stacked.success);
@@ -354,9 +609,17 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
     // into the table) is not executed, and nor is a pregrasp with a finger inside a neighbour
     let sunk = Pose::translation(0.0, 0.0, -0.08);
     let (pre_low, grasp_low) = (sunk * pre, sunk * grasp);
-    let low = LiftGrasp { pregrasp_scene_from_wrist: &pre_low, scene_from_wrist: &grasp_low, ..g };
+    let low = LiftGrasp {
+        pregrasp_scene_from_wrist: &pre_low,
+        scene_from_wrist: &grasp_low,
+        ..g
+    };
     let r = lift(&spec, &[(&d, sunk * bottom)], 0, &hand, &model, &q1, &low);
-    assert_eq!(r, dexfarm::scene::LiftResult::rejected(spec.lift.height_m), "{r:?}");
+    assert_eq!(
+        r,
+        dexfarm::scene::LiftResult::rejected(spec.lift.height_m),
+        "{r:?}"
+    );
     assert!(!r.success && r.rejected);
     let inside = Pose::translation(0.0, 0.03, 0.075);
     let r = lift(&spec, &[(&d, bottom), (&d, inside)], 0, &hand, &model, &q1, &g);
@@ -373,16 +636,28 @@ fn issue_29_the_trials_along_the_scene_gravity_decide_holds_against_gravity() {
     let without = |k: usize| std::array::from_fn::<bool, 6, _>(|i| i != k);
     let upright = Pose::translation(0.1, 0.2, 0.05);
     assert!(l.holds_against_gravity(&upright, &all));
-    assert!(!l.holds_against_gravity(&upright, &without(5)), "−z is the way gravity pushes");
+    assert!(
+        !l.holds_against_gravity(&upright, &without(5)),
+        "−z is the way gravity pushes"
+    );
     for k in 0..5 {
-        assert!(l.holds_against_gravity(&upright, &without(k)), "trial {k} is not along gravity");
+        assert!(
+            l.holds_against_gravity(&upright, &without(k)),
+            "trial {k} is not along gravity"
+        );
     }
     // tilted: the object's −z and one of its y axes both lie 45° from the scene's −z
-    let tilted = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.05), nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::FRAC_PI_4));
+    let tilted = Pose::from_parts(
+        nalgebra::Translation3::new(0.0, 0.0, 0.05),
+        nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::FRAC_PI_4),
+    );
     let down = tilted.inverse_transform_vector(&-V3::z());
     let y_trial = if down.y > 0.0 { 2 } else { 3 };
     println!("gravity in the object frame {down:?}: trials 5 and {y_trial}");
-    assert!(!l.holds_against_gravity(&tilted, &without(5)) && !l.holds_against_gravity(&tilted, &without(y_trial)));
+    assert!(
+        !l.holds_against_gravity(&tilted, &without(5))
+            && !l.holds_against_gravity(&tilted, &without(y_trial))
+    );
     assert!(l.holds_against_gravity(&tilted, &without(4)), "+z is 135° away");
     // the class follows: a valid Q1 = 0.83 grasp without its gravity trial is a negative
     assert_eq!(l.class(false, 5.0 / 6.0, true, false, f64::NAN), 1);
@@ -399,17 +674,27 @@ fn issue_29_contact_up_sees_stacked_side_by_side_and_apart_cubes() {
     let (_, cube) = crate::grasp::hand_and_cube(tmp.path(), crate::grasp::PINCH_URDF);
     let d = DropObject::new(&cube);
     let m = SceneSpec::default().labels.contact_margin_m;
-    let (bottom, top) = (Pose::translation(0.0, 0.0, 0.02), Pose::translation(0.0, 0.0, 0.0605));
+    let (bottom, top) = (
+        Pose::translation(0.0, 0.0, 0.02),
+        Pose::translation(0.0, 0.0, 0.0605),
+    );
     let up = contact_up(&d, &bottom, &d, &top, m).expect("stacked cubes touch");
     let down = contact_up(&d, &top, &d, &bottom, m).expect("stacked cubes touch");
     println!("stacked: {up} from below, {down} from above");
     assert!(up > 0.99 && down < -0.99);
     let side = contact_up(&d, &bottom, &d, &Pose::translation(0.0405, 0.0, 0.02), m).expect("side by side");
     assert!(side.abs() < 1e-6, "{side}");
-    assert_eq!(contact_up(&d, &bottom, &d, &Pose::translation(0.05, 0.0, 0.02), m), None);
+    assert_eq!(
+        contact_up(&d, &bottom, &d, &Pose::translation(0.05, 0.0, 0.02), m),
+        None
+    );
     let l = SceneSpec::default().labels;
     assert_eq!(l.class(false, 1.0, true, true, up), 1, "another rests on it");
-    assert_eq!(l.class(false, 1.0, true, true, side), 1, "another stands against it");
+    assert_eq!(
+        l.class(false, 1.0, true, true, side),
+        1,
+        "another stands against it"
+    );
     assert_eq!(l.class(false, 1.0, true, true, down), 2, "it rests on another");
     assert_eq!(l.class(false, 1.0, true, true, f64::NAN), 2, "nothing touches it");
 }

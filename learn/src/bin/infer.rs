@@ -154,47 +154,122 @@ fn main() -> ExitCode {
     let device = dexfarm_learn::train::compute_device();
     let r = (|| -> anyhow::Result<()> {
         match Cli::parse().cmd {
-            Cmd::Cvae { model, object, data, n, out, seed, hand, no_q1 } => {
+            Cmd::Cvae {
+                model,
+                object,
+                data,
+                n,
+                out,
+                seed,
+                hand,
+                no_q1,
+            } => {
                 let (cfg, m) = load_run(&model, &device)?;
                 // refuse a bad hand or object before generating anything
                 let detect = match &hand {
-                    Some(h) => Some((dexfarm::hand::HandModel::resolve(h).map_err(|e| anyhow::anyhow!("--hand: {e}"))?, resolve_prepared(&object)?)),
+                    Some(h) => Some((
+                        dexfarm::hand::HandModel::resolve(h).map_err(|e| anyhow::anyhow!("--hand: {e}"))?,
+                        resolve_prepared(&object)?,
+                    )),
                     None => None,
                 };
                 let obj = resolve_object(&object, data.as_deref())?;
                 let g = generate(&m, &cfg, &obj, n, seed);
                 let (pq, mc) = write(&g, &out)?;
-                println!("{} maps of {} on {} points: {} and {}", n, g.object_id, g.points.len(), pq.display(), mc.display());
+                println!(
+                    "{} maps of {} on {} points: {} and {}",
+                    n,
+                    g.object_id,
+                    g.points.len(),
+                    pq.display(),
+                    mc.display()
+                );
                 if let Some((hand, prepared)) = detect {
                     let mut settings = dexfarm::detect::DetectSettings::default();
                     if no_q1 {
                         settings.label.q1 = None;
                     }
-                    let d = detect_grasps(&g, &prepared, &hand, settings, cfg.data.target == dexfarm_learn::data::MapTarget::Contact, None);
+                    let d = detect_grasps(
+                        &g,
+                        &prepared,
+                        &hand,
+                        settings,
+                        cfg.data.target == dexfarm_learn::data::MapTarget::Contact,
+                        None,
+                    );
                     let mut path = out.clone().into_os_string();
                     path.push("_grasps.parquet");
                     let p = write_grasps(&g.object_id, &d, None, std::path::Path::new(&path))?;
-                    println!("{} grasps of {} detected from {} maps: {}", d.grasps.len(), d.hand, n, p.display());
+                    println!(
+                        "{} grasps of {} detected from {} maps: {}",
+                        d.grasps.len(),
+                        d.hand,
+                        n,
+                        p.display()
+                    );
                 }
             }
-            Cmd::Plan { cvae, gpd, data, scene, target, hand, n, seed, out, prior_starts } => {
-                use dexfarm_learn::plan::{dataset_object, plan, Models, Select, Target};
+            Cmd::Plan {
+                cvae,
+                gpd,
+                data,
+                scene,
+                target,
+                hand,
+                n,
+                seed,
+                out,
+                prior_starts,
+            } => {
+                use dexfarm_learn::plan::{Models, Select, Target, dataset_object, plan};
                 let (ccfg, cm) = load_run(&cvae, &device)?;
-                let g = gpd.as_ref().map(|p| dexfarm_learn::gpd::load_gpd_run(p, &device)).transpose()?;
-                let hand = dexfarm::hand::HandModel::resolve(&hand).map_err(|e| anyhow::anyhow!("--hand: {e}"))?;
+                let g = gpd
+                    .as_ref()
+                    .map(|p| dexfarm_learn::gpd::load_gpd_run(p, &device))
+                    .transpose()?;
+                let hand =
+                    dexfarm::hand::HandModel::resolve(&hand).map_err(|e| anyhow::anyhow!("--hand: {e}"))?;
                 let ds = dexfarm::dataset::Dataset::open(&data)?;
                 let objects = ds.objects()?;
                 let cloud_of = |id: &str| -> anyhow::Result<dexfarm_learn::infer::ObjectCloud> {
-                    let o = objects.iter().find(|o| o.object_id == id).ok_or_else(|| anyhow::anyhow!("object `{id}` is not in {}", data.display()))?;
-                    Ok(dexfarm_learn::infer::ObjectCloud { object_id: o.object_id.clone(), points: o.points.clone() })
+                    let o = objects
+                        .iter()
+                        .find(|o| o.object_id == id)
+                        .ok_or_else(|| anyhow::anyhow!("object `{id}` is not in {}", data.display()))?;
+                    Ok(dexfarm_learn::infer::ObjectCloud {
+                        object_id: o.object_id.clone(),
+                        points: o.points.clone(),
+                    })
                 };
                 let (object_id, pose, scene_cloud) = match scene {
                     Some(sid) => {
-                        let sc = ds.scenes().filter_map(|s| s.ok()).find(|s| s.scene_id == sid).ok_or_else(|| anyhow::anyhow!("--scene: no scene {sid} in {}", data.display()))?;
-                        let k: usize = target.parse().map_err(|_| anyhow::anyhow!("--target: with --scene, an instance number (1-based), not `{target}`"))?;
-                        anyhow::ensure!(k >= 1 && k <= sc.instance_object_id.len(), "--target: scene {sid} has instances 1..={}", sc.instance_object_id.len());
-                        let seen = dexfarm_learn::plan::seen_pile(&sc.cloud_points, &sc.cloud_instance, sc.instance_object_id.len());
-                        (sc.instance_object_id[k - 1].clone(), sc.instance_scene_from_object[k - 1], Some((sc.cloud_points.clone(), seen, k - 1)))
+                        let sc = ds
+                            .scenes()
+                            .filter_map(|s| s.ok())
+                            .find(|s| s.scene_id == sid)
+                            .ok_or_else(|| {
+                                anyhow::anyhow!("--scene: no scene {sid} in {}", data.display())
+                            })?;
+                        let k: usize = target.parse().map_err(|_| {
+                            anyhow::anyhow!(
+                                "--target: with --scene, an instance number (1-based), not `{target}`"
+                            )
+                        })?;
+                        anyhow::ensure!(
+                            k >= 1 && k <= sc.instance_object_id.len(),
+                            "--target: scene {sid} has instances 1..={}",
+                            sc.instance_object_id.len()
+                        );
+                        let seen = dexfarm_learn::plan::seen_pile(
+                            &sc.cloud_points,
+                            &sc.cloud_instance,
+                            sc.instance_object_id.len(),
+                        );
+                        (
+                            sc.instance_object_id[k - 1].clone(),
+                            sc.instance_scene_from_object[k - 1],
+                            Some((sc.cloud_points.clone(), seen, k - 1)),
+                        )
                     }
                     None => (target.clone(), dexfarm::math::Pose::identity(), None),
                 };
@@ -203,47 +278,147 @@ fn main() -> ExitCode {
                 // an object alone: the evaluator sees it as the dataset's scene cameras would
                 let labels = ds.manifest.settings.spec.labels.clone();
                 let (scene_cloud, observed) = match &scene_cloud {
-                    Some((c, seen, k)) => (c.clone(), Some(dexfarm_learn::plan::Observed { geometry: seen, instance: *k, labels: &labels })),
-                    None => (dexfarm_learn::plan::lone_object_view(&obj, &ds.manifest.settings.spec.camera, seed), None),
+                    Some((c, seen, k)) => (
+                        c.clone(),
+                        Some(dexfarm_learn::plan::Observed {
+                            geometry: seen,
+                            instance: *k,
+                            labels: &labels,
+                        }),
+                    ),
+                    None => (
+                        dexfarm_learn::plan::lone_object_view(&obj, &ds.manifest.settings.spec.camera, seed),
+                        None,
+                    ),
                 };
-                let t = Target { obj: &obj, cloud: &cloud, scene_from_object: pose, scene_cloud: &scene_cloud, observed };
-                let models = Models { cvae: (&cm, &ccfg), gpd: g.as_ref().map(|(c, m)| (m, &c.model)) };
+                let t = Target {
+                    obj: &obj,
+                    cloud: &cloud,
+                    scene_from_object: pose,
+                    scene_cloud: &scene_cloud,
+                    observed,
+                };
+                let models = Models {
+                    cvae: (&cm, &ccfg),
+                    gpd: g.as_ref().map(|(c, m)| (m, &c.model)),
+                };
                 let crop = ds.manifest.settings.spec.labels.crop_for(&hand.name);
-                let select = if g.is_some() { Select::Evaluator } else { Select::Random };
+                let select = if g.is_some() {
+                    Select::Evaluator
+                } else {
+                    Select::Random
+                };
                 let mut detect = dexfarm::detect::DetectSettings::default();
                 if scene.is_some() {
                     detect.plane = Some(dexfarm::detect::Plane::table(&pose, 0.01));
                 }
                 let prior = if prior_starts > 0 {
-                    let p = dexfarm::detect::WristPrior::from_known(ds.valid_maps(&hand.name, &|id| id != object_id)?.known_grasps());
-                    eprintln!("wrist prior: {} valid {} grasps of {}", p.entries.len(), hand.name, data.display());
+                    let p = dexfarm::detect::WristPrior::from_known(
+                        ds.valid_maps(&hand.name, &|id| id != object_id)?.known_grasps(),
+                    );
+                    eprintln!(
+                        "wrist prior: {} valid {} grasps of {}",
+                        p.entries.len(),
+                        hand.name,
+                        data.display()
+                    );
                     Some(p)
                 } else {
                     None
                 };
-                let p = plan(&models, &hand, &t, n, seed, &crop, select, &detect, prior.as_ref().map(|p| (p, prior_starts)))?;
-                let d = dexfarm_learn::infer::DetectedGrasps { hand: hand.name.clone(), grasps: p.candidates.iter().map(|c| (c.sample, c.detection.clone())).collect() };
-                let scores = dexfarm_learn::infer::PlanScores { scene_from_wrist: p.candidates.iter().map(|c| c.scene_from_wrist).collect(), probs: p.candidates.iter().map(|c| c.probs).collect(), chosen: p.chosen };
+                let p = plan(
+                    &models,
+                    &hand,
+                    &t,
+                    n,
+                    seed,
+                    &crop,
+                    select,
+                    &detect,
+                    prior.as_ref().map(|p| (p, prior_starts)),
+                )?;
+                let d = dexfarm_learn::infer::DetectedGrasps {
+                    hand: hand.name.clone(),
+                    grasps: p
+                        .candidates
+                        .iter()
+                        .map(|c| (c.sample, c.detection.clone()))
+                        .collect(),
+                };
+                let scores = dexfarm_learn::infer::PlanScores {
+                    scene_from_wrist: p.candidates.iter().map(|c| c.scene_from_wrist).collect(),
+                    probs: p.candidates.iter().map(|c| c.probs).collect(),
+                    chosen: p.chosen,
+                };
                 let mut path = out.into_os_string();
                 path.push(".parquet");
                 let f = write_grasps(&object_id, &d, Some(&scores), std::path::Path::new(&path))?;
                 match p.chosen {
-                    Some(i) => println!("{} candidates from {n} maps; chosen: map {} (p_positive {}), {}", p.candidates.len(), p.candidates[i].sample, p.candidates[i].probs.map_or("–".into(), |x| format!("{:.3}", x[2])), f.display()),
+                    Some(i) => println!(
+                        "{} candidates from {n} maps; chosen: map {} (p_positive {}), {}",
+                        p.candidates.len(),
+                        p.candidates[i].sample,
+                        p.candidates[i]
+                            .probs
+                            .map_or("–".into(), |x| format!("{:.3}", x[2])),
+                        f.display()
+                    ),
                     None => println!("no map gave a grasp of {}; {}", hand.name, f.display()),
                 }
             }
-            Cmd::Eval { cvae, gpd, cvae_contact, data, objects, scenes, test, n, seed, out, single_view, prior_starts } => {
+            Cmd::Eval {
+                cvae,
+                gpd,
+                cvae_contact,
+                data,
+                objects,
+                scenes,
+                test,
+                n,
+                seed,
+                out,
+                single_view,
+                prior_starts,
+            } => {
                 let test_split = test.split()?;
                 let (ccfg, cm) = load_run(&cvae, &device)?;
-                anyhow::ensure!(ccfg.data.target == dexfarm_learn::data::MapTarget::Semantic, "--cvae: {} learns contact maps; give it as --cvae-contact", cvae.display());
+                anyhow::ensure!(
+                    ccfg.data.target == dexfarm_learn::data::MapTarget::Semantic,
+                    "--cvae: {} learns contact maps; give it as --cvae-contact",
+                    cvae.display()
+                );
                 let (gcfg, gm) = dexfarm_learn::gpd::load_gpd_run(&gpd, &device)?;
                 let contact = cvae_contact.as_ref().map(|p| load_run(p, &device)).transpose()?;
                 if let (Some((c, _)), Some(p)) = (&contact, &cvae_contact) {
-                    anyhow::ensure!(c.data.target == dexfarm_learn::data::MapTarget::Contact, "--cvae-contact: {} was not trained with --target contact", p.display());
+                    anyhow::ensure!(
+                        c.data.target == dexfarm_learn::data::MapTarget::Contact,
+                        "--cvae-contact: {} was not trained with --target contact",
+                        p.display()
+                    );
                 }
-                let cfg = dexfarm_learn::plan::EvalConfig { maps: n, objects, scenes, seed, single_view, prior_starts, test_split, ..Default::default() };
-                let t = dexfarm_learn::plan::evaluate(&data, (&cm, &ccfg), (&gm, &gcfg), contact.as_ref().map(|(c, m)| (m, c)), &cfg, &|l| eprintln!("{l}"))?;
-                let md = format!("{}\nHow the trials ended (the judge's failure causes, `dexfarm_learn::judge`):\n\n{}", t.markdown(&cfg), t.causes_markdown(&cfg));
+                let cfg = dexfarm_learn::plan::EvalConfig {
+                    maps: n,
+                    objects,
+                    scenes,
+                    seed,
+                    single_view,
+                    prior_starts,
+                    test_split,
+                    ..Default::default()
+                };
+                let t = dexfarm_learn::plan::evaluate(
+                    &data,
+                    (&cm, &ccfg),
+                    (&gm, &gcfg),
+                    contact.as_ref().map(|(c, m)| (m, c)),
+                    &cfg,
+                    &|l| eprintln!("{l}"),
+                )?;
+                let md = format!(
+                    "{}\nHow the trials ended (the judge's failure causes, `dexfarm_learn::judge`):\n\n{}",
+                    t.markdown(&cfg),
+                    t.causes_markdown(&cfg)
+                );
                 let mut p = out.clone().into_os_string();
                 p.push(".md");
                 std::fs::write(&p, &md)?;
@@ -255,7 +430,12 @@ fn main() -> ExitCode {
                 std::fs::write(&j, serde_json::to_vec_pretty(&t)?)?;
                 println!("{md}");
             }
-            Cmd::Metrics { model, data, n, no_snap } => {
+            Cmd::Metrics {
+                model,
+                data,
+                n,
+                no_snap,
+            } => {
                 let (mut cfg, m) = load_run(&model, &device)?;
                 cfg.snap_anchors &= !no_snap;
                 let d = MapData::open(&data, &cfg.data, cfg.seed)?;

@@ -7,11 +7,14 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use dexfarm::cli::{install_threads, set_if};
 use dexfarm_learn::metrics::{evaluate, table};
-use dexfarm_learn::train::{train_on, EpochRecord, Progress, Quiet, TrainConfig};
+use dexfarm_learn::train::{EpochRecord, Progress, Quiet, TrainConfig, train_on};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Parser)]
-#[command(name = "train", about = "Train the learning models on a dexfarm dataset (CPU).")]
+#[command(
+    name = "train",
+    about = "Train the learning models on a dexfarm dataset (CPU)."
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -124,7 +127,8 @@ impl Progress for Bar {
     fn step(&self, epoch: u64, k: u64, n: u64, loss: f64, rate: f64) {
         self.0.set_length(n);
         self.0.set_position(k);
-        self.0.set_message(format!("epoch {} loss {loss:.4} {rate:.1} samples/s", epoch + 1));
+        self.0
+            .set_message(format!("epoch {} loss {loss:.4} {rate:.1} samples/s", epoch + 1));
     }
     fn line(&self, text: &str) {
         self.0.println(text);
@@ -146,13 +150,15 @@ impl Progress for Bar {
 
 fn bar() -> anyhow::Result<Bar> {
     let bar = Bar(ProgressBar::new(1));
-    bar.0.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} steps {msg} [{elapsed}]")?);
+    bar.0.set_style(ProgressStyle::with_template(
+        "{bar:30} {pos}/{len} steps {msg} [{elapsed}]",
+    )?);
     Ok(bar)
 }
 
 fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     let a = g.run;
-    use dexfarm_learn::gpd::{metrics_table, predict, score, train_gpd, GpdData, GpdTrainConfig};
+    use dexfarm_learn::gpd::{GpdData, GpdTrainConfig, metrics_table, predict, score, train_gpd};
     install_threads(a.threads);
     let mut cfg = GpdTrainConfig::for_preset(&a.preset)?;
     cfg.seed = a.seed;
@@ -163,7 +169,13 @@ fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     set_if(&mut cfg.data.val_fraction, a.val_fraction);
     cfg.data.test_split = a.test.split()?;
     let data = GpdData::open(&a.data, &cfg.data, &cfg.model, cfg.seed)?;
-    println!("scene grasps: train {:?} (per class 0/1/2), validation {:?}, dropped (held-out objects in training scenes) {}, left out for the test split {}", data.counts(dexfarm_learn::data::Split::Train), data.counts(dexfarm_learn::data::Split::Val), data.dropped, data.test_rows);
+    println!(
+        "scene grasps: train {:?} (per class 0/1/2), validation {:?}, dropped (held-out objects in training scenes) {}, left out for the test split {}",
+        data.counts(dexfarm_learn::data::Split::Train),
+        data.counts(dexfarm_learn::data::Split::Val),
+        data.dropped,
+        data.test_rows
+    );
     let bar = bar()?;
     let progress: &dyn Progress = if a.quiet { &Quiet } else { &bar };
     let (history, model) = train_gpd(&cfg, &data, &a.out, a.resume, progress)?;
@@ -175,7 +187,10 @@ fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     dexfarm_learn::gpd::write_page(&a.out, &cfg, &history)?;
     println!("{} epochs", history.len());
     println!("{t}");
-    println!("run: {} (index.html, model.safetensors, loss.png, metrics.json)", a.out.display());
+    println!(
+        "run: {} (index.html, model.safetensors, loss.png, metrics.json)",
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -210,15 +225,30 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     let data = dexfarm_learn::data::MapData::open(&a.run.data, &cfg.data, cfg.seed)?;
     let (history, model) = train_on(&cfg, &data, &a.run.out, a.run.resume, progress)?;
     bar.0.finish_and_clear();
-    let m = evaluate(&model, &data, &cfg, dexfarm_learn::data::Split::Val, cfg.eval_samples)?;
+    let m = evaluate(
+        &model,
+        &data,
+        &cfg,
+        dexfarm_learn::data::Split::Val,
+        cfg.eval_samples,
+    )?;
     std::fs::write(a.run.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = table(&m);
     std::fs::write(a.run.out.join("metrics.md"), &t)?;
     let maps = dexfarm_learn::plot::sampled_maps(&a.run.out, &model, &cfg, &data, 4)?;
     dexfarm_learn::train::write_page(&a.run.out, &cfg, &history, &maps)?;
-    println!("{} epochs; train maps {}, validation maps {}, test maps left out {}", history.len(), data.maps[0], data.maps[1], data.maps[2]);
+    println!(
+        "{} epochs; train maps {}, validation maps {}, test maps left out {}",
+        history.len(),
+        data.maps[0],
+        data.maps[1],
+        data.maps[2]
+    );
     println!("{t}");
-    println!("run: {} (index.html, model.safetensors, loss.png, metrics.json)", a.run.out.display());
+    println!(
+        "run: {} (index.html, model.safetensors, loss.png, metrics.json)",
+        a.run.out.display()
+    );
     Ok(())
 }
 

@@ -4,7 +4,18 @@ use std::path::{Path, PathBuf};
 /// Run `synth` on the CI spec (12 built-in objects, 4 grasps each) into a fresh temporary
 /// folder named by `tag`; `objects_only` stops after the object stage (no scenes).
 pub fn farm_dataset(tag: &str, objects_only: bool) -> PathBuf {
-    farm_dataset_with(tag, objects_only, &["--categories", "box,can,mug,banana,plate,bottle", "--per-category", "2", "--grasps-per-object", "4"])
+    farm_dataset_with(
+        tag,
+        objects_only,
+        &[
+            "--categories",
+            "box,can,mug,banana,plate,bottle",
+            "--per-category",
+            "2",
+            "--grasps-per-object",
+            "4",
+        ],
+    )
 }
 
 /// [`farm_dataset`] with other object and grasp options (`synth`'s arguments).
@@ -21,6 +32,9 @@ pub fn farm_dataset_with(tag: &str, objects_only: bool, options: &[&str]) -> Pat
     }
     args.extend(["--out", out.to_str().expect("utf8"), "--quiet"]);
     let code = dexfarm::cli::run_args(args).expect("synth runs");
-    assert!(code == std::process::ExitCode::SUCCESS || out.join("manifest.json").exists(), "synth failed");
+    assert!(
+        code == std::process::ExitCode::SUCCESS || out.join("manifest.json").exists(),
+        "synth failed"
+    );
     out
 }
