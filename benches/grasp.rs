@@ -10,7 +10,7 @@ use dexfarm::grasp::synth::{SynthSettings, Synthesizer, synthesize};
 use dexfarm::hand::builtin;
 use dexfarm::labels::{LabelledHandPoints, MapSettings, contact_distance_map, contact_semantic_map};
 use dexfarm::math::P3;
-use dexfarm::quality::sim_trial::{Q1Model, Q1Settings};
+use dexfarm::quality::{Q1Model, Q1Settings};
 use std::hint::black_box;
 
 fn grasp(c: &mut Criterion) {

@@ -19,7 +19,7 @@ use dexfarm::hand::builtin;
 use dexfarm::io::columns::{Cols, read_parquet};
 use dexfarm::math::pose_from7;
 use dexfarm::quality::executed::ExecutedGrasp;
-use dexfarm::quality::sim_trial::{Q1Model, Q1Settings};
+use dexfarm::quality::{Q1Model, Q1Settings};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();

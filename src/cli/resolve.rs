@@ -194,9 +194,9 @@ pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
             rule: spec.grasps.squeeze,
             ..Default::default()
         },
-        q1: Some(crate::quality::sim_trial::Q1Settings {
+        q1: Some(crate::quality::Q1Settings {
             density_kg_m3: db.density_kg_m3,
-            ..crate::quality::sim_trial::Q1Settings::for_protocol(spec.grasps.q1_protocol)
+            ..crate::quality::Q1Settings::for_protocol(spec.grasps.q1_protocol)
         }),
         ..Default::default()
     };

@@ -164,7 +164,7 @@ pub fn run(job: &FarmJob) -> Result<FarmSummary> {
             let q1 = s
                 .synth
                 .q1
-                .filter(|q| q.protocol == crate::quality::sim_trial::Q1Protocol::Executed)
+                .filter(|q| q.protocol == crate::quality::Q1Protocol::Executed)
                 .unwrap_or_default();
             let ctx = SceneContext::new(&s.spec, s.seed, &data.objects, &job.hands, &data.grasps, q1);
             run_pending(job, &pending, &mut summary, |u| {

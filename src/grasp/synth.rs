@@ -15,7 +15,7 @@ use crate::hand::HandModel;
 use crate::math::Portable as _;
 use crate::math::{P3, Pose, Unit, UnitQuaternion, V3};
 use crate::quality::epsilon::{EpsilonSettings, epsilon};
-use crate::quality::sim_trial::{Q1Model, Q1Result, Q1Settings};
+use crate::quality::{Q1Model, Q1Result, Q1Settings};
 use crate::rng::{RngExt, Stage, StreamRng, fnv1a64, mix64, stream};
 
 /// Initialisation settings (DexGraspNet's recipe; our defaults put the hand closer because we

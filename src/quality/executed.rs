@@ -41,7 +41,7 @@ use rapier3d_f64::prelude as rp;
 
 use crate::hand::{HandModel, JointKind, SelfCollision, parry_shape};
 use crate::math::{Pose, UnitQuaternion, V3, pose_lerp, to_glam, to_parry_pose};
-use crate::quality::sim_trial::{DIRECTIONS, Q1Result, Q1Settings, copy_world, rotation_angle};
+use crate::quality::protocol::{DIRECTIONS, Q1Result, Q1Settings, copy_world, rotation_angle};
 
 /// One grasp as a robot executes it: pregrasp, grasp, squeeze. Poses are `object_from_wrist`
 /// (m); joints are the actuated joints (rad or m).

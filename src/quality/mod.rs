@@ -3,8 +3,10 @@
 pub mod epsilon;
 pub mod executed;
 pub mod hull;
+pub mod protocol;
 pub mod sim_trial;
 
 pub use epsilon::{EpsilonSettings, epsilon};
 pub use executed::{ExecutedGrasp, ExecutionModel};
-pub use sim_trial::{ExecutionSettings, Q1Model, Q1Protocol, Q1Result, Q1Settings, q1};
+pub use protocol::{DIRECTIONS, ExecutionSettings, Q1Protocol, Q1Result, Q1Settings};
+pub use sim_trial::{Q1Model, q1};

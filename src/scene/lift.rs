@@ -42,10 +42,10 @@ use super::build::DropObject;
 use super::spec::SceneSpec;
 use crate::hand::HandModel;
 use crate::math::{Pose, from_parry_pose, to_parry_pose};
+use crate::quality::Q1Settings;
 use crate::quality::executed::{
     ExecutedGrasp, ExecutionModel, drive_execution, execution_world, world_is_sane,
 };
-use crate::quality::sim_trial::Q1Settings;
 
 /// The lift check of one scene grasp.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

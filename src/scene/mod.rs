@@ -21,8 +21,8 @@ use crate::assets::object_db::PreparedObject;
 use crate::geometry::mesh::{Mesh, Part};
 use crate::hand::HandModel;
 use crate::math::{P3, Pose};
+use crate::quality::Q1Settings;
 use crate::quality::executed::ExecutionModel;
-use crate::quality::sim_trial::Q1Settings;
 use crate::rng::{Stage, stream};
 pub use build::{DropObject, Instance, Pool, Scene, SceneError, SettleStats, build_scene};
 pub use camera::{

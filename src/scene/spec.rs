@@ -323,7 +323,7 @@ pub struct GraspSpec {
     pub valid_max_self_penetration_m: f64,
     /// Q1's protocol: `"executed"` (default; Q1 v2, the grasp executed by a force-limited hand
     /// from its pregrasp) or `"kinematic"` (the first protocol, for comparison); `docs/Q1.md`.
-    pub q1_protocol: crate::quality::sim_trial::Q1Protocol,
+    pub q1_protocol: crate::quality::Q1Protocol,
     /// Synthesis attempts per grasp: fresh starts until one is valid, the last kept when none is
     /// (default 6; 1 is one DexGraspNet grasp per slot).
     pub attempts: u32,
@@ -485,7 +485,7 @@ impl Default for GraspSpec {
             polish: true,
             self_collision_weight: 100.0,
             valid_max_self_penetration_m: 0.001,
-            q1_protocol: crate::quality::sim_trial::Q1Protocol::Executed,
+            q1_protocol: crate::quality::Q1Protocol::Executed,
             attempts: 6,
             attempt_needs_closure: false,
             cascade: true,
@@ -587,7 +587,7 @@ impl LabelSpec {
     }
 
     /// Whether the object-level Q1 trials that push the object the way the scene's gravity does
-    /// all passed: every trial of [`crate::quality::sim_trial::DIRECTIONS`] (object frame) within
+    /// all passed: every trial of [`crate::quality::DIRECTIONS`] (object frame) within
     /// `gravity_trials_within_rad` of gravity, `scene_from_object⁻¹ · (0, 0, −1)`. Q1 ≥ 0.5 needs
     /// only three of the six; in a pile the load that matters is gravity.
     pub fn holds_against_gravity(
@@ -597,7 +597,7 @@ impl LabelSpec {
     ) -> bool {
         let down = scene_from_object.inverse_transform_vector(&-crate::math::V3::z());
         let cos = self.gravity_trials_within_rad.cos_p();
-        crate::quality::sim_trial::DIRECTIONS
+        crate::quality::DIRECTIONS
             .iter()
             .zip(q1_passed)
             .all(|(d, &ok)| ok || crate::math::V3::from(*d).dot(&down) < cos)

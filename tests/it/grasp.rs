@@ -418,8 +418,8 @@ fn pinch_grasp(
     at: dexfarm::math::Pose,
     q: [f64; 2],
     squeeze: [f64; 2],
-    s: &dexfarm::quality::sim_trial::Q1Settings,
-) -> dexfarm::quality::sim_trial::Q1Result {
+    s: &dexfarm::quality::Q1Settings,
+) -> dexfarm::quality::Q1Result {
     use dexfarm::quality::executed::ExecutedGrasp;
     let pre = at * pose_from_xyz_rpy([0.0, 0.0, -0.05], [0.0; 3]);
     let g = ExecutedGrasp {
@@ -429,12 +429,12 @@ fn pinch_grasp(
         q: &q,
         squeeze_q: &squeeze,
     };
-    dexfarm::quality::sim_trial::q1(cube, hand, &g, s)
+    dexfarm::quality::q1(cube, hand, &g, s)
 }
 
 #[test]
 fn q1_box_between_two_fingers_passes_all_six_trials_and_a_far_hand_none() {
-    use dexfarm::quality::sim_trial::Q1Settings;
+    use dexfarm::quality::Q1Settings;
     let tmp = tempfile::tempdir().expect("tmp");
     let (hand, cube) = pinch_and_cube(tmp.path());
     let id = dexfarm::math::Pose::identity();
@@ -467,7 +467,7 @@ fn q1_box_between_two_fingers_passes_all_six_trials_and_a_far_hand_none() {
 
 #[test]
 fn a_hand_without_motor_torque_holds_nothing() {
-    use dexfarm::quality::sim_trial::Q1Settings;
+    use dexfarm::quality::Q1Settings;
     let tmp = tempfile::tempdir().expect("tmp");
     let (mut hand, cube) = pinch_and_cube(tmp.path());
     // no torque, and travel outwards too: an open finger at its joint limit would be a wall that
@@ -490,7 +490,7 @@ fn a_hand_without_motor_torque_holds_nothing() {
 
 #[test]
 fn a_squeeze_that_shoves_the_object_3_cm_fails_q1() {
-    use dexfarm::quality::sim_trial::Q1Settings;
+    use dexfarm::quality::Q1Settings;
     let tmp = tempfile::tempdir().expect("tmp");
     // one finger with 5 cm of travel, the other 5 cm further out than the pinch hand's
     let urdf = PINCH_URDF
@@ -599,7 +599,7 @@ fn an_approach_that_sweeps_through_the_object_is_not_clear_and_a_straight_one_is
 #[test]
 fn q1_from_one_squeeze_equals_six_rebuilt_worlds() {
     use dexfarm::grasp::synth::{SynthSettings, synthesize};
-    use dexfarm::quality::sim_trial::{Q1Model, Q1Settings};
+    use dexfarm::quality::{Q1Model, Q1Settings};
     for (obj, hname) in [("mug_000", "dlr_hit2"), ("box_000", "leap")] {
         let o = object(obj);
         let hand = builtin::load(hname).expect("hand");
@@ -917,7 +917,7 @@ fn the_official_leap_urdf_with_our_sidecar_synthesizes_and_executes_grasps() {
 #[test]
 fn q1_trials_stopped_at_rest_pass_and_fail_as_whole_trials() {
     use dexfarm::grasp::synth::{SynthSettings, synthesize};
-    use dexfarm::quality::sim_trial::{ExecutionSettings, Q1Model, Q1Settings};
+    use dexfarm::quality::{ExecutionSettings, Q1Model, Q1Settings};
     let mut compared = (0, 0);
     for (obj, hname) in [("mug_000", "dlr_hit2"), ("box_000", "leap"), ("can_000", "leap")] {
         let o = object(obj);
