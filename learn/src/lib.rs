@@ -9,7 +9,15 @@
 //!   diversity against a class-prior baseline; [`infer`]: maps for a new object (and grasps
 //!   detected from them);
 //! * [`gpd`]: the PointNetGPD++ grasp evaluator (hand cloud + scene crop → collision /
-//!   negative / positive), its data, training and metrics.
+//!   negative / positive), its data, training and metrics;
+//! * [`plan`]: the paper's pipeline for one target (maps → detected grasps → evaluator) and
+//!   `infer eval`; [`judge`]: a planned grasp judged by the farm's own labels; [`table`]: the
+//!   success table's rows, intervals and McNemar's test;
+//! * [`plot`]: a run's page (epoch curves, the table of epochs, the config); [`pictures`]: the
+//!   pictures of sampled maps on it.
+//!
+//! No module uses one that uses it back (`python3 scripts/check_imports.py`, run by
+//! `scripts/test.sh`).
 //!
 //! This crate is a separate workspace member so the farm never compiles burn:
 //! `cargo build --release -p dexfarm-learn`.
@@ -21,6 +29,7 @@ pub mod gpd;
 pub mod infer;
 pub mod judge;
 pub mod metrics;
+pub mod pictures;
 pub mod plan;
 pub mod plot;
 pub mod pointnet;

@@ -4,15 +4,9 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
-use dexfarm::math::P3;
+use anyhow::Result;
 use dexfarm::plot::page::{Block, Page, Picture, Table};
-use dexfarm::plot::picture::{CLASS_RGB, Dot, Layer, View, panels};
 use dexfarm::plot::{Axis, Chart, Data, Format, LineSeries};
-
-use crate::cvae::Cvae;
-use crate::data::{MapData, Split};
-use crate::train::TrainConfig;
 
 /// A chart of per-epoch values (epoch 1, 2, … on x), one line per named series.
 pub fn epoch_curves(title: &str, y: Axis, series: &[(&str, Vec<f64>)]) -> Chart {
@@ -104,87 +98,4 @@ fn markdown_blocks(md: &str) -> Vec<Block> {
     }
     flush(&mut rows, &mut out);
     out
-}
-
-/// Pictures of maps the model samples on the first `objects` validation objects, written as
-/// `RUN/maps/OBJECT.png`: the object's points coloured by class (no contact grey, thumb red,
-/// index blue, middle green, ring purple, little orange), two samples side by side.
-pub fn sampled_maps(
-    run: &Path,
-    model: &Cvae,
-    cfg: &TrainConfig,
-    data: &MapData,
-    objects: usize,
-) -> Result<Vec<Picture>> {
-    let dir = run.join("maps");
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut out = Vec::new();
-    for (o, _) in data
-        .objects
-        .iter()
-        .zip(&data.split)
-        .filter(|(_, s)| **s == Split::Val)
-        .take(objects)
-    {
-        let cloud = crate::infer::ObjectCloud {
-            object_id: o.object_id.clone(),
-            points: o.points.clone(),
-        };
-        let g = crate::infer::generate(model, cfg, &cloud, 2, cfg.seed);
-        let pts: Vec<P3> = g
-            .points
-            .iter()
-            .map(|p| P3::new(p[0].into(), p[1].into(), p[2].into()))
-            .collect();
-        let (lo, hi) = pts.iter().fold(
-            (
-                P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
-                P3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
-            ),
-            |(a, b), p| (a.inf(p), b.sup(p)),
-        );
-        // a third of the cloud's spacing: √(box surface / points)
-        let e = hi - lo;
-        let radius_m = 0.35 * (2.0 * (e.x * e.y + e.y * e.z + e.z * e.x) / pts.len().max(1) as f64).sqrt();
-        let layers: Vec<[Layer; 1]> = g
-            .labels
-            .iter()
-            .map(|l| {
-                [Layer {
-                    solids: vec![],
-                    dots: pts
-                        .iter()
-                        .zip(l)
-                        .map(|(p, c)| Dot {
-                            p: *p,
-                            rgb: CLASS_RGB[usize::from(*c).min(5)],
-                            radius_m,
-                        })
-                        .collect(),
-                    opacity: 1.0,
-                }]
-            })
-            .collect();
-        let view = View {
-            azimuth_rad: 0.8,
-            elevation_rad: 0.5,
-        };
-        let caption = vec![
-            format!("{} ({}): two maps sampled by the model", o.object_id, o.category),
-            "no contact grey; thumb red, index blue, middle green, ring purple, little orange".to_string(),
-        ];
-        let png = panels(
-            &layers.iter().map(|l| (l.as_slice(), view)).collect::<Vec<_>>(),
-            (320, 300),
-            &caption,
-        )?;
-        let file = format!("maps/{}.png", o.object_id);
-        std::fs::write(run.join(&file), png)
-            .with_context(|| format!("writing {}", run.join(&file).display()))?;
-        out.push(Picture {
-            file,
-            caption: caption[0].clone(),
-        });
-    }
-    Ok(out)
 }

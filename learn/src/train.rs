@@ -393,7 +393,7 @@ pub fn train_on(
 }
 
 /// The run's page (`RUN/index.html`): loss and KL curves, the metrics and `pictures` (sampled
-/// maps, [`crate::plot::sampled_maps`]) once training has ended, the epochs, the config.
+/// maps, [`crate::pictures::sampled_maps`]) once training has ended, the epochs, the config.
 pub fn write_page(
     run: &Path,
     cfg: &TrainConfig,

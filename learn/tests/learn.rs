@@ -608,7 +608,7 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     // the page once training has ended: maps sampled on validation objects, drawn beside it
     let (rcfg, model) = train::load_run(&a, &train::compute_device()).expect("load run");
     let data = dexfarm_learn::data::MapData::open(d, &rcfg.data, rcfg.seed).expect("data");
-    let pics = dexfarm_learn::plot::sampled_maps(&a, &model, &rcfg, &data, 2).expect("sampled maps");
+    let pics = dexfarm_learn::pictures::sampled_maps(&a, &model, &rcfg, &data, 2).expect("sampled maps");
     assert!(!pics.is_empty());
     train::write_page(&a, &rcfg, &ha, &pics).expect("page");
     let page = std::fs::read_to_string(a.join("index.html")).expect("the run's page");

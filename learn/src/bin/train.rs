@@ -235,7 +235,7 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     std::fs::write(a.run.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = table(&m);
     std::fs::write(a.run.out.join("metrics.md"), &t)?;
-    let maps = dexfarm_learn::plot::sampled_maps(&a.run.out, &model, &cfg, &data, 4)?;
+    let maps = dexfarm_learn::pictures::sampled_maps(&a.run.out, &model, &cfg, &data, 4)?;
     dexfarm_learn::train::write_page(&a.run.out, &cfg, &history, &maps)?;
     println!(
         "{} epochs; train maps {}, validation maps {}, test maps left out {}",
