@@ -4,9 +4,12 @@
 #   round-trip tests of the dataset read files with, and mujoco for the cross-check of Q1
 #   (scripts/crosscheck_mujoco.py; exported as $DEXFARM_PYTHON), and selenium, which drives
 #   Debian's chromium (installed here when run as root) to check the report's HTML page;
+# - fails when the tree is not as rustfmt formats it, when the farm alone would build a
+#   dependency with other features than the workspace (scripts/check_features.sh), or when a
+#   module imports one that imports it back or one on a higher layer (scripts/check_imports.py);
 # - fails on compiler warnings in our crate;
-# - runs every Rust test with cargo-nextest when installed, else cargo test: the farm crate
-#   first, then the learning crate (learn/, burn), which is built only here and for training.
+# - runs every Rust test of both crates (the farm and learn/, burn, which is built only here and
+#   for training) with cargo-nextest when installed, else cargo test, in one build.
 # Tests that need ../shared/refdata print "SKIP: …" and pass when it is absent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,10 +27,23 @@ if [ ! -x /usr/bin/chromedriver ] && [ "$(id -u)" = 0 ] && command -v apt-get >/
 fi
 export DEXFARM_PYTHON="$PWD/$venv/bin/python"
 
-# build everything once (same profile as the tests) and refuse warnings from our own code
+# the house's gates, cheap and first: the tree as rustfmt formats it (rustfmt.toml), and the
+# farm's dependencies with the workspace's features (one set of compiled dependencies)
+cargo fmt --version >/dev/null 2>&1 || rustup component add rustfmt >/dev/null 2>&1 || true
+if ! cargo fmt --version >/dev/null 2>&1; then
+  echo "test.sh: SKIP the formatting gate: no rustfmt on this toolchain (rustup component add rustfmt)" >&2
+elif ! cargo fmt --all --check >/dev/null; then
+  echo "test.sh: the tree is not formatted; run cargo fmt --all (the diff: cargo fmt --all --check)" >&2
+  exit 1
+fi
+bash scripts/check_features.sh
+# no import circle in either crate and no upward import across the farm's layers
+python3 scripts/check_imports.py --quiet
+
+# build everything once (both crates in one resolution, the tests' profile) and refuse warnings
+# from our own code
 log="$(mktemp)"
-cargo build --all-targets --message-format short 2>&1 | tee "$log" | grep -v "^\s*Compiling" || true
-cargo build -p dexfarm-learn --all-targets --message-format short 2>&1 | tee -a "$log" | grep -v "^\s*Compiling" || true
+cargo build --workspace --all-targets --message-format short 2>&1 | tee "$log" | grep -v "^\s*Compiling" || true
 if grep -E "^(src|tests|benches|learn/src|learn/tests|learn/benches)/.*warning" "$log" >/dev/null; then
   echo "test.sh: compiler warnings in the crate (see above)" >&2
   exit 1
@@ -38,9 +54,7 @@ if grep -qE "^error" "$log"; then
 fi
 
 if cargo nextest --version >/dev/null 2>&1; then
-  cargo nextest run --no-fail-fast
-  cargo nextest run --no-fail-fast -p dexfarm-learn
+  cargo nextest run --workspace --no-fail-fast
 else
-  cargo test --no-fail-fast
-  cargo test --no-fail-fast -p dexfarm-learn
+  cargo test --workspace --no-fail-fast
 fi
