@@ -8,6 +8,9 @@
 //! `--executed` measures issue #30's detection figures (maps of valid grasps, the detections'
 //! validity by Q1 v2 and the approach);
 //! `--help` lists the detection settings and experiments it can switch.
+//!
+//! (Over 600 lines: an experiment harness: each measurement of `docs/bench.md`'s detection sections
+//! is a flag of this one program.)
 use std::time::Instant;
 
 use clap::Parser;

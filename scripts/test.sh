@@ -39,6 +39,13 @@ fi
 bash scripts/check_features.sh
 # no import circle in either crate and no upward import across the farm's layers
 python3 scripts/check_imports.py --quiet
+# a source file over 600 lines says at its top why ("One file (about N lines) …" or "(Over 600 lines: …)")
+for f in $(git ls-files '*.rs' 2>/dev/null); do
+  if [ "$(wc -l < "$f")" -gt 600 ] && ! head -80 "$f" | grep -qE "One file \(about|Over 600 lines"; then
+    echo "test.sh: $f has over 600 lines and does not say at its top why" >&2
+    exit 1
+  fi
+done
 
 # build everything once (both crates in one resolution, the tests' profile) and refuse warnings
 # from our own code

@@ -21,6 +21,9 @@
 //!   present, then a row of that class, from the seed and the epoch; jitter σ = `jitter_m`.
 //!
 //! The samples are built once, in memory (a few KB each); scenes are read shard by shard.
+//!
+//! (Over 600 lines: the evaluator's model, data, training and metrics; splitting it as burn's guide
+//! does (model, data, train) is part of issue #47's layout of `learn/`, not done yet.)
 
 use std::collections::BTreeMap;
 use std::path::Path;

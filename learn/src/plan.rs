@@ -27,6 +27,9 @@
 //! trained on finger-agnostic contact maps (`train cvae --target contact`, Ω_d > 0.5), the
 //! baseline row plans GenDexGrasp-style: its maps, fitted by any fingers, the best-fitting grasp
 //! chosen (no evaluator). All random draws flow from the seed, so a run is reproducible.
+//!
+//! (Over 600 lines: the pipeline for one target and its evaluation over the test split share the
+//! models, their settings and the judge.)
 
 use std::path::Path;
 

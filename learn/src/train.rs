@@ -14,6 +14,10 @@
 //! ```
 //! Every random draw (data order, augmentation, latent noise) flows from the seed, the epoch and
 //! the step, so a resumed run continues exactly as an uninterrupted one.
+//!
+//! (Over 600 lines: the CoSe-CVAE's training with the run-folder helpers (checkpoints, resume,
+//! history) that the evaluator's training borrows; moving those into a module of their own is part
+//! of issue #47's layout of `learn/`, not done yet.)
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -1,6 +1,9 @@
 //! The PointNetGPD++ evaluator: its data against the definitions (split by scene and object,
 //! clouds in the wrist frame, inside the crop cylinder), a tiny model overfitting a few grasps,
 //! the metrics on constructed predictions, and training that resumes exactly.
+//!
+//! (Over 600 lines: the tests of one area (the evaluator and the pipeline's evaluation) in one
+//! binary.)
 mod common;
 
 use std::path::{Path, PathBuf};

@@ -1,4 +1,7 @@
 //! PointNet++ layers, the CoSe-CVAE, the loader, training, resume and inference.
+//!
+//! (Over 600 lines: the tests of one area (the CoSe-CVAE: layers, loader, training, resume,
+//! inference) in one binary.)
 mod common;
 
 use std::path::{Path, PathBuf};

@@ -4,6 +4,9 @@
 //! affordances), the class balance of scene grasps and the lift check, settle statistics, time
 //! per stage, labelled charts of each ([`crate::plot`]), the run's settings and failures, and a
 //! gallery of rendered grasps and scenes ([`super::gallery`]).
+//!
+//! (Over 600 lines: one page: each section reads its tables and writes its part of the HTML and the
+//! Markdown (the gallery is `gallery.rs`).)
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -60,6 +60,10 @@
 //!
 //! Everything is deterministic: no random draws (the subsets are farthest-point samples from a
 //! fixed start).
+//!
+//! (Over 600 lines: the detector's settings (each documented with its default), its input and
+//! output types and the `Detector` that runs the starts, the fits and the choice, which share one
+//! borrowed state; the fit, the starts and the wrist prior are submodules.)
 
 mod fit;
 mod prior;

@@ -5,6 +5,10 @@
 //! Every random draw of grasp `k` comes from `rng::stream(seed, Stage::Grasp, index)` with
 //! `index = fnv(object key, hand name) ⊕ k`, so a grasp is the same whatever the thread count
 //! and whatever other grasps are made.
+//!
+//! (Over 600 lines: one stage, the synthesiser of one (object, hand) pair: its settings, the
+//! annealing loop, the attempts and the labelling of a grasp share one scratch state and one set of
+//! settings.)
 
 use serde::{Deserialize, Serialize};
 

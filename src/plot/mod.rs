@@ -9,6 +9,9 @@
 //! is drawn with DejaVu Sans, bundled (no system fonts). [`picture`] renders meshes and points
 //! as shaded pictures (the report's gallery of grasps); [`page`] writes headings, tables,
 //! charts and pictures as a self-contained HTML page and as Markdown.
+//!
+//! (Over 600 lines: a chart, its layout and both backends (PNG, SVG) are one drawing; the pictures
+//! and pages are submodules.)
 
 pub mod page;
 pub mod picture;

@@ -20,6 +20,9 @@
 //! table penetrations there (parry, convex parts) go into [`SettleStats`]. Dynamics use each
 //! object's convex decomposition. All draws come from `stream(seed, Stage::Scene, scene_index)`
 //! (a respawn `k` from `stream(seed, Stage::Scene, scene_index ^ (k << 40))`).
+//!
+//! (Over 600 lines: the drop-settling and its rest check work on one rapier world and the body
+//! handles of one scene.)
 
 use rapier3d_f64::parry::bounding_volume::BoundingVolume;
 use rapier3d_f64::parry::shape::SharedShape;

@@ -3,6 +3,9 @@
 //! stays put (within 1 cm and 10°, the same touching fingers); from the map alone the detector is deterministic, uses exactly
 //! the map's fingers the hand has, and its result's fields agree with their definitions. How
 //! often the map alone recovers the synthesized wrist is printed (see the #9 note), not asserted.
+//!
+//! (Over 600 lines: the integration tests of one area (detection), one module per area as in the
+//! rest of `tests/it/`.)
 use dexfarm::assets::object_db::{ObjectDbSettings, PreparedObject, discover, prepare};
 use dexfarm::detect::{DetectError, DetectSettings, Detector, MapQuery, Starts};
 use dexfarm::geometry::kabsch;

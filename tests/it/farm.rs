@@ -1,6 +1,9 @@
 //! The farm end to end through the `synth` binary: dataset files read back by pyarrow, the mcap
 //! library and our reader; validation; resume after kill -9; thread counts; cluster shards and
 //! merge; corruption; bad meshes; refusing other settings.
+//!
+//! (Over 600 lines: the end-to-end tests of the farm (one area: a dataset written, read back,
+//! resumed, merged), one module per area as in the rest of `tests/it/`.)
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

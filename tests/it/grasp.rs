@@ -1,5 +1,8 @@
 //! Grasp synthesis building blocks: the object SDF against a brute-force oracle, the energy
 //! gradient against central finite differences, epsilon against scipy/Qhull reference cases.
+//!
+//! (Over 600 lines: the integration tests of one area (grasp synthesis, ε and Q1), one module per
+//! area as in the rest of `tests/it/`.)
 use dexfarm::assets::object_db::{ObjectDbSettings, PreparedObject, discover, prepare};
 use dexfarm::grasp::energy::{EnergyWeights, GraspEnergy, pose_from_x, rot6d, x_from_pose};
 use dexfarm::grasp::sdf::ObjectSdf;

@@ -1,5 +1,8 @@
 //! Hands: loading, DOF, FK against published numbers, Jacobians against finite differences,
 //! the LEAP cross-check against the official URDFs, URDF and sidecar errors.
+//!
+//! (Over 600 lines: the integration tests of one area (hands), one module per area as in the rest
+//! of `tests/it/`.)
 use dexfarm::hand::{HandModel, KinematicTree, builtin};
 use dexfarm::math::{P3, Pose, V3, pose_from_xyz_rpy};
 use dexfarm::rng::{RngExt, Stage, stream};

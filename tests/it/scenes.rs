@@ -1,5 +1,8 @@
 //! Cluttered scenes: spec parsing, drop-settling invariants, determinism across thread counts,
 //! the depth camera against exact ray casting, Q2 of buried and free grasps, the crop.
+//!
+//! (Over 600 lines: the integration tests of one area (scenes), one module per area as in the rest
+//! of `tests/it/`.)
 use std::path::Path;
 use std::sync::OnceLock;
 
