@@ -6,7 +6,8 @@
 #   Debian's chromium (installed here when run as root) to check the report's HTML page;
 # - fails when the tree is not as rustfmt formats it, when the farm alone would build a
 #   dependency with other features than the workspace (scripts/check_features.sh), or when a
-#   module imports one that imports it back or one on a higher layer (scripts/check_imports.py);
+#   module imports one that imports it back or one on a higher layer (scripts/check_imports.py),
+#   or when clippy warns (-D warnings, both crates, every target);
 # - fails on compiler warnings in our crate;
 # - runs every Rust test of both crates (the farm and learn/, burn, which is built only here and
 #   for training) with cargo-nextest when installed, else cargo test, in one build.
@@ -57,6 +58,16 @@ if grep -E "^(src|tests|benches|learn/src|learn/tests|learn/benches)/.*warning" 
 fi
 if grep -qE "^error" "$log"; then
   echo "test.sh: the build failed (see above)" >&2
+  exit 1
+fi
+
+# the lint gate: clippy on both crates, every target, no warning (the lint levels are in each
+# Cargo.toml's [lints.clippy], with the reason for each one turned off)
+cargo clippy --version >/dev/null 2>&1 || rustup component add clippy >/dev/null 2>&1 || true
+if ! cargo clippy --version >/dev/null 2>&1; then
+  echo "test.sh: SKIP the lint gate: no clippy on this toolchain (rustup component add clippy)" >&2
+elif ! cargo clippy --workspace --all-targets --quiet --message-format short -- -D warnings; then
+  echo "test.sh: clippy found warnings (see above)" >&2
   exit 1
 fi
 

@@ -257,7 +257,7 @@ pub struct GpdData {
     pub test_rows: usize,
 }
 
-const GPD_TAG: u64 = 0x4750_442b_2b;
+const GPD_TAG: u64 = 0x0047_5044_2b2b;
 
 /// Resample `pts` (`[n·3]`) to `k` points: a seeded subset, or every point repeated in order
 /// when there are fewer; the origin when empty.
@@ -454,12 +454,12 @@ pub struct GpdBatch {
 pub fn make_batch(cfg: &GpdConfig, samples: &[&GpdSample], jitter: Option<(f32, u64, u64, u64)>) -> GpdBatch {
     let mut h: Vec<f32> = samples.iter().flat_map(|s| s.hand_xyz.iter().copied()).collect();
     let mut p: Vec<f32> = samples.iter().flat_map(|s| s.scene_xyz.iter().copied()).collect();
-    if let Some((sigma, seed, epoch, step)) = jitter {
-        if sigma > 0.0 {
-            let mut rng = learn_rng(seed ^ GPD_TAG ^ 0x4a49_5454, epoch, step);
-            for v in h.iter_mut().chain(p.iter_mut()) {
-                *v += sigma * dexfarm::rng::standard_normal(&mut rng) as f32;
-            }
+    if let Some((sigma, seed, epoch, step)) = jitter
+        && sigma > 0.0
+    {
+        let mut rng = learn_rng(seed ^ GPD_TAG ^ 0x4a49_5454, epoch, step);
+        for v in h.iter_mut().chain(p.iter_mut()) {
+            *v += sigma * dexfarm::rng::standard_normal(&mut rng) as f32;
         }
     }
     let b = samples.len();

@@ -210,7 +210,7 @@ pub fn evaluate(model: &Cvae, data: &MapData, cfg: &TrainConfig, split: Split, n
             .collect();
         let seed = cfg.seed ^ dexfarm::rng::fnv1a64(obj.object_id.as_bytes());
         let (samples, _) = sample_maps(&model, cfg, &xyz, n, seed, &device);
-        let mut r = learn_rng(seed, 0x5052_494f_52, 0);
+        let mut r = learn_rng(seed, 0x0050_5249_4f52, 0);
         let ps: Vec<Vec<u8>> = (0..n)
             .map(|_| {
                 (0..idx.len())

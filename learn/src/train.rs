@@ -173,6 +173,7 @@ pub fn scalar(t: Tensor<1>) -> f64 {
 }
 
 /// One optimiser step on a batch; returns the model and (loss, recon, kl).
+#[allow(clippy::too_many_arguments)] // one step: the model, its optimiser and the batch with its place
 pub fn train_step(
     model: Cvae,
     optim: &mut ModuleOptimizer,
@@ -186,7 +187,7 @@ pub fn train_step(
     let g = geom(&cfg.model, b);
     let (oh, tw) = targets(b, w, device);
     let eps = normals(
-        &mut learn_rng(cfg.seed ^ 0x4e4f_4953_45, epoch, step),
+        &mut learn_rng(cfg.seed ^ 0x004e_4f49_5345, epoch, step),
         b.b * cfg.model.latent,
     );
     let eps = Tensor::from_data(TensorData::new(eps, [b.b, cfg.model.latent]), device);

@@ -341,8 +341,7 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
         ..cfg.clone()
     };
     let e = evaluate(dataset(), (&cvae, &ccfg), (&gpd, &gcfg), None, &other, &|_| {})
-        .err()
-        .expect("another test split is refused")
+        .expect_err("another test split is refused")
         .to_string();
     assert!(
         e.contains("the CVAE run was trained with test split") && e.contains("retrain"),

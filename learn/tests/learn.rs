@@ -405,9 +405,7 @@ fn save_then_load_gives_identical_outputs() {
     // a model of other sizes is refused with the file named
     let mut other = tiny();
     other.latent = 9;
-    let e = train::load_safetensors(&other, &p, &device)
-        .err()
-        .expect("refused");
+    let e = train::load_safetensors(&other, &p, &device).expect_err("refused");
     assert!(format!("{e:#}").contains("m.safetensors"), "{e:#}");
 }
 
@@ -644,9 +642,7 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     let mut one = cfg.clone();
     one.epochs = 1;
     train::train(&one, d, &c, false, &train::Quiet).expect("train c");
-    let e = train::train(&one, d, &c, false, &train::Quiet)
-        .err()
-        .expect("refuses to overwrite");
+    let e = train::train(&one, d, &c, false, &train::Quiet).expect_err("refuses to overwrite");
     assert!(format!("{e:#}").contains("--resume"), "{e:#}");
     let hc = train::train(&cfg, d, &c, true, &train::Quiet).expect("resume c");
     assert_eq!(hc.len(), 2);

@@ -77,7 +77,6 @@ pub fn load_obj(path: &Path) -> Result<Mesh, LoadError> {
         single_index: true,
         ignore_lines: true,
         ignore_points: true,
-        ..Default::default()
     };
     let (models, _materials) =
         tobj::load_obj(path, &opts).map_err(|e| LoadError::new(path, format!("OBJ parse error ({e})")))?;
@@ -111,7 +110,6 @@ pub fn load_pieces(path: &Path) -> Result<Vec<Mesh>, LoadError> {
             single_index: true,
             ignore_lines: true,
             ignore_points: true,
-            ..Default::default()
         };
         let (models, _) = tobj::load_obj(path, &opts)
             .map_err(|e| LoadError::new(path, format!("OBJ parse error ({e})")))?;

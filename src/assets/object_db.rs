@@ -762,12 +762,12 @@ pub fn prepare_cached(
     settings: &ObjectDbSettings,
     cache: Option<&PrepCache>,
 ) -> Result<(PreparedObject, bool), PrepError> {
-    if let Some(c) = cache {
-        if let Some(mut o) = c.get(&content_key(entry, settings)?) {
-            // the cache holds content: two objects of the same bytes share it, each keeps its name
-            o.entry = entry.clone();
-            return Ok((o, true));
-        }
+    if let Some(c) = cache
+        && let Some(mut o) = c.get(&content_key(entry, settings)?)
+    {
+        // the cache holds content: two objects of the same bytes share it, each keeps its name
+        o.entry = entry.clone();
+        return Ok((o, true));
     }
     let o = prepare(entry, settings)?;
     if let Some(c) = cache {

@@ -46,7 +46,7 @@ impl StageBar {
             b.inc(1);
         } else if !self.quiet {
             let step = (self.total / 10).max(1);
-            if n % step == 0 || n == self.total {
+            if n.is_multiple_of(step) || n == self.total {
                 let s = self.start.elapsed().as_secs_f64();
                 let rate = n as f64 / s.max(1e-9);
                 let eta = (self.total - n.min(self.total)) as f64 / rate.max(1e-9);
@@ -94,31 +94,29 @@ impl crate::farm::Progress for Progress {
         if failed {
             self.failed.fetch_add(1, Ordering::Relaxed);
         }
-        if let Ok(s) = self.state.lock() {
-            if let Some(p) = s.as_ref() {
-                p.tick_failed(self.failed.load(Ordering::Relaxed));
-                if failed {
-                    if let Some(b) = &p.bar {
-                        b.set_message(format!("{} failed", self.failed.load(Ordering::Relaxed)));
-                    }
-                }
+        if let Ok(s) = self.state.lock()
+            && let Some(p) = s.as_ref()
+        {
+            p.tick_failed(self.failed.load(Ordering::Relaxed));
+            if failed && let Some(b) = &p.bar {
+                b.set_message(format!("{} failed", self.failed.load(Ordering::Relaxed)));
             }
         }
     }
     fn finish(&self) {
-        if let Ok(mut s) = self.state.lock() {
-            if let Some(p) = s.take() {
-                p.finish();
-                if !self.quiet {
-                    let secs = p.start.elapsed().as_secs_f64();
-                    let n = p.done.load(Ordering::Relaxed);
-                    eprintln!(
-                        "{}: {n} done in {secs:.1} s ({:.2}/s), {} failed",
-                        p.label,
-                        n as f64 / secs.max(1e-9),
-                        self.failed.load(Ordering::Relaxed)
-                    );
-                }
+        if let Ok(mut s) = self.state.lock()
+            && let Some(p) = s.take()
+        {
+            p.finish();
+            if !self.quiet {
+                let secs = p.start.elapsed().as_secs_f64();
+                let n = p.done.load(Ordering::Relaxed);
+                eprintln!(
+                    "{}: {n} done in {secs:.1} s ({:.2}/s), {} failed",
+                    p.label,
+                    n as f64 / secs.max(1e-9),
+                    self.failed.load(Ordering::Relaxed)
+                );
             }
         }
     }

@@ -398,7 +398,7 @@ impl Dataset {
         );
         let (sem, dist) = (c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
         let n = b.num_rows();
-        let k = if n == 0 { 0 } else { sem.len() / n };
+        let k = sem.len().checked_div(n).unwrap_or(0);
         anyhow::ensure!(
             dist.len() == n * k,
             "{}: contact_distance and contact_semantic sizes differ",

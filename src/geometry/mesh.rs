@@ -469,6 +469,7 @@ impl Mesh {
     }
 
     /// Boundary, non-manifold and inconsistently oriented edges, and the component count.
+    #[allow(clippy::iter_over_hash_type)] // counts: the order of the edges does not matter
     pub fn topology(&self) -> Topology {
         let mut topo = Topology {
             components: self.components().1,
@@ -494,6 +495,7 @@ impl Mesh {
     ///
     /// Only done where safe: a component with non-manifold edges, or one whose orientation cannot
     /// be made consistent (a Möbius-like surface), is left as it was.
+    #[allow(clippy::iter_over_hash_type)] // per-component flags: the order of the edges does not matter
     pub fn repair_orientation(&mut self) -> usize {
         let edges = self.edge_map();
         let (comp, ncomp) = self.components();

@@ -702,13 +702,13 @@ impl<'a> GraspEnergy<'a> {
             let rt = rot.matrix().transpose();
             let shape = &col.shape;
             let mut visit = |pi: usize| {
-                if let Some(s) = inside_distance(shape, &(rt * (points[pi] - centre))) {
-                    if -s > depth[pi].0 {
-                        if depth[pi].1 == u32::MAX {
-                            touched.push(pi as u32);
-                        }
-                        depth[pi] = (-s, k as u32);
+                if let Some(s) = inside_distance(shape, &(rt * (points[pi] - centre)))
+                    && -s > depth[pi].0
+                {
+                    if depth[pi].1 == u32::MAX {
+                        touched.push(pi as u32);
                     }
+                    depth[pi] = (-s, k as u32);
                 }
             };
             // the neighbour list holds every point within `margin` of the primitive where the

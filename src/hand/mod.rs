@@ -225,14 +225,14 @@ impl HandModel {
                 tip_point: P3::from(f.tip_point),
             });
         }
-        if let Some(e) = sc.default_effort {
-            if !(e > 0.0 && e.is_finite()) {
-                return Err(HandError::new(
-                    sp,
-                    "default_effort",
-                    format!("must be a positive torque in N m, not {e}"),
-                ));
-            }
+        if let Some(e) = sc.default_effort
+            && !(e > 0.0 && e.is_finite())
+        {
+            return Err(HandError::new(
+                sp,
+                "default_effort",
+                format!("must be a positive torque in N m, not {e}"),
+            ));
         }
         let (lo, hi) = tree.limits();
         let mut open_pose = vec![0.0; tree.dof()];

@@ -473,6 +473,18 @@ pub fn map_iou(a: &[u8], b: &[u8], fingers: FingerSet) -> f64 {
     fingers.classes().map(|c| class_iou(a, b, c)).sum::<f64>() / f64::from(fingers.len())
 }
 
+/// Ω as one-hot rows (classes 0 none … 5 little): how a trainer reads the contact semantic map.
+pub fn one_hot(contact_semantic: &[u8]) -> Vec<[f32; 6]> {
+    contact_semantic
+        .iter()
+        .map(|&c| {
+            let mut r = [0.0; 6];
+            r[(c as usize).min(5)] = 1.0;
+            r
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -502,16 +514,4 @@ mod tests {
         assert_eq!(grasp_type(FingerSet::from_bits(0b00010), false), GraspType::Other);
         assert_eq!(grasp_type(FingerSet::from_bits(0), false), GraspType::Other);
     }
-}
-
-/// Ω as one-hot rows (classes 0 none … 5 little): how a trainer reads the contact semantic map.
-pub fn one_hot(contact_semantic: &[u8]) -> Vec<[f32; 6]> {
-    contact_semantic
-        .iter()
-        .map(|&c| {
-            let mut r = [0.0; 6];
-            r[(c as usize).min(5)] = 1.0;
-            r
-        })
-        .collect()
 }

@@ -283,10 +283,9 @@ fn search(obj_pts: &[P3], obj_nrm: &[V3], order: &[u32], ht: &BoxTree, egg: Egg,
                         bits &= bits - 1;
                         if let Some(dd) =
                             super::aligned_below(&h, &pk.lane_o(ln), &pk.lane_n(ln), gamma, pk.u[ln])
+                            && dd < pk.u[ln]
                         {
-                            if dd < pk.u[ln] {
-                                pk.lower(ln, dd, lp.id[s][j], &egg);
-                            }
+                            pk.lower(ln, dd, lp.id[s][j], &egg);
                         }
                     }
                 }

@@ -429,8 +429,10 @@ pub(crate) fn set_targets(
 /// An empty world with the execution's integration settings (gravity off).
 pub(crate) fn execution_world(s: &Q1Settings) -> rp::PhysicsWorld {
     let e = &s.execution;
-    let mut world = rp::PhysicsWorld::default();
-    world.gravity = rp::Vector::ZERO;
+    let mut world = rp::PhysicsWorld {
+        gravity: rp::Vector::ZERO,
+        ..Default::default()
+    };
     let ip = &mut world.integration_parameters;
     ip.dt = s.dt_s;
     ip.normalized_allowed_linear_error = s.allowed_penetration_m;

@@ -112,8 +112,10 @@ impl Q1Model {
     ) -> (rp::PhysicsWorld, rp::RigidBodyHandle) {
         let s = &self.settings;
         let hand = &self.hand;
-        let mut world = rp::PhysicsWorld::default();
-        world.gravity = rp::Vector::ZERO;
+        let mut world = rp::PhysicsWorld {
+            gravity: rp::Vector::ZERO,
+            ..Default::default()
+        };
         world.integration_parameters.dt = s.dt_s;
         world.integration_parameters.normalized_allowed_linear_error = s.allowed_penetration_m;
         world.integration_parameters.normalized_prediction_distance = s.prediction_distance_m;

@@ -179,9 +179,9 @@ impl<'a> Pool<'a> {
         let mut by_cat = std::collections::BTreeMap::<&str, Vec<usize>>::new();
         for (i, d) in objects.iter().enumerate() {
             let keep = if !o.ids.is_empty() {
-                o.ids.iter().any(|id| *id == d.id)
+                o.ids.contains(&d.id)
             } else {
-                o.categories.is_empty() || o.categories.iter().any(|c| *c == d.category)
+                o.categories.is_empty() || o.categories.contains(&d.category)
             };
             if keep {
                 by_cat.entry(d.category.as_str()).or_default().push(i);
@@ -496,8 +496,10 @@ fn rest_penetrations(pool: &Pool, bodies: &[Body], poses: &[Pose]) -> (f64, f64)
 /// The scene's physics world with the table in it (top face at z = 0) and nothing else.
 fn table_world(spec: &SceneSpec) -> rp::PhysicsWorld {
     let ph = &spec.physics;
-    let mut world = rp::PhysicsWorld::default();
-    world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
+    let mut world = rp::PhysicsWorld {
+        gravity: rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2),
+        ..Default::default()
+    };
     world.integration_parameters.dt = ph.dt_s;
     // rapier reuses contacts of pairs that moved less than 5 cm (× length unit) since their last
     // update: far too coarse for household objects, which then rock for ever on stale contacts

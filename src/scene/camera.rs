@@ -357,6 +357,7 @@ pub fn downsample(cloud: &PartialCloud, n: usize, rng: &mut StreamRng) -> Partia
 /// Which of an object's surface points (object frame, with outward normals) a view sees: inside
 /// the image, facing the camera, and not hidden (depth within `tol_m` of the z-buffer at a pixel
 /// of the same instance).
+#[allow(clippy::too_many_arguments)] // the view, its image and the object's instance and points
 pub fn visible_points(
     camera: &Camera,
     img: &DepthImage,

@@ -1,11 +1,11 @@
 //! Cluttered scenes (Algorithm 1's second half): build a pile with rapier, see it with virtual
 //! depth cameras, and label every instance's grasps for the scene (Q2, classes).
 //!
-//! - [`spec`]: the TOML scene specification;
-//! - [`build`]: drop-settling;
-//! - [`camera`]: camera poses, the rasteriser, the ray-casting oracle, partial clouds;
-//! - [`q2`]: collision scores, classes, the evaluator's crop and hand cloud;
-//! - [`lift`]: a sample of scene grasps executed and lifted in the settled pile.
+//! - [`spec`] — the TOML scene specification;
+//! - [`build`] — drop-settling;
+//! - [`camera`] — camera poses, the rasteriser, the ray-casting oracle, partial clouds;
+//! - [`q2`] — collision scores, classes, the evaluator's crop and hand cloud;
+//! - [`lift`] — a sample of scene grasps executed and lifted in the settled pile.
 
 pub mod build;
 pub mod camera;

@@ -520,7 +520,8 @@ fn shards_made_separately_and_merged_equal_a_single_run() {
         manifest_files(&tmp.path().join("sharded"))
     );
     // an incomplete set is refused, naming what is missing
-    for i in ["0"] {
+    {
+        let i = "0";
         let (code, _, err) = small_run(
             tmp.path(),
             "partial",

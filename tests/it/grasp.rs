@@ -177,7 +177,7 @@ fn energy_gradient_matches_central_differences_on_random_poses_of_both_hands() {
         for trial in 0..30 {
             // palm 4–9 cm from the object centre, facing it, fingers anywhere in their limits
             let dist = 0.04 + 0.05 * r.random::<f64>();
-            let yaw = r.random::<f64>() * 6.28;
+            let yaw = r.random::<f64>() * std::f64::consts::TAU;
             let pose = pose_from_xyz_rpy([0.0; 3], [r.random::<f64>() - 0.5, r.random::<f64>() - 0.5, yaw]);
             let q: Vec<f64> = lo
                 .iter()

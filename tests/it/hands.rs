@@ -190,6 +190,7 @@ fn leap_fingertips_agree_with_the_official_urdfs_within_1mm() {
     // LEAP_Hand_Sim: root palm_lower, placed by dex-urdf's base joint; tip points as dex-urdf's
     let ls = KinematicTree::kinematics_from_urdf_file(&dir.join("LEAP_Hand_Sim/assets/leap_hand/robot.urdf"))
         .expect("LEAP_Hand_Sim loads");
+    #[allow(clippy::approx_constant)] // dex-urdf's own rpy literal, not π/2
     let base_from_palm = pose_from_xyz_rpy([0.0, 0.038, 0.098], [0.0, -1.57079, 0.0]);
     let du_tips = [
         ("index_tip_head", [0.0; 3]),
@@ -646,8 +647,7 @@ fn issue_32_default_contact_links_skip_bare_links_and_palmar_comes_from_the_next
         "contact_links = [\"proximal\", \"tip\"]\ntip_link = \"tip\"",
     );
     let e = HandModel::load(&write(tmp.path(), "p2.toml", &explicit))
-        .err()
-        .expect("an explicit bare link is refused")
+        .expect_err("an explicit bare link is refused")
         .to_string();
     assert!(
         e.contains("p2.toml")

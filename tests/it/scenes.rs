@@ -154,8 +154,10 @@ fn issue_29_a_settled_scene_resimulated_from_its_poses_stays_put() {
     let mut worst = (0.0f64, 0.0f64);
     for index in 0..6 {
         let s = build_scene(&pool, &spec, 3, index).unwrap_or_else(|e| panic!("scene {index}: {e}"));
-        let mut world = rp::PhysicsWorld::default();
-        world.gravity = rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2);
+        let mut world = rp::PhysicsWorld {
+            gravity: rp::Vector::new(0.0, 0.0, -ph.gravity_m_s2),
+            ..Default::default()
+        };
         world.integration_parameters.dt = ph.dt_s;
         world.integration_parameters.contact_recycling = false;
         world.integration_parameters.contact_clustering = false;
