@@ -26,51 +26,9 @@ use dexfarm::rng::{
 
 use crate::cvae::CLASSES;
 
-/// Which side of the split.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Split {
-    /// Training objects.
-    Train,
-    /// Validation objects.
-    Val,
-    /// Test objects ([`TestSplit`]): never trained or validated on; the success table is
-    /// reported on them only.
-    Test,
-}
-
-/// The test split, fixed before any further design work (issue #30, session 28): an object is a
-/// test one when its category is one of `categories` (the **category split**: whole categories
-/// never seen in training) or when its id hashes below `fraction` under a fixed tag (the
-/// **instance split**); a scene is a test one when `scene:ID` hashes below `scene_fraction`.
-/// The draws do not depend on the run's seed, so every model of every run with the same split
-/// leaves out the same objects and scenes. A run records the split it was trained with; the
-/// evaluation refuses models trained with another.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct TestSplit {
-    /// Fraction of the object ids that are test ones (default: `0.2`; `0` with `categories`: a
-    /// pure category split).
-    pub fraction: f64,
-    /// Fraction of the scene ids that are test ones (default: `0.2`).
-    #[serde(default = "default_test_fraction")]
-    pub scene_fraction: f64,
-    /// Categories whose every object is a test one (default: none).
-    #[serde(default)]
-    pub categories: Vec<String>,
-}
-
-fn default_test_fraction() -> f64 {
-    0.2
-}
-
-impl Default for TestSplit {
-    fn default() -> Self {
-        Self {
-            fraction: default_test_fraction(),
-            scene_fraction: default_test_fraction(),
-            categories: Vec::new(),
-        }
-    }
-}
+// The split (train / validation / test of objects and scenes) is the farm's, so a dataset's
+// `split` columns and the learning runs agree bit for bit (issue #48).
+pub use dexfarm::io::split::{Split, TestSplit, split_of, val_or_train};
 
 /// The command-line options of a test split (`train cvae`, `train gpd` and `infer eval` take
 /// the same ones, and must be given the same values).
@@ -97,87 +55,6 @@ impl TestSplitArgs {
             self.test_categories.as_deref(),
         )
     }
-}
-
-const TEST_TAG: u64 = 0x5445_5354_0000_0001;
-
-/// The fixed draw of an id for the test split, in [0, 1).
-fn test_draw(id: &str) -> f64 {
-    unit_interval(mix64(TEST_TAG ^ fnv1a64(id.as_bytes())))
-}
-
-impl TestSplit {
-    /// No test split: what a run config made before it reads as.
-    pub fn none() -> Self {
-        Self {
-            fraction: 0.0,
-            scene_fraction: 0.0,
-            categories: Vec::new(),
-        }
-    }
-
-    /// The split of command-line options (each `None` keeps the default; `categories` comma
-    /// separated), checked.
-    pub fn from_options(
-        fraction: Option<f64>,
-        scene_fraction: Option<f64>,
-        categories: Option<&str>,
-    ) -> Result<Self> {
-        let d = Self::default();
-        let t = Self {
-            fraction: fraction.unwrap_or(d.fraction),
-            scene_fraction: scene_fraction.unwrap_or(d.scene_fraction),
-            categories: categories
-                .map(|c| c.split(',').map(|x| x.trim().to_string()).collect())
-                .unwrap_or_default(),
-        };
-        for (name, v) in [
-            ("--test-fraction", t.fraction),
-            ("--test-scene-fraction", t.scene_fraction),
-        ] {
-            anyhow::ensure!((0.0..1.0).contains(&v), "{name}: {v} is not a fraction in [0, 1)");
-        }
-        anyhow::ensure!(
-            t.categories.iter().all(|c| !c.is_empty()),
-            "--test-categories: an empty category name in {:?}",
-            categories.unwrap_or_default()
-        );
-        Ok(t)
-    }
-
-    /// Check that every category of the split is one of the dataset's (`known`), so a typo does
-    /// not silently leave nothing out.
-    pub fn check_categories<'a>(
-        &self,
-        known: impl IntoIterator<Item = &'a str>,
-        dataset: &Path,
-    ) -> Result<()> {
-        let known: BTreeSet<&str> = known.into_iter().collect();
-        for c in &self.categories {
-            anyhow::ensure!(
-                known.contains(c.as_str()),
-                "test split: category `{c}` is not a category of {} (it has: {})",
-                dataset.display(),
-                known.iter().copied().collect::<Vec<_>>().join(", ")
-            );
-        }
-        Ok(())
-    }
-
-    /// Whether an object (its id and category) is a test one.
-    pub fn holds(&self, object_id: &str, category: &str) -> bool {
-        self.categories.iter().any(|c| c == category) || test_draw(object_id) < self.fraction
-    }
-
-    /// Whether a scene is a test one.
-    pub fn holds_scene(&self, scene_id: u64) -> bool {
-        test_draw(&format!("scene:{scene_id}")) < self.scene_fraction
-    }
-}
-
-/// A hash as a number in [0, 1).
-fn unit_interval(h: u64) -> f64 {
-    (h >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// Data settings.
@@ -281,27 +158,6 @@ pub struct MapData {
     pub train_finger_sets: BTreeSet<u8>,
     cfg: DataConfig,
     seed: u64,
-}
-
-const SPLIT_TAG: u64 = 0x5350_4c49_5400_0001;
-
-/// The split of an object (its id and category) under a seed: [`Split::Test`] when `test` holds
-/// it, else validation for `val_fraction` of the ids (drawn from the seed), else training.
-pub fn split_of(seed: u64, object_id: &str, category: &str, val_fraction: f64, test: &TestSplit) -> Split {
-    if test.holds(object_id, category) {
-        return Split::Test;
-    }
-    val_or_train(seed, object_id, val_fraction)
-}
-
-/// Validation for `val_fraction` of the ids (drawn from the seed and the id), else training.
-pub fn val_or_train(seed: u64, id: &str, val_fraction: f64) -> Split {
-    let u = unit_interval(mix64(mix64(seed ^ SPLIT_TAG) ^ fnv1a64(id.as_bytes())));
-    if u < val_fraction {
-        Split::Val
-    } else {
-        Split::Train
-    }
 }
 
 /// Bit c−1 set for every finger class c with at least `min_points` points in `labels`.

@@ -39,7 +39,7 @@ use dexfarm::dataset::Dataset;
 use dexfarm::rng::{RngExt, sample_indices};
 use serde::{Deserialize, Serialize};
 
-use crate::data::{Split, TestSplit, learn_rng, split_of, val_or_train};
+use crate::data::{Split, TestSplit, learn_rng, split_of};
 use crate::geom::BatchGeom;
 use crate::pointnet::{BackboneConfig, Encoder, SaConfig, coord_features};
 use crate::train::{
@@ -276,14 +276,7 @@ fn resample(pts: &[f32], k: usize, rng: &mut dexfarm::rng::StreamRng) -> Vec<f32
         .collect()
 }
 
-/// The evaluator's split of a scene: [`Split::Test`] when `test` holds it, else drawn from the
-/// seed and the scene id.
-pub fn scene_split(seed: u64, scene_id: u64, val_fraction: f64, test: &TestSplit) -> Split {
-    if test.holds_scene(scene_id) {
-        return Split::Test;
-    }
-    val_or_train(seed ^ GPD_TAG, &format!("scene:{scene_id}"), val_fraction)
-}
+pub use dexfarm::io::split::scene_split;
 
 /// The evaluator's inputs for a hand configuration: H (the hand's surface points at joints `q`,
 /// wrist frame) and P (the points of `scene_cloud` (scene frame) inside the crop cylinder at

@@ -952,3 +952,74 @@ fn the_pile_as_seen_passes_over_grasps_that_hit_what_the_cameras_saw() {
         "only one is clear"
     );
 }
+
+/// Issue #48: the dataset's `split` columns (objects and scenes) are exactly the split the
+/// learning crate trains and evaluates with at its defaults, so a trainer reading the columns
+/// (pyarrow, Hugging Face) and `infer eval` leave out the same objects and scenes.
+#[test]
+fn the_datasets_split_columns_are_the_learning_crates_default_split() {
+    use dexfarm_learn::data::DataConfig;
+    use dexfarm_learn::gpd::{GpdDataConfig, GpdTrainConfig, scene_split};
+    use dexfarm_learn::train::TrainConfig;
+    let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
+    let (tc, dc) = (
+        TrainConfig::for_preset("small").expect("preset"),
+        DataConfig::default(),
+    );
+    let objects = ds.objects().expect("objects");
+    assert!(objects.len() >= 10);
+    let mut seen = std::collections::BTreeSet::new();
+    for o in &objects {
+        let want = split_of(
+            tc.seed,
+            &o.object_id,
+            &o.category,
+            dc.val_fraction,
+            &dc.test_split,
+        );
+        assert_eq!(o.split, want, "object {}", o.object_id);
+        seen.insert(o.split.name());
+    }
+    let gt = GpdTrainConfig::for_preset("small").expect("preset");
+    let gd = GpdDataConfig::default();
+    let mut scenes = 0;
+    for f in ds.files("scenes") {
+        let b = dexfarm::io::read_parquet(&f, Some(&["scene_id", "split"])).expect("scenes");
+        let c = dexfarm::io::Cols(&b);
+        for (id, s) in c
+            .u64("scene_id")
+            .expect("scene_id")
+            .iter()
+            .zip(c.str("split").expect("split"))
+        {
+            let want = scene_split(gt.seed, *id, gd.val_fraction, &gd.test_split);
+            assert_eq!(s, want.name(), "scene {id}");
+            scenes += 1;
+        }
+    }
+    assert!(scenes > 0);
+    // the default split of the CI dataset's 12 objects has a training and a test side at least
+    assert!(seen.contains("train") && seen.contains("test"), "{seen:?}");
+    // a Python reader sees the same column
+    let Ok(py) = std::env::var("DEXFARM_PYTHON") else {
+        println!("SKIP: the pyarrow read (DEXFARM_PYTHON unset)");
+        return;
+    };
+    let script = "import sys, glob, pyarrow.parquet as pq\nfor f in sorted(glob.glob(sys.argv[1] + '/objects/*.parquet')):\n    t = pq.read_table(f, columns=['object_id', 'split'])\n    for i, s in zip(t['object_id'].to_pylist(), t['split'].to_pylist()):\n        print(i, s)\n";
+    let out = std::process::Command::new(py)
+        .args(["-c", script, dataset().to_str().expect("utf8")])
+        .output()
+        .expect("python runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut py_rows: Vec<String> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(String::from)
+        .collect();
+    let mut rust_rows: Vec<String> = objects
+        .iter()
+        .map(|o| format!("{} {}", o.object_id, o.split.name()))
+        .collect();
+    py_rows.sort();
+    rust_rows.sort();
+    assert_eq!(py_rows, rust_rows);
+}

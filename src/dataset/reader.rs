@@ -32,6 +32,8 @@ pub struct ObjectRow {
     pub object_id: String,
     /// Category.
     pub category: String,
+    /// The default split of the object (`objects.split`; [`crate::io::split`]).
+    pub split: crate::io::split::Split,
     /// Canonical cloud, object frame, m.
     pub points: Vec<[f32; 3]>,
     /// Normals.
@@ -250,9 +252,17 @@ impl Dataset {
         for f in self.files("objects") {
             let b = read_parquet(
                 &f,
-                Some(&["object_id", "category", "points", "normals", "part_labels"]),
+                Some(&[
+                    "object_id",
+                    "category",
+                    "split",
+                    "points",
+                    "normals",
+                    "part_labels",
+                ]),
             )?;
             let c = Cols(&b);
+            let splits = c.str("split")?;
             let (ids, cats, p, n, l) = (
                 c.str("object_id")?,
                 c.str("category")?,
@@ -268,9 +278,18 @@ impl Dataset {
                         .map(|c| [c[0], c[1], c[2]])
                         .collect()
                 };
+                let split = crate::io::split::Split::from_name(&splits[i]).with_context(|| {
+                    format!(
+                        "{}: object {}: split {:?} is none of train, validation, test",
+                        f.display(),
+                        ids[i],
+                        splits[i]
+                    )
+                })?;
                 out.push(ObjectRow {
                     object_id: ids[i].clone(),
                     category: cats[i].clone(),
+                    split,
                     points: pts(p),
                     normals: pts(n),
                     part_labels: l[i * k..(i + 1) * k].to_vec(),

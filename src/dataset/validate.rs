@@ -294,15 +294,44 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
         }
         *v.checked.entry("grasps".into()).or_default() += b.num_rows() as u64;
     }
+    // the split columns follow their one definition (io::split)
+    let split = crate::io::split::DatasetSplit::default();
+    for f in m.files.iter().filter(|f| f.path.starts_with("objects/")) {
+        let b = read_parquet(&dir.join(&f.path), Some(&["object_id", "category", "split"]))?;
+        let c = Cols(&b);
+        for ((id, cat), s) in c
+            .str("object_id")?
+            .iter()
+            .zip(c.str("category")?)
+            .zip(c.str("split")?)
+        {
+            let want = split.object(id, &cat).name();
+            if s != want {
+                v.err(format!(
+                    "{}: object {id}: split {s:?}, its definition gives {want:?}",
+                    f.path
+                ));
+            }
+        }
+    }
     // scene grasps, with the instance poses of their scenes
     let l = &m.settings.spec.labels;
     let mut scene_poses: HashMap<u64, Vec<f64>> = HashMap::new();
     for f in m.files.iter().filter(|f| f.path.starts_with("scenes/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&["scene_id", "instance_scene_from_object"]),
+            Some(&["scene_id", "instance_scene_from_object", "split"]),
         )?;
         let c = Cols(&b);
+        for (id, s) in c.u64("scene_id")?.iter().zip(c.str("split")?) {
+            let want = split.scene(*id).name();
+            if s != want {
+                v.err(format!(
+                    "{}: scene {id}: split {s:?}, its definition gives {want:?}",
+                    f.path
+                ));
+            }
+        }
         scene_poses.extend(
             c.u64("scene_id")?
                 .iter()

@@ -15,6 +15,7 @@ fn flat3(points: impl Iterator<Item = [f64; 3]>) -> Vec<f32> {
 
 /// Rows of the `objects` table. `index[k]` is object k's discovery index.
 pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
+    let split = crate::io::split::DatasetSplit::default();
     let e = |o: &PreparedObject| o.aabb.extents();
     Rows::new()
         .col(
@@ -28,6 +29,14 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
         .col(
             "category",
             Col::Str(objs.iter().map(|o| o.entry.category.clone()).collect()),
+        )
+        .col(
+            "split",
+            Col::Str(
+                objs.iter()
+                    .map(|o| split.object(&o.entry.name, &o.entry.category).name().to_string())
+                    .collect(),
+            ),
         )
         .col(
             "source",
@@ -359,6 +368,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
 
 /// Rows of the `scenes` table. `object_ids[k]` names pool object k.
 pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object_ids: &[String]) -> Rows {
+    let split = crate::io::split::DatasetSplit::default();
     let st = |f: &dyn Fn(&crate::scene::build::SettleStats) -> u32| {
         Col::U32(scenes.iter().map(|s| f(&s.scene.stats)).collect())
     };
@@ -368,6 +378,15 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             Col::U64(scenes.iter().map(|s| s.scene.index).collect()),
         )
         .col("seed", Col::U64(vec![seed; scenes.len()]))
+        .col(
+            "split",
+            Col::Str(
+                scenes
+                    .iter()
+                    .map(|s| split.scene(s.scene.index).name().to_string())
+                    .collect(),
+            ),
+        )
         .col(
             "table_size_m",
             Col::FlatF64(scenes.iter().flat_map(|_| table_size_m).collect()),

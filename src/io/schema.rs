@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 8;
+pub const SCHEMA_VERSION: u32 = 9;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -183,6 +183,7 @@ pub fn tables(n: i32) -> Vec<Table> {
                 "object_id": Str => "database name, e.g. `mug_003`; the join key of `grasps` and `scene_grasps`",
                 "object_key": Str => "content key of the prepared object: hex sha256 of its source (recipe or file bytes), the preparation settings and version; the scene stage checks that the objects it re-prepares have it",
                 "category": Str => "procedural category, or the user layout (`mesh`, `ycb`, `urdf`, `dexgraspnet`)",
+                "split": Str => "`train`, `validation` or `test`: the learning crate's default split of the object, from its id and category alone (`io::split::DatasetSplit::default`: test 0.2, validation 0.2 of the rest under seed 0); since schema 9",
                 "source": Str => "procedural recipe or source file path",
                 "scale": F64 => "scale applied to the source after unit conversion",
                 "object_from_source": FixedF64(7) => "source-file frame (metres, scaled) → object frame",
@@ -271,6 +272,7 @@ pub fn tables(n: i32) -> Vec<Table> {
             columns: cols![
                 "scene_id": U64 => "scene index in the run",
                 "seed": U64 => "master seed",
+                "split": Str => "`train`, `validation` or `test`: the learning crate's default split of the scene, from its id alone (`io::split::DatasetSplit::default`); since schema 9",
                 "table_size_m": FixedF64(2) => "table top size x, y, m",
                 "instance_object_id": ListStr => "object of each instance (instance k+1 is element k)",
                 "instance_scene_from_object": ListFixedF64(7) => "final pose of each instance",
