@@ -1,5 +1,8 @@
 //! Domain values → table rows (the `objects`, `hands`, `grasps`, `scenes` and `scene_grasps`
 //! tables of `io::schema`).
+//!
+//! (Over 600 lines: one builder per table, each column named beside the value it takes, in the
+//! schema's order; rustfmt lays every column out on several lines.)
 
 use crate::assets::object_db::PreparedObject;
 use crate::grasp::synth::Grasp;
