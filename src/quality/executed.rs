@@ -1,4 +1,6 @@
 //! Q1 v2: the grasp **executed** by a force-limited articulated hand (rapier multibody, f64).
+//! (Over 600 lines: the hand's world, the execution's schedule and the trials share the
+//! multibody handles and the settings of one protocol.)
 //!
 //! # Protocol (documented in `docs/Q1.md`)
 //! The world frame is the object frame; gravity is off.
