@@ -29,6 +29,28 @@ fn python_with_mujoco() -> Option<String> {
     Some(py)
 }
 
+/// Runs the cross-check on `dir/ds` with `args`, its summary written to `dir/summary`, checks
+/// that it succeeded and returns the summary.
+fn run_crosscheck(py: &str, dir: &Path, summary: &str, args: &[&str]) -> serde_json::Value {
+    let summary = dir.join(summary);
+    let out = Command::new(py)
+        .arg(script())
+        .arg(dir.join("ds"))
+        .args(args)
+        .arg("--summary")
+        .arg(&summary)
+        .output()
+        .expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(
+        out.status.success(),
+        "cross-check {args:?} failed:\n{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(&summary).expect("summary")).expect("json")
+}
+
 #[test]
 fn the_mujoco_crosscheck_gives_the_reference_outcomes_of_the_execution_cases() {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/refdata/execution_cases.jsonl");
@@ -75,26 +97,14 @@ fn the_mujoco_crosscheck_runs_on_a_fresh_dataset_of_both_hands() {
         .output()
         .expect("synth runs");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let summary = tmp.path().join("summary.json");
     let lines = tmp.path().join("grasps.jsonl");
-    let out = Command::new(py)
-        .arg(script())
-        .arg(tmp.path().join("ds"))
-        .args(["--per-hand", "4", "--summary"])
-        .arg(&summary)
-        .arg("--out")
-        .arg(&lines)
-        .output()
-        .expect("python runs");
-    let text = String::from_utf8_lossy(&out.stdout);
-    println!("{text}");
-    assert!(
-        out.status.success(),
-        "cross-check failed:\n{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out_arg = ["--out", lines.to_str().expect("utf8")];
+    let s = run_crosscheck(
+        &py,
+        tmp.path(),
+        "summary.json",
+        &[&["--per-hand", "4"], &out_arg[..]].concat(),
     );
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).expect("summary")).expect("json");
     for hand in ["dlr_hit2", "leap"] {
         assert_eq!(s[hand]["grasps"], 4, "{hand}: {s}");
         let agreement = s[hand]["q1"]["agreement"].as_f64().expect("agreement");
@@ -123,23 +133,7 @@ fn the_mujoco_crosscheck_runs_on_a_fresh_dataset_of_both_hands() {
     }
     // the stress settings (issue #44): the same sample under each, and each MuJoCo model really
     // has the settings it claims (read back from the compiled model)
-    let stress = tmp.path().join("stress.json");
-    let out = Command::new(python_with_mujoco().expect("python"))
-        .arg(script())
-        .arg(tmp.path().join("ds"))
-        .args(["--per-hand", "2", "--stress", "--summary"])
-        .arg(&stress)
-        .output()
-        .expect("python runs");
-    let text = String::from_utf8_lossy(&out.stdout);
-    println!("{text}");
-    assert!(
-        out.status.success(),
-        "stress cross-check failed:\n{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&stress).expect("summary")).expect("json");
+    let s = run_crosscheck(&py, tmp.path(), "stress.json", &["--per-hand", "2", "--stress"]);
     let want: [(&str, &[(&str, f64)]); 4] = [
         (
             "nominal",
