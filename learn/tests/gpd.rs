@@ -1006,7 +1006,7 @@ fn the_datasets_split_columns_are_the_learning_crates_default_split() {
         return;
     };
     let script = "import sys, glob, pyarrow.parquet as pq\nfor f in sorted(glob.glob(sys.argv[1] + '/objects/*.parquet')):\n    t = pq.read_table(f, columns=['object_id', 'split'])\n    for i, s in zip(t['object_id'].to_pylist(), t['split'].to_pylist()):\n        print(i, s)\n";
-    let out = std::process::Command::new(py)
+    let out = std::process::Command::new(&py)
         .args(["-c", script, dataset().to_str().expect("utf8")])
         .output()
         .expect("python runs");
@@ -1022,4 +1022,65 @@ fn the_datasets_split_columns_are_the_learning_crates_default_split() {
     py_rows.sort();
     rust_rows.sort();
     assert_eq!(py_rows, rust_rows);
+    // Hugging Face's loader, from the dataset card, gives the grasps of the learning crate's
+    // test objects, split by split
+    let probe = std::process::Command::new(&py)
+        .args(["-c", "import datasets"])
+        .output()
+        .expect("python runs");
+    if !probe.status.success() {
+        println!("SKIP: Hugging Face datasets is not installed in DEXFARM_PYTHON; the card was not loaded");
+        return;
+    }
+    let grasps: Vec<&dexfarm::dataset::ObjectGrasp> = ds.object_grasps().expect("grasps").values().collect();
+    let side: std::collections::HashMap<&str, Split> =
+        objects.iter().map(|o| (o.object_id.as_str(), o.split)).collect();
+    let tmp = tempfile::tempdir().expect("tmp");
+    for split in [Split::Train, Split::Val, Split::Test] {
+        let mut want: Vec<u64> = grasps
+            .iter()
+            .filter(|g| {
+                let o = objects
+                    .iter()
+                    .find(|o| o.object_id == g.object_id)
+                    .expect("object");
+                split_of(
+                    tc.seed,
+                    &o.object_id,
+                    &o.category,
+                    dc.val_fraction,
+                    &dc.test_split,
+                ) == split
+                    && side[g.object_id.as_str()] == split
+            })
+            .map(|g| g.grasp_id)
+            .collect();
+        want.sort_unstable();
+        let script = "import sys, datasets\ndatasets.disable_progress_bars()\ntry:\n    d = datasets.load_dataset(sys.argv[1], 'grasps', split=sys.argv[2])\n    print(' '.join(str(i) for i in sorted(d['grasp_id'])))\nexcept ValueError as e:\n    print('NOSPLIT', e)\n";
+        let out = std::process::Command::new(&py)
+            .args(["-c", script, dataset().to_str().expect("utf8"), split.name()])
+            .env("HF_HOME", tmp.path())
+            .env("HF_DATASETS_OFFLINE", "1")
+            .env("HF_HUB_OFFLINE", "1")
+            .output()
+            .expect("python runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        let got: Vec<u64> = if text.starts_with("NOSPLIT") {
+            Vec::new()
+        } else {
+            text.split_whitespace()
+                .map(|x| x.parse().expect("an id"))
+                .collect()
+        };
+        assert_eq!(got, want, "load_dataset(DIR, 'grasps', split={:?})", split.name());
+        if split == Split::Test {
+            assert!(!got.is_empty(), "the CI dataset has test grasps");
+        }
+        println!(
+            "hugging face: split {}: {} grasps, the learning crate's",
+            split.name(),
+            got.len()
+        );
+    }
 }

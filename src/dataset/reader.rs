@@ -34,6 +34,8 @@ pub struct ObjectRow {
     pub category: String,
     /// The default split of the object (`objects.split`; [`crate::io::split`]).
     pub split: crate::io::split::Split,
+    /// Its side of the category split (`objects.category_split`; [`crate::io::split`]).
+    pub category_split: crate::io::split::Split,
     /// Canonical cloud, object frame, m.
     pub points: Vec<[f32; 3]>,
     /// Normals.
@@ -256,6 +258,7 @@ impl Dataset {
                     "object_id",
                     "category",
                     "split",
+                    "category_split",
                     "points",
                     "normals",
                     "part_labels",
@@ -263,6 +266,7 @@ impl Dataset {
             )?;
             let c = Cols(&b);
             let splits = c.str("split")?;
+            let category_splits = c.str("category_split")?;
             let (ids, cats, p, n, l) = (
                 c.str("object_id")?,
                 c.str("category")?,
@@ -278,18 +282,22 @@ impl Dataset {
                         .map(|c| [c[0], c[1], c[2]])
                         .collect()
                 };
-                let split = crate::io::split::Split::from_name(&splits[i]).with_context(|| {
-                    format!(
-                        "{}: object {}: split {:?} is none of train, validation, test",
-                        f.display(),
-                        ids[i],
-                        splits[i]
-                    )
-                })?;
+                let side = |column: &str, name: &str| {
+                    crate::io::split::Split::from_name(name).with_context(|| {
+                        format!(
+                            "{}: object {}: {column} {name:?} is none of train, validation, test",
+                            f.display(),
+                            ids[i],
+                        )
+                    })
+                };
+                let split = side("split", &splits[i])?;
+                let category_split = side("category_split", &category_splits[i])?;
                 out.push(ObjectRow {
                     object_id: ids[i].clone(),
                     category: cats[i].clone(),
                     split,
+                    category_split,
                     points: pts(p),
                     normals: pts(n),
                     part_labels: l[i * k..(i + 1) * k].to_vec(),

@@ -295,23 +295,41 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
         *v.checked.entry("grasps".into()).or_default() += b.num_rows() as u64;
     }
     // the split columns follow their one definition (io::split)
+    // and every shard holds one side of each (the units are cut by split)
     let split = crate::io::split::DatasetSplit::default();
+    let by_category = crate::io::split::DatasetSplit::category();
     for f in m.files.iter().filter(|f| f.path.starts_with("objects/")) {
-        let b = read_parquet(&dir.join(&f.path), Some(&["object_id", "category", "split"]))?;
+        let b = read_parquet(
+            &dir.join(&f.path),
+            Some(&["object_id", "category", "split", "category_split"]),
+        )?;
         let c = Cols(&b);
-        for ((id, cat), s) in c
+        let mut sides = std::collections::BTreeSet::new();
+        for (((id, cat), s), cs) in c
             .str("object_id")?
             .iter()
             .zip(c.str("category")?)
             .zip(c.str("split")?)
+            .zip(c.str("category_split")?)
         {
-            let want = split.object(id, &cat).name();
-            if s != want {
-                v.err(format!(
-                    "{}: object {id}: split {s:?}, its definition gives {want:?}",
-                    f.path
-                ));
+            for (column, got, want) in [
+                ("split", &s, split.object(id, &cat).name()),
+                ("category_split", &cs, by_category.object(id, &cat).name()),
+            ] {
+                if got != want {
+                    v.err(format!(
+                        "{}: object {id}: {column} {got:?}, its definition gives {want:?}",
+                        f.path
+                    ));
+                }
             }
+            sides.insert((s, cs));
+        }
+        if sides.len() > 1 {
+            v.err(format!(
+                "{}: the shard mixes sides of the splits {sides:?} (a unit holds one)",
+                f.path
+            ));
         }
     }
     // scene grasps, with the instance poses of their scenes
@@ -323,6 +341,7 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             Some(&["scene_id", "instance_scene_from_object", "split"]),
         )?;
         let c = Cols(&b);
+        let mut sides = std::collections::BTreeSet::new();
         for (id, s) in c.u64("scene_id")?.iter().zip(c.str("split")?) {
             let want = split.scene(*id).name();
             if s != want {
@@ -331,6 +350,13 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
                     f.path
                 ));
             }
+            sides.insert(s);
+        }
+        if sides.len() > 1 {
+            v.err(format!(
+                "{}: the shard mixes the splits {sides:?} (a unit holds one)",
+                f.path
+            ));
         }
         scene_poses.extend(
             c.u64("scene_id")?
@@ -432,6 +458,19 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             }
         }
         *v.checked.entry("scene_grasps".into()).or_default() += b.num_rows() as u64;
+    }
+    // the dataset card names exactly these shards, each in its split
+    let want = crate::io::card::render(&crate::farm::card_input(dir, m)?)?;
+    match std::fs::read_to_string(dir.join("README.md")) {
+        Ok(card) if card == want => *v.checked.entry("card".into()).or_default() += 1,
+        Ok(_) => v.err(format!(
+            "{}: the dataset card differs from the one its files and manifest give (edited, or stale)",
+            dir.join("README.md").display()
+        )),
+        Err(e) => v.err(format!(
+            "{}: no dataset card ({e})",
+            dir.join("README.md").display()
+        )),
     }
     Ok(v)
 }

@@ -72,6 +72,24 @@ fn write_hands(job: &FarmJob) -> Result<Vec<FileRecord>> {
     Ok(files)
 }
 
+/// The dataset card of a manifest about to be written ([`crate::io::card`]).
+pub fn card(job: &FarmJob, m: &Manifest) -> Result<String> {
+    crate::io::card::render(&card_input(&job.out, m)?)
+}
+
+/// The card's input for a dataset folder and its manifest.
+pub fn card_input<'a>(dir: &'a Path, m: &'a Manifest) -> Result<crate::io::card::CardInput<'a>> {
+    Ok(crate::io::card::CardInput {
+        dir,
+        files: m.files.iter().map(|f| f.path.as_str()).collect(),
+        rows: &m.rows,
+        seed: m.seed,
+        hands: m.settings.hands.clone(),
+        settings: serde_json::to_value(&m.settings)?,
+        user_meshes: !m.settings.db.user_dirs.is_empty(),
+    })
+}
+
 /// Merge: check that every unit of the plan is complete with this run key, write `hands/` and
 /// `failures.jsonl`, run the job's check, and write `manifest.json` only when it finds no
 /// problem, then drop the units no longer in the plan. Returns the manifest and how many units
@@ -164,6 +182,8 @@ pub fn merge(job: &FarmJob, plan: &Plan, stages: Stages) -> Result<(Manifest, us
         counts,
         seconds,
     };
+    // the dataset card (README.md), before the check that compares it
+    write_atomic(&job.out, "README.md", card(job, &m)?.as_bytes(), 0)?;
     // no manifest for a dataset that does not validate
     if let Some(check) = job.check {
         let problems = check(&job.out, &m)?;

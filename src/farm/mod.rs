@@ -41,7 +41,7 @@ use crate::hand::HandModel;
 use crate::scene::SceneContext;
 use units::{claim_folder, pending_units, run_pending};
 
-pub use merge::merge;
+pub use merge::{card_input, merge};
 pub use plan::{Plan, Unit, cut_by_name, grasp_id, plan};
 pub use scenes::{ObjectStageData, load_object_stage};
 pub use settings::{FarmSettings, Manifest, Stages, Versions};

@@ -36,12 +36,12 @@ fn convex_obj(o: &PreparedObject) -> String {
 /// Run one object unit.
 pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result<UnitRecord> {
     let s = &job.settings;
-    let (lo, hi) = (unit.items.start, unit.items.end);
     let id = &unit.id;
     let t0 = Instant::now();
-    let prepared: Vec<(usize, Result<(PreparedObject, bool), String>)> = (lo..hi)
-        .into_par_iter()
-        .map(|i| {
+    let prepared: Vec<(usize, Result<(PreparedObject, bool), String>)> = unit
+        .items
+        .par_iter()
+        .map(|&i| {
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 prepare_cached(&plan.entries[i], &s.db, job.cache.as_ref())
             }));
@@ -197,7 +197,7 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
         run_key: unit.key.clone(),
         files,
         failures,
-        items: (hi - lo) as u64,
+        items: unit.items.len() as u64,
         rows: rowsm,
         seconds,
     })

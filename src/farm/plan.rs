@@ -1,21 +1,27 @@
 //! The job plan: the database entries in discovery order, cut into object units by the objects'
-//! names, the scene units, the key each unit is made under, and the grasp id of each (object,
-//! hand, grasp).
+//! split and names, the scene units by the scenes' split, the key each unit is made under, and
+//! the grasp id of each (object, hand, grasp).
 //!
 //! # Units by identity
-//! An object unit is a run of consecutive entries (discovery order) that starts at an entry whose
-//! name hashes to 0 modulo `output.objects_per_shard` (or at the first entry): its members depend
-//! on the names alone, its id is the name of its first object, and its key covers the settings,
-//! the hands, the build and the files of its own objects ([`FarmSettings::object_unit_key`]). An
-//! object added to (or removed from) the database changes the one unit it lands in (which may
-//! split in two); every other unit keeps its id, its key and so its files. Units hold
-//! `objects_per_shard` objects on average (a geometric spread: about one in seven holds more than
-//! twice as many).
+//! The entries are first grouped by their side of the dataset's two splits
+//! ([`crate::io::split::unit_group`]: train / validation / test of the default split and of the
+//! category split, both from the object's name and category alone), so every unit's files hold
+//! one side of each and the dataset card can list a split's files. Within a group, an object
+//! unit is a run of consecutive entries (discovery order) that starts at an entry whose name
+//! hashes to 0 modulo `output.objects_per_shard` (or at the group's first entry): its members
+//! depend on the names alone, its id is the name of its first object, and its key covers the
+//! settings, the hands, the build and the files of its own objects
+//! ([`FarmSettings::object_unit_key`]). An object added to (or removed from) the database changes
+//! the one unit it lands in (which may split in two); every other unit keeps its id, its key and
+//! so its files. Units hold `objects_per_shard` objects on average (a geometric spread: about one
+//! in seven holds more than twice as many). Scene units are `output.scenes_per_shard` scenes of
+//! one side of the default scene split, in scene order.
 
 use std::ops::Range;
 
 use super::FarmSettings;
 use crate::assets::object_db::{ItemFailure, ObjectEntry, PreparedObject, discover};
+use crate::io::split::{DatasetSplit, unit_group};
 
 /// One unit of the plan.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -25,8 +31,8 @@ pub struct Unit {
     /// Its id in file and record names: the first object's name, or the scene unit's index as
     /// five digits.
     pub id: String,
-    /// The items it covers: indices into [`Plan::entries`], or scene indices.
-    pub items: Range<usize>,
+    /// The items it covers, ascending: indices into [`Plan::entries`], or scene indices.
+    pub items: Vec<usize>,
     /// The key it must be made under.
     pub key: String,
 }
@@ -37,9 +43,9 @@ pub struct Plan {
     pub entries: Vec<ObjectEntry>,
     /// Discovery failures (unrecognised folders).
     pub discovery_failures: Vec<ItemFailure>,
-    /// Object units, in discovery order.
+    /// Object units: by split group, then in discovery order.
     pub object_units: Vec<Unit>,
-    /// Scene units, in scene order.
+    /// Scene units: by split (train, validation, test), then in scene order.
     pub scene_units: Vec<Unit>,
 }
 
@@ -47,25 +53,41 @@ pub struct Plan {
 pub fn plan(settings: &FarmSettings) -> Plan {
     let (entries, discovery_failures) = discover(&settings.db);
     let per = settings.spec.output.objects_per_shard.max(1) as usize;
-    let names: Vec<&str> = entries.iter().map(|e| e.name.as_str()).collect();
     let folder = settings.folder_key();
-    let object_units = cut_by_name(&names, per)
-        .into_iter()
-        .map(|r| Unit {
-            kind: "objects",
-            id: names[r.start].to_string(),
-            key: settings.object_unit_key(&folder, &names[r.clone()]),
-            items: r,
-        })
-        .collect();
+    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for (i, e) in entries.iter().enumerate() {
+        groups
+            .entry(unit_group(&e.name, &e.category))
+            .or_default()
+            .push(i);
+    }
+    let mut object_units = Vec::new();
+    for members in groups.values() {
+        let names: Vec<&str> = members.iter().map(|&i| entries[i].name.as_str()).collect();
+        for r in cut_by_name(&names, per) {
+            object_units.push(Unit {
+                kind: "objects",
+                id: names[r.start].to_string(),
+                key: settings.object_unit_key(&folder, &names[r.clone()]),
+                items: members[r].to_vec(),
+            });
+        }
+    }
     let sper = settings.spec.output.scenes_per_shard.max(1) as usize;
-    let scenes = settings.spec.scenes as usize;
+    let split = DatasetSplit::default();
+    let mut by_split = [Vec::new(), Vec::new(), Vec::new()];
+    for i in 0..settings.spec.scenes as usize {
+        by_split[split.scene(i as u64) as usize].push(i);
+    }
     let key = settings.run_key();
-    let scene_units = (0..scenes.div_ceil(sper))
-        .map(|u| Unit {
+    let scene_units = by_split
+        .iter()
+        .flat_map(|s| s.chunks(sper))
+        .enumerate()
+        .map(|(u, items)| Unit {
             kind: "scenes",
             id: format!("{u:05}"),
-            items: u * sper..((u + 1) * sper).min(scenes),
+            items: items.to_vec(),
             key: key.clone(),
         })
         .collect();

@@ -78,6 +78,17 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
     }
     let by_name: std::collections::HashMap<&str, &ObjectEntry> =
         plan.entries.iter().map(|e| (e.name.as_str(), e)).collect();
+    // the objects in discovery order (the units are grouped by split): the scenes draw from
+    // this list, so they do not depend on how the units are cut
+    let position: std::collections::HashMap<&str, usize> = plan
+        .entries
+        .iter()
+        .enumerate()
+        .map(|(i, e)| (e.name.as_str(), i))
+        .collect();
+    let mut order: Vec<(String, String)> = ids.into_iter().zip(keys).collect();
+    order.sort_by_key(|(id, _)| position.get(id.as_str()).copied().unwrap_or(usize::MAX));
+    let (ids, keys): (Vec<String>, Vec<String>) = order.into_iter().unzip();
     let objects: Vec<Arc<PreparedObject>> = ids
         .par_iter()
         .map(|id| {
@@ -150,12 +161,13 @@ pub(super) fn run_scene_unit(
     unit: &Unit,
 ) -> Result<UnitRecord> {
     let s = &job.settings;
-    let (lo, hi) = (unit.items.start as u64, unit.items.end as u64);
     let id = &unit.id;
     let t0 = Instant::now();
-    let results: Vec<(u64, Result<SceneOutput, String>)> = (lo..hi)
-        .into_par_iter()
-        .map(|i| {
+    let results: Vec<(u64, Result<SceneOutput, String>)> = unit
+        .items
+        .par_iter()
+        .map(|&i| {
+            let i = i as u64;
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_scene(ctx, i)));
             let r = match r {
                 Ok(Ok(x)) => Ok(x),
@@ -222,7 +234,7 @@ pub(super) fn run_scene_unit(
         run_key: unit.key.clone(),
         files,
         failures,
-        items: hi - lo,
+        items: unit.items.len() as u64,
         rows: rowsm,
         seconds,
     })

@@ -2,6 +2,7 @@
 //! column builders and atomic Parquet files (`columns`), the rows of each table built from the
 //! stages' outputs (`rows`), the Foxglove MCAP view (`mcap_view`), and the train / validation / test split of
 //! objects and scenes (`split`).
+pub mod card;
 pub mod columns;
 pub mod mcap_view;
 pub mod rows;

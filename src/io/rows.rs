@@ -19,6 +19,7 @@ fn flat3(points: impl Iterator<Item = [f64; 3]>) -> Vec<f32> {
 /// Rows of the `objects` table. `index[k]` is object k's discovery index.
 pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
     let split = crate::io::split::DatasetSplit::default();
+    let by_category = crate::io::split::DatasetSplit::category();
     let e = |o: &PreparedObject| o.aabb.extents();
     Rows::new()
         .col(
@@ -38,6 +39,19 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
             Col::Str(
                 objs.iter()
                     .map(|o| split.object(&o.entry.name, &o.entry.category).name().to_string())
+                    .collect(),
+            ),
+        )
+        .col(
+            "category_split",
+            Col::Str(
+                objs.iter()
+                    .map(|o| {
+                        by_category
+                            .object(&o.entry.name, &o.entry.category)
+                            .name()
+                            .to_string()
+                    })
                     .collect(),
             ),
         )

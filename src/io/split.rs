@@ -12,8 +12,14 @@
 //!
 //! The dataset's columns ([`DatasetSplit::default`]) are the learning crate's defaults: test
 //! fraction 0.2 of the objects and of the scenes, no test categories, validation 0.2 under seed
-//! 0 (scenes under the evaluator's seed tag). A trainer that wants another split computes it
-//! with the same functions.
+//! 0 (scenes under the evaluator's seed tag). Its `category_split` column is
+//! [`DatasetSplit::category`]: the built-in categories [`CATEGORY_TEST`] are the test ones
+//! (shapes whose relatives are trained on: a cup beside cans and mugs, a spray bottle beside
+//! bottles, a screwdriver beside hammers), the instance draw is off. A trainer that wants
+//! another split computes it with the same functions.
+//!
+//! The farm cuts its object and scene units by these two splits ([`unit_group`]), so every
+//! shard holds one side of each and a dataset card can name the files of a split.
 
 use crate::rng::{fnv1a64, mix64};
 
@@ -196,6 +202,18 @@ pub fn scene_split(seed: u64, scene_id: u64, val_fraction: f64, test: &TestSplit
     val_or_train(seed ^ SCENE_VAL_TAG, &format!("scene:{scene_id}"), val_fraction)
 }
 
+/// The test categories of the category split ([`DatasetSplit::category`]): built-in category
+/// names; a database without them (user meshes) has no category test objects.
+pub const CATEGORY_TEST: [&str; 3] = ["cup", "spray_bottle", "screwdriver"];
+
+/// The group an object's unit belongs to: its side of the default split and of the category
+/// split, as a number that orders train, validation, test (default split first).
+pub fn unit_group(object_id: &str, category: &str) -> usize {
+    let d = DatasetSplit::default().object(object_id, category) as usize;
+    let c = DatasetSplit::category().object(object_id, category) as usize;
+    3 * d + c
+}
+
 /// The split the dataset's `split` columns give: the learning crate's defaults.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DatasetSplit {
@@ -218,6 +236,19 @@ impl Default for DatasetSplit {
 }
 
 impl DatasetSplit {
+    /// The category split of the dataset's `category_split` column: whole categories
+    /// ([`CATEGORY_TEST`]) are the test objects, validation as in the default split.
+    pub fn category() -> Self {
+        Self {
+            test: TestSplit {
+                fraction: 0.0,
+                categories: CATEGORY_TEST.iter().map(|c| c.to_string()).collect(),
+                ..TestSplit::default()
+            },
+            ..Self::default()
+        }
+    }
+
     /// An object's side.
     pub fn object(&self, object_id: &str, category: &str) -> Split {
         split_of(self.seed, object_id, category, self.val_fraction, &self.test)
@@ -258,5 +289,12 @@ mod tests {
         };
         assert_eq!(cat.object("obj_0001", "mug"), Split::Test);
         assert_ne!(cat.object("obj_0001", "box"), Split::Test);
+        // the category split: whole built-in categories, nothing else
+        let c = DatasetSplit::category();
+        for name in CATEGORY_TEST {
+            assert!(crate::assets::Category::from_name(name).is_some(), "{name}");
+            assert_eq!(c.object("obj_0001", name), Split::Test);
+        }
+        assert!((0..400).all(|i| c.object(&format!("obj_{i:04}"), "mug") != Split::Test));
     }
 }
