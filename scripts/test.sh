@@ -3,7 +3,8 @@
 # - makes a Python venv (.venv, or $DEXFARM_VENV) with pyarrow, mcap and numpy, which the
 #   round-trip tests of the dataset read files with, and mujoco for the cross-check of Q1
 #   (scripts/crosscheck_mujoco.py; exported as $DEXFARM_PYTHON), and selenium, which drives
-#   Debian's chromium (installed here when run as root) to check the report's HTML page;
+#   Debian's chromium (installed here when run as root) to check the report's HTML page, and
+#   the Python package (python/) with torch and datasets;
 # - fails when the tree is not as rustfmt formats it, when the farm alone would build a
 #   dependency with other features than the workspace (scripts/check_features.sh), or when a
 #   module imports one that imports it back or one on a higher layer (scripts/check_imports.py),
@@ -20,6 +21,12 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check pyarrow mcap numpy mujoco==4.1.0 selenium
+# the Python package (python/) with its PyTorch and Hugging Face extras, as a user installs it
+# (tests/it/python.rs); PyPI's torch brings its CUDA libraries (about 6 GB, 2 minutes here), and
+# the test skips its torch checks with a message where it cannot be installed
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check './python[torch,hf]' \
+  || "$venv/bin/python" -m pip install --quiet --disable-pip-version-check './python[hf]' \
+  || echo "test.sh: could not install the Python package's extras; their checks will be skipped" >&2
 # a real browser for the report's page (tests/it/farm.rs opens report/index.html in it): Debian's
 # chromium and chromium-driver, when we may install packages; the test skips without them
 if [ ! -x /usr/bin/chromedriver ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then

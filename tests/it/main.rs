@@ -3,7 +3,7 @@
 //! (file layouts, broken meshes), grasp (SDF, energy gradients, ε, Q1, synthesis, polish),
 //! labels (contact maps, types), scenes (specs, settling, depth, Q2), farm (the dataset end to
 //! end), crosscheck (Q1 against MuJoCo), cli (the `synth` binary), detect (grasp detection
-//! from contact maps).
+//! from contact maps), python (the Python package on a dataset).
 mod cli;
 mod crosscheck;
 mod detect;
@@ -13,6 +13,7 @@ mod hands;
 mod labels;
 mod loaders;
 mod objects;
+mod python;
 mod scenes;
 mod util;
 
