@@ -6,7 +6,12 @@
 #      `synth validate` passes;
 #   B. an object task killed mid-way with scancel leaves no half-written shard, the dependent
 #      stages do not start, and resubmitting that task (then the later stages) completes a
-#      dataset identical to A.
+#      dataset identical to A;
+#   C. chaos: tasks of every stage (objects, scenes, merge) killed at random moments (scancel,
+#      or SIGKILL), the pipeline resubmitted until it completes: identical to A;
+#   D. a requeued copy of an object task started while its first copy is still running on the
+#      same units, and E. two scene tasks started at once with the same shard index: the
+#      pipeline then completes identical to A.
 # Installs what it needs, uses a private slurm.conf (SLURM_CONF) and state folder, and stops the
 # daemons it started on exit. Prints the time taken and the merged row counts.
 #   scripts/slurm/test_local_slurm.sh [SYNTH_BINARY]   (default: $CARGO_TARGET_DIR or target, debug/synth; built if missing)
@@ -112,7 +117,33 @@ wait_jobs() { # wait until none of the given job ids is pending or running
   done
   echo "jobs $1 did not finish" >&2; squeue; return 1
 }
-digest() { (cd "$1" && find objects grasps scenes scene_grasps mcap meshes hands failures.jsonl -type f | sort | xargs sha256sum); }
+digest() { (cd "$1" && find objects grasps scenes scene_grasps mcap meshes hands failures.jsonl README.md -type f | sort | xargs sha256sum); }
+# every job of a submission (objects=ID scenes=ID merge=ID → ID,ID,ID)
+job_ids() { echo "$1" | tr ' ' '\n' | cut -d= -f2 | paste -sd,; }
+# cancel the jobs of $1 that wait on a dependency that can never be met (a killed task before them)
+cancel_stuck() {
+  local j
+  for j in $(squeue -h -j "$1" -t PD -o "%i %r" 2>/dev/null | awk '$2 ~ /DependencyNeverSatisfied/ {print $1}'); do
+    scancel "$j" 2>/dev/null || true
+  done
+}
+# wait until the jobs of $1 are all gone, cancelling the ones stuck behind a killed task
+drain() {
+  for _ in $(seq 900); do
+    [ -n "$(squeue -h -j "$1" -o %i 2>/dev/null)" ] || return 0
+    cancel_stuck "$1"
+    sleep 1
+  done
+  echo "jobs $1 did not finish" >&2; squeue; return 1
+}
+# block until array task $1 (ID_K) is RUNNING
+until_running() {
+  for _ in $(seq 900); do
+    [ "$(squeue -h -j "$1" -o %T 2>/dev/null || true)" = RUNNING ] && return 0
+    sleep 0.2
+  done
+  echo "$1 never ran" >&2; squeue; return 1
+}
 
 say "reference: one process"
 "$synth" "${flags[@]}" --out "$work/ref" || [ $? -eq 3 ]
@@ -165,4 +196,79 @@ wait_jobs "$all"
 diff <(digest "$work/ref") <(digest "$work/b") || { echo "B: the resumed dataset differs"; exit 1; }
 "$synth" validate "$work/b" | tail -1
 rows=$(python3 -c "import json,sys; m=json.load(open(sys.argv[1])); print(', '.join(f'{k} {v}' for k, v in m['rows'].items()))" "$work/b/manifest.json")
-say "PASS: SLURM pipeline (4 shards) = single process; cancelled task resubmitted and completed; rows: $rows"
+say "B: identical to the single-process run; rows: $rows"
+
+say "C: chaos: random kills in every stage, resubmitted until complete"
+RANDOM=48  # the kills' draws (their moments still depend on the machine's timing)
+kills=0; rounds=0; killed=""; hit=""
+# kill one running task of stage job $1 (of submission $2) at a random moment after it starts
+kill_one() {
+  local running victim how
+  for _ in $(seq 1500); do
+    running=($(squeue -h -j "$1" -t R -o %i 2>/dev/null || true))
+    [ "${#running[@]}" -gt 0 ] && break
+    # gone: never ran (a task before it died) or ended between two looks
+    [ -n "$(squeue -h -j "$1" -o %i 2>/dev/null)" ] || { killed="$killed $3:(ended before its kill)"; return 0; }
+    cancel_stuck "$2"
+    sleep 0.2
+  done
+  # a moment within the task: up to 2 s in (a task of these flags runs several seconds; the
+  # merge well under one, so at once there, and it may still end first)
+  if [ "$3" = merge ]; then sleep "0.0$((RANDOM % 5))"; else sleep "$((RANDOM % 2)).$((RANDOM % 10))"; fi
+  running=($(squeue -h -j "$1" -t R -o %i 2>/dev/null || true))
+  [ "${#running[@]}" -gt 0 ] || { killed="$killed $3:(ended before its kill)"; return 0; }
+  victim="${running[$((RANDOM % ${#running[@]}))]}"
+  if [ $((RANDOM % 2)) -eq 0 ]; then how=(-s KILL); else how=(); fi
+  if scancel "${how[@]}" "$victim" 2>/dev/null; then
+    kills=$((kills + 1)); killed="$killed $3:$victim(${how[*]:-TERM})"; hit="$hit $3"
+  fi
+}
+# round 1 kills an object task, round 2 a scene task, round 3 the merge; later rounds finish
+stage_of_round=(objects scenes merge)
+for round in 1 2 3 4 5; do
+  rounds=$round
+  ids=$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/c" --synth "$synth" -- "${flags[@]}")
+  all=$(job_ids "$ids")
+  stage="${stage_of_round[$((round - 1))]:-}"
+  if [ -n "$stage" ]; then
+    kill_one "$(echo "$ids" | tr ' ' '\n' | grep "^$stage=" | cut -d= -f2)" "$all" "$stage"
+  fi
+  drain "$all"
+  [ -f "$work/c/manifest.json" ] && break
+done
+[ -f "$work/c/manifest.json" ] || { echo "C: no manifest after $rounds rounds"; tail -n 3 "$work/c/logs/"*; exit 1; }
+for st in objects scenes; do
+  [[ " $hit " == *" $st "* ]] || { echo "C: no $st task was killed ($killed): the kills came too late to show anything"; exit 1; }
+done
+diff <(digest "$work/ref") <(digest "$work/c") || { echo "C: the dataset after the kills differs"; exit 1; }
+"$synth" validate "$work/c" | tail -1
+say "C: $kills kills ($killed ), $rounds submissions: identical to the single-process run"
+
+say "D: a second copy of object task 2 while the first is still running"
+ids1=$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/d" --synth "$synth" --stages objects --tasks 2 -- "${flags[@]}")
+j1=$(job_ids "$ids1")
+until_running "${j1}_2"
+sleep 0.3
+ids2=$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/d" --synth "$synth" --stages objects --tasks 2 -- "${flags[@]}")
+j2=$(job_ids "$ids2")
+until_running "${j2}_2"
+both=$(squeue -h -j "$j1,$j2" -t R -o %i | wc -l)
+[ "$both" -eq 2 ] || say "D: note: the first copy ended before the second was seen running ($both running)"
+wait_jobs "$j1,$j2"
+say "D: both copies ended ($both ran at once); E: two scene tasks with shard index 3 at once"
+jo=$(job_ids "$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/d" --synth "$synth" --stages objects -- "${flags[@]}")")
+wait_jobs "$jo"
+twin=$(sbatch --parsable --cpus-per-task=1 --chdir="$PWD" --job-name=dexfarm-twin --array=0-1 \
+  --output="$work/d/logs/twin-%a.log" \
+  --wrap "$(printf '%q ' "$synth" "${flags[@]}") --out $(printf '%q' "$work/d") --shard-index 3 --shard-count 4 --stage scenes; rc=\$?; [ \$rc -eq 3 ] && rc=0; exit \$rc")
+wait_jobs "$twin"
+for k in 0 1; do
+  grep -qiE "error|panic" "$work/d/logs/twin-$k.log" && { echo "E: twin $k failed"; cat "$work/d/logs/twin-$k.log"; exit 1; }
+done
+all=$(job_ids "$(scripts/slurm/submit.sh --shards 4 --cpus 1 --out "$work/d" --synth "$synth" -- "${flags[@]}")")
+wait_jobs "$all"
+[ -f "$work/d/manifest.json" ] || { echo "D/E: no manifest"; cat "$work/d/logs/"*; exit 1; }
+diff <(digest "$work/ref") <(digest "$work/d") || { echo "D/E: the dataset made with duplicate tasks differs"; exit 1; }
+"$synth" validate "$work/d" | tail -1
+say "D/E: identical to the single-process run"
+say "PASS: SLURM pipeline (4 shards) = single process; a cancelled task resubmitted, random kills in every stage, duplicate tasks: all identical; rows: $rows"

@@ -59,18 +59,9 @@ fn the_mujoco_crosscheck_gives_the_reference_outcomes_of_the_execution_cases() {
         return;
     }
     let Some(py) = python_with_mujoco() else { return };
-    let out = Command::new(py)
-        .arg(script())
-        .arg("--cases")
-        .arg(&cases)
-        .output()
-        .expect("python runs");
-    let text = String::from_utf8_lossy(&out.stdout);
-    println!("{text}");
-    assert!(
-        out.status.success(),
-        "cross-check disagrees with the reference cases:\n{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let text = crate::util::python_output(
+        Command::new(py).arg(script()).arg("--cases").arg(&cases),
+        "cross-check disagrees with the reference cases",
     );
     assert!(text.contains("8 passed, 0 failed"), "{text}");
 }

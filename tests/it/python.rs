@@ -33,23 +33,17 @@ fn the_python_package_reads_the_splits_joins_and_feeds_a_two_worker_dataloader()
     let dir = tmp.path().join("ds");
     let card = std::fs::read_to_string(dir.join("README.md")).expect("a dataset card");
     assert!(card.starts_with("---\n") && card.contains("config_name: grasps\n  default: true"));
-    let out = Command::new(&py)
-        .arg(root.join("python/tests/check_package.py"))
-        .arg(&dir)
-        .arg("--example")
-        .arg(root.join("python/examples/train_scene_grasps.py"))
-        .env("PYTHONPATH", root.join("python"))
-        .env("HF_HOME", tmp.path().join("hf"))
-        .env("HF_DATASETS_OFFLINE", "1")
-        .env("HF_HUB_OFFLINE", "1")
-        .output()
-        .expect("python runs");
-    let text = String::from_utf8_lossy(&out.stdout);
-    println!("{text}");
-    assert!(
-        out.status.success(),
-        "check_package.py failed:\n{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let text = crate::util::python_output(
+        Command::new(&py)
+            .arg(root.join("python/tests/check_package.py"))
+            .arg(&dir)
+            .arg("--example")
+            .arg(root.join("python/examples/train_scene_grasps.py"))
+            .env("PYTHONPATH", root.join("python"))
+            .env("HF_HOME", tmp.path().join("hf"))
+            .env("HF_DATASETS_OFFLINE", "1")
+            .env("HF_HUB_OFFLINE", "1"),
+        "check_package.py failed",
     );
     assert!(text.contains("check_package: all checks passed"), "{text}");
 }

@@ -17,3 +17,17 @@ pub fn refdata(rel: &str) -> Option<PathBuf> {
         }
     }
 }
+
+/// Run a Python command, print its standard output and fail with it and the standard error
+/// (under `what`) unless it succeeds; its standard output.
+pub fn python_output(cmd: &mut std::process::Command, what: &str) -> String {
+    let out = cmd.output().expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    println!("{text}");
+    assert!(
+        out.status.success(),
+        "{what}:\n{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
