@@ -54,7 +54,7 @@ def main():
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total, n = total + float(loss) * len(b["label"]), n + len(b["label"])
+            total, n = total + loss.item() * len(b["label"]), n + len(b["label"])
         with torch.no_grad():
             right, m = 0, 0
             for b in torch.utils.data.DataLoader(test, batch_size=64, num_workers=a.workers):
