@@ -979,6 +979,17 @@ fn the_datasets_split_columns_are_the_learning_crates_default_split() {
         );
         assert_eq!(o.split, want, "object {}", o.object_id);
         seen.insert(o.split.name());
+        // the category split's column: this crate's split under `--test-fraction 0
+        // --test-categories cup,spray_bottle,screwdriver`
+        let by_category = dexfarm_learn::data::TestSplitArgs {
+            test_fraction: Some(0.0),
+            test_categories: Some(dexfarm::io::split::CATEGORY_TEST.join(",")),
+            ..Default::default()
+        }
+        .split()
+        .expect("split");
+        let want = split_of(tc.seed, &o.object_id, &o.category, dc.val_fraction, &by_category);
+        assert_eq!(o.category_split, want, "object {} (category split)", o.object_id);
     }
     let gt = GpdTrainConfig::for_preset("small").expect("preset");
     let gd = GpdDataConfig::default();
