@@ -117,9 +117,9 @@ fn main() -> anyhow::Result<()> {
                 pose_from7(&pre_pose[r * 7..r * 7 + 7]),
             );
             let g = ExecutedGrasp {
-                pregrasp_object_from_wrist: &pw,
+                pregrasp_world_from_wrist: &pw,
                 pregrasp_q: &pre_q[r],
-                object_from_wrist: &w,
+                world_from_wrist: &w,
                 q: &q[r],
                 squeeze_q: &sq[r],
             };

@@ -239,10 +239,10 @@ impl Judge {
             return fail(Some(r.q1), collides, None, Failure::Slip);
         }
         // the grasp and lift in the settled pile
-        let lg = dexfarm::scene::LiftGrasp {
-            pregrasp_scene_from_wrist: &pre,
+        let lg = dexfarm::quality::ExecutedGrasp {
+            pregrasp_world_from_wrist: &pre,
             pregrasp_q: &g.pregrasp_q,
-            scene_from_wrist,
+            world_from_wrist: scene_from_wrist,
             q: &g.q,
             squeeze_q: &g.squeeze_q,
         };

@@ -272,9 +272,9 @@ impl Grasp {
     /// The grasp as Q1 v2 executes it: pregrasp, grasp and squeeze.
     pub fn executed(&self) -> crate::quality::executed::ExecutedGrasp<'_> {
         crate::quality::executed::ExecutedGrasp {
-            pregrasp_object_from_wrist: &self.pregrasp_object_from_wrist,
+            pregrasp_world_from_wrist: &self.pregrasp_object_from_wrist,
             pregrasp_q: &self.pregrasp_q,
-            object_from_wrist: &self.object_from_wrist,
+            world_from_wrist: &self.object_from_wrist,
             q: &self.q,
             squeeze_q: &self.squeeze_q,
         }
@@ -900,9 +900,9 @@ impl<'a> Synthesizer<'a> {
     /// Q1 of a screened configuration (None when the settings have no simulation).
     fn simulate(&self, sc: &Screened) -> Option<Q1Result> {
         let executed = crate::quality::executed::ExecutedGrasp {
-            pregrasp_object_from_wrist: &sc.approach.pregrasp_object_from_wrist,
+            pregrasp_world_from_wrist: &sc.approach.pregrasp_object_from_wrist,
             pregrasp_q: &sc.approach.pregrasp_q,
-            object_from_wrist: &sc.wrist,
+            world_from_wrist: &sc.wrist,
             q: &sc.q,
             squeeze_q: &sc.squeeze_q,
         };

@@ -45,16 +45,21 @@ use crate::hand::{HandModel, JointKind, SelfCollision, parry_shape};
 use crate::math::{Pose, UnitQuaternion, V3, pose_lerp, to_glam, to_parry_pose};
 use crate::quality::protocol::{DIRECTIONS, Q1Result, Q1Settings, copy_world, rotation_angle};
 
-/// One grasp as a robot executes it: pregrasp, grasp, squeeze. Poses are `object_from_wrist`
-/// (m); joints are the actuated joints (rad or m).
+/// One grasp as a robot executes it: pregrasp, grasp, squeeze; the one executed-grasp type of
+/// Q1 v2 ([`crate::quality::Q1Model::q1`]) and the lift in a pile (`scene::lift`).
+///
+/// Poses are `world_from_wrist` (m) in the fixed frame of the world the grasp is executed in:
+/// the object frame for Q1 v2 (the object starts at the origin; the grasp's
+/// `object_from_wrist`), the scene frame for the lift (the grasp's `scene_from_wrist`, the
+/// object at its settled pose). Joints are the actuated joints (rad or m).
 #[derive(Clone, Copy, Debug)]
 pub struct ExecutedGrasp<'a> {
-    /// Wrist pose before the approach.
-    pub pregrasp_object_from_wrist: &'a Pose,
+    /// Wrist pose before the approach, world frame.
+    pub pregrasp_world_from_wrist: &'a Pose,
     /// Joints before the approach.
     pub pregrasp_q: &'a [f64],
-    /// Wrist pose of the grasp.
-    pub object_from_wrist: &'a Pose,
+    /// Wrist pose of the grasp, world frame.
+    pub world_from_wrist: &'a Pose,
     /// Joints of the grasp.
     pub q: &'a [f64],
     /// Joint targets of the squeeze.
@@ -243,7 +248,7 @@ pub(crate) fn executed_q1(
     // the object or the hand itself by more than max_pregrasp_penetration_m is not executed (all
     // six trials fail)
     let fk_pre = hand.forward(g.pregrasp_q);
-    if model.object_penetration_m(object_shape, g.pregrasp_object_from_wrist, &fk_pre)
+    if model.object_penetration_m(object_shape, g.pregrasp_world_from_wrist, &fk_pre)
         > e.max_pregrasp_penetration_m
         || model.self_collision.deepest_overlap_m(&fk_pre) > e.max_pregrasp_penetration_m
     {
@@ -392,7 +397,7 @@ pub(crate) fn drive_execution(
                     let b = (t * k + step + 1) as f64 / (n * k) as f64;
                     h.move_wrist(
                         world,
-                        &pose_lerp(g.pregrasp_object_from_wrist, g.object_from_wrist, b),
+                        &pose_lerp(g.pregrasp_world_from_wrist, g.world_from_wrist, b),
                     );
                 }
                 world.step();
@@ -474,7 +479,7 @@ fn build(
         &mut world,
         hand,
         s,
-        g.pregrasp_object_from_wrist,
+        g.pregrasp_world_from_wrist,
         g.pregrasp_q,
         hand_groups(),
     );

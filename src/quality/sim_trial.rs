@@ -189,7 +189,7 @@ impl Q1Model {
     pub fn q1(&self, g: &ExecutedGrasp) -> Q1Result {
         match &self.execution {
             Some(e) => executed_q1(e, &self.object, &self.object_mass, &self.hand, &self.settings, g),
-            None => self.kinematic_q1(g.object_from_wrist, g.q, g.squeeze_q),
+            None => self.kinematic_q1(g.world_from_wrist, g.q, g.squeeze_q),
         }
     }
 

@@ -63,21 +63,6 @@ pub struct LiftResult {
     pub other_displacement_m: f64,
 }
 
-/// A grasp to lift: the wrist poses in the scene frame, the joints.
-#[derive(Clone, Copy, Debug)]
-pub struct LiftGrasp<'a> {
-    /// Pregrasp wrist pose, scene frame.
-    pub pregrasp_scene_from_wrist: &'a Pose,
-    /// Pregrasp joints, rad.
-    pub pregrasp_q: &'a [f64],
-    /// Grasp wrist pose, scene frame.
-    pub scene_from_wrist: &'a Pose,
-    /// Grasp joints, rad.
-    pub q: &'a [f64],
-    /// Squeeze joint targets, rad.
-    pub squeeze_q: &'a [f64],
-}
-
 /// Collision groups: the hand meets the scene (instances and table), not itself.
 fn hand_groups() -> rp::InteractionGroups {
     rp::InteractionGroups::new(
@@ -96,7 +81,8 @@ fn scene_groups() -> rp::InteractionGroups {
 }
 
 /// Lift grasp `g` of instance `target` in the scene `instances` (drop shapes and settled
-/// `scene_from_object` poses), with `hand` prepared for execution as `model` under `q1`'s
+/// `scene_from_object` poses); `g`'s world frame is the scene frame (its poses are
+/// `scene_from_wrist`), with `hand` prepared for execution as `model` under `q1`'s
 /// execution settings (see the module's protocol).
 #[allow(clippy::too_many_arguments)]
 pub fn lift(
@@ -106,7 +92,7 @@ pub fn lift(
     hand: &HandModel,
     model: &ExecutionModel,
     q1: &Q1Settings,
-    g: &LiftGrasp,
+    g: &ExecutedGrasp,
 ) -> LiftResult {
     let l = &spec.lift;
     let ph = &spec.physics;
@@ -119,7 +105,7 @@ pub fn lift(
     let penetration = |shape: &rapier3d_f64::parry::shape::SharedShape, scene_from_shape: &Pose| {
         model.object_penetration_m(
             shape,
-            &(scene_from_shape.inverse() * g.pregrasp_scene_from_wrist),
+            &(scene_from_shape.inverse() * g.pregrasp_world_from_wrist),
             &fk,
         )
     };
@@ -171,7 +157,7 @@ pub fn lift(
         &mut world,
         hand,
         q1,
-        g.pregrasp_scene_from_wrist,
+        g.pregrasp_world_from_wrist,
         g.pregrasp_q,
         hand_groups(),
     );
@@ -190,33 +176,26 @@ pub fn lift(
         other
     };
     // once another instance has moved too far the lift has failed, whatever follows: stop there
-    let exec = ExecutedGrasp {
-        pregrasp_object_from_wrist: g.pregrasp_scene_from_wrist,
-        pregrasp_q: g.pregrasp_q,
-        object_from_wrist: g.scene_from_wrist,
-        q: g.q,
-        squeeze_q: g.squeeze_q,
-    };
     // the target's pose after the last step whose state was sane (a diverged simulation stops
     // there: `world_is_sane`), and the largest displacement of the others until then
     let mut last = (from_parry_pose(world.bodies[bodies[target]].position()), 0.0f64);
     // (false also when the simulation diverged: it then stopped at the last sane step)
-    let mut going = drive_execution(&mut world, &h, hand, q1, &exec, |w| {
+    let mut going = drive_execution(&mut world, &h, hand, q1, g, |w| {
         let o = track(w);
         last = (from_parry_pose(w.bodies[bodies[target]].position()), o);
         o <= l.max_other_displacement_m
     });
     // the instance in the wrist frame at the end of the squeeze: where a rigid carry keeps it
-    let wrist_from_target = g.scene_from_wrist.inverse() * last.0;
+    let wrist_from_target = g.world_from_wrist.inverse() * last.0;
     let lift_steps = (l.lift_time_s / q1.dt_s).round().max(1.0) as usize;
     let hold_steps = (l.hold_time_s / q1.dt_s).round() as usize;
-    let mut wrist = *g.scene_from_wrist;
+    let mut wrist = *g.world_from_wrist;
     for i in 0..lift_steps + hold_steps {
         if !going {
             break;
         }
         let up = l.height_m * ((i + 1).min(lift_steps) as f64 / lift_steps as f64);
-        let next = Pose::translation(0.0, 0.0, up) * g.scene_from_wrist;
+        let next = Pose::translation(0.0, 0.0, up) * g.world_from_wrist;
         h.move_wrist(&mut world, &next);
         world.step();
         if !world_is_sane(&world) {

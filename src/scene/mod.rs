@@ -22,13 +22,13 @@ use crate::geometry::mesh::{Mesh, Part};
 use crate::hand::HandModel;
 use crate::math::{P3, Pose};
 use crate::quality::Q1Settings;
-use crate::quality::executed::ExecutionModel;
+use crate::quality::executed::{ExecutedGrasp, ExecutionModel};
 use crate::rng::{Stage, stream};
 pub use build::{DropObject, Instance, Pool, Scene, SceneError, SettleStats, build_scene};
 pub use camera::{
     Camera, Drawable, PartialCloud, back_project, downsample, render, sample_camera, visible_points,
 };
-pub use lift::{LiftGrasp, LiftResult, lift};
+pub use lift::{LiftResult, lift};
 use q2::label;
 pub use q2::{HandChecker, SceneGeometry, SceneGraspLabel, crop_indices, hand_cloud};
 pub use spec::{CameraSpec, CropSpec, LabelSpec, LiftSpec, SceneSpec, SpecError};
@@ -318,10 +318,10 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
                 continue;
             };
             let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
-            let lg = LiftGrasp {
-                pregrasp_scene_from_wrist: &pre,
+            let lg = ExecutedGrasp {
+                pregrasp_world_from_wrist: &pre,
                 pregrasp_q: &g.pregrasp_q,
-                scene_from_wrist: &sg.scene_from_wrist,
+                world_from_wrist: &sg.scene_from_wrist,
                 q: &g.q,
                 squeeze_q: &g.squeeze_q,
             };

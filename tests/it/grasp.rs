@@ -426,9 +426,9 @@ fn pinch_grasp(
     use dexfarm::quality::executed::ExecutedGrasp;
     let pre = at * pose_from_xyz_rpy([0.0, 0.0, -0.05], [0.0; 3]);
     let g = ExecutedGrasp {
-        pregrasp_object_from_wrist: &pre,
+        pregrasp_world_from_wrist: &pre,
         pregrasp_q: &[0.0, 0.0],
-        object_from_wrist: &at,
+        world_from_wrist: &at,
         q: &q,
         squeeze_q: &squeeze,
     };

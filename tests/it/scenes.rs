@@ -571,7 +571,8 @@ fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
 fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() {
     use dexfarm::quality::Q1Settings;
     use dexfarm::quality::executed::ExecutionModel;
-    use dexfarm::scene::lift::{LiftGrasp, lift};
+    use dexfarm::quality::ExecutedGrasp;
+    use dexfarm::scene::lift::lift;
     let tmp = tempfile::tempdir().expect("tmp");
     let urdf =
         crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
@@ -585,10 +586,10 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
     let down = nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI);
     let grasp = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.025), down);
     let pre = Pose::translation(0.0, 0.0, 0.05) * grasp;
-    let g = LiftGrasp {
-        pregrasp_scene_from_wrist: &pre,
+    let g = ExecutedGrasp {
+        pregrasp_world_from_wrist: &pre,
         pregrasp_q: &[0.0, 0.0],
-        scene_from_wrist: &grasp,
+        world_from_wrist: &grasp,
         q: &[0.005, 0.005],
         squeeze_q: &[0.009, 0.009],
     };
@@ -614,9 +615,9 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
     // into the table) is not executed, and nor is a pregrasp with a finger inside a neighbour
     let sunk = Pose::translation(0.0, 0.0, -0.08);
     let (pre_low, grasp_low) = (sunk * pre, sunk * grasp);
-    let low = LiftGrasp {
-        pregrasp_scene_from_wrist: &pre_low,
-        scene_from_wrist: &grasp_low,
+    let low = ExecutedGrasp {
+        pregrasp_world_from_wrist: &pre_low,
+        world_from_wrist: &grasp_low,
         ..g
     };
     let r = lift(&spec, &[(&d, sunk * bottom)], 0, &hand, &model, &q1, &low);
