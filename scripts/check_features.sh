@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
-# Checks that building the farm alone resolves every shared dependency with the same features
-# as building the whole workspace (the farm and the learning crate), so the two builds share one
-# set of compiled dependencies (issue #47; the alignment is in Cargo.toml's dependencies).
+# Checks that building the farm alone (`cargo build --release`: normal and build dependencies)
+# resolves every shared dependency with the same features as the tests' build of the whole
+# workspace (the farm and the learning crate, with their dev-dependencies: what scripts/test.sh
+# builds), so the two builds share one set of compiled dependencies (issue #47; the alignment is
+# in Cargo.toml's dependencies and build-dependencies).
 # Prints each crate whose features differ and exits 1 when any does. Needs only cargo and python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-tree() { cargo tree --offline "$@" -e normal,build -f '{p} [{f}]' --prefix none --no-dedupe 2>/dev/null \
-  || cargo tree "$@" -e normal,build -f '{p} [{f}]' --prefix none --no-dedupe; }
+# tree EDGES ARGS…: every package with its features
+tree() { local e="$1"; shift
+  cargo tree --offline "$@" -e "$e" -f '{p} [{f}]' --prefix none --no-dedupe 2>/dev/null \
+    || cargo tree "$@" -e "$e" -f '{p} [{f}]' --prefix none --no-dedupe; }
 root="$(mktemp)"; ws="$(mktemp)"
 trap 'rm -f "$root" "$ws"' EXIT
-tree -p dexfarm > "$root"
-tree --workspace > "$ws"
+tree normal,build -p dexfarm > "$root"
+tree normal,build,dev --workspace > "$ws"
 python3 - "$root" "$ws" <<'PY'
 import re, sys
 def load(path):

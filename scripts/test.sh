@@ -11,7 +11,8 @@
 #   or when clippy warns (-D warnings, both crates, every target);
 # - fails on compiler warnings in our crate;
 # - runs every Rust test of both crates (the farm and learn/, burn, which is built only here and
-#   for training) with cargo-nextest when installed, else cargo test, in one build.
+#   for training) with cargo-nextest when installed, else cargo test, in one build: the release
+#   profile, so after `cargo run --release` no dependency is compiled again.
 # Tests that need ../shared/refdata print "SKIP: …" and pass when it is absent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -55,10 +56,15 @@ for f in $(git ls-files '*.rs' 2>/dev/null); do
   fi
 done
 
-# build everything once (both crates in one resolution, the tests' profile) and refuse warnings
-# from our own code
+# build everything once (both crates in one resolution) in the release profile, the one
+# `cargo run --release` builds: the README's first command and the tests share one set of
+# compiled dependencies (their features aligned, scripts/check_features.sh); refuse warnings from
+# our own code
 log="$(mktemp)"
-cargo build --workspace --all-targets --message-format short 2>&1 | tee "$log" | grep -v "^\s*Compiling" || true
+t_build=$SECONDS
+cargo build --workspace --all-targets --release --message-format short 2>&1 | tee "$log" | grep -v "^\s*Compiling" || true
+echo "test.sh: the build compiled $(grep -cE '^\s*Compiling' "$log") crates in $((SECONDS - t_build)) s" \
+  "(of them ours: $(grep -cE '^\s*Compiling dexfarm' "$log"))"
 if grep -E "^(src|tests|benches|learn/src|learn/tests|learn/benches)/.*warning" "$log" >/dev/null; then
   echo "test.sh: compiler warnings in the crate (see above)" >&2
   exit 1
@@ -73,13 +79,15 @@ fi
 cargo clippy --version >/dev/null 2>&1 || rustup component add clippy >/dev/null 2>&1 || true
 if ! cargo clippy --version >/dev/null 2>&1; then
   echo "test.sh: SKIP the lint gate: no clippy on this toolchain (rustup component add clippy)" >&2
-elif ! cargo clippy --workspace --all-targets --quiet --message-format short -- -D warnings; then
+elif t_lint=$SECONDS; ! cargo clippy --workspace --all-targets --release --quiet --message-format short -- -D warnings; then
   echo "test.sh: clippy found warnings (see above)" >&2
   exit 1
+else
+  echo "test.sh: clippy passed in $((SECONDS - t_lint)) s"
 fi
 
 if cargo nextest --version >/dev/null 2>&1; then
-  cargo nextest run --workspace --no-fail-fast
+  cargo nextest run --workspace --release --no-fail-fast
 else
-  cargo test --workspace --no-fail-fast
+  cargo test --workspace --release --no-fail-fast
 fi

@@ -14,7 +14,7 @@
 #      pipeline then completes identical to A.
 # Installs what it needs, uses a private slurm.conf (SLURM_CONF) and state folder, and stops the
 # daemons it started on exit. Prints the time taken and the merged row counts.
-#   scripts/slurm/test_local_slurm.sh [SYNTH_BINARY]   (default: $CARGO_TARGET_DIR or target, debug/synth; built if missing)
+#   scripts/slurm/test_local_slurm.sh [SYNTH_BINARY]   (default: $CARGO_TARGET_DIR or target, release/synth; built if missing)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 root="$PWD"
@@ -32,10 +32,10 @@ if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
   apt-get install -y -qq slurm-wlm munge >/dev/null
 fi
 
-synth="${1:-${CARGO_TARGET_DIR:-$root/target}/debug/synth}"
+synth="${1:-${CARGO_TARGET_DIR:-$root/target}/release/synth}"
 if [ ! -x "$synth" ]; then
   say "building synth"
-  cargo build --quiet --bin synth
+  cargo build --release --quiet --bin synth
 fi
 
 work="$(mktemp -d /tmp/dexfarm-slurm.XXXXXX)"
