@@ -4,9 +4,9 @@
 use burn::optim::AdamConfig;
 use burn::prelude::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use dexfarm_learn::cvae::{CLASSES, Cvae, CvaeConfig};
 use dexfarm_learn::data::{Batch, learn_rng, normals};
-use dexfarm_learn::train::{TrainConfig, train_step};
+use dexfarm_learn::model::cvae::{CLASSES, Cvae, CvaeConfig};
+use dexfarm_learn::train::cvae::{TrainConfig, train_step};
 
 fn batch(b: usize, n: usize) -> Batch {
     let v = normals(&mut learn_rng(1, 2, 3), b * n * 3);
@@ -62,7 +62,7 @@ fn bench(c: &mut Criterion) {
     let xyz: Vec<f32> = b.xyz[..cfg.model.backbone.points * 3].to_vec();
     g.throughput(Throughput::Elements(16));
     g.bench_function(format!("sample_16_maps_{preset}"), |bn| {
-        bn.iter(|| dexfarm_learn::metrics::sample_maps(&m, &cfg, &xyz, 16, 0, &inf))
+        bn.iter(|| dexfarm_learn::infer::metrics::sample_maps(&m, &cfg, &xyz, 16, 0, &inf))
     });
     g.finish();
 }

@@ -11,13 +11,12 @@ use std::sync::OnceLock;
 
 use burn::optim::AdamConfig;
 use burn::prelude::*;
+use dexfarm_learn::data::evaluator::{GpdData, GpdDataConfig, GpdSample, make_batch};
 use dexfarm_learn::data::{Split, split_of};
-use dexfarm_learn::gpd::{
-    Gpd, GpdConfig, GpdData, GpdDataConfig, GpdSample, GpdTrainConfig, make_batch, score, train_gpd,
-    train_step,
-};
-use dexfarm_learn::pointnet::{BackboneConfig, SaConfig};
+use dexfarm_learn::model::evaluator::{Gpd, GpdConfig};
+use dexfarm_learn::model::pointnet::{BackboneConfig, SaConfig};
 use dexfarm_learn::train::Quiet;
+use dexfarm_learn::train::evaluator::{GpdTrainConfig, score, train_gpd, train_step};
 
 /// A small farm dataset with scenes (the CI spec: 6 scenes of 3 objects), made once per run.
 fn dataset() -> &'static Path {
@@ -45,8 +44,8 @@ fn tiny() -> GpdConfig {
 
 /// A tiny CVAE run config (128 points, one level, latent 16: the 15 finger-anchor dimensions of
 /// the presets' structured latent and one more).
-fn tiny_cvae() -> dexfarm_learn::train::TrainConfig {
-    let mut c = dexfarm_learn::train::TrainConfig::for_preset("small").expect("preset");
+fn tiny_cvae() -> dexfarm_learn::train::cvae::TrainConfig {
+    let mut c = dexfarm_learn::train::cvae::TrainConfig::for_preset("small").expect("preset");
     c.model.backbone = BackboneConfig {
         points: 128,
         sa: vec![SaConfig {
@@ -203,7 +202,7 @@ fn a_tiny_evaluator_overfits_a_few_grasps() {
     }
     println!("evaluator overfit: CE {first:.4} → {last:.4}");
     assert!(last < 0.1 * first, "loss {first} → {last}");
-    let probs = dexfarm_learn::gpd::predict(
+    let probs = dexfarm_learn::train::evaluator::predict(
         &model,
         &cfg,
         &pick.iter().map(|s| (*s).clone()).collect::<Vec<_>>(),
@@ -269,10 +268,12 @@ fn training_resumes_exactly() {
     assert_eq!(hb.len(), 2);
     assert_eq!(h2[1].train_loss, hb[1].train_loss, "resumed epoch 2 matches");
     let device = Device::flex();
-    let (_, ma) = dexfarm_learn::gpd::load_gpd_run(&tmp.path().join("a"), &device).expect("load a");
-    let (_, mb) = dexfarm_learn::gpd::load_gpd_run(&tmp.path().join("b"), &device).expect("load b");
-    let pa = dexfarm_learn::gpd::predict(&ma, &cfg.model, &d.val, 8);
-    let pb = dexfarm_learn::gpd::predict(&mb, &cfg.model, &d.val, 8);
+    let (_, ma) =
+        dexfarm_learn::train::evaluator::load_gpd_run(&tmp.path().join("a"), &device).expect("load a");
+    let (_, mb) =
+        dexfarm_learn::train::evaluator::load_gpd_run(&tmp.path().join("b"), &device).expect("load b");
+    let pa = dexfarm_learn::train::evaluator::predict(&ma, &cfg.model, &d.val, 8);
+    let pb = dexfarm_learn::train::evaluator::predict(&mb, &cfg.model, &d.val, 8);
     assert_eq!(pa, pb, "identical weights give identical predictions");
     assert!(tmp.path().join("a/loss.png").exists());
     assert!(
@@ -286,13 +287,13 @@ fn training_resumes_exactly() {
 
 #[test]
 fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
-    use dexfarm_learn::plan::{EvalConfig, evaluate, wilson};
+    use dexfarm_learn::infer::plan::{EvalConfig, evaluate, wilson};
     // untrained tiny models: the pipeline, not the models, is under test here
     let device = Device::flex();
     let mut ccfg = tiny_cvae();
     ccfg.data.val_fraction = 0.5;
     device.seed(1);
-    let cvae = dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device);
+    let cvae = dexfarm_learn::model::cvae::Cvae::new(&ccfg.model, &device);
     let mut gcfg = GpdTrainConfig::for_preset("small").expect("preset");
     gcfg.model = tiny();
     gcfg.data = GpdDataConfig {
@@ -362,7 +363,7 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
         &|l| println!("{l}"),
     )
     .expect("eval with a prior");
-    let of = |t: &dexfarm_learn::plan::EvalTable, m: usize, cell: usize| {
+    let of = |t: &dexfarm_learn::infer::plan::EvalTable, m: usize, cell: usize| {
         t.trials
             .iter()
             .filter(|x| x.0 == m && x.1 == cell)
@@ -395,7 +396,7 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
         a.trials.len(),
         5 * (a.cells[0][0].trials + a.cells[0][1].trials + a.cells[0][2].trials)
     );
-    use dexfarm_learn::plan::Row;
+    use dexfarm_learn::infer::plan::Row;
     for cell in 0..3 {
         let n = a.cells[0][cell].trials;
         let oracle = a.cells[Row::Oracle as usize][cell].successes;
@@ -423,10 +424,10 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
         }
     }
     // McNemar's exact test against hand-computed values: b = 0, c = 6 → 2/64; b = 1, c = 5 → 2·7/64
-    assert!((dexfarm_learn::plan::mcnemar(0, 6) - 2.0 / 64.0).abs() < 1e-12);
-    assert!((dexfarm_learn::plan::mcnemar(1, 5) - 14.0 / 64.0).abs() < 1e-12);
-    assert_eq!(dexfarm_learn::plan::mcnemar(3, 3), 1.0);
-    assert_eq!(dexfarm_learn::plan::mcnemar(0, 0), 1.0);
+    assert!((dexfarm_learn::infer::plan::mcnemar(0, 6) - 2.0 / 64.0).abs() < 1e-12);
+    assert!((dexfarm_learn::infer::plan::mcnemar(1, 5) - 14.0 / 64.0).abs() < 1e-12);
+    assert_eq!(dexfarm_learn::infer::plan::mcnemar(3, 3), 1.0);
+    assert_eq!(dexfarm_learn::infer::plan::mcnemar(0, 0), 1.0);
     let md = a.markdown(&cfg);
     assert!(
         md.contains("oracle")
@@ -470,7 +471,7 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     std::fs::create_dir_all(&crun).expect("dir");
     std::fs::write(crun.join("config.json"), serde_json::to_vec(&ccfg).expect("json")).expect("config");
     dexfarm_learn::train::save_safetensors(
-        &dexfarm_learn::cvae::Cvae::new(&ccfg.model, &device),
+        &dexfarm_learn::model::cvae::Cvae::new(&ccfg.model, &device),
         &crun.join("model.safetensors"),
     )
     .expect("save");
@@ -549,7 +550,7 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
 
 #[test]
 fn a_lone_object_is_seen_like_a_scene_object_only_from_the_cameras_side() {
-    use dexfarm_learn::plan::{dataset_object, lone_object_view};
+    use dexfarm_learn::infer::plan::{dataset_object, lone_object_view};
     let ds = dexfarm::dataset::Dataset::open(dataset()).expect("dataset");
     let camera = ds.manifest.settings.spec.camera.clone();
     let id = ds.objects().expect("objects")[0].object_id.clone();
@@ -703,8 +704,8 @@ fn judge_dataset() -> &'static Path {
 fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
     use dexfarm::io::{Cols, read_parquet};
     use dexfarm::math::Pose;
-    use dexfarm_learn::judge::{Failure, Judge, SceneJudge};
-    use dexfarm_learn::plan::dataset_object;
+    use dexfarm_learn::infer::judge::{Failure, Judge, SceneJudge};
+    use dexfarm_learn::infer::plan::dataset_object;
     let data = judge_dataset();
     let ds = dexfarm::dataset::Dataset::open(data).expect("dataset");
     let judge = Judge::of(&ds);
@@ -846,7 +847,7 @@ fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
 /// the evaluator's ranking.
 #[test]
 fn the_pile_as_seen_passes_over_grasps_that_hit_what_the_cameras_saw() {
-    use dexfarm_learn::plan::{Candidate, Observed, Select, choose, dataset_object, seen_pile};
+    use dexfarm_learn::infer::plan::{Candidate, Observed, Select, choose, dataset_object, seen_pile};
     let data = judge_dataset();
     let ds = dexfarm::dataset::Dataset::open(data).expect("dataset");
     let hand = ds.hand("dlr_hit2").expect("hand").clone();
@@ -959,8 +960,9 @@ fn the_pile_as_seen_passes_over_grasps_that_hit_what_the_cameras_saw() {
 #[test]
 fn the_datasets_split_columns_are_the_learning_crates_default_split() {
     use dexfarm_learn::data::DataConfig;
-    use dexfarm_learn::gpd::{GpdDataConfig, GpdTrainConfig, scene_split};
-    use dexfarm_learn::train::TrainConfig;
+    use dexfarm_learn::data::evaluator::{GpdDataConfig, scene_split};
+    use dexfarm_learn::train::cvae::TrainConfig;
+    use dexfarm_learn::train::evaluator::GpdTrainConfig;
     let ds = dexfarm::dataset::Dataset::open(dataset()).expect("open");
     let (tc, dc) = (
         TrainConfig::for_preset("small").expect("preset"),

@@ -10,11 +10,11 @@ use std::sync::OnceLock;
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
-use dexfarm_learn::cvae::{CLASSES, Cvae, CvaeConfig, class_weights, loss};
 use dexfarm_learn::data::{Batch, DataConfig, MapData, Split, learn_rng, normals};
-use dexfarm_learn::geom::BatchGeom;
-use dexfarm_learn::pointnet::{BackboneConfig, Encoder, FeaturePropagation, SaConfig};
-use dexfarm_learn::train::{self, TrainConfig, targets};
+use dexfarm_learn::model::cvae::{CLASSES, Cvae, CvaeConfig, class_weights, loss};
+use dexfarm_learn::model::geom::BatchGeom;
+use dexfarm_learn::model::pointnet::{BackboneConfig, Encoder, FeaturePropagation, SaConfig};
+use dexfarm_learn::train::{self, cvae::TrainConfig, cvae::targets};
 
 /// A tiny network for tests: 128 points, two levels.
 fn tiny() -> CvaeConfig {
@@ -153,7 +153,7 @@ fn layer_shapes() {
 /// The Fourier encoding is the scaled coordinates, then sin and cos of 2^k·π·x/0.1 m per axis.
 #[test]
 fn fourier_coordinate_encoding_follows_its_definition() {
-    use dexfarm_learn::pointnet::{COORD_SCALE_M, coord_encoding, coord_features};
+    use dexfarm_learn::model::pointnet::{COORD_SCALE_M, coord_encoding, coord_features};
     let device = Device::flex();
     let b = synthetic(2, 128, 3);
     let g = BatchGeom::new(&b.xyz, 2, 128, &tiny().backbone.level_specs());
@@ -198,7 +198,7 @@ fn fourier_coordinate_encoding_follows_its_definition() {
 /// points; a direct-anchor encoder's μ starts at the class centroids (absent classes 30 cm out).
 #[test]
 fn class_moments_and_anchored_latent_follow_their_definitions() {
-    use dexfarm_learn::cvae::{ABSENT_ANCHOR, ANCHOR_UNIT_M, CLASS_MOMENTS, class_moments};
+    use dexfarm_learn::model::cvae::{ABSENT_ANCHOR, ANCHOR_UNIT_M, CLASS_MOMENTS, class_moments};
     let device = Device::flex();
     let b = synthetic(3, 128, 4);
     let g = BatchGeom::new(&b.xyz, 3, 128, &tiny().backbone.level_specs());
@@ -389,7 +389,7 @@ fn save_then_load_gives_identical_outputs() {
     let dir = tempfile::tempdir().expect("tmp");
     let p = dir.path().join("m.safetensors");
     train::save_safetensors(&m, &p).expect("save");
-    let m2 = train::load_safetensors(&cfg, &p, &device).expect("load");
+    let m2 = train::cvae::load_safetensors(&cfg, &p, &device).expect("load");
     let b = synthetic(2, 128, 8);
     let g = BatchGeom::new(&b.xyz, 2, 128, &cfg.backbone.level_specs());
     let z = Tensor::<2>::from_data(
@@ -405,7 +405,7 @@ fn save_then_load_gives_identical_outputs() {
     // a model of other sizes is refused with the file named
     let mut other = tiny();
     other.latent = 9;
-    let e = train::load_safetensors(&other, &p, &device).expect_err("refused");
+    let e = train::cvae::load_safetensors(&other, &p, &device).expect_err("refused");
     assert!(format!("{e:#}").contains("m.safetensors"), "{e:#}");
 }
 
@@ -592,7 +592,7 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     let _ = std::fs::remove_dir_all(tmpp.join("b"));
     let _ = std::fs::remove_dir_all(tmpp.join("c"));
     let a = tmpp.join("a");
-    let ha = train::train(&cfg, d, &a, false, &train::Quiet).expect("train a");
+    let ha = train::cvae::train(&cfg, d, &a, false, &train::Quiet).expect("train a");
     assert_eq!(ha.len(), 2);
     assert!(
         a.join("loss.png").exists()
@@ -607,11 +607,12 @@ fn training_is_deterministic_and_resume_continues_exactly() {
         "{page}"
     );
     // the page once training has ended: maps sampled on validation objects, drawn beside it
-    let (rcfg, model) = train::load_run(&a, &train::compute_device()).expect("load run");
+    let (rcfg, model) = train::cvae::load_run(&a, &train::compute_device()).expect("load run");
     let data = dexfarm_learn::data::MapData::open(d, &rcfg.data, rcfg.seed).expect("data");
-    let pics = dexfarm_learn::pictures::sampled_maps(&a, &model, &rcfg, &data, 2).expect("sampled maps");
+    let pics =
+        dexfarm_learn::infer::pictures::sampled_maps(&a, &model, &rcfg, &data, 2).expect("sampled maps");
     assert!(!pics.is_empty());
-    train::write_page(&a, &rcfg, &ha, &pics).expect("page");
+    train::cvae::write_page(&a, &rcfg, &ha, &pics).expect("page");
     let page = std::fs::read_to_string(a.join("index.html")).expect("the run's page");
     for p in &pics {
         assert_eq!(
@@ -622,7 +623,7 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     }
     // same seed, same result
     let b = tmpp.join("b");
-    train::train(&cfg, d, &b, false, &train::Quiet).expect("train b");
+    train::cvae::train(&cfg, d, &b, false, &train::Quiet).expect("train b");
     assert!(weights(&a) == weights(&b), "two runs with one seed differ");
     // and on one thread
     let one_thread = tmpp.join("d");
@@ -631,7 +632,7 @@ fn training_is_deterministic_and_resume_continues_exactly() {
         .num_threads(1)
         .build()
         .expect("pool")
-        .install(|| train::train(&cfg, d, &one_thread, false, &train::Quiet))
+        .install(|| train::cvae::train(&cfg, d, &one_thread, false, &train::Quiet))
         .expect("train d");
     assert!(
         weights(&a) == weights(&one_thread),
@@ -641,10 +642,10 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     let c = tmpp.join("c");
     let mut one = cfg.clone();
     one.epochs = 1;
-    train::train(&one, d, &c, false, &train::Quiet).expect("train c");
-    let e = train::train(&one, d, &c, false, &train::Quiet).expect_err("refuses to overwrite");
+    train::cvae::train(&one, d, &c, false, &train::Quiet).expect("train c");
+    let e = train::cvae::train(&one, d, &c, false, &train::Quiet).expect_err("refuses to overwrite");
     assert!(format!("{e:#}").contains("--resume"), "{e:#}");
-    let hc = train::train(&cfg, d, &c, true, &train::Quiet).expect("resume c");
+    let hc = train::cvae::train(&cfg, d, &c, true, &train::Quiet).expect("resume c");
     assert_eq!(hc.len(), 2);
     assert!(
         weights(&a) == weights(&c),
@@ -654,7 +655,7 @@ fn training_is_deterministic_and_resume_continues_exactly() {
     // resume with other settings is refused
     let mut other = cfg.clone();
     other.seed = 4;
-    assert!(train::train(&other, d, &c, true, &train::Quiet).is_err());
+    assert!(train::cvae::train(&other, d, &c, true, &train::Quiet).is_err());
 }
 
 #[test]
@@ -664,12 +665,12 @@ fn metrics_and_inference_outputs() {
     let mut cfg = short_cfg();
     cfg.epochs = 1;
     let run = tmp.path().join("run");
-    train::train(&cfg, d, &run, false, &train::Quiet).expect("train");
+    train::cvae::train(&cfg, d, &run, false, &train::Quiet).expect("train");
     let device = Device::flex();
-    let (cfg2, model) = train::load_run(&run, &device).expect("load run");
+    let (cfg2, model) = train::cvae::load_run(&run, &device).expect("load run");
     assert_eq!(cfg2, cfg);
     let data = MapData::open(d, &cfg.data, cfg.seed).expect("open");
-    let m = dexfarm_learn::metrics::evaluate(&model, &data, &cfg, Split::Val, 4).expect("metrics");
+    let m = dexfarm_learn::infer::metrics::evaluate(&model, &data, &cfg, Split::Val, 4).expect("metrics");
     for s in [&m.cvae, &m.prior] {
         assert_eq!(s.maps, data.maps[1]);
         assert!(s.iou.iter().flatten().all(|v| (0.0..=1.0).contains(v)));
@@ -678,7 +679,7 @@ fn metrics_and_inference_outputs() {
     assert!(m.prior.diversity > 0.01, "independent per-point draws disagree");
     // metrics against their definition: a method that returns the ground truth scores IoU 1
     let gt: Vec<Vec<u8>> = vec![vec![0, 1, 1, 2, 0, 0, 3, 3]];
-    let s = dexfarm_learn::metrics::score(
+    let s = dexfarm_learn::infer::metrics::score(
         &[(gt.clone(), vec![gt[0].clone(), vec![0; 8]])],
         &Default::default(),
     );

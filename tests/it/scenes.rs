@@ -569,9 +569,9 @@ fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
 /// grasp with a second cube resting on the first fails: the second cube does not stay put.
 #[test]
 fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() {
+    use dexfarm::quality::ExecutedGrasp;
     use dexfarm::quality::Q1Settings;
     use dexfarm::quality::executed::ExecutionModel;
-    use dexfarm::quality::ExecutedGrasp;
     use dexfarm::scene::lift::lift;
     let tmp = tempfile::tempdir().expect("tmp");
     let urdf =

@@ -10,9 +10,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use dexfarm_learn::data::{MapData, Split};
+use dexfarm_learn::infer::metrics::{evaluate, table};
 use dexfarm_learn::infer::{detect_grasps, generate, resolve_object, resolve_prepared, write, write_grasps};
-use dexfarm_learn::metrics::{evaluate, table};
-use dexfarm_learn::train::load_run;
+use dexfarm_learn::train::cvae::load_run;
 
 #[derive(Parser)]
 #[command(name = "infer", about = "Run trained models.")]
@@ -123,8 +123,8 @@ enum Cmd {
         out: PathBuf,
         /// What the evaluator sees of an object alone: `camera` (a partial view from the
         /// dataset's scene cameras, as in training) or `full` (its whole canonical cloud).
-        #[arg(long, value_enum, default_value_t = dexfarm_learn::plan::SingleView::Camera)]
-        single_view: dexfarm_learn::plan::SingleView,
+        #[arg(long, value_enum, default_value_t = dexfarm_learn::infer::plan::SingleView::Camera)]
+        single_view: dexfarm_learn::infer::plan::SingleView,
         /// Start each detection of the known hand from the K best-placed valid grasps of the
         /// CVAE's training objects in --data, keeping the fit of lowest synthesis energy, with
         /// the detection's facing (cos −0.3) and 15 joints-first iterations (the unknown hand's
@@ -221,11 +221,11 @@ fn main() -> ExitCode {
                 out,
                 prior_starts,
             } => {
-                use dexfarm_learn::plan::{Models, Select, Target, dataset_object, plan};
+                use dexfarm_learn::infer::plan::{Models, Select, Target, dataset_object, plan};
                 let (ccfg, cm) = load_run(&cvae, &device)?;
                 let g = gpd
                     .as_ref()
-                    .map(|p| dexfarm_learn::gpd::load_gpd_run(p, &device))
+                    .map(|p| dexfarm_learn::train::evaluator::load_gpd_run(p, &device))
                     .transpose()?;
                 let hand =
                     dexfarm::hand::HandModel::resolve(&hand).map_err(|e| anyhow::anyhow!("--hand: {e}"))?;
@@ -260,7 +260,7 @@ fn main() -> ExitCode {
                             "--target: scene {sid} has instances 1..={}",
                             sc.instance_object_id.len()
                         );
-                        let seen = dexfarm_learn::plan::seen_pile(
+                        let seen = dexfarm_learn::infer::plan::seen_pile(
                             &sc.cloud_points,
                             &sc.cloud_instance,
                             sc.instance_object_id.len(),
@@ -280,14 +280,18 @@ fn main() -> ExitCode {
                 let (scene_cloud, observed) = match &scene_cloud {
                     Some((c, seen, k)) => (
                         c.clone(),
-                        Some(dexfarm_learn::plan::Observed {
+                        Some(dexfarm_learn::infer::plan::Observed {
                             geometry: seen,
                             instance: *k,
                             labels: &labels,
                         }),
                     ),
                     None => (
-                        dexfarm_learn::plan::lone_object_view(&obj, &ds.manifest.settings.spec.camera, seed),
+                        dexfarm_learn::infer::plan::lone_object_view(
+                            &obj,
+                            &ds.manifest.settings.spec.camera,
+                            seed,
+                        ),
                         None,
                     ),
                 };
@@ -387,7 +391,7 @@ fn main() -> ExitCode {
                     "--cvae: {} learns contact maps; give it as --cvae-contact",
                     cvae.display()
                 );
-                let (gcfg, gm) = dexfarm_learn::gpd::load_gpd_run(&gpd, &device)?;
+                let (gcfg, gm) = dexfarm_learn::train::evaluator::load_gpd_run(&gpd, &device)?;
                 let contact = cvae_contact.as_ref().map(|p| load_run(p, &device)).transpose()?;
                 if let (Some((c, _)), Some(p)) = (&contact, &cvae_contact) {
                     anyhow::ensure!(
@@ -396,7 +400,7 @@ fn main() -> ExitCode {
                         p.display()
                     );
                 }
-                let cfg = dexfarm_learn::plan::EvalConfig {
+                let cfg = dexfarm_learn::infer::plan::EvalConfig {
                     maps: n,
                     objects,
                     scenes,
@@ -406,7 +410,7 @@ fn main() -> ExitCode {
                     test_split,
                     ..Default::default()
                 };
-                let t = dexfarm_learn::plan::evaluate(
+                let t = dexfarm_learn::infer::plan::evaluate(
                     &data,
                     (&cm, &ccfg),
                     (&gm, &gcfg),
@@ -415,7 +419,7 @@ fn main() -> ExitCode {
                     &|l| eprintln!("{l}"),
                 )?;
                 let md = format!(
-                    "{}\nHow the trials ended (the judge's failure causes, `dexfarm_learn::judge`):\n\n{}",
+                    "{}\nHow the trials ended (the judge's failure causes, `dexfarm_learn::infer::judge`):\n\n{}",
                     t.markdown(&cfg),
                     t.causes_markdown(&cfg)
                 );

@@ -6,8 +6,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use dexfarm::cli::{install_threads, set_if};
-use dexfarm_learn::metrics::{evaluate, table};
-use dexfarm_learn::train::{EpochRecord, Progress, Quiet, TrainConfig, train_on};
+use dexfarm_learn::infer::metrics::{evaluate, table};
+use dexfarm_learn::train::cvae::{TrainConfig, train_on};
+use dexfarm_learn::train::{Progress, Quiet};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Parser)]
@@ -133,19 +134,6 @@ impl Progress for Bar {
     fn line(&self, text: &str) {
         self.0.println(text);
     }
-    fn epoch(&self, r: &EpochRecord) {
-        self.0.println(format!(
-            "epoch {:>3}: train {:.4} (recon {:.4}, kl {:.3}, β {:.4})  val recon {:.4} kl {:.3}  {:.1} maps/s",
-            r.epoch + 1,
-            r.train_loss,
-            r.train_recon,
-            r.train_kl,
-            r.beta,
-            r.val_recon,
-            r.val_kl,
-            r.samples_per_s
-        ));
-    }
 }
 
 fn bar() -> anyhow::Result<Bar> {
@@ -158,7 +146,8 @@ fn bar() -> anyhow::Result<Bar> {
 
 fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     let a = g.run;
-    use dexfarm_learn::gpd::{GpdData, GpdTrainConfig, metrics_table, predict, score, train_gpd};
+    use dexfarm_learn::data::evaluator::GpdData;
+    use dexfarm_learn::train::evaluator::{GpdTrainConfig, metrics_table, predict, score, train_gpd};
     install_threads(a.threads);
     let mut cfg = GpdTrainConfig::for_preset(&a.preset)?;
     cfg.seed = a.seed;
@@ -184,7 +173,7 @@ fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     std::fs::write(a.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = metrics_table(&m);
     std::fs::write(a.out.join("metrics.md"), &t)?;
-    dexfarm_learn::gpd::write_page(&a.out, &cfg, &history)?;
+    dexfarm_learn::train::evaluator::write_page(&a.out, &cfg, &history)?;
     println!("{} epochs", history.len());
     println!("{t}");
     println!(
@@ -235,8 +224,8 @@ fn run(a: CvaeArgs) -> anyhow::Result<()> {
     std::fs::write(a.run.out.join("metrics.json"), serde_json::to_vec_pretty(&m)?)?;
     let t = table(&m);
     std::fs::write(a.run.out.join("metrics.md"), &t)?;
-    let maps = dexfarm_learn::pictures::sampled_maps(&a.run.out, &model, &cfg, &data, 4)?;
-    dexfarm_learn::train::write_page(&a.run.out, &cfg, &history, &maps)?;
+    let maps = dexfarm_learn::infer::pictures::sampled_maps(&a.run.out, &model, &cfg, &data, 4)?;
+    dexfarm_learn::train::cvae::write_page(&a.run.out, &cfg, &history, &maps)?;
     println!(
         "{} epochs; train maps {}, validation maps {}, test maps left out {}",
         history.len(),

@@ -4,6 +4,17 @@
 //! The object is a dataset object id (`--data DIR`), a built-in object id (`mug_003`), or a mesh
 //! file (OBJ/STL/PLY), which is prepared like the farm prepares objects (centred, sampled to the
 //! canonical cloud).
+//!
+//! Below it: [`metrics`] (the maps against the ground truth and a class-prior baseline),
+//! [`pictures`] (sampled maps on a run's page); above it: [`plan`] (maps → detected grasps →
+//! evaluator, `infer eval`), [`judge`] (the farm's labels as the judge), [`table`] (the success
+//! table's rows and tests).
+
+pub mod judge;
+pub mod metrics;
+pub mod pictures;
+pub mod plan;
+pub mod table;
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -17,10 +28,10 @@ use dexfarm::io::{Col, Rows, parquet_bytes, write_atomic};
 use dexfarm::io::{Column, Kind, Table};
 use serde_json::json;
 
-use crate::cvae::{CLASSES, Cvae};
 use crate::data::eval_subset;
-use crate::metrics::sample_maps;
-use crate::train::TrainConfig;
+use crate::infer::metrics::sample_maps;
+use crate::model::cvae::{CLASSES, Cvae};
+use crate::train::cvae::TrainConfig;
 
 /// An object cloud to condition on.
 pub struct ObjectCloud {

@@ -1,6 +1,6 @@
 //! Pictures of the maps a trained CoSe-CVAE samples, for its run page (`train cvae` puts them on
-//! `RUN/index.html`, drawn by [`crate::plot`]). Above both [`crate::infer`] (which samples the
-//! maps) and [`crate::plot`] (which draws pages and knows no model), so neither needs the other.
+//! `RUN/index.html`, drawn by [`crate::train::plot`]). Above both [`crate::infer`] (which samples the
+//! maps) and [`crate::train::plot`] (which draws pages and knows no model), so neither needs the other.
 
 use std::path::Path;
 
@@ -9,10 +9,10 @@ use dexfarm::math::P3;
 use dexfarm::plot::page::Picture;
 use dexfarm::plot::picture::{CLASS_RGB, Dot, Layer, View, panels};
 
-use crate::cvae::Cvae;
 use crate::data::{MapData, Split};
 use crate::infer::{ObjectCloud, generate};
-use crate::train::TrainConfig;
+use crate::model::cvae::Cvae;
+use crate::train::cvae::TrainConfig;
 
 /// Pictures of maps the model samples on the first `objects` validation objects, written as
 /// `RUN/maps/OBJECT.png`: the object's points coloured by class (no contact grey, thumb red,

@@ -19,10 +19,10 @@ use burn::prelude::*;
 use burn::tensor::activation::softmax;
 use serde::{Deserialize, Serialize};
 
-use crate::cvae::{CLASSES, Cvae};
 use crate::data::{MapData, Sample, Split, eval_subset, finger_set, learn_rng, min_finger_points, normals};
-use crate::geom::BatchGeom;
-use crate::train::TrainConfig;
+use crate::model::cvae::{CLASSES, Cvae};
+use crate::model::geom::BatchGeom;
+use crate::train::cvae::TrainConfig;
 use dexfarm::rng::RngExt;
 
 /// Scores of one method.

@@ -10,7 +10,7 @@
 //! clear of the other instances' points in the scene cloud and of the table ([`Observed`]; all
 //! of them when none does).
 //!
-//! **Judge** ([`crate::judge`]): the farm's own labels with the dataset's thresholds. Alone, the
+//! **Judge** ([`crate::infer::judge`]): the farm's own labels with the dataset's thresholds. Alone, the
 //! chosen grasp succeeds when it is valid (Q1 v2 ≥ 0.5, penetration and self-overlap within
 //! their thresholds, a clear approach); in a scene, when its class is 2 (Q2 along the execution,
 //! the trials along gravity, no neighbour on top) and the grasp-and-lift check in the settled
@@ -23,7 +23,7 @@
 //! validated on) alone with the known hand (`dlr_hit2`) and the unknown hand (`leap`), and the
 //! instances of test objects in the test scenes with the known hand; every model must have been
 //! trained with the evaluation's test split (it refuses otherwise). Per cell the successes,
-//! trials and a 95 % Wilson interval, for the rows of [`crate::table`]. With a second CVAE
+//! trials and a 95 % Wilson interval, for the rows of [`crate::infer::table`]. With a second CVAE
 //! trained on finger-agnostic contact maps (`train cvae --target contact`, Ω_d > 0.5), the
 //! baseline row plans GenDexGrasp-style: its maps, fitted by any fingers, the best-fitting grasp
 //! chosen (no evaluator). All random draws flow from the seed, so a run is reproducible.
@@ -44,11 +44,12 @@ use dexfarm::math::Pose;
 use dexfarm::rng::RngExt;
 use serde::{Deserialize, Serialize};
 
-use crate::cvae::Cvae;
+use crate::data::evaluator::{GpdSample, gpd_input, make_batch, scene_split};
 use crate::data::{Split, TestSplit, learn_rng, split_of};
-use crate::gpd::{GPD_CLASSES, Gpd, GpdConfig, GpdSample, gpd_input, make_batch, scene_split};
 use crate::infer::{ObjectCloud, detect_grasps, generate};
-use crate::train::TrainConfig;
+use crate::model::cvae::Cvae;
+use crate::model::evaluator::{GPD_CLASSES, Gpd, GpdConfig};
+use crate::train::cvae::TrainConfig;
 
 /// How the plan picks its grasp.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -310,9 +311,9 @@ pub fn choose(candidates: &[Candidate], select: Select, seed: u64) -> Result<Opt
     })
 }
 
-pub use crate::judge::{Failure, Judge, Outcome, SceneJudge};
+pub use crate::infer::judge::{Failure, Judge, Outcome, SceneJudge};
 
-pub use crate::table::{Cell, EvalTable, Row, mcnemar, wilson};
+pub use crate::infer::table::{Cell, EvalTable, Row, mcnemar, wilson};
 
 /// Evaluation settings.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -442,7 +443,7 @@ pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
 pub fn evaluate(
     data: &Path,
     cvae: (&Cvae, &TrainConfig),
-    gpd: (&Gpd, &crate::gpd::GpdTrainConfig),
+    gpd: (&Gpd, &crate::train::evaluator::GpdTrainConfig),
     contact: Option<(&Cvae, &TrainConfig)>,
     cfg: &EvalConfig,
     progress: &dyn Fn(&str),

@@ -29,8 +29,8 @@ use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
 use serde::{Deserialize, Serialize};
 
-use crate::geom::BatchGeom;
-use crate::pointnet::{
+use crate::model::geom::BatchGeom;
+use crate::model::pointnet::{
     BackboneConfig, COORD_SCALE_M, Encoder, FeaturePropagation, SaConfig, coord_encoding, coord_features,
 };
 

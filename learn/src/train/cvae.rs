@@ -1,52 +1,22 @@
 //! Training the CoSe-CVAE: Adam, class-weighted cross-entropy + β·KL with linear KL annealing,
-//! validation every epoch, checkpoints every epoch, resume, and a loss curve.
-//!
-//! A run folder holds:
-//! ```text
-//! RUN/config.json                 TrainConfig (model sizes, data settings, optimiser, seed)
-//! RUN/state.json                  last finished epoch, its checkpoint, the class weights
-//! RUN/history.jsonl               one line per epoch: train/val losses, β, samples/s
-//! RUN/checkpoints/epoch-NNNN/     model.safetensors (weights), model.bpk + optim.bpk (resume)
-//! RUN/model.safetensors           the latest weights (what `infer` loads)
-//! RUN/index.html, report.md       the run's page: curves, metrics, epochs, config (`write_page`)
-//! RUN/loss.png, kl.png            labelled curves per epoch: losses, KL (train and validation)
-//! RUN/metrics.json                validation metrics against the prior baseline (see `metrics`)
-//! ```
-//! Every random draw (data order, augmentation, latent noise) flows from the seed, the epoch and
-//! the step, so a resumed run continues exactly as an uninterrupted one.
-//!
-//! (Over 600 lines: the CoSe-CVAE's training with the run-folder helpers (checkpoints, resume,
-//! history) that the evaluator's training borrows; moving those into a module of their own is part
-//! of issue #47's layout of `learn/`, not done yet.)
+//! validation every epoch, checkpoints every epoch, resume (the run folder of [`crate::train`]),
+//! and its page: loss and KL curves (`RUN/loss.png`, `RUN/kl.png`), the metrics against the
+//! prior baseline (`RUN/metrics.json`, [`crate::infer::metrics`]).
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use burn::store::{ModuleSnapshot, SafetensorsStore};
 use serde::{Deserialize, Serialize};
 
-use crate::cvae::{CLASSES, Cvae, CvaeConfig, class_weights, loss};
 use crate::data::{Batch, DataConfig, MapData, Split, learn_rng, normals};
-use crate::geom::BatchGeom;
-
-/// The device models run on: burn's pure-Rust CPU backend (`flex`), or the first CUDA GPU when
-/// the crate is built with `--features cuda` (burn's CUDA backend needs network access to build
-/// in 0.22, see docs/LEARNING.md).
-pub fn compute_device() -> Device {
-    #[cfg(feature = "cuda")]
-    {
-        Device::cuda(0)
-    }
-    #[cfg(not(feature = "cuda"))]
-    {
-        Device::flex()
-    }
-}
+use crate::model::cvae::{CLASSES, Cvae, CvaeConfig, class_weights, loss};
+use crate::model::geom::BatchGeom;
+use crate::train::{
+    Progress, compute_device, load_checkpoint, load_weights, open_run, read_history_of, save_epoch, scalar,
+};
 
 /// Everything a training run depends on.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -72,7 +42,7 @@ pub struct TrainConfig {
     /// Samples per validation object for the metrics.
     pub eval_samples: usize,
     /// Sampling with `direct_anchors`: move each drawn finger anchor onto the nearest point of
-    /// the object's cloud (see [`crate::cvae::Cvae::snap_anchors`]).
+    /// the object's cloud (see [`crate::model::cvae::Cvae::snap_anchors`]).
     #[serde(default)]
     pub snap_anchors: bool,
     /// Master seed.
@@ -110,19 +80,6 @@ impl TrainConfig {
     }
 }
 
-/// Progress of a run, saved after every epoch.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct RunState {
-    /// Epochs finished.
-    pub epochs_done: u64,
-    /// Optimiser steps taken.
-    pub steps: u64,
-    /// Checkpoint folder of the last epoch, relative to the run.
-    pub checkpoint: String,
-    /// Class weights used.
-    pub class_weights: Vec<f32>,
-}
-
 /// One epoch's record in `history.jsonl`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EpochRecord {
@@ -146,6 +103,23 @@ pub struct EpochRecord {
     pub steps: u64,
 }
 
+impl EpochRecord {
+    /// The epoch's line for a progress report.
+    pub fn summary(&self) -> String {
+        format!(
+            "epoch {:>3}: train {:.4} (recon {:.4}, kl {:.3}, β {:.4})  val recon {:.4} kl {:.3}  {:.1} maps/s",
+            self.epoch + 1,
+            self.train_loss,
+            self.train_recon,
+            self.train_kl,
+            self.beta,
+            self.val_recon,
+            self.val_kl,
+            self.samples_per_s
+        )
+    }
+}
+
 /// One-hot `[B, N, 6]` and the class-weighted target of a batch.
 pub fn targets(b: &Batch, w: &[f32; CLASSES], device: &Device) -> (Tensor<3>, Tensor<3>) {
     let mut oh = vec![0f32; b.b * b.n * CLASSES];
@@ -165,11 +139,6 @@ pub fn targets(b: &Batch, w: &[f32; CLASSES], device: &Device) -> (Tensor<3>, Te
 /// The geometry of a batch for a model.
 pub fn geom(cfg: &CvaeConfig, b: &Batch) -> BatchGeom {
     BatchGeom::new(&b.xyz, b.b, b.n, &cfg.backbone.level_specs())
-}
-
-/// Scalar of a one-element tensor.
-pub fn scalar(t: Tensor<1>) -> f64 {
-    f64::from(t.into_scalar::<f32>())
 }
 
 /// One optimiser step on a batch; returns the model and (loss, recon, kl).
@@ -218,7 +187,7 @@ pub fn evaluate_loss(
         let g = geom(&cfg.model, &b);
         let (oh, tw) = targets(&b, w, device);
         let (mu, logvar) = m.encode(&g, oh);
-        let out = crate::cvae::CvaeOut {
+        let out = crate::model::cvae::CvaeOut {
             logits: m.decode(&g, mu.clone()),
             mu,
             logvar,
@@ -235,49 +204,11 @@ pub fn evaluate_loss(
     })
 }
 
-fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(v)?)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
-}
-
-/// Save a model's weights as safetensors.
-pub fn save_safetensors<M: Module>(model: &M, path: &Path) -> Result<()> {
-    let tmp = path.with_extension("safetensors.tmp");
-    let _ = std::fs::remove_file(&tmp);
-    let mut store = SafetensorsStore::from_file(tmp.clone());
-    model
-        .save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {}", tmp.display()))?;
-    Ok(())
-}
-
 /// Load weights saved by [`save_safetensors`] into a model of `cfg`.
 pub fn load_safetensors(cfg: &CvaeConfig, path: &Path, device: &Device) -> Result<Cvae> {
     cfg.validate()
         .with_context(|| format!("{}: the model config that goes with it", path.display()))?;
     load_weights(Cvae::new(cfg, device), path)
-}
-
-/// Load weights saved by [`save_safetensors`] into `model`, which must have every tensor.
-pub fn load_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
-    anyhow::ensure!(path.exists(), "{}: no such model file", path.display());
-    let mut store = SafetensorsStore::from_file(path.to_path_buf());
-    let r = model
-        .load_from(&mut store)
-        .map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
-    anyhow::ensure!(
-        r.errors.is_empty() && r.missing.is_empty(),
-        "{}: does not fit the config ({} errors, {} missing tensors)",
-        path.display(),
-        r.errors.len(),
-        r.missing.len()
-    );
-    Ok(model)
 }
 
 /// A trained run: its config and model.
@@ -290,23 +221,6 @@ pub fn load_run(run: &Path, device: &Device) -> Result<(TrainConfig, Cvae)> {
     .with_context(|| format!("{}: bad config", cp.display()))?;
     let model = load_safetensors(&cfg.model, &run.join("model.safetensors"), device)?;
     Ok((cfg, model))
-}
-
-/// Progress reporting of [`train`].
-pub trait Progress {
-    /// Called after every step.
-    fn step(&self, epoch: u64, step_in_epoch: u64, steps_in_epoch: u64, loss: f64, samples_per_s: f64);
-    /// Called after every epoch.
-    fn epoch(&self, rec: &EpochRecord);
-    /// A line of text about the run (after an epoch of a model other than the CVAE).
-    fn line(&self, _text: &str) {}
-}
-
-/// No output.
-pub struct Quiet;
-impl Progress for Quiet {
-    fn step(&self, _: u64, _: u64, _: u64, _: f64, _: f64) {}
-    fn epoch(&self, _: &EpochRecord) {}
 }
 
 /// Train (or resume) a run. Returns the epoch records of the whole run.
@@ -390,7 +304,7 @@ pub fn train_on(
             steps,
         };
         save_epoch(run, epoch, &model, &optim, &rec, steps, w.to_vec())?;
-        progress.epoch(&rec);
+        progress.line(&rec.summary());
         history.push(rec);
         write_page(run, cfg, &history, &[])?;
     }
@@ -398,7 +312,7 @@ pub fn train_on(
 }
 
 /// The run's page (`RUN/index.html`): loss and KL curves, the metrics and `pictures` (sampled
-/// maps, [`crate::pictures::sampled_maps`]) once training has ended, the epochs, the config.
+/// maps, [`crate::infer::pictures::sampled_maps`]) once training has ended, the epochs, the config.
 pub fn write_page(
     run: &Path,
     cfg: &TrainConfig,
@@ -407,7 +321,7 @@ pub fn write_page(
 ) -> Result<()> {
     use dexfarm::plot::{Axis, Format};
     let col = |f: &dyn Fn(&EpochRecord) -> f64| history.iter().map(f).collect::<Vec<f64>>();
-    let loss = crate::plot::epoch_curves(
+    let loss = crate::train::plot::epoch_curves(
         "CoSe-CVAE loss per epoch",
         Axis::new("loss per point (nats)", Format::Decimals(3)),
         &[
@@ -416,7 +330,7 @@ pub fn write_page(
             ("validation: reconstruction", col(&|r| r.val_recon)),
         ],
     );
-    let kl = crate::plot::epoch_curves(
+    let kl = crate::train::plot::epoch_curves(
         "CoSe-CVAE KL divergence per epoch",
         Axis::new("KL per sample (nats)", Format::Decimals(3)),
         &[
@@ -452,7 +366,7 @@ pub fn write_page(
     ]
     .map(String::from)
     .to_vec();
-    crate::plot::write_run_page(
+    crate::train::plot::write_run_page(
         run,
         "CoSe-CVAE training run",
         vec![("loss.png", loss), ("kl.png", kl)],
@@ -466,147 +380,4 @@ pub fn write_page(
 /// written before a crash).
 pub fn read_history(run: &Path) -> Result<Vec<EpochRecord>> {
     read_history_of(run, |r: &EpochRecord| r.epoch)
-}
-
-/// [`read_history`] for any record type with an epoch.
-pub fn read_history_of<R: serde::de::DeserializeOwned>(
-    run: &Path,
-    epoch_of: impl Fn(&R) -> u64,
-) -> Result<Vec<R>> {
-    let p = run.join("history.jsonl");
-    let Ok(text) = std::fs::read_to_string(&p) else {
-        return Ok(Vec::new());
-    };
-    let mut out: Vec<R> = Vec::new();
-    let lines = text.lines().count();
-    for (i, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let Ok(r) = serde_json::from_str::<R>(line) else {
-            if i + 1 == lines {
-                break; // a torn last line from a crash
-            }
-            anyhow::bail!("{}: line {}: not an epoch record", p.display(), i + 1);
-        };
-        out.retain(|h| epoch_of(h) != epoch_of(&r));
-        out.push(r);
-    }
-    out.sort_by_key(|h| epoch_of(h));
-    Ok(out)
-}
-
-/// Start or resume a run folder: refuses an existing run without `resume`, and a resume with
-/// settings that `compatible` rejects; writes `config.json`. Returns the saved state when
-/// resuming.
-pub fn open_run<C: Serialize + serde::de::DeserializeOwned>(
-    run: &Path,
-    cfg: &C,
-    resume: bool,
-    compatible: impl Fn(&C) -> bool,
-) -> Result<Option<RunState>> {
-    std::fs::create_dir_all(run.join("checkpoints"))
-        .with_context(|| format!("creating {}", run.display()))?;
-    let cfg_path = run.join("config.json");
-    let state_path = run.join("state.json");
-    let mut state = None;
-    if resume && state_path.exists() {
-        let saved: C = serde_json::from_str(&std::fs::read_to_string(&cfg_path)?)
-            .with_context(|| format!("{}: bad config", cfg_path.display()))?;
-        anyhow::ensure!(
-            compatible(&saved),
-            "{}: the run was made with other settings (model, data, seed or batch); use a new --out",
-            cfg_path.display()
-        );
-        state = Some(
-            serde_json::from_str(&std::fs::read_to_string(&state_path)?)
-                .with_context(|| format!("{}: bad state", state_path.display()))?,
-        );
-    } else if state_path.exists() {
-        anyhow::bail!(
-            "{}: a run is already there (use --resume to continue it, or a new --out)",
-            run.display()
-        );
-    }
-    write_json(&cfg_path, cfg)?;
-    Ok(state)
-}
-
-/// The model and optimiser of a run's last checkpoint.
-pub fn load_checkpoint<M: Module>(
-    run: &Path,
-    st: &RunState,
-    model: M,
-    optim: ModuleOptimizer,
-) -> Result<(M, ModuleOptimizer)> {
-    let ck = run.join(&st.checkpoint);
-    let model = model
-        .try_load_file(ck.join("model.bpk"))
-        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("model.bpk").display()))?;
-    let rec = OptimizerRecord::load(ck.join("optim.bpk"))
-        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.join("optim.bpk").display()))?;
-    Ok((model, optim.load_record(rec)))
-}
-
-/// After an epoch: the checkpoint folder (weights as safetensors, model and optimiser records
-/// for resume), the latest weights, the history line, then the state that points at the
-/// checkpoint (so a crash in between leaves the previous state valid); keeps 3 checkpoints.
-pub fn save_epoch<M: Module, R: Serialize>(
-    run: &Path,
-    epoch: u64,
-    model: &M,
-    optim: &ModuleOptimizer,
-    rec: &R,
-    steps: u64,
-    class_weights: Vec<f32>,
-) -> Result<()> {
-    let name = format!("checkpoints/epoch-{:04}", epoch + 1);
-    let ck = run.join(&name);
-    std::fs::create_dir_all(&ck)?;
-    save_safetensors(model, &ck.join("model.safetensors"))?;
-    model
-        .clone()
-        .save_file(ck.join("model.bpk"))
-        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
-    optim
-        .to_record()
-        .save(ck.join("optim.bpk"))
-        .map_err(|e| anyhow::anyhow!("{}: {e:?}", ck.display()))?;
-    save_safetensors(model, &run.join("model.safetensors"))?;
-    let mut hf = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(run.join("history.jsonl"))?;
-    writeln!(hf, "{}", serde_json::to_string(rec)?)?;
-    hf.sync_all()?;
-    write_json(
-        &run.join("state.json"),
-        &RunState {
-            epochs_done: epoch + 1,
-            steps,
-            checkpoint: name,
-            class_weights,
-        },
-    )?;
-    prune_checkpoints(run, 3);
-    Ok(())
-}
-
-fn prune_checkpoints(run: &Path, keep: usize) {
-    let Ok(rd) = std::fs::read_dir(run.join("checkpoints")) else {
-        return;
-    };
-    let mut dirs: Vec<PathBuf> = rd
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("epoch-"))
-        })
-        .collect();
-    dirs.sort();
-    if dirs.len() > keep {
-        for d in &dirs[..dirs.len() - keep] {
-            let _ = std::fs::remove_dir_all(d);
-        }
-    }
 }

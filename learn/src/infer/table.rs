@@ -11,8 +11,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::judge::{Failure, Outcome};
-use crate::plan::EvalConfig;
+use crate::infer::judge::{Failure, Outcome};
+use crate::infer::plan::EvalConfig;
 
 /// The 95 % Wilson score interval (the farm's report draws the same).
 pub use dexfarm::plot::{wilson, wilson_rate};

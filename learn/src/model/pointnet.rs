@@ -2,7 +2,7 @@
 //! set abstraction (grouping by [`BatchGeom`]'s ball queries, max-pooling), a global
 //! set abstraction, and feature propagation (inverse-distance interpolation) for per-point
 //! outputs. Index work (sampling, grouping indices, weights) is done on the CPU in
-//! [`crate::geom`]; the tensors here only gather with those indices, so gradients flow through
+//! [`crate::model::geom`]; the tensors here only gather with those indices, so gradients flow through
 //! the features.
 //!
 //! Tensors are channels-last: a level's features are `[B, M, C]`.
@@ -12,7 +12,7 @@ use burn::prelude::*;
 use burn::tensor::activation::relu;
 use serde::{Deserialize, Serialize};
 
-use crate::geom::{BatchGeom, Interp, Level, LevelSpec};
+use crate::model::geom::{BatchGeom, Interp, Level, LevelSpec};
 
 /// Coordinates are fed to the MLPs divided by this length (m), so they are O(1).
 pub const COORD_SCALE_M: f32 = 0.1;

@@ -15,6 +15,11 @@
 //!   the dataset's clouds, a random subset of them. Validation uses a fixed subset per object and
 //!   no augmentation. Every draw flows from the seed, the epoch and the grasp id.
 
+//!
+//! The evaluator's samples are [`evaluator`].
+
+pub mod evaluator;
+
 use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -24,7 +29,7 @@ use dexfarm::rng::{
     RngExt, Stage, StreamRng, fnv1a64, mix64, sample_indices, shuffle, standard_normal, stream,
 };
 
-use crate::cvae::CLASSES;
+use crate::model::cvae::CLASSES;
 
 // The split (train / validation / test of objects and scenes) is the farm's, so a dataset's
 // `split` columns and the learning runs agree bit for bit (issue #48).
