@@ -59,8 +59,9 @@ done
 # build everything once (both crates in one resolution) in the release profile, the one
 # `cargo run --release` builds: the README's first command and the tests share one set of
 # compiled dependencies (their features aligned, scripts/check_features.sh); refuse warnings from
-# our own code
-log="$(mktemp)"
+# our own code (the build's output stays in target/test-build.log)
+mkdir -p target
+log="target/test-build.log"
 t_build=$SECONDS
 cargo build --workspace --all-targets --release --message-format short 2>&1 | tee "$log" | grep -v "^\s*Compiling" || true
 echo "test.sh: the build compiled $(grep -cE '^\s*Compiling' "$log") crates in $((SECONDS - t_build)) s" \
