@@ -17,7 +17,7 @@ pub use args::{Cli, Command, DbArgs, HandsCmd, ObjectsCmd, RunArgs, StageArg};
 use inspect::{hands_list, hands_show, objects_list, objects_show};
 use progress::Progress;
 use resolve::{farm_settings, load_hands, shard_from_env};
-pub use resolve::{install_threads, set_if};
+
 
 /// Entry point of the `synth` binary.
 pub fn main() -> ExitCode {

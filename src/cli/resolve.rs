@@ -1,8 +1,7 @@
 //! From what the user typed to what the program runs: flags + scene spec → [`FarmSettings`]
-//! (the spec's values, then each flag given on the command line over them; the master seed
-//! comes from `--seed` alone), the cluster shard from flags or the scheduler's environment,
-//! the hands loaded, and the thread pool. [`set_if`] and [`install_threads`] are shared with
-//! the learning crate's binaries.
+//! (through the library's [`RunSpec`]: the spec's values, then each flag given on the command
+//! line over them, [`RunOverrides`]; the master seed comes from `--seed` alone), the cluster
+//! shard from flags or the scheduler's environment, the hands loaded, and the thread pool.
 
 use std::path::{Path, PathBuf};
 
@@ -11,29 +10,8 @@ use anyhow::{Context, Result, bail};
 use super::args::{DbArgs, RunArgs, StageArg};
 use crate::assets::object_db::{ObjectDbSettings, PrepCache};
 use crate::assets::procedural::Category;
-use crate::farm::FarmSettings;
+use crate::farm::{FarmSettings, RunOverrides, RunSpec, install_threads};
 use crate::hand::{HandModel, builtin};
-
-/// Override `field` with a flag's value when the flag was given (`Some`).
-pub fn set_if<T>(field: &mut T, flag: Option<T>) {
-    if let Some(v) = flag {
-        *field = v;
-    }
-}
-
-/// Size rayon's global pool: `threads`, else the CPUs a SLURM task was given
-/// (`SLURM_CPUS_PER_TASK`), else all cores. The pool can be set once per process; a second call
-/// changes nothing.
-pub fn install_threads(threads: Option<usize>) {
-    let env_threads = std::env::var("SLURM_CPUS_PER_TASK")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok());
-    if let Some(t) = threads.or(env_threads) {
-        let _ = rayon::ThreadPoolBuilder::new()
-            .num_threads(t.max(1))
-            .build_global();
-    }
-}
 
 impl StageArg {
     pub(super) fn stages(self) -> crate::farm::Stages {
@@ -133,80 +111,26 @@ pub(super) fn shard_from_env(args: &RunArgs) -> Result<(u32, u32)> {
     Ok((index, count))
 }
 
-fn parse_type_mix(items: &[String]) -> Result<Vec<(crate::labels::GraspType, f64)>> {
-    use crate::labels::GraspType;
-    let mut type_mix = Vec::new();
-    for item in items {
-        let (name, w) = item
-            .split_once('=')
-            .with_context(|| format!("--grasp-types: '{item}' is not TYPE=WEIGHT"))?;
-        let t = GraspType::requestable(name).with_context(|| {
-            format!("--grasp-types: unknown type '{name}' (pinch, tripod, precision, power, lateral)")
-        })?;
-        let w: f64 = w
-            .parse()
-            .ok()
-            .filter(|w: &f64| *w >= 0.0 && w.is_finite())
-            .with_context(|| format!("--grasp-types: weight of '{name}' must be a number ≥ 0, got '{w}'"))?;
-        type_mix.push((t, w));
-    }
-    Ok(type_mix)
+/// The resolved settings of a farm run from the flags: the spec file (or the default one), the
+/// flags over it ([`RunArgs::overrides`]), the object database of the flags.
+pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
+    let run = RunSpec::load(args.spec.as_deref())?.with(&args.overrides())?;
+    Ok(FarmSettings::from_spec(&run, args.db.settings()?, args.hands.clone())?)
 }
 
-/// The resolved settings of a farm run from the flags.
-pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
-    use crate::scene::spec::SceneSpec;
-    let mut spec = match &args.spec {
-        Some(p) => SceneSpec::load(p)?,
-        None => {
-            let p = PathBuf::from("scene_specs/default.toml");
-            if p.is_file() {
-                SceneSpec::load(&p)?
-            } else {
-                SceneSpec::default()
-            }
+impl RunArgs {
+    /// The flags that go over the spec (each names the field it overrides).
+    pub(super) fn overrides(&self) -> RunOverrides {
+        RunOverrides {
+            seed: Some(self.db.seed),
+            scenes: self.scenes,
+            objects: self.objects,
+            grasps_per_object: self.grasps_per_object,
+            iterations: self.iterations,
+            polish: self.polish,
+            grasp_types: (!self.grasp_types.is_empty()).then(|| self.grasp_types.clone()),
         }
-    };
-    set_if(&mut spec.scenes, args.scenes);
-    set_if(&mut spec.objects.count_min, args.objects);
-    set_if(&mut spec.objects.count_max, args.objects);
-    set_if(&mut spec.grasps.per_object, args.grasps_per_object);
-    set_if(&mut spec.grasps.iterations, args.iterations);
-    set_if(&mut spec.grasps.polish, args.polish);
-    spec.validate(Path::new("<command line>"))?;
-    let db = args.db.settings()?;
-    let synth = crate::grasp::synth::SynthSettings {
-        iterations: spec.grasps.iterations as usize,
-        type_mix: parse_type_mix(&args.grasp_types)?,
-        polish: spec
-            .grasps
-            .polish
-            .then(crate::grasp::polish::PolishSettings::default),
-        weights: crate::grasp::energy::EnergyWeights {
-            self_pen: spec.grasps.self_collision_weight,
-            ..Default::default()
-        },
-        valid_max_self_penetration_m: spec.grasps.valid_max_self_penetration_m,
-        attempts: spec.grasps.attempts,
-        attempt_needs_closure: spec.grasps.attempt_needs_closure,
-        cascade: spec.grasps.cascade,
-        squeeze: crate::grasp::squeeze::SqueezeSettings {
-            rule: spec.grasps.squeeze,
-            ..Default::default()
-        },
-        q1: Some(crate::quality::Q1Settings {
-            density_kg_m3: db.density_kg_m3,
-            ..crate::quality::Q1Settings::for_protocol(spec.grasps.q1_protocol)
-        }),
-        ..Default::default()
-    };
-    Ok(FarmSettings::new(
-        args.db.seed,
-        db,
-        args.hands.clone(),
-        spec,
-        synth,
-    ))
+    }
 }
 
 pub(super) fn load_hands(names: &[String]) -> Result<Vec<HandModel>> {

@@ -29,6 +29,7 @@ mod settings;
 mod units;
 
 pub mod inputs;
+pub mod spec;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -45,6 +46,7 @@ pub use merge::{card_input, merge};
 pub use plan::{Plan, Unit, cut_by_name, grasp_id, plan};
 pub use scenes::{ObjectStageData, load_object_stage};
 pub use settings::{FarmSettings, Manifest, Stages, Versions};
+pub use spec::{RunOverrides, RunSpec, install_threads, set_if};
 pub use units::{UnitRecord, made_units, refusal};
 
 /// How a run reports progress.

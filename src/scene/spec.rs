@@ -337,6 +337,34 @@ pub struct GraspSpec {
     /// on the object) or `"first_order"` (DexGraspNet's unit push along every contact normal);
     /// `dexfarm::grasp::squeeze`.
     pub squeeze: crate::grasp::squeeze::SqueezeRule,
+    /// Type-aware synthesis: the requested mix of grasp types as `"TYPE=WEIGHT"` items in order,
+    /// e.g. `["pinch=0.3", "power=0.7"]` (types: pinch, tripod, precision, power, lateral;
+    /// weights ≥ 0); empty (default) is plain synthesis. `--grasp-types` overrides.
+    pub types: Vec<String>,
+}
+
+impl GraspSpec {
+    /// [`Self::types`] parsed: (type, weight) in the given order, or the item at fault and why.
+    pub fn type_mix(&self) -> Result<Vec<(crate::labels::GraspType, f64)>, (String, String)> {
+        use crate::labels::GraspType;
+        let mut mix = Vec::new();
+        for item in &self.types {
+            let Some((name, w)) = item.split_once('=') else {
+                return Err((item.clone(), format!("'{item}' is not TYPE=WEIGHT")));
+            };
+            let Some(t) = GraspType::requestable(name) else {
+                return Err((
+                    item.clone(),
+                    format!("unknown type '{name}' (pinch, tripod, precision, power, lateral)"),
+                ));
+            };
+            let Some(w) = w.parse::<f64>().ok().filter(|w| *w >= 0.0 && w.is_finite()) else {
+                return Err((item.clone(), format!("weight of '{name}' must be a number ≥ 0, got '{w}'")));
+            };
+            mix.push((t, w));
+        }
+        Ok(mix)
+    }
 }
 
 /// Output sharding and visualisation.
@@ -490,6 +518,7 @@ impl Default for GraspSpec {
             attempt_needs_closure: false,
             cascade: true,
             squeeze: crate::grasp::squeeze::SqueezeRule::Balanced,
+            types: Vec::new(),
         }
     }
 }
@@ -881,6 +910,9 @@ impl SceneSpec {
         c.count("grasps.per_object", self.grasps.per_object.into(), 0, 1_000_000)?;
         c.count("grasps.iterations", self.grasps.iterations.into(), 1, 10_000_000)?;
         c.count("grasps.attempts", self.grasps.attempts.into(), 1, 1000)?;
+        if let Err((_, why)) = self.grasps.type_mix() {
+            return Err(c.err("grasps.types", why));
+        }
         c.range(
             "grasps.self_collision_weight",
             self.grasps.self_collision_weight,

@@ -1164,3 +1164,65 @@ fn issue_32_every_file_of_the_bad_mesh_corpus_is_a_named_failure_and_the_run_com
     let (code, out, err) = synth(&["validate", "ds"], tmp.path());
     assert_eq!(code, 0, "{out}{err}");
 }
+
+/// Issue #47: a run built from a spec by the library (`RunSpec`, `RunOverrides`,
+/// `FarmSettings::from_spec`): a flag goes over its spec field in one place, the grasp-type mix
+/// is a spec field like the others (the spec's `grasps.types` and the flag give the same
+/// synthesis), the seed reaches the database and the synthesis, and bad values name the key.
+#[test]
+fn a_run_from_a_spec_takes_the_flags_over_its_fields_in_one_place() {
+    use dexfarm::farm::{FarmSettings, RunOverrides, RunSpec};
+    use dexfarm::scene::spec::SceneSpec;
+    let p = std::path::Path::new("specs/run.toml");
+    let text = "scenes = 3\n[grasps]\nper_object = 4\ntypes = [\"pinch=0.3\", \"power=0.7\"]\n";
+    let spec = RunSpec {
+        seed: 0,
+        spec: SceneSpec::from_toml(text, p).expect("spec"),
+    };
+    let db = dexfarm::assets::ObjectDbSettings::default();
+    let from_file = FarmSettings::from_spec(&spec, db.clone(), vec!["dlr_hit2".into()]).expect("settings");
+    assert_eq!(from_file.spec.scenes, 3);
+    assert_eq!(from_file.spec.grasps.per_object, 4);
+    let names: Vec<String> = from_file
+        .synth
+        .type_mix
+        .iter()
+        .map(|(t, w)| format!("{t:?}={w}"))
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+    // the same mix and a seed from the flags over a spec without them
+    let plain = RunSpec {
+        seed: 0,
+        spec: SceneSpec::from_toml("scenes = 3\n[grasps]\nper_object = 4\n", p).expect("spec"),
+    };
+    let flags = RunOverrides {
+        seed: Some(11),
+        grasp_types: Some(vec!["pinch=0.3".into(), "power=0.7".into()]),
+        iterations: Some(500),
+        ..Default::default()
+    };
+    let run = plain.with(&flags).expect("flags");
+    let from_flags = FarmSettings::from_spec(&run, db.clone(), vec!["dlr_hit2".into()]).expect("settings");
+    assert_eq!(from_flags.synth.type_mix, from_file.synth.type_mix);
+    assert_eq!(from_flags.spec.grasps.iterations, 500);
+    assert_eq!(from_flags.synth.iterations, 500);
+    assert_eq!((from_flags.seed, from_flags.db.seed, from_flags.synth.seed), (11, 11, 11));
+    // a flag not given leaves the spec's value
+    let kept = RunSpec::load(None).expect("default").with(&RunOverrides::default()).expect("none");
+    assert_eq!(kept.spec, RunSpec::load(None).expect("default").spec);
+    // bad values name the place and the key
+    let e = SceneSpec::from_toml("[grasps]\ntypes = [\"pnch=1\"]\n", p).expect_err("type");
+    assert!(
+        e.to_string().contains("specs/run.toml") && e.to_string().contains("grasps.types") && e.to_string().contains("pnch"),
+        "{e}"
+    );
+    let bad = RunOverrides {
+        grasp_types: Some(vec!["power".into()]),
+        ..Default::default()
+    };
+    let e = RunSpec::load(None).expect("default").with(&bad).expect_err("flag");
+    assert!(
+        e.to_string().contains("<command line>") && e.to_string().contains("grasps.types"),
+        "{e}"
+    );
+}

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use dexfarm::cli::{install_threads, set_if};
+use dexfarm::farm::{install_threads, set_if};
 use dexfarm_learn::infer::metrics::{evaluate, table};
 use dexfarm_learn::train::cvae::{TrainConfig, train_on};
 use dexfarm_learn::train::{Progress, Quiet};
