@@ -48,6 +48,12 @@ fi
 bash scripts/check_features.sh
 # no import circle in either crate and no upward import across the farm's layers
 python3 scripts/check_imports.py --quiet
+# every read of a dataset column goes through the schema's names (io::col, io::Cols): no column
+# looked up by a string of its own outside src/io
+if grep -rnE "column_by_name|column_with_name|index_of\(\"" src learn/src --include='*.rs' | grep -v "^src/io/"; then
+  echo "test.sh: a Parquet column read by a string name outside src/io (use io::col and io::Cols)" >&2
+  exit 1
+fi
 # a source file over 600 lines says at its top why ("One file (about N lines) …" or "(Over 600 lines: …)")
 for f in $(git ls-files '*.rs' 2>/dev/null); do
   if [ "$(wc -l < "$f")" -gt 600 ] && ! head -80 "$f" | grep -qE "One file \(about|Over 600 lines"; then

@@ -508,17 +508,19 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let b = dexfarm::io::read_parquet(&tmp.path().join("plan.parquet"), None).expect("plan parquet");
     let c = dexfarm::io::Cols(&b);
-    let chosen = c.bool("chosen").expect("col");
+    // the learning crate's own table, read by its definition
+    let plan_col = |n: &str| dexfarm_learn::infer::grasps_table().column_name(n).expect("a column of the table");
+    let chosen = c.bool(plan_col("chosen")).expect("col");
     assert_eq!(
         chosen.iter().filter(|x| **x).count(),
         usize::from(b.num_rows() > 0),
         "one chosen grasp when there are candidates"
     );
-    let p2 = c.f64("p_positive").expect("col");
+    let p2 = c.f64(plan_col("p_positive")).expect("col");
     assert!(p2.iter().all(|p| (0.0..=1.0).contains(p)), "{p2:?}");
     // a scene-frame wrist pose is the object-frame one moved by the instance pose
-    let sw = c.fixed_f64("scene_from_wrist").expect("col");
-    let ow = c.fixed_f64("object_from_wrist").expect("col");
+    let sw = c.fixed_f64(plan_col("scene_from_wrist")).expect("col");
+    let ow = c.fixed_f64(plan_col("object_from_wrist")).expect("col");
     for r in 0..b.num_rows() {
         let a = scene.instance_scene_from_object[0] * dexfarm::math::pose_from7(&ow[r * 7..r * 7 + 7]);
         assert!(
@@ -748,11 +750,14 @@ fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
     let (mut lifted, mut collided) = (0, 0);
     for (shard, f) in ds.files("scene_grasps").iter().enumerate() {
         let rows = ds.read_scene_grasps(f).expect("scene grasps");
-        let b = read_parquet(f, Some(&["lift_checked", "lift_success"])).expect("lift columns");
+        let b = read_parquet(
+            f,
+            Some(&[dexfarm::io::col::scene_grasps::LIFT_CHECKED, dexfarm::io::col::scene_grasps::LIFT_SUCCESS]),
+        ).expect("lift columns");
         let c = Cols(&b);
         let (checked, held) = (
-            c.bool("lift_checked").expect("col"),
-            c.bool("lift_success").expect("col"),
+            c.bool(dexfarm::io::col::scene_grasps::LIFT_CHECKED).expect("col"),
+            c.bool(dexfarm::io::col::scene_grasps::LIFT_SUCCESS).expect("col"),
         );
         for (r, row) in rows.iter().enumerate() {
             let want_lift = row.class == 2 && checked[r];
@@ -997,13 +1002,13 @@ fn the_datasets_split_columns_are_the_learning_crates_default_split() {
     let gd = GpdDataConfig::default();
     let mut scenes = 0;
     for f in ds.files("scenes") {
-        let b = dexfarm::io::read_parquet(&f, Some(&["scene_id", "split"])).expect("scenes");
+        let b = dexfarm::io::read_parquet(&f, Some(&[dexfarm::io::col::scenes::SCENE_ID, dexfarm::io::col::scenes::SPLIT])).expect("scenes");
         let c = dexfarm::io::Cols(&b);
         for (id, s) in c
-            .u64("scene_id")
+            .u64(dexfarm::io::col::scenes::SCENE_ID)
             .expect("scene_id")
             .iter()
-            .zip(c.str("split").expect("split"))
+            .zip(c.str(dexfarm::io::col::scenes::SPLIT).expect("split"))
         {
             let want = scene_split(gt.seed, *id, gd.val_fraction, &gd.test_split);
             assert_eq!(s, want.name(), "scene {id}");

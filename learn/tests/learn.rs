@@ -696,9 +696,20 @@ fn metrics_and_inference_outputs() {
     let (pq, mc) = dexfarm_learn::infer::write(&g, &tmp.path().join("out/maps")).expect("write");
     let b = dexfarm::io::read_parquet(&pq, None).expect("parquet");
     assert_eq!(b.num_rows(), 3);
+    // the crate's tables are versioned like the farm's (issue #47)
+    let version = dexfarm_learn::infer::TABLES_VERSION.to_string();
+    assert_eq!(b.schema().metadata().get("dexfarm_learn.table_version"), Some(&version));
+    assert_eq!(
+        b.schema().metadata().get("dexfarm.table").map(String::as_str),
+        Some("generated_maps")
+    );
     let c = dexfarm::io::Cols(&b);
     assert_eq!(
-        c.fixed_u8("contact_semantic").expect("col"),
+        c.fixed_u8(
+            dexfarm_learn::infer::maps_table(128)
+                .column_name("contact_semantic")
+                .expect("column"),
+        ).expect("col"),
         g.labels.concat().as_slice()
     );
     let bytes = std::fs::read(&mc).expect("mcap");
@@ -806,7 +817,7 @@ print("ok")
     assert_eq!(b.num_rows(), det.grasps.len());
     let c = dexfarm::io::Cols(&b);
     for (k, (s, d)) in det.grasps.iter().enumerate() {
-        assert_eq!(c.u32("sample").expect("col")[k], *s);
+        assert_eq!(c.u32(dexfarm_learn::infer::grasps_table().column_name("sample").expect("column")).expect("col")[k], *s);
         assert_eq!(d.grasp.q.len(), hand.dof());
         let lifted =
             dexfarm_learn::infer::lift_map(&g.points, &g.labels[*s as usize], &prepared.cloud.points);

@@ -23,6 +23,7 @@ use anyhow::{Context, Result};
 use crate::farm::Manifest;
 use crate::hand::HandModel;
 use crate::io::columns::{Cols, read_parquet};
+use crate::io::col;
 use crate::math::{P3, Pose, V3, pose_from7};
 
 /// An object row (without its meshes).
@@ -211,7 +212,7 @@ impl Dataset {
         }
         let hb = read_parquet(&dir.join("hands/hands.parquet"), None)?;
         let mut hands = Vec::new();
-        for sc in Cols(&hb).str("sidecar_path")? {
+        for sc in Cols(&hb).str(col::hands::SIDECAR_PATH)? {
             hands.push(
                 HandModel::load(&dir.join(&sc))
                     .with_context(|| format!("loading hand {sc} of the dataset"))?,
@@ -254,25 +255,17 @@ impl Dataset {
         for f in self.files("objects") {
             let b = read_parquet(
                 &f,
-                Some(&[
-                    "object_id",
-                    "category",
-                    "split",
-                    "category_split",
-                    "points",
-                    "normals",
-                    "part_labels",
-                ]),
+                Some(&[col::objects::OBJECT_ID, col::objects::CATEGORY, col::objects::SPLIT, col::objects::CATEGORY_SPLIT, col::objects::POINTS, col::objects::NORMALS, col::objects::PART_LABELS]),
             )?;
             let c = Cols(&b);
-            let splits = c.str("split")?;
-            let category_splits = c.str("category_split")?;
+            let splits = c.str(col::objects::SPLIT)?;
+            let category_splits = c.str(col::objects::CATEGORY_SPLIT)?;
             let (ids, cats, p, n, l) = (
-                c.str("object_id")?,
-                c.str("category")?,
-                c.fixed_f32("points")?,
-                c.fixed_f32("normals")?,
-                c.fixed_u8("part_labels")?,
+                c.str(col::objects::OBJECT_ID)?,
+                c.str(col::objects::CATEGORY)?,
+                c.fixed_f32(col::objects::POINTS)?,
+                c.fixed_f32(col::objects::NORMALS)?,
+                c.fixed_u8(col::objects::PART_LABELS)?,
             );
             let k = if ids.is_empty() { 0 } else { l.len() / ids.len() };
             for i in 0..ids.len() {
@@ -316,27 +309,18 @@ impl Dataset {
         for f in self.files("grasps") {
             let b = read_parquet(
                 &f,
-                Some(&[
-                    "grasp_id",
-                    "object_id",
-                    "hand",
-                    "object_from_wrist",
-                    "q",
-                    "q1",
-                    "grasp_type",
-                    "valid",
-                ]),
+                Some(&[col::grasps::GRASP_ID, col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::OBJECT_FROM_WRIST, col::grasps::Q, col::grasps::Q1, col::grasps::GRASP_TYPE, col::grasps::VALID]),
             )?;
             let c = Cols(&b);
             let (id, oid, hand, pose, q, q1, ty, valid) = (
-                c.u64("grasp_id")?,
-                c.str("object_id")?,
-                c.str("hand")?,
-                c.fixed_f64("object_from_wrist")?,
-                c.list_f64("q")?,
-                c.f64("q1")?,
-                c.str("grasp_type")?,
-                c.bool("valid")?,
+                c.u64(col::grasps::GRASP_ID)?,
+                c.str(col::grasps::OBJECT_ID)?,
+                c.str(col::grasps::HAND)?,
+                c.fixed_f64(col::grasps::OBJECT_FROM_WRIST)?,
+                c.list_f64(col::grasps::Q)?,
+                c.f64(col::grasps::Q1)?,
+                c.str(col::grasps::GRASP_TYPE)?,
+                c.bool(col::grasps::VALID)?,
             );
             for r in 0..b.num_rows() {
                 m.insert(
@@ -405,25 +389,17 @@ impl Dataset {
     pub fn read_contact_maps(&self, f: &Path) -> Result<Vec<ContactMapRow>> {
         let b = read_parquet(
             f,
-            Some(&[
-                "grasp_id",
-                "object_id",
-                "hand",
-                "q1",
-                "valid",
-                "contact_semantic",
-                "contact_distance",
-            ]),
+            Some(&[col::grasps::GRASP_ID, col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::Q1, col::grasps::VALID, col::grasps::CONTACT_SEMANTIC, col::grasps::CONTACT_DISTANCE]),
         )?;
         let c = Cols(&b);
         let (id, oid, hand, q1, valid) = (
-            c.u64("grasp_id")?,
-            c.str("object_id")?,
-            c.str("hand")?,
-            c.f64("q1")?,
-            c.bool("valid")?,
+            c.u64(col::grasps::GRASP_ID)?,
+            c.str(col::grasps::OBJECT_ID)?,
+            c.str(col::grasps::HAND)?,
+            c.f64(col::grasps::Q1)?,
+            c.bool(col::grasps::VALID)?,
         );
-        let (sem, dist) = (c.fixed_u8("contact_semantic")?, c.fixed_f32("contact_distance")?);
+        let (sem, dist) = (c.fixed_u8(col::grasps::CONTACT_SEMANTIC)?, c.fixed_f32(col::grasps::CONTACT_DISTANCE)?);
         let n = b.num_rows();
         let k = sem.len().checked_div(n).unwrap_or(0);
         anyhow::ensure!(
@@ -474,31 +450,20 @@ impl Dataset {
         let og = self.object_grasps()?;
         let b = read_parquet(
             f,
-            Some(&[
-                "scene_id",
-                "instance",
-                "grasp_id",
-                "scene_from_wrist",
-                "q2_penetration_m",
-                "approach_penetration_m",
-                "squeeze_penetration_m",
-                "pregrasp_clearance_m",
-                "collides",
-                "class",
-            ]),
+            Some(&[col::scene_grasps::SCENE_ID, col::scene_grasps::INSTANCE, col::scene_grasps::GRASP_ID, col::scene_grasps::SCENE_FROM_WRIST, col::scene_grasps::Q2_PENETRATION_M, col::scene_grasps::APPROACH_PENETRATION_M, col::scene_grasps::SQUEEZE_PENETRATION_M, col::scene_grasps::PREGRASP_CLEARANCE_M, col::scene_grasps::COLLIDES, col::scene_grasps::CLASS]),
         )?;
         let c = Cols(&b);
         let (sid, inst, gid, pose, pen, apen, spen, clr, col, cls) = (
-            c.u64("scene_id")?,
-            c.u16("instance")?,
-            c.u64("grasp_id")?,
-            c.fixed_f64("scene_from_wrist")?,
-            c.f64("q2_penetration_m")?,
-            c.f64("approach_penetration_m")?,
-            c.f64("squeeze_penetration_m")?,
-            c.f64("pregrasp_clearance_m")?,
-            c.bool("collides")?,
-            c.u8("class")?,
+            c.u64(col::scene_grasps::SCENE_ID)?,
+            c.u16(col::scene_grasps::INSTANCE)?,
+            c.u64(col::scene_grasps::GRASP_ID)?,
+            c.fixed_f64(col::scene_grasps::SCENE_FROM_WRIST)?,
+            c.f64(col::scene_grasps::Q2_PENETRATION_M)?,
+            c.f64(col::scene_grasps::APPROACH_PENETRATION_M)?,
+            c.f64(col::scene_grasps::SQUEEZE_PENETRATION_M)?,
+            c.f64(col::scene_grasps::PREGRASP_CLEARANCE_M)?,
+            c.bool(col::scene_grasps::COLLIDES)?,
+            c.u8(col::scene_grasps::CLASS)?,
         );
         (0..b.num_rows())
             .map(|r| {
@@ -551,23 +516,16 @@ impl Dataset {
 fn read_scene_shard(f: &Path, shard: usize) -> Result<Vec<SceneRow>> {
     let b = read_parquet(
         f,
-        Some(&[
-            "scene_id",
-            "instance_object_id",
-            "instance_scene_from_object",
-            "cloud_points",
-            "cloud_instance",
-            "table_size_m",
-        ]),
+        Some(&[col::scenes::SCENE_ID, col::scenes::INSTANCE_OBJECT_ID, col::scenes::INSTANCE_SCENE_FROM_OBJECT, col::scenes::CLOUD_POINTS, col::scenes::CLOUD_INSTANCE, col::scenes::TABLE_SIZE_M]),
     )?;
     let c = Cols(&b);
     let (id, objs, poses, pts, inst, table) = (
-        c.u64("scene_id")?,
-        c.list_str("instance_object_id")?,
-        c.list_fixed_f64("instance_scene_from_object")?,
-        c.list_points("cloud_points")?,
-        c.list_u16("cloud_instance")?,
-        c.fixed_f64("table_size_m")?,
+        c.u64(col::scene_grasps::SCENE_ID)?,
+        c.list_str(col::scenes::INSTANCE_OBJECT_ID)?,
+        c.list_fixed_f64(col::scenes::INSTANCE_SCENE_FROM_OBJECT)?,
+        c.list_points(col::scenes::CLOUD_POINTS)?,
+        c.list_u16(col::scenes::CLOUD_INSTANCE)?,
+        c.fixed_f64(col::scenes::TABLE_SIZE_M)?,
     );
     Ok((0..b.num_rows())
         .map(|r| SceneRow {

@@ -16,6 +16,7 @@ use anyhow::{Context, Result};
 use super::gallery::gallery;
 use super::reader::Dataset;
 use crate::io::columns::{Cols, read_parquet};
+use crate::io::col;
 use crate::plot::page::{Block, Page, table};
 use crate::plot::{Axis, BarSeries, Chart, Data, Format, wilson};
 
@@ -123,9 +124,9 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     let mut obj_cat = BTreeMap::<String, String>::new();
     let mut objects_per_cat = BTreeMap::<String, usize>::new();
     for f in ds.files("objects") {
-        let b = read_parquet(&f, Some(&["object_id", "category"]))?;
+        let b = read_parquet(&f, Some(&[col::objects::OBJECT_ID, col::objects::CATEGORY]))?;
         let c = Cols(&b);
-        for (i, k) in c.str("object_id")?.into_iter().zip(c.str("category")?) {
+        for (i, k) in c.str(col::objects::OBJECT_ID)?.into_iter().zip(c.str(col::objects::CATEGORY)?) {
             *objects_per_cat.entry(k.clone()).or_default() += 1;
             obj_cat.insert(i, k);
         }
@@ -139,25 +140,17 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     for f in ds.files("grasps") {
         let b = read_parquet(
             &f,
-            Some(&[
-                "object_id",
-                "hand",
-                "q1",
-                "epsilon",
-                "grasp_type",
-                "affordance",
-                "valid",
-            ]),
+            Some(&[col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::Q1, col::grasps::EPSILON, col::grasps::GRASP_TYPE, col::grasps::AFFORDANCE, col::grasps::VALID]),
         )?;
         let c = Cols(&b);
         let (oid, hand, qq, ee, tt, aa, vv) = (
-            c.str("object_id")?,
-            c.str("hand")?,
-            c.f64("q1")?,
-            c.f64("epsilon")?,
-            c.str("grasp_type")?,
-            c.str("affordance")?,
-            c.bool("valid")?,
+            c.str(col::grasps::OBJECT_ID)?,
+            c.str(col::grasps::HAND)?,
+            c.f64(col::grasps::Q1)?,
+            c.f64(col::grasps::EPSILON)?,
+            c.str(col::grasps::GRASP_TYPE)?,
+            c.str(col::grasps::AFFORDANCE)?,
+            c.bool(col::grasps::VALID)?,
         );
         for r in 0..b.num_rows() {
             let cat = obj_cat.get(&oid[r]).cloned().unwrap_or_default();
@@ -182,26 +175,18 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     for f in ds.files("scene_grasps") {
         let b = read_parquet(
             &f,
-            Some(&[
-                "hand",
-                "class",
-                "approach_penetration_m",
-                "squeeze_penetration_m",
-                "lift_checked",
-                "lift_success",
-                "lift_rejected",
-            ]),
+            Some(&[col::scene_grasps::HAND, col::scene_grasps::CLASS, col::scene_grasps::APPROACH_PENETRATION_M, col::scene_grasps::SQUEEZE_PENETRATION_M, col::scene_grasps::LIFT_CHECKED, col::scene_grasps::LIFT_SUCCESS, col::scene_grasps::LIFT_REJECTED]),
         )?;
         let c = Cols(&b);
         let (hand, cls, apen, spen, chk, ok) = (
-            c.str("hand")?,
-            c.u8("class")?,
-            c.f64("approach_penetration_m")?,
-            c.f64("squeeze_penetration_m")?,
-            c.bool("lift_checked")?,
-            c.bool("lift_success")?,
+            c.str(col::scene_grasps::HAND)?,
+            c.u8(col::scene_grasps::CLASS)?,
+            c.f64(col::scene_grasps::APPROACH_PENETRATION_M)?,
+            c.f64(col::scene_grasps::SQUEEZE_PENETRATION_M)?,
+            c.bool(col::scene_grasps::LIFT_CHECKED)?,
+            c.bool(col::scene_grasps::LIFT_SUCCESS)?,
         );
-        let rej = c.bool("lift_rejected")?;
+        let rej = c.bool(col::scene_grasps::LIFT_REJECTED)?;
         for r in 0..b.num_rows() {
             let k = usize::from(cls[r].min(2));
             let s = classes.entry(hand[r].clone()).or_default();
@@ -218,28 +203,22 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     for f in ds.files("scenes") {
         let b = read_parquet(
             &f,
-            Some(&[
-                "settle_steps",
-                "settle_hit_cap",
-                "settle_respawns",
-                "rest_drift_m",
-                "rest_penetration_m",
-            ]),
+            Some(&[col::scenes::SETTLE_STEPS, col::scenes::SETTLE_HIT_CAP, col::scenes::SETTLE_RESPAWNS, col::scenes::REST_DRIFT_M, col::scenes::REST_PENETRATION_M]),
         )?;
         let c = Cols(&b);
-        steps.extend(c.u32("settle_steps")?.iter().map(|&s| f64::from(s)));
+        steps.extend(c.u32(col::scenes::SETTLE_STEPS)?.iter().map(|&s| f64::from(s)));
         hit_cap += c
-            .u32("settle_hit_cap")?
+            .u32(col::scenes::SETTLE_HIT_CAP)?
             .iter()
             .map(|&s| u64::from(s))
             .sum::<u64>();
         respawns += c
-            .u32("settle_respawns")?
+            .u32(col::scenes::SETTLE_RESPAWNS)?
             .iter()
             .map(|&s| u64::from(s))
             .sum::<u64>();
-        drift_mm.extend(c.f64("rest_drift_m")?.iter().map(|d| d * 1000.0));
-        rest_pen_mm.extend(c.f64("rest_penetration_m")?.iter().map(|d| d * 1000.0));
+        drift_mm.extend(c.f64(col::scenes::REST_DRIFT_M)?.iter().map(|d| d * 1000.0));
+        rest_pen_mm.extend(c.f64(col::scenes::REST_PENETRATION_M)?.iter().map(|d| d * 1000.0));
     }
     let failures: Vec<crate::assets::ItemFailure> = match std::fs::read_to_string(dir.join("failures.jsonl"))
     {

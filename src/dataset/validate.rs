@@ -18,6 +18,7 @@ use arrow::array::Array;
 
 use crate::farm::Manifest;
 use crate::io::columns::{Cols, read_parquet, sha256_hex};
+use crate::io::col;
 use crate::io::schema::{self, SCHEMA_VERSION};
 
 /// The outcome of a check.
@@ -148,71 +149,41 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     // hands and their finger classes
     let hb = read_parquet(&dir.join("hands/hands.parquet"), None)?;
     let hc = Cols(&hb);
-    let names = hc.str("hand")?;
-    let classes = {
-        let a = hb.column_by_name("finger_classes").context("finger_classes")?;
-        let l = a
-            .as_any()
-            .downcast_ref::<arrow::array::ListArray>()
-            .context("finger_classes type")?;
-        (0..l.len())
-            .map(|i| {
-                let x = l.value(i);
-                let u = x
-                    .as_any()
-                    .downcast_ref::<arrow::array::UInt8Array>()
-                    .map(|u| u.values().to_vec())
-                    .unwrap_or_default();
-                u.into_iter().collect::<HashSet<u8>>()
-            })
-            .collect::<Vec<_>>()
-    };
+    let names = hc.str(col::hands::HAND)?;
+    let classes: Vec<HashSet<u8>> = hc
+        .list_u8(col::hands::FINGER_CLASSES)?
+        .into_iter()
+        .map(|c| c.into_iter().collect())
+        .collect();
     let hand_classes: HashMap<String, HashSet<u8>> = names.into_iter().zip(classes).collect();
     // grasps
     let mut grasp_info: HashMap<u64, (String, f64, bool, [bool; 6])> = HashMap::new();
     for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&[
-                "grasp_id",
-                "hand",
-                "q1",
-                "valid",
-                "contact_semantic",
-                "contact_distance",
-                "penetration_m",
-                "self_penetration_m",
-                "approach_clear",
-                "pregrasp_clearance_m",
-                "approach_min_clearance_m",
-                "approach_self_penetration_m",
-                "q1_trials_run",
-                "q1_passed",
-                "q1_simulated",
-                "attempts",
-            ]),
+            Some(&[col::grasps::GRASP_ID, col::grasps::HAND, col::grasps::Q1, col::grasps::VALID, col::grasps::CONTACT_SEMANTIC, col::grasps::CONTACT_DISTANCE, col::grasps::PENETRATION_M, col::grasps::SELF_PENETRATION_M, col::grasps::APPROACH_CLEAR, col::grasps::PREGRASP_CLEARANCE_M, col::grasps::APPROACH_MIN_CLEARANCE_M, col::grasps::APPROACH_SELF_PENETRATION_M, col::grasps::Q1_TRIALS_RUN, col::grasps::Q1_PASSED, col::grasps::Q1_SIMULATED, col::grasps::ATTEMPTS]),
         )?;
         let c = Cols(&b);
         let (id, hand, q1, valid, sem, dist) = (
-            c.u64("grasp_id")?,
-            c.str("hand")?,
-            c.f64("q1")?,
-            c.bool("valid")?,
-            c.fixed_u8("contact_semantic")?,
-            c.fixed_f32("contact_distance")?,
+            c.u64(col::grasps::GRASP_ID)?,
+            c.str(col::grasps::HAND)?,
+            c.f64(col::grasps::Q1)?,
+            c.bool(col::grasps::VALID)?,
+            c.fixed_u8(col::grasps::CONTACT_SEMANTIC)?,
+            c.fixed_f32(col::grasps::CONTACT_DISTANCE)?,
         );
         let (pen, self_pen, clear) = (
-            c.f64("penetration_m")?,
-            c.f64("self_penetration_m")?,
-            c.bool("approach_clear")?,
+            c.f64(col::grasps::PENETRATION_M)?,
+            c.f64(col::grasps::SELF_PENETRATION_M)?,
+            c.bool(col::grasps::APPROACH_CLEAR)?,
         );
         let (pre_clear, way_min, way_self) = (
-            c.f64("pregrasp_clearance_m")?,
-            c.f64("approach_min_clearance_m")?,
-            c.f64("approach_self_penetration_m")?,
+            c.f64(col::grasps::PREGRASP_CLEARANCE_M)?,
+            c.f64(col::grasps::APPROACH_MIN_CLEARANCE_M)?,
+            c.f64(col::grasps::APPROACH_SELF_PENETRATION_M)?,
         );
-        let (trials_run, passed) = (c.u8("q1_trials_run")?, c.fixed_bool("q1_passed")?);
-        let (simulated, attempts) = (c.bool("q1_simulated")?, c.u32("attempts")?);
+        let (trials_run, passed) = (c.u8(col::grasps::Q1_TRIALS_RUN)?, c.fixed_bool(col::grasps::Q1_PASSED)?);
+        let (simulated, attempts) = (c.bool(col::grasps::Q1_SIMULATED)?, c.u32(col::grasps::ATTEMPTS)?);
         let syn = &m.settings.synth;
         let k = n as usize;
         for r in 0..b.num_rows() {
@@ -301,16 +272,16 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("objects/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&["object_id", "category", "split", "category_split"]),
+            Some(&[col::objects::OBJECT_ID, col::objects::CATEGORY, col::objects::SPLIT, col::objects::CATEGORY_SPLIT]),
         )?;
         let c = Cols(&b);
         let mut sides = std::collections::BTreeSet::new();
         for (((id, cat), s), cs) in c
-            .str("object_id")?
+            .str(col::objects::OBJECT_ID)?
             .iter()
-            .zip(c.str("category")?)
-            .zip(c.str("split")?)
-            .zip(c.str("category_split")?)
+            .zip(c.str(col::objects::CATEGORY)?)
+            .zip(c.str(col::objects::SPLIT)?)
+            .zip(c.str(col::objects::CATEGORY_SPLIT)?)
         {
             for (column, got, want) in [
                 ("split", &s, split.object(id, &cat).name()),
@@ -338,11 +309,11 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("scenes/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&["scene_id", "instance_scene_from_object", "split"]),
+            Some(&[col::scenes::SCENE_ID, col::scenes::INSTANCE_SCENE_FROM_OBJECT, col::scenes::SPLIT]),
         )?;
         let c = Cols(&b);
         let mut sides = std::collections::BTreeSet::new();
-        for (id, s) in c.u64("scene_id")?.iter().zip(c.str("split")?) {
+        for (id, s) in c.u64(col::scenes::SCENE_ID)?.iter().zip(c.str(col::scenes::SPLIT)?) {
             let want = split.scene(*id).name();
             if s != want {
                 v.err(format!(
@@ -359,39 +330,39 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             ));
         }
         scene_poses.extend(
-            c.u64("scene_id")?
+            c.u64(col::scenes::SCENE_ID)?
                 .iter()
                 .copied()
-                .zip(c.list_fixed_f64("instance_scene_from_object")?),
+                .zip(c.list_fixed_f64(col::scenes::INSTANCE_SCENE_FROM_OBJECT)?),
         );
     }
     for f in m.files.iter().filter(|f| f.path.starts_with("scene_grasps/")) {
         let b = read_parquet(&dir.join(&f.path), None)?;
         let c = Cols(&b);
         let (gid, hand, pen, apen, spen, pclr, col, cls) = (
-            c.u64("grasp_id")?,
-            c.str("hand")?,
-            c.f64("q2_penetration_m")?,
-            c.f64("approach_penetration_m")?,
-            c.f64("squeeze_penetration_m")?,
-            c.f64("pregrasp_clearance_m")?,
-            c.bool("collides")?,
-            c.u8("class")?,
+            c.u64(col::scene_grasps::GRASP_ID)?,
+            c.str(col::scene_grasps::HAND)?,
+            c.f64(col::scene_grasps::Q2_PENETRATION_M)?,
+            c.f64(col::scene_grasps::APPROACH_PENETRATION_M)?,
+            c.f64(col::scene_grasps::SQUEEZE_PENETRATION_M)?,
+            c.f64(col::scene_grasps::PREGRASP_CLEARANCE_M)?,
+            c.bool(col::scene_grasps::COLLIDES)?,
+            c.u8(col::scene_grasps::CLASS)?,
         );
         let (hold, sid, inst, nup) = (
-            c.bool("holds_against_gravity")?,
-            c.u64("scene_id")?,
-            c.u16("instance")?,
-            c.f64("neighbour_contact_up")?,
+            c.bool(col::scene_grasps::HOLDS_AGAINST_GRAVITY)?,
+            c.u64(col::scene_grasps::SCENE_ID)?,
+            c.u16(col::scene_grasps::INSTANCE)?,
+            c.f64(col::scene_grasps::NEIGHBOUR_CONTACT_UP)?,
         );
         let (lchk, lok, lrise, lcarry, lother) = (
-            c.bool("lift_checked")?,
-            c.bool("lift_success")?,
-            c.f64("lift_rise_m")?,
-            c.f64("lift_carry_error_m")?,
-            c.f64("lift_other_displacement_m")?,
+            c.bool(col::scene_grasps::LIFT_CHECKED)?,
+            c.bool(col::scene_grasps::LIFT_SUCCESS)?,
+            c.f64(col::scene_grasps::LIFT_RISE_M)?,
+            c.f64(col::scene_grasps::LIFT_CARRY_ERROR_M)?,
+            c.f64(col::scene_grasps::LIFT_OTHER_DISPLACEMENT_M)?,
         );
-        let lrej = c.bool("lift_rejected")?;
+        let lrej = c.bool(col::scene_grasps::LIFT_REJECTED)?;
         let lift = &m.settings.spec.lift;
         for r in 0..b.num_rows() {
             let Some((h, q1, valid, passed)) = grasp_info.get(&gid[r]) else {

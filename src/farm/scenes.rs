@@ -12,6 +12,7 @@ use super::units::{UnitRecord, done_unit, panic_message, unit_record_path};
 use super::{FarmJob, Plan, Unit};
 use crate::assets::object_db::{ItemFailure, ObjectEntry, PreparedObject, prepare_cached};
 use crate::io::columns::{Cols, read_parquet, write_atomic, write_parquet};
+use crate::io::col;
 use crate::io::rows;
 use crate::io::schema;
 use crate::math::{joints_lerp, pose_from7, pose_lerp};
@@ -54,25 +55,13 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
         done_unit(&job.out, u).with_context(|| format!("object unit {id}: record or files do not match (corrupted, or made with other settings or object files)"))?;
         let ob = read_parquet(
             &job.out.join(format!("objects/objects-{id}.parquet")),
-            Some(&["object_id", "object_key"]),
+            Some(&[col::objects::OBJECT_ID, col::objects::OBJECT_KEY]),
         )?;
-        ids.extend(Cols(&ob).str("object_id")?);
-        keys.extend(Cols(&ob).str("object_key")?);
+        ids.extend(Cols(&ob).str(col::objects::OBJECT_ID)?);
+        keys.extend(Cols(&ob).str(col::objects::OBJECT_KEY)?);
         let gb = read_parquet(
             &job.out.join(format!("grasps/grasps-{id}.parquet")),
-            Some(&[
-                "grasp_id",
-                "object_id",
-                "hand",
-                "object_from_wrist",
-                "q",
-                "pregrasp_object_from_wrist",
-                "pregrasp_q",
-                "squeeze_q",
-                "q1",
-                "q1_passed",
-                "valid",
-            ]),
+            Some(&[col::grasps::GRASP_ID, col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::OBJECT_FROM_WRIST, col::grasps::Q, col::grasps::PREGRASP_OBJECT_FROM_WRIST, col::grasps::PREGRASP_Q, col::grasps::SQUEEZE_Q, col::grasps::Q1, col::grasps::Q1_PASSED, col::grasps::VALID]),
         )?;
         grasp_rows.push(gb);
     }
@@ -121,18 +110,18 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
     for gb in &grasp_rows {
         let c = Cols(gb);
         let (gid, oid, hand, pose, q, ppose, pq, sq, q1, valid) = (
-            c.u64("grasp_id")?,
-            c.str("object_id")?,
-            c.str("hand")?,
-            c.fixed_f64("object_from_wrist")?,
-            c.list_f64("q")?,
-            c.fixed_f64("pregrasp_object_from_wrist")?,
-            c.list_f64("pregrasp_q")?,
-            c.list_f64("squeeze_q")?,
-            c.f64("q1")?,
-            c.bool("valid")?,
+            c.u64(col::grasps::GRASP_ID)?,
+            c.str(col::grasps::OBJECT_ID)?,
+            c.str(col::hands::HAND)?,
+            c.fixed_f64(col::grasps::OBJECT_FROM_WRIST)?,
+            c.list_f64(col::grasps::Q)?,
+            c.fixed_f64(col::grasps::PREGRASP_OBJECT_FROM_WRIST)?,
+            c.list_f64(col::grasps::PREGRASP_Q)?,
+            c.list_f64(col::grasps::SQUEEZE_Q)?,
+            c.f64(col::grasps::Q1)?,
+            c.bool(col::grasps::VALID)?,
         );
-        let passed = c.fixed_bool("q1_passed")?;
+        let passed = c.fixed_bool(col::grasps::Q1_PASSED)?;
         for r in 0..gb.num_rows() {
             let (Some(&o), Some(&h)) = (index.get(oid[r].as_str()), hand_index.get(hand[r].as_str())) else {
                 continue;

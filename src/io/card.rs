@@ -18,6 +18,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use super::columns::{Cols, read_parquet};
+use super::schema::{Name, col};
 use super::split::Split;
 
 /// What the card is made of, besides the shards' own `split` columns.
@@ -40,13 +41,13 @@ pub struct CardInput<'a> {
 
 /// The tables of the card's configs: (config, table folder, the split column that sides it).
 const CONFIGS: [(&str, &str, SideOf); 7] = [
-    ("grasps", "grasps", SideOf::Objects("split")),
-    ("grasps_by_category", "grasps", SideOf::Objects("category_split")),
-    ("objects", "objects", SideOf::Objects("split")),
+    ("grasps", "grasps", SideOf::Objects(col::objects::SPLIT)),
+    ("grasps_by_category", "grasps", SideOf::Objects(col::objects::CATEGORY_SPLIT)),
+    ("objects", "objects", SideOf::Objects(col::objects::SPLIT)),
     (
         "objects_by_category",
         "objects",
-        SideOf::Objects("category_split"),
+        SideOf::Objects(col::objects::CATEGORY_SPLIT),
     ),
     ("scenes", "scenes", SideOf::Scenes),
     ("scene_grasps", "scene_grasps", SideOf::Scenes),
@@ -57,7 +58,7 @@ const CONFIGS: [(&str, &str, SideOf); 7] = [
 #[derive(Clone, Copy)]
 enum SideOf {
     /// From the column of the unit's `objects` shard.
-    Objects(&'static str),
+    Objects(Name),
     /// From the `split` column of the unit's `scenes` shard.
     Scenes,
     /// Not split (the hands table): one `train` split, as Hugging Face names unsplit data.
@@ -71,7 +72,7 @@ fn unit_of<'a>(path: &'a str, table: &str) -> Option<&'a str> {
 }
 
 /// The side of a unit from its shard's column (`None` for a shard without rows).
-fn side(dir: &Path, rel: &str, column: &str) -> Result<Option<Split>> {
+fn side(dir: &Path, rel: &str, column: Name) -> Result<Option<Split>> {
     let b = read_parquet(&dir.join(rel), Some(&[column]))?;
     let Some(name) = Cols(&b).str(column)?.into_iter().next() else {
         return Ok(None);
@@ -96,13 +97,13 @@ pub fn config_files(input: &CardInput) -> Result<Vec<(&'static str, Vec<(Split, 
                     let Some(id) = unit_of(path, table) else { continue };
                     let (owner, column) = match of {
                         SideOf::Objects(c) => (format!("objects/objects-{id}.parquet"), c),
-                        _ => (format!("scenes/scenes-{id}.parquet"), "split"),
+                        _ => (format!("scenes/scenes-{id}.parquet"), col::scenes::SPLIT),
                     };
-                    match memo.get(&(owner.clone(), column)) {
+                    match memo.get(&(owner.clone(), column.as_str())) {
                         Some(s) => *s,
                         None => {
                             let s = side(input.dir, &owner, column)?;
-                            memo.insert((owner, column), s);
+                            memo.insert((owner, column.as_str()), s);
                             s
                         }
                     }

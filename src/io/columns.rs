@@ -16,7 +16,7 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use sha2::{Digest, Sha256};
 
-use super::schema::{Kind, Table};
+use super::schema::{Kind, Name, Table};
 
 /// The values of one column, row-major.
 #[derive(Clone, Debug)]
@@ -298,8 +298,9 @@ pub fn write_parquet(dir: &Path, rel: &str, table: &Table, rows: Rows) -> anyhow
     write_atomic(dir, rel, &bytes, n)
 }
 
-/// Read a whole Parquet file (all row groups concatenated), optionally only some columns.
-pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> anyhow::Result<RecordBatch> {
+/// Read a whole Parquet file (all row groups concatenated), optionally only some columns (by
+/// the schema's names, [`crate::io::schema::col`]).
+pub fn read_parquet(path: &Path, columns: Option<&[Name]>) -> anyhow::Result<RecordBatch> {
     use anyhow::Context;
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let f = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
@@ -312,7 +313,7 @@ pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> anyhow::Result<Rec
                 .iter()
                 .map(|c| {
                     (0..schema.root_schema().get_fields().len())
-                        .find(|&i| schema.root_schema().get_fields()[i].name() == *c)
+                        .find(|&i| schema.root_schema().get_fields()[i].name() == c.as_str())
                         .with_context(|| format!("{}: no column {c}", path.display()))
                 })
                 .collect::<anyhow::Result<_>>()?;
@@ -335,41 +336,41 @@ pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> anyhow::Result<Rec
     Ok(arrow::compute::concat_batches(&schema, &batches)?)
 }
 
-/// Typed access to a batch's columns by name.
+/// Typed access to a batch's columns, by the schema's names ([`crate::io::schema::col`]).
 pub struct Cols<'a>(pub &'a RecordBatch);
 
 impl<'a> Cols<'a> {
-    fn get<T: 'static>(&self, name: &str) -> anyhow::Result<&'a T> {
+    fn get<T: 'static>(&self, name: Name) -> anyhow::Result<&'a T> {
         let c = self
             .0
-            .column_by_name(name)
+            .column_by_name(name.as_str())
             .ok_or_else(|| anyhow::anyhow!("no column {name}"))?;
         c.as_any()
             .downcast_ref::<T>()
             .ok_or_else(|| anyhow::anyhow!("column {name} has type {}", c.data_type()))
     }
     /// u64 column.
-    pub fn u64(&self, name: &str) -> anyhow::Result<&'a [u64]> {
+    pub fn u64(&self, name: Name) -> anyhow::Result<&'a [u64]> {
         Ok(self.get::<UInt64Array>(name)?.values())
     }
     /// u32 column.
-    pub fn u32(&self, name: &str) -> anyhow::Result<&'a [u32]> {
+    pub fn u32(&self, name: Name) -> anyhow::Result<&'a [u32]> {
         Ok(self.get::<UInt32Array>(name)?.values())
     }
     /// u16 column.
-    pub fn u16(&self, name: &str) -> anyhow::Result<&'a [u16]> {
+    pub fn u16(&self, name: Name) -> anyhow::Result<&'a [u16]> {
         Ok(self.get::<UInt16Array>(name)?.values())
     }
     /// u8 column.
-    pub fn u8(&self, name: &str) -> anyhow::Result<&'a [u8]> {
+    pub fn u8(&self, name: Name) -> anyhow::Result<&'a [u8]> {
         Ok(self.get::<UInt8Array>(name)?.values())
     }
     /// f64 column.
-    pub fn f64(&self, name: &str) -> anyhow::Result<&'a [f64]> {
+    pub fn f64(&self, name: Name) -> anyhow::Result<&'a [f64]> {
         Ok(self.get::<Float64Array>(name)?.values())
     }
     /// bool column.
-    pub fn bool(&self, name: &str) -> anyhow::Result<Vec<bool>> {
+    pub fn bool(&self, name: Name) -> anyhow::Result<Vec<bool>> {
         Ok(self
             .get::<BooleanArray>(name)?
             .iter()
@@ -377,7 +378,7 @@ impl<'a> Cols<'a> {
             .collect())
     }
     /// string column.
-    pub fn str(&self, name: &str) -> anyhow::Result<Vec<String>> {
+    pub fn str(&self, name: Name) -> anyhow::Result<Vec<String>> {
         Ok(self
             .get::<StringArray>(name)?
             .iter()
@@ -385,7 +386,7 @@ impl<'a> Cols<'a> {
             .collect())
     }
     /// Fixed-size list of f64, flattened.
-    pub fn fixed_f64(&self, name: &str) -> anyhow::Result<&'a [f64]> {
+    pub fn fixed_f64(&self, name: Name) -> anyhow::Result<&'a [f64]> {
         let a = self.get::<FixedSizeListArray>(name)?;
         a.values()
             .as_any()
@@ -394,7 +395,7 @@ impl<'a> Cols<'a> {
             .ok_or_else(|| anyhow::anyhow!("column {name}: not f64 items"))
     }
     /// Fixed-size list of bool, flattened.
-    pub fn fixed_bool(&self, name: &str) -> anyhow::Result<Vec<bool>> {
+    pub fn fixed_bool(&self, name: Name) -> anyhow::Result<Vec<bool>> {
         let a = self.get::<FixedSizeListArray>(name)?;
         let v = a
             .values()
@@ -404,7 +405,7 @@ impl<'a> Cols<'a> {
         Ok(v.iter().map(|b| b.unwrap_or(false)).collect())
     }
     /// Fixed-size list of u8, flattened.
-    pub fn fixed_u8(&self, name: &str) -> anyhow::Result<&'a [u8]> {
+    pub fn fixed_u8(&self, name: Name) -> anyhow::Result<&'a [u8]> {
         let a = self.get::<FixedSizeListArray>(name)?;
         a.values()
             .as_any()
@@ -413,7 +414,7 @@ impl<'a> Cols<'a> {
             .ok_or_else(|| anyhow::anyhow!("column {name}: not u8 items"))
     }
     /// Fixed-size list of f32 (or of points), flattened.
-    pub fn fixed_f32(&self, name: &str) -> anyhow::Result<&'a [f32]> {
+    pub fn fixed_f32(&self, name: Name) -> anyhow::Result<&'a [f32]> {
         let a = self.get::<FixedSizeListArray>(name)?;
         let v = a.values();
         if let Some(f) = v.as_any().downcast_ref::<Float32Array>() {
@@ -431,7 +432,7 @@ impl<'a> Cols<'a> {
             .ok_or_else(|| anyhow::anyhow!("column {name}: not f32 points"))
     }
     /// Variable list of f64: row `i`'s values.
-    pub fn list_f64(&self, name: &str) -> anyhow::Result<Vec<Vec<f64>>> {
+    pub fn list_f64(&self, name: Name) -> anyhow::Result<Vec<Vec<f64>>> {
         let a = self.get::<ListArray>(name)?;
         let v = a
             .values()
@@ -444,7 +445,7 @@ impl<'a> Cols<'a> {
             .collect())
     }
     /// Variable list of strings.
-    pub fn list_str(&self, name: &str) -> anyhow::Result<Vec<Vec<String>>> {
+    pub fn list_str(&self, name: Name) -> anyhow::Result<Vec<Vec<String>>> {
         let a = self.get::<ListArray>(name)?;
         let v = a
             .values()
@@ -461,7 +462,7 @@ impl<'a> Cols<'a> {
             .collect())
     }
     /// Variable list of fixed-size f64 lists (width `n`), flattened per row.
-    pub fn list_fixed_f64(&self, name: &str) -> anyhow::Result<Vec<Vec<f64>>> {
+    pub fn list_fixed_f64(&self, name: Name) -> anyhow::Result<Vec<Vec<f64>>> {
         let a = self.get::<ListArray>(name)?;
         let inner = a
             .values()
@@ -480,7 +481,7 @@ impl<'a> Cols<'a> {
             .collect())
     }
     /// Variable list of points, flattened per row.
-    pub fn list_points(&self, name: &str) -> anyhow::Result<Vec<Vec<f32>>> {
+    pub fn list_points(&self, name: Name) -> anyhow::Result<Vec<Vec<f32>>> {
         let a = self.get::<ListArray>(name)?;
         let inner = a
             .values()
@@ -497,8 +498,21 @@ impl<'a> Cols<'a> {
             .map(|i| v.values()[o[i] as usize * 3..o[i + 1] as usize * 3].to_vec())
             .collect())
     }
+    /// Variable list of u8.
+    pub fn list_u8(&self, name: Name) -> anyhow::Result<Vec<Vec<u8>>> {
+        let a = self.get::<ListArray>(name)?;
+        let v = a
+            .values()
+            .as_any()
+            .downcast_ref::<UInt8Array>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not u8"))?;
+        let o = a.value_offsets();
+        Ok((0..a.len())
+            .map(|i| v.values()[o[i] as usize..o[i + 1] as usize].to_vec())
+            .collect())
+    }
     /// Variable list of u16.
-    pub fn list_u16(&self, name: &str) -> anyhow::Result<Vec<Vec<u16>>> {
+    pub fn list_u16(&self, name: Name) -> anyhow::Result<Vec<Vec<u16>>> {
         let a = self.get::<ListArray>(name)?;
         let v = a
             .values()

@@ -13,4 +13,4 @@ pub use columns::{
     Col, Cols, FileRecord, Rows, parquet_bytes, read_parquet, sha256_hex, write_atomic, write_parquet,
 };
 pub use mcap_view::write_mcap;
-pub use schema::{Column, Kind, SCHEMA_VERSION, Table};
+pub use schema::{Column, Kind, Name, SCHEMA_VERSION, Table, col};

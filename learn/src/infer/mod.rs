@@ -127,6 +127,19 @@ pub fn generate(model: &Cvae, cfg: &TrainConfig, obj: &ObjectCloud, n: usize, se
     }
 }
 
+/// Version of the two tables this crate writes ([`maps_table`], [`grasps_table`]), in every file's
+/// Parquet metadata as `dexfarm_learn.table_version` beside `dexfarm.table`; bump on any change
+/// of either. (The farm's own tables carry `dexfarm.schema_version`, `dexfarm::io::schema`.)
+pub const TABLES_VERSION: u32 = 1;
+
+/// The Parquet metadata of a file of the table `name` of this crate.
+fn table_metadata(name: &str) -> [(&'static str, String); 2] {
+    [
+        ("dexfarm.table", name.to_string()),
+        ("dexfarm_learn.table_version", TABLES_VERSION.to_string()),
+    ]
+}
+
 /// The table `infer cvae` writes: one row per generated map.
 pub fn maps_table(p: usize) -> Table {
     let p = p as i32;
@@ -204,7 +217,7 @@ pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::p
             Col::FlatF32(g.probs.iter().flatten().copied().collect()),
         );
     let batch = rows.batch(&table)?;
-    let bytes = parquet_bytes(&batch, &[("dexfarm.table", "generated_maps".to_string())])?;
+    let bytes = parquet_bytes(&batch, &table_metadata("generated_maps"))?;
     write_atomic(dir, &format!("{stem}.parquet"), &bytes, n as u64)?;
     // MCAP: one foxglove.PointCloud per sample, one second apart
     let mut w = mcap::WriteOptions::new()
@@ -589,7 +602,7 @@ pub fn write_grasps(
             ),
         );
     let batch = rows.batch(&grasps_table())?;
-    let bytes = parquet_bytes(&batch, &[("dexfarm.table", "detected_grasps".to_string())])?;
+    let bytes = parquet_bytes(&batch, &table_metadata("detected_grasps"))?;
     write_atomic(dir, &name, &bytes, n as u64)?;
     Ok(dir.join(name))
 }
