@@ -16,6 +16,7 @@ use std::path::PathBuf;
 
 use dexfarm::assets::object_db::{ObjectDbSettings, discover, prepare};
 use dexfarm::hand::builtin;
+use dexfarm::io::col;
 use dexfarm::io::columns::{Cols, read_parquet};
 use dexfarm::math::pose_from7;
 use dexfarm::quality::executed::ExecutedGrasp;
@@ -80,19 +81,19 @@ fn main() -> anyhow::Result<()> {
         let b = read_parquet(&f, None)?;
         let c = Cols(&b);
         let (id, oid, hand, pose, q, pre_pose, pre_q, sq, q1) = (
-            c.u64("grasp_id")?,
-            c.str("object_id")?,
-            c.str("hand")?,
-            c.fixed_f64("object_from_wrist")?,
-            c.list_f64("q")?,
-            c.fixed_f64("pregrasp_object_from_wrist")?,
-            c.list_f64("pregrasp_q")?,
-            c.list_f64("squeeze_q")?,
-            c.f64("q1")?,
+            c.u64(col::grasps::GRASP_ID)?,
+            c.str(col::grasps::OBJECT_ID)?,
+            c.str(col::grasps::HAND)?,
+            c.fixed_f64(col::grasps::OBJECT_FROM_WRIST)?,
+            c.list_f64(col::grasps::Q)?,
+            c.fixed_f64(col::grasps::PREGRASP_OBJECT_FROM_WRIST)?,
+            c.list_f64(col::grasps::PREGRASP_Q)?,
+            c.list_f64(col::grasps::SQUEEZE_Q)?,
+            c.f64(col::grasps::Q1)?,
         );
         // datasets before schema 8 simulated every grasp
         let sim: Vec<bool> = c
-            .bool("q1_simulated")
+            .bool(col::grasps::Q1_SIMULATED)
             .map(|v| v.to_vec())
             .unwrap_or_else(|_| vec![true; b.num_rows()]);
         for r in 0..b.num_rows() {

@@ -509,7 +509,11 @@ fn infer_plan_writes_its_candidates_for_a_scene_target_and_refuses_a_bad_one() {
     let b = dexfarm::io::read_parquet(&tmp.path().join("plan.parquet"), None).expect("plan parquet");
     let c = dexfarm::io::Cols(&b);
     // the learning crate's own table, read by its definition
-    let plan_col = |n: &str| dexfarm_learn::infer::grasps_table().column_name(n).expect("a column of the table");
+    let plan_col = |n: &str| {
+        dexfarm_learn::infer::grasps_table()
+            .column_name(n)
+            .expect("a column of the table")
+    };
     let chosen = c.bool(plan_col("chosen")).expect("col");
     assert_eq!(
         chosen.iter().filter(|x| **x).count(),
@@ -752,8 +756,12 @@ fn the_judge_gives_the_farms_own_labels_and_names_the_cause() {
         let rows = ds.read_scene_grasps(f).expect("scene grasps");
         let b = read_parquet(
             f,
-            Some(&[dexfarm::io::col::scene_grasps::LIFT_CHECKED, dexfarm::io::col::scene_grasps::LIFT_SUCCESS]),
-        ).expect("lift columns");
+            Some(&[
+                dexfarm::io::col::scene_grasps::LIFT_CHECKED,
+                dexfarm::io::col::scene_grasps::LIFT_SUCCESS,
+            ]),
+        )
+        .expect("lift columns");
         let c = Cols(&b);
         let (checked, held) = (
             c.bool(dexfarm::io::col::scene_grasps::LIFT_CHECKED).expect("col"),
@@ -1002,7 +1010,14 @@ fn the_datasets_split_columns_are_the_learning_crates_default_split() {
     let gd = GpdDataConfig::default();
     let mut scenes = 0;
     for f in ds.files("scenes") {
-        let b = dexfarm::io::read_parquet(&f, Some(&[dexfarm::io::col::scenes::SCENE_ID, dexfarm::io::col::scenes::SPLIT])).expect("scenes");
+        let b = dexfarm::io::read_parquet(
+            &f,
+            Some(&[
+                dexfarm::io::col::scenes::SCENE_ID,
+                dexfarm::io::col::scenes::SPLIT,
+            ]),
+        )
+        .expect("scenes");
         let c = dexfarm::io::Cols(&b);
         for (id, s) in c
             .u64(dexfarm::io::col::scenes::SCENE_ID)

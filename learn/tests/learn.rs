@@ -698,7 +698,10 @@ fn metrics_and_inference_outputs() {
     assert_eq!(b.num_rows(), 3);
     // the crate's tables are versioned like the farm's (issue #47)
     let version = dexfarm_learn::infer::TABLES_VERSION.to_string();
-    assert_eq!(b.schema().metadata().get("dexfarm_learn.table_version"), Some(&version));
+    assert_eq!(
+        b.schema().metadata().get("dexfarm_learn.table_version"),
+        Some(&version)
+    );
     assert_eq!(
         b.schema().metadata().get("dexfarm.table").map(String::as_str),
         Some("generated_maps")
@@ -709,7 +712,8 @@ fn metrics_and_inference_outputs() {
             dexfarm_learn::infer::maps_table(128)
                 .column_name("contact_semantic")
                 .expect("column"),
-        ).expect("col"),
+        )
+        .expect("col"),
         g.labels.concat().as_slice()
     );
     let bytes = std::fs::read(&mc).expect("mcap");
@@ -817,7 +821,15 @@ print("ok")
     assert_eq!(b.num_rows(), det.grasps.len());
     let c = dexfarm::io::Cols(&b);
     for (k, (s, d)) in det.grasps.iter().enumerate() {
-        assert_eq!(c.u32(dexfarm_learn::infer::grasps_table().column_name("sample").expect("column")).expect("col")[k], *s);
+        assert_eq!(
+            c.u32(
+                dexfarm_learn::infer::grasps_table()
+                    .column_name("sample")
+                    .expect("column")
+            )
+            .expect("col")[k],
+            *s
+        );
         assert_eq!(d.grasp.q.len(), hand.dof());
         let lifted =
             dexfarm_learn::infer::lift_map(&g.points, &g.labels[*s as usize], &prepared.cloud.points);

@@ -18,7 +18,6 @@ use inspect::{hands_list, hands_show, objects_list, objects_show};
 use progress::Progress;
 use resolve::{farm_settings, load_hands, shard_from_env};
 
-
 /// Entry point of the `synth` binary.
 pub fn main() -> ExitCode {
     // `synth … | head` should end quietly like any Unix tool, not panic on a closed pipe

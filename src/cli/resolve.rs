@@ -115,7 +115,11 @@ pub(super) fn shard_from_env(args: &RunArgs) -> Result<(u32, u32)> {
 /// flags over it ([`RunArgs::overrides`]), the object database of the flags.
 pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
     let run = RunSpec::load(args.spec.as_deref())?.with(&args.overrides())?;
-    Ok(FarmSettings::from_spec(&run, args.db.settings()?, args.hands.clone())?)
+    Ok(FarmSettings::from_spec(
+        &run,
+        args.db.settings()?,
+        args.hands.clone(),
+    )?)
 }
 
 impl RunArgs {

@@ -19,8 +19,8 @@ use anyhow::{Context, Result};
 use super::reader::{Dataset, ObjectGrasp};
 use crate::geometry::mesh::{Mesh, Part};
 use crate::hand::HandModel;
-use crate::io::columns::{Cols, read_parquet};
 use crate::io::col;
+use crate::io::columns::{Cols, read_parquet};
 use crate::math::{P3, Pose, V3};
 use crate::plot::page::Picture;
 use crate::plot::picture::{CLASS_RGB, Dot, Layer, Solid, View, panels};
@@ -95,7 +95,11 @@ fn object_looks(ds: &Dataset) -> Result<BTreeMap<String, ObjectLook>> {
     for f in ds.files("objects") {
         let b = read_parquet(&f, Some(&[col::objects::OBJECT_ID, col::objects::MESH_PATH]))?;
         let c = Cols(&b);
-        for (id, mp) in c.str(col::objects::OBJECT_ID)?.into_iter().zip(c.str(col::objects::MESH_PATH)?) {
+        for (id, mp) in c
+            .str(col::objects::OBJECT_ID)?
+            .into_iter()
+            .zip(c.str(col::objects::MESH_PATH)?)
+        {
             let path = ds.dir.join(&mp);
             let mesh = crate::assets::loaders::load_obj(&path)
                 .with_context(|| format!("reading the mesh of {id} for the gallery"))?;

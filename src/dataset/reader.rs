@@ -22,8 +22,8 @@ use anyhow::{Context, Result};
 
 use crate::farm::Manifest;
 use crate::hand::HandModel;
-use crate::io::columns::{Cols, read_parquet};
 use crate::io::col;
+use crate::io::columns::{Cols, read_parquet};
 use crate::math::{P3, Pose, V3, pose_from7};
 
 /// An object row (without its meshes).
@@ -255,7 +255,15 @@ impl Dataset {
         for f in self.files("objects") {
             let b = read_parquet(
                 &f,
-                Some(&[col::objects::OBJECT_ID, col::objects::CATEGORY, col::objects::SPLIT, col::objects::CATEGORY_SPLIT, col::objects::POINTS, col::objects::NORMALS, col::objects::PART_LABELS]),
+                Some(&[
+                    col::objects::OBJECT_ID,
+                    col::objects::CATEGORY,
+                    col::objects::SPLIT,
+                    col::objects::CATEGORY_SPLIT,
+                    col::objects::POINTS,
+                    col::objects::NORMALS,
+                    col::objects::PART_LABELS,
+                ]),
             )?;
             let c = Cols(&b);
             let splits = c.str(col::objects::SPLIT)?;
@@ -309,7 +317,16 @@ impl Dataset {
         for f in self.files("grasps") {
             let b = read_parquet(
                 &f,
-                Some(&[col::grasps::GRASP_ID, col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::OBJECT_FROM_WRIST, col::grasps::Q, col::grasps::Q1, col::grasps::GRASP_TYPE, col::grasps::VALID]),
+                Some(&[
+                    col::grasps::GRASP_ID,
+                    col::grasps::OBJECT_ID,
+                    col::grasps::HAND,
+                    col::grasps::OBJECT_FROM_WRIST,
+                    col::grasps::Q,
+                    col::grasps::Q1,
+                    col::grasps::GRASP_TYPE,
+                    col::grasps::VALID,
+                ]),
             )?;
             let c = Cols(&b);
             let (id, oid, hand, pose, q, q1, ty, valid) = (
@@ -389,7 +406,15 @@ impl Dataset {
     pub fn read_contact_maps(&self, f: &Path) -> Result<Vec<ContactMapRow>> {
         let b = read_parquet(
             f,
-            Some(&[col::grasps::GRASP_ID, col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::Q1, col::grasps::VALID, col::grasps::CONTACT_SEMANTIC, col::grasps::CONTACT_DISTANCE]),
+            Some(&[
+                col::grasps::GRASP_ID,
+                col::grasps::OBJECT_ID,
+                col::grasps::HAND,
+                col::grasps::Q1,
+                col::grasps::VALID,
+                col::grasps::CONTACT_SEMANTIC,
+                col::grasps::CONTACT_DISTANCE,
+            ]),
         )?;
         let c = Cols(&b);
         let (id, oid, hand, q1, valid) = (
@@ -399,7 +424,10 @@ impl Dataset {
             c.f64(col::grasps::Q1)?,
             c.bool(col::grasps::VALID)?,
         );
-        let (sem, dist) = (c.fixed_u8(col::grasps::CONTACT_SEMANTIC)?, c.fixed_f32(col::grasps::CONTACT_DISTANCE)?);
+        let (sem, dist) = (
+            c.fixed_u8(col::grasps::CONTACT_SEMANTIC)?,
+            c.fixed_f32(col::grasps::CONTACT_DISTANCE)?,
+        );
         let n = b.num_rows();
         let k = sem.len().checked_div(n).unwrap_or(0);
         anyhow::ensure!(
@@ -450,7 +478,18 @@ impl Dataset {
         let og = self.object_grasps()?;
         let b = read_parquet(
             f,
-            Some(&[col::scene_grasps::SCENE_ID, col::scene_grasps::INSTANCE, col::scene_grasps::GRASP_ID, col::scene_grasps::SCENE_FROM_WRIST, col::scene_grasps::Q2_PENETRATION_M, col::scene_grasps::APPROACH_PENETRATION_M, col::scene_grasps::SQUEEZE_PENETRATION_M, col::scene_grasps::PREGRASP_CLEARANCE_M, col::scene_grasps::COLLIDES, col::scene_grasps::CLASS]),
+            Some(&[
+                col::scene_grasps::SCENE_ID,
+                col::scene_grasps::INSTANCE,
+                col::scene_grasps::GRASP_ID,
+                col::scene_grasps::SCENE_FROM_WRIST,
+                col::scene_grasps::Q2_PENETRATION_M,
+                col::scene_grasps::APPROACH_PENETRATION_M,
+                col::scene_grasps::SQUEEZE_PENETRATION_M,
+                col::scene_grasps::PREGRASP_CLEARANCE_M,
+                col::scene_grasps::COLLIDES,
+                col::scene_grasps::CLASS,
+            ]),
         )?;
         let c = Cols(&b);
         let (sid, inst, gid, pose, pen, apen, spen, clr, col, cls) = (
@@ -516,7 +555,14 @@ impl Dataset {
 fn read_scene_shard(f: &Path, shard: usize) -> Result<Vec<SceneRow>> {
     let b = read_parquet(
         f,
-        Some(&[col::scenes::SCENE_ID, col::scenes::INSTANCE_OBJECT_ID, col::scenes::INSTANCE_SCENE_FROM_OBJECT, col::scenes::CLOUD_POINTS, col::scenes::CLOUD_INSTANCE, col::scenes::TABLE_SIZE_M]),
+        Some(&[
+            col::scenes::SCENE_ID,
+            col::scenes::INSTANCE_OBJECT_ID,
+            col::scenes::INSTANCE_SCENE_FROM_OBJECT,
+            col::scenes::CLOUD_POINTS,
+            col::scenes::CLOUD_INSTANCE,
+            col::scenes::TABLE_SIZE_M,
+        ]),
     )?;
     let c = Cols(&b);
     let (id, objs, poses, pts, inst, table) = (

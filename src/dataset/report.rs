@@ -15,8 +15,8 @@ use anyhow::{Context, Result};
 
 use super::gallery::gallery;
 use super::reader::Dataset;
-use crate::io::columns::{Cols, read_parquet};
 use crate::io::col;
+use crate::io::columns::{Cols, read_parquet};
 use crate::plot::page::{Block, Page, table};
 use crate::plot::{Axis, BarSeries, Chart, Data, Format, wilson};
 
@@ -126,7 +126,11 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     for f in ds.files("objects") {
         let b = read_parquet(&f, Some(&[col::objects::OBJECT_ID, col::objects::CATEGORY]))?;
         let c = Cols(&b);
-        for (i, k) in c.str(col::objects::OBJECT_ID)?.into_iter().zip(c.str(col::objects::CATEGORY)?) {
+        for (i, k) in c
+            .str(col::objects::OBJECT_ID)?
+            .into_iter()
+            .zip(c.str(col::objects::CATEGORY)?)
+        {
             *objects_per_cat.entry(k.clone()).or_default() += 1;
             obj_cat.insert(i, k);
         }
@@ -140,7 +144,15 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     for f in ds.files("grasps") {
         let b = read_parquet(
             &f,
-            Some(&[col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::Q1, col::grasps::EPSILON, col::grasps::GRASP_TYPE, col::grasps::AFFORDANCE, col::grasps::VALID]),
+            Some(&[
+                col::grasps::OBJECT_ID,
+                col::grasps::HAND,
+                col::grasps::Q1,
+                col::grasps::EPSILON,
+                col::grasps::GRASP_TYPE,
+                col::grasps::AFFORDANCE,
+                col::grasps::VALID,
+            ]),
         )?;
         let c = Cols(&b);
         let (oid, hand, qq, ee, tt, aa, vv) = (
@@ -175,7 +187,15 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     for f in ds.files("scene_grasps") {
         let b = read_parquet(
             &f,
-            Some(&[col::scene_grasps::HAND, col::scene_grasps::CLASS, col::scene_grasps::APPROACH_PENETRATION_M, col::scene_grasps::SQUEEZE_PENETRATION_M, col::scene_grasps::LIFT_CHECKED, col::scene_grasps::LIFT_SUCCESS, col::scene_grasps::LIFT_REJECTED]),
+            Some(&[
+                col::scene_grasps::HAND,
+                col::scene_grasps::CLASS,
+                col::scene_grasps::APPROACH_PENETRATION_M,
+                col::scene_grasps::SQUEEZE_PENETRATION_M,
+                col::scene_grasps::LIFT_CHECKED,
+                col::scene_grasps::LIFT_SUCCESS,
+                col::scene_grasps::LIFT_REJECTED,
+            ]),
         )?;
         let c = Cols(&b);
         let (hand, cls, apen, spen, chk, ok) = (
@@ -203,7 +223,13 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     for f in ds.files("scenes") {
         let b = read_parquet(
             &f,
-            Some(&[col::scenes::SETTLE_STEPS, col::scenes::SETTLE_HIT_CAP, col::scenes::SETTLE_RESPAWNS, col::scenes::REST_DRIFT_M, col::scenes::REST_PENETRATION_M]),
+            Some(&[
+                col::scenes::SETTLE_STEPS,
+                col::scenes::SETTLE_HIT_CAP,
+                col::scenes::SETTLE_RESPAWNS,
+                col::scenes::REST_DRIFT_M,
+                col::scenes::REST_PENETRATION_M,
+            ]),
         )?;
         let c = Cols(&b);
         steps.extend(c.u32(col::scenes::SETTLE_STEPS)?.iter().map(|&s| f64::from(s)));

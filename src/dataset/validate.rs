@@ -14,11 +14,10 @@ use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use arrow::array::Array;
 
 use crate::farm::Manifest;
-use crate::io::columns::{Cols, read_parquet, sha256_hex};
 use crate::io::col;
+use crate::io::columns::{Cols, read_parquet, sha256_hex};
 use crate::io::schema::{self, SCHEMA_VERSION};
 
 /// The outcome of a check.
@@ -161,7 +160,24 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("grasps/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&[col::grasps::GRASP_ID, col::grasps::HAND, col::grasps::Q1, col::grasps::VALID, col::grasps::CONTACT_SEMANTIC, col::grasps::CONTACT_DISTANCE, col::grasps::PENETRATION_M, col::grasps::SELF_PENETRATION_M, col::grasps::APPROACH_CLEAR, col::grasps::PREGRASP_CLEARANCE_M, col::grasps::APPROACH_MIN_CLEARANCE_M, col::grasps::APPROACH_SELF_PENETRATION_M, col::grasps::Q1_TRIALS_RUN, col::grasps::Q1_PASSED, col::grasps::Q1_SIMULATED, col::grasps::ATTEMPTS]),
+            Some(&[
+                col::grasps::GRASP_ID,
+                col::grasps::HAND,
+                col::grasps::Q1,
+                col::grasps::VALID,
+                col::grasps::CONTACT_SEMANTIC,
+                col::grasps::CONTACT_DISTANCE,
+                col::grasps::PENETRATION_M,
+                col::grasps::SELF_PENETRATION_M,
+                col::grasps::APPROACH_CLEAR,
+                col::grasps::PREGRASP_CLEARANCE_M,
+                col::grasps::APPROACH_MIN_CLEARANCE_M,
+                col::grasps::APPROACH_SELF_PENETRATION_M,
+                col::grasps::Q1_TRIALS_RUN,
+                col::grasps::Q1_PASSED,
+                col::grasps::Q1_SIMULATED,
+                col::grasps::ATTEMPTS,
+            ]),
         )?;
         let c = Cols(&b);
         let (id, hand, q1, valid, sem, dist) = (
@@ -182,7 +198,10 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
             c.f64(col::grasps::APPROACH_MIN_CLEARANCE_M)?,
             c.f64(col::grasps::APPROACH_SELF_PENETRATION_M)?,
         );
-        let (trials_run, passed) = (c.u8(col::grasps::Q1_TRIALS_RUN)?, c.fixed_bool(col::grasps::Q1_PASSED)?);
+        let (trials_run, passed) = (
+            c.u8(col::grasps::Q1_TRIALS_RUN)?,
+            c.fixed_bool(col::grasps::Q1_PASSED)?,
+        );
         let (simulated, attempts) = (c.bool(col::grasps::Q1_SIMULATED)?, c.u32(col::grasps::ATTEMPTS)?);
         let syn = &m.settings.synth;
         let k = n as usize;
@@ -272,7 +291,12 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("objects/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&[col::objects::OBJECT_ID, col::objects::CATEGORY, col::objects::SPLIT, col::objects::CATEGORY_SPLIT]),
+            Some(&[
+                col::objects::OBJECT_ID,
+                col::objects::CATEGORY,
+                col::objects::SPLIT,
+                col::objects::CATEGORY_SPLIT,
+            ]),
         )?;
         let c = Cols(&b);
         let mut sides = std::collections::BTreeSet::new();
@@ -309,11 +333,19 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
     for f in m.files.iter().filter(|f| f.path.starts_with("scenes/")) {
         let b = read_parquet(
             &dir.join(&f.path),
-            Some(&[col::scenes::SCENE_ID, col::scenes::INSTANCE_SCENE_FROM_OBJECT, col::scenes::SPLIT]),
+            Some(&[
+                col::scenes::SCENE_ID,
+                col::scenes::INSTANCE_SCENE_FROM_OBJECT,
+                col::scenes::SPLIT,
+            ]),
         )?;
         let c = Cols(&b);
         let mut sides = std::collections::BTreeSet::new();
-        for (id, s) in c.u64(col::scenes::SCENE_ID)?.iter().zip(c.str(col::scenes::SPLIT)?) {
+        for (id, s) in c
+            .u64(col::scenes::SCENE_ID)?
+            .iter()
+            .zip(c.str(col::scenes::SPLIT)?)
+        {
             let want = split.scene(*id).name();
             if s != want {
                 v.err(format!(

@@ -11,8 +11,8 @@ use rayon::prelude::*;
 use super::units::{UnitRecord, done_unit, panic_message, unit_record_path};
 use super::{FarmJob, Plan, Unit};
 use crate::assets::object_db::{ItemFailure, ObjectEntry, PreparedObject, prepare_cached};
-use crate::io::columns::{Cols, read_parquet, write_atomic, write_parquet};
 use crate::io::col;
+use crate::io::columns::{Cols, read_parquet, write_atomic, write_parquet};
 use crate::io::rows;
 use crate::io::schema;
 use crate::math::{joints_lerp, pose_from7, pose_lerp};
@@ -61,7 +61,19 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
         keys.extend(Cols(&ob).str(col::objects::OBJECT_KEY)?);
         let gb = read_parquet(
             &job.out.join(format!("grasps/grasps-{id}.parquet")),
-            Some(&[col::grasps::GRASP_ID, col::grasps::OBJECT_ID, col::grasps::HAND, col::grasps::OBJECT_FROM_WRIST, col::grasps::Q, col::grasps::PREGRASP_OBJECT_FROM_WRIST, col::grasps::PREGRASP_Q, col::grasps::SQUEEZE_Q, col::grasps::Q1, col::grasps::Q1_PASSED, col::grasps::VALID]),
+            Some(&[
+                col::grasps::GRASP_ID,
+                col::grasps::OBJECT_ID,
+                col::grasps::HAND,
+                col::grasps::OBJECT_FROM_WRIST,
+                col::grasps::Q,
+                col::grasps::PREGRASP_OBJECT_FROM_WRIST,
+                col::grasps::PREGRASP_Q,
+                col::grasps::SQUEEZE_Q,
+                col::grasps::Q1,
+                col::grasps::Q1_PASSED,
+                col::grasps::VALID,
+            ]),
         )?;
         grasp_rows.push(gb);
     }

@@ -42,7 +42,11 @@ pub struct CardInput<'a> {
 /// The tables of the card's configs: (config, table folder, the split column that sides it).
 const CONFIGS: [(&str, &str, SideOf); 7] = [
     ("grasps", "grasps", SideOf::Objects(col::objects::SPLIT)),
-    ("grasps_by_category", "grasps", SideOf::Objects(col::objects::CATEGORY_SPLIT)),
+    (
+        "grasps_by_category",
+        "grasps",
+        SideOf::Objects(col::objects::CATEGORY_SPLIT),
+    ),
     ("objects", "objects", SideOf::Objects(col::objects::SPLIT)),
     (
         "objects_by_category",

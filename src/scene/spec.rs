@@ -359,7 +359,10 @@ impl GraspSpec {
                 ));
             };
             let Some(w) = w.parse::<f64>().ok().filter(|w| *w >= 0.0 && w.is_finite()) else {
-                return Err((item.clone(), format!("weight of '{name}' must be a number ≥ 0, got '{w}'")));
+                return Err((
+                    item.clone(),
+                    format!("weight of '{name}' must be a number ≥ 0, got '{w}'"),
+                ));
             };
             mix.push((t, w));
         }

@@ -984,7 +984,9 @@ fn issue_32_adding_an_object_keeps_the_other_units_and_their_bytes() {
             .iter()
             .map(|f| {
                 let b = dexfarm::io::read_parquet(f, None).expect("shard");
-                let ids = dexfarm::io::Cols(&b).str("object_id").expect("object_id");
+                let ids = dexfarm::io::Cols(&b)
+                    .str(dexfarm::io::col::grasps::OBJECT_ID)
+                    .expect("object_id");
                 let mask =
                     arrow::array::BooleanArray::from(ids.iter().map(|id| keep(id)).collect::<Vec<bool>>());
                 arrow::compute::filter_record_batch(&b, &mask).expect("filter")
@@ -995,7 +997,10 @@ fn issue_32_adding_an_object_keeps_the_other_units_and_their_bytes() {
     let copy = rows("ds2", "grasps", &|id| id == "c_box");
     assert!(copy.num_rows() > 0, "c_box has its rows under its own name");
     let ids = |b: &arrow::record_batch::RecordBatch| {
-        dexfarm::io::Cols(b).u64("grasp_id").expect("grasp_id").to_vec()
+        dexfarm::io::Cols(b)
+            .u64(dexfarm::io::col::grasps::GRASP_ID)
+            .expect("grasp_id")
+            .to_vec()
     };
     let original = rows("ds2", "grasps", &|id| id == "a_box");
     assert!(
@@ -1206,21 +1211,32 @@ fn a_run_from_a_spec_takes_the_flags_over_its_fields_in_one_place() {
     assert_eq!(from_flags.synth.type_mix, from_file.synth.type_mix);
     assert_eq!(from_flags.spec.grasps.iterations, 500);
     assert_eq!(from_flags.synth.iterations, 500);
-    assert_eq!((from_flags.seed, from_flags.db.seed, from_flags.synth.seed), (11, 11, 11));
+    assert_eq!(
+        (from_flags.seed, from_flags.db.seed, from_flags.synth.seed),
+        (11, 11, 11)
+    );
     // a flag not given leaves the spec's value
-    let kept = RunSpec::load(None).expect("default").with(&RunOverrides::default()).expect("none");
+    let kept = RunSpec::load(None)
+        .expect("default")
+        .with(&RunOverrides::default())
+        .expect("none");
     assert_eq!(kept.spec, RunSpec::load(None).expect("default").spec);
     // bad values name the place and the key
     let e = SceneSpec::from_toml("[grasps]\ntypes = [\"pnch=1\"]\n", p).expect_err("type");
     assert!(
-        e.to_string().contains("specs/run.toml") && e.to_string().contains("grasps.types") && e.to_string().contains("pnch"),
+        e.to_string().contains("specs/run.toml")
+            && e.to_string().contains("grasps.types")
+            && e.to_string().contains("pnch"),
         "{e}"
     );
     let bad = RunOverrides {
         grasp_types: Some(vec!["power".into()]),
         ..Default::default()
     };
-    let e = RunSpec::load(None).expect("default").with(&bad).expect_err("flag");
+    let e = RunSpec::load(None)
+        .expect("default")
+        .with(&bad)
+        .expect_err("flag");
     assert!(
         e.to_string().contains("<command line>") && e.to_string().contains("grasps.types"),
         "{e}"
