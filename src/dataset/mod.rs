@@ -11,7 +11,8 @@ mod validate;
 
 pub use gallery::gallery;
 pub use reader::{
-    ContactMapRow, Dataset, ObjectCloud, ObjectGrasp, ObjectRow, SceneGraspRow, SceneRow, ValidMap, ValidMaps,
+    ContactMapRow, Dataset, ObjectCloud, ObjectGrasp, ObjectRow, SceneGraspLabels, SceneGraspRow, SceneRow,
+    ValidMap, ValidMaps,
 };
 pub use report::report;
 pub use validate::{Validation, validate, validate_manifest};

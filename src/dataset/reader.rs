@@ -14,6 +14,10 @@
 //! ```
 //! Scenes are streamed shard by shard (one shard in memory at a time); object grasps are indexed
 //! once (without their contact maps) for the join.
+//!
+//! (Over 600 lines: the one read path of every table — objects, grasps, contact maps, scenes,
+//! scene grasps — with their row types, so that validate, report and the learning crate read
+//! the files through it rather than beside it.)
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -155,13 +159,18 @@ pub struct SceneRow {
     pub shard: usize,
 }
 
-/// A scene grasp joined to its object grasp.
+/// One row of `scene_grasps` as the file holds it, every label column typed (not joined to its
+/// object grasp): what [`Dataset::read_scene_grasps`] joins and `validate` checks, read once.
 #[derive(Clone, Debug)]
-pub struct SceneGraspRow {
+pub struct SceneGraspLabels {
     /// Scene id.
     pub scene_id: u64,
     /// Instance (1-based).
     pub instance: u16,
+    /// The object grasp's id (joins `grasps.grasp_id`).
+    pub grasp_id: u64,
+    /// Hand name.
+    pub hand: String,
     /// Wrist pose, scene frame.
     pub scene_from_wrist: Pose,
     /// Q2 penetration at the grasp, m.
@@ -172,12 +181,121 @@ pub struct SceneGraspRow {
     pub squeeze_penetration_m: f64,
     /// Q2 clearance at the pre-grasp, m.
     pub pregrasp_clearance_m: f64,
+    /// Every Q1 trial within the gravity cone of the instance's pose.
+    pub holds_against_gravity: bool,
+    /// Largest upward component of the neighbours' contact normals on the instance.
+    pub neighbour_contact_up: f64,
     /// Collides.
     pub collides: bool,
     /// 0 collision, 1 negative, 2 positive.
     pub class: u8,
+    /// The grasp is in the scene's lift sample.
+    pub lift_checked: bool,
+    /// The lift held.
+    pub lift_success: bool,
+    /// The lift was not executed (its pregrasp already penetrated).
+    pub lift_rejected: bool,
+    /// How much higher the grasped instance ended, m (NaN: not checked).
+    pub lift_rise_m: f64,
+    /// Distance of its final position from where the wrist carried it, m.
+    pub lift_carry_error_m: f64,
+    /// Largest displacement of any other instance, m.
+    pub lift_other_displacement_m: f64,
+}
+
+/// Every row of one `scene_grasps` shard file, typed, in file order.
+pub fn read_scene_grasp_labels(f: &Path) -> Result<Vec<SceneGraspLabels>> {
+    use col::scene_grasps as sg;
+    let b = read_parquet(
+        f,
+        Some(&[
+            sg::SCENE_ID,
+            sg::INSTANCE,
+            sg::GRASP_ID,
+            sg::HAND,
+            sg::SCENE_FROM_WRIST,
+            sg::Q2_PENETRATION_M,
+            sg::APPROACH_PENETRATION_M,
+            sg::SQUEEZE_PENETRATION_M,
+            sg::PREGRASP_CLEARANCE_M,
+            sg::HOLDS_AGAINST_GRAVITY,
+            sg::NEIGHBOUR_CONTACT_UP,
+            sg::COLLIDES,
+            sg::CLASS,
+            sg::LIFT_CHECKED,
+            sg::LIFT_SUCCESS,
+            sg::LIFT_REJECTED,
+            sg::LIFT_RISE_M,
+            sg::LIFT_CARRY_ERROR_M,
+            sg::LIFT_OTHER_DISPLACEMENT_M,
+        ]),
+    )?;
+    let c = Cols(&b);
+    let (sid, inst, gid, hand, pose) = (
+        c.u64(sg::SCENE_ID)?,
+        c.u16(sg::INSTANCE)?,
+        c.u64(sg::GRASP_ID)?,
+        c.str(sg::HAND)?,
+        c.fixed_f64(sg::SCENE_FROM_WRIST)?,
+    );
+    let (pen, apen, spen, clr, hold, nup, collides, class) = (
+        c.f64(sg::Q2_PENETRATION_M)?,
+        c.f64(sg::APPROACH_PENETRATION_M)?,
+        c.f64(sg::SQUEEZE_PENETRATION_M)?,
+        c.f64(sg::PREGRASP_CLEARANCE_M)?,
+        c.bool(sg::HOLDS_AGAINST_GRAVITY)?,
+        c.f64(sg::NEIGHBOUR_CONTACT_UP)?,
+        c.bool(sg::COLLIDES)?,
+        c.u8(sg::CLASS)?,
+    );
+    let (lchk, lok, lrej, lrise, lcarry, lother) = (
+        c.bool(sg::LIFT_CHECKED)?,
+        c.bool(sg::LIFT_SUCCESS)?,
+        c.bool(sg::LIFT_REJECTED)?,
+        c.f64(sg::LIFT_RISE_M)?,
+        c.f64(sg::LIFT_CARRY_ERROR_M)?,
+        c.f64(sg::LIFT_OTHER_DISPLACEMENT_M)?,
+    );
+    Ok((0..b.num_rows())
+        .map(|r| SceneGraspLabels {
+            scene_id: sid[r],
+            instance: inst[r],
+            grasp_id: gid[r],
+            hand: hand[r].clone(),
+            scene_from_wrist: pose_from7(&pose[r * 7..r * 7 + 7]),
+            q2_penetration_m: pen[r],
+            approach_penetration_m: apen[r],
+            squeeze_penetration_m: spen[r],
+            pregrasp_clearance_m: clr[r],
+            holds_against_gravity: hold[r],
+            neighbour_contact_up: nup[r],
+            collides: collides[r],
+            class: class[r],
+            lift_checked: lchk[r],
+            lift_success: lok[r],
+            lift_rejected: lrej[r],
+            lift_rise_m: lrise[r],
+            lift_carry_error_m: lcarry[r],
+            lift_other_displacement_m: lother[r],
+        })
+        .collect())
+}
+
+/// A scene grasp joined to its object grasp; its label columns read as
+/// [`SceneGraspLabels`] fields (`row.class`, `row.scene_from_wrist`, …).
+#[derive(Clone, Debug)]
+pub struct SceneGraspRow {
+    /// The row's columns.
+    pub labels: SceneGraspLabels,
     /// The object grasp.
     pub grasp: ObjectGrasp,
+}
+
+impl std::ops::Deref for SceneGraspRow {
+    type Target = SceneGraspLabels;
+    fn deref(&self) -> &SceneGraspLabels {
+        &self.labels
+    }
 }
 
 /// An opened dataset.
@@ -476,58 +594,21 @@ impl Dataset {
     /// Every scene grasp of one shard file, joined.
     pub fn read_scene_grasps(&self, f: &Path) -> Result<Vec<SceneGraspRow>> {
         let og = self.object_grasps()?;
-        let b = read_parquet(
-            f,
-            Some(&[
-                col::scene_grasps::SCENE_ID,
-                col::scene_grasps::INSTANCE,
-                col::scene_grasps::GRASP_ID,
-                col::scene_grasps::SCENE_FROM_WRIST,
-                col::scene_grasps::Q2_PENETRATION_M,
-                col::scene_grasps::APPROACH_PENETRATION_M,
-                col::scene_grasps::SQUEEZE_PENETRATION_M,
-                col::scene_grasps::PREGRASP_CLEARANCE_M,
-                col::scene_grasps::COLLIDES,
-                col::scene_grasps::CLASS,
-            ]),
-        )?;
-        let c = Cols(&b);
-        let (sid, inst, gid, pose, pen, apen, spen, clr, col, cls) = (
-            c.u64(col::scene_grasps::SCENE_ID)?,
-            c.u16(col::scene_grasps::INSTANCE)?,
-            c.u64(col::scene_grasps::GRASP_ID)?,
-            c.fixed_f64(col::scene_grasps::SCENE_FROM_WRIST)?,
-            c.f64(col::scene_grasps::Q2_PENETRATION_M)?,
-            c.f64(col::scene_grasps::APPROACH_PENETRATION_M)?,
-            c.f64(col::scene_grasps::SQUEEZE_PENETRATION_M)?,
-            c.f64(col::scene_grasps::PREGRASP_CLEARANCE_M)?,
-            c.bool(col::scene_grasps::COLLIDES)?,
-            c.u8(col::scene_grasps::CLASS)?,
-        );
-        (0..b.num_rows())
-            .map(|r| {
+        read_scene_grasp_labels(f)?
+            .into_iter()
+            .enumerate()
+            .map(|(r, labels)| {
                 let grasp = og
-                    .get(&gid[r])
+                    .get(&labels.grasp_id)
                     .with_context(|| {
                         format!(
                             "{}: scene grasp row {r}: grasp_id {} is not in the grasps table",
                             f.display(),
-                            gid[r]
+                            labels.grasp_id
                         )
                     })?
                     .clone();
-                Ok(SceneGraspRow {
-                    scene_id: sid[r],
-                    instance: inst[r],
-                    scene_from_wrist: pose_from7(&pose[r * 7..r * 7 + 7]),
-                    q2_penetration_m: pen[r],
-                    approach_penetration_m: apen[r],
-                    squeeze_penetration_m: spen[r],
-                    pregrasp_clearance_m: clr[r],
-                    collides: col[r],
-                    class: cls[r],
-                    grasp,
-                })
+                Ok(SceneGraspRow { labels, grasp })
             })
             .collect()
     }

@@ -369,98 +369,87 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
         );
     }
     for f in m.files.iter().filter(|f| f.path.starts_with("scene_grasps/")) {
-        let b = read_parquet(&dir.join(&f.path), None)?;
-        let c = Cols(&b);
-        let (gid, hand, pen, apen, spen, pclr, col, cls) = (
-            c.u64(col::scene_grasps::GRASP_ID)?,
-            c.str(col::scene_grasps::HAND)?,
-            c.f64(col::scene_grasps::Q2_PENETRATION_M)?,
-            c.f64(col::scene_grasps::APPROACH_PENETRATION_M)?,
-            c.f64(col::scene_grasps::SQUEEZE_PENETRATION_M)?,
-            c.f64(col::scene_grasps::PREGRASP_CLEARANCE_M)?,
-            c.bool(col::scene_grasps::COLLIDES)?,
-            c.u8(col::scene_grasps::CLASS)?,
-        );
-        let (hold, sid, inst, nup) = (
-            c.bool(col::scene_grasps::HOLDS_AGAINST_GRAVITY)?,
-            c.u64(col::scene_grasps::SCENE_ID)?,
-            c.u16(col::scene_grasps::INSTANCE)?,
-            c.f64(col::scene_grasps::NEIGHBOUR_CONTACT_UP)?,
-        );
-        let (lchk, lok, lrise, lcarry, lother) = (
-            c.bool(col::scene_grasps::LIFT_CHECKED)?,
-            c.bool(col::scene_grasps::LIFT_SUCCESS)?,
-            c.f64(col::scene_grasps::LIFT_RISE_M)?,
-            c.f64(col::scene_grasps::LIFT_CARRY_ERROR_M)?,
-            c.f64(col::scene_grasps::LIFT_OTHER_DISPLACEMENT_M)?,
-        );
-        let lrej = c.bool(col::scene_grasps::LIFT_REJECTED)?;
+        let rows = super::reader::read_scene_grasp_labels(&dir.join(&f.path))?;
         let lift = &m.settings.spec.lift;
-        for r in 0..b.num_rows() {
-            let Some((h, q1, valid, passed)) = grasp_info.get(&gid[r]) else {
+        for (r, g) in rows.iter().enumerate() {
+            let Some((h, q1, valid, passed)) = grasp_info.get(&g.grasp_id) else {
                 v.err(format!(
                     "{}: row {r}: grasp_id {} does not join the grasps table",
-                    f.path, gid[r]
+                    f.path, g.grasp_id
                 ));
                 continue;
             };
-            if *h != hand[r] {
+            if *h != g.hand {
                 v.err(format!(
                     "{}: row {r}: hand {} ≠ the grasp's hand {h}",
-                    f.path, hand[r]
+                    f.path, g.hand
                 ));
             }
             // the approach includes the grasp: its deepest penetration is at least the grasp's
-            if apen[r] < pen[r] {
+            if g.approach_penetration_m < g.q2_penetration_m {
                 v.err(format!(
                     "{}: row {r}: approach_penetration_m {} is below the grasp's q2_penetration_m {}",
-                    f.path, apen[r], pen[r]
+                    f.path, g.approach_penetration_m, g.q2_penetration_m
                 ));
             }
-            let deepest = apen[r].max(spen[r]);
-            if l.collides(deepest, pclr[r]) != col[r] {
-                v.err(format!("{}: row {r}: collides = {} but the deepest penetration on the execution is {deepest} m and the pre-grasp clearance {} m", f.path, col[r], pclr[r]));
+            let deepest = g.approach_penetration_m.max(g.squeeze_penetration_m);
+            if l.collides(deepest, g.pregrasp_clearance_m) != g.collides {
+                v.err(format!("{}: row {r}: collides = {} but the deepest penetration on the execution is {deepest} m and the pre-grasp clearance {} m", f.path, g.collides, g.pregrasp_clearance_m));
             }
-            let measured = [lrise[r], lcarry[r], lother[r]];
-            if lchk[r] {
+            let measured = [g.lift_rise_m, g.lift_carry_error_m, g.lift_other_displacement_m];
+            if g.lift_checked {
                 if measured.iter().any(|x| !x.is_finite())
-                    || lok[r] != lift.success(lrise[r], lcarry[r], lother[r])
+                    || g.lift_success
+                        != lift.success(g.lift_rise_m, g.lift_carry_error_m, g.lift_other_displacement_m)
                 {
                     v.err(format!(
                         "{}: row {r}: lift_success = {} but rise {} m, carry error {} m, others moved {} m",
-                        f.path, lok[r], lrise[r], lcarry[r], lother[r]
+                        f.path,
+                        g.lift_success,
+                        g.lift_rise_m,
+                        g.lift_carry_error_m,
+                        g.lift_other_displacement_m
                     ));
                 }
                 let r0 = crate::scene::LiftResult::rejected(lift.height_m);
-                if lrej[r] && measured != [r0.rise_m, r0.carry_error_m, r0.other_displacement_m] {
+                if g.lift_rejected && measured != [r0.rise_m, r0.carry_error_m, r0.other_displacement_m] {
                     v.err(format!(
                         "{}: row {r}: lift_rejected but lift values {measured:?}, not a rejected lift's",
                         f.path
                     ));
                 }
-            } else if lok[r] || lrej[r] || measured.iter().any(|x| !x.is_nan()) {
-                v.err(format!("{}: row {r}: not lift-checked but lift_success = {}, lift_rejected = {} and lift values {measured:?}", f.path, lok[r], lrej[r]));
+            } else if g.lift_success || g.lift_rejected || measured.iter().any(|x| !x.is_nan()) {
+                v.err(format!("{}: row {r}: not lift-checked but lift_success = {}, lift_rejected = {} and lift values {measured:?}", f.path, g.lift_success, g.lift_rejected));
             }
-            let k = usize::from(inst[r]).wrapping_sub(1) * 7;
-            match scene_poses.get(&sid[r]).and_then(|p| p.get(k..k + 7)) {
-                Some(p) if l.holds_against_gravity(&crate::math::pose_from7(p), passed) != hold[r] => {
-                    v.err(format!("{}: row {r}: holds_against_gravity = {} but Q1's trials {passed:?} and the instance's pose say otherwise", f.path, hold[r]));
+            let k = usize::from(g.instance).wrapping_sub(1) * 7;
+            match scene_poses.get(&g.scene_id).and_then(|p| p.get(k..k + 7)) {
+                Some(p)
+                    if l.holds_against_gravity(&crate::math::pose_from7(p), passed)
+                        != g.holds_against_gravity =>
+                {
+                    v.err(format!("{}: row {r}: holds_against_gravity = {} but Q1's trials {passed:?} and the instance's pose say otherwise", f.path, g.holds_against_gravity));
                 }
                 Some(_) => {}
                 None => v.err(format!(
                     "{}: row {r}: scene {} has no instance {}",
-                    f.path, sid[r], inst[r]
+                    f.path, g.scene_id, g.instance
                 )),
             }
-            let want = l.class(col[r], *q1, *valid, hold[r], nup[r]);
-            if cls[r] != want {
+            let want = l.class(
+                g.collides,
+                *q1,
+                *valid,
+                g.holds_against_gravity,
+                g.neighbour_contact_up,
+            );
+            if g.class != want {
                 v.err(format!(
                     "{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid} give {want}",
-                    f.path, cls[r], col[r]
+                    f.path, g.class, g.collides
                 ));
             }
         }
-        *v.checked.entry("scene_grasps".into()).or_default() += b.num_rows() as u64;
+        *v.checked.entry("scene_grasps".into()).or_default() += rows.len() as u64;
     }
     // the dataset card names exactly these shards, each in its split
     let want = crate::io::card::render(&crate::farm::card_input(dir, m)?)?;

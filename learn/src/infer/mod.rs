@@ -9,6 +9,10 @@
 //! [`pictures`] (sampled maps on a run's page); above it: [`plan`] (maps → detected grasps →
 //! evaluator, `infer eval`), [`judge`] (the farm's labels as the judge), [`table`] (the success
 //! table's rows and tests).
+//!
+//! (Over 600 lines: one command's path from a model to its files — the object, the sampled maps,
+//! the two tables' definitions and writers, the MCAP — kept together so the tables and their
+//! writers cannot drift apart.)
 
 pub mod judge;
 pub mod metrics;
