@@ -83,7 +83,7 @@ class Dataset:
     @property
     def seed(self):
         """The master seed of the run."""
-        return self.manifest["seed"]
+        return self.manifest["settings"]["seed"]
 
     @property
     def hand_names(self):

@@ -270,7 +270,7 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         "Dataset <code>{}</code>: schema {}, master seed {}, run key <code>{}</code>, built by {}.",
         dir.display(),
         m.schema_version,
-        m.seed,
+        m.settings.seed,
         &m.run_key[..12.min(m.run_key.len())],
         m.settings.versions.build
     )));

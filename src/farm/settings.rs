@@ -148,8 +148,6 @@ pub struct Manifest {
     pub run_key: String,
     /// Full resolved settings.
     pub settings: FarmSettings,
-    /// Master seed.
-    pub seed: u64,
     /// Every file (units in order, then hands), with rows and checksums.
     pub files: Vec<FileRecord>,
     /// Rows per table.

@@ -630,7 +630,7 @@ fn validation_detects_a_corrupted_shard_and_other_settings_are_refused() {
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("ds/manifest.json")).expect("m"))
             .expect("json");
-    assert_eq!(m["seed"], 5);
+    assert_eq!(m["settings"]["seed"], 5);
 }
 
 #[test]
