@@ -201,21 +201,36 @@ say "B: identical to the single-process run; rows: $rows"
 say "C: chaos: random kills in every stage, resubmitted until complete"
 RANDOM=48  # the kills' draws (their moments still depend on the machine's timing)
 kills=0; rounds=0; killed=""; hit=""
-# kill one running task of stage job $1 (of submission $2) at a random moment after it starts
+# kill task $4 of stage job $1 (of submission $2; stage $3) at a random moment of its first $5
+# tenths of a second, or with $4 empty any running task of the job. The task is named because
+# the release build's tasks are short (with these flags, on this 2-core machine: object tasks
+# 1.4–3.5 s, task 1 the longest; scene tasks 0.1–1.3 s, task 1 the longest): a kill drawn over
+# the whole array would often come after its victim ended.
 kill_one() {
-  local running victim how
-  for _ in $(seq 1500); do
-    running=($(squeue -h -j "$1" -t R -o %i 2>/dev/null || true))
-    [ "${#running[@]}" -gt 0 ] && break
+  local running victim how state r
+  for _ in $(seq 3000); do
+    if [ -n "$4" ]; then
+      state=$(squeue -h -j "$1_$4" -o %T 2>/dev/null || true)
+      [ "$state" = RUNNING ] && break
+      # the task ran and ended between two looks (the other tasks may still be there)
+      [ -n "$state" ] || [ -z "$(squeue -h -j "$1" -o %i 2>/dev/null)" ] || [ "$(squeue -h -j "$1" -t PD -o %i 2>/dev/null | grep -c "\[")" -gt 0 ] \
+        || { killed="$killed $3:(ended before its kill)"; return 0; }
+    else
+      running=($(squeue -h -j "$1" -t R -o %i 2>/dev/null || true))
+      [ "${#running[@]}" -gt 0 ] && break
+    fi
     # gone: never ran (a task before it died) or ended between two looks
     [ -n "$(squeue -h -j "$1" -o %i 2>/dev/null)" ] || { killed="$killed $3:(ended before its kill)"; return 0; }
     cancel_stuck "$2"
-    sleep 0.2
+    sleep 0.05
   done
-  # a moment within the task: up to 2 s in (a task of these flags runs several seconds; the
-  # merge well under one, so at once there, and it may still end first)
-  if [ "$3" = merge ]; then sleep "0.0$((RANDOM % 5))"; else sleep "$((RANDOM % 2)).$((RANDOM % 10))"; fi
-  running=($(squeue -h -j "$1" -t R -o %i 2>/dev/null || true))
+  r=$((RANDOM % $5))
+  sleep "$((r / 10)).$((r % 10))"
+  if [ -n "$4" ]; then
+    running=($(squeue -h -j "$1_$4" -t R -o %i 2>/dev/null || true))
+  else
+    running=($(squeue -h -j "$1" -t R -o %i 2>/dev/null || true))
+  fi
   [ "${#running[@]}" -gt 0 ] || { killed="$killed $3:(ended before its kill)"; return 0; }
   victim="${running[$((RANDOM % ${#running[@]}))]}"
   if [ $((RANDOM % 2)) -eq 0 ]; then how=(-s KILL); else how=(); fi
@@ -231,7 +246,9 @@ for round in 1 2 3 4 5; do
   all=$(job_ids "$ids")
   stage="${stage_of_round[$((round - 1))]:-}"
   if [ -n "$stage" ]; then
-    kill_one "$(echo "$ids" | tr ' ' '\n' | grep "^$stage=" | cut -d= -f2)" "$all" "$stage"
+    # objects: task 1 within its first 1.5 s; scenes: task 1 within 0.6 s; the merge at once
+    case $stage in objects) task=1 tenths=15 ;; scenes) task=1 tenths=6 ;; *) task="" tenths=1 ;; esac
+    kill_one "$(echo "$ids" | tr ' ' '\n' | grep "^$stage=" | cut -d= -f2)" "$all" "$stage" "$task" "$tenths"
   fi
   drain "$all"
   [ -f "$work/c/manifest.json" ] && break
