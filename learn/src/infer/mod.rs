@@ -190,18 +190,21 @@ pub const CLASS_RGB: [[u8; 3]; CLASSES] = [
     [55, 126, 184],
 ];
 
-/// Write `PREFIX.parquet` and `PREFIX.mcap`.
-pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
-    let dir = prefix
+/// The folder of an output path (`.` for a bare name), made if missing, and its file name;
+/// `missing` is the error where the path has no file name.
+fn out_folder_and_name<'a>(path: &'a Path, missing: &'static str) -> Result<(&'a Path, String)> {
+    let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let stem = prefix
-        .file_name()
-        .context("--out: needs a file name prefix")?
-        .to_string_lossy()
-        .into_owned();
+    let name = path.file_name().context(missing)?.to_string_lossy().into_owned();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok((dir, name))
+}
+
+/// Write `PREFIX.parquet` and `PREFIX.mcap`.
+pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
+    let (dir, stem) = out_folder_and_name(prefix, "--out: needs a file name prefix")?;
     let n = g.labels.len();
     let p = g.points.len();
     let table = maps_table(p);
@@ -504,16 +507,7 @@ pub fn write_grasps(
     scores: Option<&PlanScores>,
     path: &Path,
 ) -> Result<std::path::PathBuf> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .context("grasps output needs a file name")?
-        .to_string_lossy()
-        .into_owned();
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let (dir, name) = out_folder_and_name(path, "grasps output needs a file name")?;
     let n = d.grasps.len();
     let gs: Vec<&dexfarm::grasp::Grasp> = d.grasps.iter().map(|(_, x)| &x.grasp).collect();
     let rows = Rows::new()
