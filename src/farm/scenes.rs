@@ -124,7 +124,7 @@ pub fn load_object_stage(job: &FarmJob, plan: &Plan) -> Result<ObjectStageData> 
         let (gid, oid, hand, pose, q, ppose, pq, sq, q1, valid) = (
             c.u64(col::grasps::GRASP_ID)?,
             c.str(col::grasps::OBJECT_ID)?,
-            c.str(col::hands::HAND)?,
+            c.str(col::grasps::HAND)?,
             c.fixed_f64(col::grasps::OBJECT_FROM_WRIST)?,
             c.list_f64(col::grasps::Q)?,
             c.fixed_f64(col::grasps::PREGRASP_OBJECT_FROM_WRIST)?,

@@ -45,23 +45,29 @@ pub struct ObjectCloud {
     pub points: Vec<[f32; 3]>,
 }
 
+/// A user mesh file `p` (given as `object`) as an object-database entry: named by its file
+/// stem, category `mesh`, scale 1.
+fn mesh_file_entry(object: &str, p: &Path) -> ObjectEntry {
+    ObjectEntry {
+        name: p
+            .file_stem()
+            .map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
+        category: "mesh".into(),
+        source: ObjectSource::File {
+            path: p.to_path_buf(),
+            collision: None,
+            layout: Layout::MeshFile,
+        },
+        scale: 1.0,
+    }
+}
+
 /// Resolve `--object`: an existing file path, else an id in the dataset (when given), else a
 /// built-in object id.
 pub fn resolve_object(object: &str, data: Option<&Path>) -> Result<ObjectCloud> {
     let p = Path::new(object);
     if p.is_file() {
-        return prepared_cloud(ObjectEntry {
-            name: p
-                .file_stem()
-                .map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
-            category: "mesh".into(),
-            source: ObjectSource::File {
-                path: p.to_path_buf(),
-                collision: None,
-                layout: Layout::MeshFile,
-            },
-            scale: 1.0,
-        });
+        return prepared_cloud(mesh_file_entry(object, p));
     }
     if let Some(d) = data {
         let ds = dexfarm::dataset::Dataset::open(d)?;
@@ -277,18 +283,7 @@ pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::p
 pub fn resolve_prepared(object: &str) -> Result<dexfarm::assets::PreparedObject> {
     let p = Path::new(object);
     let entry = if p.is_file() {
-        ObjectEntry {
-            name: p
-                .file_stem()
-                .map_or_else(|| object.to_string(), |s| s.to_string_lossy().into_owned()),
-            category: "mesh".into(),
-            source: ObjectSource::File {
-                path: p.to_path_buf(),
-                collision: None,
-                layout: Layout::MeshFile,
-            },
-            scale: 1.0,
-        }
+        mesh_file_entry(object, p)
     } else {
         let (entries, _) = assets::discover(&ObjectDbSettings::default());
         entries.into_iter().find(|e| e.name == object).with_context(|| format!("--object: grasp detection needs the object's mesh, and `{object}` is neither a mesh file nor a built-in object id"))?
