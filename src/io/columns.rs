@@ -143,8 +143,14 @@ impl Rows {
     pub fn new() -> Self {
         Self { cols: Vec::new() }
     }
-    /// Add a column.
-    pub fn col(mut self, name: &'static str, c: Col) -> Self {
+    /// Add the schema column `name` (`io::col::<table>::<COLUMN>`).
+    pub fn col(mut self, name: Name, c: Col) -> Self {
+        self.cols.push((name.as_str(), c));
+        self
+    }
+    /// Add a column of a table defined outside the schema (the learning crate's outputs) by the
+    /// name its own definition gives; [`Self::batch`] checks it against that definition.
+    pub fn col_of_own_table(mut self, name: &'static str, c: Col) -> Self {
         self.cols.push((name, c));
         self
     }

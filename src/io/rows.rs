@@ -8,6 +8,7 @@ use crate::assets::object_db::PreparedObject;
 use crate::grasp::synth::Grasp;
 use crate::hand::HandModel;
 use crate::io::columns::{Col, Rows};
+use crate::io::schema::col;
 use crate::math::pose7;
 use crate::scene::SceneOutput;
 
@@ -23,19 +24,19 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
     let e = |o: &PreparedObject| o.aabb.extents();
     Rows::new()
         .col(
-            "object_id",
+            col::objects::OBJECT_ID,
             Col::Str(objs.iter().map(|o| o.entry.name.clone()).collect()),
         )
         .col(
-            "object_key",
+            col::objects::OBJECT_KEY,
             Col::Str(objs.iter().map(|o| o.key.clone()).collect()),
         )
         .col(
-            "category",
+            col::objects::CATEGORY,
             Col::Str(objs.iter().map(|o| o.entry.category.clone()).collect()),
         )
         .col(
-            "split",
+            col::objects::SPLIT,
             Col::Str(
                 objs.iter()
                     .map(|o| split.object(&o.entry.name, &o.entry.category).name().to_string())
@@ -43,7 +44,7 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
             ),
         )
         .col(
-            "category_split",
+            col::objects::CATEGORY_SPLIT,
             Col::Str(
                 objs.iter()
                     .map(|o| {
@@ -56,18 +57,27 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
             ),
         )
         .col(
-            "source",
+            col::objects::SOURCE,
             Col::Str(objs.iter().map(|o| o.entry.source_description()).collect()),
         )
-        .col("scale", Col::F64(objs.iter().map(|o| o.entry.scale).collect()))
         .col(
-            "object_from_source",
+            col::objects::SCALE,
+            Col::F64(objs.iter().map(|o| o.entry.scale).collect()),
+        )
+        .col(
+            col::objects::OBJECT_FROM_SOURCE,
             Col::FlatF64(objs.iter().flat_map(|o| pose7(&o.object_from_source)).collect()),
         )
-        .col("mass_kg", Col::F64(objs.iter().map(|o| o.mass.mass_kg).collect()))
-        .col("density_kg_m3", Col::F64(vec![density_kg_m3; objs.len()]))
         .col(
-            "com_m",
+            col::objects::MASS_KG,
+            Col::F64(objs.iter().map(|o| o.mass.mass_kg).collect()),
+        )
+        .col(
+            col::objects::DENSITY_KG_M3,
+            Col::F64(vec![density_kg_m3; objs.len()]),
+        )
+        .col(
+            col::objects::COM_M,
             Col::FlatF64(
                 objs.iter()
                     .flat_map(|o| [o.mass.com.x, o.mass.com.y, o.mass.com.z])
@@ -75,7 +85,7 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
             ),
         )
         .col(
-            "extents_m",
+            col::objects::EXTENTS_M,
             Col::FlatF64(
                 objs.iter()
                     .flat_map(|o| {
@@ -86,29 +96,29 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
             ),
         )
         .col(
-            "watertight",
+            col::objects::WATERTIGHT,
             Col::Bool(objs.iter().map(|o| o.watertight).collect()),
         )
         .col(
-            "convex_parts",
+            col::objects::CONVEX_PARTS,
             Col::U32(objs.iter().map(|o| o.convex_parts.len() as u32).collect()),
         )
         .col(
-            "points",
+            col::objects::POINTS,
             Col::FlatF32(flat3(
                 objs.iter()
                     .flat_map(|o| o.cloud.points.iter().map(|p| [p.x, p.y, p.z])),
             )),
         )
         .col(
-            "normals",
+            col::objects::NORMALS,
             Col::FlatF32(flat3(
                 objs.iter()
                     .flat_map(|o| o.cloud.normals.iter().map(|p| [p.x, p.y, p.z])),
             )),
         )
         .col(
-            "part_labels",
+            col::objects::PART_LABELS,
             Col::FlatU8(
                 objs.iter()
                     .flat_map(|o| o.cloud.parts.iter().map(|p| *p as u8))
@@ -116,11 +126,11 @@ pub fn objects(objs: &[&PreparedObject], density_kg_m3: f64) -> Rows {
             ),
         )
         .col(
-            "mesh_path",
+            col::objects::MESH_PATH,
             Col::Str(objs.iter().map(|o| mesh_path(&o.entry.name)).collect()),
         )
         .col(
-            "convex_path",
+            col::objects::CONVEX_PATH,
             Col::Str(objs.iter().map(|o| convex_path(&o.entry.name)).collect()),
         )
 }
@@ -139,26 +149,32 @@ pub fn convex_path(id: &str) -> String {
 pub fn hands(hands: &[HandModel], urdf_paths: &[String], sidecar_paths: &[String]) -> Rows {
     let limits: Vec<(Vec<f64>, Vec<f64>)> = hands.iter().map(|h| h.tree.limits()).collect();
     Rows::new()
-        .col("hand", Col::Str(hands.iter().map(|h| h.name.clone()).collect()))
-        .col("dof", Col::U32(hands.iter().map(|h| h.dof() as u32).collect()))
         .col(
-            "joint_names",
+            col::hands::HAND,
+            Col::Str(hands.iter().map(|h| h.name.clone()).collect()),
+        )
+        .col(
+            col::hands::DOF,
+            Col::U32(hands.iter().map(|h| h.dof() as u32).collect()),
+        )
+        .col(
+            col::hands::JOINT_NAMES,
             Col::ListStr(hands.iter().map(|h| h.joint_names()).collect()),
         )
         .col(
-            "joint_lower",
+            col::hands::JOINT_LOWER,
             Col::ListF64(limits.iter().map(|l| l.0.clone()).collect()),
         )
         .col(
-            "joint_upper",
+            col::hands::JOINT_UPPER,
             Col::ListF64(limits.iter().map(|l| l.1.clone()).collect()),
         )
         .col(
-            "open_pose",
+            col::hands::OPEN_POSE,
             Col::ListF64(hands.iter().map(|h| h.open_pose.clone()).collect()),
         )
         .col(
-            "finger_roles",
+            col::hands::FINGER_ROLES,
             Col::ListStr(
                 hands
                     .iter()
@@ -167,7 +183,7 @@ pub fn hands(hands: &[HandModel], urdf_paths: &[String], sidecar_paths: &[String
             ),
         )
         .col(
-            "finger_classes",
+            col::hands::FINGER_CLASSES,
             Col::ListU8(
                 hands
                     .iter()
@@ -176,7 +192,7 @@ pub fn hands(hands: &[HandModel], urdf_paths: &[String], sidecar_paths: &[String
             ),
         )
         .col(
-            "approach_wrist",
+            col::hands::APPROACH_WRIST,
             Col::FlatF64(
                 hands
                     .iter()
@@ -184,8 +200,8 @@ pub fn hands(hands: &[HandModel], urdf_paths: &[String], sidecar_paths: &[String
                     .collect(),
             ),
         )
-        .col("urdf_path", Col::Str(urdf_paths.to_vec()))
-        .col("sidecar_path", Col::Str(sidecar_paths.to_vec()))
+        .col(col::hands::URDF_PATH, Col::Str(urdf_paths.to_vec()))
+        .col(col::hands::SIDECAR_PATH, Col::Str(sidecar_paths.to_vec()))
 }
 
 /// One grasp with its identity.
@@ -205,21 +221,24 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
     let g = |f: &dyn Fn(&Grasp) -> f64| Col::F64(rows.iter().map(|r| f(r.grasp)).collect());
     let q1 = |r: &GraspRow| r.grasp.q1;
     Rows::new()
-        .col("grasp_id", Col::U64(rows.iter().map(|r| r.grasp_id).collect()))
         .col(
-            "object_id",
+            col::grasps::GRASP_ID,
+            Col::U64(rows.iter().map(|r| r.grasp_id).collect()),
+        )
+        .col(
+            col::grasps::OBJECT_ID,
             Col::Str(rows.iter().map(|r| r.object_id.to_string()).collect()),
         )
         .col(
-            "hand",
+            col::grasps::HAND,
             Col::Str(rows.iter().map(|r| r.hand.to_string()).collect()),
         )
         .col(
-            "grasp_index",
+            col::grasps::GRASP_INDEX,
             Col::U32(rows.iter().map(|r| r.grasp.index).collect()),
         )
         .col(
-            "object_from_wrist",
+            col::grasps::OBJECT_FROM_WRIST,
             Col::FlatF64(
                 rows.iter()
                     .flat_map(|r| pose7(&r.grasp.object_from_wrist))
@@ -227,11 +246,11 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "q",
+            col::grasps::Q,
             Col::ListF64(rows.iter().map(|r| r.grasp.q.clone()).collect()),
         )
         .col(
-            "pregrasp_object_from_wrist",
+            col::grasps::PREGRASP_OBJECT_FROM_WRIST,
             Col::FlatF64(
                 rows.iter()
                     .flat_map(|r| pose7(&r.grasp.pregrasp_object_from_wrist))
@@ -239,35 +258,44 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "pregrasp_q",
+            col::grasps::PREGRASP_Q,
             Col::ListF64(rows.iter().map(|r| r.grasp.pregrasp_q.clone()).collect()),
         )
         .col(
-            "squeeze_q",
+            col::grasps::SQUEEZE_Q,
             Col::ListF64(rows.iter().map(|r| r.grasp.squeeze_q.clone()).collect()),
         )
         .col(
-            "approach_clear",
+            col::grasps::APPROACH_CLEAR,
             Col::Bool(rows.iter().map(|r| r.grasp.approach.clear).collect()),
         )
-        .col("pregrasp_clearance_m", g(&|x| x.approach.pregrasp_clearance_m))
-        .col("approach_min_clearance_m", g(&|x| x.approach.min_clearance_m))
-        .col("approach_min_at", g(&|x| x.approach.min_at))
-        .col("approach_self_penetration_m", g(&|x| x.approach.self_overlap_m))
         .col(
-            "pregrasp_candidate",
+            col::grasps::PREGRASP_CLEARANCE_M,
+            g(&|x| x.approach.pregrasp_clearance_m),
+        )
+        .col(
+            col::grasps::APPROACH_MIN_CLEARANCE_M,
+            g(&|x| x.approach.min_clearance_m),
+        )
+        .col(col::grasps::APPROACH_MIN_AT, g(&|x| x.approach.min_at))
+        .col(
+            col::grasps::APPROACH_SELF_PENETRATION_M,
+            g(&|x| x.approach.self_overlap_m),
+        )
+        .col(
+            col::grasps::PREGRASP_CANDIDATE,
             Col::U32(rows.iter().map(|r| r.grasp.approach.candidate).collect()),
         )
         .col(
-            "q1_simulated",
+            col::grasps::Q1_SIMULATED,
             Col::Bool(rows.iter().map(|r| q1(r).is_some()).collect()),
         )
         .col(
-            "q1",
+            col::grasps::Q1,
             Col::F64(rows.iter().map(|r| q1(r).map_or(f64::NAN, |q| q.q1)).collect()),
         )
         .col(
-            "q1_passed",
+            col::grasps::Q1_PASSED,
             Col::FlatBool(
                 rows.iter()
                     .flat_map(|r| q1(r).map(|q| q.passed).unwrap_or([false; 6]))
@@ -275,7 +303,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "q1_displacement_m",
+            col::grasps::Q1_DISPLACEMENT_M,
             Col::FlatF64(
                 rows.iter()
                     .flat_map(|r| q1(r).map(|q| q.displacement_m).unwrap_or([f64::NAN; 6]))
@@ -283,7 +311,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "q1_rotation_rad",
+            col::grasps::Q1_ROTATION_RAD,
             Col::FlatF64(
                 rows.iter()
                     .flat_map(|r| q1(r).map(|q| q.rotation_rad).unwrap_or([f64::NAN; 6]))
@@ -291,7 +319,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "q1_execution_displacement_m",
+            col::grasps::Q1_EXECUTION_DISPLACEMENT_M,
             Col::F64(
                 rows.iter()
                     .map(|r| q1(r).map_or(f64::NAN, |q| q.execution_displacement_m))
@@ -299,7 +327,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "q1_execution_rotation_rad",
+            col::grasps::Q1_EXECUTION_ROTATION_RAD,
             Col::F64(
                 rows.iter()
                     .map(|r| q1(r).map_or(f64::NAN, |q| q.execution_rotation_rad))
@@ -307,29 +335,29 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "q1_trials_run",
+            col::grasps::Q1_TRIALS_RUN,
             Col::U8(rows.iter().map(|r| q1(r).map_or(0, |q| q.trials_run)).collect()),
         )
-        .col("epsilon", g(&|x| x.epsilon))
-        .col("penetration_m", g(&|x| x.max_penetration_m))
-        .col("self_penetration_m", g(&|x| x.self_penetration_m))
-        .col("energy", g(&|x| x.energy))
-        .col("e_fc", g(&|x| x.terms.fc))
-        .col("e_dis", g(&|x| x.terms.dis))
-        .col("e_pen", g(&|x| x.terms.pen))
-        .col("e_spen", g(&|x| x.terms.spen))
-        .col("e_self", g(&|x| x.terms.self_pen))
-        .col("e_joints", g(&|x| x.terms.joints))
+        .col(col::grasps::EPSILON, g(&|x| x.epsilon))
+        .col(col::grasps::PENETRATION_M, g(&|x| x.max_penetration_m))
+        .col(col::grasps::SELF_PENETRATION_M, g(&|x| x.self_penetration_m))
+        .col(col::grasps::ENERGY, g(&|x| x.energy))
+        .col(col::grasps::E_FC, g(&|x| x.terms.fc))
+        .col(col::grasps::E_DIS, g(&|x| x.terms.dis))
+        .col(col::grasps::E_PEN, g(&|x| x.terms.pen))
+        .col(col::grasps::E_SPEN, g(&|x| x.terms.spen))
+        .col(col::grasps::E_SELF, g(&|x| x.terms.self_pen))
+        .col(col::grasps::E_JOINTS, g(&|x| x.terms.joints))
         .col(
-            "contact_fingers",
+            col::grasps::CONTACT_FINGERS,
             Col::U8(rows.iter().map(|r| r.grasp.contact_fingers).collect()),
         )
         .col(
-            "palm_contact",
+            col::grasps::PALM_CONTACT,
             Col::Bool(rows.iter().map(|r| r.grasp.palm_contact).collect()),
         )
         .col(
-            "grasp_type",
+            col::grasps::GRASP_TYPE,
             Col::Str(
                 rows.iter()
                     .map(|r| r.grasp.grasp_type.name().to_string())
@@ -337,7 +365,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "requested_type",
+            col::grasps::REQUESTED_TYPE,
             Col::OptStr(
                 rows.iter()
                     .map(|r| r.grasp.requested_type.map(|t| t.name().to_string()))
@@ -345,20 +373,23 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "affordance",
+            col::grasps::AFFORDANCE,
             Col::Str(
                 rows.iter()
                     .map(|r| r.grasp.affordance.name().to_string())
                     .collect(),
             ),
         )
-        .col("valid", Col::Bool(rows.iter().map(|r| r.grasp.valid).collect()))
         .col(
-            "attempts",
+            col::grasps::VALID,
+            Col::Bool(rows.iter().map(|r| r.grasp.valid).collect()),
+        )
+        .col(
+            col::grasps::ATTEMPTS,
             Col::U32(rows.iter().map(|r| r.grasp.attempts).collect()),
         )
         .col(
-            "contact_semantic",
+            col::grasps::CONTACT_SEMANTIC,
             Col::FlatU8(
                 rows.iter()
                     .flat_map(|r| r.grasp.contact_semantic.iter().copied())
@@ -366,7 +397,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "contact_palm",
+            col::grasps::CONTACT_PALM,
             Col::FlatBool(
                 rows.iter()
                     .flat_map(|r| r.grasp.palm_map.iter().copied())
@@ -374,7 +405,7 @@ pub fn grasps(rows: &[GraspRow]) -> Rows {
             ),
         )
         .col(
-            "contact_distance",
+            col::grasps::CONTACT_DISTANCE,
             Col::FlatF32(
                 rows.iter()
                     .flat_map(|r| r.grasp.contact_distance.iter().copied())
@@ -391,12 +422,12 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
     };
     Rows::new()
         .col(
-            "scene_id",
+            col::scenes::SCENE_ID,
             Col::U64(scenes.iter().map(|s| s.scene.index).collect()),
         )
-        .col("seed", Col::U64(vec![seed; scenes.len()]))
+        .col(col::scenes::SEED, Col::U64(vec![seed; scenes.len()]))
         .col(
-            "split",
+            col::scenes::SPLIT,
             Col::Str(
                 scenes
                     .iter()
@@ -405,11 +436,11 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             ),
         )
         .col(
-            "table_size_m",
+            col::scenes::TABLE_SIZE_M,
             Col::FlatF64(scenes.iter().flat_map(|_| table_size_m).collect()),
         )
         .col(
-            "instance_object_id",
+            col::scenes::INSTANCE_OBJECT_ID,
             Col::ListStr(
                 scenes
                     .iter()
@@ -424,7 +455,7 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             ),
         )
         .col(
-            "instance_scene_from_object",
+            col::scenes::INSTANCE_SCENE_FROM_OBJECT,
             Col::ListFlatF64(
                 scenes
                     .iter()
@@ -439,15 +470,15 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             ),
         )
         .col(
-            "instance_visible_fraction",
+            col::scenes::INSTANCE_VISIBLE_FRACTION,
             Col::ListF32(scenes.iter().map(|s| s.visible_fraction.clone()).collect()),
         )
         .col(
-            "instance_points",
+            col::scenes::INSTANCE_POINTS,
             Col::ListU32(scenes.iter().map(|s| s.instance_points.clone()).collect()),
         )
         .col(
-            "camera_intrinsics",
+            col::scenes::CAMERA_INTRINSICS,
             Col::ListFlatF64(
                 scenes
                     .iter()
@@ -464,7 +495,7 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             ),
         )
         .col(
-            "camera_scene_from_camera",
+            col::scenes::CAMERA_SCENE_FROM_CAMERA,
             Col::ListFlatF64(
                 scenes
                     .iter()
@@ -478,7 +509,7 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             ),
         )
         .col(
-            "cloud_points",
+            col::scenes::CLOUD_POINTS,
             Col::ListFlatF32(
                 scenes
                     .iter()
@@ -487,7 +518,7 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             ),
         )
         .col(
-            "cloud_normals",
+            col::scenes::CLOUD_NORMALS,
             Col::ListFlatF32(
                 scenes
                     .iter()
@@ -496,42 +527,42 @@ pub fn scenes(scenes: &[&SceneOutput], seed: u64, table_size_m: [f64; 2], object
             ),
         )
         .col(
-            "cloud_instance",
+            col::scenes::CLOUD_INSTANCE,
             Col::ListU16(scenes.iter().map(|s| s.cloud.instance.clone()).collect()),
         )
         .col(
-            "cloud_view",
+            col::scenes::CLOUD_VIEW,
             Col::ListU8(scenes.iter().map(|s| s.cloud.view.clone()).collect()),
         )
         .col(
-            "raw_points",
+            col::scenes::RAW_POINTS,
             Col::U32(scenes.iter().map(|s| s.raw_points).collect()),
         )
-        .col("settle_steps", st(&|x| x.steps))
-        .col("settle_final_steps", st(&|x| x.final_steps))
-        .col("settle_hit_cap", st(&|x| x.hit_cap))
-        .col("settle_replaced", st(&|x| x.replaced))
-        .col("settle_rejected_poses", st(&|x| x.rejected_poses))
+        .col(col::scenes::SETTLE_STEPS, st(&|x| x.steps))
+        .col(col::scenes::SETTLE_FINAL_STEPS, st(&|x| x.final_steps))
+        .col(col::scenes::SETTLE_HIT_CAP, st(&|x| x.hit_cap))
+        .col(col::scenes::SETTLE_REPLACED, st(&|x| x.replaced))
+        .col(col::scenes::SETTLE_REJECTED_POSES, st(&|x| x.rejected_poses))
         .col(
-            "settle_final_max_speed_m_s",
+            col::scenes::SETTLE_FINAL_MAX_SPEED_M_S,
             Col::F64(scenes.iter().map(|s| s.scene.stats.final_max_speed_m_s).collect()),
         )
         .col(
-            "rest_drift_m",
+            col::scenes::REST_DRIFT_M,
             Col::F64(scenes.iter().map(|s| s.scene.stats.rest_drift_m).collect()),
         )
         .col(
-            "rest_drift_rad",
+            col::scenes::REST_DRIFT_RAD,
             Col::F64(scenes.iter().map(|s| s.scene.stats.rest_drift_rad).collect()),
         )
-        .col("rest_resettles", st(&|x| x.rest_resettles))
-        .col("settle_respawns", st(&|x| x.respawns))
+        .col(col::scenes::REST_RESETTLES, st(&|x| x.rest_resettles))
+        .col(col::scenes::SETTLE_RESPAWNS, st(&|x| x.respawns))
         .col(
-            "rest_penetration_m",
+            col::scenes::REST_PENETRATION_M,
             Col::F64(scenes.iter().map(|s| s.scene.stats.rest_penetration_m).collect()),
         )
         .col(
-            "rest_table_penetration_m",
+            col::scenes::REST_TABLE_PENETRATION_M,
             Col::F64(
                 scenes
                     .iter()
@@ -550,15 +581,15 @@ pub fn scene_grasps(scenes: &[&SceneOutput], object_ids: &[String], hand_names: 
     let f = |f: &dyn Fn(&crate::scene::SceneGrasp) -> f64| Col::F64(all.iter().map(|(_, g)| f(g)).collect());
     Rows::new()
         .col(
-            "scene_id",
+            col::scene_grasps::SCENE_ID,
             Col::U64(all.iter().map(|(s, _)| s.scene.index).collect()),
         )
         .col(
-            "instance",
+            col::scene_grasps::INSTANCE,
             Col::U16(all.iter().map(|(_, g)| g.instance).collect()),
         )
         .col(
-            "object_id",
+            col::scene_grasps::OBJECT_ID,
             Col::Str(
                 all.iter()
                     .map(|(s, g)| object_ids[s.scene.instances[g.instance as usize - 1].object].clone())
@@ -566,40 +597,55 @@ pub fn scene_grasps(scenes: &[&SceneOutput], object_ids: &[String], hand_names: 
             ),
         )
         .col(
-            "grasp_id",
+            col::scene_grasps::GRASP_ID,
             Col::U64(all.iter().map(|(_, g)| g.grasp_id).collect()),
         )
         .col(
-            "hand",
+            col::scene_grasps::HAND,
             Col::Str(all.iter().map(|(_, g)| hand_names[g.hand].clone()).collect()),
         )
         .col(
-            "scene_from_wrist",
+            col::scene_grasps::SCENE_FROM_WRIST,
             Col::FlatF64(all.iter().flat_map(|(_, g)| pose7(&g.scene_from_wrist)).collect()),
         )
-        .col("q2_penetration_m", f(&|g| g.label.q2.grasp.penetration_m))
-        .col("q2_clearance_m", f(&|g| g.label.q2.grasp.clearance_m))
         .col(
-            "pregrasp_penetration_m",
+            col::scene_grasps::Q2_PENETRATION_M,
+            f(&|g| g.label.q2.grasp.penetration_m),
+        )
+        .col(
+            col::scene_grasps::Q2_CLEARANCE_M,
+            f(&|g| g.label.q2.grasp.clearance_m),
+        )
+        .col(
+            col::scene_grasps::PREGRASP_PENETRATION_M,
             f(&|g| g.label.q2.pregrasp.penetration_m),
         )
-        .col("pregrasp_clearance_m", f(&|g| g.label.q2.pregrasp.clearance_m))
         .col(
-            "approach_penetration_m",
+            col::scene_grasps::PREGRASP_CLEARANCE_M,
+            f(&|g| g.label.q2.pregrasp.clearance_m),
+        )
+        .col(
+            col::scene_grasps::APPROACH_PENETRATION_M,
             f(&|g| g.label.q2.approach_penetration_m),
         )
         .col(
-            "approach_min_clearance_m",
+            col::scene_grasps::APPROACH_MIN_CLEARANCE_M,
             f(&|g| g.label.q2.approach_min_clearance_m),
         )
-        .col("approach_min_at", f(&|g| g.label.q2.approach_min_at))
-        .col("squeeze_penetration_m", f(&|g| g.label.q2.squeeze.penetration_m))
         .col(
-            "lift_checked",
+            col::scene_grasps::APPROACH_MIN_AT,
+            f(&|g| g.label.q2.approach_min_at),
+        )
+        .col(
+            col::scene_grasps::SQUEEZE_PENETRATION_M,
+            f(&|g| g.label.q2.squeeze.penetration_m),
+        )
+        .col(
+            col::scene_grasps::LIFT_CHECKED,
             Col::Bool(all.iter().map(|(_, g)| g.lift.is_some()).collect()),
         )
         .col(
-            "lift_success",
+            col::scene_grasps::LIFT_SUCCESS,
             Col::Bool(
                 all.iter()
                     .map(|(_, g)| g.lift.is_some_and(|l| l.success))
@@ -607,30 +653,39 @@ pub fn scene_grasps(scenes: &[&SceneOutput], object_ids: &[String], hand_names: 
             ),
         )
         .col(
-            "lift_rejected",
+            col::scene_grasps::LIFT_REJECTED,
             Col::Bool(
                 all.iter()
                     .map(|(_, g)| g.lift.is_some_and(|l| l.rejected))
                     .collect(),
             ),
         )
-        .col("lift_rise_m", f(&|g| g.lift.map_or(f64::NAN, |l| l.rise_m)))
         .col(
-            "lift_carry_error_m",
+            col::scene_grasps::LIFT_RISE_M,
+            f(&|g| g.lift.map_or(f64::NAN, |l| l.rise_m)),
+        )
+        .col(
+            col::scene_grasps::LIFT_CARRY_ERROR_M,
             f(&|g| g.lift.map_or(f64::NAN, |l| l.carry_error_m)),
         )
         .col(
-            "lift_other_displacement_m",
+            col::scene_grasps::LIFT_OTHER_DISPLACEMENT_M,
             f(&|g| g.lift.map_or(f64::NAN, |l| l.other_displacement_m)),
         )
         .col(
-            "holds_against_gravity",
+            col::scene_grasps::HOLDS_AGAINST_GRAVITY,
             Col::Bool(all.iter().map(|(_, g)| g.label.holds_against_gravity).collect()),
         )
-        .col("neighbour_contact_up", f(&|g| g.label.neighbour_contact_up))
         .col(
-            "collides",
+            col::scene_grasps::NEIGHBOUR_CONTACT_UP,
+            f(&|g| g.label.neighbour_contact_up),
+        )
+        .col(
+            col::scene_grasps::COLLIDES,
             Col::Bool(all.iter().map(|(_, g)| g.label.collides).collect()),
         )
-        .col("class", Col::U8(all.iter().map(|(_, g)| g.label.class).collect()))
+        .col(
+            col::scene_grasps::CLASS,
+            Col::U8(all.iter().map(|(_, g)| g.label.class).collect()),
+        )
 }

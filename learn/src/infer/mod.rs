@@ -215,17 +215,17 @@ pub fn write(g: &Generated, prefix: &Path) -> Result<(std::path::PathBuf, std::p
     let p = g.points.len();
     let table = maps_table(p);
     let rows = Rows::new()
-        .col("object_id", Col::Str(vec![g.object_id.clone(); n]))
-        .col("sample", Col::U32((0..n as u32).collect()))
-        .col(
+        .col_of_own_table("object_id", Col::Str(vec![g.object_id.clone(); n]))
+        .col_of_own_table("sample", Col::U32((0..n as u32).collect()))
+        .col_of_own_table(
             "points",
             Col::FlatF32((0..n).flat_map(|_| g.points.iter().flatten().copied()).collect()),
         )
-        .col(
+        .col_of_own_table(
             "contact_semantic",
             Col::FlatU8(g.labels.iter().flatten().copied().collect()),
         )
-        .col(
+        .col_of_own_table(
             "probabilities",
             Col::FlatF32(g.probs.iter().flatten().copied().collect()),
         );
@@ -506,10 +506,10 @@ pub fn write_grasps(
     let n = d.grasps.len();
     let gs: Vec<&dexfarm::grasp::Grasp> = d.grasps.iter().map(|(_, x)| &x.grasp).collect();
     let rows = Rows::new()
-        .col("object_id", Col::Str(vec![object_id.to_string(); n]))
-        .col("sample", Col::U32(d.grasps.iter().map(|(s, _)| *s).collect()))
-        .col("hand", Col::Str(vec![d.hand.clone(); n]))
-        .col(
+        .col_of_own_table("object_id", Col::Str(vec![object_id.to_string(); n]))
+        .col_of_own_table("sample", Col::U32(d.grasps.iter().map(|(s, _)| *s).collect()))
+        .col_of_own_table("hand", Col::Str(vec![d.hand.clone(); n]))
+        .col_of_own_table(
             "object_from_wrist",
             Col::FlatF64(
                 gs.iter()
@@ -517,8 +517,8 @@ pub fn write_grasps(
                     .collect(),
             ),
         )
-        .col("q", Col::ListF64(gs.iter().map(|g| g.q.clone()).collect()))
-        .col(
+        .col_of_own_table("q", Col::ListF64(gs.iter().map(|g| g.q.clone()).collect()))
+        .col_of_own_table(
             "pregrasp_object_from_wrist",
             Col::FlatF64(
                 gs.iter()
@@ -526,40 +526,40 @@ pub fn write_grasps(
                     .collect(),
             ),
         )
-        .col(
+        .col_of_own_table(
             "pregrasp_q",
             Col::ListF64(gs.iter().map(|g| g.pregrasp_q.clone()).collect()),
         )
-        .col(
+        .col_of_own_table(
             "squeeze_q",
             Col::ListF64(gs.iter().map(|g| g.squeeze_q.clone()).collect()),
         )
-        .col(
+        .col_of_own_table(
             "map_fingers",
             Col::U8(d.grasps.iter().map(|(_, x)| x.map_fingers.bits()).collect()),
         )
-        .col(
+        .col_of_own_table(
             "contact_fingers",
             Col::U8(gs.iter().map(|g| g.contact_fingers).collect()),
         )
-        .col(
+        .col_of_own_table(
             "map_iou",
             Col::F64(d.grasps.iter().map(|(_, x)| x.map_iou).collect()),
         )
-        .col(
+        .col_of_own_table(
             "coverage_rms_m",
             Col::F64(d.grasps.iter().map(|(_, x)| x.coverage_rms_m).collect()),
         )
-        .col(
+        .col_of_own_table(
             "max_penetration_m",
             Col::F64(gs.iter().map(|g| g.max_penetration_m).collect()),
         )
-        .col("epsilon", Col::F64(gs.iter().map(|g| g.epsilon).collect()))
-        .col(
+        .col_of_own_table("epsilon", Col::F64(gs.iter().map(|g| g.epsilon).collect()))
+        .col_of_own_table(
             "q1",
             Col::F64(gs.iter().map(|g| g.q1.map_or(f64::NAN, |r| r.q1)).collect()),
         )
-        .col(
+        .col_of_own_table(
             "scene_from_wrist",
             Col::FlatF64(
                 (0..n)
@@ -583,10 +583,10 @@ pub fn write_grasps(
         )
     };
     let rows = rows
-        .col("p_collision", prob(0))
-        .col("p_negative", prob(1))
-        .col("p_positive", prob(2))
-        .col(
+        .col_of_own_table("p_collision", prob(0))
+        .col_of_own_table("p_negative", prob(1))
+        .col_of_own_table("p_positive", prob(2))
+        .col_of_own_table(
             "chosen",
             Col::Bool(
                 (0..n)
