@@ -64,7 +64,9 @@ impl MeshUnits {
 /// Settings of the object database and of object preparation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObjectDbSettings {
-    /// Master seed of procedural generation and point sampling (default: `0`).
+    /// Master seed of procedural generation and point sampling (default: `0`). Not serialised:
+    /// a run's settings write the master seed once (`farm::FarmSettings`).
+    #[serde(skip)]
     pub seed: u64,
     /// Include the built-in procedural objects (default: `true`).
     pub builtin: bool,

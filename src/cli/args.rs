@@ -102,6 +102,9 @@ pub enum ObjectsCmd {
         /// Print as JSON.
         #[arg(long)]
         json: bool,
+        /// Master seed of the procedural objects and the point sampling (a farm run's `--seed`).
+        #[arg(long, value_name = "S", default_value_t = 0)]
+        seed: u64,
     },
     /// Show one prepared object in detail.
     Show {
@@ -113,6 +116,9 @@ pub enum ObjectsCmd {
         /// Also write its prepared mesh and convex parts as OBJ files into this folder.
         #[arg(long, value_name = "DIR")]
         export: Option<PathBuf>,
+        /// Master seed of the procedural objects and the point sampling (a farm run's `--seed`).
+        #[arg(long, value_name = "S", default_value_t = 0)]
+        seed: u64,
     },
 }
 
@@ -153,9 +159,6 @@ pub struct DbArgs {
     /// Object density for mass and inertia, kg/m³.
     #[arg(long, value_name = "KG_PER_M3", default_value_t = 500.0)]
     pub density: f64,
-    /// Master seed (procedural objects, point sampling; later grasps and scenes).
-    #[arg(long, value_name = "S", default_value_t = 0)]
-    pub seed: u64,
     /// Cache of prepared objects [default: OUT/cache/objects, or output/cache/objects].
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
@@ -177,6 +180,10 @@ pub struct RunArgs {
     /// it states when that file is not there].
     #[arg(long, value_name = "FILE")]
     pub spec: Option<PathBuf>,
+    /// Master seed: every random draw of the run (objects, grasps, scenes) flows from it
+    /// (overrides the spec's `seed`, default 0).
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
     /// Number of cluttered scenes (overrides the spec's `scenes`).
     #[arg(long, value_name = "N")]
     pub scenes: Option<u64>,

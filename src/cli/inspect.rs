@@ -12,9 +12,9 @@ use crate::farm::Progress as _;
 use crate::geometry::mesh::Part;
 use crate::hand::{CLASS_NAMES, HandModel, JointKind, builtin};
 
-fn load_set(db: &DbArgs, out: &Path, quiet: bool) -> Result<ObjectSet> {
+fn load_set(db: &DbArgs, seed: u64, out: &Path, quiet: bool) -> Result<ObjectSet> {
     db.install_threads();
-    let settings = db.settings()?;
+    let settings = db.settings(seed)?;
     let (entries, _) = discover(&settings);
     let progress = Progress::new(quiet);
     progress.start("objects", entries.len() as u64);
@@ -174,8 +174,8 @@ fn object_row(o: &PreparedObject) -> serde_json::Value {
     })
 }
 
-pub(super) fn objects_list(db: &DbArgs, json: bool) -> Result<ExitCode> {
-    let set = load_set(db, Path::new("output"), json)?;
+pub(super) fn objects_list(db: &DbArgs, seed: u64, json: bool) -> Result<ExitCode> {
+    let set = load_set(db, seed, Path::new("output"), json)?;
     if json {
         let v = serde_json::json!({
             "objects": set.objects.iter().map(|o| object_row(o)).collect::<Vec<_>>(),
@@ -230,9 +230,9 @@ fn print_failures(set: &ObjectSet) {
     }
 }
 
-pub(super) fn objects_show(name: &str, db: &DbArgs, export: Option<&Path>) -> Result<ExitCode> {
+pub(super) fn objects_show(name: &str, db: &DbArgs, seed: u64, export: Option<&Path>) -> Result<ExitCode> {
     db.install_threads();
-    let settings = db.settings()?;
+    let settings = db.settings(seed)?;
     let (entries, _) = discover(&settings);
     let e = entries
         .iter()

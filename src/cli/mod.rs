@@ -53,11 +53,17 @@ fn run(cli: Cli) -> Result<ExitCode> {
             what: HandsCmd::Show { hand, json },
         }) => hands_show(&hand, json),
         Some(Command::Objects {
-            what: ObjectsCmd::List { db, json },
-        }) => objects_list(&db, json),
+            what: ObjectsCmd::List { db, json, seed },
+        }) => objects_list(&db, seed, json),
         Some(Command::Objects {
-            what: ObjectsCmd::Show { name, db, export },
-        }) => objects_show(&name, &db, export.as_deref()),
+            what:
+                ObjectsCmd::Show {
+                    name,
+                    db,
+                    export,
+                    seed,
+                },
+        }) => objects_show(&name, &db, seed, export.as_deref()),
         Some(Command::Merge { out, stage }) => merge_cmd(&out, stage),
         Some(Command::Validate { dir, json }) => validate_cmd(&dir, json),
         Some(Command::Report { dir }) => {
@@ -103,8 +109,8 @@ fn farm(args: &RunArgs) -> Result<ExitCode> {
         sp.scenes,
         sp.objects.count_min,
         sp.objects.count_max,
-        sp.grasps.per_object,
-        sp.grasps.iterations,
+        settings.grasps_per_object,
+        settings.synth.iterations,
         settings.seed,
         shard.0,
         shard.1,

@@ -24,8 +24,8 @@ impl StageArg {
 }
 
 impl DbArgs {
-    /// The object database settings these flags describe.
-    pub fn settings(&self) -> Result<ObjectDbSettings> {
+    /// The object database settings these flags describe, of the master seed `seed`.
+    pub fn settings(&self, seed: u64) -> Result<ObjectDbSettings> {
         let mut categories = Vec::new();
         for c in &self.categories {
             let cat = Category::from_name(c).with_context(|| {
@@ -62,7 +62,7 @@ impl DbArgs {
             }
         }
         Ok(ObjectDbSettings {
-            seed: self.seed,
+            seed,
             builtin: !self.no_builtin,
             per_category: self.per_category,
             categories,
@@ -117,7 +117,7 @@ pub(super) fn farm_settings(args: &RunArgs) -> Result<FarmSettings> {
     let run = RunSpec::load(args.spec.as_deref())?.with(&args.overrides())?;
     Ok(FarmSettings::from_spec(
         &run,
-        args.db.settings()?,
+        args.db.settings(run.seed)?,
         args.hands.clone(),
     )?)
 }
@@ -126,7 +126,7 @@ impl RunArgs {
     /// The flags that go over the spec (each names the field it overrides).
     pub(super) fn overrides(&self) -> RunOverrides {
         RunOverrides {
-            seed: Some(self.db.seed),
+            seed: self.seed,
             scenes: self.scenes,
             objects: self.objects,
             grasps_per_object: self.grasps_per_object,

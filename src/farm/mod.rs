@@ -46,7 +46,7 @@ pub use merge::{card_input, merge};
 pub use plan::{Plan, Unit, cut_by_name, grasp_id, plan};
 pub use scenes::{ObjectStageData, load_object_stage};
 pub use settings::{FarmSettings, Manifest, Stages, Versions};
-pub use spec::{RunOverrides, RunSpec, install_threads, set_if};
+pub use spec::{GraspSpec, OutputSpec, RunOverrides, RunSpec, install_threads, set_if};
 pub use units::{UnitRecord, made_units, refusal};
 
 /// How a run reports progress.

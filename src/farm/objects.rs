@@ -70,7 +70,7 @@ pub(super) fn run_object_unit(job: &FarmJob, plan: &Plan, unit: &Unit) -> Result
         }
     }
     // grasps: every (object, hand, grasp) is its own job
-    let k = s.spec.grasps.per_object;
+    let k = s.grasps_per_object;
     let t1 = Instant::now();
     let jobs: Vec<(usize, usize, u32)> = (0..objs.len())
         .flat_map(|o| (0..job.hands.len()).flat_map(move |h| (0..k).map(move |g| (o, h, g))))

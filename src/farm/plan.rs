@@ -52,7 +52,7 @@ pub struct Plan {
 /// Plan a run.
 pub fn plan(settings: &FarmSettings) -> Plan {
     let (entries, discovery_failures) = discover(&settings.db);
-    let per = settings.spec.output.objects_per_shard.max(1) as usize;
+    let per = settings.output.objects_per_shard.max(1) as usize;
     let folder = settings.folder_key();
     let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
     for (i, e) in entries.iter().enumerate() {
@@ -73,7 +73,7 @@ pub fn plan(settings: &FarmSettings) -> Plan {
             });
         }
     }
-    let sper = settings.spec.output.scenes_per_shard.max(1) as usize;
+    let sper = settings.output.scenes_per_shard.max(1) as usize;
     let split = DatasetSplit::default();
     let mut by_split = [Vec::new(), Vec::new(), Vec::new()];
     for i in 0..settings.spec.scenes as usize {

@@ -210,7 +210,7 @@ pub(super) fn run_scene_unit(
     for o in &outs {
         n_scene_grasps += o.grasps.len() as u64;
     }
-    if s.spec.output.mcap_every > 0 {
+    if s.output.mcap_every > 0 {
         let views = mcap_views(job, ctx, data, &outs);
         let (bytes, msgs) = crate::io::mcap_view::write_mcap(&views)?;
         files.push(write_atomic(
@@ -247,7 +247,7 @@ fn mcap_views<'a>(
     data: &'a ObjectStageData,
     outs: &'a [SceneOutput],
 ) -> Vec<crate::io::mcap_view::SceneView<'a>> {
-    let s = &job.settings.spec.output;
+    let s = &job.settings.output;
     let mut views = Vec::new();
     for o in outs {
         if o.scene.index % u64::from(s.mcap_every.max(1)) != 0 {

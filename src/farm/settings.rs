@@ -5,12 +5,13 @@
 use serde::{Deserialize, Serialize};
 
 use super::inputs;
+use super::spec::{OutputSpec, RunSpec};
 use crate::assets::object_db::{ObjectDbSettings, discover};
 use crate::grasp::synth::SynthSettings;
 use crate::hand::HandModel;
 use crate::io::columns::{FileRecord, sha256_hex};
 use crate::io::schema::SCHEMA_VERSION;
-use crate::scene::spec::SceneSpec;
+use crate::scene::spec::{SceneSpec, SpecError};
 
 /// Which stages a run does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -25,9 +26,14 @@ pub enum Stages {
 }
 
 /// Everything that decides a dataset's content: the settings, the contents of the input files
-/// and the build ([`inputs`]). Its sha256 is the run key: a folder holds one run key, and resume
-/// and `merge` refuse units of another.
+/// and the build ([`inputs`]), each value once. Its sha256 is the run key: a folder holds one run
+/// key, and resume and `merge` refuse units of another.
+///
+/// The master seed is written once (`seed`): the database's and the synthesis' copies
+/// ([`ObjectDbSettings::seed`], [`SynthSettings::seed`]) are not serialised, and reading
+/// settings sets them from it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(remote = "Self")]
 pub struct FarmSettings {
     /// Master seed.
     pub seed: u64,
@@ -37,8 +43,12 @@ pub struct FarmSettings {
     pub hands: Vec<String>,
     /// Scene spec (with CLI overrides applied).
     pub spec: SceneSpec,
-    /// Grasp synthesis settings.
+    /// Grasps per object and hand (the spec's `grasps.per_object`).
+    pub grasps_per_object: u32,
+    /// Grasp synthesis settings (from the spec's other `[grasps]` values).
     pub synth: SynthSettings,
+    /// Sharding and visualisation (the spec's `[output]`).
+    pub output: OutputSpec,
     /// Versions that change outputs.
     pub versions: Versions,
     /// The input files and their sha256 ([`inputs::collect`]; empty until
@@ -73,6 +83,22 @@ impl Versions {
     }
 }
 
+impl Serialize for FarmSettings {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        Self::serialize(self, s)
+    }
+}
+
+impl<'de> Deserialize<'de> for FarmSettings {
+    /// The stored settings with the master seed set into the database and the synthesis.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let mut s = Self::deserialize(d)?;
+        s.db.seed = s.seed;
+        s.synth.seed = s.seed;
+        Ok(s)
+    }
+}
+
 impl FarmSettings {
     /// Settings of one master `seed`, which is also the object database's and the synthesis'
     /// seed (the three fields are set here, from one value), made by this build, with no
@@ -82,7 +108,9 @@ impl FarmSettings {
         mut db: ObjectDbSettings,
         hands: Vec<String>,
         spec: SceneSpec,
+        grasps_per_object: u32,
         mut synth: SynthSettings,
+        output: OutputSpec,
     ) -> Self {
         db.seed = seed;
         synth.seed = seed;
@@ -91,10 +119,28 @@ impl FarmSettings {
             db,
             hands,
             spec,
+            grasps_per_object,
             synth,
+            output,
             versions: Versions::current(),
             inputs: Vec::new(),
         }
+    }
+
+    /// The settings of the run `run` over the object database `db` with `hands` (built-in names
+    /// or sidecar paths): the master seed set once for the database, the synthesis and the
+    /// scenes, the synthesis from the spec's `[grasps]`.
+    pub fn from_spec(run: &RunSpec, db: ObjectDbSettings, hands: Vec<String>) -> Result<Self, SpecError> {
+        let synth = run.synth_settings(db.density_kg_m3)?;
+        Ok(Self::new(
+            run.seed,
+            db,
+            hands,
+            run.scene.clone(),
+            run.grasps.per_object,
+            synth,
+            run.output.clone(),
+        ))
     }
 
     /// Hex sha256 of the canonical JSON of the settings (inputs and build included): the key of

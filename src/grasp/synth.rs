@@ -54,7 +54,9 @@ impl Default for InitSettings {
 /// Optimiser and labelling settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SynthSettings {
-    /// Master seed (default: `0`).
+    /// Master seed (default: `0`). Not serialised: a run's settings write the master seed once
+    /// (`farm::FarmSettings`).
+    #[serde(skip)]
     pub seed: u64,
     /// Annealing iterations per grasp (default: `2000`; DexGraspNet: 6000, with the same schedule,
     /// which converges the contact points further but, with attempts, fills no more slots with

@@ -234,7 +234,9 @@ pub fn render(input: &CardInput) -> Result<String> {
         "user_dirs": pick(&["db", "user_dirs"]),
         "cloud_points": pick(&["db", "cloud_points"]),
         "scenes": pick(&["spec", "scenes"]),
-        "grasps": pick(&["spec", "grasps"]),
+        "grasps_per_object": pick(&["grasps_per_object"]),
+        "iterations": pick(&["synth", "iterations"]),
+        "attempts": pick(&["synth", "attempts"]),
     });
     s.push_str(&serde_json::to_string_pretty(&main)?);
     s.push_str("\n```\n\n## Licence\n\n");

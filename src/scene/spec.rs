@@ -1,12 +1,13 @@
-//! The scene specification: a TOML file in `scene_specs/` that sets everything about a farm run
-//! that is not an object or a hand — how many scenes, what goes on the table, physics, settling,
-//! cameras, labels, grasp counts and sharding. Every field has a default (the values below), a
-//! unit in its name and an allowed range; an unknown key or a value out of range is an error that
-//! names the file, the key and the range. `scene_specs/default.toml` lists every field with its
-//! documentation.
+//! The scene specification: the part of a farm run's spec file (`scene_specs/*.toml`, read by
+//! [`crate::farm::RunSpec`]) that sets how a scene is made and labelled — how many scenes, what
+//! goes on the table, physics, settling, cameras, labels and the in-pile lift. The file's
+//! `seed`, `[grasps]` and `[output]` belong to the run, not to a scene ([`crate::farm::spec`]).
+//! Every field has a default (the values below), a unit in its name and an allowed range; an
+//! unknown key or a value out of range is an error that names the file, the key and the range.
+//! `scene_specs/default.toml` lists every field with its documentation.
 //!
-//! One file (about 610 lines) on purpose: every section's defaults, ranges and validation sit
-//! together so that it reads side by side with `scene_specs/default.toml`.
+//! Over 600 lines on purpose: every section's defaults, ranges and validation sit together so
+//! that it reads side by side with `scene_specs/default.toml`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -46,10 +47,6 @@ pub struct SceneSpec {
     pub camera: CameraSpec,
     /// Labels of scene grasps (Q2, classes) and the evaluator crop.
     pub labels: LabelSpec,
-    /// Object-level grasp synthesis.
-    pub grasps: GraspSpec,
-    /// Output sharding and visualisation.
-    pub output: OutputSpec,
     /// Grasp-and-lift checks in the settled scene.
     pub lift: LiftSpec,
 }
@@ -303,88 +300,6 @@ pub struct CropSpec {
     pub start_m: f64,
 }
 
-/// Object-level grasp synthesis.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GraspSpec {
-    /// Grasps per object and hand (default 8; `--grasps-per-object` overrides).
-    pub per_object: u32,
-    /// Annealing iterations per grasp (default 2000; DexGraspNet's 6000 fill as many slots with
-    /// valid grasps at 1.4× the cost, `docs/bench.md` session 30; `--iterations` overrides).
-    pub iterations: u32,
-    /// Polish grasps that penetrate the object more than 0.5 mm after the annealing
-    /// (`dexfarm::grasp::polish`; default true; `--polish` overrides).
-    pub polish: bool,
-    /// Weight of E_self, the overlap of the hand's own collision shapes in the synthesis energy,
-    /// per metre (default 100, as E_pen's; 0 leaves self-collision to the label alone).
-    pub self_collision_weight: f64,
-    /// A grasp is valid only when its deepest self-overlap (`self_penetration_m`) is at most
-    /// this, m (default 0.001).
-    pub valid_max_self_penetration_m: f64,
-    /// Q1's protocol: `"executed"` (default; Q1 v2, the grasp executed by a force-limited hand
-    /// from its pregrasp) or `"kinematic"` (the first protocol, for comparison); `docs/Q1.md`.
-    pub q1_protocol: crate::quality::Q1Protocol,
-    /// Synthesis attempts per grasp: fresh starts until one is valid, the last kept when none is
-    /// (default 6; 1 is one DexGraspNet grasp per slot).
-    pub attempts: u32,
-    /// An attempt before the last with no force closure (ε = 0) is given up on without
-    /// simulating it (default false).
-    pub attempt_needs_closure: bool,
-    /// Simulate Q1 only for grasps that pass the cheaper rules of validity (penetration,
-    /// self-penetration, approach); the others are marked not simulated (default true).
-    pub cascade: bool,
-    /// How the squeeze's contact forces are chosen: `"balanced"` (default; the least net wrench
-    /// on the object) or `"first_order"` (DexGraspNet's unit push along every contact normal);
-    /// `dexfarm::grasp::squeeze`.
-    pub squeeze: crate::grasp::squeeze::SqueezeRule,
-    /// Type-aware synthesis: the requested mix of grasp types as `"TYPE=WEIGHT"` items in order,
-    /// e.g. `["pinch=0.3", "power=0.7"]` (types: pinch, tripod, precision, power, lateral;
-    /// weights ≥ 0); empty (default) is plain synthesis. `--grasp-types` overrides.
-    pub types: Vec<String>,
-}
-
-impl GraspSpec {
-    /// [`Self::types`] parsed: (type, weight) in the given order, or the item at fault and why.
-    pub fn type_mix(&self) -> Result<Vec<(crate::labels::GraspType, f64)>, (String, String)> {
-        use crate::labels::GraspType;
-        let mut mix = Vec::new();
-        for item in &self.types {
-            let Some((name, w)) = item.split_once('=') else {
-                return Err((item.clone(), format!("'{item}' is not TYPE=WEIGHT")));
-            };
-            let Some(t) = GraspType::requestable(name) else {
-                return Err((
-                    item.clone(),
-                    format!("unknown type '{name}' (pinch, tripod, precision, power, lateral)"),
-                ));
-            };
-            let Some(w) = w.parse::<f64>().ok().filter(|w| *w >= 0.0 && w.is_finite()) else {
-                return Err((
-                    item.clone(),
-                    format!("weight of '{name}' must be a number ≥ 0, got '{w}'"),
-                ));
-            };
-            mix.push((t, w));
-        }
-        Ok(mix)
-    }
-}
-
-/// Output sharding and visualisation.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OutputSpec {
-    /// Objects per object shard, on average: units are cut by the objects' names (`farm::plan`)
-    /// (default 8).
-    pub objects_per_shard: u32,
-    /// Scenes per scene shard (default 50).
-    pub scenes_per_shard: u32,
-    /// Grasps drawn per scene in the MCAP files (default 8; 0 = none).
-    pub mcap_grasps_per_scene: u32,
-    /// Write every n-th scene into the shard's MCAP (default 1 = every scene; 0 = no MCAP).
-    pub mcap_every: u32,
-}
-
 impl Default for SceneSpec {
     fn default() -> Self {
         Self {
@@ -396,8 +311,6 @@ impl Default for SceneSpec {
             settle: SettleSpec::default(),
             camera: CameraSpec::default(),
             labels: LabelSpec::default(),
-            grasps: GraspSpec::default(),
-            output: OutputSpec::default(),
             lift: LiftSpec::default(),
         }
     }
@@ -508,34 +421,6 @@ impl Default for CropSpec {
         }
     }
 }
-impl Default for GraspSpec {
-    fn default() -> Self {
-        Self {
-            per_object: 8,
-            iterations: 2000,
-            polish: true,
-            self_collision_weight: 100.0,
-            valid_max_self_penetration_m: 0.001,
-            q1_protocol: crate::quality::Q1Protocol::Executed,
-            attempts: 6,
-            attempt_needs_closure: false,
-            cascade: true,
-            squeeze: crate::grasp::squeeze::SqueezeRule::Balanced,
-            types: Vec::new(),
-        }
-    }
-}
-impl Default for OutputSpec {
-    fn default() -> Self {
-        Self {
-            objects_per_shard: 8,
-            scenes_per_shard: 50,
-            mcap_grasps_per_scene: 8,
-            mcap_every: 1,
-        }
-    }
-}
-
 /// Pinhole intrinsics, px. The centre of pixel (u, v) (integer column and row) looks along
 /// `((u − cx)/fx, (v − cy)/fy, 1)` in the camera frame (x right, y down, z forward: OpenCV).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -641,12 +526,14 @@ impl LabelSpec {
     }
 }
 
-struct Check<'a> {
-    file: &'a Path,
+/// Range checks that name the file and the key (also used by `farm::spec` for `[grasps]` and
+/// `[output]`).
+pub(crate) struct Check<'a> {
+    pub(crate) file: &'a Path,
 }
 
 impl Check<'_> {
-    fn err(&self, key: &str, message: String) -> SpecError {
+    pub(crate) fn err(&self, key: &str, message: String) -> SpecError {
         SpecError {
             file: self.file.to_path_buf(),
             key: key.into(),
@@ -654,7 +541,7 @@ impl Check<'_> {
         }
     }
     /// `lo <(=) v <(=) hi`
-    fn range(&self, key: &str, v: f64, lo: f64, lo_open: bool, hi: f64) -> Result<(), SpecError> {
+    pub(crate) fn range(&self, key: &str, v: f64, lo: f64, lo_open: bool, hi: f64) -> Result<(), SpecError> {
         let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
         if ok {
             Ok(())
@@ -668,7 +555,7 @@ impl Check<'_> {
             ))
         }
     }
-    fn pair(&self, key: &str, v: [f64; 2], lo: f64, hi: f64) -> Result<(), SpecError> {
+    pub(crate) fn pair(&self, key: &str, v: [f64; 2], lo: f64, hi: f64) -> Result<(), SpecError> {
         self.range(&format!("{key}[0]"), v[0], lo, false, hi)?;
         self.range(&format!("{key}[1]"), v[1], lo, false, hi)?;
         if v[0] > v[1] {
@@ -679,7 +566,7 @@ impl Check<'_> {
         }
         Ok(())
     }
-    fn count(&self, key: &str, v: u64, lo: u64, hi: u64) -> Result<(), SpecError> {
+    pub(crate) fn count(&self, key: &str, v: u64, lo: u64, hi: u64) -> Result<(), SpecError> {
         if v < lo || v > hi {
             return Err(self.err(key, format!("{v} is out of range [{lo}, {hi}]")));
         }
@@ -688,30 +575,6 @@ impl Check<'_> {
 }
 
 impl SceneSpec {
-    /// Read a spec file (unknown keys and bad values are errors naming the file and key).
-    pub fn load(path: &Path) -> Result<Self, SpecError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SpecError {
-            file: path.to_path_buf(),
-            key: "file".into(),
-            message: format!("cannot read ({e})"),
-        })?;
-        Self::from_toml(&text, path)
-    }
-
-    /// Parse spec text; `path` is used in messages.
-    pub fn from_toml(text: &str, path: &Path) -> Result<Self, SpecError> {
-        let spec: SceneSpec = toml::from_str(text).map_err(|e| {
-            let he = crate::hand::toml_error(path, text, &e);
-            SpecError {
-                file: path.to_path_buf(),
-                key: he.element.clone(),
-                message: he.reason.clone(),
-            }
-        })?;
-        spec.validate(path)?;
-        Ok(spec)
-    }
-
     /// Check every value against its range.
     pub fn validate(&self, file: &Path) -> Result<(), SpecError> {
         let c = Check { file };
@@ -910,44 +773,6 @@ impl SceneSpec {
             c.range(&format!("{name}.height_m"), crop.height_m, 0.0, true, 2.0)?;
             c.range(&format!("{name}.start_m"), crop.start_m, -2.0, false, 2.0)?;
         }
-        c.count("grasps.per_object", self.grasps.per_object.into(), 0, 1_000_000)?;
-        c.count("grasps.iterations", self.grasps.iterations.into(), 1, 10_000_000)?;
-        c.count("grasps.attempts", self.grasps.attempts.into(), 1, 1000)?;
-        if let Err((_, why)) = self.grasps.type_mix() {
-            return Err(c.err("grasps.types", why));
-        }
-        c.range(
-            "grasps.self_collision_weight",
-            self.grasps.self_collision_weight,
-            0.0,
-            false,
-            1e6,
-        )?;
-        c.range(
-            "grasps.valid_max_self_penetration_m",
-            self.grasps.valid_max_self_penetration_m,
-            0.0,
-            false,
-            0.1,
-        )?;
-        c.count(
-            "output.objects_per_shard",
-            self.output.objects_per_shard.into(),
-            1,
-            1_000_000,
-        )?;
-        c.count(
-            "output.scenes_per_shard",
-            self.output.scenes_per_shard.into(),
-            1,
-            1_000_000,
-        )?;
-        c.count(
-            "output.mcap_grasps_per_scene",
-            self.output.mcap_grasps_per_scene.into(),
-            0,
-            10_000,
-        )?;
         Ok(())
     }
 }

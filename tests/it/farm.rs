@@ -170,7 +170,7 @@ for row in scenes.to_pylist():
 mcaps = sorted(glob.glob(os.path.join(d, "mcap", "*.mcap")))
 assert mcaps
 topics = {}
-every = m["settings"]["spec"]["output"]["mcap_every"]
+every = m["settings"]["output"]["mcap_every"]
 sids, scls = sg.column("scene_id").to_pylist(), sg.column("class").to_pylist()
 drawn_pos = sum(1 for s, c in zip(sids, scls) if c == 2 and s % every == 0)
 approach_entities = 0
@@ -1177,17 +1177,25 @@ fn issue_32_every_file_of_the_bad_mesh_corpus_is_a_named_failure_and_the_run_com
 #[test]
 fn a_run_from_a_spec_takes_the_flags_over_its_fields_in_one_place() {
     use dexfarm::farm::{FarmSettings, RunOverrides, RunSpec};
-    use dexfarm::scene::spec::SceneSpec;
     let p = std::path::Path::new("specs/run.toml");
-    let text = "scenes = 3\n[grasps]\nper_object = 4\ntypes = [\"pinch=0.3\", \"power=0.7\"]\n";
-    let spec = RunSpec {
-        seed: 0,
-        spec: SceneSpec::from_toml(text, p).expect("spec"),
-    };
+    let text = "seed = 3\nscenes = 3\n[grasps]\nper_object = 4\ntypes = [\"pinch=0.3\", \"power=0.7\"]\n";
+    let spec = RunSpec::from_toml(text, p).expect("spec");
     let db = dexfarm::assets::ObjectDbSettings::default();
     let from_file = FarmSettings::from_spec(&spec, db.clone(), vec!["dlr_hit2".into()]).expect("settings");
     assert_eq!(from_file.spec.scenes, 3);
-    assert_eq!(from_file.spec.grasps.per_object, 4);
+    assert_eq!(from_file.grasps_per_object, 4);
+    assert_eq!(
+        (from_file.seed, from_file.db.seed, from_file.synth.seed),
+        (3, 3, 3)
+    );
+    // the seed is written once, and reading the settings sets it everywhere again
+    let json = serde_json::to_value(&from_file).expect("json");
+    assert!(
+        json["db"].get("seed").is_none() && json["synth"].get("seed").is_none(),
+        "{json}"
+    );
+    let back: FarmSettings = serde_json::from_value(json).expect("read back");
+    assert_eq!(back, from_file);
     let names: Vec<String> = from_file
         .synth
         .type_mix
@@ -1196,10 +1204,7 @@ fn a_run_from_a_spec_takes_the_flags_over_its_fields_in_one_place() {
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
     // the same mix and a seed from the flags over a spec without them
-    let plain = RunSpec {
-        seed: 0,
-        spec: SceneSpec::from_toml("scenes = 3\n[grasps]\nper_object = 4\n", p).expect("spec"),
-    };
+    let plain = RunSpec::from_toml("scenes = 3\n[grasps]\nper_object = 4\n", p).expect("spec");
     let flags = RunOverrides {
         seed: Some(11),
         grasp_types: Some(vec!["pinch=0.3".into(), "power=0.7".into()]),
@@ -1209,7 +1214,6 @@ fn a_run_from_a_spec_takes_the_flags_over_its_fields_in_one_place() {
     let run = plain.with(&flags).expect("flags");
     let from_flags = FarmSettings::from_spec(&run, db.clone(), vec!["dlr_hit2".into()]).expect("settings");
     assert_eq!(from_flags.synth.type_mix, from_file.synth.type_mix);
-    assert_eq!(from_flags.spec.grasps.iterations, 500);
     assert_eq!(from_flags.synth.iterations, 500);
     assert_eq!(
         (from_flags.seed, from_flags.db.seed, from_flags.synth.seed),
@@ -1220,9 +1224,9 @@ fn a_run_from_a_spec_takes_the_flags_over_its_fields_in_one_place() {
         .expect("default")
         .with(&RunOverrides::default())
         .expect("none");
-    assert_eq!(kept.spec, RunSpec::load(None).expect("default").spec);
+    assert_eq!(kept, RunSpec::load(None).expect("default"));
     // bad values name the place and the key
-    let e = SceneSpec::from_toml("[grasps]\ntypes = [\"pnch=1\"]\n", p).expect_err("type");
+    let e = RunSpec::from_toml("[grasps]\ntypes = [\"pnch=1\"]\n", p).expect_err("type");
     assert!(
         e.to_string().contains("specs/run.toml")
             && e.to_string().contains("grasps.types")

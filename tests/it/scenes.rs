@@ -7,6 +7,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use dexfarm::assets::object_db::{ObjectDbSettings, PreparedObject, prepare_all};
+use dexfarm::farm::RunSpec;
 use dexfarm::geometry::mesh::Part;
 use dexfarm::geometry::primitives::box_mesh;
 use dexfarm::hand::builtin;
@@ -43,37 +44,39 @@ fn spec_file(name: &str) -> std::path::PathBuf {
 
 #[test]
 fn shipped_specs_parse_and_typos_are_rejected_with_file_and_key() {
-    let d = SceneSpec::load(&spec_file("default.toml")).expect("default.toml");
+    let run = RunSpec::load(Some(&spec_file("default.toml"))).expect("default.toml");
     assert_eq!(
-        d,
-        SceneSpec::default(),
+        run,
+        RunSpec::default(),
         "default.toml must state the built-in defaults"
     );
-    let ci = SceneSpec::load(&spec_file("ci.toml")).expect("ci.toml");
+    let d = run.scene;
+    assert_eq!(d, SceneSpec::default());
+    let ci = RunSpec::load(Some(&spec_file("ci.toml"))).expect("ci.toml").scene;
     assert!(ci.scenes < d.scenes);
     let p = Path::new("specs/typo.toml");
-    let e = SceneSpec::from_toml("scenes = 3\n[physics]\nfriciton = 0.5\n", p).expect_err("typo");
+    let e = RunSpec::from_toml("scenes = 3\n[physics]\nfriciton = 0.5\n", p).expect_err("typo");
     let msg = e.to_string();
     println!("{msg}");
     assert!(
         msg.contains("specs/typo.toml") && msg.contains("friciton") && msg.contains("line 3"),
         "{msg}"
     );
-    let e = SceneSpec::from_toml("[physics]\ndt_s = 0.5\n", p).expect_err("range");
+    let e = RunSpec::from_toml("[physics]\ndt_s = 0.5\n", p).expect_err("range");
     let msg = e.to_string();
     println!("{msg}");
     assert!(msg.contains("physics.dt_s") && msg.contains("(0, 0.05]"), "{msg}");
-    let e = SceneSpec::from_toml("[objects]\ncount_min = 4\ncount_max = 2\n", p).expect_err("order");
+    let e = RunSpec::from_toml("[objects]\ncount_min = 4\ncount_max = 2\n", p).expect_err("order");
     assert!(e.to_string().contains("objects.count_max"), "{e}");
-    let e = SceneSpec::from_toml("[camera]\npreset = \"kinect\"\n", p).expect_err("variant");
+    let e = RunSpec::from_toml("[camera]\npreset = \"kinect\"\n", p).expect_err("variant");
     assert!(e.to_string().contains("kinect"), "{e}");
     // issue #32's corpus: a wrong type and an unknown table
-    let e = SceneSpec::from_toml("scenes = \"many\"\n", p).expect_err("type");
+    let e = RunSpec::from_toml("scenes = \"many\"\n", p).expect_err("type");
     assert!(
         e.to_string().contains("specs/typo.toml") && e.to_string().contains("line 1"),
         "{e}"
     );
-    let e = SceneSpec::from_toml("[lfit]\nheight_m = 0.1\n", p).expect_err("unknown table");
+    let e = RunSpec::from_toml("[lfit]\nheight_m = 0.1\n", p).expect_err("unknown table");
     assert!(
         e.to_string().contains("specs/typo.toml") && e.to_string().contains("lfit"),
         "{e}"
