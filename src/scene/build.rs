@@ -136,9 +136,27 @@ pub struct DropObject {
     pub category: String,
     /// Object id.
     pub id: String,
+    /// The compound's mass properties at the density first asked for
+    /// ([`Self::mass_properties`]).
+    mass: std::sync::OnceLock<(f64, rp::MassProperties)>,
 }
 
 impl DropObject {
+    /// The compound's mass properties at `density_kg_m3` (object frame), computed once: every
+    /// drop, respawn, rest-check and lift world inserts the same object again, and rapier would
+    /// compute them from the parts each time. The same numbers as rapier's own
+    /// (`ColliderMassProps::Density` calls the same `Shape::mass_properties`).
+    pub fn mass_properties(&self, density_kg_m3: f64) -> rp::MassProperties {
+        let &(d, mp) = self
+            .mass
+            .get_or_init(|| (density_kg_m3, self.shape.mass_properties(density_kg_m3)));
+        if d == density_kg_m3 {
+            mp
+        } else {
+            self.shape.mass_properties(density_kg_m3)
+        }
+    }
+
     /// Build from a prepared object (the compound of its convex parts).
     pub fn new(obj: &PreparedObject) -> Self {
         let hull =
@@ -161,6 +179,7 @@ impl DropObject {
             vertices: obj.mesh.vertices.clone(),
             category: obj.entry.category.clone(),
             id: obj.entry.name.clone(),
+            mass: std::sync::OnceLock::new(),
         }
     }
 }
@@ -544,7 +563,7 @@ fn insert_instance(
     let rb = world.insert_body(b);
     world.insert_collider(
         rp::ColliderBuilder::new(d.shape.clone())
-            .density(ph.density_kg_m3)
+            .mass_properties(d.mass_properties(ph.density_kg_m3))
             .friction(ph.friction)
             .restitution(ph.restitution),
         Some(rb),

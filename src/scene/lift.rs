@@ -147,7 +147,7 @@ pub fn lift(
             let c = if k == target && l.object_mass_kg > 0.0 {
                 c.mass(l.object_mass_kg)
             } else {
-                c.density(ph.density_kg_m3)
+                c.mass_properties(d.mass_properties(ph.density_kg_m3))
             };
             world.insert_collider(c, Some(b));
             b
