@@ -1,6 +1,6 @@
 //! Scene stage benchmark: time per part for 5-object scenes on the built-in objects (one per
 //! category), one thread. Prints a table of medians over several repetitions.
-//! `cargo bench --bench scenes [-- REPS]`; with `DEXFARM_BENCH_EXPORT_DROPS=FILE` it also writes the
+//! `cargo bench --bench scenes [-- REPS]` (`DEXFARM_BENCH_CCD=0`: `physics.ccd = false`); with `DEXFARM_BENCH_EXPORT_DROPS=FILE` it also writes the
 //! objects' convex parts for the MuJoCo baseline (`scripts/bench_settle_mujoco.py FILE`).
 use std::time::Instant;
 
@@ -44,7 +44,9 @@ fn main() {
         std::fs::write(&path, serde_json::to_vec(&out).expect("json")).expect("write the exported drops");
         eprintln!("wrote {} objects to {}", out.len(), path.to_string_lossy());
     }
-    let spec = SceneSpec::default();
+    // DEXFARM_BENCH_CCD=0: the drop without rapier's CCD (`physics.ccd = false`)
+    let mut spec = SceneSpec::default();
+    spec.physics.ccd = std::env::var("DEXFARM_BENCH_CCD").map_or(true, |v| v != "0");
     let pool = Pool::new(&drops, &spec).expect("pool");
     let scenes_per_rep = 16u64;
     let hand = builtin::load("dlr_hit2").expect("hand");

@@ -528,6 +528,9 @@ fn table_world(spec: &SceneSpec) -> rp::PhysicsWorld {
     world.integration_parameters.contact_clustering = false;
     // stiffer contacts than rapier's 30 Hz, or the pile sinks into itself (see PhysicsSpec)
     world.integration_parameters.contact_softness.natural_frequency = ph.contact_stiffness_hz;
+    if !ph.ccd {
+        world.integration_parameters.max_ccd_substeps = 0;
+    }
     let [sx, sy] = spec.table.size_m;
     let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(
         0.0,

@@ -177,6 +177,11 @@ pub struct PhysicsSpec {
     /// under its weight (median 0.35 mm, 11 % of scenes above 1 mm, up to 4 mm: docs/bench.md);
     /// contacts with the table keep rapier's 60 Hz.
     pub contact_stiffness_hz: f64,
+    /// rapier's continuous collision detection in the drop (default true): a body that moves
+    /// more than half its thinnest extent in a step is swept against the table. Off, settling
+    /// ran 1.19× faster on `cargo bench --bench scenes` (13.1 against 11.0 scenes/s, medians of
+    /// 3 interleaved runs, `docs/bench.md` session 35) with the same rest check; the piles differ.
+    pub ccd: bool,
 }
 
 /// Settle criteria.
@@ -358,6 +363,7 @@ impl Default for PhysicsSpec {
             linear_damping: 0.2,
             angular_damping: 2.0,
             contact_stiffness_hz: 120.0,
+            ccd: true,
         }
     }
 }
