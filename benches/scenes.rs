@@ -1,7 +1,8 @@
 //! Scene stage benchmark: time per part for 5-object scenes on the built-in objects (one per
 //! category), one thread. Prints a table of medians over several repetitions.
-//! `cargo bench --bench scenes [-- REPS]` (`DEXFARM_BENCH_CCD=0`: `physics.ccd = false`); with `DEXFARM_BENCH_EXPORT_DROPS=FILE` it also writes the
-//! objects' convex parts for the MuJoCo baseline (`scripts/bench_settle_mujoco.py FILE`).
+//! `cargo bench --bench scenes [-- REPS]` (`DEXFARM_BENCH_CCD=0`: `physics.ccd = false`); with
+//! `DEXFARM_BENCH_EXPORT_DROPS=FILE` it also writes the objects' convex parts for the MuJoCo
+//! baseline (`scripts/bench_settle_mujoco.py FILE`).
 use std::time::Instant;
 
 use dexfarm::assets::object_db::{ObjectDbSettings, prepare_all};
