@@ -11,4 +11,4 @@ Frames and units are those of docs/SCHEMA.md (metres, radians; poses [x y z qw q
 from .dataset import SCHEMA_VERSION, SPLITS, TABLES, Dataset, DatasetError, fixed, one_hot, open
 
 __all__ = ["SCHEMA_VERSION", "SPLITS", "TABLES", "Dataset", "DatasetError", "fixed", "one_hot", "open"]
-__version__ = "0.10.0"
+__version__ = "0.11.0"

@@ -17,7 +17,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 #: The dataset schema version this package reads (`manifest.json`'s `schema_version`).
-SCHEMA_VERSION = 10
+SCHEMA_VERSION = 11
 #: The split names, as in the dataset's `split` columns and Hugging Face's configs.
 SPLITS = ("train", "validation", "test")
 #: The Parquet tables of a dataset.

@@ -12,7 +12,7 @@ mod validate;
 pub use gallery::gallery;
 pub use reader::{
     ContactMapRow, Dataset, ObjectCloud, ObjectGrasp, ObjectRow, SceneGraspLabels, SceneGraspRow, SceneRow,
-    ValidMap, ValidMaps,
+    ValidMap, ValidMaps, read_scene_grasp_labels,
 };
 pub use report::report;
 pub use validate::{Validation, validate, validate_manifest};

@@ -189,7 +189,8 @@ pub struct SceneGraspLabels {
     pub collides: bool,
     /// 0 collision, 1 negative, 2 positive.
     pub class: u8,
-    /// The grasp is in the scene's lift sample.
+    /// Executed and lifted in the pile (every lift candidate, and the scene's sample of the
+    /// others).
     pub lift_checked: bool,
     /// The lift held.
     pub lift_success: bool,

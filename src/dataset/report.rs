@@ -183,11 +183,17 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     }
     // scene grasps
     let mut classes = BTreeMap::<String, ClassStats>::new();
+    let mut cat_classes = BTreeMap::<String, [usize; 3]>::new();
+    // positives per (hand, scene, instance)
+    let mut positives = BTreeMap::<(String, u64, u16), usize>::new();
     let mut pen_mm = Vec::new();
     for f in ds.files("scene_grasps") {
         let b = read_parquet(
             &f,
             Some(&[
+                col::scene_grasps::SCENE_ID,
+                col::scene_grasps::INSTANCE,
+                col::scene_grasps::OBJECT_ID,
                 col::scene_grasps::HAND,
                 col::scene_grasps::CLASS,
                 col::scene_grasps::APPROACH_PENETRATION_M,
@@ -207,8 +213,18 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             c.bool(col::scene_grasps::LIFT_SUCCESS)?,
         );
         let rej = c.bool(col::scene_grasps::LIFT_REJECTED)?;
+        let (sid, inst, oid) = (
+            c.u64(col::scene_grasps::SCENE_ID)?,
+            c.u16(col::scene_grasps::INSTANCE)?,
+            c.str(col::scene_grasps::OBJECT_ID)?,
+        );
         for r in 0..b.num_rows() {
             let k = usize::from(cls[r].min(2));
+            let cat = obj_cat.get(&oid[r]).cloned().unwrap_or_default();
+            cat_classes.entry(cat).or_default()[k] += 1;
+            if k == 2 {
+                *positives.entry((hand[r].clone(), sid[r], inst[r])).or_default() += 1;
+            }
             let s = classes.entry(hand[r].clone()).or_default();
             s.grasps[k] += 1;
             s.lifted[k] += usize::from(chk[r]);
@@ -220,10 +236,14 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     // scenes
     let (mut steps, mut drift_mm, mut rest_pen_mm, mut hit_cap, mut respawns) =
         (Vec::new(), Vec::new(), Vec::new(), 0u64, 0u64);
+    // visible instances (some points in the kept cloud), by scene
+    let mut visible = Vec::<(u64, u16)>::new();
     for f in ds.files("scenes") {
         let b = read_parquet(
             &f,
             Some(&[
+                col::scenes::SCENE_ID,
+                col::scenes::INSTANCE_POINTS,
                 col::scenes::SETTLE_STEPS,
                 col::scenes::SETTLE_HIT_CAP,
                 col::scenes::SETTLE_RESPAWNS,
@@ -232,6 +252,17 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             ]),
         )?;
         let c = Cols(&b);
+        for (sid, pts) in c
+            .u64(col::scenes::SCENE_ID)?
+            .iter()
+            .zip(c.list_u32(col::scenes::INSTANCE_POINTS)?)
+        {
+            visible.extend(
+                (1..=pts.len() as u16)
+                    .filter(|&k| pts[k as usize - 1] > 0)
+                    .map(|k| (*sid, k)),
+            );
+        }
         steps.extend(c.u32(col::scenes::SETTLE_STEPS)?.iter().map(|&s| f64::from(s)));
         hit_cap += c
             .u32(col::scenes::SETTLE_HIT_CAP)?
@@ -483,6 +514,47 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             "of which rejected (pregrasp inside the pile)",
             "held",
             "held fraction [95 % interval]",
+        ],
+        rows,
+    ));
+    let mut rows = Vec::new();
+    for (cat, n) in &cat_classes {
+        let t: usize = n.iter().sum();
+        rows.push([
+            cat.clone(),
+            t.to_string(),
+            frac(n[0], t),
+            frac(n[1], t),
+            frac(n[2], t),
+        ]);
+    }
+    doc.push(table(
+        ["category", "scene grasps", "collision", "negative", "positive"],
+        rows,
+    ));
+    let rows = hands
+        .iter()
+        .map(|h| {
+            let with = |k: usize| {
+                visible
+                    .iter()
+                    .filter(|(s, i)| positives.get(&(h.clone(), *s, *i)).copied().unwrap_or(0) >= k)
+                    .count()
+            };
+            [
+                h.clone(),
+                visible.len().to_string(),
+                frac(with(1), visible.len()),
+                frac(with(2), visible.len()),
+            ]
+        })
+        .collect();
+    doc.push(table(
+        [
+            "hand",
+            "visible instances",
+            "with ≥ 1 positive",
+            "with ≥ 2 positives",
         ],
         rows,
     ));

@@ -6,7 +6,9 @@
 //! - `grasps`: Q1 in [0, 1], `contact_semantic` only uses classes of fingers the hand has,
 //!   `contact_distance` in [0, 1], grasp ids unique;
 //! - `scene_grasps`: every row joins a grasp of the same hand; `collides` agrees with Q2 along
-//!   the execution and the thresholds; `class` agrees with `collides`, Q1 and `valid`;
+//!   the execution and the thresholds; every lift candidate was lifted; `class` agrees with
+//!   `collides`, Q1, `valid`, the pile's checks and the lift; with
+//!   `labels.place_only_executable` every placed grasp is valid;
 //!   `lift_success` agrees with the lift's measured values and thresholds, which only checked
 //!   rows carry.
 
@@ -435,17 +437,32 @@ pub fn validate_manifest(dir: &Path, m: &Manifest) -> Result<Validation> {
                     f.path, g.scene_id, g.instance
                 )),
             }
+            let candidate =
+                !g.collides && l.lift_candidate(*q1, *valid, g.holds_against_gravity, g.neighbour_contact_up);
+            if candidate && !g.lift_checked {
+                v.err(format!(
+                    "{}: row {r}: a lift candidate (no collision, Q1 {q1}, valid, holds against gravity, free above) that was not lifted",
+                    f.path
+                ));
+            }
+            if l.place_only_executable && !*valid {
+                v.err(format!(
+                    "{}: row {r}: grasp {} is not valid at object level, and labels.place_only_executable places only valid grasps",
+                    f.path, g.grasp_id
+                ));
+            }
             let want = l.class(
                 g.collides,
                 *q1,
                 *valid,
                 g.holds_against_gravity,
                 g.neighbour_contact_up,
+                g.lift_success,
             );
             if g.class != want {
                 v.err(format!(
-                    "{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid} give {want}",
-                    f.path, g.class, g.collides
+                    "{}: row {r}: class {} but collides {}, Q1 {q1}, valid {valid}, lift_success {} give {want}",
+                    f.path, g.class, g.collides, g.lift_success
                 ));
             }
         }

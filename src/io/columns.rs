@@ -530,4 +530,17 @@ impl<'a> Cols<'a> {
             .map(|i| v.values()[o[i] as usize..o[i + 1] as usize].to_vec())
             .collect())
     }
+    /// Variable list of u32.
+    pub fn list_u32(&self, name: Name) -> anyhow::Result<Vec<Vec<u32>>> {
+        let a = self.get::<ListArray>(name)?;
+        let v = a
+            .values()
+            .as_any()
+            .downcast_ref::<UInt32Array>()
+            .ok_or_else(|| anyhow::anyhow!("column {name}: not u32"))?;
+        let o = a.value_offsets();
+        Ok((0..a.len())
+            .map(|i| v.values()[o[i] as usize..o[i + 1] as usize].to_vec())
+            .collect())
+    }
 }

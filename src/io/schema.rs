@@ -13,7 +13,7 @@ use arrow::datatypes::{DataType, Field, Schema};
 
 /// Version of the dataset layout; written into every Parquet file's metadata
 /// (`dexfarm.schema_version`) and the manifest. Bump on any change of a table.
-pub const SCHEMA_VERSION: u32 = 10;
+pub const SCHEMA_VERSION: u32 = 11;
 
 /// A column's type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -338,7 +338,7 @@ schema! {
         REST_PENETRATION_M "rest_penetration_m": F64 => "deepest penetration between two instances at the recorded poses (convex parts, parry), m",
         REST_TABLE_PENETRATION_M "rest_table_penetration_m": F64 => "deepest penetration of an instance into the table at the recorded poses, m",
     }
-    scene_grasps "One row per object grasp per instance per scene." {
+    scene_grasps "One row per object grasp placed on an instance of a scene (with labels.place_only_executable, the default: the grasps valid at object level whose execution clears the table)." {
         SCENE_ID "scene_id": U64 => "joins `scenes.scene_id`",
         INSTANCE "instance": U16 => "instance (1-based, as in `cloud_instance`)",
         OBJECT_ID "object_id": Str => "object of the instance",
@@ -356,8 +356,8 @@ schema! {
         HOLDS_AGAINST_GRAVITY "holds_against_gravity": Bool => "every Q1 trial (object frame) within labels.gravity_trials_within_rad of the scene's gravity passed",
         NEIGHBOUR_CONTACT_UP "neighbour_contact_up": F64 => "largest upward component of the contact normals from the grasped instance to the instances within labels.contact_margin_m of it (1: one rests on top; NaN: none touches)",
         COLLIDES "collides": Bool => "max(approach_penetration_m, squeeze_penetration_m) above labels.penetration_threshold_m, or pregrasp_clearance_m below labels.clearance_m",
-        CLASS "class": U8 => "0 collision, 1 negative (Q1 < 0.5, not valid, not holds_against_gravity, or neighbour_contact_up ≥ labels.max_neighbour_contact_up), 2 positive",
-        LIFT_CHECKED "lift_checked": Bool => "the grasp is in the scene's lift sample (lift.per_class): executed and lifted in the settled pile",
+        CLASS "class": U8 => "0 collision; 2 positive: a lift candidate (no collision, Q1 ≥ 0.5, valid, holds_against_gravity, neighbour_contact_up < labels.max_neighbour_contact_up or NaN) executed and lifted in the pile with lift_success; 1 negative: any other grasp",
+        LIFT_CHECKED "lift_checked": Bool => "executed and lifted in the settled pile: every lift candidate, and the scene's sample of the other classes (lift.sample_per_class)",
         LIFT_SUCCESS "lift_success": Bool => "the lift held: rise ≥ lift.min_rise_m, carry error ≤ lift.max_carry_error_m, every other instance within lift.max_other_displacement_m (false when not checked)",
         LIFT_REJECTED "lift_rejected": Bool => "the lift was not executed: its pregrasp already penetrated the table or an instance by more than execution.max_pregrasp_penetration_m (it then fails with rise 0, carry error lift.height_m, others 0; false when not checked)",
         LIFT_RISE_M "lift_rise_m": F64 => "how much higher the grasped instance ended, m (NaN: not checked)",

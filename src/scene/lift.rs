@@ -32,8 +32,10 @@
 //! The check stops at the first step at which another instance has moved too far (the lift has
 //! failed whatever follows); the rise and carry error are then those of that step.
 //!
-//! A scene lifts `lift.per_class[c]` of its grasps of class `c` (chosen evenly in the scene's
-//! grasp order), each in a fresh world: deterministic, whatever the thread count.
+//! A scene lifts every lift candidate ([`crate::scene::LabelSpec::lift_candidate`]: class 2 is
+//! a candidate whose lift held) and `lift.sample_per_class[c]` of its other grasps of class `c`
+//! (chosen evenly in the scene's grasp order), each in a fresh world: deterministic, whatever
+//! the thread count.
 
 use rapier3d_f64::prelude as rp;
 use serde::{Deserialize, Serialize};

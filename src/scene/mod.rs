@@ -5,7 +5,8 @@
 //! - [`build`] — drop-settling;
 //! - [`camera`] — camera poses, the rasteriser, the ray-casting oracle, partial clouds;
 //! - [`q2`] — collision scores, classes, the evaluator's crop and hand cloud;
-//! - [`lift`] — a sample of scene grasps executed and lifted in the settled pile.
+//! - [`lift`] — scene grasps executed and lifted in the settled pile (class 2 is a lift that
+//!   held).
 
 pub mod build;
 pub mod camera;
@@ -123,7 +124,8 @@ pub struct SceneGrasp {
     pub scene_from_wrist: Pose,
     /// Q2 along the execution, and the class.
     pub label: SceneGraspLabel,
-    /// The grasp-and-lift check, for the scene's sample (`lift.per_class`).
+    /// The grasp-and-lift check: every lift candidate, and the sample of the other classes
+    /// (`lift.sample_per_class`).
     pub lift: Option<LiftResult>,
 }
 
@@ -155,7 +157,9 @@ pub struct SceneOutput {
     pub visible_fraction: Vec<f32>,
     /// Points of each instance in the kept cloud.
     pub instance_points: Vec<u32>,
-    /// Labelled grasps, instance order, then hand order, then grasp order.
+    /// Labelled grasps, instance order, then hand order, then grasp order: with
+    /// `labels.place_only_executable`, only the grasps valid at object level whose execution
+    /// clears the table.
     pub grasps: Vec<SceneGrasp>,
     /// Timings.
     pub times: SceneTimes,
@@ -262,23 +266,40 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
             ups.fold(f64::NAN, f64::max)
         })
         .collect();
+    // the table alone: a grasp whose execution passes through it is never placed
+    let table_only = SceneGeometry::new(&[]);
     for (h, hand) in ctx.hands.iter().enumerate() {
         let checker = HandChecker::new(hand);
         for (k, inst) in scene.instances.iter().enumerate() {
             for g in &ctx.grasps[inst.object][h] {
                 let scene_from_wrist = inst.scene_from_object * g.object_from_wrist;
                 let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
-                let q2 = checker.check_execution(
-                    &geo,
-                    &pre,
-                    &g.pregrasp_q,
-                    &scene_from_wrist,
-                    &g.q,
-                    &g.squeeze_q,
-                    k,
-                    cap,
-                    spec.labels.approach_configs,
-                );
+                let execution_q2 = |geo: &SceneGeometry| {
+                    checker.check_execution(
+                        geo,
+                        &pre,
+                        &g.pregrasp_q,
+                        &scene_from_wrist,
+                        &g.q,
+                        &g.squeeze_q,
+                        k,
+                        cap,
+                        spec.labels.approach_configs,
+                    )
+                };
+                if spec.labels.place_only_executable {
+                    if !g.valid {
+                        continue;
+                    }
+                    let t = execution_q2(&table_only);
+                    if spec
+                        .labels
+                        .collides(t.deepest_penetration_m(), t.pregrasp.clearance_m)
+                    {
+                        continue;
+                    }
+                }
+                let q2 = execution_q2(&geo);
                 let holds = spec
                     .labels
                     .holds_against_gravity(&inst.scene_from_object, &g.q1_passed);
@@ -296,46 +317,52 @@ pub fn run_scene(ctx: &SceneContext, index: u64) -> Result<SceneOutput, SceneErr
     // instance order, then hand, then grasp
     grasps.sort_by_key(|g| (g.instance, g.hand));
     let t3 = Instant::now();
-    // the lift sample: per class, evenly in the grasp order
+    // every lift candidate is lifted (its class is the lift's outcome); besides them a sample
+    // of the collisions and negatives, per class evenly in the grasp order
+    let mut to_lift: Vec<usize> = (0..grasps.len())
+        .filter(|&i| grasps[i].label.lift_candidate)
+        .collect();
+    for (class, &want) in spec.lift.sample_per_class.iter().enumerate() {
+        let of_class: Vec<usize> = (0..grasps.len())
+            .filter(|&i| usize::from(grasps[i].label.class) == class && !grasps[i].label.lift_candidate)
+            .collect();
+        let m = (want as usize).min(of_class.len());
+        to_lift.extend((0..m).map(|k| of_class[k * of_class.len() / m]));
+    }
+    to_lift.sort_unstable();
     let piles: Vec<(&DropObject, Pose)> = scene
         .instances
         .iter()
         .map(|i| (&ctx.drops[i.object], i.scene_from_object))
         .collect();
-    for (class, &want) in spec.lift.per_class.iter().enumerate() {
-        let of_class: Vec<usize> = (0..grasps.len())
-            .filter(|&i| usize::from(grasps[i].label.class) == class)
-            .collect();
-        let m = (want as usize).min(of_class.len());
-        for k in 0..m {
-            let i = of_class[k * of_class.len() / m];
-            let sg = &grasps[i];
-            let inst = &scene.instances[sg.instance as usize - 1];
-            let Some(g) = ctx.grasps[inst.object][sg.hand]
-                .iter()
-                .find(|g| g.grasp_id == sg.grasp_id)
-            else {
-                continue;
-            };
-            let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
-            let lg = ExecutedGrasp {
-                pregrasp_world_from_wrist: &pre,
-                pregrasp_q: &g.pregrasp_q,
-                world_from_wrist: &sg.scene_from_wrist,
-                q: &g.q,
-                squeeze_q: &g.squeeze_q,
-            };
-            let r = lift::lift(
-                spec,
-                &piles,
-                sg.instance as usize - 1,
-                &ctx.hands[sg.hand],
-                &ctx.execution[sg.hand],
-                &ctx.q1,
-                &lg,
-            );
-            grasps[i].lift = Some(r);
-        }
+    for i in to_lift {
+        let sg = &grasps[i];
+        let inst = &scene.instances[sg.instance as usize - 1];
+        let Some(g) = ctx.grasps[inst.object][sg.hand]
+            .iter()
+            .find(|g| g.grasp_id == sg.grasp_id)
+        else {
+            continue;
+        };
+        let pre = inst.scene_from_object * g.pregrasp_object_from_wrist;
+        let lg = ExecutedGrasp {
+            pregrasp_world_from_wrist: &pre,
+            pregrasp_q: &g.pregrasp_q,
+            world_from_wrist: &sg.scene_from_wrist,
+            q: &g.q,
+            squeeze_q: &g.squeeze_q,
+        };
+        let r = lift::lift(
+            spec,
+            &piles,
+            sg.instance as usize - 1,
+            &ctx.hands[sg.hand],
+            &ctx.execution[sg.hand],
+            &ctx.q1,
+            &lg,
+        );
+        grasps[i].label.lifted(r.success);
+        grasps[i].lift = Some(r);
     }
     let t4 = Instant::now();
     let times = SceneTimes {

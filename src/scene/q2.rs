@@ -22,9 +22,10 @@
 //! the object-level approach check ([`crate::grasp::approach`]).
 //!
 //! # Class
-//! 0 = collides; 1 = negative (Q1 < 0.5, or the grasp's own object penetration above the
-//! synthesis' validity threshold, i.e. not `valid`, or a Q1 trial that pushes the object the way
-//! the scene's gravity does failed: [`LabelSpec::holds_against_gravity`]); 2 = positive.
+//! 0 = collides; 2 = positive: the grasp passed the cheap checks of a positive
+//! ([`LabelSpec::lift_candidate`]: Q1 ≥ 0.5, `valid`, every Q1 trial that pushes the object the
+//! way the scene's gravity does passed, no neighbour on it or beside it) and was then executed
+//! and lifted in the pile with success ([`crate::scene::lift`]); 1 = negative: any other grasp.
 
 use serde::{Deserialize, Serialize};
 
@@ -450,12 +451,26 @@ pub struct SceneGraspLabel {
     pub neighbour_contact_up: f64,
     /// [`LabelSpec::collides`] of it.
     pub collides: bool,
-    /// 0 collision, 1 negative, 2 positive.
+    /// Does not collide and passes [`LabelSpec::lift_candidate`]: the grasp is executed and
+    /// lifted in the pile, and its class is the lift's outcome.
+    pub lift_candidate: bool,
+    /// 0 collision, 1 negative, 2 positive ([`LabelSpec::class`]); before the lift a candidate
+    /// is 1 until [`SceneGraspLabel::lifted`] says otherwise.
     pub class: u8,
 }
 
+impl SceneGraspLabel {
+    /// The lift's outcome: a candidate whose lift held becomes class 2.
+    pub fn lifted(&mut self, success: bool) {
+        if self.lift_candidate && success {
+            self.class = 2;
+        }
+    }
+}
+
 /// Label a grasp from its Q2 along the execution, its object-level quality and whether its
-/// trials along the scene's gravity held.
+/// trials along the scene's gravity held; the class is final for collisions and negatives, and
+/// a lift candidate's waits for its lift ([`SceneGraspLabel::lifted`]).
 pub fn label(
     q2: ExecutionQ2,
     q1: f64,
@@ -465,12 +480,22 @@ pub fn label(
     spec: &LabelSpec,
 ) -> SceneGraspLabel {
     let collides = spec.collides(q2.deepest_penetration_m(), q2.pregrasp.clearance_m);
+    let lift_candidate =
+        !collides && spec.lift_candidate(q1, valid, holds_against_gravity, neighbour_contact_up);
     SceneGraspLabel {
         q2,
         holds_against_gravity,
         neighbour_contact_up,
         collides,
-        class: spec.class(collides, q1, valid, holds_against_gravity, neighbour_contact_up),
+        lift_candidate,
+        class: spec.class(
+            collides,
+            q1,
+            valid,
+            holds_against_gravity,
+            neighbour_contact_up,
+            false,
+        ),
     }
 }
 

@@ -55,10 +55,12 @@ pub struct SceneSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LiftSpec {
-    /// Scene grasps lifted per scene, per class `[0 collision, 1 negative, 2 positive]`, chosen
-    /// evenly within each class (default `[0, 0, 1]`: one positive per scene where there is one;
-    /// `[1, 0, 1000]` measures both sides of the check).
-    pub per_class: [u32; 3],
+    /// Every scene grasp that passes the cheap checks of a positive
+    /// ([`LabelSpec::lift_candidate`]) is lifted: class 2 is the lift's success. Besides them, this
+    /// many grasps per scene of the other grasps, per class `[0 collision, 1 negative]`, chosen
+    /// evenly within each class, are lifted to measure the other side of the label (default
+    /// `[0, 0]`; the CI spec lifts two collisions per scene).
+    pub sample_per_class: [u32; 2],
     /// Mass of the grasped instance, kg; 0 keeps the scene's density (default 0.1, Q1 v2's).
     pub object_mass_kg: f64,
     /// How far the wrist rises, m (default 0.2) …
@@ -81,7 +83,7 @@ pub struct LiftSpec {
 impl Default for LiftSpec {
     fn default() -> Self {
         Self {
-            per_class: [0, 0, 1],
+            sample_per_class: [0, 0],
             object_mass_kg: 0.1,
             height_m: 0.2,
             lift_time_s: 1.0,
@@ -286,6 +288,11 @@ pub struct LabelSpec {
     pub max_neighbour_contact_up: f64,
     /// Clearance is reported up to this distance (larger is clipped), m (default 0.01).
     pub clearance_cap_m: f64,
+    /// Place in a pile only the grasps a robot could possibly execute there (default true):
+    /// valid at object level, and whose execution (approach and squeeze) clears the table, Q2
+    /// against the table alone ([`LabelSpec::collides`]). false: every grasp of every instance,
+    /// most of them through the table.
+    pub place_only_executable: bool,
     /// Evaluator crop: cylinder along the hand's approach, per hand (missing: `default_crop`).
     pub crop: BTreeMap<String, CropSpec>,
     /// Crop of hands not listed in `crop`.
@@ -413,6 +420,7 @@ impl Default for LabelSpec {
             contact_margin_m: 0.002,
             max_neighbour_contact_up: -0.2,
             clearance_cap_m: 0.01,
+            place_only_executable: true,
             crop: BTreeMap::new(),
             default_crop: CropSpec::default(),
         }
@@ -485,9 +493,27 @@ impl LabelSpec {
         deepest_penetration_m > self.penetration_threshold_m || pregrasp_clearance_m < self.clearance_m
     }
 
-    /// The class rule: 0 collides; 1 negative (Q1 < 0.5, not valid at object level, a trial
-    /// along the scene's gravity failed, or a neighbour touches the grasped instance from above
-    /// `max_neighbour_contact_up`; NaN: none touches); 2 positive.
+    /// The cheap checks of a positive, before the lift: Q1 ≥ 0.5, valid at object level, every
+    /// trial along the scene's gravity passed, and no neighbour touches the grasped instance from
+    /// above `max_neighbour_contact_up` (NaN: none touches). A grasp that also does not collide
+    /// is executed and lifted in the pile.
+    pub fn lift_candidate(
+        &self,
+        q1: f64,
+        valid: bool,
+        holds_against_gravity: bool,
+        neighbour_contact_up: f64,
+    ) -> bool {
+        q1 >= 0.5
+            && valid
+            && holds_against_gravity
+            && (neighbour_contact_up.is_nan() || neighbour_contact_up < self.max_neighbour_contact_up)
+    }
+
+    /// The class rule: 0 collides; 2 positive: a lift candidate ([`Self::lift_candidate`]) that
+    /// was executed and lifted in the pile with success ([`LiftSpec::success`]); 1 negative: any
+    /// other grasp.
+    #[allow(clippy::too_many_arguments)]
     pub fn class(
         &self,
         collides: bool,
@@ -495,17 +521,15 @@ impl LabelSpec {
         valid: bool,
         holds_against_gravity: bool,
         neighbour_contact_up: f64,
+        lift_success: bool,
     ) -> u8 {
         if collides {
             0
-        } else if q1 < 0.5
-            || !valid
-            || !holds_against_gravity
-            || neighbour_contact_up >= self.max_neighbour_contact_up
+        } else if self.lift_candidate(q1, valid, holds_against_gravity, neighbour_contact_up) && lift_success
         {
-            1
-        } else {
             2
+        } else {
+            1
         }
     }
 
@@ -700,8 +724,8 @@ impl SceneSpec {
         )?;
         c.count("settle.rest_retries", self.settle.rest_retries.into(), 0, 1000)?;
         let lf = &self.lift;
-        for (k, n) in lf.per_class.iter().enumerate() {
-            c.count(&format!("lift.per_class[{k}]"), (*n).into(), 0, 100_000)?;
+        for (k, n) in lf.sample_per_class.iter().enumerate() {
+            c.count(&format!("lift.sample_per_class[{k}]"), (*n).into(), 0, 100_000)?;
         }
         c.range("lift.object_mass_kg", lf.object_mass_kg, 0.0, false, 100.0)?;
         c.range("lift.height_m", lf.height_m, 0.0, true, 2.0)?;

@@ -196,6 +196,106 @@ assert topics == {"/scene": {"foxglove.SceneUpdate"}, "/cloud": {"foxglove.Point
 print("ok", objects.num_rows, grasps.num_rows, scenes.num_rows, sg.num_rows)
 "#;
 
+/// Issue 46: a pile holds only the grasps a robot could execute there. The CI job (its spec
+/// places every grasp of every instance: 40 scenes × 3 instances × 2 grasps × 2 hands) against
+/// the same job with the default `labels.place_only_executable = true`: the rows of the default
+/// are exactly a subset of those, with the same labels, every one valid at object level, and
+/// every valid grasp that collides with nothing (so not with the table either) among them.
+#[test]
+fn issue_46_only_grasps_that_can_be_executed_in_the_pile_are_placed() {
+    use std::collections::BTreeMap;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let text = std::fs::read_to_string(ci_spec()).expect("ci spec");
+    let text = text.replace("scenes = 6", "scenes = 40");
+    let all = tmp.path().join("all.toml");
+    std::fs::write(&all, &text).expect("spec");
+    let placed = tmp.path().join("placed.toml");
+    let executable = text.replace("place_only_executable = false", "place_only_executable = true");
+    assert_ne!(executable, text, "the CI spec sets place_only_executable");
+    std::fs::write(&placed, executable).expect("spec");
+    let cache = tmp.path().join("prep-cache").display().to_string();
+    for (spec, out) in [(&all, "all"), (&placed, "placed")] {
+        let spec = spec.display().to_string();
+        let args = [
+            "--spec",
+            &spec,
+            "--categories",
+            "box,can,mug,banana,plate",
+            "--per-category",
+            "1",
+            "--hands",
+            "dlr_hit2,leap",
+            "--out",
+            out,
+            "--quiet",
+            "--cache-dir",
+            &cache,
+            "--check",
+        ];
+        let (code, _, err) = synth(&args, tmp.path());
+        assert_eq!(code, 0, "{out}: {err}");
+    }
+    let rows = |name: &str| {
+        let ds = dexfarm::dataset::Dataset::open(&tmp.path().join(name)).expect("open");
+        let mut out = BTreeMap::new();
+        for f in ds.files("scene_grasps") {
+            for r in dexfarm::dataset::read_scene_grasp_labels(&f).expect("rows") {
+                out.insert((r.scene_id, r.instance, r.grasp_id), r);
+            }
+        }
+        let valid: BTreeMap<u64, bool> = ds
+            .object_grasps()
+            .expect("grasps")
+            .iter()
+            .map(|(id, g)| (*id, g.valid))
+            .collect();
+        (out, valid)
+    };
+    let (placed, valid) = rows("placed");
+    let (all, valid_all) = rows("all");
+    assert_eq!(valid, valid_all, "the object stage is the same");
+    assert_eq!(all.len(), 40 * 3 * 2 * 2, "every grasp of every instance");
+    assert!(
+        !placed.is_empty() && placed.len() < all.len(),
+        "{} of {}",
+        placed.len(),
+        all.len()
+    );
+    for (key, r) in &placed {
+        let a = all.get(key).expect("a placed grasp is one of all the grasps");
+        assert!(valid[&r.grasp_id], "{key:?} is not valid");
+        assert_eq!(
+            (
+                r.class,
+                r.collides,
+                r.approach_penetration_m,
+                r.pregrasp_clearance_m
+            ),
+            (
+                a.class,
+                a.collides,
+                a.approach_penetration_m,
+                a.pregrasp_clearance_m
+            ),
+            "{key:?}: the same labels either way"
+        );
+    }
+    for (key, a) in &all {
+        if valid[&a.grasp_id] && !a.collides {
+            assert!(
+                placed.contains_key(key),
+                "{key:?}: valid and free of everything, yet not placed"
+            );
+        }
+    }
+    println!(
+        "placed {} of {} ({} valid)",
+        placed.len(),
+        all.len(),
+        all.values().filter(|a| valid[&a.grasp_id]).count()
+    );
+}
+
 #[test]
 fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
     let tmp = tempfile::tempdir().expect("tmp");
@@ -211,11 +311,10 @@ fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
     assert_eq!(summary["rows"]["objects"], 5);
     assert_eq!(summary["rows"]["grasps"], 5 * 2 * 2);
     assert_eq!(summary["rows"]["scenes"], 6);
-    assert_eq!(
-        summary["rows"]["scene_grasps"],
-        6 * 3 * 2 * 2,
-        "every instance's grasps for both hands"
-    );
+    // the CI spec places every instance's grasps for both hands (the default, only those a
+    // robot could execute there: the test below)
+    let placed = summary["rows"]["scene_grasps"].as_u64().expect("rows");
+    assert_eq!(placed, 6 * 3 * 2 * 2, "every instance's grasps for both hands");
     let dir = tmp.path().join("ds");
     // our reader: scenes joined to grasps, hand clouds and crops
     let ds = dexfarm::dataset::Dataset::open(&dir).expect("open");
@@ -244,7 +343,7 @@ fn a_small_run_is_valid_and_pyarrow_mcap_and_our_reader_read_it() {
             n += 1;
         }
     }
-    assert_eq!(n, 72);
+    assert_eq!(n, placed);
     // the report
     let (code, _, err) = synth(&["report", "ds"], tmp.path());
     assert_eq!(code, 0, "{err}");

@@ -461,11 +461,11 @@ fn issue_29_an_approach_through_a_neighbour_is_class_0_though_its_ends_are_free(
         cap,
         spec.labels.approach_configs,
     );
-    assert_eq!(
-        label(own, 1.0, true, true, f64::NAN, &spec.labels).class,
-        2,
-        "{own:?}"
-    );
+    // free of the neighbour: a lift candidate, class 2 once its lift in the pile holds
+    let mut l = label(own, 1.0, true, true, f64::NAN, &spec.labels);
+    assert!(l.lift_candidate && l.class == 1, "{own:?}");
+    l.lifted(true);
+    assert_eq!(l.class, 2, "{own:?}");
     // the hand still beside the can (held up at the height of the fingers: Q2 needs no physics)
     // at a pose where closing its fingers reaches into it
     let up = Pose::translation(0.0, 0.0, 0.2);
@@ -635,6 +635,79 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
     assert!(r.rejected && !r.success, "a pregrasp inside the neighbour: {r:?}");
 }
 
+/// Issue 46: class 2 is the grasp executed in the pile. The lone cube's pinch from above is a
+/// lift candidate and its lift holds: class 2. The same pinch with the fingers left open (they
+/// never close on the cube) leaves the cube on the table: a negative, though the cheap checks
+/// pass. With a neighbour standing where a finger comes down (its top under the finger's path,
+/// clear of the pregrasp), the execution shoves the neighbour: beyond the tolerance on the
+/// others' displacement it is not class 2.
+#[test]
+fn issue_46_class_2_is_a_lift_that_held_in_the_pile() {
+    use dexfarm::quality::ExecutedGrasp;
+    use dexfarm::quality::Q1Settings;
+    use dexfarm::quality::executed::ExecutionModel;
+    use dexfarm::scene::lift::lift;
+    let tmp = tempfile::tempdir().expect("tmp");
+    let urdf =
+        crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
+    let (hand, cube) = crate::grasp::hand_and_cube(tmp.path(), &urdf);
+    let d = DropObject::new(&cube);
+    let spec = SceneSpec::default();
+    let l = &spec.labels;
+    let q1 = Q1Settings::default();
+    let model = ExecutionModel::new(&hand, &q1);
+    let down = nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI);
+    let grasp = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.025), down);
+    let pre = Pose::translation(0.0, 0.0, 0.05) * grasp;
+    let g = ExecutedGrasp {
+        pregrasp_world_from_wrist: &pre,
+        pregrasp_q: &[0.0, 0.0],
+        world_from_wrist: &grasp,
+        q: &[0.005, 0.005],
+        squeeze_q: &[0.009, 0.009],
+    };
+    let bottom = Pose::translation(0.0, 0.0, 0.02);
+    // the cheap checks of a positive pass for all three (Q1 1, valid, gravity trial, nothing on it)
+    assert!(l.lift_candidate(1.0, true, true, f64::NAN));
+    let class_of = |r: &dexfarm::scene::LiftResult| l.class(false, 1.0, true, true, f64::NAN, r.success);
+    let held = lift(&spec, &[(&d, bottom)], 0, &hand, &model, &q1, &g);
+    assert!(held.success, "{held:?}");
+    assert_eq!(class_of(&held), 2);
+    let open = ExecutedGrasp {
+        q: &[0.0, 0.0],
+        squeeze_q: &[0.0, 0.0],
+        ..g
+    };
+    let left = lift(&spec, &[(&d, bottom)], 0, &hand, &model, &q1, &open);
+    println!("fingers open: {left:?}");
+    assert!(
+        !left.success && !left.rejected && left.rise_m < 0.01,
+        "the cube stays on the table: {left:?}"
+    );
+    assert_eq!(class_of(&left), 1);
+    // the neighbour's top face (z = 4 cm) lies under the +y finger (|y| 25–35 mm at q = 0),
+    // 15 mm below the finger's tip at the pregrasp: the finger comes down on it and shoves it
+    // aside (Q2 would call the grasp a collision; here only the execution is judged)
+    let beside = Pose::translation(0.0, 0.047, 0.02);
+    let shoved = lift(&spec, &[(&d, bottom), (&d, beside)], 0, &hand, &model, &q1, &g);
+    println!("a neighbour under a finger's path: {shoved:?}");
+    assert!(
+        !shoved.rejected && shoved.other_displacement_m > 0.003,
+        "the execution moves the neighbour: {shoved:?}"
+    );
+    // every step counts against the tolerance (`lift.max_other_displacement_m`): with 3 mm the
+    // execution that moved the neighbour fails and is not class 2, the lone cube's still holds
+    let mut strict = spec.clone();
+    strict.lift.max_other_displacement_m = 0.003;
+    let shoved = lift(&strict, &[(&d, bottom), (&d, beside)], 0, &hand, &model, &q1, &g);
+    assert!(
+        !shoved.success && shoved.other_displacement_m > 0.003,
+        "{shoved:?}"
+    );
+    assert_eq!(class_of(&shoved), 1);
+    assert!(lift(&strict, &[(&d, bottom)], 0, &hand, &model, &q1, &g).success);
+}
+
 /// Issue 29: a positive needs the object-level trials that push the object the way the scene's
 /// gravity does: for an upright object the −z trial alone, for one tilted 45° about x the −z and
 /// one y trial, and a failed trial elsewhere does not matter.
@@ -669,8 +742,10 @@ fn issue_29_the_trials_along_the_scene_gravity_decide_holds_against_gravity() {
     );
     assert!(l.holds_against_gravity(&tilted, &without(4)), "+z is 135° away");
     // the class follows: a valid Q1 = 0.83 grasp without its gravity trial is a negative
-    assert_eq!(l.class(false, 5.0 / 6.0, true, false, f64::NAN), 1);
-    assert_eq!(l.class(false, 5.0 / 6.0, true, true, f64::NAN), 2);
+    assert_eq!(l.class(false, 5.0 / 6.0, true, false, f64::NAN, true), 1);
+    assert_eq!(l.class(false, 5.0 / 6.0, true, true, f64::NAN, true), 2);
+    // … and class 2 is the lift's outcome: the same grasp whose lift failed is a negative
+    assert_eq!(l.class(false, 5.0 / 6.0, true, true, f64::NAN, false), 1);
 }
 
 /// Issue 29: how neighbours touch an instance, against the geometry of two 4 cm cubes: stacked
@@ -698,12 +773,25 @@ fn issue_29_contact_up_sees_stacked_side_by_side_and_apart_cubes() {
         None
     );
     let l = SceneSpec::default().labels;
-    assert_eq!(l.class(false, 1.0, true, true, up), 1, "another rests on it");
     assert_eq!(
-        l.class(false, 1.0, true, true, side),
+        l.class(false, 1.0, true, true, up, true),
+        1,
+        "another rests on it"
+    );
+    assert_eq!(
+        l.class(false, 1.0, true, true, side, true),
         1,
         "another stands against it"
     );
-    assert_eq!(l.class(false, 1.0, true, true, down), 2, "it rests on another");
-    assert_eq!(l.class(false, 1.0, true, true, f64::NAN), 2, "nothing touches it");
+    assert_eq!(
+        l.class(false, 1.0, true, true, down, true),
+        2,
+        "it rests on another"
+    );
+    assert_eq!(
+        l.class(false, 1.0, true, true, f64::NAN, true),
+        2,
+        "nothing touches it"
+    );
+    assert!(!l.lift_candidate(1.0, true, true, up) && l.lift_candidate(1.0, true, true, down));
 }

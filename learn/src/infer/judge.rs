@@ -235,7 +235,8 @@ impl Judge {
         };
         let scene_from_object = sc.piles[sc.instance].1;
         let holds = labels.holds_against_gravity(&scene_from_object, &r.passed);
-        if labels.class(collides, r.q1, valid, holds, neighbour_up) != 2 {
+        // the farm's class 2: a lift candidate that does not collide, then the lift in the pile
+        if collides || !labels.lift_candidate(r.q1, valid, holds, neighbour_up) {
             return fail(Some(r.q1), collides, None, Failure::Slip);
         }
         // the grasp and lift in the settled pile
