@@ -364,10 +364,11 @@ class Executor:
         spec.compiler.degree = False  # URDF limits are radians
         spec.compiler.balanceinertia = True
         self.root, self.joint_info = add_hand(spec, urdf_path, proto)
-        add_object(spec, object_parts, object_mesh, object_scale)
+        self._add_world(spec, object_parts, object_mesh, object_scale)
         for g in spec.geoms:
             g.friction = [proto.friction[0], proto.friction[1], g.friction[2]]
             g.condim = 4
+        self._after_friction(spec)
         self.spec = spec
         self.joint_names = list(joint_names)
         for n in self.joint_names:
@@ -382,7 +383,7 @@ class Executor:
         pairs = set()
         for c in self.data.contact[: self.data.ncon]:
             b1, b2 = self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]
-            if b1 != self.obj_body and b2 != self.obj_body and c.dist < 0:
+            if b1 in self.hand_bodies and b2 in self.hand_bodies and c.dist < 0:
                 pairs.add((self.model.body(b1).name, self.model.body(b2).name))
         if pairs:
             for a, b in sorted(pairs):
@@ -390,15 +391,25 @@ class Executor:
             self._compile()
         self.excluded_pairs = sorted(pairs)
 
+    def _add_world(self, spec, object_parts, object_mesh, object_scale):
+        """What the hand meets: here the one object (the pile subclass adds the table and the
+        other instances)."""
+        add_object(spec, object_parts, object_mesh, object_scale)
+
+    def _after_friction(self, spec):
+        """A hook after every geom got the protocol's friction (the pile sets its own)."""
+
     def _compile(self):
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.obj_body = m.body("object").id
-        # the object weighs object_mass_kg whatever its volume (inertia scales with the mass)
-        s = self.proto.object_mass_kg / m.body_mass[self.obj_body]
-        m.body_mass[self.obj_body] *= s
-        m.body_inertia[self.obj_body] *= s
+        # the object weighs object_mass_kg whatever its volume (inertia scales with the mass;
+        # 0 keeps its geoms' density)
+        if self.proto.object_mass_kg > 0:
+            s = self.proto.object_mass_kg / m.body_mass[self.obj_body]
+            m.body_mass[self.obj_body] *= s
+            m.body_inertia[self.obj_body] *= s
         self.obj_qadr = m.jnt_qposadr[m.joint("object_free").id]
         self.obj_dadr = m.jnt_dofadr[m.joint("object_free").id]
         self.root_qadr = m.jnt_qposadr[m.joint("hand/root_free").id]
@@ -492,6 +503,349 @@ class Executor:
         return dict(out, passed=passed, directions=n, stage=stage,
                     approach_shift_m=after_approach[0], approach_turn_deg=after_approach[1],
                     squeeze_shift_m=after_squeeze[0], squeeze_turn_deg=after_squeeze[1])
+
+
+# ---------------------------------------------------------------- the pile (issue #46)
+class Pile:
+    """What a settled scene needs of the dataset's spec, SI units: the table (top at z = 0), the
+    pile's physics and the lift's schedule and success rule (`docs/LABELS.md`)."""
+
+    def __init__(self, spec):
+        t, ph, lf = spec["table"], spec["physics"], spec["lift"]
+        self.table_half = [t["size_m"][0] / 2, t["size_m"][1] / 2, t["thickness_m"] / 2]
+        self.friction = float(ph["friction"])
+        self.density = float(ph["density_kg_m3"])
+        self.gravity = float(ph["gravity_m_s2"])
+        self.object_mass_kg = float(lf["object_mass_kg"])
+        self.height_m = float(lf["height_m"])
+        self.lift_time_s = float(lf["lift_time_s"])
+        self.hold_time_s = float(lf["hold_time_s"])
+        self.min_rise_m = float(lf["min_rise_m"])
+        self.max_carry_error_m = float(lf["max_carry_error_m"])
+        self.max_other_m = float(lf["max_other_displacement_m"])
+        # a hand that penetrates the table or a neighbour deeper than this on the approach or
+        # the squeeze has collided (the scene's Q2 rule)
+        self.contact_m = float(spec["labels"]["penetration_threshold_m"])
+
+    def success(self, rise, carry, other):
+        return rise >= self.min_rise_m and carry <= self.max_carry_error_m and other <= self.max_other_m
+
+
+class PileExecutor(Executor):
+    """The hand in a settled pile: the table a fixed box, every instance a free body of its convex
+    parts at its settled pose (the grasped one named `object`, `pile.object_mass_kg`; the others
+    `pile.density`), the pile's friction on the table and the instances (the hand keeps the
+    protocol's; MuJoCo takes the larger of two geoms'), gravity on. `instances` is a list of
+    (convex parts, object frame, m; scene_from_object as x y z qw qx qy qz); `target` indexes it."""
+
+    def __init__(self, urdf_path, joint_names, instances, target, pile, open_q=None, proto=Protocol):
+        self.instances, self.target, self.pile = instances, target, pile
+        proto = type("P", (proto,), dict(object_mass_kg=pile.object_mass_kg))
+        super().__init__(urdf_path, joint_names, open_q=open_q, proto=proto)
+
+    def _add_world(self, spec, object_parts, object_mesh, object_scale):
+        p = self.pile
+        spec.option.disableflags = 0
+        spec.option.gravity = [0, 0, -p.gravity]
+        spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=p.table_half,
+                                pos=[0, 0, -p.table_half[2]])
+        for k, (parts, pose) in enumerate(self.instances):
+            name = "object" if k == self.target else f"inst{k}"
+            body = spec.worldbody.add_body(name=name, pos=list(pose[:3]), quat=list(pose[3:7]))
+            body.add_freejoint(name=f"{name}_free")
+            for j, v in enumerate(parts):
+                spec.add_mesh(name=f"{name}_mesh{j}", uservert=np.asarray(v, float).reshape(-1).tolist())
+                body.add_geom(name=f"{name}/c{j}", type=mujoco.mjtGeom.mjGEOM_MESH,
+                              meshname=f"{name}_mesh{j}", density=p.density)
+
+    def _after_friction(self, spec):
+        for g in spec.geoms:
+            if not g.name.startswith("hand/"):
+                g.friction = [self.pile.friction, self.proto.friction[1], g.friction[2]]
+
+    def _compile(self):
+        super()._compile()
+        m = self.model
+        self.inst_qadr = []
+        for k in range(len(self.instances)):
+            name = "object" if k == self.target else f"inst{k}"
+            self.inst_qadr.append(m.jnt_qposadr[m.joint(f"{name}_free").id])
+
+    def set_state(self, wrist_pose, q):
+        super().set_state(wrist_pose, q)
+        # every instance back at its settled pose (the base puts the object at the origin)
+        for (_, pose), a in zip(self.instances, self.inst_qadr):
+            self.data.qpos[a:a + 7] = pose
+
+    def positions(self):
+        return np.array([self.data.qpos[a:a + 3] for a in self.inst_qadr])
+
+    def hand_penetration(self, besides_target=False):
+        """Deepest penetration of the hand into the table or any instance (besides_target: but the
+        grasped one), m."""
+        deepest = 0.0
+        for c in self.data.contact[: self.data.ncon]:
+            b1, b2 = self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]
+            if (b1 in self.hand_bodies) != (b2 in self.hand_bodies):
+                if besides_target and self.obj_body in (b1, b2):
+                    continue
+                deepest = max(deepest, -c.dist)
+        return deepest
+
+    def rest_drift(self, seconds=1.0):
+        """The pile alone (the hand parked 10 m up): the largest displacement of an instance from
+        its settled pose over `seconds` of simulation, m."""
+        self.set_state([0, 0, 10.0, 1, 0, 0, 0], np.zeros(len(self.joint_names)))
+        mujoco.mj_forward(self.model, self.data)
+        start = self.positions()
+        drift = 0.0
+        for _ in range(int(round(seconds / self.proto.timestep_s))):
+            mujoco.mj_step(self.model, self.data)
+            drift = max(drift, float(np.linalg.norm(self.positions() - start, axis=1).max()))
+        return drift
+
+    def execute_lift(self, pre_pose, pre_q, grasp_pose, grasp_q, squeeze_q):
+        """pregrasp -> grasp -> squeeze (the protocol's schedule), then the wrist rises
+        `pile.height_m` in `pile.lift_time_s` and holds `pile.hold_time_s`; the lift's success
+        rule of the dataset. Stops at the first step at which another instance has moved more
+        than `pile.max_other_m` (the lift has failed, as ours). Returns a dict with the stage at
+        which it failed: rejected, approach, squeeze, lift, or none."""
+        p, pile = self.proto, self.pile
+        self.set_state(pre_pose, pre_q)
+        mujoco.mj_forward(self.model, self.data)
+        pen = self.hand_penetration()
+        out = dict(pregrasp_penetration_m=pen)
+        if pen > p.max_pregrasp_penetration_m:
+            return dict(out, success=False, stage="rejected", rise_m=0.0, carry_error_m=pile.height_m,
+                        other_displacement_m=0.0)
+        start = self.positions()
+        others = [k for k in range(len(self.instances)) if k != self.target]
+        state = dict(other=0.0, contact=0.0, watch_contact=True)
+
+        def step():
+            mujoco.mj_step(self.model, self.data)
+            if others:
+                d = np.linalg.norm(self.positions()[others] - start[others], axis=1).max()
+                state["other"] = max(state["other"], float(d))
+            if state["watch_contact"]:
+                state["contact"] = max(state["contact"], self.hand_penetration(besides_target=True))
+            bad = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+            return not bad and state["other"] <= pile.max_other_m and state["contact"] <= pile.contact_m
+
+        def drive(pose0, q0, pose1, q1):
+            for j in range(p.interp_targets):
+                t = (j + 1) / p.interp_targets
+                self.data.mocap_pos[0] = (1 - t) * np.asarray(pose0[:3]) + t * np.asarray(pose1[:3])
+                self.data.mocap_quat[0] = slerp(pose0[3:7], pose1[3:7], t)
+                self.data.ctrl[self.act] = (1 - t) * np.asarray(q0) + t * np.asarray(q1)
+                for _ in range(p.steps_per_target):
+                    if not step():
+                        return False
+            return True
+
+        def result(stage, carried_from, up):
+            end = self.positions()[self.target]
+            rise = float(end[2] - start[self.target][2])
+            carry = float(np.linalg.norm(carried_from + np.array([0, 0, up]) - end))
+            ok = stage == "none" and pile.success(rise, carry, state["other"])
+            if not ok and stage in ("approach", "squeeze") and state["contact"] > pile.contact_m:
+                stage += " contact"  # the hand met the table or a neighbour: a collision
+            return dict(out, success=ok, stage="none" if ok else (stage if stage != "none" else "lift"),
+                        rise_m=rise, carry_error_m=carry, other_displacement_m=state["other"],
+                        contact_penetration_m=state["contact"])
+
+        if not drive(pre_pose, pre_q, grasp_pose, grasp_q):
+            return result("approach", start[self.target], 0.0)
+        if not drive(grasp_pose, grasp_q, grasp_pose, squeeze_q):
+            return result("squeeze", start[self.target], 0.0)
+        # lifting, the fingers may brush what the object rested on: only displacements count
+        state["watch_contact"] = False
+        squeezed = self.positions()[self.target].copy()
+        n_lift = max(1, int(round(pile.lift_time_s / p.timestep_s)))
+        n_hold = int(round(pile.hold_time_s / p.timestep_s))
+        z0 = float(grasp_pose[2])
+        up = 0.0
+        for i in range(n_lift + n_hold):
+            up = pile.height_m * min(i + 1, n_lift) / n_lift
+            self.data.mocap_pos[0] = [grasp_pose[0], grasp_pose[1], z0 + up]
+            if not step():
+                return result("lift", squeezed, up)
+        return result("none", squeezed, up)
+
+
+PINCH_URDF = """<robot name="pinch">
+  <link name="palm"><inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 -0.10"/><geometry><box size="0.04 0.08 0.02"/></geometry></collision></link>
+  <link name="left"><inertial><mass value="0.02"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><geometry><box size="0.02 0.01 0.04"/></geometry></collision></link>
+  <link name="right"><inertial><mass value="0.02"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><geometry><box size="0.02 0.01 0.04"/></geometry></collision></link>
+  <joint name="jl" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0 0.03 0"/><axis xyz="0 -1 0"/><limit lower="0" upper="0.02" effort="10" velocity="1"/></joint>
+  <joint name="jr" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="0 -0.03 0"/><axis xyz="0 1 0"/><limit lower="0" upper="0.02" effort="10" velocity="1"/></joint>
+</robot>"""
+
+
+def run_pile_cases(proto):
+    """Hand-made piles with known outcomes (issue #46), the two-finger pinch of the Rust tests
+    (`tests/it/scenes.rs`) from above, its fingers on the ±y faces of a 4 cm cube on the table:
+    alone it is lifted; with the fingers left open the cube stays; with a neighbour under a
+    finger's path the approach collides; every pile stays within 2 mm for 1 s without the
+    hand. Prints one line per case and returns whether all passed."""
+    import tempfile
+    spec = {"table": {"size_m": [1.0, 0.8], "thickness_m": 0.05},
+            "physics": {"friction": 0.6, "density_kg_m3": 500.0, "gravity_m_s2": 9.81},
+            "lift": {"object_mass_kg": 0.1, "height_m": 0.2, "lift_time_s": 1.0, "hold_time_s": 1.0,
+                     "min_rise_m": 0.15, "max_carry_error_m": 0.02, "max_other_displacement_m": 0.02},
+            "labels": {"penetration_threshold_m": 0.001}}
+    pile = Pile(spec)
+    cube = [np.array([[x, y, z] for x in (-0.02, 0.02) for y in (-0.02, 0.02) for z in (-0.02, 0.02)])]
+    # the wrist 2.5 cm up, its approach (+z) turned down; the pregrasp 5 cm higher, fingers open
+    down = [0.0, 1.0, 0.0, 0.0]  # 180 deg about x
+    grasp, pre = [0, 0, 0.025] + down, [0, 0, 0.075] + down
+    at = lambda x, y, z: [x, y, z, 1.0, 0.0, 0.0, 0.0]
+    cases = [
+        ("a lone cube pinched from above is lifted", [(cube, at(0, 0, 0.02))], ([0.005] * 2, [0.009] * 2),
+         lambda r: r["success"]),
+        ("with the fingers open the cube stays on the table", [(cube, at(0, 0, 0.02))], ([0.0] * 2, [0.0] * 2),
+         lambda r: not r["success"] and r["stage"] == "lift" and r["rise_m"] < 0.01),
+        ("a neighbour under a finger's path: the approach collides",
+         [(cube, at(0, 0, 0.02)), (cube, at(0, 0.047, 0.02))], ([0.005] * 2, [0.009] * 2),
+         lambda r: not r["success"] and r["stage"].startswith("approach")),
+    ]
+    ok_all = True
+    with tempfile.TemporaryDirectory() as d:
+        urdf = os.path.join(d, "pinch.urdf")
+        with open(urdf, "w") as f:
+            f.write(PINCH_URDF)
+        for name, inst, (q, squeeze), want in cases:
+            # the protocol's kp (5, N m/rad for a real hand's revolute joints) on a prismatic
+            # finger is 5 N/m: 20 mN at the squeeze; the pinch gets our Q1 v2 prismatic stiffness, 500 N/m
+            stiff = type("P", (proto,), dict(kp=500.0))
+            ex = PileExecutor(urdf, ["jl", "jr"], inst, 0, pile, proto=stiff)
+            drift = ex.rest_drift()
+            r = ex.execute_lift(pre, [0.0, 0.0], grasp, q, squeeze)
+            ok = want(r) and drift <= 0.002
+            ok_all &= ok
+            print(f"{'PASS' if ok else 'FAIL'}  {name}: success {r['success']}, stage {r['stage']}, "
+                  f"rise {r['rise_m'] * 1000:.1f} mm, others {r['other_displacement_m'] * 1000:.1f} mm, "
+                  f"contact {r.get('contact_penetration_m', 0) * 1000:.2f} mm; pile drift {drift * 1000:.2f} mm")
+    print(f"pile cases: {'all passed' if ok_all else 'some failed'}")
+    return ok_all
+
+
+def load_scenes(root):
+    """The dataset's scenes, scene grasps and what rebuilding a pile needs."""
+    import pyarrow as pa
+
+    def read(tname, columns):
+        files = sorted(glob.glob(os.path.join(root, tname, f"{tname}-*.parquet")))
+        if not files:
+            sys.exit(f"crosscheck_mujoco.py: {root}: no {tname} shards")
+        return pa.concat_tables([pq.read_table(f, columns=columns) for f in files]).to_pylist()
+
+    with open(os.path.join(root, "manifest.json")) as f:
+        manifest = json.load(f)
+    scenes = {r["scene_id"]: r for r in read("scenes", ["scene_id", "instance_object_id", "instance_scene_from_object"])}
+    rows = read("scene_grasps", ["scene_id", "instance", "grasp_id", "hand", "scene_from_wrist", "class",
+                                 "lift_checked", "lift_success"])
+    return manifest, scenes, rows
+
+
+def _pose_mul(a, b):
+    """a * b for poses x y z qw qx qy qz."""
+    qa = np.asarray(a[3:7], float)
+    w, x, y, z = qa
+    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    t = np.asarray(a[:3], float) + r @ np.asarray(b[:3], float)
+    return list(t) + list(quat_mul(qa, np.asarray(b[3:7], float)))
+
+
+def sample_scene_grasps(rows, hand, per_class, seed):
+    """Up to per_class scene grasps of class 2 and as many of the others (classes 0 and 1), of
+    one hand, drawn with the seed, in (scene, instance, grasp) order."""
+    rng = np.random.default_rng(seed)
+    mine = [r for r in rows if r["hand"] == hand]
+    pos = [r for r in mine if r["class"] == 2]
+    other = [r for r in mine if r["class"] != 2]
+    rng.shuffle(pos)
+    rng.shuffle(other)
+    key = lambda r: (r["scene_id"], r["instance"], r["grasp_id"])
+    return sorted(pos[:per_class] + other[:per_class], key=key)
+
+
+def run_scenes(root, hands_wanted, per_class, seed, proto, out_path):
+    """Re-execute a sample of scene grasps in MuJoCo in their own settled piles; per hand the
+    precision and agreement of class 2 against "lifted in MuJoCo", the failure stages, and the
+    piles' drift without the hand."""
+    hands, objects, grasps = load_dataset(root)
+    manifest, scenes, rows = load_scenes(root)
+    pile = Pile(manifest["settings"]["spec"])
+    by_id = {g["grasp_id"]: g for g in grasps}
+    parts_cache = {}
+
+    def parts(oid):
+        if oid not in parts_cache:
+            parts_cache[oid] = read_obj_parts(os.path.join(root, objects[oid]["convex_path"]))
+        return parts_cache[oid]
+
+    names = hands_wanted or sorted(hands)
+    report = {}
+    out = open(out_path, "w") if out_path else None
+    for hand in names:
+        if hand not in hands:
+            sys.exit(f"crosscheck_mujoco.py: {root}: no hand '{hand}' (has {sorted(hands)})")
+        h = hands[hand]
+        urdf = os.path.join(root, h["urdf_path"])
+        chosen = sample_scene_grasps(rows, hand, per_class, seed)
+        executors, drifts, results = {}, {}, []
+        for r in chosen:
+            sc = scenes[r["scene_id"]]
+            key = (r["scene_id"], r["instance"])
+            if key not in executors:
+                poses = sc["instance_scene_from_object"]
+                inst = [(parts(o), list(poses[k])) for k, o in enumerate(sc["instance_object_id"])]
+                executors.clear()  # one pile at a time: the sample is in scene order
+                executors[key] = PileExecutor(urdf, h["joint_names"], inst, r["instance"] - 1, pile,
+                                              open_q=h["open_pose"], proto=proto)
+                if r["scene_id"] not in drifts:
+                    drifts[r["scene_id"]] = executors[key].rest_drift()
+            g = by_id[r["grasp_id"]]
+            pose = sc["instance_scene_from_object"][r["instance"] - 1]
+            pre = _pose_mul(pose, g["pregrasp_object_from_wrist"])
+            res = executors[key].execute_lift(pre, g["pregrasp_q"], r["scene_from_wrist"], g["q"], g["squeeze_q"])
+            row = dict(scene_id=r["scene_id"], instance=r["instance"], grasp_id=r["grasp_id"], hand=hand,
+                       label_class=r["class"], lift_success=r["lift_success"], **res)
+            results.append(row)
+            if out:
+                out.write(json.dumps(_finite(row)) + "\n")
+        pos = [x for x in results if x["label_class"] == 2]
+        tp = sum(x["success"] for x in pos)
+        tn = sum(not x["success"] for x in results if x["label_class"] != 2)
+        stages = {}
+        for x in results:
+            if not x["success"]:
+                k = f"class {x['label_class']}: {x['stage']}"
+                stages[k] = stages.get(k, 0) + 1
+        d = sorted(drifts.values())
+        s = dict(grasps=len(results), class2=len(pos), others=len(results) - len(pos),
+                 mujoco_lifted=sum(x["success"] for x in results),
+                 precision=tp / len(pos) if pos else float("nan"),
+                 recall=tp / max(1, sum(x["success"] for x in results)) if results else float("nan"),
+                 agreement=(tp + tn) / len(results) if results else float("nan"),
+                 failure_stages=stages, scenes=len(d),
+                 rest_drift_max_m=d[-1] if d else float("nan"),
+                 rest_drift_over_2mm=sum(1 for x in d if x > 0.002),
+                 rest_drift_median_m=d[len(d) // 2] if d else float("nan"))
+        report[hand] = _finite(s)
+        print(f"{hand}: {s['grasps']} scene grasps in {s['scenes']} piles ({s['class2']} class 2, {s['others']} others), "
+              f"{s['mujoco_lifted']} lifted in MuJoCo")
+        print(f"  class 2 precision {_fmt(s['precision'])}  agreement {_fmt(s['agreement'])}  "
+              f"recall {_fmt(s['recall'])}")
+        print(f"  piles without the hand, 1 s: drift median {1000 * s['rest_drift_median_m']:.2f} mm, "
+              f"max {1000 * s['rest_drift_max_m']:.2f} mm, {s['rest_drift_over_2mm']} of {s['scenes']} above 2 mm")
+        print(f"  failures by class and stage: {json.dumps(stages, sort_keys=True)}")
+    if out:
+        out.close()
+    return report
 
 
 # ---------------------------------------------------------------- the reference cases
@@ -734,16 +1088,23 @@ def main():
     ap.add_argument("--max-pregrasp-penetration", type=float, default=Protocol.max_pregrasp_penetration_m,
                     help="reject a pregrasp that penetrates more than this, m (DexGraspBench: 0.01; "
                          "our Q1: 0.001)")
+    ap.add_argument("--scenes", action="store_true",
+                    help="re-execute a sample of scene grasps in their settled piles (issue #46): "
+                         "--per-hand of class 2 and as many others, pregrasp -> grasp -> squeeze -> lift")
+    ap.add_argument("--pile-cases", action="store_true",
+                    help="check the pile execution on hand-made piles with known outcomes")
     a = ap.parse_args()
     proto = type("P", (Protocol,), dict(kp=a.kp, joint_damping=a.damping, max_displacement_m=a.max_displacement,
                                         max_pregrasp_penetration_m=a.max_pregrasp_penetration))
     if a.cases:
         sys.exit(1 if run_cases(a.cases, proto) else 0)
+    if a.pile_cases:
+        sys.exit(0 if run_pile_cases(proto) else 1)
     if not a.dataset:
         ap.error("give a DATASET or --cases FILE")
     hands = a.hands.split(",") if a.hands else None
     try:
-        run = run_stress if a.stress else run_dataset
+        run = run_scenes if a.scenes else run_stress if a.stress else run_dataset
         report = run(a.dataset, hands, a.per_hand, a.seed, proto, a.out)
     except UrdfError as e:
         sys.exit(f"crosscheck_mujoco.py: {e}")

@@ -158,3 +158,82 @@ fn the_mujoco_crosscheck_runs_on_a_fresh_dataset_of_both_hands() {
         }
     }
 }
+
+/// Issue 46: the pile cross-check. Its implementation on hand-made piles with known outcomes
+/// (a pinched lone cube is lifted; with open fingers it stays; a neighbour under a finger's
+/// path makes the approach collide; every pile stays within 2 mm for 1 s without the hand),
+/// then a run on two small scenes of both hands: it must run without an error and report
+/// every sampled grasp (its figures are in docs/LABELS.md, not judged here).
+#[test]
+fn the_mujoco_pile_crosscheck_passes_its_cases_and_runs_on_two_scenes() {
+    let Some(py) = python_with_mujoco() else { return };
+    let text = crate::util::python_output(
+        Command::new(&py).arg(script()).arg("--pile-cases"),
+        "the pile cross-check disagrees with its hand-made cases",
+    );
+    assert!(text.contains("pile cases: all passed"), "{text}");
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("scene_specs/ci.toml");
+    let spec = spec.display().to_string();
+    let out = Command::new(env!("CARGO_BIN_EXE_synth"))
+        .args(["--spec", &spec, "--scenes", "2", "--categories", "box,can,mug"])
+        .args([
+            "--per-category",
+            "1",
+            "--hands",
+            "dlr_hit2,leap",
+            "--out",
+            "ds",
+            "--quiet",
+        ])
+        .current_dir(tmp.path())
+        .output()
+        .expect("synth runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines = tmp.path().join("pile.jsonl");
+    let s = run_crosscheck(
+        &py,
+        tmp.path(),
+        "pile.json",
+        &[
+            "--scenes",
+            "--per-hand",
+            "3",
+            "--out",
+            lines.to_str().expect("utf8"),
+        ],
+    );
+    let rows: Vec<serde_json::Value> = std::fs::read_to_string(&lines)
+        .expect("lines")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
+    let mut total = 0;
+    for hand in ["dlr_hit2", "leap"] {
+        let n = s[hand]["grasps"].as_u64().expect("grasps");
+        assert!(n <= 6, "{hand}: {s}");
+        assert!(
+            s[hand]["rest_drift_max_m"].as_f64().is_some() || n == 0,
+            "{hand}: {s}"
+        );
+        total += n as usize;
+    }
+    assert_eq!(rows.len(), total);
+    for r in &rows {
+        let stage = r["stage"].as_str().unwrap_or("");
+        assert!(
+            [
+                "none",
+                "rejected",
+                "approach",
+                "approach contact",
+                "squeeze",
+                "squeeze contact",
+                "lift"
+            ]
+            .contains(&stage),
+            "{r}"
+        );
+        assert_eq!(r["success"].as_bool(), Some(stage == "none"), "{r}");
+    }
+}
