@@ -68,6 +68,12 @@ pub struct ObjectGrasp {
     pub grasp_type: String,
     /// Valid at object level.
     pub valid: bool,
+    /// Pre-grasp wrist pose, object frame.
+    pub pregrasp_object_from_wrist: Pose,
+    /// Pre-grasp joints, rad.
+    pub pregrasp_q: Vec<f64>,
+    /// Squeeze joint targets, rad.
+    pub squeeze_q: Vec<f64>,
 }
 
 /// A grasp with its contact maps, as the learning loaders read it.
@@ -445,9 +451,17 @@ impl Dataset {
                     col::grasps::Q1,
                     col::grasps::GRASP_TYPE,
                     col::grasps::VALID,
+                    col::grasps::PREGRASP_OBJECT_FROM_WRIST,
+                    col::grasps::PREGRASP_Q,
+                    col::grasps::SQUEEZE_Q,
                 ]),
             )?;
             let c = Cols(&b);
+            let (pre, pre_q, squeeze) = (
+                c.fixed_f64(col::grasps::PREGRASP_OBJECT_FROM_WRIST)?,
+                c.list_f64(col::grasps::PREGRASP_Q)?,
+                c.list_f64(col::grasps::SQUEEZE_Q)?,
+            );
             let (id, oid, hand, pose, q, q1, ty, valid) = (
                 c.u64(col::grasps::GRASP_ID)?,
                 c.str(col::grasps::OBJECT_ID)?,
@@ -470,6 +484,9 @@ impl Dataset {
                         q1: q1[r],
                         grasp_type: ty[r].clone(),
                         valid: valid[r],
+                        pregrasp_object_from_wrist: pose_from7(&pre[r * 7..r * 7 + 7]),
+                        pregrasp_q: pre_q[r].clone(),
+                        squeeze_q: squeeze[r].clone(),
                     },
                 );
             }

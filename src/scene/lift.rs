@@ -123,6 +123,7 @@ pub fn lift(
     // one Gauss–Seidel iteration per substep (Q1's setting, where nothing moves fast) lets a
     // carried object creep out of a pinch at centimetres per second: more here
     world.integration_parameters.num_internal_pgs_iterations = l.pgs_iterations.max(1);
+    world.integration_parameters.num_solver_iterations = l.solver_substeps.max(1);
     let table = world.insert_body(rp::RigidBodyBuilder::fixed().translation(rp::Vector::new(
         0.0,
         0.0,

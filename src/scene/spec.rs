@@ -78,6 +78,10 @@ pub struct LiftSpec {
     pub max_other_displacement_m: f64,
     /// rapier's Gauss–Seidel iterations per solver substep in the lift world (default 4).
     pub pgs_iterations: usize,
+    /// rapier's solver substeps per step in the lift world (default 2; Q1 v2 uses 4). The
+    /// hand's mass matrix is rebuilt at each: 2 make a lift 2.6× cheaper than 4 and changed 9 of
+    /// 300 lifts of the default job; 1 changed 38 (`docs/bench.md`, session 36).
+    pub solver_substeps: usize,
 }
 
 impl Default for LiftSpec {
@@ -92,6 +96,7 @@ impl Default for LiftSpec {
             max_carry_error_m: 0.02,
             max_other_displacement_m: 0.02,
             pgs_iterations: 4,
+            solver_substeps: 2,
         }
     }
 }
@@ -741,6 +746,7 @@ impl SceneSpec {
             1.0,
         )?;
         c.count("lift.pgs_iterations", lf.pgs_iterations as u64, 1, 100)?;
+        c.count("lift.solver_substeps", lf.solver_substeps as u64, 1, 100)?;
         let cam = &self.camera;
         if cam.preset == CameraPreset::Custom {
             c.count("camera.width", cam.width.into(), 1, 8192)?;
