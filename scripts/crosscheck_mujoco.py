@@ -103,6 +103,10 @@ class Protocol:
     max_displacement_m = 0.05
     max_rotation_deg = 15.0
     max_pregrasp_penetration_m = 0.01
+    # the pile's own contacts (table and instances, `--scenes`): MuJoCo's default time constant,
+    # 0.02 s, lets 9 of 120 default piles drift more than 2 mm in 1 s without the hand (soft
+    # contacts sink and slump); at 0.005 (the hand's; MuJoCo keeps it at least 2 time steps) 2 do
+    pile_solref = (0.005, 1.0)
     pass_directions = 3  # ">= 3 of 6" is the label a grasp's Q1 >= 0.5 is compared with
 
 
@@ -562,6 +566,7 @@ class PileExecutor(Executor):
         for g in spec.geoms:
             if not g.name.startswith("hand/"):
                 g.friction = [self.pile.friction, self.proto.friction[1], g.friction[2]]
+                g.solref = list(self.proto.pile_solref)
 
     def _compile(self):
         super()._compile()
