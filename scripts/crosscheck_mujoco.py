@@ -792,14 +792,9 @@ def run_scenes(root, hands_wanted, per_class, seed, proto, out_path):
             parts_cache[oid] = read_obj_parts(os.path.join(root, objects[oid]["convex_path"]))
         return parts_cache[oid]
 
-    names = hands_wanted or sorted(hands)
     report = {}
     out = open(out_path, "w") if out_path else None
-    for hand in names:
-        if hand not in hands:
-            sys.exit(f"crosscheck_mujoco.py: {root}: no hand '{hand}' (has {sorted(hands)})")
-        h = hands[hand]
-        urdf = os.path.join(root, h["urdf_path"])
+    for hand, h, urdf in each_hand(root, hands, hands_wanted):
         chosen = sample_scene_grasps(rows, hand, per_class, seed)
         executors, drifts, results = {}, {}, []
         for r in chosen:
@@ -917,6 +912,14 @@ def load_dataset(root):
     return {h["hand"]: h for h in hands}, objects, grasps.to_pylist()
 
 
+def each_hand(root, hands, wanted):
+    """(name, its row of the hands table, its URDF's path) for each wanted hand (None: all)."""
+    for hand in wanted or sorted(hands):
+        if hand not in hands:
+            sys.exit(f"crosscheck_mujoco.py: {root}: no hand '{hand}' (has {sorted(hands)})")
+        yield hand, hands[hand], os.path.join(root, hands[hand]["urdf_path"])
+
+
 def sample(grasps, hand, per_hand, seed):
     """Up to per_hand grasps of a hand, half with Q1 >= 0.5 and half below where there are."""
     rng = np.random.default_rng(seed)
@@ -994,15 +997,10 @@ def run_stress(root, hands_wanted, per_hand, seed, proto, out_path):
     """The same sample under each of stress_protocols(); prints one table row per hand and
     setting and returns {hand: {setting: summary}}."""
     hands, objects, grasps = load_dataset(root)
-    names = hands_wanted or sorted(hands)
     report = {}
     out = open(out_path, "w") if out_path else None
     print(f"{'hand':<14} {'setting':<22} {'grasps':>6} {'Q1>=0.5':>8} {'agree':>6} {'prec':>6} {'valid':>6} {'agree':>6} {'prec':>6}  failures")
-    for hand in names:
-        if hand not in hands:
-            sys.exit(f"crosscheck_mujoco.py: {root}: no hand '{hand}' (has {sorted(hands)})")
-        h = hands[hand]
-        urdf = os.path.join(root, h["urdf_path"])
+    for hand, h, urdf in each_hand(root, hands, hands_wanted):
         chosen = sample(grasps, hand, per_hand, seed)
         report[hand] = {}
         for name, p in stress_protocols(proto):
@@ -1033,14 +1031,9 @@ def run_stress(root, hands_wanted, per_hand, seed, proto, out_path):
 
 def run_dataset(root, hands_wanted, per_hand, seed, proto, out_path):
     hands, objects, grasps = load_dataset(root)
-    names = hands_wanted or sorted(hands)
     report = {}
     out = open(out_path, "w") if out_path else None
-    for hand in names:
-        if hand not in hands:
-            sys.exit(f"crosscheck_mujoco.py: {root}: no hand '{hand}' (has {sorted(hands)})")
-        h = hands[hand]
-        urdf = os.path.join(root, h["urdf_path"])
+    for hand, h, urdf in each_hand(root, hands, hands_wanted):
         chosen = sample(grasps, hand, per_hand, seed)
         executors = {}
         rows = []

@@ -30,11 +30,15 @@ fn ci_spec() -> String {
 /// A small run: 5 built-in objects (5 categories, 2 object units), the CI spec (6 scenes of 3 objects, 2 grasps
 /// per object, 300 iterations), into `out`, sharing a preparation cache.
 fn small_run(cwd: &Path, out: &str, extra: &[&str]) -> (i32, String, String) {
-    let spec = ci_spec();
+    small_run_of(cwd, &ci_spec(), out, extra)
+}
+
+/// [`small_run`] with another spec file.
+fn small_run_of(cwd: &Path, spec: &str, out: &str, extra: &[&str]) -> (i32, String, String) {
     let cache = cwd.join("prep-cache").display().to_string();
     let mut args = vec![
         "--spec",
-        &spec,
+        spec,
         "--categories",
         "box,can,mug,banana,plate",
         "--per-category",
@@ -213,26 +217,10 @@ fn issue_46_only_grasps_that_can_be_executed_in_the_pile_are_placed() {
     let executable = text.replace("place_only_executable = false", "place_only_executable = true");
     assert_ne!(executable, text, "the CI spec sets place_only_executable");
     std::fs::write(&placed, executable).expect("spec");
-    let cache = tmp.path().join("prep-cache").display().to_string();
     for (spec, out) in [(&all, "all"), (&placed, "placed")] {
         let spec = spec.display().to_string();
-        let args = [
-            "--spec",
-            &spec,
-            "--categories",
-            "box,can,mug,banana,plate",
-            "--per-category",
-            "1",
-            "--hands",
-            "dlr_hit2,leap",
-            "--out",
-            out,
-            "--quiet",
-            "--cache-dir",
-            &cache,
-            "--check",
-        ];
-        let (code, _, err) = synth(&args, tmp.path());
+        let extra = ["--hands", "dlr_hit2,leap", "--check"];
+        let (code, _, err) = small_run_of(tmp.path(), &spec, out, &extra);
         assert_eq!(code, 0, "{out}: {err}");
     }
     let rows = |name: &str| {

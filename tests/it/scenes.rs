@@ -567,51 +567,93 @@ fn q2_table_penetration_matches_the_lowest_vertex_of_the_hand_meshes() {
     }
 }
 
+/// The pinch from above of the lift tests: the two-finger test hand (its palm raised 10 cm
+/// above the fingers) prepared for execution, the 4 cm cube's drop shape, and the grasp's wrist
+/// poses (scene frame): the approach (wrist +z) points down, the fingers span z 5–45 mm about
+/// the cube's faces (which they touch at q = 0.005) when the cube rests on the table, and the
+/// pregrasp is 5 cm higher with the fingers open.
+struct PinchFromAbove {
+    _tmp: tempfile::TempDir,
+    hand: dexfarm::hand::HandModel,
+    cube: DropObject,
+    q1: dexfarm::quality::Q1Settings,
+    model: dexfarm::quality::executed::ExecutionModel,
+    grasp: Pose,
+    pre: Pose,
+}
+
+impl PinchFromAbove {
+    fn new() -> Self {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let urdf =
+            crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
+        let (hand, cube) = crate::grasp::hand_and_cube(tmp.path(), &urdf);
+        let q1 = dexfarm::quality::Q1Settings::default();
+        let model = dexfarm::quality::executed::ExecutionModel::new(&hand, &q1);
+        let down = nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI);
+        let grasp = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.025), down);
+        Self {
+            _tmp: tmp,
+            hand,
+            cube: DropObject::new(&cube),
+            q1,
+            model,
+            pre: Pose::translation(0.0, 0.0, 0.05) * grasp,
+            grasp,
+        }
+    }
+
+    /// The grasp closing to `q` and squeezing to `squeeze`.
+    fn grasp<'a>(&'a self, q: &'a [f64], squeeze: &'a [f64]) -> dexfarm::quality::ExecutedGrasp<'a> {
+        dexfarm::quality::ExecutedGrasp {
+            pregrasp_world_from_wrist: &self.pre,
+            pregrasp_q: &[0.0, 0.0],
+            world_from_wrist: &self.grasp,
+            q,
+            squeeze_q: squeeze,
+        }
+    }
+
+    /// Lift instance `target` of `instances` (poses of the cube) with `g` under `spec`.
+    fn lift(
+        &self,
+        spec: &SceneSpec,
+        instances: &[Pose],
+        target: usize,
+        g: &dexfarm::quality::ExecutedGrasp,
+    ) -> dexfarm::scene::LiftResult {
+        let piles: Vec<(&DropObject, Pose)> = instances.iter().map(|p| (&self.cube, *p)).collect();
+        dexfarm::scene::lift::lift(spec, &piles, target, &self.hand, &self.model, &self.q1, g)
+    }
+}
+
 /// Issue 29: grasp and lift in the pile. A 4 cm cube on the table, pinched from above by the
 /// two-finger test hand (its palm raised 10 cm above the fingers), rises with the wrist; the same
 /// grasp with a second cube resting on the first fails: the second cube does not stay put.
 #[test]
 fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() {
     use dexfarm::quality::ExecutedGrasp;
-    use dexfarm::quality::Q1Settings;
-    use dexfarm::quality::executed::ExecutionModel;
     use dexfarm::scene::lift::lift;
-    let tmp = tempfile::tempdir().expect("tmp");
-    let urdf =
-        crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
-    let (hand, cube) = crate::grasp::hand_and_cube(tmp.path(), &urdf);
-    let d = DropObject::new(&cube);
+    let p = PinchFromAbove::new();
+    let (hand, d, q1, model, pre, grasp) = (&p.hand, &p.cube, &p.q1, &p.model, p.pre, p.grasp);
     let spec = SceneSpec::default();
-    let q1 = Q1Settings::default();
-    let model = ExecutionModel::new(&hand, &q1);
-    // the approach (wrist +z) points down: the fingers span z 5–45 mm about the cube's faces,
-    // which they touch at q = 0.005; the pregrasp is 5 cm higher with the fingers open
-    let down = nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI);
-    let grasp = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.025), down);
-    let pre = Pose::translation(0.0, 0.0, 0.05) * grasp;
-    let g = ExecutedGrasp {
-        pregrasp_world_from_wrist: &pre,
-        pregrasp_q: &[0.0, 0.0],
-        world_from_wrist: &grasp,
-        q: &[0.005, 0.005],
-        squeeze_q: &[0.009, 0.009],
-    };
+    let g = p.grasp(&[0.005, 0.005], &[0.009, 0.009]);
     let bottom = Pose::translation(0.0, 0.0, 0.02);
-    let alone = lift(&spec, &[(&d, bottom)], 0, &hand, &model, &q1, &g);
+    let alone = lift(&spec, &[(d, bottom)], 0, hand, model, q1, &g);
     println!("alone: {alone:?}");
     assert!(
         alone.success && alone.rise_m > 0.19 && alone.carry_error_m < 0.005,
         "{alone:?}"
     );
     let top = Pose::translation(0.0, 0.0, 0.06);
-    let stacked = lift(&spec, &[(&d, bottom), (&d, top)], 0, &hand, &model, &q1, &g);
+    let stacked = lift(&spec, &[(d, bottom), (d, top)], 0, hand, model, q1, &g);
     println!("with a cube on top: {stacked:?}");
     assert!(
         !stacked.success && stacked.other_displacement_m > spec.lift.max_other_displacement_m,
         "{stacked:?}"
     );
     // the same lift of the top cube's neighbour: the result does not depend on instance order
-    let swapped = lift(&spec, &[(&d, top), (&d, bottom)], 1, &hand, &model, &q1, &g);
+    let swapped = lift(&spec, &[(d, top), (d, bottom)], 1, hand, model, q1, &g);
     assert_eq!(swapped.success, stacked.success);
     assert!(!alone.rejected && !stacked.rejected);
     // the rejection: the same grasp 8 cm lower (the fingers' pregrasp, z 55–95 mm before, 2.5 cm
@@ -623,7 +665,7 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
         world_from_wrist: &grasp_low,
         ..g
     };
-    let r = lift(&spec, &[(&d, sunk * bottom)], 0, &hand, &model, &q1, &low);
+    let r = lift(&spec, &[(d, sunk * bottom)], 0, hand, model, q1, &low);
     assert_eq!(
         r,
         dexfarm::scene::LiftResult::rejected(spec.lift.height_m),
@@ -631,7 +673,7 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
     );
     assert!(!r.success && r.rejected);
     let inside = Pose::translation(0.0, 0.03, 0.075);
-    let r = lift(&spec, &[(&d, bottom), (&d, inside)], 0, &hand, &model, &q1, &g);
+    let r = lift(&spec, &[(d, bottom), (d, inside)], 0, hand, model, q1, &g);
     assert!(r.rejected && !r.success, "a pregrasp inside the neighbour: {r:?}");
 }
 
@@ -643,42 +685,19 @@ fn issue_29_a_lone_box_lifted_from_above_succeeds_and_with_a_box_on_top_fails() 
 /// others' displacement it is not class 2.
 #[test]
 fn issue_46_class_2_is_a_lift_that_held_in_the_pile() {
-    use dexfarm::quality::ExecutedGrasp;
-    use dexfarm::quality::Q1Settings;
-    use dexfarm::quality::executed::ExecutionModel;
-    use dexfarm::scene::lift::lift;
-    let tmp = tempfile::tempdir().expect("tmp");
-    let urdf =
-        crate::grasp::PINCH_URDF.replace(r#"<origin xyz="0 0 -0.05"/>"#, r#"<origin xyz="0 0 -0.10"/>"#);
-    let (hand, cube) = crate::grasp::hand_and_cube(tmp.path(), &urdf);
-    let d = DropObject::new(&cube);
+    let p = PinchFromAbove::new();
     let spec = SceneSpec::default();
     let l = &spec.labels;
-    let q1 = Q1Settings::default();
-    let model = ExecutionModel::new(&hand, &q1);
-    let down = nalgebra::UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI);
-    let grasp = Pose::from_parts(nalgebra::Translation3::new(0.0, 0.0, 0.025), down);
-    let pre = Pose::translation(0.0, 0.0, 0.05) * grasp;
-    let g = ExecutedGrasp {
-        pregrasp_world_from_wrist: &pre,
-        pregrasp_q: &[0.0, 0.0],
-        world_from_wrist: &grasp,
-        q: &[0.005, 0.005],
-        squeeze_q: &[0.009, 0.009],
-    };
+    let g = p.grasp(&[0.005, 0.005], &[0.009, 0.009]);
     let bottom = Pose::translation(0.0, 0.0, 0.02);
     // the cheap checks of a positive pass for all three (Q1 1, valid, gravity trial, nothing on it)
     assert!(l.lift_candidate(1.0, true, true, f64::NAN));
     let class_of = |r: &dexfarm::scene::LiftResult| l.class(false, 1.0, true, true, f64::NAN, r.success);
-    let held = lift(&spec, &[(&d, bottom)], 0, &hand, &model, &q1, &g);
+    let held = p.lift(&spec, &[bottom], 0, &g);
     assert!(held.success, "{held:?}");
     assert_eq!(class_of(&held), 2);
-    let open = ExecutedGrasp {
-        q: &[0.0, 0.0],
-        squeeze_q: &[0.0, 0.0],
-        ..g
-    };
-    let left = lift(&spec, &[(&d, bottom)], 0, &hand, &model, &q1, &open);
+    let open = p.grasp(&[0.0, 0.0], &[0.0, 0.0]);
+    let left = p.lift(&spec, &[bottom], 0, &open);
     println!("fingers open: {left:?}");
     assert!(
         !left.success && !left.rejected && left.rise_m < 0.01,
@@ -689,7 +708,7 @@ fn issue_46_class_2_is_a_lift_that_held_in_the_pile() {
     // 15 mm below the finger's tip at the pregrasp: the finger comes down on it and shoves it
     // aside (Q2 would call the grasp a collision; here only the execution is judged)
     let beside = Pose::translation(0.0, 0.047, 0.02);
-    let shoved = lift(&spec, &[(&d, bottom), (&d, beside)], 0, &hand, &model, &q1, &g);
+    let shoved = p.lift(&spec, &[bottom, beside], 0, &g);
     println!("a neighbour under a finger's path: {shoved:?}");
     assert!(
         !shoved.rejected && shoved.other_displacement_m > 0.003,
@@ -699,13 +718,13 @@ fn issue_46_class_2_is_a_lift_that_held_in_the_pile() {
     // execution that moved the neighbour fails and is not class 2, the lone cube's still holds
     let mut strict = spec.clone();
     strict.lift.max_other_displacement_m = 0.003;
-    let shoved = lift(&strict, &[(&d, bottom), (&d, beside)], 0, &hand, &model, &q1, &g);
+    let shoved = p.lift(&strict, &[bottom, beside], 0, &g);
     assert!(
         !shoved.success && shoved.other_displacement_m > 0.003,
         "{shoved:?}"
     );
     assert_eq!(class_of(&shoved), 1);
-    assert!(lift(&strict, &[(&d, bottom)], 0, &hand, &model, &q1, &g).success);
+    assert!(p.lift(&strict, &[bottom], 0, &g).success);
 }
 
 /// Issue 29: a positive needs the object-level trials that push the object the way the scene's
