@@ -389,10 +389,15 @@ fn q2_of_a_buried_grasp_is_large_and_of_a_free_grasp_zero() {
     assert_eq!((l.collides, l.class), (true, 0));
     let free_exec = still(&Pose::translation(0.0, 0.0, 0.6), usize::MAX);
     assert_eq!(free_exec.grasp, free);
-    let l = label(free_exec, 1.0, true, true, f64::NAN, &spec.labels);
-    assert_eq!((l.collides, l.class), (false, 2));
-    let l = label(free_exec, 0.33, false, true, f64::NAN, &spec.labels);
-    assert_eq!(l.class, 1);
+    // free and passing the cheap checks: a lift candidate, class 2 once its lift holds
+    let mut l = label(free_exec, 1.0, true, true, f64::NAN, &spec.labels);
+    assert_eq!((l.collides, l.lift_candidate, l.class), (false, true, 1));
+    l.lifted(true);
+    assert_eq!(l.class, 2);
+    let mut l = label(free_exec, 0.33, false, true, f64::NAN, &spec.labels);
+    assert!(!l.lift_candidate);
+    l.lifted(true);
+    assert_eq!(l.class, 1, "not a candidate: a lift does not make it positive");
 }
 
 /// Issue 29: Q2 along the approach. The hand slides sideways through a neighbour on the way
