@@ -3,11 +3,12 @@
 //! `scripts/crosscheck_mujoco.py --scenes`).
 //!
 //! ```text
-//! cargo run --release --example relift -- DATASET [--substeps 4] [--pgs 4] [--limit N]
+//! cargo run --release --example relift -- DATASET [--substeps 4] [--pgs 4] [--rest-window 25] [--limit N]
 //!     [--per-category 8]
 //! ```
 //! Re-runs every lifted scene grasp of the dataset (up to `--limit`, in file order) in its own
-//! settled pile with the dataset's lift settings but `--substeps` / `--pgs`, on all cores, and
+//! settled pile with the dataset's lift settings but `--substeps` / `--pgs` / `--rest-window` (a
+//! dataset made before the hold's rest stop reads as `--rest-window 25`; 0 runs the whole hold), on all cores, and
 //! prints how many held before and after, how many changed, and the CPU seconds per lift.
 //! Objects are the built-in ones, prepared again with `--per-category` (the dataset's own, 8 for
 //! the default job); rows of other objects are skipped.
@@ -44,6 +45,9 @@ fn main() -> anyhow::Result<()> {
     }
     if let Some(v) = flag("--pgs")? {
         spec.lift.pgs_iterations = v;
+    }
+    if let Some(v) = flag("--rest-window")? {
+        spec.lift.rest_window_steps = v;
     }
     let limit = flag("--limit")?.unwrap_or(usize::MAX);
     let db = ObjectDbSettings {
@@ -108,17 +112,27 @@ fn main() -> anyhow::Result<()> {
         })
         .collect();
     let wall = t0.elapsed().as_secs_f64();
+    let out_index: Vec<usize> = (0..out.len()).filter(|&i| out[i].is_some()).collect();
     let done: Vec<(bool, bool, f64)> = out.into_iter().flatten().collect();
     let n = done.len();
     let before = done.iter().filter(|d| d.0).count();
     let after = done.iter().filter(|d| d.1).count();
     let changed = done.iter().filter(|d| d.0 != d.1).count();
     let cpu: f64 = done.iter().map(|d| d.2).sum();
+    // which lifts changed, by their place in the file order (to compare two settings' lists)
+    let changed_at: Vec<String> = out_index
+        .iter()
+        .zip(&done)
+        .filter(|(_, d)| d.0 != d.1)
+        .map(|(i, _)| i.to_string())
+        .collect();
     println!(
-        "lifts {n} (substeps {}, pgs {}): held {before} in the dataset, {after} now, {changed} changed; {:.3} CPU s per lift, {wall:.1} s wall",
+        "lifts {n} (substeps {}, pgs {}, rest window {}): held {before} in the dataset, {after} now, {changed} changed; {:.3} CPU s per lift, {wall:.1} s wall",
         spec.lift.solver_substeps,
         spec.lift.pgs_iterations,
+        spec.lift.rest_window_steps,
         cpu / n.max(1) as f64
     );
+    println!("changed (lift number in file order): {}", changed_at.join(" "));
     Ok(())
 }

@@ -186,6 +186,8 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
     let mut cat_classes = BTreeMap::<String, [usize; 3]>::new();
     // positives per (hand, scene, instance)
     let mut positives = BTreeMap::<(String, u64, u16), usize>::new();
+    // scene grasps per class, per (hand, scene)
+    let mut per_scene = BTreeMap::<(String, u64), [usize; 3]>::new();
     let mut pen_mm = Vec::new();
     for f in ds.files("scene_grasps") {
         let b = read_parquet(
@@ -222,6 +224,7 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             let k = usize::from(cls[r].min(2));
             let cat = obj_cat.get(&oid[r]).cloned().unwrap_or_default();
             cat_classes.entry(cat).or_default()[k] += 1;
+            per_scene.entry((hand[r].clone(), sid[r])).or_default()[k] += 1;
             if k == 2 {
                 *positives.entry((hand[r].clone(), sid[r], inst[r])).or_default() += 1;
             }
@@ -238,6 +241,7 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         (Vec::new(), Vec::new(), Vec::new(), 0u64, 0u64);
     // visible instances (some points in the kept cloud), by scene
     let mut visible = Vec::<(u64, u16)>::new();
+    let mut scene_count = 0usize;
     for f in ds.files("scenes") {
         let b = read_parquet(
             &f,
@@ -252,6 +256,7 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
             ]),
         )?;
         let c = Cols(&b);
+        scene_count += b.num_rows();
         for (sid, pts) in c
             .u64(col::scenes::SCENE_ID)?
             .iter()
@@ -558,6 +563,70 @@ pub fn report(dir: &Path) -> Result<PathBuf> {
         ],
         rows,
     ));
+    // the class balance per scene: how a scene's grasps split, and how many positives it has
+    let rows = hands
+        .iter()
+        .map(|h| {
+            let mine: Vec<[usize; 3]> = per_scene
+                .iter()
+                .filter(|((hh, _), _)| hh == h)
+                .map(|(_, n)| *n)
+                .collect();
+            let share = |k: usize| {
+                let f: Vec<f64> = mine
+                    .iter()
+                    .map(|n| n[k] as f64 / n.iter().sum::<usize>() as f64)
+                    .collect();
+                format!("{:.2}", median(&f))
+            };
+            let with = |lo: usize, hi: usize| mine.iter().filter(|n| (lo..=hi).contains(&n[2])).count();
+            let with_none = scene_count.saturating_sub(mine.len()) + with(0, 0);
+            [
+                h.clone(),
+                scene_count.to_string(),
+                scene_count.saturating_sub(mine.len()).to_string(),
+                share(0),
+                share(1),
+                share(2),
+                with_none.to_string(),
+                with(1, 1).to_string(),
+                with(2, 4).to_string(),
+                with(5, usize::MAX).to_string(),
+            ]
+        })
+        .collect();
+    doc.push(table(
+        [
+            "hand",
+            "scenes",
+            "without scene grasps",
+            "median share of collisions per scene",
+            "… of negatives",
+            "… of positives",
+            "scenes with 0 positives",
+            "1",
+            "2–4",
+            "≥ 5",
+        ],
+        rows,
+    ));
+    let share_edges = edges(0.0, 1.0, 10);
+    let shares: Vec<f64> = per_scene
+        .values()
+        .map(|n| n[2] as f64 / n.iter().sum::<usize>() as f64)
+        .collect();
+    doc.push(Block::Figure {
+        file: "scene_positives.png".into(),
+        chart: Chart {
+            title: "Share of positives among a scene's grasps (scenes with scene grasps, every hand)".into(),
+            x: Axis::new("class-2 share of the scene's grasps", Format::Fraction),
+            y: Axis::new("scenes", Format::Count),
+            data: Data::Histogram {
+                counts: histogram(&shares, &share_edges),
+                edges: share_edges,
+            },
+        },
+    });
     doc.push(Block::Figure {
         file: "classes.png".into(),
         chart: Chart {

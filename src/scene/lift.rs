@@ -30,7 +30,13 @@
 //! `lift.max_other_displacement_m` (2 cm) from its settled pose at any step.
 //!
 //! The check stops at the first step at which another instance has moved too far (the lift has
-//! failed whatever follows); the rise and carry error are then those of that step.
+//! failed whatever follows); the rise and carry error are then those of that step. It also stops
+//! in the hold **at rest**, as Q1 v2's trials do: at the end of every window of
+//! `lift.rest_window_steps` hold steps (default 25, 0.1 s; 0: never), when no instance moved more
+//! than `lift.rest_tolerance_m` (1e-4 m) over the window, and moving on at that pace for the rest
+//! of the hold could not change the verdict (the rule gives the same answer with the target's
+//! rise and carry error pushed either way, and the others' displacement grown, by that pace times
+//! the windows left). The rise and carry error are then those of that step.
 //!
 //! A scene lifts every lift candidate ([`crate::scene::LabelSpec::lift_candidate`]: class 2 is
 //! a candidate whose lift held) and `lift.sample_per_class[c]` of its other grasps of class `c`
@@ -63,6 +69,10 @@ pub struct LiftResult {
     pub carry_error_m: f64,
     /// The largest displacement of any other instance from its settled pose, over every step, m.
     pub other_displacement_m: f64,
+    /// Steps simulated (execution, rise and hold; fewer when the lift stopped early, 0 when
+    /// rejected).
+    #[serde(default)]
+    pub steps_run: u32,
 }
 
 /// Collision groups: the hand meets the scene (instances and table), not itself.
@@ -183,7 +193,9 @@ pub fn lift(
     // there: `world_is_sane`), and the largest displacement of the others until then
     let mut last = (from_parry_pose(world.bodies[bodies[target]].position()), 0.0f64);
     // (false also when the simulation diverged: it then stopped at the last sane step)
+    let mut steps_run = 0u32;
     let mut going = drive_execution(&mut world, &h, hand, q1, g, |w| {
+        steps_run += 1;
         let o = track(w);
         last = (from_parry_pose(w.bodies[bodies[target]].position()), o);
         o <= l.max_other_displacement_m
@@ -193,6 +205,17 @@ pub fn lift(
     let lift_steps = (l.lift_time_s / q1.dt_s).round().max(1.0) as usize;
     let hold_steps = (l.hold_time_s / q1.dt_s).round() as usize;
     let mut wrist = *g.world_from_wrist;
+    let rise_of = |end: &Pose| end.translation.vector.z - start[target].translation.vector.z;
+    let carry_of = |wrist: &Pose, end: &Pose| {
+        ((wrist * wrist_from_target).translation.vector - end.translation.vector).norm()
+    };
+    let positions = |w: &rp::PhysicsWorld| -> Vec<crate::math::V3> {
+        bodies
+            .iter()
+            .map(|b| from_parry_pose(w.bodies[*b].position()).translation.vector)
+            .collect()
+    };
+    let mut window_start: Vec<crate::math::V3> = Vec::new();
     for i in 0..lift_steps + hold_steps {
         if !going {
             break;
@@ -201,6 +224,7 @@ pub fn lift(
         let next = Pose::translation(0.0, 0.0, up) * g.world_from_wrist;
         h.move_wrist(&mut world, &next);
         world.step();
+        steps_run += 1;
         if !world_is_sane(&world) {
             break;
         }
@@ -208,10 +232,38 @@ pub fn lift(
         let o = track(&world);
         last = (from_parry_pose(world.bodies[bodies[target]].position()), o);
         going = o <= l.max_other_displacement_m;
+        // the hold at rest: decided when moving on at the last window's pace could not change it
+        // (hold steps done: 0 at the top of the rise)
+        let Some(held) = (i + 1).checked_sub(lift_steps) else {
+            continue;
+        };
+        if l.rest_window_steps == 0 || held % l.rest_window_steps != 0 {
+            continue;
+        }
+        let now = positions(&world);
+        if !window_start.is_empty() && held < hold_steps {
+            let pace = |k: usize| (now[k] - window_start[k]).norm();
+            let target_pace = pace(target);
+            let other_pace = (0..now.len())
+                .filter(|&k| k != target)
+                .map(pace)
+                .fold(0.0, f64::max);
+            if target_pace.max(other_pace) <= l.rest_tolerance_m {
+                let windows_left = (hold_steps - held) as f64 / l.rest_window_steps as f64;
+                let (t, o) = (target_pace * windows_left, other_pace * windows_left);
+                let (rise, carry) = (rise_of(&last.0), carry_of(&wrist, &last.0));
+                let best = l.success(rise + t, (carry - t).max(0.0), last.1);
+                let worst = l.success(rise - t, carry + t, last.1 + o);
+                if best == worst {
+                    break;
+                }
+            }
+        }
+        window_start = now;
     }
     let (end, other) = last;
-    let rise_m = end.translation.vector.z - start[target].translation.vector.z;
-    let carry_error_m = ((wrist * wrist_from_target).translation.vector - end.translation.vector).norm();
+    let rise_m = rise_of(&end);
+    let carry_error_m = carry_of(&wrist, &end);
     let success = l.success(rise_m, carry_error_m, other);
     LiftResult {
         success,
@@ -219,6 +271,7 @@ pub fn lift(
         rise_m,
         carry_error_m,
         other_displacement_m: other,
+        steps_run,
     }
 }
 
@@ -232,6 +285,7 @@ impl LiftResult {
             rise_m: 0.0,
             carry_error_m: height_m,
             other_displacement_m: 0.0,
+            steps_run: 0,
         }
     }
 }

@@ -82,6 +82,11 @@ pub struct LiftSpec {
     /// hand's mass matrix is rebuilt at each: 2 make a lift 2.6× cheaper than 4 and changed 9 of
     /// 300 lifts of the default job; 1 changed 38 (`docs/bench.md`, session 36).
     pub solver_substeps: usize,
+    /// The hold stops at rest, decided, checked every this many hold steps (default 25, 0.1 s at
+    /// Q1 v2's 4 ms; 0: the whole hold always runs; see [`crate::scene::lift`]).
+    pub rest_window_steps: usize,
+    /// At rest: no instance moved more than this over the last window, m (default 1e-4, Q1 v2's).
+    pub rest_tolerance_m: f64,
 }
 
 impl Default for LiftSpec {
@@ -97,6 +102,8 @@ impl Default for LiftSpec {
             max_other_displacement_m: 0.02,
             pgs_iterations: 4,
             solver_substeps: 2,
+            rest_window_steps: 25,
+            rest_tolerance_m: 1e-4,
         }
     }
 }
@@ -747,6 +754,8 @@ impl SceneSpec {
         )?;
         c.count("lift.pgs_iterations", lf.pgs_iterations as u64, 1, 100)?;
         c.count("lift.solver_substeps", lf.solver_substeps as u64, 1, 100)?;
+        c.count("lift.rest_window_steps", lf.rest_window_steps as u64, 0, 100_000)?;
+        c.range("lift.rest_tolerance_m", lf.rest_tolerance_m, 0.0, false, 0.1)?;
         let cam = &self.camera;
         if cam.preset == CameraPreset::Custom {
             c.count("camera.width", cam.width.into(), 1, 8192)?;

@@ -732,6 +732,60 @@ fn issue_46_class_2_is_a_lift_that_held_in_the_pile() {
     assert!(p.lift(&strict, &[bottom], 0, &g).success);
 }
 
+/// Issue 46: the lift's hold stops at rest once moving on at the last window's pace could not
+/// change the verdict (`lift.rest_window_steps`). On the lone cube held, the cube left on the
+/// table with open fingers and the shoved neighbour under a strict tolerance, the verdict is the
+/// whole hold's; the held lift stops before the hold's end with its rise and carry error within
+/// 0.1 mm of the whole hold's, and a lift that failed before the hold runs the same steps.
+#[test]
+fn issue_46_the_hold_stops_at_rest_with_the_whole_holds_verdict() {
+    let p = PinchFromAbove::new();
+    let mut whole = SceneSpec::default();
+    whole.lift.rest_window_steps = 0;
+    whole.lift.max_other_displacement_m = 0.003;
+    let mut at_rest = whole.clone();
+    at_rest.lift.rest_window_steps = 25;
+    let (held, open) = (
+        p.grasp(&[0.005, 0.005], &[0.009, 0.009]),
+        p.grasp(&[0.0, 0.0], &[0.0, 0.0]),
+    );
+    let bottom = Pose::translation(0.0, 0.0, 0.02);
+    let beside = Pose::translation(0.0, 0.047, 0.02);
+    let steps_of = |s: &SceneSpec| {
+        let q = &p.q1.execution;
+        2 * q.targets_per_phase * q.steps_per_target
+            + ((s.lift.lift_time_s + s.lift.hold_time_s) / p.q1.dt_s).round() as usize
+    };
+    for (name, instances, g) in [
+        ("held", vec![bottom], &held),
+        ("open fingers", vec![bottom], &open),
+        ("shoved neighbour", vec![bottom, beside], &held),
+    ] {
+        let a = p.lift(&whole, &instances, 0, g);
+        let b = p.lift(&at_rest, &instances, 0, g);
+        println!("{name}: whole hold {a:?}, stopped at rest {b:?}");
+        assert_eq!(a.success, b.success, "{name}");
+        assert!(b.steps_run <= a.steps_run, "{name}");
+        assert!(
+            (a.rise_m - b.rise_m).abs() < 1e-4 && (a.carry_error_m - b.carry_error_m).abs() < 1e-4,
+            "{name}"
+        );
+        if name == "held" {
+            assert!(a.success && a.steps_run as usize == steps_of(&whole), "{a:?}");
+            assert!(
+                (b.steps_run as usize) < steps_of(&whole),
+                "the held cube comes to rest: {b:?}"
+            );
+        }
+        if name == "shoved neighbour" {
+            assert!(
+                !a.success && a.steps_run == b.steps_run,
+                "failed before the hold: {a:?}"
+            );
+        }
+    }
+}
+
 /// Issue 29: a positive needs the object-level trials that push the object the way the scene's
 /// gravity does: for an upright object the −z trial alone, for one tilted 45° about x the −z and
 /// one y trial, and a failed trial elsewhere does not matter.
