@@ -287,7 +287,7 @@ fn training_resumes_exactly() {
 
 #[test]
 fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
-    use dexfarm_learn::infer::plan::{EvalConfig, evaluate, wilson};
+    use dexfarm_learn::infer::plan::{EvalConfig, evaluate, evaluate_cached, wilson};
     // untrained tiny models: the pipeline, not the models, is under test here
     let device = Device::flex();
     let mut ccfg = tiny_cvae();
@@ -336,6 +336,72 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
     )
     .expect("eval again");
     assert_eq!(a, b, "eval is deterministic for a seed");
+    // the targets are planned in parallel: one thread gives the same table
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool")
+        .install(|| {
+            evaluate(
+                dataset(),
+                (&cvae, &ccfg),
+                (&gpd, &gcfg),
+                Some((&cvae, &kcfg)),
+                &cfg,
+                &|_| {},
+            )
+        })
+        .expect("eval on one thread");
+    assert_eq!(a, one, "eval does not depend on the thread count");
+    // the eval cache (issue #45): a run kept in a folder is read back target by target, a run
+    // killed midway resumes to the same table, and another model finds nothing of its own
+    let cache = tempfile::tempdir().expect("tmp");
+    let from_cache = std::sync::atomic::AtomicUsize::new(0);
+    let counting = |l: &str| {
+        if l.ends_with(": from the cache") {
+            from_cache.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    };
+    let cached = |cvae: &dexfarm_learn::model::cvae::Cvae| {
+        from_cache.store(0, std::sync::atomic::Ordering::Relaxed);
+        let t = evaluate_cached(
+            dataset(),
+            (cvae, &ccfg),
+            (&gpd, &gcfg),
+            Some((cvae, &kcfg)),
+            &cfg,
+            Some(cache.path()),
+            &counting,
+        )
+        .expect("eval with a cache");
+        (t, from_cache.load(std::sync::atomic::Ordering::Relaxed))
+    };
+    let (first, read) = cached(&cvae);
+    assert_eq!((&first, read), (&a, 0), "a fresh cache plans every target");
+    let dirs: Vec<_> = std::fs::read_dir(cache.path())
+        .expect("cache")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "one key");
+    let mut kept: Vec<_> = std::fs::read_dir(&dirs[0])
+        .expect("key folder")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    kept.sort();
+    let targets = kept.len();
+
+    let (again, read) = cached(&cvae);
+    assert_eq!((&again, read), (&a, targets), "every target read back");
+    // killed midway: the first target's file never written, another's left half-written
+    std::fs::remove_file(&kept[0]).expect("remove");
+    std::fs::write(&kept[1], "{\"trunc").expect("truncate");
+    let (resumed, read) = cached(&cvae);
+    assert_eq!((&resumed, read), (&a, targets - 2), "resumed to the same table");
+    device.seed(2);
+    let other = dexfarm_learn::model::cvae::Cvae::new(&ccfg.model, &device);
+    let (_, read) = cached(&other);
+    assert_eq!(read, 0, "another CVAE's weights: nothing of its own in the cache");
+    assert_eq!(std::fs::read_dir(cache.path()).expect("cache").count(), 2);
     // models trained with another test split (here: the evaluation's has none) are refused
     let other = EvalConfig {
         test_split: dexfarm_learn::data::TestSplit::none(),

@@ -131,6 +131,11 @@ enum Cmd {
         /// detection is unchanged). 0: off.
         #[arg(long, default_value_t = 0)]
         prior_starts: usize,
+        /// Keep every finished target in this folder (`DIR/KEY/`, the key of the models, the
+        /// settings and the dataset): a killed run resumes where it stopped, a rerun with the
+        /// same models and settings reads its targets back.
+        #[arg(long)]
+        cache: Option<PathBuf>,
     },
     /// Validation metrics of a run against the class-prior baseline.
     Metrics {
@@ -383,6 +388,7 @@ fn main() -> ExitCode {
                 out,
                 single_view,
                 prior_starts,
+                cache,
             } => {
                 let test_split = test.split()?;
                 let (ccfg, cm) = load_run(&cvae, &device)?;
@@ -410,12 +416,13 @@ fn main() -> ExitCode {
                     test_split,
                     ..Default::default()
                 };
-                let t = dexfarm_learn::infer::plan::evaluate(
+                let t = dexfarm_learn::infer::plan::evaluate_cached(
                     &data,
                     (&cm, &ccfg),
                     (&gm, &gcfg),
                     contact.as_ref().map(|(c, m)| (m, c)),
                     &cfg,
+                    cache.as_deref(),
                     &|l| eprintln!("{l}"),
                 )?;
                 let md = format!(

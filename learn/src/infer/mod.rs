@@ -14,6 +14,7 @@
 //! the two tables' definitions and writers, the MCAP — kept together so the tables and their
 //! writers cannot drift apart.)
 
+pub mod cache;
 pub mod judge;
 pub mod metrics;
 pub mod pictures;

@@ -42,14 +42,17 @@ use dexfarm::detect::{DetectSettings, Detection, WristPrior};
 use dexfarm::hand::HandModel;
 use dexfarm::math::Pose;
 use dexfarm::rng::RngExt;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::data::evaluator::{GpdSample, gpd_input, make_batch, scene_split};
 use crate::data::{Split, TestSplit, learn_rng, split_of};
+use crate::infer::cache::{EvalCache, key_of};
 use crate::infer::{ObjectCloud, detect_grasps, generate};
 use crate::model::cvae::Cvae;
 use crate::model::evaluator::{GPD_CLASSES, Gpd, GpdConfig};
 use crate::train::cvae::TrainConfig;
+use crate::train::weights_key;
 
 /// How the plan picks its grasp.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -439,16 +442,80 @@ pub fn dataset_object(data: &Path, object_id: &str) -> Result<PreparedObject> {
     assets::prepare(&entry, &s).map_err(|e| anyhow::anyhow!("{object_id}: {e}"))
 }
 
-/// Run the evaluation (see the module doc). `progress` gets a line per trial.
+/// Run the evaluation (see the module doc). `progress` gets a line per target and per trial.
 pub fn evaluate(
     data: &Path,
     cvae: (&Cvae, &TrainConfig),
     gpd: (&Gpd, &crate::train::evaluator::GpdTrainConfig),
     contact: Option<(&Cvae, &TrainConfig)>,
     cfg: &EvalConfig,
-    progress: &dyn Fn(&str),
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<EvalTable> {
+    evaluate_cached(data, cvae, gpd, contact, cfg, None, progress)
+}
+
+/// The key of an evaluation's cache ([`EvalCache`]): every model's weights and run config, the
+/// evaluation's settings and the dataset's run key.
+pub fn eval_key(
+    ds: &Dataset,
+    cvae: (&Cvae, &TrainConfig),
+    gpd: (&Gpd, &crate::train::evaluator::GpdTrainConfig),
+    contact: Option<(&Cvae, &TrainConfig)>,
+    cfg: &EvalConfig,
+) -> Result<u64> {
+    let mut parts: Vec<Vec<u8>> = vec![
+        weights_key(cvae.0)?.to_le_bytes().to_vec(),
+        serde_json::to_vec(cvae.1)?,
+        weights_key(gpd.0)?.to_le_bytes().to_vec(),
+        serde_json::to_vec(gpd.1)?,
+        serde_json::to_vec(cfg)?,
+        ds.manifest.run_key.as_bytes().to_vec(),
+    ];
+    if let Some((m, c)) = contact {
+        parts.push(weights_key(m)?.to_le_bytes().to_vec());
+        parts.push(serde_json::to_vec(c)?);
+    }
+    Ok(key_of(&parts.iter().map(Vec::as_slice).collect::<Vec<_>>()))
+}
+
+/// [`evaluate`], keeping every finished target under `cache` (a folder; see [`EvalCache`]): a
+/// target kept there by an evaluation of the same key is read back, not planned again, so a
+/// killed run resumes where it stopped with the same table.
+pub fn evaluate_cached(
+    data: &Path,
+    cvae: (&Cvae, &TrainConfig),
+    gpd: (&Gpd, &crate::train::evaluator::GpdTrainConfig),
+    contact: Option<(&Cvae, &TrainConfig)>,
+    cfg: &EvalConfig,
+    cache: Option<&Path>,
+    progress: &(dyn Fn(&str) + Sync),
 ) -> Result<EvalTable> {
     let ds = Dataset::open(data)?;
+    let cache = match cache {
+        Some(root) => {
+            let c = EvalCache::new(root, eval_key(&ds, cvae, gpd, contact, cfg)?);
+            progress(&format!(
+                "eval cache {}: {} targets kept",
+                c.dir().display(),
+                c.len()
+            ));
+            Some(c)
+        }
+        None => None,
+    };
+    // a finished target read back, or planned, judged and kept
+    let target_log = |unit: &str, run: &dyn Fn() -> Result<TargetLog>| -> Result<TargetLog> {
+        if let Some(log) = cache.as_ref().and_then(|c| c.load::<TargetLog>(unit)) {
+            progress(&format!("{unit}: from the cache"));
+            return Ok(log);
+        }
+        let log = run()?;
+        if let Some(c) = &cache {
+            c.store(unit, &log)?;
+        }
+        progress(&format!("{unit}: planned and judged"));
+        Ok(log)
+    };
     let known = ds.hand(&cfg.known_hand).cloned().or_else(|_| {
         dexfarm::hand::HandModel::resolve(&cfg.known_hand).map_err(|e| anyhow::anyhow!("{e}"))
     })?;
@@ -466,62 +533,6 @@ pub fn evaluate(
         gpd: Some((gpd.0, &gpd.1.model)),
     };
     let baseline = contact.map(|c| Models { cvae: c, gpd: None });
-    let mut table = EvalTable::default();
-    let record = |table: &mut EvalTable, row: Row, cell: usize, name: &str, o: Option<Outcome>| {
-        let q1 = |o: &Outcome| o.q1.map_or("not simulated".to_string(), |q| format!("{q:.2}"));
-        progress(&format!(
-            "{row:?} cell {cell} {name}: {}",
-            o.map_or("no detection".to_string(), |o| format!(
-                "Q1 {}, collides {}, {}",
-                q1(&o),
-                o.collides,
-                o.failure.map_or("success", Failure::name)
-            ))
-        ));
-        table.record(row, cell, name.to_string(), o);
-    };
-    // ours' candidates, every one judged: the evaluator's choice, a random draw, the best map
-    // fit, the oracle and the expected random candidate all read the same verdicts
-    let record_ours = |table: &mut EvalTable,
-                       cell: usize,
-                       name: &str,
-                       p: &Plan,
-                       seed: u64,
-                       judge_one: &dyn Fn(&Candidate) -> Outcome|
-     -> Result<()> {
-        let outcomes: Vec<Outcome> = p.candidates.iter().map(judge_one).collect();
-        for (row, select) in [
-            (Row::Ours, Select::Evaluator),
-            (Row::Random, Select::Random),
-            (Row::BestFit, Select::BestFit),
-        ] {
-            record(
-                table,
-                row,
-                cell,
-                name,
-                choose(&p.candidates, select, seed)?.map(|i| outcomes[i]),
-            );
-        }
-        let oracle = outcomes.iter().find(|o| o.success).copied().or_else(|| {
-            choose(&p.candidates, Select::Evaluator, seed)
-                .ok()
-                .flatten()
-                .map(|i| outcomes[i])
-        });
-        record(table, Row::Oracle, cell, name, oracle);
-        table.all_collide[cell] += usize::from(
-            !outcomes.is_empty() && outcomes.iter().all(|o| o.failure == Some(Failure::Collision)),
-        );
-        let e = &mut table.expected_random[cell];
-        e.trials += 1;
-        e.sum += if outcomes.is_empty() {
-            0.0
-        } else {
-            outcomes.iter().filter(|o| o.success).count() as f64 / outcomes.len() as f64
-        };
-        Ok(())
-    };
     // every model left out the table's test objects and scenes
     let test = &cfg.test_split;
     let runs = [
@@ -566,68 +577,84 @@ pub fn evaluate(
         None
     };
     let known_prior = prior.as_ref().map(|p| (p, cfg.prior_starts));
-    // test objects alone
+    // test objects alone, prepared once for both hands
     let objects: Vec<_> = all_objects
         .iter()
         .filter(|o| test.holds(&o.object_id, &o.category))
         .take(cfg.objects)
         .collect();
-    for o in &objects {
-        let obj = dataset_object(data, &o.object_id)?;
-        let cloud = ObjectCloud {
-            object_id: o.object_id.clone(),
-            points: o.points.clone(),
-        };
-        let view = match cfg.single_view {
-            SingleView::Camera => lone_object_view(&obj, &ds.manifest.settings.spec.camera, cfg.seed),
-            SingleView::Full => o.points.clone(),
-        };
-        let target = Target {
-            obj: &obj,
-            cloud: &cloud,
-            scene_from_object: Pose::identity(),
-            scene_cloud: &view,
-            observed: None,
-        };
-        for (cell, hand) in [(0usize, &known), (1, &unknown)] {
-            let crop = labels.crop_for(&hand.name);
-            let hand_prior = if cell == 0 { known_prior } else { None };
-            let p = plan(
-                &models,
-                hand,
-                &target,
-                cfg.maps,
-                cfg.seed,
-                &crop,
-                Select::Evaluator,
-                &detect,
-                hand_prior,
-            )?;
-            let judge_one =
-                |c: &Candidate| judge_by.judge(&obj, hand, &c.detection.grasp, &c.scene_from_wrist, None);
-            record_ours(&mut table, cell, &o.object_id, &p, cfg.seed, &judge_one)?;
-            if let Some(bm) = &baseline {
+    let alone: Vec<(PreparedObject, ObjectCloud, Vec<[f32; 3]>)> = objects
+        .par_iter()
+        .map(|o| {
+            let obj = dataset_object(data, &o.object_id)?;
+            let view = match cfg.single_view {
+                SingleView::Camera => lone_object_view(&obj, &ds.manifest.settings.spec.camera, cfg.seed),
+                SingleView::Full => o.points.clone(),
+            };
+            let cloud = ObjectCloud {
+                object_id: o.object_id.clone(),
+                points: o.points.clone(),
+            };
+            Ok((obj, cloud, view))
+        })
+        .collect::<Result<_>>()?;
+    // the targets are planned and judged in parallel, each from its own seed, and recorded in
+    // their order: the table does not depend on the thread count
+    let alone_targets: Vec<(usize, usize)> = (0..alone.len()).flat_map(|i| [(i, 0), (i, 1)]).collect();
+    let alone_logs: Vec<TargetLog> = alone_targets
+        .par_iter()
+        .map(|&(i, cell)| {
+            let (obj, cloud, view) = &alone[i];
+            let unit = format!("cell {cell} {}", cloud.object_id);
+            target_log(&unit, &|| {
+                let hand = if cell == 0 { &known } else { &unknown };
+                let target = Target {
+                    obj,
+                    cloud,
+                    scene_from_object: Pose::identity(),
+                    scene_cloud: view,
+                    observed: None,
+                };
+                let crop = labels.crop_for(&hand.name);
+                let hand_prior = if cell == 0 { known_prior } else { None };
                 let p = plan(
-                    bm,
+                    &models,
                     hand,
                     &target,
                     cfg.maps,
                     cfg.seed,
                     &crop,
-                    Select::BestFit,
+                    Select::Evaluator,
                     &detect,
-                    None,
+                    hand_prior,
                 )?;
-                record(
-                    &mut table,
-                    Row::Baseline,
-                    cell,
-                    &o.object_id,
-                    p.chosen.map(|i| judge_one(&p.candidates[i])),
-                );
-            }
-        }
-    }
+                let judge_one =
+                    |c: &Candidate| judge_by.judge(obj, hand, &c.detection.grasp, &c.scene_from_wrist, None);
+                let name = &cloud.object_id;
+                let mut log = TargetLog::ours(cell, name, &p, cfg.seed, &judge_one)?;
+                if let Some(bm) = &baseline {
+                    let p = plan(
+                        bm,
+                        hand,
+                        &target,
+                        cfg.maps,
+                        cfg.seed,
+                        &crop,
+                        Select::BestFit,
+                        &detect,
+                        None,
+                    )?;
+                    log.trials.push((
+                        Row::Baseline,
+                        cell,
+                        name.clone(),
+                        p.chosen.map(|i| judge_one(&p.candidates[i])),
+                    ));
+                }
+                Ok(log)
+            })
+        })
+        .collect::<Result<_>>()?;
     // the test objects in the test scenes, with the known hand
     let objects_by_id: std::collections::HashMap<&str, _> =
         all_objects.iter().map(|o| (o.object_id.as_str(), o)).collect();
@@ -638,7 +665,216 @@ pub fn evaluate(
         .take(cfg.scenes)
         .collect();
     let crop = labels.crop_for(&known.name);
-    for s in &scenes {
+    let piles: Vec<ScenePile> = scenes
+        .par_iter()
+        .map(|s| ScenePile::new(data, s))
+        .collect::<Result<_>>()?;
+    let scene_targets: Vec<(usize, usize)> = scenes
+        .iter()
+        .enumerate()
+        .flat_map(|(i, s)| {
+            // a target must be an object no model has seen
+            let is_test = &is_test;
+            s.instance_object_id
+                .iter()
+                .enumerate()
+                .filter(move |(_, id)| is_test(id))
+                .map(move |(k, _)| (i, k))
+        })
+        .collect();
+    let scene_logs: Vec<TargetLog> = scene_targets
+        .par_iter()
+        .map(|&(i, k)| {
+            let unit = format!("cell 2 scene {} #{}", scenes[i].scene_id, k + 1);
+            target_log(&unit, &|| {
+                let (s, pile) = (&scenes[i], &piles[i]);
+                let id = &s.instance_object_id[k];
+                let row = objects_by_id.get(id.as_str()).with_context(|| {
+                    format!("scene {}: object {id} is not in the objects table", s.scene_id)
+                })?;
+                let cloud = ObjectCloud {
+                    object_id: id.clone(),
+                    points: row.points.clone(),
+                };
+                let target = Target {
+                    obj: &pile.prepared[k],
+                    cloud: &cloud,
+                    scene_from_object: s.instance_scene_from_object[k],
+                    scene_cloud: &s.cloud_points,
+                    observed: Some(Observed {
+                        geometry: &pile.seen,
+                        instance: k,
+                        labels: &labels,
+                    }),
+                };
+                let drops: Vec<(&dexfarm::scene::DropObject, Pose)> = pile
+                    .drops
+                    .iter()
+                    .zip(&s.instance_scene_from_object)
+                    .map(|(d, p)| (d, *p))
+                    .collect();
+                let sj = SceneJudge {
+                    geometry: &pile.geometry,
+                    piles: &drops,
+                    instance: k,
+                };
+                let seed = cfg.seed ^ s.scene_id;
+                let on_table = DetectSettings {
+                    plane: Some(dexfarm::detect::Plane::table(
+                        &s.instance_scene_from_object[k],
+                        0.01,
+                    )),
+                    ..detect.clone()
+                };
+                // the target's own grasps are left out of the prior (a scene may hold training objects)
+                let own_out = prior.as_ref().map(|p| WristPrior {
+                    entries: p
+                        .entries
+                        .iter()
+                        .filter(|e| e.object_id.as_deref() != Some(id.as_str()))
+                        .cloned()
+                        .collect(),
+                });
+                let p = plan(
+                    &models,
+                    &known,
+                    &target,
+                    cfg.maps,
+                    seed,
+                    &crop,
+                    Select::Evaluator,
+                    &on_table,
+                    own_out.as_ref().map(|p| (p, cfg.prior_starts)),
+                )?;
+                let name = format!("scene {} #{}", s.scene_id, k + 1);
+                let judge_one = |c: &Candidate| {
+                    judge_by.judge(
+                        &pile.prepared[k],
+                        &known,
+                        &c.detection.grasp,
+                        &c.scene_from_wrist,
+                        Some(&sj),
+                    )
+                };
+                let mut log = TargetLog::ours(2, &name, &p, seed, &judge_one)?;
+                if let Some(bm) = &baseline {
+                    let p = plan(
+                        bm,
+                        &known,
+                        &target,
+                        cfg.maps,
+                        seed,
+                        &crop,
+                        Select::BestFit,
+                        &on_table,
+                        None,
+                    )?;
+                    log.trials.push((
+                        Row::Baseline,
+                        2,
+                        name.clone(),
+                        p.chosen.map(|i| judge_one(&p.candidates[i])),
+                    ));
+                }
+                Ok(log)
+            })
+        })
+        .collect::<Result<_>>()?;
+    let mut table = EvalTable::default();
+    for log in alone_logs.into_iter().chain(scene_logs) {
+        log.record(&mut table, progress);
+    }
+    Ok(table)
+}
+
+/// What the plans of one target recorded: its trials (row, cell, target, outcome) and, for
+/// ours' candidates, whether they all collide and the fraction that succeed. Targets are planned
+/// in parallel; their logs are recorded in the targets' order.
+#[derive(Serialize, Deserialize)]
+struct TargetLog {
+    trials: Vec<(Row, usize, String, Option<Outcome>)>,
+    /// (cell, every candidate collides, fraction of candidates that succeed: 0 without any)
+    candidates: (usize, bool, f64),
+}
+
+impl TargetLog {
+    /// Ours' candidates, every one judged: the evaluator's choice, a random draw, the best map
+    /// fit, the oracle and the expected random candidate all read the same verdicts.
+    fn ours(
+        cell: usize,
+        name: &str,
+        p: &Plan,
+        seed: u64,
+        judge_one: &dyn Fn(&Candidate) -> Outcome,
+    ) -> Result<Self> {
+        let outcomes: Vec<Outcome> = p.candidates.iter().map(judge_one).collect();
+        let mut trials = Vec::new();
+        for (row, select) in [
+            (Row::Ours, Select::Evaluator),
+            (Row::Random, Select::Random),
+            (Row::BestFit, Select::BestFit),
+        ] {
+            trials.push((
+                row,
+                cell,
+                name.to_string(),
+                choose(&p.candidates, select, seed)?.map(|i| outcomes[i]),
+            ));
+        }
+        let oracle = outcomes.iter().find(|o| o.success).copied().or_else(|| {
+            choose(&p.candidates, Select::Evaluator, seed)
+                .ok()
+                .flatten()
+                .map(|i| outcomes[i])
+        });
+        trials.push((Row::Oracle, cell, name.to_string(), oracle));
+        let all_collide =
+            !outcomes.is_empty() && outcomes.iter().all(|o| o.failure == Some(Failure::Collision));
+        let succeed = if outcomes.is_empty() {
+            0.0
+        } else {
+            outcomes.iter().filter(|o| o.success).count() as f64 / outcomes.len() as f64
+        };
+        Ok(Self {
+            trials,
+            candidates: (cell, all_collide, succeed),
+        })
+    }
+
+    /// Record the log in `table`, a progress line per trial.
+    fn record(self, table: &mut EvalTable, progress: &(dyn Fn(&str) + Sync)) {
+        let q1 = |o: &Outcome| o.q1.map_or("not simulated".to_string(), |q| format!("{q:.2}"));
+        for (row, cell, name, o) in self.trials {
+            progress(&format!(
+                "{row:?} cell {cell} {name}: {}",
+                o.map_or("no detection".to_string(), |o| format!(
+                    "Q1 {}, collides {}, {}",
+                    q1(&o),
+                    o.collides,
+                    o.failure.map_or("success", Failure::name)
+                ))
+            ));
+            table.record(row, cell, name, o);
+        }
+        let (cell, all_collide, succeed) = self.candidates;
+        table.all_collide[cell] += usize::from(all_collide);
+        let e = &mut table.expected_random[cell];
+        e.trials += 1;
+        e.sum += succeed;
+    }
+}
+
+/// A test scene's pile, prepared once for all its targets: every instance's object and drop
+/// shapes, the geometry the judge's Q2 reads, and what the cameras saw of each instance.
+struct ScenePile {
+    prepared: Vec<PreparedObject>,
+    drops: Vec<dexfarm::scene::DropObject>,
+    geometry: dexfarm::scene::SceneGeometry,
+    seen: dexfarm::scene::SceneGeometry,
+}
+
+impl ScenePile {
+    fn new(data: &Path, s: &dexfarm::dataset::SceneRow) -> Result<Self> {
         let prepared: Vec<PreparedObject> = s
             .instance_object_id
             .iter()
@@ -653,99 +889,12 @@ pub fn evaluate(
             .map(|((o, d), p)| (o, d, *p))
             .collect();
         let geometry = dexfarm::scene::SceneGeometry::new(&geo_in);
-        let piles: Vec<(&dexfarm::scene::DropObject, Pose)> = drops
-            .iter()
-            .zip(&s.instance_scene_from_object)
-            .map(|(d, p)| (d, *p))
-            .collect();
         let seen = seen_pile(&s.cloud_points, &s.cloud_instance, s.instance_object_id.len());
-        for (k, id) in s.instance_object_id.iter().enumerate() {
-            if !is_test(id) {
-                continue; // a target must be an object no model has seen
-            }
-            let row = objects_by_id
-                .get(id.as_str())
-                .with_context(|| format!("scene {}: object {id} is not in the objects table", s.scene_id))?;
-            let cloud = ObjectCloud {
-                object_id: id.clone(),
-                points: row.points.clone(),
-            };
-            let target = Target {
-                obj: &prepared[k],
-                cloud: &cloud,
-                scene_from_object: s.instance_scene_from_object[k],
-                scene_cloud: &s.cloud_points,
-                observed: Some(Observed {
-                    geometry: &seen,
-                    instance: k,
-                    labels: &labels,
-                }),
-            };
-            let sj = SceneJudge {
-                geometry: &geometry,
-                piles: &piles,
-                instance: k,
-            };
-            let seed = cfg.seed ^ s.scene_id;
-            let on_table = DetectSettings {
-                plane: Some(dexfarm::detect::Plane::table(
-                    &s.instance_scene_from_object[k],
-                    0.01,
-                )),
-                ..detect.clone()
-            };
-            // the target's own grasps are left out of the prior (a scene may hold training objects)
-            let own_out = prior.as_ref().map(|p| WristPrior {
-                entries: p
-                    .entries
-                    .iter()
-                    .filter(|e| e.object_id.as_deref() != Some(id.as_str()))
-                    .cloned()
-                    .collect(),
-            });
-            let p = plan(
-                &models,
-                &known,
-                &target,
-                cfg.maps,
-                seed,
-                &crop,
-                Select::Evaluator,
-                &on_table,
-                own_out.as_ref().map(|p| (p, cfg.prior_starts)),
-            )?;
-            let name = format!("scene {} #{}", s.scene_id, k + 1);
-            let judge_one = |c: &Candidate| {
-                judge_by.judge(
-                    &prepared[k],
-                    &known,
-                    &c.detection.grasp,
-                    &c.scene_from_wrist,
-                    Some(&sj),
-                )
-            };
-            record_ours(&mut table, 2, &name, &p, seed, &judge_one)?;
-            if let Some(bm) = &baseline {
-                let p = plan(
-                    bm,
-                    &known,
-                    &target,
-                    cfg.maps,
-                    seed,
-                    &crop,
-                    Select::BestFit,
-                    &on_table,
-                    None,
-                )?;
-                record(
-                    &mut table,
-                    Row::Baseline,
-                    2,
-                    &name,
-                    p.chosen.map(|i| judge_one(&p.candidates[i])),
-                );
-            }
-        }
+        Ok(Self {
+            prepared,
+            drops,
+            geometry,
+            seen,
+        })
     }
-    Ok(table)
 }

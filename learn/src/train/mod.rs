@@ -74,6 +74,27 @@ pub fn save_safetensors<M: Module>(model: &M, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// A key of a model's weights: FNV-1a of its tensors' bytes as safetensors lays them out (the
+/// header, whose metadata order is not fixed, left out). Equal weights give equal keys on any
+/// machine; any changed weight changes it.
+pub fn weights_key<M: Module>(model: &M) -> Result<u64> {
+    let mut store = SafetensorsStore::from_bytes(None);
+    model
+        .save_into(&mut store)
+        .map_err(|e| anyhow::anyhow!("hashing a model's weights: {e:?}"))?;
+    let bytes = store
+        .get_bytes()
+        .map_err(|e| anyhow::anyhow!("hashing a model's weights: {e:?}"))?;
+    let header = bytes
+        .get(..8)
+        .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")) as usize)
+        .context("hashing a model's weights: no safetensors header")?;
+    let data = bytes
+        .get(8 + header..)
+        .context("hashing a model's weights: a truncated safetensors buffer")?;
+    Ok(dexfarm::rng::fnv1a64(data))
+}
+
 /// Load weights saved by [`save_safetensors`] into `model`, which must have every tensor.
 pub fn load_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
     anyhow::ensure!(path.exists(), "{}: no such model file", path.display());
