@@ -1183,3 +1183,92 @@ fn the_datasets_split_columns_are_the_learning_crates_default_split() {
         );
     }
 }
+
+/// Issue 45: `infer table` on a tiny spec (two seeds, one epoch, untrained-size models): the
+/// table of a run killed midway and started again is byte for byte that of a run never killed,
+/// and a finished run started again redoes nothing.
+#[test]
+fn the_table_command_resumes_a_killed_run_to_the_same_bytes() {
+    use dexfarm_learn::infer::suite::TableSpec;
+    let mut detect = dexfarm::detect::DetectSettings {
+        iterations: 15,
+        screen_iterations: 5,
+        spins: 2,
+        ..Default::default()
+    };
+    detect.label.q1 = None;
+    let spec = TableSpec {
+        seeds: vec![0, 1],
+        cvae_epochs: 1,
+        gpd_epochs: 1,
+        cvae_model: Some(tiny_cvae().model),
+        gpd_model: Some(tiny()),
+        eval: dexfarm_learn::infer::plan::EvalConfig {
+            maps: 2,
+            objects: 1,
+            scenes: 1,
+            detect,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec_path = tmp.path().join("table.toml");
+    std::fs::write(&spec_path, toml::to_string(&spec).expect("toml")).expect("spec");
+    assert_eq!(TableSpec::read(&spec_path).expect("read back"), spec);
+    let table = |out: &Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_infer"))
+            .args(["table", "--spec"])
+            .arg(&spec_path)
+            .arg("--data")
+            .arg(dataset())
+            .arg("--out")
+            .arg(out)
+            .output()
+            .expect("infer table runs")
+    };
+    let whole = tmp.path().join("whole");
+    let r = table(&whole);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let bytes = |out: &Path| {
+        ["table.md", "table.json", "table.png"]
+            .map(|f| std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}")))
+    };
+    // killed once the first seed's evaluator has a checkpoint (its evaluation not yet done)
+    let killed = tmp.path().join("killed");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_infer"))
+        .args(["table", "--spec"])
+        .arg(&spec_path)
+        .arg("--data")
+        .arg(dataset())
+        .arg("--out")
+        .arg(&killed)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("infer table starts");
+    let t0 = std::time::Instant::now();
+    while !killed.join("seed-0/gpd/state.json").exists() && t0.elapsed().as_secs() < 300 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().expect("kill");
+    let _ = child.wait();
+    assert!(
+        !killed.join("table.md").exists(),
+        "killed before the table was written"
+    );
+    let r = table(&killed);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(
+        bytes(&killed) == bytes(&whole),
+        "the resumed table is the whole run's"
+    );
+    // started again when finished: every target read back, no epoch trained again
+    let r = table(&whole);
+    let log = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success() && !log.contains("planned and judged"), "{log}");
+    assert!(bytes(&whole) == bytes(&killed));
+    // a spec with a typo names the key and the file
+    std::fs::write(&spec_path, "seeds = [0]\ncvae_epoch = 1\n").expect("spec");
+    let e = TableSpec::read(&spec_path).expect_err("a typo").to_string();
+    assert!(e.contains("cvae_epoch") && e.contains("table.toml"), "{e}");
+}

@@ -137,6 +137,20 @@ enum Cmd {
         #[arg(long)]
         cache: Option<PathBuf>,
     },
+    /// The whole success table by one resumable command: every model trained for each seed of
+    /// the spec, every cell evaluated, OUT/table.{md,json,png} written (issue #45; see
+    /// `dexfarm_learn::infer::suite`). Run it again to resume a killed run.
+    Table {
+        /// Table spec (TOML, `learn/table.toml`; every key optional).
+        #[arg(long)]
+        spec: Option<PathBuf>,
+        /// Dataset (with scenes).
+        #[arg(long)]
+        data: PathBuf,
+        /// Output folder (run folders, the eval cache, the table).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Validation metrics of a run against the class-prior baseline.
     Metrics {
         /// Run folder.
@@ -440,6 +454,25 @@ fn main() -> ExitCode {
                 j.push(".json");
                 std::fs::write(&j, serde_json::to_vec_pretty(&t)?)?;
                 println!("{md}");
+            }
+            Cmd::Table { spec, data, out } => {
+                let spec = match &spec {
+                    Some(p) => dexfarm_learn::infer::suite::TableSpec::read(p)?,
+                    None => dexfarm_learn::infer::suite::TableSpec::default(),
+                };
+                let t0 = std::time::Instant::now();
+                dexfarm_learn::infer::suite::run_table(&spec, &data, &out, &|l| eprintln!("{l}"))?;
+                let md = std::fs::read_to_string(out.join("table.md"))?;
+                println!("{md}");
+                println!(
+                    "table: {} in {:.0} s",
+                    dexfarm_learn::infer::suite::outputs(&out)
+                        .iter()
+                        .map(|p| p.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    t0.elapsed().as_secs_f64()
+                );
             }
             Cmd::Metrics {
                 model,

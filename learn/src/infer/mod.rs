@@ -19,6 +19,7 @@ pub mod judge;
 pub mod metrics;
 pub mod pictures;
 pub mod plan;
+pub mod suite;
 pub mod table;
 
 use std::collections::BTreeMap;

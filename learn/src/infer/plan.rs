@@ -318,8 +318,9 @@ pub use crate::infer::judge::{Failure, Judge, Outcome, SceneJudge};
 
 pub use crate::infer::table::{Cell, EvalTable, Row, mcnemar, wilson};
 
-/// Evaluation settings.
+/// Evaluation settings (every key optional in a spec file).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
 pub struct EvalConfig {
     /// Maps (and detected grasps) per target (default: `8`).
     pub maps: usize,
