@@ -24,7 +24,8 @@ use dexfarm::hand::builtin;
 use dexfarm::labels::{GraspType, fingers_in_map, grasp_type};
 
 /// One detection: (hand, type of the synthesized grasp, wrist error m, rotation error °, same
-/// fingers, map IoU, coverage RMS m, time ms, valid: None without `--executed`).
+/// fingers, map IoU, coverage RMS m, time ms, valid: None without `--executed`, the map's
+/// fingers each within 1 cm of its patch: `dexfarm::labels::fingers_on_patches`).
 type Row = (
     &'static str,
     GraspType,
@@ -35,6 +36,7 @@ type Row = (
     f64,
     f64,
     Option<bool>,
+    bool,
 );
 
 /// Distance (m) and rotation angle (°) between two wrist poses.
@@ -540,6 +542,12 @@ fn main() {
                     d.coverage_rms_m,
                     ms,
                     args.executed.then_some(d.grasp.valid),
+                    dexfarm::labels::fingers_on_patches(
+                        &o.cloud.points,
+                        &g.contact_semantic,
+                        &d.grasp.contact_semantic,
+                        0.01,
+                    ),
                 ));
                 if args.executed {
                     let q1 = d.grasp.q1.map_or(0.0, |r| r.q1);
@@ -557,9 +565,9 @@ fn main() {
         }
     }
     println!(
-        "| hand | grasp type | maps | recovered (1 cm, 10°, same fingers) | same fingers | median wrist error | median rotation error | median map IoU | median coverage RMS | median time per map | valid (Q1 v2, clear approach) |"
+        "| hand | grasp type | maps | recovered (1 cm, 10°, same fingers) | same fingers | same fingers, each within 1 cm of its patch | median wrist error | median rotation error | median map IoU | median coverage RMS | median time per map | valid (Q1 v2, clear approach) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for hname in builtin::names() {
         let types: Vec<Option<GraspType>> = std::iter::once(None)
             .chain(GraspType::ALL.into_iter().map(Some))
@@ -574,6 +582,7 @@ fn main() {
             }
             let n = sel.len();
             let same = sel.iter().filter(|r| r.4).count();
+            let on = sel.iter().filter(|r| r.9).count();
             let rec = sel.iter().filter(|r| r.4 && r.2 < 0.01 && r.3 < 10.0).count();
             let med = |f: &dyn Fn(&&Row) -> f64| median(sel.iter().map(f).collect());
             let valid = if args.executed {
@@ -583,10 +592,11 @@ fn main() {
                 "– (`--executed`)".into()
             };
             println!(
-                "| {hname} | {} | {n} | {rec} ({:.0} %) | {same} ({:.0} %) | {:.1} mm | {:.1}° | {:.2} | {:.1} mm | {:.0} ms | {valid} |",
+                "| {hname} | {} | {n} | {rec} ({:.0} %) | {same} ({:.0} %) | {on} ({:.0} %) | {:.1} mm | {:.1}° | {:.2} | {:.1} mm | {:.0} ms | {valid} |",
                 t.map_or("all", |t| t.name()),
                 100.0 * rec as f64 / n as f64,
                 100.0 * same as f64 / n as f64,
+                100.0 * on as f64 / n as f64,
                 med(&|r| r.2 * 1e3),
                 med(&|r| r.3),
                 med(&|r| r.5),

@@ -473,6 +473,34 @@ pub fn map_iou(a: &[u8], b: &[u8], fingers: FingerSet) -> f64 {
     fingers.classes().map(|c| class_iou(a, b, c)).sum::<f64>() / f64::from(fingers.len())
 }
 
+/// How far finger class `c` of `got` lands from its patch in `truth`, m: the smallest distance
+/// between a point `got` labels `c` and a point `truth` labels `c` (`points` is the cloud both
+/// maps label; 0 where they share a point, infinite when either has no point of class `c`).
+pub fn patch_distance_m(points: &[P3], truth: &[u8], got: &[u8], c: u8) -> f64 {
+    let of = |m: &[u8]| -> Vec<P3> {
+        points
+            .iter()
+            .zip(m)
+            .filter(|(_, k)| **k == c)
+            .map(|(p, _)| *p)
+            .collect()
+    };
+    let (want, have) = (of(truth), of(got));
+    want.iter()
+        .flat_map(|a| have.iter().map(move |b| (a - b).norm()))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Issue #45's detection criterion: `got` touches with exactly the fingers of `truth`, and each
+/// of them within `tol_m` of its patch in `truth` ([`patch_distance_m`]; the issue's 1 cm).
+pub fn fingers_on_patches(points: &[P3], truth: &[u8], got: &[u8], tol_m: f64) -> bool {
+    let fingers = fingers_in_map(truth);
+    fingers_in_map(got) == fingers
+        && fingers
+            .classes()
+            .all(|c| patch_distance_m(points, truth, got, c) <= tol_m)
+}
+
 /// Ω as one-hot rows (classes 0 none … 5 little): how a trainer reads the contact semantic map.
 pub fn one_hot(contact_semantic: &[u8]) -> Vec<[f32; 6]> {
     contact_semantic
@@ -513,5 +541,29 @@ mod tests {
         );
         assert_eq!(grasp_type(FingerSet::from_bits(0b00010), false), GraspType::Other);
         assert_eq!(grasp_type(FingerSet::from_bits(0), false), GraspType::Other);
+    }
+
+    /// Points 1 cm apart on a line: a thumb patch at 0–1 cm and an index patch at 5 cm. A map
+    /// with its thumb at 3 cm (2 cm from the patch) is off it at 1 cm and on it at 2.1 cm; a
+    /// missing or an extra finger is never on the patches.
+    #[test]
+    fn fingers_on_patches_follows_its_definition() {
+        let points: Vec<P3> = (0..8).map(|i| P3::new(0.01 * i as f64, 0.0, 0.0)).collect();
+        let truth = [1, 1, 0, 0, 0, 2, 0, 0];
+        assert_eq!(patch_distance_m(&points, &truth, &truth, 1), 0.0);
+        assert!(fingers_on_patches(&points, &truth, &truth, 0.0));
+        // the thumb at 3 cm: 2 cm from the patch's nearer end
+        let moved = [0, 0, 0, 1, 0, 2, 0, 0];
+        assert!((patch_distance_m(&points, &truth, &moved, 1) - 0.02).abs() < 1e-12);
+        assert!(!fingers_on_patches(&points, &truth, &moved, 0.01));
+        assert!(fingers_on_patches(&points, &truth, &moved, 0.021));
+        let missing = [1, 1, 0, 0, 0, 0, 0, 0];
+        assert_eq!(patch_distance_m(&points, &truth, &missing, 2), f64::INFINITY);
+        assert!(!fingers_on_patches(&points, &truth, &missing, 1.0));
+        let extra = [1, 1, 0, 0, 0, 2, 3, 0];
+        assert!(
+            !fingers_on_patches(&points, &truth, &extra, 1.0),
+            "a finger the map has not"
+        );
     }
 }
