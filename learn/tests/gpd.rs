@@ -160,8 +160,12 @@ fn data_splits_by_scene_and_object_and_clouds_are_in_the_wrist_frame() {
     let again = GpdData::open(dataset(), &data_cfg(), &cfg, 7).expect("open");
     assert_eq!(again.train, d.train);
     // class-balanced order: every present class is drawn
-    let order = d.balanced_order(7, 0);
+    let order = d.balanced_order(7, 0, 0);
     assert_eq!(order.len(), d.train.len());
+    // a fixed-length epoch: its own number of draws, the default's order its first draws
+    let fixed = d.balanced_order(7, 0, 3 * d.train.len());
+    assert_eq!(fixed.len(), 3 * d.train.len());
+    assert_eq!(fixed[..order.len()], order[..]);
     let present: std::collections::BTreeSet<u8> = d.train.iter().map(|s| s.class).collect();
     let drawn: std::collections::BTreeSet<u8> = order.iter().map(|&i| d.train[i].class).collect();
     assert_eq!(present, drawn);

@@ -78,6 +78,9 @@ struct RunArgs {
 struct GpdArgs {
     #[command(flatten)]
     run: RunArgs,
+    /// Class-balanced draws per epoch (default: as many as training rows).
+    #[arg(long)]
+    epoch_samples: Option<usize>,
 }
 
 #[derive(clap::Args)]
@@ -146,6 +149,7 @@ fn bar() -> anyhow::Result<Bar> {
 
 fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     let a = g.run;
+    let epoch_samples = g.epoch_samples;
     use dexfarm_learn::data::evaluator::GpdData;
     use dexfarm_learn::train::evaluator::{GpdTrainConfig, metrics_table, predict, score, train_gpd};
     install_threads(a.threads);
@@ -154,6 +158,7 @@ fn run_gpd(g: GpdArgs) -> anyhow::Result<()> {
     set_if(&mut cfg.epochs, a.epochs);
     set_if(&mut cfg.batch, a.batch);
     set_if(&mut cfg.lr, a.lr);
+    set_if(&mut cfg.epoch_samples, epoch_samples);
     set_if(&mut cfg.data.hand, a.hand);
     set_if(&mut cfg.data.val_fraction, a.val_fraction);
     cfg.data.test_split = a.test.split()?;

@@ -246,8 +246,9 @@ impl GpdData {
         c
     }
 
-    /// The class-balanced training order of an epoch (as many draws as training rows).
-    pub fn balanced_order(&self, seed: u64, epoch: u64) -> Vec<usize> {
+    /// The class-balanced training order of an epoch: `draws` draws (0: as many as training
+    /// rows), each a present class at random, then a row of it at random.
+    pub fn balanced_order(&self, seed: u64, epoch: u64, draws: usize) -> Vec<usize> {
         let mut by_class: Vec<Vec<usize>> = vec![Vec::new(); GPD_CLASSES];
         for (i, s) in self.train.iter().enumerate() {
             by_class[s.class as usize].push(i);
@@ -257,7 +258,8 @@ impl GpdData {
             return Vec::new();
         }
         let mut rng = learn_rng(seed ^ GPD_TAG, epoch, u64::MAX);
-        (0..self.train.len())
+        let draws = if draws == 0 { self.train.len() } else { draws };
+        (0..draws)
             .map(|_| {
                 let c = present[(rng.random::<f64>() * present.len() as f64) as usize % present.len()];
                 c[(rng.random::<f64>() * c.len() as f64) as usize % c.len()]

@@ -43,6 +43,8 @@ pub struct TableSpec {
     pub cvae_epochs: u64,
     /// Evaluator epochs (default 20, `train gpd`'s).
     pub gpd_epochs: u64,
+    /// Class-balanced draws per evaluator epoch (default 0: as many as training rows).
+    pub gpd_epoch_samples: usize,
     /// Train the contact-map CVAE and run the baseline row (default true).
     pub baseline: bool,
     /// The CVAE's sizes instead of the preset's.
@@ -60,6 +62,7 @@ impl Default for TableSpec {
             preset: "small".into(),
             cvae_epochs: 30,
             gpd_epochs: 20,
+            gpd_epoch_samples: 0,
             baseline: true,
             cvae_model: None,
             gpd_model: None,
@@ -104,6 +107,7 @@ impl TableSpec {
         }
         c.seed = seed;
         c.epochs = self.gpd_epochs;
+        c.epoch_samples = self.gpd_epoch_samples;
         c.data.hand = self.eval.known_hand.clone();
         c.data.test_split = self.eval.test_split.clone();
         Ok(c)

@@ -38,6 +38,10 @@ pub struct GpdTrainConfig {
     pub lr: f64,
     /// Master seed.
     pub seed: u64,
+    /// Class-balanced draws per epoch (issue #45: a fixed-length epoch whatever the dataset's
+    /// size; default 0: as many as there are training rows).
+    #[serde(default)]
+    pub epoch_samples: usize,
 }
 
 impl GpdTrainConfig {
@@ -52,6 +56,7 @@ impl GpdTrainConfig {
             batch: 16,
             lr: 1e-3,
             seed: 0,
+            epoch_samples: 0,
         })
     }
 }
@@ -215,6 +220,7 @@ pub fn train_gpd(
             && saved.data == cfg.data
             && saved.seed == cfg.seed
             && saved.batch == cfg.batch
+            && saved.epoch_samples == cfg.epoch_samples
     })? {
         (model, optim) = load_checkpoint(run, &st, model, optim)?;
         start = st.epochs_done;
@@ -226,7 +232,7 @@ pub fn train_gpd(
     }
     for epoch in start..cfg.epochs {
         let t0 = Instant::now();
-        let order = data.balanced_order(cfg.seed, epoch);
+        let order = data.balanced_order(cfg.seed, epoch, cfg.epoch_samples);
         let total = order.len().div_ceil(cfg.batch) as u64;
         let (mut sum, mut n) = (0.0, 0usize);
         for (k, chunk) in order.chunks(cfg.batch).enumerate() {
