@@ -61,6 +61,25 @@ fn tiny_cvae() -> dexfarm_learn::train::cvae::TrainConfig {
     c
 }
 
+/// A tiny evaluation: 2 maps per target, one test object, one test scene, a short detection
+/// without Q1 in its labels.
+fn tiny_eval() -> dexfarm_learn::infer::plan::EvalConfig {
+    let mut detect = dexfarm::detect::DetectSettings {
+        iterations: 15,
+        screen_iterations: 5,
+        spins: 2,
+        ..Default::default()
+    };
+    detect.label.q1 = None;
+    dexfarm_learn::infer::plan::EvalConfig {
+        maps: 2,
+        objects: 1,
+        scenes: 1,
+        detect,
+        ..Default::default()
+    }
+}
+
 fn data_cfg() -> GpdDataConfig {
     GpdDataConfig {
         val_fraction: 0.3,
@@ -305,56 +324,28 @@ fn the_pipeline_runs_end_to_end_and_eval_is_deterministic() {
         ..Default::default()
     };
     let gpd = Gpd::new(&gcfg.model, &device);
-    let mut detect = dexfarm::detect::DetectSettings {
-        iterations: 15,
-        screen_iterations: 5,
-        spins: 2,
-        ..Default::default()
-    };
-    detect.label.q1 = None;
-    let cfg = EvalConfig {
-        maps: 2,
-        objects: 1,
-        scenes: 1,
-        detect,
-        ..Default::default()
-    };
+    let cfg = tiny_eval();
     let mut kcfg = ccfg.clone();
     kcfg.data.target = dexfarm_learn::data::MapTarget::Contact;
-    let a = evaluate(
-        dataset(),
-        (&cvae, &ccfg),
-        (&gpd, &gcfg),
-        Some((&cvae, &kcfg)),
-        &cfg,
-        &|l| println!("{l}"),
-    )
-    .expect("eval");
-    let b = evaluate(
-        dataset(),
-        (&cvae, &ccfg),
-        (&gpd, &gcfg),
-        Some((&cvae, &kcfg)),
-        &cfg,
-        &|_| {},
-    )
-    .expect("eval again");
+    let ours_and_baseline = |progress: &(dyn Fn(&str) + Sync)| {
+        evaluate(
+            dataset(),
+            (&cvae, &ccfg),
+            (&gpd, &gcfg),
+            Some((&cvae, &kcfg)),
+            &cfg,
+            progress,
+        )
+    };
+    let a = ours_and_baseline(&|l| println!("{l}")).expect("eval");
+    let b = ours_and_baseline(&|_| {}).expect("eval again");
     assert_eq!(a, b, "eval is deterministic for a seed");
     // the targets are planned in parallel: one thread gives the same table
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .expect("a one-thread pool")
-        .install(|| {
-            evaluate(
-                dataset(),
-                (&cvae, &ccfg),
-                (&gpd, &gcfg),
-                Some((&cvae, &kcfg)),
-                &cfg,
-                &|_| {},
-            )
-        })
+        .install(|| ours_and_baseline(&|_| {}))
         .expect("eval on one thread");
     assert_eq!(a, one, "eval does not depend on the thread count");
     // the eval cache (issue #45): a run kept in a folder is read back target by target, a run
@@ -1194,26 +1185,13 @@ fn the_datasets_split_columns_are_the_learning_crates_default_split() {
 #[test]
 fn the_table_command_resumes_a_killed_run_to_the_same_bytes() {
     use dexfarm_learn::infer::suite::TableSpec;
-    let mut detect = dexfarm::detect::DetectSettings {
-        iterations: 15,
-        screen_iterations: 5,
-        spins: 2,
-        ..Default::default()
-    };
-    detect.label.q1 = None;
     let spec = TableSpec {
         seeds: vec![0, 1],
         cvae_epochs: 1,
         gpd_epochs: 1,
         cvae_model: Some(tiny_cvae().model),
         gpd_model: Some(tiny()),
-        eval: dexfarm_learn::infer::plan::EvalConfig {
-            maps: 2,
-            objects: 1,
-            scenes: 1,
-            detect,
-            ..Default::default()
-        },
+        eval: tiny_eval(),
         ..Default::default()
     };
     let tmp = tempfile::tempdir().expect("tmp");
