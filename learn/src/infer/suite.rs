@@ -121,7 +121,7 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot rename into place", tmp.display()))
 }
 
-/// A run folder trained to its epochs: resumed from its last checkpoint when it has one.
+/// Whether `run` has a checkpoint to resume from (a run folder without one starts afresh).
 fn resume_of(run: &Path) -> bool {
     run.join("state.json").exists()
 }
